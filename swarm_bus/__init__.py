@@ -1,0 +1,57 @@
+"""swarm_bus: the wire contract every process of the swarm shares.
+
+Public API (everything else is private and may change):
+- keys: ``swarm_bus.keys`` (functions that build every key expression)
+- messages: Sensors, Command, Activity, Truth, Clock, Fault, BarrierAck,
+  ProcessControl, ProcessReport, ImpairmentControl, WorldControl,
+  MonitorStatus, Event; ``encode``/``decode``; InvalidMessage, SchemaVersionError
+- sessions: SessionOptions, add_session_arguments, options_from_args, open_session
+- the bus: Bus (typed publish/subscribe, validation, impairment, liveliness)
+- impairments: ImpairmentEngine
+- clocks: Clock, WallClock, SimClock, ManualClock
+- scenarios: load_scenario, parse_scenario, Scenario, RobotSpec, ScenarioError
+"""
+
+from . import _keys as keys
+from ._bus import Bus
+from ._clock import Clock, ManualClock, SimClock, WallClock
+from ._impairment import ImpairmentEngine
+from ._messages import (
+    BOX_ACTIONS,
+    FAULT_KINDS,
+    RING_SECTORS,
+    SCHEMA_VERSION,
+    Activity,
+    BarrierAck,
+    BoxSensing,
+    BoxTruth,
+    Clock as ClockMessage,
+    Command,
+    Event,
+    Fault,
+    ImpairmentControl,
+    InvalidMessage,
+    Message,
+    MonitorStatus,
+    ProcessControl,
+    ProcessReport,
+    SchemaVersionError,
+    Sensors,
+    TaskCompletion,
+    Truth,
+    WorldControl,
+    decode,
+    encode,
+)
+from ._scenario import RobotSpec, Scenario, ScenarioError, load_scenario, parse_scenario
+from ._session import SessionOptions, add_session_arguments, open_session, options_from_args
+
+__all__ = [
+    "keys", "Bus", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
+    "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
+    "Activity", "BarrierAck", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
+    "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
+    "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
+    "RobotSpec", "Scenario", "ScenarioError", "load_scenario", "parse_scenario",
+    "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
+]

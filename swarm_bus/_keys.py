@@ -1,0 +1,146 @@
+"""Key expressions of the swarm.
+
+Every key lives under ``swarm/<swarm_id>/``; processes build keys only through
+these functions, so the layout is written down in exactly one place (and in
+docs/protocol.md).
+"""
+
+from __future__ import annotations
+
+import re
+
+ROOT = "swarm"
+_CHUNK = re.compile(r"^[A-Za-z0-9_\-]+$")
+
+# Roles a process can have; the part of a process name before the slash.
+ROLES = ("robot", "world", "monitor", "supervisor", "cli", "router")
+
+
+def check_chunk(value: str, what: str) -> str:
+    """A swarm id or robot id must be one plain key chunk (no '/', '*', '$', '?', '#')."""
+    if not isinstance(value, str) or not _CHUNK.match(value):
+        raise ValueError(f"{what} {value!r} must match [A-Za-z0-9_-]+")
+    return value
+
+
+def prefix(swarm_id: str) -> str:
+    return f"{ROOT}/{check_chunk(swarm_id, 'swarm id')}"
+
+
+def process_name(role: str, ident: str | None = None) -> str:
+    """The name a process has on the bus: 'robot/r3', 'world', 'monitor'."""
+    if role not in ROLES:
+        raise ValueError(f"role {role!r} is not one of {ROLES}")
+    if ident is None:
+        return role
+    return f"{role}/{check_chunk(ident, 'id')}"
+
+
+# --- robot topics -----------------------------------------------------------
+def sensors(swarm_id: str, robot_id: str) -> str:
+    return f"{prefix(swarm_id)}/robot/{check_chunk(robot_id, 'robot id')}/sensors"
+
+
+def command(swarm_id: str, robot_id: str) -> str:
+    return f"{prefix(swarm_id)}/robot/{check_chunk(robot_id, 'robot id')}/command"
+
+
+def activity(swarm_id: str, robot_id: str) -> str:
+    return f"{prefix(swarm_id)}/robot/{check_chunk(robot_id, 'robot id')}/activity"
+
+
+def all_sensors(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/robot/*/sensors"
+
+
+def all_commands(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/robot/*/command"
+
+
+def all_activity(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/robot/*/activity"
+
+
+# --- world ------------------------------------------------------------------
+def truth(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/world/truth"
+
+
+def clock(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/world/clock"
+
+
+def world_control(swarm_id: str) -> str:
+    """Capability faults and other requests to the world (from the monitor)."""
+    return f"{prefix(swarm_id)}/world/control"
+
+
+# --- monitor ----------------------------------------------------------------
+def barrier_ack(swarm_id: str) -> str:
+    """The monitor's answer to a lockstep barrier: faults for tick t are applied."""
+    return f"{prefix(swarm_id)}/monitor/ack"
+
+
+def fault_request(swarm_id: str) -> str:
+    """Run-time fault requests to the monitor (`swarm fault ...`)."""
+    return f"{prefix(swarm_id)}/monitor/fault"
+
+
+def monitor_status(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/monitor/status"
+
+
+# --- supervisor -------------------------------------------------------------
+def supervisor_control(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/supervisor/control"
+
+
+def supervisor_report(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/supervisor/report"
+
+
+# --- bus control and events -------------------------------------------------
+def impairment(swarm_id: str) -> str:
+    """Impairment control messages; every process listens here."""
+    return f"{prefix(swarm_id)}/bus/impairment"
+
+
+def event(swarm_id: str, role: str, ident: str | None = None) -> str:
+    return f"{prefix(swarm_id)}/event/{process_name(role, ident)}"
+
+
+def all_events(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/event/**"
+
+
+# --- liveliness -------------------------------------------------------------
+def liveliness(swarm_id: str, role: str, ident: str | None = None) -> str:
+    return f"{prefix(swarm_id)}/alive/{process_name(role, ident)}"
+
+
+def all_liveliness(swarm_id: str, role: str | None = None) -> str:
+    if role is None:
+        return f"{prefix(swarm_id)}/alive/**"
+    return f"{prefix(swarm_id)}/alive/{process_name(role)}/**" if role == "robot" else f"{prefix(swarm_id)}/alive/{role}"
+
+
+def everything(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/**"
+
+
+def parse_process_from_liveliness(swarm_id: str, key: str) -> str | None:
+    """'swarm/s/alive/robot/r3' -> 'robot/r3'; None when the key is not a liveliness key of this swarm."""
+    head = f"{prefix(swarm_id)}/alive/"
+    if not key.startswith(head):
+        return None
+    return key[len(head):]
+
+
+def parse_robot_id(swarm_id: str, key: str) -> str | None:
+    """'swarm/s/robot/r3/command' -> 'r3'."""
+    head = f"{prefix(swarm_id)}/robot/"
+    if not key.startswith(head):
+        return None
+    rest = key[len(head):]
+    ident, _, _ = rest.partition("/")
+    return ident or None
