@@ -43,7 +43,7 @@ from ._messages import (
     decode,
     encode,
 )
-from ._scenario import RobotSpec, Scenario, ScenarioError, load_scenario, parse_scenario
+from ._scenario import RobotSpec, Scenario, ScenarioError, dump_scenario, load_scenario, parse_scenario
 from ._session import SessionOptions, add_session_arguments, open_session, options_from_args
 
 __all__ = [
@@ -52,6 +52,6 @@ __all__ = [
     "Activity", "BarrierAck", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
     "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
-    "RobotSpec", "Scenario", "ScenarioError", "load_scenario", "parse_scenario",
+    "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
 ]

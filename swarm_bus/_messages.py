@@ -267,9 +267,14 @@ class Sensors(Message):
     target_ring: list = field(default_factory=list)  # 16 distances, sector s covers [s, s+1) * 2pi/16 from +x; sensing_range = none
     robot_ring: list = field(default_factory=list)
     box: BoxSensing | None = None
+    # Lockstep only: robot id -> seq of the last activity message it published before this
+    # tick, as the world saw it. A robot waits (bounded) until it has received those, so
+    # every process sees teammates' broadcasts of tick t from tick t+1 on: a rerun replays.
+    activity_seqs: dict = field(default_factory=dict)
     src: str = ""
     seq: int = 0
     SCHEMA: ClassVar[dict] = {
+        "activity_seqs": dict_of(integer()),
         "robot": ID,
         "tick": integer(),
         "time": number(0),

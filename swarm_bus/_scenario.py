@@ -13,6 +13,7 @@ Sections: top level (name, mode, ticks, seed, tick_seconds), [world],
 from __future__ import annotations
 
 import copy
+import json
 import math
 import tomllib
 from dataclasses import dataclass
@@ -357,8 +358,20 @@ def load_scenario(path: str | Path) -> Scenario:
         text = path.read_text()
     except OSError as e:
         raise ScenarioError("(file)", f"cannot read {path}: {e.strerror}") from None
-    try:
-        raw = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ScenarioError("(file)", f"{path} is not valid TOML: {e}") from None
+    if path.suffix == ".json":
+        # The launcher writes the resolved scenario (overrides applied) as JSON for its processes.
+        try:
+            raw = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ScenarioError("(file)", f"{path} is not valid JSON: {e}") from None
+    else:
+        try:
+            raw = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as e:
+            raise ScenarioError("(file)", f"{path} is not valid TOML: {e}") from None
     return parse_scenario(raw, str(path))
+
+
+def dump_scenario(scenario: Scenario, path: str | Path) -> None:
+    """Write the scenario's raw tables as JSON (what every child process of a run reads)."""
+    Path(path).write_text(json.dumps(scenario.raw, indent=2, sort_keys=True))
