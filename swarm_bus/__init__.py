@@ -13,7 +13,7 @@ Public API (everything else is private and may change):
 """
 
 from . import _keys as keys
-from ._bus import Bus
+from ._bus import Bus, open_bus
 from ._clock import Clock, ManualClock, SimClock, WallClock
 from ._impairment import ImpairmentEngine
 from ._messages import (
@@ -44,10 +44,10 @@ from ._messages import (
     encode,
 )
 from ._scenario import RobotSpec, Scenario, ScenarioError, dump_scenario, load_scenario, parse_scenario
-from ._session import SessionOptions, add_session_arguments, open_session, options_from_args
+from ._session import SessionOptions, add_session_arguments, impairment_rules_from_args, open_session, options_from_args
 
 __all__ = [
-    "keys", "Bus", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
+    "keys", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
     "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
     "Activity", "BarrierAck", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",

@@ -10,17 +10,19 @@ receive thread: keep them to microseconds and hand work to your own queue
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import itertools
 import logging
 import threading
 import time
 from collections import Counter
-from typing import Callable
+from typing import Callable, Iterator
 
 from . import _keys as keys
 from ._impairment import ImpairmentEngine, is_exempt
 from ._messages import ImpairmentControl, InvalidMessage, Message, decode, encode
+from ._session import SessionOptions, open_session
 
 log = logging.getLogger("swarm_bus")
 
@@ -56,6 +58,9 @@ class Bus:
         self._tick = 0
         self._closed = False
         self._wake = threading.Condition(self._lock)
+        # highest seq physically received per (kind, src), before impairment: see wait_seen
+        self._seen: dict[tuple[str, str], int] = {}
+        self._seen_cond = threading.Condition()
         self._timer: threading.Thread | None = None
         if listen_impairment_control:
             self.subscribe(keys.impairment(swarm_id), self._on_impairment_control, expect=ImpairmentControl)
@@ -97,6 +102,11 @@ class Bus:
         if msg.src == self.name:
             return  # our own publication echoed on a wildcard
         self.received[msg.KIND] += 1
+        with self._seen_cond:
+            k = (msg.KIND, msg.src)
+            if msg.seq > self._seen.get(k, 0):
+                self._seen[k] = msg.seq
+                self._seen_cond.notify_all()
         if is_exempt(msg.KIND, msg.src) or not self.impairment.active:
             self._deliver(handler, msg, key)
             return
@@ -139,6 +149,25 @@ class Bus:
                     return
                 _, _, handler, msg, key = heapq.heappop(self._delayed)
             self._deliver(handler, msg, key)
+
+    def wait_seen(self, kind: str, seqs: dict[str, int], timeout: float) -> bool:
+        """Block until, for every sender in `seqs`, a `kind` message with seq >= seqs[sender]
+        has arrived (whatever the impairment layer then did with it). False on timeout.
+        Lockstep uses it so that every robot sees the same broadcasts at the same tick."""
+        deadline = time.monotonic() + timeout
+        with self._seen_cond:
+            while True:
+                missing = [s for s, q in seqs.items() if s != self.name and self._seen.get((kind, s), 0) < q]
+                if not missing:
+                    return True
+                left = deadline - time.monotonic()
+                if left <= 0 or self._closed:
+                    return False
+                self._seen_cond.wait(left)
+
+    def seen(self, kind: str) -> dict[str, int]:
+        with self._seen_cond:
+            return {src: q for (k, src), q in self._seen.items() if k == kind}
 
     def set_tick(self, tick: int) -> None:
         """Lockstep: the process has reached `tick`; deliver what was delayed until then."""
@@ -197,6 +226,8 @@ class Bus:
         with self._lock:
             self._closed = True
             self._wake.notify_all()
+        with self._seen_cond:
+            self._seen_cond.notify_all()
         for obj in self._tokens + self._subs + list(self._publishers.values()):
             try:
                 obj.undeclare()
@@ -211,3 +242,19 @@ class Bus:
 
     def __exit__(self, *exc) -> None:
         self.close()
+
+
+@contextlib.contextmanager
+def open_bus(options: SessionOptions, swarm_id: str, name: str, *, lockstep: bool = False, seed: int = 0,
+             rules: list[dict] | tuple = ()) -> Iterator[Bus]:
+    """Open a session and the process's Bus on it; both are closed on every way out.
+
+    `rules` are the impairments in force from the start (the scenario's
+    bus.impairments plus the process's --impair flags)."""
+    with open_session(options) as session:
+        engine = ImpairmentEngine(name, seed=seed, lockstep=lockstep, rules=list(rules))
+        bus = Bus(session, swarm_id, name, impairment=engine, lockstep=lockstep)
+        try:
+            yield bus
+        finally:
+            bus.close()

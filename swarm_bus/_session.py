@@ -61,6 +61,20 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--multicast", action="store_true", help="turn multicast scouting on (off by default)")
     g.add_argument("--connect-timeout-ms", type=int, default=None, help="-1 waits (and retries) for the connect endpoints forever")
     g.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5", help="raw zenoh config override, e.g. transport/link/tx/lease:1000 (repeatable)")
+    g.add_argument("--impair", action="append", default=[], metavar="RULE_JSON", help='impairment rule in force from the start, e.g. \'{"id":"l","loss":0.2}\' (repeatable)')
+
+
+def impairment_rules_from_args(args: argparse.Namespace) -> list[dict]:
+    rules = []
+    for text in getattr(args, "impair", []) or []:
+        try:
+            rule = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--impair {text!r}: not JSON ({e})") from None
+        if not isinstance(rule, dict):
+            raise ValueError(f"--impair {text!r}: expected a JSON object")
+        rules.append(rule)
+    return rules
 
 
 def options_from_args(args: argparse.Namespace) -> SessionOptions:

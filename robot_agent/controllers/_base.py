@@ -1,0 +1,49 @@
+"""The controller interface: one method from an observation to an action.
+
+Every CMOMMT controller (a-cmommt, local, random, fixed, lazyq, vqql) implements
+``Controller``; the agent builds an ``Observation`` from its sensor message and
+its team view (teammates' broadcasts only, never the world's truth).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@dataclass
+class Observation:
+    tick: int
+    time: float  # run-clock seconds
+    pose: np.ndarray  # (3,) x, y, heading (radians) as the robot believes it
+    targets: np.ndarray  # (k, 2) world-frame offsets from the robot to targets in range
+    robots: np.ndarray  # (m, 2) world-frame offsets to robots in range
+    target_ring: np.ndarray  # (16,) nearest target distance per sector; sensing_range = none
+    robot_ring: np.ndarray  # (16,)
+    sensing_range: float
+    max_speed: float  # distance per tick
+    max_turn_rate: float  # radians per tick
+    # From present teammates' activity broadcasts (robots_present): absolute positions
+    # of the targets each observes, and where each believes it is.
+    teammate_targets: dict[str, np.ndarray] = field(default_factory=dict)  # id -> (p, 2)
+    teammate_positions: dict[str, np.ndarray] = field(default_factory=dict)  # id -> (2,)
+
+
+@dataclass
+class Action:
+    speed: float  # distance per tick (the world clips to the body's limit)
+    turn_rate: float  # radians per tick, counter-clockwise positive
+
+
+@runtime_checkable
+class Controller(Protocol):
+    name: str
+
+    def reset(self, rng: np.random.Generator, obs: Observation) -> None:
+        """Called once with the first observation (and again after a restart)."""
+        ...
+
+    def act(self, obs: Observation) -> Action:
+        ...
