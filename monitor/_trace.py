@@ -1,0 +1,88 @@
+"""`swarm trace FILE`: print or export a recorded trace (monitor.trace_main)."""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+from typing import Any, Sequence, TextIO
+
+from ._record import scan
+
+
+def record_kind(rec: dict) -> str:
+    return str(rec.get("rec", "?"))
+
+
+def _flat(rec: dict) -> dict[str, Any]:
+    """One level of keys: the message's fields are lifted next to rec/wall; nested values become JSON."""
+    out: dict[str, Any] = {}
+    for k, v in rec.items():
+        if k == "m" and isinstance(v, dict):
+            for mk, mv in v.items():
+                out.setdefault(mk, mv)
+        else:
+            out[k] = v
+    return {k: (json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else v) for k, v in out.items()}
+
+
+def _summary(rec: dict) -> str:
+    kind = record_kind(rec)
+    m = rec.get("m") if isinstance(rec.get("m"), dict) else {}
+    parts = [f"{rec.get('wall', 0):.3f}", kind]
+    if m:
+        parts.append(str(m.get("src", "")))
+        for f in ("tick", "phase", "robot", "task", "name", "event", "target", "op", "kind"):
+            if f in m and m[f] not in ("", None):
+                parts.append(f"{f}={m[f]}")
+    else:
+        for k, v in rec.items():
+            if k not in ("rec", "wall"):
+                text = json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else str(v)
+                parts.append(f"{k}={text[:120]}")
+    return " ".join(parts)
+
+
+def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
+    out = out or sys.stdout
+    ap = argparse.ArgumentParser(prog="swarm trace", description="Print or export a run's trace.rec")
+    ap.add_argument("file", help="a trace.rec file (or a run folder holding one)")
+    ap.add_argument("--kind", action="append", default=[], help="only records of this kind (truth, activity, fault, gap, event, alive, ...); repeatable")
+    fmt = ap.add_mutually_exclusive_group()
+    fmt.add_argument("--json", action="store_true", help="one JSON object per line")
+    fmt.add_argument("--csv", action="store_true", help="CSV with one column per field (nested values as JSON)")
+    ap.add_argument("--tail", type=int, default=None, metavar="N", help="only the last N records (after --kind)")
+    args = ap.parse_args(argv)
+    from pathlib import Path
+
+    path = Path(args.file)
+    if path.is_dir():
+        path = path / "trace.rec"
+    if not path.exists():
+        print(f"swarm trace: {path}: no such file", file=sys.stderr)
+        return 2
+    res = scan(path)
+    recs = [r for r in res.records if not args.kind or record_kind(r) in args.kind]
+    if args.tail is not None:
+        recs = recs[-args.tail:] if args.tail > 0 else []
+    if args.json:
+        for r in recs:
+            out.write(json.dumps(r, sort_keys=True, default=str) + "\n")
+    elif args.csv:
+        rows = [_flat(r) for r in recs]
+        cols: list[str] = []
+        for r in rows:
+            for k in r:
+                if k not in cols:
+                    cols.append(k)
+        w = csv.DictWriter(out, fieldnames=cols)
+        w.writeheader()
+        w.writerows(rows)
+    else:
+        for r in recs:
+            out.write(_summary(r) + "\n")
+    if not res.clean:
+        print(f"swarm trace: {path}: {res.torn_tail_bytes} torn bytes at the end, {res.corrupt_skipped} bad frames skipped",
+              file=sys.stderr)
+    return 0
