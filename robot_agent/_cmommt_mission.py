@@ -1,0 +1,92 @@
+"""CMOMMT under ALLIANCE: two behaviour sets, one controller driving the body.
+
+- ``track`` (task ``track``): sensory feedback = at least one target in view.
+- ``search`` (task ``search``): sensory feedback = no target in view.
+
+The core picks between them from feedback and teammates' broadcasts; either
+way the same controller drives the body (the force controllers themselves add
+a wandering pull when no target exerts a force, which is the search
+behaviour), so the ALLIANCE state is what the robot tells its team: what it
+is doing, where it is and which targets it sees. Neither task ever
+completes: observation goes on for the whole mission.
+
+The Observation the controller gets is built from the robot's own sensors and
+the broadcasts of teammates in robots_present only, never the world's truth.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from swarm_bus import Command, RobotSpec, Scenario, Sensors, TaskCompletion
+
+from ._mission import TeamView
+from .controllers import Action, Observation, make_controller
+
+TRACK, SEARCH = "track", "search"
+_NEEDS_ARENA = ("a-cmommt", "local", "random")
+_EMPTY = np.zeros((0, 2))
+
+
+def cmommt_behaviour_sets() -> list:
+    from robot_agent.alliance import BehaviourSet
+
+    return [BehaviourSet(name=TRACK, task=TRACK), BehaviourSet(name=SEARCH, task=SEARCH)]
+
+
+class CmommtMission:
+    def __init__(self, spec: RobotSpec, scenario: Scenario, rng: np.random.Generator, controller: str | None = None,
+                 policy: str = ""):
+        self.robot = spec.id
+        self.controller_name = controller or spec.controller
+        params = dict(spec.controller_params)
+        if self.controller_name in _NEEDS_ARENA and "arena_radius" not in params:
+            params["arena_radius"] = float(scenario.world["arena_radius"])
+        self.controller = make_controller(self.controller_name, params, policy)
+        self.behaviour_sets = cmommt_behaviour_sets()
+        self.max_speed = float(spec.body_params["max_speed"])
+        self.max_turn_rate = float(spec.body_params["max_turn_rate"])
+        self.rng = rng
+        self._started = False
+        self._cache: dict[str, tuple[object, np.ndarray, np.ndarray | None]] = {}
+
+    def feedback(self, sensors: Sensors, team: TeamView) -> dict[str, bool]:
+        seen = len(sensors.targets) > 0
+        return {TRACK: seen, SEARCH: not seen}
+
+    def observation(self, sensors: Sensors, team: TeamView) -> Observation:
+        mates_targets: dict[str, np.ndarray] = {}
+        mates_pos: dict[str, np.ndarray] = {}
+        for rid, act in team.present().items():
+            cached = self._cache.get(rid)
+            if cached is None or cached[0] is not act:  # arrays only rebuilt when a new broadcast arrived
+                tg = np.asarray(act.observed_targets, dtype=float).reshape(-1, 2) if act.observed_targets else _EMPTY
+                pos = np.asarray(act.position, dtype=float) if act.position is not None else None
+                cached = (act, tg, pos)
+                self._cache[rid] = cached
+            mates_targets[rid] = cached[1]
+            if cached[2] is not None:
+                mates_pos[rid] = cached[2]
+        rs = sensors.sensing_range
+        return Observation(
+            tick=sensors.tick, time=sensors.time, pose=np.asarray(sensors.pose, dtype=float),
+            targets=np.asarray(sensors.targets, dtype=float).reshape(-1, 2),
+            robots=np.asarray(sensors.robots, dtype=float).reshape(-1, 2),
+            target_ring=np.asarray(sensors.target_ring, dtype=float) if sensors.target_ring else np.full(16, rs),
+            robot_ring=np.asarray(sensors.robot_ring, dtype=float) if sensors.robot_ring else np.full(16, rs),
+            sensing_range=rs, max_speed=self.max_speed, max_turn_rate=self.max_turn_rate,
+            teammate_targets=mates_targets, teammate_positions=mates_pos)
+
+    def act(self, active: str | None, sensors: Sensors, team: TeamView) -> Command:
+        obs = self.observation(sensors, team)
+        if not self._started:
+            self.controller.reset(self.rng, obs)
+            self._started = True
+        a: Action = self.controller.act(obs)
+        return Command(robot=self.robot, tick=sensors.tick, speed=float(a.speed), turn_rate=float(a.turn_rate))
+
+    def completions(self) -> list[TaskCompletion]:
+        return []
+
+    def on_teammate_completion(self, teammate: str, completion: TaskCompletion) -> None:
+        pass

@@ -1,0 +1,151 @@
+"""Force magnitudes at and between every breakpoint, weights, and each controller's command."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_agent.controllers import (FixedController, ForceController, Observation, RandomController, make_controller,
+                                     register_controller, robot_repulsion, steer, target_attraction, target_weights)
+
+DO = (250.0, 600.0, 1000.0)
+DR = (300.0, 1000.0)
+
+
+@pytest.mark.parametrize("d,want", [
+    (0.0, -1.0), (125.0, -0.5), (250.0, 0.0),            # d <= do1: d/do1 - 1
+    (425.0, 0.5), (600.0, 1.0),                          # do1 < d <= do2: rising to 1
+    (800.0, 0.5), (1000.0, 0.0),                         # do2 < d <= do3: falling to 0
+    (1000.1, 0.0), (5000.0, 0.0),                        # beyond do3
+])
+def test_target_attraction_breakpoints(d, want):
+    assert float(target_attraction(d, *DO)) == pytest.approx(want, abs=1e-12)
+
+
+def test_target_attraction_is_continuous_at_breakpoints():
+    for b in DO:
+        lo, hi = target_attraction([b - 1e-6, b + 1e-6], *DO)
+        assert abs(lo - hi) < 1e-6
+
+
+@pytest.mark.parametrize("d,want", [(0.0, -1.0), (300.0, -1.0), (650.0, -0.5), (1000.0, 0.0), (1500.0, 0.0)])
+def test_robot_repulsion_breakpoints(d, want):
+    assert float(robot_repulsion(d, *DR)) == pytest.approx(want, abs=1e-12)
+
+
+def test_bad_breakpoints_are_rejected():
+    with pytest.raises(ValueError, match="do1 < do2"):
+        target_attraction(1.0, 600, 250, 1000)
+    with pytest.raises(ValueError, match="dr1 < dr2"):
+        robot_repulsion(1.0, 500, 500)
+
+
+def test_weights_rules():
+    me = np.array([0.0, 0.0])
+    targets = np.array([[500.0, 0.0], [-500.0, 0.0]])
+    mates = {"b": np.array([[510.0, 5.0]]), "c": np.array([[505.0, 0.0]])}
+    far_mate = {"b": np.array([1200.0, 0.0]), "c": np.array([0.0, 800.0])}  # farther from target 0 than me
+    near_mate = {"b": np.array([600.0, 0.0]), "c": np.array([900.0, 0.0])}
+    w = target_weights(me, targets, mates, far_mate, "shared", 0.25, 100.0)
+    assert w.tolist() == [0.25, 1.0]
+    assert target_weights(me, targets, mates, far_mate, "closer", 0.25, 100.0).tolist() == [1.0, 1.0]
+    assert target_weights(me, targets, mates, near_mate, "closer", 0.25, 100.0).tolist() == [0.25, 1.0]
+    assert target_weights(me, targets, mates, far_mate, "count", 0.5, 100.0).tolist() == [0.25, 1.0]
+    # outside the match radius: a different target
+    assert target_weights(me, targets, mates, far_mate, "shared", 0.25, 4.0).tolist() == [1.0, 1.0]
+
+
+def obs(targets=(), robots=(), pose=(0.0, 0.0, 0.0), mates=None, mate_pos=None):
+    return Observation(tick=0, time=0.0, pose=np.array(pose, float), targets=np.array(targets, float).reshape(-1, 2),
+                       robots=np.array(robots, float).reshape(-1, 2), target_ring=np.full(16, 1000.0),
+                       robot_ring=np.full(16, 1000.0), sensing_range=1000.0, max_speed=40.0, max_turn_rate=math.pi,
+                       teammate_targets=mates or {}, teammate_positions=mate_pos or {})
+
+
+PARAMS = {"do1": 250, "do2": 600, "dr1": 300, "dr2": 1000}
+
+
+def test_acmommt_moves_towards_a_drifting_target():
+    c = make_controller("a-cmommt", PARAMS)
+    c.reset(np.random.default_rng(0), obs())
+    a = c.act(obs(targets=[[0.0, 600.0]]))  # straight left of the heading, peak attraction
+    assert a.turn_rate == pytest.approx(math.pi / 2)
+    assert a.speed == pytest.approx(40.0)
+    a = c.act(obs(targets=[[100.0, 0.0]]))  # too close: back away (turn round, no forward speed yet)
+    assert abs(a.turn_rate) == pytest.approx(math.pi)
+
+
+def test_acmommt_repelled_by_a_close_teammate():
+    c = make_controller("a-cmommt", PARAMS)
+    c.reset(np.random.default_rng(0), obs())
+    a = c.act(obs(targets=[[250.0, 0.0]], robots=[[-100.0, 0.0]]))  # target at do1: only the repulsion acts
+    assert a.turn_rate == pytest.approx(0.0) and a.speed == pytest.approx(40.0)
+
+
+def test_weight_lowers_attraction_only_for_acmommt():
+    # two targets at peak attraction, one up (+y) one down (-y, observed by a nearer teammate)
+    o = obs(targets=[[0.0, 600.0], [0.0, -600.0]], mates={"b": np.array([[0.0, -610.0]])},
+            mate_pos={"b": np.array([0.0, -700.0])})
+    coop = make_controller("a-cmommt", PARAMS)
+    local = make_controller("local", PARAMS)
+    for c in (coop, local):
+        c.reset(np.random.default_rng(0), o)
+    fx, fy, _ = coop.forces(o)
+    assert fy == pytest.approx(1.0 - 0.25)  # w = 0.25 for the shared target
+    fx, fy, _ = local.forces(o)
+    assert fy == pytest.approx(0.0)
+    assert coop.act(o).turn_rate > 0  # towards the uncovered target
+
+
+def test_search_wanders_when_no_target():
+    c = make_controller("a-cmommt", {**PARAMS, "search_turn_probability": 0.0})
+    c.reset(np.random.default_rng(0), obs(pose=(0, 0, 1.0)))
+    a = c.act(obs(pose=(0, 0, 1.0)))
+    assert a.speed == pytest.approx(40.0) and a.turn_rate == pytest.approx(0.0)
+
+
+def test_wall_turns_robot_inwards():
+    c = make_controller("random", {"arena_radius": 5000.0, "heading_change_probability": 0.0})
+    c.reset(np.random.default_rng(0), obs(pose=(4990.0, 0.0, 0.0)))
+    a = c.act(obs(pose=(4990.0, 0.0, 0.0)))
+    assert abs(a.turn_rate) > 1.0  # heading out of the arena: turn back
+
+
+def test_random_changes_heading_with_given_probability():
+    c = make_controller("random", {"heading_change_probability": 1.0})
+    c.reset(np.random.default_rng(1), obs())
+    turns = [c.act(obs()).turn_rate for _ in range(20)]
+    assert len(set(round(t, 6) for t in turns)) > 10
+    c = make_controller("random", {"heading_change_probability": 0.0})
+    c.reset(np.random.default_rng(1), obs())
+    assert all(c.act(obs()).turn_rate == 0.0 for _ in range(5))
+
+
+def test_fixed_holds_position():
+    c = make_controller("fixed", {})
+    c.reset(np.random.default_rng(0), obs())
+    a = c.act(obs(targets=[[0.0, 600.0]]))
+    assert (a.speed, a.turn_rate) == (0.0, 0.0)
+
+
+def test_unknown_controller_and_parameter_are_named():
+    with pytest.raises(ValueError, match="'nope'"):
+        make_controller("nope", {})
+    with pytest.raises(ValueError, match="'do9'"):
+        make_controller("a-cmommt", {"do9": 1})
+    with pytest.raises(ValueError, match="weight_rule"):
+        make_controller("a-cmommt", {"weight_rule": "max"})
+    with pytest.raises(ValueError, match="'x'"):
+        make_controller("fixed", {"x": 1})
+
+
+def test_register_controller():
+    register_controller("test-still", lambda params, policy: FixedController(params))
+    assert isinstance(make_controller("test-still", {}), FixedController)
+
+
+def test_steer_slows_when_facing_away():
+    a = steer(-1.0, 0.0, 0.0, 40.0, math.pi / 4, 40.0)
+    assert a.turn_rate == pytest.approx(math.pi / 4) and a.speed == 0.0
+    assert steer(0.0, 0.0, 0.0, 40.0, 1.0, 40.0).speed == 0.0
+    assert steer(0.1, 0.0, 0.0, 40.0, 1.0, 40.0).speed == pytest.approx(4.0)  # goal = size x force
