@@ -154,6 +154,9 @@ ALLIANCE = {
     "initial_task_time": F(NUM, 5.0, lo=0.0, help="task_time before any trial, seconds"),
     "fixed_delta_fast": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: impatience rate per second (0 = theta/min_delay)"),
     "fixed_delta_slow": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: slow impatience rate per second"),
+    "random_increment_period": F(NUM, 0.0, lo=0.0, help="active learning: seconds per theta*U(0,1) increment (0 = 1/rho)"),
+    "fixed_psi": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before yielding (0 = initial_task_time)"),
+    "fixed_lambda": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)"),
     "sensor_timeout": F(NUM, 1.0, lo=0.0, help="seconds without a sensor message before the robot stops"),
 }
 

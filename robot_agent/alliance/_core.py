@@ -1,0 +1,376 @@
+"""The ALLIANCE / L-ALLIANCE motivational core of one robot (seed section 3.1.3).
+
+Formula by formula, with the choices made where the seed is silent. i is this
+robot, j one of its behaviour sets, k a teammate, t = clock.now() at a step.
+
+Time. Motivation is updated once per ``step()``, with dt = t - (time of the
+previous step). The seed's per-iteration increments become rates per second:
+adaptive/plain ALLIANCE add impatience_ij(t) * dt (impatience rates are
+theta/seconds); the active phase adds theta * U(0,1) * dt / increment_period
+(increment_period = 1/rho unless set), so a set takes on average two periods
+to reach theta whatever the tick length.
+
+comm_received(i,k,j,t1,t2): kept as, per teammate k, the last time k was heard
+naming each task, the start of k's current *episode* on a task, and whether k
+ever named it. ``hear()`` times must be on this robot's clock (the brain passes
+the receipt time, which in lockstep equals the sender's tick time).
+
+robots_present(i,t) = teammates heard within tau: t - last_heard <= tau (a
+silence of more than tau removes one). Broadcasts naming no task ("" = idle)
+still count: they prove the teammate is alive.
+
+Episodes. The seed writes comm_received(i,k,j,0,t-phi) = 0 ("k's first message
+about j is younger than phi") and impatience_reset as "k's first message about j
+arrived in the last step". Read over the whole run, a recurring task (every push
+of the box) would let a teammate's first push ever disable delta_slow and reset
+forever. We read "first message" as the first of k's current episode on j: a run
+of broadcasts naming j with no gap over tau and no other task named in between.
+So impatience_reset fires whenever a teammate (re)starts the task, and delta_slow
+toward k holds for phi_ij(k) seconds of each of k's attempts.
+
+learning_impatience (active phase) follows the formula literally: 0 while any
+present teammate has *ever* been heard on task j (0..t). In a recurring mission
+this keeps a task with the live robot that has been doing it, which is what a
+maximally patient robot does.
+
+task_category: task_time(i,j) = min over robots_present(i,t) and i itself (a
+robot compares itself with its present teammates; float ties count as the
+minimum, so two equally good robots are both category 1), and no present
+teammate heard on j within tau.
+
+high/low: over this robot's tasks j and the robots i and robots_present
+(strategy I: over i only). scale_factor = (max_delay - min_delay)/(high - low),
+and 0 when high == low (all known task times equal): delta_fast is then
+theta/min_delay in category 2 and theta/max_delay in category 1.
+
+Strategies (phi = delta_slow's window, psi = time before yielding):
+  III  phi = task_time(k,j)  psi = task_time(i,j)              ("give robots a fighting chance")
+  II   phi = task_time(i,j)  psi = min_{k present} task_time(k,j)  ("let the best robot win")
+  I    phi = task_time(i,j)  psi = task_time(i,j), and category and high/low use
+       only i's own task times ("distrust performance knowledge about teammates":
+       teammates' trials are still recorded and published, never used).
+lambda_ij = lambda_factor * task_time(i,j); lambda_factor = 0 disables giving up.
+
+Which factors apply to which sets. The motivation product is applied to the
+sets that are not active. The active set is governed by acquiescence (psi, lambda;
+not in the active phase: minimally acquiescent), by its sensory feedback (the
+task no longer applicable) and by ``complete()``; any of these zeroes its
+motivation and deactivates it. Applying learned_robot_influence or
+impatience_reset to the active set too would make it drop the instant a teammate
+starts the same task, so psi would never matter. learned_robot_influence exists
+only in the adaptive phase; plain ALLIANCE ("none") has no learned factors.
+
+Boredom accrues at boredom_rate per second while no set is active and is reset
+by activity_suppression (any set active).
+
+Activation: when several inactive sets cross theta in the same step, the L-ALLIANCE
+action selection picks one: category 1 before 2; within category 1 the longest own
+task_time first, within category 2 the shortest first; then the declared order.
+Activation zeroes the others at once (activity_suppression).
+
+Own trials: ``complete(set)`` records (now - activation time of that set) as a
+trial of i on the set's task, also when the set had just been deactivated
+(acquiescence racing the completion); it is ignored if the set was never activated.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ._monitor import PerformanceMonitors
+from ._params import AllianceParams, BehaviourSet
+
+_EPS = 1e-9
+
+
+@dataclass
+class MotivationState:
+    """Everything a process publishes and the monitor plots (the seed's Figures 21 and 23)."""
+
+    time: float
+    active: str | None
+    motivation: dict[str, float]
+    impatience: dict[str, float]  # rate in force, motivation per second
+    acquiescence: dict[str, int]  # 0 = acquiescing this step
+    category: dict[str, int]
+    boredom: float
+    robots_present: list[str]
+    threshold: float
+    task_times: dict[str, float]  # "robot:task" -> task_time (seconds)
+    events: list[str] = field(default_factory=list)
+
+
+class _Teammate:
+    __slots__ = ("last_heard", "task", "last_named", "episode_start", "ever_named")
+
+    def __init__(self) -> None:
+        self.last_heard = -math.inf
+        self.task = ""
+        self.last_named: dict[str, float] = {}  # task -> last time heard naming it
+        self.episode_start: dict[str, float] = {}  # task -> start of the latest episode on it
+        self.ever_named: set[str] = set()
+
+
+class AllianceCore:
+    """One robot's motivational behaviours: feed it teammates' broadcasts and call step()."""
+
+    def __init__(self, robot_id: str, behaviour_sets: list[BehaviourSet], params: AllianceParams, clock, rng: np.random.Generator):
+        if not behaviour_sets:
+            raise ValueError("an AllianceCore needs at least one behaviour set")
+        names = [b.name for b in behaviour_sets]
+        if len(set(names)) != len(names):
+            raise ValueError(f"behaviour set names must be unique, got {names}")
+        self.robot_id = robot_id
+        self.behaviour_sets = list(behaviour_sets)
+        self.params = params
+        self.clock = clock
+        self.rng = rng
+        self._sets = {b.name: b for b in self.behaviour_sets}
+        self._tasks = {b.task for b in self.behaviour_sets}
+        self.monitors = PerformanceMonitors(self._tasks, params.mu)
+        self._motivation = {b.name: 0.0 for b in self.behaviour_sets}
+        self._active: str | None = None
+        self._activated_at: dict[str, float] = {}  # set -> time of its latest activation (until completed)
+        self._boredom = 0.0
+        self._last_step = float(clock.now())
+        self._teammates: dict[str, _Teammate] = {}
+        self._new_episodes: set[str] = set()  # tasks a teammate (re)started since the last step
+        self._present_before: set[str] = set()
+        self._pending_events: list[str] = []
+        # Own prior per task: the smallest prior among the sets achieving it.
+        self._own_prior: dict[str, float] = {}
+        for b in self.behaviour_sets:
+            prior = params.initial_task_time if b.prior_task_time is None else b.prior_task_time
+            self._own_prior[b.task] = min(prior, self._own_prior.get(b.task, math.inf))
+
+    # --- inputs -------------------------------------------------------------
+    def hear(self, teammate: str, task: str, time: float) -> None:
+        """A teammate's activity broadcast naming its current task ("" = idle)."""
+        if teammate == self.robot_id or not isinstance(teammate, str) or not teammate:
+            return
+        task = task or ""
+        mate = self._teammates.get(teammate)
+        if mate is None:
+            mate = self._teammates[teammate] = _Teammate()
+        if time < mate.last_heard:
+            return  # a late, reordered broadcast says nothing new
+        if task:
+            continuing = mate.task == task and time - mate.last_heard <= self.params.tau
+            if not continuing:
+                mate.episode_start[task] = time
+                if task in self._tasks:
+                    self._new_episodes.add(task)
+            mate.last_named[task] = time
+            mate.ever_named.add(task)
+        mate.task = task
+        mate.last_heard = time
+
+    def hear_completion(self, teammate: str, task: str, started: float, finished: float) -> None:
+        """A teammate finished a trial of `task`: its performance monitor records it."""
+        if teammate == self.robot_id:
+            return
+        self.monitors.record(teammate, task, finished - started)
+
+    def complete(self, set_name: str) -> None:
+        """This robot's own set finished its task: record the trial, motivation -> 0, deactivate."""
+        if set_name not in self._sets:
+            raise ValueError(f"unknown behaviour set {set_name!r}; sets are {', '.join(self._sets)}")
+        now = float(self.clock.now())
+        started = self._activated_at.pop(set_name, None)
+        if started is not None:
+            self.monitors.record(self.robot_id, self._sets[set_name].task, now - started)
+            self._pending_events.append(f"completed {set_name} in {now - started:.3f}s")
+        else:
+            self._pending_events.append(f"completion of {set_name} ignored (never activated)")
+        self._motivation[set_name] = 0.0
+        if self._active == set_name:
+            self._active = None
+
+    # --- queries ------------------------------------------------------------
+    @property
+    def active(self) -> str | None:
+        return self._active
+
+    def robots_present(self) -> list[str]:
+        return self._present(float(self.clock.now()))
+
+    def _present(self, t: float) -> list[str]:
+        tau = self.params.tau
+        return sorted(k for k, m in self._teammates.items() if t - m.last_heard <= tau)
+
+    def task_time(self, robot: str, task: str) -> float:
+        prior = self._own_prior.get(task, self.params.initial_task_time) if robot == self.robot_id else self.params.initial_task_time
+        return self.monitors.task_time(robot, task, prior)
+
+    # --- the motivation update ---------------------------------------------
+    def step(self, feedback: dict[str, bool]) -> MotivationState:
+        p = self.params
+        t = float(self.clock.now())
+        dt = max(0.0, t - self._last_step)
+        self._last_step = t
+        events, self._pending_events = self._pending_events, []
+        present = self._present(t)
+        present_set = set(present)
+        for k in sorted(self._present_before - present_set):
+            events.append(f"lost {k} (silent > tau)")
+        for k in sorted(present_set - self._present_before):
+            events.append(f"present {k}")
+        self._present_before = present_set
+        new_episodes, self._new_episodes = self._new_episodes, set()
+
+        me = self.robot_id
+        learning = p.phase != "none"
+        use_teammates = p.strategy != "I"
+        known = [me] + (present if use_teammates else [])
+        # high/low over the known robots and this robot's tasks.
+        times = {task: {k: self.task_time(k, task) for k in known} for task in self._tasks}
+        all_times = [v for per in times.values() for v in per.values()]
+        high, low = max(all_times), min(all_times)
+        scale_factor = (p.max_delay - p.min_delay) / (high - low) if high - low > _EPS else 0.0
+
+        # Who is heard on which task within tau (comm_received(i,k,j,t-tau,t)).
+        doing: dict[str, list[str]] = {task: [] for task in self._tasks}
+        for k in present:
+            mate = self._teammates[k]
+            for task, when in mate.last_named.items():
+                if task in doing and t - when <= p.tau:
+                    doing[task].append(k)
+
+        prev_active = self._active
+        # boredom(t) = prod_j activity_suppression_ij(t) * (boredom(t-1) + rate*dt): reset while any set is active.
+        self._boredom = 0.0 if prev_active is not None else self._boredom + p.boredom_rate * dt
+        bored = self._boredom >= p.boredom_threshold
+
+        motivation = self._motivation
+        impatience: dict[str, float] = {}
+        acquiescence: dict[str, int] = {}
+        category: dict[str, int] = {}
+        for b in self.behaviour_sets:
+            j, task = b.name, b.task
+            own = times[task][me]
+            others = [times[task][k] for k in known if k != me]
+            cat = 1 if (not others or own <= min(others) + _EPS) and not doing[task] else 2
+            category[j] = cat
+            acquiescence[j] = 1
+            fb = bool(feedback.get(j, False))
+
+            # Rate in force.
+            if p.phase == "active":
+                rate = p.theta * 0.5 / p.increment_period  # mean of theta*U(0,1) per period
+            else:
+                if learning:
+                    if cat == 2:
+                        delay = p.min_delay + (own - low) * scale_factor
+                    else:
+                        delay = p.max_delay - (own - low) * scale_factor
+                    delta_fast = p.theta / max(delay, _EPS)
+                else:
+                    delta_fast = p.fixed_delta_fast or p.theta / max(p.min_delay, _EPS)
+                rate = delta_fast
+                slow = []
+                for k in doing[task]:
+                    phi = times[task][k] if p.strategy == "III" else own
+                    start = self._teammates[k].episode_start.get(task, -math.inf)
+                    if t - start < phi:  # k's current attempt is younger than phi_ij(k)
+                        if learning:
+                            slow.append(p.theta / max(phi, _EPS))
+                        else:
+                            slow.append(p.fixed_delta_slow or p.theta / max(p.max_delay, _EPS))
+                if slow:
+                    rate = min(slow)
+            impatience[j] = rate
+
+            if j == prev_active:
+                # The active set: acquiescence, feedback, completion.
+                active_for = t - self._activated_at.get(j, t)
+                reason = ""
+                if not fb:
+                    reason = "feedback off"
+                elif p.phase != "active":
+                    if learning:
+                        if p.strategy == "II":
+                            mates = [times[task][k] for k in present if k in times[task]]
+                            psi = min(mates) if mates else own
+                        else:
+                            psi = own
+                        lam = p.lambda_factor * own if p.lambda_factor > 0 else math.inf
+                    else:
+                        psi = p.fixed_psi or p.initial_task_time
+                        lam = p.fixed_lambda or (p.lambda_factor * p.initial_task_time if p.lambda_factor > 0 else math.inf)
+                    if active_for > psi and doing[task]:
+                        reason = f"acquiesced {j} to {','.join(doing[task])} after {active_for:.3f}s > psi {psi:.3f}"
+                    elif active_for > lam:
+                        reason = f"gave up {j} after {active_for:.3f}s > lambda {lam:.3f}"
+                    if reason:
+                        acquiescence[j] = 0
+                if reason:
+                    events.append(reason if reason != "feedback off" else f"deactivated {j} (feedback off)")
+                    motivation[j] = 0.0
+                    self._active = None
+                    self._activated_at.pop(j, None)
+                else:
+                    motivation[j] += rate * dt
+                continue
+
+            # Inactive sets: the motivation product.
+            if not fb or prev_active is not None:
+                motivation[j] = 0.0
+                continue
+            if p.phase == "active":
+                learning_impatience = not any(task in self._teammates[k].ever_named for k in present)
+                if not learning_impatience:
+                    motivation[j] = 0.0
+                    continue
+                motivation[j] += p.theta * float(self.rng.random()) * dt / p.increment_period
+                continue
+            if task in new_episodes:
+                if motivation[j] > 0:
+                    events.append(f"impatience_reset {j}")
+                motivation[j] = 0.0
+                continue
+            if learning and cat == 2 and not bored:  # learned_robot_influence = 0
+                motivation[j] = 0.0
+                continue
+            motivation[j] += rate * dt
+
+        # Activation (only when nothing is active; L-ALLIANCE action selection on ties).
+        if self._active is None:
+            ready = [b for b in self.behaviour_sets if b.name != prev_active and motivation[b.name] >= p.theta - _EPS
+                     and feedback.get(b.name, False)]
+            if ready:
+                order = {b.name: i for i, b in enumerate(self.behaviour_sets)}
+
+                def rank(b: BehaviourSet):
+                    tt = times[b.task][me]
+                    return (category[b.name], -tt if category[b.name] == 1 else tt, order[b.name])
+
+                chosen = min(ready, key=rank).name
+                self._active = chosen
+                self._activated_at[chosen] = t
+                events.append(f"activated {chosen}")
+                for other in motivation:
+                    if other != chosen:
+                        motivation[other] = 0.0
+                self._boredom = 0.0
+
+        return MotivationState(
+            time=t,
+            active=self._active,
+            motivation=dict(motivation),
+            impatience=impatience,
+            acquiescence=acquiescence,
+            category=category,
+            boredom=self._boredom,
+            robots_present=present,
+            threshold=p.theta,
+            task_times=self._task_time_table(),
+            events=events,
+        )
+
+    def _task_time_table(self) -> dict[str, float]:
+        """'robot:task' -> task_time for this robot and every robot with a recorded trial."""
+        robots = {self.robot_id} | self.monitors.robots()
+        return {f"{k}:{task}": self.task_time(k, task) for k in sorted(robots) for task in sorted(self._tasks)}
