@@ -1,0 +1,148 @@
+"""RobotBrain: one robot's ALLIANCE core and mission, with no bus.
+
+The process (robot_agent.__main__) and the in-process runner (deploy/sim.py)
+both drive it with the same message objects:
+
+- ``on_activity(Activity)``: a teammate's broadcast (the core hears it, the
+  team view keeps it, completions go to core and mission);
+- ``on_sensors(Sensors) -> (Command, [Activity])``: one tick. The activities
+  are to be published BEFORE the command: one every 1/rho of the run clock,
+  and one at once when a task completes;
+- ``on_sensor_timeout() -> (Command, [Activity])``: no sensors within the
+  safety timeout: a stop, and (every 1/rho while it lasts) a broadcast that
+  says so.
+
+Randomness comes only from SeedSequence(scenario seed, robot id, incarnation).
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+
+from swarm_bus import Activity, Clock, Command, RobotSpec, Scenario, Sensors, TaskCompletion
+
+from ._mission import Mission, TeamView, make_mission
+
+
+def robot_seed_sequence(seed: int, robot_id: str, incarnation: int) -> np.random.SeedSequence:
+    """A stable seed for one robot's incarnation (no Python hash(): it is salted per process)."""
+    rid = int.from_bytes(hashlib.sha256(robot_id.encode()).digest()[:8], "little")
+    return np.random.SeedSequence([int(seed), rid, int(incarnation)])
+
+
+class RobotBrain:
+    def __init__(self, spec: RobotSpec, scenario: Scenario, clock: Clock, seed: int, incarnation: int = 0,
+                 controller: str | None = None, policy: str | None = None, body: str | None = None,
+                 mission: Mission | None = None):
+        from robot_agent.alliance import AllianceCore, AllianceParams
+
+        self.spec = spec
+        self.id = spec.id
+        self.clock = clock
+        self.incarnation = incarnation
+        self.body = body or spec.body
+        self.controller = controller or spec.controller
+        core_ss, mission_ss = robot_seed_sequence(seed, spec.id, incarnation).spawn(2)
+        self.mission = mission or make_mission(spec, scenario, np.random.default_rng(mission_ss),
+                                               controller=self.controller, policy=policy)
+        self.core = AllianceCore(spec.id, self.mission.behaviour_sets, AllianceParams.from_scenario(spec.alliance),
+                                 clock, np.random.default_rng(core_ss))
+        self._set_of_task = {getattr(b, "task", b.name): b.name for b in self.mission.behaviour_sets}
+        self.period = 1.0 / float(spec.alliance["rho"])
+        self.team = TeamView(robot=spec.id, time=clock.now())
+        self._next_broadcast: float | None = None
+        self._pending_completed: list[TaskCompletion] = []
+        self._last_heard: dict[str, tuple[int, int]] = {}  # teammate -> (incarnation, seq) of its latest broadcast
+        self.state = None
+        self.last_tick = 0
+        self.last_pose: list = [0.0, 0.0, 0.0]
+        self.last_targets: list = []
+        self.timed_out = False
+        self.dropped_stale = 0
+
+    # --- teammates ---------------------------------------------------------
+    def on_activity(self, msg: Activity) -> None:
+        rid = msg.robot
+        if rid == self.id:
+            return
+        key = (msg.incarnation, msg.seq)
+        prev = self._last_heard.get(rid)
+        if prev is not None and key <= prev:
+            self.dropped_stale += 1  # a duplicate or a reordered older broadcast: already acted on
+            return
+        self._last_heard[rid] = key
+        now = self.clock.now()
+        self.team.last_activity[rid] = msg
+        self.core.hear(rid, msg.task, now)
+        for c in msg.completed:
+            self.core.hear_completion(rid, c.task, c.started, c.finished)
+            self.mission.on_teammate_completion(rid, c)
+
+    # --- one tick ----------------------------------------------------------
+    def on_sensors(self, msg: Sensors) -> tuple[Command, list[Activity]]:
+        self.timed_out = False
+        self.last_tick = msg.tick
+        self.last_pose = list(msg.pose)
+        px, py = msg.pose[0], msg.pose[1]
+        self.last_targets = [[px + dx, py + dy] for dx, dy in msg.targets]
+        now = self.clock.now()
+        self.team.time = now
+        self.team.robots_present = list(self.core.robots_present())
+        self.state = self.core.step(self.mission.feedback(msg, self.team))
+        command = self.mission.act(self.core.active, msg, self.team)
+        completed = self.mission.completions()
+        for c in completed:
+            self.core.complete(self._set_of_task.get(c.task, c.task))
+        self._pending_completed.extend(completed)
+        out = []
+        due = self._due(now)  # always evaluated: a completion broadcast does not shift the cadence
+        if completed or due:
+            out.append(self._activity(msg.tick, now))
+        return command, out
+
+    def on_sensor_timeout(self) -> tuple[Command, list[Activity]]:
+        now = self.clock.now()
+        first = not self.timed_out
+        self.timed_out = True
+        stop = Command(robot=self.id, tick=self.last_tick, speed=0.0, turn_rate=0.0)
+        out = []
+        due = self._due(now)
+        if first or due:
+            out.append(self._activity(self.last_tick, now))
+        return stop, out
+
+    # --- broadcasts --------------------------------------------------------
+    def _due(self, now: float) -> bool:
+        if self._next_broadcast is None:
+            self._next_broadcast = now
+        if now + 1e-9 < self._next_broadcast:
+            return False
+        while self._next_broadcast <= now + 1e-9:  # after a pause: one broadcast, not a burst
+            self._next_broadcast += self.period
+        return True
+
+    def _activity(self, tick: int, now: float) -> Activity:
+        s = self.state
+        active = self.core.active
+        completed, self._pending_completed = self._pending_completed, []
+        task = ""
+        if active is not None:
+            for b in self.mission.behaviour_sets:
+                if b.name == active:
+                    task = getattr(b, "task", active)
+        a = Activity(robot=self.id, tick=tick, time=now, task=task, behaviour=active or "", body=self.body,
+                     incarnation=self.incarnation, position=[float(self.last_pose[0]), float(self.last_pose[1])],
+                     observed_targets=[[float(x), float(y)] for x, y in self.last_targets],
+                     robots_present=list(self.core.robots_present()), sensor_timeout=self.timed_out,
+                     completed=completed)
+        if s is not None:
+            a.motivation = {k: float(v) for k, v in s.motivation.items()}
+            a.impatience = {k: float(v) for k, v in s.impatience.items()}
+            a.acquiescence = {k: int(v) for k, v in s.acquiescence.items()}
+            a.category = {k: int(v) for k, v in s.category.items()}
+            a.boredom = float(s.boredom)
+            a.threshold = float(s.threshold)
+            a.task_times = {k: float(v) for k, v in s.task_times.items()}
+        return a
