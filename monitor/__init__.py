@@ -3,10 +3,34 @@
 Public API (everything else is private):
 - scoring (pure): CmommtScorer, BoxScorer
 - recording: RecordWriter, read_records, scan (ScanResult), trace_main (`swarm trace`)
+- faults (pure): FaultSchedule, FaultPlan, FaultError, validate_fault, link_rules; fault_main (`swarm fault`)
+- reports (pure): RunObserver, build_report, write_plots, write_report_and_plots
+- the process: main (`python -m monitor`)
 """
 
+from ._faults import FaultError, FaultPlan, FaultSchedule, link_rules, validate_fault
+from ._plots import write_plots, write_report_and_plots
 from ._record import RecordWriter, ScanResult, read_records, scan
 from ._trace import trace_main
+from .report import RunObserver, build_report
 from .scoring import BoxScorer, CmommtScorer
 
-__all__ = ["BoxScorer", "CmommtScorer", "RecordWriter", "ScanResult", "read_records", "scan", "trace_main"]
+
+def main(argv=None) -> int:
+    from ._service import main as _main
+
+    return _main(argv)
+
+
+def fault_main(argv=None) -> int:
+    from ._service import fault_main as _fault_main
+
+    return _fault_main(argv)
+
+
+__all__ = [
+    "BoxScorer", "CmommtScorer",
+    "RecordWriter", "ScanResult", "read_records", "scan", "trace_main",
+    "FaultError", "FaultPlan", "FaultSchedule", "link_rules", "validate_fault", "fault_main",
+    "RunObserver", "build_report", "write_plots", "write_report_and_plots", "main",
+]

@@ -1,0 +1,156 @@
+"""PNG plots of a run (matplotlib, Agg): trajectories, observed fraction, motivation levels.
+
+The motivation plot follows the seed paper's Figures 21 and 23: one panel per robot,
+one line per behaviour set, the activation threshold dashed.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from .report import RunObserver
+
+# undo kinds close a window opened by these
+_WINDOW_OPENERS = {"kill": "restart", "stop": "restart", "pause": "resume", "loss": "heal", "latency": "heal",
+                   "partition": "heal", "degrade": "restore"}
+
+
+def fault_windows(faults: list[dict], last_tick: int) -> list[tuple[int, int, str]]:
+    """(start, end, label) per fault, closed by its undo (ident + UNDO_BASE) or the run's end."""
+    from ._faults import UNDO_BASE
+
+    ends = {f.get("undoes", f.get("ident", 0) - UNDO_BASE): int(f.get("tick", 0)) for f in faults if f.get("undoes") is not None}
+    out = []
+    for f in faults:
+        if f.get("undoes") is not None or f.get("kind") not in _WINDOW_OPENERS:
+            continue
+        start = int(f.get("tick", 0))
+        out.append((start, ends.get(f.get("ident"), last_tick), f"{f['kind']} {f.get('target', '')}".strip()))
+    return out
+
+
+def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    plots = Path(out_dir) / "plots"
+    plots.mkdir(parents=True, exist_ok=True)
+    written: list[str] = []
+    faults = observer.faults
+    last = max(observer.last_tick, 0)
+
+    # trajectories with fault marks
+    fig, ax = plt.subplots(figsize=(7, 7))
+    radius = (getattr(observer.scenario, "world", {}) or {}).get("arena_radius")
+    if radius:
+        ax.add_patch(plt.Circle((0, 0), radius, fill=False, color="grey", lw=0.8))
+    for j, ser in enumerate(observer.target_paths):
+        if ser.rows:
+            ax.plot([r[1] for r in ser.rows], [r[2] for r in ser.rows], color="tab:red", lw=0.5, alpha=0.5,
+                    label="targets" if j == 0 else None)
+    cmap = plt.get_cmap("tab10")
+    for i, (rid, ser) in enumerate(sorted(observer.trajectories.items())):
+        if not ser.rows:
+            continue
+        ax.plot([r[1] for r in ser.rows], [r[2] for r in ser.rows], color=cmap(i % 10), lw=0.9, label=rid)
+        ax.plot(ser.rows[0][1], ser.rows[0][2], "o", color=cmap(i % 10), ms=4)
+        by_tick = {r[0]: r for r in ser.rows}
+        for f in faults:
+            if f.get("target") == rid and f.get("kind") in ("kill", "stop", "pause", "replace", "degrade"):
+                near = min(by_tick, key=lambda t: abs(t - int(f.get("tick", 0))))
+                ax.plot(by_tick[near][1], by_tick[near][2], "x", color="black", ms=9, mew=2)
+                ax.annotate(f"{f['kind']}@{f.get('tick')}", (by_tick[near][1], by_tick[near][2]), fontsize=7)
+    ax.set_aspect("equal")
+    ax.set_title(f"{observer.name}: trajectories (x = fault)")
+    ax.legend(fontsize=6, loc="upper right", ncol=2)
+    p = plots / "trajectories.png"
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    written.append(str(p))
+
+    # observed fraction over time, fault windows shaded
+    s = observer.cmommt.series()
+    fig, ax = plt.subplots(figsize=(9, 3.5))
+    if s["tick"]:
+        ax.plot(s["tick"], s["fraction"], lw=0.8, label="observed fraction")
+        running, total = [], 0.0
+        for k, v in enumerate(s["fraction"]):
+            total += v
+            running.append(total / (k + 1))
+        ax.plot(s["tick"], running, lw=1.5, color="black", label="running mean (A/n)")
+    for k, (a, b, label) in enumerate(fault_windows(faults, last)):
+        ax.axvspan(a, max(b, a + 0.5), color=f"C{(k % 8) + 1}", alpha=0.2, label=label)
+    for f in faults:
+        if f.get("kind") not in _WINDOW_OPENERS and f.get("undoes") is None:
+            ax.axvline(int(f.get("tick", 0)), color="grey", ls=":", lw=1)
+    for g in observer.gaps:
+        ax.axvspan(g.get("after_tick", 0), g.get("resumed_tick") or g.get("after_tick", 0) + 1, color="black", alpha=0.3,
+                   label="monitor gap")
+    ax.set_ylim(0, 1.05)
+    ax.set_xlabel("tick")
+    ax.set_ylabel("fraction of targets observed")
+    ax.legend(fontsize=7, loc="lower right")
+    p = plots / "observed_fraction.png"
+    fig.tight_layout()
+    fig.savefig(p, dpi=90)
+    plt.close(fig)
+    written.append(str(p))
+
+    # motivation levels per robot and behaviour set (paper Figs. 21, 23)
+    robots = [(rid, r) for rid, r in sorted(observer.robots.items()) if r.motivation.rows]
+    if robots:
+        fig, axes = plt.subplots(len(robots), 1, figsize=(9, 1.8 * len(robots) + 0.6), sharex=True, squeeze=False)
+        for ax, (rid, r) in zip(axes[:, 0], robots):
+            rows = r.motivation.rows
+            names = sorted({b for row in rows for b in row[2]})
+            for b in names:
+                pts = [(row[1], row[2][b]) for row in rows if b in row[2]]
+                ax.plot([q[0] for q in pts], [q[1] for q in pts], lw=1, label=b)
+            ax.axhline(r.threshold, color="black", ls="--", lw=0.8)
+            ax.set_ylabel(rid, rotation=0, ha="right", fontsize=8)
+            ax.legend(fontsize=6, loc="upper left", ncol=4)
+        axes[-1, 0].set_xlabel("run-clock seconds")
+        fig.suptitle("motivation per behaviour set (dashed: threshold)", fontsize=9)
+        p = plots / "motivation.png"
+        fig.tight_layout()
+        fig.savefig(p, dpi=90)
+        plt.close(fig)
+        written.append(str(p))
+
+    if observer.box is not None:
+        bs = observer.box.series()
+        if bs["tick"]:
+            fig, ax = plt.subplots(figsize=(9, 3))
+            ax.plot(bs["tick"], bs["progress"], label="progress")
+            ax.plot(bs["tick"], bs["misalignment"], label="misalignment")
+            for k, (a, b, label) in enumerate(fault_windows(faults, last)):
+                ax.axvspan(a, max(b, a + 0.5), color=f"C{(k % 8) + 2}", alpha=0.2, label=label)
+            ax.legend(fontsize=7)
+            ax.set_xlabel("tick")
+            p = plots / "box.png"
+            fig.tight_layout()
+            fig.savefig(p, dpi=90)
+            plt.close(fig)
+            written.append(str(p))
+    return written
+
+
+def write_report_and_plots(out_dir: str | Path, observer: RunObserver, report: dict[str, Any], plots: bool = True) -> dict:
+    """report.json (atomically: a crash mid-write never leaves half a report) and the plots."""
+    import json
+    import os
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    if plots:
+        try:
+            report["plots"] = [os.path.relpath(p, out) for p in write_plots(out, observer)]
+        except Exception as e:  # a plot failure must not cost the report
+            report["plots_error"] = f"{type(e).__name__}: {e}"
+    tmp = out / "report.json.tmp"
+    tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
+    os.replace(tmp, out / "report.json")
+    return report

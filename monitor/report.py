@@ -1,0 +1,276 @@
+"""The run's observer and its report: pure (no zenoh), usable live or on a finished run.
+
+``RunObserver`` is fed what the monitor sees (truth, activity, applied faults,
+liveliness, events, monitor gaps) and keeps the score, the per-robot broadcast
+statistics, the series the plots need, and the per-fault detection and takeover
+latencies:
+
+- detection: the first teammate whose broadcast (tick >= fault tick) no longer
+  lists the faulted robot in robots_present, where its previous broadcast did.
+- takeover: the first other robot whose broadcast (tick >= fault tick) shows it
+  on the task the faulted robot had at the fault, where its previous one did not.
+
+``build_report(scenario, truths, activities, faults_applied, ...)`` is the same
+thing in one call, for in-process runs (``swarm sim``), so they write the same
+report.json fields as ``python -m monitor``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Iterable
+
+from swarm_bus import Activity, Truth
+
+from .scoring import BoxScorer, CmommtScorer
+
+DETECTABLE_KINDS = ("kill", "stop", "pause", "replace")  # faults that silence a robot's broadcasts
+_SERIES_CAP = 20_000  # points kept per trajectory series; beyond it every other point is dropped
+
+
+class _Series:
+    """Append-only series that halves itself past a cap (plots need shape, not every tick)."""
+
+    def __init__(self) -> None:
+        self.stride = 1
+        self._n = 0
+        self.rows: list[tuple] = []
+
+    def add(self, row: tuple) -> None:
+        if self._n % self.stride == 0:
+            self.rows.append(row)
+            if len(self.rows) > _SERIES_CAP:
+                self.rows = self.rows[::2]
+                self.stride *= 2
+        self._n += 1
+
+
+class _RobotObs:
+    def __init__(self) -> None:
+        self.count = 0
+        self.first_wall: float | None = None
+        self.last_wall: float | None = None
+        self.max_gap_wall = 0.0
+        self.last_tick: int | None = None
+        self.max_gap_ticks = 0
+        self.present: list[str] | None = None
+        self.task = ""
+        self.behaviour = ""
+        self.body = ""
+        self.incarnations: set[int] = set()
+        self.tasks: dict[str, int] = {}
+        self.motivation = _Series()  # (tick, time, {behaviour: level})
+        self.threshold = 1.0
+        self.sensor_timeouts = 0
+
+
+class RunObserver:
+    def __init__(self, scenario: Any | None = None, *, seed: int | None = None, mode: str | None = None) -> None:
+        self.scenario = scenario
+        self.name = getattr(scenario, "name", "unnamed")
+        self.seed = seed if seed is not None else getattr(scenario, "seed", 0)
+        self.mode = mode or getattr(scenario, "mode", "lockstep")
+        self.tick_seconds = getattr(scenario, "tick_seconds", None)
+        world = getattr(scenario, "world", {}) or {}
+        self.world_kind = world.get("kind", "cmommt")
+        self.robot_ids: list[str] = list(getattr(scenario, "robot_ids", []) or [])
+        self.cmommt = CmommtScorer(self.tick_seconds)
+        self.box = BoxScorer(world.get("box_goal"), world.get("box_misalignment_limit")) if self.world_kind == "boxpush" else None
+        self.last_tick = -1
+        self.n_targets = 0
+        self.trajectories: dict[str, _Series] = {}  # robot -> (tick, x, y, alive)
+        self.target_paths: list[_Series] = []
+        self.robots: dict[str, _RobotObs] = {}
+        self.faults: list[dict] = []
+        self.detections: list[dict] = []
+        self.takeovers: list[dict] = []
+        self._watches: list[dict] = []
+        self.liveliness: list[dict] = []
+        self.gaps: list[dict] = []
+        self.events: dict[str, int] = {}
+        self.process_reports: list[dict] = []
+        self.process_stats: dict[str, dict] = {}  # process -> its last reported bus stats
+        self.truths_seen = 0
+        self.alive_now = 0
+
+    # --- feeding ----------------------------------------------------------
+    def on_truth(self, truth: Truth, wall: float | None = None) -> None:
+        self.truths_seen += 1
+        self.cmommt.update(truth)
+        if self.box is not None:
+            self.box.update(truth)
+        for rid in truth.robot_ids:
+            if rid not in self.robot_ids:
+                self.robot_ids.append(rid)
+        if truth.tick >= self.last_tick:
+            self.last_tick = truth.tick
+            self.alive_now = sum(1 for a in truth.alive if a)
+        self.n_targets = max(self.n_targets, len(truth.targets))
+        for i, rid in enumerate(truth.robot_ids):
+            if i < len(truth.poses):
+                x, y = truth.poses[i][0], truth.poses[i][1]
+                alive = bool(truth.alive[i]) if i < len(truth.alive) else False
+                self.trajectories.setdefault(rid, _Series()).add((truth.tick, x, y, alive))
+        while len(self.target_paths) < len(truth.targets):
+            self.target_paths.append(_Series())
+        for j, pos in enumerate(truth.targets):
+            self.target_paths[j].add((truth.tick, pos[0], pos[1]))
+        for gap in self.gaps:
+            if gap.get("resumed_tick") is None and wall is not None and wall >= gap.get("resumed_wall", 0) and truth.tick > gap.get("after_tick", -1):
+                gap["resumed_tick"] = truth.tick
+
+    def on_activity(self, act: Activity, wall: float | None = None) -> None:
+        r = self.robots.setdefault(act.robot, _RobotObs())
+        prev_present = r.present
+        prev_task = r.task
+        r.count += 1
+        if wall is not None:
+            if r.last_wall is not None:
+                r.max_gap_wall = max(r.max_gap_wall, wall - r.last_wall)
+            r.first_wall = wall if r.first_wall is None else r.first_wall
+            r.last_wall = wall
+        if r.last_tick is not None:
+            r.max_gap_ticks = max(r.max_gap_ticks, act.tick - r.last_tick)
+        r.last_tick = act.tick if r.last_tick is None else max(r.last_tick, act.tick)
+        r.present = list(act.robots_present)
+        r.task, r.behaviour, r.body = act.task, act.behaviour, act.body
+        r.incarnations.add(act.incarnation)
+        if act.task:
+            r.tasks[act.task] = r.tasks.get(act.task, 0) + 1
+        r.threshold = act.threshold
+        r.sensor_timeouts += int(act.sensor_timeout)
+        if act.motivation:
+            r.motivation.add((act.tick, act.time, dict(act.motivation)))
+        for w in self._watches:
+            if act.robot == w["robot"] or act.tick < w["fault_tick"]:
+                continue
+            if w.get("closed_tick") is not None and act.tick >= w["closed_tick"]:
+                continue
+            if w["detected"] is None and prev_present is not None and w["robot"] in prev_present and w["robot"] not in act.robots_present:
+                w["detected"] = {"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"],
+                                 "detected_tick": act.tick, "detected_by": act.robot,
+                                 "latency_ticks": act.tick - w["fault_tick"],
+                                 "latency_seconds": (act.tick - w["fault_tick"]) * self.tick_seconds if self.tick_seconds else None}
+                self.detections.append(w["detected"])
+            if w["task"] and w["taken"] is None and act.task == w["task"] and prev_task != w["task"]:
+                w["taken"] = {"robot": w["robot"], "task": w["task"], "fault_tick": w["fault_tick"],
+                              "taken_tick": act.tick, "taken_by": act.robot, "latency_ticks": act.tick - w["fault_tick"],
+                              "latency_seconds": (act.tick - w["fault_tick"]) * self.tick_seconds if self.tick_seconds else None}
+                self.takeovers.append(w["taken"])
+
+    def on_fault(self, entry: dict) -> None:
+        """An applied fault: {kind, target, tick, wall_time, ...}."""
+        self.faults.append(dict(entry))
+        kind, target, tick = entry.get("kind"), entry.get("target", ""), int(entry.get("tick", 0))
+        if kind in DETECTABLE_KINDS and target:
+            r = self.robots.get(target)
+            self._watches.append({"robot": target, "kind": kind, "fault_tick": tick, "task": r.task if r else "",
+                                  "detected": None, "taken": None, "closed_tick": None})
+        elif kind in ("restart", "resume"):
+            # back before anyone noticed: the pending watch for that robot ends unanswered
+            for w in self._watches:
+                if w["robot"] == target and w["fault_tick"] <= tick and w.get("closed_tick") is None:
+                    w["closed_tick"] = tick
+
+    def on_liveliness(self, process: str, alive: bool, wall: float | None = None) -> None:
+        self.liveliness.append({"process": process, "alive": alive, "wall_time": wall, "tick": self.last_tick})
+
+    def on_event(self, source: str, name: str, fields: dict | None = None) -> None:
+        self.events[name] = self.events.get(name, 0) + 1
+        if name == "bus_stats" and isinstance(fields, dict):
+            self.process_stats[source] = dict(fields)
+
+    def on_process_report(self, report: dict) -> None:
+        self.process_reports.append(dict(report))
+
+    def on_gap(self, gap: dict) -> None:
+        g = dict(gap)
+        g.setdefault("resumed_tick", None)
+        self.gaps.append(g)
+
+    # --- reading ----------------------------------------------------------
+    def unanswered(self) -> list[dict]:
+        return [{"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"],
+                 "back_tick": w.get("closed_tick")}
+                for w in self._watches if w["detected"] is None]
+
+    def status_line(self) -> str:
+        total = getattr(self.scenario, "ticks", None)
+        of = f"/{total}" if total else ""
+        return (f"tick {max(self.last_tick, 0)}{of}  observed {self.cmommt.observed_fraction:.1%}  "
+                f"robots alive {self.alive_now}/{len(self.robot_ids)}  faults {len(self.faults)}")
+
+    def messages(self, own: dict | None = None) -> dict:
+        keys = ("sent", "received", "dropped_by_impairment", "invalid")
+        total = {k: 0 for k in keys}
+        by_process = {}
+        if own:
+            by_process["monitor"] = {k: own.get(k, 0) for k in keys}
+        for proc, st in self.process_stats.items():
+            by_process[proc] = {k: st.get(k, 0) for k in keys}
+        for st in by_process.values():
+            for k in keys:
+                v = st.get(k, 0)
+                total[k] += v if isinstance(v, (int, float)) else 0
+        return dict(total, by_process=by_process)
+
+    def report(self, *, messages: dict | None = None, extra: dict | None = None) -> dict:
+        c = self.cmommt.result()
+        out: dict[str, Any] = {
+            "scenario": self.name,
+            "seed": self.seed,
+            "mode": self.mode,
+            "ticks": c["ticks"],
+            "ticks_planned": getattr(self.scenario, "ticks", None),
+            "tick_seconds": self.tick_seconds,
+            "robots": list(self.robot_ids),
+            "targets": self.n_targets or c["targets"],
+            "cmommt": c,
+            "faults": [dict(f, wall_time=f.get("wall_time")) for f in self.faults],
+            "detections": list(self.detections),
+            "undetected": self.unanswered(),
+            "takeovers": list(self.takeovers),
+            "broadcasts": {
+                rid: {"count": r.count, "rate_hz": ((r.count - 1) / (r.last_wall - r.first_wall))
+                      if r.count > 1 and r.last_wall and r.first_wall is not None and r.last_wall > r.first_wall else None,
+                      "max_gap_wall": r.max_gap_wall, "max_gap_ticks": r.max_gap_ticks, "last_tick": r.last_tick,
+                      "robots_present": r.present, "task": r.task, "behaviour": r.behaviour, "body": r.body,
+                      "tasks": dict(r.tasks), "incarnations": sorted(r.incarnations), "sensor_timeouts": r.sensor_timeouts}
+                for rid, r in sorted(self.robots.items())
+            },
+            "liveliness": list(self.liveliness),
+            "messages": messages if messages is not None else self.messages(),
+            "gaps": list(self.gaps),
+            "events": dict(self.events),
+            "process_reports": list(self.process_reports),
+        }
+        if self.box is not None:
+            out["box"] = self.box.result()
+        if extra:
+            out.update(extra)
+        return out
+
+
+def build_report(scenario: Any, truths: Iterable[Truth], activities: Iterable[Activity] = (),
+                 faults_applied: Iterable[dict] = (), *, seed: int | None = None, mode: str | None = None,
+                 messages: dict | None = None, gaps: Iterable[dict] = (), extra: dict | None = None,
+                 observer_out: list | None = None) -> dict:
+    """report.json for a finished in-process run. Faults are {kind, target, tick, ...} as applied."""
+    obs = RunObserver(scenario, seed=seed, mode=mode)
+    for g in gaps:
+        obs.on_gap(g)
+    faults = sorted((dict(f) for f in faults_applied), key=lambda f: f.get("tick", 0))
+    acts = sorted(activities, key=lambda a: a.tick)
+    fi = 0
+    # faults take effect at the barrier of their tick: before any broadcast of that tick
+    for a in acts:
+        while fi < len(faults) and faults[fi].get("tick", 0) <= a.tick:
+            obs.on_fault(faults[fi])
+            fi += 1
+        obs.on_activity(a)
+    for f in faults[fi:]:
+        obs.on_fault(f)
+    for t in truths:
+        obs.on_truth(t)
+    if observer_out is not None:
+        observer_out.append(obs)
+    return obs.report(messages=messages, extra=extra)

@@ -1,0 +1,62 @@
+"""The pure report builder: detection and takeover latencies, fields, plots."""
+
+import json
+
+from monitor.report import build_report
+from monitor._plots import write_report_and_plots
+from swarm_bus import Activity, Truth, parse_scenario
+
+SCN = parse_scenario({"name": "rep", "seed": 4, "ticks": 20, "robots": [{"name": "r", "count": 3}], "world": {"targets": 2}})
+
+
+def act(robot, tick, present, task="observe", motivation=None):
+    return Activity(robot=robot, tick=tick, time=tick * 0.1, task=task, robots_present=present,
+                    motivation=motivation or {"observe": tick * 0.1, "idle": 0.2})
+
+
+def test_detection_takeover_and_fields(tmp_path):
+    ids = ["r0", "r1", "r2"]
+    truths = [Truth(tick=t, time=t * 0.1, robot_ids=ids, poses=[[t, 0, 0], [0, t, 0], [t, t, 0]],
+                    alive=[True, t < 5, True], targets=[[0, 0], [1, 1]], observing=[[0], [1], []]) for t in range(10)]
+    acts = []
+    for t in range(0, 10, 2):
+        acts.append(act("r0", t, ["r1", "r2"] if t < 8 else ["r2"], task="observe"))
+        acts.append(act("r2", t, ["r0", "r1"] if t < 6 else ["r0"], task="idle" if t < 6 else "push"))
+        if t < 5:
+            acts.append(act("r1", t, ["r0", "r2"], task="push"))
+    faults = [{"kind": "kill", "target": "r1", "tick": 5, "wall_time": 1.0, "ident": 1}]
+    obs = []
+    rep = build_report(SCN, truths, acts, faults, observer_out=obs)
+    assert rep["scenario"] == "rep" and rep["seed"] == 4 and rep["mode"] == "lockstep" and rep["ticks"] == 10
+    assert rep["robots"] == ids and rep["targets"] == 2
+    # ticks 0..4: targets {0,1} -> 2; ticks 5..9: r1 dead -> {0} -> 1
+    assert rep["cmommt"]["A"] == (5 * 2 + 5 * 1) / 10 and rep["cmommt"]["observed_fraction"] == 0.75
+    (d,) = rep["detections"]
+    assert d == {"robot": "r1", "fault_kind": "kill", "fault_tick": 5, "detected_tick": 6, "detected_by": "r2",
+                 "latency_ticks": 1, "latency_seconds": d["latency_seconds"]}
+    (tk,) = rep["takeovers"]
+    assert tk["taken_by"] == "r2" and tk["task"] == "push" and tk["taken_tick"] == 6
+    assert rep["faults"][0]["wall_time"] == 1.0
+    assert "box" not in rep
+    write_report_and_plots(tmp_path, obs[0], rep)
+    back = json.loads((tmp_path / "report.json").read_text())
+    assert back["cmommt"]["A"] == 1.5
+    assert sorted(back["plots"]) == ["plots/motivation.png", "plots/observed_fraction.png", "plots/trajectories.png"]
+    assert all((tmp_path / p).stat().st_size > 1000 for p in back["plots"])
+
+
+def test_restart_before_detection_leaves_it_undetected():
+    acts = [act("r0", 0, ["r1"]), act("r0", 4, ["r1"])]
+    faults = [{"kind": "pause", "target": "r1", "tick": 1}, {"kind": "resume", "target": "r1", "tick": 3}]
+    rep = build_report(SCN, [], acts, faults)
+    assert rep["detections"] == [] and rep["undetected"][0]["back_tick"] == 3
+
+
+def test_box_report():
+    from swarm_bus import BoxTruth
+
+    scn = parse_scenario({"name": "box", "world": {"kind": "boxpush", "targets": 0}, "robots": [{"name": "g", "count": 2, "body": "r2"}]})
+    t = Truth(tick=0, time=0, robot_ids=["g0", "g1"], poses=[[0, 0, 0]] * 2, alive=[True, True],
+              box=BoxTruth(left=3, right=1, progress=2, misalignment=2, pushes={"g0": {"left": 1}}))
+    rep = build_report(scn, [t])
+    assert rep["box"]["progress"] == 2 and rep["box"]["max_misalignment"] == 2
