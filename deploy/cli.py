@@ -1,17 +1,132 @@
-"""The `swarm` command. Subcommands land with the launcher work (issue 7)."""
+"""The `swarm` command: up, demo, sim, compose, router, trace, fault.
+
+Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
+arguments; nothing was started), 130 interrupted."""
 
 from __future__ import annotations
 
+import argparse
+import os
 import sys
+from pathlib import Path
+
+from swarm_bus import ScenarioError
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="swarm", description="Run an ALLIANCE / CMOMMT robot swarm as real processes over Zenoh.")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    def run_flags(sp, with_mode=True):
+        sp.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
+        sp.add_argument("--ticks", type=int, default=None, help="override the mission length in ticks")
+        sp.add_argument("--out", default=None, help="run folder (default runs/<scenario>-<timestamp>/)")
+        if with_mode:
+            sp.add_argument("--mode", choices=("lockstep", "realtime"), default=None, help="override the scenario's time mode")
+
+    up = sub.add_parser("up", help="start the world, the monitor and every robot as processes and run the mission")
+    up.add_argument("scenario", help="scenario file, or the name of a shipped one (e.g. cmommt-paper)")
+    up.add_argument("--scale", action="append", default=[], metavar="GROUP=N", help="number of robots of a group (repeatable)")
+    run_flags(up)
+    up.add_argument("--router", action="store_true", help="run a `swarm router` and connect every process to it as a client")
+    up.add_argument("--no-progress", action="store_true", help="no progress bar (logs and CI)")
+    up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
+
+    demo = sub.add_parser("demo", help="cmommt-paper, 10 robots, one killed at tick 300 and restarted at 600")
+    demo.add_argument("--out", default=None, help=argparse.SUPPRESS)
+    demo.add_argument("--no-progress", action="store_true", help=argparse.SUPPRESS)
+
+    sim = sub.add_parser("sim", help="run the same cores in one process (no bus) for seeds S..S+K-1")
+    sim.add_argument("scenario")
+    sim.add_argument("--seeds", type=int, default=1, help="how many consecutive seeds (default 1)")
+    run_flags(sim, with_mode=False)
+    sim.add_argument("--no-progress", action="store_true")
+
+    comp = sub.add_parser("compose", help="write a docker compose file (JSON, which is YAML) for the scenario")
+    comp.add_argument("scenario")
+    comp.add_argument("--scale", action="append", default=[], metavar="GROUP=N")
+    comp.add_argument("-o", "--output", default=None, help="file to write (default: stdout)")
+    comp.add_argument("--swarm-id", default=None, help="swarm id (default: from the scenario name)")
+
+    rt = sub.add_parser("router", help="a Zenoh router (Python session in router mode) until SIGTERM/SIGINT")
+    rt.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447 (repeatable)")
+    rt.add_argument("--swarm-id", default="", help="declare alive/router in this swarm (used by swarm up --router)")
+    rt.add_argument("--lease-ms", type=int, default=None)
+    rt.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5")
+
+    sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
+    sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
+    return p
 
 
 def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else argv
-    if argv[:1] == ["demo"]:
-        print("swarm demo: not yet (the launcher is still being built)")
+    argv = sys.argv[1:] if argv is None else list(argv)
+    # trace and fault belong to the monitor; hand their arguments over untouched
+    if argv[:1] in (["trace"], ["fault"]):
+        import monitor
+
+        fn = getattr(monitor, f"{argv[0]}_main", None)
+        if fn is None:
+            print(f"swarm {argv[0]}: the monitor does not provide {argv[0]}_main yet", file=sys.stderr)
+            return 2
+        return int(fn(argv[1:]) or 0)
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 2
+    try:
+        return _dispatch(args)
+    except ScenarioError as e:
+        print(f"swarm {args.command}: bad scenario: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+
+
+def _dispatch(args) -> int:
+    from . import _scenarios
+
+    if args.command == "router":
+        from ._router import run_router
+
+        return run_router(args.listen, args.swarm_id, args.lease_ms, args.cfg)
+    if args.command in ("up", "demo"):
+        from ._up import Launcher
+
+        if args.command == "demo":
+            sc = _scenarios.demo_scenario()
+            router = False
+        else:
+            sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode)
+            router = args.router
+        out = Path(args.out) if args.out else _scenarios.default_out(sc)
+        launcher = Launcher(sc, out, router=router, progress=not args.no_progress,
+                            start_timeout=getattr(args, "start_timeout", 60.0))
+        return launcher.run()
+    if args.command == "sim":
+        from ._simcmd import run_sim
+
+        sc = _scenarios.resolve(args.scenario, seed=args.seed)
+        if args.seeds < 1:
+            raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
+        out = Path(args.out) if args.out else _scenarios.default_out(sc)
+        return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress)
+    if args.command == "compose":
+        from ._compose import compose_text
+
+        sc = _scenarios.resolve(args.scenario, scale=args.scale)
+        if args.output:
+            out = Path(args.output)
+            context = os.path.relpath(REPO, out.resolve().parent)
+            out.write_text(compose_text(sc, swarm_id=args.swarm_id, context=context))
+            print(f"wrote {out} ({len(sc.robots)} robots, router, world, monitor); build with {REPO / 'deploy' / 'Dockerfile'}")
+        else:
+            sys.stdout.write(compose_text(sc, swarm_id=args.swarm_id))
         return 0
-    print("usage: swarm {up,demo,sim,trace,fault,compose,router} ...  (not yet)")
-    return 0
+    raise AssertionError(args.command)
 
 
 if __name__ == "__main__":

@@ -1,0 +1,105 @@
+"""`swarm sim`: the same cores in one process (deploy/sim.py), over several seeds.
+
+Per seed: the report `swarm up` would write (monitor.build_report when it exists).
+Over seeds: cmommt.observed_fraction_mean and cmommt.observed_fraction_ci95
+(a 95 percent Student-t interval of the mean, [low, high])."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import time
+from pathlib import Path
+
+from swarm_bus import Scenario, dump_scenario
+
+# two-sided 97.5 percent quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond
+_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
+         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
+
+
+def mean_ci95(values: list[float]) -> tuple[float, list[float]]:
+    n = len(values)
+    m = sum(values) / n
+    if n < 2:
+        return m, [m, m]
+    sd = math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1))
+    t = _T975[n - 2] if n - 1 <= len(_T975) else 1.96
+    half = t * sd / math.sqrt(n)
+    return m, [m - half, m + half]
+
+
+def observed_fraction(report: dict) -> float | None:
+    """The paper's A / n from a report, under its dotted or nested name."""
+    if "cmommt.observed_fraction" in report:
+        return float(report["cmommt.observed_fraction"])
+    c = report.get("cmommt")
+    if isinstance(c, dict):
+        for k in ("observed_fraction", "A_over_n", "score"):
+            if isinstance(c.get(k), (int, float)):
+                return float(c[k])
+    return None
+
+
+def _seed_report(run, scenario: Scenario, out: Path) -> dict:
+    """The per-seed report: the monitor's builder when it takes a SimRun, else what the SimRun carries."""
+    for attr in ("report",):
+        rep = getattr(run, attr, None)
+        if callable(rep):
+            rep = rep()
+        if isinstance(rep, dict):
+            return rep
+    import monitor
+
+    build = getattr(monitor, "build_report", None)
+    if build is None:
+        raise RuntimeError("neither SimRun.report nor monitor.build_report is available")
+    return build(run, scenario) if not hasattr(run, "truths") else build(scenario, run)
+
+
+def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: int | None = None, progress: bool = True) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    from .sim import simulate
+
+    console = Console()
+    out.mkdir(parents=True, exist_ok=True)
+    dump_scenario(scenario, out / "scenario.json")
+    total_ticks = ticks or scenario.ticks
+    per_seed: list[dict] = []
+    t0 = time.monotonic()
+    cols = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()]
+    with Progress(*cols, console=console, disable=not progress) as bar:
+        seeds_task = bar.add_task("seeds", total=seeds)
+        ticks_task = bar.add_task("ticks", total=total_ticks)
+        for k in range(seeds):
+            s = seed + k
+            bar.reset(ticks_task, total=total_ticks, description=f"seed {s}")
+
+            def on_tick(t, *rest, _task=ticks_task):
+                bar.update(_task, completed=int(t) + 1)
+
+            run = simulate(scenario, s, ticks=ticks, progress=on_tick)
+            rep = _seed_report(run, scenario, out / f"seed-{s}")
+            per_seed.append({"seed": s, "report": rep})
+            bar.advance(seeds_task)
+    fractions = [observed_fraction(p["report"]) for p in per_seed]
+    if seeds == 1:
+        report = dict(per_seed[0]["report"])
+    else:
+        report = {"scenario": scenario.name, "seeds": [p["seed"] for p in per_seed], "per_seed": per_seed}
+    if all(f is not None for f in fractions):
+        m, ci = mean_ci95(fractions)  # type: ignore[arg-type]
+        report["cmommt.observed_fraction_mean"] = m
+        report["cmommt.observed_fraction_ci95"] = ci
+        report["cmommt.observed_fraction_per_seed"] = fractions
+    report["sim"] = {"seeds": seeds, "first_seed": seed, "ticks": total_ticks, "wall_seconds": round(time.monotonic() - t0, 2)}
+    tmp = out / "report.json.tmp"
+    tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=float))
+    os.replace(tmp, out / "report.json")
+    from ._up import print_summary
+
+    print_summary(console, {k: v for k, v in report.items() if k != "per_seed"}, out, 0)
+    return 0

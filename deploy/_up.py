@@ -1,0 +1,321 @@
+"""`swarm up`: run a scenario as separate OS processes over Zenoh, like `docker compose up`.
+
+Order of events (docs/architecture.md, "Topology of swarm up"):
+1. the resolved scenario goes to DIR/scenario.json; every child reads that file;
+2. with --router, `swarm router` starts first and every session is a client of it;
+   otherwise the launcher's own session is the hub (a peer listening on a free
+   loopback port) that every child connects to;
+3. the monitor starts, then the robots (a few at a time, each waited for on
+   liveliness), then the world, which starts ticking once every robot is there;
+4. progress comes from MonitorStatus; the run ends at Clock(end) / MonitorStatus(done)
+   when the monitor has written its report;
+5. the launcher adds the process exits to report.json, stops everything and prints a summary.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import socket
+import sys
+import threading
+import time
+import uuid
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from swarm_bus import ClockMessage, MonitorStatus, Scenario, SessionOptions, dump_scenario, keys, open_bus
+
+from .supervisor import ProcessSpec, Supervisor, log_file_name
+
+PY = sys.executable
+STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuck
+END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def make_swarm_id(scenario: Scenario) -> str:
+    base = "".join(c if c.isalnum() or c in "_-" else "-" for c in scenario.name)[:24] or "swarm"
+    return f"{base}-{uuid.uuid4().hex[:6]}"
+
+
+@dataclass
+class RunState:
+    """What the launcher knows about the run; written by zenoh callbacks, read by the main loop."""
+
+    tick: int = -1
+    ticks: int = 0
+    observed_fraction: float = 0.0
+    robots_alive: int = 0
+    faults_applied: int = 0
+    status_text: str = ""
+    done: bool = False
+    clock_end: bool = False
+    last_progress: float = field(default_factory=time.monotonic)
+    failure: str = ""
+    service_exits: list = field(default_factory=list)
+
+    def on_status(self, msg, key) -> None:
+        if msg.tick > self.tick:
+            self.last_progress = time.monotonic()
+        self.tick = max(self.tick, msg.tick)
+        self.observed_fraction = msg.observed_fraction
+        self.robots_alive = msg.robots_alive
+        self.faults_applied = msg.faults_applied
+        self.status_text = msg.text
+        self.done = self.done or msg.done
+
+    def on_clock(self, msg, key) -> None:
+        if msg.tick > self.tick:
+            self.last_progress = time.monotonic()
+            self.tick = msg.tick
+        if msg.phase == "end":
+            self.clock_end = True
+
+
+def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: str, session_args: list[str]) -> dict:
+    """The command line of every process of the run (the table in docs/architecture.md)."""
+    common = ["--scenario", str(scenario_file), "--swarm-id", swarm_id]
+    monitor = ProcessSpec("monitor", [PY, "-m", "monitor", *common, "--out", str(out), *session_args])
+    world = ProcessSpec("world", [PY, "-m", "world_service", *common, "--out", str(out), *session_args])
+    robots = [ProcessSpec(keys.process_name("robot", r.id), [PY, "-m", "robot_agent", "--id", r.id, *common, *session_args],
+                          incarnation_flag=True) for r in scenario.robots]
+    return {"monitor": monitor, "world": world, "robots": robots}
+
+
+class Launcher:
+    def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
+                 start_timeout: float = 60.0):
+        from rich.console import Console
+
+        self.scenario = scenario
+        self.out = Path(out)
+        self.router = router
+        self.console = console or Console(stderr=False)
+        self.show_progress = progress
+        self.start_timeout = start_timeout
+        self.state = RunState(ticks=scenario.ticks)
+        self.swarm_id = make_swarm_id(scenario)
+        self.interrupted = 0
+        self.sup: Supervisor | None = None
+        self.t0 = time.monotonic()
+
+    # --- signals: Ctrl-C stops cleanly, a second one stops at once ---------
+    def _on_signal(self, signum, frame) -> None:
+        self.interrupted += 1
+        if self.sup is not None:
+            self.sup.cancel_waits()
+        if self.interrupted >= 2 and self.sup is not None:
+            self.sup.close(timeout=1.0)
+            os._exit(130)
+
+    def _on_exit(self, child, record) -> None:
+        if record.expected:
+            return
+        name = child.spec.name
+        if name in ("world", "monitor", "router") and not (self.state.done or self.state.clock_end):
+            self.state.failure = self.state.failure or f"{name} exited unexpectedly with code {record.returncode} (see {self.out / 'logs' / log_file_name(name)})"
+
+    def run(self) -> int:
+        out = self.out
+        (out / "logs").mkdir(parents=True, exist_ok=True)
+        scenario_file = out / "scenario.json"
+        dump_scenario(self.scenario, scenario_file)
+        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+        lease = self.scenario.bus["lease_ms"]
+        sup = self.sup = Supervisor(out / "logs", on_exit=self._on_exit, live_timeout=self.start_timeout)
+        code = 1
+        try:
+            port = free_port()
+            hub = f"tcp/127.0.0.1:{port}"
+            if self.router:
+                sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id]))
+                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
+            else:
+                opts = SessionOptions(mode="peer", listen=[hub], lease_ms=lease)
+            child_opts = SessionOptions(mode="client" if self.router else "peer", connect=[hub], lease_ms=lease,
+                                        connect_timeout_ms=-1 if self.router else None)
+            with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
+                sup.attach(bus, self.swarm_id)
+                bus.declare_alive("supervisor")
+                bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus)
+                bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage)
+                try:
+                    code = self._run_processes(sup, scenario_file, child_opts.to_args())
+                finally:
+                    self._shutdown(sup)
+        except Exception as e:  # anything unforeseen still ends in a report and no process left
+            self.state.failure = self.state.failure or f"launcher error: {type(e).__name__}: {e}"
+            code = 1
+        finally:
+            sup.close()
+            for s, h in old.items():
+                signal.signal(s, h)
+        report = self._write_report(sup, code)
+        self._summary(report, code)
+        return code
+
+    def _run_processes(self, sup: Supervisor, scenario_file: Path, session_args: list[str]) -> int:
+        from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+        specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args)
+        n_robots = len(specs["robots"])
+        cols = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
+        with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
+            starting = bar.add_task("starting", total=n_robots + 2, info="")
+            try:
+                if self.router:
+                    sup.wait_live("router", self.start_timeout)
+                for name in ("monitor",):
+                    sup.start(specs[name])
+                    sup.wait_live(name, self.start_timeout)
+                    bar.advance(starting)
+                self._check_interrupt()
+                sup.start_many(specs["robots"], max_starting=8, timeout=self.start_timeout,
+                               progress=lambda k: (bar.update(starting, completed=1 + k, info=f"robots live {k}/{n_robots}"),
+                                                   self._check_interrupt()))
+                sup.start(specs["world"])
+                sup.wait_live("world", self.start_timeout)
+                bar.update(starting, completed=n_robots + 2, info=f"all {n_robots + 2} processes live")
+            except (_Interrupted, InterruptedError):
+                return 130
+            except (TimeoutError, RuntimeError) as e:
+                self.state.failure = f"start-up failed: {e}"
+                return 1
+            st = self.state
+            st.last_progress = time.monotonic()
+            ticking = bar.add_task("ticks", total=self.scenario.ticks, info="")
+            end_seen_at = None
+            while True:
+                if self.interrupted:
+                    return 130
+                if st.failure:
+                    return 1
+                bar.update(ticking, completed=max(0, st.tick + 1),
+                           info=f"tick {max(0, st.tick)}/{self.scenario.ticks}  observed {st.observed_fraction:.0%}  "
+                                f"robots alive {st.robots_alive}/{n_robots}")
+                if st.done or st.clock_end:
+                    end_seen_at = end_seen_at or time.monotonic()
+                    monitor = sup.children["monitor"]
+                    report_ready = (self.out / "report.json").exists() and st.done
+                    if not monitor.running or report_ready or time.monotonic() - end_seen_at > END_GRACE_SECONDS:
+                        bar.update(ticking, completed=self.scenario.ticks)
+                        return 0
+                elif time.monotonic() - st.last_progress > STALL_SECONDS:
+                    st.failure = f"no progress for {STALL_SECONDS:.0f}s at tick {st.tick}"
+                    return 1
+                time.sleep(0.1)
+
+    def _check_interrupt(self) -> None:
+        if self.interrupted:
+            raise _Interrupted()
+
+    def _shutdown(self, sup: Supervisor) -> None:
+        """Robots and world first, the monitor last (it may still be writing the report)."""
+        names = [n for n in sup.children if n.startswith("robot/")] + ["world"]
+        for n in names:
+            if n in sup.children and sup.children[n].running:
+                sup.children[n].expected_exit = "stopped at the end of the run"
+                sup._killpg(sup.children[n], signal.SIGTERM)
+        deadline = time.monotonic() + 5
+        for n in names:
+            c = sup.children.get(n)
+            if c is not None and c.popen is not None:
+                try:
+                    c.popen.wait(max(0.05, deadline - time.monotonic()))
+                except Exception:
+                    pass
+        if "monitor" in sup.children:
+            # the monitor writes report.json at the end (or, interrupted, on SIGTERM): give it time
+            mon = sup.children["monitor"]
+            if mon.running:
+                wait = END_GRACE_SECONDS if not self.interrupted else 30.0
+                deadline = time.monotonic() + wait
+                while mon.running and time.monotonic() < deadline and not (self.out / "report.json").exists() and self.interrupted < 2:
+                    time.sleep(0.1)
+                sup.stop_process("monitor", timeout=30.0, reason="stopped at the end of the run")
+
+    def _write_report(self, sup: Supervisor, code: int) -> dict:
+        path = self.out / "report.json"
+        report: dict = {}
+        if path.exists():
+            try:
+                report = json.loads(path.read_text())
+            except (OSError, json.JSONDecodeError):
+                report = {"report_error": "report.json written by the monitor could not be read"}
+        if not report:
+            report = {"scenario": self.scenario.name, "complete": False,
+                      "note": "the monitor wrote no report; this one is the launcher's"}
+        exits = sup.exits()
+        report["processes"] = {
+            name: {"incarnations": sup.children[name].incarnation + 1, "exits": recs,
+                   "unexpected_exits": sum(1 for r in recs if not r["expected"])}
+            for name, recs in exits.items()
+        }
+        report["launcher"] = {
+            "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
+            "failure": self.state.failure, "router": self.router, "wall_seconds": round(time.monotonic() - self.t0, 2),
+            "last_tick": self.state.tick, "out": str(self.out),
+        }
+        tmp = path.with_suffix(".json.tmp")
+        tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
+        os.replace(tmp, path)
+        return report
+
+    def _summary(self, report: dict, code: int) -> None:
+        print_summary(self.console, report, self.out, code, self.state.failure)
+
+
+class _Interrupted(Exception):
+    pass
+
+
+def flatten(d: dict, prefix: str = "") -> dict:
+    out = {}
+    for k, v in d.items():
+        key = f"{prefix}{k}"
+        if isinstance(v, dict):
+            out.update(flatten(v, key + "."))
+        else:
+            out[key] = v
+    return out
+
+
+def print_summary(console, report: dict, out: Path, code: int, failure: str = "") -> None:
+    from rich.table import Table
+
+    flat = {k: v for k, v in flatten({k: v for k, v in report.items() if k not in ("processes", "launcher")}).items()
+            if isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60)}
+    keys_sorted = sorted(flat, key=lambda k: (not k.startswith("cmommt."), k))[:30]
+    t = Table(title=f"run {report.get('scenario', out.name)}", show_lines=False)
+    t.add_column("field")
+    t.add_column("value", justify="right")
+    for k in keys_sorted:
+        v = flat[k]
+        t.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
+    console.print(t)
+    procs = report.get("processes", {})
+    if procs:
+        pt = Table(title="processes")
+        for c in ("process", "incarnations", "exits (code: reason)", "unexpected"):
+            pt.add_column(c)
+        for name in sorted(procs, key=lambda n: (n.startswith("robot/"), n)):
+            p = procs[name]
+            exits = ", ".join(f"{e['returncode']}: {e['reason']}" for e in p["exits"])
+            if len(exits) > 70:
+                exits = exits[:67] + "..."
+            pt.add_row(name, str(p["incarnations"]), exits, str(p["unexpected_exits"]))
+        console.print(pt)
+    if failure:
+        console.print(f"[red]failed:[/red] {failure}")
+    console.print(f"report: {out / 'report.json'}")
+    plots = out / "plots"
+    console.print(f"plots:  {plots}" + ("" if plots.exists() else " (none written)"))
+    console.print(f"logs:   {out / 'logs'}")
+    console.print("[green]ok[/green]" if code == 0 else f"[red]exit code {code}[/red]")

@@ -1,0 +1,476 @@
+"""The supervisor: owns the OS processes of a run, as `docker compose` owns containers.
+
+* Children are started with ``subprocess`` (never a bare fork: the launcher has a
+  Zenoh session open), each in its own session/process group, with
+  ``PR_SET_PDEATHSIG = SIGKILL`` so that a child dies even if the launcher itself is
+  SIGKILLed. The death signal fires when the *thread* that forked the child ends, so
+  every spawn happens on one worker thread that lives as long as the supervisor.
+* Each child's stdout and stderr go, line by line with a time and name prefix, to
+  ``LOG_DIR/<name>.log`` (``robot/r3`` -> ``robot-r3.log``).
+* Process faults arrive as ``ProcessControl`` on ``supervisor/control``: kill
+  (SIGKILL), stop (SIGTERM), pause (SIGSTOP), resume (SIGCONT), restart (the same id,
+  ``--incarnation k+1``), replace (restart with ``params.body`` / ``params.controller``),
+  start. Each is answered with ``ProcessReport(done|failed, request)``; for restart,
+  replace and start "done" is sent only once the new process's liveliness token is seen.
+* Every exit is reported (``ProcessReport(exited)``, ``expected`` false when nobody asked).
+* ``close()`` (also run by ``atexit`` and by the launcher's signal handlers) leaves no
+  child behind: SIGTERM to each process group, then SIGKILL.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import ctypes
+import os
+import queue
+import shutil
+import signal
+import subprocess
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+PR_SET_PDEATHSIG = 1
+ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "start")
+_SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
+
+# Looked up once in the parent: the pre-exec hook in the child must call prctl and nothing else.
+_SETPRIV = shutil.which("setpriv")
+try:
+    _prctl = ctypes.CDLL(None, use_errno=True).prctl
+except (OSError, AttributeError):  # not Linux
+    _prctl = None
+
+
+def _die_with_parent() -> None:  # runs in the child between fork and exec: prctl only
+    _prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+
+
+@dataclass
+class ProcessSpec:
+    """How to start one process. `name` is its bus name ('robot/r3', 'world', 'monitor')."""
+
+    name: str
+    argv: list[str]
+    env: dict[str, str] = field(default_factory=dict)
+    # robots take --incarnation K (and --body/--controller on replace); services do not
+    incarnation_flag: bool = False
+    cwd: str | None = None
+
+
+@dataclass
+class ExitRecord:
+    incarnation: int
+    pid: int
+    returncode: int
+    expected: bool
+    reason: str
+    wall_time: float
+
+
+class Child:
+    """One supervised process across its incarnations."""
+
+    def __init__(self, spec: ProcessSpec):
+        self.spec = spec
+        self.popen: subprocess.Popen | None = None
+        self.incarnation = -1
+        self.overrides: list[str] = []  # --body/--controller from a replace, kept across restarts
+        self.expected_exit: str = ""  # why we asked it to go ("" = nobody asked)
+        self.exits: list[ExitRecord] = []
+        self.paused = False
+        self.pump: threading.Thread | None = None
+
+    @property
+    def running(self) -> bool:
+        return self.popen is not None and self.popen.poll() is None
+
+    @property
+    def pid(self) -> int:
+        return self.popen.pid if self.popen else 0
+
+    def argv(self) -> list[str]:
+        args = list(self.spec.argv)
+        if self.spec.incarnation_flag:
+            args += self.overrides + ["--incarnation", str(self.incarnation)]
+        return args
+
+
+def log_file_name(name: str) -> str:
+    return name.replace("/", "-") + ".log"
+
+
+class Supervisor:
+    """Starts, signals, restarts and reaps child processes; optionally driven over a Bus.
+
+    `on_exit(child, record)` is called (on a pump thread) after every exit.
+    `bus` (a swarm_bus.Bus) enables ProcessControl handling, ProcessReport publishing
+    and liveliness waits; without it the supervisor is a plain process manager."""
+
+    def __init__(self, log_dir: str | Path, bus=None, *, swarm_id: str = "", live_timeout: float = 30.0,
+                 stop_timeout: float = 5.0, on_exit: Callable[[Child, ExitRecord], None] | None = None):
+        self.log_dir = Path(log_dir)
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self.bus = bus
+        self.swarm_id = swarm_id
+        self.live_timeout = live_timeout
+        self.stop_timeout = stop_timeout
+        self.on_exit = on_exit
+        self.children: dict[str, Child] = {}
+        self._lock = threading.RLock()
+        self._live_cond = threading.Condition(self._lock)
+        self.alive: dict[str, bool] = {}
+        self._puts: dict[str, int] = {}  # liveliness PUTs seen per process name
+        self._publish_lock = threading.Lock()
+        self._jobs: queue.Queue = queue.Queue()
+        self._closed = False
+        self.cancelled = False  # set by cancel_waits(): every wait_live gives up
+        self.started_at = time.time()
+        self._worker = threading.Thread(target=self._work, name="supervisor", daemon=True)
+        self._worker.start()
+        atexit.register(self.close)
+        if bus is not None:
+            self.attach(bus, swarm_id)
+
+    def attach(self, bus, swarm_id: str) -> None:
+        """Start taking ProcessControl and watching liveliness on `bus` (the launcher opens
+        its session after starting a router, so this can come after the first spawn)."""
+        from swarm_bus import ProcessControl, keys
+
+        self.bus = bus
+        self.swarm_id = swarm_id
+        bus.watch_alive(self._on_alive)
+        bus.subscribe(keys.supervisor_control(swarm_id), self._on_control, expect=ProcessControl)
+
+    # --- the worker thread: every spawn and every request runs here ---------
+    def _work(self) -> None:
+        while True:
+            job = self._jobs.get()
+            if job is None:
+                return
+            fn, args, done = job
+            try:
+                done.result = fn(*args)
+            except BaseException as e:  # handed back to the caller
+                done.error = e
+            done.set()
+
+    def _call(self, fn, *args, timeout: float | None = None):
+        """Run fn on the worker thread and wait for its result."""
+        if threading.current_thread() is self._worker:
+            return fn(*args)
+        done = threading.Event()
+        done.result, done.error = None, None  # type: ignore[attr-defined]
+        self._jobs.put((fn, args, done))
+        if not done.wait(timeout):
+            raise TimeoutError(f"supervisor did not finish {fn.__name__} within {timeout}s")
+        if done.error is not None:  # type: ignore[attr-defined]
+            raise done.error  # type: ignore[attr-defined]
+        return done.result  # type: ignore[attr-defined]
+
+    # --- public API ---------------------------------------------------------
+    def add(self, spec: ProcessSpec) -> Child:
+        with self._lock:
+            if spec.name in self.children:
+                raise ValueError(f"process {spec.name!r} is already supervised")
+            child = self.children[spec.name] = Child(spec)
+            return child
+
+    def start(self, spec_or_name: ProcessSpec | str) -> Child:
+        """Start a process (adding it first when given a spec). Returns at once; see wait_live."""
+        if isinstance(spec_or_name, ProcessSpec):
+            child = self.add(spec_or_name)
+        else:
+            child = self.children[spec_or_name]
+        self._call(self._spawn, child)
+        return child
+
+    def signal(self, name: str, action: str) -> None:
+        """kill / stop / pause / resume a running process."""
+        self._call(self._signal, self._child(name), action)
+
+    def restart(self, name: str, params: dict | None = None, wait_live: bool = True) -> Child:
+        """Kill if running, then start again with incarnation + 1 (params body/controller: replace)."""
+        child = self._child(name)
+        before = self._call(self._restart, child, params or {})
+        if wait_live and self.bus is not None:
+            self.wait_live(name, after=before)
+        return child
+
+    def wait_live(self, name: str, timeout: float | None = None, after: int | None = None) -> None:
+        """Block until `name`'s liveliness token is seen (a new one if `after` PUTs were counted before)."""
+        timeout = self.live_timeout if timeout is None else timeout
+        deadline = time.monotonic() + timeout
+        with self._live_cond:
+            while True:
+                seen = self._puts.get(name, 0) > (after or 0) and self.alive.get(name, False)
+                if seen:
+                    return
+                if self.cancelled:
+                    raise InterruptedError(f"gave up waiting for {name}: interrupted")
+                child = self.children.get(name)
+                if child is not None and child.popen is not None and not child.running:
+                    raise RuntimeError(f"{name} exited (code {child.popen.returncode}) before it was live; "
+                                       f"see {self.log_dir / log_file_name(name)}")
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"{name} was not live within {timeout:.0f}s; see {self.log_dir / log_file_name(name)}")
+                self._live_cond.wait(min(left, 0.2))
+
+    def cancel_waits(self) -> None:
+        """Make every current and future wait_live raise InterruptedError (Ctrl-C during start-up)."""
+        self.cancelled = True
+        with self._live_cond:
+            self._live_cond.notify_all()
+
+    def start_many(self, specs: list[ProcessSpec], max_starting: int = 8, timeout: float | None = None,
+                   progress: Callable[[int], None] | None = None) -> None:
+        """Start processes with at most `max_starting` not yet live at once, so that a
+        hundred Python interpreters do not all import zenoh on two cores at the same moment."""
+        pending: list[str] = []
+        started = 0
+        for spec in specs:
+            while len(pending) >= max_starting:
+                self.wait_live(pending.pop(0), timeout)
+                started += 1
+                if progress:
+                    progress(started)
+            self.start(spec)
+            pending.append(spec.name)
+        for name in pending:
+            self.wait_live(name, timeout)
+            started += 1
+            if progress:
+                progress(started)
+
+    def running(self) -> list[str]:
+        with self._lock:
+            return [n for n, c in self.children.items() if c.running]
+
+    def exits(self) -> dict[str, list[dict]]:
+        with self._lock:
+            return {n: [r.__dict__.copy() for r in c.exits] for n, c in self.children.items()}
+
+    def stop_process(self, name: str, timeout: float | None = None, reason: str = "stopped by the launcher") -> None:
+        """SIGTERM the process group, SIGKILL after `timeout`."""
+        child = self._child(name)
+        self._terminate(child, self.stop_timeout if timeout is None else timeout, reason)
+
+    def close(self, timeout: float | None = None) -> None:
+        """Stop every child (SIGTERM, then SIGKILL after `timeout`); idempotent."""
+        with self._lock:
+            if self._closed:
+                return
+            self._closed = True
+            children = list(self.children.values())
+        timeout = self.stop_timeout if timeout is None else timeout
+        for c in children:
+            if c.running:
+                c.expected_exit = c.expected_exit or "stopped at shutdown"
+                self._killpg(c, signal.SIGCONT)  # a paused process cannot handle SIGTERM
+                self._killpg(c, signal.SIGTERM)
+        deadline = time.monotonic() + timeout
+        for c in children:
+            if c.popen is not None:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    c.popen.wait(max(0.0, deadline - time.monotonic()))
+        for c in children:
+            # the group too: a grandchild must not survive its parent
+            self._killpg(c, signal.SIGKILL)
+            if c.popen is not None:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    c.popen.wait(5)
+        for c in children:
+            if c.pump is not None:
+                c.pump.join(2)
+        self._jobs.put(None)
+        self._worker.join(2)
+        with contextlib.suppress(Exception):
+            atexit.unregister(self.close)
+
+    # --- internals (worker thread) ------------------------------------------
+    def _child(self, name: str) -> Child:
+        with self._lock:
+            if name not in self.children:
+                known = ", ".join(sorted(self.children)) or "none"
+                raise KeyError(f"no process named {name!r} (supervised: {known})")
+            return self.children[name]
+
+    def _spawn(self, child: Child) -> None:
+        if self._closed:
+            raise RuntimeError("supervisor is closed")
+        if child.running:
+            raise RuntimeError(f"{child.spec.name} is already running (pid {child.pid})")
+        if child.pump is not None:
+            child.pump.join(5)  # the previous incarnation's output is fully written first
+        child.incarnation += 1
+        child.expected_exit = ""
+        child.paused = False
+        argv = child.argv()
+        env = dict(os.environ)
+        env["PYTHONUNBUFFERED"] = "1"
+        env.update(child.spec.env)
+        kwargs: dict = {}
+        if _SETPRIV:
+            argv = [_SETPRIV, "--pdeathsig", "KILL", "--", *argv]
+        elif _prctl is not None:
+            kwargs["preexec_fn"] = _die_with_parent
+        log = open(self.log_dir / log_file_name(child.spec.name), "ab")
+        log.write(f"{_stamp()} {child.spec.name} | --- start incarnation {child.incarnation}: {' '.join(child.argv())}\n".encode())
+        log.flush()
+        try:
+            child.popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                           env=env, cwd=child.spec.cwd, start_new_session=True, close_fds=True, **kwargs)
+        except OSError as e:
+            log.write(f"{_stamp()} {child.spec.name} | --- could not start: {e}\n".encode())
+            log.close()
+            raise RuntimeError(f"could not start {child.spec.name}: {e}") from None
+        child.pump = threading.Thread(target=self._pump, args=(child, child.popen, child.incarnation, log),
+                                      name=f"log-{child.spec.name}", daemon=True)
+        child.pump.start()
+        self._report(child.spec.name, "started", pid=child.pid, incarnation=child.incarnation)
+
+    def _pump(self, child: Child, popen: subprocess.Popen, incarnation: int, log) -> None:
+        """Copy the child's output into its log with a prefix; then reap it and report the exit."""
+        prefix = f" {child.spec.name}"
+        try:
+            assert popen.stdout is not None
+            for line in iter(popen.stdout.readline, b""):
+                log.write(f"{_stamp()}{prefix} | ".encode() + line.rstrip(b"\n") + b"\n")
+                log.flush()
+        except (OSError, ValueError):
+            pass
+        rc = popen.wait()
+        with self._lock:
+            reason = child.expected_exit
+            record = ExitRecord(incarnation, popen.pid, rc, bool(reason), reason or "unexpected", round(time.time() - self.started_at, 3))
+            child.exits.append(record)
+        with contextlib.suppress(Exception):
+            log.write(f"{_stamp()}{prefix} | --- exited with code {rc} ({record.reason})\n".encode())
+            log.close()
+        self._report(child.spec.name, "exited", pid=popen.pid, returncode=rc, incarnation=incarnation,
+                     expected=record.expected, detail=record.reason)
+        if self.on_exit is not None:
+            with contextlib.suppress(Exception):
+                self.on_exit(child, record)
+
+    def _killpg(self, child: Child, sig: int) -> bool:
+        if child.popen is None:
+            return False
+        try:
+            os.killpg(child.popen.pid, sig)
+            return True
+        except (ProcessLookupError, PermissionError):
+            return False
+
+    def _signal(self, child: Child, action: str) -> None:
+        if action not in _SIGNALS:
+            raise ValueError(f"action {action!r}: allowed are {', '.join(_SIGNALS)}")
+        if not child.running:
+            raise RuntimeError(f"{child.spec.name} is not running")
+        if action in ("kill", "stop"):
+            child.expected_exit = f"{action} requested"
+            if child.paused:
+                self._killpg(child, signal.SIGCONT)  # SIGTERM waits on a stopped process otherwise
+        self._killpg(child, _SIGNALS[action])
+        child.paused = action == "pause" or (child.paused and action not in ("resume",))
+
+    def _terminate(self, child: Child, timeout: float, reason: str) -> None:
+        if not child.running:
+            return
+        child.expected_exit = reason
+        self._killpg(child, signal.SIGCONT)
+        self._killpg(child, signal.SIGTERM)
+        try:
+            child.popen.wait(timeout)  # type: ignore[union-attr]
+        except subprocess.TimeoutExpired:
+            self._killpg(child, signal.SIGKILL)
+            child.popen.wait(5)  # type: ignore[union-attr]
+        self._killpg(child, signal.SIGKILL)  # leftovers in its group
+
+    def _restart(self, child: Child, params: dict) -> int:
+        """Returns the count of liveliness PUTs seen before the new process was started."""
+        if child.running:
+            child.expected_exit = "restart requested"
+            self._killpg(child, signal.SIGKILL)
+            child.popen.wait(5)  # type: ignore[union-attr]
+        if params:
+            if not child.spec.incarnation_flag:
+                raise ValueError(f"{child.spec.name} cannot be replaced (only robots take body/controller)")
+            over: list[str] = []
+            for key in ("body", "controller"):
+                if key in params:
+                    over += [f"--{key}", str(params[key])]
+            child.overrides = over
+        name = child.spec.name
+        if self.bus is not None:
+            # the old token must be gone first, so the PUT we wait for is the new process's
+            deadline = time.monotonic() + self.live_timeout
+            with self._live_cond:
+                while self.alive.get(name, False) and time.monotonic() < deadline:
+                    self._live_cond.wait(0.05)
+        with self._lock:
+            before = self._puts.get(name, 0)
+        self._spawn(child)
+        return before
+
+    # --- bus side -----------------------------------------------------------
+    def _on_alive(self, name: str, alive: bool) -> None:  # zenoh thread: bookkeeping only
+        with self._live_cond:
+            self.alive[name] = alive
+            if alive:
+                self._puts[name] = self._puts.get(name, 0) + 1
+            self._live_cond.notify_all()
+
+    def _on_control(self, msg, key: str) -> None:  # zenoh thread: hand over at once
+        threading.Thread(target=self._handle_control, args=(msg,), name="supervisor-request", daemon=True).start()
+
+    def _handle_control(self, msg) -> None:
+        """Carry out one ProcessControl; the spawn itself runs on the worker thread."""
+        try:
+            child = self._child(msg.target)
+            if msg.action in _SIGNALS:
+                self._call(self._signal, child, msg.action, timeout=30)
+            elif msg.action in ("restart", "replace", "start"):
+                if msg.action == "start" and child.running:
+                    raise RuntimeError(f"{msg.target} is already running")
+                params = dict(msg.params) if msg.action == "replace" else {}
+                if msg.action == "replace" and not any(k in params for k in ("body", "controller")):
+                    raise ValueError("replace needs params body and/or controller")
+                before = self._call(self._restart, child, params, timeout=60)
+                self.wait_live(msg.target, after=before)
+            else:
+                raise ValueError(f"action {msg.action!r}: allowed are {', '.join(ACTIONS)}")
+        except Exception as e:
+            self._report(msg.target, "failed", request=msg.request, detail=f"{msg.action}: {e}")
+            return
+        c = self.children[msg.target]
+        self._report(msg.target, "done", request=msg.request, pid=c.pid, incarnation=c.incarnation, detail=msg.action)
+
+    def _report(self, target: str, event: str, *, request: int = 0, pid: int = 0, returncode: int | None = None,
+                detail: str = "", incarnation: int = 0, expected: bool = False) -> None:
+        if self.bus is None:
+            return
+        from swarm_bus import ProcessReport, keys
+
+        fields = dict(target=target, event=event, request=request, pid=pid, detail=detail[:4000],
+                      returncode=None if returncode is None else max(-1024, min(1024, returncode)))
+        extra = ProcessReport.__dataclass_fields__
+        if "incarnation" in extra:
+            fields["incarnation"] = max(0, incarnation)
+        if "expected" in extra:
+            fields["expected"] = expected
+        try:
+            with self._publish_lock:  # not self._lock: zenoh's thread takes that one in _on_alive
+                self.bus.publish(keys.supervisor_report(self.swarm_id), ProcessReport(**fields))
+        except Exception as e:  # closed session at shutdown
+            print(f"supervisor: could not publish report for {target}: {e}", file=sys.stderr)
+
+
+def _stamp() -> str:
+    t = time.time()
+    return time.strftime("%H:%M:%S", time.localtime(t)) + f".{int(t * 1000) % 1000:03d}"

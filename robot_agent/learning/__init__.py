@@ -1,0 +1,34 @@
+"""Learned CMOMMT controllers (seed sections 2.3 and 2.4), pure numpy.
+
+- Pessimistic lazy Q-learning: ``LazyMemory``, ``PessimisticPolicy``,
+  ``explore_lazy_memory``, controller ``make_lazyq``.
+- VQQL: ``design_codebook`` (GLA with splitting), ``QTable``, ``VqqlConfig``,
+  ``train_vqql``, controller ``make_vqql``.
+
+Training: ``python -m robot_agent.learning train lazyq|vqql --out FILE``.
+"""
+
+from ._controllers import LazyQController, VqqlController, make_lazyq, make_vqql
+from ._features import situation, vq_features
+from ._gla import GlaResult, design_codebook, lloyd, nearest_code
+from ._lazy import LazyMemory, PessimisticPolicy, nearest_indices, transition_utility
+from ._policy import DEFAULT_POLICIES, POLICY_DIR, PolicyError, load_policy, save_policy
+from ._qlearning import QTable
+from ._train import VqqlConfig, explore_lazy_memory, train_lazyq, train_vqql
+
+FACTORIES = {"lazyq": make_lazyq, "vqql": make_vqql}
+
+
+def register(register_controller) -> None:
+    """Hand both factories to a registry function ``register_controller(name, factory)``."""
+    for name, factory in FACTORIES.items():
+        register_controller(name, factory)
+
+
+__all__ = [
+    "DEFAULT_POLICIES", "FACTORIES", "GlaResult", "LazyMemory", "LazyQController", "POLICY_DIR",
+    "PessimisticPolicy", "PolicyError", "QTable", "VqqlConfig", "VqqlController", "design_codebook",
+    "explore_lazy_memory", "load_policy", "lloyd", "make_lazyq", "make_vqql", "nearest_code",
+    "nearest_indices", "register", "save_policy", "situation", "train_lazyq", "train_vqql",
+    "transition_utility", "vq_features",
+]

@@ -1,0 +1,137 @@
+"""The two learned CMOMMT controllers, behind the shared Controller interface."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from robot_agent.controllers._base import Action, Observation
+
+from ._actions import COMPASS_HEADINGS, lazy_action
+from ._features import situation, vq_features, wrap_angle
+from ._gla import nearest_code
+from ._lazy import LazyMemory, PessimisticPolicy
+from ._policy import load_policy, resolve_policy_path
+
+
+def _turn_toward(heading: float, goal: float, max_turn_rate: float) -> float:
+    return float(np.clip(wrap_angle(goal - heading), -max_turn_rate, max_turn_rate))
+
+
+class LazyQController:
+    """Pessimistic lazy Q-learning (seed 2.3): probes a lazy memory every tick."""
+
+    name = "lazyq"
+
+    def __init__(self, policy: PessimisticPolicy, source: str = ""):
+        self.policy = policy
+        self.source = source
+        self.last_memory_index = -1
+        self._rng: np.random.Generator | None = None
+
+    @classmethod
+    def from_file(cls, path: str | Path | None = None, params: dict | None = None) -> "LazyQController":
+        params = dict(params or {})
+        file = resolve_policy_path("lazyq", path or params.pop("policy", None))
+        stored, arrays = load_policy(file, "lazyq")
+        neighbours = int(params.get("neighbours", stored.get("neighbours", 8)))
+        memory = LazyMemory(arrays["situations"], arrays["actions"], arrays["observed"])
+        return cls(PessimisticPolicy(memory, neighbours), str(file))
+
+    def reset(self, rng: np.random.Generator, obs: Observation) -> None:
+        self.last_memory_index = -1
+        self._rng = rng
+
+    def act(self, obs: Observation) -> Action:
+        s = situation(np.asarray(obs.target_ring, float), np.asarray(obs.robot_ring, float),
+                      np.asarray(float(obs.pose[2])), float(obs.sensing_range))
+        index, self.last_memory_index = self.policy.choose(s, self._rng)
+        rotation, speed = lazy_action(index)
+        turn = float(np.clip(rotation, -obs.max_turn_rate, obs.max_turn_rate))
+        return Action(speed=float(speed) * float(obs.max_speed), turn_rate=turn)
+
+
+class VqqlController:
+    """Q-learning over a GLA codebook (seed 2.4) with the eight compass macro-actions.
+
+    A macro-action lasts until the quantised state changes (or max_macro_ticks).
+    With no target in view the robot does what ``blind`` says: "stay"
+    (the paper: it remains motionless until a target enters its view) or
+    "wander" (straight lines, a new random heading with probability 0.05 per tick).
+    """
+
+    name = "vqql"
+
+    def __init__(self, codebook: np.ndarray, q_values: np.ndarray, attributes: int, blind: str = "stay",
+                 max_macro_ticks: int = 100, source: str = ""):
+        if blind not in ("stay", "wander"):
+            raise ValueError(f"blind: expected 'stay' or 'wander', got {blind!r}")
+        if q_values.shape != (len(codebook), len(COMPASS_HEADINGS)):
+            raise ValueError(f"q_values: expected shape {(len(codebook), len(COMPASS_HEADINGS))}, got {q_values.shape}")
+        self.codebook = np.asarray(codebook, float)
+        self.q_values = np.asarray(q_values, float)
+        self.attributes = int(attributes)
+        self.blind = blind
+        self.max_macro_ticks = int(max_macro_ticks)
+        self.source = source
+        self._rng = np.random.default_rng(0)
+        self._state = -1
+        self._action = 0
+        self._ticks = 0
+        self._wander_heading = 0.0
+
+    @classmethod
+    def from_file(cls, path: str | Path | None = None, params: dict | None = None) -> "VqqlController":
+        params = dict(params or {})
+        attributes = params.get("attributes")
+        file = resolve_policy_path("vqql", path or params.pop("policy", None), attributes)
+        stored, arrays = load_policy(file, "vqql")
+        attr = int(stored["attributes"])
+        if attributes is not None and int(attributes) != attr:
+            raise ValueError(f"attributes: the policy {str(file)!r} uses {attr}, the parameters ask for {attributes}")
+        return cls(arrays["codebook"], arrays["q_values"], attr,
+                   blind=str(params.get("blind", stored.get("blind", "stay"))),
+                   max_macro_ticks=int(params.get("max_macro_ticks", stored.get("max_macro_ticks", 100))),
+                   source=str(file))
+
+    def state_of(self, obs: Observation) -> tuple[int, bool]:
+        t = np.asarray(obs.targets, float).reshape(-1, 2)
+        r = np.asarray(obs.robots, float).reshape(-1, 2)
+        x = vq_features(t, np.ones(len(t), bool), r, np.ones(len(r), bool), float(obs.sensing_range), self.attributes)
+        index, _ = nearest_code(self.codebook, x)
+        return int(index[0]), len(t) > 0
+
+    def reset(self, rng: np.random.Generator, obs: Observation) -> None:
+        self._rng = rng
+        self._state = -1
+        self._ticks = 0
+        self._wander_heading = float(obs.pose[2])
+
+    def act(self, obs: Observation) -> Action:
+        heading = float(obs.pose[2])
+        state, sees_target = self.state_of(obs)
+        if not sees_target:
+            self._state = -1
+            if self.blind == "stay":
+                return Action(0.0, 0.0)
+            if self._rng.random() < 0.05:
+                self._wander_heading = float(self._rng.uniform(-np.pi, np.pi))
+            return Action(float(obs.max_speed), _turn_toward(heading, self._wander_heading, obs.max_turn_rate))
+        if state != self._state or self._ticks >= self.max_macro_ticks:
+            self._state = state
+            self._action = int(np.argmax(self.q_values[state]))
+            self._ticks = 0
+        self._ticks += 1
+        goal = COMPASS_HEADINGS[self._action]
+        return Action(float(obs.max_speed), _turn_toward(heading, goal, obs.max_turn_rate))
+
+
+def make_lazyq(params: dict | None = None, policy_path: str | None = None) -> LazyQController:
+    """Registry factory: a lazyq controller from a policy file (default: the shipped one)."""
+    return LazyQController.from_file(policy_path or None, params)
+
+
+def make_vqql(params: dict | None = None, policy_path: str | None = None) -> VqqlController:
+    """Registry factory: a vqql controller (params: attributes 2|6, blind stay|wander, max_macro_ticks)."""
+    return VqqlController.from_file(policy_path or None, params)

@@ -1,0 +1,227 @@
+"""Training: the lazy memory's exploration run (2.3) and VQQL's two phases (2.4).
+
+Every random choice comes from one numpy Generator seeded by ``seed``, so a
+training run is a pure function of its arguments.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+from ._actions import COMPASS_HEADINGS, LAZY_ROTATIONS, LAZY_SPEEDS, lazy_action, lazy_index
+from ._features import situation, vq_features, wrap_angle
+from ._gla import design_codebook, nearest_code
+from ._lazy import LazyMemory
+from ._policy import save_policy
+from ._qlearning import QTable
+from ._sim import TrainingWorld
+
+Progress = Callable[[str], None]
+
+
+def _stderr_progress(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+# --- lazy Q --------------------------------------------------------------------
+def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[int, int] = (15, 25),
+                        change_probability: float = 0.05, world: dict | None = None) -> LazyMemory:
+    """One robot among 15-25 fixed targets, random actions: each tick, with
+    probability 0.05, a new random rotation (applied that tick) and forward speed;
+    otherwise it keeps going straight at the same speed."""
+    if memory_size < 1:
+        raise ValueError(f"memory_size: expected a positive integer, got {memory_size}")
+    rng = np.random.default_rng(seed)
+    n_targets = int(rng.integers(targets[0], targets[1] + 1))
+    w = TrainingWorld(1, 1, n_targets, rng, **(world or {}))
+    w.target_speeds[:] = 0.0  # the targets are fixed during sampling
+    speed_index = int(rng.integers(len(LAZY_SPEEDS)))
+    situations, actions, observed = [], [], []
+
+    def sense():
+        tr, rr = w.rings()
+        situations.append(situation(tr[0, 0], rr[0, 0], w.robot_heading[0, 0], w.sensing_range))
+        observed.append(int(w.target_offsets()[1][0, 0].sum()))
+
+    sense()
+    for _ in range(memory_size):
+        rotation_index = 0
+        if rng.random() < change_probability:
+            rotation_index = int(rng.integers(len(LAZY_ROTATIONS)))
+            speed_index = int(rng.integers(len(LAZY_SPEEDS)))
+        a = int(lazy_index(rotation_index, speed_index))
+        rot, spd = lazy_action(a)
+        w.step(np.array([[spd * w.max_speed]]), np.array([[rot]]))
+        actions.append(a)
+        sense()
+    return LazyMemory(np.array(situations), np.array(actions), np.array(observed))
+
+
+def train_lazyq(out: str | Path, memory_size: int = 900, seed: int = 0, neighbours: int = 8,
+                progress: Progress | None = _stderr_progress) -> dict:
+    t0 = time.perf_counter()
+    memory = explore_lazy_memory(memory_size, seed)
+    u = memory.utilities()
+    info = {"kind": "lazyq", "memory_size": memory.size, "seed": seed, "neighbours": neighbours,
+            "gains": int((u > 0).sum()), "losses": int((u < 0).sum()),
+            "seconds": round(time.perf_counter() - t0, 2)}
+    if progress:
+        progress(f"lazyq: explored {memory.size} pairs ({info['gains']} gains, {info['losses']} losses) "
+                 f"in {info['seconds']} s")
+    save_policy(out, "lazyq", {"neighbours": neighbours, "memory_size": memory.size, "seed": seed},
+                situations=memory.situations.astype(np.float32), actions=memory.actions.astype(np.int16),
+                observed=memory.observed.astype(np.int16))
+    return info
+
+
+# --- VQQL ----------------------------------------------------------------------
+@dataclass
+class VqqlConfig:
+    attributes: int = 2  # 2: experiment 1; 6: experiment 2
+    levels: int = 16
+    trials: int = 1000
+    trial_ticks: int = 100
+    robots: int = 1  # learning robots per world (experiment 2: 10, one shared Q table)
+    targets: int = 10
+    batch: int = 32  # worlds run side by side: trials in parallel on one table
+    alpha: float = 0.05
+    gamma: float = 0.6
+    epsilon: float = 0.1
+    samples: int = 30000  # vectors collected under random behaviour for the GLA
+    theta: float = 1e-3
+    robot_penalty: bool = False  # eq. 4: minus 1 at the trial's end when another robot is in view
+    lost_penalty: float = -1.0  # reinforcement when a robot loses all its targets
+    max_macro_ticks: int = 100
+    world: dict = field(default_factory=dict)
+
+    @classmethod
+    def experiment(cls, number: int, **overrides) -> "VqqlConfig":
+        if number == 1:
+            base = dict(attributes=2, levels=16, robots=1, robot_penalty=False, batch=32, trials=1000)
+        elif number == 2:
+            base = dict(attributes=6, levels=2048, robots=10, robot_penalty=True, batch=8, trials=1000,
+                        samples=60000)
+        else:
+            raise ValueError(f"experiment: expected 1 or 2, got {number!r}")
+        base.update({k: v for k, v in overrides.items() if v is not None})
+        return cls(**base)
+
+
+def _features(w: TrainingWorld, attributes: int) -> tuple[np.ndarray, np.ndarray]:
+    toff, tvis = w.target_offsets()
+    roff, rvis = w.robot_offsets()
+    x = vq_features(toff, tvis, roff, rvis, w.sensing_range, attributes)
+    return x.reshape(-1, x.shape[-1]), tvis.any(axis=-1).reshape(-1)
+
+
+def _compass_command(w: TrainingWorld, action: np.ndarray, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    heading = w.robot_heading.reshape(-1)
+    turn = np.clip(wrap_angle(COMPASS_HEADINGS[action] - heading), -w.max_turn_rate, w.max_turn_rate)
+    speed = np.where(moving, w.max_speed, 0.0)
+    shape = w.robot_heading.shape
+    return speed.reshape(shape), np.where(moving, turn, 0.0).reshape(shape)
+
+
+def collect_vq_samples(cfg: VqqlConfig, rng: np.random.Generator) -> np.ndarray:
+    """Phase 1 input: feature vectors seen under random compass behaviour."""
+    w = TrainingWorld(cfg.batch, cfg.robots, cfg.targets, rng, **cfg.world)
+    per_tick = cfg.batch * cfg.robots
+    ticks = max(1, -(-cfg.samples // per_tick))
+    action = rng.integers(len(COMPASS_HEADINGS), size=per_tick)
+    out = []
+    for t in range(ticks):
+        if t % 200 == 0:
+            w.reset()
+        x, _ = _features(w, cfg.attributes)
+        out.append(x)
+        change = rng.random(per_tick) < 0.05
+        action = np.where(change, rng.integers(len(COMPASS_HEADINGS), size=per_tick), action)
+        w.step(*_compass_command(w, action, np.ones(per_tick, bool)))
+    return np.concatenate(out)[: cfg.samples]
+
+
+def _place_in_view(w: TrainingWorld, rng: np.random.Generator) -> None:
+    """Experiment 1 (one robot): start each trial with a target in view, so no
+    trial is spent motionless waiting for one (the robot stays still while blind)."""
+    for b in range(w.batch):
+        for r in range(w.n_robots):
+            j = rng.integers(w.n_targets)
+            rad = w.sensing_range * np.sqrt(rng.random()) * 0.9
+            a = rng.uniform(-np.pi, np.pi)
+            p = w.target_pos[b, j] + rad * np.array([np.cos(a), np.sin(a)])
+            n = np.hypot(*p)
+            w.robot_pos[b, r] = p if n <= w.arena_radius else p * (w.arena_radius / n)
+
+
+def learn_q(cfg: VqqlConfig, codebook: np.ndarray, rng: np.random.Generator,
+            progress: Progress | None = None) -> QTable:
+    """Phase 2: online Q-learning over the quantised states with delayed reward."""
+    q = QTable(len(codebook), len(COMPASS_HEADINGS), cfg.alpha, cfg.gamma)
+    w = TrainingWorld(cfg.batch, cfg.robots, cfg.targets, rng, **cfg.world)
+    n = cfg.batch * cfg.robots
+    rounds = max(1, -(-cfg.trials // cfg.batch))
+    last = time.perf_counter()
+    for rnd in range(rounds):
+        w.reset()
+        if cfg.robots == 1:
+            _place_in_view(w, rng)
+        state = np.full(n, -1)
+        action = np.zeros(n, dtype=np.int64)
+        active = np.zeros(n, bool)
+        ticks = np.zeros(n, dtype=np.int64)
+        for t in range(cfg.trial_ticks):
+            x, sees = _features(w, cfg.attributes)
+            s_now, _ = nearest_code(codebook, x)
+            lost = active & ~sees
+            for i in np.flatnonzero(lost):
+                q.update(int(state[i]), int(action[i]), cfg.lost_penalty, None)
+            active &= ~lost
+            moved = active & ((s_now != state) | (ticks >= cfg.max_macro_ticks))
+            for i in np.flatnonzero(moved):
+                q.update(int(state[i]), int(action[i]), 0.0, int(s_now[i]))
+            start = (~active & sees) | moved
+            for i in np.flatnonzero(start):
+                action[i] = q.epsilon_greedy(int(s_now[i]), cfg.epsilon, rng)
+            state = np.where(start, s_now, state)
+            ticks = np.where(start, 0, ticks)
+            active |= start
+            ticks += 1
+            w.step(*_compass_command(w, action, active))
+        # Delayed reward at the trial's end: targets the robot observes (minus 1 if it sees a robot).
+        _, tvis = w.target_offsets()
+        reward = tvis.sum(axis=-1).reshape(-1).astype(float)
+        if cfg.robot_penalty:
+            _, rvis = w.robot_offsets()
+            reward -= rvis.any(axis=-1).reshape(-1)
+        for i in np.flatnonzero(active):
+            q.update(int(state[i]), int(action[i]), float(reward[i]), None)
+        if progress and (time.perf_counter() - last > 2.0 or rnd == rounds - 1):
+            last = time.perf_counter()
+            progress(f"vqql: trials {min((rnd + 1) * cfg.batch, cfg.trials * 1)}/{rounds * cfg.batch} "
+                     f"mean end reward {reward.mean():.2f} visited cells {(q.visits.sum(1) > 0).sum()}/{len(codebook)}")
+    return q
+
+
+def train_vqql(out: str | Path, cfg: VqqlConfig, seed: int = 0, progress: Progress | None = _stderr_progress) -> dict:
+    t0 = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    samples = collect_vq_samples(cfg, rng)
+    gla = design_codebook(samples, cfg.levels, theta=cfg.theta)
+    if progress:
+        progress(f"vqql: GLA {len(samples)} vectors -> {len(gla.codebook)} levels, distortion "
+                 f"{gla.distortion:.1f} ({gla.iterations} iterations, {time.perf_counter() - t0:.1f} s)")
+    q = learn_q(cfg, gla.codebook, rng, progress)
+    params = {"attributes": cfg.attributes, "levels": cfg.levels, "trials": cfg.trials, "seed": seed,
+              "alpha": cfg.alpha, "gamma": cfg.gamma, "epsilon": cfg.epsilon, "robots": cfg.robots,
+              "robot_penalty": cfg.robot_penalty, "blind": "stay", "max_macro_ticks": cfg.max_macro_ticks,
+              "distortion": gla.distortion}
+    save_policy(out, "vqql", params, codebook=gla.codebook, q_values=q.values,
+                visits=q.visits.astype(np.int32))
+    info = dict(params, kind="vqql", seconds=round(time.perf_counter() - t0, 2))
+    return info
