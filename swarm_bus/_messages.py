@@ -515,6 +515,8 @@ class ProcessReport(Message):
     pid: int = 0
     returncode: int | None = None
     detail: str = ""
+    incarnation: int = 0  # of the process the report is about (0 = first start)
+    expected: bool = False  # exited: true when a request or the shutdown asked for it
     src: str = ""
     seq: int = 0
     SCHEMA: ClassVar[dict] = {
@@ -524,6 +526,8 @@ class ProcessReport(Message):
         "pid": integer(),
         "returncode": optional(integer(-1024, 1024)),
         "detail": string(4096),
+        "incarnation": integer(0),
+        "expected": boolean,
     }
 
 
