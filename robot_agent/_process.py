@@ -1,0 +1,177 @@
+"""The robot process: a thin shell around RobotBrain (docs/architecture.md).
+
+Zenoh callbacks only enqueue; the main thread does the work. In lockstep, on
+Sensors(t): bus.set_tick(t) (releases tick-delayed messages), wait (bounded)
+until the activity seqs the world listed have physically arrived, hand the
+brain every teammate broadcast of a tick before t, set the SimClock to t, run
+the brain, publish its Activity (if due) and then its Command. In realtime the
+clock is a WallClock and broadcasts are handed over as they arrive.
+
+Safety: no sensor message within alliance.sensor_timeout wall seconds -> a
+stop command and a broadcast saying so; it resumes when sensors return.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import queue
+import signal
+import sys
+import threading
+import time
+
+import swarm_bus
+from swarm_bus import Activity, ScenarioError, Sensors, SimClock, WallClock, keys
+
+from ._brain import RobotBrain
+
+log = logging.getLogger("robot_agent")
+SYNC_WAIT = 2.0  # wall seconds a robot waits for the broadcasts the world says were sent before a tick
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m robot_agent", description="one robot of the swarm")
+    p.add_argument("--id", required=True, help="robot id (from the scenario)")
+    p.add_argument("--scenario", required=True, help="scenario file (.toml or .json)")
+    p.add_argument("--swarm-id", required=True)
+    p.add_argument("--controller", default=None, help="override the scenario's controller for this robot")
+    p.add_argument("--policy", default=None, help="learned policy file (lazyq, vqql)")
+    p.add_argument("--body", default=None, help="body type name (after a replace)")
+    p.add_argument("--incarnation", type=int, default=0, help="0 at first start, +1 at every restart")
+    swarm_bus.add_session_arguments(p)
+    return p
+
+
+def _fail(message: str) -> int:
+    print(f"robot_agent: {message}", file=sys.stderr)
+    return 2
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
+    args = parser().parse_args(argv)
+    try:
+        scenario = swarm_bus.load_scenario(args.scenario)
+        spec = scenario.robot(args.id)
+        rules = list(scenario.bus["impairments"]) + swarm_bus.impairment_rules_from_args(args)
+        options = swarm_bus.options_from_args(args)
+    except (ScenarioError, KeyError, ValueError) as e:
+        return _fail(str(e).strip("'\""))
+    lockstep = scenario.mode == "lockstep"
+    clock = SimClock(scenario.tick_seconds) if lockstep else WallClock()
+    try:
+        brain = RobotBrain(spec, scenario, clock, scenario.seed, args.incarnation, controller=args.controller,
+                           policy=args.policy, body=args.body)
+    except (ValueError, OSError) as e:
+        return _fail(f"robot {args.id!r}: {e}")
+    inbox: queue.SimpleQueue = queue.SimpleQueue()
+    stopping = threading.Event()
+
+    def on_signal(signum, frame) -> None:
+        stopping.set()
+        inbox.put(("stop", None))
+
+    signal.signal(signal.SIGTERM, on_signal)
+    signal.signal(signal.SIGINT, on_signal)
+    name = keys.process_name("robot", args.id)
+    with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules) as bus:
+        bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors)
+        bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity)
+        bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
+        log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
+        Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep).run()
+        log.info("%s stopping; bus %s", name, bus.stats())
+    return 0
+
+
+class Shell:
+    def __init__(self, bus, brain: RobotBrain, clock, args, scenario, inbox, stopping, lockstep: bool):
+        self.bus, self.brain, self.clock, self.inbox, self.stopping = bus, brain, clock, inbox, stopping
+        self.lockstep = lockstep
+        self.sid, self.id = args.swarm_id, args.id
+        self.timeout = float(brain.spec.alliance["sensor_timeout"])
+        self.held: list[Activity] = []  # lockstep: broadcasts of ticks not yet due
+        self.last_sensors = time.monotonic()
+        self.key_activity = keys.activity(self.sid, self.id)
+        self.key_command = keys.command(self.sid, self.id)
+
+    def publish(self, command, activities) -> None:
+        for a in activities:  # activity before command: the world counts it as sent before the next tick
+            self.bus.publish(self.key_activity, a)
+        self.bus.publish(self.key_command, command)
+
+    def run(self) -> None:
+        while not self.stopping.is_set():
+            try:
+                kind, msg = self.inbox.get(timeout=0.05)
+            except queue.Empty:
+                self.check_timeout()
+                continue
+            if kind == "stop":
+                return
+            if kind == "a":
+                self.on_activity(msg)
+            elif kind == "s":
+                self.on_sensors(self.newest_sensors(msg))
+            self.check_timeout()
+
+    def on_activity(self, msg: Activity) -> None:
+        if self.lockstep:
+            self.held.append(msg)
+        else:
+            self.brain.on_activity(msg)
+
+    def newest_sensors(self, msg: Sensors) -> Sensors:
+        """After a stall several sensor messages may be queued: act on the newest only."""
+        later = []
+        while True:
+            try:
+                item = self.inbox.get_nowait()
+            except queue.Empty:
+                break
+            if item[0] == "s" and item[1].tick >= msg.tick:
+                msg = item[1]
+            elif item[0] == "a":
+                self.on_activity(item[1])
+            elif item[0] == "stop":
+                later.append(item)
+        for item in later:
+            self.inbox.put(item)
+        return msg
+
+    def on_sensors(self, msg: Sensors) -> None:
+        self.last_sensors = time.monotonic()
+        if self.lockstep:
+            self.bus.set_tick(msg.tick)
+            want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items() if rid != self.id}
+            if want and not self.bus.wait_seen("activity", want, SYNC_WAIT):
+                log.warning("tick %d: not every broadcast listed arrived within %.1fs", msg.tick, SYNC_WAIT)
+            while True:  # what arrived while waiting
+                try:
+                    item = self.inbox.get_nowait()
+                except queue.Empty:
+                    break
+                if item[0] == "a":
+                    self.held.append(item[1])
+                else:
+                    self.inbox.put(item)  # a later tick's sensors, or stop: handle next
+                    break
+            due = [a for a in self.held if a.tick < msg.tick]
+            self.held = [a for a in self.held if a.tick >= msg.tick]
+            for a in due:
+                self.brain.on_activity(a)
+            self.clock.on_tick(msg.tick)
+        command, activities = self.brain.on_sensors(msg)
+        self.publish(command, activities)
+
+    def check_timeout(self) -> None:
+        if self.timeout <= 0 or time.monotonic() - self.last_sensors <= self.timeout:
+            return
+        first = not self.brain.timed_out
+        command, activities = self.brain.on_sensor_timeout()
+        if first:
+            log.warning("no sensors for %.1fs: stopping until they return", self.timeout)
+            self.publish(command, activities)
+        elif activities:
+            self.publish(command, activities)
