@@ -188,6 +188,9 @@ class AllianceCore:
         self._motivation[set_name] = 0.0
         if self._active == set_name:
             self._active = None
+            # Until now every other set was suppressed by this one, so no motivation accrues
+            # for the time before the completion: the next step's dt starts here.
+            self._last_step = max(self._last_step, now)
 
     # --- queries ------------------------------------------------------------
     @property
