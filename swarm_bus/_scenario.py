@@ -117,6 +117,8 @@ BODY = {
     "can_switch_ends": F(bool, True),
     "travel_time": F(NUM, 5.0, lo=0.0, help="seconds to move from one box end to the other"),
     "sensing_range": F(NUM, -1.0, help="-1 = the world's sensing range"),
+    "sensor_noise_range": F(NUM, -1.0, lo=-1.0, help="std of range noise; -1 = the world's"),
+    "sensor_miss_probability": F(NUM, -1.0, lo=-1.0, hi=1.0, help="-1 = the world's"),
 }
 
 # Built-in body types; a scenario's [bodies.NAME] adds or overrides.
@@ -170,6 +172,8 @@ MONITOR = {
     "fsync_interval": F(NUM, 1.0, lo=0.0, hi=60.0),
     "plots": F(bool, True),
     "barrier_timeout": F(NUM, 5.0, lo=0.0, help="wall seconds the world waits for the monitor at a barrier"),
+    "fault_timeout": F(NUM, 10.0, lo=0.0, hi=3600, help="wall seconds the monitor waits for the supervisor's report on a process fault"),
+    "status_interval": F(NUM, 0.5, lo=0.01, hi=60, help="wall seconds between MonitorStatus messages"),
 }
 
 FAULT = {

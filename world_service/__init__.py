@@ -1,1 +1,27 @@
-"""world_service."""
+"""world_service: the simulator of the swarm.
+
+Public API (everything else is private):
+- ``make_world(scenario) -> World``: the message-level world (``CmommtWorld`` or
+  ``BoxPushWorld`` by ``scenario.world["kind"]``), PettingZoo-like:
+  ``possible_agents``, ``agents``, ``tick``, ``reset(seed)``, ``step(commands)``
+  both returning ``(Truth, {robot_id: Sensors})``, ``observe()`` (the current
+  tick, cached), ``set_alive``, ``replace_body``, ``degrade``/``restore`` (the
+  names in ``DEGRADE_PARAMS``), ``body(robot_id)``.
+- ``check_world(world)``: conformance check (raises ``WorldCheckError``).
+- The pure numpy cores, no Zenoh: ``BatchedCmommt`` (K worlds at once, arrays
+  (K, m) and (K, n); world k seeded s_k follows exactly the single world seeded
+  s_k), ``CmommtCore`` (K = 1), ``CmommtParams``, ``Readings``; ``BoxPushCore``.
+- The service (``python -m world_service``) lives in ``world_service._service``
+  and is the only module that imports zenoh (through swarm_bus.open_bus).
+"""
+
+from ._boxpush import BoxPushCore
+from ._check import WorldCheckError, check_world
+from ._cmommt import SECTORS, BatchedCmommt, CmommtCore, CmommtParams, Readings
+from ._world import DEGRADE_PARAMS, BoxPushWorld, CmommtWorld, World, make_world
+
+__all__ = [
+    "make_world", "World", "CmommtWorld", "BoxPushWorld", "DEGRADE_PARAMS",
+    "check_world", "WorldCheckError",
+    "BatchedCmommt", "CmommtCore", "CmommtParams", "Readings", "SECTORS", "BoxPushCore",
+]

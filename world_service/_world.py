@@ -1,0 +1,329 @@
+"""World: the message-level API over the cores (like a PettingZoo parallel env).
+
+``make_world(scenario)`` builds a CMOMMT or box-pushing world. ``reset(seed)``
+and ``step(commands)`` return ``(Truth, {robot_id: Sensors})`` for the new tick,
+using the swarm_bus message classes, so that the service, ``swarm sim`` and
+training code all see exactly what goes over the wire. No Zenoh here.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+from swarm_bus import BoxSensing, BoxTruth, Command, Scenario, Sensors, Truth
+
+from ._boxpush import BoxPushCore
+from ._cmommt import CmommtCore, CmommtParams
+
+# Capability faults the world accepts (World.degrade); value checks per name.
+DEGRADE_PARAMS = ("max_speed", "max_turn_rate", "push_strength", "sensing_range", "sensor_noise_range",
+                  "sensor_miss_probability", "stuck")
+
+
+def _check_degrade(params: dict) -> dict:
+    if not isinstance(params, dict):
+        raise ValueError(f"degrade params must be a map, got {type(params).__name__}")
+    out = {}
+    for k, v in params.items():
+        if k not in DEGRADE_PARAMS:
+            raise ValueError(f"degrade param {k!r} is not known; allowed: {', '.join(DEGRADE_PARAMS)}")
+        if k == "stuck":
+            if not isinstance(v, bool):
+                raise ValueError(f"degrade param 'stuck' must be true or false, got {v!r}")
+        else:
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+                raise ValueError(f"degrade param {k!r} must be a finite number >= 0, got {v!r}")
+            if k == "sensor_miss_probability" and v > 1:
+                raise ValueError(f"degrade param 'sensor_miss_probability' must be in [0, 1], got {v!r}")
+            v = float(v)
+        out[k] = v
+    return out
+
+
+class World:
+    """Base of both worlds. Robots are scenario.robot_ids (possible_agents, fixed);
+    ``agents`` are those alive now."""
+
+    kind = ""
+
+    def __init__(self, scenario: Scenario):
+        self.scenario = scenario
+        self.possible_agents: list[str] = list(scenario.robot_ids)
+        self._index = {rid: i for i, rid in enumerate(self.possible_agents)}
+        self._specs = scenario.robots
+        self._body_name = [r.body for r in self._specs]
+        self._degraded: list[dict] = [{} for _ in self._specs]
+        self._alive = [True] * len(self._specs)
+        self._last: dict[str, Command] = {}
+        self.tick = 0
+        self.seed = scenario.seed
+        self._cache: tuple[Truth, dict[str, Sensors]] | None = None
+        self.commands_missing: dict[str, int] = {rid: 0 for rid in self.possible_agents}
+
+    # --- the API -----------------------------------------------------------
+    @property
+    def agents(self) -> list[str]:
+        return [rid for rid, a in zip(self.possible_agents, self._alive) if a]
+
+    @property
+    def time(self) -> float:
+        return self.tick * self.scenario.tick_seconds
+
+    def reset(self, seed: int) -> tuple[Truth, dict[str, Sensors]]:
+        self.seed = int(seed)
+        self.tick = 0
+        self._last.clear()
+        self._alive = [True] * len(self._specs)
+        for i in range(len(self._specs)):
+            self._apply_body(i)
+        self._reset_core(self.seed)
+        self._cache = None
+        return self.observe()
+
+    def step(self, commands: dict[str, Command]) -> tuple[Truth, dict[str, Sensors]]:
+        """Advance one tick. Robots missing from `commands` hold their last command or
+        stop (world.on_missing_command); commands of dead or unknown robots are ignored."""
+        hold = self.scenario.world["on_missing_command"] == "hold"
+        resolved: list[Command | None] = []
+        for rid, alive in zip(self.possible_agents, self._alive):
+            cmd = commands.get(rid) if alive else None
+            if alive and cmd is None:
+                self.commands_missing[rid] += 1
+                cmd = self._last.get(rid) if hold else None
+                held = True
+            else:
+                held = False
+            if cmd is not None and not held:
+                self._last[rid] = cmd
+            resolved.append((cmd, held))  # type: ignore[arg-type]
+        self._step_core(resolved)  # type: ignore[arg-type]
+        self.tick += 1
+        self._cache = None
+        return self.observe()
+
+    def observe(self) -> tuple[Truth, dict[str, Sensors]]:
+        """Truth and sensors of the current tick (cached until the world changes)."""
+        if self._cache is None:
+            self._cache = self._observe_core()
+        return self._cache
+
+    def set_alive(self, robot_id: str, alive: bool) -> None:
+        i = self._i(robot_id)
+        if self._alive[i] != bool(alive):
+            self._alive[i] = bool(alive)
+            if not alive:
+                self._last.pop(robot_id, None)
+            self._set_alive_core(i, bool(alive))
+            self._cache = None
+
+    def replace_body(self, robot_id: str, body_name: str) -> None:
+        i = self._i(robot_id)
+        if body_name not in self.scenario.bodies:
+            raise ValueError(f"body {body_name!r} is not in the scenario; bodies: {', '.join(sorted(self.scenario.bodies))}")
+        self._body_name[i] = body_name
+        self._degraded[i] = {}
+        self._apply_body(i)
+        self._cache = None
+
+    def degrade(self, robot_id: str, params: dict) -> None:
+        i = self._i(robot_id)
+        self._degraded[i].update(_check_degrade(params))
+        self._apply_body(i)
+        self._cache = None
+
+    def restore(self, robot_id: str) -> None:
+        i = self._i(robot_id)
+        self._degraded[i] = {}
+        self._apply_body(i)
+        self._cache = None
+
+    def body(self, robot_id: str) -> dict:
+        """The body in force for a robot: its type's parameters with any degradation applied."""
+        i = self._i(robot_id)
+        return self._effective(i)
+
+    def body_name(self, robot_id: str) -> str:
+        return self._body_name[self._i(robot_id)]
+
+    # --- helpers -----------------------------------------------------------
+    def _i(self, robot_id: str) -> int:
+        try:
+            return self._index[robot_id]
+        except KeyError:
+            raise KeyError(f"robot {robot_id!r} is not in this world (robots: {', '.join(self.possible_agents)})") from None
+
+    def _effective(self, i: int) -> dict:
+        w = self.scenario.world
+        b = dict(self.scenario.bodies[self._body_name[i]])
+        b.setdefault("sensor_noise_range", -1.0)
+        b.setdefault("sensor_miss_probability", -1.0)
+        if b["sensing_range"] < 0:
+            b["sensing_range"] = w["sensing_range"]
+        if b["sensor_noise_range"] < 0:
+            b["sensor_noise_range"] = w["sensor_noise_range"]
+        if b["sensor_miss_probability"] < 0:
+            b["sensor_miss_probability"] = w["sensor_miss_probability"]
+        b["stuck"] = False
+        b.update(self._degraded[i])
+        return b
+
+    def _reset_core(self, seed: int) -> None:
+        raise NotImplementedError
+
+    def _step_core(self, commands: list) -> None:
+        raise NotImplementedError
+
+    def _observe_core(self) -> tuple[Truth, dict[str, Sensors]]:
+        raise NotImplementedError
+
+    def _apply_body(self, i: int) -> None:
+        raise NotImplementedError
+
+    def _set_alive_core(self, i: int, alive: bool) -> None:
+        raise NotImplementedError
+
+
+class CmommtWorld(World):
+    kind = "cmommt"
+
+    def __init__(self, scenario: Scenario):
+        super().__init__(scenario)
+        self.params = CmommtParams.from_world_table(scenario.world, len(self.possible_agents))
+        self.core = CmommtCore(self.params)
+        self._speed = np.zeros((1, self.core.m))
+        self._turn = np.zeros((1, self.core.m))
+        self._readings = None
+
+    def _reset_core(self, seed: int) -> None:
+        self.core.alive[:] = True
+        self.core.alive_changed()
+        self._readings = self.core.reset(seed, [r.start for r in self._specs])
+
+    def _apply_body(self, i: int) -> None:
+        b = self._effective(i)
+        c = self.core
+        c.max_speed[0, i] = b["max_speed"]
+        c.max_turn_rate[0, i] = b["max_turn_rate"]
+        c.sensing_range[0, i] = b["sensing_range"]
+        c.sensor_noise_range[0, i] = b["sensor_noise_range"]
+        c.sensor_miss_probability[0, i] = b["sensor_miss_probability"]
+        c.stuck[0, i] = b["stuck"]
+        self._readings = None
+
+    def _set_alive_core(self, i: int, alive: bool) -> None:
+        self.core.alive[0, i] = alive
+        self.core.alive_changed()
+        self._readings = None
+
+    def _step_core(self, commands: list) -> None:
+        speed, turn = self._speed, self._turn
+        for i, (cmd, _held) in enumerate(commands):
+            if cmd is None:
+                speed[0, i] = turn[0, i] = 0.0
+            else:
+                speed[0, i] = cmd.speed
+                turn[0, i] = cmd.turn_rate
+        self._readings = self.core.step(speed, turn)
+
+    def _observe_core(self) -> tuple[Truth, dict[str, Sensors]]:
+        c = self.core
+        rd = self._readings
+        if rd is None:  # bodies or liveness changed since the last reading: sense again
+            rd = self._readings = c.observe()
+        n = c.n
+        t = self.time
+        alive = self._alive
+        poses = np.stack([c.robot_pos[0].real, c.robot_pos[0].imag, c.robot_heading[0]], axis=1).tolist()
+        targets = np.stack([c.target_pos[0].real, c.target_pos[0].imag], axis=1).tolist()
+        observing = [np.flatnonzero(row).tolist() if a else [] for row, a in zip(rd.observing[0], alive)]
+        truth = Truth(tick=self.tick, time=t, robot_ids=list(self.possible_agents), poses=poses, alive=list(alive),
+                      targets=targets, observing=observing)
+        sensors: dict[str, Sensors] = {}
+        det = rd.detected[0]
+        off = rd.offsets[0]
+        believed = rd.believed[0].tolist()
+        tring = rd.target_ring[0].tolist()
+        rring = rd.robot_ring[0].tolist()
+        srange = c.sensing_range[0].tolist()
+        for i, rid in enumerate(self.possible_agents):
+            if not alive[i]:
+                continue
+            cols = np.flatnonzero(det[i])
+            z = off[i, cols]
+            xy = np.stack([z.real, z.imag], axis=1).tolist()
+            k = int(np.searchsorted(cols, n))
+            sensors[rid] = Sensors(robot=rid, tick=self.tick, time=t, pose=believed[i], sensing_range=srange[i],
+                                   targets=xy[:k], robots=xy[k:], target_ring=tring[i], robot_ring=rring[i])
+        return truth, sensors
+
+
+BOX_HOME_OFFSET = 1000.0  # where a robot away from the box is drawn (Truth poses only)
+
+
+class BoxPushWorld(World):
+    kind = "boxpush"
+
+    def __init__(self, scenario: Scenario):
+        super().__init__(scenario)
+        self.core = BoxPushCore(len(self.possible_agents), scenario.tick_seconds)
+
+    def _reset_core(self, seed: int) -> None:
+        self.core.reset([r.box_end for r in self._specs])
+
+    def _apply_body(self, i: int) -> None:
+        b = self._effective(i)
+        r = self.core.robots[i]
+        r.push_strength = b["push_strength"]
+        r.push_duration = b["push_duration"]
+        r.can_switch_ends = b["can_switch_ends"]
+        r.travel_time = b["travel_time"]
+        r.stuck = b["stuck"]
+
+    def _set_alive_core(self, i: int, alive: bool) -> None:
+        self.core.set_alive(i, alive)
+
+    def _step_core(self, commands: list) -> None:
+        # A held command keeps its motion but not its box action: a box action is one request.
+        actions = ["none" if cmd is None or held else cmd.box_action for cmd, held in commands]
+        self.core.step(actions)
+
+    def _pose(self, r) -> list[float]:
+        half = self.scenario.world["box_length"] / 2.0
+        if r.end == "left":
+            return [-half, self.core.left, math.pi / 2]
+        if r.end == "right":
+            return [half, self.core.right, math.pi / 2]
+        if r.travelling_to:
+            return [0.0, self.core.progress - half, 0.0]
+        return [0.0, self.core.progress - BOX_HOME_OFFSET, -math.pi / 2]
+
+    def _observe_core(self) -> tuple[Truth, dict[str, Sensors]]:
+        core = self.core
+        t = self.time
+        poses = [self._pose(r) for r in core.robots]
+        box = BoxTruth(left=core.left, right=core.right, progress=core.progress, misalignment=core.misalignment,
+                       pushes={rid: dict(r.pushes) for rid, r in zip(self.possible_agents, core.robots)},
+                       ends={rid: r.end for rid, r in zip(self.possible_agents, core.robots)})
+        truth = Truth(tick=self.tick, time=t, robot_ids=list(self.possible_agents), poses=poses,
+                      alive=list(self._alive), targets=[], observing=[[] for _ in poses], box=box)
+        sensors = {}
+        for i, (rid, r) in enumerate(zip(self.possible_agents, core.robots)):
+            if not self._alive[i]:
+                continue
+            sensing = BoxSensing(end=r.end, travelling=bool(r.travelling_to), pushing=bool(r.pushing_end),
+                                 push_completed=r.push_completed)
+            sensors[rid] = Sensors(robot=rid, tick=self.tick, time=t, pose=poses[i],
+                                   sensing_range=float(self._effective(i)["sensing_range"]), box=sensing)
+        return truth, sensors
+
+
+def make_world(scenario: Scenario) -> World:
+    """The world the scenario asks for (scenario.world['kind']: 'cmommt' or 'boxpush')."""
+    kind = scenario.world["kind"]
+    if kind == "cmommt":
+        return CmommtWorld(scenario)
+    if kind == "boxpush":
+        return BoxPushWorld(scenario)
+    raise ValueError(f"world.kind {kind!r}: allowed values are 'cmommt', 'boxpush'")
