@@ -2,7 +2,8 @@
 
 Per seed: the report `swarm up` would write (monitor.build_report when it exists).
 Over seeds: cmommt.observed_fraction_mean and cmommt.observed_fraction_ci95
-(a 95 percent Student-t interval of the mean, [low, high])."""
+(a 95 percent Student-t interval of the mean, [low, high]), nested under
+report["cmommt"] like cmommt.A."""
 
 from __future__ import annotations
 
@@ -32,30 +33,22 @@ def mean_ci95(values: list[float]) -> tuple[float, list[float]]:
 
 def observed_fraction(report: dict) -> float | None:
     """The paper's A / n from a report, under its dotted or nested name."""
-    if "cmommt.observed_fraction" in report:
-        return float(report["cmommt.observed_fraction"])
     c = report.get("cmommt")
     if isinstance(c, dict):
-        for k in ("observed_fraction", "A_over_n", "score"):
+        for k in ("observed_fraction",):
             if isinstance(c.get(k), (int, float)):
                 return float(c[k])
     return None
 
 
-def _seed_report(run, scenario: Scenario, out: Path) -> dict:
-    """The per-seed report: the monitor's builder when it takes a SimRun, else what the SimRun carries."""
-    for attr in ("report",):
-        rep = getattr(run, attr, None)
-        if callable(rep):
-            rep = rep()
-        if isinstance(rep, dict):
-            return rep
-    import monitor
+def _seed_report(run, scenario: Scenario, seed: int) -> tuple[dict, object]:
+    """The per-seed report built by the monitor's own code (the same fields as `swarm up`'s)."""
+    from monitor import build_report
 
-    build = getattr(monitor, "build_report", None)
-    if build is None:
-        raise RuntimeError("neither SimRun.report nor monitor.build_report is available")
-    return build(run, scenario) if not hasattr(run, "truths") else build(scenario, run)
+    observers: list = []
+    acts = [a for per_tick in run.activities for a in per_tick]
+    rep = build_report(scenario, run.truths, acts, run.faults, seed=seed, mode=scenario.mode, observer_out=observers)
+    return rep, observers[0]
 
 
 def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: int | None = None, progress: bool = True) -> int:
@@ -69,6 +62,7 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
     dump_scenario(scenario, out / "scenario.json")
     total_ticks = ticks or scenario.ticks
     per_seed: list[dict] = []
+    last_observer = None
     t0 = time.monotonic()
     cols = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn()]
     with Progress(*cols, console=console, disable=not progress) as bar:
@@ -79,11 +73,13 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
             bar.reset(ticks_task, total=total_ticks, description=f"seed {s}")
 
             def on_tick(t, *rest, _task=ticks_task):
-                bar.update(_task, completed=int(t) + 1)
+                bar.update(_task, completed=int(t))  # simulate reports ticks done
 
             run = simulate(scenario, s, ticks=ticks, progress=on_tick)
-            rep = _seed_report(run, scenario, out / f"seed-{s}")
-            per_seed.append({"seed": s, "report": rep})
+            rep, observer = _seed_report(run, scenario, s)
+            # one seed: the report swarm up would write, plots included; several: the scores per seed
+            per_seed.append({"seed": s, "report": rep if seeds == 1 else {"seed": s, "cmommt": rep.get("cmommt"), "box": rep.get("box")}})
+            last_observer = observer
             bar.advance(seeds_task)
     fractions = [observed_fraction(p["report"]) for p in per_seed]
     if seeds == 1:
@@ -92,14 +88,24 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
         report = {"scenario": scenario.name, "seeds": [p["seed"] for p in per_seed], "per_seed": per_seed}
     if all(f is not None for f in fractions):
         m, ci = mean_ci95(fractions)  # type: ignore[arg-type]
-        report["cmommt.observed_fraction_mean"] = m
-        report["cmommt.observed_fraction_ci95"] = ci
-        report["cmommt.observed_fraction_per_seed"] = fractions
+        c = report.setdefault("cmommt", {})  # nested like every other cmommt.* field of the report
+        c["observed_fraction_mean"] = m
+        c["observed_fraction_ci95"] = ci
+        c["observed_fraction_per_seed"] = fractions
     report["sim"] = {"seeds": seeds, "first_seed": seed, "ticks": total_ticks, "wall_seconds": round(time.monotonic() - t0, 2)}
-    tmp = out / "report.json.tmp"
-    tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=float))
-    os.replace(tmp, out / "report.json")
+    if seeds == 1:
+        from monitor import write_report_and_plots
+
+        report = write_report_and_plots(out, last_observer, report, plots=bool(scenario.monitor["plots"]))
+    else:
+        tmp = out / "report.json.tmp"
+        tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=float))
+        os.replace(tmp, out / "report.json")
     from ._up import print_summary
 
     print_summary(console, {k: v for k, v in report.items() if k != "per_seed"}, out, 0)
+    if "observed_fraction_ci95" in report.get("cmommt", {}):
+        lo, hi = report["cmommt"]["observed_fraction_ci95"]
+        console.print(f"observed fraction over {seeds} seed(s): {report['cmommt']['observed_fraction_mean']:.3f} "
+                      f"(95% interval {lo:.3f} to {hi:.3f})")
     return 0

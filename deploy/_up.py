@@ -290,9 +290,14 @@ def flatten(d: dict, prefix: str = "") -> dict:
 def print_summary(console, report: dict, out: Path, code: int, failure: str = "") -> None:
     from rich.table import Table
 
-    flat = {k: v for k, v in flatten({k: v for k, v in report.items() if k not in ("processes", "launcher")}).items()
-            if isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60)}
-    keys_sorted = sorted(flat, key=lambda k: (not k.startswith("cmommt."), k))[:30]
+    body = {k: v for k, v in report.items() if k not in ("processes", "launcher")}
+    # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
+    flat = {k: v for k, v in flatten(body).items() if k.count(".") <= 1
+            and (isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60))}
+    for name in ("faults", "detections", "undetected", "takeovers"):
+        if isinstance(body.get(name), list):
+            flat[f"{name} (count)"] = len(body[name])
+    keys_sorted = sorted(flat, key=lambda k: (not k.startswith(("cmommt.", "box.")), k))[:40]
     t = Table(title=f"run {report.get('scenario', out.name)}", show_lines=False)
     t.add_column("field")
     t.add_column("value", justify="right")
@@ -317,5 +322,6 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
     console.print(f"report: {out / 'report.json'}")
     plots = out / "plots"
     console.print(f"plots:  {plots}" + ("" if plots.exists() else " (none written)"))
-    console.print(f"logs:   {out / 'logs'}")
+    if (out / "logs").exists():
+        console.print(f"logs:   {out / 'logs'}")
     console.print("[green]ok[/green]" if code == 0 else f"[red]exit code {code}[/red]")
