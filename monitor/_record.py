@@ -167,6 +167,10 @@ class RecordWriter:
         self._dirty = False
         self._last_sync = self._clock()
 
+    @property
+    def closed(self) -> bool:
+        return self._fd < 0
+
     def close(self) -> None:
         with self._lock:
             if self._fd < 0:

@@ -1,0 +1,426 @@
+"""`python -m monitor`: the thin process around the pure cores.
+
+Zenoh callbacks only put (kind, message, wall time) on a queue; one main thread
+records, scores, applies faults and answers barriers, so the order of what is
+recorded is the order of handling, and a slow plot never stalls a callback.
+
+The monitor's own bus applies no impairments: it must see the truth and every
+broadcast as sent, whatever link faults it puts on the robots.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import logging
+import math
+import os
+import queue
+import signal
+import sys
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import msgpack
+
+import swarm_bus
+from swarm_bus import (
+    SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Event, Fault, Message, MonitorStatus, ProcessReport,
+    Truth, decode, keys,
+)
+
+from ._faults import REQUEST_BASE, FaultError, FaultSchedule, UNDO
+from ._plots import write_report_and_plots
+from ._record import RecordWriter
+from .report import RunObserver
+
+log = logging.getLogger("monitor")
+
+
+def _msg_record(msg: Message, key: str, wall: float) -> dict:
+    m = msg.to_fields()
+    m["k"], m["src"], m["seq"] = msg.KIND, msg.src, msg.seq
+    return {"rec": msg.KIND, "wall": wall, "key": key, "m": m}
+
+
+def message_from_record(rec: dict) -> Message | None:
+    """Rebuild a recorded message (validated again); None when it does not decode."""
+    m = rec.get("m")
+    if not isinstance(m, dict):
+        return None
+    try:
+        return decode(msgpack.packb(dict(m, v=SCHEMA_VERSION), use_bin_type=True))
+    except swarm_bus.InvalidMessage:
+        return None
+
+
+class MonitorService:
+    def __init__(self, scenario: swarm_bus.Scenario, swarm_id: str, out_dir: str | Path, *,
+                 wall=time.time) -> None:
+        self.scenario = scenario
+        self.swarm_id = swarm_id
+        self.out = Path(out_dir)
+        self.out.mkdir(parents=True, exist_ok=True)
+        self.wall = wall
+        self.cfg = scenario.monitor
+        self.writer = RecordWriter(self.out / "trace.rec", fsync_interval=self.cfg["fsync_interval"])
+        self.observer = RunObserver(scenario)
+        self.schedule = FaultSchedule(scenario.robot_ids, scenario.mode, scenario.faults, bodies=list(scenario.bodies))
+        self.queue: queue.SimpleQueue = queue.SimpleQueue()
+        self.bus: Bus | None = None
+        self.stop_reason: str | None = None
+        self.alive: set[str] = set()
+        self._reports: dict[int, ProcessReport] = {}
+        self._reports_cond = threading.Condition()
+        self._requests = itertools.count(1)
+        self._request_base = (os.getpid() % 20_000) * 100_000  # unique across monitor incarnations
+        self.last_barrier = -1
+        self.barriers_answered = 0
+        self.invalid_requests = 0
+        self.restarted = False
+        self._replay(self.writer.previous)
+
+    # --- restart: rebuild the state from what the predecessor recorded ---------
+    def _replay(self, previous) -> None:
+        last_wall, last_tick = None, -1
+        for rec in previous.records:
+            kind = rec.get("rec")
+            last_wall = rec.get("wall", last_wall)
+            if kind in ("truth", "activity", "event", "process_report"):
+                msg = message_from_record(rec)
+                if isinstance(msg, Truth):
+                    self.observer.on_truth(msg, rec.get("wall"))
+                    last_tick = max(last_tick, msg.tick)
+                elif isinstance(msg, Activity):
+                    self.observer.on_activity(msg, rec.get("wall"))
+                elif isinstance(msg, Event):
+                    self.observer.on_event(msg.source, msg.name, msg.fields)
+                elif isinstance(msg, ProcessReport):
+                    self.observer.on_process_report(msg.to_fields())
+            elif kind == "fault":
+                entry = rec.get("fault", {})
+                if entry.get("result") != "ok" and entry.get("result") is not None:
+                    continue
+                self.observer.on_fault(entry)
+                self.schedule.note_applied(entry)
+                if entry.get("ident", 0) > REQUEST_BASE:
+                    self.schedule.skip_request_idents_to(entry["ident"])
+                if entry.get("duration", 0) > 0 and entry.get("kind") in UNDO:
+                    self.schedule.plan(entry, int(entry.get("tick", 0)))  # re-schedules the undo
+                self.last_barrier = max(self.last_barrier, int(entry.get("tick", -1)))
+            elif kind == "alive":
+                self.observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), rec.get("wall"))
+            elif kind == "gap":
+                self.observer.on_gap(rec)
+            elif kind == "barrier":
+                self.last_barrier = max(self.last_barrier, int(rec.get("tick", -1)))
+        if previous.records:
+            self.restarted = True
+            gap = {"rec": "gap", "wall": self.wall(), "after_wall": last_wall, "after_tick": last_tick,
+                   "resumed_wall": self.wall(), "torn_bytes": previous.torn_tail_bytes,
+                   "records_before": len(previous.records)}
+            self.writer.append(gap)
+            self.observer.on_gap(gap)
+        self.writer.append({"rec": "open", "wall": self.wall(), "pid": os.getpid(), "swarm_id": self.swarm_id,
+                            "scenario": self.scenario.name, "seed": self.scenario.seed, "mode": self.scenario.mode,
+                            "restart": self.restarted})
+
+    # --- bus wiring: callbacks only enqueue -------------------------------
+    def attach(self, bus: Bus) -> None:
+        self.bus = bus
+        sid = self.swarm_id
+        put = self.queue.put
+
+        def on(kind: str):
+            return lambda msg, key: put((kind, msg, key, self.wall()))
+
+        def on_report(msg, key):
+            with self._reports_cond:
+                self._reports[msg.request] = msg
+                self._reports_cond.notify_all()
+            put(("process_report", msg, key, self.wall()))
+
+        bus.subscribe(keys.truth(sid), on("truth"), expect=Truth)
+        bus.subscribe(keys.clock(sid), on("clock"), expect=ClockMessage)
+        bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity)
+        bus.subscribe(keys.all_events(sid), on("event"), expect=Event)
+        bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault)
+        bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport)
+
+        def on_alive(name: str, alive: bool) -> None:
+            if alive:
+                self.alive.add(name)
+            else:
+                self.alive.discard(name)
+            put(("alive", (name, alive), "", self.wall()))
+
+        bus.watch_alive(on_alive)
+        bus.declare_alive("monitor")
+
+    # --- the main loop ----------------------------------------------------
+    def run(self, stop: threading.Event) -> str:
+        interval = self.cfg["status_interval"]
+        next_status = 0.0
+        while self.stop_reason is None:
+            if stop.is_set():
+                self.stop_reason = "signal"
+                break
+            try:
+                item = self.queue.get(timeout=0.05)
+            except queue.Empty:
+                item = None
+            if item is not None:
+                self.handle(*item)
+            now = time.monotonic()
+            if now >= next_status:
+                self.publish_status()
+                next_status = now + interval
+            self.writer.maybe_sync()
+        # whatever arrived before the end is still recorded
+        while True:
+            try:
+                item = self.queue.get_nowait()
+            except queue.Empty:
+                break
+            if item[0] != "clock":
+                self.handle(*item)
+        return self.stop_reason
+
+    def handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
+        if kind == "truth":
+            self.writer.append(_msg_record(msg, key, wall))
+            self.observer.on_truth(msg, wall)
+            if self.scenario.mode == "realtime":
+                self.apply_due(msg.tick, barrier=False)
+        elif kind == "activity":
+            self.writer.append(_msg_record(msg, key, wall))
+            self.observer.on_activity(msg, wall)
+        elif kind == "clock":
+            if msg.phase == "barrier":
+                self.writer.append({"rec": "barrier", "wall": wall, "tick": msg.tick})
+                self.on_barrier(msg.tick)
+            elif msg.phase == "end":
+                self.writer.append(_msg_record(msg, key, wall))
+                self.stop_reason = "end"
+        elif kind == "event":
+            self.writer.append(_msg_record(msg, key, wall))
+            self.observer.on_event(msg.source or msg.src, msg.name, msg.fields)
+        elif kind == "process_report":
+            self.writer.append(_msg_record(msg, key, wall))
+            self.observer.on_process_report(msg.to_fields())
+        elif kind == "fault_request":
+            self.writer.append(dict(_msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
+            now = self.last_barrier + 1 if self.scenario.mode == "lockstep" else max(self.observer.last_tick, 0)
+            try:
+                f = self.schedule.add(msg, now_tick=now)
+            except FaultError as e:
+                self.invalid_requests += 1
+                self._event("fault_rejected", str(e), level="warning", fields={"request": msg.to_fields()})
+                return
+            self._event("fault_accepted", f"{f['kind']} {f['target']} at {f['at']}", fields={"fault": f})
+            if self.scenario.mode == "realtime":
+                self.apply_due(max(self.observer.last_tick, 0), barrier=False)
+        elif kind == "alive":
+            name, alive = msg
+            self.writer.append({"rec": "alive", "wall": wall, "process": name, "alive": alive, "tick": self.observer.last_tick})
+            self.observer.on_liveliness(name, alive, wall)
+
+    def _event(self, name: str, text: str, level: str = "info", fields: dict | None = None) -> None:
+        ev = Event(source="monitor", name=name, level=level, text=text, tick=max(self.observer.last_tick, 0), fields=fields or {})
+        self.writer.append({"rec": "event", "wall": self.wall(), "key": "", "m": dict(ev.to_fields(), k="event", src="monitor", seq=0)})
+        if level != "info":
+            log.warning("%s", text)
+        if self.bus is not None:
+            try:
+                self.bus.publish(keys.event(self.swarm_id, "monitor"), ev)
+            except Exception:
+                log.exception("could not publish event")
+
+    # --- faults -----------------------------------------------------------
+    def on_barrier(self, tick: int) -> None:
+        applied, deferred = self.apply_due(tick, barrier=True)
+        self.last_barrier = max(self.last_barrier, tick)
+        assert self.bus is not None
+        self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(tick=tick, applied=applied))
+        self.barriers_answered += 1
+        for pc in deferred:  # monitor-kill: we go down after the world has its answer
+            self.writer.sync()
+            self.bus.publish(keys.supervisor_control(self.swarm_id), pc)
+
+    def apply_due(self, tick: int, barrier: bool) -> tuple[list[dict], list]:
+        applied: list[dict] = []
+        deferred = []
+        for f in self.schedule.due(tick):
+            plan = self.schedule.plan(f, tick)
+            entry = plan.fault
+            entry["late"] = tick > math.ceil(f["at"])  # due while no monitor was there (a restart gap)
+            result, detail = "ok", ""
+            assert self.bus is not None
+            if plan.impairment is not None:
+                self.bus.publish(keys.impairment(self.swarm_id), plan.impairment)
+            if plan.world is not None:
+                self.bus.publish(keys.world_control(self.swarm_id), plan.world)
+            if plan.process is not None:
+                plan.process.request = self._request_base + next(self._requests)
+                entry["request"] = plan.process.request
+                if plan.self_kill:
+                    deferred.append(plan.process)
+                else:
+                    result, detail = self._process_fault(plan.process)
+            entry.update(wall_time=self.wall(), result=result, detail=detail)
+            self.writer.append({"rec": "fault", "wall": entry["wall_time"], "tick": tick, "fault": entry})
+            self.writer.sync()  # an applied fault is never lost, whatever happens next
+            if result == "ok":
+                self.observer.on_fault(entry)
+                applied.append(entry)
+            else:
+                self._event("fault_failed", f"{entry['kind']} {entry['target']} at tick {tick}: {detail}", level="warning",
+                            fields={"fault": entry})
+        if plan_count := len(applied):
+            log.info("tick %d: applied %d fault(s)", tick, plan_count)
+        if not barrier:
+            for pc in deferred:
+                self.writer.sync()
+                self.bus.publish(keys.supervisor_control(self.swarm_id), pc)  # type: ignore[union-attr]
+        return applied, deferred
+
+    def _process_fault(self, pc) -> tuple[str, str]:
+        """Send to the supervisor and wait (bounded) for its done/failed report."""
+        assert self.bus is not None
+        deadline = time.monotonic() + self.cfg["fault_timeout"]
+        # the supervisor's liveliness arrives soon after start; do not fail a fault at tick 0 on a race
+        while "supervisor" not in self.alive and time.monotonic() < min(deadline, time.monotonic() + 1.0):
+            time.sleep(0.01)
+        if "supervisor" not in self.alive:
+            return "failed", "no supervisor is alive (start the run with `swarm up`)"
+        self.bus.publish(keys.supervisor_control(self.swarm_id), pc)
+        with self._reports_cond:
+            while True:
+                rep = self._reports.get(pc.request)
+                if rep is not None and rep.event in ("done", "failed"):
+                    return ("ok" if rep.event == "done" else "failed"), rep.detail
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    return "failed", f"no report from the supervisor within {self.cfg['fault_timeout']} s"
+                self._reports_cond.wait(left)
+
+    # --- status and the end -----------------------------------------------
+    def publish_status(self, done: bool = False) -> None:
+        if self.bus is None:
+            return
+        obs = self.observer
+        st = MonitorStatus(tick=max(obs.last_tick, 0), observed_fraction=min(1.0, max(0.0, obs.cmommt.observed_fraction)),
+                           robots_alive=obs.alive_now, faults_applied=len(obs.faults), text=obs.status_line(), done=done)
+        try:
+            self.bus.publish(keys.monitor_status(self.swarm_id), st)
+        except Exception:
+            log.exception("could not publish status")
+
+    def finish(self, reason: str) -> dict:
+        self.writer.append({"rec": "close", "wall": self.wall(), "reason": reason, "tick": self.observer.last_tick})
+        own = self.bus.stats() if self.bus is not None else {}
+        extra = {"swarm_id": self.swarm_id, "end_reason": reason, "trace": "trace.rec",
+                 "record": {"records_written": self.writer.records_written, "bytes_written": self.writer.bytes_written,
+                            "fsyncs": self.writer.fsyncs, "restarted": self.restarted},
+                 "barriers_answered": self.barriers_answered, "invalid_fault_requests": self.invalid_requests,
+                 "pending_faults": self.schedule.pending(), "monitor_bus": own}
+        report = self.observer.report(messages=self.observer.messages(own=own), extra=extra)
+        self.writer.sync()
+        write_report_and_plots(self.out, self.observer, report, plots=self.cfg["plots"])
+        self.publish_status(done=True)
+        self.writer.close()
+        return report
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m monitor", description="Score, record and inject faults into a swarm run")
+    ap.add_argument("--scenario", required=True, help="scenario file (.toml or the run folder's .json)")
+    ap.add_argument("--swarm-id", required=True)
+    ap.add_argument("--out", required=True, help="run folder: trace.rec, report.json, plots/")
+    ap.add_argument("--log-level", default="INFO")
+    swarm_bus.add_session_arguments(ap)
+    args = ap.parse_args(argv)
+    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s monitor %(levelname)s %(message)s")
+    try:
+        scenario = swarm_bus.load_scenario(args.scenario)
+        service = MonitorService(scenario, args.swarm_id, args.out)
+    except (swarm_bus.ScenarioError, FaultError) as e:
+        print(f"monitor: {e}", file=sys.stderr)
+        return 2
+    stop = threading.Event()
+    for sig in (signal.SIGTERM, signal.SIGINT):
+        signal.signal(sig, lambda *_: stop.set())
+    opts = swarm_bus.options_from_args(args)
+    reason = "error"
+    try:
+        with swarm_bus.open_session(opts) as session:
+            bus = Bus(session, args.swarm_id, "monitor", lockstep=scenario.mode == "lockstep",
+                      listen_impairment_control=False)
+            try:
+                service.attach(bus)
+                log.info("monitor up: swarm %s, scenario %s, %d scheduled faults%s", args.swarm_id, scenario.name,
+                         len(scenario.faults), " (restarted: appending to the trace)" if service.restarted else "")
+                reason = service.run(stop)
+                report = service.finish(reason)
+                log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
+                         report["cmommt"]["observed_fraction"], report["ticks"])
+            finally:
+                bus.close()
+    except Exception:
+        log.exception("monitor failed")
+        if not service.writer.closed:
+            try:
+                service.finish("error")
+            except Exception:
+                log.exception("could not write the report")
+        return 1
+    return 0
+
+
+def fault_main(argv: list[str] | None = None) -> int:
+    """`swarm fault KIND [TARGET] [--at T] [--duration D] [--param KEY=JSON ...]`: one run-time fault to the monitor."""
+    import json
+
+    ap = argparse.ArgumentParser(prog="swarm fault", description="Send one fault to a running swarm's monitor")
+    ap.add_argument("kind", choices=swarm_bus.FAULT_KINDS)
+    ap.add_argument("target", nargs="?", default="", help="robot id, comma list of ids, rule id (heal), or empty")
+    ap.add_argument("--swarm-id", required=True)
+    ap.add_argument("--at", type=float, default=0.0, help="tick to apply at (default: now)")
+    ap.add_argument("--duration", type=float, default=0.0, help="ticks until the fault is undone (0 = never)")
+    ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                    help="fault parameter, VALUE as JSON when it parses (probability=0.3, groups=[[\"r0\"],[\"r1\"]])")
+    ap.add_argument("--wait", type=float, default=3.0, help="seconds to wait for the monitor to be seen")
+    swarm_bus.add_session_arguments(ap)
+    args = ap.parse_args(argv)
+    params: dict[str, Any] = {}
+    for p in args.param:
+        k, eq, v = p.partition("=")
+        if not eq or not k:
+            print(f"swarm fault: --param {p!r}: expected KEY=VALUE", file=sys.stderr)
+            return 2
+        try:
+            params[k] = json.loads(v)
+        except json.JSONDecodeError:
+            params[k] = v
+    fault = Fault(kind=args.kind, target=args.target, at=args.at, duration=args.duration, params=params)
+    try:
+        Fault._from_fields(fault.to_fields(), "fault")  # the wire schema, before sending
+    except swarm_bus.InvalidMessage as e:
+        print(f"swarm fault: {e}", file=sys.stderr)
+        return 2
+    seen = threading.Event()
+    with swarm_bus.open_session(swarm_bus.options_from_args(args)) as session:
+        bus = Bus(session, args.swarm_id, "cli", listen_impairment_control=False)
+        try:
+            bus.watch_alive(lambda name, alive: seen.set() if (name == "monitor" and alive) else None, role="monitor")
+            if not seen.wait(args.wait):
+                print(f"swarm fault: no monitor seen in swarm {args.swarm_id} within {args.wait} s", file=sys.stderr)
+                return 1
+            bus.publish(keys.fault_request(args.swarm_id), fault)
+            time.sleep(0.2)  # let the sample leave before the session closes
+        finally:
+            bus.close()
+    print(f"sent {args.kind} {args.target} at {args.at} to the monitor of {args.swarm_id}")
+    return 0
