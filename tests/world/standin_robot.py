@@ -1,0 +1,47 @@
+"""A stand-in robot for the world tests: answers each Sensors with a Command.
+
+python -m tests.world.standin_robot --id r0 --swarm-id S --connect tcp/... [--die-at TICK]
+It publishes an Activity every 5 ticks (before its command, as a robot does)
+and crashes (os._exit, no goodbye) on the sensors of --die-at.
+"""
+
+import argparse
+import os
+import queue
+import signal
+
+import swarm_bus
+from swarm_bus import Activity, Command, Sensors, keys
+
+
+def main() -> None:
+    p = argparse.ArgumentParser()
+    p.add_argument("--id", required=True)
+    p.add_argument("--swarm-id", required=True)
+    p.add_argument("--die-at", type=int, default=-1)
+    swarm_bus.add_session_arguments(p)
+    args = p.parse_args()
+    inbox: queue.Queue = queue.Queue()
+    stop = []
+    signal.signal(signal.SIGTERM, lambda *a: (stop.append(1), inbox.put(None)))
+    with swarm_bus.open_bus(swarm_bus.options_from_args(args), args.swarm_id, f"robot/{args.id}") as bus:
+        bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(m), expect=Sensors)
+        bus.declare_alive("robot", args.id)
+        while not stop:
+            s = inbox.get()
+            if s is None:
+                break
+            if s.tick == args.die_at:
+                os._exit(3)
+            if s.tick % 5 == 0:
+                bus.publish(keys.activity(args.swarm_id, args.id), Activity(robot=args.id, tick=s.tick, time=s.time))
+            # steer by the readings only: toward the first sensed target, else circle
+            speed, turn = 30.0, 0.2
+            if s.box is not None:
+                bus.publish(keys.command(args.swarm_id, args.id), Command(robot=args.id, tick=s.tick, box_action="push"))
+                continue
+            bus.publish(keys.command(args.swarm_id, args.id), Command(robot=args.id, tick=s.tick, speed=speed, turn_rate=turn))
+
+
+if __name__ == "__main__":
+    main()

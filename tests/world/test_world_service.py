@@ -1,0 +1,161 @@
+"""The world service over real Zenoh on loopback, with stand-in robot processes."""
+
+import json
+import queue
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+import swarm_bus
+from swarm_bus import BarrierAck, ClockMessage, Truth, keys
+from tests.conftest import wait_until
+
+HERE = Path(__file__).parent
+pytestmark = pytest.mark.integration
+
+
+def scenario_file(tmp_path, **overrides) -> Path:
+    sc = swarm_bus.load_scenario(HERE / "minimal.toml").with_overrides(**overrides)
+    path = tmp_path / "scenario.json"
+    swarm_bus.dump_scenario(sc, path)
+    return path
+
+
+class Observer:
+    """The test's own session: the hub the processes connect to, recording truth and clock."""
+
+    def __init__(self, port, swarm_id, name="cli"):
+        self.endpoint = f"tcp/127.0.0.1:{port}"
+        self._cm = swarm_bus.open_bus(swarm_bus.SessionOptions(listen=[self.endpoint]), swarm_id, name)
+        self.bus = self._cm.__enter__()
+        self.truth: dict[int, Truth] = {}
+        self.clock: queue.Queue = queue.Queue()
+        self.ends = []
+        self.bus.subscribe(keys.truth(swarm_id), lambda m, k: self.truth.__setitem__(m.tick, m), expect=Truth)
+        self.bus.subscribe(keys.clock(swarm_id), self._on_clock, expect=ClockMessage)
+
+    def _on_clock(self, m, k):
+        self.clock.put(m)
+        if m.phase == "end":
+            self.ends.append(m)
+
+    def close(self):
+        self._cm.__exit__(None, None, None)
+
+
+@pytest.fixture
+def observer(port, swarm_id):
+    o = Observer(port, swarm_id)
+    yield o
+    o.close()
+
+
+def start(spawn, observer, swarm_id, scen, out, robots, die=None):
+    world = spawn("world_service", "--scenario", str(scen), "--swarm-id", swarm_id, "--connect", observer.endpoint,
+                  "--out", str(out), name="world")
+    procs = [spawn("tests.world.standin_robot", "--id", r, "--swarm-id", swarm_id, "--connect", observer.endpoint,
+                   *(["--die-at", str(die[1])] if die and die[0] == r else []), name=f"robot-{r}") for r in robots]
+    return world, procs
+
+
+def finish(spawn, world, out, timeout=40):
+    try:
+        rc = world.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        raise AssertionError("world did not finish:\n" + spawn.log(world)[-3000:])
+    assert rc == 0, spawn.log(world)[-3000:]
+    return json.loads((out / "world.json").read_text())
+
+
+def test_lockstep_run_is_complete_and_replays(spawn, observer, swarm_id, tmp_path):
+    scen = scenario_file(tmp_path, ticks=40)
+    runs = []
+    for attempt in range(2):
+        observer.truth.clear()
+        out = tmp_path / f"run{attempt}"
+        world, _ = start(spawn, observer, swarm_id, scen, out, ["r0", "r1", "r2"])
+        summary = finish(spawn, world, out)
+        assert summary["outcome"] == "completed" and summary["ticks_run"] == 40, summary
+        assert summary["deadline_misses"] == 0, summary
+        wait_until(lambda: len(observer.truth) >= 40, 5, what="40 truth messages")
+        assert sorted(observer.truth)[:40] == list(range(40))
+        assert all(all(t.alive) for t in observer.truth.values())
+        runs.append([observer.truth[t].poses for t in range(40)])
+        for p in spawn.procs:
+            if p.poll() is None:
+                p.terminate()
+        for p in spawn.procs:
+            p.wait(timeout=10)
+    # separate processes, same seed: the same trajectory (commands depend only on sensors)
+    assert runs[0] == runs[1]
+
+
+def test_a_robot_killed_mid_run_stalls_the_world_at_most_one_deadline(spawn, observer, swarm_id, tmp_path):
+    scen = scenario_file(tmp_path, ticks=30, **{"world.lockstep_deadline": 3.0})
+    out = tmp_path / "run"
+    world, _ = start(spawn, observer, swarm_id, scen, out, ["r0", "r1", "r2"], die=("r1", 10))
+    summary = finish(spawn, world, out)
+    assert summary["outcome"] == "completed" and summary["ticks_run"] == 30
+    assert summary["wall_seconds"] < 3.0 + 2.5, summary  # one deadline at most, plus the run itself
+    assert summary["deadline_misses_per_robot"].get("r1", 0) <= 1
+    wait_until(lambda: 29 in observer.truth, 5, what="the last truth")
+    assert all(observer.truth[t].alive[1] for t in range(10))
+    assert not any(observer.truth[t].alive[1] for t in range(12, 30))
+    assert observer.truth[29].alive[0] and observer.truth[29].alive[2]
+
+
+def test_barrier_faults_apply_at_their_tick(spawn, port, swarm_id, tmp_path):
+    monitor = Observer(port, swarm_id, name="monitor")
+    try:
+        monitor.bus.declare_alive("monitor")
+        scen = scenario_file(tmp_path, ticks=20)
+        out = tmp_path / "run"
+        world, _ = start(spawn, monitor, swarm_id, scen, out, ["r0", "r1", "r2"])
+        faults = {5: [{"kind": "degrade", "target": "r0", "params": {"max_speed": 0.0}}],
+                  8: [{"kind": "kill", "target": "r2"}], 12: [{"kind": "restart", "target": "r2"}]}
+        deadline = time.monotonic() + 40
+        while time.monotonic() < deadline:
+            try:
+                m = monitor.clock.get(timeout=1)
+            except queue.Empty:
+                continue
+            if m.phase == "barrier":
+                monitor.bus.publish(keys.barrier_ack(swarm_id), BarrierAck(tick=m.tick, applied=faults.get(m.tick, [])))
+            if m.phase == "end":
+                break
+        summary = finish(spawn, world, out)
+        assert summary["outcome"] == "completed" and summary["faults_applied"] == 3, summary
+        wait_until(lambda: 19 in monitor.truth, 5, what="the last truth")
+        tr = monitor.truth
+        assert tr[8].alive[2] is False and tr[7].alive[2] is True and tr[12].alive[2] is True
+        assert tr[9].poses[2] == tr[11].poses[2]  # the dead body stays put
+        assert tr[6].poses[0][:2] == tr[10].poses[0][:2]  # max_speed 0 from tick 5
+        assert tr[4].poses[0][:2] != tr[5].poses[0][:2]
+    finally:
+        monitor.close()
+
+
+def test_realtime_rate_and_late_join(spawn, observer, swarm_id, tmp_path):
+    scen = scenario_file(tmp_path, ticks=50, mode="realtime", **{"world.realtime_hz": 20.0, "world.start_timeout": 0.3})
+    out = tmp_path / "run"
+    world, _ = start(spawn, observer, swarm_id, scen, out, ["r0", "r1"])
+    wait_until(lambda: 5 in observer.truth, 20, what="tick 5")
+    assert observer.truth[5].alive == [True, True, False]
+    spawn("tests.world.standin_robot", "--id", "r2", "--swarm-id", swarm_id, "--connect", observer.endpoint, name="late")
+    summary = finish(spawn, world, out)
+    assert summary["outcome"] == "completed" and summary["ticks_run"] == 50
+    assert 2.0 < summary["wall_seconds"] < 4.5, summary  # 50 ticks at 20 Hz
+    wait_until(lambda: 49 in observer.truth, 5, what="the last truth")
+    assert observer.truth[49].alive[2], "the robot that joined late is alive in the world"
+
+
+def test_bad_scenario_exits_2_before_opening_a_session(tmp_path, swarm_id):
+    bad = tmp_path / "bad.toml"
+    bad.write_text('[world]\ntarget_motion = "zigzag"\n')
+    p = subprocess.run([sys.executable, "-m", "world_service", "--scenario", str(bad), "--swarm-id", swarm_id],
+                       capture_output=True, text=True, timeout=30)
+    assert p.returncode == 2
+    assert "world.target_motion" in p.stderr and "evasive" in p.stderr

@@ -1,0 +1,5 @@
+import sys
+
+from ._service import main
+
+sys.exit(main())
