@@ -10,7 +10,7 @@ import numpy as np
 from robot_agent.controllers._base import Action, Observation
 
 from ._features import ring_from_offsets
-from ._sim import TrainingWorld
+from ._sim import make_training_world
 
 
 class RandomWalk:
@@ -27,7 +27,7 @@ class RandomWalk:
         return Action(float(obs.max_speed), float(np.clip(turn, -obs.max_turn_rate, obs.max_turn_rate)))
 
 
-def observations(w: TrainingWorld, tick: int) -> list[Observation]:
+def observations(w, tick: int) -> list[Observation]:
     toff, tvis = w.target_offsets()
     roff, rvis = w.robot_offsets()
     tring = ring_from_offsets(toff, tvis, w.sensing_range)
@@ -46,7 +46,7 @@ def evaluate(make: Callable[[], object], seed: int, robots: int = 10, targets: i
              ticks: int = 1000) -> float:
     """Mean fraction of targets observed by at least one robot over the run."""
     rng = np.random.default_rng(seed)
-    w = TrainingWorld(1, robots, targets, rng)
+    w = make_training_world(1, robots, targets, rng)
     controllers = [make() for _ in range(robots)]
     obs = observations(w, 0)
     for i, (c, o) in enumerate(zip(controllers, obs)):

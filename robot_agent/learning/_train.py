@@ -20,7 +20,7 @@ from ._gla import design_codebook, nearest_code
 from ._lazy import LazyMemory
 from ._policy import save_policy
 from ._qlearning import QTable
-from ._sim import TrainingWorld
+from ._sim import make_training_world
 
 Progress = Callable[[str], None]
 
@@ -39,8 +39,8 @@ def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[in
         raise ValueError(f"memory_size: expected a positive integer, got {memory_size}")
     rng = np.random.default_rng(seed)
     n_targets = int(rng.integers(targets[0], targets[1] + 1))
-    w = TrainingWorld(1, 1, n_targets, rng, **(world or {}))
-    w.target_speeds[:] = 0.0  # the targets are fixed during sampling
+    # the targets are fixed during sampling
+    w = make_training_world(1, 1, n_targets, rng, **dict(world or {}, target_speed=0.0))
     speed_index = int(rng.integers(len(LAZY_SPEEDS)))
     situations, actions, observed = [], [], []
 
@@ -113,14 +113,14 @@ class VqqlConfig:
         return cls(**base)
 
 
-def _features(w: TrainingWorld, attributes: int) -> tuple[np.ndarray, np.ndarray]:
+def _features(w, attributes: int) -> tuple[np.ndarray, np.ndarray]:
     toff, tvis = w.target_offsets()
     roff, rvis = w.robot_offsets()
     x = vq_features(toff, tvis, roff, rvis, w.sensing_range, attributes)
     return x.reshape(-1, x.shape[-1]), tvis.any(axis=-1).reshape(-1)
 
 
-def _compass_command(w: TrainingWorld, action: np.ndarray, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def _compass_command(w, action: np.ndarray, moving: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     heading = w.robot_heading.reshape(-1)
     turn = np.clip(wrap_angle(COMPASS_HEADINGS[action] - heading), -w.max_turn_rate, w.max_turn_rate)
     speed = np.where(moving, w.max_speed, 0.0)
@@ -130,7 +130,7 @@ def _compass_command(w: TrainingWorld, action: np.ndarray, moving: np.ndarray) -
 
 def collect_vq_samples(cfg: VqqlConfig, rng: np.random.Generator) -> np.ndarray:
     """Phase 1 input: feature vectors seen under random compass behaviour."""
-    w = TrainingWorld(cfg.batch, cfg.robots, cfg.targets, rng, **cfg.world)
+    w = make_training_world(cfg.batch, cfg.robots, cfg.targets, rng, **cfg.world)
     per_tick = cfg.batch * cfg.robots
     ticks = max(1, -(-cfg.samples // per_tick))
     action = rng.integers(len(COMPASS_HEADINGS), size=per_tick)
@@ -146,7 +146,7 @@ def collect_vq_samples(cfg: VqqlConfig, rng: np.random.Generator) -> np.ndarray:
     return np.concatenate(out)[: cfg.samples]
 
 
-def _place_in_view(w: TrainingWorld, rng: np.random.Generator) -> None:
+def _place_in_view(w, rng: np.random.Generator) -> None:
     """Experiment 1 (one robot): start each trial with a target in view, so no
     trial is spent motionless waiting for one (the robot stays still while blind)."""
     for b in range(w.batch):
@@ -156,14 +156,14 @@ def _place_in_view(w: TrainingWorld, rng: np.random.Generator) -> None:
             a = rng.uniform(-np.pi, np.pi)
             p = w.target_pos[b, j] + rad * np.array([np.cos(a), np.sin(a)])
             n = np.hypot(*p)
-            w.robot_pos[b, r] = p if n <= w.arena_radius else p * (w.arena_radius / n)
+            w.place_robot(b, r, p if n <= w.arena_radius else p * (w.arena_radius / n))
 
 
 def learn_q(cfg: VqqlConfig, codebook: np.ndarray, rng: np.random.Generator,
             progress: Progress | None = None) -> QTable:
     """Phase 2: online Q-learning over the quantised states with delayed reward."""
     q = QTable(len(codebook), len(COMPASS_HEADINGS), cfg.alpha, cfg.gamma)
-    w = TrainingWorld(cfg.batch, cfg.robots, cfg.targets, rng, **cfg.world)
+    w = make_training_world(cfg.batch, cfg.robots, cfg.targets, rng, **cfg.world)
     n = cfg.batch * cfg.robots
     rounds = max(1, -(-cfg.trials // cfg.batch))
     last = time.perf_counter()

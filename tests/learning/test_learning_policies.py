@@ -1,0 +1,120 @@
+"""Policy files, determinism, controller conformance and a tiny training run."""
+
+import math
+
+import numpy as np
+import pytest
+
+from robot_agent.controllers import Action, Observation, make_controller
+from robot_agent.learning import (DEFAULT_POLICIES, POLICY_DIR, LazyQController, PolicyError, VqqlConfig,
+                                  VqqlController, explore_lazy_memory, load_policy, make_lazyq, make_vqql,
+                                  save_policy, train_lazyq, train_vqql)
+from robot_agent.learning._evaluate import RandomWalk, evaluate
+from robot_agent.learning._features import ring_from_offsets
+
+TINY = dict(trials=64, batch=16, samples=2000)
+
+
+def random_observation(rng, max_turn_rate=math.pi):
+    k, m = rng.integers(0, 6), rng.integers(0, 4)
+    ang, rad = rng.uniform(-np.pi, np.pi, k + m), 1000 * np.sqrt(rng.random(k + m))
+    off = np.stack([rad * np.cos(ang), rad * np.sin(ang)], -1)
+    t, r = off[:k], off[k:]
+    return Observation(tick=0, time=0.0, pose=np.array([*rng.uniform(-5000, 5000, 2), rng.uniform(-7, 7)]),
+                       targets=t, robots=r, target_ring=ring_from_offsets(t, np.ones(k, bool), 1000.0),
+                       robot_ring=ring_from_offsets(r, np.ones(m, bool), 1000.0), sensing_range=1000.0,
+                       max_speed=40.0, max_turn_rate=max_turn_rate)
+
+
+def test_save_load_round_trip_and_errors(tmp_path):
+    f = save_policy(tmp_path / "p.npz", "vqql", {"attributes": 2}, codebook=np.eye(2), q_values=np.ones((2, 8)))
+    params, arrays = load_policy(f, "vqql")
+    assert params == {"attributes": 2} and np.array_equal(arrays["codebook"], np.eye(2))
+    with pytest.raises(PolicyError, match="expected 'lazyq'"):
+        load_policy(f, "lazyq")
+    with pytest.raises(PolicyError, match="does not exist"):
+        load_policy(tmp_path / "none.npz", "vqql")
+    (tmp_path / "junk.npz").write_bytes(b"not a zip")
+    with pytest.raises(PolicyError, match="not a policy"):
+        load_policy(tmp_path / "junk.npz", "vqql")
+
+
+def test_training_is_deterministic_from_the_seed(tmp_path):
+    a, b, c = (explore_lazy_memory(200, seed=s) for s in (5, 5, 6))
+    assert np.array_equal(a.situations, b.situations) and np.array_equal(a.actions, b.actions)
+    assert not np.array_equal(a.situations, c.situations)
+    cfg = VqqlConfig.experiment(1, **TINY)
+    train_vqql(tmp_path / "x.npz", cfg, seed=3, progress=None)
+    train_vqql(tmp_path / "y.npz", cfg, seed=3, progress=None)
+    _, x = load_policy(tmp_path / "x.npz", "vqql")
+    _, y = load_policy(tmp_path / "y.npz", "vqql")
+    assert np.array_equal(x["codebook"], y["codebook"]) and np.array_equal(x["q_values"], y["q_values"])
+
+
+def test_lazyq_policy_file_round_trip_drives_the_same_choices(tmp_path):
+    train_lazyq(tmp_path / "l.npz", memory_size=150, seed=2, neighbours=4, progress=None)
+    c = make_lazyq({}, str(tmp_path / "l.npz"))
+    assert c.policy.neighbours == 4 and c.policy.memory.size == 150
+    memory = explore_lazy_memory(150, seed=2)
+    assert np.allclose(c.policy.memory.situations, memory.situations, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["lazyq", "vqql"])
+def test_controllers_conform_on_random_observations(name):
+    rng = np.random.default_rng(11)
+    c = make_controller(name, {}, "")  # through the registry, with the shipped default policy
+    assert c.name == name
+    c.reset(np.random.default_rng(0), random_observation(rng))
+    for _ in range(300):
+        obs = random_observation(rng, max_turn_rate=float(rng.choice([math.pi, 0.3])))
+        a = c.act(obs)
+        assert isinstance(a, Action) and math.isfinite(a.speed) and math.isfinite(a.turn_rate)
+        assert 0.0 <= a.speed <= obs.max_speed and abs(a.turn_rate) <= obs.max_turn_rate + 1e-12
+
+
+def test_shipped_policies_load_and_are_small():
+    for kind, path in DEFAULT_POLICIES.items():
+        assert path.is_file() and path.stat().st_size < 1_000_000
+    assert isinstance(make_lazyq({}, ""), LazyQController)
+    v = make_vqql({}, "")
+    assert isinstance(v, VqqlController) and v.attributes == 2 and len(v.codebook) == 16
+    for f in POLICY_DIR.glob("*.npz"):
+        assert f.stat().st_size < 1_000_000, f
+
+
+def test_bad_parameters_name_the_field():
+    with pytest.raises(ValueError, match="blind"):
+        make_vqql({"blind": "run"}, "")
+    with pytest.raises(ValueError, match="attributes"):
+        make_vqql({"attributes": 6}, str(DEFAULT_POLICIES["vqql"]))
+
+
+def test_vqql_macro_action_lasts_until_the_state_changes():
+    codebook = np.array([[1000.0, 1000.0], [500.0, 0.0], [-500.0, 0.0]])
+    q = np.zeros((3, 8))
+    q[1, 2] = 1.0  # state 1 (target to the east): go East
+    q[2, 6] = 1.0  # state 2 (target to the west): go West
+    c = VqqlController(codebook, q, attributes=2)
+    rng = np.random.default_rng(0)
+
+    def obs(target):
+        t = np.array([target]) if target is not None else np.zeros((0, 2))
+        return Observation(0, 0.0, np.array([0.0, 0.0, np.pi / 2]), t, np.zeros((0, 2)), np.full(16, 1000.0),
+                           np.full(16, 1000.0), 1000.0, 40.0, math.pi)
+
+    c.reset(rng, obs(None))
+    a = c.act(obs([400.0, 10.0]))
+    assert a.speed == 40.0 and a.turn_rate == pytest.approx(-np.pi / 2)  # heading north -> turn to east
+    c.q_values[1] = 0.0  # the greedy choice is made on entering a state, not every tick
+    assert c.act(obs([420.0, 10.0])).turn_rate == pytest.approx(-np.pi / 2)
+    assert c.act(obs([-400.0, 0.0])).turn_rate == pytest.approx(np.pi / 2)  # new state: go West
+    assert c.act(obs(None)) == Action(0.0, 0.0)  # blind: stays, as in the paper
+
+
+def test_tiny_vqql_training_beats_a_random_walk(tmp_path):
+    cfg = VqqlConfig.experiment(1, trials=256, batch=32, samples=4000)
+    train_vqql(tmp_path / "v.npz", cfg, seed=1, progress=None)
+    seeds = (101, 102)
+    learned = [evaluate(lambda: make_vqql({}, str(tmp_path / "v.npz")), s, ticks=300) for s in seeds]
+    reference = [evaluate(RandomWalk, s, ticks=300) for s in seeds]
+    assert np.mean(learned) > np.mean(reference) + 0.05, (learned, reference)
