@@ -191,3 +191,19 @@ def test_kill_9_of_the_monitor_and_restart_leave_a_marked_gap(tmp_path, spawn, s
     assert [(f["kind"], f["target"], f["tick"]) for f in rep["faults"]] == [("kill", "r0", 2), ("kill", "r2", 6)]
     assert [c.target for c in s.controls] == ["robot/r0", "robot/r2"]
     assert rep["ticks"] == 8 and rep["cmommt"]["per_robot"]["r0"]["ticks_alive"] == 2
+
+
+def test_sigterm_still_writes_the_report(tmp_path, spawn, standins):
+    s = standins
+    scn = scenario_file(tmp_path, [])
+    out = tmp_path / "run"
+    mon = start_monitor(spawn, scn, out, s)
+    assert s.wait(lambda: "monitor" in s.alive), spawn.log(mon)
+    for t in range(2):
+        s.tick(t)
+    time.sleep(0.3)
+    mon.send_signal(signal.SIGTERM)
+    assert mon.wait(timeout=20) == 0, spawn.log(mon)
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["end_reason"] == "signal" and rep["ticks"] == 2
+    assert read_records(out / "trace.rec")[-1]["rec"] == "close"
