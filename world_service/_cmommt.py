@@ -313,9 +313,10 @@ class BatchedCmommt:
         # sector of a bearing b in [-pi, pi]: b + 2pi is in [pi, 3pi]; floor(x * 16 / 2pi) mod 16
         sector = ((bearing + TWO_PI) * self._sector_scale).astype(np.int64) & (SECTORS - 1)
         # per-(robot, kind, sector) minimum by an unbuffered scatter-min
-        ring = np.full(K * m * 2 * SECTORS, np.inf)
+        # (starting from the sensing range, which is also the "nothing there" value: d <= range)
+        ring = np.repeat(self.sensing_range.ravel(), 2 * SECTORS)
         np.minimum.at(ring, self._ring_base[flat] + sector, d)
-        ring = np.minimum(ring.reshape(K, m, 2, SECTORS), rng[..., None])
+        ring = ring.reshape(K, m, 2, SECTORS)
         target_ring = ring[:, :, 0]
         robot_ring = ring[:, :, 1]
         believed = np.empty((K, m, 3))
