@@ -28,10 +28,11 @@ of broadcasts naming j with no gap over tau and no other task named in between.
 So impatience_reset fires whenever a teammate (re)starts the task, and delta_slow
 toward k holds for phi_ij(k) seconds of each of k's attempts.
 
-learning_impatience (active phase) follows the formula literally: 0 while any
-present teammate has *ever* been heard on task j (0..t). In a recurring mission
-this keeps a task with the live robot that has been doing it, which is what a
-maximally patient robot does.
+learning_impatience (active phase): 0 while any present teammate has been heard
+on task j within tau, i.e. the seed's prose ("tasks currently not being executed
+by any other robot"). The formula's window (0, t) - ever - deadlocks a recurring
+mission: once each robot has done every task once, every task is some live
+teammate's and nobody acts again (seen in box pushing).
 
 task_category: task_time(i,j) = min over robots_present(i,t) and i itself (a
 robot compares itself with its present teammates; float ties count as the
@@ -313,7 +314,7 @@ class AllianceCore:
                     events.append(reason if reason != "feedback off" else f"deactivated {j} (feedback off)")
                     motivation[j] = 0.0
                     self._active = None
-                    self._activated_at.pop(j, None)
+                    # _activated_at is kept: a push the world finishes after the yield is still a trial
                 else:
                     motivation[j] += rate * dt
                 continue
@@ -323,7 +324,7 @@ class AllianceCore:
                 motivation[j] = 0.0
                 continue
             if p.phase == "active":
-                learning_impatience = not any(task in self._teammates[k].ever_named for k in present)
+                learning_impatience = not doing[task]
                 if not learning_impatience:
                     motivation[j] = 0.0
                     continue
