@@ -60,6 +60,7 @@ class RunState:
     last_progress: float = field(default_factory=time.monotonic)
     failure: str = ""
     service_exits: list = field(default_factory=list)
+    on_end: object = None
 
     def on_status(self, msg, key) -> None:
         if msg.tick > self.tick:
@@ -70,6 +71,8 @@ class RunState:
         self.faults_applied = msg.faults_applied
         self.status_text = msg.text
         self.done = self.done or msg.done
+        if msg.done and self.on_end:
+            self.on_end()
 
     def on_clock(self, msg, key) -> None:
         if msg.tick > self.tick:
@@ -77,21 +80,29 @@ class RunState:
             self.tick = msg.tick
         if msg.phase == "end":
             self.clock_end = True
+            if self.on_end:
+                self.on_end()
 
 
-def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: str, session_args: list[str]) -> dict:
-    """The command line of every process of the run (the table in docs/architecture.md)."""
+PROGRAMS = {"monitor": [PY, "-m", "monitor"], "world": [PY, "-m", "world_service"], "robot": [PY, "-m", "robot_agent"]}
+
+
+def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: str, session_args: list[str],
+                  programs: dict | None = None) -> dict:
+    """The command line of every process of the run (the table in docs/architecture.md).
+    `programs` replaces the program part per role (tests run stand-ins)."""
+    prog = dict(PROGRAMS, **(programs or {}))
     common = ["--scenario", str(scenario_file), "--swarm-id", swarm_id]
-    monitor = ProcessSpec("monitor", [PY, "-m", "monitor", *common, "--out", str(out), *session_args])
-    world = ProcessSpec("world", [PY, "-m", "world_service", *common, "--out", str(out), *session_args])
-    robots = [ProcessSpec(keys.process_name("robot", r.id), [PY, "-m", "robot_agent", "--id", r.id, *common, *session_args],
+    monitor = ProcessSpec("monitor", [*prog["monitor"], *common, "--out", str(out), *session_args])
+    world = ProcessSpec("world", [*prog["world"], *common, "--out", str(out), *session_args])
+    robots = [ProcessSpec(keys.process_name("robot", r.id), [*prog["robot"], "--id", r.id, *common, *session_args],
                           incarnation_flag=True) for r in scenario.robots]
     return {"monitor": monitor, "world": world, "robots": robots}
 
 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
-                 start_timeout: float = 60.0):
+                 start_timeout: float = 60.0, programs: dict | None = None):
         from rich.console import Console
 
         self.scenario = scenario
@@ -100,7 +111,8 @@ class Launcher:
         self.console = console or Console(stderr=False)
         self.show_progress = progress
         self.start_timeout = start_timeout
-        self.state = RunState(ticks=scenario.ticks)
+        self.programs = programs
+        self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
         self.sup: Supervisor | None = None
@@ -116,11 +128,21 @@ class Launcher:
             os._exit(130)
 
     def _on_exit(self, child, record) -> None:
-        if record.expected:
-            return
-        name = child.spec.name
-        if name in ("world", "monitor", "router") and not (self.state.done or self.state.clock_end):
-            self.state.failure = self.state.failure or f"{name} exited unexpectedly with code {record.returncode} (see {self.out / 'logs' / log_file_name(name)})"
+        # a service that goes away by itself before the end is a failure, unless the end
+        # message is merely behind its exit: the main loop gives it a second (see _check_services)
+        if not record.expected and child.spec.name in ("world", "monitor", "router"):
+            self.state.service_exits.append((time.monotonic(), child.spec.name, record))
+
+    def _check_services(self) -> None:
+        st = self.state
+        for t, name, record in st.service_exits:
+            if not (st.done or st.clock_end) and time.monotonic() - t > 1.0:
+                st.failure = st.failure or (f"{name} exited unexpectedly with code {record.returncode} "
+                                            f"(see {self.out / 'logs' / log_file_name(name)})")
+
+    def _on_end(self) -> None:  # zenoh thread, from RunState
+        if self.sup is not None:
+            self.sup.ending_reason = "exited after the end of the run"
 
     def run(self) -> int:
         out = self.out
@@ -164,7 +186,7 @@ class Launcher:
     def _run_processes(self, sup: Supervisor, scenario_file: Path, session_args: list[str]) -> int:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args)
+        specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args, self.programs)
         n_robots = len(specs["robots"])
         cols = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
         with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
@@ -195,6 +217,7 @@ class Launcher:
             while True:
                 if self.interrupted:
                     return 130
+                self._check_services()
                 if st.failure:
                     return 1
                 bar.update(ticking, completed=max(0, st.tick + 1),
@@ -234,12 +257,13 @@ class Launcher:
         if "monitor" in sup.children:
             # the monitor writes report.json at the end (or, interrupted, on SIGTERM): give it time
             mon = sup.children["monitor"]
-            if mon.running:
-                wait = END_GRACE_SECONDS if not self.interrupted else 30.0
-                deadline = time.monotonic() + wait
-                while mon.running and time.monotonic() < deadline and not (self.out / "report.json").exists() and self.interrupted < 2:
-                    time.sleep(0.1)
-                sup.stop_process("monitor", timeout=30.0, reason="stopped at the end of the run")
+            if mon.running and (self.state.done or self.state.clock_end) and not self.interrupted:
+                # a finished run: the monitor ends by itself once report and plots are written
+                deadline = time.monotonic() + 10.0
+                while mon.running and time.monotonic() < deadline:
+                    time.sleep(0.05)
+            # failed or interrupted: SIGTERM makes the monitor write what it has
+            sup.stop_process("monitor", timeout=30.0, reason="stopped at the end of the run")
 
     def _write_report(self, sup: Supervisor, code: int) -> dict:
         path = self.out / "report.json"

@@ -129,6 +129,7 @@ class Supervisor:
         self._jobs: queue.Queue = queue.Queue()
         self._closed = False
         self.cancelled = False  # set by cancel_waits(): every wait_live gives up
+        self.ending_reason = ""  # set when the run is over: from then on every exit is expected
         self.started_at = time.time()
         self._worker = threading.Thread(target=self._work, name="supervisor", daemon=True)
         self._worker.start()
@@ -346,8 +347,9 @@ class Supervisor:
             pass
         rc = popen.wait()
         with self._lock:
-            reason = child.expected_exit
-            record = ExitRecord(incarnation, popen.pid, rc, bool(reason), reason or "unexpected", round(time.time() - self.started_at, 3))
+            reason = child.expected_exit or self.ending_reason
+            record = ExitRecord(incarnation, popen.pid, rc, bool(reason),
+                                reason or ("unexpected" if rc else "exited by itself"), round(time.time() - self.started_at, 3))
             child.exits.append(record)
         with contextlib.suppress(Exception):
             log.write(f"{_stamp()}{prefix} | --- exited with code {rc} ({record.reason})\n".encode())

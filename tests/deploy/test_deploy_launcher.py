@@ -1,0 +1,135 @@
+"""The launcher of `swarm up` with stand-in processes (deploy_fake.py): the run folder,
+process exits in the report, failures, Ctrl-C, and that no process outlives it."""
+
+from __future__ import annotations
+
+import json
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import psutil
+import pytest
+
+from tests.conftest import REPO, wait_until
+
+RUNNER = str(Path(__file__).with_name("deploy_run_fake.py"))
+SMALL = 'name = "small"\nticks = 100\n[[robots]]\nname = "r"\ncount = 3\n'
+
+
+def launch(tmp_path, *args, ticks=None):
+    sc = tmp_path / "small.toml"
+    sc.write_text(SMALL)
+    out = tmp_path / "run"
+    cmd = [sys.executable, RUNNER, str(sc), str(out), *args] + (["--ticks", str(ticks)] if ticks else [])
+    p = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    return p, out
+
+
+def descendants(p) -> list[psutil.Process]:
+    try:
+        return psutil.Process(p.pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        return []
+
+
+def finish(p, timeout=60) -> tuple[int, str]:
+    try:
+        text, _ = p.communicate(timeout=timeout)
+    finally:
+        if p.poll() is None:
+            import os
+            os.killpg(p.pid, signal.SIGKILL)
+    return p.returncode, text.decode(errors="replace")
+
+
+def assert_all_gone(pids):
+    def gone(pid):
+        try:
+            return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+        except psutil.NoSuchProcess:
+            return True
+    wait_until(lambda: all(gone(pid) for pid in pids), 5, what=f"no survivor among {pids}")
+
+
+def watch_children(p, want: int, timeout=30) -> list[int]:
+    """The pids of the launcher's children once `want` of them run (collected before the end)."""
+    return [c.pid for c in wait_until(lambda: (lambda cs: cs if len(cs) >= want else None)(descendants(p)), timeout,
+                                      what=f"{want} children")]
+
+
+def exit_pids(report) -> list[int]:
+    return [e["pid"] for proc in report["processes"].values() for e in proc["exits"]]
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("router", [False, True])
+def test_a_run_leaves_its_folder_and_no_process(tmp_path, router):
+    p, out = launch(tmp_path, *(["--router"] if router else []))
+    code, text = finish(p)
+    assert code == 0, text
+    rep = json.loads((out / "report.json").read_text())
+    names = {"world", "monitor", "robot/r0", "robot/r1", "robot/r2"} | ({"router"} if router else set())
+    assert set(rep["processes"]) == names
+    assert all(v["unexpected_exits"] == 0 for v in rep["processes"].values())
+    assert rep["launcher"]["exit_code"] == 0 and rep["launcher"]["router"] is router
+    assert rep["complete"] is True  # the monitor's report, with the launcher's sections added
+    assert json.loads((out / "scenario.json").read_text())["ticks"] == 100
+    for n in names:
+        log = (out / "logs" / (n.replace("/", "-") + ".log")).read_text()
+        assert f" {n} | " in log and ("starting pid" in log or "listening on" in log)
+    robot_log = (out / "logs" / "robot-r1.log").read_text()
+    assert "--id r1" in robot_log and ("--mode client" in robot_log) is router and "--incarnation 0" in robot_log
+    assert f"report: {out / 'report.json'}" in text.replace("\n", "")
+    assert_all_gone(exit_pids(rep))
+
+
+@pytest.mark.integration
+def test_a_robot_crash_is_reported_and_the_run_goes_on(tmp_path):
+    p, out = launch(tmp_path, "--robot-args", "--crash-at 40 --crash-id r1")
+    code, text = finish(p)
+    assert code == 0, text
+    rep = json.loads((out / "report.json").read_text())
+    r1 = rep["processes"]["robot/r1"]
+    assert r1["unexpected_exits"] == 1 and r1["exits"][0]["returncode"] == 3
+    assert rep["processes"]["robot/r0"]["unexpected_exits"] == 0
+    assert_all_gone(exit_pids(rep))
+
+
+@pytest.mark.integration
+def test_a_world_failure_fails_the_run_but_still_writes_the_report(tmp_path):
+    p, out = launch(tmp_path, "--world-args", "--crash-at 30")
+    code, text = finish(p)
+    assert code == 1, text
+    assert "world exited unexpectedly with code 3" in text
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["launcher"]["exit_code"] == 1 and "world" in rep["launcher"]["failure"]
+    assert rep["complete"] is False  # the monitor was stopped and wrote what it had
+    assert_all_gone(exit_pids(rep))
+
+
+@pytest.mark.integration
+def test_ctrl_c_stops_everything_and_writes_the_report(tmp_path):
+    p, out = launch(tmp_path, "--world-args", "--rate 20", ticks=2000)
+    pids = watch_children(p, 5)
+    wait_until(lambda: (out / "logs" / "world.log").exists() and "starting pid" in (out / "logs" / "world.log").read_text(),
+               30, what="the world to start")
+    time.sleep(1.0)
+    p.send_signal(signal.SIGINT)
+    code, text = finish(p, timeout=40)
+    assert code == 130, text
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["launcher"]["interrupted"] is True
+    assert 0 < rep["launcher"]["last_tick"] < 2000
+    assert_all_gone(pids + exit_pids(rep))
+
+
+@pytest.mark.integration
+def test_sigkill_of_the_launcher_leaves_no_child(tmp_path):
+    p, out = launch(tmp_path, "--world-args", "--rate 20", ticks=2000)
+    pids = watch_children(p, 5)
+    p.kill()
+    p.wait(5)
+    assert_all_gone(pids)
