@@ -51,7 +51,7 @@ def resolve_policy_path(kind: str, policy_path: str | Path | None, attributes: i
     if policy_path:
         return Path(policy_path)
     if kind == "vqql" and attributes == 6:
-        return POLICY_DIR / "vqql-6attr.npz"
+        return POLICY_DIR / "vqql-6attr-2048.npz"
     if kind not in DEFAULT_POLICIES:
         raise PolicyError(f"no shipped policy for controller {kind!r}; allowed: {', '.join(DEFAULT_POLICIES)}")
     return DEFAULT_POLICIES[kind]

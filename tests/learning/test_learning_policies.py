@@ -78,6 +78,8 @@ def test_shipped_policies_load_and_are_small():
     assert isinstance(make_lazyq({}, ""), LazyQController)
     v = make_vqql({}, "")
     assert isinstance(v, VqqlController) and v.attributes == 2 and len(v.codebook) == 16
+    six = make_vqql({"attributes": 6}, "")  # the shipped experiment-2 policy
+    assert six.attributes == 6 and len(six.codebook) == 2048
     for f in POLICY_DIR.glob("*.npz"):
         assert f.stat().st_size < 1_000_000, f
 
