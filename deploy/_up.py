@@ -316,8 +316,12 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
 
     body = {k: v for k, v in report.items() if k not in ("processes", "launcher")}
     # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
-    flat = {k: v for k, v in flatten(body).items() if k.count(".") <= 1
+    top = ("scenario", "seed", "mode", "ticks", "targets", "complete")
+    flat = {k: v for k, v in flatten(body).items()
+            if (k in top or (k.startswith(("cmommt.", "box.")) and k.count(".") == 1))
             and (isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60))}
+    if isinstance(body.get("robots"), list):
+        flat["robots (count)"] = len(body["robots"])
     for name in ("faults", "detections", "undetected", "takeovers"):
         if isinstance(body.get(name), list):
             flat[f"{name} (count)"] = len(body[name])
@@ -329,6 +333,24 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         v = flat[k]
         t.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
     console.print(t)
+    faults = [f for f in report.get("faults", []) if isinstance(f, dict)]
+    if faults:
+        ft = Table(title="faults")
+        for c in ("tick", "kind", "target", "result"):
+            ft.add_column(c)
+        for f in faults[:20]:
+            ft.add_row(str(f.get("tick", f.get("at", ""))), str(f.get("kind", "")), str(f.get("target", "")),
+                       str(f.get("result", "")))
+        console.print(ft)
+    detections = [d for d in report.get("detections", []) if isinstance(d, dict)]
+    if detections:
+        dt = Table(title="failures noticed by teammates")
+        for c in ("robot", "fault tick", "noticed by", "at tick", "latency (s)"):
+            dt.add_column(c)
+        for d in detections[:20]:
+            dt.add_row(str(d.get("robot", "")), str(d.get("fault_tick", "")), str(d.get("detected_by", "")),
+                       str(d.get("detected_tick", "")), str(d.get("latency_seconds", "")))
+        console.print(dt)
     procs = report.get("processes", {})
     if procs:
         pt = Table(title="processes")

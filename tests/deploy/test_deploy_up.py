@@ -1,0 +1,72 @@
+"""`swarm up` end to end with the real world, monitor and robots over real Zenoh on loopback."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import psutil
+import pytest
+
+from tests.conftest import REPO, wait_until
+
+SMALL = """
+name = "small"
+ticks = 100
+seed = 4
+[[robots]]
+name = "r"
+count = 3
+[[faults]]
+at = 30
+kind = "kill"
+target = "r1"
+[[faults]]
+at = 60
+kind = "restart"
+target = "r1"
+"""
+
+
+def run_up(tmp_path, *extra, timeout=120):
+    sc = tmp_path / "small.toml"
+    sc.write_text(SMALL)
+    out = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress", *extra],
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        text, _ = p.communicate(timeout=timeout)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+    return p.returncode, text.decode(errors="replace"), out
+
+
+def gone(pid):
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("router", [False, True], ids=["hub", "router"])
+def test_swarm_up_small_run_folder(tmp_path, router):
+    code, text, out = run_up(tmp_path, *(["--router"] if router else []))
+    assert code == 0, text
+    for f in ("scenario.json", "report.json", "trace.rec", "logs/world.log", "logs/monitor.log", "logs/robot-r0.log"):
+        assert (out / f).exists(), f
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["cmommt"]["ticks"] == 100 and 0.0 <= rep["cmommt"]["observed_fraction"] <= 1.0
+    assert [(f["kind"], f["target"], f["tick"]) for f in rep["faults"]] == [("kill", "r1", 30), ("restart", "r1", 60)]
+    r1 = rep["processes"]["robot/r1"]
+    assert r1["incarnations"] == 2 and r1["exits"][0]["reason"] == "kill requested"
+    assert "--incarnation 1" in (out / "logs" / "robot-r1.log").read_text()
+    assert all(p["unexpected_exits"] == 0 for p in rep["processes"].values()), rep["processes"]
+    assert ("router" in rep["processes"]) is router
+    assert list((out / "plots").glob("*.png"))
+    assert "report:" in text and "plots:" in text
+    wait_until(lambda: all(gone(e["pid"]) for p in rep["processes"].values() for e in p["exits"]), 5)
