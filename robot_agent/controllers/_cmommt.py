@@ -77,6 +77,9 @@ FORCE_PARAMS = {
     "search_turn_probability": Param(0.05, "search (no target in view): chance per tick of a new random heading",
                                      lo=0.0),
     "search_gain": Param(1.0, "search: magnitude of the pull along the wander heading", lo=0.0),
+    "covered_search": Param(1.0, "A-CMOMMT only: when every target in view is observed by a present teammate, "
+                                 "add this fraction of the search pull x (1 - largest w_lk), so a robot whose "
+                                 "targets are covered drifts off to look for uncovered ones (0 = off)", lo=0.0),
     **_WALL_PARAMS,
 }
 
@@ -148,6 +151,7 @@ class ForceController:
         self.cooperative = cooperative
         self.params = resolve_params(name, params, FORCE_PARAMS)
         self._wander = _Wander()
+        self.covered = 0.0
 
     def reset(self, rng: np.random.Generator, obs: Observation) -> None:
         self._wander.reset(rng, float(obs.pose[2]))
@@ -162,7 +166,9 @@ class ForceController:
         return do1, do2, do3, dr1, dr2
 
     def forces(self, obs: Observation) -> tuple[float, float, bool]:
-        """The resultant (fx, fy) and whether any target exerted a force."""
+        """The resultant (fx, fy) and whether any target exerted a force (sets self.covered:
+        1 - the largest weight of a target in view, 0 when none is covered)."""
+        self.covered = 0.0
         p = self.params
         do1, do2, do3, dr1, dr2 = self.ranges(obs.sensing_range)
         pos = obs.pose[:2]
@@ -175,8 +181,10 @@ class ForceController:
             d = np.hypot(offsets[:, 0], offsets[:, 1])
             mag = target_attraction(d, do1, do2, do3)
             if self.cooperative:
-                mag = mag * target_weights(pos, pos + offsets, obs.teammate_targets, obs.teammate_positions,
-                                           p["weight_rule"], p["shared_weight"], p["match_radius"])
+                w = target_weights(pos, pos + offsets, obs.teammate_targets, obs.teammate_positions,
+                                   p["weight_rule"], p["shared_weight"], p["match_radius"])
+                mag = mag * w
+                self.covered = 1.0 - float(w.max())
             safe = np.maximum(d, 1e-9)
             fx += float((mag * offsets[:, 0] / safe).sum())
             fy += float((mag * offsets[:, 1] / safe).sum())
@@ -204,10 +212,11 @@ class ForceController:
     def act(self, obs: Observation) -> Action:
         p = self.params
         fx, fy, tracking = self.forces(obs)
-        if not tracking:
+        pull = 1.0 if not tracking else p["covered_search"] * self.covered
+        if pull > 0:
             h = self._wander.step(p["search_turn_probability"])
-            fx += p["search_gain"] * math.cos(h)
-            fy += p["search_gain"] * math.sin(h)
+            fx += pull * p["search_gain"] * math.cos(h)
+            fy += pull * p["search_gain"] * math.sin(h)
         wx, wy = _wall_force(obs.pose, p["arena_radius"], p["wall_margin"])
         if wx or wy:
             fx, fy = fx + wx, fy + wy

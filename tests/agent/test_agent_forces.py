@@ -149,3 +149,18 @@ def test_steer_slows_when_facing_away():
     assert abs(a.turn_rate) == pytest.approx(math.pi / 4) and a.speed == 0.0
     assert steer(0.0, 0.0, 0.0, 40.0, 1.0, 40.0).speed == 0.0
     assert steer(0.1, 0.0, 0.0, 40.0, 1.0, 40.0).speed == pytest.approx(4.0)  # goal = size x force
+
+
+def test_covered_targets_release_the_robot_to_search():
+    # the only target in view is observed by a nearer teammate: A-CMOMMT adds a search pull, Local does not
+    o = obs(targets=[[250.0, 0.0]], pose=(0.0, 0.0, math.pi / 2), mates={"b": np.array([[250.0, 0.0]])},
+            mate_pos={"b": np.array([300.0, 0.0])})
+    coop = make_controller("a-cmommt", {**PARAMS, "search_turn_probability": 0.0})
+    local = make_controller("local", {**PARAMS, "search_turn_probability": 0.0})
+    for c in (coop, local):
+        c.reset(np.random.default_rng(0), o)
+    assert coop.act(o).speed == pytest.approx(40.0 * 0.75)  # pull (1 - 0.25) along the wander heading
+    assert local.act(o).speed == pytest.approx(0.0)  # target at do1: no force
+    off = make_controller("a-cmommt", {**PARAMS, "covered_search": 0.0})
+    off.reset(np.random.default_rng(0), o)
+    assert off.act(o).speed == pytest.approx(0.0)
