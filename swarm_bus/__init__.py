@@ -7,7 +7,8 @@ Public API (everything else is private and may change):
   MonitorStatus, Event; ``encode``/``decode``; InvalidMessage, SchemaVersionError
 - sessions: SessionOptions, add_session_arguments, options_from_args, open_session
 - the bus: Bus (typed publish/subscribe, validation, impairment, liveliness)
-- impairments: ImpairmentEngine
+- impairments: ImpairmentEngine, Rule, validate_rule(s), partition_rules
+- liveliness: AliveSet (fed by Bus.watch_alive / Bus.alive_set)
 - clocks: Clock, WallClock, SimClock, ManualClock
 - scenarios: load_scenario, parse_scenario, Scenario, RobotSpec, ScenarioError
 """
@@ -15,7 +16,8 @@ Public API (everything else is private and may change):
 from . import _keys as keys
 from ._bus import Bus, open_bus
 from ._clock import Clock, ManualClock, SimClock, WallClock
-from ._impairment import ImpairmentEngine
+from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
+from ._liveliness import AliveSet
 from ._messages import (
     BOX_ACTIONS,
     FAULT_KINDS,
@@ -48,6 +50,7 @@ from ._session import SessionOptions, add_session_arguments, impairment_rules_fr
 
 __all__ = [
     "keys", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
+    "Rule", "partition_rules", "validate_rule", "validate_rules", "AliveSet",
     "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
     "Activity", "BarrierAck", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",

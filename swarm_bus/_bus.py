@@ -21,6 +21,7 @@ from typing import Callable, Iterator
 
 from . import _keys as keys
 from ._impairment import ImpairmentEngine, is_exempt
+from ._liveliness import AliveSet
 from ._messages import ImpairmentControl, InvalidMessage, Message, decode, encode
 from ._session import SessionOptions, open_session
 
@@ -41,7 +42,7 @@ class Bus:
         self.lockstep = lockstep
         self.impairment = impairment or ImpairmentEngine(name, lockstep=lockstep)
         self._publishers: dict[str, object] = {}
-        self._seq: Counter[str] = Counter()
+        self._pub_slots: dict[str, tuple] = {}  # key -> (publisher, itertools.count of seqs)
         self._subs: list[object] = []
         self._tokens: list[object] = []
         self._lock = threading.Lock()
@@ -51,6 +52,7 @@ class Bus:
         self.dropped: Counter[str] = Counter()  # by impairment
         self.duplicated: Counter[str] = Counter()
         self.handler_errors: Counter[str] = Counter()
+        self.delayed_count: Counter[str] = Counter()  # copies held back by a latency rule
         self._logged_invalid: set[str] = set()
         # delayed deliveries: (due, order, handler, msg, key); due is seconds (realtime) or tick (lockstep)
         self._delayed: list = []
@@ -61,29 +63,45 @@ class Bus:
         # highest seq physically received per (kind, src), before impairment: see wait_seen
         self._seen: dict[tuple[str, str], int] = {}
         self._seen_cond = threading.Condition()
+        self._seen_waiters = 0
         self._timer: threading.Thread | None = None
         if listen_impairment_control:
             self.subscribe(keys.impairment(swarm_id), self._on_impairment_control, expect=ImpairmentControl)
 
     # --- publishing --------------------------------------------------------
     def publish(self, key: str, msg: Message) -> None:
-        pub = self._publishers.get(key)
-        if pub is None:
-            pub = self.session.declare_publisher(key, congestion_control=self._zenoh.CongestionControl.BLOCK)
-            self._publishers[key] = pub
-        self._seq[key] += 1
+        """Send `msg` on `key` (congestion control BLOCK); sets msg.src and msg.seq."""
+        slot = self._pub_slots.get(key) or self._declare_publisher(key)
+        # next() on an itertools.count is atomic: seqs stay unique per key across threads
+        # (two threads racing on one key may put them out of order; one thread never does).
         msg.src = self.name
-        msg.seq = self._seq[key]
-        pub.put(encode(msg))
+        msg.seq = next(slot[1])
+        slot[0].put(encode(msg))
         self.sent[msg.KIND] += 1
+
+    def _declare_publisher(self, key: str) -> tuple:
+        with self._lock:
+            slot = self._pub_slots.get(key)
+            if slot is None:
+                pub = self.session.declare_publisher(key, congestion_control=self._zenoh.CongestionControl.BLOCK)
+                self._publishers[key] = pub
+                slot = self._pub_slots[key] = (pub, itertools.count(1))
+            return slot
 
     # --- subscribing -------------------------------------------------------
     def subscribe(self, key_expr: str, handler: Handler, expect=None) -> None:
+        """handler(msg, key) for every valid message on `key_expr` that the impairment
+        layer lets through, on Zenoh's thread (or the delay timer's). `expect`: a
+        Message class (or tuple): anything else on the key is dropped as invalid."""
+        put_kind = self._zenoh.SampleKind.PUT
+        receive = self._receive
+        # A key without wildcards is the key of every sample: skip str(sample.key_expr).
+        fixed_key = None if any(c in key_expr for c in "*$") else key_expr
+
         def on_sample(sample) -> None:
             try:
-                if sample.kind != self._zenoh.SampleKind.PUT:
-                    return
-                self._receive(sample.payload.to_bytes(), str(sample.key_expr), handler, expect)
+                if sample.kind == put_kind:  # DELETE samples carry no payload
+                    receive(sample.payload.to_bytes(), fixed_key or str(sample.key_expr), handler, expect)
             except Exception:  # never let anything escape into Zenoh's thread
                 self.handler_errors["callback"] += 1
                 log.exception("error in bus callback for %s", key_expr)
@@ -91,26 +109,38 @@ class Bus:
         self._subs.append(self.session.declare_subscriber(key_expr, on_sample))
 
     def _receive(self, data: bytes, key: str, handler: Handler, expect) -> None:
+        """Decode, validate, count, impair, deliver. Never raises."""
         try:
             msg = decode(data, expect)
         except InvalidMessage as e:
-            self.invalid[e.kind] += 1
-            if e.kind not in self._logged_invalid:
-                self._logged_invalid.add(e.kind)
-                log.warning("%s: dropped %s (logged once per kind)", self.name, e)
+            self._count_invalid(e)
             return
-        if msg.src == self.name:
+        src = msg.src
+        if src == self.name:
             return  # our own publication echoed on a wildcard
-        self.received[msg.KIND] += 1
-        with self._seen_cond:
-            k = (msg.KIND, msg.src)
-            if msg.seq > self._seen.get(k, 0):
-                self._seen[k] = msg.seq
-                self._seen_cond.notify_all()
-        if is_exempt(msg.KIND, msg.src) or not self.impairment.active:
-            self._deliver(handler, msg, key)
+        kind = msg.KIND
+        self.received[kind] += 1
+        # Lock-free: one sender's samples arrive on one link, handled by one thread, and a
+        # dict item assignment is atomic; the condition is only touched when someone waits.
+        k = (kind, src)
+        if msg.seq > self._seen.get(k, 0):
+            self._seen[k] = msg.seq
+            if self._seen_waiters:
+                with self._seen_cond:
+                    self._seen_cond.notify_all()
+        if not self.impairment._active or is_exempt(kind, src):
+            try:
+                handler(msg, key)
+            except Exception:
+                self.handler_errors[kind] += 1
+                log.exception("%s: handler for %s raised", self.name, kind)
             return
-        delays = self.impairment.decide(msg.src, key, msg.seq, self._tick if self.lockstep else time.monotonic())
+        # Lockstep: the message's own tick picks the rules in force for it and is the base
+        # of its delay, so neither depends on when it happened to arrive.
+        msg_tick = getattr(msg, "tick", None) if self.lockstep else None
+        if msg_tick is not None and not isinstance(msg_tick, int):
+            msg_tick = None
+        delays = self.impairment.decide(msg.src, key, msg.seq, self._tick if self.lockstep else time.monotonic(), tick=msg_tick)
         if not delays:
             self.dropped[msg.KIND] += 1
             return
@@ -120,7 +150,13 @@ class Bus:
             if d <= 0:
                 self._deliver(handler, msg, key)
             else:
-                self._schedule(d, handler, msg, key)
+                self._schedule(d, handler, msg, key, msg_tick)
+
+    def _count_invalid(self, e: InvalidMessage) -> None:
+        self.invalid[e.kind] += 1
+        if e.kind not in self._logged_invalid:
+            self._logged_invalid.add(e.kind)
+            log.warning("%s: dropped %s (logged once per kind)", self.name, e)
 
     def _deliver(self, handler: Handler, msg: Message, key: str) -> None:
         try:
@@ -129,15 +165,28 @@ class Bus:
             self.handler_errors[msg.KIND] += 1
             log.exception("%s: handler for %s raised", self.name, msg.KIND)
 
-    def _schedule(self, delay: float, handler: Handler, msg: Message, key: str) -> None:
+    def _schedule(self, delay: float, handler: Handler, msg: Message, key: str, base_tick: int | None = None) -> None:
+        """Hold a copy: `delay` ticks past the message's tick (lockstep; the receiver's tick
+        when the message has none), or `delay` wall seconds (realtime)."""
         with self._lock:
-            due = (self._tick + max(1, round(delay))) if self.lockstep else time.monotonic() + delay
-            heapq.heappush(self._delayed, (due, next(self._order), handler, msg, key))
-            if not self.lockstep:
+            if self.lockstep:
+                due = (self._tick if base_tick is None else base_tick) + max(1, int(round(delay)))
+                if due <= self._tick:
+                    late = True  # already past its tick here: hand it over now
+                else:
+                    late = False
+                    heapq.heappush(self._delayed, (due, next(self._order), handler, msg, key))
+                    self.delayed_count[msg.KIND] += 1
+            else:
+                late = False
+                heapq.heappush(self._delayed, (time.monotonic() + delay, next(self._order), handler, msg, key))
+                self.delayed_count[msg.KIND] += 1
                 if self._timer is None:
                     self._timer = threading.Thread(target=self._timer_loop, name=f"bus-delay-{self.name}", daemon=True)
                     self._timer.start()
                 self._wake.notify()
+        if late:
+            self._deliver(handler, msg, key)
 
     def _timer_loop(self) -> None:
         while True:
@@ -156,14 +205,18 @@ class Bus:
         Lockstep uses it so that every robot sees the same broadcasts at the same tick."""
         deadline = time.monotonic() + timeout
         with self._seen_cond:
-            while True:
-                missing = [s for s, q in seqs.items() if s != self.name and self._seen.get((kind, s), 0) < q]
-                if not missing:
-                    return True
-                left = deadline - time.monotonic()
-                if left <= 0 or self._closed:
-                    return False
-                self._seen_cond.wait(left)
+            self._seen_waiters += 1
+            try:
+                while True:
+                    missing = [s for s, q in seqs.items() if s != self.name and self._seen.get((kind, s), 0) < q]
+                    if not missing:
+                        return True
+                    left = deadline - time.monotonic()
+                    if left <= 0 or self._closed:
+                        return False
+                    self._seen_cond.wait(left)
+            finally:
+                self._seen_waiters -= 1
 
     def seen(self, kind: str) -> dict[str, int]:
         with self._seen_cond:
@@ -184,7 +237,7 @@ class Bus:
     def _on_impairment_control(self, msg: Message, key: str) -> None:
         assert isinstance(msg, ImpairmentControl)
         try:
-            self.impairment.apply(msg.op, msg.rules)
+            self.impairment.apply(msg.op, msg.rules, tick=msg.tick)
         except ValueError as e:
             self.invalid["impairment"] += 1
             log.warning("%s: rejected impairment control: %s", self.name, e)
@@ -207,6 +260,13 @@ class Bus:
 
         self._subs.append(self.session.liveliness().declare_subscriber(keys.all_liveliness(self.swarm_id, role), on_sample, history=True))
 
+    def alive_set(self, role: str | None = None, on_change: Callable[[str, bool], None] | None = None) -> AliveSet:
+        """A live AliveSet of the processes (of `role`) whose token is present, tokens
+        already declared included."""
+        alive = AliveSet(on_change)
+        self.watch_alive(alive, role)
+        return alive
+
     # --- stats and closing -------------------------------------------------
     def stats(self) -> dict:
         return {
@@ -214,12 +274,16 @@ class Bus:
             "received": sum(self.received.values()),
             "dropped_by_impairment": sum(self.dropped.values()),
             "duplicated_by_impairment": sum(self.duplicated.values()),
+            "delayed_by_impairment": sum(self.delayed_count.values()),
             "invalid": sum(self.invalid.values()),
             "handler_errors": sum(self.handler_errors.values()),
             "by_kind": {
                 "sent": dict(self.sent), "received": dict(self.received),
                 "dropped": dict(self.dropped), "invalid": dict(self.invalid),
+                "duplicated": dict(self.duplicated), "delayed": dict(self.delayed_count),
+                "handler_errors": dict(self.handler_errors),
             },
+            "impairment": self.impairment.stats(),
         }
 
     def close(self) -> None:

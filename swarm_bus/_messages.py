@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import threading
 from dataclasses import dataclass, field
 from typing import Any, Callable, ClassVar
 
@@ -40,7 +41,9 @@ class SchemaVersionError(InvalidMessage):
 
 # --- validators ------------------------------------------------------------
 # A validator takes the raw decoded value and returns the value to store, or
-# raises ValueError with a short reason.
+# raises ValueError with a short reason. Each one tries the common, valid case
+# first with exact type tests (a bool is not a number here; NaN fails every
+# range comparison), so that decoding stays cheap; the slow path explains why.
 Validator = Callable[[Any], Any]
 
 
@@ -55,45 +58,66 @@ def _finite(x: Any, lo: float = -MAX_COORD, hi: float = MAX_COORD) -> float:
     return x
 
 
+def _inlined(check: Validator, test: str, **consts: Any) -> Validator:
+    # The generated decoders (_build_decoder) inline `test` (an expression over v that is
+    # True only for a valid value that is stored unchanged) and call `check` otherwise.
+    check._inline = (test, consts)  # type: ignore[attr-defined]
+    return check
+
+
 def number(lo: float = -MAX_COORD, hi: float = MAX_COORD) -> Validator:
-    return lambda x: _finite(x, lo, hi)
+    def check(x: Any) -> float:
+        if type(x) is float and lo <= x <= hi:
+            return x
+        return _finite(x, lo, hi)
+
+    return _inlined(check, "type(v) is float and LO <= v <= HI", LO=lo, HI=hi)
 
 
 def integer(lo: int = 0, hi: int = 2**62) -> Validator:
     def check(x: Any) -> int:
+        if type(x) is int and lo <= x <= hi:
+            return x
         if isinstance(x, bool) or not isinstance(x, int):
             raise ValueError(f"expected an integer, got {type(x).__name__}")
         if not lo <= x <= hi:
             raise ValueError(f"{x} is outside [{lo}, {hi}]")
         return x
 
-    return check
+    return _inlined(check, "type(v) is int and LO <= v <= HI", LO=lo, HI=hi)
 
 
 def boolean(x: Any) -> bool:
-    if not isinstance(x, bool):
-        raise ValueError(f"expected a boolean, got {type(x).__name__}")
-    return x
+    if x is True or x is False:
+        return x
+    raise ValueError(f"expected a boolean, got {type(x).__name__}")
+
+
+boolean._inline = ("v is True or v is False", {})  # type: ignore[attr-defined]
 
 
 def string(max_len: int = 256) -> Validator:
     def check(x: Any) -> str:
+        if type(x) is str and len(x) <= max_len:
+            return x
         if not isinstance(x, str):
             raise ValueError(f"expected a string, got {type(x).__name__}")
         if len(x) > max_len:
             raise ValueError(f"string longer than {max_len}")
         return x
 
-    return check
+    return _inlined(check, "type(v) is str and len(v) <= MAXLEN", MAXLEN=max_len)
 
 
 def one_of(*allowed: str) -> Validator:
-    def check(x: Any) -> str:
-        if x not in allowed:
-            raise ValueError(f"{x!r} is not one of {allowed}")
-        return x
+    allowed_set = frozenset(allowed)
 
-    return check
+    def check(x: Any) -> str:
+        if type(x) is str and x in allowed_set:
+            return x
+        raise ValueError(f"{x!r} is not one of {allowed}")
+
+    return _inlined(check, "type(v) is str and v in ALLOWED", ALLOWED=allowed_set)
 
 
 def optional(inner: Validator) -> Validator:
@@ -108,19 +132,35 @@ def list_of(inner: Validator, max_len: int = 100_000, exact: int | None = None) 
             raise ValueError(f"expected {exact} items, got {len(x)}")
         if len(x) > max_len:
             raise ValueError(f"more than {max_len} items")
-        out = []
-        for i, item in enumerate(x):
+        try:
+            return [inner(item) for item in x]
+        except ValueError:
+            pass
+        for i, item in enumerate(x):  # find the bad item, for the message
             try:
-                out.append(inner(item))
+                inner(item)
             except ValueError as e:
                 raise ValueError(f"[{i}]: {e}") from None
-        return out
+        raise AssertionError("unreachable")
 
     return check
 
 
 def point(dims: int = 2) -> Validator:
-    return list_of(number(), exact=dims)
+    """[x, y] (or dims numbers), each finite and within +-MAX_COORD."""
+    lo, hi = -MAX_COORD, MAX_COORD
+    slow = list_of(number(), exact=dims)
+
+    def check(x: Any) -> list:
+        if type(x) is list and len(x) == dims:
+            for c in x:
+                if type(c) is not float or not lo <= c <= hi:
+                    break
+            else:
+                return x
+        return slow(x)
+
+    return check
 
 
 def dict_of(value: Validator, max_len: int = 10_000) -> Validator:
@@ -170,9 +210,17 @@ def struct(cls: type) -> Validator:
     """A nested message-like dataclass (no envelope)."""
 
     def check(x: Any):
+        if type(x) is cls:
+            # Already validated: the fast decoder converts in place and, on an error in a
+            # later field, hands the half-converted map to the reference path. Every
+            # validator is idempotent on its own output for this reason.
+            return x
         if not isinstance(x, dict):
             raise ValueError(f"expected a map for {cls.__name__}, got {type(x).__name__}")
-        return cls._from_fields(x, cls.__name__)
+        try:
+            return (_DECODERS.get(cls) or _build_decoder(cls))(x, cls.__name__)  # x is ours: part of a decoded message
+        except InvalidMessage as e:
+            raise ValueError(e.reason) from None
 
     return check
 
@@ -183,6 +231,12 @@ ID = string(64)
 _REGISTRY: dict[str, type["Message"]] = {}
 
 
+# Per class, built on first use: the field specs, the field names, the field count.
+_SPECS: dict[type, tuple] = {}
+_NAMES: dict[type, tuple] = {}
+_NFIELDS: dict[type, int] = {}
+
+
 @dataclass
 class _Struct:
     """Validated fields; subclasses declare SCHEMA = {field: validator}."""
@@ -190,21 +244,51 @@ class _Struct:
     SCHEMA: ClassVar[dict[str, Validator]] = {}
 
     @classmethod
+    def _codec_spec(cls) -> tuple:
+        """(name, validator, default, default_factory) per field, src/seq excluded; built once per class."""
+        spec = _SPECS.get(cls)
+        if spec is None:
+            spec = tuple(
+                (f.name, cls.SCHEMA.get(f.name), f.default, f.default_factory)  # type: ignore[misc]
+                for f in dataclasses.fields(cls) if f.name not in ("src", "seq")
+            )
+            _SPECS[cls] = spec
+            _NAMES[cls] = tuple(x[0] for x in spec)
+            _NFIELDS[cls] = len(dataclasses.fields(cls))
+        return spec
+
+    @classmethod
     def _from_fields(cls, raw: dict, kind: str):
-        kwargs = {}
-        for f in dataclasses.fields(cls):
-            if f.name in ("src", "seq"):
-                continue
-            check = cls.SCHEMA.get(f.name)
-            if f.name not in raw:
-                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING:  # type: ignore[misc]
-                    raise InvalidMessage(kind, f"missing field {f.name!r}")
-                continue
-            try:
-                kwargs[f.name] = check(raw[f.name]) if check else raw[f.name]
-            except ValueError as e:
-                raise InvalidMessage(kind, f"field {f.name!r}: {e}") from None
-        return cls(**kwargs)
+        """Validate `raw` (a decoded map) into an instance; raises InvalidMessage."""
+        fast = _DECODERS.get(cls) or _build_decoder(cls)
+        return fast(dict(raw), kind)  # the fast decoder rewrites its argument
+
+    @classmethod
+    def _from_fields_slow(cls, raw: dict, kind: str):
+        # The reference path: field by field, naming the field that fails. The generated
+        # fast decoder falls back to it to explain an error.
+        obj = cls.__new__(cls)
+        d = obj.__dict__
+        missing = dataclasses.MISSING
+        name = ""
+        try:
+            for name, check, default, factory in cls._codec_spec():
+                if name in raw:
+                    d[name] = check(raw[name]) if check is not None else raw[name]
+                elif default is not missing:
+                    d[name] = default
+                elif factory is not missing:
+                    d[name] = factory()
+                else:
+                    raise InvalidMessage(kind, f"missing field {name!r}")
+        except ValueError as e:
+            if isinstance(e, InvalidMessage):
+                raise
+            raise InvalidMessage(kind, f"field {name!r}: {e}") from None
+        if isinstance(obj, Message):  # the envelope, checked by decode()
+            d["src"] = raw.get("src", "")
+            d["seq"] = raw.get("seq", 0)
+        return obj
 
     def to_fields(self) -> dict:
         out = {}
@@ -213,6 +297,64 @@ class _Struct:
                 continue
             out[f.name] = _plain_out(getattr(self, f.name))
         return out
+
+
+_DECODERS: dict[type, Callable[[dict, str], Any]] = {}
+_ABSENT = object()
+
+
+def _build_decoder(cls: type) -> Callable[[dict, str], Any]:
+    """Generate, once per class, a straight-line decoder: no per-field loop, no dataclass
+    __init__ call, and the decoded map itself becomes the instance's __dict__ (decoding
+    sits on every message's receive path). It takes ownership of `raw` and rewrites it
+    in place; on any doubt it falls back to the reference path, which names the field."""
+    spec = cls._codec_spec()
+    names = [f.name for f in dataclasses.fields(cls)]
+    env: dict[str, Any] = {"cls": cls, "new": object.__new__, "ABSENT": _ABSENT, "slow": cls._from_fields_slow,
+                           "FIELDS": frozenset(names), "NFIELDS": len(names)}
+    lines = ["def decoder(raw, kind):", "    get = raw.get", "    try:"]
+    for i, (name, check, default, factory) in enumerate(spec):
+        env[f"c{i}"] = check if check is not None else (lambda x: x)
+        inline = getattr(check, "_inline", None)
+        if check is None:
+            store = "pass"
+        elif inline is not None:
+            test, consts = inline
+            for const, value in consts.items():
+                env[f"{const}_{i}"] = value
+                test = test.replace(const, f"{const}_{i}")
+            store = f"if not ({test}): raw[{name!r}] = c{i}(v)"
+        else:
+            store = f"raw[{name!r}] = c{i}(v)"
+        lines.append(f"        v = get({name!r}, ABSENT)")
+        lines.append("        if v is ABSENT:")
+        if default is not dataclasses.MISSING:
+            env[f"d{i}"] = default
+            lines.append(f"            raw[{name!r}] = d{i}")
+        elif factory is not dataclasses.MISSING:
+            env[f"f{i}"] = factory
+            lines.append(f"            raw[{name!r}] = f{i}()")
+        else:
+            lines.append("            return slow(raw, kind)")
+        lines.append("        else:")
+        lines.append(f"            {store}")
+    lines += [
+        "    except ValueError:",
+        "        return slow(raw, kind)",
+        # Anything not a field must go: an instance attribute named like a method or
+        # a class constant (KIND) would shadow it.
+        "    if len(raw) != NFIELDS or not FIELDS.issuperset(raw):",
+        "        for key in [key for key in raw if key not in FIELDS]:",
+        "            del raw[key]",
+        "        if len(raw) != NFIELDS:",
+        "            return slow(raw, kind)",
+        "    obj = new(cls)",
+        "    obj.__dict__ = raw",
+        "    return obj",
+    ]
+    exec(compile("\n".join(lines), f"<decoder {cls.__name__}>", "exec"), env)
+    _DECODERS[cls] = env["decoder"]
+    return env["decoder"]
 
 
 def _plain_out(v: Any) -> Any:
@@ -619,13 +761,54 @@ MESSAGE_TYPES: dict[str, type[Message]] = _REGISTRY
 
 
 # --- codec -----------------------------------------------------------------
+_local = threading.local()
+
+
+def _pack_default(obj: Any) -> Any:
+    # Called by msgpack only for what it cannot pack itself: nested structs and numpy values.
+    if isinstance(obj, _Struct):
+        return _field_dict(obj)
+    item = getattr(obj, "item", None)  # numpy scalar
+    if item is not None and getattr(obj, "ndim", None) == 0:
+        return item()
+    tolist = getattr(obj, "tolist", None)  # numpy array
+    if tolist is not None:
+        return tolist()
+    raise TypeError(f"cannot encode a {type(obj).__name__}")
+
+
+def _packer() -> msgpack.Packer:
+    # One Packer per thread: far cheaper than packb's per-call Packer, and a Packer is not thread-safe.
+    p = getattr(_local, "packer", None)
+    if p is None:
+        p = _local.packer = msgpack.Packer(use_bin_type=True, default=_pack_default)
+    return p
+
+
+def _field_dict(obj: "_Struct") -> dict:
+    cls = type(obj)
+    n = _NFIELDS.get(cls)
+    if n is None:
+        obj._codec_spec()
+        n = _NFIELDS[cls]
+    d = obj.__dict__
+    if len(d) == n:
+        return d.copy()  # the usual case: the instance holds exactly its fields
+    return {name: getattr(obj, name) for name in _NAMES[cls] + (("src", "seq") if isinstance(obj, Message) else ())}
+
+
 def encode(msg: Message, src: str | None = None, seq: int | None = None) -> bytes:
-    body = msg.to_fields()
+    body = _field_dict(msg)
     body["v"] = SCHEMA_VERSION
     body["k"] = msg.KIND
     body["src"] = msg.src if src is None else src
     body["seq"] = msg.seq if seq is None else seq
-    return msgpack.packb(body, use_bin_type=True)
+    p = _packer()
+    try:
+        return p.pack(body)
+    except Exception:
+        p.reset()  # a failed pack leaves the buffer dirty
+        raise
 
 
 def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None = None) -> Message:
@@ -635,25 +818,26 @@ def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None
         raw = msgpack.unpackb(data, raw=False, strict_map_key=True)
     except Exception as e:  # msgpack raises several types; all mean "not a message"
         raise InvalidMessage("unknown", f"not msgpack ({type(e).__name__})") from None
-    if not isinstance(raw, dict):
+    if type(raw) is not dict:
         raise InvalidMessage("unknown", "not a map")
     kind = raw.get("k")
-    if not isinstance(kind, str) or kind not in MESSAGE_TYPES:
+    cls = MESSAGE_TYPES.get(kind) if type(kind) is str else None
+    if cls is None:
         raise InvalidMessage(str(kind)[:32] if kind is not None else "unknown", f"unknown kind {kind!r}")
-    if raw.get("v") != SCHEMA_VERSION:
-        raise SchemaVersionError(kind, raw.get("v"))
-    cls = MESSAGE_TYPES[kind]
-    if expect is not None:
+    v = raw.get("v")
+    if v != SCHEMA_VERSION or type(v) is not int:
+        raise SchemaVersionError(kind, v)
+    if expect is not None and cls is not expect:
         allowed = expect if isinstance(expect, tuple) else (expect,)
         if cls not in allowed:
             raise InvalidMessage(kind, f"expected {'/'.join(c.KIND for c in allowed)}")
     src = raw.get("src", "")
     seq = raw.get("seq", 0)
-    if not isinstance(src, str) or len(src) > 128:
+    if type(src) is not str or len(src) > 128:
         raise InvalidMessage(kind, "field 'src': expected a short string")
-    if isinstance(seq, bool) or not isinstance(seq, int) or seq < 0:
+    if type(seq) is not int or seq < 0:
         raise InvalidMessage(kind, "field 'seq': expected a non-negative integer")
-    msg = cls._from_fields(raw, kind)
-    msg.src = src
-    msg.seq = seq
-    return msg
+    del raw["v"], raw["k"]
+    raw["src"] = src
+    raw["seq"] = seq
+    return (_DECODERS.get(cls) or _build_decoder(cls))(raw, kind)

@@ -1,0 +1,206 @@
+"""The codec: every message kind round-trips; every kind of bad input is rejected with a
+clear InvalidMessage (never another exception), and a Bus drops and counts it."""
+
+from __future__ import annotations
+
+import math
+from collections import Counter
+
+import msgpack
+import numpy as np
+import pytest
+
+import swarm_bus
+from swarm_bus import (
+    Activity, BarrierAck, BoxSensing, BoxTruth, ClockMessage, Command, Event, Fault, ImpairmentControl,
+    InvalidMessage, MonitorStatus, ProcessControl, ProcessReport, SchemaVersionError, Sensors, TaskCompletion,
+    Truth, WorldControl, decode, encode,
+)
+from swarm_bus._messages import MESSAGE_TYPES
+from tests.conftest import wait_until
+
+SAMPLES = [
+    Sensors(robot="r1", tick=3, time=0.3, pose=[1.0, -2.0, 0.5], sensing_range=1000.0, targets=[[10.0, 20.0]],
+            robots=[[-5.0, 1.5]], target_ring=[1000.0] * 16, robot_ring=[3.0] * 16, box=BoxSensing(end="left", pushing=True),
+            activity_seqs={"r2": 4, "r3": 0}),
+    Command(robot="r1", tick=3, speed=12.5, turn_rate=-0.25, box_action="push"),
+    Activity(robot="r1", tick=3, time=0.3, task="observe", behaviour="track", body="cmommt", incarnation=2,
+             position=[1.0, 2.0], observed_targets=[[3.0, 4.0]], robots_present=["r2"], motivation={"track": 0.4},
+             impatience={"track": 0.1}, acquiescence={"track": 1}, category={"track": 2}, boredom=0.1, threshold=1.0,
+             sensor_timeout=False, completed=[TaskCompletion("push", 1.0, 2.5)], task_times={"r1:push": 1.5}),
+    Truth(tick=3, time=0.3, robot_ids=["r1", "r2"], poses=[[0.0, 0.0, 0.0], [1.0, 1.0, 3.0]], alive=[True, False],
+          targets=[[5.0, 5.0]], observing=[[0], []],
+          box=BoxTruth(left=1.0, right=2.0, progress=1.5, misalignment=1.0, pushes={"r1": {"left": 2}}, ends={"r1": "left"})),
+    ClockMessage(tick=3, time=0.3, phase="barrier", mode="lockstep", ticks_total=10),
+    Fault(kind="partition", target="", at=5.0, duration=2.0, params={"groups": [["r1"], ["r2"]], "oneway": False}, ident=7),
+    BarrierAck(tick=3, applied=[{"kind": "kill", "target": "r2"}]),
+    ProcessControl(action="restart", target="robot/r2", params={"body": "r2"}, request=9),
+    ProcessReport(target="robot/r2", event="done", request=9, pid=1234, returncode=None, detail="ok"),
+    ImpairmentControl(op="add", rules=[{"id": "l", "loss": 0.5}], tick=4),
+    WorldControl(op="degrade", robot="r1", params={"max_speed": 10.0}, tick=4),
+    MonitorStatus(tick=3, observed_fraction=0.5, robots_alive=2, faults_applied=1, text="t=3", done=False),
+    Event(source="robot/r1", name="timeout", level="warning", text="no sensors", tick=3, time=0.3, fields={"n": 1}),
+]
+
+
+def test_every_kind_has_a_sample():
+    assert {type(m).KIND for m in SAMPLES} == set(MESSAGE_TYPES)
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: m.KIND)
+def test_round_trip(msg):
+    data = encode(msg, src="robot/r9", seq=42)
+    back = decode(data)
+    assert type(back) is type(msg)
+    assert back.src == "robot/r9" and back.seq == 42
+    msg.src, msg.seq = "robot/r9", 42
+    assert back == msg
+    assert decode(encode(back)) == back  # a decoded message re-encodes to the same thing
+    assert decode(data, type(msg)) == msg  # expect= the right class
+
+
+def test_numpy_values_encode_as_plain_numbers():
+    a = Activity(robot="r1", tick=np.int64(2).item(), time=np.float64(0.5), position=np.array([1.0, 2.0]))
+    back = decode(encode(a))
+    assert back.position == [1.0, 2.0] and type(back.time) is float
+
+
+def test_int_for_float_field_is_accepted_as_float():
+    raw = msgpack.unpackb(encode(Command(robot="r1", tick=1)))
+    raw["speed"] = 3
+    back = decode(msgpack.packb(raw))
+    assert back.speed == 3.0 and type(back.speed) is float
+
+
+def _raw(msg) -> dict:
+    return msgpack.unpackb(encode(msg, src="world", seq=1))
+
+
+def _mutated(msg, **changes) -> bytes:
+    raw = _raw(msg)
+    for k, v in changes.items():
+        if v is KeyError:
+            del raw[k]
+        else:
+            raw[k] = v
+    return msgpack.packb(raw)
+
+
+SENSORS = SAMPLES[0]
+BAD = {
+    "not msgpack": (b"\xc1\xff\x00garbage", "unknown", "not msgpack"),
+    "truncated": (encode(SENSORS)[:-3], "unknown", "not msgpack"),
+    "not a map": (msgpack.packb([1, 2, 3]), "unknown", "not a map"),
+    "unknown kind": (_mutated(SENSORS, k="teleport"), "teleport", "unknown kind"),
+    "no kind": (_mutated(SENSORS, k=KeyError), "unknown", "unknown kind"),
+    "missing field": (_mutated(SENSORS, robot=KeyError), "sensors", "missing field 'robot'"),
+    "wrong type": (_mutated(SENSORS, tick="3"), "sensors", "field 'tick': expected an integer"),
+    "bool for int": (_mutated(SENSORS, tick=True), "sensors", "field 'tick': expected an integer"),
+    "NaN": (_mutated(SENSORS, time=math.nan), "sensors", "field 'time': nan is not finite"),
+    "inf": (_mutated(SENSORS, sensing_range=math.inf), "sensors", "field 'sensing_range': inf is not finite"),
+    "NaN in a point": (_mutated(SENSORS, pose=[0.0, math.nan, 0.0]), "sensors", "field 'pose': [1]: nan is not finite"),
+    "position out of range": (_mutated(SENSORS, targets=[[1e300, 0.0]]), "sensors", "field 'targets': [0]: [0]: 1e+300 is outside"),
+    "negative range": (_mutated(SENSORS, sensing_range=-1.0), "sensors", "field 'sensing_range': -1.0 is outside"),
+    "wrong length": (_mutated(SENSORS, pose=[1.0, 2.0]), "sensors", "field 'pose': expected 3 items"),
+    "too many ring sectors": (_mutated(SENSORS, target_ring=[1.0] * 17), "sensors", "field 'target_ring': more than 16"),
+    "bad enum": (_mutated(SAMPLES[1], box_action="fly"), "command", "field 'box_action': 'fly' is not one of"),
+    "nested struct field": (_mutated(SENSORS, box={"end": "middle"}), "sensors", "field 'box': field 'end': 'middle' is not one of"),
+    "nested struct not a map": (_mutated(SENSORS, box=[1]), "sensors", "field 'box': expected a map for BoxSensing"),
+    "nested struct missing": (_mutated(SAMPLES[2], completed=[{"task": "x", "started": 0.0}]), "activity", "field 'completed': [0]: missing field 'finished'"),
+    "dict value": (_mutated(SENSORS, activity_seqs={"r2": -1}), "sensors", "field 'activity_seqs': ['r2']: -1 is outside"),
+    "bad src": (_mutated(SENSORS, src=5), "sensors", "field 'src'"),
+    "bad seq": (_mutated(SENSORS, seq=-2), "sensors", "field 'seq'"),
+    "NaN in free-form params": (_mutated(SAMPLES[5], params={"p": math.nan}), "fault", "field 'params': nan is not finite"),
+    "string too long": (_mutated(SAMPLES[1], robot="x" * 65), "command", "field 'robot': string longer than 64"),
+}
+
+
+@pytest.mark.parametrize("name", list(BAD))
+def test_invalid_input_raises_invalid_message(name):
+    data, kind, reason = BAD[name]
+    with pytest.raises(InvalidMessage) as err:
+        decode(data)
+    assert err.value.kind == kind
+    assert reason in str(err.value), str(err.value)
+
+
+def test_schema_version_error_names_both_versions():
+    data = _mutated(SENSORS, v=2)
+    with pytest.raises(SchemaVersionError) as err:
+        decode(data)
+    text = str(err.value)
+    assert "2" in text and f"version {swarm_bus.SCHEMA_VERSION}" in text and err.value.kind == "sensors"
+    with pytest.raises(SchemaVersionError):
+        decode(_mutated(SENSORS, v=KeyError))
+    with pytest.raises(SchemaVersionError):
+        decode(_mutated(SENSORS, v=True))  # True == 1 but is not the version
+
+
+def test_expect_rejects_other_kinds():
+    with pytest.raises(InvalidMessage, match="expected command"):
+        decode(encode(SENSORS), Command)
+    assert isinstance(decode(encode(SENSORS), (Command, Sensors)), Sensors)
+
+
+def test_unknown_fields_never_shadow_the_class():
+    raw = _raw(SAMPLES[1])
+    raw.update({"KIND": "evil", "to_fields": 1, "extra": [1]})
+    back = decode(msgpack.packb(raw))
+    assert back.KIND == "command" and callable(back.to_fields) and not hasattr(back, "extra")
+
+
+def test_decode_never_raises_anything_else():
+    # A cheap fuzz: every single-byte corruption of a valid message either decodes or is InvalidMessage.
+    data = bytearray(encode(SAMPLES[2]))
+    for i in range(len(data)):
+        for b in (0x00, 0xC1, 0xFF, 0x7F):
+            bad = bytearray(data)
+            bad[i] = b
+            try:
+                decode(bytes(bad))
+            except InvalidMessage:
+                pass
+
+
+def test_bus_drops_and_counts_invalid_messages(swarm_id, caplog):
+    """Bytes put straight on a subscribed key (one in-process session) are dropped, counted
+    per kind, logged once per kind, and the handler never sees them."""
+    got = []
+    opts = swarm_bus.SessionOptions(mode="peer", listen=["tcp/127.0.0.1:0"])
+    key = swarm_bus.keys.sensors(swarm_id, "r1")
+    with swarm_bus.open_session(opts) as session:
+        with swarm_bus.Bus(session, swarm_id, "robot/r1") as bus:
+            bus.subscribe(key, lambda m, k: got.append(m), expect=Sensors)
+            bad = [v[0] for v in BAD.values()] + [_mutated(SENSORS, v=99), encode(SAMPLES[1])]
+            with caplog.at_level("WARNING", logger="swarm_bus"):
+                for data in bad:
+                    session.put(key, data)
+                session.put(key, encode(SENSORS, src="world", seq=1))
+                wait_until(lambda: got, 5, what="the valid message")
+                wait_until(lambda: sum(bus.invalid.values()) == len(bad), 5, what="every invalid message counted")
+            assert len(got) == 1 and got[0].robot == "r1"
+            expected = Counter(kind for _, kind, _ in BAD.values())
+            expected.update(["sensors", "command"])  # the wrong version; a command on a sensors key
+            assert bus.invalid == expected
+            assert bus.stats()["invalid"] == len(bad) and bus.stats()["handler_errors"] == 0
+            warnings = [r for r in caplog.records if "dropped" in r.getMessage()]
+            assert len(warnings) == len(set(bus.invalid))  # once per kind
+
+
+def test_bus_counts_handler_errors_without_raising(swarm_id):
+    opts = swarm_bus.SessionOptions(mode="peer", listen=["tcp/127.0.0.1:0"])
+    key = swarm_bus.keys.command(swarm_id, "r1")
+    calls = []
+
+    def broken(m, k):
+        calls.append(m)
+        raise RuntimeError("boom")
+
+    with swarm_bus.open_session(opts) as session:
+        with swarm_bus.Bus(session, swarm_id, "world") as bus, swarm_bus.Bus(session, swarm_id, "robot/r1", listen_impairment_control=False) as sender:
+            bus.subscribe(key, broken, expect=Command)
+            for i in range(3):
+                sender.publish(key, Command(robot="r1", tick=i))
+            wait_until(lambda: bus.handler_errors["command"] == 3, 5, what="3 handler errors")
+            assert [m.seq for m in calls] == [1, 2, 3] and [m.src for m in calls] == ["robot/r1"] * 3
+            assert sender.sent["command"] == 3 and bus.received["command"] == 3
