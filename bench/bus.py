@@ -1,0 +1,290 @@
+"""Benchmark: small messages through swarm_bus against raw zenoh-python, in one run.
+
+Two processes over loopback TCP: this one and an echo/sink child it starts
+(and always stops). For each path, interleaved in rounds so that machine
+noise hits both alike:
+- latency: sequential ping-pong of a Command-sized message; one-way = RTT / 2.
+- throughput: the parent publishes N messages as fast as it can (congestion
+  control BLOCK), the child counts them; rate = N / (last - first arrival).
+
+"raw" is what a careful user writes without our layer: msgpack.packb of a
+dict with the same fields, put on a BLOCK publisher; the subscriber does
+payload.to_bytes() and msgpack.unpackb. "swarm_bus" is Bus.publish(Command)
+-> Bus.subscribe(expect=Command), with validation, counters and the (empty)
+impairment layer in the path.
+
+    .venv/bin/python bench/bus.py [--rounds 4] [--pings 400] [--messages 40000]
+
+Prints one JSON object: latency_p50_ratio and throughput_ratio (swarm_bus over
+raw) plus every raw figure.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import queue
+import signal
+import socket
+import statistics
+import subprocess
+import sys
+import threading
+import time
+import uuid
+
+import msgpack
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, ROOT)
+
+import swarm_bus  # noqa: E402
+from swarm_bus import Bus, Command, SessionOptions, keys, open_session  # noqa: E402
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _raw_keys(sid: str) -> dict[str, str]:
+    return {name: f"bench/{sid}/raw/{name}" for name in ("ping", "pong", "tput", "ctl", "result")}
+
+
+def _bus_keys(sid: str) -> dict[str, str]:
+    return {"ping": keys.command(sid, "ping"), "pong": keys.command(sid, "pong"), "tput": keys.command(sid, "tput")}
+
+
+def _raw_dict(seq: int) -> dict:
+    # The same fields, names and types as an encoded Command.
+    return {"robot": "r1", "tick": seq, "speed": 12.5, "turn_rate": 0.25, "box_action": "none",
+            "v": 1, "k": "command", "src": "robot/bench", "seq": seq}
+
+
+# --- child -------------------------------------------------------------------
+def child(args: argparse.Namespace) -> int:
+    import zenoh
+
+    sid = args.swarm_id
+    rk, bk = _raw_keys(sid), _bus_keys(sid)
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    opts = SessionOptions(mode="peer", connect=[args.connect], listen=["tcp/127.0.0.1:0"])
+    with open_session(opts) as session:
+        block = zenoh.CongestionControl.BLOCK
+        raw_pong = session.declare_publisher(rk["pong"], congestion_control=block)
+        result_pub = session.declare_publisher(rk["result"], congestion_control=block)
+        state = {"mode": None, "n": 0, "count": 0, "first": 0.0, "last": 0.0}
+        lock = threading.Lock()
+
+        def count_one() -> None:
+            now = time.perf_counter()
+            with lock:
+                if state["count"] == 0:
+                    state["first"] = now
+                state["count"] += 1
+                state["last"] = now
+                done = state["count"] == state["n"]
+            if done:
+                result_pub.put(json.dumps({k: state[k] for k in ("mode", "n", "count", "first", "last")}))
+
+        def on_raw_ping(sample) -> None:
+            d = msgpack.unpackb(sample.payload.to_bytes())
+            raw_pong.put(msgpack.packb(d))
+
+        def on_raw_tput(sample) -> None:
+            msgpack.unpackb(sample.payload.to_bytes())
+            count_one()
+
+        def on_ctl(sample) -> None:
+            d = json.loads(sample.payload.to_bytes())
+            if d.get("quit"):
+                stop.set()
+                return
+            with lock:
+                state.update(mode=d["mode"], n=d["n"], count=0, first=0.0, last=0.0)
+            result_pub.put(json.dumps({"armed": d["mode"]}))
+
+        subs = [session.declare_subscriber(rk["ping"], on_raw_ping),
+                session.declare_subscriber(rk["tput"], on_raw_tput),
+                session.declare_subscriber(rk["ctl"], on_ctl)]
+        with Bus(session, sid, "robot/bench-echo") as bus:
+            bus.subscribe(bk["ping"], lambda msg, key: bus.publish(bk["pong"], msg), expect=Command)
+            bus.subscribe(bk["tput"], lambda msg, key: count_one(), expect=Command)
+            result_pub.put(json.dumps({"ready": True}))
+            while not stop.wait(0.05):
+                if os.getppid() == 1:  # orphaned: the parent died
+                    break
+            for s in subs:
+                s.undeclare()
+    return 0
+
+
+# --- parent ------------------------------------------------------------------
+class Bench:
+    def __init__(self, session, sid: str):
+        import zenoh
+
+        self.sid = sid
+        self.rk, self.bk = _raw_keys(sid), _bus_keys(sid)
+        block = zenoh.CongestionControl.BLOCK
+        self.session = session
+        self.raw_ping = session.declare_publisher(self.rk["ping"], congestion_control=block)
+        self.raw_tput = session.declare_publisher(self.rk["tput"], congestion_control=block)
+        self.ctl = session.declare_publisher(self.rk["ctl"], congestion_control=block)
+        self.results: queue.Queue = queue.Queue()
+        self.pong = threading.Event()
+        self._subs = [
+            session.declare_subscriber(self.rk["pong"], self._on_raw_pong),
+            session.declare_subscriber(self.rk["result"], lambda s: self.results.put(json.loads(s.payload.to_bytes()))),
+        ]
+        self.bus = Bus(session, sid, "robot/bench")
+        self.bus.subscribe(self.bk["pong"], lambda msg, key: self.pong.set(), expect=Command)
+
+    def _on_raw_pong(self, sample) -> None:
+        msgpack.unpackb(sample.payload.to_bytes())
+        self.pong.set()
+
+    def wait_result(self, pred, timeout: float) -> dict:
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise TimeoutError("no answer from the bench child")
+            try:
+                d = self.results.get(timeout=left)
+            except queue.Empty:
+                continue
+            if pred(d):
+                return d
+
+    def ping(self, mode: str, seq: int) -> float:
+        self.pong.clear()
+        t0 = time.perf_counter()
+        if mode == "raw":
+            self.raw_ping.put(msgpack.packb(_raw_dict(seq)))
+        else:
+            self.bus.publish(self.bk["ping"], Command(robot="r1", tick=seq, speed=12.5, turn_rate=0.25))
+        if not self.pong.wait(2.0):
+            return float("nan")
+        return (time.perf_counter() - t0) / 2
+
+    def latency(self, mode: str, n: int) -> list[float]:
+        out = [self.ping(mode, i) for i in range(n)]
+        return [x for x in out if x == x]
+
+    def throughput(self, mode: str, n: int) -> dict:
+        self.ctl.put(json.dumps({"mode": mode, "n": n}))
+        self.wait_result(lambda d: d.get("armed") == mode, 10)
+        t0 = time.perf_counter()
+        if mode == "raw":
+            put = self.raw_tput.put
+            for i in range(n):
+                put(msgpack.packb(_raw_dict(i)))
+        else:
+            key = self.bk["tput"]
+            publish = self.bus.publish
+            for i in range(n):
+                publish(key, Command(robot="r1", tick=i, speed=12.5, turn_rate=0.25))
+        t_sent = time.perf_counter() - t0
+        r = self.wait_result(lambda d: d.get("mode") == mode and "count" in d, 30)
+        span = max(r["last"] - r["first"], 1e-9)
+        return {"received_per_s": r["count"] / span, "sent_per_s": n / t_sent, "count": r["count"]}
+
+    def close(self) -> None:
+        self.bus.close()
+        for s in self._subs:
+            s.undeclare()
+
+
+def _pct(xs: list[float], q: float) -> float:
+    xs = sorted(xs)
+    return xs[min(len(xs) - 1, int(q * len(xs)))]
+
+
+def parent(args: argparse.Namespace) -> int:
+    sid = "bench" + uuid.uuid4().hex[:8]
+    port = _free_port()
+    endpoint = f"tcp/127.0.0.1:{port}"
+    opts = SessionOptions(mode="peer", listen=[endpoint])
+    t_start = time.monotonic()
+    proc = None
+    with open_session(opts) as session:
+        bench = Bench(session, sid)
+        try:
+            proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--child", "--connect", endpoint, "--swarm-id", sid],
+                                    cwd=ROOT, start_new_session=True)
+            bench.wait_result(lambda d: d.get("ready"), 20)
+            # Warm up both paths (route discovery, publisher declaration, caches).
+            deadline = time.monotonic() + 10
+            while time.monotonic() < deadline and not (bench.latency("raw", 5) and bench.latency("bus", 5)):
+                pass
+            bench.latency("raw", 50), bench.latency("bus", 50)
+            lat = {"raw": [], "bus": []}
+            tput = {"raw": [], "bus": []}
+            for r in range(args.rounds):
+                order = ("raw", "bus") if r % 2 == 0 else ("bus", "raw")
+                for mode in order:
+                    lat[mode] += bench.latency(mode, args.pings)
+                for mode in order:
+                    tput[mode].append(bench.throughput(mode, args.messages))
+            bench.ctl.put(json.dumps({"quit": True}))
+        finally:
+            bench.close()
+            if proc is not None:
+                try:
+                    proc.wait(timeout=5)
+                except subprocess.TimeoutExpired:
+                    os.killpg(proc.pid, signal.SIGKILL)
+                    proc.wait(timeout=5)
+
+    def fig(mode: str) -> dict:
+        rates = [t["received_per_s"] for t in tput[mode]]
+        return {
+            "latency_p50_ms": _pct(lat[mode], 0.5) * 1e3,
+            "latency_p99_ms": _pct(lat[mode], 0.99) * 1e3,
+            "latency_samples": len(lat[mode]),
+            "throughput_msg_per_s": statistics.median(rates),
+            "throughput_rounds_msg_per_s": [round(x) for x in rates],
+            "sender_rate_msg_per_s": statistics.median(t["sent_per_s"] for t in tput[mode]),
+            "lost": sum(args.messages - t["count"] for t in tput[mode]),
+        }
+
+    raw, bus = fig("raw"), fig("bus")
+    out = {
+        "bench": "bus",
+        "message": "Command (97 bytes msgpack)",
+        "latency_p50_ratio": round(bus["latency_p50_ms"] / raw["latency_p50_ms"], 3),
+        "latency_p99_ratio": round(bus["latency_p99_ms"] / raw["latency_p99_ms"], 3),
+        "throughput_ratio": round(bus["throughput_msg_per_s"] / raw["throughput_msg_per_s"], 3),
+        "target": {"latency_p50_ratio_max": 1.2, "throughput_ratio_min": 0.8},
+        "raw": raw,
+        "swarm_bus": bus,
+        "rounds": args.rounds,
+        "pings_per_round": args.pings,
+        "messages_per_round": args.messages,
+        "wall_s": round(time.monotonic() - t_start, 2),
+        "cpus": os.cpu_count(),
+        "load_avg_1m": os.getloadavg()[0],
+        "swarm_bus_schema": swarm_bus.SCHEMA_VERSION,
+    }
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--rounds", type=int, default=4)
+    p.add_argument("--pings", type=int, default=400, help="ping-pongs per path per round")
+    p.add_argument("--messages", type=int, default=40000, help="messages per path per throughput round")
+    p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--connect", help=argparse.SUPPRESS)
+    p.add_argument("--swarm-id", help=argparse.SUPPRESS)
+    args = p.parse_args(argv)
+    return child(args) if args.child else parent(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
