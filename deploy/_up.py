@@ -241,10 +241,12 @@ class Launcher:
 
     def _shutdown(self, sup: Supervisor) -> None:
         """Robots and world first, the monitor last (it may still be writing the report)."""
+        why = "stopped: interrupted" if self.interrupted else ("stopped: the run failed" if self.state.failure
+                                                               else "stopped at the end of the run")
         names = [n for n in sup.children if n.startswith("robot/")] + ["world"]
         for n in names:
             if n in sup.children and sup.children[n].running:
-                sup.children[n].expected_exit = "stopped at the end of the run"
+                sup.children[n].expected_exit = why
                 sup._killpg(sup.children[n], signal.SIGTERM)
         deadline = time.monotonic() + 5
         for n in names:
@@ -263,7 +265,7 @@ class Launcher:
                 while mon.running and time.monotonic() < deadline:
                     time.sleep(0.05)
             # failed or interrupted: SIGTERM makes the monitor write what it has
-            sup.stop_process("monitor", timeout=30.0, reason="stopped at the end of the run")
+            sup.stop_process("monitor", timeout=30.0, reason=why)
 
     def _write_report(self, sup: Supervisor, code: int) -> dict:
         path = self.out / "report.json"
