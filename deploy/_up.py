@@ -163,6 +163,11 @@ class Launcher:
                 opts = SessionOptions(mode="peer", listen=[hub], lease_ms=lease)
             child_opts = SessionOptions(mode="client" if self.router else "peer", connect=[hub], lease_ms=lease,
                                         connect_timeout_ms=-1 if self.router else None)
+            self.endpoint = hub
+            self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
+                               f"{self.scenario.ticks} ticks, {'router' if self.router else 'hub'} {hub}, run folder {out}")
+            self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
+                               f"{'--mode client ' if self.router else ''}KIND TARGET")
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 bus.declare_alive("supervisor")
@@ -286,7 +291,7 @@ class Launcher:
         }
         report["launcher"] = {
             "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
-            "failure": self.state.failure, "router": self.router, "wall_seconds": round(time.monotonic() - self.t0, 2),
+            "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "last_tick": self.state.tick, "out": str(self.out),
         }
         tmp = path.with_suffix(".json.tmp")

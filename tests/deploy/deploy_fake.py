@@ -25,6 +25,7 @@ p.add_argument("--incarnation", type=int, default=0)
 p.add_argument("--rate", type=float, default=200.0)
 p.add_argument("--crash-at", type=int, default=-1)
 p.add_argument("--crash-id", default="", help="robots: only this one crashes")
+p.add_argument("--start-delay", type=float, default=0.0, help="robots: seconds before declaring liveliness")
 add_session_arguments(p)
 a = p.parse_args()
 sc = load_scenario(a.scenario)
@@ -45,6 +46,7 @@ def write_report(complete: bool) -> None:
 
 with open_bus(options_from_args(a), a.swarm_id, keys.process_name(name, a.id or None)) as bus:
     if a.role == "robot":
+        stop.wait(a.start_delay)
         bus.declare_alive("robot", a.id)
 
         def on_clock(m, k):

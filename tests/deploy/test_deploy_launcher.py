@@ -127,6 +127,21 @@ def test_ctrl_c_stops_everything_and_writes_the_report(tmp_path):
 
 
 @pytest.mark.integration
+def test_ctrl_c_during_start_up(tmp_path):
+    p, out = launch(tmp_path, "--robot-args", "--start-delay 60")
+    pids = watch_children(p, 4)  # the monitor and the first robots, still starting
+    time.sleep(0.5)
+    t0 = time.monotonic()
+    p.send_signal(signal.SIGINT)
+    code, text = finish(p, timeout=40)
+    assert code == 130, text
+    assert time.monotonic() - t0 < 20
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["launcher"]["interrupted"] is True
+    assert_all_gone(pids + exit_pids(rep))
+
+
+@pytest.mark.integration
 def test_sigkill_of_the_launcher_leaves_no_child(tmp_path):
     p, out = launch(tmp_path, "--world-args", "--rate 20", ticks=2000)
     pids = watch_children(p, 5)

@@ -101,3 +101,14 @@ def test_sim_over_seeds_writes_mean_and_interval(tmp_path):
         assert key in rep1
     assert rep1["cmommt"]["observed_fraction"] == rep["per_seed"][0]["report"]["cmommt"]["observed_fraction"]
     assert (one / "scenario.json").exists()
+
+
+def test_trace_and_fault_go_to_the_monitor_untouched(monkeypatch):
+    import monitor
+
+    calls = []
+    monkeypatch.setattr(monitor, "trace_main", lambda argv: calls.append(("trace", argv)) or 0)
+    monkeypatch.setattr(monitor, "fault_main", lambda argv: calls.append(("fault", argv)) or 4)
+    assert main(["trace", "run/trace.rec", "--kind", "truth"]) == 0
+    assert main(["fault", "kill", "r3", "--swarm-id", "x", "--help-me"]) == 4
+    assert calls == [("trace", ["run/trace.rec", "--kind", "truth"]), ("fault", ["kill", "r3", "--swarm-id", "x", "--help-me"])]
