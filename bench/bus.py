@@ -100,6 +100,9 @@ def child(args: argparse.Namespace) -> int:
 
         def on_ctl(sample) -> None:
             d = json.loads(sample.payload.to_bytes())
+            if d.get("hello"):
+                result_pub.put(json.dumps({"ready": True}))
+                return
             if d.get("quit"):
                 stop.set()
                 return
@@ -113,7 +116,6 @@ def child(args: argparse.Namespace) -> int:
         with Bus(session, sid, "robot/bench-echo") as bus:
             bus.subscribe(bk["ping"], lambda msg, key: bus.publish(bk["pong"], msg), expect=Command)
             bus.subscribe(bk["tput"], lambda msg, key: count_one(), expect=Command)
-            result_pub.put(json.dumps({"ready": True}))
             while not stop.wait(0.05):
                 if os.getppid() == 1:  # orphaned: the parent died
                     break
@@ -216,7 +218,16 @@ def parent(args: argparse.Namespace) -> int:
         try:
             proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--child", "--connect", endpoint, "--swarm-id", sid],
                                     cwd=ROOT, start_new_session=True)
-            bench.wait_result(lambda d: d.get("ready"), 20)
+            # Say hello until the child answers: a put before the routes are up is lost.
+            deadline = time.monotonic() + 60
+            while True:
+                bench.ctl.put(json.dumps({"hello": True}))
+                try:
+                    bench.wait_result(lambda d: d.get("ready"), 0.25)
+                    break
+                except TimeoutError:
+                    if time.monotonic() > deadline or proc.poll() is not None:
+                        raise
             # Warm up both paths (route discovery, publisher declaration, caches).
             deadline = time.monotonic() + 10
             while time.monotonic() < deadline and not (bench.latency("raw", 5) and bench.latency("bus", 5)):
@@ -224,12 +235,21 @@ def parent(args: argparse.Namespace) -> int:
             bench.latency("raw", 50), bench.latency("bus", 50)
             lat = {"raw": [], "bus": []}
             tput = {"raw": [], "bus": []}
+            lat_pairs, tput_pairs = [], []  # per round, bus over raw: paired, so that load drifts cancel
             for r in range(args.rounds):
                 order = ("raw", "bus") if r % 2 == 0 else ("bus", "raw")
+                p50 = {}
                 for mode in order:
-                    lat[mode] += bench.latency(mode, args.pings)
+                    xs = bench.latency(mode, args.pings)
+                    lat[mode] += xs
+                    p50[mode] = _pct(xs, 0.5)
+                lat_pairs.append(p50["bus"] / p50["raw"])
+                rate = {}
                 for mode in order:
-                    tput[mode].append(bench.throughput(mode, args.messages))
+                    t = bench.throughput(mode, args.messages)
+                    tput[mode].append(t)
+                    rate[mode] = t["received_per_s"]
+                tput_pairs.append(rate["bus"] / rate["raw"])
             bench.ctl.put(json.dumps({"quit": True}))
         finally:
             bench.close()
@@ -256,9 +276,14 @@ def parent(args: argparse.Namespace) -> int:
     out = {
         "bench": "bus",
         "message": "Command (97 bytes msgpack)",
-        "latency_p50_ratio": round(bus["latency_p50_ms"] / raw["latency_p50_ms"], 3),
-        "latency_p99_ratio": round(bus["latency_p99_ms"] / raw["latency_p99_ms"], 3),
-        "throughput_ratio": round(bus["throughput_msg_per_s"] / raw["throughput_msg_per_s"], 3),
+        # Headline ratios: median over rounds of the paired (same-round) ratios.
+        "latency_p50_ratio": round(statistics.median(lat_pairs), 3),
+        "throughput_ratio": round(statistics.median(tput_pairs), 3),
+        "latency_p50_ratio_pooled": round(bus["latency_p50_ms"] / raw["latency_p50_ms"], 3),
+        "latency_p99_ratio_pooled": round(bus["latency_p99_ms"] / raw["latency_p99_ms"], 3),
+        "throughput_ratio_of_medians": round(bus["throughput_msg_per_s"] / raw["throughput_msg_per_s"], 3),
+        "latency_p50_ratio_rounds": [round(x, 3) for x in lat_pairs],
+        "throughput_ratio_rounds": [round(x, 3) for x in tput_pairs],
         "target": {"latency_p50_ratio_max": 1.2, "throughput_ratio_min": 0.8},
         "raw": raw,
         "swarm_bus": bus,
@@ -276,9 +301,9 @@ def parent(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--rounds", type=int, default=4)
-    p.add_argument("--pings", type=int, default=400, help="ping-pongs per path per round")
-    p.add_argument("--messages", type=int, default=40000, help="messages per path per throughput round")
+    p.add_argument("--rounds", type=int, default=8)
+    p.add_argument("--pings", type=int, default=300, help="ping-pongs per path per round")
+    p.add_argument("--messages", type=int, default=20000, help="messages per path per throughput round")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--connect", help=argparse.SUPPRESS)
     p.add_argument("--swarm-id", help=argparse.SUPPRESS)

@@ -70,7 +70,14 @@ class Bus:
 
     # --- publishing --------------------------------------------------------
     def publish(self, key: str, msg: Message) -> None:
-        """Send `msg` on `key` (congestion control BLOCK); sets msg.src and msg.seq."""
+        """Send `msg` on `key` (congestion control BLOCK); sets msg.src and msg.seq.
+        In lockstep, a message with a `tick` also advances this bus to that tick."""
+        if self.lockstep:
+            # Publishing for tick t means this process has reached t: release what was
+            # delayed until then (the world never calls set_tick itself).
+            t = getattr(msg, "tick", None)
+            if type(t) is int and t > self._tick:
+                self.set_tick(t)
         slot = self._pub_slots.get(key) or self._declare_publisher(key)
         # next() on an itertools.count is atomic: seqs stay unique per key across threads
         # (two threads racing on one key may put them out of order; one thread never does).

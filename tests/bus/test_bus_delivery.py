@@ -171,3 +171,18 @@ def test_wall_clock_starts_near_zero_and_never_goes_back():
     readings = [c.now() for _ in range(1000)]
     assert 0 <= readings[0] < 1.0 and readings == sorted(readings)
     assert isinstance(c, swarm_bus.Clock)
+
+
+def test_lockstep_publish_of_a_tick_advances_the_bus(session, swarm_id):
+    """The world never calls set_tick: publishing Clock/Sensors for tick t releases what was due by t."""
+    engine = ImpairmentEngine("world", seed=1, lockstep=True, rules=[{"id": "lat", "latency": 1, "key": "robot/*/command"}])
+    got = []
+    with Bus(session, swarm_id, "world", impairment=engine, lockstep=True) as world, \
+            Bus(session, swarm_id, "robot/r2", listen_impairment_control=False) as robot:
+        world.subscribe(keys.all_commands(swarm_id), lambda m, k: got.append(m.tick), expect=swarm_bus.Command)
+        robot.publish(keys.command(swarm_id, "r2"), swarm_bus.Command(robot="r2", tick=3))
+        wait_until(lambda: world.received["command"] == 1, 5, what="arrival")
+        world.publish(keys.clock(swarm_id), swarm_bus.ClockMessage(tick=3, time=0.3))
+        assert got == []
+        world.publish(keys.clock(swarm_id), swarm_bus.ClockMessage(tick=4, time=0.4))
+        assert got == [3]
