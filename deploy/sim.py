@@ -30,10 +30,6 @@ from swarm_bus import keys
 
 SIM_SWARM = "sim"
 
-UNDO = {"pause": "resume", "kill": "restart", "stop": "restart", "degrade": "restore",
-        "loss": "heal", "latency": "heal", "partition": "heal"}
-
-
 @dataclass
 class SimRun:
     scenario: str
@@ -58,35 +54,6 @@ def _scorer(scenario: Scenario):
     return CmommtScorer(scenario.tick_seconds)
 
 
-def fault_rules(fault: dict) -> list[dict]:
-    """Impairment rules of a link fault (the in-process twin of the monitor's ImpairmentControl).
-
-    loss/latency on targets "a,b": messages those robots send or receive; "" = all links.
-    partition {groups: [[...], [...]], oneway}: the first group cannot hear the rest (and,
-    unless oneway, the rest cannot hear the first)."""
-    kind, params = fault["kind"], dict(fault.get("params") or {})
-    rid = str(fault.get("rule_id") or f"fault-{fault.get('ident', 0)}-{kind}")
-    targets = [f"robot/{t.strip()}" for t in str(fault.get("target", "")).split(",") if t.strip()]
-    if kind in ("loss", "latency"):
-        base = {k: params[k] for k in ("loss", "burst", "latency", "jitter", "duplicate") if k in params}
-        if kind == "loss":
-            base["loss"] = float(params.get("probability", params.get("loss", 0.0)))
-        if not targets:
-            return [{"id": rid, **base}]
-        return [{"id": rid, "src": targets, **base}, {"id": rid, "dst": targets, **base}]
-    if kind == "partition":
-        groups = params.get("groups") or []
-        if len(groups) < 2:
-            return []
-        first = [f"robot/{g}" for g in groups[0]]
-        rest = [f"robot/{g}" for grp in groups[1:] for g in grp]
-        rules = [{"id": rid, "src": rest, "dst": first, "block": True}]
-        if not params.get("oneway", False):
-            rules.append({"id": rid, "src": first, "dst": rest, "block": True})
-        return rules
-    return []
-
-
 class _Robot:
     def __init__(self, brain, engine: ImpairmentEngine):
         self.brain = brain
@@ -99,6 +66,7 @@ class _Robot:
 
 def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = None,
              progress: Callable[[int, int], None] | None = None, keep_truths: bool = True) -> SimRun:
+    from monitor._faults import FaultSchedule
     from robot_agent import RobotBrain
     try:
         from world_service import make_world
@@ -112,7 +80,8 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
     clock = SimClock(scenario.tick_seconds)
     world = make_world(scenario)
     truth, sensors = world.reset(seed)
-    rules = list(scenario.bus["impairments"])
+    # rules in force (scenario's plus link faults so far): a restarted robot starts with them
+    rules_in_force = ImpairmentEngine("sim", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
     seq = itertools.count()
     incarnation = {rid: 0 for rid in order}
     overrides: dict[str, dict] = {rid: {} for rid in order}  # body/controller after a replace
@@ -122,80 +91,57 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
         ov = overrides[rid]
         brain = RobotBrain(specs[rid], scenario, clock, seed, incarnation[rid], controller=ov.get("controller"),
                            body=ov.get("body"))
-        engine = ImpairmentEngine(f"robot/{rid}", seed=seed, lockstep=True, rules=list(rules))
+        engine = ImpairmentEngine(f"robot/{rid}", seed=seed, lockstep=True, rules=rules_in_force.rules)
         robots[rid] = _Robot(brain, engine)
 
     for rid in order:
         if rid in sensors:
             start(rid)
 
-    schedule: list = []  # (tick, order, fault dict)
-    for i, f in enumerate(scenario.faults):
-        f = dict(f, ident=i + 1)
-        at = int(round(f["at"]))
-        heapq.heappush(schedule, (at, next(seq), f))
-        if f["duration"] > 0 and f["kind"] in UNDO:
-            undo = {"kind": UNDO[f["kind"]], "target": f["target"], "params": {}, "duration": 0.0, "ident": i + 1,
-                    "rule_id": f"fault-{i + 1}-{f['kind']}", "undoes": f["kind"]}
-            heapq.heappush(schedule, (at + int(round(f["duration"])), next(seq), undo))
+    # The monitor's own schedule and planner: the same undo faults, idents and link rules
+    # as a multi-process run.
+    schedule = FaultSchedule(order, "lockstep", scenario.faults, bodies=list(scenario.bodies))
 
     def apply(f: dict, t: int) -> None:
+        plan = schedule.plan(f, t)
         kind, target = f["kind"], f.get("target", "")
+        params = dict(f.get("params") or {})
         if kind in ("kill", "stop"):
             world.set_alive(target, False)
             robots.pop(target, None)
-        elif kind == "restart":
-            if target in robots:  # restart of a live robot: a fresh process
-                robots.pop(target)
+        elif kind in ("restart", "replace"):
+            if kind == "replace":
+                if "body" in params:
+                    world.replace_body(target, params["body"])
+                    overrides[target]["body"] = params["body"]
+                if "controller" in params:
+                    overrides[target]["controller"] = params["controller"]
+            robots.pop(target, None)  # a fresh process, whether or not the old one was running
             incarnation[target] += 1
             world.set_alive(target, True)
             start(target)
-        elif kind == "replace":
-            p = f.get("params") or {}
-            if "body" in p:
-                world.replace_body(target, p["body"])
-                overrides[target]["body"] = p["body"]
-            if "controller" in p:
-                overrides[target]["controller"] = p["controller"]
-            robots.pop(target, None)
-            incarnation[target] += 1
-            world.set_alive(target, True)
-            start(target)
-        elif kind == "pause":
+        elif kind in ("pause", "resume"):
             if target in robots:
-                robots[target].paused = True
-        elif kind == "resume":
-            if target in robots:
-                robots[target].paused = False
+                robots[target].paused = kind == "pause"
         elif kind == "degrade":
-            world.degrade(target, dict(f.get("params") or {}))
+            world.degrade(target, params)
         elif kind == "restore":
             world.restore(target)
-        elif kind in ("loss", "latency", "partition"):
-            new = fault_rules(f)
-            rules.extend(new)
+        if plan.impairment is not None:
+            ctl = plan.impairment
+            rules_in_force.apply(ctl.op, ctl.rules, ctl.tick)
             for r in robots.values():
-                r.engine.apply("add", new)
-        elif kind == "heal":
-            rid = f.get("rule_id") or f.get("target", "")
-            if rid:
-                rules[:] = [r for r in rules if r.get("id") != rid]
-                for r in robots.values():
-                    r.engine.apply("remove", [{"id": rid}])
-            else:
-                rules.clear()
-                for r in robots.values():
-                    r.engine.apply("clear", [])
-        # world-kill / monitor-kill have no in-process meaning: recorded, nothing to do
-        run.faults.append({"tick": t, **{k: v for k, v in f.items() if k != "rule_id"}})
+                r.engine.apply(ctl.op, ctl.rules, ctl.tick)
+        # world-kill / monitor-kill have no in-process meaning: recorded only
+        run.faults.append(plan.fault)
 
     run = SimRun(scenario=scenario.name, seed=seed, ticks=total)
     scorer = _scorer(scenario)
     last_commands: dict[str, Command] = {}
     outbox: list[Activity] = []  # broadcasts of the previous tick, in robot order
     for t in range(total):
-        while schedule and schedule[0][0] <= t:
-            apply(heapq.heappop(schedule)[2], t)
+        for f in schedule.due(t):
+            apply(f, t)
         if t > 0:
             truth, sensors = world.step({rid: c for rid, c in last_commands.items()})
         clock.on_tick(t)

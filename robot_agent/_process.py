@@ -7,8 +7,10 @@ brain every teammate broadcast of a tick before t, set the SimClock to t, run
 the brain, publish its Activity (if due) and then its Command. In realtime the
 clock is a WallClock and broadcasts are handed over as they arrive.
 
-Safety: no sensor message within alliance.sensor_timeout wall seconds -> a
-stop command and a broadcast saying so; it resumes when sensors return.
+Safety: no sensor message within alliance.sensor_timeout wall seconds (counted
+from the first sensors; in lockstep at least world.lockstep_deadline + 0.5 s,
+since a lockstep world is silent while it waits for slow teammates) -> a stop
+command and a broadcast saying so; it resumes when sensors return.
 """
 
 from __future__ import annotations
@@ -91,8 +93,13 @@ class Shell:
         self.lockstep = lockstep
         self.sid, self.id = args.swarm_id, args.id
         self.timeout = float(brain.spec.alliance["sensor_timeout"])
+        if lockstep and self.timeout > 0:
+            # A lockstep world legitimately goes quiet while it waits (up to its deadline) for a
+            # slow teammate's command; a stop then would replace the answer it is about to use.
+            self.timeout = max(self.timeout, float(scenario.world["lockstep_deadline"]) + 0.5)
         self.held: list[Activity] = []  # lockstep: broadcasts of ticks not yet due
-        self.last_sensors = time.monotonic()
+        self.given_up: dict[str, int] = {}  # teammate -> seq we stopped waiting for
+        self.last_sensors: float | None = None  # the safety clock starts with the first sensors: no body before
         self.key_activity = keys.activity(self.sid, self.id)
         self.key_command = keys.command(self.sid, self.id)
 
@@ -144,9 +151,17 @@ class Shell:
         self.last_sensors = time.monotonic()
         if self.lockstep:
             self.bus.set_tick(msg.tick)
-            want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items() if rid != self.id}
+            want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
+                    if rid != self.id and q > self.given_up.get(rid, 0)}
             if want and not self.bus.wait_seen("activity", want, SYNC_WAIT):
-                log.warning("tick %d: not every broadcast listed arrived within %.1fs", msg.tick, SYNC_WAIT)
+                # Lost for good (e.g. published before the link to that teammate existed): wait for
+                # it once, not at every tick until its next broadcast.
+                seen = self.bus.seen("activity")
+                missing = {n: q for n, q in want.items() if seen.get(n, 0) < q}
+                for n, q in missing.items():
+                    self.given_up[n[len("robot/"):]] = q
+                log.warning("tick %d: broadcasts listed but not received within %.1fs: %s", msg.tick, SYNC_WAIT,
+                            ", ".join(f"{n} seq {q}" for n, q in sorted(missing.items())))
             while True:  # what arrived while waiting
                 try:
                     item = self.inbox.get_nowait()
@@ -166,7 +181,7 @@ class Shell:
         self.publish(command, activities)
 
     def check_timeout(self) -> None:
-        if self.timeout <= 0 or time.monotonic() - self.last_sensors <= self.timeout:
+        if self.timeout <= 0 or self.last_sensors is None or time.monotonic() - self.last_sensors <= self.timeout:
             return
         first = not self.brain.timed_out
         command, activities = self.brain.on_sensor_timeout()

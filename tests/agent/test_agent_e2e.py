@@ -2,8 +2,8 @@
 200 ticks. A-CMOMMT observes more than Random on the same seed, and a lockstep run
 replays the in-process runner (deploy/sim.py) exactly (same delivery rule)."""
 
-import json
 import subprocess
+import time
 
 import pytest
 
@@ -38,12 +38,15 @@ def run_swarm(spawn, tmp_path, port, swarm_id, sc):
     endpoint = f"tcp/127.0.0.1:{port}"
     truths: dict[int, Truth] = {}
     activity: list[Activity] = []
-    with swarm_bus.open_bus(swarm_bus.SessionOptions(listen=[endpoint]), swarm_id, "cli") as hub:
+    # The hub routes (swarm up --router): with a peer hub, a robot's first broadcast can go out
+    # before the gossip link to a late teammate exists and be lost for that teammate.
+    with swarm_bus.open_bus(swarm_bus.SessionOptions(mode="router", listen=[endpoint]), swarm_id, "cli") as hub:
         hub.subscribe(keys.truth(swarm_id), lambda m, k: truths.__setitem__(m.tick, m), expect=Truth)
         hub.subscribe(keys.all_activity(swarm_id), lambda m, k: activity.append(m), expect=Activity)
         robots = [spawn("robot_agent", "--id", r, "--scenario", str(path), "--swarm-id", swarm_id,
-                        "--connect", endpoint, name=f"{sc.name}-{r}") for r in ROBOTS]
-        world = spawn("world_service", "--scenario", str(path), "--swarm-id", swarm_id, "--connect", endpoint,
+                        "--mode", "client", "--connect", endpoint, name=f"{sc.name}-{r}") for r in ROBOTS]
+        world = spawn("world_service", "--scenario", str(path), "--swarm-id", swarm_id, "--mode", "client",
+                      "--connect", endpoint,
                       "--out", str(tmp_path / sc.name), name=f"{sc.name}-world")
         try:
             assert world.wait(timeout=60) == 0, spawn.log(world)[-2000:]
@@ -89,7 +92,7 @@ def test_safety_timeout_stops_and_resumes(spawn, tmp_path, port, swarm_id):
 
     from swarm_bus import Command, Sensors
 
-    sc = scenario("a-cmommt").with_overrides(**{"alliance.sensor_timeout": 0.5})
+    sc = scenario("a-cmommt").with_overrides(**{"alliance.sensor_timeout": 0.5, "mode": "realtime"})
     path = tmp_path / "s.json"
     swarm_bus.dump_scenario(sc, path)
     endpoint = f"tcp/127.0.0.1:{port}"
@@ -102,6 +105,11 @@ def test_safety_timeout_stops_and_resumes(spawn, tmp_path, port, swarm_id):
         hub.watch_alive(lambda name, up: alive.append((name, up)), role="robot")
         p = spawn("robot_agent", "--id", "r0", "--scenario", str(path), "--swarm-id", swarm_id, "--connect", endpoint)
         wait_until(lambda: ("robot/r0", True) in alive, timeout=15, what="robot token")
+        time.sleep(1.0)
+        assert not acts and not cmds  # no body yet: nothing to stop
+        hub.publish(keys.sensors(swarm_id, "r0"), Sensors(robot="r0", tick=1, time=0.1, pose=[0.0, 0.0, 0.0],
+                                                         sensing_range=1000.0))
+        wait_until(lambda: any(c.tick == 1 for c in cmds), timeout=10, what="first command")
         wait_until(lambda: any(a.sensor_timeout for a in acts), timeout=10, what="timeout broadcast")
         assert cmds and cmds[-1].speed == 0.0 and cmds[-1].turn_rate == 0.0
         n = len(cmds)
