@@ -44,6 +44,11 @@ FIXED_SCENARIO = {
 #   shared 0.5: 0.724; count 0.5: 0.715; closer 0.0: 0.723; closer 0.5: 0.724;
 #   closer 0.25 + covered_search 1.0: 0.747 (chosen); covered_search 0.5: 0.739.
 # The chosen values are also the controller's defaults; written out so the results say so.
+TUNING_NOTE = ("Tuned on seeds 1..8 only (Local 0.713 there): weight_rule/shared_weight closer 0.25 0.723, "
+               "shared 0.25 0.709, shared 0.5 0.724, count 0.5 0.715, closer 0.0 0.723, closer 0.5 0.724; "
+               "adding covered_search 1.0 (a robot whose targets in view are all covered by nearer teammates "
+               "wanders off to search) 0.747, covered_search 0.5 0.739. do1/do2/dr1/dr2, robot_size and the "
+               "search parameters were not tuned (defaults).")
 TUNED: dict[str, dict] = {
     "a-cmommt": {"weight_rule": "closer", "shared_weight": 0.25, "covered_search": 1.0},
     "local": {},
@@ -86,8 +91,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--param", action="append", default=[], metavar="CONTROLLER.NAME=VALUE")
+    ap.add_argument("--render", metavar="JSON", help="only rewrite the .md (and paired stats) from a saved .json")
     ap.add_argument("--out", default=str(RESULTS), help="folder for cmommt_eval.md/.json ('' = do not write)")
     args = ap.parse_args(argv)
+    if args.render:
+        saved = json.loads(Path(args.render).read_text())
+        saved["paired"] = paired(saved["controllers"])
+        Path(args.render).write_text(json.dumps(saved, indent=2))
+        Path(args.render).with_suffix(".md").write_text(markdown(saved))
+        return 0
     controllers = [c for c in args.controllers.split(",") if c]
     params = {c: dict(TUNED.get(c, {})) for c in controllers}
     for p in args.param:
@@ -114,6 +126,7 @@ def main(argv: list[str] | None = None) -> int:
                    "per_seed": values, "params": params[c]}
     print(file=sys.stderr)
     result = {
+        "paired": paired(rows),
         "bench": "cmommt_eval", "scenario": FIXED_SCENARIO, "seeds": seeds, "metric": "observed_fraction (A / n)",
         "controllers": rows, "cpu_seconds": round(time.process_time() - started, 1),
         "tuned": {c: TUNED.get(c, {}) for c in controllers},
@@ -129,6 +142,17 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
+def paired(rows: dict) -> dict:
+    """Per-seed differences (same seeds, same starts): tighter than comparing two intervals."""
+    out = {}
+    names = list(rows)
+    for a, b in zip(names, names[1:]):
+        d = [x - y for x, y in zip(rows[a]["per_seed"], rows[b]["per_seed"])]
+        mean, lo, hi = interval(d)
+        out[f"{a} - {b}"] = {"mean": mean, "ci95": [lo, hi], "wins": sum(x > 0 for x in d), "seeds": len(d)}
+    return out
+
+
 def markdown(result: dict) -> str:
     lines = [
         "# CMOMMT in-process evaluation (bench/cmommt_eval.py)", "",
@@ -140,11 +164,16 @@ def markdown(result: dict) -> str:
     ]
     for c, r in result["controllers"].items():
         lines.append(f"| {c} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - {r['ci95'][1]:.3f} | {r['std']:.3f} |")
+    lines += ["", "Paired differences over the same seeds:", "", "| pair | mean difference | 95% interval | seeds won |",
+              "|---|---|---|---|"]
+    for k, r in result.get("paired", {}).items():
+        lines.append(f"| {k} | {r['mean']:+.3f} | {r['ci95'][0]:+.3f} - {r['ci95'][1]:+.3f} | {r['wins']}/{r['seeds']} |")
     lines += ["", f"Order: {' > '.join(result['order'])}. CPU: {result['cpu_seconds']} s.", "",
               "Tuned controller parameters (all others are the defaults documented in "
               "robot_agent/controllers/_cmommt.py; the scenario is never tuned):", ""]
     for c, p in result["tuned"].items():
         lines.append(f"- {c}: {json.dumps(p) if p else 'defaults'}")
+    lines += ["", TUNING_NOTE]
     lines += ["", "Command: `nice .venv/bin/python bench/cmommt_eval.py`", ""]
     return "\n".join(lines)
 
