@@ -31,7 +31,8 @@ from .supervisor import ProcessSpec, Supervisor, log_file_name
 
 PY = sys.executable
 STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuck
-END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
+END_GRACE_SECONDS = 90.0
+MESH_MAX_ROBOTS = 24  # more robots than this: a star around the launcher instead of a peer mesh  # how long the monitor may take for its report and plots after the end
 
 
 def free_port() -> int:
@@ -102,7 +103,7 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
-                 start_timeout: float = 60.0, programs: dict | None = None):
+                 start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS):
         from rich.console import Console
 
         self.scenario = scenario
@@ -112,6 +113,7 @@ class Launcher:
         self.show_progress = progress
         self.start_timeout = start_timeout
         self.programs = programs
+        self.mesh_max_robots = mesh_max_robots
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
@@ -156,18 +158,26 @@ class Launcher:
         try:
             port = free_port()
             hub = f"tcp/127.0.0.1:{port}"
+            # Peers mesh up with each other through gossip: fine for a team, but N robots make
+            # N^2/2 links (100 robots on 2 cores never finished starting). Above MESH_MAX_ROBOTS
+            # the launcher's session becomes a router and every child its client: a star.
+            star = not self.router and len(self.scenario.robots) > self.mesh_max_robots
+            self.topology = "router process" if self.router else ("star (hub is a router)" if star else "peer mesh")
             if self.router:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id]))
                 opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
+            elif star:
+                opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
             else:
                 opts = SessionOptions(mode="peer", listen=[hub], lease_ms=lease)
-            child_opts = SessionOptions(mode="client" if self.router else "peer", connect=[hub], lease_ms=lease,
-                                        connect_timeout_ms=-1 if self.router else None)
+            clients = self.router or star
+            child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
+                                        connect_timeout_ms=-1 if clients else None)
             self.endpoint = hub
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
-                               f"{self.scenario.ticks} ticks, {'router' if self.router else 'hub'} {hub}, run folder {out}")
+                               f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
-                               f"{'--mode client ' if self.router else ''}KIND TARGET")
+                               f"{'--mode client ' if clients else ''}KIND TARGET")
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 bus.declare_alive("supervisor")
@@ -291,7 +301,8 @@ class Launcher:
         }
         report["launcher"] = {
             "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
-            "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
+            "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""),
+            "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "last_tick": self.state.tick, "out": str(self.out),
         }
         tmp = path.with_suffix(".json.tmp")
@@ -305,6 +316,13 @@ class Launcher:
 
 class _Interrupted(Exception):
     pass
+
+
+def _natural(name: str) -> tuple:
+    """robot/r2 before robot/r10; services first."""
+    import re
+
+    return (name.startswith("robot/"), [int(t) if t.isdigit() else t for t in re.split(r"(\d+)", name)])
 
 
 def flatten(d: dict, prefix: str = "") -> dict:
@@ -363,12 +381,20 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         pt = Table(title="processes")
         for c in ("process", "incarnations", "exits (code: reason)", "unexpected"):
             pt.add_column(c)
-        for name in sorted(procs, key=lambda n: (n.startswith("robot/"), n)):
+        plain = []  # robots with one life that ended with the run: one row for all of them
+        for name in sorted(procs, key=_natural):
             p = procs[name]
+            if name.startswith("robot/") and p["incarnations"] == 1 and not p["unexpected_exits"]:
+                plain.append(name)
+                continue
             exits = ", ".join(f"{e['returncode']}: {e['reason']}" for e in p["exits"])
             if len(exits) > 70:
                 exits = exits[:67] + "..."
             pt.add_row(name, str(p["incarnations"]), exits, str(p["unexpected_exits"]))
+        if plain:
+            reasons = sorted({e["reason"] for n in plain for e in procs[n]["exits"]})
+            label = plain[0] if len(plain) == 1 else f"{len(plain)} other robots"
+            pt.add_row(label, "1", ", ".join(reasons)[:70], "0")
         console.print(pt)
     if failure:
         console.print(f"[red]failed:[/red] {failure}")

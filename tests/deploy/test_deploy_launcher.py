@@ -65,9 +65,10 @@ def exit_pids(report) -> list[int]:
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("router", [False, True])
-def test_a_run_leaves_its_folder_and_no_process(tmp_path, router):
-    p, out = launch(tmp_path, *(["--router"] if router else []))
+@pytest.mark.parametrize("topology", ["mesh", "router", "star"])
+def test_a_run_leaves_its_folder_and_no_process(tmp_path, topology):
+    router = topology == "router"
+    p, out = launch(tmp_path, *{"mesh": [], "router": ["--router"], "star": ["--mesh-max", "2"]}[topology])
     code, text = finish(p)
     assert code == 0, text
     rep = json.loads((out / "report.json").read_text())
@@ -81,7 +82,8 @@ def test_a_run_leaves_its_folder_and_no_process(tmp_path, router):
         log = (out / "logs" / (n.replace("/", "-") + ".log")).read_text()
         assert f" {n} | " in log and ("starting pid" in log or "listening on" in log)
     robot_log = (out / "logs" / "robot-r1.log").read_text()
-    assert "--id r1" in robot_log and ("--mode client" in robot_log) is router and "--incarnation 0" in robot_log
+    assert "--id r1" in robot_log and ("--mode client" in robot_log) is (topology != "mesh") and "--incarnation 0" in robot_log
+    assert rep["launcher"]["topology"] == {"mesh": "peer mesh", "router": "router process", "star": "star (hub is a router)"}[topology]
     assert f"report: {out / 'report.json'}" in text.replace("\n", "")
     assert_all_gone(exit_pids(rep))
 
