@@ -70,3 +70,10 @@ def test_swarm_up_small_run_folder(tmp_path, router):
     assert list((out / "plots").glob("*.png"))
     assert "report:" in text and "plots:" in text
     wait_until(lambda: all(gone(e["pid"]) for p in rep["processes"].values() for e in p["exits"]), 5)
+    if not router:
+        # lockstep is a pure function of (scenario, seed, faults): the in-process run agrees
+        from deploy.cli import main
+
+        assert main(["sim", str(tmp_path / "small.toml"), "--out", str(tmp_path / "sim"), "--no-progress"]) == 0
+        sim = json.loads((tmp_path / "sim" / "report.json").read_text())
+        assert sim["cmommt"]["A"] == rep["cmommt"]["A"]
