@@ -376,6 +376,14 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
             dt.add_row(str(d.get("robot", "")), str(d.get("fault_tick", "")), str(d.get("detected_by", "")),
                        str(d.get("detected_tick", "")), str(d.get("latency_seconds", "")))
         console.print(dt)
+    # the recovery: a restarted robot that is broadcasting again as its new incarnation
+    for f in faults:
+        if f.get("kind") in ("restart", "replace") and f.get("result", "ok") == "ok":
+            b = report.get("broadcasts", {}).get(str(f.get("target")), {})
+            inc = b.get("incarnations") or []
+            if len(inc) > 1:
+                console.print(f"recovered: {f['target']} restarted at tick {f.get('tick', f.get('at'))} and broadcasting "
+                              f"again as incarnation {max(inc)} (last broadcast at tick {b.get('last_tick')})")
     procs = report.get("processes", {})
     if procs:
         pt = Table(title="processes")
