@@ -20,6 +20,7 @@ from collections import Counter
 from typing import Callable, Iterator
 
 from . import _keys as keys
+from . import _messages
 from ._impairment import ImpairmentEngine, is_exempt
 from ._liveliness import AliveSet
 from ._messages import ImpairmentControl, InvalidMessage, Message, decode, encode
@@ -42,11 +43,10 @@ class Bus:
         self.lockstep = lockstep
         self.impairment = impairment or ImpairmentEngine(name, lockstep=lockstep)
         self._publishers: dict[str, object] = {}
-        self._pub_slots: dict[str, tuple] = {}  # key -> (publisher, itertools.count of seqs)
+        self._pub_slots: dict[str, list] = {}  # key -> [publisher, itertools.count of seqs, last seq, kind]
         self._subs: list[object] = []
         self._tokens: list[object] = []
         self._lock = threading.Lock()
-        self.sent: Counter[str] = Counter()
         self.received: Counter[str] = Counter()
         self.invalid: Counter[str] = Counter()
         self.dropped: Counter[str] = Counter()  # by impairment
@@ -78,21 +78,29 @@ class Bus:
             t = getattr(msg, "tick", None)
             if type(t) is int and t > self._tick:
                 self.set_tick(t)
-        slot = self._pub_slots.get(key) or self._declare_publisher(key)
+        slot = self._pub_slots.get(key) or self._declare_publisher(key, msg.KIND)
         # next() on an itertools.count is atomic: seqs stay unique per key across threads
         # (two threads racing on one key may put them out of order; one thread never does).
         msg.src = self.name
-        msg.seq = next(slot[1])
+        msg.seq = seq = next(slot[1])
         slot[0].put(encode(msg))
-        self.sent[msg.KIND] += 1
+        slot[2] = seq  # what `sent` counts: no per-message counter on this hot path
 
-    def _declare_publisher(self, key: str) -> tuple:
+    @property
+    def sent(self) -> Counter:
+        """Messages published, per kind (a key carries one kind)."""
+        out: Counter[str] = Counter()
+        for slot in list(self._pub_slots.values()):
+            out[slot[3]] += slot[2]
+        return out
+
+    def _declare_publisher(self, key: str, kind: str) -> list:
         with self._lock:
             slot = self._pub_slots.get(key)
             if slot is None:
                 pub = self.session.declare_publisher(key, congestion_control=self._zenoh.CongestionControl.BLOCK)
                 self._publishers[key] = pub
-                slot = self._pub_slots[key] = (pub, itertools.count(1))
+                slot = self._pub_slots[key] = [pub, itertools.count(1), 0, kind]
             return slot
 
     # --- subscribing -------------------------------------------------------
@@ -101,14 +109,14 @@ class Bus:
         layer lets through, on Zenoh's thread (or the delay timer's). `expect`: a
         Message class (or tuple): anything else on the key is dropped as invalid."""
         put_kind = self._zenoh.SampleKind.PUT
-        receive = self._receive
+        receive = self._receiver(handler, expect)
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
 
         def on_sample(sample) -> None:
             try:
                 if sample.kind == put_kind:  # DELETE samples carry no payload
-                    receive(sample.payload.to_bytes(), fixed_key or str(sample.key_expr), handler, expect)
+                    receive(sample.payload.to_bytes(), fixed_key or str(sample.key_expr))
             except Exception:  # never let anything escape into Zenoh's thread
                 self.handler_errors["callback"] += 1
                 log.exception("error in bus callback for %s", key_expr)
@@ -116,36 +124,60 @@ class Bus:
         self._subs.append(self.session.declare_subscriber(key_expr, on_sample))
 
     def _receive(self, data: bytes, key: str, handler: Handler, expect) -> None:
-        """Decode, validate, count, impair, deliver. Never raises."""
-        try:
-            msg = decode(data, expect)
-        except InvalidMessage as e:
-            self._count_invalid(e)
-            return
-        src = msg.src
-        if src == self.name:
-            return  # our own publication echoed on a wildcard
-        kind = msg.KIND
-        self.received[kind] += 1
-        # Lock-free: one sender's samples arrive on one link, handled by one thread, and a
-        # dict item assignment is atomic; the condition is only touched when someone waits.
-        k = (kind, src)
-        if msg.seq > self._seen.get(k, 0):
-            self._seen[k] = msg.seq
-            if self._seen_waiters:
-                with self._seen_cond:
-                    self._seen_cond.notify_all()
-        if not self.impairment._active or is_exempt(kind, src):
+        """Decode, validate, count, impair, deliver one payload. Never raises."""
+        self._receiver(handler, expect)(data, key)
+
+    def _receiver(self, handler: Handler, expect) -> Callable[[bytes, str], None]:
+        """The receive path of one subscription, as one closure over what it needs: it runs
+        for every sample, so it avoids attribute lookups and calls it can do without
+        (the same steps as decode(), inlined)."""
+        name = self.name
+        received = self.received
+        seen = self._seen
+        unpackb = _messages._unpackb
+        kind_decoders = _messages._KIND_DECODERS
+
+        def receive(data: bytes, key: str) -> None:
             try:
-                handler(msg, key)
-            except Exception:
-                self.handler_errors[kind] += 1
-                log.exception("%s: handler for %s raised", self.name, kind)
-            return
+                try:
+                    raw = unpackb(data)
+                    decoder = kind_decoders[raw["k"]]
+                except Exception:  # the slow path: builds a decoder, or says what is wrong
+                    msg = decode(data, expect)
+                else:
+                    msg = decoder(raw, expect)
+            except InvalidMessage as e:
+                self._count_invalid(e)
+                return
+            src = msg.src
+            if src == name:
+                return  # our own publication echoed on a wildcard
+            kind = msg.KIND
+            received[kind] += 1
+            # Lock-free: one sender's samples arrive on one link, handled by one thread, and
+            # a dict item assignment is atomic; the condition is only touched when someone waits.
+            k = (kind, src)
+            if msg.seq > seen.get(k, 0):
+                seen[k] = msg.seq
+                if self._seen_waiters:
+                    with self._seen_cond:
+                        self._seen_cond.notify_all()
+            if not self.impairment._active or is_exempt(kind, src):
+                try:
+                    handler(msg, key)
+                except Exception:
+                    self.handler_errors[kind] += 1
+                    log.exception("%s: handler for %s raised", name, kind)
+                return
+            self._impaired(msg, key, handler)
+
+        return receive
+
+    def _impaired(self, msg: Message, key: str, handler: Handler) -> None:
         # Lockstep: the message's own tick picks the rules in force for it and is the base
         # of its delay, so neither depends on when it happened to arrive.
         msg_tick = getattr(msg, "tick", None) if self.lockstep else None
-        if msg_tick is not None and not isinstance(msg_tick, int):
+        if msg_tick is not None and type(msg_tick) is not int:
             msg_tick = None
         delays = self.impairment.decide(msg.src, key, msg.seq, self._tick if self.lockstep else time.monotonic(), tick=msg_tick)
         if not delays:

@@ -303,16 +303,14 @@ _DECODERS: dict[type, Callable[[dict, str], Any]] = {}
 _ABSENT = object()
 
 
-def _build_decoder(cls: type) -> Callable[[dict, str], Any]:
-    """Generate, once per class, a straight-line decoder: no per-field loop, no dataclass
-    __init__ call, and the decoded map itself becomes the instance's __dict__ (decoding
-    sits on every message's receive path). It takes ownership of `raw` and rewrites it
-    in place; on any doubt it falls back to the reference path, which names the field."""
+def _decoder_source(cls: type, env: dict[str, Any]) -> list[str]:
+    """Straight-line validation of every field of `cls`, rewriting `raw` in place, then
+    the instance made from it. Expects `raw` and `kind` in scope."""
     spec = cls._codec_spec()
     names = [f.name for f in dataclasses.fields(cls)]
-    env: dict[str, Any] = {"cls": cls, "new": object.__new__, "ABSENT": _ABSENT, "slow": cls._from_fields_slow,
-                           "FIELDS": frozenset(names), "NFIELDS": len(names)}
-    lines = ["def decoder(raw, kind):", "    get = raw.get", "    try:"]
+    env.update({"cls": cls, "new": object.__new__, "ABSENT": _ABSENT, "slow": cls._from_fields_slow,
+                "FIELDS": frozenset(names), "NFIELDS": len(names)})
+    lines = ["    get = raw.get", "    try:"]
     for i, (name, check, default, factory) in enumerate(spec):
         env[f"c{i}"] = check if check is not None else (lambda x: x)
         inline = getattr(check, "_inline", None)
@@ -341,9 +339,9 @@ def _build_decoder(cls: type) -> Callable[[dict, str], Any]:
     lines += [
         "    except ValueError:",
         "        return slow(raw, kind)",
-        # Anything not a field must go: an instance attribute named like a method or
-        # a class constant (KIND) would shadow it.
-        "    if len(raw) != NFIELDS or not FIELDS.issuperset(raw):",
+        # Every field is in raw now, so a longer raw has extra keys. They must go: an
+        # instance attribute named like a method or a class constant (KIND) would shadow it.
+        "    if len(raw) != NFIELDS:",
         "        for key in [key for key in raw if key not in FIELDS]:",
         "            del raw[key]",
         "        if len(raw) != NFIELDS:",
@@ -352,9 +350,57 @@ def _build_decoder(cls: type) -> Callable[[dict, str], Any]:
         "    obj.__dict__ = raw",
         "    return obj",
     ]
+    return lines
+
+
+def _build_decoder(cls: type) -> Callable[[dict, str], Any]:
+    """Generate, once per class, a straight-line decoder: no per-field loop, no dataclass
+    __init__ call, and the decoded map itself becomes the instance's __dict__ (decoding
+    sits on every message's receive path). It takes ownership of `raw` and rewrites it
+    in place; on any doubt it falls back to the reference path, which names the field."""
+    env: dict[str, Any] = {}
+    lines = ["def decoder(raw, kind):"] + _decoder_source(cls, env)
     exec(compile("\n".join(lines), f"<decoder {cls.__name__}>", "exec"), env)
     _DECODERS[cls] = env["decoder"]
     return env["decoder"]
+
+
+def _build_message_decoder(cls: type) -> Callable[[dict, Any], Any]:
+    """decoder(raw, expect) for a whole message: the envelope checks, then the fields."""
+    env: dict[str, Any] = {"KIND": cls.KIND, "VERSION": SCHEMA_VERSION, "ABSENT": _ABSENT, "InvalidMessage": InvalidMessage,
+                           "SchemaVersionError": SchemaVersionError, "check_expect": _check_expect}
+    lines = [
+        "def decoder(raw, expect):",
+        "    kind = KIND",
+        "    if expect is not None and expect is not cls:",
+        "        check_expect(cls, expect)",
+        "    v = raw.get('v')",
+        "    if type(v) is not int or v != VERSION:",
+        "        raise SchemaVersionError(kind, v)",
+        "    src = raw.get('src', ABSENT)",
+        "    if type(src) is not str or len(src) > 128:",
+        "        if src is not ABSENT:",
+        "            raise InvalidMessage(kind, \"field 'src': expected a short string\")",
+        "        raw['src'] = ''",
+        "    seq = raw.get('seq', ABSENT)",
+        "    if type(seq) is not int or seq < 0:",
+        "        if seq is not ABSENT:",
+        "            raise InvalidMessage(kind, \"field 'seq': expected a non-negative integer\")",
+        "        raw['seq'] = 0",
+        "    del raw['v'], raw['k']",
+    ] + _decoder_source(cls, env)
+    exec(compile("\n".join(lines), f"<message decoder {cls.__name__}>", "exec"), env)
+    _KIND_DECODERS[cls.KIND] = env["decoder"]
+    return env["decoder"]
+
+
+def _check_expect(cls: type, expect: Any) -> None:
+    allowed = expect if isinstance(expect, tuple) else (expect,)
+    if cls not in allowed:
+        raise InvalidMessage(cls.KIND, f"expected {'/'.join(c.KIND for c in allowed)}")
+
+
+_KIND_DECODERS: dict[str, Callable[[dict, Any], Any]] = {}
 
 
 def _plain_out(v: Any) -> Any:
@@ -797,17 +843,49 @@ def _field_dict(obj: "_Struct") -> dict:
     return {name: getattr(obj, name) for name in _NAMES[cls] + (("src", "seq") if isinstance(obj, Message) else ())}
 
 
+def _envelope_tail(kind: str) -> bytes:
+    # The packed pairs "v": SCHEMA_VERSION, "k": kind, appended after a message's fields.
+    tail = _TAILS.get(kind)
+    if tail is None:
+        tail = _TAILS[kind] = b"".join(msgpack.packb(x, use_bin_type=True) for x in ("v", SCHEMA_VERSION, "k", kind))
+    return tail
+
+
+_TAILS: dict[str, bytes] = {}
+
+
 def encode(msg: Message, src: str | None = None, seq: int | None = None) -> bytes:
+    """One message -> msgpack bytes: its fields plus the envelope (v, k, src, seq)."""
+    try:
+        p = _local.packer
+    except AttributeError:
+        p = _packer()
+    d = msg.__dict__
+    if src is None and seq is None and len(d) == _NFIELDS.get(type(msg)):
+        # Fast path: pack the instance's own field dict (src and seq included) and splice
+        # the two constant envelope pairs in by rewriting the map header.
+        try:
+            body = p.pack(d)
+        except Exception:
+            p.reset()  # a failed pack leaves the buffer dirty
+            raise
+        n = len(d) + 2
+        head = body[0]
+        if head & 0xF0 == 0x80 and n <= 15:  # fixmap
+            return bytes((0x80 | n,)) + body[1:] + _envelope_tail(msg.KIND)
+        if head == 0xDE:  # map16
+            return b"\xde" + n.to_bytes(2, "big") + body[3:] + _envelope_tail(msg.KIND)
+        if head & 0xF0 == 0x80:  # fixmap that outgrows 15 entries
+            return b"\xde" + n.to_bytes(2, "big") + body[1:] + _envelope_tail(msg.KIND)
     body = _field_dict(msg)
     body["v"] = SCHEMA_VERSION
     body["k"] = msg.KIND
     body["src"] = msg.src if src is None else src
     body["seq"] = msg.seq if seq is None else seq
-    p = _packer()
     try:
         return p.pack(body)
     except Exception:
-        p.reset()  # a failed pack leaves the buffer dirty
+        p.reset()
         raise
 
 
@@ -815,29 +893,24 @@ def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None
     """Decode and validate one message. Raises InvalidMessage (SchemaVersionError for a
     version mismatch); never anything else."""
     try:
-        raw = msgpack.unpackb(data, raw=False, strict_map_key=True)
+        raw = _unpackb(data)  # msgpack >= 1.0 defaults: raw=False, strict_map_key=True
     except Exception as e:  # msgpack raises several types; all mean "not a message"
         raise InvalidMessage("unknown", f"not msgpack ({type(e).__name__})") from None
+    try:
+        decoder = _KIND_DECODERS[raw["k"]]
+    except Exception:  # not a map, no kind, an unhashable kind, or a kind not seen yet
+        decoder = _message_decoder_for(raw)
+    return decoder(raw, expect)
+
+
+_unpackb = msgpack.unpackb
+
+
+def _message_decoder_for(raw: Any) -> Callable[[dict, Any], Any]:
     if type(raw) is not dict:
         raise InvalidMessage("unknown", "not a map")
     kind = raw.get("k")
     cls = MESSAGE_TYPES.get(kind) if type(kind) is str else None
     if cls is None:
         raise InvalidMessage(str(kind)[:32] if kind is not None else "unknown", f"unknown kind {kind!r}")
-    v = raw.get("v")
-    if v != SCHEMA_VERSION or type(v) is not int:
-        raise SchemaVersionError(kind, v)
-    if expect is not None and cls is not expect:
-        allowed = expect if isinstance(expect, tuple) else (expect,)
-        if cls not in allowed:
-            raise InvalidMessage(kind, f"expected {'/'.join(c.KIND for c in allowed)}")
-    src = raw.get("src", "")
-    seq = raw.get("seq", 0)
-    if type(src) is not str or len(src) > 128:
-        raise InvalidMessage(kind, "field 'src': expected a short string")
-    if type(seq) is not int or seq < 0:
-        raise InvalidMessage(kind, "field 'seq': expected a non-negative integer")
-    del raw["v"], raw["k"]
-    raw["src"] = src
-    raw["seq"] = seq
-    return (_DECODERS.get(cls) or _build_decoder(cls))(raw, kind)
+    return _build_message_decoder(cls)
