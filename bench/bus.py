@@ -70,6 +70,7 @@ def child(args: argparse.Namespace) -> int:
     sid = args.swarm_id
     rk, bk = _raw_keys(sid), _bus_keys(sid)
     stop = threading.Event()
+    parent_pid = os.getppid()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     opts = SessionOptions(mode="peer", connect=[args.connect], listen=["tcp/127.0.0.1:0"])
     with open_session(opts) as session:
@@ -117,7 +118,7 @@ def child(args: argparse.Namespace) -> int:
             bus.subscribe(bk["ping"], lambda msg, key: bus.publish(bk["pong"], msg), expect=Command)
             bus.subscribe(bk["tput"], lambda msg, key: count_one(), expect=Command)
             while not stop.wait(0.05):
-                if os.getppid() == 1:  # orphaned: the parent died
+                if os.getppid() != parent_pid:  # orphaned: the parent died
                     break
             for s in subs:
                 s.undeclare()

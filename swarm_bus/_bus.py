@@ -136,6 +136,7 @@ class Bus:
         seen = self._seen
         unpackb = _messages._unpackb
         kind_decoders = _messages._KIND_DECODERS
+        engine = self.impairment  # fixed for the bus's life; rules change inside it
 
         def receive(data: bytes, key: str) -> None:
             try:
@@ -162,7 +163,7 @@ class Bus:
                 if self._seen_waiters:
                     with self._seen_cond:
                         self._seen_cond.notify_all()
-            if not self.impairment._active or is_exempt(kind, src):
+            if not engine._active or is_exempt(kind, src):
                 try:
                     handler(msg, key)
                 except Exception:
