@@ -302,9 +302,9 @@ def parent(args: argparse.Namespace) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--rounds", type=int, default=8)
-    p.add_argument("--pings", type=int, default=300, help="ping-pongs per path per round")
-    p.add_argument("--messages", type=int, default=20000, help="messages per path per throughput round")
+    p.add_argument("--rounds", type=int, default=12)
+    p.add_argument("--pings", type=int, default=250, help="ping-pongs per path per round")
+    p.add_argument("--messages", type=int, default=15000, help="messages per path per throughput round")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
     p.add_argument("--connect", help=argparse.SUPPRESS)
     p.add_argument("--swarm-id", help=argparse.SUPPRESS)

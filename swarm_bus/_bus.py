@@ -31,6 +31,18 @@ log = logging.getLogger("swarm_bus")
 Handler = Callable[[Message, str], None]
 
 
+class _Payload:
+    """Just enough of a zenoh Sample to run raw bytes through a subscription's callback."""
+
+    def __init__(self, data: bytes, kind) -> None:
+        self.kind = kind
+        self.payload = self
+        self._data = data
+
+    def to_bytes(self) -> bytes:
+        return self._data
+
+
 class Bus:
     def __init__(self, session, swarm_id: str, name: str, *, impairment: ImpairmentEngine | None = None,
                  lockstep: bool = False, listen_impairment_control: bool = True):
@@ -108,71 +120,71 @@ class Bus:
         """handler(msg, key) for every valid message on `key_expr` that the impairment
         layer lets through, on Zenoh's thread (or the delay timer's). `expect`: a
         Message class (or tuple): anything else on the key is dropped as invalid."""
-        put_kind = self._zenoh.SampleKind.PUT
-        receive = self._receiver(handler, expect)
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-
-        def on_sample(sample) -> None:
-            try:
-                if sample.kind == put_kind:  # DELETE samples carry no payload
-                    receive(sample.payload.to_bytes(), fixed_key or str(sample.key_expr))
-            except Exception:  # never let anything escape into Zenoh's thread
-                self.handler_errors["callback"] += 1
-                log.exception("error in bus callback for %s", key_expr)
-
-        self._subs.append(self.session.declare_subscriber(key_expr, on_sample))
+        self._subs.append(self.session.declare_subscriber(key_expr, self._receiver(handler, expect, fixed_key)))
 
     def _receive(self, data: bytes, key: str, handler: Handler, expect) -> None:
-        """Decode, validate, count, impair, deliver one payload. Never raises."""
-        self._receiver(handler, expect)(data, key)
+        """Decode, validate, count, impair, deliver one payload (what a sample on `key`
+        carrying `data` would get). Never raises."""
+        self._receiver(handler, expect, key)(_Payload(data, self._zenoh.SampleKind.PUT))
 
-    def _receiver(self, handler: Handler, expect) -> Callable[[bytes, str], None]:
-        """The receive path of one subscription, as one closure over what it needs: it runs
-        for every sample, so it avoids attribute lookups and calls it can do without
-        (the same steps as decode(), inlined)."""
+    def _receiver(self, handler: Handler, expect, fixed_key: str | None) -> Callable[[object], None]:
+        """The Zenoh callback of one subscription, as one closure over what it needs: it
+        runs for every sample, so it avoids every attribute lookup and call it can (the
+        steps of decode() are inlined). Nothing escapes it into Zenoh's thread."""
         name = self.name
         received = self.received
         seen = self._seen
         unpackb = _messages._unpackb
         kind_decoders = _messages._KIND_DECODERS
         engine = self.impairment  # fixed for the bus's life; rules change inside it
+        put_kind = self._zenoh.SampleKind.PUT
 
-        def receive(data: bytes, key: str) -> None:
+        def on_sample(sample) -> None:
             try:
+                if sample.kind != put_kind:
+                    return  # DELETE samples carry no payload
+                data = sample.payload.to_bytes()
+                key = fixed_key or str(sample.key_expr)
                 try:
-                    raw = unpackb(data)
-                    decoder = kind_decoders[raw["k"]]
-                except Exception:  # the slow path: builds a decoder, or says what is wrong
-                    msg = decode(data, expect)
-                else:
-                    msg = decoder(raw, expect)
-            except InvalidMessage as e:
-                self._count_invalid(e)
-                return
-            src = msg.src
-            if src == name:
-                return  # our own publication echoed on a wildcard
-            kind = msg.KIND
-            received[kind] += 1
-            # Lock-free: one sender's samples arrive on one link, handled by one thread, and
-            # a dict item assignment is atomic; the condition is only touched when someone waits.
-            k = (kind, src)
-            if msg.seq > seen.get(k, 0):
-                seen[k] = msg.seq
-                if self._seen_waiters:
-                    with self._seen_cond:
-                        self._seen_cond.notify_all()
-            if not engine._active or is_exempt(kind, src):
-                try:
-                    handler(msg, key)
-                except Exception:
-                    self.handler_errors[kind] += 1
-                    log.exception("%s: handler for %s raised", name, kind)
-                return
-            self._impaired(msg, key, handler)
+                    try:
+                        raw = unpackb(data)
+                        decoder = kind_decoders[raw["k"]]
+                    except Exception:  # the slow path: builds a decoder, or says what is wrong
+                        msg = decode(data, expect)
+                    else:
+                        msg = decoder(raw, expect)
+                except InvalidMessage as e:
+                    self._count_invalid(e)
+                    return
+                src = msg.src
+                if src == name:
+                    return  # our own publication echoed on a wildcard
+                kind = msg.KIND
+                received[kind] += 1
+                # Lock-free: one sender's samples arrive on one link, handled by one thread,
+                # and a dict item assignment is atomic; the condition is only touched when
+                # someone waits.
+                k = (kind, src)
+                if msg.seq > seen.get(k, 0):
+                    seen[k] = msg.seq
+                    if self._seen_waiters:
+                        with self._seen_cond:
+                            self._seen_cond.notify_all()
+                if not engine._active or is_exempt(kind, src):
+                    try:
+                        handler(msg, key)
+                    except Exception:
+                        self.handler_errors[kind] += 1
+                        log.exception("%s: handler for %s raised", name, kind)
+                    return
+                self._impaired(msg, key, handler)
+            except Exception:  # never let anything escape into Zenoh's thread
+                self.handler_errors["callback"] += 1
+                log.exception("error in bus callback for %s", fixed_key or "a wildcard subscription")
 
-        return receive
+        return on_sample
 
     def _impaired(self, msg: Message, key: str, handler: Handler) -> None:
         # Lockstep: the message's own tick picks the rules in force for it and is the base

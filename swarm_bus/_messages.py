@@ -310,7 +310,7 @@ def _decoder_source(cls: type, env: dict[str, Any]) -> list[str]:
     names = [f.name for f in dataclasses.fields(cls)]
     env.update({"cls": cls, "new": object.__new__, "ABSENT": _ABSENT, "slow": cls._from_fields_slow,
                 "FIELDS": frozenset(names), "NFIELDS": len(names)})
-    lines = ["    get = raw.get", "    try:"]
+    lines = ["    try:"]
     for i, (name, check, default, factory) in enumerate(spec):
         env[f"c{i}"] = check if check is not None else (lambda x: x)
         inline = getattr(check, "_inline", None)
@@ -324,8 +324,11 @@ def _decoder_source(cls: type, env: dict[str, Any]) -> list[str]:
             store = f"if not ({test}): raw[{name!r}] = c{i}(v)"
         else:
             store = f"raw[{name!r}] = c{i}(v)"
-        lines.append(f"        v = get({name!r}, ABSENT)")
-        lines.append("        if v is ABSENT:")
+        # raw[name] in a try costs less than raw.get(name) (try is free in 3.11; our
+        # encoder always writes every field, so the KeyError path is the rare one).
+        lines.append("        try:")
+        lines.append(f"            v = raw[{name!r}]")
+        lines.append("        except KeyError:")
         if default is not dataclasses.MISSING:
             env[f"d{i}"] = default
             lines.append(f"            raw[{name!r}] = d{i}")
