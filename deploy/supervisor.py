@@ -10,7 +10,8 @@
 * Process faults arrive as ``ProcessControl`` on ``supervisor/control``: kill
   (SIGKILL), stop (SIGTERM), pause (SIGSTOP), resume (SIGCONT), restart (the same id,
   ``--incarnation k+1``), replace (restart with ``params.body`` / ``params.controller``),
-  start. Each is answered with ``ProcessReport(done|failed, request)``; for restart,
+  start; a kill/stop with ``params.restart_after`` (seconds; world-kill, monitor-kill)
+  is followed by a restart of the same process that long after it is gone. Each is answered with ``ProcessReport(done|failed, request)``; for restart,
   replace and start "done" is sent only once the new process's liveliness token is seen.
 * Every exit is reported (``ProcessReport(exited)``, ``expected`` false when nobody asked).
 * ``close()`` (also run by ``atexit`` and by the launcher's signal handlers) leaves no
@@ -437,6 +438,11 @@ class Supervisor:
             child = self._child(msg.target)
             if msg.action in _SIGNALS:
                 self._call(self._signal, child, msg.action, timeout=30)
+                after = (msg.params or {}).get("restart_after")
+                if msg.action in ("kill", "stop") and isinstance(after, (int, float)) and not isinstance(after, bool):
+                    # world-kill / monitor-kill: nobody else is left to ask for the restart
+                    threading.Thread(target=self._restart_later, args=(msg.target, max(0.0, float(after))),
+                                     name="supervisor-restart-after", daemon=True).start()
             elif msg.action in ("restart", "replace", "start"):
                 if msg.action == "start" and child.running:
                     raise RuntimeError(f"{msg.target} is already running")
@@ -452,6 +458,20 @@ class Supervisor:
             return
         c = self.children[msg.target]
         self._report(msg.target, "done", request=msg.request, pid=c.pid, incarnation=c.incarnation, detail=msg.action)
+
+    def _restart_later(self, name: str, delay: float) -> None:
+        child = self._child(name)
+        if child.popen is not None:
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.popen.wait(10)
+        time.sleep(delay)
+        if self._closed or self.ending_reason or child.running:
+            return
+        try:
+            before = self._call(self._restart, child, {}, timeout=60)
+            self.wait_live(name, after=before)
+        except Exception as e:
+            self._report(name, "failed", detail=f"restart_after: {e}")
 
     def _report(self, target: str, event: str, *, request: int = 0, pid: int = 0, returncode: int | None = None,
                 detail: str = "", incarnation: int = 0, expected: bool = False) -> None:

@@ -186,3 +186,23 @@ def test_process_control_over_the_bus(tmp_path, port, swarm_id):
             assert wait_report(lambda m: m.request == 16).event == "failed"
         finally:
             s.close()
+
+
+@pytest.mark.integration
+def test_kill_with_restart_after_brings_a_service_back(tmp_path, port, swarm_id):
+    from swarm_bus import ProcessControl, SessionOptions, keys, open_bus
+
+    hub = f"tcp/127.0.0.1:{port}"
+    with open_bus(SessionOptions(mode="peer", listen=[hub]), swarm_id, "supervisor") as bus, \
+            open_bus(SessionOptions(mode="peer", connect=[hub]), swarm_id, "monitor") as mon:
+        s = Supervisor(tmp_path / "logs", bus, swarm_id=swarm_id, stop_timeout=2.0, live_timeout=20)
+        try:
+            w = s.start(child("world", "--swarm-id", swarm_id, "--connect", hub))
+            s.wait_live("world")
+            pid0 = w.pid
+            mon.publish(keys.supervisor_control(swarm_id), ProcessControl(action="kill", target="world", params={"restart_after": 0.5}, request=1))
+            wait_until(lambda: w.exits and w.running and w.pid != pid0 and s.alive.get("world"), 20, what="world back")
+            assert w.exits[0].reason == "kill requested" and w.incarnation == 1
+            assert "--incarnation" not in " ".join(w.argv())  # services do not take one
+        finally:
+            s.close()
