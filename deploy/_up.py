@@ -117,6 +117,7 @@ class Launcher:
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
+        self.end_seen_at: float | None = None
         self.sup: Supervisor | None = None
         self.t0 = time.monotonic()
 
@@ -239,10 +240,15 @@ class Launcher:
                            info=f"tick {max(0, st.tick)}/{self.scenario.ticks}  observed {st.observed_fraction:.0%}  "
                                 f"robots alive {st.robots_alive}/{n_robots}")
                 if st.done or st.clock_end:
-                    end_seen_at = end_seen_at or time.monotonic()
+                    end_seen_at = self.end_seen_at = end_seen_at or time.monotonic()
                     monitor = sup.children["monitor"]
                     report_ready = (self.out / "report.json").exists() and st.done
-                    if not monitor.running or report_ready or time.monotonic() - end_seen_at > END_GRACE_SECONDS:
+                    # a monitor killed with restart_after comes back first, so that it writes the report
+                    monitor_gone = not monitor.running and "monitor" not in sup.pending_restarts
+                    # one restarted after the end never sees the end: SIGTERM (at shutdown) makes it write
+                    late_monitor = (monitor.running and monitor.started_at > end_seen_at and sup.alive.get("monitor")
+                                    and time.monotonic() - monitor.started_at > 2.0)
+                    if monitor_gone or report_ready or late_monitor or time.monotonic() - end_seen_at > END_GRACE_SECONDS:
                         bar.update(ticking, completed=self.scenario.ticks)
                         return 0
                 elif time.monotonic() - st.last_progress > STALL_SECONDS:
@@ -274,7 +280,8 @@ class Launcher:
         if "monitor" in sup.children:
             # the monitor writes report.json at the end (or, interrupted, on SIGTERM): give it time
             mon = sup.children["monitor"]
-            if mon.running and (self.state.done or self.state.clock_end) and not self.interrupted:
+            late = self.end_seen_at is not None and mon.started_at > self.end_seen_at
+            if mon.running and (self.state.done or self.state.clock_end) and not self.interrupted and not late:
                 # a finished run: the monitor ends by itself once report and plots are written
                 deadline = time.monotonic() + 10.0
                 while mon.running and time.monotonic() < deadline:

@@ -84,6 +84,7 @@ class Child:
         self.expected_exit: str = ""  # why we asked it to go ("" = nobody asked)
         self.exits: list[ExitRecord] = []
         self.paused = False
+        self.started_at = 0.0  # time.monotonic() of the latest start
         self.pump: threading.Thread | None = None
 
     @property
@@ -131,6 +132,7 @@ class Supervisor:
         self._closed = False
         self.cancelled = False  # set by cancel_waits(): every wait_live gives up
         self.ending_reason = ""  # set when the run is over: from then on every exit is expected
+        self.pending_restarts: set[str] = set()  # restart_after timers still running
         self.started_at = time.time()
         self._worker = threading.Thread(target=self._work, name="supervisor", daemon=True)
         self._worker.start()
@@ -310,6 +312,7 @@ class Supervisor:
         if child.pump is not None:
             child.pump.join(5)  # the previous incarnation's output is fully written first
         child.incarnation += 1
+        child.started_at = time.monotonic()
         child.expected_exit = ""
         child.paused = False
         argv = child.argv()
@@ -441,6 +444,8 @@ class Supervisor:
                 after = (msg.params or {}).get("restart_after")
                 if msg.action in ("kill", "stop") and isinstance(after, (int, float)) and not isinstance(after, bool):
                     # world-kill / monitor-kill: nobody else is left to ask for the restart
+                    with self._lock:
+                        self.pending_restarts.add(msg.target)
                     threading.Thread(target=self._restart_later, args=(msg.target, max(0.0, float(after))),
                                      name="supervisor-restart-after", daemon=True).start()
             elif msg.action in ("restart", "replace", "start"):
@@ -460,18 +465,21 @@ class Supervisor:
         self._report(msg.target, "done", request=msg.request, pid=c.pid, incarnation=c.incarnation, detail=msg.action)
 
     def _restart_later(self, name: str, delay: float) -> None:
-        child = self._child(name)
-        if child.popen is not None:
-            with contextlib.suppress(subprocess.TimeoutExpired):
-                child.popen.wait(10)
-        time.sleep(delay)
-        if self._closed or self.ending_reason or child.running:
-            return
         try:
+            child = self._child(name)
+            if child.popen is not None:
+                with contextlib.suppress(subprocess.TimeoutExpired):
+                    child.popen.wait(10)
+            time.sleep(delay)
+            if self._closed or child.running:
+                return
             before = self._call(self._restart, child, {}, timeout=60)
             self.wait_live(name, after=before)
         except Exception as e:
             self._report(name, "failed", detail=f"restart_after: {e}")
+        finally:
+            with self._lock:
+                self.pending_restarts.discard(name)
 
     def _report(self, target: str, event: str, *, request: int = 0, pid: int = 0, returncode: int | None = None,
                 detail: str = "", incarnation: int = 0, expected: bool = False) -> None:
