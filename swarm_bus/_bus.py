@@ -20,7 +20,6 @@ from collections import Counter
 from typing import Callable, Iterator
 
 from . import _keys as keys
-from . import _messages
 from ._impairment import ImpairmentEngine, is_exempt
 from ._liveliness import AliveSet
 from ._messages import ImpairmentControl, InvalidMessage, Message, decode, encode
@@ -131,13 +130,11 @@ class Bus:
 
     def _receiver(self, handler: Handler, expect, fixed_key: str | None) -> Callable[[object], None]:
         """The Zenoh callback of one subscription, as one closure over what it needs: it
-        runs for every sample, so it avoids every attribute lookup and call it can (the
-        steps of decode() are inlined). Nothing escapes it into Zenoh's thread."""
+        runs for every sample, so it avoids every attribute lookup it can. Nothing escapes
+        it into Zenoh's thread."""
         name = self.name
         received = self.received
         seen = self._seen
-        unpackb = _messages._unpackb
-        kind_decoders = _messages._KIND_DECODERS
         engine = self.impairment  # fixed for the bus's life; rules change inside it
         put_kind = self._zenoh.SampleKind.PUT
 
@@ -148,13 +145,7 @@ class Bus:
                 data = sample.payload.to_bytes()
                 key = fixed_key or str(sample.key_expr)
                 try:
-                    try:
-                        raw = unpackb(data)
-                        decoder = kind_decoders[raw["k"]]
-                    except Exception:  # the slow path: builds a decoder, or says what is wrong
-                        msg = decode(data, expect)
-                    else:
-                        msg = decoder(raw, expect)
+                    msg = decode(data, expect)
                 except InvalidMessage as e:
                     self._count_invalid(e)
                     return

@@ -3,8 +3,7 @@ Gymnasium's check_env. It resets the world (more than once); leave it reset afte
 
 from __future__ import annotations
 
-import dataclasses
-
+import msgspec
 import numpy as np
 from swarm_bus import Command, Sensors, Truth, decode, encode
 
@@ -56,7 +55,7 @@ def _check_observation(world, truth, sensors, where: str) -> None:
         for j in truth.observing[i]:
             _require(0 <= j < len(truth.targets), f"{where}: Truth.observing[{i}] has target index {j} out of range")
     _wire(truth)
-    truth_fields = {f.name for f in dataclasses.fields(Truth)} - {f.name for f in dataclasses.fields(Sensors)}
+    truth_fields = {f.name for f in msgspec.structs.fields(Truth)} - {f.name for f in msgspec.structs.fields(Sensors)}
     for rid, s in sensors.items():
         _require(isinstance(s, Sensors), f"{where}: sensors[{rid!r}] is a {type(s).__name__}, not Sensors")
         _require(s.robot == rid and s.tick == world.tick, f"{where}: sensors[{rid!r}] names robot {s.robot!r} tick {s.tick}")

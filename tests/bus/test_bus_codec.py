@@ -94,24 +94,24 @@ BAD = {
     "unknown kind": (_mutated(SENSORS, k="teleport"), "teleport", "unknown kind"),
     "no kind": (_mutated(SENSORS, k=KeyError), "unknown", "unknown kind"),
     "missing field": (_mutated(SENSORS, robot=KeyError), "sensors", "missing field 'robot'"),
-    "wrong type": (_mutated(SENSORS, tick="3"), "sensors", "field 'tick': expected an integer"),
-    "bool for int": (_mutated(SENSORS, tick=True), "sensors", "field 'tick': expected an integer"),
+    "wrong type": (_mutated(SENSORS, tick="3"), "sensors", "field 'tick': expected `int`, got `str`"),
+    "bool for int": (_mutated(SENSORS, tick=True), "sensors", "field 'tick': expected `int`, got `bool`"),
     "NaN": (_mutated(SENSORS, time=math.nan), "sensors", "field 'time': nan is not finite"),
     "inf": (_mutated(SENSORS, sensing_range=math.inf), "sensors", "field 'sensing_range': inf is not finite"),
-    "NaN in a point": (_mutated(SENSORS, pose=[0.0, math.nan, 0.0]), "sensors", "field 'pose': [1]: nan is not finite"),
-    "position out of range": (_mutated(SENSORS, targets=[[1e300, 0.0]]), "sensors", "field 'targets': [0]: [0]: 1e+300 is outside"),
+    "NaN in a point": (_mutated(SENSORS, pose=[0.0, math.nan, 0.0]), "sensors", "field 'pose[1]': nan is not finite"),
+    "position out of range": (_mutated(SENSORS, targets=[[1e300, 0.0]]), "sensors", "field 'targets[0][0]': 1e+300 is outside"),
     "negative range": (_mutated(SENSORS, sensing_range=-1.0), "sensors", "field 'sensing_range': -1.0 is outside"),
-    "wrong length": (_mutated(SENSORS, pose=[1.0, 2.0]), "sensors", "field 'pose': expected 3 items"),
-    "too many ring sectors": (_mutated(SENSORS, target_ring=[1.0] * 17), "sensors", "field 'target_ring': more than 16"),
+    "wrong length": (_mutated(SENSORS, pose=[1.0, 2.0]), "sensors", "field 'pose': expected `array` of length >= 3"),
+    "too many ring sectors": (_mutated(SENSORS, target_ring=[1.0] * 17), "sensors", "field 'target_ring': expected `array` of length <= 16"),
     "bad enum": (_mutated(SAMPLES[1], box_action="fly"), "command", "field 'box_action': 'fly' is not one of"),
-    "nested struct field": (_mutated(SENSORS, box={"end": "middle"}), "sensors", "field 'box': field 'end': 'middle' is not one of"),
-    "nested struct not a map": (_mutated(SENSORS, box=[1]), "sensors", "field 'box': expected a map for BoxSensing"),
-    "nested struct missing": (_mutated(SAMPLES[2], completed=[{"task": "x", "started": 0.0}]), "activity", "field 'completed': [0]: missing field 'finished'"),
-    "dict value": (_mutated(SENSORS, activity_seqs={"r2": -1}), "sensors", "field 'activity_seqs': ['r2']: -1 is outside"),
+    "nested struct field": (_mutated(SENSORS, box={"end": "middle"}), "sensors", "field 'box.end': 'middle' is not one of ('left', 'none', 'right')"),
+    "nested struct not a map": (_mutated(SENSORS, box=[1]), "sensors", "field 'box': expected `object | null`, got `array`"),
+    "nested struct missing": (_mutated(SAMPLES[2], completed=[{"task": "x", "started": 0.0}]), "activity", "field 'completed[0]': missing field 'finished'"),
+    "dict value": (_mutated(SENSORS, activity_seqs={"r2": -1}), "sensors", "field 'activity_seqs[...]': expected `int` >= 0"),
     "bad src": (_mutated(SENSORS, src=5), "sensors", "field 'src'"),
     "bad seq": (_mutated(SENSORS, seq=-2), "sensors", "field 'seq'"),
-    "NaN in free-form params": (_mutated(SAMPLES[5], params={"p": math.nan}), "fault", "field 'params': nan is not finite"),
-    "string too long": (_mutated(SAMPLES[1], robot="x" * 65), "command", "field 'robot': string longer than 64"),
+    "NaN in free-form params": (_mutated(SAMPLES[5], params={"p": math.nan}), "fault", "field 'params': ['p']: nan is not finite"),
+    "string too long": (_mutated(SAMPLES[1], robot="x" * 65), "command", "field 'robot': expected `str` of length <= 64"),
 }
 
 
@@ -204,3 +204,83 @@ def test_bus_counts_handler_errors_without_raising(swarm_id):
             wait_until(lambda: bus.handler_errors["command"] == 3, 5, what="3 handler errors")
             assert [m.seq for m in calls] == [1, 2, 3] and [m.src for m in calls] == ["robot/r1"] * 3
             assert sender.sent["command"] == 3 and bus.received["command"] == 3
+
+
+def _floats_of(cls) -> list[str]:
+    import msgspec
+    return [f.name for f in msgspec.structs.fields(cls) if "float" in repr(f.type) and "list" not in repr(f.type)
+            and "dict" not in repr(f.type) and f.name not in ("v", "src", "seq")]
+
+
+@pytest.mark.parametrize("msg", SAMPLES, ids=lambda m: m.KIND)
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf])
+def test_every_float_field_rejects_non_finite(msg, bad):
+    names = _floats_of(type(msg))
+    for name in names:
+        with pytest.raises(InvalidMessage, match=f"field '{name}': .* is not finite"):
+            decode(_mutated(msg, **{name: bad}))
+
+
+def test_every_sample_has_a_float_checked_somewhere():
+    # guards _floats_of: it must find the float fields it is meant to test
+    assert _floats_of(Command) == ["speed", "turn_rate"] and "time" in _floats_of(Sensors)
+
+
+@pytest.mark.parametrize("value, reason", [
+    ({"a": [1.0, {"b": math.inf}]}, "['a']: [1]: ['b']: inf is not finite"),
+    ({"a": {1: 2}}, "['a']: map key 1 is not a string"),
+    ({"a": b"bytes"}, "['a']: unsupported value of type bytes"),
+    ({"a": [[[[[[[[[[1]]]]]]]]]]}, "nested too deep"),
+])
+def test_free_form_fields_hold_only_plain_data(value, reason):
+    with pytest.raises(InvalidMessage) as err:
+        decode(_mutated(SAMPLES[5], params=value))
+    assert err.value.kind == "fault" and reason in err.value.reason
+    with pytest.raises(InvalidMessage, match="nan is not finite"):
+        decode(_mutated(SAMPLES[6], applied=[{"x": math.nan}]))  # a list of plain items too
+
+
+def test_huge_integer_is_invalid_not_overflow():
+    with pytest.raises(InvalidMessage) as err:
+        decode(_mutated(SAMPLES[1], tick=2**63))
+    assert err.value.kind == "command" and "tick" in str(err.value)
+    with pytest.raises(InvalidMessage):
+        decode(_mutated(SAMPLES[1], tick=2**64 - 1))  # the largest msgpack int
+
+
+def test_construction_defaults_and_envelope():
+    c = Command(robot="r1", tick=2)
+    assert (c.speed, c.turn_rate, c.box_action, c.src, c.seq) == (0.0, 0.0, "none", "", 0)
+    assert Command("r1", 2) == c  # positional arguments are the fields, in order
+    assert TaskCompletion("push", 1.0, 2.5).finished == 2.5
+    a, b = Activity(robot="r1", tick=0, time=0.0), Activity(robot="r1", tick=0, time=0.0)
+    a.completed.append(1)
+    assert b.completed == []  # mutable defaults are per instance
+    c.src, c.seq = "robot/r1", 9  # the bus sets these
+    raw = msgpack.unpackb(encode(c))
+    assert raw == {"v": 1, "k": "command", "src": "robot/r1", "seq": 9, "robot": "r1", "tick": 2, "speed": 0.0,
+                   "turn_rate": 0.0, "box_action": "none"}
+    raw = msgpack.unpackb(encode(c, src="x", seq=1))
+    assert (raw["src"], raw["seq"], c.src, c.seq) == ("x", 1, "robot/r1", 9)  # overrides leave msg alone
+
+
+def test_to_fields_is_plain_data_without_envelope():
+    fields = SAMPLES[0].to_fields()
+    assert "src" not in fields and "seq" not in fields and "v" not in fields and "k" not in fields
+    assert fields["box"] == {"end": "left", "travelling": False, "pushing": True, "push_completed": False}
+    assert SAMPLES[2].to_fields()["completed"] == [{"task": "push", "started": 1.0, "finished": 2.5}]
+
+
+def test_from_fields_validates_a_field_map():
+    assert Fault._from_fields({"kind": "kill", "target": "r1"}, "fault") == Fault(kind="kill", target="r1")
+    with pytest.raises(InvalidMessage, match="field 'kind'"):
+        Fault._from_fields({"kind": "explode"}, "fault")
+    with pytest.raises(InvalidMessage, match="nan is not finite"):
+        Fault._from_fields(Fault(kind="loss", params={"p": math.nan}).to_fields(), "fault")
+
+
+def test_field_introspection_still_works():
+    import dataclasses
+    names = {f.name for f in dataclasses.fields(Truth)}
+    assert {"tick", "time", "poses", "box"} <= names
+    assert "incarnation" in ProcessReport.__dataclass_fields__
