@@ -51,11 +51,11 @@ def test_output_goes_to_a_log_per_process_with_a_prefix(sup, tmp_path):
     assert (rec.returncode, rec.expected, rec.reason) == (3, False, "unexpected")
 
 
-def test_kill_stop_pause_resume(sup):
+def test_kill_stop_pause_resume(sup, tmp_path):
     a = sup.start(child("a"))
     b = sup.start(child("b"))
-    wait_until(lambda: all(psutil.Process(p.pid).status() != psutil.STATUS_ZOMBIE for p in (a, b)), 5)
-    time.sleep(0.3)  # let the interpreters install their SIGTERM handler
+    # "hello" is printed once the child's SIGTERM handler is installed
+    wait_until(lambda: all("hello from" in (tmp_path / "logs" / f"{n}.log").read_text() for n in "ab"), 20, what="children up")
     sup.signal("a", "pause")
     wait_until(lambda: psutil.Process(a.pid).status() == psutil.STATUS_STOPPED, 5, what="stopped")
     sup.signal("a", "resume")
