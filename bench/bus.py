@@ -276,7 +276,7 @@ def parent(args: argparse.Namespace) -> int:
     raw, bus = fig("raw"), fig("bus")
     out = {
         "bench": "bus",
-        "message": "Command (97 bytes msgpack)",
+        "message": f"Command ({len(swarm_bus.encode(Command(robot='r1', tick=1, speed=12.5, turn_rate=0.25), src='robot/bench', seq=1))} bytes msgpack)",
         # Headline ratios: median over rounds of the paired (same-round) ratios.
         "latency_p50_ratio": round(statistics.median(lat_pairs), 3),
         "throughput_ratio": round(statistics.median(tput_pairs), 3),
