@@ -109,7 +109,7 @@ def _dispatch(args) -> int:
     if args.command == "sim":
         from ._simcmd import run_sim
 
-        sc = _scenarios.resolve(args.scenario, seed=args.seed)
+        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks)
         if args.seeds < 1:
             raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
