@@ -111,7 +111,9 @@ def test_safety_timeout_stops_and_resumes(spawn, tmp_path, port, swarm_id):
                                                          sensing_range=1000.0))
         wait_until(lambda: any(c.tick == 1 for c in cmds), timeout=10, what="first command")
         wait_until(lambda: any(a.sensor_timeout for a in acts), timeout=10, what="timeout broadcast")
-        assert cmds and cmds[-1].speed == 0.0 and cmds[-1].turn_rate == 0.0
+        # The stop command follows its broadcast: wait for it rather than reading the last one at once.
+        wait_until(lambda: len(cmds) > 1 and cmds[-1].speed == 0.0 and cmds[-1].turn_rate == 0.0,
+                   timeout=10, what="stop command after the timeout")
         n = len(cmds)
         hub.publish(keys.sensors(swarm_id, "r0"), Sensors(robot="r0", tick=3, time=0.3, pose=[0.0, 0.0, 0.0],
                                                          sensing_range=1000.0, targets=[[0.0, 600.0]]))
