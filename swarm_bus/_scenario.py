@@ -174,8 +174,6 @@ MONITOR = {
     "barrier_timeout": F(NUM, 5.0, lo=0.0, help="wall seconds the world waits for the monitor at a barrier"),
     "fault_timeout": F(NUM, 10.0, lo=0.0, hi=3600, help="wall seconds the monitor waits for the supervisor's report on a process fault"),
     "status_interval": F(NUM, 0.5, lo=0.01, hi=60, help="wall seconds between MonitorStatus messages"),
-    "fault_timeout": F(NUM, 10.0, lo=0.0, hi=3600, help="wall seconds the monitor waits for the supervisor's report on a process fault"),
-    "status_interval": F(NUM, 0.5, lo=0.01, hi=60, help="wall seconds between MonitorStatus messages"),
 }
 
 FAULT = {
