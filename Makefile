@@ -5,20 +5,20 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test bench clean venv
+.PHONY: demo test bench clean
 
-# The venv is rebuilt when pyproject.toml is newer than the install stamp.
-$(STAMP): pyproject.toml
-	@test -x $(PY) || $(PYTHON) -m venv $(VENV)
+$(PY):
+	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
+
+# Reinstalled whenever pyproject.toml is newer than the stamp (new dependencies).
+$(STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e .
-	@touch $(STAMP)
+	@touch $@
 
-$(TEST_STAMP): $(STAMP) pyproject.toml
+$(TEST_STAMP): pyproject.toml | $(PY)
 	$(PY) -m pip install --quiet -e '.[test]'
-	@touch $(TEST_STAMP)
-
-venv: $(STAMP)
+	@touch $@ $(STAMP)
 
 demo: $(STAMP)
 	$(PY) -m deploy.cli demo
