@@ -7,8 +7,8 @@ objects and the same delivery rule as a multi-process lockstep run
 - a teammate's Activity broadcast of tick t is delivered to the others just
   before they handle tick t+1's sensors, in robot order, through a per-receiver
   ImpairmentEngine with the same rules (loss, latency in ticks, partitions);
-- the scenario's fault schedule is applied at exactly tick ``at`` before that
-  tick's sensors (the barrier): kill/stop -> body dead and brain dropped;
+- the scenario's fault schedule is applied at exactly tick ``at``, after the
+  physics stepped to that tick and before its sensors (the barrier): kill/stop -> body dead and brain dropped;
   restart -> a new brain (incarnation + 1), body alive; replace -> new body
   and a new brain with that body/controller; degrade/restore -> the world;
   pause/resume -> the brain skips ticks (the body holds its last command);
@@ -55,8 +55,11 @@ def _scorer(scenario: Scenario):
 
 
 class _Robot:
-    def __init__(self, brain, engine: ImpairmentEngine):
+    def __init__(self, brain, engine: ImpairmentEngine, born: int = 0):
         self.brain = brain
+        # A process started at the barrier of tick `born` never receives what was sent before
+        # it existed (no history on the bus): the same here.
+        self.born = born
         self.engine = engine
         self.delayed: list = []  # (due tick, order, Activity)
         self.paused = False
@@ -87,12 +90,12 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
     overrides: dict[str, dict] = {rid: {} for rid in order}  # body/controller after a replace
     robots: dict[str, _Robot] = {}
 
-    def start(rid: str) -> None:
+    def start(rid: str, born: int = 0) -> None:
         ov = overrides[rid]
         brain = RobotBrain(specs[rid], scenario, clock, seed, incarnation[rid], controller=ov.get("controller"),
                            body=ov.get("body"))
         engine = ImpairmentEngine(f"robot/{rid}", seed=seed, lockstep=True, rules=rules_in_force.rules)
-        robots[rid] = _Robot(brain, engine)
+        robots[rid] = _Robot(brain, engine, born)
 
     for rid in order:
         if rid in sensors:
@@ -119,7 +122,7 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             robots.pop(target, None)  # a fresh process, whether or not the old one was running
             incarnation[target] += 1
             world.set_alive(target, True)
-            start(target)
+            start(target, t)
         elif kind in ("pause", "resume"):
             if target in robots:
                 robots[target].paused = kind == "pause"
@@ -140,10 +143,15 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
     last_commands: dict[str, Command] = {}
     outbox: list[Activity] = []  # broadcasts of the previous tick, in robot order
     for t in range(total):
-        for f in schedule.due(t):
-            apply(f, t)
         if t > 0:
             truth, sensors = world.step({rid: c for rid, c in last_commands.items()})
+        # As the world service: the physics reaches t, then the barrier of t applies the faults
+        # due (a robot killed at t completed the push it ended in the step to t), then sensors.
+        due = schedule.due(t)
+        for f in due:
+            apply(f, t)
+        if due:
+            truth, sensors = world.observe()
         clock.on_tick(t)
         # deliver the previous tick's broadcasts (and delayed ones now due), in robot order
         for rid in order:
@@ -151,7 +159,7 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             if r is None:
                 continue
             for msg in outbox:
-                if msg.robot == rid:
+                if msg.robot == rid or msg.tick < r.born:
                     continue
                 delays = r.engine.decide(f"robot/{msg.robot}", keys.activity(SIM_SWARM, msg.robot), msg.seq, t - 1) \
                     if r.engine.active else [0.0]

@@ -32,21 +32,41 @@ def robot_seed_sequence(seed: int, robot_id: str, incarnation: int) -> np.random
     return np.random.SeedSequence([int(seed), rid, int(incarnation)])
 
 
+def spec_after_replace(spec: RobotSpec, scenario: Scenario, body: str | None = None,
+                       controller: str | None = None) -> RobotSpec:
+    """The spec of a robot whose body and/or controller a ``replace`` fault changed.
+
+    The mission is built from the spec, so it must see the new body's parameters
+    (a GENGHIS that replaced an R-2 cannot switch ends); a new controller gets the
+    scenario's [controllers.NAME] parameters, not the old group's overrides.
+    """
+    import dataclasses
+
+    if body and body != spec.body:
+        if body not in scenario.bodies:
+            raise ValueError(f"body {body!r} is not a body type of the scenario; known: {', '.join(sorted(scenario.bodies))}")
+        spec = dataclasses.replace(spec, body=body, body_params=dict(scenario.bodies[body]))
+    if controller and controller != spec.controller:
+        spec = dataclasses.replace(spec, controller=controller,
+                                   controller_params=dict(scenario.controllers.get(controller, {})))
+    return spec
+
+
 class RobotBrain:
     def __init__(self, spec: RobotSpec, scenario: Scenario, clock: Clock, seed: int, incarnation: int = 0,
                  controller: str | None = None, policy: str | None = None, body: str | None = None,
                  mission: Mission | None = None):
         from robot_agent.alliance import AllianceCore, AllianceParams
 
-        self.spec = spec
+        spec = spec_after_replace(spec, scenario, body=body, controller=controller)
+        self.spec = spec  # what this incarnation runs: the body/controller a replace fault gave it
         self.id = spec.id
         self.clock = clock
         self.incarnation = incarnation
-        self.body = body or spec.body
-        self.controller = controller or spec.controller
+        self.body = spec.body
+        self.controller = spec.controller
         core_ss, mission_ss = robot_seed_sequence(seed, spec.id, incarnation).spawn(2)
-        self.mission = mission or make_mission(spec, scenario, np.random.default_rng(mission_ss),
-                                               controller=self.controller, policy=policy)
+        self.mission = mission or make_mission(spec, scenario, np.random.default_rng(mission_ss), policy=policy)
         self.core = AllianceCore(spec.id, self.mission.behaviour_sets, AllianceParams.from_scenario(spec.alliance),
                                  clock, np.random.default_rng(core_ss))
         self._set_of_task = {getattr(b, "task", b.name): b.name for b in self.mission.behaviour_sets}
@@ -90,6 +110,8 @@ class RobotBrain:
         now = self.clock.now()
         self.team.time = now
         self.team.robots_present = list(self.core.robots_present())
+        if self.state is None:
+            self.core.begin()  # the first tick: no motivation for the time before this incarnation ran
         self.state = self.core.step(self.mission.feedback(msg, self.team))
         command = self.mission.act(self.core.active, msg, self.team)
         completed = self.mission.completions()

@@ -174,9 +174,11 @@ class Shell:
                     break
             due = [a for a in self.held if a.tick < msg.tick]
             self.held = [a for a in self.held if a.tick >= msg.tick]
+            # The clock first: a broadcast is heard at the tick that hands it over (as in
+            # deploy/sim.py), not at this process's previous tick (0 for a restarted robot).
+            self.clock.on_tick(msg.tick)
             for a in due:
                 self.brain.on_activity(a)
-            self.clock.on_tick(msg.tick)
         command, activities = self.brain.on_sensors(msg)
         self.publish(command, activities)
 

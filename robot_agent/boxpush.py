@@ -47,7 +47,7 @@ class BoxPushMission:
     def __init__(self, spec: RobotSpec, scenario: Scenario, rng: np.random.Generator):
         self.robot = spec.id
         self.body = spec.body
-        body = scenario.bodies.get(spec.body, spec.body_params)
+        body = spec.body_params  # the body in force (after a replace, the new one)
         self.can_switch_ends = bool(body["can_switch_ends"])
         self.travel_time = float(body["travel_time"])
         self.tau = float(spec.alliance["tau"])

@@ -4,7 +4,10 @@ Formula by formula, with the choices made where the seed is silent. i is this
 robot, j one of its behaviour sets, k a teammate, t = clock.now() at a step.
 
 Time. Motivation is updated once per ``step()``, with dt = t - (time of the
-previous step). The seed's per-iteration increments become rates per second:
+previous step, or of construction, or of the latest ``begin()``). A robot's brain
+calls ``begin()`` just before its first step: a process restarted mid-run builds
+its core before its first sensors, when its clock still reads 0, and nothing
+may accrue for the time before it existed. The seed's per-iteration increments become rates per second:
 adaptive/plain ALLIANCE add impatience_ij(t) * dt (impatience rates are
 theta/seconds); the active phase adds theta * U(0,1) * dt / increment_period
 (increment_period = 1/rho unless set), so a set takes on average two periods
@@ -13,7 +16,8 @@ to reach theta whatever the tick length.
 comm_received(i,k,j,t1,t2): kept as, per teammate k, the last time k was heard
 naming each task, the start of k's current *episode* on a task, and whether k
 ever named it. ``hear()`` times must be on this robot's clock (the brain passes
-the receipt time, which in lockstep equals the sender's tick time).
+the receipt time: in lockstep the tick at which the broadcast is handed over,
+one after the sender's tick).
 
 robots_present(i,t) = teammates heard within tau: t - last_heard <= tau (a
 silence of more than tau removes one). Broadcasts naming no task ("" = idle)
@@ -192,6 +196,10 @@ class AllianceCore:
             # Until now every other set was suppressed by this one, so no motivation accrues
             # for the time before the completion: the next step's dt starts here.
             self._last_step = max(self._last_step, now)
+
+    def begin(self) -> None:
+        """Count time from now: the next step accrues nothing for the time before."""
+        self._last_step = float(self.clock.now())
 
     # --- queries ------------------------------------------------------------
     @property

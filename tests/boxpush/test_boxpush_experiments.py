@@ -1,30 +1,17 @@
 """Issue 8's claims, in-process (deploy.sim.simulate): Experiment 1 (failure) and 2 (heterogeneity)."""
 
-import dataclasses
 from pathlib import Path
 
 import pytest
 
-import robot_agent
 import swarm_bus
-from robot_agent._brain import RobotBrain
 
 SCEN = Path(__file__).resolve().parents[2] / "deploy" / "scenarios"
 
 
-class _BodyAwareBrain(RobotBrain):
-    # Until RobotBrain hands the replaced body to the mission (make_mission gets the scenario's
-    # spec), give the mission a spec with the body the replace fault asked for.
-    def __init__(self, spec, scenario, clock, seed, incarnation=0, controller=None, policy=None, body=None, mission=None):
-        if body and body != spec.body:
-            spec = dataclasses.replace(spec, body=body, body_params=scenario.bodies[body])
-        super().__init__(spec, scenario, clock, seed, incarnation, controller, policy, body, mission)
-
-
 @pytest.fixture
-def simulate(monkeypatch):
-    monkeypatch.setattr(robot_agent, "RobotBrain", _BodyAwareBrain)
-    from deploy.sim import simulate as sim
+def simulate():
+    from deploy.sim import simulate as sim  # the real RobotBrain: a replace hands it the new body
 
     return sim
 
