@@ -116,7 +116,7 @@ class RobotBrain:
         command = self.mission.act(self.core.active, msg, self.team)
         completed = self.mission.completions()
         for c in completed:
-            self.core.complete(self._set_of_task.get(c.task, c.task))
+            self.core.complete(self._set_of_task.get(c.task, c.task), started=c.started)
         self._pending_completed.extend(completed)
         out = []
         due = self._due(now)  # always evaluated: a completion broadcast does not shift the cadence

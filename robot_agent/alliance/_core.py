@@ -73,8 +73,9 @@ action selection picks one: category 1 before 2; within category 1 the longest o
 task_time first, within category 2 the shortest first; then the declared order.
 Activation zeroes the others at once (activity_suppression).
 
-Own trials: ``complete(set)`` records (now - activation time of that set) as a
-trial of i on the set's task, also when the set had just been deactivated
+Own trials: ``complete(set, started=None)`` records (now - started) as a trial of
+i on the set's task, started defaulting to the activation time of that set (a
+mission may measure its task more narrowly: box pushing counts the push alone), also when the set had just been deactivated
 (acquiescence racing the completion); it is ignored if the set was never activated.
 """
 
@@ -179,13 +180,20 @@ class AllianceCore:
             return
         self.monitors.record(teammate, task, finished - started)
 
-    def complete(self, set_name: str) -> None:
-        """This robot's own set finished its task: record the trial, motivation -> 0, deactivate."""
+    def complete(self, set_name: str, started: float | None = None) -> None:
+        """This robot's own set finished its task: record the trial, motivation -> 0, deactivate.
+
+        ``started``: when the trial began, if the mission measures it (box pushing: the
+        start of the push itself); default the set's activation."""
         if set_name not in self._sets:
             raise ValueError(f"unknown behaviour set {set_name!r}; sets are {', '.join(self._sets)}")
         now = float(self.clock.now())
-        started = self._activated_at.pop(set_name, None)
-        if started is not None:
+        activated = self._activated_at.pop(set_name, None)
+        if activated is not None and started is not None:
+            started = min(float(started), now)
+        elif activated is not None:
+            started = activated
+        if activated is not None:
             self.monitors.record(self.robot_id, self._sets[set_name].task, now - started)
             self._pending_events.append(f"completed {set_name} in {now - started:.3f}s")
         else:
