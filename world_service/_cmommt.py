@@ -336,8 +336,9 @@ class _HeadingChanges(ChunkedDraws):
         super().__init__(generators, (targets, 2), "uniform", chunk)
         self.probability = probability
 
-    def _refill(self) -> None:
-        super()._refill()
+    _DERIVED = ("_buf", "_change", "_new_vel")
+
+    def _derive(self) -> None:
         u = self._buf
         self._change = u[..., 0] < self.probability  # type: ignore[index]
         self._new_vel = np.exp(1j * TWO_PI * u[..., 1])  # type: ignore[index]

@@ -38,16 +38,41 @@ class ChunkedDraws:
         self.kind = kind
         self.chunk = chunk
         self._buf: np.ndarray | None = None
+        self._refill_states: list[dict] | None = None
         self._next = chunk
 
     def _refill(self) -> None:
+        # The states before the draw let a checkpoint store a few integers instead of the chunk.
+        self._refill_states = [g.bit_generator.state for g in self.generators]
+        self._buf = self._draw(self.generators)
+        self._next = 0
+        self._derive()
+
+    def _draw(self, generators: list[np.random.Generator]) -> np.ndarray:
         size = (self.chunk, *self.shape)
         if self.kind == "uniform":
-            parts = [g.random(size) for g in self.generators]
+            parts = [g.random(size) for g in generators]
         else:
-            parts = [g.standard_normal(size) for g in self.generators]
-        self._buf = np.stack(parts, axis=1)  # (chunk, K, *shape)
-        self._next = 0
+            parts = [g.standard_normal(size) for g in generators]
+        return np.stack(parts, axis=1)  # (chunk, K, *shape)
+
+    def _derive(self) -> None:
+        """Arrays computed from the chunk (none here; subclasses add theirs)."""
+
+    # Pickling (checkpoints): the chunk is drawn again from the states it came from,
+    # so a checkpoint holds the generators' states, not chunk-sized arrays.
+    _DERIVED: tuple[str, ...] = ("_buf",)
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._buf = None
+        states = state.get("_refill_states")
+        if states is not None:
+            self._buf = self._draw([_generator_from_state(s) for s in states])
+            self._derive()
 
     def next(self) -> np.ndarray:
         if self._next >= self.chunk:
@@ -55,3 +80,9 @@ class ChunkedDraws:
         out = self._buf[self._next]  # type: ignore[index]
         self._next += 1
         return out
+
+
+def _generator_from_state(state: dict) -> np.random.Generator:
+    bit_generator = getattr(np.random, state["bit_generator"])()
+    bit_generator.state = state
+    return np.random.Generator(bit_generator)

@@ -4,13 +4,27 @@ Follows docs/architecture.md, "Lockstep, tick by tick" and "Realtime". Zenoh
 callbacks only record what arrived (under one condition variable) and wake the
 main loop; every change to the world happens in the main thread at a tick
 boundary, so a lockstep run depends only on what arrived, not on when.
+
+With ``--out DIR`` the world checkpoints itself (``DIR/world.ckpt``, see
+``_checkpoint``) at the start of every tick, before anything of that tick
+happens. A world process started on a folder whose checkpoint belongs to the
+same scenario and swarm and whose run has not completed resumes from that
+tick instead of starting at 0: a restart (the supervisor's ``restart_after``
+of a ``world-kill``) needs no extra flag. ``--no-resume`` starts afresh.
+
+Events (``keys.event(sid, "world")``, source "world"): run_started,
+run_resumed, robot_joined, robot_left, deadline_missed (at most one per robot
+per second, with the count since the previous one), degraded, restored,
+replaced, run_ended (with every count).
 """
 
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import logging
+import os
 import signal
 import sys
 import threading
@@ -19,15 +33,30 @@ from collections import Counter
 from pathlib import Path
 
 import swarm_bus
-from swarm_bus import BarrierAck, ClockMessage, Command, ScenarioError, WorldControl, keys
+from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, keys
 
+from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
+from ._checkpoint import CheckpointError, read_checkpoint, write_checkpoint
+from ._events import MissReporter
 from ._world import World, make_world
 
 log = logging.getLogger("world_service")
 
 
+CHECKPOINT_FORMAT = 1
+
+
+def scenario_digest(scenario: swarm_bus.Scenario) -> str:
+    """Identifies the run's scenario (seed, ticks and every table): a checkpoint of another one is not resumed."""
+    return hashlib.sha256(json.dumps(scenario.raw, sort_keys=True, default=str).encode()).hexdigest()
+
+
 class WorldService:
-    def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic):
+    def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic,
+                 out: str | Path | None = None, resume: bool = True, checkpoint_every: int = 1,
+                 miss_event_interval: float = 1.0):
+        if checkpoint_every < 1:
+            raise ValueError("checkpoint_every must be >= 1")
         self.bus = bus
         self.scenario = scenario
         self.world = world
@@ -56,6 +85,27 @@ class WorldService:
         self.ticks_run = 0
         self.outcome = "not started"
         self.wall_seconds = 0.0
+        self.wall_before = 0.0  # wall seconds run by the incarnations before a resume
+        self.tick_now = 0
+        self.misses = MissReporter(miss_event_interval)
+        self.events_published = 0
+        # checkpoints
+        self.out = Path(out) if out is not None else None
+        self.checkpoint_path = self.out / CHECKPOINT_FILE if self.out is not None else None
+        self.resume_allowed = resume
+        self.checkpoint_every = checkpoint_every
+        self.digest = scenario_digest(scenario)
+        self.resumed_from: list[int] = []
+        self.resume_note = ""  # why a checkpoint found was not resumed
+        self.activity_seqs: dict[str, int] = {}  # from the checkpoint: what robots had sent before the restart
+        self.checkpoints_written = 0
+        self.checkpoint_seconds = 0.0
+        self.checkpoint_bytes = 0
+        self.checkpoint_errors = 0
+        self.already_ended = False
+        self._incarnation_start: float | None = None  # wall time this process started ticking
+        if self.out is not None:
+            self.out.mkdir(parents=True, exist_ok=True)
 
     # --- callbacks (Zenoh threads: record and wake, nothing more) ----------
     def _on_command(self, msg, key: str) -> None:
@@ -108,15 +158,16 @@ class WorldService:
         b.watch_alive(self._on_alive)
         b.declare_alive("world")
 
-    def wait_for_robots(self) -> None:
+    def wait_for_robots(self, wanted: set[str] | None = None) -> None:
+        wanted = self.robot_ids if wanted is None else wanted
         deadline = self.wall() + self.scenario.world["start_timeout"]
         with self.cond:
-            while not self.stop.is_set() and not self.robot_ids <= self.live:
+            while not self.stop.is_set() and not wanted <= self.live:
                 left = deadline - self.wall()
                 if left <= 0:
                     break
                 self.cond.wait(min(left, 0.5))
-        missing = sorted(self.robot_ids - self.live)
+        missing = sorted(wanted - self.live)
         if missing:
             log.warning("world: starting without %s (not alive after %.1fs)", ", ".join(missing),
                         self.scenario.world["start_timeout"])
@@ -129,16 +180,25 @@ class WorldService:
         for rid, alive in events:
             if not alive and rid in self.paused_robots:
                 continue  # a paused (SIGSTOPped) robot loses its lease; its body keeps the last command
-            self.world.set_alive(rid, alive)
+            self.set_alive(rid, alive, "liveliness")
         for c in controls:
             self.apply_control(c)
+
+    def set_alive(self, rid: str, alive: bool, cause: str) -> None:
+        was = rid in self.world.agents
+        self.world.set_alive(rid, alive)
+        if was != alive:
+            self.event("robot_joined" if alive else "robot_left", f"{rid} {'joined' if alive else 'left'} ({cause})",
+                       {"robot": rid, "cause": cause, "body": self.world.body_name(rid)})
 
     def apply_control(self, c: WorldControl) -> None:
         try:
             if c.op == "degrade":
                 self.world.degrade(c.robot, c.params)
+                self.body_event("degraded", c.robot, "world_control", c.params)
             elif c.op == "restore":
                 self.world.restore(c.robot)
+                self.body_event("restored", c.robot, "world_control")
             elif c.op in ("pause", "resume"):
                 if c.robot:
                     self.world.body(c.robot)  # raises on an unknown robot
@@ -157,17 +217,20 @@ class WorldService:
         w = self.world
         try:
             if kind in ("kill", "stop"):
-                w.set_alive(target, False)
+                self.set_alive(target, False, f"fault {kind}")
             elif kind == "restart":
-                w.set_alive(target, True)
+                self.set_alive(target, True, f"fault {kind}")
             elif kind == "replace":
                 if params.get("body"):
                     w.replace_body(target, params["body"])
-                w.set_alive(target, True)
+                    self.body_event("replaced", target, "fault replace", {"body": params["body"]})
+                self.set_alive(target, True, f"fault {kind}")
             elif kind == "degrade":
                 w.degrade(target, params)
+                self.body_event("degraded", target, "fault degrade", params)
             elif kind == "restore":
                 w.restore(target)
+                self.body_event("restored", target, "fault restore")
             elif kind == "pause":
                 self.paused_robots.add(target)
             elif kind == "resume":
@@ -178,6 +241,108 @@ class WorldService:
         except (KeyError, ValueError) as e:
             self.control_errors += 1
             log.warning("world: could not apply fault %s on %r: %s", kind, target, e)
+
+    # --- events ------------------------------------------------------------
+    def event(self, name: str, text: str, fields: dict | None = None, level: str = "info") -> None:
+        ev = Event(source="world", name=name, level=level, text=text, tick=self.tick_now,
+                   time=self.tick_now * self.scenario.tick_seconds, fields=fields or {})
+        try:
+            self.bus.publish(keys.event(self.sid, "world"), ev)
+            self.events_published += 1
+        except Exception:  # an event is a report, never a reason to stop the world
+            log.exception("world: could not publish event %s", name)
+
+    def body_event(self, name: str, rid: str, cause: str, params: dict | None = None) -> None:
+        fields = {"robot": rid, "cause": cause, "body_name": self.world.body_name(rid), "body": self.world.body(rid)}
+        if params:
+            fields["params"] = dict(params)
+        self.event(name, f"{name} {rid} ({cause})", fields)
+
+    def report_misses(self) -> None:
+        for r in self.misses.due(self.wall()):
+            self.event("deadline_missed", f"{r['robot']} missed {r['misses']} command deadline(s), "
+                       f"ticks {r['first_tick']}..{r['last_tick']} ({r['total']} in the run)", r, level="warning")
+
+    # --- checkpoints ---------------------------------------------------------
+    def service_state(self) -> dict:
+        return {
+            "deadline_misses": dict(self.deadline_misses), "late_commands": dict(self.late_commands),
+            "miss_totals": dict(self.misses.totals),
+            "foreign_commands": self.foreign_commands, "barrier_timeouts": self.barrier_timeouts,
+            "faults_applied": self.faults_applied, "control_errors": self.control_errors,
+            "paused_robots": sorted(self.paused_robots), "run_paused": self.run_paused,
+            "activity_seqs": self.current_activity_seqs(), "resumed_from": list(self.resumed_from),
+        }
+
+    def load_service_state(self, st: dict) -> None:
+        self.deadline_misses = Counter(st["deadline_misses"])
+        self.late_commands = Counter(st["late_commands"])
+        self.misses.totals = dict(st["miss_totals"])
+        self.foreign_commands = st["foreign_commands"]
+        self.barrier_timeouts = st["barrier_timeouts"]
+        self.faults_applied = st["faults_applied"]
+        self.control_errors = st["control_errors"]
+        self.paused_robots = set(st["paused_robots"])
+        self.run_paused = st["run_paused"]
+        self.activity_seqs = dict(st["activity_seqs"])
+        self.resumed_from = list(st["resumed_from"])
+
+    def save_checkpoint(self, tick: int, ended: bool = False) -> None:
+        if self.checkpoint_path is None:
+            return
+        t0 = time.perf_counter()
+        payload = {"format": CHECKPOINT_FORMAT, "scenario": self.scenario.name, "seed": self.scenario.seed,
+                   "digest": self.digest, "swarm_id": self.sid, "tick": tick, "ended": ended,
+                   "ticks_total": self.scenario.ticks, "wall_seconds": self.wall_before + self.elapsed(),
+                   "world": self.world.snapshot(), "service": self.service_state()}
+        try:
+            self.checkpoint_bytes = write_checkpoint(self.checkpoint_path, payload)
+            self.checkpoints_written += 1
+        except OSError as e:  # a full disk must not stop the run; it only loses the ability to resume
+            self.checkpoint_errors += 1
+            if self.checkpoint_errors == 1:
+                log.error("world: cannot write checkpoint %s: %s", self.checkpoint_path, e)
+        self.checkpoint_seconds += time.perf_counter() - t0
+
+    def find_checkpoint(self) -> dict | None:
+        """The checkpoint to resume from, or None (a fresh run; resume_note says why, if a file was there)."""
+        if self.checkpoint_path is None or not self.resume_allowed:
+            return None
+        try:
+            ck = read_checkpoint(self.checkpoint_path)
+        except CheckpointError as e:
+            self.resume_note = str(e)
+            log.warning("world: not resuming: %s", e)
+            return None
+        if ck is None:
+            return None
+        why = ""
+        if ck.get("format") != CHECKPOINT_FORMAT:
+            why = f"checkpoint format {ck.get('format')!r}, this world writes {CHECKPOINT_FORMAT}"
+        elif ck.get("digest") != self.digest:
+            why = f"checkpoint of another scenario ({ck.get('scenario')!r}, seed {ck.get('seed')})"
+        elif ck.get("swarm_id") != self.sid:
+            why = f"checkpoint of swarm {ck.get('swarm_id')!r}, not {self.sid!r}"
+        elif ck.get("ended"):
+            self.already_ended = True
+            why = f"the run completed (tick {ck.get('tick')})"
+        if why:
+            self.resume_note = why
+            log.warning("world: not resuming from %s: %s", self.checkpoint_path, why)
+            return None
+        return ck
+
+    def current_activity_seqs(self) -> dict[str, int]:
+        seqs = dict(self.activity_seqs)
+        for src, q in self.bus.seen("activity").items():
+            if src.startswith("robot/"):
+                rid = src[len("robot/"):]
+                seqs[rid] = max(q, seqs.get(rid, 0))
+        return seqs
+
+    def elapsed(self) -> float:
+        start = self._incarnation_start
+        return 0.0 if start is None else self.wall() - start
 
     # --- one tick ----------------------------------------------------------
     def publish_clock(self, tick: int, phase: str) -> None:
@@ -209,7 +374,8 @@ class WorldService:
 
     def publish_tick(self, tick: int) -> None:
         truth, sensors = self.world.observe()
-        seqs = {src[len("robot/"):]: q for src, q in self.bus.seen("activity").items() if src.startswith("robot/")}
+        seqs = self.current_activity_seqs() if self.activity_seqs else \
+            {src[len("robot/"):]: q for src, q in self.bus.seen("activity").items() if src.startswith("robot/")}
         for rid, s in sensors.items():
             s.activity_seqs = seqs
             self.bus.publish(keys.sensors(self.sid, rid), s)
@@ -231,8 +397,10 @@ class WorldService:
                     break
                 self.cond.wait(left)
             got = {r: c for r, c in self.commands.items() if c.tick == tick}
-            for r in self.expected() - set(got):
-                self.deadline_misses[r] += 1
+            missed = sorted(self.expected() - set(got))
+        for r in missed:
+            self.deadline_misses[r] += 1
+            self.misses.note(r, tick)
         return got
 
     def collect_realtime(self, tick: int, due: float) -> dict[str, Command]:
@@ -247,6 +415,7 @@ class WorldService:
             c = got.get(r)
             if c is None or c.tick < tick:
                 self.deadline_misses[r] += 1
+                self.misses.note(r, tick)
             if c is not None and c.tick < tick:
                 self.late_commands[r] += 1  # it answered an earlier tick: applied now, one tick late
         return {r: c for r, c in got.items() if c.tick <= tick}
@@ -262,10 +431,9 @@ class WorldService:
             self.apply_pending()
 
     # --- the run -----------------------------------------------------------
-    def run(self) -> None:
-        self.subscribe()
+    def start_fresh(self) -> int:
         self.wait_for_robots()
-        start = self.wall()
+        self._incarnation_start = self.wall()
         self.world.reset(self.scenario.seed)
         with self.cond:
             present = set(self.live)
@@ -273,12 +441,54 @@ class WorldService:
         for rid in self.world.possible_agents:
             if rid not in present:
                 self.world.set_alive(rid, False)
+        self.event("run_started", f"{self.scenario.name}: {self.scenario.mode}, {self.scenario.ticks} ticks, "
+                   f"{len(present & self.robot_ids)}/{len(self.robot_ids)} robots",
+                   {"mode": self.scenario.mode, "ticks_total": self.scenario.ticks, "seed": self.scenario.seed,
+                    "robots": sorted(present & self.robot_ids), "missing": sorted(self.robot_ids - present)})
+        return 0
+
+    def start_resumed(self, ck: dict) -> int:
+        tick = int(ck["tick"])
+        self.world.load_snapshot(ck["world"])
+        self.load_service_state(ck["service"])
+        self.wall_before = float(ck.get("wall_seconds", 0.0))
+        self.tick_now = tick
+        # wait for the robots whose bodies were alive: the others were gone before the restart
+        held = {r for r in self.world.agents if r not in self.paused_robots}
+        self.wait_for_robots(held)
+        self._incarnation_start = self.wall()
+        with self.cond:
+            present = set(self.live)
+            self.live_events.clear()
+        for rid in self.world.possible_agents:
+            if rid not in self.paused_robots:
+                self.set_alive(rid, rid in present, "liveliness during the restart")
+        self.resumed_from.append(tick)
+        log.info("world: resumed from tick %d (checkpoint %s)", tick, self.checkpoint_path)
+        self.event("run_resumed", f"resumed from tick {tick} after a restart", {
+            "from_tick": tick, "ticks_total": self.scenario.ticks, "resumes": list(self.resumed_from),
+            "robots": sorted(self.world.agents), "missing": sorted(held - present)})
+        return tick
+
+    def run(self) -> None:
+        self.subscribe()
+        ck = self.find_checkpoint()
+        if ck is None and self.already_ended:
+            self.outcome = "already completed"
+            self.ticks_run = self.scenario.ticks
+            self.publish_clock(self.scenario.ticks, "end")
+            return
+        first = self.start_resumed(ck) if ck is not None else self.start_fresh()
+        self.ticks_run = first
         period = 1.0 / self.scenario.world["realtime_hz"]
+        start = (self._incarnation_start or self.wall()) - first * period  # a resumed realtime run keeps its rate from here
         self.outcome = "stopped"
-        tick = 0
-        for tick in range(self.scenario.ticks):
+        for tick in range(first, self.scenario.ticks):
+            self.tick_now = tick
             if self.stop.is_set():
                 break
+            if tick % self.checkpoint_every == 0 and not (ck is not None and tick == first):
+                self.save_checkpoint(tick)
             self.apply_pending()
             self.wait_while_paused(tick)
             if self.lockstep:
@@ -296,16 +506,28 @@ class WorldService:
                 commands = self.collect_realtime(tick, start + (tick + 1) * period)
             if self.stop.is_set():
                 break
+            self.report_misses()
             self.world.step(commands)
             self.ticks_run = tick + 1
         else:
             self.outcome = "completed"
+        self.tick_now = self.ticks_run
+        self.wall_seconds = self.wall_before + self.elapsed()
         if self.outcome == "completed":
-            # the state after the last step, so that the monitor sees tick = ticks too
-            self.publish_clock(self.scenario.ticks, "end")
-        else:
-            self.publish_clock(self.ticks_run, "end")
-        self.wall_seconds = self.wall() - start
+            self.save_checkpoint(self.scenario.ticks, ended=True)  # a restart now must not run it again
+        self.event("run_ended", f"{self.outcome} after {self.ticks_run} of {self.scenario.ticks} ticks, "
+                   f"{sum(self.deadline_misses.values())} deadline misses", self.end_fields(),
+                   level="info" if self.outcome == "completed" else "warning")
+        # the state after the last step, so that the monitor sees tick = ticks too
+        self.publish_clock(self.ticks_run, "end")
+
+    def end_fields(self) -> dict:
+        return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,
+                "deadline_misses": sum(self.deadline_misses.values()),
+                "deadline_misses_per_robot": dict(self.deadline_misses),
+                "late_commands_per_robot": dict(self.late_commands),
+                "barrier_timeouts": self.barrier_timeouts, "faults_applied": self.faults_applied,
+                "resumed_from": list(self.resumed_from)}
 
     def summary(self) -> dict:
         return {
@@ -323,6 +545,17 @@ class WorldService:
             "barrier_timeouts": self.barrier_timeouts,
             "faults_applied": self.faults_applied,
             "control_errors": self.control_errors,
+            "resumed_from": list(self.resumed_from),
+            "resume_note": self.resume_note,
+            "events_published": self.events_published,
+            "checkpoint": {
+                "path": str(self.checkpoint_path) if self.checkpoint_path else None,
+                "every_ticks": self.checkpoint_every, "written": self.checkpoints_written,
+                "bytes": self.checkpoint_bytes, "errors": self.checkpoint_errors,
+                "mean_ms": round(1000 * self.checkpoint_seconds / self.checkpoints_written, 3)
+                if self.checkpoints_written else None,
+                "share_of_wall": round(self.checkpoint_seconds / self.wall_seconds, 4) if self.wall_seconds > 0 else None,
+            },
             "bus": self.bus.stats(),
         }
 
@@ -331,7 +564,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m world_service", description="The swarm's world: bodies, targets, sensors, box.")
     p.add_argument("--scenario", required=True, help="scenario file (.toml or the launcher's .json)")
     p.add_argument("--swarm-id", required=True, help="swarm id (every key lives under swarm/<id>/)")
-    p.add_argument("--out", default=None, help="run folder: world.json is written there at exit")
+    p.add_argument("--out", default=None,
+                   help="run folder: world.json at exit, world.ckpt (the checkpoint a restart resumes from) every tick")
+    p.add_argument("--no-resume", action="store_true", help="start at tick 0 even if --out holds an unfinished run's checkpoint")
+    p.add_argument("--checkpoint-every", type=int, default=1, metavar="K",
+                   help="checkpoint at every K-th tick (default 1); a restart resumes from the latest one")
     swarm_bus.add_session_arguments(p)
     return p
 
@@ -345,6 +582,8 @@ def main(argv: list[str] | None = None) -> int:
         rules = list(scenario.bus["impairments"]) + swarm_bus.impairment_rules_from_args(args)
         options = swarm_bus.options_from_args(args)
         keys.check_chunk(args.swarm_id, "swarm id")
+        if args.checkpoint_every < 1:
+            raise ValueError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
     except ScenarioError as e:
         print(f"world_service: {e}", file=sys.stderr)
         return 2
@@ -354,7 +593,8 @@ def main(argv: list[str] | None = None) -> int:
     service: WorldService | None = None
     with swarm_bus.open_bus(options, args.swarm_id, "world", lockstep=scenario.mode == "lockstep",
                             seed=scenario.seed, rules=rules) as bus:
-        service = WorldService(bus, scenario, world)
+        service = WorldService(bus, scenario, world, out=args.out, resume=not args.no_resume,
+                               checkpoint_every=args.checkpoint_every)
         signal.signal(signal.SIGTERM, service.request_stop)
         signal.signal(signal.SIGINT, service.request_stop)
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
@@ -362,10 +602,12 @@ def main(argv: list[str] | None = None) -> int:
             service.run()
         finally:
             summary = service.summary()
-            if args.out:
+            if args.out and service.outcome != "already completed":  # keep the report of the run that completed
                 out = Path(args.out)
                 out.mkdir(parents=True, exist_ok=True)
-                (out / "world.json").write_text(json.dumps(summary, indent=2, sort_keys=True))
+                tmp = out / "world.json.tmp"
+                tmp.write_text(json.dumps(summary, indent=2, sort_keys=True))
+                os.replace(tmp, out / "world.json")
     log.info("world: %s after %d ticks (%s ticks/s, %d deadline misses)", summary["outcome"], summary["ticks_run"],
              summary["ticks_per_s"], summary["deadline_misses"])
     return 0

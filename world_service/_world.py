@@ -9,6 +9,7 @@ training code all see exactly what goes over the wire. No Zenoh here.
 from __future__ import annotations
 
 import math
+import pickle
 from typing import Any
 
 import numpy as np
@@ -137,6 +138,30 @@ class World:
         i = self._i(robot_id)
         self._degraded[i] = {}
         self._apply_body(i)
+        self._cache = None
+
+    # --- checkpoints -------------------------------------------------------
+    # What the scenario fixes (and the observe() cache, rebuilt from the stored readings
+    # without a random draw) is not stored: load_snapshot() goes into a world made from the
+    # same scenario.
+    _NOT_STORED = ("scenario", "_specs", "_index", "possible_agents", "params", "_cache")
+
+    def snapshot(self) -> bytes:
+        """The world's whole mutable state (tick, bodies, degradations, liveness, last
+        commands, positions, every random stream's position) as bytes for ``load_snapshot``."""
+        state = {k: v for k, v in self.__dict__.items() if k not in self._NOT_STORED}
+        return pickle.dumps({"kind": self.kind, "robots": self.possible_agents, "state": state},
+                            protocol=pickle.HIGHEST_PROTOCOL)
+
+    def load_snapshot(self, blob: bytes) -> None:
+        """Continue from a ``snapshot`` of a world of the same scenario: stepping on with the
+        same commands gives exactly what the snapshotted world would have given. The bytes
+        are trusted (pickle): they are the world's own checkpoint, never input from the bus."""
+        data = pickle.loads(blob)
+        if data.get("kind") != self.kind or data.get("robots") != self.possible_agents:
+            raise ValueError(f"snapshot of a {data.get('kind')!r} world with robots {data.get('robots')}, "
+                             f"not of this {self.kind!r} world with robots {self.possible_agents}")
+        self.__dict__.update(data["state"])
         self._cache = None
 
     def body(self, robot_id: str) -> dict:

@@ -1,0 +1,179 @@
+"""World snapshots and the checkpoint file: a world continued from a checkpoint is the same
+world, tick for tick; a damaged file is refused, never half-read. In-process, no Zenoh."""
+
+import os
+import pickle
+from pathlib import Path
+
+import pytest
+
+import swarm_bus
+from swarm_bus import Command
+from world_service import make_world
+from world_service._checkpoint import MAGIC, CheckpointError, read_checkpoint, write_checkpoint
+from world_service._events import MissReporter
+from world_service._service import WorldService
+
+HERE = Path(__file__).parent
+
+NOISY = {"world.targets": 10, "world.sensor_noise_range": 20.0, "world.sensor_noise_bearing": 0.05,
+         "world.sensor_miss_probability": 0.2, "world.odometry_noise": 3.0, "world.target_motion": "random",
+         "robots": [{"name": "r", "count": 10}]}
+
+
+def scenario(**overrides):
+    return swarm_bus.load_scenario(HERE / "minimal.toml").with_overrides(**overrides)
+
+
+def commands(world, tick):
+    # commands that change with the tick and the robot, so a wrong resumption shows
+    return {rid: Command(robot=rid, tick=tick, speed=10.0 + (tick * 7 + i * 3) % 30, turn_rate=((tick + i) % 5 - 2) * 0.1)
+            for i, rid in enumerate(world.possible_agents)}
+
+
+def run(world, first, last, faults=None):
+    out = []
+    for t in range(first, last):
+        for f in (faults or {}).get(t, []):
+            f(world)
+        out.append(world.step(commands(world, t)))
+    return out
+
+
+# ticks on both sides of the random streams' chunk boundaries (64 for sensors, 256 for targets)
+@pytest.mark.parametrize("at", [0, 1, 63, 64, 65, 255, 256])
+def test_a_world_restored_from_a_snapshot_continues_exactly(at):
+    sc = scenario(**NOISY)
+    faults = {5: [lambda w: w.degrade("r2", {"sensing_range": 300.0, "sensor_miss_probability": 0.5})],
+              20: [lambda w: w.set_alive("r4", False)], 40: [lambda w: w.set_alive("r4", True)]}
+    ref = make_world(sc)
+    ref.reset(sc.seed)
+    expected = run(ref, 0, at + 120, faults)
+    world = make_world(sc)
+    world.reset(sc.seed)
+    run(world, 0, at, faults)
+    blob = world.snapshot()
+    resumed = make_world(sc)  # a new process: a world built from the scenario, then the snapshot
+    resumed.load_snapshot(blob)
+    assert resumed.tick == at
+    assert resumed.observe() == (expected[at - 1] if at else ref_first(sc))
+    got = run(resumed, at, at + 120, faults)
+    assert got == expected[at:]
+    assert resumed.commands_missing == ref.commands_missing and resumed.agents == ref.agents
+
+
+def ref_first(sc):
+    w = make_world(sc)
+    return w.reset(sc.seed)
+
+
+def test_the_snapshot_holds_stream_positions_not_chunks():
+    sc = scenario(**NOISY)
+    w = make_world(sc)
+    w.reset(sc.seed)
+    run(w, 0, 10)
+    assert len(w.snapshot()) < 30_000  # the drawn chunks alone are ~400 kB
+
+
+def test_box_world_snapshot_continues_exactly():
+    sc = swarm_bus.parse_scenario({
+        "tick_seconds": 0.5, "world": {"kind": "boxpush"},
+        "robots": [{"name": "blue", "ids": ["blue"], "body": "r2", "box_end": "left"},
+                   {"name": "genghis", "ids": ["genghis"], "body": "genghis", "box_end": "right"}]})
+
+    def cmds(t):
+        return {"blue": Command(robot="blue", tick=t, box_action="push" if t % 7 else "goto_right"),
+                "genghis": Command(robot="genghis", tick=t, box_action="push")}
+    w = make_world(sc)
+    w.reset(sc.seed)
+    for t in range(13):
+        w.step(cmds(t))
+    w.degrade("genghis", {"push_strength": 0.5})
+    ref2 = make_world(sc)
+    ref2.load_snapshot(w.snapshot())
+    assert [ref2.step(cmds(t)) for t in range(13, 40)] == [w.step(cmds(t)) for t in range(13, 40)]
+    assert ref2.body("genghis")["push_strength"] == 0.5
+
+
+def test_a_snapshot_of_another_world_is_refused():
+    a = make_world(scenario())
+    a.reset(1)
+    b = make_world(scenario(robots=[{"name": "q", "count": 2}]))
+    with pytest.raises(ValueError, match="robots"):
+        b.load_snapshot(a.snapshot())
+
+
+def test_checkpoint_file_round_trip_and_no_temporary_left(tmp_path):
+    path = tmp_path / "world.ckpt"
+    n = write_checkpoint(path, {"tick": 3, "world": b"\x00" * 10})
+    assert n == path.stat().st_size
+    assert read_checkpoint(path) == {"tick": 3, "world": b"\x00" * 10}
+    write_checkpoint(path, {"tick": 4})
+    assert read_checkpoint(path) == {"tick": 4}
+    assert sorted(os.listdir(tmp_path)) == ["world.ckpt"]
+    assert read_checkpoint(tmp_path / "absent") is None
+
+
+def test_a_damaged_checkpoint_is_refused_at_every_cut_and_flip(tmp_path):
+    path = tmp_path / "world.ckpt"
+    write_checkpoint(path, {"tick": 9, "blob": bytes(range(200))})
+    data = path.read_bytes()
+    bad = tmp_path / "bad.ckpt"
+    for cut in range(len(data)):
+        bad.write_bytes(data[:cut])
+        with pytest.raises(CheckpointError):
+            read_checkpoint(bad)
+    for i in range(len(MAGIC), len(data), 7):
+        flipped = bytearray(data)
+        flipped[i] ^= 0x40
+        bad.write_bytes(bytes(flipped))
+        with pytest.raises(CheckpointError):
+            read_checkpoint(bad)
+    bad.write_bytes(MAGIC + b"\x00" * 32 + pickle.dumps([1]))
+    with pytest.raises(CheckpointError):
+        read_checkpoint(bad)
+
+
+class _NoBus:
+    swarm_id = "s1"
+
+    def seen(self, kind):
+        return {}
+
+
+def service(sc, out, sid="s1", **kw):
+    bus = _NoBus()
+    bus.swarm_id = sid
+    return WorldService(bus, sc, make_world(sc), out=out, **kw)
+
+
+def test_which_checkpoint_a_start_resumes(tmp_path):
+    sc = scenario()
+    s = service(sc, tmp_path)
+    s.world.reset(sc.seed)
+    s.save_checkpoint(12)
+    assert service(sc, tmp_path).find_checkpoint()["tick"] == 12
+    assert service(sc, tmp_path, resume=False).find_checkpoint() is None
+    other = service(sc.with_overrides(seed=8), tmp_path)
+    assert other.find_checkpoint() is None and "another scenario" in other.resume_note
+    assert service(sc, tmp_path, sid="s2").find_checkpoint() is None
+    s.save_checkpoint(sc.ticks, ended=True)
+    done = service(sc, tmp_path)
+    assert done.find_checkpoint() is None and done.already_ended
+    (tmp_path / "world.ckpt").write_bytes(b"junk")
+    junk = service(sc, tmp_path)
+    assert junk.find_checkpoint() is None and "bad magic" in junk.resume_note
+
+
+def test_deadline_miss_reports_are_rate_limited_and_lose_no_count():
+    m = MissReporter(interval=1.0)
+    m.note("r1", 3)
+    assert m.due(10.0) == [{"robot": "r1", "misses": 1, "first_tick": 3, "last_tick": 3, "total": 1}]
+    for t in range(4, 9):
+        m.note("r1", t)
+    m.note("r2", 8)
+    assert [r["robot"] for r in m.due(10.5)] == ["r2"]  # r1 reported 0.5 s ago: held back
+    assert m.unreported == {"r1": 5}
+    assert m.due(10.9) == []
+    assert m.due(11.0) == [{"robot": "r1", "misses": 5, "first_tick": 4, "last_tick": 8, "total": 6}]
+    assert m.due(20.0) == [] and m.totals == {"r1": 6, "r2": 1}
