@@ -31,8 +31,9 @@ from .supervisor import ProcessSpec, Supervisor, log_file_name
 
 PY = sys.executable
 STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuck
-END_GRACE_SECONDS = 90.0
-MESH_MAX_ROBOTS = 24  # more robots than this: a star around the launcher instead of a peer mesh  # how long the monitor may take for its report and plots after the end
+END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
+MESH_MAX_ROBOTS = 24  # more robots than this: a star around the launcher instead of a peer mesh
+MONITOR_RESTARTS = 3  # unexpected monitor exits restarted by the launcher before the run fails
 
 
 def free_port() -> int:
@@ -58,6 +59,7 @@ class RunState:
     status_text: str = ""
     done: bool = False
     clock_end: bool = False
+    end_clock: object = None  # the world's Clock(end), relayed to a monitor that missed it
     last_progress: float = field(default_factory=time.monotonic)
     failure: str = ""
     service_exits: list = field(default_factory=list)
@@ -79,8 +81,9 @@ class RunState:
         if msg.tick > self.tick:
             self.last_progress = time.monotonic()
             self.tick = msg.tick
-        if msg.phase == "end":
+        if msg.phase == "end" and msg.src != "supervisor":  # not our own relay
             self.clock_end = True
+            self.end_clock = msg
             if self.on_end:
                 self.on_end()
 
@@ -117,8 +120,10 @@ class Launcher:
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
+        self.monitor_restarts = 0
         self.end_seen_at: float | None = None
         self.sup: Supervisor | None = None
+        self.bus = None
         self.t0 = time.monotonic()
 
     # --- signals: Ctrl-C stops cleanly, a second one stops at once ---------
@@ -131,10 +136,18 @@ class Launcher:
             os._exit(130)
 
     def _on_exit(self, child, record) -> None:
+        # a monitor that crashes (or is kill -9'd by hand) mid-run is started again: it appends
+        # to the same trace and the report marks the gap; the robots never needed it
+        name = child.spec.name
+        if (not record.expected and name == "monitor" and self.sup is not None and not self.interrupted
+                and not self.state.failure and self.monitor_restarts < MONITOR_RESTARTS):
+            self.monitor_restarts += 1
+            self.sup.restart_later("monitor", 0.2)
+            return
         # a service that goes away by itself before the end is a failure, unless the end
         # message is merely behind its exit: the main loop gives it a second (see _check_services)
-        if not record.expected and child.spec.name in ("world", "monitor", "router"):
-            self.state.service_exits.append((time.monotonic(), child.spec.name, record))
+        if not record.expected and name in ("world", "monitor", "router"):
+            self.state.service_exits.append((time.monotonic(), name, record))
 
     def _check_services(self) -> None:
         st = self.state
@@ -181,6 +194,7 @@ class Launcher:
                                f"{'--mode client ' if clients else ''}KIND TARGET")
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
+                self.bus = bus
                 bus.declare_alive("supervisor")
                 bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus)
                 bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage)
@@ -230,6 +244,7 @@ class Launcher:
             st.last_progress = time.monotonic()
             ticking = bar.add_task("ticks", total=self.scenario.ticks, info="")
             end_seen_at = None
+            relayed_at = 0.0
             while True:
                 if self.interrupted:
                     return 130
@@ -245,9 +260,21 @@ class Launcher:
                     report_ready = (self.out / "report.json").exists() and st.done
                     # a monitor killed with restart_after comes back first, so that it writes the report
                     monitor_gone = not monitor.running and "monitor" not in sup.pending_restarts
-                    # one restarted after the end never sees the end: SIGTERM (at shutdown) makes it write
+                    # one (re)started around the end may have missed Clock(end): relay the world's, so
+                    # that it ends as usual (report with end_reason "end", the missed ticks a marked gap)
+                    if (monitor.running and sup.alive.get("monitor") and not st.done and self.bus is not None
+                            and st.end_clock is not None and time.monotonic() - max(end_seen_at, monitor.started_at) > 1.0
+                            and time.monotonic() - relayed_at > 1.0):
+                        relayed_at = time.monotonic()
+                        try:
+                            e = st.end_clock
+                            self.bus.publish(keys.clock(self.swarm_id), ClockMessage(
+                                tick=e.tick, time=e.time, phase="end", mode=e.mode, ticks_total=e.ticks_total))
+                        except Exception:
+                            pass
+                    # the last resort: SIGTERM (at shutdown) makes it write what it has
                     late_monitor = (monitor.running and monitor.started_at > end_seen_at and sup.alive.get("monitor")
-                                    and time.monotonic() - monitor.started_at > 2.0)
+                                    and time.monotonic() - monitor.started_at > 15.0)
                     if monitor_gone or report_ready or late_monitor or time.monotonic() - end_seen_at > END_GRACE_SECONDS:
                         bar.update(ticking, completed=self.scenario.ticks)
                         return 0
@@ -280,7 +307,7 @@ class Launcher:
         if "monitor" in sup.children:
             # the monitor writes report.json at the end (or, interrupted, on SIGTERM): give it time
             mon = sup.children["monitor"]
-            late = self.end_seen_at is not None and mon.started_at > self.end_seen_at
+            late = self.end_seen_at is not None and mon.started_at > self.end_seen_at and not self.state.done
             if mon.running and (self.state.done or self.state.clock_end) and not self.interrupted and not late:
                 # a finished run: the monitor ends by itself once report and plots are written
                 deadline = time.monotonic() + 10.0

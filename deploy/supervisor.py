@@ -444,10 +444,7 @@ class Supervisor:
                 after = (msg.params or {}).get("restart_after")
                 if msg.action in ("kill", "stop") and isinstance(after, (int, float)) and not isinstance(after, bool):
                     # world-kill / monitor-kill: nobody else is left to ask for the restart
-                    with self._lock:
-                        self.pending_restarts.add(msg.target)
-                    threading.Thread(target=self._restart_later, args=(msg.target, max(0.0, float(after))),
-                                     name="supervisor-restart-after", daemon=True).start()
+                    self.restart_later(msg.target, float(after))
             elif msg.action in ("restart", "replace", "start"):
                 if msg.action == "start" and child.running:
                     raise RuntimeError(f"{msg.target} is already running")
@@ -463,6 +460,13 @@ class Supervisor:
             return
         c = self.children[msg.target]
         self._report(msg.target, "done", request=msg.request, pid=c.pid, incarnation=c.incarnation, detail=msg.action)
+
+    def restart_later(self, name: str, delay: float) -> None:
+        """Start `name` again (same spec, next incarnation) once it has exited and `delay` s passed."""
+        with self._lock:
+            self.pending_restarts.add(name)
+        threading.Thread(target=self._restart_later, args=(name, max(0.0, delay)),
+                         name="supervisor-restart-after", daemon=True).start()
 
     def _restart_later(self, name: str, delay: float) -> None:
         try:

@@ -80,6 +80,7 @@ class MonitorService:
         self.barriers_answered = 0
         self.invalid_requests = 0
         self.restarted = False
+        self._self_kill: tuple[int, list] | None = None  # (tick, ProcessControls) of a monitor-kill being applied
         self._replay(self.writer.previous)
 
     # --- restart: rebuild the state from what the predecessor recorded ---------
@@ -116,6 +117,7 @@ class MonitorService:
                 self.observer.on_gap(rec)
             elif kind == "barrier":
                 self.last_barrier = max(self.last_barrier, int(rec.get("tick", -1)))
+                self.observer.world_tick = max(self.observer.world_tick, self.last_barrier)
         if previous.records:
             self.restarted = True
             gap = {"rec": "gap", "wall": self.wall(), "after_wall": last_wall, "after_tick": last_tick,
@@ -194,15 +196,18 @@ class MonitorService:
             self.observer.on_truth(msg, wall)
             if self.scenario.mode == "realtime":
                 self.apply_due(msg.tick, barrier=False)
+            self._go_down_if_due(msg.tick)
         elif kind == "activity":
             self.writer.append(_msg_record(msg, key, wall))
             self.observer.on_activity(msg, wall)
         elif kind == "clock":
+            self.observer.on_clock(msg.tick, msg.phase, wall)
             if msg.phase == "barrier":
                 self.writer.append({"rec": "barrier", "wall": wall, "tick": msg.tick})
                 self.on_barrier(msg.tick)
             elif msg.phase == "end":
                 self.writer.append(_msg_record(msg, key, wall))
+                self._go_down_if_due(msg.tick)
                 self.stop_reason = "end"
         elif kind == "event":
             self.writer.append(_msg_record(msg, key, wall))
@@ -245,9 +250,16 @@ class MonitorService:
         assert self.bus is not None
         self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(tick=tick, applied=applied))
         self.barriers_answered += 1
-        for pc in deferred:  # monitor-kill: we go down after the world has its answer
-            self.writer.sync()
-            self.bus.publish(keys.supervisor_control(self.swarm_id), pc)
+        if deferred:  # monitor-kill: we go down after the world has its answer and we have its truth
+            self._self_kill = (tick, deferred)
+
+    def _go_down_if_due(self, tick: int) -> None:
+        if self._self_kill is not None and tick >= self._self_kill[0]:
+            _, pcs = self._self_kill
+            self._self_kill = None
+            self.writer.sync()  # the record is complete up to the truth of the fault's tick
+            for pc in pcs:
+                self.bus.publish(keys.supervisor_control(self.swarm_id), pc)  # type: ignore[union-attr]
 
     def apply_due(self, tick: int, barrier: bool) -> tuple[list[dict], list]:
         applied: list[dict] = []

@@ -91,6 +91,8 @@ class RunObserver:
         self.process_stats: dict[str, dict] = {}  # process -> its last reported bus stats
         self.truths_seen = 0
         self.alive_now = 0
+        self.world_tick = -1  # the latest tick the world's clock announced (truths may be missing: a gap)
+        self.end_tick: int | None = None  # Clock(end).tick: the world's own count of ticks run
 
     # --- feeding ----------------------------------------------------------
     def on_truth(self, truth: Truth, wall: float | None = None) -> None:
@@ -117,6 +119,19 @@ class RunObserver:
         for gap in self.gaps:
             if gap.get("resumed_tick") is None and wall is not None and wall >= gap.get("resumed_wall", 0) and truth.tick > gap.get("after_tick", -1):
                 gap["resumed_tick"] = truth.tick
+
+    def on_clock(self, tick: int, phase: str, wall: float | None = None) -> None:
+        """The world's clock: how a restarted monitor learns where the run is, even when it
+        missed every truth until the end."""
+        self.world_tick = max(self.world_tick, tick)
+        if phase == "end":
+            self.end_tick = tick
+        for gap in self.gaps:
+            if gap.get("resumed_tick") is None and wall is not None and wall >= gap.get("resumed_wall", 0) \
+                    and tick > gap.get("after_tick", -1):
+                gap["resumed_tick"] = tick
+                if phase == "end":
+                    gap["until_end"] = True  # the run ended while no monitor was there
 
     def on_activity(self, act: Activity, wall: float | None = None) -> None:
         r = self.robots.setdefault(act.robot, _RobotObs())
@@ -240,6 +255,9 @@ class RunObserver:
             "liveliness": list(self.liveliness),
             "messages": messages if messages is not None else self.messages(),
             "gaps": list(self.gaps),
+            "end_tick": self.end_tick,
+            # ticks the world ran that no truth was recorded for (a monitor gap, or lost truths)
+            "unrecorded_ticks": max(0, (self.end_tick if self.end_tick is not None else c["ticks"]) - c["ticks"]),
             "events": dict(self.events),
             "process_reports": list(self.process_reports),
         }
