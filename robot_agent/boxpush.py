@@ -63,6 +63,8 @@ class BoxPushMission:
         self.can_switch_ends = bool(body["can_switch_ends"])
         self.travel_time = float(body["travel_time"])
         self.tau = float(spec.alliance["tau"])
+        # Active learning explores: every robot must try every end, held or not.
+        self.exploring = spec.alliance.get("phase") == "active"
         initial = float(spec.alliance["initial_task_time"])
         self.start_end = spec.box_end
         if self.can_switch_ends:
@@ -111,7 +113,9 @@ class BoxPushMission:
         latest broadcast, else the end of its latest completed push; it lets go when it falls
         silent for tau (leaves robots_present). The end this robot is at is never "held"."""
         here = sensors.box.end if sensors.box is not None else "none"
-        held = set()
+        held: set[str] = set()
+        if self.exploring:
+            return held
         for rid, act in team.present().items():
             end = act.task[len("push_"):] if act.task.startswith("push_") else self._teammate_end.get(rid, "")
             if end in ENDS and end != here:
