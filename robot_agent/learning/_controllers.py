@@ -20,15 +20,32 @@ def _turn_toward(heading: float, goal: float, max_turn_rate: float) -> float:
 
 
 class LazyQController:
-    """Pessimistic lazy Q-learning (seed 2.3): probes a lazy memory every tick."""
+    """Pessimistic lazy Q-learning (seed 2.3): probes a lazy memory every tick a target is in view.
+
+    With no target in view (``blind``): "wander" does what exploration did -
+    straight ahead at full speed, a new random heading with probability 0.05
+    per tick, turning back inwards near the wall when ``arena_radius`` is
+    known - because every empty situation matches every other and the memory
+    has nothing to rank; "memory" probes the memory anyway (copies the action
+    of a random empty situation, as the algorithm read literally does).
+    """
 
     name = "lazyq"
 
-    def __init__(self, policy: PessimisticPolicy, source: str = ""):
+    def __init__(self, policy: PessimisticPolicy, source: str = "", blind: str = "wander",
+                 arena_radius: float | None = None, wall_margin: float = 300.0,
+                 heading_change_probability: float = 0.05):
+        if blind not in ("wander", "memory"):
+            raise ValueError(f"blind: expected 'wander' or 'memory', got {blind!r}")
         self.policy = policy
         self.source = source
+        self.blind = blind
+        self.arena_radius = None if arena_radius is None else float(arena_radius)
+        self.wall_margin = float(wall_margin)
+        self.heading_change_probability = float(heading_change_probability)
         self.last_memory_index = -1
         self._rng: np.random.Generator | None = None
+        self._wander_heading = 0.0
 
     @classmethod
     def from_file(cls, path: str | Path | None = None, params: dict | None = None) -> "LazyQController":
@@ -36,19 +53,43 @@ class LazyQController:
         file = resolve_policy_path("lazyq", path or params.pop("policy", None))
         stored, arrays = load_policy(file, "lazyq")
         neighbours = int(params.get("neighbours", stored.get("neighbours", 8)))
-        memory = LazyMemory(arrays["situations"], arrays["actions"], arrays["observed"])
-        return cls(PessimisticPolicy(memory, neighbours), str(file))
+        if "followers" in arrays:
+            memory = LazyMemory(arrays["situations"], arrays["actions"], arrays["followers"], arrays["utilities"])
+        else:  # format of a single run: situations s(0..N), observed counts
+            memory = LazyMemory.from_run(arrays["situations"], arrays["actions"], arrays["observed"])
+        radius = params.get("arena_radius")
+        return cls(PessimisticPolicy(memory, neighbours), str(file), blind=str(params.get("blind", "wander")),
+                   arena_radius=None if radius is None else float(radius),
+                   wall_margin=float(params.get("wall_margin", 300.0)),
+                   heading_change_probability=float(params.get("heading_change_probability", 0.05)))
 
     def reset(self, rng: np.random.Generator, obs: Observation) -> None:
         self.last_memory_index = -1
         self._rng = rng
+        self._wander_heading = float(obs.pose[2])
+
+    def _wander(self, obs: Observation) -> Action:
+        rng = self._rng if self._rng is not None else np.random.default_rng(0)
+        if rng.random() < self.heading_change_probability:
+            self._wander_heading = float(rng.uniform(-np.pi, np.pi))
+        x, y = float(obs.pose[0]), float(obs.pose[1])
+        r = float(np.hypot(x, y))
+        if self.arena_radius is not None and r > self.arena_radius - self.wall_margin and r > 1e-9:
+            outward = np.arctan2(y, x)
+            if np.cos(wrap_angle(self._wander_heading - outward)) > 0.0:  # heading out: turn back in
+                self._wander_heading = float(wrap_angle(outward + np.pi + rng.uniform(-np.pi / 2, np.pi / 2)))
+        return Action(float(obs.max_speed), _turn_toward(float(obs.pose[2]), self._wander_heading, obs.max_turn_rate))
 
     def act(self, obs: Observation) -> Action:
+        if self.blind == "wander" and len(obs.targets) == 0:
+            self.last_memory_index = -1
+            return self._wander(obs)
         s = situation(np.asarray(obs.target_ring, float), np.asarray(obs.robot_ring, float),
                       np.asarray(float(obs.pose[2])), float(obs.sensing_range))
         index, self.last_memory_index = self.policy.choose(s, self._rng)
         rotation, speed = lazy_action(index)
         turn = float(np.clip(rotation, -obs.max_turn_rate, obs.max_turn_rate))
+        self._wander_heading = float(obs.pose[2]) + turn  # leaving a target: carry on the way it was going
         return Action(speed=float(speed) * float(obs.max_speed), turn_rate=turn)
 
 
@@ -128,7 +169,8 @@ class VqqlController:
 
 
 def make_lazyq(params: dict | None = None, policy_path: str | None = None) -> LazyQController:
-    """Registry factory: a lazyq controller from a policy file (default: the shipped one)."""
+    """Registry factory: a lazyq controller from a policy file (default: the shipped one).
+    params: neighbours, blind wander|memory, arena_radius, wall_margin, heading_change_probability."""
     return LazyQController.from_file(policy_path or None, params)
 
 

@@ -1,23 +1,29 @@
 """Lazy (instance-based) memory and the Pessimistic Algorithm (seed section 2.3).
 
-The memory is the sequence of an exploration run: situations s(0..N), the
-action a(k) taken from s(k), and the utility U(k) of arriving in s(k)
-(+1 if more targets are observed than in s(k-1), -1 if fewer, 0 otherwise).
+The memory holds N situation-action pairs of exploration, each with the
+situation that followed it: (s(k), a(k), s(k+1), U(k+1)), where U of a
+situation is +1 if more targets are observed in it than in the one before,
+-1 if fewer, 0 otherwise. One exploration run gives consecutive pairs
+(``LazyMemory.from_run``); pairs from several runs can be pooled
+(``LazyMemory.concatenate``) and a memory of the paper's size drawn from the
+pool (``LazyMemory.take``), since the algorithm only ever looks one step ahead.
 
 Probing follows the paper's modified matcher: the n nearest situations are
 always used (no maximum distance), no random action, and no stored Q-values.
 For the current situation sit:
-  S(sit)        = the n memory situations s(k) nearest to sit (k < N, so s(k+1) exists)
+  S(sit)        = the n memory situations s(k) nearest to sit
   S_follow(sit) = {s(k+1)}
-  LB(s(k+1))    = min U(s(m)) over the n memory situations s(m) nearest to s(k+1)
+  LB(s(k+1))    = min U(s(m)) over the n memory followers s(m) nearest to s(k+1)
   action        = a(k) of the follower with the largest LB.
 LB depends only on the memory, so it is computed once per memory.
-Ties, which the paper leaves open: (1) when more memory situations lie at the
-n-th distance than fit in S(sit) (with nothing in view every empty situation is
-at distance 0), the tied ones are drawn at random from the robot's seeded
-generator; without a generator, lowest index first. (2) Among followers with
-equal LB, the larger mean utility over the same neighbours wins, then the
-source nearest to sit, then (with a generator) a random one of those still equal.
+Ties, which the paper leaves open: (1) for LB, every situation at the n-th
+distance counts (with nothing in view all empty situations are at distance 0:
+the pessimistic reading takes the worst of all of them, not of the n that
+happen to come first). (2) For S(sit), situations tied at the n-th distance are
+drawn at random from the robot's seeded generator (without one: lowest index).
+(3) Among followers with equal LB, the larger mean utility over the same
+neighbours wins, then the source nearest to sit, then (with a generator) a
+random one of those still equal.
 """
 
 from __future__ import annotations
@@ -26,6 +32,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
+_TIE = 1e-9
+
+
+def _distances(memory: np.ndarray, query: np.ndarray) -> np.ndarray:
+    diff = memory - query
+    return np.einsum("ij,ij->i", diff, diff)
+
 
 def nearest_indices(memory: np.ndarray, query: np.ndarray, n: int,
                     rng: np.random.Generator | None = None) -> np.ndarray:
@@ -33,19 +46,26 @@ def nearest_indices(memory: np.ndarray, query: np.ndarray, n: int,
 
     Rows tied at the n-th distance are taken by lowest index, or drawn at random
     with ``rng``."""
-    diff = memory - query
-    d2 = np.einsum("ij,ij->i", diff, diff)
+    d2 = _distances(memory, query)
     n = min(n, len(memory))
     # lexsort: primary key distance, secondary key index -> a stable, reproducible order.
     order = np.lexsort((np.arange(len(memory)), d2))
     if rng is None or n == len(memory):
         return order[:n]
     cut = d2[order[n - 1]]
-    if d2[order[n]] > cut + 1e-12:  # no tie across the boundary
+    if d2[order[n]] > cut + _TIE:  # no tie across the boundary
         return order[:n]
-    closer = order[d2[order] < cut - 1e-12]
-    tied = np.flatnonzero(np.abs(d2 - cut) <= 1e-12)
+    closer = order[d2[order] < cut - _TIE]
+    tied = np.flatnonzero(np.abs(d2 - cut) <= _TIE)
     return np.concatenate([closer, rng.choice(tied, size=n - len(closer), replace=False)])
+
+
+def within_nth_distance(memory: np.ndarray, query: np.ndarray, n: int) -> np.ndarray:
+    """Indices of every row no farther from query than its n-th nearest row."""
+    d2 = _distances(memory, query)
+    n = min(n, len(memory))
+    cut = np.partition(d2, n - 1)[n - 1]
+    return np.flatnonzero(d2 <= cut + _TIE)
 
 
 def transition_utility(observed_before: np.ndarray, observed_after: np.ndarray) -> np.ndarray:
@@ -55,27 +75,54 @@ def transition_utility(observed_before: np.ndarray, observed_after: np.ndarray) 
 
 @dataclass
 class LazyMemory:
-    situations: np.ndarray  # (N+1, D)
-    actions: np.ndarray  # (N,) action index taken from situations[k]
-    observed: np.ndarray  # (N+1,) targets observed in situations[k]
+    situations: np.ndarray  # (N, D) s(k): situations an action was taken from
+    actions: np.ndarray  # (N,) a(k)
+    followers: np.ndarray  # (N, D) s(k+1)
+    utilities: np.ndarray  # (N,) U(s(k+1))
 
     def __post_init__(self):
         self.situations = np.asarray(self.situations, dtype=float)
+        self.followers = np.asarray(self.followers, dtype=float)
         self.actions = np.asarray(self.actions, dtype=np.int64)
-        self.observed = np.asarray(self.observed, dtype=np.int64)
-        if self.situations.ndim != 2 or len(self.situations) < 2:
+        self.utilities = np.asarray(self.utilities, dtype=float)
+        if self.situations.ndim != 2 or len(self.situations) < 1:
+            raise ValueError("situations: expected an (N, D) array with N >= 1")
+        n = len(self.situations)
+        if self.followers.shape != self.situations.shape:
+            raise ValueError(f"followers: expected shape {self.situations.shape}, got {self.followers.shape}")
+        if self.actions.shape != (n,) or self.utilities.shape != (n,):
+            raise ValueError(f"actions and utilities: expected {n} entries each")
+        if not np.isin(self.utilities, (-1.0, 0.0, 1.0)).all():
+            raise ValueError("utilities: expected values in {-1, 0, +1}")
+
+    @classmethod
+    def from_run(cls, situations: np.ndarray, actions: np.ndarray, observed: np.ndarray) -> "LazyMemory":
+        """The pairs of one run: situations s(0..N), a(0..N-1), targets observed in s(0..N)."""
+        situations = np.asarray(situations, dtype=float)
+        observed = np.asarray(observed)
+        if situations.ndim != 2 or len(situations) < 2:
             raise ValueError("situations: expected an (N+1, D) array with N >= 1")
-        if len(self.actions) != len(self.situations) - 1 or len(self.observed) != len(self.situations):
+        if len(actions) != len(situations) - 1 or len(observed) != len(situations):
             raise ValueError("actions must have N entries and observed N+1 for N+1 situations")
+        return cls(situations[:-1], actions, situations[1:], transition_utility(observed[:-1], observed[1:]))
+
+    @classmethod
+    def concatenate(cls, memories: list["LazyMemory"]) -> "LazyMemory":
+        return cls(*(np.concatenate([getattr(m, f) for m in memories])
+                     for f in ("situations", "actions", "followers", "utilities")))
+
+    def take(self, index: np.ndarray) -> "LazyMemory":
+        index = np.asarray(index, dtype=np.int64)
+        return LazyMemory(self.situations[index], self.actions[index], self.followers[index], self.utilities[index])
 
     @property
     def size(self) -> int:
         """Situation-action pairs: the paper's memory size."""
         return len(self.actions)
 
-    def utilities(self) -> np.ndarray:
-        """U(k) for k = 1..N (index 0 of the result is situation 1)."""
-        return transition_utility(self.observed[:-1], self.observed[1:])
+    def counts(self) -> dict[str, int]:
+        return {"gains": int((self.utilities > 0).sum()), "losses": int((self.utilities < 0).sum()),
+                "unchanged": int((self.utilities == 0).sum())}
 
 
 class PessimisticPolicy:
@@ -86,24 +133,20 @@ class PessimisticPolicy:
             raise ValueError(f"neighbours: expected a positive integer, got {neighbours}")
         self.memory = memory
         self.neighbours = int(neighbours)
-        utility = memory.utilities()  # for situations 1..N
-        with_utility = memory.situations[1:]
-        self._sources = memory.situations[:-1]  # situations that have a follower
-        n_sources = len(self._sources)
-        self.lower_bound = np.empty(n_sources)
-        self.mean_utility = np.empty(n_sources)
-        for k in range(n_sources):
-            follower = memory.situations[k + 1]
-            similar = nearest_indices(with_utility, follower, self.neighbours)
-            self.lower_bound[k] = utility[similar].min()
-            self.mean_utility[k] = utility[similar].mean()
+        self.lower_bound = np.empty(memory.size)
+        self.mean_utility = np.empty(memory.size)
+        for k in range(memory.size):
+            similar = within_nth_distance(memory.followers, memory.followers[k], self.neighbours)
+            u = memory.utilities[similar]
+            self.lower_bound[k] = u.min()
+            self.mean_utility[k] = u.mean()
 
     def choose(self, situation: np.ndarray, rng: np.random.Generator | None = None) -> tuple[int, int]:
         """(action index, memory index k of the chosen source situation)."""
         situation = np.asarray(situation, dtype=float)
-        candidates = nearest_indices(self._sources, situation, self.neighbours, rng)
-        diff = self._sources[candidates] - situation
-        d2 = np.round(np.einsum("ij,ij->i", diff, diff), 9)
+        sources = self.memory.situations
+        candidates = nearest_indices(sources, situation, self.neighbours, rng)
+        d2 = np.round(_distances(sources[candidates], situation), 9)
         lb, mean = self.lower_bound[candidates], self.mean_utility[candidates]
         key = np.lexsort((d2, -mean, -lb))
         best = key[0]

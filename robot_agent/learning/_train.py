@@ -30,16 +30,13 @@ def _stderr_progress(line: str) -> None:
 
 
 # --- lazy Q --------------------------------------------------------------------
-def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[int, int] = (15, 25),
-                        change_probability: float = 0.05, world: dict | None = None) -> LazyMemory:
-    """One robot among 15-25 fixed targets, random actions: each tick, with
-    probability 0.05, a new random rotation (applied that tick) and forward speed;
-    otherwise it keeps going straight at the same speed."""
-    if memory_size < 1:
-        raise ValueError(f"memory_size: expected a positive integer, got {memory_size}")
-    rng = np.random.default_rng(seed)
+def explore_run(ticks: int, rng: np.random.Generator, targets: tuple[int, int] = (15, 25),
+                change_probability: float = 0.05, world: dict | None = None) -> LazyMemory:
+    """One exploration run (the paper's sampling): one robot among 15-25 fixed
+    targets placed uniformly in the arena, random actions: each tick, with
+    probability 0.05, a new random rotation (applied that tick) and forward
+    speed; otherwise it keeps going straight at the same speed."""
     n_targets = int(rng.integers(targets[0], targets[1] + 1))
-    # the targets are fixed during sampling
     w = make_training_world(1, 1, n_targets, rng, **dict(world or {}, target_speed=0.0))
     speed_index = int(rng.integers(len(LAZY_SPEEDS)))
     situations, actions, observed = [], [], []
@@ -50,7 +47,7 @@ def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[in
         observed.append(int(w.target_offsets()[1][0, 0].sum()))
 
     sense()
-    for _ in range(memory_size):
+    for _ in range(ticks):
         rotation_index = 0
         if rng.random() < change_probability:
             rotation_index = int(rng.integers(len(LAZY_ROTATIONS)))
@@ -60,23 +57,64 @@ def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[in
         w.step(np.array([[spd * w.max_speed]]), np.array([[rot]]))
         actions.append(a)
         sense()
-    return LazyMemory(np.array(situations), np.array(actions), np.array(observed))
+    return LazyMemory.from_run(np.array(situations), np.array(actions), np.array(observed))
+
+
+def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[int, int] = (15, 25),
+                        change_probability: float = 0.05, runs: int = 1, run_ticks: int | None = None,
+                        event_share: float | None = None, world: dict | None = None) -> LazyMemory:
+    """A lazy memory of ``memory_size`` situation-action pairs.
+
+    ``runs=1, event_share=None`` is the paper read literally: the first
+    ``memory_size`` steps of one exploration run. A single run among fixed
+    targets changes the number of targets in view only a handful of times
+    (about 7 gains and 7 losses in 900 ticks), so almost every lower bound is 0
+    and the pessimistic choice has nothing to rank. With ``runs > 1`` the pairs
+    of several runs (``run_ticks`` each, default ``memory_size``) are pooled and
+    the memory is drawn from the pool: with ``event_share`` s, up to s x
+    memory_size gains and as many losses (all of them if fewer), the rest drawn
+    from the pairs where the count did not change; without it, uniformly.
+    """
+    if memory_size < 1:
+        raise ValueError(f"memory_size: expected a positive integer, got {memory_size}")
+    if runs < 1:
+        raise ValueError(f"runs: expected a positive integer, got {runs}")
+    if event_share is not None and not 0.0 <= event_share <= 0.5:
+        raise ValueError(f"event_share: expected a fraction in [0, 0.5] or None, got {event_share}")
+    rng = np.random.default_rng(seed)
+    ticks = int(run_ticks or memory_size)
+    pool = LazyMemory.concatenate([explore_run(ticks, rng, targets, change_probability, world)
+                                   for _ in range(runs)])
+    if runs == 1 and event_share is None:
+        return pool.take(np.arange(min(memory_size, pool.size)))
+    size = min(memory_size, pool.size)
+    if event_share is None:
+        return pool.take(np.sort(rng.choice(pool.size, size, replace=False)))
+    u = pool.utilities
+    picked = []
+    for sign in (1.0, -1.0):
+        events = np.flatnonzero(u == sign)
+        quota = min(len(events), int(round(event_share * size)))
+        picked.append(rng.choice(events, quota, replace=False))
+    rest = np.flatnonzero(u == 0.0)
+    picked.append(rng.choice(rest, min(len(rest), size - sum(len(p) for p in picked)), replace=False))
+    return pool.take(np.sort(np.concatenate(picked)))
 
 
 def train_lazyq(out: str | Path, memory_size: int = 900, seed: int = 0, neighbours: int = 8,
+                runs: int = 1, run_ticks: int | None = None, event_share: float | None = None,
                 progress: Progress | None = _stderr_progress) -> dict:
     t0 = time.perf_counter()
-    memory = explore_lazy_memory(memory_size, seed)
-    u = memory.utilities()
-    info = {"kind": "lazyq", "memory_size": memory.size, "seed": seed, "neighbours": neighbours,
-            "gains": int((u > 0).sum()), "losses": int((u < 0).sum()),
-            "seconds": round(time.perf_counter() - t0, 2)}
+    memory = explore_lazy_memory(memory_size, seed, runs=runs, run_ticks=run_ticks, event_share=event_share)
+    params = {"neighbours": neighbours, "memory_size": memory.size, "seed": seed, "runs": runs,
+              "run_ticks": run_ticks, "event_share": event_share}
+    info = dict(params, kind="lazyq", **memory.counts(), seconds=round(time.perf_counter() - t0, 2))
     if progress:
-        progress(f"lazyq: explored {memory.size} pairs ({info['gains']} gains, {info['losses']} losses) "
+        progress(f"lazyq: {memory.size} pairs from {runs} run(s) ({info['gains']} gains, {info['losses']} losses) "
                  f"in {info['seconds']} s")
-    save_policy(out, "lazyq", {"neighbours": neighbours, "memory_size": memory.size, "seed": seed},
-                situations=memory.situations.astype(np.float32), actions=memory.actions.astype(np.int16),
-                observed=memory.observed.astype(np.int16))
+    save_policy(out, "lazyq", params, situations=memory.situations.astype(np.float32),
+                actions=memory.actions.astype(np.int16), followers=memory.followers.astype(np.float32),
+                utilities=memory.utilities.astype(np.int8))
     return info
 
 

@@ -93,8 +93,8 @@ def test_pessimistic_algorithm_picks_the_action_with_the_best_lower_bound():
     situations = np.array([[0.0], [1.0], [1.1], [0.05], [3.0], [3.1], [3.05]])
     actions = np.array([7, 1, 2, 5, 1, 1])
     observed = np.array([1, 2, 1, 1, 2, 2, 2])  # U(1..6) = +1, -1, 0, +1, 0, 0
-    memory = LazyMemory(situations, actions, observed)
-    assert memory.utilities().tolist() == [1, -1, 0, 1, 0, 0]
+    memory = LazyMemory.from_run(situations, actions, observed)
+    assert memory.utilities.tolist() == [1, -1, 0, 1, 0, 0]
     policy = PessimisticPolicy(memory, neighbours=2)
     # followers of sources 0 and 3 are s(1)=1.0 and s(4)=3.0
     assert policy.lower_bound[0] == -1  # neighbours of 1.0: s(1)=+1 and s(2)=-1
@@ -121,3 +121,29 @@ def test_vq_features_masks_and_picks():
     assert vq_features(t, np.zeros(3, bool), r, np.zeros(0, bool), 1000.0, 2).tolist() == [1000.0, 1000.0]
     with pytest.raises(ValueError, match="attributes"):
         vq_features(t, vis, r, np.zeros(0, bool), 1000.0, 3)
+
+
+def test_lower_bound_takes_every_situation_tied_at_the_nth_distance():
+    # Five identical "empty" followers, one of them reached by a loss: whichever n of
+    # them would come first, the pessimistic bound of each must see the loss.
+    followers = np.zeros((6, 1))
+    followers[5] = 1.0
+    utilities = np.array([0.0, 0.0, 0.0, 0.0, -1.0, 1.0])
+    memory = LazyMemory(np.arange(6.0)[:, None], np.arange(6), followers, utilities)
+    policy = PessimisticPolicy(memory, neighbours=2)
+    assert policy.lower_bound[:5].tolist() == [-1.0] * 5
+    assert policy.lower_bound[5] == -1.0  # n=2 nearest of 1.0: itself (+1) and the tied zeros
+    assert PessimisticPolicy(memory, neighbours=1).lower_bound[5] == 1.0
+
+
+def test_lazy_memory_pools_runs_and_checks_shapes():
+    a = LazyMemory.from_run(np.array([[0.0], [1.0], [2.0]]), np.array([3, 4]), np.array([0, 1, 1]))
+    b = LazyMemory.from_run(np.array([[5.0], [6.0]]), np.array([9]), np.array([2, 1]))
+    both = LazyMemory.concatenate([a, b])
+    # no pair crosses from the end of one run to the start of the next
+    assert both.followers[:, 0].tolist() == [1.0, 2.0, 6.0] and both.utilities.tolist() == [1, 0, -1]
+    assert both.take([2]).actions.tolist() == [9] and both.counts() == {"gains": 1, "losses": 1, "unchanged": 1}
+    with pytest.raises(ValueError, match="followers"):
+        LazyMemory(np.zeros((2, 1)), [0, 0], np.zeros((3, 1)), [0, 0])
+    with pytest.raises(ValueError, match="utilities"):
+        LazyMemory(np.zeros((2, 1)), [0, 0], np.zeros((2, 1)), [0, 2])

@@ -120,3 +120,49 @@ def test_tiny_vqql_training_beats_a_random_walk(tmp_path):
     learned = [evaluate(lambda: make_vqql({}, str(tmp_path / "v.npz")), s, ticks=300) for s in seeds]
     reference = [evaluate(RandomWalk, s, ticks=300) for s in seeds]
     assert np.mean(learned) > np.mean(reference) + 0.05, (learned, reference)
+
+
+def test_pooled_exploration_keeps_the_gains_and_losses():
+    literal = explore_lazy_memory(300, seed=4)
+    pooled = explore_lazy_memory(300, seed=4, runs=8, event_share=0.25)
+    assert literal.size == pooled.size == 300
+    n = pooled.counts()
+    assert n["gains"] + n["losses"] > 2 * (literal.counts()["gains"] + literal.counts()["losses"])
+    assert n["gains"] <= 75 and n["losses"] <= 75
+    with pytest.raises(ValueError, match="event_share"):
+        explore_lazy_memory(100, event_share=0.9)
+
+
+def _lazy_obs(pose, targets):
+    t = np.asarray(targets, float).reshape(-1, 2)
+    return Observation(0, 0.0, np.asarray(pose, float), t, np.zeros((0, 2)),
+                       ring_from_offsets(t, np.ones(len(t), bool), 1000.0), np.full(16, 1000.0), 1000.0, 40.0,
+                       math.pi)
+
+
+def test_lazyq_wanders_with_no_target_in_view_and_turns_back_at_the_wall():
+    c = make_lazyq({"arena_radius": 5000.0}, "")
+    c.reset(np.random.default_rng(0), _lazy_obs([0, 0, 0.0], []))
+    a = c.act(_lazy_obs([0, 0, 0.0], []))
+    assert a.speed == 40.0 and c.last_memory_index == -1  # the memory is not probed
+    c._wander_heading = 0.0  # heading straight out of the arena from near its edge
+    a = c.act(_lazy_obs([4900.0, 0.0, 0.0], []))
+    assert abs(a.turn_rate) > math.pi / 2 - 1e-9  # turned back inwards
+    c.act(_lazy_obs([0, 0, 0.0], [[500.0, 0.0]]))
+    assert c.last_memory_index >= 0  # a target in view: the pessimistic choice
+    literal = make_lazyq({"blind": "memory"}, "")
+    literal.reset(np.random.default_rng(0), _lazy_obs([0, 0, 0.0], []))
+    literal.act(_lazy_obs([0, 0, 0.0], []))
+    assert literal.last_memory_index >= 0
+    with pytest.raises(ValueError, match="blind"):
+        make_lazyq({"blind": "stay"}, "")
+
+
+def test_small_lazyq_memory_beats_a_random_walk(tmp_path):
+    train_lazyq(tmp_path / "l.npz", memory_size=400, seed=1, neighbours=16, runs=12, run_ticks=900,
+                event_share=0.25, progress=None)
+    seeds = (201, 202, 203)
+    learned = [evaluate(lambda: make_lazyq({"arena_radius": 5000.0}, str(tmp_path / "l.npz")), s, ticks=300)
+               for s in seeds]
+    reference = [evaluate(RandomWalk, s, ticks=300) for s in seeds]
+    assert np.mean(learned) > np.mean(reference) + 0.05, (learned, reference)
