@@ -99,21 +99,35 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
     plt.close(fig)
     written.append(str(p))
 
-    # motivation levels per robot and behaviour set (paper Figs. 21, 23)
+    # motivation levels per robot and behaviour set (paper Figs. 21, 23): one panel per set,
+    # threshold dashed, the robot's faults marked, no line drawn across a silence
     robots = [(rid, r) for rid, r in sorted(observer.robots.items()) if r.motivation.rows]
     if robots:
-        fig, axes = plt.subplots(len(robots), 1, figsize=(9, 1.8 * len(robots) + 0.6), sharex=True, squeeze=False)
-        for ax, (rid, r) in zip(axes[:, 0], robots):
-            rows = r.motivation.rows
-            names = sorted({b for row in rows for b in row[2]})
-            for b in names:
-                pts = [(row[1], row[2][b]) for row in rows if b in row[2]]
-                ax.plot([q[0] for q in pts], [q[1] for q in pts], lw=1, label=b)
+        tick_s = float(getattr(observer.scenario, "tick_seconds", 0.0) or 0.0)
+        panels = [(rid, r, b) for rid, r in robots for b in sorted({b for row in r.motivation.rows for b in row[2]})]
+        fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.1 * len(panels) + 0.8), sharex=True, squeeze=False)
+        for k, (ax, (rid, r, b)) in enumerate(zip(axes[:, 0], panels)):
+            pts = [(row[1], row[2][b]) for row in r.motivation.rows if b in row[2]]
+            spacing = sorted(q2[0] - q1[0] for q1, q2 in zip(pts, pts[1:]))
+            silence = 3 * spacing[len(spacing) // 2] if spacing else float("inf")
+            xs, ys = [], []
+            for i, (x, y) in enumerate(pts):
+                if i and (x - pts[i - 1][0] > silence):
+                    xs.append(float("nan"))
+                    ys.append(float("nan"))
+                xs.append(x)
+                ys.append(y)
+            ax.plot(xs, ys, lw=1, color=f"C{k % 10}")
             ax.axhline(r.threshold, color="black", ls="--", lw=0.8)
-            ax.set_ylabel(rid, rotation=0, ha="right", fontsize=8)
-            ax.legend(fontsize=6, loc="upper left", ncol=4)
+            for f in faults:
+                if tick_s and f.get("target") == rid:
+                    ax.axvline(int(f.get("tick", 0)) * tick_s, color="red", ls=":", lw=1.2)
+                    ax.annotate(f["kind"] + (f" {f['params']['body']}" if (f.get("params") or {}).get("body") else ""),
+                                (int(f.get("tick", 0)) * tick_s, r.threshold), fontsize=6, color="red",
+                                xytext=(2, 2), textcoords="offset points")
+            ax.set_ylabel(f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
         axes[-1, 0].set_xlabel("run-clock seconds")
-        fig.suptitle("motivation per behaviour set (dashed: threshold)", fontsize=9)
+        fig.suptitle("motivation per robot and behaviour set (dashed: threshold; red: faults of that robot)", fontsize=9)
         p = plots / "motivation.png"
         fig.tight_layout()
         fig.savefig(p, dpi=90)
