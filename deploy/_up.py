@@ -327,6 +327,15 @@ class Launcher:
         if not report:
             report = {"scenario": self.scenario.name, "complete": False,
                       "note": "the monitor wrote no report; this one is the launcher's"}
+        world = self.out / "world.json"
+        if world.exists():  # the world's own account: outcome, deadline misses (realtime), barrier timeouts
+            try:
+                w = json.loads(world.read_text())
+                report["world"] = {k: w[k] for k in ("outcome", "ticks_run", "ticks_per_s", "deadline_misses",
+                                                     "late_commands_per_robot", "commands_missing_per_robot",
+                                                     "barrier_timeouts", "faults_applied") if k in w}
+            except (OSError, json.JSONDecodeError, TypeError):
+                pass
         exits = sup.exits()
         report["processes"] = {
             name: {"incarnations": sup.children[name].incarnation + 1, "exits": recs,
@@ -377,7 +386,8 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
     # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
     top = ("scenario", "seed", "mode", "ticks", "targets", "complete")
     flat = {k: v for k, v in flatten(body).items()
-            if (k in top or (k.startswith(("cmommt.", "box.")) and k.count(".") == 1))
+            if (k in top or (k.startswith(("cmommt.", "box.")) and k.count(".") == 1)
+                or k in ("world.outcome", "world.deadline_misses", "world.barrier_timeouts", "unrecorded_ticks"))
             and (isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60))}
     if isinstance(body.get("robots"), list):
         flat["robots (count)"] = len(body["robots"])

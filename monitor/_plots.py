@@ -22,11 +22,36 @@ def fault_windows(faults: list[dict], last_tick: int) -> list[tuple[int, int, st
 
     ends = {f.get("undoes", f.get("ident", 0) - UNDO_BASE): int(f.get("tick", 0)) for f in faults if f.get("undoes") is not None}
     out = []
-    for f in faults:
+    for k, f in enumerate(faults):
         if f.get("undoes") is not None or f.get("kind") not in _WINDOW_OPENERS:
             continue
         start = int(f.get("tick", 0))
-        out.append((start, ends.get(f.get("ident"), last_tick), f"{f['kind']} {f.get('target', '')}".strip()))
+        end = ends.get(f.get("ident"))
+        if end is None:  # closed by a separately scheduled undo: restart r3 after kill r3, heal after partition
+            closer = _WINDOW_OPENERS[f["kind"]]
+            for g in faults[k + 1:]:
+                if g.get("kind") == "replace" and closer == "restart" or g.get("kind") == closer:
+                    same = (g.get("target", "") in ("", f"fault{f.get('ident')}") if closer == "heal"
+                            else g.get("target") == f.get("target"))
+                    if same and int(g.get("tick", 0)) >= start:
+                        end = int(g.get("tick", 0))
+                        break
+        out.append((start, last_tick if end is None else end, f"{f['kind']} {f.get('target', '')}".strip()))
+    return out
+
+
+def dead_windows(rows: list[tuple]) -> list[tuple[int, int]]:
+    """[(first dead tick, first tick alive again or last tick + 1)] from (tick, x, y, alive) rows."""
+    out: list[tuple[int, int]] = []
+    start = None
+    for tick, _x, _y, alive in rows:
+        if not alive and start is None:
+            start = tick
+        elif alive and start is not None:
+            out.append((start, tick))
+            start = None
+    if start is not None and rows:
+        out.append((start, rows[-1][0] + 1))
     return out
 
 
@@ -111,8 +136,10 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
             spacing = sorted(q2[0] - q1[0] for q1, q2 in zip(pts, pts[1:]))
             silence = 3 * spacing[len(spacing) // 2] if spacing else float("inf")
             xs, ys = [], []
+            dead = [(a * tick_s, b2 * tick_s) for a, b2 in dead_windows(observer.trajectories[rid].rows)] \
+                if tick_s and rid in observer.trajectories else []  # from the truth, in run-clock seconds
             for i, (x, y) in enumerate(pts):
-                if i and (x - pts[i - 1][0] > silence):
+                if i and (x - pts[i - 1][0] > silence or any(pts[i - 1][0] < b2 and x >= a for a, b2 in dead)):
                     xs.append(float("nan"))
                     ys.append(float("nan"))
                 xs.append(x)
@@ -125,9 +152,11 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
                     ax.annotate(f["kind"] + (f" {f['params']['body']}" if (f.get("params") or {}).get("body") else ""),
                                 (int(f.get("tick", 0)) * tick_s, r.threshold), fontsize=6, color="red",
                                 xytext=(2, 2), textcoords="offset points")
+            for a, b2 in dead:
+                ax.axvspan(a, b2, color="grey", alpha=0.25, lw=0)
             ax.set_ylabel(f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
         axes[-1, 0].set_xlabel("run-clock seconds")
-        fig.suptitle("motivation per robot and behaviour set (dashed: threshold; red: faults of that robot)", fontsize=9)
+        fig.suptitle("motivation per robot and behaviour set (dashed: threshold; red: faults of that robot; grey: dead)", fontsize=9)
         p = plots / "motivation.png"
         fig.tight_layout()
         fig.savefig(p, dpi=90)

@@ -221,6 +221,8 @@ def test_realtime_run_reports_deadline_misses_and_a_kill_is_applied_and_detected
     assert rep["mode"] == "realtime" and rep["end_reason"] == "end"
     world = json.loads((up.out / "world.json").read_text())
     assert world["outcome"] == "completed" and world["mode"] == "realtime" and "deadline_misses" in world
+    assert rep["world"]["deadline_misses"] == world["deadline_misses"]  # the launcher puts it in the report
+    assert "world.deadline_misses" in up.text()  # and in the summary
     kill = next(f for f in rep["faults"] if f["target"] == "r1")
     first, dead = dead_from(truths, "r1")
     # realtime: applied when the monitor sees the world pass `at`; the body dies when the world hears of it
