@@ -44,6 +44,7 @@ log = logging.getLogger("world_service")
 
 
 CHECKPOINT_FORMAT = 1
+END_EVENT_GRACE = 0.1  # wall seconds between the run_ended event and the end clock
 
 
 def scenario_digest(scenario: swarm_bus.Scenario) -> str:
@@ -518,6 +519,9 @@ class WorldService:
         self.event("run_ended", f"{self.outcome} after {self.ticks_run} of {self.scenario.ticks} ticks, "
                    f"{sum(self.deadline_misses.values())} deadline misses", self.end_fields(),
                    level="info" if self.outcome == "completed" else "warning")
+        # Samples on different keys are not delivered in order (seen: the monitor handled the end
+        # clock, stopped and then received run_ended); a moment between them lets the event land first.
+        self.stop.wait(END_EVENT_GRACE)
         # the state after the last step, so that the monitor sees tick = ticks too
         self.publish_clock(self.ticks_run, "end")
 
