@@ -1,14 +1,24 @@
-"""The world's checkpoint file: what a restarted world process resumes from.
+"""The world's checkpoint: what a restarted world process resumes from.
 
-One file, ``<run folder>/world.ckpt``, replaced whole at every checkpoint
-(write a temporary file, fsync it, ``os.replace`` it over the old one, fsync
-the folder), so a reader finds either the previous checkpoint or the new
-one, never a mixture. The layout is ``MAGIC``, the SHA-256 of the body, then
-the body (a pickle of a plain dict); a file that fails the digest is treated
-as absent, not half-read.
+Two slot files in the run folder, ``world.ckpt.0`` and ``world.ckpt.1``,
+written in turn, each in place (one ``pwrite`` of the whole record on a file
+kept open). A write killed half-way can only tear the slot being written; the
+other slot still holds the previous checkpoint, and the reader takes the
+valid slot with the higher sequence number. So the pair is replaced
+atomically, as a temporary file + ``os.replace`` would be, at a hundredth of
+the cost (measured: a create + write + rename took ~200 us on this disk, the
+pwrite 2 us; a checkpoint is taken at every lockstep tick).
+
+A record is ``MAGIC``, the sequence number and the body length (8 bytes each,
+big-endian), the SHA-256 of those 16 bytes and the body, then the body (a pickle of a plain
+dict). A slot that fails any of these is treated as absent, never half-read.
+
+Durability: a slot survives the world's death (kill -9: the kernel has the
+data) at once; against a machine crash only once fsynced, which the caller
+asks for at most once a second (``sync=True``).
 
 The pickle is trusted: the file is written by this world process into its
-own run folder, exactly like the trace the monitor writes there.
+own run folder, like the trace the monitor writes there.
 """
 
 from __future__ import annotations
@@ -16,57 +26,120 @@ from __future__ import annotations
 import hashlib
 import os
 import pickle
+import struct
 from pathlib import Path
 
-MAGIC = b"swarm-world-checkpoint/1\n"
-FILE_NAME = "world.ckpt"
+MAGIC = b"swarm-world-checkpoint/2\n"
+FILE_NAME = "world.ckpt"  # the slots are FILE_NAME + ".0" and ".1"
+_HEAD = struct.Struct(">QQ")
+_HEADER_BYTES = len(MAGIC) + _HEAD.size + 32
 
 
 class CheckpointError(Exception):
-    """A checkpoint file that exists but cannot be used (says why)."""
+    """A checkpoint that exists but cannot be used (says why)."""
 
 
-def write_checkpoint(path: str | Path, payload: dict) -> int:
-    """Atomically replace `path` with `payload`; returns the bytes written."""
-    path = Path(path)
+def slot_paths(folder: str | Path) -> tuple[Path, Path]:
+    folder = Path(folder)
+    return folder / f"{FILE_NAME}.0", folder / f"{FILE_NAME}.1"
+
+
+def encode_record(seq: int, payload: dict) -> bytes:
     body = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
-    data = MAGIC + hashlib.sha256(body).digest() + body
-    tmp = path.with_name(path.name + ".tmp")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o644)
-    try:
-        view = memoryview(data)
-        while view:
-            view = view[os.write(fd, view):]
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-    os.replace(tmp, path)
-    # the rename itself is durable only once the folder is synced
-    dfd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(dfd)
-    finally:
-        os.close(dfd)
-    return len(data)
+    head = _HEAD.pack(seq, len(body))
+    return MAGIC + head + hashlib.sha256(head + body).digest() + body
 
 
-def read_checkpoint(path: str | Path) -> dict | None:
-    """The payload, or None when there is no file; CheckpointError when it is damaged."""
-    path = Path(path)
-    try:
-        data = path.read_bytes()
-    except FileNotFoundError:
-        return None
-    head = len(MAGIC)
+def decode_record(data: bytes, where: str = "slot") -> tuple[int, dict]:
+    """(seq, payload) of one slot's bytes; CheckpointError when damaged or cut."""
     if not data.startswith(MAGIC):
-        raise CheckpointError(f"{path}: not a world checkpoint (bad magic)")
-    digest, body = data[head:head + 32], data[head + 32:]
-    if len(digest) < 32 or hashlib.sha256(body).digest() != digest:
-        raise CheckpointError(f"{path}: checksum mismatch (damaged or cut file)")
+        raise CheckpointError(f"{where}: not a world checkpoint (bad magic)")
+    if len(data) < _HEADER_BYTES:
+        raise CheckpointError(f"{where}: cut inside the header")
+    seq, length = _HEAD.unpack_from(data, len(MAGIC))
+    digest = data[len(MAGIC) + _HEAD.size:_HEADER_BYTES]
+    body = data[_HEADER_BYTES:_HEADER_BYTES + length]
+    if len(body) != length:
+        raise CheckpointError(f"{where}: cut ({len(body)} of {length} body bytes)")
+    if hashlib.sha256(data[len(MAGIC):len(MAGIC) + _HEAD.size] + body).digest() != digest:
+        raise CheckpointError(f"{where}: checksum mismatch (damaged)")
     try:
         payload = pickle.loads(body)
     except Exception as e:  # a matching digest makes this unlikely; still never crash the start
-        raise CheckpointError(f"{path}: cannot be decoded: {e}") from None
+        raise CheckpointError(f"{where}: cannot be decoded: {e}") from None
     if not isinstance(payload, dict):
-        raise CheckpointError(f"{path}: payload is a {type(payload).__name__}, not a map")
-    return payload
+        raise CheckpointError(f"{where}: payload is a {type(payload).__name__}, not a map")
+    return seq, payload
+
+
+def read_checkpoint(folder: str | Path) -> dict | None:
+    """The newest valid checkpoint in `folder`; None when there is none at all;
+    CheckpointError when slots exist but none is usable."""
+    found: list[tuple[int, dict]] = []
+    errors: list[str] = []
+    for path in slot_paths(folder):
+        try:
+            data = path.read_bytes()
+        except FileNotFoundError:
+            continue
+        if not data:
+            continue  # created, never written
+        try:
+            found.append(decode_record(data, str(path)))
+        except CheckpointError as e:
+            errors.append(str(e))
+    if found:
+        return max(found, key=lambda sp: sp[0])[1]
+    if errors:
+        raise CheckpointError("; ".join(errors))
+    return None
+
+
+class CheckpointWriter:
+    """Writes checkpoints into `folder`, alternating between the two slots."""
+
+    def __init__(self, folder: str | Path):
+        self.folder = Path(folder)
+        self.folder.mkdir(parents=True, exist_ok=True)
+        paths = slot_paths(self.folder)
+        newest, self.seq = 1, 0  # so that the first write goes to slot 0 of a new folder
+        for i, path in enumerate(paths):
+            try:
+                seq, _ = decode_record(path.read_bytes())
+            except (FileNotFoundError, CheckpointError):
+                continue
+            if seq >= self.seq:
+                newest, self.seq = i, seq
+        self.slot = 1 - newest  # never overwrite the newest valid checkpoint first
+        self._fds = [os.open(p, os.O_RDWR | os.O_CREAT, 0o644) for p in paths]
+        self._sizes = [os.fstat(fd).st_size for fd in self._fds]
+        self._dir_synced = False
+
+    def write(self, payload: dict, sync: bool = False) -> int:
+        """Write one checkpoint; returns its size in bytes."""
+        self.seq += 1
+        data = encode_record(self.seq, payload)
+        fd = self._fds[self.slot]
+        view = memoryview(data)
+        offset = 0
+        while offset < len(data):
+            offset += os.pwrite(fd, view[offset:], offset)
+        if self._sizes[self.slot] > len(data):  # the header's length already ignores the tail; keep it tidy
+            os.ftruncate(fd, len(data))
+        self._sizes[self.slot] = len(data)
+        if sync:
+            os.fsync(fd)
+            if not self._dir_synced:  # the slots' names, once
+                dfd = os.open(self.folder, os.O_RDONLY)
+                try:
+                    os.fsync(dfd)
+                finally:
+                    os.close(dfd)
+                self._dir_synced = True
+        self.slot = 1 - self.slot
+        return len(data)
+
+    def close(self) -> None:
+        for fd in self._fds:
+            os.close(fd)
+        self._fds = []

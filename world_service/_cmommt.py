@@ -137,7 +137,13 @@ class BatchedCmommt:
         self.target_pos = np.zeros((K, n), complex)
         self.target_vel = np.zeros((K, n), complex)  # unit vectors
         self.tick = 0
-        obs = np.asarray(params.obstacles, float).reshape(-1, 3)
+        self._build_fixed()
+        self.alive_changed()
+
+    def _build_fixed(self) -> None:
+        """Arrays that follow from the parameters alone (rebuilt, not stored, by a checkpoint)."""
+        K, m, n = self.K, self.m, self.n
+        obs = np.asarray(self.params.obstacles, float).reshape(-1, 3)
         self._obs_c = obs[:, 0] + 1j * obs[:, 1]
         self._obs_r = obs[:, 2]
         # pairs (i, j) that can ever be sensed: not oneself
@@ -147,6 +153,16 @@ class BatchedCmommt:
         kind = (np.arange(n + m) >= n).astype(np.int64)  # 0 = target, 1 = robot
         self._ring_base = (((np.arange(K * m) * 2)[:, None] + kind[None, :]) * SECTORS).ravel()
         self._sector_scale = SECTORS / TWO_PI
+
+    # Checkpoints pickle the core: what follows from params and `alive` is rebuilt on load.
+    _DERIVED = ("_obs_c", "_obs_r", "_not_self", "_ring_base", "_sector_scale", "_pair_ok")
+
+    def __getstate__(self) -> dict:
+        return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._build_fixed()
         self.alive_changed()
 
     # --- set-up ------------------------------------------------------------

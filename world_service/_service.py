@@ -5,8 +5,8 @@ callbacks only record what arrived (under one condition variable) and wake the
 main loop; every change to the world happens in the main thread at a tick
 boundary, so a lockstep run depends only on what arrived, not on when.
 
-With ``--out DIR`` the world checkpoints itself (``DIR/world.ckpt``, see
-``_checkpoint``) at the start of every tick, before anything of that tick
+With ``--out DIR`` the world checkpoints itself (``DIR/world.ckpt.0`` and
+``.1``, see ``_checkpoint``) at the start of every tick, before anything of that tick
 happens. A world process started on a folder whose checkpoint belongs to the
 same scenario and swarm and whose run has not completed resumes from that
 tick instead of starting at 0: a restart (the supervisor's ``restart_after``
@@ -36,7 +36,7 @@ import swarm_bus
 from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, keys
 
 from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
-from ._checkpoint import CheckpointError, read_checkpoint, write_checkpoint
+from ._checkpoint import CheckpointError, CheckpointWriter, read_checkpoint
 from ._events import MissReporter
 from ._world import World, make_world
 
@@ -55,7 +55,7 @@ def scenario_digest(scenario: swarm_bus.Scenario) -> str:
 class WorldService:
     def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic,
                  out: str | Path | None = None, resume: bool = True, checkpoint_every: int = 1,
-                 miss_event_interval: float = 1.0):
+                 checkpoint_sync: float = 1.0, miss_event_interval: float = 1.0):
         if checkpoint_every < 1:
             raise ValueError("checkpoint_every must be >= 1")
         self.bus = bus
@@ -92,9 +92,13 @@ class WorldService:
         self.events_published = 0
         # checkpoints
         self.out = Path(out) if out is not None else None
-        self.checkpoint_path = self.out / CHECKPOINT_FILE if self.out is not None else None
+        self.checkpoint_path = self.out / CHECKPOINT_FILE if self.out is not None else None  # .0 and .1
+        self.checkpoint_writer: CheckpointWriter | None = None
         self.resume_allowed = resume
         self.checkpoint_every = checkpoint_every
+        self.checkpoint_sync = checkpoint_sync  # wall seconds between fsynced checkpoints (0: every one)
+        self.last_sync: float | None = None
+        self.checkpoints_synced = 0
         self.digest = scenario_digest(scenario)
         self.resumed_from: list[int] = []
         self.resume_note = ""  # why a checkpoint found was not resumed
@@ -296,9 +300,16 @@ class WorldService:
                    "digest": self.digest, "swarm_id": self.sid, "tick": tick, "ended": ended,
                    "ticks_total": self.scenario.ticks, "wall_seconds": self.wall_before + self.elapsed(),
                    "world": self.world.snapshot(), "service": self.service_state()}
+        now = self.wall()
+        sync = ended or self.last_sync is None or now - self.last_sync >= self.checkpoint_sync
         try:
-            self.checkpoint_bytes = write_checkpoint(self.checkpoint_path, payload)
+            if self.checkpoint_writer is None:
+                self.checkpoint_writer = CheckpointWriter(self.out)  # type: ignore[arg-type]
+            self.checkpoint_bytes = self.checkpoint_writer.write(payload, sync=sync)
             self.checkpoints_written += 1
+            if sync:
+                self.last_sync = now
+                self.checkpoints_synced += 1
         except OSError as e:  # a full disk must not stop the run; it only loses the ability to resume
             self.checkpoint_errors += 1
             if self.checkpoint_errors == 1:
@@ -310,7 +321,7 @@ class WorldService:
         if self.checkpoint_path is None or not self.resume_allowed:
             return None
         try:
-            ck = read_checkpoint(self.checkpoint_path)
+            ck = read_checkpoint(self.out)  # type: ignore[arg-type]
         except CheckpointError as e:
             self.resume_note = str(e)
             log.warning("world: not resuming: %s", e)
@@ -555,6 +566,7 @@ class WorldService:
             "checkpoint": {
                 "path": str(self.checkpoint_path) if self.checkpoint_path else None,
                 "every_ticks": self.checkpoint_every, "written": self.checkpoints_written,
+                "sync_interval_s": self.checkpoint_sync, "synced": self.checkpoints_synced,
                 "bytes": self.checkpoint_bytes, "errors": self.checkpoint_errors,
                 "mean_ms": round(1000 * self.checkpoint_seconds / self.checkpoints_written, 3)
                 if self.checkpoints_written else None,
@@ -573,6 +585,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-resume", action="store_true", help="start at tick 0 even if --out holds an unfinished run's checkpoint")
     p.add_argument("--checkpoint-every", type=int, default=1, metavar="K",
                    help="checkpoint at every K-th tick (default 1); a restart resumes from the latest one")
+    p.add_argument("--checkpoint-sync", type=float, default=1.0, metavar="S",
+                   help="fsync a checkpoint at most every S wall seconds (default 1; 0 = every one): the others "
+                        "survive a kill of the world, not a machine crash")
     swarm_bus.add_session_arguments(p)
     return p
 
@@ -588,6 +603,8 @@ def main(argv: list[str] | None = None) -> int:
         keys.check_chunk(args.swarm_id, "swarm id")
         if args.checkpoint_every < 1:
             raise ValueError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
+        if not args.checkpoint_sync >= 0:
+            raise ValueError(f"--checkpoint-sync must be >= 0 seconds, got {args.checkpoint_sync}")
     except ScenarioError as e:
         print(f"world_service: {e}", file=sys.stderr)
         return 2
@@ -598,7 +615,7 @@ def main(argv: list[str] | None = None) -> int:
     with swarm_bus.open_bus(options, args.swarm_id, "world", lockstep=scenario.mode == "lockstep",
                             seed=scenario.seed, rules=rules) as bus:
         service = WorldService(bus, scenario, world, out=args.out, resume=not args.no_resume,
-                               checkpoint_every=args.checkpoint_every)
+                               checkpoint_every=args.checkpoint_every, checkpoint_sync=args.checkpoint_sync)
         signal.signal(signal.SIGTERM, service.request_stop)
         signal.signal(signal.SIGINT, service.request_stop)
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
@@ -606,6 +623,8 @@ def main(argv: list[str] | None = None) -> int:
             service.run()
         finally:
             summary = service.summary()
+            if service.checkpoint_writer is not None:
+                service.checkpoint_writer.close()
             if args.out and service.outcome != "already completed":  # keep the report of the run that completed
                 out = Path(args.out)
                 out.mkdir(parents=True, exist_ok=True)

@@ -144,7 +144,8 @@ class World:
     # What the scenario fixes (and the observe() cache, rebuilt from the stored readings
     # without a random draw) is not stored: load_snapshot() goes into a world made from the
     # same scenario.
-    _NOT_STORED = ("scenario", "_specs", "_index", "possible_agents", "params", "_cache")
+    _NOT_STORED = ("scenario", "_specs", "_index", "possible_agents", "params", "_cache",
+                   "_speed", "_turn")  # the last two: per-step scratch arrays of the CMOMMT world
 
     def snapshot(self) -> bytes:
         """The world's whole mutable state (tick, bodies, degradations, liveness, last

@@ -2,7 +2,6 @@
 world, tick for tick; a damaged file is refused, never half-read. In-process, no Zenoh."""
 
 import os
-import pickle
 from pathlib import Path
 
 import pytest
@@ -10,7 +9,7 @@ import pytest
 import swarm_bus
 from swarm_bus import Command
 from world_service import make_world
-from world_service._checkpoint import MAGIC, CheckpointError, read_checkpoint, write_checkpoint
+from world_service._checkpoint import MAGIC, CheckpointError, CheckpointWriter, decode_record, read_checkpoint
 from world_service._events import MissReporter
 from world_service._service import WorldService
 
@@ -103,35 +102,44 @@ def test_a_snapshot_of_another_world_is_refused():
         b.load_snapshot(a.snapshot())
 
 
-def test_checkpoint_file_round_trip_and_no_temporary_left(tmp_path):
-    path = tmp_path / "world.ckpt"
-    n = write_checkpoint(path, {"tick": 3, "world": b"\x00" * 10})
-    assert n == path.stat().st_size
-    assert read_checkpoint(path) == {"tick": 3, "world": b"\x00" * 10}
-    write_checkpoint(path, {"tick": 4})
-    assert read_checkpoint(path) == {"tick": 4}
-    assert sorted(os.listdir(tmp_path)) == ["world.ckpt"]
-    assert read_checkpoint(tmp_path / "absent") is None
+def test_checkpoints_alternate_slots_and_the_newest_wins(tmp_path):
+    assert read_checkpoint(tmp_path) is None
+    w = CheckpointWriter(tmp_path)
+    sizes = [w.write({"tick": t, "pad": b"x" * (100 - t)}) for t in range(5)]
+    assert read_checkpoint(tmp_path)["tick"] == 4
+    assert sorted(os.listdir(tmp_path)) == ["world.ckpt.0", "world.ckpt.1"]
+    assert (tmp_path / "world.ckpt.0").stat().st_size == sizes[4]  # ticks 0, 2, 4 went to slot 0
+    w.close()
+    # a new writer (the restarted world) continues the numbering and spares the newest slot
+    w2 = CheckpointWriter(tmp_path)
+    w2.write({"tick": 5}, sync=True)
+    assert read_checkpoint(tmp_path)["tick"] == 5
+    assert decode_record((tmp_path / "world.ckpt.0").read_bytes())[1]["tick"] == 4
+    w2.close()
 
 
-def test_a_damaged_checkpoint_is_refused_at_every_cut_and_flip(tmp_path):
-    path = tmp_path / "world.ckpt"
-    write_checkpoint(path, {"tick": 9, "blob": bytes(range(200))})
-    data = path.read_bytes()
-    bad = tmp_path / "bad.ckpt"
+def test_a_write_torn_anywhere_leaves_the_previous_checkpoint(tmp_path):
+    w = CheckpointWriter(tmp_path)
+    w.write({"tick": 1, "blob": bytes(range(200))})
+    w.write({"tick": 2, "blob": bytes(range(150))})
+    w.close()
+    slot = tmp_path / "world.ckpt.1"  # holds tick 2
+    data = slot.read_bytes()
+    old = bytes(60) + b"older bytes the slot held before" * 20  # what a torn pwrite leaves behind the cut
     for cut in range(len(data)):
-        bad.write_bytes(data[:cut])
-        with pytest.raises(CheckpointError):
-            read_checkpoint(bad)
-    for i in range(len(MAGIC), len(data), 7):
+        slot.write_bytes(data[:cut] + old[cut:])
+        assert read_checkpoint(tmp_path)["tick"] == (2 if cut >= len(data) else 1), cut
+    for i in range(len(data)):
         flipped = bytearray(data)
         flipped[i] ^= 0x40
-        bad.write_bytes(bytes(flipped))
+        slot.write_bytes(bytes(flipped))
+        assert read_checkpoint(tmp_path)["tick"] == 1, i
+    (tmp_path / "world.ckpt.0").write_bytes(b"junk")
+    with pytest.raises(CheckpointError, match="bad magic"):
+        read_checkpoint(tmp_path)
+    for cut in range(len(MAGIC), len(data)):
         with pytest.raises(CheckpointError):
-            read_checkpoint(bad)
-    bad.write_bytes(MAGIC + b"\x00" * 32 + pickle.dumps([1]))
-    with pytest.raises(CheckpointError):
-        read_checkpoint(bad)
+            decode_record(data[:cut])
 
 
 class _NoBus:
@@ -160,7 +168,8 @@ def test_which_checkpoint_a_start_resumes(tmp_path):
     s.save_checkpoint(sc.ticks, ended=True)
     done = service(sc, tmp_path)
     assert done.find_checkpoint() is None and done.already_ended
-    (tmp_path / "world.ckpt").write_bytes(b"junk")
+    for slot in ("world.ckpt.0", "world.ckpt.1"):
+        (tmp_path / slot).write_bytes(b"junk")
     junk = service(sc, tmp_path)
     assert junk.find_checkpoint() is None and "bad magic" in junk.resume_note
 

@@ -128,7 +128,7 @@ def test_a_world_killed_mid_run_resumes_where_it_stopped_and_ends_at_ticks(spawn
     before = rec.ticks()
     assert not rec.ends, "the run ended before the kill: make it longer"
     assert max(before) < TICKS - 1
-    assert (out / "world.ckpt").exists() and not (out / "world.json").exists()
+    assert (out / "world.ckpt.0").exists() and not (out / "world.json").exists()
 
     world = spawn("world_service", *args, name="world-2")  # exactly what the supervisor's restart_after does
     summary = finish(spawn, world, out)
