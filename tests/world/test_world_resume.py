@@ -203,3 +203,26 @@ def test_the_monitor_records_the_world_events_in_its_trace(spawn, rec, swarm_id,
     degraded = [e for e in events if e["name"] == "degraded"]
     assert len(degraded) == 1 and degraded[0]["tick"] == 5 and degraded[0]["fields"]["robot"] == "r1"
     assert degraded[0]["fields"]["body"]["max_speed"] == 5.0
+
+
+def test_a_realtime_world_killed_mid_run_resumes_at_its_rate(spawn, rec, swarm_id, tmp_path):
+    scen = scenario_file(tmp_path, ticks=60, mode="realtime", **{"world.realtime_hz": 20.0})
+    out = tmp_path / "run"
+    args = world_args(scen, swarm_id, rec, out)
+    world = spawn("world_service", *args, name="world-1")
+    robots(spawn, swarm_id, rec, ["r0", "r1", "r2"])
+    wait_until(lambda: len(rec.truth) >= 15, 30, what="15 ticks before the kill")
+    os.killpg(world.pid, signal.SIGKILL)
+    world.wait(timeout=10)
+    before = rec.ticks()
+    assert not rec.ends and max(before) < 59
+    world = spawn("world_service", *args, name="world-2")
+    summary = finish(spawn, world, out)
+    wait_until(lambda: rec.ends, 5, what="the end")
+    (c,) = summary["resumed_from"]
+    after = rec.ticks()[len(before):]
+    assert max(before) <= c <= max(before) + 1 and after[0] == c
+    assert sorted(set(after)) == list(range(c, 60)) and rec.ends == [60]
+    assert summary["outcome"] == "completed" and summary["ticks_run"] == 60
+    # the ticks after the restart keep the 20 Hz rate (not a burst to catch up the outage)
+    assert summary["wall_seconds"] >= 60 / 20.0 - 0.3, summary
