@@ -476,7 +476,7 @@ class WorldService:
             if rid not in self.paused_robots:
                 self.set_alive(rid, rid in present, "liveliness during the restart")
         self.resumed_from.append(tick)
-        log.info("world: resumed from tick %d (checkpoint %s)", tick, self.checkpoint_path)
+        log.info("world: resumed from tick %d (checkpoint %s.0/.1)", tick, self.checkpoint_path)
         self.event("run_resumed", f"resumed from tick {tick} after a restart", {
             "from_tick": tick, "ticks_total": self.scenario.ticks, "resumes": list(self.resumed_from),
             "robots": sorted(self.world.agents), "missing": sorted(held - present)})
@@ -564,7 +564,7 @@ class WorldService:
             "resume_note": self.resume_note,
             "events_published": self.events_published,
             "checkpoint": {
-                "path": str(self.checkpoint_path) if self.checkpoint_path else None,
+                "slots": [f"{self.checkpoint_path}.{i}" for i in (0, 1)] if self.checkpoint_path else None,
                 "every_ticks": self.checkpoint_every, "written": self.checkpoints_written,
                 "sync_interval_s": self.checkpoint_sync, "synced": self.checkpoints_synced,
                 "bytes": self.checkpoint_bytes, "errors": self.checkpoint_errors,
