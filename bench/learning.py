@@ -7,6 +7,15 @@ with every robot group switched to the controller under test. Prints JSON and
 writes bench/results/learning_eval.{json,md}.
 
     python bench/learning.py [--seeds 10] [--ticks 1000] [--controllers lazyq,vqql,...]
+
+Rows of controllers not run this time are kept from the previous result file
+(same scenario, ticks and seeds), so one controller can be re-measured alone.
+
+    python bench/learning.py --lazyq-memory-sweep [--sizes 100,300,500,700,900]
+
+is the seed's Figure 5: lazy Q against memory size; experiment i (i = 1..seeds)
+explores with memory seed i and is scored on scenario seed i. Writes
+bench/results/learning_lazyq_memory.{json,md}.
 """
 
 from __future__ import annotations
@@ -33,6 +42,7 @@ POLICIES = REPO / "robot_agent" / "learning" / "policies"
 # name -> (controller, policy file, controller_params)
 ENTRIES = {
     "lazyq": ("lazyq", POLICIES / "lazyq.npz", {}),
+    "lazyq-blind-memory": ("lazyq", POLICIES / "lazyq.npz", {"blind": "memory"}),
     "vqql-2attr-16": ("vqql", POLICIES / "vqql-2attr-16.npz", {}),
     "vqql-2attr-16-wander": ("vqql", POLICIES / "vqql-2attr-16.npz", {"blind": "wander"}),
     "vqql-6attr": ("vqql", POLICIES / "vqql-6attr-2048.npz", {}),
@@ -54,6 +64,9 @@ def scenario_for(controller: str, policy: Path | None, params: dict, ticks: int)
         group["policy"] = str(policy) if policy else ""
         group["controller_params"] = dict(params)
     raw.setdefault("monitor", {})["plots"] = False
+    if controller == "lazyq":  # its wander turns back at the wall; the mission does not pass the radius
+        for group in raw["robots"]:
+            group["controller_params"].setdefault("arena_radius", float(raw["world"]["arena_radius"]))
     return parse_scenario(raw, str(SCENARIO))
 
 
@@ -77,8 +90,13 @@ def main(argv=None) -> int:
     p.add_argument("--ticks", type=int, default=1000)
     p.add_argument("--controllers", default=",".join(ENTRIES))
     p.add_argument("--out", default=str(REPO / "bench" / "results" / "learning_eval"))
+    p.add_argument("--lazyq-memory-sweep", action="store_true")
+    p.add_argument("--sizes", default="100,300,500,700,900")
     a = p.parse_args(argv)
     from deploy.sim import simulate
+
+    if a.lazyq_memory_sweep:
+        return memory_sweep(a, simulate)
 
     rows = []
     for name in a.controllers.split(","):
@@ -97,9 +115,16 @@ def main(argv=None) -> int:
                "seconds": round(time.perf_counter() - t0, 1)}
         print(f"{name}: {mean:.3f} [{lo:.3f}, {hi:.3f}] ({row['seconds']} s)", file=sys.stderr)
         rows.append(row)
+    out = Path(a.out)
+    if out.with_suffix(".json").is_file():
+        old = json.loads(out.with_suffix(".json").read_text())
+        if (old.get("ticks"), old.get("first_seed"), old.get("seeds")) == (a.ticks, a.first_seed, a.seeds):
+            fresh = {r["name"] for r in rows}
+            kept = [r for r in old["results"] if r["name"] not in fresh]
+            order = list(ENTRIES)
+            rows = sorted(kept + rows, key=lambda r: order.index(r["name"]) if r["name"] in order else len(order))
     result = {"bench": "learning", "scenario": str(SCENARIO.relative_to(REPO)), "ticks": a.ticks,
               "first_seed": a.first_seed, "seeds": a.seeds, "results": rows}
-    out = Path(a.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
     lines = [f"# Learned CMOMMT controllers: mean observed fraction ({a.ticks} ticks, seeds "
@@ -107,6 +132,50 @@ def main(argv=None) -> int:
              "| controller | mean | 95% interval | paper |", "|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['name']} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - {r['ci95'][1]:.3f} | {r['paper']} |")
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print(json.dumps(result))
+    return 0
+
+
+def memory_sweep(a, simulate) -> int:
+    import tempfile
+
+    from robot_agent.learning import train_lazyq
+
+    sizes = [int(x) for x in a.sizes.split(",")]
+    seeds = list(range(a.first_seed, a.first_seed + a.seeds))
+    variants = {"pooled": {}, "single-run": {"runs": 1, "run_ticks": None, "event_share": None}}
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        for variant, kw in variants.items():
+            for size in sizes:
+                scores, events, t0 = [], [], time.perf_counter()
+                for seed in seeds:
+                    policy = Path(tmp) / f"lazyq-{variant}-{size}-{seed}.npz"
+                    info = train_lazyq(policy, memory_size=size, seed=seed, progress=None, **kw)
+                    events.append(info["gains"] + info["losses"])
+                    sc = scenario_for("lazyq", policy, {}, a.ticks)
+                    scores.append(simulate(sc, seed, keep_truths=False).observed_fraction)
+                mean, lo, hi = interval(scores)
+                rows.append({"variant": variant, "memory_size": size, "mean": round(mean, 4),
+                             "ci95": [round(lo, 4), round(hi, 4)], "scores": [round(x, 4) for x in scores],
+                             "mean_events": round(sum(events) / len(events), 1),
+                             "seconds": round(time.perf_counter() - t0, 1)})
+                print(f"{variant} {size}: {mean:.3f} [{lo:.3f}, {hi:.3f}]", file=sys.stderr)
+    result = {"bench": "learning-lazyq-memory", "scenario": str(SCENARIO.relative_to(REPO)), "ticks": a.ticks,
+              "seeds": seeds, "note": "experiment i: memory explored with seed i, scored on scenario seed i",
+              "results": rows}
+    out = REPO / "bench" / "results" / "learning_lazyq_memory"
+    out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
+    lines = [f"# Lazy Q against memory size (seed Figure 5; {a.ticks} ticks, {len(seeds)} experiments per point, "
+             f"`{SCENARIO.relative_to(REPO)}`)", "",
+             "Experiment i explores a memory with seed i and is scored on scenario seed i. `pooled`: 20 runs of "
+             "900 ticks, gains and losses kept (the shipped setting); `single-run`: the first N steps of one run.",
+             "Paper: about 50% for the memory sizes shown; random 0.306, local 0.720 on this scenario.", "",
+             "| variant | memory | mean | 95% interval | gains+losses in memory |", "|---|---|---|---|---|"]
+    for r in rows:
+        lines.append(f"| {r['variant']} | {r['memory_size']} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - "
+                     f"{r['ci95'][1]:.3f} | {r['mean_events']} |")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print(json.dumps(result))
     return 0

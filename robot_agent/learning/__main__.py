@@ -20,7 +20,14 @@ def main(argv: list[str] | None = None) -> int:
     t.add_argument("--out", required=True, help="policy file to write (.npz)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--memory-size", type=int, default=900, help="lazyq: situation-action pairs (paper: 100-900)")
-    t.add_argument("--neighbours", type=int, default=8, help="lazyq: n similar situations of the matcher")
+    t.add_argument("--neighbours", type=int, default=16, help="lazyq: n similar situations of the matcher")
+    t.add_argument("--bound-neighbours", type=int, help="lazyq: size of the set a lower bound is taken over (default n)")
+    t.add_argument("--runs", type=int, default=20, help="lazyq: exploration runs pooled (1 = the single-run memory)")
+    t.add_argument("--run-ticks", type=int, default=900, help="lazyq: ticks per exploration run")
+    t.add_argument("--event-share", type=float, default=0.25,
+                   help="lazyq: at most this share of the memory each for gains and losses; negative = uniform draw")
+    t.add_argument("--utility", choices=("reinforcement", "return"), default="reinforcement",
+                   help="lazyq: U = the paper's +1/-1/0, or its discounted return along the run")
     t.add_argument("--experiment", type=int, choices=(1, 2), default=1,
                    help="vqql: 1 = 2 attributes, 1 robot; 2 = 6 attributes, 10 robots, eq. 4 reward")
     t.add_argument("--levels", type=int, help="vqql: codebook size (default 16 / 2048)")
@@ -37,7 +44,9 @@ def main(argv: list[str] | None = None) -> int:
     a = p.parse_args(argv)
     if a.command == "train":
         if a.kind == "lazyq":
-            info = train_lazyq(a.out, a.memory_size, a.seed, a.neighbours)
+            info = train_lazyq(a.out, a.memory_size, a.seed, a.neighbours, runs=a.runs, run_ticks=a.run_ticks,
+                               event_share=None if a.event_share < 0 else a.event_share, utility=a.utility,
+                               bound_neighbours=a.bound_neighbours)
         else:
             cfg = VqqlConfig.experiment(a.experiment, levels=a.levels, trials=a.trials, batch=a.batch,
                                         samples=a.samples, epsilon=a.epsilon)

@@ -54,11 +54,15 @@ class LazyQController:
         stored, arrays = load_policy(file, "lazyq")
         neighbours = int(params.get("neighbours", stored.get("neighbours", 8)))
         if "followers" in arrays:
-            memory = LazyMemory(arrays["situations"], arrays["actions"], arrays["followers"], arrays["utilities"])
+            memory = LazyMemory(arrays["situations"], arrays["actions"], arrays["followers"], arrays["utilities"],
+                                arrays.get("returns"))
         else:  # format of a single run: situations s(0..N), observed counts
             memory = LazyMemory.from_run(arrays["situations"], arrays["actions"], arrays["observed"])
         radius = params.get("arena_radius")
-        return cls(PessimisticPolicy(memory, neighbours), str(file), blind=str(params.get("blind", "wander")),
+        utility = str(params.get("utility", stored.get("utility", "reinforcement")))
+        bound = params.get("bound_neighbours", stored.get("bound_neighbours"))
+        policy = PessimisticPolicy(memory, neighbours, utility, None if bound is None else int(bound))
+        return cls(policy, str(file), blind=str(params.get("blind", "wander")),
                    arena_radius=None if radius is None else float(radius),
                    wall_margin=float(params.get("wall_margin", 300.0)),
                    heading_change_probability=float(params.get("heading_change_probability", 0.05)))
@@ -170,7 +174,7 @@ class VqqlController:
 
 def make_lazyq(params: dict | None = None, policy_path: str | None = None) -> LazyQController:
     """Registry factory: a lazyq controller from a policy file (default: the shipped one).
-    params: neighbours, blind wander|memory, arena_radius, wall_margin, heading_change_probability."""
+    params: neighbours, bound_neighbours, utility reinforcement|return, blind wander|memory, arena_radius, wall_margin, heading_change_probability."""
     return LazyQController.from_file(policy_path or None, params)
 
 

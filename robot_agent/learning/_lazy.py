@@ -13,7 +13,8 @@ always used (no maximum distance), no random action, and no stored Q-values.
 For the current situation sit:
   S(sit)        = the n memory situations s(k) nearest to sit
   S_follow(sit) = {s(k+1)}
-  LB(s(k+1))    = min U(s(m)) over the n memory followers s(m) nearest to s(k+1)
+  LB(s(k+1))    = min U(s(m)) over the m memory followers s(m) nearest to s(k+1)
+                  (m = bound_neighbours: the paper does not size this set; default n)
   action        = a(k) of the follower with the largest LB.
 LB depends only on the memory, so it is computed once per memory.
 Ties, which the paper leaves open: (1) for LB, every situation at the n-th
@@ -79,6 +80,9 @@ class LazyMemory:
     actions: np.ndarray  # (N,) a(k)
     followers: np.ndarray  # (N, D) s(k+1)
     utilities: np.ndarray  # (N,) U(s(k+1))
+    # (N,) optional: sum over j >= 0 of discount**j U(s(k+1+j)) within the run, the
+    # "more elaborate" utility the paper allows (a Monte-Carlo Q-value of the stored run)
+    returns: np.ndarray | None = None
 
     def __post_init__(self):
         self.situations = np.asarray(self.situations, dtype=float)
@@ -94,26 +98,45 @@ class LazyMemory:
             raise ValueError(f"actions and utilities: expected {n} entries each")
         if not np.isin(self.utilities, (-1.0, 0.0, 1.0)).all():
             raise ValueError("utilities: expected values in {-1, 0, +1}")
+        if self.returns is not None:
+            self.returns = np.asarray(self.returns, dtype=float)
+            if self.returns.shape != (n,):
+                raise ValueError(f"returns: expected {n} entries")
 
     @classmethod
-    def from_run(cls, situations: np.ndarray, actions: np.ndarray, observed: np.ndarray) -> "LazyMemory":
-        """The pairs of one run: situations s(0..N), a(0..N-1), targets observed in s(0..N)."""
+    def from_run(cls, situations: np.ndarray, actions: np.ndarray, observed: np.ndarray,
+                 discount: float | None = None) -> "LazyMemory":
+        """The pairs of one run: situations s(0..N), a(0..N-1), targets observed in s(0..N).
+        With ``discount``, also the discounted returns of U along the run."""
         situations = np.asarray(situations, dtype=float)
         observed = np.asarray(observed)
         if situations.ndim != 2 or len(situations) < 2:
             raise ValueError("situations: expected an (N+1, D) array with N >= 1")
         if len(actions) != len(situations) - 1 or len(observed) != len(situations):
             raise ValueError("actions must have N entries and observed N+1 for N+1 situations")
-        return cls(situations[:-1], actions, situations[1:], transition_utility(observed[:-1], observed[1:]))
+        u = transition_utility(observed[:-1], observed[1:])
+        returns = None
+        if discount is not None:
+            if not 0.0 <= discount < 1.0:
+                raise ValueError(f"discount: expected a value in [0, 1), got {discount}")
+            returns = np.empty(len(u))
+            acc = 0.0
+            for k in range(len(u) - 1, -1, -1):
+                acc = u[k] + discount * acc
+                returns[k] = acc
+        return cls(situations[:-1], actions, situations[1:], u, returns)
 
     @classmethod
     def concatenate(cls, memories: list["LazyMemory"]) -> "LazyMemory":
-        return cls(*(np.concatenate([getattr(m, f) for m in memories])
-                     for f in ("situations", "actions", "followers", "utilities")))
+        fields = [np.concatenate([getattr(m, f) for m in memories])
+                  for f in ("situations", "actions", "followers", "utilities")]
+        has_returns = all(m.returns is not None for m in memories)
+        return cls(*fields, np.concatenate([m.returns for m in memories]) if has_returns else None)
 
     def take(self, index: np.ndarray) -> "LazyMemory":
         index = np.asarray(index, dtype=np.int64)
-        return LazyMemory(self.situations[index], self.actions[index], self.followers[index], self.utilities[index])
+        return LazyMemory(self.situations[index], self.actions[index], self.followers[index], self.utilities[index],
+                          None if self.returns is None else self.returns[index])
 
     @property
     def size(self) -> int:
@@ -128,16 +151,30 @@ class LazyMemory:
 class PessimisticPolicy:
     """Chooses the action whose follower situation has the greatest lower bound on utility."""
 
-    def __init__(self, memory: LazyMemory, neighbours: int = 8):
-        if neighbours < 1:
-            raise ValueError(f"neighbours: expected a positive integer, got {neighbours}")
+    UTILITIES = ("reinforcement", "return")
+
+    def __init__(self, memory: LazyMemory, neighbours: int = 8, utility: str = "reinforcement",
+                 bound_neighbours: int | None = None):
+        # The paper gives n for S(sit) only; the size of S(s(k)), the neighbourhood a
+        # lower bound is taken over, is left open (default: the same n).
+        bound_neighbours = neighbours if bound_neighbours is None else bound_neighbours
+        for field_name, value in (("neighbours", neighbours), ("bound_neighbours", bound_neighbours)):
+            if value < 1:
+                raise ValueError(f"{field_name}: expected a positive integer, got {value}")
+        if utility not in self.UTILITIES:
+            raise ValueError(f"utility: expected one of {', '.join(self.UTILITIES)}, got {utility!r}")
+        if utility == "return" and memory.returns is None:
+            raise ValueError("utility: 'return' needs a memory with returns (explore with a discount)")
         self.memory = memory
         self.neighbours = int(neighbours)
+        self.bound_neighbours = int(bound_neighbours)
+        self.utility = utility
+        values = memory.utilities if utility == "reinforcement" else memory.returns
         self.lower_bound = np.empty(memory.size)
         self.mean_utility = np.empty(memory.size)
         for k in range(memory.size):
-            similar = within_nth_distance(memory.followers, memory.followers[k], self.neighbours)
-            u = memory.utilities[similar]
+            similar = within_nth_distance(memory.followers, memory.followers[k], self.bound_neighbours)
+            u = values[similar]
             self.lower_bound[k] = u.min()
             self.mean_utility[k] = u.mean()
 

@@ -31,7 +31,8 @@ def _stderr_progress(line: str) -> None:
 
 # --- lazy Q --------------------------------------------------------------------
 def explore_run(ticks: int, rng: np.random.Generator, targets: tuple[int, int] = (15, 25),
-                change_probability: float = 0.05, world: dict | None = None) -> LazyMemory:
+                change_probability: float = 0.05, world: dict | None = None,
+                discount: float | None = None) -> LazyMemory:
     """One exploration run (the paper's sampling): one robot among 15-25 fixed
     targets placed uniformly in the arena, random actions: each tick, with
     probability 0.05, a new random rotation (applied that tick) and forward
@@ -57,12 +58,13 @@ def explore_run(ticks: int, rng: np.random.Generator, targets: tuple[int, int] =
         w.step(np.array([[spd * w.max_speed]]), np.array([[rot]]))
         actions.append(a)
         sense()
-    return LazyMemory.from_run(np.array(situations), np.array(actions), np.array(observed))
+    return LazyMemory.from_run(np.array(situations), np.array(actions), np.array(observed), discount)
 
 
 def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[int, int] = (15, 25),
                         change_probability: float = 0.05, runs: int = 1, run_ticks: int | None = None,
-                        event_share: float | None = None, world: dict | None = None) -> LazyMemory:
+                        event_share: float | None = None, discount: float | None = None,
+                        world: dict | None = None) -> LazyMemory:
     """A lazy memory of ``memory_size`` situation-action pairs.
 
     ``runs=1, event_share=None`` is the paper read literally: the first
@@ -74,6 +76,8 @@ def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[in
     the memory is drawn from the pool: with ``event_share`` s, up to s x
     memory_size gains and as many losses (all of them if fewer), the rest drawn
     from the pairs where the count did not change; without it, uniformly.
+    With ``discount``, each pair also carries the discounted return of U
+    along its run (computed before the draw).
     """
     if memory_size < 1:
         raise ValueError(f"memory_size: expected a positive integer, got {memory_size}")
@@ -83,7 +87,7 @@ def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[in
         raise ValueError(f"event_share: expected a fraction in [0, 0.5] or None, got {event_share}")
     rng = np.random.default_rng(seed)
     ticks = int(run_ticks or memory_size)
-    pool = LazyMemory.concatenate([explore_run(ticks, rng, targets, change_probability, world)
+    pool = LazyMemory.concatenate([explore_run(ticks, rng, targets, change_probability, world, discount)
                                    for _ in range(runs)])
     if runs == 1 and event_share is None:
         return pool.take(np.arange(min(memory_size, pool.size)))
@@ -101,20 +105,27 @@ def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[in
     return pool.take(np.sort(np.concatenate(picked)))
 
 
-def train_lazyq(out: str | Path, memory_size: int = 900, seed: int = 0, neighbours: int = 8,
-                runs: int = 1, run_ticks: int | None = None, event_share: float | None = None,
-                progress: Progress | None = _stderr_progress) -> dict:
+def train_lazyq(out: str | Path, memory_size: int = 900, seed: int = 0, neighbours: int = 16,
+                runs: int = 20, run_ticks: int | None = 900, event_share: float | None = 0.25,
+                utility: str = "reinforcement", discount: float = 0.97,
+                bound_neighbours: int | None = None, progress: Progress | None = _stderr_progress) -> dict:
+    """Explore, and write the memory (with the matcher's n and the utility) to ``out``.
+    The defaults are the shipped policy: 20 runs of 900 ticks pooled, gains and
+    losses kept (up to a quarter of the memory each), n = 16.
+    ``runs=1, run_ticks=None, event_share=None`` is the single-run memory.
+    utility "reinforcement": the paper's +1/-1/0; "return": its discounted sum along the run."""
     t0 = time.perf_counter()
-    memory = explore_lazy_memory(memory_size, seed, runs=runs, run_ticks=run_ticks, event_share=event_share)
-    params = {"neighbours": neighbours, "memory_size": memory.size, "seed": seed, "runs": runs,
-              "run_ticks": run_ticks, "event_share": event_share}
+    memory = explore_lazy_memory(memory_size, seed, runs=runs, run_ticks=run_ticks, event_share=event_share,
+                                 discount=discount)
+    params = {"neighbours": neighbours, "bound_neighbours": bound_neighbours, "memory_size": memory.size,
+              "seed": seed, "runs": runs, "run_ticks": run_ticks, "event_share": event_share, "utility": utility, "discount": discount}
     info = dict(params, kind="lazyq", **memory.counts(), seconds=round(time.perf_counter() - t0, 2))
     if progress:
         progress(f"lazyq: {memory.size} pairs from {runs} run(s) ({info['gains']} gains, {info['losses']} losses) "
                  f"in {info['seconds']} s")
     save_policy(out, "lazyq", params, situations=memory.situations.astype(np.float32),
                 actions=memory.actions.astype(np.int16), followers=memory.followers.astype(np.float32),
-                utilities=memory.utilities.astype(np.int8))
+                utilities=memory.utilities.astype(np.int8), returns=memory.returns.astype(np.float32))
     return info
 
 

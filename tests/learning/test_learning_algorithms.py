@@ -147,3 +147,13 @@ def test_lazy_memory_pools_runs_and_checks_shapes():
         LazyMemory(np.zeros((2, 1)), [0, 0], np.zeros((3, 1)), [0, 0])
     with pytest.raises(ValueError, match="utilities"):
         LazyMemory(np.zeros((2, 1)), [0, 0], np.zeros((2, 1)), [0, 2])
+
+
+def test_discounted_returns_run_backwards_within_one_run():
+    m = LazyMemory.from_run(np.zeros((4, 1)), np.zeros(3, int), np.array([0, 1, 1, 0]), discount=0.5)
+    assert m.utilities.tolist() == [1, 0, -1]
+    assert m.returns.tolist() == [1 + 0.5 * 0 + 0.25 * -1, 0 + 0.5 * -1, -1]
+    policy = PessimisticPolicy(m, neighbours=1, utility="return")
+    assert policy.lower_bound.tolist() == [-1.0] * 3  # identical followers: the worst return of all of them
+    with pytest.raises(ValueError, match="utility"):
+        PessimisticPolicy(LazyMemory.from_run(np.zeros((2, 1)), [0], [0, 0]), utility="return")

@@ -52,11 +52,14 @@ def test_training_is_deterministic_from_the_seed(tmp_path):
 
 
 def test_lazyq_policy_file_round_trip_drives_the_same_choices(tmp_path):
-    train_lazyq(tmp_path / "l.npz", memory_size=150, seed=2, neighbours=4, progress=None)
+    train_lazyq(tmp_path / "l.npz", memory_size=150, seed=2, neighbours=4, runs=1, run_ticks=None, event_share=None,
+                progress=None)
     c = make_lazyq({}, str(tmp_path / "l.npz"))
     assert c.policy.neighbours == 4 and c.policy.memory.size == 150
     memory = explore_lazy_memory(150, seed=2)
     assert np.allclose(c.policy.memory.situations, memory.situations, atol=1e-6)
+    assert np.array_equal(c.policy.memory.utilities, memory.utilities)
+    assert c.policy.memory.returns is not None and c.policy.utility == "reinforcement"
 
 
 @pytest.mark.parametrize("name", ["lazyq", "vqql"])
