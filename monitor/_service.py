@@ -38,6 +38,11 @@ from .report import RunObserver
 
 log = logging.getLogger("monitor")
 
+# Wall seconds the monitor keeps handling what arrives after Clock(end): samples on different
+# keys are not delivered in order, and the world's run_ended event was seen after its end clock.
+END_DRAIN_SECONDS = 0.3
+ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resumed from a checkpoint)
+
 
 def _msg_record(msg: Message, key: str, wall: float) -> dict:
     m = msg.to_fields()
@@ -78,6 +83,11 @@ class MonitorService:
         self._request_base = (os.getpid() % 20_000) * 100_000  # unique across monitor incarnations
         self.last_barrier = -1
         self.barriers_answered = 0
+        self.barriers_repeated = 0
+        # tick -> the `applied` list it was answered with: a world resumed from a checkpoint asks
+        # again for a tick it may never have heard the answer to (it was killed while waiting)
+        self.answers: dict[int, list[dict]] = {}
+        self.end_drain = END_DRAIN_SECONDS
         self.invalid_requests = 0
         self.restarted = False
         self._self_kill: tuple[int, list] | None = None  # (tick, ProcessControls) of a monitor-kill being applied
@@ -86,6 +96,8 @@ class MonitorService:
     # --- restart: rebuild the state from what the predecessor recorded ---------
     def _replay(self, previous) -> None:
         last_wall, last_tick = None, -1
+        barrier_ticks: list[int] = []
+        applied_at: dict[int, list[dict]] = {}
         for rec in previous.records:
             kind = rec.get("rec")
             last_wall = rec.get("wall", last_wall)
@@ -106,6 +118,7 @@ class MonitorService:
                     continue
                 self.observer.on_fault(entry)
                 self.schedule.note_applied(entry)
+                applied_at.setdefault(int(entry.get("tick", -1)), []).append(entry)
                 if entry.get("ident", 0) > REQUEST_BASE:
                     self.schedule.skip_request_idents_to(entry["ident"])
                 if entry.get("duration", 0) > 0 and entry.get("kind") in UNDO:
@@ -116,8 +129,12 @@ class MonitorService:
             elif kind == "gap":
                 self.observer.on_gap(rec)
             elif kind == "barrier":
+                if not rec.get("repeat"):
+                    barrier_ticks.append(int(rec.get("tick", -1)))
                 self.last_barrier = max(self.last_barrier, int(rec.get("tick", -1)))
                 self.observer.world_tick = max(self.observer.world_tick, self.last_barrier)
+        for t in sorted(set(barrier_ticks))[-ANSWERS_KEPT:]:
+            self.answers[t] = applied_at.get(t, [])
         if previous.records:
             self.restarted = True
             gap = {"rec": "gap", "wall": self.wall(), "after_wall": last_wall, "after_tick": last_tick,
@@ -180,11 +197,16 @@ class MonitorService:
                 self.publish_status()
                 next_status = now + interval
             self.writer.maybe_sync()
-        # whatever arrived before the end is still recorded
+        # whatever arrived before the end is still recorded; after Clock(end), what the world
+        # sent just before it (run_ended, the last truth) may still be on its way: wait a moment
+        until = time.monotonic() + (self.end_drain if self.stop_reason == "end" else 0.0)
         while True:
+            left = until - time.monotonic()
             try:
-                item = self.queue.get_nowait()
+                item = self.queue.get(timeout=left) if left > 0 else self.queue.get_nowait()
             except queue.Empty:
+                if left > 0 and not stop.is_set():
+                    continue
                 break
             if item[0] != "clock":
                 self.handle(*item)
@@ -203,8 +225,7 @@ class MonitorService:
         elif kind == "clock":
             self.observer.on_clock(msg.tick, msg.phase, wall)
             if msg.phase == "barrier":
-                self.writer.append({"rec": "barrier", "wall": wall, "tick": msg.tick})
-                self.on_barrier(msg.tick)
+                self.on_barrier(msg.tick, wall)
             elif msg.phase == "end":
                 self.writer.append(_msg_record(msg, key, wall))
                 self._go_down_if_due(msg.tick)
@@ -244,10 +265,22 @@ class MonitorService:
                 log.exception("could not publish event")
 
     # --- faults -----------------------------------------------------------
-    def on_barrier(self, tick: int) -> None:
+    def on_barrier(self, tick: int, wall: float | None = None) -> None:
+        assert self.bus is not None
+        repeat = tick in self.answers
+        self.writer.append({"rec": "barrier", "wall": self.wall() if wall is None else wall, "tick": tick,
+                            **({"repeat": True} if repeat else {})})
+        if repeat:
+            # a world resumed from its checkpoint repeats the tick: the faults of that tick must reach
+            # the new world (the old one may have died before the answer), but happen only once
+            self.barriers_repeated += 1
+            self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(tick=tick, applied=self.answers[tick]))
+            return
         applied, deferred = self.apply_due(tick, barrier=True)
         self.last_barrier = max(self.last_barrier, tick)
-        assert self.bus is not None
+        self.answers[tick] = applied
+        for old in sorted(self.answers)[:-ANSWERS_KEPT]:
+            del self.answers[old]
         self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(tick=tick, applied=applied))
         self.barriers_answered += 1
         if deferred:  # monitor-kill: we go down after the world has its answer and we have its truth
@@ -336,7 +369,7 @@ class MonitorService:
         extra = {"swarm_id": self.swarm_id, "end_reason": reason, "trace": "trace.rec",
                  "record": {"records_written": self.writer.records_written, "bytes_written": self.writer.bytes_written,
                             "fsyncs": self.writer.fsyncs, "restarted": self.restarted},
-                 "barriers_answered": self.barriers_answered, "invalid_fault_requests": self.invalid_requests,
+                 "barriers_answered": self.barriers_answered, "barriers_repeated": self.barriers_repeated, "invalid_fault_requests": self.invalid_requests,
                  "pending_faults": self.schedule.pending(), "monitor_bus": own}
         report = self.observer.report(messages=self.observer.messages(own=own), extra=extra)
         self.writer.sync()

@@ -153,7 +153,8 @@ class CmommtScorer:
 
 
 class BoxScorer:
-    """Box pushing from Truth.box: progress, misalignment, pushes per robot and per end."""
+    """Box pushing from Truth.box: progress, misalignment, pushes per robot and per end.
+    Like CmommtScorer, a repeated tick (a world resumed from its checkpoint) is ignored and counted."""
 
     def __init__(self, goal: float | None = None, misalignment_limit: float | None = None) -> None:
         self.goal = goal
@@ -167,12 +168,18 @@ class BoxScorer:
         self.ticks_over_limit = 0
         self._pushes: dict[str, dict[str, int]] = {}
         self._last_tick = -1
+        self._seen_ticks: set[int] = set()
+        self.duplicate_ticks = 0
         self._series: list[tuple[int, float, float]] = []  # (tick, progress, misalignment)
 
     def update(self, truth: Truth) -> None:
         box = truth.box
         if box is None:
             return
+        if truth.tick in self._seen_ticks:
+            self.duplicate_ticks += 1
+            return
+        self._seen_ticks.add(truth.tick)
         self.ticks += 1
         self.max_misalignment = max(self.max_misalignment, box.misalignment)
         if self.misalignment_limit is not None and box.misalignment > self.misalignment_limit:
@@ -200,6 +207,7 @@ class BoxScorer:
             "right": self.right,
             "max_misalignment": self.max_misalignment,
             "ticks": self.ticks,
+            "duplicate_ticks": self.duplicate_ticks,
             "goal": self.goal,
             "goal_tick": self.goal_tick,
             "ticks_over_misalignment_limit": self.ticks_over_limit,
