@@ -7,6 +7,10 @@ brain every teammate broadcast of a tick before t, set the SimClock to t, run
 the brain, publish its Activity (if due) and then its Command. In realtime the
 clock is a WallClock and broadcasts are handed over as they arrive.
 
+Sensors for a tick already answered (a world resumed from its checkpoint repeats
+the tick it was killed in): the last command is published again, unchanged; the
+brain does not run twice for one tick (its timers, broadcasts and learning would).
+
 Safety: no sensor message within alliance.sensor_timeout wall seconds (counted
 from the first sensors; in lockstep at least world.lockstep_deadline + 0.5 s,
 since a lockstep world is silent while it waits for slow teammates) -> a stop
@@ -102,6 +106,8 @@ class Shell:
         self.last_sensors: float | None = None  # the safety clock starts with the first sensors: no body before
         self.key_activity = keys.activity(self.sid, self.id)
         self.key_command = keys.command(self.sid, self.id)
+        self.last_command = None  # the answer to the newest tick, sent again if that tick repeats
+        self.repeated_ticks = 0
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world counts it as sent before the next tick
@@ -149,6 +155,12 @@ class Shell:
 
     def on_sensors(self, msg: Sensors) -> None:
         self.last_sensors = time.monotonic()
+        last = self.last_command
+        if last is not None and msg.tick == last.tick:
+            self.repeated_ticks += 1
+            log.info("sensors of tick %d again (a restarted world): the same command once more", msg.tick)
+            self.bus.publish(self.key_command, last)
+            return
         if self.lockstep:
             self.bus.set_tick(msg.tick)
             want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
@@ -181,6 +193,7 @@ class Shell:
                 self.brain.on_activity(a)
         command, activities = self.brain.on_sensors(msg)
         self.publish(command, activities)
+        self.last_command = command
 
     def check_timeout(self) -> None:
         if self.timeout <= 0 or self.last_sensors is None or time.monotonic() - self.last_sensors <= self.timeout:
