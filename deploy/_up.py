@@ -333,7 +333,7 @@ class Launcher:
                 w = json.loads(world.read_text())
                 report["world"] = {k: w[k] for k in ("outcome", "ticks_run", "ticks_per_s", "deadline_misses",
                                                      "late_commands_per_robot", "commands_missing_per_robot",
-                                                     "barrier_timeouts", "faults_applied") if k in w}
+                                                     "barrier_timeouts", "faults_applied", "resumed_from") if k in w}
             except (OSError, json.JSONDecodeError, TypeError):
                 pass
         exits = sup.exits()
