@@ -1,7 +1,9 @@
 """Learned CMOMMT controllers (seed sections 2.3 and 2.4), pure numpy.
 
-- Pessimistic lazy Q-learning: ``LazyMemory``, ``PessimisticPolicy``,
-  ``explore_lazy_memory``, controller ``make_lazyq``.
+- Pessimistic lazy Q-learning: ``LazyMemory`` (situation, action, follower,
+  utility pairs), ``PessimisticPolicy``, ``explore_lazy_memory`` (one run read
+  literally, or several runs pooled with their gains and losses kept - the
+  shipped memory), controller ``make_lazyq`` (wanders when no target is in view).
 - VQQL: ``design_codebook`` (GLA with splitting), ``QTable``, ``VqqlConfig``,
   ``train_vqql``, controller ``make_vqql``.
 
