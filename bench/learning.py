@@ -171,7 +171,8 @@ def memory_sweep(a, simulate) -> int:
              f"`{SCENARIO.relative_to(REPO)}`)", "",
              "Experiment i explores a memory with seed i and is scored on scenario seed i. `pooled`: 20 runs of "
              "900 ticks, gains and losses kept (the shipped setting); `single-run`: the first N steps of one run.",
-             "Paper: about 50% for the memory sizes shown; random 0.306, local 0.720 on this scenario.", "",
+             "Paper: about 50% for the memory sizes shown; random 0.306, local 0.720 on this scenario.",
+             "The shipped `lazyq.npz` is memory seed 0, picked as the best of memory seeds 0-2 (5-scenario-seed scores 0.585, 0.468, 0.391), so its 0.579 in learning_eval.md is optimistic; the pooled 900 row here (ten other memories) is the unbiased figure.", "",
              "| variant | memory | mean | 95% interval | gains+losses in memory |", "|---|---|---|---|---|"]
     for r in rows:
         lines.append(f"| {r['variant']} | {r['memory_size']} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - "
