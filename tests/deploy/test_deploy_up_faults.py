@@ -112,7 +112,9 @@ def dead_from(truths, rid):
 @pytest.mark.parametrize("router", [False, True], ids=["hub", "router"])
 def test_kill_at_t_applied_at_t_and_detected_within_tau_plus_broadcast_period(tmp_path, router):
     """And a run-time `swarm fault kill r3` against the running swarm, applied at the next barrier."""
-    scn = scenario(tmp_path, ticks=600, faults=kill_fault(150, "r1"))
+    # 1200 ticks: long enough that the run-time fault (a new process that must import zenoh and
+    # connect, slow on a loaded machine) lands before the run ends.
+    scn = scenario(tmp_path, ticks=1200, faults=kill_fault(150, "r1"))
     up = Up(tmp_path, scn, *(["--router"] if router else []))
     cmd = up.fault_command()
     trace = up.out / "trace.rec"
@@ -125,14 +127,16 @@ def test_kill_at_t_applied_at_t_and_detected_within_tau_plus_broadcast_period(tm
     pids = [p.pid for p in up.descendants()]
     assert up.wait() == 0, up.text()
     rep, truths = up.report(), up.truths()
-    assert [t["tick"] for t in truths] == list(range(600))
+    assert [t["tick"] for t in truths] == list(range(1200))
 
     # the scheduled kill: world truth shows r1 dead from tick 150 exactly, and for good
     first, dead = dead_from(truths, "r1")
-    assert first == 150 and dead == list(range(150, 600))
+    assert first == 150 and dead == list(range(150, 1200))
     kill = next(f for f in rep["faults"] if f["target"] == "r1")
     assert (kill["kind"], kill["tick"], kill["result"]) == ("kill", 150, "ok")
-    det = next(d for d in rep["detections"] if d["robot"] == "r1")
+    dets = [d for d in rep["detections"] if d["robot"] == "r1"]
+    assert dets, rep["detections"]
+    det = dets[0]
     tau, rho = 3.0, 1.0  # the scenario defaults ([alliance]), tick_seconds 0.1
     assert det["fault_tick"] == 150 and det["detected_by"] in ("r0", "r2", "r3")
     assert 0 < det["latency_seconds"] <= tau + 1 / rho + 1e-9, det
@@ -142,7 +146,9 @@ def test_kill_at_t_applied_at_t_and_detected_within_tau_plus_broadcast_period(tm
     recs = read_records(up.out / "trace.rec")
     req = next(i for i, r in enumerate(recs) if r["rec"] == "fault_request")
     last_barrier = max([r["tick"] for r in recs[:req] if r["rec"] == "barrier"], default=-1)
-    rt = next(f for f in rep["faults"] if f["target"] == "r3")
+    rts = [f for f in rep["faults"] if f["target"] == "r3"]
+    assert rts, ("the run-time fault was never applied", rep["faults"], rep.get("invalid_fault_requests"))
+    rt = rts[0]
     assert rt["kind"] == "kill" and rt["result"] == "ok" and rt["tick"] == last_barrier + 1 and rt["tick"] >= 50
     assert dead_from(truths, "r3")[0] == rt["tick"]
     assert rep["processes"]["robot/r3"]["exits"][0]["reason"] == "kill requested"
