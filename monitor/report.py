@@ -7,8 +7,12 @@ latencies:
 
 - detection: the first teammate whose broadcast (tick >= fault tick) no longer
   lists the faulted robot in robots_present, where its previous broadcast did.
-- takeover: the first other robot whose broadcast (tick >= fault tick) shows it
-  on the task the faulted robot had at the fault, where its previous one did not.
+- takeover: the faulted robot's task is its most recent non-idle task before the
+  fault (a box pusher names "" between pushes, so the current broadcast alone would
+  often say nothing); the takeover is the first broadcast by another robot, at or
+  after the fault tick, naming that task as its current task or as a completion
+  finished after the fault. CMOMMT robots all do the same tasks, so there a
+  takeover means nothing and none is reported (the report's takeovers_note says so).
 
 ``build_report(scenario, truths, activities, faults_applied, ...)`` is the same
 thing in one call, for in-process runs (``swarm sim``), so they write the same
@@ -54,6 +58,7 @@ class _RobotObs:
         self.max_gap_ticks = 0
         self.present: list[str] | None = None
         self.task = ""
+        self.last_task = ""  # the most recent non-idle task, from task or completed
         self.behaviour = ""
         self.body = ""
         self.incarnations: set[int] = set()
@@ -84,6 +89,8 @@ class RunObserver:
         self.detections: list[dict] = []
         self.takeovers: list[dict] = []
         self._watches: list[dict] = []
+        # every CMOMMT robot tracks and searches: "another robot on the faulted one's task" is always true
+        self.takeovers_meaningful = self.world_kind != "cmommt"
         self.liveliness: list[dict] = []
         self.gaps: list[dict] = []
         self.events: dict[str, int] = {}
@@ -148,6 +155,10 @@ class RunObserver:
         r.last_tick = act.tick if r.last_tick is None else max(r.last_tick, act.tick)
         r.present = list(act.robots_present)
         r.task, r.behaviour, r.body = act.task, act.behaviour, act.body
+        if act.task:
+            r.last_task = act.task
+        elif act.completed:
+            r.last_task = act.completed[-1].task
         r.incarnations.add(act.incarnation)
         if act.task:
             r.tasks[act.task] = r.tasks.get(act.task, 0) + 1
@@ -164,13 +175,24 @@ class RunObserver:
                 w["detected"] = {"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"],
                                  "detected_tick": act.tick, "detected_by": act.robot,
                                  "latency_ticks": act.tick - w["fault_tick"],
-                                 "latency_seconds": (act.tick - w["fault_tick"]) * self.tick_seconds if self.tick_seconds else None}
+                                 "latency_seconds": self._seconds(act.tick - w["fault_tick"])}
                 self.detections.append(w["detected"])
-            if w["task"] and w["taken"] is None and act.task == w["task"] and prev_task != w["task"]:
-                w["taken"] = {"robot": w["robot"], "task": w["task"], "fault_tick": w["fault_tick"],
+            if w["task"] and w["taken"] is None and self._names_task(act, w):
+                w["taken"] = {"robot": w["robot"], "fault_kind": w["kind"], "task": w["task"], "fault_tick": w["fault_tick"],
                               "taken_tick": act.tick, "taken_by": act.robot, "latency_ticks": act.tick - w["fault_tick"],
-                              "latency_seconds": (act.tick - w["fault_tick"]) * self.tick_seconds if self.tick_seconds else None}
+                              "latency_seconds": self._seconds(act.tick - w["fault_tick"])}
                 self.takeovers.append(w["taken"])
+
+    def _seconds(self, ticks: int) -> float | None:
+        # rounded: 92 ticks of 0.1 s is 9.2, not 9.200000000000001
+        return round(ticks * self.tick_seconds, 6) if self.tick_seconds else None
+
+    def _names_task(self, act: Activity, w: dict) -> bool:
+        if act.task == w["task"]:
+            return True
+        # a push begun and finished between two broadcasts shows only as a completion
+        fault_time = w["fault_tick"] * self.tick_seconds if self.tick_seconds else None
+        return any(c.task == w["task"] and (fault_time is None or c.finished >= fault_time) for c in act.completed)
 
     def on_fault(self, entry: dict) -> None:
         """An applied fault: {kind, target, tick, wall_time, ...}."""
@@ -178,7 +200,7 @@ class RunObserver:
         kind, target, tick = entry.get("kind"), entry.get("target", ""), int(entry.get("tick", 0))
         if kind in DETECTABLE_KINDS and target:
             r = self.robots.get(target)
-            self._watches.append({"robot": target, "kind": kind, "fault_tick": tick, "task": r.task if r else "",
+            self._watches.append({"robot": target, "kind": kind, "fault_tick": tick, "task": (r.last_task if r else "") if self.takeovers_meaningful else "",
                                   "detected": None, "taken": None, "closed_tick": None})
         elif kind in ("restart", "resume"):
             # back before anyone noticed: the pending watch for that robot ends unanswered
@@ -261,6 +283,9 @@ class RunObserver:
             "events": dict(self.events),
             "process_reports": list(self.process_reports),
         }
+        if not self.takeovers_meaningful:
+            out["takeovers_note"] = ("none reported: in CMOMMT every robot does the same tasks (track, search), "
+                                     "so no task is taken over")
         if self.box is not None:
             out["box"] = self.box.result()
         if extra:

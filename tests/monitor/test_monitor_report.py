@@ -34,8 +34,8 @@ def test_detection_takeover_and_fields(tmp_path):
     (d,) = rep["detections"]
     assert d == {"robot": "r1", "fault_kind": "kill", "fault_tick": 5, "detected_tick": 6, "detected_by": "r2",
                  "latency_ticks": 1, "latency_seconds": d["latency_seconds"]}
-    (tk,) = rep["takeovers"]
-    assert tk["taken_by"] == "r2" and tk["task"] == "push" and tk["taken_tick"] == 6
+    # CMOMMT: every robot does the same tasks, a "takeover" would be meaningless
+    assert rep["takeovers"] == [] and "CMOMMT" in rep["takeovers_note"]
     assert rep["faults"][0]["wall_time"] == 1.0
     assert "box" not in rep
     write_report_and_plots(tmp_path, obs[0], rep)
@@ -60,3 +60,47 @@ def test_box_report():
               box=BoxTruth(left=3, right=1, progress=2, misalignment=2, pushes={"g0": {"left": 1}}))
     rep = build_report(scn, [t])
     assert rep["box"]["progress"] == 2 and rep["box"]["max_misalignment"] == 2
+
+
+BOX = parse_scenario({"name": "boxt", "tick_seconds": 0.1, "world": {"kind": "boxpush", "targets": 0},
+                      "robots": [{"name": "GREEN", "ids": ["GREEN"], "body": "r2"},
+                                 {"name": "BLUE", "ids": ["BLUE"], "body": "r2"}]})
+
+
+def box_act(robot, tick, task="", completed=()):
+    from swarm_bus import TaskCompletion
+
+    return Activity(robot=robot, tick=tick, time=tick * 0.1, task=task, robots_present=["GREEN", "BLUE"],
+                    completed=[TaskCompletion(task=t, started=s, finished=f) for t, s, f in completed])
+
+
+def test_box_takeover_uses_the_last_non_idle_task_and_the_first_naming_broadcast():
+    # GREEN's broadcasts between pushes name no task; its last push shows only as a completion.
+    # BLUE names push_left twice after the fault: the first one is the takeover.
+    acts = [box_act("GREEN", 10, "push_left"), box_act("BLUE", 10, "push_right"),
+            box_act("GREEN", 20, "", [("push_left", 1.0, 1.9)]), box_act("BLUE", 20, "", [("push_right", 1.0, 1.9)]),
+            box_act("GREEN", 30, ""), box_act("BLUE", 30, ""),
+            box_act("BLUE", 50, "push_right"),  # after the fault, its own end: not a takeover
+            box_act("BLUE", 92, "push_left"), box_act("BLUE", 95, "push_left")]
+    rep = build_report(BOX, [], acts, [{"kind": "kill", "target": "GREEN", "tick": 40}])
+    (tk,) = rep["takeovers"]
+    assert tk == {"robot": "GREEN", "fault_kind": "kill", "task": "push_left", "fault_tick": 40, "taken_tick": 92,
+                  "taken_by": "BLUE", "latency_ticks": 52, "latency_seconds": 5.2}
+    assert "takeovers_note" not in rep
+
+
+def test_box_takeover_seen_as_a_completion_after_the_fault_only():
+    acts = [box_act("GREEN", 10, "", [("push_left", 0.2, 0.9)]),
+            # BLUE's push_left finished before the fault (tick 40 = 4.0 s) does not count ...
+            box_act("BLUE", 45, "", [("push_left", 3.0, 3.5)]),
+            # ... one finished after it does, though BLUE's broadcast never named the task as current
+            box_act("BLUE", 70, "", [("push_left", 5.0, 6.8)])]
+    rep = build_report(BOX, [], acts, [{"kind": "replace", "target": "GREEN", "tick": 40, "params": {"body": "genghis"}}])
+    (tk,) = rep["takeovers"]
+    assert tk["taken_tick"] == 70 and tk["taken_by"] == "BLUE" and tk["fault_kind"] == "replace"
+
+
+def test_no_takeover_when_the_faulted_robot_never_had_a_task():
+    acts = [box_act("GREEN", 10, ""), box_act("BLUE", 50, "push_left")]
+    rep = build_report(BOX, [], acts, [{"kind": "kill", "target": "GREEN", "tick": 40}])
+    assert rep["takeovers"] == []
