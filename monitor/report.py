@@ -233,7 +233,12 @@ class RunObserver:
     def status_line(self) -> str:
         total = getattr(self.scenario, "ticks", None)
         of = f"/{total}" if total else ""
-        return (f"tick {max(self.last_tick, 0)}{of}  observed {self.cmommt.observed_fraction:.1%}  "
+        if self.box is not None:  # no targets on a box run: its progress is the score
+            goal = f"/{self.box.goal:g}" if self.box.goal else ""
+            score = f"box {self.box.progress:.1f}{goal}  misalignment {self.box.max_misalignment:.1f}"
+        else:
+            score = f"observed {self.cmommt.observed_fraction:.1%}"
+        return (f"tick {max(self.last_tick, 0)}{of}  {score}  "
                 f"robots alive {self.alive_now}/{len(self.robot_ids)}  faults {len(self.faults)}")
 
     def messages(self, own: dict | None = None) -> dict:
@@ -266,6 +271,9 @@ class RunObserver:
             "detections": list(self.detections),
             "undetected": self.unanswered(),
             "takeovers": list(self.takeovers),
+            # faults whose robot had a task that no teammate named afterwards (e.g. Experiment 2's GREEN going home)
+            "not_taken_over": [{"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"], "task": w["task"]}
+                               for w in self._watches if w["task"] and w["taken"] is None],
             "broadcasts": {
                 rid: {"count": r.count, "rate_hz": ((r.count - 1) / (r.last_wall - r.first_wall))
                       if r.count > 1 and r.last_wall and r.first_wall is not None and r.last_wall > r.first_wall else None,

@@ -39,6 +39,8 @@ def test_up_gives_the_same_box_as_sim(runs, name):
 def test_experiment_1_from_the_trace(runs):
     _, acts, report = runs["boxpush-failure"]
     check_experiment_1(swarm_bus.load_scenario(SCEN / "boxpush-failure.toml"), acts, report["box"])
+    # the monitor's own account of it: BLUE takes GREEN's end after the kill at tick 800
+    assert [(t["task"], t["taken_by"], t["fault_tick"]) for t in report["takeovers"]] == [("push_left", "BLUE", 800)]
 
 
 def test_experiment_2_from_the_trace(runs):

@@ -84,6 +84,7 @@ def test_box_takeover_uses_the_last_non_idle_task_and_the_first_naming_broadcast
             box_act("BLUE", 92, "push_left"), box_act("BLUE", 95, "push_left")]
     rep = build_report(BOX, [], acts, [{"kind": "kill", "target": "GREEN", "tick": 40}])
     (tk,) = rep["takeovers"]
+    assert rep["not_taken_over"] == []
     assert tk == {"robot": "GREEN", "fault_kind": "kill", "task": "push_left", "fault_tick": 40, "taken_tick": 92,
                   "taken_by": "BLUE", "latency_ticks": 52, "latency_seconds": 5.2}
     assert "takeovers_note" not in rep
@@ -103,4 +104,23 @@ def test_box_takeover_seen_as_a_completion_after_the_fault_only():
 def test_no_takeover_when_the_faulted_robot_never_had_a_task():
     acts = [box_act("GREEN", 10, ""), box_act("BLUE", 50, "push_left")]
     rep = build_report(BOX, [], acts, [{"kind": "kill", "target": "GREEN", "tick": 40}])
+    assert rep["takeovers"] == [] and rep["not_taken_over"] == []
+
+
+def test_a_task_nobody_takes_is_listed():
+    acts = [box_act("GREEN", 10, "push_left"), box_act("BLUE", 50, "push_right")]
+    rep = build_report(BOX, [], acts, [{"kind": "kill", "target": "GREEN", "tick": 40}])
     assert rep["takeovers"] == []
+    assert rep["not_taken_over"] == [{"robot": "GREEN", "fault_kind": "kill", "fault_tick": 40, "task": "push_left"}]
+
+
+def test_status_line_of_a_box_run_shows_the_box_not_targets():
+    from monitor.report import RunObserver
+    from swarm_bus import BoxTruth
+
+    obs = RunObserver(BOX)
+    obs.on_truth(Truth(tick=3, time=0.3, robot_ids=["GREEN", "BLUE"], poses=[[0, 0, 0]] * 2, alive=[True, True],
+                       box=BoxTruth(left=5, right=3, progress=4, misalignment=2)))
+    line = obs.status_line()
+    assert "box 4.0" in line and "misalignment 2.0" in line and "observed" not in line
+    assert "observed 0.0%" in RunObserver(SCN).status_line()
