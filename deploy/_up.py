@@ -218,6 +218,7 @@ class Launcher:
 
         specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args, self.programs)
         n_robots = len(specs["robots"])
+        box_run = (self.scenario.world or {}).get("kind") == "boxpush"
         cols = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
         with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
             starting = bar.add_task("starting", total=n_robots + 2, info="")
@@ -251,8 +252,10 @@ class Launcher:
                 self._check_services()
                 if st.failure:
                     return 1
+                # a box run has no targets: "observed 0%" would be misleading, show the box instead
+                score = (_box_score(st.status_text) if box_run else f"observed {st.observed_fraction:.0%}  ")
                 bar.update(ticking, completed=max(0, st.tick + 1),
-                           info=f"tick {max(0, st.tick)}/{self.scenario.ticks}  observed {st.observed_fraction:.0%}  "
+                           info=f"tick {max(0, st.tick)}/{self.scenario.ticks}  {score}"
                                 f"robots alive {st.robots_alive}/{n_robots}")
                 if st.done or st.clock_end:
                     end_seen_at = self.end_seen_at = end_seen_at or time.monotonic()
@@ -361,6 +364,24 @@ class _Interrupted(Exception):
     pass
 
 
+def _box_score(status_text: str) -> str:
+    """The box part of the monitor's status line ("box 54.0/1000"), or nothing; short, so that the
+    progress bar keeps its width on an 80-column terminal."""
+    import re
+
+    m = re.search(r"box \S+", status_text or "")
+    return f"{m.group(0)}  " if m else ""
+
+
+def _seconds(v) -> str:
+    """A latency cell: 9.2, not 9.200000000000001; blank when unknown."""
+    if isinstance(v, bool) or v is None:
+        return ""
+    if isinstance(v, (int, float)):
+        return f"{v:.2f}".rstrip("0").rstrip(".") if v == v else str(v)
+    return str(v)
+
+
 def _natural(name: str) -> tuple:
     """robot/r2 before robot/r10; services first."""
     import re
@@ -385,8 +406,11 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
     body = {k: v for k, v in report.items() if k not in ("processes", "launcher")}
     # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
     top = ("scenario", "seed", "mode", "ticks", "targets", "complete")
+    # a box-pushing run has no targets: its cmommt.* rows (A = 0) would only mislead
+    box_run = isinstance(body.get("box"), dict)
+    scores = ("box.",) if box_run else ("cmommt.", "box.")
     flat = {k: v for k, v in flatten(body).items()
-            if (k in top or (k.startswith(("cmommt.", "box.")) and k.count(".") == 1)
+            if (k in top or (k.startswith(scores) and k.count(".") == 1)
                 or k in ("world.outcome", "world.deadline_misses", "world.barrier_timeouts", "unrecorded_ticks"))
             and (isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60))}
     if isinstance(body.get("robots"), list):
@@ -418,15 +442,30 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
             dt.add_column(c)
         for d in detections[:20]:
             dt.add_row(str(d.get("robot", "")), str(d.get("fault_tick", "")), str(d.get("detected_by", "")),
-                       str(d.get("detected_tick", "")), str(d.get("latency_seconds", "")))
+                       str(d.get("detected_tick", "")), _seconds(d.get("latency_seconds")))
         console.print(dt)
+    takeovers = [d for d in report.get("takeovers", []) if isinstance(d, dict)]
+    if takeovers:
+        tt = Table(title="tasks taken over by teammates")
+        for c in ("robot", "task", "fault tick", "taken by", "at tick", "latency (s)"):
+            tt.add_column(c)
+        for d in takeovers[:20]:
+            tt.add_row(str(d.get("robot", "")), str(d.get("task", "")), str(d.get("fault_tick", "")),
+                       str(d.get("taken_by", "")), str(d.get("taken_tick", "")), _seconds(d.get("latency_seconds")))
+        console.print(tt)
+    elif report.get("takeovers_note"):
+        console.print(f"takeovers: {report['takeovers_note']}")
     # the recovery: a restarted robot that is broadcasting again as its new incarnation
     for f in faults:
         if f.get("kind") in ("restart", "replace") and f.get("result", "ok") == "ok":
             b = report.get("broadcasts", {}).get(str(f.get("target")), {})
             inc = b.get("incarnations") or []
             if len(inc) > 1:
-                console.print(f"recovered: {f['target']} restarted at tick {f.get('tick', f.get('at'))} and broadcasting "
+                how = "restarted"
+                if f.get("kind") == "replace":  # the seed's GREEN-to-GENGHIS swap: say what it became
+                    body_name = (f.get("params") or {}).get("body") or b.get("body")
+                    how = f"replaced (body {body_name})" if body_name else "replaced"
+                console.print(f"recovered: {f['target']} {how} at tick {f.get('tick', f.get('at'))} and broadcasting "
                               f"again as incarnation {max(inc)} (last broadcast at tick {b.get('last_tick')})")
     procs = report.get("processes", {})
     if procs:
