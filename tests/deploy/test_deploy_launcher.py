@@ -3,7 +3,9 @@ process exits in the report, failures, Ctrl-C, and that no process outlives it."
 
 from __future__ import annotations
 
+import ast
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -19,13 +21,50 @@ RUNNER = str(Path(__file__).with_name("deploy_run_fake.py"))
 SMALL = 'name = "small"\nticks = 100\n[[robots]]\nname = "r"\ncount = 3\n'
 
 
+# Every launcher a test starts, so that teardown kills it even when an assertion or a
+# wait_until raised before the test's own finish()/kill.
+_started: list[subprocess.Popen] = []
+
+
 def launch(tmp_path, *args, ticks=None):
     sc = tmp_path / "small.toml"
     sc.write_text(SMALL)
     out = tmp_path / "run"
     cmd = [sys.executable, RUNNER, str(sc), str(out), *args] + (["--ticks", str(ticks)] if ticks else [])
     p = subprocess.Popen(cmd, cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    _started.append(p)
     return p, out
+
+
+def kill_launcher(p: subprocess.Popen) -> None:
+    """SIGKILL the launcher's process group, and its children too (the supervisor may give them
+    groups of their own; they would die by PR_SET_PDEATHSIG anyway, this does not rely on it)."""
+    if p.poll() is None:
+        kids = descendants(p)
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        for c in kids:
+            try:
+                c.kill()
+            except psutil.NoSuchProcess:
+                pass
+    try:
+        p.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        pass
+    if p.stdout is not None:
+        p.stdout.close()
+
+
+@pytest.fixture(autouse=True)
+def _kill_launchers_at_teardown():
+    try:
+        yield
+    finally:
+        while _started:
+            kill_launcher(_started.pop())
 
 
 def descendants(p) -> list[psutil.Process]:
@@ -40,8 +79,7 @@ def finish(p, timeout=60) -> tuple[int, str]:
         text, _ = p.communicate(timeout=timeout)
     finally:
         if p.poll() is None:
-            import os
-            os.killpg(p.pid, signal.SIGKILL)
+            kill_launcher(p)
     return p.returncode, text.decode(errors="replace")
 
 
@@ -58,6 +96,23 @@ def watch_children(p, want: int, timeout=30) -> list[int]:
     """The pids of the launcher's children once `want` of them run (collected before the end)."""
     return [c.pid for c in wait_until(lambda: (lambda cs: cs if len(cs) >= want else None)(descendants(p)), timeout,
                                       what=f"{want} children")]
+
+
+def wait_for_monitor_tick(out: Path, tick: int, timeout: float) -> None:
+    """Listen on the run's bus (swarm id and endpoint from the world's logged arguments) until the
+    monitor has reported `tick`: the launcher, subscribed to the same status, then has a tick > 0."""
+    from swarm_bus import MonitorStatus, SessionOptions, keys, open_bus
+
+    line = next(ln for ln in (out / "logs" / "world.log").read_text().splitlines() if "starting pid" in ln)
+    args = ast.literal_eval(line[line.index(" args [") + len(" args "):])
+    swarm_id, hub = args[args.index("--swarm-id") + 1], args[args.index("--connect") + 1]
+    seen = [-1]
+
+    def on_status(m, k):
+        seen[0] = max(seen[0], m.tick)
+    with open_bus(SessionOptions(mode="peer", connect=[hub]), swarm_id, "test-listener") as bus:
+        bus.subscribe(keys.monitor_status(swarm_id), on_status, expect=MonitorStatus)
+        wait_until(lambda: seen[0] >= tick, timeout, what=f"the monitor to report tick {tick}")
 
 
 def exit_pids(report) -> list[int]:
@@ -118,7 +173,7 @@ def test_ctrl_c_stops_everything_and_writes_the_report(tmp_path):
     pids = watch_children(p, 5)
     wait_until(lambda: (out / "logs" / "world.log").exists() and "starting pid" in (out / "logs" / "world.log").read_text(),
                30, what="the world to start")
-    time.sleep(1.0)
+    wait_for_monitor_tick(out, 3, 30)  # not a fixed sleep: the world may take seconds to start ticking
     p.send_signal(signal.SIGINT)
     code, text = finish(p, timeout=40)
     assert code == 130, text

@@ -111,12 +111,22 @@ time.sleep(600)
 """
 
 
+def readline_within(stream, timeout: float) -> bytes:
+    """One line from a child's pipe, or an AssertionError after `timeout` s (a bare readline
+    would hang the test forever if the child never prints)."""
+    line: list[bytes] = []
+    reader = threading.Thread(target=lambda: line.append(stream.readline()), daemon=True)
+    reader.start()
+    wait_until(lambda: line, timeout, what="the launcher to print its child's pid")
+    return line[0]
+
+
 def test_children_die_when_the_launcher_is_sigkilled(tmp_path):
     repo = str(Path(__file__).resolve().parents[2])
     code = SCRIPT.format(repo=repo, logs=str(tmp_path / "logs"), child=CHILD)
     launcher = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, start_new_session=True)
     try:
-        pid = int(launcher.stdout.readline())
+        pid = int(readline_within(launcher.stdout, 30))
         assert not gone(pid)
         launcher.kill()
         launcher.wait(5)

@@ -49,6 +49,38 @@ def kill_fault(at, target, kind="kill", params=""):
     return f'[[faults]]\nat = {at}\nkind = "{kind}"\ntarget = "{target}"\n' + (f"params = {params}\n" if params else "")
 
 
+# Every `swarm up` a test starts, killed at teardown even if an assertion or wait_until raised
+# before the test's own wait().
+_started: list[subprocess.Popen] = []
+
+
+@pytest.fixture(autouse=True)
+def _kill_ups_at_teardown():
+    try:
+        yield
+    finally:
+        while _started:
+            p = _started.pop()
+            if p.poll() is None:
+                try:
+                    kids = psutil.Process(p.pid).children(recursive=True)
+                except psutil.NoSuchProcess:
+                    kids = []
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+                for c in kids:  # children the supervisor put in groups of their own
+                    try:
+                        c.kill()
+                    except psutil.NoSuchProcess:
+                        pass
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+
+
 class Up:
     """A `swarm up` in the background, its output in a file (read while it runs)."""
 
@@ -60,6 +92,7 @@ class Up:
                                    "--no-progress", *extra], cwd=REPO, stdout=open(self.log, "wb"),
                                   stderr=subprocess.STDOUT, start_new_session=True,
                                   env=dict(os.environ, PYTHONUNBUFFERED="1", COLUMNS="200"))
+        _started.append(self.p)
 
     def text(self):
         return self.log.read_text(errors="replace")
