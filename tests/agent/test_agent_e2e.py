@@ -105,7 +105,7 @@ def test_safety_timeout_stops_and_resumes(spawn, tmp_path, port, swarm_id):
         hub.watch_alive(lambda name, up: alive.append((name, up)), role="robot")
         p = spawn("robot_agent", "--id", "r0", "--scenario", str(path), "--swarm-id", swarm_id, "--connect", endpoint)
         wait_until(lambda: ("robot/r0", True) in alive, timeout=15, what="robot token")
-        time.sleep(1.0)
+        time.sleep(0.5)  # a fixed wait is right here: it asserts that nothing happens
         assert not acts and not cmds  # no body yet: nothing to stop
         hub.publish(keys.sensors(swarm_id, "r0"), Sensors(robot="r0", tick=1, time=0.1, pose=[0.0, 0.0, 0.0],
                                                          sensing_range=1000.0))

@@ -8,12 +8,12 @@ import json
 import os
 import signal
 import threading
-import time
 
 import pytest
 
 import monitor
 from monitor import read_records
+from tests.conftest import wait_until
 from swarm_bus import (
     Activity, BarrierAck, Bus, ClockMessage, ProcessControl, ProcessReport, SessionOptions, Truth, dump_scenario, keys,
     open_session, parse_scenario,
@@ -118,6 +118,13 @@ def start_monitor(spawn, scn, out, s):
                  "--connect", s.endpoint, "--listen", "tcp/127.0.0.1:0", name="monitor")
 
 
+def wait_for_record(out, pred, what, timeout=15.0):
+    """Until the monitor's trace (written record by record, readable while it runs) holds a
+    record matching `pred`: no fixed sleep that a loaded machine can outlast."""
+    trace = out / "trace.rec"
+    wait_until(lambda: trace.exists() and any(pred(r) for r in read_records(trace)), timeout, interval=0.05, what=what)
+
+
 def test_faults_applied_at_their_tick_recorded_and_reported(tmp_path, spawn, standins):
     s = standins
     scn = scenario_file(tmp_path, [
@@ -132,7 +139,8 @@ def test_faults_applied_at_their_tick_recorded_and_reported(tmp_path, spawn, sta
         s.tick(t)
         if t == 4:  # a run-time request, as `swarm fault` sends it: applied at the next barrier
             assert monitor.fault_main(["pause", "r2", "--swarm-id", s.sid, "--connect", s.endpoint]) == 0
-            time.sleep(0.3)
+            # the request must reach the monitor before tick 5's barrier: wait for its record
+            wait_for_record(out, lambda r: r["rec"] == "fault_request", "the pause request recorded")
     s.end(6)
     assert mon.wait(timeout=30) == 0, spawn.log(mon)
 
@@ -168,7 +176,7 @@ def test_kill_9_of_the_monitor_and_restart_leave_a_marked_gap(tmp_path, spawn, s
     assert s.wait(lambda: "monitor" in s.alive), spawn.log(mon)
     for t in range(4):
         s.tick(t)
-    time.sleep(0.5)  # the truth of tick 3 reaches the monitor
+    wait_for_record(out, lambda r: r["rec"] == "truth" and r["m"]["tick"] == 3, "the truth of tick 3 recorded")
     before = read_records(out / "trace.rec")
     os.killpg(mon.pid, signal.SIGKILL)
     mon.wait(timeout=10)
@@ -201,7 +209,7 @@ def test_sigterm_still_writes_the_report(tmp_path, spawn, standins):
     assert s.wait(lambda: "monitor" in s.alive), spawn.log(mon)
     for t in range(2):
         s.tick(t)
-    time.sleep(0.3)
+    wait_for_record(out, lambda r: r["rec"] == "truth" and r["m"]["tick"] == 1, "the truth of tick 1 recorded")
     mon.send_signal(signal.SIGTERM)
     assert mon.wait(timeout=20) == 0, spawn.log(mon)
     rep = json.loads((out / "report.json").read_text())

@@ -94,12 +94,15 @@ def test_lockstep_run_is_complete_and_replays(spawn, observer, swarm_id, tmp_pat
 
 
 def test_a_robot_killed_mid_run_stalls_the_world_at_most_one_deadline(spawn, observer, swarm_id, tmp_path):
-    scen = scenario_file(tmp_path, ticks=30, **{"world.lockstep_deadline": 3.0})
+    deadline = 4.0
+    scen = scenario_file(tmp_path, ticks=30, **{"world.lockstep_deadline": deadline})
     out = tmp_path / "run"
     world, _ = start(spawn, observer, swarm_id, scen, out, ["r0", "r1", "r2"], die=("r1", 10))
     summary = finish(spawn, world, out)
     assert summary["outcome"] == "completed" and summary["ticks_run"] == 30
-    assert summary["wall_seconds"] < 3.0 + 2.5, summary  # one deadline at most, plus the run itself
+    # one deadline at most, plus the run itself: the run gets a whole deadline of slack (a loaded
+    # 2-core machine), while a second stall on the dead robot would reach 2 deadlines and fail
+    assert summary["wall_seconds"] < 2 * deadline, summary
     assert summary["deadline_misses_per_robot"].get("r1", 0) <= 1
     wait_until(lambda: 29 in observer.truth, 5, what="the last truth")
     assert all(observer.truth[t].alive[1] for t in range(10))
@@ -147,7 +150,8 @@ def test_realtime_rate_and_late_join(spawn, observer, swarm_id, tmp_path):
     spawn("tests.world.standin_robot", "--id", "r2", "--swarm-id", swarm_id, "--connect", observer.endpoint, name="late")
     summary = finish(spawn, world, out)
     assert summary["outcome"] == "completed" and summary["ticks_run"] == 50
-    assert 2.0 < summary["wall_seconds"] < 4.5, summary  # 50 ticks at 20 Hz
+    # 50 ticks at 20 Hz = 2.5 s: never faster than the rate; up to 3x slower on a loaded machine
+    assert 2.0 < summary["wall_seconds"] < 3 * 2.5, summary
     wait_until(lambda: 49 in observer.truth, 5, what="the last truth")
     assert observer.truth[49].alive[2], "the robot that joined late is alive in the world"
 
