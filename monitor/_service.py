@@ -41,6 +41,7 @@ log = logging.getLogger("monitor")
 # Wall seconds the monitor keeps handling what arrives after Clock(end): samples on different
 # keys are not delivered in order, and the world's run_ended event was seen after its end clock.
 END_DRAIN_SECONDS = 0.3
+SUPERVISOR_GRACE_SECONDS = 1.0  # a fault waits this long for the supervisor's liveliness, then fails
 ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resumed from a checkpoint)
 
 
@@ -335,8 +336,10 @@ class MonitorService:
         """Send to the supervisor and wait (bounded) for its done/failed report."""
         assert self.bus is not None
         deadline = time.monotonic() + self.cfg["fault_timeout"]
-        # the supervisor's liveliness arrives soon after start; do not fail a fault at tick 0 on a race
-        while "supervisor" not in self.alive and time.monotonic() < min(deadline, time.monotonic() + 1.0):
+        # the supervisor's liveliness arrives soon after start; do not fail a fault at tick 0 on a race,
+        # but give it only a short grace (fixed once, here: a bound re-read each loop never expires)
+        grace_deadline = min(deadline, time.monotonic() + SUPERVISOR_GRACE_SECONDS)
+        while "supervisor" not in self.alive and time.monotonic() < grace_deadline:
             time.sleep(0.01)
         if "supervisor" not in self.alive:
             return "failed", "no supervisor is alive (start the run with `swarm up`)"
