@@ -78,7 +78,7 @@ class RunObserver:
         world = getattr(scenario, "world", {}) or {}
         self.world_kind = world.get("kind", "cmommt")
         self.robot_ids: list[str] = list(getattr(scenario, "robot_ids", []) or [])
-        self.cmommt = CmommtScorer(self.tick_seconds)
+        self.cmommt = CmommtScorer(self.tick_seconds, ticks_planned=getattr(scenario, "ticks", None))
         self.box = BoxScorer(world.get("box_goal"), world.get("box_misalignment_limit")) if self.world_kind == "boxpush" else None
         self.last_tick = -1
         self.n_targets = 0

@@ -7,7 +7,10 @@ observes o_j. The paper's metric is
     A = sum_t sum_j g(B(t), j) / T
 
 i.e. the mean number of targets observed per tick, and the observed fraction
-is A / n. Only bodies whose agent is alive count as observers: a dead robot's
+is A / n. Here T is the number of ticks with a recorded truth (``ticks``), not
+the ticks the run planned (``ticks_planned``): ticks lost to a monitor gap are
+left out of both sums, so A is the mean over what was seen. When ``ticks`` is
+below ``ticks_planned``, the score covers part of the run only. Only bodies whose agent is alive count as observers: a dead robot's
 body still sits in the arena with targets in its range, but nobody is looking.
 
 Box pushing: progress (how far the box moved), the largest misalignment seen,
@@ -39,11 +42,18 @@ class _RobotStats:
 
 
 class CmommtScorer:
-    """Scores B(t) tick by tick. Feed it every Truth (in any order; a repeated tick is
-    ignored and counted) and read ``result()`` at any time."""
+    """Scores B(t) tick by tick; read ``result()`` at any time.
 
-    def __init__(self, tick_seconds: float | None = None) -> None:
+    Feed it the truths in increasing tick order, as the world publishes them and the trace
+    records them. A repeated tick (a resumed world, a replayed trace) is ignored and counted
+    in ``duplicate_ticks``. An older tick that arrives late is scored like any other: A,
+    the observed fractions and the per-robot counts do not depend on order, but the gap
+    counters (``longest_gap_ticks``) count truths in arrival order, so they are exact only
+    for ordered input. Ticks never received (a monitor gap) do not lengthen a gap."""
+
+    def __init__(self, tick_seconds: float | None = None, ticks_planned: int | None = None) -> None:
         self.tick_seconds = tick_seconds
+        self.ticks_planned = ticks_planned  # the scenario's ticks, so a reader sees when T < planned
         self._observed_per_tick: dict[int, int] = {}  # tick -> number of targets observed
         self._alive_per_tick: dict[int, int] = {}
         self._targets: list[_TargetStats] = []
@@ -121,7 +131,8 @@ class CmommtScorer:
         return {
             "A": self.A,
             "observed_fraction": self.observed_fraction,
-            "ticks": self.ticks,
+            "ticks": self.ticks,  # T in A: the ticks with a recorded truth
+            "ticks_planned": self.ticks_planned,
             "first_tick": ticks[0] if ticks else None,
             "last_tick": ticks[-1] if ticks else None,
             "missing_ticks": span - len(ticks),

@@ -56,6 +56,18 @@ def test_missing_ticks_are_reported_and_T_is_ticks_scored():
     assert r["missing_ticks"] == 2 and r["A"] == pytest.approx(1.5)
 
 
+def test_the_documented_order_contract_and_ticks_planned():
+    s = CmommtScorer(ticks_planned=10)
+    s.update(truth(0, [[], []]))
+    s.update(truth(5, [[], []]))  # ticks 1-4 never received: they do not lengthen target 0's gap
+    s.update(truth(2, [[0], []]))  # an older tick, late: scored in A like any other
+    s.update(truth(5, [[0, 1, 2], []]))  # a repeat: ignored and counted
+    r = s.result()
+    assert r["ticks"] == 3 and r["ticks_planned"] == 10 and r["duplicate_ticks"] == 1
+    assert r["A"] == pytest.approx(1 / 3)
+    assert r["per_target"][1]["longest_gap_ticks"] == 3  # arrival order: 0, 5, 2 all unseen
+
+
 def test_empty_scorer():
     r = CmommtScorer().result()
     assert r["A"] == 0.0 and r["observed_fraction"] == 0.0 and r["ticks"] == 0
