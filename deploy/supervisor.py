@@ -13,6 +13,9 @@
   start; a kill/stop with ``params.restart_after`` (seconds; world-kill, monitor-kill)
   is followed by a restart of the same process that long after it is gone. Each is answered with ``ProcessReport(done|failed, request)``; for restart,
   replace and start "done" is sent only once the new process's liveliness token is seen.
+* A robot started with its bus attached (restart, replace, start) gets ``--impair RULE``
+  for every run-time impairment rule in force (``impairment_flags``): a new subscriber
+  never hears the ImpairmentControls sent before it existed.
 * Every exit is reported (``ProcessReport(exited)``, ``expected`` false when nobody asked).
 * ``close()`` (also run by ``atexit`` and by the launcher's signal handlers) leaves no
   child behind: SIGTERM to each process group, then SIGKILL.
@@ -23,6 +26,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 import ctypes
+import json
 import os
 import queue
 import shutil
@@ -81,6 +85,7 @@ class Child:
         self.popen: subprocess.Popen | None = None
         self.incarnation = -1
         self.overrides: list[str] = []  # --body/--controller from a replace, kept across restarts
+        self.impair: list[str] = []  # --impair RULE for each run-time rule in force at the latest start
         self.expected_exit: str = ""  # why we asked it to go ("" = nobody asked)
         self.exits: list[ExitRecord] = []
         self.paused = False
@@ -98,7 +103,7 @@ class Child:
     def argv(self) -> list[str]:
         args = list(self.spec.argv)
         if self.spec.incarnation_flag:
-            args += self.overrides + ["--incarnation", str(self.incarnation)]
+            args += self.overrides + self.impair + ["--incarnation", str(self.incarnation)]
         return args
 
 
@@ -315,6 +320,8 @@ class Supervisor:
         child.started_at = time.monotonic()
         child.expected_exit = ""
         child.paused = False
+        if child.spec.incarnation_flag:
+            child.impair = self.impairment_flags()
         argv = child.argv()
         env = dict(os.environ)
         env["PYTHONUNBUFFERED"] = "1"
@@ -423,6 +430,23 @@ class Supervisor:
             before = self._puts.get(name, 0)
         self._spawn(child)
         return before
+
+    def impairment_flags(self) -> list[str]:
+        """``--impair RULE_JSON`` for every rule set at run time and still in force.
+
+        The supervisor's bus takes every ImpairmentControl like any process's, so its engine
+        holds the rules in force; a robot (re)started now must start with them, as the
+        running ones have them (and as deploy/sim.py gives them to a restarted robot): no
+        bus history replays the controls to a new subscriber. The monitor publishes a
+        control at the barrier of its tick, so the newest rule version is the current one;
+        the new process applies it from its first tick, which is no earlier than that."""
+        engine = getattr(self.bus, "impairment", None)
+        if engine is None:
+            return []
+        flags: list[str] = []
+        for rule in engine.rules:
+            flags += ["--impair", json.dumps(rule, sort_keys=True, separators=(",", ":"))]
+        return flags
 
     # --- bus side -----------------------------------------------------------
     def _on_alive(self, name: str, alive: bool) -> None:  # zenoh thread: bookkeeping only

@@ -60,7 +60,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = swarm_bus.load_scenario(args.scenario)
         spec = scenario.robot(args.id)
-        rules = list(scenario.bus["impairments"]) + swarm_bus.impairment_rules_from_args(args)
+        rules = rules_in_force(scenario.bus["impairments"], swarm_bus.impairment_rules_from_args(args))
         options = swarm_bus.options_from_args(args)
     except (ScenarioError, KeyError, ValueError) as e:
         return _fail(str(e).strip("'\""))
@@ -81,7 +81,10 @@ def main(argv: list[str] | None = None) -> int:
     signal.signal(signal.SIGTERM, on_signal)
     signal.signal(signal.SIGINT, on_signal)
     name = keys.process_name("robot", args.id)
-    with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules) as bus:
+    # Incarnation k's seqs start above k << 32: above anything an earlier incarnation sent, so
+    # teammates' highest-seen and the world's activity_seqs keep rising across a restart.
+    with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
+                            seq_base=args.incarnation << 32) as bus:
         bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors)
         bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity)
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
@@ -89,6 +92,19 @@ def main(argv: list[str] | None = None) -> int:
         Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep).run()
         log.info("%s stopping; bus %s", name, bus.stats())
     return 0
+
+
+def rules_in_force(scenario_rules, flag_rules) -> list[dict]:
+    """The scenario's bus.impairments, then the --impair rules (the supervisor passes the
+    run-time rules in force to a restarted robot); a later rule replaces an earlier one of
+    the same id rather than doubling it."""
+    out: list = []
+    for r in [*scenario_rules, *flag_rules]:
+        rid = r.get("id") if isinstance(r, dict) else None
+        if rid:
+            out = [o for o in out if not (isinstance(o, dict) and o.get("id") == rid)]
+        out.append(r)
+    return out
 
 
 class Shell:
@@ -102,16 +118,22 @@ class Shell:
             # slow teammate's command; a stop then would replace the answer it is about to use.
             self.timeout = max(self.timeout, float(scenario.world["lockstep_deadline"]) + 0.5)
         self.held: list[Activity] = []  # lockstep: broadcasts of ticks not yet due
-        self.given_up: dict[str, int] = {}  # teammate -> seq we stopped waiting for
+        # teammate -> seq we stopped waiting for. Seqs rise across incarnations (k << 32 base),
+        # so a restarted teammate's broadcasts are above it and are waited for again.
+        self.given_up: dict[str, int] = {}
         self.last_sensors: float | None = None  # the safety clock starts with the first sensors: no body before
         self.key_activity = keys.activity(self.sid, self.id)
         self.key_command = keys.command(self.sid, self.id)
         self.last_command = None  # the answer to the newest tick, sent again if that tick repeats
+        self.last_activity_seq = 0  # of this incarnation's newest broadcast: Command.activity_seq
         self.repeated_ticks = 0
 
     def publish(self, command, activities) -> None:
-        for a in activities:  # activity before command: the world counts it as sent before the next tick
+        for a in activities:  # activity before command: the world lists it as sent before the next tick
             self.bus.publish(self.key_activity, a)
+            self.last_activity_seq = a.seq
+        # The world cannot tell from arrivals: the command may overtake the activity (other key).
+        command.activity_seq = self.last_activity_seq
         self.bus.publish(self.key_command, command)
 
     def run(self) -> None:

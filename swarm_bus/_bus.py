@@ -28,6 +28,7 @@ from ._session import SessionOptions, open_session
 log = logging.getLogger("swarm_bus")
 
 Handler = Callable[[Message, str], None]
+_SEQ_LOW = (1 << 32) - 1
 
 
 class _Payload:
@@ -44,7 +45,7 @@ class _Payload:
 
 class Bus:
     def __init__(self, session, swarm_id: str, name: str, *, impairment: ImpairmentEngine | None = None,
-                 lockstep: bool = False, listen_impairment_control: bool = True):
+                 lockstep: bool = False, listen_impairment_control: bool = True, seq_base: int = 0):
         import zenoh
 
         self._zenoh = zenoh
@@ -52,6 +53,12 @@ class Bus:
         self.swarm_id = keys.check_chunk(swarm_id, "swarm id")
         self.name = name
         self.lockstep = lockstep
+        # Seqs on every key start at seq_base + 1. A restarted robot passes incarnation << 32 so
+        # that its seqs stay above the previous incarnation's: receivers' highest-seen
+        # (wait_seen) and the world's activity_seqs only ever rise (docs/protocol.md, envelope).
+        if type(seq_base) is not int or not 0 <= seq_base <= 2**61:
+            raise ValueError(f"seq_base {seq_base!r}: allowed values are integers in [0, 2**61]")
+        self.seq_base = seq_base
         self.impairment = impairment or ImpairmentEngine(name, lockstep=lockstep)
         self._publishers: dict[str, object] = {}
         self._pub_slots: dict[str, list] = {}  # key -> [publisher, itertools.count of seqs, last seq, kind]
@@ -102,7 +109,7 @@ class Bus:
         """Messages published, per kind (a key carries one kind)."""
         out: Counter[str] = Counter()
         for slot in list(self._pub_slots.values()):
-            out[slot[3]] += slot[2]
+            out[slot[3]] += slot[2] - self.seq_base
         return out
 
     def _declare_publisher(self, key: str, kind: str) -> list:
@@ -111,7 +118,7 @@ class Bus:
             if slot is None:
                 pub = self.session.declare_publisher(key, congestion_control=self._zenoh.CongestionControl.BLOCK)
                 self._publishers[key] = pub
-                slot = self._pub_slots[key] = [pub, itertools.count(1), 0, kind]
+                slot = self._pub_slots[key] = [pub, itertools.count(self.seq_base + 1), self.seq_base, kind]
             return slot
 
     # --- subscribing -------------------------------------------------------
@@ -183,7 +190,9 @@ class Bus:
         msg_tick = getattr(msg, "tick", None) if self.lockstep else None
         if msg_tick is not None and type(msg_tick) is not int:
             msg_tick = None
-        delays = self.impairment.decide(msg.src, key, msg.seq, self._tick if self.lockstep else time.monotonic(), tick=msg_tick)
+        # The draw hashes the seq within the sender's incarnation (low 32 bits): the same
+        # numbers deploy/sim.py gives a restarted robot's broadcasts (1, 2, ...).
+        delays = self.impairment.decide(msg.src, key, msg.seq & _SEQ_LOW, self._tick if self.lockstep else time.monotonic(), tick=msg_tick)
         if not delays:
             self.dropped[msg.KIND] += 1
             return
@@ -353,14 +362,14 @@ class Bus:
 
 @contextlib.contextmanager
 def open_bus(options: SessionOptions, swarm_id: str, name: str, *, lockstep: bool = False, seed: int = 0,
-             rules: list[dict] | tuple = ()) -> Iterator[Bus]:
+             rules: list[dict] | tuple = (), seq_base: int = 0) -> Iterator[Bus]:
     """Open a session and the process's Bus on it; both are closed on every way out.
 
     `rules` are the impairments in force from the start (the scenario's
-    bus.impairments plus the process's --impair flags)."""
+    bus.impairments plus the process's --impair flags). `seq_base`: see Bus."""
     with open_session(options) as session:
         engine = ImpairmentEngine(name, seed=seed, lockstep=lockstep, rules=list(rules))
-        bus = Bus(session, swarm_id, name, impairment=engine, lockstep=lockstep)
+        bus = Bus(session, swarm_id, name, impairment=engine, lockstep=lockstep, seq_base=seq_base)
         try:
             yield bus
         finally:

@@ -205,6 +205,10 @@ class Command(Message, tag="command"):
     speed: number(-1e6, 1e6) = 0.0  # distance per tick, clipped by the world to the body's limit
     turn_rate: number(-1e3, 1e3) = 0.0  # radians per tick, counter-clockwise positive, clipped likewise
     box_action: Literal[BOX_ACTIONS] = "none"  # type: ignore[valid-type]
+    # Lockstep: seq of the last Activity this robot published before this command (0: none, or a
+    # driver that does not say). The world lists it in the next Sensors.activity_seqs: what was
+    # sent, not what happened to arrive (a command can overtake its activity on another key).
+    activity_seq: integer() = 0
 
 
 class TaskCompletion(_Struct):

@@ -103,6 +103,9 @@ class WorldService:
         self.resumed_from: list[int] = []
         self.resume_note = ""  # why a checkpoint found was not resumed
         self.activity_seqs: dict[str, int] = {}  # from the checkpoint: what robots had sent before the restart
+        # robot -> Command.activity_seq of its newest command used: what it had sent before it
+        # (arrivals can lag: a command may overtake its activity, they travel on different keys)
+        self.sent_activity_seqs: dict[str, int] = {}
         self.checkpoints_written = 0
         self.checkpoint_seconds = 0.0
         self.checkpoint_bytes = 0
@@ -345,12 +348,20 @@ class WorldService:
         return ck
 
     def current_activity_seqs(self) -> dict[str, int]:
+        """Sensors.activity_seqs: per robot, the activity_seq of the command used for the
+        previous tick; for a robot whose commands do not say (0), what has arrived."""
         seqs = dict(self.activity_seqs)
         for src, q in self.bus.seen("activity").items():
             if src.startswith("robot/"):
                 rid = src[len("robot/"):]
                 seqs[rid] = max(q, seqs.get(rid, 0))
+        seqs.update(self.sent_activity_seqs)
         return seqs
+
+    def note_sent_activity(self, commands: dict[str, Command]) -> None:
+        for rid, c in commands.items():
+            if c.activity_seq > 0:
+                self.sent_activity_seqs[rid] = c.activity_seq
 
     def elapsed(self) -> float:
         start = self._incarnation_start
@@ -386,8 +397,7 @@ class WorldService:
 
     def publish_tick(self, tick: int) -> None:
         truth, sensors = self.world.observe()
-        seqs = self.current_activity_seqs() if self.activity_seqs else \
-            {src[len("robot/"):]: q for src, q in self.bus.seen("activity").items() if src.startswith("robot/")}
+        seqs = self.current_activity_seqs()
         for rid, s in sensors.items():
             s.activity_seqs = seqs
             self.bus.publish(keys.sensors(self.sid, rid), s)
@@ -519,6 +529,7 @@ class WorldService:
             if self.stop.is_set():
                 break
             self.report_misses()
+            self.note_sent_activity(commands)
             self.world.step(commands)
             self.ticks_run = tick + 1
         else:
