@@ -57,7 +57,9 @@ class CmommtMission:
     def observation(self, sensors: Sensors, team: TeamView) -> Observation:
         mates_targets: dict[str, np.ndarray] = {}
         mates_pos: dict[str, np.ndarray] = {}
-        for rid, act in team.present().items():
+        # in robot-id order: arrival order differs between processes and the sim, and the
+        # controller's sums (predictive_range, weights) must not depend on it
+        for rid, act in sorted(team.present().items()):
             cached = self._cache.get(rid)
             if cached is None or cached[0] is not act:  # arrays only rebuilt when a new broadcast arrived
                 tg = np.asarray(act.observed_targets, dtype=float).reshape(-1, 2) if act.observed_targets else _EMPTY

@@ -199,15 +199,24 @@ class ForceController:
         return fx, fy, tracking
 
     def _predicted(self, obs: Observation, own: np.ndarray, do3: float) -> np.ndarray:
-        """Targets present teammates broadcast that lie beyond own sensing but within do3."""
+        """Targets present teammates broadcast that lie beyond own sensing but within do3.
+
+        A target several teammates report (within match_radius of one already kept, in
+        teammate-id order) is kept once: otherwise it would pull as many times as it has
+        observers, unlike a target the robot sees itself."""
         pos = obs.pose[:2]
-        extra = [seen - pos for seen in obs.teammate_targets.values() if len(seen)]
+        extra = [seen - pos for _, seen in sorted(obs.teammate_targets.items()) if len(seen)]
         if not extra:
             return np.zeros((0, 2))
         off = np.vstack(extra)
         d = np.hypot(off[:, 0], off[:, 1])
-        keep = (d > obs.sensing_range) & (d <= do3)
-        return off[keep]
+        off = off[(d > obs.sensing_range) & (d <= do3)]
+        r2 = self.params["match_radius"] ** 2
+        kept: list[np.ndarray] = []
+        for o in off:
+            if not any(float(((o - k) ** 2).sum()) <= r2 for k in kept):
+                kept.append(o)
+        return np.array(kept, dtype=float).reshape(-1, 2)
 
     def act(self, obs: Observation) -> Action:
         p = self.params
