@@ -171,7 +171,10 @@ BUS = {
 MONITOR = {
     "fsync_interval": F(NUM, 1.0, lo=0.0, hi=60.0),
     "plots": F(bool, True),
-    "barrier_timeout": F(NUM, 5.0, lo=0.0, help="wall seconds the world waits for the monitor at a barrier"),
+    "barrier_timeout": F(NUM, 30.0, lo=0.0, help="wall seconds the world waits for the monitor at a barrier; "
+                         "longer than fault_timeout, because a restart applied at a barrier can take seconds to "
+                         "show liveliness on a loaded machine. The world waits only while the monitor is alive, "
+                         "so a dead monitor costs nothing"),
     "fault_timeout": F(NUM, 10.0, lo=0.0, hi=3600, help="wall seconds the monitor waits for the supervisor's report on a process fault"),
     "status_interval": F(NUM, 0.5, lo=0.01, hi=60, help="wall seconds between MonitorStatus messages"),
 }
