@@ -28,7 +28,7 @@ import threading
 import time
 
 import swarm_bus
-from swarm_bus import Activity, ScenarioError, Sensors, SimClock, WallClock, keys
+from swarm_bus import Activity, ClockMessage, ScenarioError, Sensors, SimClock, WallClock, keys
 
 from ._brain import RobotBrain
 
@@ -87,9 +87,15 @@ def main(argv: list[str] | None = None) -> int:
                             seq_base=args.incarnation << 32) as bus:
         bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors)
         bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity)
+        world_heard = [None]  # wall time of the world's newest clock message (set on Zenoh's thread)
+        if lockstep:
+            bus.subscribe(keys.clock(args.swarm_id), lambda m, k: world_heard.__setitem__(0, time.monotonic()),
+                          expect=ClockMessage)
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
-        Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep).run()
+        shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
+        shell.world_heard = world_heard
+        shell.run()
         log.info("%s stopping; bus %s", name, bus.stats())
     return 0
 
@@ -127,6 +133,7 @@ class Shell:
         self.last_command = None  # the answer to the newest tick, sent again if that tick repeats
         self.last_activity_seq = 0  # of this incarnation's newest broadcast: Command.activity_seq
         self.repeated_ticks = 0
+        self.world_heard: list = [None]  # main() shares the clock subscriber's cell
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -218,7 +225,12 @@ class Shell:
         self.last_command = command
 
     def check_timeout(self) -> None:
-        if self.timeout <= 0 or self.last_sensors is None or time.monotonic() - self.last_sensors <= self.timeout:
+        if self.timeout <= 0 or self.last_sensors is None:
+            return
+        # In lockstep a world that holds (a barrier waiting on a restart) keeps sending clock
+        # messages: it is alive and nothing moves, so there is nothing to stop.
+        heard = max(self.last_sensors, self.world_heard[0] or 0.0)
+        if time.monotonic() - heard <= self.timeout:
             return
         first = not self.brain.timed_out
         command, activities = self.brain.on_sensor_timeout()

@@ -41,6 +41,7 @@ from ._events import MissReporter
 from ._world import World, make_world
 
 log = logging.getLogger("world_service")
+HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barrier holds
 
 
 CHECKPOINT_FORMAT = 1
@@ -376,12 +377,19 @@ class WorldService:
     def barrier(self, tick: int) -> None:
         self.publish_clock(tick, "barrier")
         deadline = self.wall() + self.scenario.monitor["barrier_timeout"]
+        next_heartbeat = self.wall() + HOLD_HEARTBEAT
         with self.cond:
             while tick not in self.acks and self.monitor_alive and not self.stop.is_set():
                 left = deadline - self.wall()
                 if left <= 0:
                     break
-                self.cond.wait(left)
+                if self.wall() >= next_heartbeat:
+                    # A fault that restarts a process can hold the barrier for seconds: tell the
+                    # robots the world is alive and holding, so their safety timers do not fire
+                    # (a stop they sent would be a broadcast the in-process run never makes).
+                    self.publish_clock(tick, "paused")
+                    next_heartbeat = self.wall() + HOLD_HEARTBEAT
+                self.cond.wait(min(left, max(0.0, next_heartbeat - self.wall())))
             ack = self.acks.pop(tick, None)
             for old in [t for t in self.acks if t < tick]:
                 del self.acks[old]
