@@ -516,12 +516,8 @@ class Supervisor:
         from swarm_bus import ProcessReport, keys
 
         fields = dict(target=target, event=event, request=request, pid=pid, detail=detail[:4000],
-                      returncode=None if returncode is None else max(-1024, min(1024, returncode)))
-        extra = ProcessReport.__dataclass_fields__
-        if "incarnation" in extra:
-            fields["incarnation"] = max(0, incarnation)
-        if "expected" in extra:
-            fields["expected"] = expected
+                      returncode=None if returncode is None else max(-1024, min(1024, returncode)),
+                      incarnation=max(0, incarnation), expected=expected)
         try:
             with self._publish_lock:  # not self._lock: zenoh's thread takes that one in _on_alive
                 self.bus.publish(keys.supervisor_report(self.swarm_id), ProcessReport(**fields))

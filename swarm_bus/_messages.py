@@ -16,7 +16,6 @@ event fields, rules) get one Python pass for finiteness and key types.
 The field lists here and docs/protocol.md say the same thing; change both.
 """
 
-import dataclasses
 import math
 from typing import Annotated, Any, ClassVar, Literal, Union
 
@@ -393,25 +392,6 @@ _PLAIN_FIELDS: dict[type, tuple[str, ...]] = {
 }
 
 
-def _dataclass_fields_shim(cls: type) -> None:
-    # Transitional: some callers still read Message.__dataclass_fields__ (the classes were
-    # dataclasses). A real dataclass with the same fields lends its Field objects, so
-    # dataclasses.fields() keeps working; new code should use msgspec.structs.fields.
-    spec = []
-    for f in msgspec.structs.fields(cls):
-        if f.default is not msgspec.NODEFAULT:
-            spec.append((f.name, Any, dataclasses.field(default=f.default)))
-        elif f.default_factory is not msgspec.NODEFAULT:
-            spec.append((f.name, Any, dataclasses.field(default_factory=f.default_factory)))
-        else:
-            spec.append((f.name, Any))
-    required = [s for s in spec if len(s) == 2]
-    shadow = dataclasses.make_dataclass(cls.__name__, required + [s for s in spec if len(s) == 3])
-    cls.__dataclass_fields__ = shadow.__dataclass_fields__
-
-
-for _cls in (*MESSAGE_TYPES.values(), BoxSensing, TaskCompletion, BoxTruth):
-    _dataclass_fields_shim(_cls)
 
 
 # --- codec -----------------------------------------------------------------

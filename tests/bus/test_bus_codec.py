@@ -280,7 +280,7 @@ def test_from_fields_validates_a_field_map():
 
 
 def test_field_introspection_still_works():
-    import dataclasses
-    names = {f.name for f in dataclasses.fields(Truth)}
+    import msgspec
+    names = {f.name for f in msgspec.structs.fields(Truth)}
     assert {"tick", "time", "poses", "box"} <= names
-    assert "incarnation" in ProcessReport.__dataclass_fields__
+    assert "incarnation" in {f.name for f in msgspec.structs.fields(ProcessReport)}
