@@ -192,6 +192,14 @@ class Shell:
             return
         if self.lockstep:
             self.bus.set_tick(msg.tick)
+            if last is None:
+                # This process starts at this tick (first start, or a restart at its barrier):
+                # what teammates sent before never reached it - there is no history on the bus,
+                # and deploy/sim.py gives a robot born at tick t nothing sent before t. Waiting
+                # for those seqs would only run out the world's deadline.
+                for rid, q in msg.activity_seqs.items():
+                    self.given_up[rid] = max(q, self.given_up.get(rid, 0))
+                self.held = [a for a in self.held if a.tick >= msg.tick]
             want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
                     if rid != self.id and q > self.given_up.get(rid, 0)}
             if want and not self.bus.wait_seen("activity", want, SYNC_WAIT):
