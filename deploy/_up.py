@@ -32,7 +32,7 @@ from .supervisor import ProcessSpec, Supervisor, log_file_name
 PY = sys.executable
 STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuck
 END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
-MESH_MAX_ROBOTS = 24  # more robots than this: a star around the launcher instead of a peer mesh
+MESH_MAX_ROBOTS = 24  # `--mesh` with more robots than this still gets the star (a mesh would not start)
 MONITOR_RESTARTS = 3  # unexpected monitor exits restarted by the launcher before the run fails
 
 
@@ -106,7 +106,8 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
-                 start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS):
+                 start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
+                 mesh: bool = False):
         from rich.console import Console
 
         self.scenario = scenario
@@ -117,6 +118,7 @@ class Launcher:
         self.start_timeout = start_timeout
         self.programs = programs
         self.mesh_max_robots = mesh_max_robots
+        self.mesh = mesh
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
@@ -172,10 +174,13 @@ class Launcher:
         try:
             port = free_port()
             hub = f"tcp/127.0.0.1:{port}"
-            # Peers mesh up with each other through gossip: fine for a team, but N robots make
-            # N^2/2 links (100 robots on 2 cores never finished starting). Above MESH_MAX_ROBOTS
-            # the launcher's session becomes a router and every child its client: a star.
-            star = not self.router and len(self.scenario.robots) > self.mesh_max_robots
+            # By default the launcher's session is a router and every child its client (a star):
+            # a new process's subscriptions reach the hub before its liveliness token does, so a
+            # robot restarted at a barrier hears every broadcast from that tick on, exactly as in
+            # deploy/sim.py. In a peer mesh (--mesh) the links to a restarted robot form by gossip
+            # after it is live and its first broadcasts can be lost; N robots also make N^2/2
+            # links (100 on 2 cores never finished starting), hence MESH_MAX_ROBOTS.
+            star = not self.router and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
             self.topology = "router process" if self.router else ("star (hub is a router)" if star else "peer mesh")
             if self.router:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id]))

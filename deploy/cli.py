@@ -31,6 +31,9 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--scale", action="append", default=[], metavar="GROUP=N", help="number of robots of a group (repeatable)")
     run_flags(up)
     up.add_argument("--router", action="store_true", help="run a `swarm router` and connect every process to it as a client")
+    up.add_argument("--mesh", action="store_true",
+                    help="robots talk peer to peer (a gossip mesh, at most 24 robots) instead of through the "
+                         "launcher's hub; a restarted robot may then miss broadcasts while its links form")
     up.add_argument("--no-progress", action="store_true", help="no progress bar (logs and CI)")
     up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
 
@@ -98,12 +101,12 @@ def _dispatch(args) -> int:
 
         if args.command == "demo":
             sc = _scenarios.demo_scenario()
-            router = False
+            router = mesh = False
         else:
             sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode)
-            router = args.router
+            router, mesh = args.router, args.mesh
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
-        launcher = Launcher(sc, out, router=router, progress=not args.no_progress,
+        launcher = Launcher(sc, out, router=router, mesh=mesh, progress=not args.no_progress,
                             start_timeout=getattr(args, "start_timeout", 60.0))
         return launcher.run()
     if args.command == "sim":

@@ -17,6 +17,7 @@ p.add_argument("out")
 p.add_argument("--router", action="store_true")
 p.add_argument("--ticks", type=int, default=None)
 p.add_argument("--mesh-max", type=int, default=24)
+p.add_argument("--mesh", action="store_true")
 for role in ("world", "monitor", "robot"):
     p.add_argument(f"--{role}-args", default="")
 a = p.parse_args()
@@ -24,4 +25,4 @@ sc = _scenarios.resolve(a.scenario, ticks=a.ticks)
 programs = {role: [sys.executable, FAKE, "--role", role, *shlex.split(getattr(a, f"{role}_args"))]
             for role in ("world", "monitor", "robot")}
 sys.exit(Launcher(sc, Path(a.out), router=a.router, progress=False, programs=programs, start_timeout=30,
-                  mesh_max_robots=a.mesh_max).run())
+                  mesh_max_robots=a.mesh_max, mesh=a.mesh).run())

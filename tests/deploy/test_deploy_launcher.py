@@ -123,7 +123,7 @@ def exit_pids(report) -> list[int]:
 @pytest.mark.parametrize("topology", ["mesh", "router", "star"])
 def test_a_run_leaves_its_folder_and_no_process(tmp_path, topology):
     router = topology == "router"
-    p, out = launch(tmp_path, *{"mesh": [], "router": ["--router"], "star": ["--mesh-max", "2"]}[topology])
+    p, out = launch(tmp_path, *{"mesh": ["--mesh"], "router": ["--router"], "star": []}[topology])
     code, text = finish(p)
     assert code == 0, text
     rep = json.loads((out / "report.json").read_text())

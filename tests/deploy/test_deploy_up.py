@@ -53,9 +53,10 @@ def gone(pid):
 
 
 @pytest.mark.integration
-@pytest.mark.parametrize("router", [False, True], ids=["hub", "router"])
-def test_swarm_up_small_run_folder(tmp_path, router):
-    code, text, out = run_up(tmp_path, *(["--router"] if router else []))
+@pytest.mark.parametrize("topology", ["hub", "mesh", "router"])
+def test_swarm_up_small_run_folder(tmp_path, topology):
+    router = topology == "router"
+    code, text, out = run_up(tmp_path, *{"hub": [], "mesh": ["--mesh"], "router": ["--router"]}[topology])
     assert code == 0, text
     for f in ("scenario.json", "report.json", "trace.rec", "logs/world.log", "logs/monitor.log", "logs/robot-r0.log"):
         assert (out / f).exists(), f
@@ -67,10 +68,12 @@ def test_swarm_up_small_run_folder(tmp_path, router):
     assert "--incarnation 1" in (out / "logs" / "robot-r1.log").read_text()
     assert all(p["unexpected_exits"] == 0 for p in rep["processes"].values()), rep["processes"]
     assert ("router" in rep["processes"]) is router
+    assert rep["launcher"]["topology"] == {"hub": "star (hub is a router)", "mesh": "peer mesh",
+                                           "router": "router process"}[topology]
     assert list((out / "plots").glob("*.png"))
     assert "report:" in text and "plots:" in text
     wait_until(lambda: all(gone(e["pid"]) for p in rep["processes"].values() for e in p["exits"]), 5)
-    if not router:
+    if topology == "hub":
         # lockstep is a pure function of (scenario, seed, faults): the in-process run agrees
         from deploy.cli import main
 

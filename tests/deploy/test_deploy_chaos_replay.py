@@ -1,0 +1,42 @@
+"""The shipped chaos scenario (two kills, two restarts, a partition and its heal, 20 percent
+loss on robot-to-robot links) run as real processes gives exactly the in-process result:
+a lockstep run is a pure function of (scenario, seed, fault schedule). Restarted robots are
+where this broke (rules in force, sequence numbers, broadcasts before a process existed,
+links forming after a restart in a peer mesh)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+
+import pytest
+
+from tests.conftest import REPO
+
+pytestmark = pytest.mark.integration
+
+
+def test_cmommt_chaos_up_equals_sim(tmp_path):
+    out = tmp_path / "up"
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", "cmommt-chaos", "--out", str(out), "--no-progress"],
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        text, _ = p.communicate(timeout=300)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(10)
+    assert p.returncode == 0, text.decode(errors="replace")[-3000:]
+    up = json.loads((out / "report.json").read_text())
+    assert [(f["tick"], f["kind"]) for f in up["faults"]] == [
+        (200, "kill"), (300, "kill"), (350, "restart"), (400, "partition"), (500, "loss"), (550, "heal"), (600, "restart")]
+    assert up["world"]["deadline_misses"] == 0, up["world"]  # nobody waited out the world's deadline
+
+    from deploy.cli import main
+
+    assert main(["sim", "cmommt-chaos", "--out", str(tmp_path / "sim"), "--no-progress"]) == 0
+    sim = json.loads((tmp_path / "sim" / "report.json").read_text())
+    assert up["cmommt"]["A"] == sim["cmommt"]["A"], (up["cmommt"], sim["cmommt"])
