@@ -87,3 +87,17 @@ def wait_until(predicate, timeout: float = 10.0, interval: float = 0.02, what: s
             return v
         time.sleep(interval)
     raise AssertionError(f"timed out after {timeout}s waiting for {what}")
+
+
+def run_swarm_up(*args: str, timeout: float = 300) -> tuple[int, str]:
+    """`python -m deploy.cli up ARGS...` to its end; its whole process group is killed if it
+    overruns or the test fails while waiting. Returns (exit code, output)."""
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", *args, "--no-progress"], cwd=REPO,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        text, _ = p.communicate(timeout=timeout)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(10)
+    return p.returncode, text.decode(errors="replace")

@@ -7,29 +7,18 @@ links forming after a restart in a peer mesh)."""
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import run_swarm_up
 
 pytestmark = pytest.mark.integration
 
 
 def test_cmommt_chaos_up_equals_sim(tmp_path):
     out = tmp_path / "up"
-    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", "cmommt-chaos", "--out", str(out), "--no-progress"],
-                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        text, _ = p.communicate(timeout=300)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait(10)
-    assert p.returncode == 0, text.decode(errors="replace")[-3000:]
+    code, text = run_swarm_up("cmommt-chaos", "--out", str(out))
+    assert code == 0, text[-3000:]
     up = json.loads((out / "report.json").read_text())
     assert [(f["tick"], f["kind"]) for f in up["faults"]] == [
         (200, "kill"), (300, "kill"), (350, "restart"), (400, "partition"), (500, "loss"), (550, "heal"), (600, "restart")]

@@ -7,14 +7,10 @@ below what teammates had seen), so the runs parted after the restart."""
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 
 import pytest
 
-from tests.conftest import REPO
+from tests.conftest import run_swarm_up
 
 SCENARIO = """
 name = "restart-lockstep"
@@ -56,16 +52,8 @@ def test_up_equals_sim_across_a_restart_under_run_time_loss(tmp_path):
     scn = tmp_path / "restart-lockstep.toml"
     scn.write_text(SCENARIO)
     out = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(scn), "--out", str(out), "--no-progress"],
-                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        text, _ = p.communicate(timeout=240)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait(10)
-    text = text.decode(errors="replace")
-    assert p.returncode == 0, text[-3000:]
+    code, text = run_swarm_up(str(scn), "--out", str(out), timeout=240)
+    assert code == 0, text[-3000:]
     rep = json.loads((out / "report.json").read_text())
     assert [(f["kind"], f["tick"]) for f in rep["faults"]] == [("loss", 100), ("kill", 150), ("restart", 250)]
     r2_log = (out / "logs" / "robot-r2.log").read_text()
