@@ -81,7 +81,10 @@ class MonitorService:
         self._reports: dict[int, ProcessReport] = {}
         self._reports_cond = threading.Condition()
         self._requests = itertools.count(1)
-        self._request_base = (os.getpid() % 20_000) * 100_000  # unique across monitor incarnations
+        # Request ids must not repeat across monitor incarnations (a late report for an old id
+        # would answer a new request): wall milliseconds at start, times 1000 for the count.
+        # Ids appear in no truth record, so replays are unaffected.
+        self._request_base = (time.time_ns() // 1_000_000 % 2**40) * 1000
         self.last_barrier = -1
         self.barriers_answered = 0
         self.barriers_repeated = 0
