@@ -19,7 +19,7 @@ class CoreTrainingWorld:
                  arena_radius: float = 5000.0, sensing_range: float = 1000.0, max_speed: float = 40.0,
                  max_turn_rate: float = np.pi, target_speed: float = 20.0,
                  heading_change_probability: float = 0.05):
-        from world_service._cmommt import BatchedCmommt, CmommtParams
+        from world_service import BatchedCmommt, CmommtParams
 
         self.batch, self.n_robots, self.n_targets = batch, robots, targets
         self.rng = rng
