@@ -69,12 +69,9 @@ class _Robot:
 
 def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = None,
              progress: Callable[[int, int], None] | None = None, keep_truths: bool = True) -> SimRun:
-    from monitor._faults import FaultSchedule
+    from monitor import FaultSchedule
     from robot_agent import RobotBrain
-    try:
-        from world_service import make_world
-    except ImportError:  # until world_service exports it
-        from world_service._world import make_world
+    from world_service import make_world
 
     seed = scenario.seed if seed is None else int(seed)
     total = scenario.ticks if ticks is None else int(ticks)
