@@ -101,3 +101,29 @@ def run_swarm_up(*args: str, timeout: float = 300) -> tuple[int, str]:
             os.killpg(p.pid, signal.SIGKILL)
             p.wait(10)
     return p.returncode, text.decode(errors="replace")
+
+
+def kill_tree(p: subprocess.Popen) -> None:
+    """SIGKILL a launcher's process group and every descendant (the supervisor gives its
+    children groups of their own; they would die by PR_SET_PDEATHSIG anyway, this does not
+    rely on it), then reap it."""
+    import psutil
+
+    if p.poll() is None:
+        try:
+            kids = psutil.Process(p.pid).children(recursive=True)
+        except psutil.NoSuchProcess:
+            kids = []
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        for c in kids:
+            try:
+                c.kill()
+            except psutil.NoSuchProcess:
+                pass
+    try:
+        p.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        pass

@@ -15,7 +15,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-from tests.conftest import REPO, wait_until
+from tests.conftest import REPO, kill_tree, wait_until
 
 RUNNER = str(Path(__file__).with_name("deploy_run_fake.py"))
 SMALL = 'name = "small"\nticks = 100\n[[robots]]\nname = "r"\ncount = 3\n'
@@ -37,23 +37,7 @@ def launch(tmp_path, *args, ticks=None):
 
 
 def kill_launcher(p: subprocess.Popen) -> None:
-    """SIGKILL the launcher's process group, and its children too (the supervisor may give them
-    groups of their own; they would die by PR_SET_PDEATHSIG anyway, this does not rely on it)."""
-    if p.poll() is None:
-        kids = descendants(p)
-        try:
-            os.killpg(p.pid, signal.SIGKILL)
-        except ProcessLookupError:
-            pass
-        for c in kids:
-            try:
-                c.kill()
-            except psutil.NoSuchProcess:
-                pass
-    try:
-        p.wait(timeout=10)
-    except subprocess.TimeoutExpired:
-        pass
+    kill_tree(p)
     if p.stdout is not None:
         p.stdout.close()
 

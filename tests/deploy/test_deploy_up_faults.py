@@ -19,7 +19,7 @@ import psutil
 import pytest
 
 from monitor import read_records
-from tests.conftest import REPO, wait_until
+from tests.conftest import REPO, kill_tree, wait_until
 
 pytestmark = pytest.mark.integration
 
@@ -60,25 +60,7 @@ def _kill_ups_at_teardown():
         yield
     finally:
         while _started:
-            p = _started.pop()
-            if p.poll() is None:
-                try:
-                    kids = psutil.Process(p.pid).children(recursive=True)
-                except psutil.NoSuchProcess:
-                    kids = []
-                try:
-                    os.killpg(p.pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
-                for c in kids:  # children the supervisor put in groups of their own
-                    try:
-                        c.kill()
-                    except psutil.NoSuchProcess:
-                        pass
-            try:
-                p.wait(timeout=10)
-            except subprocess.TimeoutExpired:
-                pass
+            kill_tree(_started.pop())
 
 
 class Up:
