@@ -7,24 +7,16 @@ import os
 import signal
 import subprocess
 import threading
-from pathlib import Path
 
 import pytest
 
 import swarm_bus
 from monitor import read_records
 from swarm_bus import ClockMessage, Event, Truth, keys
+from tests.world.world_helpers import scenario_file
 from tests.conftest import wait_until
 
-HERE = Path(__file__).parent
 pytestmark = pytest.mark.integration
-
-
-def scenario_file(tmp_path, name="scenario.json", **overrides) -> Path:
-    sc = swarm_bus.load_scenario(HERE / "minimal.toml").with_overrides(**overrides)
-    path = tmp_path / name
-    swarm_bus.dump_scenario(sc, path)
-    return path
 
 
 class Recorder:

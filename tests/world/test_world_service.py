@@ -5,23 +5,15 @@ import queue
 import subprocess
 import sys
 import time
-from pathlib import Path
 
 import pytest
 
 import swarm_bus
 from swarm_bus import BarrierAck, ClockMessage, Truth, keys
+from tests.world.world_helpers import scenario_file
 from tests.conftest import wait_until
 
-HERE = Path(__file__).parent
 pytestmark = pytest.mark.integration
-
-
-def scenario_file(tmp_path, **overrides) -> Path:
-    sc = swarm_bus.load_scenario(HERE / "minimal.toml").with_overrides(**overrides)
-    path = tmp_path / "scenario.json"
-    swarm_bus.dump_scenario(sc, path)
-    return path
 
 
 class Observer:
