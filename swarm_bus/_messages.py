@@ -26,6 +26,11 @@ SCHEMA_VERSION = 1
 RING_SECTORS = 16
 MAX_COORD = 1e7  # far beyond any arena; a position past it is a corrupt message
 PLAIN_DEPTH = 8  # how deep free-form data may nest
+# Receivers' bounds (docs/protocol.md, "Receiver checks"):
+MAX_PAYLOAD = 1 << 20  # bytes; a sample above it is dropped before it is decoded
+TICK_WINDOW = 5  # ticks: a tick further ahead of the receiver's own is refused, never "latest wins"
+INCARNATION_STEP = 2  # an incarnation may rise by at most this much from the last one heard
+MAX_DEGRADE = 1e6  # a degrade value (speed, range, strength...) above it is refused
 
 
 class InvalidMessage(ValueError):
@@ -110,6 +115,93 @@ def _check_plain(x: Any, depth: int = 0) -> None:
                 raise ValueError(f"[{k!r}]: {e}") from None
         return
     raise ValueError(f"unsupported value of type {t.__name__}")
+
+
+
+# --- typed free-form fields -------------------------------------------------------
+# Fields that were free-form maps (fault params, BarrierAck.applied, impairment rules,
+# WorldControl params) stay plain maps on the message object (every user reads them as
+# dicts), but decode() checks each against the Struct below with msgspec's validating
+# converter: unknown keys, wrong shapes and values out of range are a decode error.
+class _Typed(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
+    pass
+
+
+Degree = number(0, MAX_DEGRADE)
+Probability = number(0, 1)
+Ticks = number(0, 1e6)  # ticks in lockstep, seconds in realtime
+
+
+class BurstParams(_Typed):
+    p_enter: Probability
+    p_exit: Probability
+    loss_bad: Probability = 1.0
+    loss_good: Probability = 0.0
+
+
+class DegradeParams(_Typed):
+    """WorldControl(degrade).params, and the degrade fields of FaultParams."""
+
+    max_speed: Degree | None = None
+    max_turn_rate: Degree | None = None
+    push_strength: Degree | None = None
+    sensing_range: Degree | None = None
+    sensor_noise_range: Degree | None = None
+    sensor_miss_probability: Probability | None = None
+    stuck: bool | None = None
+
+
+class FaultParams(DegradeParams):
+    """Fault.params / ProcessControl.params: every parameter of every fault kind (monitor/_faults.py
+    checks which ones a kind takes)."""
+
+    probability: Probability | None = None
+    burst: BurstParams | None = None
+    dst: Annotated[list[ID], Meta(max_length=10_000)] | string(10_000) | None = None
+    latency: Ticks | None = None
+    jitter: Ticks | None = None
+    groups: Annotated[list[Annotated[list[ID], Meta(max_length=10_000)] | string(10_000)], Meta(max_length=1000)] | None = None
+    oneway: bool | None = None
+    body: string(64) | None = None
+    controller: string(256) | None = None
+    policy: string(1024) | None = None
+    restart_after: Ticks | None = None
+
+
+class AppliedFault(_Typed):
+    """One entry of BarrierAck.applied: a fault as the monitor applied it."""
+
+    kind: string(32)
+    target: string(256) = ""
+    at: NonNegative = 0.0
+    duration: NonNegative = 0.0
+    tick: integer() = 0
+    ident: integer() = 0
+    params: FaultParams = field(default_factory=FaultParams)
+    undoes: integer() | None = None
+    late: bool = False
+    request: integer() | None = None
+    wall_time: NonNegative | None = None
+    result: string(16) = "ok"
+    detail: string(4096) = ""
+
+
+Patterns = string(256) | Annotated[list[string(256)], Meta(max_length=10_000)]
+
+
+class ImpairmentRuleSpec(_Typed):
+    """One impairment rule (swarm_bus/_impairment.py validates it again, with its messages)."""
+
+    id: string(128) = ""
+    src: Patterns | None = None
+    dst: Patterns | None = None
+    key: string(512) = "*"
+    loss: Probability = 0.0
+    burst: BurstParams | None = None
+    latency: Ticks = 0.0
+    jitter: Ticks = 0.0
+    duplicate: Probability = 0.0
+    block: bool = False
 
 
 # --- base ------------------------------------------------------------------
@@ -386,9 +478,12 @@ for _cls in Message.__subclasses__():
     MESSAGE_TYPES[_cls.KIND] = _cls
 
 # The fields typed Plain, per class: msgspec only parses them, _check_plain validates.
-_PLAIN_FIELDS: dict[type, tuple[str, ...]] = {
-    Fault: ("params",), BarrierAck: ("applied",), ProcessControl: ("params",),
-    ImpairmentControl: ("rules",), WorldControl: ("params",), Event: ("fields",),
+_PLAIN_FIELDS: dict[type, tuple[str, ...]] = {Event: ("fields",)}
+# The free-form maps with a schema: decode() converts them with msgspec (see _Typed) and keeps the map.
+_TYPED_FIELDS: dict[type, tuple[tuple[str, Any], ...]] = {
+    Fault: (("params", FaultParams),), BarrierAck: (("applied", list[AppliedFault]),),
+    ProcessControl: (("params", FaultParams),), WorldControl: (("params", DegradeParams),),
+    ImpairmentControl: (("rules", list[Union[string(128), ImpairmentRuleSpec]]),),
 }
 
 
@@ -437,6 +532,13 @@ def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None
     if expect is not None and cls is not expect and (type(expect) is not tuple or cls not in expect):
         allowed = expect if isinstance(expect, tuple) else (expect,)
         raise InvalidMessage(cls.KIND, f"expected {'/'.join(c.KIND for c in allowed)}")
+    typed = _TYPED_FIELDS.get(cls)
+    if typed is not None:
+        for name, schema in typed:
+            try:
+                msgspec.convert(getattr(msg, name), schema)
+            except msgspec.ValidationError as e:
+                raise InvalidMessage(cls.KIND, f"field {name!r}: {_lower(str(e))}") from None
     plain = _PLAIN_FIELDS.get(cls)
     if plain is not None:
         for name in plain:
@@ -445,6 +547,10 @@ def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None
             except ValueError as e:
                 raise InvalidMessage(cls.KIND, f"field {name!r}: {e}") from None
     return msg
+
+
+def _lower(text: str) -> str:
+    return text[:1].lower() + text[1:]
 
 
 # --- explaining a rejection (the cold path) ----------------------------------

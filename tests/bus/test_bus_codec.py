@@ -110,7 +110,8 @@ BAD = {
     "dict value": (_mutated(SENSORS, activity_seqs={"r2": -1}), "sensors", "field 'activity_seqs[...]': expected `int` >= 0"),
     "bad src": (_mutated(SENSORS, src=5), "sensors", "field 'src'"),
     "bad seq": (_mutated(SENSORS, seq=-2), "sensors", "field 'seq'"),
-    "NaN in free-form params": (_mutated(SAMPLES[5], params={"p": math.nan}), "fault", "field 'params': ['p']: nan is not finite"),
+    "NaN in typed params": (_mutated(SAMPLES[5], params={"probability": math.nan}), "fault", "field 'params': expected `float` >= 0.0 - at `$.probability`"),
+    "unknown fault param": (_mutated(SAMPLES[5], params={"p": 1}), "fault", "field 'params': object contains unknown field `p`"),
     "string too long": (_mutated(SAMPLES[1], robot="x" * 65), "command", "field 'robot': expected `str` of length <= 64"),
 }
 
@@ -233,11 +234,35 @@ def test_every_sample_has_a_float_checked_somewhere():
     ({"a": [[[[[[[[[[1]]]]]]]]]]}, "nested too deep"),
 ])
 def test_free_form_fields_hold_only_plain_data(value, reason):
+    event = next(s for s in SAMPLES if isinstance(s, Event))
     with pytest.raises(InvalidMessage) as err:
-        decode(_mutated(SAMPLES[5], params=value))
-    assert err.value.kind == "fault" and reason in err.value.reason
-    with pytest.raises(InvalidMessage, match="nan is not finite"):
-        decode(_mutated(SAMPLES[6], applied=[{"x": math.nan}]))  # a list of plain items too
+        decode(_mutated(event, fields=value))
+    assert err.value.kind == "event" and reason in err.value.reason
+
+
+@pytest.mark.parametrize("sample, fields, reason", [
+    # the world raised TypeError on a wrong-shaped entry; now the codec refuses it
+    (BarrierAck(tick=1), {"applied": ["kill"]}, "field 'applied': expected `object`, got `str` - at `$[0]`"),
+    (BarrierAck(tick=1), {"applied": [{"kind": "degrade", "params": {"max_speed": [1]}}]}, "$[0].params.max_speed"),
+    (BarrierAck(tick=1), {"applied": [{"kind": "degrade", "params": {"max_speed": 1e300}}]}, "<= 1000000.0"),
+    (WorldControl(op="degrade"), {"params": {"sensing_range": -1}}, "field 'params': expected `float` >= 0.0"),
+    (WorldControl(op="degrade"), {"params": {"warp": 1}}, "unknown field `warp`"),
+    (ImpairmentControl(op="add"), {"rules": [{"id": "x", "loss": 2}]}, "field 'rules'"),
+    (ImpairmentControl(op="add"), {"rules": [{"id": "x", "teleport": True}]}, "unknown field `teleport`"),
+    (ProcessControl(action="kill", target="world"), {"params": {"restart_after": -1}}, "field 'params'"),
+])
+def test_typed_free_form_fields_are_checked_by_the_codec(sample, fields, reason):
+    with pytest.raises(InvalidMessage) as err:
+        decode(_mutated(sample, **fields))
+    assert err.value.kind == sample.KIND and reason in err.value.reason, err.value.reason
+
+
+def test_typed_free_form_fields_stay_maps():
+    ack = decode(encode(BarrierAck(tick=3, applied=[{"kind": "degrade", "target": "r1", "tick": 3,
+                                                     "params": {"max_speed": 10}, "wall_time": 1.5}])))
+    assert ack.applied == [{"kind": "degrade", "target": "r1", "tick": 3, "params": {"max_speed": 10}, "wall_time": 1.5}]
+    imp = decode(encode(ImpairmentControl(op="remove", rules=["fault1", {"id": "fault2"}])))
+    assert imp.rules == ["fault1", {"id": "fault2"}]
 
 
 def test_huge_integer_is_invalid_not_overflow():
@@ -275,8 +300,8 @@ def test_from_fields_validates_a_field_map():
     assert Fault._from_fields({"kind": "kill", "target": "r1"}, "fault") == Fault(kind="kill", target="r1")
     with pytest.raises(InvalidMessage, match="field 'kind'"):
         Fault._from_fields({"kind": "explode"}, "fault")
-    with pytest.raises(InvalidMessage, match="nan is not finite"):
-        Fault._from_fields(Fault(kind="loss", params={"p": math.nan}).to_fields(), "fault")
+    with pytest.raises(InvalidMessage, match="probability"):
+        Fault._from_fields(Fault(kind="loss", params={"probability": math.nan}).to_fields(), "fault")
 
 
 def test_field_introspection_still_works():
