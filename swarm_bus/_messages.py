@@ -181,7 +181,7 @@ class AppliedFault(_Typed):
     undoes: integer() | None = None
     late: bool = False
     request: integer() | None = None
-    wall_time: NonNegative | None = None
+    wall_time: number(0, 1e12) | None = None  # unix seconds
     result: string(16) = "ok"
     detail: string(4096) = ""
 

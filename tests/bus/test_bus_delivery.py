@@ -76,11 +76,11 @@ def test_impairment_control_at_run_time_and_exemptions(session, swarm_id):
         wait_until(lambda: not rx.impairment.active, 5, what="rule cleared")
         robot.publish(key, _activity(6))
         wait_until(lambda: ("robot/r2", 6) in got, 5, what="delivery after heal")
-        # A rejected control is counted, not raised.
+        # A rejected control (loss 7 is no probability: the codec refuses it) is counted, not raised.
         monitor.publish(keys.impairment(swarm_id), ImpairmentControl(op="add", rules=[{"id": "x", "loss": 7}]))
         wait_until(lambda: rx.invalid["impairment"] == 1, 5, what="rejected rule counted")
         s = rx.stats()
-        assert s["dropped_by_impairment"] == 4 and rx.received["activity"] == 7 and rx.received["impairment"] == 3 and s["impairment"]["dropped_by_rule"] == {"cut": 4}
+        assert s["dropped_by_impairment"] == 4 and rx.received["activity"] == 7 and rx.received["impairment"] == 2 and s["impairment"]["dropped_by_rule"] == {"cut": 4}
 
 
 def test_duplicates_are_counted(session, swarm_id):
