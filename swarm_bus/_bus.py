@@ -22,13 +22,25 @@ from typing import Callable, Iterator
 from . import _keys as keys
 from ._impairment import ImpairmentEngine, is_exempt
 from ._liveliness import AliveSet
-from ._messages import ImpairmentControl, InvalidMessage, Message, decode, encode
+from ._messages import MAX_PAYLOAD, MESSAGE_TYPES, TICK_WINDOW, ImpairmentControl, InvalidMessage, Message, decode, encode
 from ._session import SessionOptions, open_session
 
 log = logging.getLogger("swarm_bus")
 
 Handler = Callable[[Message, str], None]
+# check(msg, key) -> None to accept, or a short reason (a constant of the caller's code) to refuse
+Check = Callable[[Message, str], "str | None"]
 _SEQ_LOW = (1 << 32) - 1
+# Counters and the once-per-kind log are keyed by these names only: a sender inventing kinds
+# cannot grow them or defeat the throttle (everything else is "other").
+_KNOWN_KINDS = frozenset(MESSAGE_TYPES) | {"unknown", "oversize"}
+_MAX_REASONS = 64  # distinct refusal reasons kept per bus (reasons come from code, not from messages)
+# Kinds only the run's services send to steer it: one refused is an intrusion, not noise.
+CONTROL_KINDS = frozenset({"clock", "barrier_ack", "impairment", "world_control", "process_control"})
+
+
+def bounded_kind(kind: str) -> str:
+    return kind if kind in _KNOWN_KINDS else "other"
 
 
 class _Payload:
@@ -72,6 +84,12 @@ class Bus:
         self.handler_errors: Counter[str] = Counter()
         self.delayed_count: Counter[str] = Counter()  # copies held back by a latency rule
         self._logged_invalid: set[str] = set()
+        # receiver checks (docs/protocol.md, "Receiver checks"): "kind:reason" -> count
+        self.refused: Counter[str] = Counter()
+        self._logged_refused: set[str] = set()
+        # messages that claim to be from this process on a watched key but were not sent by it
+        self.forged: Counter[str] = Counter()
+        self._own_seqs: dict[str, set[int]] = {}  # watched key -> seqs published (bounded, see watch_forgeries)
         # delayed deliveries: (due, order, handler, msg, key); due is seconds (realtime) or tick (lockstep)
         self._delayed: list = []
         self._order = itertools.count()
@@ -84,7 +102,8 @@ class Bus:
         self._seen_waiters = 0
         self._timer: threading.Thread | None = None
         if listen_impairment_control:
-            self.subscribe(keys.impairment(swarm_id), self._on_impairment_control, expect=ImpairmentControl)
+            self.subscribe(keys.impairment(swarm_id), self._on_impairment_control, expect=ImpairmentControl,
+                           check=self._check_impairment_control)
 
     # --- publishing --------------------------------------------------------
     def publish(self, key: str, msg: Message) -> None:
@@ -101,6 +120,11 @@ class Bus:
         # (two threads racing on one key may put them out of order; one thread never does).
         msg.src = self.name
         msg.seq = seq = next(slot[1])
+        own = self._own_seqs.get(key)
+        if own is not None:
+            if len(own) > 65_536:
+                own.clear()  # bounded; an echo older than that is long delivered
+            own.add(seq)
         slot[0].put(encode(msg))
         slot[2] = seq  # what `sent` counts: no per-message counter on this hot path
 
@@ -122,20 +146,75 @@ class Bus:
             return slot
 
     # --- subscribing -------------------------------------------------------
-    def subscribe(self, key_expr: str, handler: Handler, expect=None) -> None:
+    def subscribe(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None) -> None:
         """handler(msg, key) for every valid message on `key_expr` that the impairment
         layer lets through, on Zenoh's thread (or the delay timer's). `expect`: a
-        Message class (or tuple): anything else on the key is dropped as invalid."""
+        Message class (or tuple): anything else on the key is dropped as invalid.
+        `check(msg, key)`: the receiver's own checks (src, tick window, incarnation); a
+        reason returned refuses the message (counted in `refused`) before anything,
+        the highest-seen seqs of wait_seen included, has taken note of it."""
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-        self._subs.append(self.session.declare_subscriber(key_expr, self._receiver(handler, expect, fixed_key)))
+        self._subs.append(self.session.declare_subscriber(key_expr, self._receiver(handler, expect, fixed_key, check)))
 
-    def _receive(self, data: bytes, key: str, handler: Handler, expect) -> None:
+    def _receive(self, data: bytes, key: str, handler: Handler, expect, check: Check | None = None) -> None:
         """Decode, validate, count, impair, deliver one payload (what a sample on `key`
         carrying `data` would get). Never raises."""
-        self._receiver(handler, expect, key)(_Payload(data, self._zenoh.SampleKind.PUT))
+        self._receiver(handler, expect, key, check)(_Payload(data, self._zenoh.SampleKind.PUT))
 
-    def _receiver(self, handler: Handler, expect, fixed_key: str | None) -> Callable[[object], None]:
+    def refuse(self, kind: str, reason: str) -> None:
+        """Count (and log once) a valid message that a receiver check refused."""
+        tag = f"{bounded_kind(kind)}:{reason}"
+        if tag not in self.refused and len(self.refused) >= _MAX_REASONS:
+            tag = f"{bounded_kind(kind)}:other"
+        self.refused[tag] += 1
+        if tag not in self._logged_refused:
+            self._logged_refused.add(tag)
+            log.warning("%s: refused a %s message: %s (logged once per kind and reason)", self.name, kind, reason)
+
+    def watch_forgeries(self, key_expr: str, keys_published: tuple[str, ...] = ()) -> None:
+        """Count messages on `key_expr` that carry this process's name but that it did not
+        publish (a seq it never sent on that key, or one delivered twice): what an outsider
+        writing our src looks like from here. Only the transport's ACL stops such a message
+        reaching others; this makes it seen. `keys_published`: the exact keys this process
+        publishes under key_expr (their seqs are remembered from now on)."""
+        for k in keys_published:
+            self._own_seqs.setdefault(k, set())
+        name = self.name
+        put_kind = self._zenoh.SampleKind.PUT
+        delivered: dict[str, set[int]] = {}
+
+        def on_sample(sample) -> None:
+            try:
+                if sample.kind != put_kind:
+                    return
+                data = sample.payload.to_bytes()
+                if len(data) > MAX_PAYLOAD:
+                    return  # the subscribers of the key count it
+                try:
+                    msg = decode(data)
+                except InvalidMessage:
+                    return
+                if msg.src != name:
+                    return
+                key = str(sample.key_expr)
+                own = self._own_seqs.get(key)
+                seen = delivered.setdefault(key, set())
+                if own is None or msg.seq not in own or msg.seq in seen:
+                    self.forged[bounded_kind(msg.KIND)] += 1
+                    if len(self.forged) == 1 and sum(self.forged.values()) == 1:
+                        log.error("%s: a %s message on %s claims to be from this process but was not sent by it",
+                                  name, msg.KIND, key)
+                    return
+                if len(seen) > 65_536:
+                    seen.clear()
+                seen.add(msg.seq)
+            except Exception:
+                self.handler_errors["forgery-watch"] += 1
+
+        self._subs.append(self.session.declare_subscriber(key_expr, on_sample))
+
+    def _receiver(self, handler: Handler, expect, fixed_key: str | None, check: Check | None = None) -> Callable[[object], None]:
         """The Zenoh callback of one subscription, as one closure over what it needs: it
         runs for every sample, so it avoids every attribute lookup it can. Nothing escapes
         it into Zenoh's thread."""
@@ -150,6 +229,9 @@ class Bus:
                 if sample.kind != put_kind:
                     return  # DELETE samples carry no payload
                 data = sample.payload.to_bytes()
+                if len(data) > MAX_PAYLOAD:  # before any decoding work
+                    self._count_invalid(InvalidMessage("oversize", f"{len(data)} bytes, the cap is {MAX_PAYLOAD}"))
+                    return
                 key = fixed_key or str(sample.key_expr)
                 try:
                     msg = decode(data, expect)
@@ -161,6 +243,11 @@ class Bus:
                     return  # our own publication echoed on a wildcard
                 kind = msg.KIND
                 received[kind] += 1
+                if check is not None:
+                    why = check(msg, key)
+                    if why is not None:
+                        self.refuse(kind, why)
+                        return
                 # Lock-free: one sender's samples arrive on one link, handled by one thread,
                 # and a dict item assignment is atomic; the condition is only touched when
                 # someone waits.
@@ -205,9 +292,10 @@ class Bus:
                 self._schedule(d, handler, msg, key, msg_tick)
 
     def _count_invalid(self, e: InvalidMessage) -> None:
-        self.invalid[e.kind] += 1
-        if e.kind not in self._logged_invalid:
-            self._logged_invalid.add(e.kind)
+        kind = bounded_kind(e.kind)
+        self.invalid[kind] += 1
+        if kind not in self._logged_invalid:
+            self._logged_invalid.add(kind)
             log.warning("%s: dropped %s (logged once per kind)", self.name, e)
 
     def _deliver(self, handler: Handler, msg: Message, key: str) -> None:
@@ -286,6 +374,15 @@ class Bus:
         for _, _, handler, msg, key in due:
             self._deliver(handler, msg, key)
 
+    def _check_impairment_control(self, msg: Message, key: str) -> str | None:
+        """Only the monitor changes link impairments; in lockstep it does so at the barrier of
+        the control's tick, so a tick far from this process's own is not one of its controls."""
+        if msg.src != "monitor":
+            return "not from the monitor"
+        if self.lockstep and self._tick > 0 and abs(msg.tick - self._tick) > TICK_WINDOW:  # type: ignore[attr-defined]
+            return "tick outside the window"
+        return None
+
     def _on_impairment_control(self, msg: Message, key: str) -> None:
         assert isinstance(msg, ImpairmentControl)
         try:
@@ -329,6 +426,8 @@ class Bus:
             "delayed_by_impairment": sum(self.delayed_count.values()),
             "invalid": sum(self.invalid.values()),
             "handler_errors": sum(self.handler_errors.values()),
+            "refused": dict(self.refused),
+            "forged": dict(self.forged),
             "by_kind": {
                 "sent": dict(self.sent), "received": dict(self.received),
                 "dropped": dict(self.dropped), "invalid": dict(self.invalid),

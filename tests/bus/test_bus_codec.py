@@ -180,7 +180,9 @@ def test_bus_drops_and_counts_invalid_messages(swarm_id, caplog):
                 wait_until(lambda: got, 5, what="the valid message")
                 wait_until(lambda: sum(bus.invalid.values()) == len(bad), 5, what="every invalid message counted")
             assert len(got) == 1 and got[0].robot == "r1"
-            expected = Counter(kind for _, kind, _ in BAD.values())
+            from swarm_bus._bus import bounded_kind
+
+            expected = Counter(bounded_kind(kind) for _, kind, _ in BAD.values())  # an invented kind is "other"
             expected.update(["sensors", "command"])  # the wrong version; a command on a sensors key
             assert bus.invalid == expected
             assert bus.stats()["invalid"] == len(bad) and bus.stats()["handler_errors"] == 0
