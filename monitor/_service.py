@@ -11,6 +11,7 @@ broadcast as sent, whatever link faults it puts on the robots.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import itertools
 import logging
 import math
@@ -26,6 +27,7 @@ from typing import Any
 import msgpack
 
 import swarm_bus
+import swarm_bus._guards
 from swarm_bus import (
     SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Event, Fault, Message, MonitorStatus, ProcessReport,
     Truth, decode, keys,
@@ -62,6 +64,58 @@ def message_from_record(rec: dict) -> Message | None:
         return None
 
 
+TRUTH_CONFLICT = "conflicting duplicate of a tick"  # an intrusion: two different truths for one tick
+
+
+class MonitorChecks:
+    """The monitor's receiver checks (Zenoh's thread, arrival order). Truth and clock only from
+    the world, for the scenario's robots, within the window of the world's tick as heard; a
+    second truth of a tick that differs from the first is refused (the first is scored).
+    Broadcasts by ActivityGuard; fault requests only from an operator (`swarm fault`)."""
+
+    DIGESTS_KEPT = 512
+
+    def __init__(self, scenario: swarm_bus.Scenario):
+        window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
+        self.ticks = swarm_bus.TickWindow(window)
+        self.robot_ids = list(scenario.robot_ids)
+        self.activity = swarm_bus.ActivityGuard(scenario.robot_ids, lambda: self.ticks.ref, ahead=window)
+        self._digests: dict[int, bytes] = {}
+
+    def truth(self, msg: Truth, key: str) -> str | None:
+        if msg.src != "world":
+            return "not from the world"
+        if msg.robot_ids != self.robot_ids:  # one list comparison: linear in what the message holds
+            return "robots are not the scenario's"
+        n = len(self.robot_ids)
+        if len(msg.poses) != n or len(msg.alive) != n or len(msg.observing) != n:
+            return "per-robot lists do not match the robots"
+        if self.ticks.ahead_of(msg.tick):
+            return swarm_bus._guards.TICK_AHEAD
+        digest = hashlib.blake2b(swarm_bus.encode(msg, src="", seq=0), digest_size=16).digest()
+        old = self._digests.get(msg.tick)
+        if old is not None and old != digest:
+            return TRUTH_CONFLICT
+        self._digests[msg.tick] = digest
+        if len(self._digests) > self.DIGESTS_KEPT:
+            for t in sorted(self._digests)[:len(self._digests) - self.DIGESTS_KEPT]:
+                del self._digests[t]
+        self.ticks.check(msg.tick)
+        return None
+
+    def clock(self, msg, key: str) -> str | None:
+        if msg.src == "supervisor" and msg.phase == "end":
+            return None  # the launcher relays the world's end to a monitor that missed it
+        if msg.src != "world":
+            return "not from the world"
+        return self.ticks.check(msg.tick)
+
+    def fault_request(self, msg, key: str) -> str | None:
+        if msg.src != "cli":
+            return "not from an operator"
+        return None
+
+
 class MonitorService:
     def __init__(self, scenario: swarm_bus.Scenario, swarm_id: str, out_dir: str | Path, *,
                  wall=time.time) -> None:
@@ -74,6 +128,7 @@ class MonitorService:
         self.writer = RecordWriter(self.out / "trace.rec", fsync_interval=self.cfg["fsync_interval"])
         self.observer = RunObserver(scenario)
         self.schedule = FaultSchedule(scenario.robot_ids, scenario.mode, scenario.faults, bodies=list(scenario.bodies))
+        self.checks = MonitorChecks(scenario)
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.bus: Bus | None = None
         self.stop_reason: str | None = None
@@ -165,12 +220,19 @@ class MonitorService:
                 self._reports_cond.notify_all()
             put(("process_report", msg, key, self.wall()))
 
-        bus.subscribe(keys.truth(sid), on("truth"), expect=Truth)
-        bus.subscribe(keys.clock(sid), on("clock"), expect=ClockMessage)
-        bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity)
+        ck = self.checks
+        bus.subscribe(keys.truth(sid), on("truth"), expect=Truth, check=ck.truth)
+        bus.subscribe(keys.clock(sid), on("clock"), expect=ClockMessage, check=ck.clock)
+        bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity, check=ck.activity)
         bus.subscribe(keys.all_events(sid), on("event"), expect=Event)
-        bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault)
-        bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport)
+        bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault, check=ck.fault_request)
+        bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport,
+                      check=lambda m, k: None if m.src == "supervisor" else "not from the supervisor")
+        # what only the monitor publishes: anything else there under its name is forged (the
+        # receivers take it from "monitor"; only the transport's ACL keeps it off the bus)
+        for k in (keys.barrier_ack(sid), keys.impairment(sid), keys.world_control(sid), keys.supervisor_control(sid),
+                  keys.monitor_status(sid)):
+            bus.watch_forgeries(k, (k,))
 
         def on_alive(name: str, alive: bool) -> None:
             if alive:
@@ -199,6 +261,7 @@ class MonitorService:
             now = time.monotonic()
             if now >= next_status:
                 self.publish_status()
+                self.record_refusals()
                 next_status = now + interval
             self.writer.maybe_sync()
         # whatever arrived before the end is still recorded; after Clock(end), what the world
@@ -256,6 +319,16 @@ class MonitorService:
             name, alive = msg
             self.writer.append({"rec": "alive", "wall": wall, "process": name, "alive": alive, "tick": self.observer.last_tick})
             self.observer.on_liveliness(name, alive, wall)
+
+    def record_refusals(self) -> None:
+        """The monitor's own refusals and forgeries seen, into the trace (as every process's are)."""
+        if self.bus is None:
+            return
+        rep = self.bus.refusal_report(time.monotonic())
+        if rep is not None:
+            self._event("messages_refused", f"monitor refused {rep['refused_total']} message(s), saw "
+                        f"{rep['forged_total']} forged under its name", level="warning", fields=rep)
+            self.observer.on_event("monitor", "messages_refused", rep)
 
     def _event(self, name: str, text: str, level: str = "info", fields: dict | None = None) -> None:
         ev = Event(source="monitor", name=name, level=level, text=text, tick=max(self.observer.last_tick, 0), fields=fields or {})
@@ -370,6 +443,9 @@ class MonitorService:
             log.exception("could not publish status")
 
     def finish(self, reason: str) -> dict:
+        if self.bus is not None and (self.bus.refused or self.bus.forged):
+            self.bus._refusal_last = ((-1, -1), -1e18)  # type: ignore[attr-defined]  # the final counts, always
+            self.record_refusals()
         self.writer.append({"rec": "close", "wall": self.wall(), "reason": reason, "tick": self.observer.last_tick})
         own = self.bus.stats() if self.bus is not None else {}
         extra = {"swarm_id": self.swarm_id, "end_reason": reason, "trace": "trace.rec",

@@ -31,6 +31,17 @@ DETECTABLE_KINDS = ("kill", "stop", "pause", "replace")  # faults that silence a
 _SERIES_CAP = 20_000  # points kept per trajectory series; beyond it every other point is dropped
 
 
+def _counts(value: Any) -> dict[str, int]:
+    """A {name: count} map from a message's fields, whatever shape they came in (capped)."""
+    if not isinstance(value, dict):
+        return {}
+    out = {}
+    for k, v in list(value.items())[:256]:
+        if isinstance(k, str) and isinstance(v, int) and not isinstance(v, bool) and v >= 0:
+            out[k[:128]] = v
+    return out
+
+
 class _Series:
     """Append-only series that halves itself past a cap (plots need shape, not every tick)."""
 
@@ -78,6 +89,9 @@ class RunObserver:
         world = getattr(scenario, "world", {}) or {}
         self.world_kind = world.get("kind", "cmommt")
         self.robot_ids: list[str] = list(getattr(scenario, "robot_ids", []) or [])
+        self._robot_set = set(self.robot_ids)
+        # process -> its latest "messages_refused" report (refused/forged counts by kind:reason)
+        self.refusals: dict[str, dict] = {}
         self.cmommt = CmommtScorer(self.tick_seconds, ticks_planned=getattr(scenario, "ticks", None))
         self.box = BoxScorer(world.get("box_goal"), world.get("box_misalignment_limit")) if self.world_kind == "boxpush" else None
         self.last_tick = -1
@@ -107,8 +121,10 @@ class RunObserver:
         self.cmommt.update(truth)
         if self.box is not None:
             self.box.update(truth)
-        for rid in truth.robot_ids:
-            if rid not in self.robot_ids:
+        known = self._robot_set
+        for rid in truth.robot_ids:  # a set: a Truth listing 20,000 ids cost seconds with a list
+            if rid not in known:
+                known.add(rid)
                 self.robot_ids.append(rid)
         if truth.tick >= self.last_tick:
             self.last_tick = truth.tick
@@ -215,6 +231,10 @@ class RunObserver:
         self.events[name] = self.events.get(name, 0) + 1
         if name == "bus_stats" and isinstance(fields, dict):
             self.process_stats[source] = dict(fields)
+        elif name == "messages_refused" and isinstance(fields, dict):
+            self.refusals[str(source)] = {"refused": _counts(fields.get("refused")), "forged": _counts(fields.get("forged"))}
+        elif name == "run_ended" and isinstance(fields, dict) and ("refused" in fields or "forged" in fields):
+            self.refusals[str(source)] = {"refused": _counts(fields.get("refused")), "forged": _counts(fields.get("forged"))}
 
     def on_process_report(self, report: dict) -> None:
         self.process_reports.append(dict(report))

@@ -28,7 +28,7 @@ import threading
 import time
 
 import swarm_bus
-from swarm_bus import Activity, ClockMessage, ScenarioError, Sensors, SimClock, WallClock, keys
+from swarm_bus import Activity, ClockMessage, Event, ScenarioError, Sensors, SimClock, WallClock, keys
 
 from ._brain import RobotBrain
 
@@ -83,10 +83,17 @@ def main(argv: list[str] | None = None) -> int:
     name = keys.process_name("robot", args.id)
     # Incarnation k's seqs start above k << 32: above anything an earlier incarnation sent, so
     # teammates' highest-seen and the world's activity_seqs keep rising across a restart.
+    window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
+    checks = ReceiverChecks(args.id, scenario.robot_ids, window)
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
                             seq_base=args.incarnation << 32) as bus:
-        bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors)
-        bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity)
+        bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors,
+                      check=checks.sensors)
+        bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity,
+                      check=checks.activity)
+        # what only this robot publishes: a message there under its name that it did not send is forged
+        for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
+            bus.watch_forgeries(key, (key,))
         world_heard = [None]  # wall time of the world's newest clock message (set on Zenoh's thread)
         if lockstep:
             bus.subscribe(keys.clock(args.swarm_id), lambda m, k: world_heard.__setitem__(0, time.monotonic()),
@@ -98,6 +105,26 @@ def main(argv: list[str] | None = None) -> int:
         shell.run()
         log.info("%s stopping; bus %s", name, bus.stats())
     return 0
+
+
+class ReceiverChecks:
+    """The robot's checks of what it receives (on Zenoh's thread, in arrival order): its
+    sensors' ticks within the window of the last ones (a far-future tick from a buggy driver
+    or an outsider would freeze its clock), teammates' broadcasts by ActivityGuard against
+    the same tick."""
+
+    def __init__(self, robot_id: str, robot_ids, window: int):
+        self.id = robot_id
+        self.ticks = swarm_bus.TickWindow(window)
+        self.activity = swarm_bus.ActivityGuard(robot_ids, lambda: self.ticks.ref, ahead=window)
+
+    def sensors(self, msg: Sensors, key: str) -> str | None:
+        if msg.robot != self.id:
+            return "sensors of another robot"
+        return self.ticks.check(msg.tick)
+
+
+HELD_PER_ROBOT = 64  # lockstep: broadcasts held per teammate at most (the tick window bounds them anyway)
 
 
 def rules_in_force(scenario_rules, flag_rules) -> list[dict]:
@@ -124,6 +151,9 @@ class Shell:
             # slow teammate's command; a stop then would replace the answer it is about to use.
             self.timeout = max(self.timeout, float(scenario.world["lockstep_deadline"]) + 0.5)
         self.held: list[Activity] = []  # lockstep: broadcasts of ticks not yet due
+        self.robots = frozenset(scenario.robot_ids)
+        self.held_cap = HELD_PER_ROBOT * max(1, len(self.robots))
+        self.held_dropped = 0
         # teammate -> seq we stopped waiting for. Seqs rise across incarnations (k << 32 base),
         # so a restarted teammate's broadcasts are above it and are waited for again.
         self.given_up: dict[str, int] = {}
@@ -148,10 +178,12 @@ class Shell:
             try:
                 kind, msg = self.inbox.get(timeout=0.05)
             except queue.Empty:
+                self.report_refusals()
                 self.check_timeout()
                 continue
             if kind == "stop":
                 return
+            self.report_refusals()
             if kind == "a":
                 self.on_activity(msg)
             elif kind == "s":
@@ -160,9 +192,15 @@ class Shell:
 
     def on_activity(self, msg: Activity) -> None:
         if self.lockstep:
-            self.held.append(msg)
+            self.hold(msg)
         else:
             self.brain.on_activity(msg)
+
+    def hold(self, msg: Activity) -> None:
+        if len(self.held) >= self.held_cap:  # bounded whatever arrives: the oldest goes
+            self.held.pop(0)
+            self.held_dropped += 1
+        self.held.append(msg)
 
     def newest_sensors(self, msg: Sensors) -> Sensors:
         """After a stall several sensor messages may be queued: act on the newest only."""
@@ -201,7 +239,7 @@ class Shell:
                     self.given_up[rid] = max(q, self.given_up.get(rid, 0))
                 self.held = [a for a in self.held if a.tick >= msg.tick]
             want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
-                    if rid != self.id and q > self.given_up.get(rid, 0)}
+                    if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
             if want and not self.bus.wait_seen("activity", want, SYNC_WAIT):
                 # Lost for good (e.g. published before the link to that teammate existed): wait for
                 # it once, not at every tick until its next broadcast.
@@ -217,7 +255,7 @@ class Shell:
                 except queue.Empty:
                     break
                 if item[0] == "a":
-                    self.held.append(item[1])
+                    self.hold(item[1])
                 else:
                     self.inbox.put(item)  # a later tick's sensors, or stop: handle next
                     break
@@ -231,6 +269,17 @@ class Shell:
         command, activities = self.brain.on_sensors(msg)
         self.publish(command, activities)
         self.last_command = command
+
+    def report_refusals(self) -> None:
+        rep = self.bus.refusal_report(time.monotonic())
+        if rep is not None:
+            try:
+                self.bus.publish(keys.event(self.sid, "robot", self.id), Event(
+                    source=f"robot/{self.id}", name="messages_refused", level="warning", tick=self.brain.last_tick,
+                    text=f"refused {rep['refused_total']} message(s), saw {rep['forged_total']} forged under its name",
+                    fields=rep))
+            except Exception:
+                log.exception("could not publish the refusal report")
 
     def check_timeout(self) -> None:
         if self.timeout <= 0 or self.last_sensors is None:

@@ -16,6 +16,7 @@ Public API (everything else is private and may change):
 from . import _keys as keys
 from ._bus import Bus, open_bus
 from ._clock import Clock, ManualClock, SimClock, WallClock
+from ._guards import ActivityGuard, TickWindow, tick_window
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
 from ._liveliness import AliveSet
 from ._messages import (
@@ -57,4 +58,6 @@ __all__ = [
     "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
+    "ActivityGuard", "TickWindow", "tick_window", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
 ]
+from ._messages import INCARNATION_STEP, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)

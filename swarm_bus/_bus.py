@@ -391,6 +391,18 @@ class Bus:
             self.invalid["impairment"] += 1
             log.warning("%s: rejected impairment control: %s", self.name, e)
 
+    def refusal_report(self, now: float, min_interval: float = 1.0) -> dict | None:
+        """What this process refused or saw forged, when it changed since the last report and
+        `min_interval` has passed (the first one at once); None otherwise. Processes publish it
+        as Event "messages_refused" so that the monitor records it and the run can say so."""
+        state = (sum(self.refused.values()), sum(self.forged.values()))
+        last = getattr(self, "_refusal_last", ((0, 0), -1e18))
+        if state == last[0] or now - last[1] < min_interval:
+            return None
+        self._refusal_last = (state, now)
+        return {"refused": dict(self.refused), "forged": dict(self.forged),
+                "refused_total": state[0], "forged_total": state[1]}
+
     # --- liveliness --------------------------------------------------------
     def declare_alive(self, role: str, ident: str | None = None) -> None:
         self._tokens.append(self.session.liveliness().declare_token(keys.liveliness(self.swarm_id, role, ident)))

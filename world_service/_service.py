@@ -68,6 +68,10 @@ class WorldService:
         self.cond = threading.Condition()  # RLock inside: a signal handler may take it on the main thread
         self.stop = threading.Event()
         self.robot_ids = set(world.possible_agents)
+        self.window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
+        self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
+        self.activity_guard = swarm_bus.ActivityGuard(world.possible_agents, lambda: self.tick_now, ahead=self.window)
+        self.last_refusal_event = 0.0
         # written by callbacks, read by the main loop, all under self.cond
         self.commands: dict[str, Command] = {}
         self.live: set[str] = set()
@@ -116,12 +120,42 @@ class WorldService:
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
 
-    # --- callbacks (Zenoh threads: record and wake, nothing more) ----------
-    def _on_command(self, msg, key: str) -> None:
+    # --- receiver checks (Zenoh threads; a reason refuses, the bus counts it) ----
+    def _check_command(self, msg, key: str) -> str | None:
         rid = keys.parse_robot_id(self.sid, key)
         if rid not in self.robot_ids or msg.robot != rid or msg.src != f"robot/{rid}":
             self.foreign_commands += 1
-            return
+            return "not the robot's own"
+        # A robot answers the tick it was sent: never one the world has not reached. A command
+        # far ahead would hold the robot's slot against its real ones ("latest wins").
+        if msg.tick > self.tick_now + 1:
+            return "tick ahead of the world"
+        if msg.activity_seq and msg.activity_seq >> 32 != msg.seq >> 32:
+            return "activity_seq of another incarnation"  # it would make every teammate wait for it
+        return None
+
+    def _check_ack(self, msg, key: str) -> str | None:
+        if msg.src != "monitor":
+            return "not from the monitor"
+        outstanding = self.barrier_tick
+        if outstanding is None or msg.tick > outstanding:
+            return "no barrier outstanding for its tick"
+        return None
+
+    def _check_control(self, msg, key: str) -> str | None:
+        if self.lockstep:
+            # in lockstep the monitor's capability faults come in its BarrierAck; a WorldControl
+            # could only change the world between barriers, where no replay would see it
+            return "lockstep takes world changes from barrier acks only"
+        if msg.src != "monitor":
+            return "not from the monitor"
+        if msg.tick > self.tick_now + self.window:
+            return "tick ahead of the world"
+        return None
+
+    # --- callbacks (Zenoh threads: record and wake, nothing more) ----------
+    def _on_command(self, msg, key: str) -> None:
+        rid = msg.robot
         with self.cond:
             old = self.commands.get(rid)
             if old is None or msg.tick >= old.tick:
@@ -141,6 +175,8 @@ class WorldService:
 
     def _on_ack(self, msg, key: str) -> None:
         with self.cond:
+            if msg.tick < (self.barrier_tick or 0):
+                return  # the answer to a barrier that timed out: too late to apply
             self.acks[msg.tick] = msg
             self.cond.notify_all()
 
@@ -160,10 +196,14 @@ class WorldService:
     # --- set-up ------------------------------------------------------------
     def subscribe(self) -> None:
         b = self.bus
-        b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command)
-        b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.Activity)
-        b.subscribe(keys.barrier_ack(self.sid), self._on_ack, expect=BarrierAck)
-        b.subscribe(keys.world_control(self.sid), self._on_control, expect=WorldControl)
+        b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command, check=self._check_command)
+        b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.Activity, check=self.activity_guard)
+        b.subscribe(keys.barrier_ack(self.sid), self._on_ack, expect=BarrierAck, check=self._check_ack)
+        b.subscribe(keys.world_control(self.sid), self._on_control, expect=WorldControl, check=self._check_control)
+        # what only the world publishes: anything else there under its name is forged
+        b.watch_forgeries(keys.clock(self.sid), (keys.clock(self.sid),))
+        b.watch_forgeries(keys.truth(self.sid), (keys.truth(self.sid),))
+        b.watch_forgeries(keys.all_sensors(self.sid), tuple(keys.sensors(self.sid, r) for r in self.world.possible_agents))
         b.watch_alive(self._on_alive)
         b.declare_alive("world")
 
@@ -247,7 +287,7 @@ class WorldService:
             else:
                 return  # link faults and the rest are not the world's business
             self.faults_applied += 1
-        except (KeyError, ValueError) as e:
+        except (KeyError, ValueError, TypeError, AttributeError) as e:  # never raise on what a message says
             self.control_errors += 1
             log.warning("world: could not apply fault %s on %r: %s", kind, target, e)
 
@@ -355,7 +395,8 @@ class WorldService:
         for src, q in self.bus.seen("activity").items():
             if src.startswith("robot/"):
                 rid = src[len("robot/"):]
-                seqs[rid] = max(q, seqs.get(rid, 0))
+                if rid in self.robot_ids:  # only robots of the scenario are ever listed
+                    seqs[rid] = max(q, seqs.get(rid, 0))
         seqs.update(self.sent_activity_seqs)
         return seqs
 
@@ -374,7 +415,15 @@ class WorldService:
             tick=tick, time=tick * self.scenario.tick_seconds, phase=phase,
             mode="lockstep" if self.lockstep else "realtime", ticks_total=self.scenario.ticks))
 
+    def report_refusals(self) -> None:
+        rep = self.bus.refusal_report(self.wall())
+        if rep is not None:
+            self.event("messages_refused", f"world refused {rep['refused_total']} message(s), saw {rep['forged_total']} "
+                       f"forged under its name", rep, level="warning")
+
     def barrier(self, tick: int) -> None:
+        with self.cond:
+            self.barrier_tick = tick  # before the clock goes out: the answer may come at once
         self.publish_clock(tick, "barrier")
         deadline = self.wall() + self.scenario.monitor["barrier_timeout"]
         next_heartbeat = self.wall() + HOLD_HEARTBEAT
@@ -537,6 +586,7 @@ class WorldService:
             if self.stop.is_set():
                 break
             self.report_misses()
+            self.report_refusals()
             self.note_sent_activity(commands)
             self.world.step(commands)
             self.ticks_run = tick + 1
@@ -561,7 +611,8 @@ class WorldService:
                 "deadline_misses_per_robot": dict(self.deadline_misses),
                 "late_commands_per_robot": dict(self.late_commands),
                 "barrier_timeouts": self.barrier_timeouts, "faults_applied": self.faults_applied,
-                "resumed_from": list(self.resumed_from)}
+                "resumed_from": list(self.resumed_from),
+                "refused": dict(self.bus.refused), "forged": dict(self.bus.forged)}
 
     def summary(self) -> dict:
         return {
@@ -576,6 +627,8 @@ class WorldService:
             "late_commands_per_robot": dict(self.late_commands),
             "commands_missing_per_robot": {r: n for r, n in self.world.commands_missing.items() if n},
             "foreign_commands": self.foreign_commands,
+            "refused": dict(self.bus.refused),
+            "forged": dict(self.bus.forged),
             "barrier_timeouts": self.barrier_timeouts,
             "faults_applied": self.faults_applied,
             "control_errors": self.control_errors,

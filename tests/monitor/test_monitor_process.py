@@ -30,6 +30,8 @@ class StandIns:
         self.sid = sid
         self.world = Bus(session, sid, "world", listen_impairment_control=False)
         self.sup = Bus(session, sid, "supervisor", listen_impairment_control=False)
+        # each robot's broadcasts under its own name: the monitor refuses anyone else's
+        self.robots = {r: Bus(session, sid, f"robot/{r}", listen_impairment_control=False) for r in IDS}
         self.acks, self.controls, self.impairments, self.status = {}, [], [], []
         self.cond = threading.Condition()
         self.alive = set()
@@ -78,7 +80,7 @@ class StandIns:
         for i, r in enumerate(IDS):
             if alive[i]:
                 present = [x for x in IDS if x != r and x not in self.dead_seen(t)]
-                self.world.publish(keys.activity(self.sid, r), Activity(robot=r, tick=t, time=t * 0.1, task="observe",
+                self.robots[r].publish(keys.activity(self.sid, r), Activity(robot=r, tick=t, time=t * 0.1, task="observe",
                                    robots_present=present, motivation={"observe": 0.1 * t}))
 
     def dead_seen(self, t):
@@ -91,6 +93,8 @@ class StandIns:
     def close(self):
         self.world.close()
         self.sup.close()
+        for b in self.robots.values():
+            b.close()
 
 
 def scenario_file(tmp_path, faults, ticks=10):

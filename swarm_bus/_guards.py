@@ -1,0 +1,105 @@
+"""Receiver checks that need memory: tick windows and incarnation steps (pure, no Zenoh).
+
+A receiver never lets one message move it far: a tick far ahead of its own, or an
+incarnation far above the last one heard, is refused (the bus counts it) instead of
+"latest wins". A buggy driver, a clock glitch and an outsider look the same here.
+
+A real jump (a process that was down, a world resumed while this one was away) is
+not lost for good: a jump is refused once and believed when the next message from
+the same source continues it (within the window of the refused one). A one-off
+forgery never gets that confirmation; a sender that keeps forging a consistent
+stream is what only the transport's access control stops (docs/security.md).
+
+The first tick a new receiver hears is its reference: it has nothing to compare with.
+"""
+
+from __future__ import annotations
+
+from typing import Callable
+
+from ._messages import INCARNATION_STEP, TICK_WINDOW
+
+TICK_AHEAD = "tick ahead of the window"
+INCARNATION_JUMP = "incarnation jump"
+
+
+def tick_window(mode: str, realtime_hz: float = 10.0) -> int:
+    """How many ticks ahead of its own a receiver accepts: TICK_WINDOW in lockstep (every
+    process is within a tick of the world); two seconds of ticks in realtime, where robots
+    act on their own clocks and a slow one lags."""
+    if mode == "lockstep":
+        return TICK_WINDOW
+    return max(TICK_WINDOW, int(2 * realtime_hz))
+
+
+class TickWindow:
+    """The receiver's reference tick and the check of a new tick against it."""
+
+    def __init__(self, ahead: int = TICK_WINDOW):
+        self.ahead = ahead
+        self.ref: int | None = None
+        self._pending: int | None = None
+
+    def check(self, tick: int) -> str | None:
+        """None (accepted; the reference moves up to `tick`) or the reason it is refused.
+        Ticks behind are accepted: a world resumed from a checkpoint repeats ticks."""
+        ref = self.ref
+        if ref is None or tick <= ref + self.ahead:
+            if ref is None or tick > ref:
+                self.ref = tick
+            self._pending = None
+            return None
+        pending = self._pending
+        if pending is not None and pending < tick <= pending + self.ahead:
+            self.ref = tick  # the jump continues: believed
+            self._pending = None
+            return None
+        self._pending = tick
+        return TICK_AHEAD
+
+    def ahead_of(self, tick: int) -> bool:
+        """True when `tick` is beyond the window of the reference (no state change)."""
+        return self.ref is not None and tick > self.ref + self.ahead
+
+
+class ActivityGuard:
+    """Checks an Activity broadcast: a robot of the scenario, on its own key, under its own
+    name, a seq that belongs to its incarnation (bus seq_base = incarnation << 32), an
+    incarnation that rises by at most INCARNATION_STEP (a larger jump needs a second
+    broadcast of that incarnation), and a tick within the window of the receiver's own
+    (`now_tick()`: None when the receiver has none yet)."""
+
+    def __init__(self, robot_ids, now_tick: Callable[[], int | None] = lambda: None, ahead: int = TICK_WINDOW,
+                 step: int = INCARNATION_STEP):
+        self.robots = frozenset(robot_ids)
+        self.now_tick = now_tick
+        self.ahead = ahead
+        self.step = step
+        self.incarnation: dict[str, int] = {}
+        self._pending: dict[str, tuple[int, int]] = {}  # robot -> (incarnation, seq) of a refused jump
+
+    def __call__(self, msg, key: str) -> str | None:
+        rid = msg.robot
+        if rid not in self.robots:
+            return "robot not in the scenario"
+        if msg.src != "robot/" + rid or not key.endswith("/robot/" + rid + "/activity"):
+            return "src or key is not the robot's own"
+        inc = msg.incarnation
+        if msg.seq >> 32 != inc:
+            return "seq does not belong to the incarnation"
+        now = self.now_tick()
+        if now is not None and msg.tick > now + self.ahead:
+            return TICK_AHEAD
+        known = self.incarnation.get(rid, 0)
+        if inc <= known + self.step:
+            if inc > known:
+                self.incarnation[rid] = inc
+            self._pending.pop(rid, None)
+            return None
+        pending = self._pending.get(rid)
+        if pending is not None and pending[0] == inc and msg.seq > pending[1]:
+            self.incarnation[rid] = inc  # a second broadcast of that incarnation: a real restart we missed
+            del self._pending[rid]
+            return None
+        self._pending[rid] = (inc, msg.seq)
+        return INCARNATION_JUMP
