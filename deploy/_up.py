@@ -64,6 +64,8 @@ class RunState:
     failure: str = ""
     service_exits: list = field(default_factory=list)
     on_end: object = None
+    ahead: int = 5
+    window: object = None
 
     def on_status(self, msg, key) -> None:
         if msg.tick > self.tick:
@@ -76,6 +78,19 @@ class RunState:
         self.done = self.done or msg.done
         if msg.done and self.on_end:
             self.on_end()
+
+    def check_status(self, msg, key) -> str | None:
+        return None if msg.src == "monitor" else "not from the monitor"
+
+    def check_clock(self, msg, key) -> str | None:
+        """The launcher's receiver check: the world's clock only, within the tick window."""
+        if msg.src != "world":
+            return "not from the world"
+        if self.window is None:
+            from swarm_bus import TickWindow
+
+            self.window = TickWindow(self.ahead)
+        return self.window.check(msg.tick)
 
     def on_clock(self, msg, key) -> None:
         if msg.tick > self.tick:
@@ -119,13 +134,17 @@ class Launcher:
         self.programs = programs
         self.mesh_max_robots = mesh_max_robots
         self.mesh = mesh
-        self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
+        from swarm_bus import tick_window
+
+        self.state = RunState(ticks=scenario.ticks, on_end=self._on_end,
+                              ahead=tick_window(scenario.mode, (scenario.world or {}).get("realtime_hz", 10.0)))
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
         self.monitor_restarts = 0
         self.end_seen_at: float | None = None
         self.sup: Supervisor | None = None
         self.bus = None
+        self.exit_code = 1
         self.t0 = time.monotonic()
 
     # --- signals: Ctrl-C stops cleanly, a second one stops at once ---------
@@ -201,8 +220,11 @@ class Launcher:
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
                 bus.declare_alive("supervisor")
-                bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus)
-                bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage)
+                bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus,
+                              check=self.state.check_status)
+                bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage,
+                              check=self.state.check_clock)
+                bus.watch_forgeries(keys.clock(self.swarm_id), (keys.clock(self.swarm_id),))  # our relay's key
                 try:
                     code = self._run_processes(sup, scenario_file, child_opts.to_args())
                 finally:
@@ -215,6 +237,7 @@ class Launcher:
             for s, h in old.items():
                 signal.signal(s, h)
         report = self._write_report(sup, code)
+        code = self.exit_code
         self._summary(report, code)
         return code
 
@@ -332,6 +355,16 @@ class Launcher:
                 report = json.loads(path.read_text())
             except (OSError, json.JSONDecodeError):
                 report = {"report_error": "report.json written by the monitor could not be read"}
+        monitor_wrote = bool(report) and "cmommt" in report
+        if not monitor_wrote and (self.out / "trace.rec").exists():
+            # the monitor died before its report: the trace holds what it scored
+            try:
+                import monitor as monitor_pkg
+
+                report, _ = monitor_pkg.rebuild_report(self.out, self.scenario)
+                report["report_source"] = "rebuilt from trace.rec by the launcher (the monitor wrote no report)"
+            except Exception as e:  # a broken trace still ends in a report
+                report = {"report_error": f"could not rebuild from trace.rec: {type(e).__name__}: {e}"}
         if not report:
             report = {"scenario": self.scenario.name, "complete": False,
                       "note": "the monitor wrote no report; this one is the launcher's"}
@@ -341,7 +374,8 @@ class Launcher:
                 w = json.loads(world.read_text())
                 report["world"] = {k: w[k] for k in ("outcome", "ticks_run", "ticks_per_s", "deadline_misses",
                                                      "late_commands_per_robot", "commands_missing_per_robot",
-                                                     "barrier_timeouts", "faults_applied", "resumed_from") if k in w}
+                                                     "barrier_timeouts", "faults_applied", "resumed_from",
+                                                     "refused", "forged") if k in w}
             except (OSError, json.JSONDecodeError, TypeError):
                 pass
         exits = sup.exits()
@@ -356,10 +390,49 @@ class Launcher:
             "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "last_tick": self.state.tick, "out": str(self.out),
         }
+        self._verdict(report, sup, monitor_wrote, code)
+        report["launcher"]["exit_code"] = self.exit_code = 1 if (report["problems"] and code == 0) else code
         tmp = path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
         os.replace(tmp, path)
         return report
+
+    def _verdict(self, report: dict, sup: Supervisor, monitor_wrote: bool, code: int) -> None:
+        """report.json's `outcome` and `problems`: the monitor's (or the rebuilt) verdict, with
+        what only the launcher knows."""
+        from monitor import with_verdict
+
+        extra: list[dict] = []
+        if not monitor_wrote:
+            mon = report.get("processes", {}).get("monitor", {})
+            last = (mon.get("exits") or [{}])[-1]
+            extra.append({"code": "monitor_lost", "message": f"the monitor exited ({last.get('returncode')}: "
+                          f"{last.get('reason', 'never started')}) with no successor to write the report"
+                          + ("; report.json is rebuilt from trace.rec" if "report_source" in report else "")})
+        requests = {f.get("request") for f in report.get("faults", []) if isinstance(f, dict) and f.get("request")}
+        for c in list(sup.controls_done):
+            if c["request"] not in requests:
+                extra.append({"code": "unrequested_process_control",
+                              "message": f"the supervisor carried out {c['action']} {c['target']} (request {c['request']}, "
+                                         f"src {c['src']!r}) that the monitor never applied: a forged control (only the "
+                                         f"transport's access control stops it, docs/security.md)"})
+        w = report.get("world") or {}
+        if isinstance(w, dict) and (w.get("refused") or w.get("forged")):
+            r = report.setdefault("refusals", {}).setdefault("world", {})
+            for name in ("refused", "forged"):
+                merged = dict(r.get(name) or {})
+                for k, n in (w.get(name) or {}).items():
+                    merged[k] = max(n, merged.get(k, 0))
+                r[name] = merged
+        own = self.bus.stats() if self.bus is not None else {}
+        if own.get("refused") or own.get("forged"):
+            report.setdefault("refusals", {})["supervisor"] = {"refused": own["refused"], "forged": own["forged"]}
+        if self.state.failure:
+            extra.append({"code": "launcher_failure", "message": self.state.failure})
+        if self.interrupted:
+            extra.append({"code": "interrupted", "message": "the run was interrupted"})
+        report["launcher_problems"] = extra
+        with_verdict(report, extra)
 
     def _summary(self, report: dict, code: int) -> None:
         print_summary(self.console, report, self.out, code, self.state.failure)
@@ -494,6 +567,14 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         console.print(pt)
     if failure:
         console.print(f"[red]failed:[/red] {failure}")
+    for p in report.get("problems", []):
+        if isinstance(p, dict):
+            console.print(f"[red]problem:[/red] {p.get('code')}: {p.get('message')}")
+    for n in report.get("notes", []):
+        if isinstance(n, dict):
+            console.print(f"note: {n.get('code')}: {n.get('message')}")
+    if report.get("outcome"):
+        console.print(f"outcome: {report['outcome']}")
     console.print(f"report: {out / 'report.json'}")
     plots = out / "plots"
     console.print(f"plots:  {plots}" + ("" if plots.exists() else " (none written)"))

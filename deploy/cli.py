@@ -1,4 +1,4 @@
-"""The `swarm` command: up, demo, sim, compose, router, trace, fault.
+"""The `swarm` command: up, demo, sim, compose, router, trace, fault, report.
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -61,11 +61,17 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
     sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
+    sub.add_parser("report", help="rebuild a run folder's report.json from its trace.rec (see `swarm report --help`)",
+                   add_help=False)
     return p
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["report"]:
+        from ._report import report_main
+
+        return report_main(argv[1:])
     # trace and fault belong to the monitor; hand their arguments over untouched
     if argv[:1] in (["trace"], ["fault"]):
         import monitor

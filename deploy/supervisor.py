@@ -138,6 +138,9 @@ class Supervisor:
         self.cancelled = False  # set by cancel_waits(): every wait_live gives up
         self.ending_reason = ""  # set when the run is over: from then on every exit is expected
         self.pending_restarts: set[str] = set()  # restart_after timers still running
+        # every ProcessControl carried out: the launcher checks each against the monitor's applied
+        # faults (a control nobody asked for is a forged one that only the transport's ACL stops)
+        self.controls_done: list[dict] = []
         self.started_at = time.time()
         self._worker = threading.Thread(target=self._work, name="supervisor", daemon=True)
         self._worker.start()
@@ -153,7 +156,9 @@ class Supervisor:
         self.bus = bus
         self.swarm_id = swarm_id
         bus.watch_alive(self._on_alive)
-        bus.subscribe(keys.supervisor_control(swarm_id), self._on_control, expect=ProcessControl)
+        bus.subscribe(keys.supervisor_control(swarm_id), self._on_control, expect=ProcessControl,
+                      check=lambda m, k: None if m.src == "monitor" else "not from the monitor")
+        bus.watch_forgeries(keys.supervisor_report(swarm_id), (keys.supervisor_report(swarm_id),))
 
     # --- the worker thread: every spawn and every request runs here ---------
     def _work(self) -> None:
@@ -463,6 +468,9 @@ class Supervisor:
         """Carry out one ProcessControl; the spawn itself runs on the worker thread."""
         try:
             child = self._child(msg.target)
+            with self._lock:
+                self.controls_done.append({"action": msg.action, "target": msg.target, "request": msg.request,
+                                           "src": msg.src, "wall_time": round(time.time() - self.started_at, 3)})
             if msg.action in _SIGNALS:
                 self._call(self._signal, child, msg.action, timeout=30)
                 after = (msg.params or {}).get("restart_after")

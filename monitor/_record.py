@@ -6,8 +6,13 @@ The payload is one msgpack map, at least {"rec": kind, "wall": unix seconds}.
 Why framed: a process killed (or a machine losing power) in the middle of a write
 leaves a partial last frame. The reader checks length and crc and stops at the
 first frame that does not check out at the end of the file (a torn tail), so it
-never hands back a half-written record as data. A bad frame in the middle (which
-only a disk fault makes) is skipped by scanning for the next MAGIC, and counted.
+never hands back a half-written record as data. A bad frame in the middle (a disk
+fault, or a second writer) is skipped by scanning for the next MAGIC, and reported
+with its offset (``ScanResult.corrupt``): `swarm trace` and `swarm report` say so.
+
+One writer at a time: the file is opened O_APPEND and locked (flock, exclusive); a
+second writer gets TraceLocked at once. The lock goes with the process, so a monitor
+restarted after a kill -9 takes it over.
 
 Every record is handed to the OS with one write() as soon as it is appended, so a
 SIGKILL loses nothing that was appended; fsync (for power loss) runs at least every
@@ -19,6 +24,7 @@ were a record), then appends: a restarted monitor continues the same file.
 
 from __future__ import annotations
 
+import fcntl
 import os
 import struct
 import threading
@@ -50,6 +56,7 @@ class ScanResult:
     size: int = 0
     torn_tail_bytes: int = 0  # bytes after the last good record that do not form a record
     corrupt_skipped: int = 0  # bad frames skipped in the middle of the file
+    corrupt: list[dict] = field(default_factory=list)  # each {"offset": byte offset, "bytes": how many} skipped
 
     @property
     def clean(self) -> bool:
@@ -96,6 +103,7 @@ def scan_bytes(data: bytes) -> ScanResult:
             res.torn_tail_bytes = len(data) - pos
             break
         res.corrupt_skipped += 1
+        res.corrupt.append({"offset": pos, "bytes": nxt - pos})
         pos = nxt
     return res
 
@@ -115,6 +123,10 @@ def iter_records(path: str | Path) -> Iterator[dict]:
     yield from scan(path).records
 
 
+class TraceLocked(RuntimeError):
+    """Another process (or another writer here) has the trace open for writing."""
+
+
 class RecordWriter:
     """Appends records; thread-safe. Use as a context manager or call close()."""
 
@@ -124,11 +136,17 @@ class RecordWriter:
         self.fsync_interval = float(fsync_interval)
         self._clock = clock
         self._lock = threading.Lock()
-        self.previous = scan(self.path)  # what an earlier writer (a killed monitor) left
-        self._fd = os.open(self.path, os.O_WRONLY | os.O_CREAT, 0o644)
+        fd = os.open(self.path, os.O_WRONLY | os.O_CREAT | os.O_APPEND, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            raise TraceLocked(f"{self.path} is being written by another process (a second monitor on the same "
+                              f"run folder?); refusing to write to it") from None
+        self._fd = fd
+        self.previous = scan(self.path)  # what an earlier writer (a killed monitor) left, read under the lock
         if self.previous.valid_end < self.previous.size and self.previous.torn_tail_bytes:
             os.ftruncate(self._fd, self.previous.size - self.previous.torn_tail_bytes)
-        os.lseek(self._fd, 0, os.SEEK_END)
         self._last_sync = self._clock()
         self._dirty = False
         self.records_written = 0

@@ -35,8 +35,9 @@ from swarm_bus import (
 
 from ._faults import REQUEST_BASE, FaultError, FaultSchedule, UNDO
 from ._plots import write_report_and_plots
-from ._record import RecordWriter
-from .report import RunObserver
+from ._record import RecordWriter, TraceLocked
+from ._record import ScanResult
+from .report import RunObserver, with_verdict
 
 log = logging.getLogger("monitor")
 
@@ -114,6 +115,87 @@ class MonitorChecks:
         if msg.src != "cli":
             return "not from an operator"
         return None
+
+
+# The report fields only the live monitor process knows (its own bus, its writer, its schedule):
+# a report rebuilt from the trace leaves them out (or, for the record, says what it read).
+LIVE_ONLY_FIELDS = ("monitor_bus", "record", "pending_faults", "messages", "invalid_fault_requests")
+
+
+def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict:
+    """Feed recorded records to `observer` as the live monitor fed it; returns what the records
+    say about the monitor itself (last wall and tick, barrier ticks, applied faults per tick,
+    the open/close records). `clocks`: replay barrier and end clocks too (a rebuild; a restarted
+    monitor takes them from the live world instead)."""
+    info: dict = {"last_wall": None, "last_tick": -1, "barrier_ticks": [], "repeats": 0, "applied_at": {},
+                  "faults": [], "open": None, "close": None}
+    for rec in records:
+        kind = rec.get("rec")
+        info["last_wall"] = rec.get("wall", info["last_wall"])
+        if kind in ("truth", "activity", "event", "process_report"):
+            msg = message_from_record(rec)
+            if isinstance(msg, Truth):
+                observer.on_truth(msg, rec.get("wall"))
+                info["last_tick"] = max(info["last_tick"], msg.tick)
+            elif isinstance(msg, Activity):
+                observer.on_activity(msg, rec.get("wall"))
+            elif isinstance(msg, Event):
+                observer.on_event(msg.source or msg.src, msg.name, msg.fields)
+            elif isinstance(msg, ProcessReport):
+                observer.on_process_report(msg.to_fields())
+        elif kind == "clock" and clocks:
+            msg = message_from_record(rec)
+            if isinstance(msg, ClockMessage):
+                observer.on_clock(msg.tick, msg.phase, rec.get("wall"))
+        elif kind == "fault":
+            entry = rec.get("fault", {})
+            if entry.get("result") != "ok" and entry.get("result") is not None:
+                continue
+            observer.on_fault(entry)
+            info["faults"].append(entry)
+            info["applied_at"].setdefault(int(entry.get("tick", -1)), []).append(entry)
+        elif kind == "alive":
+            observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), rec.get("wall"))
+        elif kind == "gap":
+            observer.on_gap(rec)
+        elif kind == "barrier":
+            tick = int(rec.get("tick", -1))
+            if rec.get("repeat"):
+                info["repeats"] += 1
+            else:
+                info["barrier_ticks"].append(tick)
+            if clocks:
+                observer.on_clock(tick, "barrier", rec.get("wall"))
+            else:
+                observer.world_tick = max(observer.world_tick, tick)
+        elif kind == "open":
+            info["open"] = info["open"] or rec
+        elif kind == "close":
+            info["close"] = rec
+    return info
+
+
+def rebuild_report(run_dir: str | Path, scenario: swarm_bus.Scenario | None = None) -> tuple[dict, ScanResult]:
+    """report.json from a run folder's trace.rec alone (`swarm report`): the same score, faults,
+    detections and verdict as the monitor's own report, so a lost monitor loses no score."""
+    from ._record import scan
+
+    run = Path(run_dir)
+    if scenario is None:
+        scenario = swarm_bus.load_scenario(run / "scenario.json")
+    res = scan(run / "trace.rec")
+    observer = RunObserver(scenario)
+    info = feed_records(observer, res.records)
+    opened, closed = info["open"] or {}, info["close"] or {}
+    extra = {"swarm_id": opened.get("swarm_id", ""), "end_reason": closed.get("reason", "no close record (monitor lost)"),
+             "trace": "trace.rec", "barriers_answered": len(info["barrier_ticks"]), "barriers_repeated": info["repeats"],
+             "rebuilt_from_trace": {"records": len(res.records), "torn_tail_bytes": res.torn_tail_bytes,
+                                    "corrupt": [dict(c) for c in res.corrupt]}}
+    report = observer.report(extra=extra)
+    trace_problems = [{"code": "trace_corrupt", "message": f"trace.rec: {c['bytes']} bad bytes at offset {c['offset']}"}
+                      for c in res.corrupt]
+    with_verdict(report, trace_problems)
+    return report, res
 
 
 class MonitorService:
@@ -328,11 +410,11 @@ class MonitorService:
         if rep is not None:
             self._event("messages_refused", f"monitor refused {rep['refused_total']} message(s), saw "
                         f"{rep['forged_total']} forged under its name", level="warning", fields=rep)
-            self.observer.on_event("monitor", "messages_refused", rep)
 
     def _event(self, name: str, text: str, level: str = "info", fields: dict | None = None) -> None:
         ev = Event(source="monitor", name=name, level=level, text=text, tick=max(self.observer.last_tick, 0), fields=fields or {})
         self.writer.append({"rec": "event", "wall": self.wall(), "key": "", "m": dict(ev.to_fields(), k="event", src="monitor", seq=0)})
+        self.observer.on_event("monitor", name, ev.fields)  # as a rebuild from the trace will
         if level != "info":
             log.warning("%s", text)
         if self.bus is not None:
@@ -453,7 +535,7 @@ class MonitorService:
                             "fsyncs": self.writer.fsyncs, "restarted": self.restarted},
                  "barriers_answered": self.barriers_answered, "barriers_repeated": self.barriers_repeated, "invalid_fault_requests": self.invalid_requests,
                  "pending_faults": self.schedule.pending(), "monitor_bus": own}
-        report = self.observer.report(messages=self.observer.messages(own=own), extra=extra)
+        report = with_verdict(self.observer.report(messages=self.observer.messages(own=own), extra=extra))
         self.writer.sync()
         write_report_and_plots(self.out, self.observer, report, plots=self.cfg["plots"])
         self.publish_status(done=True)
@@ -473,7 +555,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = swarm_bus.load_scenario(args.scenario)
         service = MonitorService(scenario, args.swarm_id, args.out)
-    except (swarm_bus.ScenarioError, FaultError) as e:
+    except (swarm_bus.ScenarioError, FaultError, TraceLocked) as e:
         print(f"monitor: {e}", file=sys.stderr)
         return 2
     stop = threading.Event()

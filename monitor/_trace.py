@@ -82,7 +82,17 @@ def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> 
     else:
         for r in recs:
             out.write(_summary(r) + "\n")
-    if not res.clean:
-        print(f"swarm trace: {path}: {res.torn_tail_bytes} torn bytes at the end, {res.corrupt_skipped} bad frames skipped",
-              file=sys.stderr)
-    return 0
+    for line in damage_lines(res):
+        print(f"swarm trace: {path}: {line}", file=sys.stderr)
+    return 1 if res.corrupt else 0
+
+
+def damage_lines(res) -> list[str]:
+    """What is wrong with a scanned trace, one line each: corruption in the middle (with its
+    offset; records may be missing there) and a torn tail (a write cut by a crash: tolerated)."""
+    out = [f"corrupt: {c['bytes']} bytes at offset {c['offset']} are not a record (skipped; records may be lost there)"
+           for c in res.corrupt]
+    if res.torn_tail_bytes:
+        out.append(f"torn tail: the last {res.torn_tail_bytes} bytes (from offset {res.valid_end}) are a cut write, "
+                   f"as a crash leaves; tolerated")
+    return out

@@ -310,6 +310,8 @@ class RunObserver:
             "unrecorded_ticks": max(0, (self.end_tick if self.end_tick is not None else c["ticks"]) - c["ticks"]),
             "events": dict(self.events),
             "process_reports": list(self.process_reports),
+            # per process: messages its receiver checks refused, and messages seen forged under its name
+            "refusals": {p: dict(r) for p, r in sorted(self.refusals.items())},
         }
         if not self.takeovers_meaningful:
             out["takeovers_note"] = ("none reported: in CMOMMT every robot does the same tasks (track, search), "
@@ -319,6 +321,78 @@ class RunObserver:
         if extra:
             out.update(extra)
         return out
+
+
+# --- the run's verdict ----------------------------------------------------------
+REFUSAL_THRESHOLD = 10  # refused data messages (a buggy driver's few glitches) tolerated before the run fails
+CONTROL_KINDS = ("clock", "barrier_ack", "impairment", "world_control", "process_control")
+INTRUSION_REASONS = ("conflicting duplicate of a tick",)  # refused data that can only be a second sender
+
+
+def _problem(code: str, message: str) -> dict:
+    return {"code": code, "message": message}
+
+
+def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict], list[dict]]:
+    """(problems, notes) of a report: what makes a run fail, and what it did that was planned.
+
+    Problems: the run ended before its planned ticks or without an end recorded; it scored
+    fewer ticks than the world ran (unless a scheduled monitor-kill explains every gap); a
+    control message (clock, barrier ack, impairment, world control, process control) was
+    refused, or a message was seen forged under a process's name; more than `threshold`
+    other messages were refused. The launcher adds what only it knows (deploy/_up.py)."""
+    problems: list[dict] = []
+    notes: list[dict] = []
+    planned, scored, end_tick = report.get("ticks_planned"), report.get("ticks") or 0, report.get("end_tick")
+    if end_tick is None:
+        problems.append(_problem("no_end", "the trace records no end of the run (the world's Clock(end) never arrived)"))
+    elif planned and end_tick < planned:
+        problems.append(_problem("ended_early", f"the run ended after {end_tick} of {planned} planned ticks"))
+    ran = end_tick
+    if isinstance(ran, int) and scored < ran:
+        gaps = [g for g in report.get("gaps", []) if isinstance(g, dict)]
+        kills = sorted(int(f.get("tick", 0)) for f in report.get("faults", []) if f.get("kind") == "monitor-kill")
+        explained = bool(gaps) and len(kills) >= len(gaps) and all(
+            k <= int(g.get("after_tick", -1)) + 1 for k, g in zip(kills, gaps))
+        text = f"{ran - scored} of {ran} ticks the world ran were not scored (no truth recorded for them)"
+        if explained:
+            notes.append(_problem("ticks_unscored_by_fault", text + ", each gap after a scheduled monitor-kill"))
+        else:
+            problems.append(_problem("ticks_unscored", text))
+    controls, intrusions, data, forged = [], [], 0, []
+    for proc, r in sorted((report.get("refusals") or {}).items()):
+        for tag, n in (r.get("refused") or {}).items():
+            kind, _, reason = tag.partition(":")
+            if kind in CONTROL_KINDS:
+                controls.append(f"{proc} refused {n} {kind} ({reason})")
+            elif reason in INTRUSION_REASONS:
+                intrusions.append(f"{proc} refused {n} {kind} ({reason})")
+            else:
+                data += n
+        for kind, n in (r.get("forged") or {}).items():
+            if n:
+                forged.append(f"{proc} saw {n} {kind} message(s) under its name that it never sent")
+    if controls or intrusions:
+        problems.append(_problem("forged_control_refused", "; ".join(controls + intrusions)))
+    if forged:
+        problems.append(_problem("forged_messages_seen", "; ".join(forged) + " (only the transport's access control "
+                                 "keeps such messages off the bus: docs/security.md)"))
+    if data > threshold:
+        problems.append(_problem("intrusion_refused", f"{data} messages refused by receiver checks "
+                                 f"(more than {threshold}: a second sender or a broken driver)"))
+    elif data:
+        notes.append(_problem("messages_refused", f"{data} messages refused by receiver checks (at most {threshold} tolerated)"))
+    return problems, notes
+
+
+def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: int = REFUSAL_THRESHOLD) -> dict:
+    """The report with `outcome` ("ok" or "failed"), `problems` and `notes` set."""
+    problems, notes = assess(report, threshold)
+    problems = list(extra_problems) + problems
+    report["problems"] = problems
+    report["notes"] = notes
+    report["outcome"] = "failed" if problems else "ok"
+    return report
 
 
 def build_report(scenario: Any, truths: Iterable[Truth], activities: Iterable[Activity] = (),
