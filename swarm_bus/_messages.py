@@ -404,7 +404,7 @@ PROCESS_ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "sta
 
 
 class ProcessControl(Message, tag="process_control"):
-    """monitor/cli -> supervisor: act on an OS process."""
+    """monitor -> supervisor: act on an OS process (the supervisor refuses it from anyone else)."""
 
     KIND: ClassVar[str] = "process_control"
     action: Literal[PROCESS_ACTIONS]  # type: ignore[valid-type]

@@ -39,7 +39,8 @@ ended = threading.Event()
 
 def write_report(complete: bool) -> None:
     rep = {"scenario": sc.name, "seed": sc.seed, "cmommt": {"observed_fraction": 0.5, "A": 5.0, "ticks": tick[0] + 1},
-           "complete": complete, "faults": []}
+           "complete": complete, "faults": [], "ticks": tick[0] + 1, "ticks_planned": sc.ticks,
+           "end_tick": tick[0] + 1 if complete else None}
     with open(os.path.join(a.out, "report.json"), "w") as f:
         json.dump(rep, f)
 

@@ -165,7 +165,7 @@ def test_process_control_over_the_bus(tmp_path, port, swarm_id):
                 got.wait(left)
 
     with open_bus(SessionOptions(mode="peer", listen=[hub]), swarm_id, "supervisor") as bus, \
-            open_bus(SessionOptions(mode="peer", connect=[hub]), swarm_id, "cli") as cli:
+            open_bus(SessionOptions(mode="peer", connect=[hub]), swarm_id, "monitor") as cli:  # the supervisor takes controls from the monitor only
         cli.subscribe(keys.supervisor_report(swarm_id), on_report, expect=ProcessReport)
         s = Supervisor(tmp_path / "logs", bus, swarm_id=swarm_id, stop_timeout=2.0, live_timeout=20)
         try:

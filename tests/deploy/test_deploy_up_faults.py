@@ -176,7 +176,8 @@ def test_kill_at_t_applied_at_t_and_detected_within_tau_plus_broadcast_period(tm
 def test_monitor_kill_fault_with_restart_after_and_kill_9_by_hand(tmp_path):
     """The schedule kills the monitor at 60 (back after 0.2 s); later the test kill -9s it; the
     launcher restarts it. Two marked gaps, nothing recorded before either kill lost, the run ends
-    normally and the report is the restarted monitor's, ended by the world's Clock(end)."""
+    and the report is the restarted monitor's, ended by the world's Clock(end); the kill by hand
+    lost ticks no fault explains, so the run exits 1 and says so."""
     scn = scenario(tmp_path, ticks=1500, faults=kill_fault(60, "", kind="monitor-kill", params="{restart_after = 0.2}"))
     up = Up(tmp_path, scn)
     trace = up.out / "trace.rec"
@@ -196,11 +197,12 @@ def test_monitor_kill_fault_with_restart_after_and_kill_9_by_hand(tmp_path):
     before = read_records(trace)
     os.kill(pid, signal.SIGKILL)
     pids = [p.pid for p in up.descendants()]
-    assert up.wait(120) == 0, up.text()
+    assert up.wait(120) == 1, up.text()
     after = read_records(trace)
     assert after[:len(before)] == before  # nothing written before the kill -9 is lost or changed
     rep = up.report()
     assert rep["end_reason"] == "end" and rep["end_tick"] == 1500
+    assert rep["outcome"] == "failed" and [p["code"] for p in rep["problems"]] == ["ticks_unscored"], rep["problems"]
     gaps = rep["gaps"]
     assert len(gaps) == 2, gaps
     # the monitor goes down only once it has recorded the truth of the tick it was killed at
