@@ -10,26 +10,31 @@ the cost (measured: a create + write + rename took ~200 us on this disk, the
 pwrite 2 us; a checkpoint is taken at every lockstep tick).
 
 A record is ``MAGIC``, the sequence number and the body length (8 bytes each,
-big-endian), the SHA-256 of those 16 bytes and the body, then the body (a pickle of a plain
-dict). A slot that fails any of these is treated as absent, never half-read.
+big-endian), the SHA-256 of those 16 bytes and the body, then the body (msgpack of a plain map;
+the world's state inside it is world_service._state's versioned msgpack). A slot that
+fails any of these is treated as absent, never half-read.
 
 Durability: a slot survives the world's death (kill -9: the kernel has the
 data) at once; against a machine crash only once fsynced, which the caller
 asks for at most once a second (``sync=True``).
 
-The pickle is trusted: the file is written by this world process into its
-own run folder, like the trace the monitor writes there.
+No pickle: a file is input, and unpickling runs whatever code the file names. An older
+checkpoint (format 2 was a pickle) or a foreign file is refused with a message saying so,
+and the world starts afresh.
 """
 
 from __future__ import annotations
 
 import hashlib
 import os
-import pickle
 import struct
 from pathlib import Path
 
-MAGIC = b"swarm-world-checkpoint/2\n"
+import msgpack
+
+FORMAT = 3
+MAGIC_PREFIX = b"swarm-world-checkpoint/"
+MAGIC = MAGIC_PREFIX + b"%d\n" % FORMAT
 FILE_NAME = "world.ckpt"  # the slots are FILE_NAME + ".0" and ".1"
 _HEAD = struct.Struct(">QQ")
 _HEADER_BYTES = len(MAGIC) + _HEAD.size + 32
@@ -45,7 +50,7 @@ def slot_paths(folder: str | Path) -> tuple[Path, Path]:
 
 
 def encode_record(seq: int, payload: dict) -> bytes:
-    body = pickle.dumps(payload, protocol=pickle.HIGHEST_PROTOCOL)
+    body = msgpack.packb(payload, use_bin_type=True)
     head = _HEAD.pack(seq, len(body))
     return MAGIC + head + hashlib.sha256(head + body).digest() + body
 
@@ -53,6 +58,11 @@ def encode_record(seq: int, payload: dict) -> bytes:
 def decode_record(data: bytes, where: str = "slot") -> tuple[int, dict]:
     """(seq, payload) of one slot's bytes; CheckpointError when damaged or cut."""
     if not data.startswith(MAGIC):
+        if data.startswith(MAGIC_PREFIX):
+            version = data[len(MAGIC_PREFIX):data.find(b"\n", len(MAGIC_PREFIX))][:8].decode(errors="replace")
+            raise CheckpointError(f"{where}: a world checkpoint of format {version}"
+                                  f"{' (a pickle, from an older version)' if version == '2' else ''}; this world "
+                                  f"reads format {FORMAT} only: not resumed")
         raise CheckpointError(f"{where}: not a world checkpoint (bad magic)")
     if len(data) < _HEADER_BYTES:
         raise CheckpointError(f"{where}: cut inside the header")
@@ -64,7 +74,7 @@ def decode_record(data: bytes, where: str = "slot") -> tuple[int, dict]:
     if hashlib.sha256(data[len(MAGIC):len(MAGIC) + _HEAD.size] + body).digest() != digest:
         raise CheckpointError(f"{where}: checksum mismatch (damaged)")
     try:
-        payload = pickle.loads(body)
+        payload = msgpack.unpackb(body, raw=False, strict_map_key=False)
     except Exception as e:  # a matching digest makes this unlikely; still never crash the start
         raise CheckpointError(f"{where}: cannot be decoded: {e}") from None
     if not isinstance(payload, dict):

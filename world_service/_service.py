@@ -382,6 +382,11 @@ class WorldService:
         elif ck.get("ended"):
             self.already_ended = True
             why = f"the run completed (tick {ck.get('tick')})"
+        if not why:
+            try:
+                self.world.load_snapshot(ck["world"])  # again in start_resumed; a bad one is refused here
+            except (ValueError, KeyError, TypeError) as e:
+                why = f"the world state in it cannot be read: {e}"
         if why:
             self.resume_note = why
             log.warning("world: not resuming from %s: %s", self.checkpoint_path, why)

@@ -9,7 +9,6 @@ training code all see exactly what goes over the wire. No Zenoh here.
 from __future__ import annotations
 
 import math
-import pickle
 from typing import Any
 
 import numpy as np
@@ -41,6 +40,26 @@ def _check_degrade(params: dict) -> dict:
             v = float(v)
         out[k] = v
     return out
+
+
+def msgpack_errors() -> type:
+    import msgpack
+
+    return msgpack.UnpackException
+
+
+def _CoreWithoutParams(core) -> dict:
+    """The CMOMMT core's fields for a snapshot, its parameters left out: they follow from the
+    scenario, which the resuming world is built from."""
+    fields = core.__getstate__()
+    fields.pop("params", None)
+    return {"_params_from_world": True, "fields": fields}
+
+
+def _core_from_fields(cls: type, fields: dict, params) -> Any:
+    core = cls.__new__(cls)
+    core.__setstate__(dict(fields, params=params))
+    return core
 
 
 class World:
@@ -149,20 +168,36 @@ class World:
 
     def snapshot(self) -> bytes:
         """The world's whole mutable state (tick, bodies, degradations, liveness, last
-        commands, positions, every random stream's position) as bytes for ``load_snapshot``."""
+        commands, positions, every random stream's position) as bytes for ``load_snapshot``
+        (versioned msgpack, see _state; never a pickle)."""
+        from ._state import STATE_VERSION, pack
+
         state = {k: v for k, v in self.__dict__.items() if k not in self._NOT_STORED}
-        return pickle.dumps({"kind": self.kind, "robots": self.possible_agents, "state": state},
-                            protocol=pickle.HIGHEST_PROTOCOL)
+        if "core" in state and hasattr(state["core"], "params"):
+            state["core"] = _CoreWithoutParams(state["core"])
+        return pack({"state_version": STATE_VERSION, "kind": self.kind, "robots": self.possible_agents, "state": state})
 
     def load_snapshot(self, blob: bytes) -> None:
         """Continue from a ``snapshot`` of a world of the same scenario: stepping on with the
-        same commands gives exactly what the snapshotted world would have given. The bytes
-        are trusted (pickle): they are the world's own checkpoint, never input from the bus."""
-        data = pickle.loads(blob)
+        same commands gives exactly what the snapshotted world would have given. Raises
+        ValueError for a snapshot of another world, version or format."""
+        from ._state import STATE_VERSION, StateError, unpack
+
+        try:
+            data = unpack(blob)
+        except (StateError, ValueError, TypeError, KeyError, msgpack_errors()) as e:
+            raise ValueError(f"not a world snapshot of this version ({type(e).__name__}: {e})") from None
+        if not isinstance(data, dict) or data.get("state_version") != STATE_VERSION:
+            got = data.get("state_version") if isinstance(data, dict) else None
+            raise ValueError(f"world snapshot version {got!r}; this world reads version {STATE_VERSION}")
         if data.get("kind") != self.kind or data.get("robots") != self.possible_agents:
             raise ValueError(f"snapshot of a {data.get('kind')!r} world with robots {data.get('robots')}, "
                              f"not of this {self.kind!r} world with robots {self.possible_agents}")
-        self.__dict__.update(data["state"])
+        state = data["state"]
+        core = state.get("core")
+        if isinstance(core, dict) and core.get("_params_from_world"):  # see _CoreWithoutParams
+            state["core"] = _core_from_fields(type(self.core), core["fields"], self.params)
+        self.__dict__.update(state)
         self._cache = None
 
     def body(self, robot_id: str) -> dict:

@@ -186,3 +186,60 @@ def test_deadline_miss_reports_are_rate_limited_and_lose_no_count():
     assert m.due(10.9) == []
     assert m.due(11.0) == [{"robot": "r1", "misses": 5, "first_tick": 4, "last_tick": 8, "total": 6}]
     assert m.due(20.0) == [] and m.totals == {"r1": 6, "r2": 1}
+
+
+def test_the_checkpoint_holds_no_pickle_and_an_old_pickle_checkpoint_is_refused_clearly(tmp_path):
+    import pickle
+
+    import msgpack
+
+    sc = scenario(**NOISY)
+    world = make_world(sc)
+    world.reset(sc.seed)
+    run(world, 0, 5)
+    blob = world.snapshot()
+    assert b"\x80\x04" not in blob[:2] and isinstance(msgpack.unpackb(blob, raw=False, ext_hook=lambda c, d: None,
+                                                                     strict_map_key=False), dict)
+    w = CheckpointWriter(tmp_path)
+    w.write({"format": 1, "world": blob})
+    w.close()
+    with open(tmp_path / "world.ckpt.0", "rb") as f:
+        assert b"pickle" not in f.read() and pickle.PROTO not in blob[:1]
+    # format 2 was a pickle: a file of it is refused with a reason, never unpickled
+    old = b"swarm-world-checkpoint/2\n" + bytes(48) + pickle.dumps({"x": 1})
+    with pytest.raises(CheckpointError, match="format 2 \\(a pickle, from an older version\\).*format 3"):
+        decode_record(old)
+    with pytest.raises(CheckpointError, match="not a world checkpoint"):
+        decode_record(b"something else entirely")
+
+
+def test_a_snapshot_naming_a_foreign_class_or_version_is_refused():
+    import msgpack
+
+    from world_service._state import _OBJECT, pack
+
+    sc = scenario(**NOISY)
+    world = make_world(sc)
+    world.reset(sc.seed)
+    evil = pack({"state_version": 1, "kind": "cmommt", "robots": world.possible_agents,
+                 "state": {"tick": msgpack.ExtType(_OBJECT, msgpack.packb(["Popen", {"args": ["true"]}]))}})
+    with pytest.raises(ValueError, match="class 'Popen' is not part of the world's state"):
+        world.load_snapshot(evil)
+    with pytest.raises(ValueError, match="version 99"):
+        world.load_snapshot(pack({"state_version": 99}))
+    with pytest.raises(ValueError, match="not a world snapshot"):
+        world.load_snapshot(b"\xc1garbage")
+
+
+def test_a_boxpush_world_resumes_from_its_snapshot():
+    sc = swarm_bus.load_scenario(Path(__file__).resolve().parents[2] / "deploy/scenarios/boxpush-failure.toml")
+    ref = make_world(sc)
+    ref.reset(sc.seed)
+    acts = lambda t: {rid: Command(robot=rid, tick=t, box_action=("push" if (t + i) % 3 else "none"))  # noqa: E731
+                      for i, rid in enumerate(ref.possible_agents)}
+    for t in range(10):
+        ref.step(acts(t))
+    resumed = make_world(sc)
+    resumed.load_snapshot(ref.snapshot())
+    for t in range(10, 30):
+        assert resumed.step(acts(t)) == ref.step(acts(t))
