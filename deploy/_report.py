@@ -48,10 +48,11 @@ def report_main(argv: list[str] | None = None) -> int:
                 if k in previous and k not in report:
                     report[k] = previous[k]
             # the launcher's own verdict (a lost monitor, a forged process control) still holds
-            launcher_codes = {p.get("code") for p in previous.get("launcher_problems", []) if isinstance(p, dict)}
-            if launcher_codes:
-                report["launcher_problems"] = previous["launcher_problems"]
-                report["problems"] = list(previous["launcher_problems"]) + report["problems"]
+            launcher = [p for p in previous.get("launcher_problems", []) if isinstance(p, dict)]
+            if "launcher_problems" in previous:
+                report["launcher_problems"] = launcher
+            if launcher:
+                report["problems"] = launcher + report["problems"]
                 report["outcome"] = "failed"
         except (OSError, json.JSONDecodeError, AttributeError):
             pass

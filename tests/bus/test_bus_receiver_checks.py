@@ -1,0 +1,103 @@
+"""Receiver checks of the bus layer: tick windows and incarnation steps (pure), the payload cap,
+the bounded log throttle, refusals before wait_seen sees a message, and the forgery watch."""
+
+from __future__ import annotations
+
+import logging
+
+import msgpack
+import pytest
+
+import swarm_bus
+from swarm_bus import Activity, ActivityGuard, Sensors, TickWindow, encode, keys
+from swarm_bus._guards import INCARNATION_JUMP, TICK_AHEAD
+from tests.conftest import wait_until
+
+
+def test_tick_window_refuses_far_ahead_and_believes_a_jump_only_when_it_continues():
+    w = TickWindow(5)
+    assert w.check(10) is None and w.ref == 10  # the first tick heard is the reference
+    assert w.check(15) is None and w.check(3) is None and w.ref == 15  # ahead within 5; behind is a repeat
+    assert w.check(10_000) == TICK_AHEAD and w.ref == 15  # a glitch: refused, the reference stays
+    assert w.check(16) is None  # the real stream goes on; the glitch is forgotten
+    assert w.check(10_001) == TICK_AHEAD
+    assert w.check(17) is None and w.check(10_002) == TICK_AHEAD  # never confirmed by a real message in between
+    # a real jump (a process that was away): refused once, believed when the next one continues it
+    assert w.check(500) == TICK_AHEAD and w.check(501) is None and w.ref == 501
+
+
+def _act(rid="r1", inc=0, n=1, tick=0):
+    return Activity(robot=rid, tick=tick, time=0.0, incarnation=inc, src=f"robot/{rid}", seq=(inc << 32) + n)
+
+
+KEY = "swarm/s/robot/r1/activity"
+
+
+def test_activity_guard_checks_robot_src_key_seq_and_incarnation_steps():
+    now = [10]
+    g = ActivityGuard(["r0", "r1"], lambda: now[0], ahead=5)
+    assert g(_act(), KEY) is None
+    assert g(_act("r9"), "swarm/s/robot/r9/activity") == "robot not in the scenario"
+    assert g(Activity(robot="r1", tick=0, time=0.0, src="robot/r0", seq=1), KEY) == "src or key is not the robot's own"
+    assert g(_act(), "swarm/s/robot/r0/activity") == "src or key is not the robot's own"
+    assert g(Activity(robot="r1", tick=0, time=0.0, incarnation=3, src="robot/r1", seq=5), KEY) == \
+        "seq does not belong to the incarnation"
+    assert g(_act(tick=16), KEY) == TICK_AHEAD and g(_act(tick=15), KEY) is None
+    assert g(_act(inc=2), KEY) is None and g.incarnation["r1"] == 2  # restarts: small steps
+    assert g(_act(inc=10**6), KEY) == INCARNATION_JUMP  # one huge incarnation silences nobody
+    assert g(_act(inc=2, n=9), KEY) is None and g.incarnation["r1"] == 2
+    # a real jump (restarts this receiver missed) is believed at its second broadcast
+    assert g(_act(inc=7, n=1), KEY) == INCARNATION_JUMP and g(_act(inc=7, n=2), KEY) is None and g.incarnation["r1"] == 7
+
+
+@pytest.fixture
+def session():
+    with swarm_bus.open_session(swarm_bus.SessionOptions(mode="peer", listen=["tcp/127.0.0.1:0"])) as s:
+        yield s
+
+
+@pytest.mark.integration
+def test_oversize_payloads_and_invented_kinds_are_counted_in_bounded_buckets(session, swarm_id, caplog):
+    key = keys.sensors(swarm_id, "r1")
+    got = []
+    with swarm_bus.Bus(session, swarm_id, "robot/r1", listen_impairment_control=False) as bus:
+        bus.subscribe(key, lambda m, k: got.append(m), expect=Sensors)
+        with caplog.at_level(logging.WARNING, logger="swarm_bus"):
+            session.put(key, b"\x00" * (swarm_bus.MAX_PAYLOAD + 1))
+            for i in range(300):  # a sender inventing kinds cannot grow the counters or the log
+                session.put(key, msgpack.packb({"v": 1, "k": f"kind{i}", "src": "x", "seq": 1}))
+            wait_until(lambda: sum(bus.invalid.values()) == 301, 10, what="all counted")
+        assert dict(bus.invalid) == {"oversize": 1, "other": 300} and not got
+        assert len([r for r in caplog.records if "dropped" in r.getMessage()]) == 2
+
+
+@pytest.mark.integration
+def test_a_refused_message_never_reaches_the_handler_or_wait_seen(session, swarm_id):
+    key = keys.activity(swarm_id, "r1")
+    got = []
+    with swarm_bus.Bus(session, swarm_id, "robot/r0", listen_impairment_control=False) as rx, \
+            swarm_bus.Bus(session, swarm_id, "robot/r1", listen_impairment_control=False, seq_base=0) as tx:
+        guard = ActivityGuard(["r0", "r1"])
+        rx.subscribe(keys.all_activity(swarm_id), lambda m, k: got.append(m.seq), expect=Activity, check=guard)
+        session.put(key, encode(Activity(robot="r1", tick=0, time=0.0, incarnation=10**6), src="robot/r1", seq=(10**6 << 32) + 1))
+        tx.publish(key, Activity(robot="r1", tick=0, time=0.0))
+        wait_until(lambda: got, 5, what="the real broadcast")
+        assert got == [1] and rx.refused == {"activity:incarnation jump": 1}
+        assert rx.seen("activity") == {"robot/r1": 1}  # the huge seq was never noted: nobody waits for it
+        assert rx.stats()["refused"] == {"activity:incarnation jump": 1}
+
+
+@pytest.mark.integration
+def test_the_forgery_watch_sees_messages_under_our_name_that_we_never_sent(session, swarm_id):
+    key = keys.clock(swarm_id)
+    with swarm_bus.Bus(session, swarm_id, "world", listen_impairment_control=False) as world:
+        world.watch_forgeries(key, (key,))
+        for t in range(3):
+            world.publish(key, swarm_bus.ClockMessage(tick=t, time=0.0))
+        session.put(key, encode(swarm_bus.ClockMessage(tick=3, time=0.0, phase="end"), src="world", seq=99))  # never sent
+        session.put(key, encode(swarm_bus.ClockMessage(tick=1, time=0.0), src="world", seq=2))  # a replay of seq 2
+        session.put(key, encode(swarm_bus.ClockMessage(tick=1, time=0.0), src="robot/r1", seq=2))  # not our name: not ours to judge
+        wait_until(lambda: world.forged.get("clock") == 2, 5, what="two forgeries seen")
+        assert world.stats()["forged"] == {"clock": 2}
+        rep = world.refusal_report(now=0.0)
+        assert rep["forged_total"] == 2 and world.refusal_report(now=0.5) is None

@@ -1,0 +1,149 @@
+"""Honest outcomes: the verdict of a report, `swarm report` rebuilding report.json from the
+trace, the trace's writer lock, and corruption reported with its offset."""
+
+from __future__ import annotations
+
+import io
+import json
+
+import pytest
+
+from monitor import RecordWriter, RunObserver, TraceLocked, assess, scan, trace_main
+from monitor._record import frame
+from swarm_bus import Truth, parse_scenario
+from tests.conftest import run_swarm_up
+
+
+def _report(**kw):
+    base = {"ticks_planned": 100, "ticks": 100, "end_tick": 100, "gaps": [], "faults": [], "refusals": {}}
+    base.update(kw)
+    return base
+
+
+def codes(problems):
+    return [p["code"] for p in problems]
+
+
+def test_a_clean_run_has_no_problems():
+    assert assess(_report()) == ([], [])
+
+
+def test_ended_early_unscored_and_no_end_are_problems():
+    assert codes(assess(_report(end_tick=60, ticks=60))[0]) == ["ended_early"]
+    assert codes(assess(_report(ticks=90))[0]) == ["ticks_unscored"]
+    assert codes(assess(_report(end_tick=None, ticks=40))[0]) == ["no_end"]
+
+
+def test_a_gap_after_a_scheduled_monitor_kill_is_a_note_a_gap_by_hand_is_a_problem():
+    kill = {"kind": "monitor-kill", "tick": 60}
+    gap = {"after_tick": 60, "resumed_tick": 70}
+    problems, notes = assess(_report(ticks=90, gaps=[gap], faults=[kill]))
+    assert problems == [] and codes(notes) == ["ticks_unscored_by_fault"]
+    problems, _ = assess(_report(ticks=80, gaps=[gap, {"after_tick": 80, "resumed_tick": 90}], faults=[kill]))
+    assert codes(problems) == ["ticks_unscored"]
+
+
+def test_one_refused_control_fails_the_run_and_data_refusals_only_beyond_the_threshold():
+    one_control = {"world": {"refused": {"barrier_ack:no barrier outstanding for its tick": 1}}}
+    assert codes(assess(_report(refusals=one_control))[0]) == ["forged_control_refused"]
+    conflict = {"monitor": {"refused": {"truth:conflicting duplicate of a tick": 1}}}
+    assert codes(assess(_report(refusals=conflict))[0]) == ["forged_control_refused"]
+    few = {"robot/r1": {"refused": {"sensors:tick ahead of the window": 3}}}
+    problems, notes = assess(_report(refusals=few))
+    assert problems == [] and codes(notes) == ["messages_refused"]
+    many = {"robot/r1": {"refused": {"sensors:tick ahead of the window": 11}}}
+    assert codes(assess(_report(refusals=many))[0]) == ["intrusion_refused"]
+    forged = {"world": {"refused": {}, "forged": {"clock": 1}}}
+    assert codes(assess(_report(refusals=forged))[0]) == ["forged_messages_seen"]
+
+
+def test_a_truth_listing_20000_robot_ids_costs_linear_work():
+    # the robot list was a Python list searched per id: 20,000 ids took ~10 s; a set takes milliseconds
+    obs = RunObserver(parse_scenario({"name": "x", "ticks": 10, "robots": [{"name": "r", "count": 3}]}))
+    ids = [f"x{i}" for i in range(20_000)]
+    obs.on_truth(Truth(tick=1, time=0.1, robot_ids=ids))
+    obs.on_truth(Truth(tick=2, time=0.2, robot_ids=ids))
+    assert len(obs.robot_ids) == 20_003
+
+
+def test_a_second_writer_of_the_trace_is_refused(tmp_path):
+    path = tmp_path / "trace.rec"
+    with RecordWriter(path) as w:
+        w.append({"rec": "open", "wall": 1.0})
+        with pytest.raises(TraceLocked, match="being written by another process"):
+            RecordWriter(path)
+    with RecordWriter(path) as w2:  # the lock goes with the writer
+        w2.append({"rec": "open", "wall": 2.0})
+    assert [r["wall"] for r in scan(path).records] == [1.0, 2.0]
+
+
+def test_corruption_in_the_middle_is_reported_with_its_offset_a_torn_tail_is_tolerated(tmp_path):
+    path = tmp_path / "trace.rec"
+    frames = [frame({"rec": "event", "wall": float(i), "n": i}) for i in range(5)]
+    bad_at = len(frames[0]) + len(frames[1])
+    data = bytearray(b"".join(frames))
+    data[bad_at + 14] ^= 0xFF  # a flipped byte inside the third record
+    path.write_bytes(bytes(data))
+    res = scan(path)
+    assert [r["n"] for r in res.records] == [0, 1, 3, 4]
+    assert res.corrupt == [{"offset": bad_at, "bytes": len(frames[2])}]
+    err = io.StringIO()
+    import contextlib
+
+    with contextlib.redirect_stderr(err):
+        assert trace_main([str(path)], out=io.StringIO()) == 1
+    assert f"at offset {bad_at}" in err.getvalue()
+    # a write cut by a crash: tolerated (exit 0) and said so
+    path.write_bytes(b"".join(frames) + frames[0][:7])
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        assert trace_main([str(path)], out=io.StringIO()) == 0
+    assert "torn tail: the last 7 bytes" in err.getvalue()
+
+
+SMALL = """
+name = "rebuilt"
+ticks = 80
+seed = 5
+[[robots]]
+name = "r"
+count = 3
+[[faults]]
+at = 20
+kind = "kill"
+target = "r1"
+[[faults]]
+at = 50
+kind = "restart"
+target = "r1"
+"""
+
+
+@pytest.mark.integration
+def test_swarm_report_rebuilds_the_monitors_own_report_from_the_trace(tmp_path, capsys):
+    from deploy._report import report_main
+    from monitor._service import LIVE_ONLY_FIELDS
+
+    sc = tmp_path / "s.toml"
+    sc.write_text(SMALL)
+    out = tmp_path / "run"
+    code, text = run_swarm_up(str(sc), "--out", str(out))
+    assert code == 0, text
+    own = json.loads((out / "report.json").read_text())
+    assert own["outcome"] == "ok" and own["problems"] == []
+    assert report_main([str(out), "--stdout"]) == 0
+    rebuilt = json.loads(capsys.readouterr().out)
+    left_out = set(LIVE_ONLY_FIELDS) | {"plots", "rebuilt_from_trace"}
+    assert {k: v for k, v in own.items() if k not in left_out} == {k: v for k, v in rebuilt.items() if k not in left_out}
+    assert rebuilt["cmommt"]["ticks"] == 80 and len(rebuilt["faults"]) == 2 and rebuilt["broadcasts"]["r1"]["incarnations"] == [0, 1]
+    # a lost report comes back from the trace alone
+    (out / "report.json").unlink()
+    assert report_main([str(out)]) == 0
+    assert json.loads((out / "report.json").read_text())["cmommt"] == own["cmommt"]
+    # damage in the middle of the trace: said, with its offset, and the run is no longer ok
+    data = bytearray((out / "trace.rec").read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    (out / "trace.rec").write_bytes(bytes(data))
+    assert report_main([str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "corrupt:" in err and "at offset" in err and "problem: trace_corrupt" in err
