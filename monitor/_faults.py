@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any, Iterable
 
 from swarm_bus import FAULT_KINDS, ImpairmentControl, ProcessControl, WorldControl
+from swarm_bus import MAX_DEGRADE
 
 UNDO_BASE = 1_000_000
 REQUEST_BASE = 2_000_000
@@ -40,9 +41,10 @@ ROBOT_TARGET_KINDS = PROCESS_KINDS + CAPABILITY_KINDS
 UNDO = {"pause": "resume", "kill": "restart", "stop": "restart", "loss": "heal", "latency": "heal",
         "partition": "heal", "degrade": "restore"}
 
+# bounded like the wire's DegradeParams (swarm_bus.MAX_DEGRADE): a degrade is a fault, not a new world
 DEGRADE_PARAMS = {
-    "max_speed": (0.0, math.inf), "push_strength": (0.0, math.inf), "sensing_range": (0.0, math.inf),
-    "sensor_noise_range": (0.0, math.inf), "sensor_miss_probability": (0.0, 1.0),
+    "max_speed": (0.0, MAX_DEGRADE), "push_strength": (0.0, MAX_DEGRADE), "sensing_range": (0.0, MAX_DEGRADE),
+    "sensor_noise_range": (0.0, MAX_DEGRADE), "sensor_miss_probability": (0.0, 1.0),
 }
 BURST_PARAMS = ("p_enter", "p_exit", "loss_bad", "loss_good")
 

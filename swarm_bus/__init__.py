@@ -58,6 +58,6 @@ __all__ = [
     "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
-    "ActivityGuard", "TickWindow", "tick_window", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
+    "ActivityGuard", "TickWindow", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
 ]
-from ._messages import INCARNATION_STEP, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)
+from ._messages import INCARNATION_STEP, MAX_DEGRADE, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)

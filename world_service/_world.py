@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 from swarm_bus import BoxSensing, BoxTruth, Command, Scenario, Sensors, Truth
+from swarm_bus import MAX_DEGRADE
 
 from ._boxpush import BoxPushCore
 from ._cmommt import CmommtCore, CmommtParams
@@ -33,8 +34,8 @@ def _check_degrade(params: dict) -> dict:
             if not isinstance(v, bool):
                 raise ValueError(f"degrade param 'stuck' must be true or false, got {v!r}")
         else:
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
-                raise ValueError(f"degrade param {k!r} must be a finite number >= 0, got {v!r}")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not 0 <= v <= MAX_DEGRADE:
+                raise ValueError(f"degrade param {k!r} must be a number in [0, {MAX_DEGRADE:g}], got {v!r}")
             if k == "sensor_miss_probability" and v > 1:
                 raise ValueError(f"degrade param 'sensor_miss_probability' must be in [0, 1], got {v!r}")
             v = float(v)
