@@ -95,7 +95,9 @@ class RobotBrain:
         self._last_heard[rid] = key
         now = self.clock.now()
         self.team.last_activity[rid] = msg
-        self.core.hear(rid, msg.task, now)
+        # The teammate's own "rid:task" task_times keys name the tasks it can do.
+        tasks = [k[len(rid) + 1:] for k in (msg.task_times or {}) if k.startswith(rid + ":")]
+        self.core.hear(rid, msg.task, now, tasks=tasks)
         for c in msg.completed:
             self.core.hear_completion(rid, c.task, c.started, c.finished)
             self.mission.on_teammate_completion(rid, c)

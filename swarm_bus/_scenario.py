@@ -160,6 +160,7 @@ ALLIANCE = {
     "fixed_psi": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before yielding (0 = initial_task_time)"),
     "fixed_lambda": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)"),
     "sensor_timeout": F(NUM, 1.0, lo=0.0, help="seconds without a sensor message before the robot stops"),
+    "learn_teammates": F(bool, True, help="ablation: false = teammates' trials are not learned (each keeps initial_task_time)"),
 }
 
 BUS = {
@@ -182,7 +183,7 @@ MONITOR = {
 FAULT = {
     "at": F(NUM, None, lo=0.0, help="tick (lockstep) or tick of the realtime run"),
     "kind": F(str, None, ("kill", "stop", "pause", "resume", "restart", "replace", "loss", "latency",
-                          "partition", "heal", "degrade", "world-kill", "monitor-kill")),
+                          "partition", "heal", "degrade", "world-kill", "monitor-kill", "join")),
     "target": F(str, ""),
     "duration": F(NUM, 0.0, lo=0.0),
     "params": F(dict, {}),
@@ -264,6 +265,18 @@ class Scenario:
     def robot_ids(self) -> list[str]:
         """PettingZoo's possible_agents: every robot that may ever run (fixed)."""
         return [r.id for r in self.robots]
+
+    @property
+    def joining_ids(self) -> list[str]:
+        """Robots a ``join`` fault starts later: not running (not among the agents) at tick 0."""
+        joins = {f["target"] for f in self.faults if f["kind"] == "join"}
+        return [rid for rid in self.robot_ids if rid in joins]
+
+    @property
+    def robot_ids_at_start(self) -> list[str]:
+        """PettingZoo's agents at reset: every robot but the ones a join fault starts later."""
+        later = set(self.joining_ids)
+        return [rid for rid in self.robot_ids if rid not in later]
 
     def robot(self, robot_id: str) -> RobotSpec:
         for r in self.robots:
@@ -350,9 +363,16 @@ def parse_scenario(raw: dict, source: str = "") -> Scenario:
     if not isinstance(faults_raw, list):
         raise ScenarioError("faults", "expected a list of [[faults]] tables")
     faults = [_check_table(f"faults[{i}]", f, FAULT) for i, f in enumerate(faults_raw)]
+    joined: set[str] = set()
     for i, f in enumerate(faults):
         if f["at"] > top["ticks"]:
             raise ScenarioError(f"faults[{i}].at", f"{f['at']} is after the end of the run (ticks = {top['ticks']})")
+        if f["kind"] == "join":
+            if f["target"] not in seen_ids:
+                raise ScenarioError(f"faults[{i}].target", f"join needs a robot id declared in [[robots]], got {f['target']!r}")
+            if f["target"] in joined:
+                raise ScenarioError(f"faults[{i}].target", f"robot {f['target']!r} joins twice")
+            joined.add(f["target"])
     for i, o in enumerate(world["obstacles"]):
         if not (isinstance(o, dict) and set(o) == {"x", "y", "radius"}):
             raise ScenarioError(f"world.obstacles[{i}]", "expected a table with exactly x, y, radius")

@@ -19,6 +19,14 @@ ever named it. ``hear()`` times must be on this robot's clock (the brain passes
 the receipt time: in lockstep the tick at which the broadcast is handed over,
 one after the sender's tick).
 
+Performing. comm_received(i,k,j,t-tau,t) = 1 is read as "k's latest broadcast,
+heard within tau, names j". The seed's robots broadcast their *current* action,
+so k's later broadcast naming another task, or none (the broadcast that carries
+a completion names none), says k no longer performs j. Read literally (any
+message about j in the last tau), a teammate that finished a push would still
+count as pushing for tau seconds after its completion broadcast, and the
+teammate waiting at the other end would take that end at delta_fast.
+
 robots_present(i,t) = teammates heard within tau: t - last_heard <= tau (a
 silence of more than tau removes one). Broadcasts naming no task ("" = idle)
 still count: they prove the teammate is alive.
@@ -38,22 +46,56 @@ by any other robot"). The formula's window (0, t) - ever - deadlocks a recurring
 mission: once each robot has done every task once, every task is some live
 teammate's and nobody acts again (seen in box pushing).
 
-task_category: task_time(i,j) = min over robots_present(i,t) and i itself (a
-robot compares itself with its present teammates; float ties count as the
-minimum, so two equally good robots are both category 1), and no present
-teammate heard on j within tau.
+task_time_i(k,j) "as measured by r_i": r_i cannot see k's behaviour sets, only
+its broadcasts. A trial of task j runs from the activation of the behaviour set
+to the completion of the task, acquiring an end of the box included. k's
+completion broadcast carries the start (k's activation time) and the finish on
+the run clock, and r_i's monitor mon_ij records finished - started from it
+(``hear_completion``); r_i's own trials are measured the same way
+(``complete``). ``learn_teammates = false`` (an ablation, not the seed's) records
+no teammate trial: every teammate keeps initial_task_time.
 
-high/low: over this robot's tasks j and the robots i and robots_present
-(strategy I: over i only). scale_factor = (max_delay - min_delay)/(high - low),
+Capabilities. A teammate takes part in min() and high/low for task j only if it
+can do j: a teammate's broadcast lists its task_times "k:task" for every task of
+its own (``hear(..., tasks=...)``). The seed's monitors keep nothing about
+capabilities a robot does not share; equally, a teammate that cannot push the
+right end (GENGHIS) must not lower the minimum of push_right with a prior.
+Until a teammate's tasks are known it is counted for every task of this robot.
+
+task_category: task_time(i,j) = min over robots_present(i,t) able to do j and i
+itself (a robot compares itself with its present teammates; float ties count as
+the minimum, so two equally good robots are both category 1), and no present
+teammate heard on j within tau. "If a robot has no learned knowledge about team
+member capabilities, all of its tasks fall into the second category" (the
+seed's prose): until this robot's monitors hold a trial of any robot, itself
+included (a monitor observes "any robot team member (including itself)"), every
+task is category 2; the formula alone would make every task category 1 at
+equal priors.
+
+learned_robot_influence = 0 when the task is category 2, the robot is not bored,
+a present teammate can do the task and none is performing it. The seed defines
+boredom_threshold as the level "at which r_i ignores the presence of other robots
+able to perform some task not currently being executed": the factor is about
+tasks nobody is executing. A task a teammate is executing is always category 2
+(condition 2 of the category), so zeroing it too would leave the seed's robot
+impatience (delta_slow, phi) no case in which it acts; there delta_slow toward
+that teammate, impatience_reset and acquiescence decide, as in ALLIANCE. And with
+no present teammate able to do the task there is no "presence of other robots" to
+defer to: a robot alone (or one with no knowledge yet, whose tasks are all
+category 2) is not stopped by the factor.
+
+high/low: over this robot's tasks j and the robots i and robots_present able to
+do j (strategy I: over i only). scale_factor = (max_delay - min_delay)/(high - low),
 and 0 when high == low (all known task times equal): delta_fast is then
 theta/min_delay in category 2 and theta/max_delay in category 1.
 
-Strategies (phi = delta_slow's window, psi = time before yielding):
-  III  phi = task_time(k,j)  psi = task_time(i,j)              ("give robots a fighting chance")
-  II   phi = task_time(i,j)  psi = min_{k present} task_time(k,j)  ("let the best robot win")
-  I    phi = task_time(i,j)  psi = task_time(i,j), and category and high/low use
-       only i's own task times ("distrust performance knowledge about teammates":
-       teammates' trials are still recorded and published, never used).
+Strategies (phi = delta_slow's window, psi = time before yielding). The seed
+defines two:
+  III  phi = task_time(k,j)  psi = task_time(i,j)
+  II   phi = task_time(i,j)  psi = min_{k present} task_time(k,j)
+"I" is our extension, not the seed's (this seed defines no strategy I): phi = psi
+= task_time(i,j), and category and high/low use only i's own task times
+(teammates' trials are still recorded and published, never used).
 lambda_ij = lambda_factor * task_time(i,j); lambda_factor = 0 disables giving up.
 
 Which factors apply to which sets. The motivation product is applied to the
@@ -74,8 +116,8 @@ task_time first, within category 2 the shortest first; then the declared order.
 Activation zeroes the others at once (activity_suppression).
 
 Own trials: ``complete(set, started=None)`` records (now - started) as a trial of
-i on the set's task, started defaulting to the activation time of that set (a
-mission may measure its task more narrowly: box pushing counts the push alone), also when the set had just been deactivated
+i on the set's task, started defaulting to the activation time of that set (the
+seed's trial: activation to completion), also when the set had just been deactivated
 (acquiescence racing the completion); it is ignored if the set was never activated.
 """
 
@@ -110,7 +152,7 @@ class MotivationState:
 
 
 class _Teammate:
-    __slots__ = ("last_heard", "task", "last_named", "episode_start", "ever_named")
+    __slots__ = ("last_heard", "task", "last_named", "episode_start", "ever_named", "tasks")
 
     def __init__(self) -> None:
         self.last_heard = -math.inf
@@ -118,6 +160,7 @@ class _Teammate:
         self.last_named: dict[str, float] = {}  # task -> last time heard naming it
         self.episode_start: dict[str, float] = {}  # task -> start of the latest episode on it
         self.ever_named: set[str] = set()
+        self.tasks: frozenset[str] | None = None  # the tasks it can do (None = not yet known)
 
 
 class AllianceCore:
@@ -153,8 +196,9 @@ class AllianceCore:
             self._own_prior[b.task] = min(prior, self._own_prior.get(b.task, math.inf))
 
     # --- inputs -------------------------------------------------------------
-    def hear(self, teammate: str, task: str, time: float) -> None:
-        """A teammate's activity broadcast naming its current task ("" = idle)."""
+    def hear(self, teammate: str, task: str, time: float, tasks=None) -> None:
+        """A teammate's activity broadcast naming its current task ("" = idle); ``tasks``:
+        the tasks it can do, if the broadcast says (its "k:task" task_times keys)."""
         if teammate == self.robot_id or not isinstance(teammate, str) or not teammate:
             return
         task = task or ""
@@ -163,6 +207,8 @@ class AllianceCore:
             mate = self._teammates[teammate] = _Teammate()
         if time < mate.last_heard:
             return  # a late, reordered broadcast says nothing new
+        if tasks:
+            mate.tasks = frozenset(tasks)
         if task:
             continuing = mate.task == task and time - mate.last_heard <= self.params.tau
             if not continuing:
@@ -176,7 +222,7 @@ class AllianceCore:
 
     def hear_completion(self, teammate: str, task: str, started: float, finished: float) -> None:
         """A teammate finished a trial of `task`: its performance monitor records it."""
-        if teammate == self.robot_id:
+        if teammate == self.robot_id or not self.params.learn_teammates:
             return
         self.monitors.record(teammate, task, finished - started)
 
@@ -245,19 +291,20 @@ class AllianceCore:
         learning = p.phase != "none"
         use_teammates = p.strategy != "I"
         known = [me] + (present if use_teammates else [])
-        # high/low over the known robots and this robot's tasks.
-        times = {task: {k: self.task_time(k, task) for k in known} for task in self._tasks}
+        # high/low over the known robots able to do each of this robot's tasks.
+        times = {task: {k: self.task_time(k, task) for k in known if self._can_do(k, task)} for task in self._tasks}
+        no_knowledge = learning and not self.monitors.robots()  # the seed's prose: all tasks in category 2
         all_times = [v for per in times.values() for v in per.values()]
         high, low = max(all_times), min(all_times)
         scale_factor = (p.max_delay - p.min_delay) / (high - low) if high - low > _EPS else 0.0
 
-        # Who is heard on which task within tau (comm_received(i,k,j,t-tau,t)).
+        # Who is performing which task: comm_received(i,k,j,t-tau,t), read as k's latest broadcast
+        # (heard within tau) naming j; see "Performing" in the module docstring.
         doing: dict[str, list[str]] = {task: [] for task in self._tasks}
         for k in present:
             mate = self._teammates[k]
-            for task, when in mate.last_named.items():
-                if task in doing and t - when <= p.tau:
-                    doing[task].append(k)
+            if mate.task in doing and t - mate.last_named.get(mate.task, -math.inf) <= p.tau:
+                doing[mate.task].append(k)
 
         prev_active = self._active
         # boredom(t) = prod_j activity_suppression_ij(t) * (boredom(t-1) + rate*dt): reset while any set is active.
@@ -271,8 +318,8 @@ class AllianceCore:
         for b in self.behaviour_sets:
             j, task = b.name, b.task
             own = times[task][me]
-            others = [times[task][k] for k in known if k != me]
-            cat = 1 if (not others or own <= min(others) + _EPS) and not doing[task] else 2
+            others = [v for k, v in times[task].items() if k != me]
+            cat = 1 if (not others or own <= min(others) + _EPS) and not doing[task] and not no_knowledge else 2
             category[j] = cat
             acquiescence[j] = 1
             fb = bool(feedback.get(j, False))
@@ -292,7 +339,7 @@ class AllianceCore:
                 rate = delta_fast
                 slow = []
                 for k in doing[task]:
-                    phi = times[task][k] if p.strategy == "III" else own
+                    phi = times[task].get(k, self.task_time(k, task)) if p.strategy == "III" else own
                     start = self._teammates[k].episode_start.get(task, -math.inf)
                     if t - start < phi:  # k's current attempt is younger than phi_ij(k)
                         if learning:
@@ -351,7 +398,7 @@ class AllianceCore:
                     events.append(f"impatience_reset {j}")
                 motivation[j] = 0.0
                 continue
-            if learning and cat == 2 and not bored:  # learned_robot_influence = 0
+            if learning and cat == 2 and not bored and not doing[task] and len(times[task]) > 1:  # learned_robot_influence = 0
                 motivation[j] = 0.0
                 continue
             motivation[j] += rate * dt
@@ -389,6 +436,12 @@ class AllianceCore:
             task_times=self._task_time_table(),
             events=events,
         )
+
+    def _can_do(self, robot: str, task: str) -> bool:
+        if robot == self.robot_id:
+            return True
+        mate = self._teammates.get(robot)
+        return mate is None or mate.tasks is None or task in mate.tasks
 
     def _task_time_table(self) -> dict[str, float]:
         """'robot:task' -> task_time for this robot and every robot with a recorded trial."""

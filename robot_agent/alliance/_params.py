@@ -69,11 +69,18 @@ class AllianceParams:
     random_increment_period: float = 0.0  # active phase: s per theta*U(0,1) increment; 0 = 1/rho
     fixed_psi: float = 0.0  # plain ALLIANCE: s before yielding; 0 = initial_task_time
     fixed_lambda: float = 0.0  # plain ALLIANCE: s before giving up; 0 = lambda_factor x initial_task_time
+    # Ablation (not the seed's): False = teammates' trials are not recorded, every teammate keeps
+    # initial_task_time, so delta_slow toward any teammate is theta / initial_task_time.
+    learn_teammates: bool = True
 
     def __post_init__(self) -> None:
         for f in fields(self):
             value = getattr(self, f.name)
             if f.name in ("strategy", "phase"):
+                continue
+            if f.name == "learn_teammates":
+                if not isinstance(value, bool):
+                    raise ValueError(f"alliance.learn_teammates must be true or false, got {value!r}")
                 continue
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
                 raise ValueError(f"alliance.{f.name} must be a finite number, got {value!r}")

@@ -21,10 +21,10 @@ def test_step_returns_full_state():
     clock = swarm_bus.ManualClock()
     core = AllianceCore("A", [BehaviourSet("push_left", "left"), BehaviourSet("push_right", "right")],
                         AllianceParams(), clock, np.random.default_rng(0))
-    clock.advance(1.0)
+    clock.advance(0.5)
     state = core.step({"push_left": True, "push_right": False})
     assert isinstance(state, MotivationState)
-    assert state.time == 1.0 and state.active is None and state.threshold == 1.0
+    assert state.time == 0.5 and state.active is None and state.threshold == 1.0
     assert set(state.motivation) == set(state.impatience) == set(state.category) == {"push_left", "push_right"}
     assert state.motivation["push_right"] == 0.0 and state.motivation["push_left"] > 0
     assert state.task_times == {"A:left": 5.0, "A:right": 5.0}

@@ -144,6 +144,10 @@ def test_category_two_when_a_teammate_is_doing_the_task_and_scale_factor_guard()
     assert s.category["x"] == 2  # equal task times (guard: high == low -> scale_factor 0) but B is on x
     assert s.task_times == {"A:x": 5.0}
     clock2, alone = make(min_delay=2.0, max_delay=8.0)
+    # no learned knowledge yet: category 2 (the seed's prose), theta/min_delay
+    assert at(clock2, alone, 1.0, {"x": True}).category["x"] == 2
+    assert at(clock2, alone, 1.0, {"x": True}).impatience["x"] == pytest.approx(1 / 2)
+    alone.monitors.record("A", "x", 5.0)  # one trial: the formula decides, category 1 alone
     assert at(clock2, alone, 1.0, {"x": True}).impatience["x"] == pytest.approx(1 / 8)  # category 1: theta/max_delay
 
 
@@ -271,11 +275,12 @@ def test_active_phase_random_increment_scaled_by_dt():
 def test_active_phase_learning_impatience_and_maximal_patience():
     clock, core = make(XY, phase="active", tau=3.0, random_increment_period=0.1)
     core.hear("B", "x", 0.0)
-    core.hear("B", "", 1.0)  # B went idle, but it has done x and is alive
-    for t in (1.0, 2.0, 3.0):
+    for t in (0.5, 1.0, 2.0):  # B executes x (its latest broadcast names it)
+        core.hear("B", "x", t)
         s = at(clock, core, t, {"x": True, "y": False})
         assert s.motivation["x"] == 0.0 and s.active is None
-    s = at(clock, core, 4.5, {"x": True, "y": False})  # B silent > tau: x is free
+    core.hear("B", "", 2.5)  # B went idle: x is no longer being executed by any other robot
+    s = at(clock, core, 3.0, {"x": True, "y": False})
     assert s.active == "x"
     # Minimally acquiescent: a teammate on x and lambda long past do not make A give up.
     for t in range(5, 60):

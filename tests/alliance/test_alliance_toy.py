@@ -14,8 +14,10 @@ from robot_agent.alliance import AllianceCore, AllianceParams, BehaviourSet
 
 TICK = 0.1
 DURATION = {"A": {"t1": 2.0, "t2": 4.0}, "B": {"t1": 4.0, "t2": 2.0}}
+# Boredom starts the robots: before any trial (no learned knowledge) all their tasks are category
+# 2, and a teammate able to do them is present (the seed's prose; see robot_agent/alliance/_core.py).
 PARAMS = AllianceParams(tau=3.0, rho=1.0, theta=1.0, mu=5, strategy="III", phase="adaptive", min_delay=1.0,
-                        max_delay=4.0, initial_task_time=3.0)
+                        max_delay=4.0, initial_task_time=3.0, boredom_rate=1.0, boredom_threshold=8.0)
 COOLDOWN = 5.0
 
 
