@@ -182,6 +182,8 @@ class BoxScorer:
         self._seen_ticks: set[int] = set()
         self.duplicate_ticks = 0
         self._series: list[tuple[int, float, float]] = []  # (tick, progress, misalignment)
+        self._push_start: dict[str, tuple[str, int]] = {}  # robot -> (end, first tick seen pushing it)
+        self._pushes_list: list[dict[str, Any]] = []  # completed pushes, in the order they ended
 
     def update(self, truth: Truth) -> None:
         box = truth.box
@@ -198,10 +200,28 @@ class BoxScorer:
         if truth.tick >= self._last_tick:  # the latest state wins; counts are cumulative in the world
             self._last_tick = truth.tick
             self.progress, self.left, self.right = box.progress, box.left, box.right
+            self._note_pushes(truth.tick, box)
             self._pushes = {r: dict(p) for r, p in box.pushes.items()}
         if self.goal is not None and self.goal_tick is None and box.progress >= self.goal:
             self.goal_tick = truth.tick
         self._series.append((truth.tick, box.progress, box.misalignment))
+
+    def _note_pushes(self, tick: int, box) -> None:
+        """One entry per completed push: a robot's count at an end rose at `tick` (tick_end);
+        tick_start is the first tick it was seen pushing that end (None if never seen, e.g. a
+        monitor that started late)."""
+        for rid, counts in box.pushes.items():
+            before = self._pushes.get(rid, {})
+            for end in ("left", "right"):
+                for _ in range(max(0, counts.get(end, 0) - before.get(end, 0))):
+                    start = self._push_start.pop(rid, None)
+                    self._pushes_list.append({"robot": rid, "end": end, "tick_end": tick,
+                                              "tick_start": start[1] if start and start[0] == end else None})
+        for rid in [r for r in self._push_start if box.pushing.get(r) != self._push_start[r][0]]:
+            del self._push_start[rid]  # aborted (or dead): not a push
+        for rid, end in box.pushing.items():
+            if rid not in self._push_start:
+                self._push_start[rid] = (end, tick)
 
     def series(self) -> dict[str, list]:
         rows = sorted(self._series)
@@ -225,4 +245,6 @@ class BoxScorer:
             "pushes_per_robot": {r: {"left": p.get("left", 0), "right": p.get("right", 0), "total": sum(p.values())}
                                  for r, p in sorted(self._pushes.items())},
             "pushes_per_end": per_end,
+            "pushes": [{"robot": p["robot"], "end": p["end"], "tick_start": p["tick_start"], "tick_end": p["tick_end"]}
+                       for p in self._pushes_list],
         }

@@ -4,15 +4,15 @@ R-2 bodies (can_switch_ends): behaviour sets ``push_left`` and ``push_right``
 (tasks of the same names). push_left's sensory feedback is "the right end has
 just been pushed": the latest completed push known at the right end (its own,
 or a teammate's "push complete" broadcast) is no older than the latest at
-the left end (two pushes finishing in the same tick make both ends applicable); before any push is known, both ends are applicable (the seed's
-"except for the first time"). Activating push_left at the right end first
-acquires the left end (goto_left: travel), then pushes. Acquiring is a
-precondition that fails while a present teammate holds that end (names it in
-its broadcast, or last completed a push there): with push-only trial times
-(below) two R-2s learn equal times for both ends, and without this both would
-race for every end; with it each keeps its end until the other falls silent
-for tau (Experiment 1's takeover) and gives the far end back when the owner
-returns.
+the left end (two pushes finishing in the same tick make both ends applicable);
+before any push is known, both ends are applicable (the seed's "except for the
+first time"). Activating push_left at the right end first acquires the left end
+(goto_left: travel), then pushes. Nothing else keeps an R-2 off an end a
+teammate pushes: the L-ALLIANCE motivation does (robot_agent/alliance/_core.py):
+the far end costs the travel in the learned task time, so it is category 2
+beside a teammate at that end, and while the teammate is heard pushing it,
+delta_slow toward it (theta / its learned task time) holds the motivation below
+theta until its completion arrives.
 
 GENGHIS-like bodies (cannot switch ends): behaviour sets ``push`` (task
 push_<its end>, so teammates' monitors compare it with the R-2's push of that
@@ -23,19 +23,17 @@ tau seconds after the mission started (time to hear the team). A teammate at the
 robots_present after tau, so go_home grows from then on; a live R-2 waiting for
 its turn (broadcasting "" between pushes) still counts as pushing it.
 
-Trial time (the integrator's decision): a box push task's L-ALLIANCE trial is the
-push itself, from the tick the robot commands "push" at its end to the tick the
-world reports the push complete: TaskCompletion.started = push start, and the
+Trial time (the seed's): a box push task's L-ALLIANCE trial runs from the
+activation of the behaviour set to the completion of the push, acquiring the
+end included: TaskCompletion.started = the tick the set was activated, and the
 brain hands that start to the core (``complete(set, started=...)``), so the
-robot's own monitor and its teammates' monitors learn the same number, the
-body's push duration. Acquiring the end (travel to the far end) is a
-precondition of the push, not part of the trial: an R-2 that pushes both ends
-learns the same task time for both.
+robot's own monitor and its teammates' monitors (from the completion broadcast)
+learn the same number: push_duration at the robot's own end, travel_time +
+push_duration at the far end (plus the ticks between activation and command).
 
-Priors: travel cost enters only here. A set at the far end of the box costs
-the travel first, so its prior_task_time is initial_task_time + travel_time; a
-set at the robot's own end uses initial_task_time. Once the far end has been
-pushed, its learned (push-only) task time replaces that prior.
+Priors: a set at the far end of the box costs the travel first, so its
+prior_task_time is initial_task_time + travel_time; a set at the robot's own
+end uses initial_task_time. The first trial replaces the prior.
 """
 
 from __future__ import annotations
@@ -63,8 +61,6 @@ class BoxPushMission:
         self.can_switch_ends = bool(body["can_switch_ends"])
         self.travel_time = float(body["travel_time"])
         self.tau = float(spec.alliance["tau"])
-        # Active learning explores: every robot must try every end, held or not.
-        self.exploring = spec.alliance.get("phase") == "active"
         initial = float(spec.alliance["initial_task_time"])
         self.start_end = spec.box_end
         if self.can_switch_ends:
@@ -80,10 +76,10 @@ class BoxPushMission:
             self.behaviour_sets = [BehaviourSet("push", f"push_{spec.box_end}"), BehaviourSet("go_home", "go_home")]
         self._last_push = {"left": -math.inf, "right": -math.inf}  # latest known completed push per end
         self._completions: list[TaskCompletion] = []
-        self._push_started: float | None = None  # when this robot last commanded "push" (the trial's start)
+        self._trial_started: float | None = None  # activation of the set whose push is running or due
+        self._active: str | None = None
         self._opposite_pushers: set[str] = set()  # teammates seen pushing the end opposite this robot's
         self._started: float | None = None
-        self._teammate_end: dict[str, str] = {}  # teammate -> end of its latest completed push
 
     # --- Mission protocol --------------------------------------------------
     def feedback(self, sensors: Sensors, team: TeamView) -> dict[str, bool]:
@@ -96,8 +92,7 @@ class BoxPushMission:
             return never or self._last_push[end] >= self._last_push[OPPOSITE[end]]
 
         if self.can_switch_ends:
-            held = self._ends_held(sensors, team)
-            return {f"push_{end}": just_pushed(OPPOSITE[end]) and end not in held for end in ENDS}
+            return {f"push_{end}": just_pushed(OPPOSITE[end]) for end in ENDS}
         opposite = OPPOSITE[self.start_end]
         for rid, act in team.present().items():
             if act.task == f"push_{opposite}":
@@ -107,30 +102,18 @@ class BoxPushMission:
         nobody = not any(r in present for r in self._opposite_pushers) and now - self._started > self.tau
         return {"push": just_pushed(opposite), "go_home": nobody}
 
-    def _ends_held(self, sensors: Sensors, team: TeamView) -> set[str]:
-        """Far ends a present teammate holds: acquiring an end is the push's precondition, and an
-        end a live teammate pushes cannot be acquired. A teammate holds the end it names in its
-        latest broadcast, else the end of its latest completed push; it lets go when it falls
-        silent for tau (leaves robots_present). The end this robot is at is never "held"."""
-        here = sensors.box.end if sensors.box is not None else "none"
-        held: set[str] = set()
-        if self.exploring:
-            return held
-        for rid, act in team.present().items():
-            end = act.task[len("push_"):] if act.task.startswith("push_") else self._teammate_end.get(rid, "")
-            if end in ENDS and end != here:
-                held.add(end)
-        return held
-
     def act(self, active: str | None, sensors: Sensors, team: TeamView) -> Command:
         box = sensors.box
         now = sensors.time
         action = "none"
+        if active is not None and active != self._active and active != "go_home":
+            self._trial_started = now  # the activation: the trial starts here, acquiring included
+        self._active = active
         if box is not None and box.push_completed and box.end in ENDS:
             self._last_push[box.end] = max(self._last_push[box.end], now)
             # A push the world finishes after a deactivation is still that trial: the start is kept.
-            started = now if self._push_started is None else min(self._push_started, now)
-            self._push_started = None
+            started = now if self._trial_started is None else min(self._trial_started, now)
+            self._trial_started = None
             self._completions.append(TaskCompletion(task=f"push_{box.end}", started=started, finished=now))
         elif box is not None and active is not None:
             if active == "go_home":
@@ -139,8 +122,6 @@ class BoxPushMission:
                 end = self.start_end if active == "push" else active[len("push_"):]
                 if box.end == end:
                     action = "none" if box.pushing else "push"
-                    if action == "push":
-                        self._push_started = now
                 elif box.travelling or not self.can_switch_ends:
                     action = "none"
                 else:
@@ -156,6 +137,5 @@ class BoxPushMission:
         if task.startswith("push_") and task[5:] in ENDS:
             end = task[5:]
             self._last_push[end] = max(self._last_push[end], completion.finished)
-            self._teammate_end[teammate] = end
             if not self.can_switch_ends and end == OPPOSITE[self.start_end]:
                 self._opposite_pushers.add(teammate)

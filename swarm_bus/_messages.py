@@ -248,6 +248,7 @@ class BoxTruth(_Struct):
     misalignment: NonNegative  # |left - right|
     pushes: dict_of(dict_of(integer())) = field(default_factory=dict)  # robot -> {"left": n, "right": n}
     ends: dict_of(Literal["left", "right", "none"]) = field(default_factory=dict)  # robot -> end
+    pushing: dict_of(Literal["left", "right"]) = field(default_factory=dict)  # robot -> end it is pushing now (pushers only)
 
 
 class Truth(Message, tag="truth"):
@@ -284,6 +285,7 @@ FAULT_KINDS = (
     "kill", "stop", "pause", "resume", "restart", "replace",
     "loss", "latency", "partition", "heal", "degrade",
     "world-kill", "monitor-kill",
+    "join",  # start a robot declared in the scenario but not running from tick 0
 )
 
 

@@ -80,6 +80,10 @@ class World:
         for i in range(len(self._specs)):
             self._apply_body(i)
         self._reset_core(self.seed)
+        # A robot a join fault starts later is a possible agent without a body in the world yet.
+        for rid in self.scenario.joining_ids:
+            self._alive[self._index[rid]] = False
+            self._set_alive_core(self._index[rid], False)
         self._cache = None
         return self.observe()
 
@@ -331,7 +335,8 @@ class BoxPushWorld(World):
         poses = [self._pose(r) for r in core.robots]
         box = BoxTruth(left=core.left, right=core.right, progress=core.progress, misalignment=core.misalignment,
                        pushes={rid: dict(r.pushes) for rid, r in zip(self.possible_agents, core.robots)},
-                       ends={rid: r.end for rid, r in zip(self.possible_agents, core.robots)})
+                       ends={rid: r.end for rid, r in zip(self.possible_agents, core.robots)},
+                       pushing={rid: r.pushing_end for rid, r in zip(self.possible_agents, core.robots) if r.pushing_end})
         truth = Truth(tick=self.tick, time=t, robot_ids=list(self.possible_agents), poses=poses,
                       alive=list(self._alive), targets=[], observing=[[] for _ in poses], box=box)
         sensors = {}
