@@ -222,6 +222,13 @@ class Launcher:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args, self.programs)
+        # A robot a join fault starts is supervised from the beginning but started by the
+        # supervisor at the barrier of its join (the monitor's ProcessControl "start").
+        joining = {keys.process_name("robot", r) for r in self.scenario.joining_ids}
+        for spec in specs["robots"]:
+            if spec.name in joining:
+                sup.add(spec)
+        specs["robots"] = [s for s in specs["robots"] if s.name not in joining]
         n_robots = len(specs["robots"])
         box_run = (self.scenario.world or {}).get("kind") == "boxpush"
         cols = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn()]

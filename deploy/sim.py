@@ -9,7 +9,8 @@ objects and the same delivery rule as a multi-process lockstep run
   ImpairmentEngine with the same rules (loss, latency in ticks, partitions);
 - the scenario's fault schedule is applied at exactly tick ``at``, after the
   physics stepped to that tick and before its sensors (the barrier): kill/stop -> body dead and brain dropped;
-  restart -> a new brain (incarnation + 1), body alive; replace -> new body
+  restart -> a new brain (incarnation + 1), body alive; join -> the first brain
+  (incarnation 0) of a robot absent since tick 0, body alive; replace -> new body
   and a new brain with that body/controller; degrade/restore -> the world;
   pause/resume -> the brain skips ticks (the body holds its last command);
   loss/latency/partition/heal -> impairment rules; ``duration`` schedules the
@@ -109,6 +110,9 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
         if kind in ("kill", "stop"):
             world.set_alive(target, False)
             robots.pop(target, None)
+        elif kind == "join":  # incarnation 0, born at this barrier (the supervisor's first start)
+            world.set_alive(target, True)
+            start(target, t)
         elif kind in ("restart", "replace"):
             if kind == "replace":
                 if "body" in params:

@@ -5,7 +5,7 @@ the scenario's faults and run-time requests ordered by (at, arrival); ``due(tick
 pops the ones whose ``at`` has come. ``plan(fault, tick)`` turns one into the
 messages that apply it (docs/architecture.md "Faults"):
 
-- process faults -> one ProcessControl for the supervisor
+- process faults -> one ProcessControl for the supervisor (join -> action "start")
 - link faults    -> one ImpairmentControl(tick) for every process
 - capability     -> nothing here in lockstep (the world applies it from the BarrierAck);
                     a WorldControl in realtime
@@ -30,7 +30,7 @@ from swarm_bus import FAULT_KINDS, ImpairmentControl, ProcessControl, WorldContr
 UNDO_BASE = 1_000_000
 REQUEST_BASE = 2_000_000
 
-PROCESS_KINDS = ("kill", "stop", "pause", "resume", "restart", "replace")
+PROCESS_KINDS = ("kill", "stop", "pause", "resume", "restart", "replace", "join")
 SERVICE_KINDS = ("world-kill", "monitor-kill")
 LINK_KINDS = ("loss", "latency", "partition", "heal")
 CAPABILITY_KINDS = ("degrade", "restore")  # restore only ever comes from a degrade's duration
@@ -121,7 +121,7 @@ def validate_fault(raw: Any, robot_ids: list[str], where: str = "fault", bodies:
         if len(target) != 1:
             raise FaultError(f"{where}.target", f"{kind} takes exactly one robot id, got {len(target)}")
         target = target[0]
-    if kind in ("kill", "stop", "pause", "resume", "restart"):
+    if kind in ("kill", "stop", "pause", "resume", "restart", "join"):
         only()
     elif kind == "replace":
         only("body", "controller", "policy")
@@ -287,7 +287,9 @@ class FaultSchedule:
         entry = dict(f, tick=tick)
         kind, target, params = f["kind"], f["target"], f["params"]
         out = FaultPlan(entry)
-        if kind in PROCESS_KINDS:
+        if kind == "join":  # the supervisor starts a declared robot that has not run yet
+            out.process = ProcessControl(action="start", target=process_name(kind, target), params={})
+        elif kind in PROCESS_KINDS:
             out.process = ProcessControl(action=kind, target=process_name(kind, target), params=dict(params))
         elif kind in SERVICE_KINDS:
             out.process = ProcessControl(action="kill", target=target, params=dict(params))

@@ -168,7 +168,7 @@ class WorldService:
         b.declare_alive("world")
 
     def wait_for_robots(self, wanted: set[str] | None = None) -> None:
-        wanted = self.robot_ids if wanted is None else wanted
+        wanted = set(self.scenario.robot_ids_at_start) if wanted is None else wanted
         deadline = self.wall() + self.scenario.world["start_timeout"]
         with self.cond:
             while not self.stop.is_set() and not wanted <= self.live:
@@ -227,7 +227,7 @@ class WorldService:
         try:
             if kind in ("kill", "stop"):
                 self.set_alive(target, False, f"fault {kind}")
-            elif kind == "restart":
+            elif kind in ("restart", "join"):
                 self.set_alive(target, True, f"fault {kind}")
             elif kind == "replace":
                 if params.get("body"):
