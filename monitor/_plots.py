@@ -124,44 +124,10 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
     plt.close(fig)
     written.append(str(p))
 
-    # motivation levels per robot and behaviour set (paper Figs. 21, 23): one panel per set,
-    # threshold dashed, the robot's faults marked, no line drawn across a silence
-    robots = [(rid, r) for rid, r in sorted(observer.robots.items()) if r.motivation.rows]
-    if robots:
-        tick_s = float(getattr(observer.scenario, "tick_seconds", 0.0) or 0.0)
-        panels = [(rid, r, b) for rid, r in robots for b in sorted({b for row in r.motivation.rows for b in row[2]})]
-        fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.1 * len(panels) + 0.8), sharex=True, squeeze=False)
-        for k, (ax, (rid, r, b)) in enumerate(zip(axes[:, 0], panels)):
-            pts = [(row[1], row[2][b]) for row in r.motivation.rows if b in row[2]]
-            spacing = sorted(q2[0] - q1[0] for q1, q2 in zip(pts, pts[1:]))
-            silence = 3 * spacing[len(spacing) // 2] if spacing else float("inf")
-            xs, ys = [], []
-            dead = [(a * tick_s, b2 * tick_s) for a, b2 in dead_windows(observer.trajectories[rid].rows)] \
-                if tick_s and rid in observer.trajectories else []  # from the truth, in run-clock seconds
-            for i, (x, y) in enumerate(pts):
-                if i and (x - pts[i - 1][0] > silence or any(pts[i - 1][0] < b2 and x >= a for a, b2 in dead)):
-                    xs.append(float("nan"))
-                    ys.append(float("nan"))
-                xs.append(x)
-                ys.append(y)
-            ax.plot(xs, ys, lw=1, color=f"C{k % 10}")
-            ax.axhline(r.threshold, color="black", ls="--", lw=0.8)
-            for f in faults:
-                if tick_s and f.get("target") == rid:
-                    ax.axvline(int(f.get("tick", 0)) * tick_s, color="red", ls=":", lw=1.2)
-                    ax.annotate(f["kind"] + (f" {f['params']['body']}" if (f.get("params") or {}).get("body") else ""),
-                                (int(f.get("tick", 0)) * tick_s, r.threshold), fontsize=6, color="red",
-                                xytext=(2, 2), textcoords="offset points")
-            for a, b2 in dead:
-                ax.axvspan(a, b2, color="grey", alpha=0.25, lw=0)
-            ax.set_ylabel(f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
-        axes[-1, 0].set_xlabel("run-clock seconds")
-        fig.suptitle("motivation per robot and behaviour set (dashed: threshold; red: faults of that robot; grey: dead)", fontsize=9)
-        p = plots / "motivation.png"
-        fig.tight_layout()
-        fig.savefig(p, dpi=90)
-        plt.close(fig)
-        written.append(str(p))
+    # motivation levels per robot and behaviour set (paper Figs. 21, 23)
+    p = plot_motivation(observer, plots / "motivation.png")
+    if p:
+        written.append(p)
 
     if observer.box is not None:
         bs = observer.box.series()
@@ -179,6 +145,61 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
             plt.close(fig)
             written.append(str(p))
     return written
+
+
+def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", only: list[str] | None = None,
+                    dpi: int = 90, clip: float = 0.0) -> str:
+    """The motivation levels of the seed's Figures 21 and 23: one panel per robot and behaviour set,
+    the threshold dashed, the robot's faults marked, no line drawn across a silence or a death.
+    ``only``: these robots (default all). ``clip`` > 0 draws each panel from 0 to clip x threshold
+    (the seed's figures show 0..theta; an active set's level keeps rising past it). Returns the
+    path written ("" when nothing to plot)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    faults = observer.faults
+    robots = [(rid, r) for rid, r in sorted(observer.robots.items()) if r.motivation.rows
+              and (only is None or rid in only)]
+    if not robots:
+        return ""
+    tick_s = float(getattr(observer.scenario, "tick_seconds", 0.0) or 0.0)
+    panels = [(rid, r, b) for rid, r in robots for b in sorted({b for row in r.motivation.rows for b in row[2]})]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.1 * len(panels) + 0.8), sharex=True, squeeze=False)
+    for k, (ax, (rid, r, b)) in enumerate(zip(axes[:, 0], panels)):
+        pts = [(row[1], row[2][b]) for row in r.motivation.rows if b in row[2]]
+        spacing = sorted(q2[0] - q1[0] for q1, q2 in zip(pts, pts[1:]))
+        silence = 3 * spacing[len(spacing) // 2] if spacing else float("inf")
+        xs, ys = [], []
+        dead = [(a * tick_s, b2 * tick_s) for a, b2 in dead_windows(observer.trajectories[rid].rows)] \
+            if tick_s and rid in observer.trajectories else []  # from the truth, in run-clock seconds
+        for i, (x, y) in enumerate(pts):
+            if i and (x - pts[i - 1][0] > silence or any(pts[i - 1][0] < b2 and x >= a for a, b2 in dead)):
+                xs.append(float("nan"))
+                ys.append(float("nan"))
+            xs.append(x)
+            ys.append(y)
+        ax.plot(xs, ys, lw=1, color=f"C{k % 10}")
+        ax.axhline(r.threshold, color="black", ls="--", lw=0.8)
+        if clip > 0:
+            ax.set_ylim(0, clip * r.threshold)
+        for f in faults:
+            if tick_s and f.get("target") == rid:
+                ax.axvline(int(f.get("tick", 0)) * tick_s, color="red", ls=":", lw=1.2)
+                ax.annotate(f["kind"] + (f" {f['params']['body']}" if (f.get("params") or {}).get("body") else ""),
+                            (int(f.get("tick", 0)) * tick_s, r.threshold), fontsize=6, color="red",
+                            xytext=(2, 2), textcoords="offset points")
+        for a, b2 in dead:
+            ax.axvspan(a, b2, color="grey", alpha=0.25, lw=0)
+        ax.set_ylabel(f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
+    axes[-1, 0].set_xlabel("run-clock seconds")
+    fig.suptitle(title or "motivation per robot and behaviour set (dashed: threshold; red: faults of that robot; grey: dead)",
+                 fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=dpi)
+    plt.close(fig)
+    return str(path)
 
 
 def write_report_and_plots(out_dir: str | Path, observer: RunObserver, report: dict[str, Any], plots: bool = True) -> dict:

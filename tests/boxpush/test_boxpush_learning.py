@@ -18,5 +18,5 @@ def test_active_learning_converges_in_process():
 @pytest.mark.timeout(180)
 def test_active_learning_converges_multi_process(tmp_path):
     s = swarm_bus.load_scenario(SCEN / "boxpush-training.toml")
-    acts, report = up_run("boxpush-training", tmp_path / "run")
+    acts, report, _ = up_run("boxpush-training", tmp_path / "run")
     check_learning(s, acts)

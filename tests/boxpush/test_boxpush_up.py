@@ -1,56 +1,87 @@
-"""Issue 8's claims on real multi-process runs (`swarm up`, lockstep): the same box as `swarm sim`
-with the same seed, Experiments 1 and 2 from DIR/report.json and DIR/trace.rec, and the plots."""
+"""The seed's box-pushing experiments on real multi-process runs (`swarm up`, lockstep), both twins
+of both experiments: the same box as `swarm sim` with the same seed (every push, by robot, end and
+tick), the learning twins' checks from DIR/trace.rec and DIR/report.json, the ablations' loss of
+the seed's behaviour, the join reported like the other process faults, and the plots."""
 
 import pytest
 
 import swarm_bus
-from boxpush_checks import SCEN, check_experiment_1, check_experiment_2, up_run
+from boxpush_checks import (SCEN, check_experiment_1, check_experiment_2, check_experiment_2_ablation,
+                            experiment_1_pause, up_run)
 
-pytestmark = [pytest.mark.integration, pytest.mark.timeout(240)]
+pytestmark = [pytest.mark.integration, pytest.mark.timeout(600)]
+
+NAMES = ("boxpush-failure", "boxpush-failure-nolearning", "boxpush-heterogeneity", "boxpush-heterogeneity-nolearning")
 
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     out = {}
-    for name in ("boxpush-failure", "boxpush-heterogeneity"):
+    for name in NAMES:
         d = tmp_path_factory.mktemp(name)
-        acts, report = up_run(name, d / "run")
-        out[name] = (d / "run", acts, report)
+        acts, report, truths = up_run(name, d / "run")
+        out[name] = (d / "run", acts, report, truths)
     return out
 
 
-def _sim_box(name):
+def _scenario(name):
+    return swarm_bus.load_scenario(SCEN / f"{name}.toml")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_up_gives_the_same_box_as_sim(runs, name):
     from deploy.sim import simulate
 
-    return simulate(swarm_bus.load_scenario(SCEN / f"{name}.toml"), keep_truths=False).score
-
-
-@pytest.mark.parametrize("name", ["boxpush-failure", "boxpush-heterogeneity"])
-def test_up_gives_the_same_box_as_sim(runs, name):
-    _, _, report = runs[name]
-    sim = _sim_box(name)
+    _, _, report, _ = runs[name]
+    sim = simulate(_scenario(name), keep_truths=False).score
     box = report["box"]
     assert report["ticks"] == sim["ticks"]
     assert box["progress"] == pytest.approx(sim["progress"], abs=1e-9)
+    assert box["pushes"] == sim["pushes"]  # every push: robot, end, tick_start, tick_end
     assert box["pushes_per_robot"] == sim["pushes_per_robot"]
-    assert box["pushes_per_end"] == sim["pushes_per_end"]
+    assert box["ticks_over_misalignment_limit"] == sim["ticks_over_misalignment_limit"]
 
 
 def test_experiment_1_from_the_trace(runs):
-    _, acts, report = runs["boxpush-failure"]
-    check_experiment_1(swarm_bus.load_scenario(SCEN / "boxpush-failure.toml"), acts, report["box"])
-    # the monitor's own account of it: BLUE takes GREEN's end after the kill at tick 800
-    assert [(t["task"], t["taken_by"], t["fault_tick"]) for t in report["takeovers"]] == [("push_left", "BLUE", 800)]
+    _, acts, report, _ = runs["boxpush-failure"]
+    s = _scenario("boxpush-failure")
+    check_experiment_1(s, acts, report["box"])
+    kill = next(f for f in s.faults if f["kind"] == "kill")["at"]
+    # the monitor's own account of it: BLUE takes GREEN's end after the kill
+    assert [(t["task"], t["taken_by"], t["fault_tick"]) for t in report["takeovers"]] == [("push_left", "BLUE", kill)]
+
+
+def test_experiment_1_ablation_pause_from_its_delta_slow(runs):
+    _, acts, report, _ = runs["boxpush-failure-nolearning"]
+    s = _scenario("boxpush-failure-nolearning")
+    fig = check_experiment_1(s, acts, report["box"], with_return=False)
+    assert fig["pause_after_heard"] == pytest.approx(s.alliance["initial_task_time"], abs=s.tick_seconds + 1e-9)
+    learning = experiment_1_pause(_scenario("boxpush-failure"), runs["boxpush-failure"][1])
+    assert learning["pause_after_heard"] == pytest.approx(fig["pause_after_heard"], abs=s.tick_seconds + 1e-9)
 
 
 def test_experiment_2_from_the_trace(runs):
-    _, acts, report = runs["boxpush-heterogeneity"]
-    check_experiment_2(swarm_bus.load_scenario(SCEN / "boxpush-heterogeneity.toml"), acts, report["box"])
+    _, acts, report, truths = runs["boxpush-heterogeneity"]
+    s = _scenario("boxpush-heterogeneity")
+    check_experiment_2(s, acts, report["box"], truths)
+    # GENGHIS joined as its own robot, reported like the other process faults
+    joins = [f for f in report["faults"] if f["kind"] == "join"]
+    assert [(f["target"], f["tick"], f["result"]) for f in joins] == [("GENGHIS", 850, "ok")]
+    assert report["broadcasts"]["GENGHIS"]["body"] == "genghis" and report["broadcasts"]["BLUE"]["body"] == "r2"
+
+
+def test_experiment_2_ablation_from_the_trace(runs):
+    _, acts, report, truths = runs["boxpush-heterogeneity-nolearning"]
+    s = _scenario("boxpush-heterogeneity-nolearning")
+    fig = check_experiment_2_ablation(s, acts, report["box"], truths)
+    assert fig["blue_takeovers_while_genghis_pushes"] >= 2
+    with pytest.raises(AssertionError):
+        check_experiment_2(s, acts, report["box"], truths)
 
 
 @pytest.mark.parametrize("name", ["boxpush-failure", "boxpush-heterogeneity"])
 def test_motivation_plots_in_the_run_folder(runs, name):
-    d, _, _ = runs[name]
+    d, _, _, _ = runs[name]
     pngs = sorted(p.name for p in (d / "plots").glob("*.png"))
     assert any("motivation" in p for p in pngs), pngs
     assert all((d / "plots" / p).stat().st_size > 5000 for p in pngs)
