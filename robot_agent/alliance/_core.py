@@ -221,7 +221,10 @@ class AllianceCore:
         mate.last_heard = time
 
     def hear_completion(self, teammate: str, task: str, started: float, finished: float) -> None:
-        """A teammate finished a trial of `task`: its performance monitor records it."""
+        """A teammate finished a trial of `task`: its performance monitor records it.
+
+        task_time_i(k, j) "as measured by r_i": from k's completion broadcast, finished - started
+        (k's activation of the set to the completion, acquiring included), both on the run clock."""
         if teammate == self.robot_id or not self.params.learn_teammates:
             return
         self.monitors.record(teammate, task, finished - started)
