@@ -40,8 +40,8 @@ of broadcasts naming j with no gap over tau and no other task named in between.
 So impatience_reset fires whenever a teammate (re)starts the task, and delta_slow
 toward k holds for phi_ij(k) seconds of each of k's attempts.
 
-learning_impatience (active phase): 0 while any present teammate has been heard
-on task j within tau, i.e. the seed's prose ("tasks currently not being executed
+learning_impatience (active phase): 0 while a present teammate performs task j
+(see Performing), i.e. the seed's prose ("tasks currently not being executed
 by any other robot"). The formula's window (0, t) - ever - deadlocks a recurring
 mission: once each robot has done every task once, every task is some live
 teammate's and nobody acts again (seen in box pushing).
@@ -65,7 +65,7 @@ Until a teammate's tasks are known it is counted for every task of this robot.
 task_category: task_time(i,j) = min over robots_present(i,t) able to do j and i
 itself (a robot compares itself with its present teammates; float ties count as
 the minimum, so two equally good robots are both category 1), and no present
-teammate heard on j within tau. "If a robot has no learned knowledge about team
+teammate performing j. "If a robot has no learned knowledge about team
 member capabilities, all of its tasks fall into the second category" (the
 seed's prose): until this robot's monitors hold a trial of any robot, itself
 included (a monitor observes "any robot team member (including itself)"), every
