@@ -535,7 +535,9 @@ class MonitorService:
                             "fsyncs": self.writer.fsyncs, "restarted": self.restarted},
                  "barriers_answered": self.barriers_answered, "barriers_repeated": self.barriers_repeated, "invalid_fault_requests": self.invalid_requests,
                  "pending_faults": self.schedule.pending(), "monitor_bus": own}
-        report = with_verdict(self.observer.report(messages=self.observer.messages(own=own), extra=extra))
+        damage = [{"code": "trace_corrupt", "message": f"trace.rec: {c['bytes']} bad bytes at offset {c['offset']} "
+                   f"(found by this monitor at its start)"} for c in self.writer.previous.corrupt]
+        report = with_verdict(self.observer.report(messages=self.observer.messages(own=own), extra=extra), damage)
         self.writer.sync()
         write_report_and_plots(self.out, self.observer, report, plots=self.cfg["plots"])
         self.publish_status(done=True)

@@ -87,6 +87,7 @@ def main(argv: list[str] | None = None) -> int:
     checks = ReceiverChecks(args.id, scenario.robot_ids, window)
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
                             seq_base=args.incarnation << 32) as bus:
+        bus.tick_reference = lambda: checks.ticks.ref  # the window of ImpairmentControl.tick
         bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors,
                       check=checks.sensors)
         bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity,

@@ -101,6 +101,9 @@ class Bus:
         self._seen_cond = threading.Condition()
         self._seen_waiters = 0
         self._timer: threading.Thread | None = None
+        # lockstep: the process's newest tick as its receive thread knows it (a robot: its last
+        # sensors, kept in arrival order), for the window of ImpairmentControl.tick; None: no check
+        self.tick_reference: Callable[[], int | None] | None = None
         if listen_impairment_control:
             self.subscribe(keys.impairment(swarm_id), self._on_impairment_control, expect=ImpairmentControl,
                            check=self._check_impairment_control)
@@ -379,7 +382,8 @@ class Bus:
         the control's tick, so a tick far from this process's own is not one of its controls."""
         if msg.src != "monitor":
             return "not from the monitor"
-        if self.lockstep and self._tick > 0 and abs(msg.tick - self._tick) > TICK_WINDOW:  # type: ignore[attr-defined]
+        ref = self.tick_reference() if (self.lockstep and self.tick_reference is not None) else None
+        if ref is not None and abs(msg.tick - ref) > TICK_WINDOW:  # type: ignore[attr-defined]
             return "tick outside the window"
         return None
 

@@ -196,6 +196,7 @@ class WorldService:
     # --- set-up ------------------------------------------------------------
     def subscribe(self) -> None:
         b = self.bus
+        b.tick_reference = lambda: self.tick_now
         b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command, check=self._check_command)
         b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.Activity, check=self.activity_guard)
         b.subscribe(keys.barrier_ack(self.sid), self._on_ack, expect=BarrierAck, check=self._check_ack)
