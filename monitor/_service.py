@@ -402,11 +402,11 @@ class MonitorService:
             self.writer.append({"rec": "alive", "wall": wall, "process": name, "alive": alive, "tick": self.observer.last_tick})
             self.observer.on_liveliness(name, alive, wall)
 
-    def record_refusals(self) -> None:
+    def record_refusals(self, force: bool = False) -> None:
         """The monitor's own refusals and forgeries seen, into the trace (as every process's are)."""
         if self.bus is None:
             return
-        rep = self.bus.refusal_report(time.monotonic())
+        rep = self.bus.refusal_report(time.monotonic(), force=force)
         if rep is not None:
             self._event("messages_refused", f"monitor refused {rep['refused_total']} message(s), saw "
                         f"{rep['forged_total']} forged under its name", level="warning", fields=rep)
@@ -525,9 +525,8 @@ class MonitorService:
             log.exception("could not publish status")
 
     def finish(self, reason: str) -> dict:
-        if self.bus is not None and (self.bus.refused or self.bus.forged):
-            self.bus._refusal_last = ((-1, -1), -1e18)  # type: ignore[attr-defined]  # the final counts, always
-            self.record_refusals()
+        if self.bus is not None:
+            self.record_refusals(force=True)  # the final counts
         self.writer.append({"rec": "close", "wall": self.wall(), "reason": reason, "tick": self.observer.last_tick})
         own = self.bus.stats() if self.bus is not None else {}
         extra = {"swarm_id": self.swarm_id, "end_reason": reason, "trace": "trace.rec",

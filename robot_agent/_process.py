@@ -96,9 +96,15 @@ def main(argv: list[str] | None = None) -> int:
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
             bus.watch_forgeries(key, (key,))
         world_heard = [None]  # wall time of the world's newest clock message (set on Zenoh's thread)
-        if lockstep:
-            bus.subscribe(keys.clock(args.swarm_id), lambda m, k: world_heard.__setitem__(0, time.monotonic()),
-                          expect=ClockMessage)
+
+        def on_clock(m, k) -> None:
+            if lockstep:
+                world_heard[0] = time.monotonic()
+            if m.phase == "end":
+                inbox.put(("end", None))  # the final refusal counts go out while the monitor still listens
+
+        bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
+                      check=lambda m, k: None if m.src == "world" else "not from the world")
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
@@ -184,6 +190,9 @@ class Shell:
                 continue
             if kind == "stop":
                 return
+            if kind == "end":
+                self.report_refusals(force=True)
+                continue
             self.report_refusals()
             if kind == "a":
                 self.on_activity(msg)
@@ -215,7 +224,7 @@ class Shell:
                 msg = item[1]
             elif item[0] == "a":
                 self.on_activity(item[1])
-            elif item[0] == "stop":
+            elif item[0] in ("stop", "end"):
                 later.append(item)
         for item in later:
             self.inbox.put(item)
@@ -271,8 +280,8 @@ class Shell:
         self.publish(command, activities)
         self.last_command = command
 
-    def report_refusals(self) -> None:
-        rep = self.bus.refusal_report(time.monotonic())
+    def report_refusals(self, force: bool = False) -> None:
+        rep = self.bus.refusal_report(time.monotonic(), force=force)
         if rep is not None:
             try:
                 self.bus.publish(keys.event(self.sid, "robot", self.id), Event(

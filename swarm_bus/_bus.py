@@ -395,15 +395,20 @@ class Bus:
             self.invalid["impairment"] += 1
             log.warning("%s: rejected impairment control: %s", self.name, e)
 
-    def refusal_report(self, now: float, min_interval: float = 1.0) -> dict | None:
+    def refusal_report(self, now: float, min_interval: float = 1.0, force: bool = False) -> dict | None:
         """What this process refused or saw forged, when it changed since the last report and
         `min_interval` has passed (the first one at once); None otherwise. Processes publish it
         as Event "messages_refused" so that the monitor records it and the run can say so."""
         state = (sum(self.refused.values()), sum(self.forged.values()))
-        last = getattr(self, "_refusal_last", ((0, 0), -1e18))
-        if state == last[0] or now - last[1] < min_interval:
+        tags = len(self.refused) + len(self.forged)
+        last = getattr(self, "_refusal_last", ((0, 0), -1e18, 0))
+        if state == last[0]:
             return None
-        self._refusal_last = (state, now)
+        # a new kind of refusal goes out at once (at most _MAX_REASONS of them); more of the same
+        # at most every min_interval, and at the end (force)
+        if now - last[1] < min_interval and tags == last[2] and not force:
+            return None
+        self._refusal_last = (state, now, tags)
         return {"refused": dict(self.refused), "forged": dict(self.forged),
                 "refused_total": state[0], "forged_total": state[1]}
 
