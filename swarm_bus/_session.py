@@ -12,6 +12,7 @@ import argparse
 import contextlib
 import json
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Iterator, Sequence
 
 MODES = ("peer", "client", "router")
@@ -26,6 +27,14 @@ class SessionOptions:
     multicast: bool = False
     overrides: list[str] = field(default_factory=list)  # "KEY:JSON5"
     connect_timeout_ms: int | None = None  # -1 = wait for the endpoint forever (clients of a router)
+    # identity (docs/security.md): Zenoh user/password and mutual TLS; files, never secrets on a command line
+    user: str | None = None
+    password_file: str | None = None
+    tls_ca: str | None = None
+    tls_cert: str | None = None
+    tls_key: str | None = None
+    auth_dictionary: str | None = None  # a router: the user:password list it checks clients against
+    acl_file: str | None = None  # a router: JSON of Zenoh's access_control config (swarm_bus.access_control)
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -33,6 +42,11 @@ class SessionOptions:
         for o in self.overrides:
             if ":" not in o:
                 raise ValueError(f"--cfg {o!r}: expected KEY:JSON5, e.g. transport/link/tx/lease:1000")
+        if (self.user is None) != (self.password_file is None):
+            raise ValueError("--user and --password-file go together")
+        tls = (self.tls_ca, self.tls_cert, self.tls_key)
+        if any(t is not None for t in tls) and not all(t is not None for t in tls):
+            raise ValueError("--tls-ca, --tls-cert and --tls-key go together")
 
     def to_args(self) -> list[str]:
         """The command-line flags that rebuild these options in a child process."""
@@ -47,9 +61,21 @@ class SessionOptions:
             out += ["--multicast"]
         if self.connect_timeout_ms is not None:
             out += ["--connect-timeout-ms", str(self.connect_timeout_ms)]
+        for flag, value in self._identity_flags():
+            out += [flag, value]
         for o in self.overrides:
             out += ["--cfg", o]
         return out
+
+    def _identity_flags(self) -> list[tuple[str, str]]:
+        pairs = [("--user", self.user), ("--password-file", self.password_file), ("--tls-ca", self.tls_ca),
+                 ("--tls-cert", self.tls_cert), ("--tls-key", self.tls_key),
+                 ("--auth-dictionary", self.auth_dictionary), ("--acl-file", self.acl_file)]
+        return [(f, v) for f, v in pairs if v is not None]
+
+    @property
+    def authenticated(self) -> bool:
+        return self.user is not None or self.tls_cert is not None
 
 
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
@@ -61,6 +87,13 @@ def add_session_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--multicast", action="store_true", help="turn multicast scouting on (off by default)")
     g.add_argument("--connect-timeout-ms", type=int, default=None, help="-1 waits (and retries) for the connect endpoints forever")
     g.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5", help="raw zenoh config override, e.g. transport/link/tx/lease:1000 (repeatable)")
+    g.add_argument("--user", default=None, help="zenoh user/password authentication: this process's user name")
+    g.add_argument("--password-file", default=None, metavar="FILE", help="file holding --user's password (mode 0600)")
+    g.add_argument("--tls-ca", default=None, metavar="PEM", help="mutual TLS: the swarm CA that signs every peer's certificate")
+    g.add_argument("--tls-cert", default=None, metavar="PEM", help="mutual TLS: this process's certificate (common name = its principal)")
+    g.add_argument("--tls-key", default=None, metavar="PEM", help="mutual TLS: this process's private key")
+    g.add_argument("--auth-dictionary", default=None, metavar="FILE", help="a router: user:password lines it admits")
+    g.add_argument("--acl-file", default=None, metavar="JSON", help="a router: zenoh access_control config it enforces")
     g.add_argument("--impair", action="append", default=[], metavar="RULE_JSON", help='impairment rule in force from the start, e.g. \'{"id":"l","loss":0.2}\' (repeatable)')
 
 
@@ -86,6 +119,13 @@ def options_from_args(args: argparse.Namespace) -> SessionOptions:
         multicast=args.multicast,
         overrides=list(args.cfg),
         connect_timeout_ms=args.connect_timeout_ms,
+        user=getattr(args, "user", None),
+        password_file=getattr(args, "password_file", None),
+        tls_ca=getattr(args, "tls_ca", None),
+        tls_cert=getattr(args, "tls_cert", None),
+        tls_key=getattr(args, "tls_key", None),
+        auth_dictionary=getattr(args, "auth_dictionary", None),
+        acl_file=getattr(args, "acl_file", None),
     )
 
 
@@ -106,6 +146,7 @@ def make_config(opts: SessionOptions):
         conf.insert_json5("connect/timeout_ms", json.dumps(opts.connect_timeout_ms))
     if opts.lease_ms is not None:
         conf.insert_json5("transport/link/tx/lease", json.dumps(opts.lease_ms))
+    _apply_identity(conf, opts)
     for o in opts.overrides:
         key, _, value = o.partition(":")
         try:
@@ -113,6 +154,42 @@ def make_config(opts: SessionOptions):
         except Exception as e:
             raise ValueError(f"--cfg {o!r}: zenoh rejected it: {e}") from None
     return conf
+
+
+def _read(path: str, what: str) -> str:
+    try:
+        return Path(path).read_text()
+    except OSError as e:
+        raise ValueError(f"{what} {path!r}: cannot read it: {e.strerror or e}") from None
+
+
+def _apply_identity(conf, opts: SessionOptions) -> None:
+    """Zenoh's own authentication and access control (transport/auth/usrpwd, transport/link/tls,
+    access_control); nothing of our own on the wire."""
+    if opts.user is not None:
+        password = _read(opts.password_file, "--password-file").strip()
+        if not password:
+            raise ValueError(f"--password-file {opts.password_file!r} is empty")
+        conf.insert_json5("transport/auth/usrpwd/user", json.dumps(opts.user))
+        conf.insert_json5("transport/auth/usrpwd/password", json.dumps(password))
+    if opts.auth_dictionary is not None:
+        _read(opts.auth_dictionary, "--auth-dictionary")  # a clear error now rather than zenoh's later
+        conf.insert_json5("transport/auth/usrpwd/dictionary_file", json.dumps(str(Path(opts.auth_dictionary).resolve())))
+    if opts.tls_cert is not None:
+        for flag, path in (("--tls-ca", opts.tls_ca), ("--tls-cert", opts.tls_cert), ("--tls-key", opts.tls_key)):
+            _read(path, flag)
+        tls = {"root_ca_certificate": opts.tls_ca, "enable_mtls": True, "verify_name_on_connect": True,
+               "listen_certificate": opts.tls_cert, "listen_private_key": opts.tls_key,
+               "connect_certificate": opts.tls_cert, "connect_private_key": opts.tls_key}
+        for k, v in tls.items():
+            conf.insert_json5(f"transport/link/tls/{k}", json.dumps(str(Path(v).resolve()) if isinstance(v, str) else v))
+    if opts.acl_file is not None:
+        text = _read(opts.acl_file, "--acl-file")
+        try:
+            json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ValueError(f"--acl-file {opts.acl_file!r}: not JSON ({e})") from None
+        conf.insert_json5("access_control", text)
 
 
 @contextlib.contextmanager
