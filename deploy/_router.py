@@ -2,7 +2,12 @@
 
 No zenohd exists on PyPI here; a Python session with mode "router" routes between
 client and peer sessions (ZENOH_NOTES). It runs until SIGTERM or SIGINT and closes
-its session on the way out (an open session keeps a process from exiting)."""
+its session on the way out (an open session keeps a process from exiting).
+
+By default it listens with TLS on loopback only and needs `--credentials DIR` (from
+`swarm credentials`): it admits only clients with a certificate from the swarm's CA and
+a password from its list, and enforces the swarm's ACL (docs/security.md). Listening on
+all interfaces, or without credentials (`--insecure`), has to be asked for."""
 
 from __future__ import annotations
 
@@ -10,12 +15,33 @@ import signal
 import sys
 import threading
 
-from swarm_bus import SessionOptions, keys, open_session
+from swarm_bus import SessionOptions, keys, open_session, security
 
-DEFAULT_LISTEN = "tcp/0.0.0.0:7447"
+DEFAULT_LISTEN = "tls/127.0.0.1:7447"
 
 
-def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = None, cfg: list[str] = ()) -> int:
+def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = None, cfg: list[str] = (),
+               credentials: str | None = None, insecure: bool = False) -> int:
+    if credentials is None and not insecure:
+        print("swarm router: needs --credentials DIR (made by `swarm credentials`), or --insecure to admit anyone",
+              file=sys.stderr)
+        return 2
+    if credentials is not None and insecure:
+        print("swarm router: --credentials and --insecure exclude each other", file=sys.stderr)
+        return 2
+    opts = SessionOptions(mode="router", listen=list(listen) or [DEFAULT_LISTEN], lease_ms=lease_ms, overrides=list(cfg))
+    if credentials is not None:
+        try:
+            creds = security.load_credentials(credentials)
+        except ValueError as e:
+            print(f"swarm router: {e}", file=sys.stderr)
+            return 2
+        plain = [e for e in opts.listen if not e.startswith(("tls/", "quic/"))]
+        if creds.tls and plain:
+            print(f"swarm router: {', '.join(plain)}: with TLS credentials every endpoint must be tls/ "
+                  "(a plain endpoint would carry passwords and traffic in the clear)", file=sys.stderr)
+            return 2
+        opts = security.with_identity(opts, creds, "router", router=True)
     stop = threading.Event()
 
     def on_signal(signum, frame) -> None:
@@ -23,7 +49,6 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
 
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
     try:
-        opts = SessionOptions(mode="router", listen=list(listen) or [DEFAULT_LISTEN], lease_ms=lease_ms, overrides=list(cfg))
         try:
             ctx = open_session(opts)
             session = ctx.__enter__()
@@ -35,7 +60,9 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
             if swarm_id:
                 # lets `swarm up --router` see that the router is there before it starts the rest
                 token = session.liveliness().declare_token(keys.liveliness(swarm_id, "router"))
-            print(f"swarm router: listening on {', '.join(opts.listen)} (zid {session.zid()})", flush=True)
+            how = "insecure: no authentication, no ACL" if insecure else \
+                f"{'mutual TLS + ' if opts.tls_cert else ''}user/password, ACL from {opts.acl_file}"
+            print(f"swarm router: listening on {', '.join(opts.listen)} (zid {session.zid()}; {how})", flush=True)
             while not stop.wait(0.5):
                 pass
             print("swarm router: stopping", flush=True)

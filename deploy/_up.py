@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from swarm_bus import ClockMessage, MonitorStatus, Scenario, SessionOptions, dump_scenario, keys, open_bus
+from swarm_bus import security
 
 from .supervisor import ProcessSpec, Supervisor, log_file_name
 
@@ -92,14 +93,20 @@ PROGRAMS = {"monitor": [PY, "-m", "monitor"], "world": [PY, "-m", "world_service
 
 
 def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: str, session_args: list[str],
-                  programs: dict | None = None) -> dict:
+                  programs: dict | None = None, identity=None) -> dict:
     """The command line of every process of the run (the table in docs/architecture.md).
-    `programs` replaces the program part per role (tests run stand-ins)."""
+    `programs` replaces the program part per role (tests run stand-ins); `identity(name)`
+    gives a process's own credential flags (docs/security.md), kept across its restarts."""
     prog = dict(PROGRAMS, **(programs or {}))
     common = ["--scenario", str(scenario_file), "--swarm-id", swarm_id]
-    monitor = ProcessSpec("monitor", [*prog["monitor"], *common, "--out", str(out), *session_args])
-    world = ProcessSpec("world", [*prog["world"], *common, "--out", str(out), *session_args])
-    robots = [ProcessSpec(keys.process_name("robot", r.id), [*prog["robot"], "--id", r.id, *common, *session_args],
+
+    def own(name: str) -> list[str]:
+        return [*session_args, *(identity(name) if identity else [])]
+
+    monitor = ProcessSpec("monitor", [*prog["monitor"], *common, "--out", str(out), *own("monitor")])
+    world = ProcessSpec("world", [*prog["world"], *common, "--out", str(out), *own("world")])
+    robots = [ProcessSpec(keys.process_name("robot", r.id), [*prog["robot"], "--id", r.id, *common,
+                                                            *own(keys.process_name("robot", r.id))],
                           incarnation_flag=True) for r in scenario.robots]
     return {"monitor": monitor, "world": world, "robots": robots}
 
@@ -107,7 +114,7 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
-                 mesh: bool = False):
+                 mesh: bool = False, insecure: bool = False):
         from rich.console import Console
 
         self.scenario = scenario
@@ -119,6 +126,9 @@ class Launcher:
         self.programs = programs
         self.mesh_max_robots = mesh_max_robots
         self.mesh = mesh
+        self.insecure = insecure
+        self.credentials: security.Credentials | None = None
+        self.security: dict = {}
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
@@ -182,21 +192,30 @@ class Launcher:
             # links (100 on 2 cores never finished starting), hence MESH_MAX_ROBOTS.
             star = not self.router and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
             self.topology = "router process" if self.router else ("star (hub is a router)" if star else "peer mesh")
+            clients = self.router or star
+            creds = self._make_credentials(clients)
+            if creds is not None and self.router:
+                hub = f"tls/127.0.0.1:{port}"  # as `swarm router` runs on a real network
             if self.router:
-                sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id]))
+                sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
+                                                 *(["--credentials", str(creds.folder)] if creds else ["--insecure"])]))
                 opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
             elif star:
                 opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
             else:
                 opts = SessionOptions(mode="peer", listen=[hub], lease_ms=lease)
-            clients = self.router or star
+            if creds is not None:
+                # the hub of the star checks every child's password and enforces the ACL itself
+                opts = security.with_identity(opts, creds, "supervisor", router=star)
             child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
                                         connect_timeout_ms=-1 if clients else None)
             self.endpoint = hub
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
+            self.console.print(f"  security: {self.security['summary']}")
+            cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
-                               f"{'--mode client ' if clients else ''}KIND TARGET")
+                               f"{'--mode client ' if clients else ''}{cli_flags}KIND TARGET")
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
@@ -204,7 +223,8 @@ class Launcher:
                 bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus)
                 bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage)
                 try:
-                    code = self._run_processes(sup, scenario_file, child_opts.to_args())
+                    identity = (lambda name: creds.session_flags(security.principal_for(name))) if creds else None
+                    code = self._run_processes(sup, scenario_file, child_opts.to_args(), identity)
                 finally:
                     self._shutdown(sup)
         except Exception as e:  # anything unforeseen still ends in a report and no process left
@@ -218,10 +238,29 @@ class Launcher:
         self._summary(report, code)
         return code
 
-    def _run_processes(self, sup: Supervisor, scenario_file: Path, session_args: list[str]) -> int:
+    def _make_credentials(self, clients: bool):
+        """A fresh credential per process in DIR/credentials (0600), unless --insecure; a gossip
+        mesh has no hub to enforce the ACL at, so it runs without (and says so)."""
+        if self.insecure or not clients:
+            why = "--insecure" if self.insecure else "--mesh: a peer mesh has no router to enforce the ACL at"
+            self.security = {"enabled": False, "reason": why, "summary": f"[yellow]off[/yellow] ({why}): any local "
+                             "process can join the bus and publish as anyone"}
+            return None
+        tls = self.router
+        creds = self.credentials = security.make_credentials(self.out / "credentials", self.swarm_id,
+                                                             [r.id for r in self.scenario.robots], tls=tls)
+        how = "mutual TLS (swarm CA) + user/password" if tls else "user/password"
+        where = "the router process" if self.router else "the launcher's hub"
+        self.security = {"enabled": True, "authentication": "mtls+usrpwd" if tls else "usrpwd", "acl": True,
+                         "acl_enforced_by": "router" if self.router else "hub", "credentials": str(creds.folder),
+                         "summary": f"{how}, one credential per process; ACL enforced by {where}"}
+        return creds
+
+    def _run_processes(self, sup: Supervisor, scenario_file: Path, session_args: list[str], identity=None) -> int:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
-        specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args, self.programs)
+        specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args, self.programs,
+                              identity)
         n_robots = len(specs["robots"])
         box_run = (self.scenario.world or {}).get("kind") == "boxpush"
         cols = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
@@ -355,6 +394,7 @@ class Launcher:
             "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""),
             "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "last_tick": self.state.tick, "out": str(self.out),
+            "security": {k: v for k, v in self.security.items() if k != "summary"},
         }
         tmp = path.with_suffix(".json.tmp")
         tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
@@ -492,6 +532,10 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
             label = plain[0] if len(plain) == 1 else f"{len(plain)} other robots"
             pt.add_row(label, "1", ", ".join(reasons)[:70], "0")
         console.print(pt)
+    sec = (report.get("launcher") or {}).get("security") or {}
+    if sec:
+        console.print("security: " + (f"{sec.get('authentication')}, ACL enforced by {sec.get('acl_enforced_by')}"
+                                      if sec.get("enabled") else f"[yellow]off[/yellow] ({sec.get('reason')})"))
     if failure:
         console.print(f"[red]failed:[/red] {failure}")
     console.print(f"report: {out / 'report.json'}")

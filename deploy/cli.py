@@ -1,4 +1,4 @@
-"""The `swarm` command: up, demo, sim, compose, router, trace, fault.
+"""The `swarm` command: up, demo, sim, compose, router, credentials, trace, fault.
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -34,6 +34,8 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--mesh", action="store_true",
                     help="robots talk peer to peer (a gossip mesh, at most 24 robots) instead of through the "
                          "launcher's hub; a restarted robot may then miss broadcasts while its links form")
+    up.add_argument("--insecure", action="store_true",
+                    help="no credentials and no ACL: any process that reaches the hub may publish as anyone")
     up.add_argument("--no-progress", action="store_true", help="no progress bar (logs and CI)")
     up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
 
@@ -54,10 +56,23 @@ def _parser() -> argparse.ArgumentParser:
     comp.add_argument("--swarm-id", default=None, help="swarm id (default: from the scenario name)")
 
     rt = sub.add_parser("router", help="a Zenoh router (Python session in router mode) until SIGTERM/SIGINT")
-    rt.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="default tcp/0.0.0.0:7447 (repeatable)")
+    rt.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                    help="default tls/127.0.0.1:7447; other hosts need e.g. tls/0.0.0.0:7447 (repeatable)")
     rt.add_argument("--swarm-id", default="", help="declare alive/router in this swarm (used by swarm up --router)")
     rt.add_argument("--lease-ms", type=int, default=None)
     rt.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5")
+    rt.add_argument("--credentials", default=None, metavar="DIR", help="the swarm's credentials (`swarm credentials`): "
+                    "TLS certificate, user list and ACL of the router")
+    rt.add_argument("--insecure", action="store_true", help="admit any client, no ACL (a trusted network only)")
+
+    cr = sub.add_parser("credentials", help="make a swarm's credentials: a CA, a certificate and password per process, the ACL")
+    cr.add_argument("scenario")
+    cr.add_argument("--scale", action="append", default=[], metavar="GROUP=N")
+    cr.add_argument("--swarm-id", required=True)
+    cr.add_argument("--out", required=True, metavar="DIR", help="folder to write (mode 0700; files 0600); rerun to rotate")
+    cr.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
+                    help="an address clients dial the router by (repeatable; localhost, 127.0.0.1, router always)")
+    cr.add_argument("--no-tls", action="store_true", help="user/password only (no CA, no certificates)")
 
     sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
     sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
@@ -95,7 +110,22 @@ def _dispatch(args) -> int:
     if args.command == "router":
         from ._router import run_router
 
-        return run_router(args.listen, args.swarm_id, args.lease_ms, args.cfg)
+        return run_router(args.listen, args.swarm_id, args.lease_ms, args.cfg, args.credentials, args.insecure)
+    if args.command == "credentials":
+        from swarm_bus import keys, security
+
+        sc = _scenarios.resolve(args.scenario, scale=args.scale)
+        try:
+            keys.check_chunk(args.swarm_id, "--swarm-id")
+        except ValueError as e:
+            print(f"swarm credentials: {e}", file=sys.stderr)
+            return 2
+        hosts = ["localhost", "127.0.0.1", "router", *args.host]
+        creds = security.make_credentials(args.out, args.swarm_id, [r.id for r in sc.robots], tls=not args.no_tls,
+                                          router_hosts=hosts)
+        print(f"wrote credentials for {len(sc.robots)} robots and {len(security.SERVICE_PRINCIPALS)} services "
+              f"of swarm {args.swarm_id} to {creds.folder}")
+        return 0
     if args.command in ("up", "demo"):
         from ._up import Launcher
 
@@ -107,6 +137,7 @@ def _dispatch(args) -> int:
             router, mesh = args.router, args.mesh
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
         launcher = Launcher(sc, out, router=router, mesh=mesh, progress=not args.no_progress,
+                            insecure=getattr(args, "insecure", False),
                             start_timeout=getattr(args, "start_timeout", 60.0))
         return launcher.run()
     if args.command == "sim":

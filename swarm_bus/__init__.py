@@ -6,6 +6,7 @@ Public API (everything else is private and may change):
   ProcessControl, ProcessReport, ImpairmentControl, WorldControl,
   MonitorStatus, Event; ``encode``/``decode``; InvalidMessage, SchemaVersionError
 - sessions: SessionOptions, add_session_arguments, options_from_args, open_session
+- identity: ``swarm_bus.security`` (principals, grants, the ACL config, credential files)
 - the bus: Bus (typed publish/subscribe, validation, impairment, liveliness)
 - impairments: ImpairmentEngine, Rule, validate_rule(s), partition_rules
 - liveliness: AliveSet (fed by Bus.watch_alive / Bus.alive_set)
@@ -14,6 +15,7 @@ Public API (everything else is private and may change):
 """
 
 from . import _keys as keys
+from . import _security as security
 from ._bus import Bus, open_bus
 from ._clock import Clock, ManualClock, SimClock, WallClock
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
@@ -49,7 +51,7 @@ from ._scenario import RobotSpec, Scenario, ScenarioError, dump_scenario, load_s
 from ._session import SessionOptions, add_session_arguments, impairment_rules_from_args, open_session, options_from_args
 
 __all__ = [
-    "keys", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
+    "keys", "security", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
     "Rule", "partition_rules", "validate_rule", "validate_rules", "AliveSet",
     "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
     "Activity", "BarrierAck", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",

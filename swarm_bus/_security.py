@@ -142,18 +142,37 @@ class Credentials:
     def acl_file(self) -> Path:
         return self.folder / "acl.json"
 
-    def session_flags(self, principal: str, *, router: bool = False, acl: bool = False) -> list[str]:
-        """The swarm_bus session flags that give a process `principal`'s identity; the router's
-        also check everyone else's (`router`) and enforce the ACL (`acl`)."""
-        out = ["--user", principal, "--password-file", str(self.password_file(principal))]
+    def identity(self, principal: str, *, router: bool = False) -> dict[str, str]:
+        """SessionOptions fields that give a process `principal`'s identity; a router's also
+        check everyone else's (`router`: the user list) and enforce the ACL."""
+        out = {"user": principal, "password_file": str(self.password_file(principal))}
         if self.tls:
-            out += ["--tls-ca", str(self.ca_file), "--tls-cert", str(self.cert_file(principal)),
-                    "--tls-key", str(self.key_file(principal))]
+            out.update(tls_ca=str(self.ca_file), tls_cert=str(self.cert_file(principal)), tls_key=str(self.key_file(principal)))
         if router:
-            out += ["--auth-dictionary", str(self.dictionary_file)]
-        if acl:
-            out += ["--acl-file", str(self.acl_file)]
+            out.update(auth_dictionary=str(self.dictionary_file), acl_file=str(self.acl_file))
         return out
+
+    def session_flags(self, principal: str, *, router: bool = False) -> list[str]:
+        """The same as command-line flags (swarm_bus.add_session_arguments)."""
+        out: list[str] = []
+        for k, v in self.identity(principal, router=router).items():
+            out += ["--" + k.replace("_", "-"), v]
+        return out
+
+
+def load_credentials(folder: str | Path) -> Credentials:
+    """The credentials `make_credentials` wrote (TLS when a CA is there)."""
+    folder = Path(folder)
+    if not (folder / "acl.json").is_file():
+        raise ValueError(f"{folder}: no credentials here (expected acl.json; make them with `swarm credentials`)")
+    return Credentials(folder, (folder / "ca.pem").is_file())
+
+
+def with_identity(opts, creds: Credentials, principal: str, *, router: bool = False):
+    """A copy of SessionOptions `opts` with `principal`'s credential."""
+    import dataclasses
+
+    return dataclasses.replace(opts, **creds.identity(principal, router=router))
 
 
 def _write_private(path: Path, data: bytes) -> None:

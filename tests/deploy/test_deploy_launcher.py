@@ -85,7 +85,7 @@ def watch_children(p, want: int, timeout=30) -> list[int]:
 def wait_for_monitor_tick(out: Path, tick: int, timeout: float) -> None:
     """Listen on the run's bus (swarm id and endpoint from the world's logged arguments) until the
     monitor has reported `tick`: the launcher, subscribed to the same status, then has a tick > 0."""
-    from swarm_bus import MonitorStatus, SessionOptions, keys, open_bus
+    from swarm_bus import MonitorStatus, SessionOptions, keys, open_bus, security
 
     line = next(ln for ln in (out / "logs" / "world.log").read_text().splitlines() if "starting pid" in ln)
     args = ast.literal_eval(line[line.index(" args [") + len(" args "):])
@@ -94,7 +94,10 @@ def wait_for_monitor_tick(out: Path, tick: int, timeout: float) -> None:
 
     def on_status(m, k):
         seen[0] = max(seen[0], m.tick)
-    with open_bus(SessionOptions(mode="peer", connect=[hub]), swarm_id, "test-listener") as bus:
+    opts = SessionOptions(mode="peer", connect=[hub])
+    if (out / "credentials").is_dir():  # the hub admits only the run's principals: listen as the operator's
+        opts = security.with_identity(opts, security.load_credentials(out / "credentials"), "cli")
+    with open_bus(opts, swarm_id, "test-listener") as bus:
         bus.subscribe(keys.monitor_status(swarm_id), on_status, expect=MonitorStatus)
         wait_until(lambda: seen[0] >= tick, timeout, what=f"the monitor to report tick {tick}")
 
