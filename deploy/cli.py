@@ -54,6 +54,9 @@ def _parser() -> argparse.ArgumentParser:
     comp.add_argument("--scale", action="append", default=[], metavar="GROUP=N")
     comp.add_argument("-o", "--output", default=None, help="file to write (default: stdout)")
     comp.add_argument("--swarm-id", default=None, help="swarm id (default: from the scenario name)")
+    comp.add_argument("--insecure", action="store_true", help="plain TCP, no credentials, no ACL")
+    comp.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
+                      help="another address robots on other hosts dial the router by (goes into its certificate)")
 
     rt = sub.add_parser("router", help="a Zenoh router (Python session in router mode) until SIGTERM/SIGINT")
     rt.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
@@ -151,14 +154,26 @@ def _dispatch(args) -> int:
     if args.command == "compose":
         from ._compose import compose_text
 
+        from swarm_bus import security
+
+        from ._compose import CREDENTIALS, compose_swarm_id
+
         sc = _scenarios.resolve(args.scenario, scale=args.scale)
+        sid = compose_swarm_id(sc, args.swarm_id)
         if args.output:
             out = Path(args.output)
             context = os.path.relpath(REPO, out.resolve().parent)
-            out.write_text(compose_text(sc, swarm_id=args.swarm_id, context=context))
+            out.write_text(compose_text(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure))
             print(f"wrote {out} ({len(sc.robots)} robots, router, world, monitor); build with {REPO / 'deploy' / 'Dockerfile'}")
+            if not args.insecure:
+                creds = security.make_credentials(out.parent / CREDENTIALS, sid, [r.id for r in sc.robots], tls=True,
+                                                  router_hosts=["router", "localhost", "127.0.0.1", *args.host])
+                print(f"wrote the swarm's credentials (its secrets) to {creds.folder}; rerun to rotate them")
         else:
-            sys.stdout.write(compose_text(sc, swarm_id=args.swarm_id))
+            sys.stdout.write(compose_text(sc, swarm_id=args.swarm_id, insecure=args.insecure))
+            if not args.insecure:
+                print(f"swarm compose: the file's secrets are in ./{CREDENTIALS}/: make them with `swarm credentials "
+                      f"{args.scenario} --swarm-id {sid} --out {CREDENTIALS}`", file=sys.stderr)
         return 0
     raise AssertionError(args.command)
 

@@ -21,7 +21,7 @@ def test_router_routes_between_clients_and_stops_on_sigterm(spawn, port, swarm_i
     from swarm_bus import SessionOptions, keys, open_session
 
     ep = f"tcp/127.0.0.1:{port}"
-    router = spawn("deploy.cli", "router", "--listen", ep, "--swarm-id", swarm_id, name="router")
+    router = spawn("deploy.cli", "router", "--listen", ep, "--swarm-id", swarm_id, "--insecure", name="router")
     client = SessionOptions(mode="client", connect=[ep], connect_timeout_ms=-1)
     got = threading.Event()
     seen_router = threading.Event()
@@ -53,13 +53,21 @@ def test_compose_names_every_process_with_its_arguments(tmp_path, capsys):
         cmd = s["command"]
         assert "deploy/Dockerfile" == s["build"]["dockerfile"]
         if name == "router":
-            assert cmd[:4] == ["python", "-m", "deploy.cli", "router"] and "tcp/0.0.0.0:7447" in cmd
+            assert cmd[:4] == ["python", "-m", "deploy.cli", "router"] and "tls/0.0.0.0:7447" in cmd
+            assert cmd[cmd.index("--credentials") + 1] == "/run/secrets/swarm"
             continue
         module = {"world": "world_service", "monitor": "monitor"}.get(name, "robot_agent")
         assert cmd[:3] == ["python", "-m", module]
         arg = dict(zip(cmd[3::2], cmd[4::2]))
         assert arg["--swarm-id"] == "fleet" and arg["--scenario"] == "/etc/swarm/scenario.json"
-        assert arg["--mode"] == "client" and arg["--connect"] == "tcp/router:7447" and arg["--connect-timeout-ms"] == "-1"
+        assert arg["--mode"] == "client" and arg["--connect"] == "tls/router:7447" and arg["--connect-timeout-ms"] == "-1"
+        # its own credential only, as compose secrets made next to the file
+        principal = "robot-" + arg["--id"] if module == "robot_agent" else name
+        assert arg["--user"] == principal and arg["--tls-cert"] == f"/run/secrets/swarm/{principal}.crt"
+        assert {m["target"] for m in s["secrets"]} == {f"/run/secrets/swarm/{principal}.{x}" for x in ("password", "crt", "key")} \
+            | {"/run/secrets/swarm/ca.pem"}
+        for m in s["secrets"]:
+            assert (out.parent / doc["secrets"][m["source"]]["file"]).is_file()
         assert s["configs"][0]["target"] == "/etc/swarm/scenario.json"
         assert "router" in s["depends_on"]
         if module == "robot_agent":
