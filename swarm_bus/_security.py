@@ -188,8 +188,8 @@ def make_credentials(folder: str | Path, swarm_id: str, robot_ids: Sequence[str]
                      router_hosts: Sequence[str] = ("localhost", "127.0.0.1", "router")) -> Credentials:
     """Write a fresh credential for every principal of the swarm into `folder`: a random
     password each (and the router's dictionary of them), the ACL, and with `tls` a swarm CA
-    and one certificate per principal (common name = principal; the router's also names
-    `router_hosts`, the addresses clients dial). Running it again rotates everything."""
+    and one certificate per principal (common name = principal; the router's and the
+    supervisor's also name `router_hosts`, the addresses clients dial). Running it again rotates everything."""
     import json
 
     folder = Path(folder)
@@ -238,7 +238,7 @@ def _make_tls(creds: Credentials, names: Sequence[str], router_hosts: Sequence[s
     for p in names:
         key = ec.generate_private_key(ec.SECP256R1())
         alt: list = [x509.DNSName(p)]
-        if p == "router":
+        if p in ("router", "supervisor"):  # the two that listen: `swarm router`, and `swarm up`'s own hub
             for h in router_hosts:
                 try:
                     alt.append(x509.IPAddress(ipaddress.ip_address(h)))

@@ -1,0 +1,85 @@
+"""A process that tries to harm a swarm through its Zenoh hub, speaking the project's own codec.
+
+usage: attacker.py --swarm-id SID --victim r1 [--as r0] [--seconds S] [--attack NAME ...] SESSION-FLAGS...
+
+Prints one JSON line: {"connected": bool, "error": str}, then (connected) publishes every
+chosen attack every 20 ms, with forged `src`, until S seconds passed or SIGTERM; prints
+{"sent": n} at the end. Exit 0 either way: the test judges what the swarm received."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import sys
+import threading
+
+import swarm_bus
+from swarm_bus import (Activity, BarrierAck, ClockMessage, Command, Fault, ImpairmentControl, ProcessControl, Truth,
+                       encode, keys)
+
+
+def attacks(sid: str, victim: str, me: str) -> dict[str, list[tuple[str, object]]]:
+    """name -> [(key, message)]; every message valid by the codec, forged `src` included."""
+    return {
+        "command": [(keys.command(sid, victim), Command(robot=victim, tick=10**9, speed=5.0, src=f"robot/{victim}"))]
+        + [(keys.command(sid, victim), Command(robot=victim, tick=t, speed=-5.0, turn_rate=1.0, src=f"robot/{victim}"))
+           for t in range(0, 200, 7)],
+        "activity": [(keys.activity(sid, victim), Activity(robot=victim, tick=0, time=0.0, incarnation=10**9,
+                                                           src=f"robot/{victim}"))],
+        "liveliness": [],  # a token, declared once (below)
+        "kill": [(keys.supervisor_control(sid), ProcessControl(action="kill", target=f"robot/{victim}", src="monitor"))],
+        "kill_world": [(keys.supervisor_control(sid), ProcessControl(action="kill", target="world", src="monitor"))],
+        "clock_end": [(keys.clock(sid), ClockMessage(tick=3, time=0.3, phase="end", ticks_total=4, src="world"))],
+        "fault": [(keys.fault_request(sid), Fault(kind="kill", target=victim, src="cli"))],
+        "truth": [(keys.truth(sid), Truth(tick=2, time=0.2, src="world"))],
+        "ack": [(keys.barrier_ack(sid), BarrierAck(tick=t, src="monitor")) for t in range(0, 200, 5)],
+        "impair": [(keys.impairment(sid), ImpairmentControl(op="set", rules=[{"id": "x", "loss": 1.0}], src="monitor"))],
+        "own_activity": [(keys.activity(sid, me), Activity(robot=me, tick=0, time=0.0, src=f"robot/{me}"))] if me else [],
+    }
+
+
+def main() -> int:
+    p = argparse.ArgumentParser()
+    p.add_argument("--swarm-id", required=True)
+    p.add_argument("--victim", default="r1")
+    p.add_argument("--as", dest="me", default="", help="the robot whose credential this is (for own_activity)")
+    p.add_argument("--seconds", type=float, default=60.0)
+    p.add_argument("--attack", action="append", default=[])
+    swarm_bus.add_session_arguments(p)
+    a = p.parse_args()
+    stop = threading.Event()
+    signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    table = attacks(a.swarm_id, a.victim, a.me)
+    chosen = a.attack or [k for k in table if k != "own_activity"]
+    try:
+        ctx = swarm_bus.open_session(swarm_bus.options_from_args(a))
+        session = ctx.__enter__()
+    except Exception as e:
+        print(json.dumps({"connected": False, "error": str(e)[:300]}), flush=True)
+        return 0
+    sent = 0
+    try:
+        print(json.dumps({"connected": True, "error": ""}), flush=True)
+        token = None
+        if "liveliness" in chosen:
+            token = session.liveliness().declare_token(keys.liveliness(a.swarm_id, "robot", a.victim + "x"))
+        deadline = threading.Timer(a.seconds, stop.set)
+        deadline.start()
+        while not stop.is_set():
+            for name in chosen:
+                for key, msg in table[name]:
+                    session.put(key, encode(msg, seq=sent + 1))  # rising, never taken for a duplicate
+                    sent += 1
+            stop.wait(0.02)
+        deadline.cancel()
+        if token is not None:
+            token.undeclare()
+    finally:
+        ctx.__exit__(None, None, None)
+    print(json.dumps({"sent": sent}), flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
