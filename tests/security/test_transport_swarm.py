@@ -1,0 +1,128 @@
+"""`swarm up` under attack: real outsider and impostor processes on the run's own hub.
+
+Lockstep runs are deterministic, so an attack the transport refuses leaves cmommt.A
+exactly as in the attack-free run; the ablation (`--insecure`) shows the same attack
+getting through."""
+
+from __future__ import annotations
+
+import ast
+import json
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import REPO, kill_tree, wait_until
+
+pytestmark = pytest.mark.integration
+ATTACKER = str(Path(__file__).with_name("attacker.py"))
+SMALL = """
+name = "sec"
+ticks = 80
+seed = 6
+mode = "lockstep"
+[[robots]]
+name = "r"
+count = 3
+"""
+
+
+def start_up(tmp_path: Path, name: str, *extra: str) -> tuple[subprocess.Popen, Path]:
+    sc = tmp_path / "sec.toml"
+    sc.write_text(SMALL)
+    out = tmp_path / name
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress", *extra],
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
+                         env=dict(os.environ, COLUMNS="200"))
+    return p, out
+
+
+def finish(p: subprocess.Popen, timeout: float = 150) -> tuple[int, str]:
+    try:
+        text, _ = p.communicate(timeout=timeout)
+    finally:
+        kill_tree(p)
+    return p.returncode, text.decode(errors="replace")
+
+
+def hub_of(out: Path) -> tuple[str, str]:
+    """The swarm id and hub endpoint, from the monitor's logged command line."""
+    log = out / "logs" / "monitor.log"
+    wait_until(lambda: log.exists() and "start incarnation 0:" in log.read_text(), 60, what="the monitor to start")
+    line = next(ln for ln in log.read_text().splitlines() if "start incarnation 0:" in ln)
+    argv = line.split("start incarnation 0: ", 1)[1].split()
+    return argv[argv.index("--swarm-id") + 1], argv[argv.index("--connect") + 1]
+
+
+def attacker(sid: str, hub: str, *flags: str) -> subprocess.Popen:
+    return subprocess.Popen([sys.executable, ATTACKER, "--swarm-id", sid, "--victim", "r1", "--seconds", "120",
+                             "--mode", "client", "--connect", hub, *flags], cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, start_new_session=True)
+
+
+def stop_attacker(p: subprocess.Popen) -> list[dict]:
+    if p.poll() is None:
+        os.killpg(p.pid, signal.SIGTERM)
+    try:
+        text, _ = p.communicate(timeout=20)
+    finally:
+        kill_tree(p)
+    return [json.loads(ln) for ln in text.decode().splitlines() if ln.startswith("{")]
+
+
+def exits(rep: dict, name: str) -> list[str]:
+    return [e["reason"] for e in rep["processes"][name]["exits"]]
+
+
+def test_attacks_through_the_hub_are_refused_and_the_run_is_unchanged(tmp_path):
+    p, out = start_up(tmp_path, "clean")
+    code, text = finish(p)
+    assert code == 0, text
+    clean = json.loads((out / "report.json").read_text())
+    assert clean["launcher"]["security"]["enabled"] is True
+
+    p, out = start_up(tmp_path, "attacked")
+    attackers = []
+    try:
+        sid, hub = hub_of(out)
+        creds = out / "credentials"
+        wrong = tmp_path / "wrong.password"
+        wrong.write_text("guessed")
+        attackers = [attacker(sid, hub),  # an outsider: no credential
+                     attacker(sid, hub, "--user", "robot-r0", "--password-file", str(wrong)),  # a wrong password
+                     # a robot's own valid credential, on every key but its own
+                     attacker(sid, hub, "--user", "robot-r0", "--password-file", str(creds / "robot-r0.password"))]
+        code, text = finish(p)
+    finally:
+        results = [stop_attacker(a) for a in attackers]
+    assert code == 0, text
+    assert [r[0]["connected"] for r in results] == [False, False, True], results
+    assert results[2][-1]["sent"] > 500, "the impostor kept publishing through the whole run"
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["end_reason"] == clean["end_reason"] == "end"
+    assert rep["cmommt"]["ticks"] == 80 and rep["cmommt"]["missing_ticks"] == 0
+    assert rep["cmommt"]["A"] == clean["cmommt"]["A"]
+    assert rep["cmommt"]["per_robot"] == clean["cmommt"]["per_robot"]
+    for name, proc in rep["processes"].items():  # no forged kill reached the supervisor
+        assert proc["incarnations"] == 1 and proc["unexpected_exits"] == 0, (name, proc)
+        assert "kill requested" not in exits(rep, name), name
+
+
+def test_ablation_insecure_lets_an_outsider_kill_a_robot(tmp_path):
+    p, out = start_up(tmp_path, "insecure", "--insecure")
+    a = None
+    try:
+        sid, hub = hub_of(out)
+        a = attacker(sid, hub, "--attack=kill")
+        code, text = finish(p)
+    finally:
+        result = stop_attacker(a) if a else []
+    assert result and result[0]["connected"] is True
+    assert "security: off (--insecure)" in text
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["launcher"]["security"] == {"enabled": False, "reason": "--insecure"}
+    assert "kill requested" in exits(rep, "robot/r1"), rep["processes"]["robot/r1"]
