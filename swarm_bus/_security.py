@@ -256,3 +256,13 @@ def _make_tls(creds: Credentials, names: Sequence[str], router_hosts: Sequence[s
                 .sign(ca_key, hashes.SHA256()))
         _write_private(creds.cert_file(p), cert.public_bytes(serialization.Encoding.PEM))
         _write_private(creds.key_file(p), pem_key(key))
+
+
+def grants_table(swarm_id: str = "SID", robot_id: str = "ID") -> str:
+    """docs/security.md's table of who may publish what (a test checks the page against it)."""
+    rows = ["| principal | may put on | may hold the liveliness token |", "|---|---|---|"]
+    for g in grants(swarm_id, [robot_id]):
+        puts = "<br>".join(f"`{k}`" for k in g.puts) or "nothing"
+        tokens = "<br>".join(f"`{k}`" for k in g.tokens) or "none"
+        rows.append(f"| `{g.principal}` | {puts} | {tokens} |")
+    return "\n".join(rows) + "\n"

@@ -99,6 +99,8 @@ def test_outsiders_without_the_right_credential_are_refused_at_connect(secured, 
              "unknown user": ["--user", "robot-r9", "--password-file", str(wrong)]}
     if creds.tls:  # the right password, but a certificate from another CA
         other = security.make_credentials(tmp_path / "other", hub.sid, ROBOTS, tls=True)
+        cases["own certificate, wrong password"] = [*creds.session_flags("robot-r0")[4:], "--user", "robot-r0",
+                                                    "--password-file", str(wrong)]
         cases["foreign CA"] = [*creds.session_flags("robot-r0")[:4], "--tls-ca", str(creds.ca_file),
                                "--tls-cert", str(other.cert_file("robot-r0")), "--tls-key", str(other.key_file("robot-r0"))]
     for what, flags in cases.items():
