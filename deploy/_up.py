@@ -212,10 +212,10 @@ class Launcher:
             self.endpoint = hub
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
-            self.console.print(f"  security: {self.security['summary']}")
+            self.console.print(f"  security: {self.security['summary']}", soft_wrap=True)
             cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
-                               f"{'--mode client ' if clients else ''}{cli_flags}KIND TARGET")
+                               f"{'--mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
