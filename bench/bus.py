@@ -13,10 +13,18 @@ payload.to_bytes() and msgpack.unpackb. "swarm_bus" is Bus.publish(Command)
 -> Bus.subscribe(expect=Command), with validation, counters and the (empty)
 impairment layer in the path.
 
-    .venv/bin/python bench/bus.py [--rounds 4] [--pings 400] [--messages 40000]
+    .venv/bin/python bench/bus.py [--rounds 4] [--pings 400] [--messages 40000] [--auth all]
+
+With authentication (`--auth usrpwd` or `mtls`; `all` runs none, usrpwd and mtls in
+turn) the swarm_bus path runs as in `swarm up`: the parent's session is a router that
+checks passwords (and certificates) and enforces the swarm's ACL, the child a client with
+its own credential (swarm_bus.security). The raw path stays plain zenoh without any
+authentication, over its own session pair, so the ratio charges the whole cost of
+security to swarm_bus.
 
 Prints one JSON object: latency_p50_ratio and throughput_ratio (swarm_bus over
-raw) plus every raw figure.
+raw) plus every raw figure; with `all`, the no-auth object with the others under
+"with_auth".
 """
 
 from __future__ import annotations
@@ -40,7 +48,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 import swarm_bus  # noqa: E402
-from swarm_bus import Bus, Command, SessionOptions, keys, open_session  # noqa: E402
+from swarm_bus import Bus, Command, SessionOptions, keys, open_session, security  # noqa: E402
 
 
 def _free_port() -> int:
@@ -73,7 +81,7 @@ def child(args: argparse.Namespace) -> int:
     parent_pid = os.getppid()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     opts = SessionOptions(mode="peer", connect=[args.connect], listen=["tcp/127.0.0.1:0"])
-    with open_session(opts) as session:
+    with open_session(opts) as session, _secure_session(args) as bus_session:
         block = zenoh.CongestionControl.BLOCK
         raw_pong = session.declare_publisher(rk["pong"], congestion_control=block)
         result_pub = session.declare_publisher(rk["result"], congestion_control=block)
@@ -114,7 +122,7 @@ def child(args: argparse.Namespace) -> int:
         subs = [session.declare_subscriber(rk["ping"], on_raw_ping),
                 session.declare_subscriber(rk["tput"], on_raw_tput),
                 session.declare_subscriber(rk["ctl"], on_ctl)]
-        with Bus(session, sid, "robot/bench-echo") as bus:
+        with Bus(bus_session or session, sid, "robot/bench-echo") as bus:
             bus.subscribe(bk["ping"], lambda msg, key: bus.publish(bk["pong"], msg), expect=Command)
             bus.subscribe(bk["tput"], lambda msg, key: count_one(), expect=Command)
             while not stop.wait(0.05):
@@ -125,9 +133,20 @@ def child(args: argparse.Namespace) -> int:
     return 0
 
 
+def _secure_session(args: argparse.Namespace):
+    """The child's credentialed client session to the parent's secured router, or nothing."""
+    import contextlib
+
+    if not args.secure_connect:
+        return contextlib.nullcontext(None)
+    creds = security.load_credentials(args.credentials)
+    opts = security.with_identity(SessionOptions(mode="client", connect=[args.secure_connect]), creds, "robot-pong")
+    return open_session(opts)
+
+
 # --- parent ------------------------------------------------------------------
 class Bench:
-    def __init__(self, session, sid: str):
+    def __init__(self, session, sid: str, bus_session=None):
         import zenoh
 
         self.sid = sid
@@ -143,7 +162,7 @@ class Bench:
             session.declare_subscriber(self.rk["pong"], self._on_raw_pong),
             session.declare_subscriber(self.rk["result"], lambda s: self.results.put(json.loads(s.payload.to_bytes()))),
         ]
-        self.bus = Bus(session, sid, "robot/bench")
+        self.bus = Bus(bus_session or session, sid, "robot/bench")
         self.bus.subscribe(self.bk["pong"], lambda msg, key: self.pong.set(), expect=Command)
 
     def _on_raw_pong(self, sample) -> None:
@@ -208,17 +227,42 @@ def _pct(xs: list[float], q: float) -> float:
 
 
 def parent(args: argparse.Namespace) -> int:
+    if args.auth == "all":
+        runs = {}
+        for auth in ("none", "usrpwd", "mtls"):
+            runs[auth] = measure(args, auth)
+        out = dict(runs["none"], with_auth={k: runs[k] for k in ("usrpwd", "mtls")})
+    else:
+        out = measure(args, args.auth)
+    print(json.dumps(out, indent=2))
+    return 0
+
+
+def measure(args: argparse.Namespace, auth: str) -> dict:
+    import contextlib
+    import tempfile
+
     sid = "bench" + uuid.uuid4().hex[:8]
     port = _free_port()
     endpoint = f"tcp/127.0.0.1:{port}"
     opts = SessionOptions(mode="peer", listen=[endpoint])
     t_start = time.monotonic()
     proc = None
-    with open_session(opts) as session:
-        bench = Bench(session, sid)
+    with contextlib.ExitStack() as stack:
+        session = stack.enter_context(open_session(opts))
+        child_extra: list[str] = []
+        bus_session = None
+        if auth != "none":
+            folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-credentials-"))
+            creds = security.make_credentials(folder, sid, ["ping", "pong", "tput"], tls=auth == "mtls")
+            secure_ep = f"{'tls' if auth == 'mtls' else 'tcp'}/127.0.0.1:{_free_port()}"
+            hub = security.with_identity(SessionOptions(mode="router", listen=[secure_ep]), creds, "supervisor", router=True)
+            bus_session = stack.enter_context(open_session(hub))
+            child_extra = ["--secure-connect", secure_ep, "--credentials", folder]
+        bench = Bench(session, sid, bus_session)
         try:
-            proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--child", "--connect", endpoint, "--swarm-id", sid],
-                                    cwd=ROOT, start_new_session=True)
+            proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--child", "--connect", endpoint, "--swarm-id", sid,
+                                     *child_extra], cwd=ROOT, start_new_session=True)
             # Say hello until the child answers: a put before the routes are up is lost.
             deadline = time.monotonic() + 60
             while True:
@@ -295,9 +339,11 @@ def parent(args: argparse.Namespace) -> int:
         "cpus": os.cpu_count(),
         "load_avg_1m": os.getloadavg()[0],
         "swarm_bus_schema": swarm_bus.SCHEMA_VERSION,
+        "authentication": {"none": "none (raw and swarm_bus both plain)",
+                           "usrpwd": "swarm_bus path: user/password + ACL at a router; raw path plain",
+                           "mtls": "swarm_bus path: mutual TLS + user/password + ACL at a router; raw path plain"}[auth],
     }
-    print(json.dumps(out, indent=2))
-    return 0
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -305,7 +351,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--rounds", type=int, default=12)
     p.add_argument("--pings", type=int, default=250, help="ping-pongs per path per round")
     p.add_argument("--messages", type=int, default=15000, help="messages per path per throughput round")
+    p.add_argument("--auth", choices=("none", "usrpwd", "mtls", "all"), default="all",
+                   help="authentication on the swarm_bus path (default: all three in turn)")
     p.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
+    p.add_argument("--secure-connect", default=None, help=argparse.SUPPRESS)
+    p.add_argument("--credentials", default=None, help=argparse.SUPPRESS)
     p.add_argument("--connect", help=argparse.SUPPRESS)
     p.add_argument("--swarm-id", help=argparse.SUPPRESS)
     args = p.parse_args(argv)

@@ -1,10 +1,12 @@
 """`swarm up`: run a scenario as separate OS processes over Zenoh, like `docker compose up`.
 
 Order of events (docs/architecture.md, "Topology of swarm up"):
-1. the resolved scenario goes to DIR/scenario.json; every child reads that file;
+1. the resolved scenario goes to DIR/scenario.json; every child reads that file; unless
+   --insecure, a credential per process goes to DIR/credentials/ (docs/security.md);
 2. with --router, `swarm router` starts first and every session is a client of it;
-   otherwise the launcher's own session is the hub (a peer listening on a free
-   loopback port) that every child connects to;
+   otherwise the launcher's own session is the hub (a router listening on a free
+   loopback port) that every child connects to; the hub (or the router) admits only
+   the run's credentials and enforces the swarm's ACL;
 3. the monitor starts, then the robots (a few at a time, each waited for on
    liveliness), then the world, which starts ticking once every robot is there;
 4. progress comes from MonitorStatus; the run ends at Clock(end) / MonitorStatus(done)
