@@ -1,5 +1,5 @@
 """Issue 13's attacks, each by a real outsider process on a real run's hub (`swarm up`, the
-default star, no access control): receivers refuse and count what they can tell apart, the
+default star with `--insecure`: no credentials, no access control): receivers refuse and count what they can tell apart, the
 lockstep run is unchanged (cmommt.A equals the attack-free run's), and the run says what it
 refused (non-zero exit, report.json `outcome`/`problems`). Attacks only the transport's ACL
 can stop (they look exactly like the real sender) are marked ACL-covered: there the run
@@ -45,7 +45,8 @@ def run(tmp_path, name: str, attacks: list[str] = ()) -> dict:
     sc.write_text(SCENARIO)
     out = tmp_path / name
     env = dict(os.environ, COLUMNS="400")
-    up = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress"], cwd=REPO,
+    # --insecure: no credentials, no ACL; the receivers alone (the ACL-covered attacks are the ones they cannot stop)
+    up = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress", "--insecure"], cwd=REPO,
                           stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True, env=env)
     text: list[str] = []
     found = threading.Event()
