@@ -104,7 +104,8 @@ def main(argv: list[str] | None = None) -> int:
                 inbox.put(("end", None))  # the final refusal counts go out while the monitor still listens
 
         bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
-                      check=lambda m, k: None if m.src == "world" else "not from the world")
+                      check=lambda m, k: None if m.src == "world" or (m.src == "supervisor" and m.phase == "end")
+                      else "not from the world")  # the launcher relays the world's end to a late monitor
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
