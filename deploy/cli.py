@@ -61,7 +61,15 @@ def _parser() -> argparse.ArgumentParser:
 
     sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
     sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
+    for name, (_module, text) in _OWN_PARSERS.items():
+        sub.add_parser(name, help=text, add_help=False)
     return p
+
+
+# Commands that parse their own arguments: name -> (module of deploy with a main(argv), help)
+_OWN_PARSERS = {
+    "check-driver": ("_check_driver", "check a live robot driver against the driver contract (docs/porting.md)"),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -75,6 +83,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"swarm {argv[0]}: the monitor does not provide {argv[0]}_main yet", file=sys.stderr)
             return 2
         return int(fn(argv[1:]) or 0)
+    if argv[:1] and argv[0] in _OWN_PARSERS:
+        import importlib
+
+        module = importlib.import_module(f"deploy.{_OWN_PARSERS[argv[0]][0]}")
+        try:
+            return int(module.main(argv[1:]) or 0)
+        except KeyboardInterrupt:
+            return 130
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -1,0 +1,79 @@
+"""`swarm check-driver` against live drivers over real Zenoh: the world service in
+realtime passes; each of our broken drivers fails its own check by name."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import swarm_bus
+from tests.conftest import REPO
+
+pytestmark = pytest.mark.integration
+
+HERE = Path(__file__).parent
+
+
+@pytest.fixture
+def hub(port):
+    """A router session in the test: the driver and both of check-driver's incarnations are its clients."""
+    endpoint = f"tcp/127.0.0.1:{port}"
+    with swarm_bus.open_session(swarm_bus.SessionOptions(mode="router", listen=[endpoint])):
+        yield endpoint
+
+
+def check_driver(hub: str, swarm_id: str, *extra: str) -> tuple[int, dict, str]:
+    p = subprocess.run([sys.executable, "-m", "deploy.cli", "check-driver", "--robot", "r0", "--swarm-id", swarm_id,
+                        "--mode", "client", "--connect", hub, "--duration", "1.5", "--json", *extra],
+                       cwd=REPO, capture_output=True, text=True, timeout=90)
+    return p.returncode, json.loads(p.stdout), p.stderr
+
+
+def test_the_world_service_in_realtime_passes(spawn, hub, swarm_id, tmp_path):
+    world = spawn("world_service", "--scenario", str(HERE / "porting.toml"), "--swarm-id", swarm_id, "--mode", "client",
+                  "--connect", hub, "--out", str(tmp_path / "run"), name="world")
+    rc, rep, err = check_driver(hub, swarm_id)
+    assert rc == 0, (json.dumps(rep, indent=1), err, spawn.log(world)[-2000:])
+    assert rep["failed"] == [] and [c["name"] for c in rep["checks"]] == [
+        "schema", "rate", "jitter", "latency", "stop", "silence", "liveliness", "restart"]
+    assert rep["messages"]["invalid"] == 0 and rep["messages"]["sensors"] > 40
+
+
+# Each flag breaks one part of the contract; the check named after it, and only it, fails.
+BROKEN = [
+    ("--bad-schema", "schema"),
+    ("--slow", "rate"),
+    ("--jitter", "jitter"),
+    ("--ignore-stop", "stop"),
+    ("--no-silence-stop", "silence"),
+    ("--no-token", "liveliness"),
+    ("--no-restart", "restart"),
+]
+
+
+@pytest.mark.parametrize("flag,check", BROKEN, ids=[c for _, c in BROKEN])
+def test_a_broken_driver_fails_its_own_check(spawn, hub, swarm_id, flag, check):
+    driver = spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", swarm_id, "--mode", "client",
+                   "--connect", hub, flag, name="driver")
+    rc, rep, err = check_driver(hub, swarm_id)
+    assert rc == 1, (json.dumps(rep, indent=1), spawn.log(driver)[-2000:])
+    assert rep["failed"] == [check], json.dumps(rep["checks"], indent=1)
+    assert f"failed checks: {check}" in err
+
+
+def test_the_correct_driver_passes(spawn, hub, swarm_id):
+    """The ablation twin of the broken ones: the same driver without a flag passes every check."""
+    spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", swarm_id, "--mode", "client",
+          "--connect", hub, name="driver")
+    rc, rep, err = check_driver(hub, swarm_id)
+    assert rc == 0 and rep["passed"], json.dumps(rep["checks"], indent=1)
+
+
+def test_bad_arguments_exit_2_and_start_nothing():
+    p = subprocess.run([sys.executable, "-m", "deploy.cli", "check-driver", "--robot", "r/0"], cwd=REPO,
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2 and "robot id" in p.stderr
