@@ -27,10 +27,14 @@ def _flat(rec: dict) -> dict[str, Any]:
     return {k: (json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else v) for k, v in out.items()}
 
 
-def _summary(rec: dict) -> str:
+def _summary(rec: dict, start_wall: float | None = None) -> str:
+    """One line: wall seconds since the run's first record, then the kind and the fields
+    that say what happened (the tick among them)."""
     kind = record_kind(rec)
     m = rec.get("m") if isinstance(rec.get("m"), dict) else {}
-    parts = [f"{rec.get('wall', 0):.3f}", kind]
+    wall = rec.get("wall", 0)
+    when = f"+{wall - start_wall:.3f}s" if start_wall is not None and isinstance(wall, (int, float)) else f"{wall:.3f}"
+    parts = [when, kind]
     if m:
         parts.append(str(m.get("src", "")))
         for f in ("tick", "phase", "robot", "task", "name", "event", "target", "op", "kind"):
@@ -52,6 +56,8 @@ def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> 
     fmt = ap.add_mutually_exclusive_group()
     fmt.add_argument("--json", action="store_true", help="one JSON object per line")
     fmt.add_argument("--csv", action="store_true", help="CSV with one column per field (nested values as JSON)")
+    fmt.add_argument("--mcap", default=None, metavar="FILE",
+                     help="write the trace as MCAP (one channel per kind, JSON schemas, run-clock times) for Foxglove")
     ap.add_argument("--tail", type=int, default=None, metavar="N", help="only the last N records (after --kind)")
     args = ap.parse_args(argv)
     from pathlib import Path
@@ -63,10 +69,25 @@ def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> 
         print(f"swarm trace: {path}: no such file", file=sys.stderr)
         return 2
     res = scan(path)
+    if not res.records and res.size > 0:
+        print(f"swarm trace: {path}: not a trace (no record frames in its {res.size} bytes; a trace.rec "
+              "starts with b'SWR1')", file=sys.stderr)
+        return 2
+    start_wall = next((r["wall"] for r in res.records if isinstance(r.get("wall"), (int, float))), None)
     recs = [r for r in res.records if not args.kind or record_kind(r) in args.kind]
     if args.tail is not None:
         recs = recs[-args.tail:] if args.tail > 0 else []
-    if args.json:
+    if args.mcap:
+        from ._mcap import McapMissing, to_mcap
+
+        try:
+            counts = to_mcap(recs, args.mcap, metadata={"trace": str(path)})
+        except McapMissing as e:
+            print(f"swarm trace: {e}", file=sys.stderr)
+            return 2
+        out.write(f"wrote {args.mcap}: {sum(counts.values())} messages on {len(counts)} channels "
+                  f"({', '.join(f'/{k} {n}' for k, n in sorted(counts.items()))})\n")
+    elif args.json:
         for r in recs:
             out.write(json.dumps(r, sort_keys=True, default=str) + "\n")
     elif args.csv:
@@ -81,7 +102,7 @@ def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> 
         w.writerows(rows)
     else:
         for r in recs:
-            out.write(_summary(r) + "\n")
+            out.write(_summary(r, start_wall) + "\n")
     if not res.clean:
         print(f"swarm trace: {path}: {res.torn_tail_bytes} torn bytes at the end, {res.corrupt_skipped} bad frames skipped",
               file=sys.stderr)

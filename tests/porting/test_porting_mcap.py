@@ -1,0 +1,127 @@
+"""`swarm trace RUN --mcap FILE`: the mcap reader opens what we write, every recorded
+kind is a channel with a JSON schema, and the counts equal the trace's."""
+
+from __future__ import annotations
+
+import io
+import json
+from collections import Counter
+
+import pytest
+
+pytest.importorskip("mcap")
+from mcap.reader import make_reader  # noqa: E402
+
+from monitor._mcap import SchemaInferrer, run_times  # noqa: E402
+from monitor._record import RecordWriter, scan  # noqa: E402
+from monitor._trace import trace_main  # noqa: E402
+from swarm_bus import Activity, Command, Event, Sensors, Truth  # noqa: E402
+from tests.conftest import run_swarm_up  # noqa: E402
+
+
+def msg_record(msg, key: str, wall: float) -> dict:
+    m = msg.to_fields()
+    m["k"], m["src"], m["seq"] = msg.KIND, msg.src or "world", msg.seq
+    return {"rec": msg.KIND, "wall": wall, "key": key, "m": m}
+
+
+def write_trace(path):
+    wall = 1000.0
+    with RecordWriter(path) as w:
+        w.append({"rec": "open", "wall": wall, "pid": 1, "swarm_id": "s"})
+        for t in range(5):
+            wall += 0.1
+            w.append({"rec": "barrier", "wall": wall, "tick": t})
+            w.append(msg_record(Sensors(robot="r0", tick=t, time=t * 0.1, pose=[t, 0.0, 0.5], sensing_range=1000.0,
+                                        target_ring=[1000.0] * 16), "swarm/s/robot/r0/sensors", wall))
+            w.append(msg_record(Truth(tick=t, time=t * 0.1, robot_ids=["r0"], poses=[[t, 0.0, 0.5]], alive=[True],
+                                      targets=[[5.0, 5.0]], observing=[[0]]), "swarm/s/world/truth", wall))
+            w.append(msg_record(Command(robot="r0", tick=t, speed=1.0, turn_rate=0.1), "swarm/s/robot/r0/command", wall))
+            if t % 2 == 0:
+                w.append(msg_record(Activity(robot="r0", tick=t, time=t * 0.1, motivation={"track": 0.1 * t}),
+                                    "swarm/s/robot/r0/activity", wall))
+        w.append({"rec": "fault", "wall": wall, "tick": 3, "fault": {"kind": "kill", "target": "r0", "at": 3}})
+        w.append(msg_record(Event(source="world", name="run_ended", tick=5, time=0.5), "swarm/s/event/world", wall))
+        w.append({"rec": "alive", "wall": wall, "process": "robot/r0", "alive": False, "tick": -1})
+        w.append({"rec": "close", "wall": wall + 0.1, "reason": "end", "tick": 4})
+
+
+def read_mcap(path):
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        channels = {c.topic: c for c in summary.channels.values()}
+        schemas = {s.id: s for s in summary.schemas.values()}
+        msgs = [(ch.topic, m.log_time, json.loads(m.data)) for _, ch, m in reader.iter_messages(log_time_order=False)]
+    return channels, schemas, msgs
+
+
+def test_every_kind_is_a_channel_with_the_traces_counts(tmp_path):
+    trace = tmp_path / "trace.rec"
+    write_trace(trace)
+    out = tmp_path / "run.mcap"
+    buf = io.StringIO()
+    assert trace_main([str(trace), "--mcap", str(out)], out=buf) == 0
+    channels, schemas, msgs = read_mcap(out)
+    want = Counter(r["rec"] for r in scan(trace).records)
+    assert set(channels) == {f"/{k}" for k in want}
+    assert Counter(t[1:] for t, _, _ in msgs) == want
+    for c in channels.values():
+        s = schemas[c.schema_id]
+        assert c.message_encoding == "json" and s.encoding == "jsonschema"
+        assert json.loads(s.data)["type"] == "object"
+    # a viewer can plot truth.poses[0][0] and activity.motivation.track: the schema says they are numbers
+    truth_schema = json.loads(schemas[channels["/truth"].schema_id].data)
+    assert truth_schema["properties"]["poses"]["items"]["items"]["type"] == "number"
+    act_schema = json.loads(schemas[channels["/activity"].schema_id].data)
+    assert act_schema["properties"]["motivation"]["properties"]["track"]["type"] == "number"
+    # log times are the run clock: truth of tick t at t x 0.1 s
+    assert sorted(lt for t, lt, _ in msgs if t == "/truth") == [int(round(t * 0.1 * 1e9)) for t in range(5)]
+    assert [m["tick"] for t, _, m in msgs if t == "/command"] == list(range(5))
+    assert "/truth 5" in buf.getvalue()
+
+
+def test_run_times_use_time_then_tick_then_the_latest_before():
+    recs = [{"rec": "open", "wall": 1.0}, {"rec": "barrier", "wall": 2.0, "tick": 3},
+            {"rec": "truth", "wall": 2.1, "m": {"tick": 3, "time": 0.3}},
+            {"rec": "process_report", "wall": 2.2, "m": {"target": "x"}}]
+    assert run_times(recs) == pytest.approx([0.0, 0.3, 0.3, 0.3])
+
+
+def test_inferred_schema_unites_types():
+    inf = SchemaInferrer()
+    for v in ({"a": 1, "b": None}, {"a": 2.5, "b": "x", "c": [True]}):
+        inf.add(v)
+    s = inf.schema()
+    assert s["properties"]["a"]["type"] == "number"
+    assert s["properties"]["b"]["type"] == ["null", "string"]
+    assert s["properties"]["c"]["items"]["type"] == "boolean"
+
+
+def test_a_file_that_is_not_a_trace_exits_non_zero(tmp_path, capsys):
+    bad = tmp_path / "notes.txt"
+    bad.write_text("hello, not a trace\n" * 10)
+    assert trace_main([str(bad)], out=io.StringIO()) == 2
+    assert "not a trace" in capsys.readouterr().err
+
+
+def test_swarm_trace_prints_times_relative_to_the_run_and_ticks(tmp_path):
+    trace = tmp_path / "trace.rec"
+    write_trace(trace)
+    buf = io.StringIO()
+    assert trace_main([str(trace), "--kind", "truth"], out=buf) == 0
+    lines = buf.getvalue().splitlines()
+    assert lines[0].startswith("+0.100s truth") and "tick=0" in lines[0] and "tick=4" in lines[-1]
+
+
+@pytest.mark.integration
+def test_a_real_runs_trace_converts(tmp_path):
+    out = tmp_path / "run"
+    rc, text = run_swarm_up("cmommt-paper", "--scale", "r=2", "--ticks", "15", "--out", str(out), timeout=180)
+    assert rc == 0, text[-3000:]
+    buf = io.StringIO()
+    assert trace_main([str(out), "--mcap", str(tmp_path / "run.mcap")], out=buf) == 0
+    channels, _, msgs = read_mcap(tmp_path / "run.mcap")
+    want = Counter(r["rec"] for r in scan(out / "trace.rec").records)
+    assert {"/truth", "/activity", "/event"} <= set(channels)
+    assert Counter(t[1:] for t, _, _ in msgs) == want and want["truth"] == 15
