@@ -70,6 +70,7 @@ def _parser() -> argparse.ArgumentParser:
 _OWN_PARSERS = {
     "check-driver": ("_check_driver", "check a live robot driver against the driver contract (docs/porting.md)"),
     "ros2-bridge": ("_ros2_bridge", "map one robot's commands and sensors to and from ROS 2 topics over Zenoh"),
+    "plot": ("_plotcmd", "redraw a run's plots from its trace"),
 }
 
 

@@ -55,6 +55,15 @@ def dead_windows(rows: list[tuple]) -> list[tuple[int, int]]:
     return out
 
 
+def _score_text(observer: RunObserver) -> str:
+    """', A = 6.51 of 10 targets (65.1 %)': the paper's score, for a title."""
+    c = observer.cmommt
+    if not c.ticks or observer.world_kind != "cmommt":
+        return ""
+    n = observer.n_targets
+    return f"\nA = {c.A:.2f} of {n} targets ({100 * c.observed_fraction:.1f} %) over {c.ticks} ticks"
+
+
 def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
     import matplotlib
 
@@ -89,10 +98,12 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
                 ax.plot(by_tick[near][1], by_tick[near][2], "x", color="black", ms=9, mew=2)
                 ax.annotate(f"{f['kind']}@{f.get('tick')}", (by_tick[near][1], by_tick[near][2]), fontsize=7)
     ax.set_aspect("equal")
-    ax.set_title(f"{observer.name}: trajectories (x = fault)")
-    ax.legend(fontsize=6, loc="upper right", ncol=2)
+    ax.set_xlabel("x (arena units)")
+    ax.set_ylabel("y (arena units)")
+    ax.set_title(f"{observer.name}: trajectories (o = start, x = fault){_score_text(observer)}", fontsize=9)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)  # beside the arena, not on it
     p = plots / "trajectories.png"
-    fig.savefig(p, dpi=90)
+    fig.savefig(p, dpi=90, bbox_inches="tight")
     plt.close(fig)
     written.append(str(p))
 
@@ -115,12 +126,14 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
         ax.axvspan(g.get("after_tick", 0), g.get("resumed_tick") or g.get("after_tick", 0) + 1, color="black", alpha=0.3,
                    label="monitor gap")
     ax.set_ylim(0, 1.05)
-    ax.set_xlabel("tick")
-    ax.set_ylabel("fraction of targets observed")
-    ax.legend(fontsize=7, loc="lower right")
+    tick_s = getattr(observer.scenario, "tick_seconds", None)
+    ax.set_xlabel(f"tick ({tick_s:g} s of run clock each)" if tick_s else "tick")
+    ax.set_ylabel("fraction of targets\nobserved (0..1)")
+    ax.set_title(f"{observer.name}: observed fraction{_score_text(observer)}", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     p = plots / "observed_fraction.png"
     fig.tight_layout()
-    fig.savefig(p, dpi=90)
+    fig.savefig(p, dpi=90, bbox_inches="tight")
     plt.close(fig)
     written.append(str(p))
 
@@ -171,11 +184,13 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
             ax.plot(bs["tick"], bs["misalignment"], label="misalignment")
             for k, (a, b, label) in enumerate(fault_windows(faults, last)):
                 ax.axvspan(a, max(b, a + 0.5), color=f"C{(k % 8) + 2}", alpha=0.2, label=label)
-            ax.legend(fontsize=7)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
             ax.set_xlabel("tick")
+            ax.set_ylabel("distance (arena units)")
+            ax.set_title(f"{observer.name}: box progress and misalignment", fontsize=9)
             p = plots / "box.png"
             fig.tight_layout()
-            fig.savefig(p, dpi=90)
+            fig.savefig(p, dpi=90, bbox_inches="tight")
             plt.close(fig)
             written.append(str(p))
     return written

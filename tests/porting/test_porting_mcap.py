@@ -1,5 +1,6 @@
 """`swarm trace RUN --mcap FILE`: the mcap reader opens what we write, every recorded
-kind is a channel with a JSON schema, and the counts equal the trace's."""
+kind is a channel with a JSON schema, and the counts equal the trace's. And `swarm
+plot RUN`, which redraws the plots from the same trace."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from mcap.reader import make_reader  # noqa: E402
 
 from monitor._mcap import SchemaInferrer, run_times  # noqa: E402
 from monitor._record import RecordWriter, scan  # noqa: E402
+from monitor._replot import observer_from_run, plot_main  # noqa: E402
 from monitor._trace import trace_main  # noqa: E402
 from swarm_bus import Activity, Command, Event, Sensors, Truth  # noqa: E402
 from tests.conftest import run_swarm_up  # noqa: E402
@@ -125,3 +127,21 @@ def test_a_real_runs_trace_converts(tmp_path):
     want = Counter(r["rec"] for r in scan(out / "trace.rec").records)
     assert {"/truth", "/activity", "/event"} <= set(channels)
     assert Counter(t[1:] for t, _, _ in msgs) == want and want["truth"] == 15
+    # swarm plot: the plots again from the trace alone, with the score the monitor reported
+    report = json.loads((out / "report.json").read_text())
+    observer = observer_from_run(out)
+    assert observer.cmommt.A == pytest.approx(report["cmommt"]["A"])
+    assert plot_main([str(out), "--out", str(tmp_path / "again")]) == 0
+    assert sorted(p.name for p in (tmp_path / "again" / "plots").iterdir()) == \
+        ["motivation.png", "observed_fraction.png", "trajectories.png"]
+
+
+def test_swarm_plot_from_a_trace_alone(tmp_path, capsys):
+    trace = tmp_path / "trace.rec"
+    write_trace(trace)
+    observer = observer_from_run(tmp_path)
+    assert observer.cmommt.ticks == 5 and observer.cmommt.A == 1.0  # the one target seen at every tick
+    assert plot_main([str(tmp_path)]) == 0
+    assert (tmp_path / "plots" / "observed_fraction.png").stat().st_size > 0
+    (tmp_path / "junk").write_bytes(b"junk" * 10)
+    assert plot_main([str(tmp_path / "junk")]) == 2 and "not a trace" in capsys.readouterr().err
