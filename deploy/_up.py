@@ -107,7 +107,7 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
-                 mesh: bool = False):
+                 mesh: bool = False, live: int | None = None):
         from rich.console import Console
 
         self.scenario = scenario
@@ -119,6 +119,7 @@ class Launcher:
         self.programs = programs
         self.mesh_max_robots = mesh_max_robots
         self.mesh = mesh
+        self.live = live  # a WebSocket port: serve the run to Foxglove (`swarm live`)
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end)
         self.swarm_id = make_swarm_id(scenario)
         self.interrupted = 0
@@ -203,6 +204,10 @@ class Launcher:
                 bus.declare_alive("supervisor")
                 bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus)
                 bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage)
+                if self.live is not None:
+                    sup.start(ProcessSpec("live", [PY, "-m", "deploy.cli", "live", "--swarm-id", self.swarm_id,
+                                                   "--port", str(self.live), *child_opts.to_args()]))
+                    self.console.print(f"  live view: in Foxglove, Open connection -> ws://127.0.0.1:{self.live}")
                 try:
                     code = self._run_processes(sup, scenario_file, child_opts.to_args())
                 finally:

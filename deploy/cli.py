@@ -36,6 +36,8 @@ def _parser() -> argparse.ArgumentParser:
                          "launcher's hub; a restarted robot may then miss broadcasts while its links form")
     up.add_argument("--no-progress", action="store_true", help="no progress bar (logs and CI)")
     up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
+    up.add_argument("--live", nargs="?", type=int, const=8765, default=None, metavar="PORT",
+                    help="serve the run to Foxglove over WebSocket on localhost (default port 8765; needs [live])")
 
     demo = sub.add_parser("demo", help="cmommt-paper, 10 robots, one killed at tick 300 and restarted at 600")
     demo.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -71,6 +73,7 @@ _OWN_PARSERS = {
     "check-driver": ("_check_driver", "check a live robot driver against the driver contract (docs/porting.md)"),
     "ros2-bridge": ("_ros2_bridge", "map one robot's commands and sensors to and from ROS 2 topics over Zenoh"),
     "plot": ("_plotcmd", "redraw a run's plots from its trace"),
+    "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
 }
 
 
@@ -125,7 +128,7 @@ def _dispatch(args) -> int:
             router, mesh = args.router, args.mesh
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
         launcher = Launcher(sc, out, router=router, mesh=mesh, progress=not args.no_progress,
-                            start_timeout=getattr(args, "start_timeout", 60.0))
+                            start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None))
         return launcher.run()
     if args.command == "sim":
         from ._simcmd import run_sim

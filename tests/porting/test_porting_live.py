@@ -1,0 +1,136 @@
+"""`swarm live`: a real WebSocket client speaking Foxglove's protocol connects to the
+live view of a swarm (the test publishes truth, activity and an event as the world
+and a robot would), subscribes and receives the messages."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+import struct
+import threading
+
+import pytest
+
+pytest.importorskip("foxglove")
+websockets = pytest.importorskip("websockets")
+
+import swarm_bus  # noqa: E402
+from deploy._live import observed_fraction, scene_spheres  # noqa: E402
+from swarm_bus import Activity, Event, Truth, keys  # noqa: E402
+from tests.conftest import free_port  # noqa: E402
+
+pytestmark = pytest.mark.integration
+
+
+def truth(tick: int) -> Truth:
+    return Truth(tick=tick, time=tick * 0.1, robot_ids=["r0", "r1"], poses=[[100.0, 0.0, 0.0], [0.0, 200.0, 1.0]],
+                 alive=[True, False], targets=[[1.0, 1.0], [2000.0, 0.0]], observing=[[0], [1]])
+
+
+def test_the_pure_parts():
+    t = truth(0)
+    assert observed_fraction(t) == 0.5  # r1 is dead: its target does not count
+    spheres = scene_spheres(t, 0.001)
+    assert [s[0] for s in spheres] == ["robot/r0", "robot/r1", "target/0", "target/1"]
+    assert spheres[0][1:3] == (0.1, 0.0) and spheres[1][3][3] < 1.0  # metres; the dead robot faded
+
+
+async def client(url: str, topics: set[str], got: dict, publish_more: threading.Event) -> None:
+    async with websockets.connect(url, subprotocols=["foxglove.sdk.v1"], open_timeout=20) as ws:
+        channels: dict[int, str] = {}
+        subs: dict[int, str] = {}
+        deadline = asyncio.get_running_loop().time() + 40
+        while asyncio.get_running_loop().time() < deadline and not topics <= set(got):
+            frame = await asyncio.wait_for(ws.recv(), timeout=40)
+            if isinstance(frame, str):
+                msg = json.loads(frame)
+                if msg.get("op") == "advertise":
+                    new = []
+                    for ch in msg["channels"]:
+                        channels[ch["id"]] = ch["topic"]
+                        if ch["topic"] in topics:
+                            sub_id = len(subs) + 1
+                            subs[sub_id] = ch["topic"]
+                            new.append({"id": sub_id, "channelId": ch["id"]})
+                    if new:
+                        await ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
+                        publish_more.set()
+            elif frame[0] == 0x01:  # message data: op, subscription id, log time, payload
+                sub_id, _log_time = struct.unpack_from("<IQ", frame, 1)
+                got.setdefault(subs[sub_id], []).append(frame[13:])
+
+
+def test_a_websocket_client_subscribes_and_receives(spawn, port, swarm_id):
+    hub = f"tcp/127.0.0.1:{port}"
+    ws_port = free_port()
+    with swarm_bus.open_bus(swarm_bus.SessionOptions(mode="router", listen=[hub]), swarm_id, "world") as bus:
+        live = spawn("deploy.cli", "live", "--swarm-id", swarm_id, "--port", str(ws_port), "--mode", "client",
+                     "--connect", hub, name="live")
+        subscribed = threading.Event()
+        stop = threading.Event()
+
+        def world() -> None:  # keeps publishing until the client has what it wants
+            tick = 0
+            while not stop.is_set():
+                bus.publish(keys.truth(swarm_id), truth(tick))
+                bus.publish(keys.activity(swarm_id, "r0"), Activity(robot="r0", tick=tick, time=tick * 0.1,
+                                                                     motivation={"track": 0.5}))
+                bus.publish(keys.event(swarm_id, "monitor"), Event(source="monitor", name="fault_accepted",
+                                                                    tick=tick, fields={"fault": {"kind": "kill"}}))
+                tick += 1
+                stop.wait(0.1)
+
+        thread = threading.Thread(target=world, daemon=True)
+        thread.start()
+        got: dict = {}
+        topics = {"/scene", "/observed_fraction", "/motivation", "/faults"}
+        try:
+            for _ in range(100):  # the server is up once its port accepts
+                try:
+                    asyncio.run(client(f"ws://127.0.0.1:{ws_port}", topics, got, subscribed))
+                    break
+                except (OSError, asyncio.TimeoutError):
+                    assert live.poll() is None, spawn.log(live)
+                    stop.wait(0.2)
+        finally:
+            stop.set()
+            thread.join(5)
+        assert topics <= set(got), (sorted(got), spawn.log(live)[-2000:])
+        frac = json.loads(got["/observed_fraction"][0])
+        assert frac["fraction"] == 0.5 and frac["robots_alive"] == 1
+        assert json.loads(got["/motivation"][0])["motivation"] == {"track": 0.5}
+        assert json.loads(got["/faults"][0])["name"] == "fault_accepted"
+        assert len(got["/scene"][0]) > 50  # a SceneUpdate (protobuf) with four spheres and the rim
+
+
+def test_swarm_up_live_serves_the_run(tmp_path):
+    """`swarm up --live PORT`: the launcher starts the live view beside the run; a client sees
+    the run's observed fraction while it runs, and the run still ends cleanly."""
+    import os
+    import signal
+    import subprocess
+    import sys
+
+    from tests.conftest import REPO, kill_tree
+
+    ws_port = free_port()
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", "cmommt-paper", "--scale", "r=2", "--ticks", "200",
+                          "--mode", "realtime", "--live", str(ws_port), "--out", str(tmp_path / "run"), "--no-progress"],
+                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    got: dict = {}
+    try:
+        for _ in range(150):
+            try:
+                asyncio.run(client(f"ws://127.0.0.1:{ws_port}", {"/observed_fraction"}, got, threading.Event()))
+                break
+            except (OSError, asyncio.TimeoutError, websockets.exceptions.InvalidStatus):
+                assert p.poll() is None, p.stdout.read().decode(errors="replace")[-3000:]
+                threading.Event().wait(0.2)
+        assert "/observed_fraction" in got
+        frac = json.loads(got["/observed_fraction"][0])
+        assert 0.0 <= frac["fraction"] <= 1.0 and frac["tick"] >= 0
+        os.killpg(p.pid, signal.SIGINT)  # no need to wait for the end: an interrupted run stops cleanly
+        out, _ = p.communicate(timeout=60)
+        assert "live view" in out.decode(errors="replace")
+    finally:
+        kill_tree(p)
