@@ -55,6 +55,11 @@ def dead_windows(rows: list[tuple]) -> list[tuple[int, int]]:
     return out
 
 
+# a fault on a robot marked where its body was then: x where it went wrong, ^ where it came back
+_TRAJECTORY_MARKS = {"kill": "x", "stop": "x", "pause": "x", "replace": "x", "degrade": "x",
+                     "restart": "^", "resume": "^", "restore": "^"}
+
+
 def _score_text(observer: RunObserver) -> str:
     """', A = 6.51 of 10 targets (65.1 %)': the paper's score, for a title."""
     c = observer.cmommt
@@ -93,14 +98,16 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
         ax.plot(ser.rows[0][1], ser.rows[0][2], "o", color=cmap(i % 10), ms=4)
         by_tick = {r[0]: r for r in ser.rows}
         for f in faults:
-            if f.get("target") == rid and f.get("kind") in ("kill", "stop", "pause", "replace", "degrade"):
+            if f.get("target") == rid and f.get("kind") in _TRAJECTORY_MARKS:
                 near = min(by_tick, key=lambda t: abs(t - int(f.get("tick", 0))))
-                ax.plot(by_tick[near][1], by_tick[near][2], "x", color="black", ms=9, mew=2)
+                ax.plot(by_tick[near][1], by_tick[near][2], _TRAJECTORY_MARKS[f["kind"]], color="black", ms=8, mew=2,
+                        fillstyle="none")
                 ax.annotate(f"{f['kind']}@{f.get('tick')}", (by_tick[near][1], by_tick[near][2]), fontsize=7)
     ax.set_aspect("equal")
     ax.set_xlabel("x (arena units)")
     ax.set_ylabel("y (arena units)")
-    ax.set_title(f"{observer.name}: trajectories (o = start, x = fault){_score_text(observer)}", fontsize=9)
+    ax.set_title(f"{observer.name}: trajectories (o = start, x = fault, ^ = back: restart, resume, restore)"
+                 f"{_score_text(observer)}", fontsize=9)
     ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)  # beside the arena, not on it
     p = plots / "trajectories.png"
     fig.savefig(p, dpi=90, bbox_inches="tight")
