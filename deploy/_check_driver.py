@@ -34,6 +34,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--robot", required=True, help="the robot id whose driver is checked")
     p.add_argument("--swarm-id", default="default", help="swarm id (keys live under swarm/<id>/; default: default)")
     p.add_argument("--duration", type=float, default=3.0, help="seconds of watching before the scripted test (default 3)")
+    p.add_argument("--wait", type=float, default=30.0, help="seconds to wait for the first sensors message (default 30)")
     p.add_argument("--rate", type=float, default=Limits.rate_hz, help="the driver's declared sensor rate in Hz (default 10)")
     p.add_argument("--rate-tolerance", type=float, default=Limits.rate_tolerance, help="allowed relative error of the rate")
     p.add_argument("--jitter-tolerance", type=float, default=Limits.jitter_tolerance,
@@ -148,7 +149,9 @@ class Script:
         move_time = max(1.0, lim.max_latency + 0.5)
         agent = AgentStandIn(self.options, a.robot_sid, a.robot, 0, self.arrivals, self.on_token)
         try:
-            # a moment for the driver to see the token and the tokens to arrive
+            # the clock starts with the first sensors: a driver (or world) that is still starting up
+            # when the check begins is not judged on its start-up
+            self.run_phase(agent, "wait", a.wait, "stop", until=lambda: any(s.error is None for s in self.obs.samples))
             self.run_phase(agent, "listen", max(0.5, a.duration), "stop")
             self.run_phase(agent, "move", move_time, "move")
             self.run_phase(agent, "stop", max(1.0, lim.stop_timeout + 0.6), "stop")

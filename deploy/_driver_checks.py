@@ -8,6 +8,7 @@ milliseconds, and the shell only does input and output.
 
 The script, in order (each phase begins when the previous one ends):
 
+- ``wait``: the agent's token is up; it waits (bounded) for the first sensors message;
 - ``listen``: the agent is alive and answers every sensors message with a stop;
   the rate, jitter and schema are judged over the phases that follow up to ``gap``;
 - ``move``: it commands a small forward speed and turn; the first pose that moved
@@ -30,7 +31,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-PHASES = ("listen", "move", "stop", "move2", "silence", "gap", "restart", "restart_move", "end")
+PHASES = ("wait", "listen", "move", "stop", "move2", "silence", "gap", "restart", "restart_move", "end")
 CHECKS = ("schema", "rate", "jitter", "latency", "stop", "silence", "liveliness", "restart")
 
 

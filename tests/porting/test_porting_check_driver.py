@@ -26,10 +26,14 @@ def hub(port):
         yield endpoint
 
 
+def check_driver_argv(hub: str, swarm_id: str, *extra: str) -> list[str]:
+    return [sys.executable, "-m", "deploy.cli", "check-driver", "--robot", "r0", "--swarm-id", swarm_id,
+            "--mode", "client", "--connect", hub, "--duration", "1.0", "--restart-timeout", "3",
+            "--command-timeout", "0.8", "--json", *extra]
+
+
 def check_driver(hub: str, swarm_id: str, *extra: str) -> tuple[int, dict, str]:
-    p = subprocess.run([sys.executable, "-m", "deploy.cli", "check-driver", "--robot", "r0", "--swarm-id", swarm_id,
-                        "--mode", "client", "--connect", hub, "--duration", "1.5", "--json", *extra],
-                       cwd=REPO, capture_output=True, text=True, timeout=90)
+    p = subprocess.run(check_driver_argv(hub, swarm_id, *extra), cwd=REPO, capture_output=True, text=True, timeout=90)
     return p.returncode, json.loads(p.stdout), p.stderr
 
 
@@ -55,14 +59,29 @@ BROKEN = [
 ]
 
 
-@pytest.mark.parametrize("flag,check", BROKEN, ids=[c for _, c in BROKEN])
-def test_a_broken_driver_fails_its_own_check(spawn, hub, swarm_id, flag, check):
-    driver = spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", swarm_id, "--mode", "client",
-                   "--connect", hub, flag, name="driver")
-    rc, rep, err = check_driver(hub, swarm_id)
-    assert rc == 1, (json.dumps(rep, indent=1), spawn.log(driver)[-2000:])
-    assert rep["failed"] == [check], json.dumps(rep["checks"], indent=1)
-    assert f"failed checks: {check}" in err
+def test_each_broken_driver_fails_its_own_check(spawn, hub, swarm_id):
+    """All seven at once (a swarm id each, so they never cross): the script is a fixed
+    ~10 s of wall time, and one after the other they cost a minute and more."""
+    checks = {}
+    for flag, check in BROKEN:
+        sid = f"{swarm_id}{check}"
+        spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", sid, "--mode", "client", "--connect", hub,
+              flag, name=f"driver-{check}")
+        checks[check] = subprocess.Popen(check_driver_argv(hub, sid), cwd=REPO, stdout=subprocess.PIPE,
+                                         stderr=subprocess.PIPE, text=True, start_new_session=True)
+    wrong = {}
+    try:
+        for check, p in checks.items():
+            out, err = p.communicate(timeout=120)
+            rep = json.loads(out)
+            if p.returncode != 1 or rep["failed"] != [check] or f"failed checks: {check}" not in err:
+                wrong[check] = (p.returncode, rep["failed"], [c["detail"] for c in rep["checks"] if not c["passed"]])
+    finally:
+        for p in checks.values():
+            if p.poll() is None:
+                p.kill()
+                p.wait(10)
+    assert not wrong, f"broken drivers that did not fail exactly their own check: {wrong}"
 
 
 def test_the_correct_driver_passes(spawn, hub, swarm_id):

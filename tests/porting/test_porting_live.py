@@ -5,6 +5,7 @@ and a robot would), subscribes and receives the messages."""
 from __future__ import annotations
 
 import asyncio
+import io
 import json
 import struct
 import threading
@@ -103,34 +104,57 @@ def test_a_websocket_client_subscribes_and_receives(spawn, port, swarm_id):
         assert len(got["/scene"][0]) > 50  # a SceneUpdate (protobuf) with four spheres and the rim
 
 
-def test_swarm_up_live_serves_the_run(tmp_path):
-    """`swarm up --live PORT`: the launcher starts the live view beside the run; a client sees
-    the run's observed fraction while it runs, and the run still ends cleanly."""
-    import os
-    import signal
+def test_a_realtime_run_served_live_then_recorded(tmp_path):
+    """`swarm up --live PORT`: the launcher starts the live view beside the run and a client
+    sees the run's observed fraction while it runs; the run still ends cleanly. Then the
+    recording of that same run: `swarm trace --mcap` (every kind a channel, the trace's
+    counts) and `swarm plot` (the plots from the trace alone, with the report's A)."""
     import subprocess
     import sys
+    from collections import Counter
 
+    from mcap.reader import make_reader
+
+    from monitor._record import scan
+    from monitor._replot import observer_from_run, plot_main
+    from monitor._trace import trace_main
     from tests.conftest import REPO, kill_tree
 
     ws_port = free_port()
-    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", "cmommt-paper", "--scale", "r=2", "--ticks", "200",
-                          "--mode", "realtime", "--live", str(ws_port), "--out", str(tmp_path / "run"), "--no-progress"],
+    out = tmp_path / "run"
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", "cmommt-paper", "--scale", "r=2", "--ticks", "80",
+                          "--mode", "realtime", "--live", str(ws_port), "--out", str(out), "--no-progress"],
                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     got: dict = {}
     try:
         for _ in range(150):
             try:
-                asyncio.run(client(f"ws://127.0.0.1:{ws_port}", {"/observed_fraction"}, got, threading.Event()))
+                asyncio.run(client(f"ws://127.0.0.1:{ws_port}", {"/observed_fraction", "/scene"}, got,
+                                   threading.Event()))
                 break
             except (OSError, asyncio.TimeoutError, websockets.exceptions.InvalidStatus):
                 assert p.poll() is None, p.stdout.read().decode(errors="replace")[-3000:]
                 threading.Event().wait(0.2)
-        assert "/observed_fraction" in got
-        frac = json.loads(got["/observed_fraction"][0])
-        assert 0.0 <= frac["fraction"] <= 1.0 and frac["tick"] >= 0
-        os.killpg(p.pid, signal.SIGINT)  # no need to wait for the end: an interrupted run stops cleanly
-        out, _ = p.communicate(timeout=60)
-        assert "live view" in out.decode(errors="replace")
+        text, _ = p.communicate(timeout=120)
+        text = text.decode(errors="replace")
     finally:
         kill_tree(p)
+    assert {"/observed_fraction", "/scene"} <= set(got), text[-3000:]
+    frac = json.loads(got["/observed_fraction"][0])
+    assert 0.0 <= frac["fraction"] <= 1.0 and frac["tick"] >= 0
+    assert p.returncode == 0 and "live view" in text, text[-3000:]
+
+    # the recording of the same run, as MCAP
+    assert trace_main([str(out), "--mcap", str(tmp_path / "run.mcap")], out=io.StringIO()) == 0
+    with open(tmp_path / "run.mcap", "rb") as f:
+        reader = make_reader(f)
+        topics = {c.topic for c in reader.get_summary().channels.values()}
+        counts = Counter(ch.topic[1:] for _, ch, _ in reader.iter_messages())
+    want = Counter(r["rec"] for r in scan(out / "trace.rec").records)
+    assert {"/truth", "/activity", "/event"} <= topics and counts == want and want["truth"] >= 70
+    # and the plots again from the trace alone, with the score the monitor reported
+    report = json.loads((out / "report.json").read_text())
+    assert observer_from_run(out).cmommt.A == pytest.approx(report["cmommt"]["A"])
+    assert plot_main([str(out), "--out", str(tmp_path / "again")]) == 0
+    assert sorted(x.name for x in (tmp_path / "again" / "plots").iterdir()) == \
+        ["motivation.png", "observed_fraction.png", "trajectories.png"]

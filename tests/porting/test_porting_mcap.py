@@ -18,7 +18,6 @@ from monitor._record import RecordWriter, scan  # noqa: E402
 from monitor._replot import observer_from_run, plot_main  # noqa: E402
 from monitor._trace import trace_main  # noqa: E402
 from swarm_bus import Activity, Command, Event, Sensors, Truth  # noqa: E402
-from tests.conftest import run_swarm_up  # noqa: E402
 
 
 def msg_record(msg, key: str, wall: float) -> dict:
@@ -114,26 +113,6 @@ def test_swarm_trace_prints_times_relative_to_the_run_and_ticks(tmp_path):
     assert trace_main([str(trace), "--kind", "truth"], out=buf) == 0
     lines = buf.getvalue().splitlines()
     assert lines[0].startswith("+0.100s truth") and "tick=0" in lines[0] and "tick=4" in lines[-1]
-
-
-@pytest.mark.integration
-def test_a_real_runs_trace_converts(tmp_path):
-    out = tmp_path / "run"
-    rc, text = run_swarm_up("cmommt-paper", "--scale", "r=2", "--ticks", "15", "--out", str(out), timeout=180)
-    assert rc == 0, text[-3000:]
-    buf = io.StringIO()
-    assert trace_main([str(out), "--mcap", str(tmp_path / "run.mcap")], out=buf) == 0
-    channels, _, msgs = read_mcap(tmp_path / "run.mcap")
-    want = Counter(r["rec"] for r in scan(out / "trace.rec").records)
-    assert {"/truth", "/activity", "/event"} <= set(channels)
-    assert Counter(t[1:] for t, _, _ in msgs) == want and want["truth"] == 15
-    # swarm plot: the plots again from the trace alone, with the score the monitor reported
-    report = json.loads((out / "report.json").read_text())
-    observer = observer_from_run(out)
-    assert observer.cmommt.A == pytest.approx(report["cmommt"]["A"])
-    assert plot_main([str(out), "--out", str(tmp_path / "again")]) == 0
-    assert sorted(p.name for p in (tmp_path / "again" / "plots").iterdir()) == \
-        ["motivation.png", "observed_fraction.png", "trajectories.png"]
 
 
 def test_swarm_plot_from_a_trace_alone(tmp_path, capsys):
