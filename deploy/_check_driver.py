@@ -147,7 +147,7 @@ class Script:
     def run(self) -> dict:
         a, lim = self.args, self.limits
         move_time = max(1.0, lim.max_latency + 0.5)
-        agent = AgentStandIn(self.options, a.robot_sid, a.robot, 0, self.arrivals, self.on_token)
+        agent = AgentStandIn(self.options, a.swarm_id, a.robot, 0, self.arrivals, self.on_token)
         try:
             # the clock starts with the first sensors: a driver (or world) that is still starting up
             # when the check begins is not judged on its start-up
@@ -164,7 +164,7 @@ class Script:
             self.drain("gap")
             time.sleep(1.0)
             self.drain("gap")
-            agent = AgentStandIn(self.options, a.robot_sid, a.robot, RESTART_SEQ_BASE, self.arrivals, None)
+            agent = AgentStandIn(self.options, a.swarm_id, a.robot, RESTART_SEQ_BASE, self.arrivals, None)
             n = len(self.obs.samples)
             self.run_phase(agent, "restart", lim.restart_timeout, "stop",
                            until=lambda: any(s.error is None for s in self.obs.samples[n:]))
@@ -201,7 +201,6 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"swarm check-driver: {e}", file=sys.stderr)
         return 2
-    args.robot_sid = args.swarm_id
     rep = Script(args, limits).run()
     if args.json:
         print(json.dumps(rep, indent=2, sort_keys=True))

@@ -145,7 +145,7 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
     written.append(str(p))
 
     # motivation levels per robot and behaviour set (paper Figs. 21, 23)
-    p = plot_motivation(observer, plots / "motivation.png")
+    p = plot_motivation(observer, plots / "motivation.png", per_robot=len(observer.robots) > PER_ROBOT_PANELS_FROM)
     if p:
         written.append(p)
 
@@ -169,13 +169,18 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
     return written
 
 
+PER_ROBOT_PANELS_FROM = 3  # beyond this many robots, one motivation panel per robot rather than per set
+
+
 def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", only: list[str] | None = None,
-                    dpi: int = 90, clip: float = 0.0) -> str:
+                    dpi: int = 90, clip: float = 0.0, per_robot: bool = False) -> str:
     """The motivation levels of the seed's Figures 21 and 23: one panel per robot and behaviour set,
     the threshold dashed, the robot's faults marked, no line drawn across a silence or a death.
     ``only``: these robots (default all). ``clip`` > 0 draws each panel from 0 to clip x threshold
-    (the seed's figures show 0..theta; an active set's level keeps rising past it). Returns the
-    path written ("" when nothing to plot)."""
+    (the seed's figures show 0..theta; an active set's level keeps rising past it). ``per_robot``:
+    one panel per robot instead, a line per behaviour set (the same colour in every panel, a
+    legend beside the panels) and one y scale shared by all, so that ten robots stay readable
+    and comparable. Returns the path written ("" when nothing to plot)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -187,9 +192,17 @@ def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", on
     if not robots:
         return ""
     tick_s = float(getattr(observer.scenario, "tick_seconds", 0.0) or 0.0)
-    panels = [(rid, r, b) for rid, r in robots for b in sorted({b for row in r.motivation.rows for b in row[2]})]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.1 * len(panels) + 0.8), sharex=True, squeeze=False)
-    for k, (ax, (rid, r, b)) in enumerate(zip(axes[:, 0], panels)):
+    sets_of = {rid: sorted({b for row in r.motivation.rows for b in row[2]}) for rid, r in robots}
+    all_sets = sorted({b for sets in sets_of.values() for b in sets})
+    if per_robot:
+        panels = [(rid, r, sets_of[rid]) for rid, r in robots]
+    else:
+        panels = [(rid, r, [b]) for rid, r in robots for b in sets_of[rid]]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.1 * len(panels) + 0.8), sharex=True, sharey=per_robot,
+                             squeeze=False)
+    lines = [(k, ax, rid, r, b) for k, (ax, (rid, r, sets)) in enumerate(zip(axes[:, 0], panels)) for b in sets]
+    labelled: set = set()
+    for k, ax, rid, r, b in lines:
         pts = [(row[1], row[2][b]) for row in r.motivation.rows if b in row[2]]
         spacing = sorted(q2[0] - q1[0] for q1, q2 in zip(pts, pts[1:]))
         silence = 3 * spacing[len(spacing) // 2] if spacing else float("inf")
@@ -202,7 +215,11 @@ def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", on
                 ys.append(float("nan"))
             xs.append(x)
             ys.append(y)
-        ax.plot(xs, ys, lw=1, color=f"C{k % 10}")
+        if per_robot:
+            ax.plot(xs, ys, lw=1, color=f"C{all_sets.index(b) % 10}", label=None if b in labelled else b)
+            labelled.add(b)
+        else:
+            ax.plot(xs, ys, lw=1, color=f"C{k % 10}")
         ax.axhline(r.threshold, color="black", ls="--", lw=0.8)
         if clip > 0:
             ax.set_ylim(0, clip * r.threshold)
@@ -214,12 +231,16 @@ def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", on
                             xytext=(2, 2), textcoords="offset points")
         for a, b2 in dead:
             ax.axvspan(a, b2, color="grey", alpha=0.25, lw=0)
-        ax.set_ylabel(f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
+        ax.set_ylabel(rid if per_robot else f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
+    if per_robot:
+        fig.supylabel("motivation level (activation at the dashed threshold)", fontsize=8)
+        axes[0, 0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0,
+                          title="behaviour set", title_fontsize=7)
     axes[-1, 0].set_xlabel("run-clock seconds")
-    fig.suptitle(title or "motivation per robot and behaviour set (dashed: threshold; red: faults of that robot; grey: dead)",
-                 fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    fig.suptitle(title or ("motivation per robot" + ("" if per_robot else " and behaviour set")
+                           + " (dashed: threshold; red: faults of that robot; grey: dead)"), fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))  # room for the title above the first panel
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return str(path)
 
