@@ -131,7 +131,7 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
-                 mesh: bool = False, insecure: bool = False):
+                 mesh: bool = False, insecure: bool = False, live: int | None = None):
         from rich.console import Console
 
         self.scenario = scenario
@@ -148,6 +148,7 @@ class Launcher:
         self.insecure = insecure
         self.credentials: security.Credentials | None = None
         self.security: dict = {}
+        self.live = live  # a WebSocket port: serve the run to Foxglove (`swarm live`)
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end,
                               ahead=tick_window(scenario.mode, (scenario.world or {}).get("realtime_hz", 10.0)))
         self.swarm_id = make_swarm_id(scenario)
@@ -246,6 +247,12 @@ class Launcher:
                 bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage,
                               check=self.state.check_clock)
                 bus.watch_forgeries(keys.clock(self.swarm_id), (keys.clock(self.swarm_id),))  # our relay's key
+                if self.live is not None:
+                    # an observer that publishes nothing: the operator's (cli) credential is enough
+                    sup.start(ProcessSpec("live", [PY, "-m", "deploy.cli", "live", "--swarm-id", self.swarm_id,
+                                                   "--port", str(self.live), *child_opts.to_args(),
+                                                   *(creds.session_flags("cli") if creds else [])]))
+                    self.console.print(f"  live view: in Foxglove, Open connection -> ws://127.0.0.1:{self.live}")
                 try:
                     identity = (lambda name: creds.session_flags(security.principal_for(name))) if creds else None
                     code = self._run_processes(sup, scenario_file, child_opts.to_args(), identity)
