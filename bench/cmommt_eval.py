@@ -1,180 +1,163 @@
-"""In-process CMOMMT evaluation (deploy/sim.py, no bus) of the hand-made controllers.
+"""In-process CMOMMT evaluation of the hand-made controllers and every named option.
 
-The DESIGN.md fixed scenario (10 robots, 10 targets moving randomly, disc of
-radius 5000, sensing range 1000, 1000 ticks) over seeds 1..N for a-cmommt,
-local, random and fixed. Writes bench/results/cmommt_eval.md and .json: the
-mean observed fraction (the paper's A / n) and its 95 percent interval
-(Student t over seeds), and prints the JSON.
+The DESIGN.md fixed scenario (deploy/scenarios/cmommt-paper.toml: 10 robots,
+10 randomly moving targets, disc of radius 5000, sensing range 1000, 1000
+ticks), every robot running the row's controller. Rows: the paper baselines
+with their defaults (a-cmommt with the literal w_lk, local = Figure 3's
+unweighted forces, local-blind = Figure 5's robot-unaware policy, random,
+fixed), then each named option beyond the seed turned on alone, and the old
+tuned combination. Writes bench/results/cmommt_eval.md and .json (mean
+observed fraction = the paper's A / n, 95 percent Student-t interval over
+seeds, paired differences against the literal a-cmommt) and prints the JSON.
 
-    nice .venv/bin/python bench/cmommt_eval.py [--seeds 30] [--controllers a-cmommt,local]
-        [--param a-cmommt.shared_weight=0.3 ...]
+    nice .venv/bin/python bench/cmommt_eval.py [--seeds 30] [--workers 2] [--rows a-cmommt,local]
+    nice .venv/bin/python bench/cmommt_eval.py --tune [--workers 2]
 
-Only controller parameters are tuned (TUNED below, --param for experiments);
-the scenario's parameters are fixed by DESIGN.md and never changed here.
+Seeds: evaluation seeds 1-30 for the table. ``--tune`` chooses the one
+untuned constant of the default a-cmommt (the lowered w_lk, which the seed
+does not give) on tuning seeds 1000-1019 only and writes
+bench/results/cmommt_tuning.json.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
-import math
 import sys
 import time
 from pathlib import Path
 
-import numpy as np
+REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(REPO))
 
-from deploy.sim import simulate
-from swarm_bus import parse_scenario
+from deploy._figures_learning import Job, interval, run_jobs  # noqa: E402
 
-RESULTS = Path(__file__).resolve().parent / "results"
-CONTROLLERS = ("a-cmommt", "local", "random", "fixed")
+RESULTS = REPO / "bench" / "results"
 
-# The fixed CMOMMT comparison scenario of DESIGN.md: every value is the schema's default.
-FIXED_SCENARIO = {
-    "name": "cmommt-fixed", "ticks": 1000,
-    "world": {"kind": "cmommt", "arena_radius": 5000.0, "sensing_range": 1000.0, "targets": 10,
-              "target_speed": 20.0, "target_motion": "random", "heading_change_probability": 0.05},
-    "robots": [{"name": "r", "count": 10}],
+# name -> (controller, controller_params, what it is)
+ROWS = {
+    "a-cmommt": ("a-cmommt", {}, "the seed's A-CMOMMT: literal w_lk (lowered for a target a nearby robot sees)"),
+    "local": ("local", {}, "Figure 3's non-weighted local force vectors (f and g, every w = 1)"),
+    "local-blind": ("local-blind", {}, "Figure 5's non-cooperative, robot-unaware centre-of-gravity policy"),
+    "random": ("random", {}, "random movement"),
+    "fixed": ("fixed", {}, "fixed positions"),
+    "a-cmommt+shared": ("a-cmommt", {"weight_rule": "shared"}, "option: any present teammate lowers w_lk"),
+    "a-cmommt+closer": ("a-cmommt", {"weight_rule": "closer", "shared_weight": 0.25},
+                        "option: only teammates nearer to the target lower w_lk (0.25)"),
+    "a-cmommt+count": ("a-cmommt", {"weight_rule": "count"}, "option: w_lk = shared_weight ** observers"),
+    "a-cmommt+covered_search": ("a-cmommt", {"covered_search": 1.0},
+                                "option: a robot whose targets are all covered drifts off to search"),
+    "a-cmommt+predictive_range": ("a-cmommt", {"predictive_range": 1500.0},
+                                  "option: teammates' broadcast targets up to 1500 away attract too"),
+    "a-cmommt+closer+covered_search": ("a-cmommt", {"weight_rule": "closer", "shared_weight": 0.25,
+                                                    "covered_search": 1.0},
+                                       "the previous default (tuned on seeds 1-8, retired)"),
 }
-
-# Controller parameters chosen by this benchmark (everything else: the documented defaults).
-# Tuned on seeds 1..8 (mean observed fraction; Local 0.713 on the same seeds):
-#   weight_rule closer / shared_weight 0.25, no covered search: 0.723; shared 0.25: 0.709;
-#   shared 0.5: 0.724; count 0.5: 0.715; closer 0.0: 0.723; closer 0.5: 0.724;
-#   closer 0.25 + covered_search 1.0: 0.747 (chosen); covered_search 0.5: 0.739.
-# The chosen values are also the controller's defaults; written out so the results say so.
-TUNING_NOTE = ("Tuned on seeds 1..8 only (Local 0.713 there): weight_rule/shared_weight closer 0.25 0.723, "
-               "shared 0.25 0.709, shared 0.5 0.724, count 0.5 0.715, closer 0.0 0.723, closer 0.5 0.724; "
-               "adding covered_search 1.0 (a robot whose targets in view are all covered by nearer teammates "
-               "wanders off to search) 0.747, covered_search 0.5 0.739. do1/do2/dr1/dr2, robot_size and the "
-               "search parameters were not tuned (defaults).")
-TUNED: dict[str, dict] = {
-    "a-cmommt": {"weight_rule": "closer", "shared_weight": 0.25, "covered_search": 1.0},
-    "local": {},
-}
-
-# t(0.975, df) for the 95 percent interval; df >= 30 uses the normal value.
-_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-         11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093,
-         20: 2.086, 21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064, 25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048,
-         29: 2.045}
+TUNE_WEIGHTS = (0.0, 0.25, 0.5, 0.75)
+TUNE_SEEDS = list(range(1000, 1020))
 
 
-def interval(values: list[float]) -> tuple[float, float, float]:
-    a = np.asarray(values, dtype=float)
-    mean = float(a.mean())
-    if len(a) < 2:
-        return mean, mean, mean
-    half = _T975.get(len(a) - 1, 1.96) * float(a.std(ddof=1)) / math.sqrt(len(a))
-    return mean, mean - half, mean + half
+def paired(rows: dict, base: str = "a-cmommt") -> dict:
+    """Per-seed differences against ``base`` (same seeds, same starts)."""
+    out = {}
+    if base not in rows:
+        return out
+    for name, r in rows.items():
+        if name == base:
+            continue
+        d = [x - y for x, y in zip(r["per_seed"], rows[base]["per_seed"])]
+        mean, lo, hi = interval(d)
+        out[f"{name} - {base}"] = {"mean": mean, "ci95": [lo, hi], "wins": sum(x > 0 for x in d), "seeds": len(d)}
+    return out
 
 
-def scenario_for(controller: str, params: dict):
-    raw = json.loads(json.dumps(FIXED_SCENARIO))
-    raw["robots"][0]["controller"] = controller
-    if params:
-        raw["controllers"] = {controller: params}
-    return parse_scenario(raw, "bench/cmommt_eval.py")
-
-
-def _value(text: str):
-    try:
-        return json.loads(text)
-    except json.JSONDecodeError:
-        return text
+def tune(workers: int) -> dict:
+    jobs = [Job.of("a-cmommt", s, {"shared_weight": w}) for w in TUNE_WEIGHTS for s in TUNE_SEEDS]
+    jobs += [Job.of("local", s) for s in TUNE_SEEDS]
+    scores = run_jobs(jobs, workers, lambda m: print(m, file=sys.stderr, flush=True), "tune: ")
+    n = len(TUNE_SEEDS)
+    result = {"bench": "cmommt_tuning", "seeds": TUNE_SEEDS, "parameter": "a-cmommt shared_weight (weight_rule nearby)",
+              "scores": {str(w): interval(scores[i * n:(i + 1) * n]) for i, w in enumerate(TUNE_WEIGHTS)},
+              "local": interval(scores[-n:])}
+    result["chosen"] = max(TUNE_WEIGHTS, key=lambda w: result["scores"][str(w)][0])
+    (RESULTS / "cmommt_tuning.json").write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(result))
+    return result
 
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=30)
+    ap.add_argument("--seeds", type=int, default=10)
     ap.add_argument("--first-seed", type=int, default=1)
-    ap.add_argument("--controllers", default=",".join(CONTROLLERS))
-    ap.add_argument("--param", action="append", default=[], metavar="CONTROLLER.NAME=VALUE")
-    ap.add_argument("--render", metavar="JSON", help="only rewrite the .md (and paired stats) from a saved .json")
+    ap.add_argument("--rows", default=",".join(ROWS))
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--tune", action="store_true", help="choose shared_weight on tuning seeds 1000-1019")
     ap.add_argument("--out", default=str(RESULTS), help="folder for cmommt_eval.md/.json ('' = do not write)")
     args = ap.parse_args(argv)
-    if args.render:
-        saved = json.loads(Path(args.render).read_text())
-        saved["paired"] = paired(saved["controllers"])
-        Path(args.render).write_text(json.dumps(saved, indent=2))
-        Path(args.render).with_suffix(".md").write_text(markdown(saved))
+    if args.tune:
+        tune(args.workers)
         return 0
-    controllers = [c for c in args.controllers.split(",") if c]
-    params = {c: dict(TUNED.get(c, {})) for c in controllers}
-    for p in args.param:
-        key, _, val = p.partition("=")
-        ctrl, _, name = key.partition(".")
-        if ctrl not in params or not name or not val:
-            ap.error(f"--param {p!r}: expected CONTROLLER.NAME=VALUE with CONTROLLER in {', '.join(controllers)}")
-        params[ctrl][name] = _value(val)
+    names = [r for r in args.rows.split(",") if r]
+    unknown = [r for r in names if r not in ROWS]
+    if unknown:
+        ap.error(f"unknown row {unknown[0]!r}; allowed: {', '.join(ROWS)}")
     seeds = list(range(args.first_seed, args.first_seed + args.seeds))
+    if any(s >= 1000 for s in seeds):
+        print("note: seeds >= 1000 are tuning seeds", file=sys.stderr)
+    jobs = [Job.of(ROWS[n][0], s, ROWS[n][1]) for n in names for s in seeds]
+    t0 = time.perf_counter()
+    scores = run_jobs(jobs, args.workers, lambda m: print(m, file=sys.stderr, flush=True))
     rows = {}
-    started = time.process_time()
-    total = len(seeds) * len(controllers)
-    done = 0
-    for c in controllers:
-        sc = scenario_for(c, params[c])
-        values = []
-        for s in seeds:
-            values.append(simulate(sc, seed=s, keep_truths=False).observed_fraction)
-            done += 1
-            print(f"\r[{done}/{total}] {c} seed {s}: {values[-1]:.3f}  ({time.process_time() - started:.0f}s cpu)",
-                  end="", file=sys.stderr, flush=True)
+    for i, n in enumerate(names):
+        values = scores[i * len(seeds):(i + 1) * len(seeds)]
         mean, lo, hi = interval(values)
-        rows[c] = {"mean": mean, "ci95": [lo, hi], "std": float(np.std(values, ddof=1)) if len(values) > 1 else 0.0,
-                   "per_seed": values, "params": params[c]}
-    print(file=sys.stderr)
-    result = {
-        "paired": paired(rows),
-        "bench": "cmommt_eval", "scenario": FIXED_SCENARIO, "seeds": seeds, "metric": "observed_fraction (A / n)",
-        "controllers": rows, "cpu_seconds": round(time.process_time() - started, 1),
-        "tuned": {c: TUNED.get(c, {}) for c in controllers},
-        "order": sorted(rows, key=lambda c: -rows[c]["mean"]),
-    }
+        rows[n] = {"controller": ROWS[n][0], "params": ROWS[n][1], "about": ROWS[n][2], "mean": mean,
+                   "ci95": [lo, hi], "per_seed": values}
+    result = {"bench": "cmommt_eval", "scenario": "deploy/scenarios/cmommt-paper.toml", "seeds": seeds,
+              "metric": "observed_fraction (A / n)", "controllers": rows, "paired": paired(rows),
+              "wall_seconds": round(time.perf_counter() - t0, 1), "workers": args.workers,
+              "order": sorted(rows, key=lambda c: -rows[c]["mean"])}
+    tuning = RESULTS / "cmommt_tuning.json"
+    if tuning.is_file():
+        result["tuning"] = json.loads(tuning.read_text())
     if args.out:
         out = Path(args.out)
         out.mkdir(parents=True, exist_ok=True)
-        (out / "cmommt_eval.json").write_text(json.dumps(result, indent=2))
+        (out / "cmommt_eval.json").write_text(json.dumps(result, indent=1) + "\n")
         (out / "cmommt_eval.md").write_text(markdown(result))
-    print(json.dumps({k: v for k, v in result.items() if k != "scenario"} | {
+    print(json.dumps({k: v for k, v in result.items() if k not in ("controllers", "tuning")} | {
         "controllers": {c: {"mean": r["mean"], "ci95": r["ci95"]} for c, r in rows.items()}}, indent=1))
     return 0
 
 
-def paired(rows: dict) -> dict:
-    """Per-seed differences (same seeds, same starts): tighter than comparing two intervals."""
-    out = {}
-    names = list(rows)
-    for a, b in zip(names, names[1:]):
-        d = [x - y for x, y in zip(rows[a]["per_seed"], rows[b]["per_seed"])]
-        mean, lo, hi = interval(d)
-        out[f"{a} - {b}"] = {"mean": mean, "ci95": [lo, hi], "wins": sum(x > 0 for x in d), "seeds": len(d)}
-    return out
-
-
 def markdown(result: dict) -> str:
+    s = result["seeds"]
     lines = [
         "# CMOMMT in-process evaluation (bench/cmommt_eval.py)", "",
-        f"Scenario: DESIGN.md fixed parameters (10 robots, 10 randomly moving targets, arena radius 5000, "
-        f"sensing range 1000, 1000 ticks), seeds {result['seeds'][0]}..{result['seeds'][-1]} "
-        f"({len(result['seeds'])} seeds). Metric: mean fraction of targets observed by at least one robot "
-        f"(the paper's A / n). Interval: 95 percent, Student t over seeds.", "",
-        "| controller | mean observed fraction | 95% interval | std |", "|---|---|---|---|",
+        f"Scenario: deploy/scenarios/cmommt-paper.toml (DESIGN.md fixed parameters: 10 robots, 10 randomly moving "
+        f"targets, arena radius 5000, sensing range 1000, 1000 ticks). **Evaluation seeds {s[0]}-{s[-1]}** "
+        f"({len(s)} seeds), never used to tune anything. Metric: mean fraction of targets observed by at least "
+        f"one robot (the paper's A / n). Interval: 95 percent, Student t over seeds.", "",
+        "| row | controller_params | mean observed fraction | 95% interval | what it is |", "|---|---|---|---|---|",
     ]
     for c, r in result["controllers"].items():
-        lines.append(f"| {c} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - {r['ci95'][1]:.3f} | {r['std']:.3f} |")
-    lines += ["", "Paired differences over the same seeds:", "", "| pair | mean difference | 95% interval | seeds won |",
-              "|---|---|---|---|"]
+        p = json.dumps(r["params"]) if r["params"] else "defaults"
+        lines.append(f"| {c} | `{p}` | {r['mean']:.3f} | {r['ci95'][0]:.3f} - {r['ci95'][1]:.3f} | {r['about']} |")
+    lines += ["", "Paired differences against the literal a-cmommt, same seeds:", "",
+              "| pair | mean difference | 95% interval | seeds won |", "|---|---|---|---|"]
     for k, r in result.get("paired", {}).items():
         lines.append(f"| {k} | {r['mean']:+.3f} | {r['ci95'][0]:+.3f} - {r['ci95'][1]:+.3f} | {r['wins']}/{r['seeds']} |")
-    lines += ["", f"Order: {' > '.join(result['order'])}. CPU: {result['cpu_seconds']} s.", "",
-              "Tuned controller parameters (all others are the defaults documented in "
-              "robot_agent/controllers/_cmommt.py; the scenario is never tuned):", ""]
-    for c, p in result["tuned"].items():
-        lines.append(f"- {c}: {json.dumps(p) if p else 'defaults'}")
-    lines += ["", TUNING_NOTE]
-    lines += ["", "Command: `nice .venv/bin/python bench/cmommt_eval.py`", ""]
+    t = result.get("tuning")
+    lines += ["", f"Order: {' > '.join(result['order'])}. Wall time: {result['wall_seconds']} s with "
+              f"{result['workers']} worker(s).", ""]
+    if t:
+        sc = ", ".join(f"{w}: {v[0]:.3f}" for w, v in t["scores"].items())
+        lines += [f"The default a-cmommt's one free constant, shared_weight (the lowered w_lk; the seed gives no "
+                  f"value), was chosen on **tuning seeds {t['seeds'][0]}-{t['seeds'][-1]}** only "
+                  f"(`bench/cmommt_eval.py --tune`): {sc} (local {t['local'][0]:.3f}); chosen {t['chosen']}. "
+                  f"Nothing else was tuned: do1/do2/dr1/dr2, robot_size and the search parameters are the "
+                  f"documented defaults, fixed before measuring.", ""]
+    lines += ["Command: `nice .venv/bin/python bench/cmommt_eval.py --workers 2`", ""]
     return "\n".join(lines)
 
 

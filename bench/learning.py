@@ -1,185 +1,188 @@
-"""Evaluate the learned CMOMMT controllers against the paper's figures.
+"""Learned CMOMMT controllers against A-CMOMMT: the shipped policies and every named option.
 
 In-process (deploy.sim.simulate: the world core plus one RobotBrain per robot,
-the lockstep delivery rule) on the DESIGN.md fixed scenario
-deploy/scenarios/cmommt-paper.toml (10 robots, 10 random targets, 1000 ticks),
-with every robot group switched to the controller under test. Prints JSON and
-writes bench/results/learning_eval.{json,md}.
+the lockstep delivery rule) on deploy/scenarios/cmommt-paper.toml (the DESIGN.md
+fixed scenario: 10 robots, 10 random targets, 1000 ticks), every robot running
+the row's controller. Rows: each shipped policy with the seed-faithful defaults,
+then each named option beyond the seed on its own, then the reference controllers.
+Policies for option rows that need their own training are trained here on tuning
+seed 1000. Writes bench/results/learning_eval.{json,md}: means with 95 percent
+intervals over evaluation seeds 1-30, and each learned row's paired difference
+against the literal a-cmommt (does any learned policy beat it?).
 
-    python bench/learning.py [--seeds 10] [--ticks 1000] [--controllers lazyq,vqql,...]
+    nice .venv/bin/python bench/learning.py [--seeds 30] [--workers 2] [--rows lazyq,vqql-2attr-16]
+    nice .venv/bin/python bench/learning.py --tune [--workers 2]
 
-Rows of controllers not run this time are kept from the previous result file
-(same scenario, ticks and seeds), so one controller can be re-measured alone.
-
-    python bench/learning.py --lazyq-memory-sweep [--sizes 100,300,500,700,900]
-
-is the seed's Figure 5: lazy Q against memory size; experiment i (i = 1..seeds)
-explores with memory seed i and is scored on scenario seed i. Writes
-bench/results/learning_lazyq_memory.{json,md}.
+``--tune`` chooses lazy Q's matcher n (the seed gives none) on tuning seeds
+only: memories explored with seeds 1000-1009, each scored on scenario seed
+1010-1019, for n in 4, 8, 16, 32; writes bench/results/learning_tuning.json.
+Figure 5 (lazy Q against memory size) is `swarm figures 5` (docs/figures/fig5.md).
 """
 
 from __future__ import annotations
 
-import os
-
-os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # tiny matrices: threads only cost
-
-import argparse  # noqa: E402
-import json  # noqa: E402
-import math  # noqa: E402
-import sys  # noqa: E402
-import time  # noqa: E402
-import tomllib  # noqa: E402
-from pathlib import Path  # noqa: E402
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from swarm_bus import parse_scenario  # noqa: E402
+from deploy._figures_learning import Job, interval, run_jobs  # noqa: E402
 
-SCENARIO = REPO / "deploy" / "scenarios" / "cmommt-paper.toml"
+RESULTS = REPO / "bench" / "results"
 POLICIES = REPO / "robot_agent" / "learning" / "policies"
-# name -> (controller, policy file, controller_params)
-ENTRIES = {
-    "lazyq": ("lazyq", POLICIES / "lazyq.npz", {}),
-    "lazyq-blind-memory": ("lazyq", POLICIES / "lazyq.npz", {"blind": "memory"}),
-    "vqql-2attr-16": ("vqql", POLICIES / "vqql-2attr-16.npz", {}),
-    "vqql-2attr-16-wander": ("vqql", POLICIES / "vqql-2attr-16.npz", {"blind": "wander"}),
-    "vqql-6attr": ("vqql", POLICIES / "vqql-6attr-2048.npz", {}),
-    "vqql-6attr-wander": ("vqql", POLICIES / "vqql-6attr-2048.npz", {"blind": "wander"}),
-    "a-cmommt": ("a-cmommt", None, {}),
-    "local": ("local", None, {}),
-    "random": ("random", None, {}),
+TRAIN_SEED = 1000
+
+# Option rows needing a policy of their own: name -> (method, training keyword arguments)
+TRAINED = {
+    "lazyq-pooled": ("lazyq", {"runs": 20, "run_ticks": 900, "event_share": 0.25}),
+    "vqql-2attr-16-one-step": ("vqql", {"experiment": 1, "update": "one-step"}),
+    "vqql-6attr-2048-one-step": ("vqql", {"experiment": 2, "update": "one-step"}),
 }
-PAPER = {"lazyq": "about 50%", "vqql-2attr-16": "about 59%", "vqql-6attr": "64-65% (2048 states)",
-         "a-cmommt": "about 71%", "local": "below lazy Q", "random": "lowest"}
+# name -> (controller, policy (a shipped file name, a TRAINED key or None), controller_params, what it is)
+ROWS = {
+    "lazyq": ("lazyq", "lazyq.npz", {}, "seed-faithful: one exploration run, 900 pairs, n = 8, pessimistic choice"),
+    "lazyq+wander": ("lazyq", "lazyq.npz", {"blind": "wander"}, "option: wander when no target is in view"),
+    "lazyq+mean": ("lazyq", "lazyq.npz", {"tie_break": "mean"}, "option: mean-utility tie-break"),
+    "lazyq+pooled": ("lazyq", "lazyq-pooled", {}, "option: 20 runs pooled, gains/losses oversampled"),
+    "lazyq+pooled+mean+wander": ("lazyq", "lazyq-pooled", {"tie_break": "mean", "blind": "wander"},
+                                 "the previous shipped lazy Q (all three options)"),
+    "vqql-2attr-16": ("vqql", "vqql-2attr-16.npz", {}, "seed-faithful experiment 1: 2 attributes, 16 states, SMDP"),
+    "vqql-2attr-16+wander": ("vqql", "vqql-2attr-16.npz", {"blind": "wander"}, "option: wander when blind"),
+    "vqql-2attr-16+one-step": ("vqql", "vqql-2attr-16-one-step", {}, "option: one-step update (gamma once)"),
+    "vqql-6attr-2048": ("vqql", "vqql-6attr-2048.npz", {}, "seed-faithful experiment 2: 6 attributes, 2048 states"),
+    "vqql-6attr-2048+wander": ("vqql", "vqql-6attr-2048.npz", {"blind": "wander"}, "option: wander when blind"),
+    "vqql-6attr-2048+nearest": ("vqql", "vqql-6attr-2048.npz", {"unvisited": "nearest"},
+                                "option: an unvisited state acts as its nearest visited one"),
+    "vqql-6attr-2048+one-step": ("vqql", "vqql-6attr-2048-one-step", {}, "option: one-step update"),
+    "a-cmommt": ("a-cmommt", None, {}, "reference: the literal A-CMOMMT"),
+    "local-blind": ("local-blind", None, {}, "reference: Figure 5's Local"),
+    "random": ("random", None, {}, "reference: random movement"),
+}
+PAPER = {"lazyq": "about 50%", "vqql-2attr-16": "about 59%", "vqql-6attr-2048": "64-65%",
+         "a-cmommt": "about 71%", "local-blind": "below lazy Q", "random": "lowest"}
+TUNE_N = (4, 8, 16, 32)
 
 
-def scenario_for(controller: str, policy: Path | None, params: dict, ticks: int):
-    raw = tomllib.loads(SCENARIO.read_text())
-    raw["ticks"] = ticks
-    raw["name"] = f"cmommt-paper-{controller}"
-    for group in raw["robots"]:
-        group["controller"] = controller
-        group["policy"] = str(policy) if policy else ""
-        group["controller_params"] = dict(params)
-    raw.setdefault("monitor", {})["plots"] = False
-    if controller == "lazyq":  # its wander turns back at the wall; the mission does not pass the radius
-        for group in raw["robots"]:
-            group["controller_params"].setdefault("arena_radius", float(raw["world"]["arena_radius"]))
-    return parse_scenario(raw, str(SCENARIO))
+def train_option(name: str, folder: Path) -> Path:
+    from robot_agent.learning import VqqlConfig, train_lazyq, train_vqql
+
+    method, kw = TRAINED[name]
+    path = folder / f"{name}.npz"
+    if method == "lazyq":
+        train_lazyq(path, seed=TRAIN_SEED, progress=None, **kw)
+    else:
+        kw = dict(kw)
+        train_vqql(path, VqqlConfig.experiment(kw.pop("experiment"), **kw), TRAIN_SEED, progress=None)
+    return path
 
 
-def interval(xs: list[float]) -> tuple[float, float, float]:
-    """Mean and a 95% t-interval (normal approximation beyond 30 samples)."""
-    n = len(xs)
-    mean = sum(xs) / n
-    if n < 2:
-        return mean, mean, mean
-    sd = math.sqrt(sum((x - mean) ** 2 for x in xs) / (n - 1))
-    t = {2: 12.71, 3: 4.30, 4: 3.18, 5: 2.78, 6: 2.57, 7: 2.45, 8: 2.36, 9: 2.31, 10: 2.26, 11: 2.23, 12: 2.20,
-         13: 2.18, 14: 2.16, 15: 2.14, 16: 2.13, 20: 2.09, 25: 2.06, 30: 2.05}.get(n, 1.96 if n > 30 else 2.1)
-    half = t * sd / math.sqrt(n)
-    return mean, mean - half, mean + half
+def tune(workers: int) -> dict:
+    from robot_agent.learning import train_lazyq
+
+    with tempfile.TemporaryDirectory() as tmp:
+        jobs = []
+        for i in range(10):
+            f = Path(tmp) / f"m{i}.npz"
+            train_lazyq(f, seed=1000 + i, progress=None)
+            jobs += [Job.of("lazyq", 1010 + i, {"neighbours": n}, f) for n in TUNE_N]
+        scores = run_jobs(jobs, workers, lambda m: print(m, file=sys.stderr, flush=True), "tune: ")
+    by_n = {str(n): interval(scores[k::len(TUNE_N)]) for k, n in enumerate(TUNE_N)}
+    result = {"bench": "learning_tuning", "parameter": "lazyq neighbours n (matcher)",
+              "memory_seeds": list(range(1000, 1010)), "scenario_seeds": list(range(1010, 1020)), "scores": by_n,
+              "chosen": max(TUNE_N, key=lambda n: by_n[str(n)][0])}
+    (RESULTS / "learning_tuning.json").write_text(json.dumps(result, indent=1) + "\n")
+    print(json.dumps(result))
+    return result
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser()
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--seeds", type=int, default=10)
     p.add_argument("--first-seed", type=int, default=1)
-    p.add_argument("--ticks", type=int, default=1000)
-    p.add_argument("--controllers", default=",".join(ENTRIES))
-    p.add_argument("--out", default=str(REPO / "bench" / "results" / "learning_eval"))
-    p.add_argument("--lazyq-memory-sweep", action="store_true")
-    p.add_argument("--sizes", default="100,300,500,700,900")
+    p.add_argument("--rows", default=",".join(ROWS))
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--tune", action="store_true")
+    p.add_argument("--out", default=str(RESULTS / "learning_eval"))
     a = p.parse_args(argv)
-    from deploy.sim import simulate
-
-    if a.lazyq_memory_sweep:
-        return memory_sweep(a, simulate)
-
+    if a.tune:
+        tune(a.workers)
+        return 0
+    names = [r for r in a.rows.split(",") if r]
+    unknown = [r for r in names if r not in ROWS]
+    if unknown:
+        p.error(f"unknown row {unknown[0]!r}; allowed: {', '.join(ROWS)}")
+    seeds = list(range(a.first_seed, a.first_seed + a.seeds))
+    t0 = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        files = {}
+        for n in names:
+            pol = ROWS[n][1]
+            if pol in TRAINED and pol not in files:
+                files[pol] = train_option(pol, Path(tmp))
+            elif pol is not None and pol not in files:
+                files[pol] = POLICIES / pol
+        jobs = [Job.of(ROWS[n][0], s, ROWS[n][2], files.get(ROWS[n][1], "")) for n in names for s in seeds]
+        scores = run_jobs(jobs, a.workers, lambda m: print(m, file=sys.stderr, flush=True))
     rows = []
-    for name in a.controllers.split(","):
-        controller, policy, params = ENTRIES[name]
-        if policy is not None and not policy.is_file():
-            print(f"skip {name}: no policy file {policy}", file=sys.stderr)
-            continue
-        sc = scenario_for(controller, policy, params, a.ticks)
-        scores, t0 = [], time.perf_counter()
-        for seed in range(a.first_seed, a.first_seed + a.seeds):
-            scores.append(simulate(sc, seed, keep_truths=False).observed_fraction)
-        mean, lo, hi = interval(scores)
-        row = {"name": name, "controller": controller, "policy": str(policy.relative_to(REPO)) if policy else "",
-               "params": params, "seeds": a.seeds, "mean": round(mean, 4), "ci95": [round(lo, 4), round(hi, 4)],
-               "scores": [round(s, 4) for s in scores], "paper": PAPER.get(name, ""),
-               "seconds": round(time.perf_counter() - t0, 1)}
-        print(f"{name}: {mean:.3f} [{lo:.3f}, {hi:.3f}] ({row['seconds']} s)", file=sys.stderr)
-        rows.append(row)
+    base = None
+    for i, n in enumerate(names):
+        v = scores[i * len(seeds):(i + 1) * len(seeds)]
+        mean, lo, hi = interval(v)
+        pol = ROWS[n][1]
+        rows.append({"name": n, "controller": ROWS[n][0], "params": ROWS[n][2], "about": ROWS[n][3],
+                     "policy": (f"robot_agent/learning/policies/{pol}" if pol and pol.endswith(".npz")
+                                else (f"trained here on seed {TRAIN_SEED}: {TRAINED[pol]}" if pol else "")),
+                     "mean": mean, "ci95": [lo, hi], "scores": v, "paper": PAPER.get(n, "-")})
+        if n == "a-cmommt":
+            base = v
+    if base is not None:
+        for r in rows:
+            if r["controller"] in ("lazyq", "vqql"):
+                d = [x - y for x, y in zip(r["scores"], base)]
+                m, lo, hi = interval(d)
+                r["minus_a_cmommt"] = {"mean": m, "ci95": [lo, hi], "wins": sum(x > 0 for x in d)}
+    result = {"bench": "learning", "scenario": "deploy/scenarios/cmommt-paper.toml", "ticks": 1000, "seeds": seeds,
+              "train_seed": TRAIN_SEED, "results": rows, "wall_seconds": round(time.perf_counter() - t0, 1),
+              "workers": a.workers}
     out = Path(a.out)
-    if out.with_suffix(".json").is_file():
-        old = json.loads(out.with_suffix(".json").read_text())
-        if (old.get("ticks"), old.get("first_seed"), old.get("seeds")) == (a.ticks, a.first_seed, a.seeds):
-            fresh = {r["name"] for r in rows}
-            kept = [r for r in old["results"] if r["name"] not in fresh]
-            order = list(ENTRIES)
-            rows = sorted(kept + rows, key=lambda r: order.index(r["name"]) if r["name"] in order else len(order))
-    result = {"bench": "learning", "scenario": str(SCENARIO.relative_to(REPO)), "ticks": a.ticks,
-              "first_seed": a.first_seed, "seeds": a.seeds, "results": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
-    lines = [f"# Learned CMOMMT controllers: mean observed fraction ({a.ticks} ticks, seeds "
-             f"{a.first_seed}-{a.first_seed + a.seeds - 1}, `{SCENARIO.relative_to(REPO)}`)", "",
-             "| controller | mean | 95% interval | paper |", "|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['name']} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - {r['ci95'][1]:.3f} | {r['paper']} |")
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    print(json.dumps(result))
+    out.with_suffix(".md").write_text(markdown(result))
+    print(json.dumps({"results": [{k: r[k] for k in ("name", "mean", "ci95")} for r in rows]}))
     return 0
 
 
-def memory_sweep(a, simulate) -> int:
-    import tempfile
-
-    from robot_agent.learning import train_lazyq
-
-    sizes = [int(x) for x in a.sizes.split(",")]
-    seeds = list(range(a.first_seed, a.first_seed + a.seeds))
-    variants = {"pooled": {}, "single-run": {"runs": 1, "run_ticks": None, "event_share": None}}
-    rows = []
-    with tempfile.TemporaryDirectory() as tmp:
-        for variant, kw in variants.items():
-            for size in sizes:
-                scores, events, t0 = [], [], time.perf_counter()
-                for seed in seeds:
-                    policy = Path(tmp) / f"lazyq-{variant}-{size}-{seed}.npz"
-                    info = train_lazyq(policy, memory_size=size, seed=seed, progress=None, **kw)
-                    events.append(info["gains"] + info["losses"])
-                    sc = scenario_for("lazyq", policy, {}, a.ticks)
-                    scores.append(simulate(sc, seed, keep_truths=False).observed_fraction)
-                mean, lo, hi = interval(scores)
-                rows.append({"variant": variant, "memory_size": size, "mean": round(mean, 4),
-                             "ci95": [round(lo, 4), round(hi, 4)], "scores": [round(x, 4) for x in scores],
-                             "mean_events": round(sum(events) / len(events), 1),
-                             "seconds": round(time.perf_counter() - t0, 1)})
-                print(f"{variant} {size}: {mean:.3f} [{lo:.3f}, {hi:.3f}]", file=sys.stderr)
-    result = {"bench": "learning-lazyq-memory", "scenario": str(SCENARIO.relative_to(REPO)), "ticks": a.ticks,
-              "seeds": seeds, "note": "experiment i: memory explored with seed i, scored on scenario seed i",
-              "results": rows}
-    out = REPO / "bench" / "results" / "learning_lazyq_memory"
-    out.with_suffix(".json").write_text(json.dumps(result, indent=1) + "\n")
-    lines = [f"# Lazy Q against memory size (seed Figure 5; {a.ticks} ticks, {len(seeds)} experiments per point, "
-             f"`{SCENARIO.relative_to(REPO)}`)", "",
-             "Experiment i explores a memory with seed i and is scored on scenario seed i. `pooled`: 20 runs of "
-             "900 ticks, gains and losses kept (the shipped setting); `single-run`: the first N steps of one run.",
-             "Paper: about 50% for the memory sizes shown; random 0.306, local 0.720 on this scenario.",
-             "The shipped `lazyq.npz` is memory seed 0, picked as the best of memory seeds 0-2 (5-scenario-seed scores 0.585, 0.468, 0.391), so its 0.579 in learning_eval.md is optimistic; the pooled 900 row here (ten other memories) is the unbiased figure.", "",
-             "| variant | memory | mean | 95% interval | gains+losses in memory |", "|---|---|---|---|---|"]
-    for r in rows:
-        lines.append(f"| {r['variant']} | {r['memory_size']} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - "
-                     f"{r['ci95'][1]:.3f} | {r['mean_events']} |")
-    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
-    print(json.dumps(result))
-    return 0
+def markdown(result: dict) -> str:
+    s = result["seeds"]
+    lines = [f"# Learned CMOMMT controllers (bench/learning.py)", "",
+             f"Mean observed fraction (the paper's A / n), 1000 ticks, `{result['scenario']}` (DESIGN.md fixed "
+             f"parameters: the seed gives no speeds, motion model or noise; ours are fixed once). "
+             f"**Evaluation seeds {s[0]}-{s[-1]}**; every policy was trained on tuning seed {result['train_seed']} "
+             f"and nothing was tuned on evaluation seeds. Interval: 95 percent, Student t over seeds. "
+             f"`vs a-cmommt`: the paired difference against the literal A-CMOMMT on the same seeds.", "",
+             "| row | mean | 95% interval | vs a-cmommt (95% interval, seeds won) | paper | what it is |",
+             "|---|---|---|---|---|---|"]
+    for r in result["results"]:
+        d = r.get("minus_a_cmommt")
+        vs = f"{d['mean']:+.3f} ({d['ci95'][0]:+.3f} to {d['ci95'][1]:+.3f}, {d['wins']}/{len(s)})" if d else "-"
+        lines.append(f"| {r['name']} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - {r['ci95'][1]:.3f} | {vs} | "
+                     f"{r['paper']} | {r['about']} |")
+    beat = [r for r in result["results"] if r.get("minus_a_cmommt") and r["minus_a_cmommt"]["ci95"][0] > 0]
+    lines += [""]
+    if beat:
+        lines.append("Learned rows whose whole 95% interval of the paired difference lies above the literal "
+                     "A-CMOMMT: " + ", ".join(r["name"] for r in beat) + ".")
+    else:
+        lines.append("No learned row beats the literal A-CMOMMT on these evaluation seeds: no paired-difference "
+                     "interval lies wholly above 0.")
+    lines += ["", f"Wall time {result['wall_seconds']} s with {result['workers']} worker(s). "
+              "Command: `nice .venv/bin/python bench/learning.py --workers 2`", ""]
+    return "\n".join(lines)
 
 
 if __name__ == "__main__":

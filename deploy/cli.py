@@ -1,4 +1,4 @@
-"""The `swarm` command: up, demo, sim, compose, router, trace, fault.
+"""The `swarm` command: up, demo, sim, compose, router, train, trace, fault.
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     rt.add_argument("--lease-ms", type=int, default=None)
     rt.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5")
 
+    from ._train import add_parser as add_train_parser
+
+    add_train_parser(sub)
     sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
     sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
     return p
@@ -75,6 +78,10 @@ def main(argv: list[str] | None = None) -> int:
             print(f"swarm {argv[0]}: the monitor does not provide {argv[0]}_main yet", file=sys.stderr)
             return 2
         return int(fn(argv[1:]) or 0)
+    if argv[:1] == ["train"]:  # its own parser (deploy/_train.py)
+        from ._train import run as train_run
+
+        return train_run(argv[1:])
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -87,6 +94,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except ValueError as e:  # a bad policy file named by a scenario: a typed error, exit 2
+        from robot_agent.learning import PolicyError
+
+        if not isinstance(e, PolicyError):
+            raise
+        print(f"swarm {args.command}: bad policy file: {e}", file=sys.stderr)
+        return 2
 
 
 def _dispatch(args) -> int:

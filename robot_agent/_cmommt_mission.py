@@ -24,7 +24,7 @@ from ._mission import TeamView
 from .controllers import Action, Observation, make_controller
 
 TRACK, SEARCH = "track", "search"
-_NEEDS_ARENA = ("a-cmommt", "local", "random", "lazyq")
+_NEEDS_ARENA = ("a-cmommt", "local", "local-blind", "random", "lazyq")
 _EMPTY = np.zeros((0, 2))
 
 

@@ -74,7 +74,7 @@ def _range(f: F) -> str:
 
 
 NUM = (float,)
-CONTROLLERS = ("a-cmommt", "local", "random", "fixed", "lazyq", "vqql", "boxpush")
+CONTROLLERS = ("a-cmommt", "local", "local-blind", "random", "fixed", "lazyq", "vqql", "boxpush")
 
 TOP = {
     "name": F(str, "unnamed"),

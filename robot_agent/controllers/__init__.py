@@ -1,7 +1,7 @@
 """CMOMMT controllers behind one interface (Observation -> Action).
 
 ``make_controller(name, params, policy)`` builds one by its scenario name:
-``a-cmommt``, ``local``, ``random``, ``fixed``; ``lazyq`` and ``vqql`` live in
+``a-cmommt``, ``local`` (Figure 3), ``local-blind`` (Figure 5), ``random``, ``fixed``; ``lazyq`` and ``vqql`` live in
 ``robot_agent.learning``, which is imported the first time one of them is
 asked for and registers itself with ``register_controller``.
 """
@@ -11,6 +11,7 @@ from __future__ import annotations
 from typing import Callable
 
 from ._base import Action, Controller, Observation
+from ._blind import LOCAL_BLIND_PARAMS, LocalBlindController, centre_of_gravity
 from ._cmommt import (FIXED_PARAMS, FORCE_PARAMS, RANDOM_PARAMS, FixedController, ForceController, Param,
                       RandomController, resolve_params, steer)
 from ._forces import WEIGHT_RULES, robot_repulsion, target_attraction, target_weights
@@ -20,6 +21,7 @@ ControllerFactory = Callable[[dict, str], Controller]
 _FACTORIES: dict[str, ControllerFactory] = {
     "a-cmommt": lambda params, policy: ForceController("a-cmommt", params, cooperative=True),
     "local": lambda params, policy: ForceController("local", params, cooperative=False),
+    "local-blind": lambda params, policy: LocalBlindController(params),
     "random": lambda params, policy: RandomController(params),
     "fixed": lambda params, policy: FixedController(params),
 }
@@ -48,5 +50,5 @@ def make_controller(name: str, params: dict | None = None, policy: str = "") -> 
 __all__ = [
     "Action", "Controller", "Observation", "make_controller", "register_controller", "controller_names",
     "ForceController", "RandomController", "FixedController", "FORCE_PARAMS", "RANDOM_PARAMS", "FIXED_PARAMS",
-    "Param", "resolve_params", "steer", "target_attraction", "robot_repulsion", "target_weights", "WEIGHT_RULES",
+    "LocalBlindController", "LOCAL_BLIND_PARAMS", "centre_of_gravity", "Param", "resolve_params", "steer", "target_attraction", "robot_repulsion", "target_weights", "WEIGHT_RULES",
 ]

@@ -56,6 +56,10 @@ _WALL_PARAMS = {
     "wall_margin": Param(300.0, "distance from the wall at which the robot starts turning back inwards", lo=1.0),
 }
 
+# The seed gives no value for the lowered w_lk; this one was chosen on tuning seeds
+# 1000-1019 only (bench/cmommt_eval.py --tune), never on evaluation seeds 1-30.
+SHARED_WEIGHT = 0.5
+
 FORCE_PARAMS = {
     "do1": Param(None, "target distance below which the robot backs off (attraction 0 at do1); "
                        "default 0.4 x sensing range", lo=0.0),
@@ -66,10 +70,12 @@ FORCE_PARAMS = {
                                    "broadcast beyond the robot's own range (up to it) attract too", lo=0.0),
     "dr1": Param(None, "teammate distance of full repulsion; default 0.4 x sensing range", lo=0.0),
     "dr2": Param(None, "teammate distance beyond which repulsion stops; default 1.0 x sensing range", lo=0.0),
-    "weight_rule": Param("closer", "how w_lk is lowered for a target a present teammate observes: shared, "
-                                   "closer (only teammates nearer to it count) or count (shared_weight ** observers)",
-                         choices=WEIGHT_RULES),
-    "shared_weight": Param(0.25, "w_lk of a target a present teammate observes", lo=0.0),
+    "weight_rule": Param("nearby", "A-CMOMMT's w_lk: nearby (the seed: lowered for a target in the field of view "
+                                   "of another robot within sensing range; default), or the named options shared "
+                                   "(any present teammate), closer (only teammates nearer to the target) or count "
+                                   "(shared_weight ** observers)", choices=WEIGHT_RULES),
+    "shared_weight": Param(SHARED_WEIGHT, "w_lk of a target another nearby robot observes (the seed gives no "
+                                          "value; chosen on tuning seeds 1000-1019, see docs/controllers.md)", lo=0.0),
     "match_radius": Param(300.0, "a teammate's broadcast target within this distance of one of ours is "
                                  "taken to be the same target (broadcasts are up to 1/rho old)", lo=0.0),
     "robot_size": Param(40.0, "scale from the resultant force to the goal point: goal = position + "
@@ -77,9 +83,9 @@ FORCE_PARAMS = {
     "search_turn_probability": Param(0.05, "search (no target in view): chance per tick of a new random heading",
                                      lo=0.0),
     "search_gain": Param(1.0, "search: magnitude of the pull along the wander heading", lo=0.0),
-    "covered_search": Param(1.0, "A-CMOMMT only: when every target in view is observed by a present teammate, "
-                                 "add this fraction of the search pull x (1 - largest w_lk), so a robot whose "
-                                 "targets are covered drifts off to look for uncovered ones (0 = off)", lo=0.0),
+    "covered_search": Param(0.0, "named option, A-CMOMMT only (0 = off, the default): when every target in view "
+                                 "is covered by a teammate, add this fraction of the search pull x (1 - largest "
+                                 "w_lk), so a robot whose targets are covered drifts off to look for others", lo=0.0),
     **_WALL_PARAMS,
 }
 
@@ -182,7 +188,7 @@ class ForceController:
             mag = target_attraction(d, do1, do2, do3)
             if self.cooperative:
                 w = target_weights(pos, pos + offsets, obs.teammate_targets, obs.teammate_positions,
-                                   p["weight_rule"], p["shared_weight"], p["match_radius"])
+                                   p["weight_rule"], p["shared_weight"], p["match_radius"], obs.sensing_range)
                 mag = mag * w
                 self.covered = 1.0 - float(w.max())
             safe = np.maximum(d, 1e-9)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import numpy as np
 
-WEIGHT_RULES = ("shared", "closer", "count")
+WEIGHT_RULES = ("nearby", "shared", "closer", "count")
 
 
 def target_attraction(d: np.ndarray | float, do1: float, do2: float, do3: float) -> np.ndarray:
@@ -51,7 +51,7 @@ def robot_repulsion(d: np.ndarray | float, dr1: float, dr2: float) -> np.ndarray
 
 def target_weights(own_position: np.ndarray, targets_abs: np.ndarray, teammate_targets: dict[str, np.ndarray],
                    teammate_positions: dict[str, np.ndarray], rule: str, shared_weight: float,
-                   match_radius: float) -> np.ndarray:
+                   match_radius: float, nearby_range: float | None = None) -> np.ndarray:
     """w_lk for each target this robot sees (rows of targets_abs, world frame).
 
     A target counts as observed by a teammate when one of the target positions
@@ -60,6 +60,10 @@ def target_weights(own_position: np.ndarray, targets_abs: np.ndarray, teammate_t
     targets apart, and a broadcast is up to 1/rho old, so identity is by
     proximity. The rules:
 
+    - ``nearby`` (the seed's literal w_lk, the default): w = shared_weight if the
+      target is in the field of view of another *nearby* robot, else 1. Nearby =
+      its broadcast position is within ``nearby_range`` (the sensing range) of
+      this robot; a teammate without a broadcast position does not count.
     - ``shared``: w = shared_weight if any present teammate observes it, else 1.
     - ``closer``: as shared, but only teammates nearer to the target than this
       robot (by their broadcast position) count, so that of two robots on one
@@ -83,6 +87,10 @@ def target_weights(own_position: np.ndarray, targets_abs: np.ndarray, teammate_t
             if pos is None:
                 continue
             hit &= np.hypot(*(targets_abs - pos).T) < own_dist
+        elif rule == "nearby":
+            pos = teammate_positions.get(rid)
+            if pos is None or nearby_range is None or np.hypot(*(pos - own_position)) > nearby_range:
+                continue
         observers += hit
     if rule == "count":
         return shared_weight ** observers

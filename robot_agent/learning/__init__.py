@@ -1,13 +1,14 @@
 """Learned CMOMMT controllers (seed sections 2.3 and 2.4), pure numpy.
 
 - Pessimistic lazy Q-learning: ``LazyMemory`` (situation, action, follower,
-  utility pairs), ``PessimisticPolicy``, ``explore_lazy_memory`` (one run read
-  literally, or several runs pooled with their gains and losses kept - the
-  shipped memory), controller ``make_lazyq`` (wanders when no target is in view).
-- VQQL: ``design_codebook`` (GLA with splitting), ``QTable``, ``VqqlConfig``,
-  ``train_vqql``, controller ``make_vqql``.
+  utility pairs), ``PessimisticPolicy``, ``explore_lazy_memory`` (by default one
+  exploration run read literally; pooled runs with gains and losses kept are a
+  named option), controller ``make_lazyq``.
+- VQQL: ``design_codebook`` (GLA with splitting), ``QTable`` (semi-Markov
+  update), ``VqqlConfig``, ``train_vqql``, controller ``make_vqql``.
 
-Training: ``python -m robot_agent.learning train lazyq|vqql --out FILE``.
+Defaults are the seed's; every addition is a named option (docs/controllers.md).
+Training: ``swarm train lazyq|vqql --out FILE`` (or ``python -m robot_agent.learning train``).
 """
 
 from ._controllers import LazyQController, VqqlController, make_lazyq, make_vqql

@@ -1,5 +1,8 @@
 """python -m robot_agent.learning train lazyq|vqql --out FILE [--seed S] ...
-                                  eval lazyq|vqql [--policy FILE] [--seeds N]"""
+                                  eval lazyq|vqql [--policy FILE] [--seeds N]
+
+`swarm train` (deploy/_train.py) is the user-facing command with progress bars;
+this module is the dependency-free fallback. Both default to the seed's algorithms."""
 
 from __future__ import annotations
 
@@ -18,14 +21,14 @@ def main(argv: list[str] | None = None) -> int:
     t = sub.add_parser("train", help="train a policy and write it to --out")
     t.add_argument("kind", choices=("lazyq", "vqql"))
     t.add_argument("--out", required=True, help="policy file to write (.npz)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=int, default=1000, help="training seed (a tuning seed, 1000-1099)")
     t.add_argument("--memory-size", type=int, default=900, help="lazyq: situation-action pairs (paper: 100-900)")
-    t.add_argument("--neighbours", type=int, default=16, help="lazyq: n similar situations of the matcher")
+    t.add_argument("--neighbours", type=int, default=8, help="lazyq: n similar situations of the matcher")
     t.add_argument("--bound-neighbours", type=int, help="lazyq: size of the set a lower bound is taken over (default n)")
-    t.add_argument("--runs", type=int, default=20, help="lazyq: exploration runs pooled (1 = the single-run memory)")
-    t.add_argument("--run-ticks", type=int, default=900, help="lazyq: ticks per exploration run")
-    t.add_argument("--event-share", type=float, default=0.25,
-                   help="lazyq: at most this share of the memory each for gains and losses; negative = uniform draw")
+    t.add_argument("--runs", type=int, default=1, help="lazyq option: exploration runs pooled (1 = the seed's single run)")
+    t.add_argument("--run-ticks", type=int, default=None, help="lazyq option: ticks per pooled exploration run")
+    t.add_argument("--event-share", type=float, default=-1.0,
+                   help="lazyq option: at most this share of the memory each for gains and losses; negative = off")
     t.add_argument("--utility", choices=("reinforcement", "return"), default="reinforcement",
                    help="lazyq: U = the paper's +1/-1/0, or its discounted return along the run")
     t.add_argument("--experiment", type=int, choices=(1, 2), default=1,

@@ -12,6 +12,7 @@ from ._actions import COMPASS_HEADINGS, lazy_action
 from ._features import situation, vq_features, wrap_angle
 from ._gla import nearest_code
 from ._lazy import LazyMemory, PessimisticPolicy
+from ._qlearning import greedy_random_tie
 from ._policy import load_policy, resolve_policy_path
 
 
@@ -19,20 +20,27 @@ def _turn_toward(heading: float, goal: float, max_turn_rate: float) -> float:
     return float(np.clip(wrap_angle(goal - heading), -max_turn_rate, max_turn_rate))
 
 
-class LazyQController:
-    """Pessimistic lazy Q-learning (seed 2.3): probes a lazy memory every tick a target is in view.
+LAZYQ_PARAMS = ("neighbours", "bound_neighbours", "utility", "tie_break", "blind", "arena_radius", "wall_margin",
+                "heading_change_probability", "policy")
 
-    With no target in view (``blind``): "wander" does what exploration did -
-    straight ahead at full speed, a new random heading with probability 0.05
-    per tick, turning back inwards near the wall when ``arena_radius`` is
-    known - because every empty situation matches every other and the memory
-    has nothing to rank; "memory" probes the memory anyway (copies the action
-    of a random empty situation, as the algorithm read literally does).
+
+class LazyQController:
+    """Pessimistic lazy Q-learning (seed 2.3): probes the lazy memory every tick.
+
+    With no target in view (``blind``): "memory" (default, the algorithm read
+    literally) probes the memory anyway - every empty situation matches every
+    other, the matcher draws n of them, and the robot copies the best-bounded
+    one's action; "wander" (a named option beyond the seed) does what
+    exploration did - straight ahead at full speed, a new random heading with
+    probability 0.05 per tick, turning back inwards near the wall when
+    ``arena_radius`` is known.
+    Parameters given here override those stored in the policy file
+    (neighbours n, bound_neighbours, utility, tie_break).
     """
 
     name = "lazyq"
 
-    def __init__(self, policy: PessimisticPolicy, source: str = "", blind: str = "wander",
+    def __init__(self, policy: PessimisticPolicy, source: str = "", blind: str = "memory",
                  arena_radius: float | None = None, wall_margin: float = 300.0,
                  heading_change_probability: float = 0.05):
         if blind not in ("wander", "memory"):
@@ -50,6 +58,9 @@ class LazyQController:
     @classmethod
     def from_file(cls, path: str | Path | None = None, params: dict | None = None) -> "LazyQController":
         params = dict(params or {})
+        unknown = sorted(set(params) - set(LAZYQ_PARAMS))
+        if unknown:
+            raise ValueError(f"controller 'lazyq': unknown parameter {unknown[0]!r}; allowed: {', '.join(LAZYQ_PARAMS)}")
         file = resolve_policy_path("lazyq", path or params.pop("policy", None))
         stored, arrays = load_policy(file, "lazyq")
         neighbours = int(params.get("neighbours", stored.get("neighbours", 8)))
@@ -60,9 +71,10 @@ class LazyQController:
             memory = LazyMemory.from_run(arrays["situations"], arrays["actions"], arrays["observed"])
         radius = params.get("arena_radius")
         utility = str(params.get("utility", stored.get("utility", "reinforcement")))
+        tie_break = str(params.get("tie_break", stored.get("tie_break", "nearest")))
         bound = params.get("bound_neighbours", stored.get("bound_neighbours"))
-        policy = PessimisticPolicy(memory, neighbours, utility, None if bound is None else int(bound))
-        return cls(policy, str(file), blind=str(params.get("blind", "wander")),
+        policy = PessimisticPolicy(memory, neighbours, utility, None if bound is None else int(bound), tie_break)
+        return cls(policy, str(file), blind=str(params.get("blind", stored.get("blind", "memory"))),
                    arena_radius=None if radius is None else float(radius),
                    wall_margin=float(params.get("wall_margin", 300.0)),
                    heading_change_probability=float(params.get("heading_change_probability", 0.05)))
@@ -97,21 +109,37 @@ class LazyQController:
         return Action(speed=float(speed) * float(obs.max_speed), turn_rate=turn)
 
 
+UNVISITED_RULES = ("random", "nearest", "first")
+
+
 class VqqlController:
     """Q-learning over a GLA codebook (seed 2.4) with the eight compass macro-actions.
 
     A macro-action lasts until the quantised state changes (or max_macro_ticks).
     With no target in view the robot does what ``blind`` says: "stay"
     (the paper: it remains motionless until a target enters its view) or
-    "wander" (straight lines, a new random heading with probability 0.05 per tick).
+    "wander" (a named option: straight lines, a new random heading with
+    probability 0.05 per tick).
+
+    The greedy action breaks ties at random (the robot's seeded generator), as
+    learning does. A state never visited in training (``visits`` all 0, so its
+    row is all 0) follows ``unvisited``:
+    - "random" (default): a uniformly random macro-action, the same rule as any
+      tie, so an unknown state means "no preference", never a fixed heading;
+    - "nearest" (named option): the greedy action of the nearest visited code vector;
+    - "first": the lowest-index action, "go North" (the old, silent behaviour;
+      kept to reproduce earlier results).
     """
 
     name = "vqql"
 
     def __init__(self, codebook: np.ndarray, q_values: np.ndarray, attributes: int, blind: str = "stay",
-                 max_macro_ticks: int = 100, source: str = ""):
+                 max_macro_ticks: int = 100, source: str = "", visits: np.ndarray | None = None,
+                 unvisited: str = "random"):
         if blind not in ("stay", "wander"):
             raise ValueError(f"blind: expected 'stay' or 'wander', got {blind!r}")
+        if unvisited not in UNVISITED_RULES:
+            raise ValueError(f"unvisited: expected one of {', '.join(UNVISITED_RULES)}, got {unvisited!r}")
         if q_values.shape != (len(codebook), len(COMPASS_HEADINGS)):
             raise ValueError(f"q_values: expected shape {(len(codebook), len(COMPASS_HEADINGS))}, got {q_values.shape}")
         self.codebook = np.asarray(codebook, float)
@@ -120,6 +148,15 @@ class VqqlController:
         self.blind = blind
         self.max_macro_ticks = int(max_macro_ticks)
         self.source = source
+        self.unvisited = unvisited
+        visited = (np.ones(len(codebook), bool) if visits is None
+                   else np.asarray(visits).reshape(len(codebook), -1).sum(axis=1) > 0)
+        self.visited = visited
+        # "nearest": each unvisited state borrows the row of its nearest visited code vector
+        self._row_of = np.arange(len(codebook))
+        if unvisited == "nearest" and visited.any() and not visited.all():
+            idx, _ = nearest_code(self.codebook[visited], self.codebook[~visited])
+            self._row_of[~visited] = np.flatnonzero(visited)[idx]
         self._rng = np.random.default_rng(0)
         self._state = -1
         self._action = 0
@@ -129,6 +166,9 @@ class VqqlController:
     @classmethod
     def from_file(cls, path: str | Path | None = None, params: dict | None = None) -> "VqqlController":
         params = dict(params or {})
+        unknown = sorted(set(params) - set(VQQL_PARAMS))
+        if unknown:
+            raise ValueError(f"controller 'vqql': unknown parameter {unknown[0]!r}; allowed: {', '.join(VQQL_PARAMS)}")
         attributes = params.get("attributes")
         file = resolve_policy_path("vqql", path or params.pop("policy", None), attributes)
         stored, arrays = load_policy(file, "vqql")
@@ -138,7 +178,8 @@ class VqqlController:
         return cls(arrays["codebook"], arrays["q_values"], attr,
                    blind=str(params.get("blind", stored.get("blind", "stay"))),
                    max_macro_ticks=int(params.get("max_macro_ticks", stored.get("max_macro_ticks", 100))),
-                   source=str(file))
+                   source=str(file), visits=arrays.get("visits"),
+                   unvisited=str(params.get("unvisited", "random")))
 
     def state_of(self, obs: Observation) -> tuple[int, bool]:
         t = np.asarray(obs.targets, float).reshape(-1, 2)
@@ -146,6 +187,12 @@ class VqqlController:
         x = vq_features(t, np.ones(len(t), bool), r, np.ones(len(r), bool), float(obs.sensing_range), self.attributes)
         index, _ = nearest_code(self.codebook, x)
         return int(index[0]), len(t) > 0
+
+    def choose(self, state: int) -> int:
+        """The macro-action for a quantised state (see the class notes on ties and unvisited states)."""
+        if self.unvisited == "first":
+            return int(np.argmax(self.q_values[state]))
+        return greedy_random_tie(self.q_values[self._row_of[state]], self._rng)
 
     def reset(self, rng: np.random.Generator, obs: Observation) -> None:
         self._rng = rng
@@ -165,19 +212,24 @@ class VqqlController:
             return Action(float(obs.max_speed), _turn_toward(heading, self._wander_heading, obs.max_turn_rate))
         if state != self._state or self._ticks >= self.max_macro_ticks:
             self._state = state
-            self._action = int(np.argmax(self.q_values[state]))
+            self._action = self.choose(state)
             self._ticks = 0
         self._ticks += 1
         goal = COMPASS_HEADINGS[self._action]
         return Action(float(obs.max_speed), _turn_toward(heading, goal, obs.max_turn_rate))
 
 
+VQQL_PARAMS = ("attributes", "blind", "max_macro_ticks", "unvisited", "policy")
+
+
 def make_lazyq(params: dict | None = None, policy_path: str | None = None) -> LazyQController:
     """Registry factory: a lazyq controller from a policy file (default: the shipped one).
-    params: neighbours, bound_neighbours, utility reinforcement|return, blind wander|memory, arena_radius, wall_margin, heading_change_probability."""
+    params: neighbours, bound_neighbours, utility reinforcement|return, tie_break nearest|mean,
+    blind memory|wander, arena_radius, wall_margin, heading_change_probability."""
     return LazyQController.from_file(policy_path or None, params)
 
 
 def make_vqql(params: dict | None = None, policy_path: str | None = None) -> VqqlController:
-    """Registry factory: a vqql controller (params: attributes 2|6, blind stay|wander, max_macro_ticks)."""
+    """Registry factory: a vqql controller (params: attributes 2|6, blind stay|wander, max_macro_ticks,
+    unvisited random|nearest|first)."""
     return VqqlController.from_file(policy_path or None, params)

@@ -81,9 +81,11 @@ def lloyd(vectors: np.ndarray, codebook: np.ndarray, theta: float = 1e-3, epsilo
 
 
 def design_codebook(vectors: np.ndarray, levels: int, theta: float = 1e-3, epsilon: float | None = None,
-                    max_iterations: int = 100) -> GlaResult:
+                    max_iterations: int = 100, on_stage=None) -> GlaResult:
     """Table 3: GLA with splitting, from the centroid of the data up to ``levels`` code vectors.
 
+    ``on_stage(codebook)`` is called after every stage (1, 2, 4, ... levels), so one
+    run yields the whole distortion curve (Figure 8).
     ``levels`` need not be a power of two: the last stage splits only as many
     cells (largest distortion first) as are needed. ``epsilon`` defaults to 1e-3
     of the data's spread, so splits are small next to the cells they split.
@@ -103,6 +105,8 @@ def design_codebook(vectors: np.ndarray, levels: int, theta: float = 1e-3, epsil
     distortion = float(dist2.mean())
     history = [(1, distortion)]
     total = 0
+    if on_stage is not None:
+        on_stage(codebook.copy())
     while len(codebook) < levels:
         grow = min(len(codebook), levels - len(codebook))
         index, dist2 = nearest_code(codebook, vectors)
@@ -116,4 +120,6 @@ def design_codebook(vectors: np.ndarray, levels: int, theta: float = 1e-3, epsil
         codebook, distortion, iterations = lloyd(vectors, codebook, theta, epsilon, max_iterations)
         total += iterations
         history.append((len(codebook), distortion))
+        if on_stage is not None:
+            on_stage(codebook.copy())
     return GlaResult(codebook, distortion, total, history)

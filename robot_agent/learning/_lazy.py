@@ -22,9 +22,14 @@ distance counts (with nothing in view all empty situations are at distance 0:
 the pessimistic reading takes the worst of all of them, not of the n that
 happen to come first). (2) For S(sit), situations tied at the n-th distance are
 drawn at random from the robot's seeded generator (without one: lowest index).
-(3) Among followers with equal LB, the larger mean utility over the same
-neighbours wins, then the source nearest to sit, then (with a generator) a
-random one of those still equal.
+(3) Among followers with equal LB (``tie_break``):
+  "nearest" (default): the source situation nearest to sit wins, then the one
+    the matcher listed first. The seed's modified comparator makes "no random
+    selection of actions", and nearness is the matcher's own order.
+  "mean" (named option): the larger mean utility over the same neighbours
+    wins, then the nearest source, then (with a generator) a random one of
+    those still equal. This is an addition beyond the seed: with the lower
+    bound -1 for most pairs of a pooled memory, it decides most choices.
 """
 
 from __future__ import annotations
@@ -152,9 +157,10 @@ class PessimisticPolicy:
     """Chooses the action whose follower situation has the greatest lower bound on utility."""
 
     UTILITIES = ("reinforcement", "return")
+    TIE_BREAKS = ("nearest", "mean")
 
     def __init__(self, memory: LazyMemory, neighbours: int = 8, utility: str = "reinforcement",
-                 bound_neighbours: int | None = None):
+                 bound_neighbours: int | None = None, tie_break: str = "nearest"):
         # The paper gives n for S(sit) only; the size of S(s(k)), the neighbourhood a
         # lower bound is taken over, is left open (default: the same n).
         bound_neighbours = neighbours if bound_neighbours is None else bound_neighbours
@@ -163,6 +169,9 @@ class PessimisticPolicy:
                 raise ValueError(f"{field_name}: expected a positive integer, got {value}")
         if utility not in self.UTILITIES:
             raise ValueError(f"utility: expected one of {', '.join(self.UTILITIES)}, got {utility!r}")
+        if tie_break not in self.TIE_BREAKS:
+            raise ValueError(f"tie_break: expected one of {', '.join(self.TIE_BREAKS)}, got {tie_break!r}")
+        self.tie_break = tie_break
         if utility == "return" and memory.returns is None:
             raise ValueError("utility: 'return' needs a memory with returns (explore with a discount)")
         self.memory = memory
@@ -185,6 +194,10 @@ class PessimisticPolicy:
         candidates = nearest_indices(sources, situation, self.neighbours, rng)
         d2 = np.round(_distances(sources[candidates], situation), 9)
         lb, mean = self.lower_bound[candidates], self.mean_utility[candidates]
+        if self.tie_break == "nearest":
+            best = np.lexsort((np.arange(len(candidates)), d2, -lb))[0]
+            k = int(candidates[best])
+            return int(self.memory.actions[k]), k
         key = np.lexsort((d2, -mean, -lb))
         best = key[0]
         if rng is not None:

@@ -17,7 +17,7 @@ import numpy as np
 from ._actions import COMPASS_HEADINGS, LAZY_ROTATIONS, LAZY_SPEEDS, lazy_action, lazy_index
 from ._features import situation, vq_features, wrap_angle
 from ._gla import design_codebook, nearest_code
-from ._lazy import LazyMemory
+from ._lazy import LazyMemory, PessimisticPolicy
 from ._policy import save_policy
 from ._qlearning import QTable
 from ._sim import make_training_world
@@ -105,31 +105,47 @@ def explore_lazy_memory(memory_size: int = 900, seed: int = 0, targets: tuple[in
     return pool.take(np.sort(np.concatenate(picked)))
 
 
-def train_lazyq(out: str | Path, memory_size: int = 900, seed: int = 0, neighbours: int = 16,
-                runs: int = 20, run_ticks: int | None = 900, event_share: float | None = 0.25,
+LAZYQ_NEIGHBOURS = 8  # the matcher's n; the seed gives none: fixed at 8 before measuring, not tuned
+
+
+def train_lazyq(out: str | Path, memory_size: int = 900, seed: int = 0, neighbours: int = LAZYQ_NEIGHBOURS,
+                runs: int = 1, run_ticks: int | None = None, event_share: float | None = None,
                 utility: str = "reinforcement", discount: float = 0.97,
-                bound_neighbours: int | None = None, progress: Progress | None = _stderr_progress) -> dict:
-    """Explore, and write the memory (with the matcher's n and the utility) to ``out``.
-    The defaults are the shipped policy: 20 runs of 900 ticks pooled, gains and
-    losses kept (up to a quarter of the memory each), n = 16.
-    ``runs=1, run_ticks=None, event_share=None`` is the single-run memory.
-    utility "reinforcement": the paper's +1/-1/0; "return": its discounted sum along the run."""
+                bound_neighbours: int | None = None, tie_break: str = "nearest",
+                targets: tuple[int, int] = (15, 25), change_probability: float = 0.05,
+                progress: Progress | None = _stderr_progress) -> dict:
+    """Explore, and write the memory (with the matcher's n, the utility and the tie rule) to ``out``.
+
+    The defaults are the seed's: the first ``memory_size`` steps of one exploration
+    run of a single robot among 15-25 fixed targets, random actions changing with
+    probability 0.05, U = +1/-1/0, the Pessimistic choice over the n = 8 nearest
+    situations, ties to the nearest source situation. Named options beyond the seed:
+    ``runs`` > 1 pools several runs (``run_ticks`` each), ``event_share`` oversamples
+    gains and losses, ``utility="return"`` the discounted utility, ``tie_break="mean"``."""
     t0 = time.perf_counter()
-    memory = explore_lazy_memory(memory_size, seed, runs=runs, run_ticks=run_ticks, event_share=event_share,
-                                 discount=discount)
+    memory = explore_lazy_memory(memory_size, seed, targets=tuple(targets), change_probability=change_probability,
+                                 runs=runs, run_ticks=run_ticks, event_share=event_share, discount=discount)
+    PessimisticPolicy(memory.take(np.arange(min(2, memory.size))), 1, utility, None, tie_break)  # validate names
     params = {"neighbours": neighbours, "bound_neighbours": bound_neighbours, "memory_size": memory.size,
-              "seed": seed, "runs": runs, "run_ticks": run_ticks, "event_share": event_share, "utility": utility, "discount": discount}
-    info = dict(params, kind="lazyq", **memory.counts(), seconds=round(time.perf_counter() - t0, 2))
+              "runs": runs, "run_ticks": run_ticks, "event_share": event_share, "utility": utility,
+              "discount": discount, "tie_break": tie_break, "targets": list(targets),
+              "change_probability": change_probability}
+    info = dict(params, kind="lazyq", seed=seed, **memory.counts(), seconds=round(time.perf_counter() - t0, 2))
     if progress:
         progress(f"lazyq: {memory.size} pairs from {runs} run(s) ({info['gains']} gains, {info['losses']} losses) "
                  f"in {info['seconds']} s")
-    save_policy(out, "lazyq", params, situations=memory.situations.astype(np.float32),
+    save_policy(out, "lazyq", params, seed=seed,
+                scenario=training_scenario(1, f"{targets[0]}-{targets[1]}", None, fixed_targets=True),
+                situations=memory.situations.astype(np.float32),
                 actions=memory.actions.astype(np.int16), followers=memory.followers.astype(np.float32),
                 utilities=memory.utilities.astype(np.int8), returns=memory.returns.astype(np.float32))
     return info
 
 
 # --- VQQL ----------------------------------------------------------------------
+UPDATES = ("smdp", "one-step")
+
+
 @dataclass
 class VqqlConfig:
     attributes: int = 2  # 2: experiment 1; 6: experiment 2
@@ -147,7 +163,32 @@ class VqqlConfig:
     robot_penalty: bool = False  # eq. 4: minus 1 at the trial's end when another robot is in view
     lost_penalty: float = -1.0  # reinforcement when a robot loses all its targets
     max_macro_ticks: int = 100
+    # "smdp": discount gamma**tau by the macro-action's duration tau (seed 2.4.1, "the time
+    # that it has taken"); "one-step": gamma once per macro-action (eq. 1 as printed).
+    update: str = "smdp"
+    # tau is counted in run-clock seconds (DESIGN.md: agent timing is in the run's clock):
+    # cmommt-paper's 0.1 s ticks, so 10 ticks = 1 time unit of gamma.
+    ticks_per_time_unit: float = 10.0
+    # Named option, off by default (the seed is silent on where a trial starts): in a
+    # one-robot world, put the robot within sight of a target at each trial's start.
+    start_in_view: bool = False
     world: dict = field(default_factory=dict)
+
+    def __post_init__(self):
+        if self.update not in UPDATES:
+            raise ValueError(f"update: expected one of {', '.join(UPDATES)}, got {self.update!r}")
+        if not self.ticks_per_time_unit > 0:
+            raise ValueError(f"ticks_per_time_unit: expected a positive number, got {self.ticks_per_time_unit}")
+        if self.attributes not in (2, 6):
+            raise ValueError(f"attributes: expected 2 or 6, got {self.attributes!r}")
+        for name in ("levels", "trials", "trial_ticks", "robots", "targets", "batch", "samples"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name}: expected a positive integer, got {v!r}")
+
+    def macro_duration(self, ticks: int) -> float:
+        """The tau of a macro-action that lasted ``ticks`` ticks (1 for the one-step update)."""
+        return ticks / self.ticks_per_time_unit if self.update == "smdp" else 1.0
 
     @classmethod
     def experiment(cls, number: int, **overrides) -> "VqqlConfig":
@@ -196,7 +237,7 @@ def collect_vq_samples(cfg: VqqlConfig, rng: np.random.Generator) -> np.ndarray:
 
 
 def _place_in_view(w, rng: np.random.Generator) -> None:
-    """Experiment 1 (one robot): start each trial with a target in view, so no
+    """Option start_in_view (one robot): start each trial with a target in view, so no
     trial is spent motionless waiting for one (the robot stays still while blind)."""
     for b in range(w.batch):
         for r in range(w.n_robots):
@@ -209,8 +250,14 @@ def _place_in_view(w, rng: np.random.Generator) -> None:
 
 
 def learn_q(cfg: VqqlConfig, codebook: np.ndarray, rng: np.random.Generator,
-            progress: Progress | None = None) -> QTable:
-    """Phase 2: online Q-learning over the quantised states with delayed reward."""
+            progress: Progress | None = None,
+            after_round: Callable[[int, QTable], None] | None = None) -> QTable:
+    """Phase 2: online Q-learning over the quantised states with delayed reward.
+
+    A macro-action (a compass heading) lasts until the quantised state changes
+    (or max_macro_ticks); its update discounts by gamma**tau (cfg.update "smdp").
+    ``after_round(trials_done, q)`` is called after every round of cfg.batch trials
+    (learning curves snapshot the table there)."""
     q = QTable(len(codebook), len(COMPASS_HEADINGS), cfg.alpha, cfg.gamma)
     w = make_training_world(cfg.batch, cfg.robots, cfg.targets, rng, **cfg.world)
     n = cfg.batch * cfg.robots
@@ -218,7 +265,7 @@ def learn_q(cfg: VqqlConfig, codebook: np.ndarray, rng: np.random.Generator,
     last = time.perf_counter()
     for rnd in range(rounds):
         w.reset()
-        if cfg.robots == 1:
+        if cfg.start_in_view and cfg.robots == 1:
             _place_in_view(w, rng)
         state = np.full(n, -1)
         action = np.zeros(n, dtype=np.int64)
@@ -233,7 +280,7 @@ def learn_q(cfg: VqqlConfig, codebook: np.ndarray, rng: np.random.Generator,
             active &= ~lost
             moved = active & ((s_now != state) | (ticks >= cfg.max_macro_ticks))
             for i in np.flatnonzero(moved):
-                q.update(int(state[i]), int(action[i]), 0.0, int(s_now[i]))
+                q.update(int(state[i]), int(action[i]), 0.0, int(s_now[i]), cfg.macro_duration(int(ticks[i])))
             start = (~active & sees) | moved
             for i in np.flatnonzero(start):
                 action[i] = q.epsilon_greedy(int(s_now[i]), cfg.epsilon, rng)
@@ -250,6 +297,8 @@ def learn_q(cfg: VqqlConfig, codebook: np.ndarray, rng: np.random.Generator,
             reward -= rvis.any(axis=-1).reshape(-1)
         for i in np.flatnonzero(active):
             q.update(int(state[i]), int(action[i]), float(reward[i]), None)
+        if after_round is not None:
+            after_round((rnd + 1) * cfg.batch, q)
         if progress and (time.perf_counter() - last > 2.0 or rnd == rounds - 1):
             last = time.perf_counter()
             progress(f"vqql: trials {min((rnd + 1) * cfg.batch, cfg.trials * 1)}/{rounds * cfg.batch} "
@@ -257,7 +306,29 @@ def learn_q(cfg: VqqlConfig, codebook: np.ndarray, rng: np.random.Generator,
     return q
 
 
-def train_vqql(out: str | Path, cfg: VqqlConfig, seed: int = 0, progress: Progress | None = _stderr_progress) -> dict:
+def vqql_params(cfg: VqqlConfig) -> dict:
+    """Every training parameter, as the policy header records it."""
+    return {"attributes": cfg.attributes, "levels": cfg.levels, "trials": cfg.trials, "trial_ticks": cfg.trial_ticks,
+            "alpha": cfg.alpha, "gamma": cfg.gamma, "epsilon": cfg.epsilon, "robots": cfg.robots,
+            "targets": cfg.targets, "batch": cfg.batch, "samples": cfg.samples, "theta": cfg.theta,
+            "robot_penalty": cfg.robot_penalty, "lost_penalty": cfg.lost_penalty, "blind": "stay",
+            "max_macro_ticks": cfg.max_macro_ticks, "update": cfg.update,
+            "ticks_per_time_unit": cfg.ticks_per_time_unit, "start_in_view": cfg.start_in_view,
+            "world": dict(cfg.world)}
+
+
+def training_scenario(robots: int, targets, world: dict | None = None, fixed_targets: bool = False) -> str:
+    """A one-line description of the training world, for the policy header."""
+    w = {"arena_radius": 5000.0, "sensing_range": 1000.0, "max_speed": 40.0, "target_speed": 20.0, **(world or {})}
+    motion = "fixed targets" if fixed_targets else f"targets at {w['target_speed']:g} per tick, random headings"
+    return (f"training world (world_service.BatchedCmommt): {robots} robot(s), {targets} targets, {motion}, "
+            f"arena radius {w['arena_radius']:g}, sensing range {w['sensing_range']:g}, "
+            f"robot speed {w['max_speed']:g} per tick")
+
+
+def train_vqql(out: str | Path, cfg: VqqlConfig, seed: int = 0, progress: Progress | None = _stderr_progress,
+               after_round: Callable[[int, QTable], None] | None = None) -> dict:
+    """Both VQQL phases (GLA codebook, then Q-learning) from one seed; writes the policy to ``out``."""
     t0 = time.perf_counter()
     rng = np.random.default_rng(seed)
     samples = collect_vq_samples(cfg, rng)
@@ -265,12 +336,10 @@ def train_vqql(out: str | Path, cfg: VqqlConfig, seed: int = 0, progress: Progre
     if progress:
         progress(f"vqql: GLA {len(samples)} vectors -> {len(gla.codebook)} levels, distortion "
                  f"{gla.distortion:.1f} ({gla.iterations} iterations, {time.perf_counter() - t0:.1f} s)")
-    q = learn_q(cfg, gla.codebook, rng, progress)
-    params = {"attributes": cfg.attributes, "levels": cfg.levels, "trials": cfg.trials, "seed": seed,
-              "alpha": cfg.alpha, "gamma": cfg.gamma, "epsilon": cfg.epsilon, "robots": cfg.robots,
-              "robot_penalty": cfg.robot_penalty, "blind": "stay", "max_macro_ticks": cfg.max_macro_ticks,
-              "distortion": gla.distortion}
-    save_policy(out, "vqql", params, codebook=gla.codebook, q_values=q.values,
-                visits=q.visits.astype(np.int32))
-    info = dict(params, kind="vqql", seconds=round(time.perf_counter() - t0, 2))
+    q = learn_q(cfg, gla.codebook, rng, progress, after_round)
+    params = dict(vqql_params(cfg), distortion=gla.distortion,
+                  unvisited_states=int((q.visits.sum(axis=1) == 0).sum()))
+    save_policy(out, "vqql", params, seed=seed, scenario=training_scenario(cfg.robots, cfg.targets, cfg.world),
+                codebook=gla.codebook, q_values=q.values, visits=q.visits.astype(np.int32))
+    info = dict(params, kind="vqql", seed=seed, seconds=round(time.perf_counter() - t0, 2))
     return info

@@ -7,6 +7,7 @@ import pytest
 
 from robot_agent.controllers import (FixedController, ForceController, Observation, RandomController, make_controller,
                                      register_controller, robot_repulsion, steer, target_attraction, target_weights)
+from robot_agent.controllers._cmommt import SHARED_WEIGHT
 
 DO = (250.0, 600.0, 1000.0)
 DR = (300.0, 1000.0)
@@ -53,6 +54,11 @@ def test_weights_rules():
     assert target_weights(me, targets, mates, far_mate, "count", 0.5, 100.0).tolist() == [0.25, 1.0]
     # outside the match radius: a different target
     assert target_weights(me, targets, mates, far_mate, "shared", 0.25, 4.0).tolist() == [1.0, 1.0]
+    # nearby (the literal w_lk): only teammates within sensing range of me count
+    assert target_weights(me, targets, mates, far_mate, "nearby", 0.25, 100.0, 1000.0).tolist() == [0.25, 1.0]
+    out_of_range = {"b": np.array([1200.0, 0.0]), "c": np.array([0.0, 1100.0])}
+    assert target_weights(me, targets, mates, out_of_range, "nearby", 0.25, 100.0, 1000.0).tolist() == [1.0, 1.0]
+    assert target_weights(me, targets, mates, {}, "nearby", 0.25, 100.0, 1000.0).tolist() == [1.0, 1.0]
 
 
 def obs(targets=(), robots=(), pose=(0.0, 0.0, 0.0), mates=None, mate_pos=None):
@@ -91,7 +97,7 @@ def test_weight_lowers_attraction_only_for_acmommt():
     for c in (coop, local):
         c.reset(np.random.default_rng(0), o)
     fx, fy, _ = coop.forces(o)
-    assert fy == pytest.approx(1.0 - 0.25)  # w = 0.25 for the shared target
+    assert fy == pytest.approx(1.0 - SHARED_WEIGHT)  # the literal w_lk for the target a nearby robot sees
     fx, fy, _ = local.forces(o)
     assert fy == pytest.approx(0.0)
     assert coop.act(o).turn_rate > 0  # towards the uncovered target
@@ -155,8 +161,9 @@ def test_covered_targets_release_the_robot_to_search():
     # the only target in view is observed by a nearer teammate: A-CMOMMT adds a search pull, Local does not
     o = obs(targets=[[250.0, 0.0]], pose=(0.0, 0.0, math.pi / 2), mates={"b": np.array([[250.0, 0.0]])},
             mate_pos={"b": np.array([300.0, 0.0])})
-    coop = make_controller("a-cmommt", {**PARAMS, "search_turn_probability": 0.0})
-    local = make_controller("local", {**PARAMS, "search_turn_probability": 0.0})
+    coop = make_controller("a-cmommt", {**PARAMS, "search_turn_probability": 0.0, "covered_search": 1.0,
+                                        "shared_weight": 0.25})
+    local = make_controller("local", {**PARAMS, "search_turn_probability": 0.0, "covered_search": 1.0})
     for c in (coop, local):
         c.reset(np.random.default_rng(0), o)
     assert coop.act(o).speed == pytest.approx(40.0 * 0.75)  # pull (1 - 0.25) along the wander heading
@@ -164,3 +171,129 @@ def test_covered_targets_release_the_robot_to_search():
     off = make_controller("a-cmommt", {**PARAMS, "covered_search": 0.0})
     off.reset(np.random.default_rng(0), o)
     assert off.act(o).speed == pytest.approx(0.0)
+    default = make_controller("a-cmommt", PARAMS)  # the option is off by default
+    default.reset(np.random.default_rng(0), o)
+    assert default.act(o).speed == pytest.approx(0.0)
+
+
+# --- the default A-CMOMMT is the literal formula; every option is off until named ---
+def literal_resultant(o, do=(250.0, 600.0, 1000.0), dr=(300.0, 1000.0), w_low=SHARED_WEIGHT):
+    """sum_k w_lk f_lk + sum_i g_li by hand: w_lk lowered when a teammate within sensing range sees o_k."""
+    pos = o.pose[:2]
+    total = np.zeros(2)
+    for off in o.targets:
+        d = np.hypot(*off)
+        w = 1.0
+        for rid, seen in o.teammate_targets.items():
+            mate = o.teammate_positions.get(rid)
+            if mate is not None and np.hypot(*(mate - pos)) <= o.sensing_range and \
+                    (np.hypot(*(seen - (pos + off)).T) <= 300.0).any():
+                w = w_low
+        total += w * float(target_attraction(d, *do)) * off / d
+    for off in o.robots:
+        d = np.hypot(*off)
+        total += float(robot_repulsion(d, *dr)) * off / d
+    return total
+
+
+# one target seen by a teammate 800 away (nearby) and nearer to it than me: the literal rule
+# lowers it, and so does closer; a second target only a teammate 1500 away (not nearby) sees
+HAND = dict(targets=[[0.0, 500.0], [450.0, 0.0]], robots=[[-350.0, 0.0]],
+            mates={"near": np.array([[0.0, 520.0]]), "far": np.array([[455.0, 0.0]])},
+            mate_pos={"near": np.array([0.0, 800.0]), "far": np.array([1500.0, 0.0])})
+
+
+def test_default_acmommt_is_the_literal_formula_on_a_hand_case():
+    o = obs(**HAND)
+    c = make_controller("a-cmommt", PARAMS)
+    c.reset(np.random.default_rng(0), o)
+    fx, fy, tracking = c.forces(o)
+    want = literal_resultant(o)
+    assert (fx, fy) == pytest.approx(tuple(want)) and tracking
+    assert c.params["weight_rule"] == "nearby" and c.params["covered_search"] == 0.0
+    assert c.params["predictive_range"] == 0.0
+    a = c.act(o)
+    ref = steer(*want, 0.0, 40.0, math.pi, c.params["robot_size"])
+    assert (a.speed, a.turn_rate) == pytest.approx((ref.speed, ref.turn_rate))
+
+
+def test_local_is_the_unweighted_formula():
+    o = obs(**HAND)
+    c = make_controller("local", PARAMS)
+    c.reset(np.random.default_rng(0), o)
+    assert c.forces(o)[:2] == pytest.approx(tuple(literal_resultant(o, w_low=1.0)))
+
+
+@pytest.mark.parametrize("option", [
+    {"weight_rule": "shared"},  # the far teammate counts too
+    {"weight_rule": "count", "shared_weight": 0.25},
+    {"covered_search": 1.0},
+    {"predictive_range": 1500.0},
+])
+def test_each_named_option_changes_the_action_on_a_case_built_for_it(option):
+    if "covered_search" in option:  # the only target in view is covered by a nearby teammate
+        case = dict(targets=[[250.0, 0.0]], pose=(0.0, 0.0, math.pi / 2), mates={"b": np.array([[250.0, 0.0]])},
+                    mate_pos={"b": np.array([300.0, 0.0])})
+    elif "predictive_range" in option:  # a teammate reports a target beyond my range
+        case = dict(targets=[[0.0, 600.0]], mates={"b": np.array([[1300.0, 0.0]])},
+                    mate_pos={"b": np.array([1400.0, 0.0])})
+    elif option.get("weight_rule") == "count":  # two nearby teammates see the same target
+        case = dict(targets=[[0.0, 600.0], [600.0, 0.0]], mates={"b": np.array([[0.0, 600.0]]),
+                                                                 "c": np.array([[0.0, 610.0]])},
+                    mate_pos={"b": np.array([0.0, 900.0]), "c": np.array([100.0, 900.0])})
+    else:
+        case = HAND
+    o = obs(**case)
+    base = make_controller("a-cmommt", {**PARAMS, "search_turn_probability": 0.0})
+    on = make_controller("a-cmommt", {**PARAMS, "search_turn_probability": 0.0, **option})
+    for c in (base, on):
+        c.reset(np.random.default_rng(0), o)
+    a, b = base.act(o), on.act(o)
+    assert (a.speed, a.turn_rate) != pytest.approx((b.speed, b.turn_rate))
+
+
+def test_closer_option_changes_the_action():
+    # a nearby teammate sees my target but is farther from it than I am: literal lowers w, closer does not
+    o = obs(targets=[[0.0, 600.0], [600.0, 0.0]], mates={"b": np.array([[0.0, 600.0]])},
+            mate_pos={"b": np.array([0.0, -300.0])})
+    base = make_controller("a-cmommt", PARAMS)
+    closer = make_controller("a-cmommt", {**PARAMS, "weight_rule": "closer"})
+    for c in (base, closer):
+        c.reset(np.random.default_rng(0), o)
+    assert base.act(o).turn_rate != pytest.approx(closer.act(o).turn_rate)
+
+
+# --- local-blind: Figure 5's robot-unaware centre-of-gravity policy ---
+def test_local_blind_heads_for_the_centre_of_gravity():
+    c = make_controller("local-blind", {})
+    o = obs(targets=[[0.0, 600.0], [0.0, 200.0]])  # centre of gravity (0, 400), to the left
+    c.reset(np.random.default_rng(0), o)
+    a = c.act(o)
+    assert a.turn_rate == pytest.approx(math.pi / 2) and a.speed == pytest.approx(40.0)
+    near = obs(targets=[[10.0, 0.0]])  # goal = the centre of gravity: slow down on it
+    assert c.act(near).speed == pytest.approx(10.0)
+
+
+def test_local_blind_is_unaffected_by_teammates():
+    rng = np.random.default_rng(7)
+    for _ in range(50):
+        t = rng.uniform(-700, 700, (int(rng.integers(0, 4)), 2))
+        pose = (*rng.uniform(-4900, 4900, 2), rng.uniform(-3, 3))
+        alone = obs(targets=t, pose=pose)
+        crowded = obs(targets=t, pose=pose, robots=rng.uniform(-900, 900, (3, 2)),
+                      mates={"b": rng.uniform(-900, 900, (2, 2))}, mate_pos={"b": rng.uniform(-900, 900, 2)})
+        crowded.robot_ring = np.full(16, 200.0)
+        a, b = make_controller("local-blind", {"arena_radius": 5000.0}), make_controller("local-blind", {"arena_radius": 5000.0})
+        a.reset(np.random.default_rng(1), alone)
+        b.reset(np.random.default_rng(1), crowded)
+        for _ in range(3):
+            x, y = a.act(alone), b.act(crowded)
+            assert (x.speed, x.turn_rate) == (y.speed, y.turn_rate)
+
+
+def test_local_is_affected_by_teammates_unlike_local_blind():
+    # the ablation: the robot-aware Local does react to the same teammate
+    alone, crowded = obs(targets=[[0.0, 600.0]]), obs(targets=[[0.0, 600.0]], robots=[[0.0, 350.0]])
+    c = make_controller("local", PARAMS)
+    c.reset(np.random.default_rng(0), alone)
+    assert c.act(alone).speed != pytest.approx(c.act(crowded).speed)

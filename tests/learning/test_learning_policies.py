@@ -35,7 +35,7 @@ def test_save_load_round_trip_and_errors(tmp_path):
     with pytest.raises(PolicyError, match="does not exist"):
         load_policy(tmp_path / "none.npz", "vqql")
     (tmp_path / "junk.npz").write_bytes(b"not a zip")
-    with pytest.raises(PolicyError, match="not a policy"):
+    with pytest.raises(PolicyError, match="not a readable policy"):
         load_policy(tmp_path / "junk.npz", "vqql")
 
 
@@ -144,7 +144,7 @@ def _lazy_obs(pose, targets):
 
 
 def test_lazyq_wanders_with_no_target_in_view_and_turns_back_at_the_wall():
-    c = make_lazyq({"arena_radius": 5000.0}, "")
+    c = make_lazyq({"arena_radius": 5000.0, "blind": "wander"}, "")  # the named option
     c.reset(np.random.default_rng(0), _lazy_obs([0, 0, 0.0], []))
     a = c.act(_lazy_obs([0, 0, 0.0], []))
     assert a.speed == 40.0 and c.last_memory_index == -1  # the memory is not probed
@@ -153,7 +153,8 @@ def test_lazyq_wanders_with_no_target_in_view_and_turns_back_at_the_wall():
     assert abs(a.turn_rate) > math.pi / 2 - 1e-9  # turned back inwards
     c.act(_lazy_obs([0, 0, 0.0], [[500.0, 0.0]]))
     assert c.last_memory_index >= 0  # a target in view: the pessimistic choice
-    literal = make_lazyq({"blind": "memory"}, "")
+    literal = make_lazyq({}, "")  # the default probes the memory, as the algorithm read literally does
+    assert literal.blind == "memory"
     literal.reset(np.random.default_rng(0), _lazy_obs([0, 0, 0.0], []))
     literal.act(_lazy_obs([0, 0, 0.0], []))
     assert literal.last_memory_index >= 0
@@ -165,7 +166,7 @@ def test_small_lazyq_memory_beats_a_random_walk(tmp_path):
     train_lazyq(tmp_path / "l.npz", memory_size=400, seed=1, neighbours=16, runs=12, run_ticks=900,
                 event_share=0.25, progress=None)
     seeds = (201, 202, 203)
-    learned = [evaluate(lambda: make_lazyq({"arena_radius": 5000.0}, str(tmp_path / "l.npz")), s, ticks=300)
-               for s in seeds]
+    options = {"arena_radius": 5000.0, "blind": "wander", "tie_break": "mean"}  # the named options it needs
+    learned = [evaluate(lambda: make_lazyq(options, str(tmp_path / "l.npz")), s, ticks=300) for s in seeds]
     reference = [evaluate(RandomWalk, s, ticks=300) for s in seeds]
     assert np.mean(learned) > np.mean(reference) + 0.05, (learned, reference)

@@ -1,0 +1,524 @@
+"""Figures 5, 8, 10 and 12 of the seed (the learning results of sections 2.3-2.4).
+
+Each ``make_figN(out, quick=, workers=, progress=)`` writes ``out/figN.png`` and
+``out/figN.md`` (docs/FIGURES_INTERFACE: a table of ours beside the paper's,
+the command, the seeds, and where we match). Everything is scored in-process
+(deploy.sim.simulate: the world core and one RobotBrain per robot, the lockstep
+delivery rule) on the DESIGN.md fixed CMOMMT scenario, cmommt-paper.toml.
+
+Seeds: every policy is trained on tuning seeds (1000-1099); every score is on
+evaluation seeds 1-30 (fewer with ``quick``), which nothing is trained or tuned on.
+Runs of one figure go to a process pool when ``workers`` > 1.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import tempfile
+import time
+import tomllib
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parent.parent
+SCENARIO = REPO / "deploy" / "scenarios" / "cmommt-paper.toml"
+EVAL_SEEDS = tuple(range(1, 31))
+TUNING_SEEDS = tuple(range(1000, 1100))
+Progress = Callable[[str], None]
+
+
+# --- running many scored missions ------------------------------------------------
+@dataclass(frozen=True)
+class Job:
+    """One scored mission: every robot of cmommt-paper runs ``controller``."""
+    controller: str
+    seed: int
+    params: tuple = ()  # sorted (name, value) pairs of controller_params
+    policy: str = ""
+    ticks: int = 1000
+
+    @staticmethod
+    def of(controller: str, seed: int, params: dict | None = None, policy: str | Path = "", ticks: int = 1000):
+        return Job(controller, int(seed), tuple(sorted((params or {}).items())), str(policy), int(ticks))
+
+
+def paper_scenario(controller: str, params: dict | None = None, policy: str = "", ticks: int = 1000):
+    from swarm_bus import parse_scenario
+
+    raw = tomllib.loads(SCENARIO.read_text())
+    raw["ticks"] = int(ticks)
+    raw["name"] = f"cmommt-paper-{controller}"
+    raw.setdefault("monitor", {})["plots"] = False
+    for group in raw["robots"]:
+        group["controller"] = controller
+        group["policy"] = str(policy)
+        group["controller_params"] = dict(params or {})
+    return parse_scenario(raw, str(SCENARIO))
+
+
+def score(job: Job) -> float:
+    """The mission's mean observed fraction (the paper's A / n)."""
+    from deploy.sim import simulate
+
+    sc = paper_scenario(job.controller, dict(job.params), job.policy, job.ticks)
+    return float(simulate(sc, job.seed, keep_truths=False).observed_fraction)
+
+
+def _init_worker() -> None:
+    os.environ["OPENBLAS_NUM_THREADS"] = "1"
+
+
+def _cache_key(job: Job) -> str:
+    """The job with its policy file's content hash: a retrained file is a different job."""
+    import hashlib
+
+    digest = hashlib.sha256(Path(job.policy).read_bytes()).hexdigest()[:16] if job.policy else ""
+    return json.dumps([job.controller, job.seed, list(map(list, job.params)), digest, job.ticks])
+
+
+def _load_cache() -> tuple[Path | None, dict]:
+    """SWARM_SCORE_CACHE=FILE: scores already measured (JSON lines), so one figure or bench
+    reuses the identical missions of another (same controller, params, policy bytes, seed, ticks)."""
+    name = os.environ.get("SWARM_SCORE_CACHE")
+    if not name:
+        return None, {}
+    path = Path(name)
+    cache = {}
+    if path.is_file():
+        for line in path.read_text().splitlines():
+            try:
+                k, v = json.loads(line)
+                cache[k] = float(v)
+            except (ValueError, TypeError):
+                continue  # a line cut short by a kill: measured again
+    return path, cache
+
+
+def run_jobs(jobs: list[Job], workers: int = 1, progress: Progress | None = None, label: str = "") -> list[float]:
+    """Scores of ``jobs`` in order; a process pool of ``workers`` when > 1."""
+    path, cache = _load_cache()
+    if path is not None:
+        keys = [_cache_key(j) for j in jobs]
+        todo = [j for j, k in zip(jobs, keys) if k not in cache]
+        fresh = _run_jobs(todo, workers, progress, label)
+        with open(path, "a") as f:
+            for j, v in zip(todo, fresh):
+                k = _cache_key(j)
+                cache[k] = v
+                f.write(json.dumps([k, v]) + "\n")
+        return [cache[k] for k in keys]
+    return _run_jobs(jobs, workers, progress, label)
+
+
+def _run_jobs(jobs: list[Job], workers: int, progress: Progress | None, label: str) -> list[float]:
+    out: list[float] = []
+    t0 = last = time.perf_counter()
+
+    def tick(i: int) -> None:
+        nonlocal last
+        if progress and (time.perf_counter() - last > 5.0 or i == len(jobs)):
+            last = time.perf_counter()
+            progress(f"{label}{i}/{len(jobs)} runs ({time.perf_counter() - t0:.0f} s)")
+
+    if workers <= 1:
+        for i, j in enumerate(jobs, 1):
+            out.append(score(j))
+            tick(i)
+        return out
+    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
+        for i, v in enumerate(pool.map(score, jobs, chunksize=1), 1):
+            out.append(v)
+            tick(i)
+    return out
+
+
+# t(0.975, df) for a 95 percent interval; df >= 30 uses the normal value.
+_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
+         11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093,
+         20: 2.086, 21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064, 25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048,
+         29: 2.045}
+
+
+def interval(values) -> tuple[float, float, float]:
+    """Mean and its 95 percent Student-t interval."""
+    a = np.asarray(list(values), dtype=float)
+    mean = float(a.mean())
+    if len(a) < 2:
+        return mean, mean, mean
+    half = _T975.get(len(a) - 1, 1.96) * float(a.std(ddof=1)) / math.sqrt(len(a))
+    return mean, mean - half, mean + half
+
+
+def fmt(values) -> str:
+    m, lo, hi = interval(values)
+    return f"{m:.3f} ({lo:.3f}-{hi:.3f})"
+
+
+def _seeds(quick: bool, full: int = 30, small: int = 3) -> list[int]:
+    return list(EVAL_SEEDS[: small if quick else full])
+
+
+def _plt():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _command(n: int, quick: bool) -> str:
+    return f"swarm figures {n}" + (" --quick" if quick else "")
+
+
+def _write_md(out: Path, n: int, title: str, quick: bool, body: list[str]) -> None:
+    head = [f"# Figure {n}: {title}" + (" (quick)" if quick else ""), ""]
+    if quick:
+        head += ["**quick**: a small version (few seeds, short training); the committed full figure is "
+                 "docs/figures/fig%d.md." % n, ""]
+    (out / f"fig{n}.md").write_text("\n".join(head + body + ["", f"Command: `{_command(n, quick)}`", ""]))
+
+
+def _map(fn, args: list, workers: int) -> list:
+    """fn over args, in a process pool when workers > 1 (used for training jobs)."""
+    if workers <= 1 or len(args) <= 1:
+        return [fn(a) for a in args]
+    with ProcessPoolExecutor(max_workers=min(workers, len(args)), initializer=_init_worker) as pool:
+        return list(pool.map(fn, args, chunksize=1))
+
+
+# --- Figure 5: pessimistic lazy Q against memory size ------------------------------
+FIG5_SIZES = (100, 300, 500, 700, 900)
+
+
+def _train_lazy(args: tuple) -> str:
+    from robot_agent.learning import train_lazyq
+
+    path, size, seed = args
+    train_lazyq(path, memory_size=size, seed=seed, progress=None)
+    return path
+
+
+def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
+    """Lazy Q (seed defaults) for memories of 100-900 pairs beside random, local-blind and a-cmommt.
+
+    Experiment i (10 per point, as the seed's): a memory explored with tuning seed
+    1000+i, scored on evaluation seed i+1. The three fixed policies: seeds 1-30."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    sizes = (100, 500, 900) if quick else FIG5_SIZES
+    experiments = 2 if quick else 10
+    ticks = 300 if quick else 1000
+    base_seeds = _seeds(quick, 10, 2)
+    say = progress or (lambda m: None)
+    with tempfile.TemporaryDirectory() as tmp:
+        train = [(str(Path(tmp) / f"m{size}-{i}.npz"), size, 1000 + i) for size in sizes for i in range(experiments)]
+        say(f"fig5: exploring {len(train)} lazy memories (tuning seeds 1000-{999 + experiments})")
+        _map(_train_lazy, train, workers)
+        jobs = [Job.of("lazyq", i + 1, {}, path, ticks) for (path, size, seed), i in
+                zip(train, [i for _ in sizes for i in range(experiments)])]
+        refs = ("random", "local-blind", "a-cmommt")
+        jobs += [Job.of(c, s, {}, "", ticks) for c in refs for s in base_seeds]
+        scores = run_jobs(jobs, workers, say, "fig5: ")
+    lazy = {size: scores[k * experiments:(k + 1) * experiments] for k, size in enumerate(sizes)}
+    off = len(sizes) * experiments
+    ref = {c: scores[off + k * len(base_seeds): off + (k + 1) * len(base_seeds)] for k, c in enumerate(refs)}
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    m = [interval(lazy[s]) for s in sizes]
+    ax.errorbar(sizes, [x[0] for x in m], yerr=[[x[0] - x[1] for x in m], [x[2] - x[0] for x in m]], marker="o",
+                capsize=3, label="pessimistic lazy Q (ours)")
+    for c, style in zip(refs, ("k:", "g--", "r-")):
+        ax.axhline(interval(ref[c])[0], linestyle=style[1:], color=style[0], label=f"{c} (ours)")
+    ax.axhline(0.50, color="tab:blue", alpha=0.3, linewidth=6, label="paper: lazy Q about 50%")
+    ax.axhline(0.71, color="r", alpha=0.2, linewidth=6, label="paper: A-CMOMMT about 71%")
+    ax.set_xlabel("lazy memory size (situation-action pairs)")
+    ax.set_ylabel("mean fraction of targets observed")
+    ax.set_ylim(0, 1)
+    ax.set_title("Figure 5: pessimistic lazy Q-learning" + (" (quick)" if quick else ""))
+    ax.legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(out / "fig5.png", dpi=110)
+    plt.close(fig)
+    rows = ["| policy | memory | ours: mean (95% interval) | runs | paper |", "|---|---|---|---|---|"]
+    for s in sizes:
+        rows.append(f"| lazy Q (seed defaults, n = 8) | {s} | {fmt(lazy[s])} | {len(lazy[s])} | about 50% |")
+    paper_ref = {"random": "lowest (-)", "local-blind": "below lazy Q (-)", "a-cmommt": "about 71%"}
+    for c in refs:
+        rows.append(f"| {c} | - | {fmt(ref[c])} | {len(ref[c])} | {paper_ref[c]} |")
+    best = max(interval(lazy[s])[0] for s in sizes)
+    lb = interval(ref["local-blind"])[0]
+    body = [
+        "Pessimistic lazy Q-learning against lazy memory size, 10 robots and 10 randomly moving targets, "
+        f"{ticks} ticks, deploy/scenarios/cmommt-paper.toml (DESIGN.md fixed parameters; the seed gives no speeds "
+        "or motion model, ours are fixed once).", "",
+        f"Seeds: lazy memory of experiment i explored on **tuning seed 1000+i** (i = 0..{experiments - 1}), the "
+        f"first N steps of one exploration run of one robot among 15-25 fixed targets; experiment i scored on "
+        f"**evaluation seed i+1**. random, local-blind and a-cmommt: evaluation seeds "
+        f"{base_seeds[0]}-{base_seeds[-1]}. Intervals: 95%, Student t.", "", *rows, "",
+        "Lazy Q here is the seed's algorithm with nothing added: one exploration run, U = +1/-1/0, the "
+        "Pessimistic choice over the matcher's n = 8 nearest situations (the seed gives no n; 8 was fixed before "
+        "measuring), ties to the nearest source situation, and the memory probed also when no target is in view. "
+        "The options (pooled memory, wander when blind, mean-utility tie-break) are measured in "
+        "bench/results/learning_eval.md.",
+        f"Where we match: random is lowest and A-CMOMMT highest. Where not: the seed's lazy Q is about 50% and "
+        f"well above its Local; ours peaks at {best:.3f} against local-blind {lb:.3f}. One run among fixed targets "
+        "changes the count of observed targets only about 14 times in 900 steps, so almost every lower bound is "
+        "0 and the pessimistic choice has little to rank; the seed does not say how its memories avoided this.",
+    ]
+    _write_md(out, 5, "pessimistic lazy Q-learning vs memory size", quick, body)
+
+
+# --- Figure 8: GLA distortion against codebook size ---------------------------------
+def make_fig8(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
+    """GLA with splitting on experiment 1's input (x, y of the furthest target in view),
+    distortion on the training vectors and on test vectors from another seed."""
+    from robot_agent.learning import VqqlConfig, design_codebook, nearest_code
+    from robot_agent.learning._train import collect_vq_samples
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda m: None)
+    levels = 256 if quick else 2048
+    samples = 5000 if quick else 30000
+    cfg = VqqlConfig.experiment(1, samples=samples)
+    train = collect_vq_samples(cfg, np.random.default_rng(1000))
+    test = collect_vq_samples(cfg, np.random.default_rng(1001))
+    curve: list[tuple[int, float, float, float, float]] = []
+
+    def stage(codebook):
+        _, d_train = nearest_code(codebook, train)
+        _, d_test = nearest_code(codebook, test)
+        curve.append((len(codebook), float(d_train.mean()), float(d_test.mean()),
+                      float(np.sqrt(d_train).mean()), float(np.sqrt(d_test).mean())))
+        say(f"fig8: {len(codebook)} levels, distortion {curve[-1][1]:.0f}")
+
+    design_codebook(train, levels, on_stage=stage)
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    n = [c[0] for c in curve]
+    ax.loglog(n, [c[1] for c in curve], "o-", label="training data: mean squared distance")
+    ax.loglog(n, [c[2] for c in curve], "s--", label="test data: mean squared distance")
+    ax.loglog(n, [c[3] for c in curve], "o-", alpha=0.6, label="training data: mean distance")
+    ax.loglog(n, [c[4] for c in curve], "s--", alpha=0.6, label="test data: mean distance")
+    ax.axhline(1000, color="grey", linestyle=":", label="paper: below 1000 from 256 states")
+    ax.set_xscale("log", base=2)
+    ax.set_xlabel("codebook size (states)")
+    ax.set_ylabel("average distortion")
+    ax.set_title("Figure 8: GLA distortion vs codebook size" + (" (quick)" if quick else ""))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig8.png", dpi=110)
+    plt.close(fig)
+    rows = ["| states | training: mean squared distance | test: mean squared distance | training: mean distance | "
+            "test: mean distance | paper |", "|---|---|---|---|---|---|"]
+    for c in curve:
+        paper = "below 1000" if c[0] >= 256 else "-"
+        rows.append(f"| {c[0]} | {c[1]:.0f} | {c[2]:.0f} | {c[3]:.1f} | {c[4]:.1f} | {paper} |")
+    at256 = next((c for c in curve if c[0] == 256), None)
+    body = [
+        f"GLA with splitting (Tables 2-3, theta 0.001) on experiment 1's input vectors (x, y of the furthest target "
+        f"in view; the mask (1000, 1000) when none), {samples} vectors gathered under random compass actions, "
+        "1 robot, 10 targets.", "",
+        "Seeds: training vectors from **tuning seed 1000**, test vectors from **tuning seed 1001** (no mission is "
+        "scored here, so no evaluation seed is used).", "", *rows, "",
+        "The seed does not define its distortion; we give the mean squared distance to the nearest code vector "
+        "(what the GLA minimises) and the mean distance.",
+        (f"Where we match: training and test curves lie on top of each other (the codebook generalises), and "
+         f"distortion falls steadily with size. At 256 states ours is {at256[1]:.0f} (squared) or {at256[3]:.1f} "
+         "(distance): below the seed's 1000 only as a mean distance, so the seed's 1000 is probably not a "
+         "squared distance, or its data were more concentrated." if at256 else
+         "Quick version: too few levels to compare with the seed's 256-state statement."),
+    ]
+    _write_md(out, 8, "GLA distortion vs codebook size", quick, body)
+
+
+# --- VQQL training jobs (figures 10 and 12) ------------------------------------------
+def _train_vqql_snapshots(args: tuple) -> list[str]:
+    """Train one VQQL policy; write a policy file at each of ``lengths`` trials."""
+    from robot_agent.learning import VqqlConfig, design_codebook, save_policy
+    from robot_agent.learning._train import collect_vq_samples, learn_q, training_scenario, vqql_params
+
+    folder, experiment, levels, lengths, overrides, seed = args
+    cfg = VqqlConfig.experiment(experiment, levels=levels, trials=max(lengths), **overrides)
+    rng = np.random.default_rng(seed)
+    gla = design_codebook(collect_vq_samples(cfg, rng), cfg.levels, theta=cfg.theta)
+    paths = {}
+
+    def snap(done, q):
+        if done in lengths:
+            p = Path(folder) / f"vqql-e{experiment}-{levels}-{done}.npz"
+            save_policy(p, "vqql", dict(vqql_params(cfg), trials=done, distortion=gla.distortion), seed=seed,
+                        scenario=training_scenario(cfg.robots, cfg.targets, cfg.world),
+                        codebook=gla.codebook, q_values=q.values.copy(), visits=q.visits.astype(np.int32))
+            paths[done] = str(p)
+
+    learn_q(cfg, gla.codebook, rng, None, snap)
+    return [paths[n] for n in lengths]
+
+
+def _unvisited(path: str) -> int:
+    from robot_agent.learning import load_policy
+
+    _, arrays = load_policy(path, "vqql")
+    return int((arrays["visits"].sum(axis=1) == 0).sum())
+
+
+FIG10_LEVELS = (16, 64, 256, 1024)
+FIG10_LENGTHS = (100, 200, 500, 1000)
+
+
+def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
+    """VQQL experiment 1 (2 attributes, 1 learning robot, 10 targets) for codebook sizes x learning lengths."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda m: None)
+    levels = (16, 64) if quick else FIG10_LEVELS
+    lengths = (100, 500) if quick else FIG10_LENGTHS
+    seeds = _seeds(quick, 5, 2)
+    ticks = 300 if quick else 1000
+    overrides = {"batch": 20} | ({"samples": 5000} if quick else {})
+    with tempfile.TemporaryDirectory() as tmp:
+        say(f"fig10: training {len(levels)} codebooks on tuning seed 1000")
+        files = _map(_train_vqql_snapshots, [(tmp, 1, n, lengths, overrides, 1000) for n in levels], workers)
+        unvisited = {(n, L): _unvisited(f) for n, fs in zip(levels, files) for L, f in zip(lengths, fs)}
+        jobs = [Job.of("vqql", s, {}, f, ticks) for fs in files for f in fs for s in seeds]
+        scores = run_jobs(jobs, workers, say, "fig10: ")
+    k = len(seeds)
+    table = {}
+    i = 0
+    for n in levels:
+        for L in lengths:
+            table[(n, L)] = scores[i * k:(i + 1) * k]
+            i += 1
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for n in levels:
+        m = [interval(table[(n, L)]) for L in lengths]
+        ax.errorbar(lengths, [x[0] for x in m], yerr=[[x[0] - x[1] for x in m], [x[2] - x[0] for x in m]],
+                    marker="o", capsize=3, label=f"{n} states (ours)")
+    ax.axhline(0.59, color="grey", alpha=0.3, linewidth=6, label="paper: about 59%")
+    ax.set_xlabel("learning trials (100 ticks each)")
+    ax.set_ylabel("mean fraction of targets observed")
+    ax.set_ylim(0, 1)
+    ax.set_title("Figure 10: VQQL experiment 1" + (" (quick)" if quick else ""))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig10.png", dpi=110)
+    plt.close(fig)
+
+    def paper(n, L):
+        if n <= 64:
+            return "about 59%" if L >= 150 else "-"
+        if n == 256:
+            return "about 59%" if L >= 200 else "-"
+        return "below 59%"
+
+    rows = ["| states | trials | ours: mean (95% interval) | unvisited states | paper |", "|---|---|---|---|---|"]
+    for (n, L), v in table.items():
+        rows.append(f"| {n} | {L} | {fmt(v)} | {unvisited[(n, L)]}/{n} | {paper(n, L)} |")
+    best = max(table, key=lambda key: interval(table[key])[0])
+    body = [
+        "VQQL experiment 1: state = (x, y) of the furthest target in view (mask (1000, 1000)), eight compass "
+        "macro-actions, one learning robot among 10 targets, trials of 100 ticks, delayed reward = targets in "
+        "view at the trial's end, -1 and motionless when all are lost, alpha 0.05, gamma 0.6, epsilon 0.1, "
+        "the semi-Markov update (gamma ** duration, duration in run-clock seconds: 10 ticks of 0.1 s = 1). "
+        f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml. Unvisited states act "
+        "randomly (docs/controllers.md).", "",
+        f"Seeds: every codebook and Q table trained on **tuning seed 1000** (20 trials side by side per round); "
+        f"each cell scored on **evaluation seeds {seeds[0]}-{seeds[-1]}**. Intervals: 95%, Student t.", "",
+        *rows, "",
+        f"Where we match: the paper's 16-64 states learn within a few hundred trials; our best cell is "
+        f"{best[0]} states after {best[1]} trials at {interval(table[best])[0]:.3f}. Where not: see the table; "
+        "larger codebooks leave more states unvisited in 1000 trials, as the seed says of 1024.",
+    ]
+    _write_md(out, 10, "VQQL experiment 1, codebook sizes x learning lengths", quick, body)
+
+
+# --- Figure 12: VQQL experiment 2 ----------------------------------------------------
+FIG12_LEVELS = (64, 256, 1024, 2048)
+FIG12_PAPER = {64: "about 40%", 256: "about 50%", 1024: "about 60%", 2048: "about 65%"}
+
+
+def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
+    """VQQL experiment 2 (6 attributes, 10 robots learning one table, eq. 4 reward) for 64-2048 states."""
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    say = progress or (lambda m: None)
+    levels = (64, 256) if quick else FIG12_LEVELS
+    trials = 80 if quick else 1000
+    seeds = _seeds(quick, 10, 2)
+    ticks = 300 if quick else 1000
+    overrides = {"samples": 10000} if quick else {}
+    shipped = REPO / "robot_agent" / "learning" / "policies" / "vqql-6attr-2048.npz"
+    with tempfile.TemporaryDirectory() as tmp:
+        todo = [n for n in levels if not (n == 2048 and _is_default_exp2(shipped))]
+        say(f"fig12: training {len(todo)} codebooks on tuning seed 1000 (the shipped 2048-state policy is reused)")
+        trained = _map(_train_vqql_snapshots, [(tmp, 2, n, (trials,), overrides, 1000) for n in todo], workers)
+        files = {n: fs[0] for n, fs in zip(todo, trained)}
+        if 2048 in levels and 2048 not in files:
+            files[2048] = str(shipped)
+        unvisited = {n: _unvisited(files[n]) for n in levels}
+        jobs = [Job.of("vqql", s, {}, files[n], ticks) for n in levels for s in seeds]
+        exp1 = REPO / "robot_agent" / "learning" / "policies" / "vqql-2attr-16.npz"
+        jobs += [Job.of("vqql", s, {}, exp1, ticks) for s in seeds]  # experiment 1's shipped 16 states
+        scores = run_jobs(jobs, workers, say, "fig12: ")
+    k = len(seeds)
+    table = {n: scores[i * k:(i + 1) * k] for i, n in enumerate(levels)}
+    exp1 = scores[len(levels) * k:]
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    m = [interval(table[n]) for n in levels]
+    x = np.arange(len(levels))
+    ax.bar(x - 0.2, [v[0] for v in m], 0.4, yerr=[[v[0] - v[1] for v in m], [v[2] - v[0] for v in m]], capsize=3,
+           label="ours")
+    ax.bar(x + 0.2, [float(FIG12_PAPER[n].split()[1].rstrip("%")) / 100 for n in levels], 0.4, alpha=0.5,
+           label="paper (read from the text)")
+    ax.axhline(interval(exp1)[0], color="k", linestyle="--", label="ours: experiment 1, 16 states")
+    ax.set_xticks(x, [str(n) for n in levels])
+    ax.set_xlabel("codebook size (states)")
+    ax.set_ylabel("mean fraction of targets observed")
+    ax.set_ylim(0, 1)
+    ax.set_title("Figure 12: VQQL experiment 2" + (" (quick)" if quick else ""))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(out / "fig12.png", dpi=110)
+    plt.close(fig)
+    rows = ["| states | ours: mean (95% interval) | unvisited states | paper |", "|---|---|---|---|"]
+    for n in levels:
+        rows.append(f"| {n} | {fmt(table[n])} | {unvisited[n]}/{n} | {FIG12_PAPER[n]} |")
+    rows.append(f"| experiment 1, 16 states (shipped) | {fmt(exp1)} | - | about 59-60% |")
+    top = max(levels, key=lambda n: interval(table[n])[0])
+    gain = interval(table[top])[0] - interval(exp1)[0]
+    body = [
+        "VQQL experiment 2: state = (x, y) of the nearest target, the furthest target and the nearest robot in "
+        "view (6 attributes, masks when missing), ten robots learning one shared Q table, reward of eq. 4 at the "
+        f"trial's end (targets in view minus 1 if a robot is in view), {trials} trials of 100 ticks, alpha 0.05, "
+        "gamma 0.6, epsilon 0.1, the semi-Markov update. Unvisited states act randomly (docs/controllers.md). "
+        f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml.", "",
+        f"Seeds: codebooks and Q tables trained on **tuning seed 1000**; scored on **evaluation seeds "
+        f"{seeds[0]}-{seeds[-1]}**. Intervals: 95%, Student t.", "", *rows, "",
+        f"Our best codebook is {top} states, {gain:+.3f} against experiment 1's 16 states (the seed: +5 points "
+        "at 2048). Where we match and where not is in the table; the seed's steady rise with size depends on "
+        "visiting the states, and the larger codebooks leave many states unvisited in 1000 trials.",
+    ]
+    _write_md(out, 12, "VQQL experiment 2, 64-2048 states", quick, body)
+
+
+def _is_default_exp2(path: Path) -> bool:
+    """True when ``path`` holds experiment 2 trained with every default on seed 1000 (it can stand in)."""
+    from robot_agent.learning import VqqlConfig
+    from robot_agent.learning._policy import read_header
+    from robot_agent.learning._train import vqql_params
+
+    if not path.is_file():
+        return False
+    h = read_header(path)
+    want = vqql_params(VqqlConfig.experiment(2))
+    return h.get("seed") == 1000 and all(h.get("params", {}).get(k) == v for k, v in want.items())
