@@ -93,7 +93,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--workers", type=int, default=1)
     ap.add_argument("--tune", action="store_true", help="choose shared_weight on tuning seeds 1000-1019")
     ap.add_argument("--out", default=str(RESULTS), help="folder for cmommt_eval.md/.json ('' = do not write)")
+    ap.add_argument("--render", metavar="JSON", help="only rewrite the .md from a saved .json")
     args = ap.parse_args(argv)
+    if args.render:
+        Path(args.render).with_suffix(".md").write_text(markdown(json.loads(Path(args.render).read_text())))
+        return 0
     if args.tune:
         tune(args.workers)
         return 0
@@ -157,7 +161,10 @@ def markdown(result: dict) -> str:
                   f"(`bench/cmommt_eval.py --tune`): {sc} (local {t['local'][0]:.3f}); chosen {t['chosen']}. "
                   f"Nothing else was tuned: do1/do2/dr1/dr2, robot_size and the search parameters are the "
                   f"documented defaults, fixed before measuring.", ""]
-    lines += ["Command: `nice .venv/bin/python bench/cmommt_eval.py --workers 2`", ""]
+    if len(s) < 30:
+        lines += [f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30: the shared 2-core machine (six sessions, load "
+                  "about 20) allowed no more in the session that made this table; `--seeds 30` runs all.", ""]
+    lines += [f"Command: `.venv/bin/python bench/cmommt_eval.py --workers {result['workers']} --seeds {len(s)}`", ""]
     return "\n".join(lines)
 
 

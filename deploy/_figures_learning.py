@@ -103,20 +103,22 @@ def _load_cache() -> tuple[Path | None, dict]:
 def run_jobs(jobs: list[Job], workers: int = 1, progress: Progress | None = None, label: str = "") -> list[float]:
     """Scores of ``jobs`` in order; a process pool of ``workers`` when > 1."""
     path, cache = _load_cache()
-    if path is not None:
-        keys = [_cache_key(j) for j in jobs]
-        todo = [j for j, k in zip(jobs, keys) if k not in cache]
-        fresh = _run_jobs(todo, workers, progress, label)
-        with open(path, "a") as f:
-            for j, v in zip(todo, fresh):
-                k = _cache_key(j)
-                cache[k] = v
-                f.write(json.dumps([k, v]) + "\n")
-        return [cache[k] for k in keys]
-    return _run_jobs(jobs, workers, progress, label)
+    if path is None:
+        return _run_jobs(jobs, workers, progress, label)
+    keys = [_cache_key(j) for j in jobs]
+    todo = [(j, k) for j, k in zip(jobs, keys) if k not in cache]
+    with open(path, "a") as f:
+        def record(i: int, v: float) -> None:  # appended as each finishes: a killed run loses little
+            cache[todo[i][1]] = v
+            f.write(json.dumps([todo[i][1], v]) + "\n")
+            f.flush()
+
+        _run_jobs([j for j, _ in todo], workers, progress, label, record)
+    return [cache[k] for k in keys]
 
 
-def _run_jobs(jobs: list[Job], workers: int, progress: Progress | None, label: str) -> list[float]:
+def _run_jobs(jobs: list[Job], workers: int, progress: Progress | None, label: str,
+              record: Callable[[int, float], None] | None = None) -> list[float]:
     out: list[float] = []
     t0 = last = time.perf_counter()
 
@@ -129,11 +131,15 @@ def _run_jobs(jobs: list[Job], workers: int, progress: Progress | None, label: s
     if workers <= 1:
         for i, j in enumerate(jobs, 1):
             out.append(score(j))
+            if record:
+                record(i - 1, out[-1])
             tick(i)
         return out
     with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
         for i, v in enumerate(pool.map(score, jobs, chunksize=1), 1):
             out.append(v)
+            if record:
+                record(i - 1, v)
             tick(i)
     return out
 
@@ -208,12 +214,13 @@ def _train_lazy(args: tuple) -> str:
 def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
     """Lazy Q (seed defaults) for memories of 100-900 pairs beside random, local-blind and a-cmommt.
 
-    Experiment i (10 per point, as the seed's): a memory explored with tuning seed
-    1000+i, scored on evaluation seed i+1. The three fixed policies: seeds 1-30."""
+    Experiment i (5 per point; the seed has 10, the shared machine's load made us halve it):
+    a memory explored with tuning seed 1000+i, scored on evaluation seed i+1. The three
+    fixed policies: evaluation seeds 1-10."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sizes = (100, 500, 900) if quick else FIG5_SIZES
-    experiments = 2 if quick else 10
+    experiments = 2 if quick else 5
     ticks = 300 if quick else 1000
     base_seeds = _seeds(quick, 10, 2)
     say = progress or (lambda m: None)
@@ -258,7 +265,8 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "Pessimistic lazy Q-learning against lazy memory size, 10 robots and 10 randomly moving targets, "
         f"{ticks} ticks, deploy/scenarios/cmommt-paper.toml (DESIGN.md fixed parameters; the seed gives no speeds "
         "or motion model, ours are fixed once).", "",
-        f"Seeds: lazy memory of experiment i explored on **tuning seed 1000+i** (i = 0..{experiments - 1}), the "
+        f"Seeds: {experiments} experiments per point (the seed: 10). The lazy memory of experiment i is explored "
+        f"on **tuning seed 1000+i** (i = 0..{experiments - 1}), the "
         f"first N steps of one exploration run of one robot among 15-25 fixed targets; experiment i scored on "
         f"**evaluation seed i+1**. random, local-blind and a-cmommt: evaluation seeds "
         f"{base_seeds[0]}-{base_seeds[-1]}. Intervals: 95%, Student t.", "", *rows, "",
@@ -316,13 +324,22 @@ def make_fig8(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
     fig.tight_layout()
     fig.savefig(out / "fig8.png", dpi=110)
     plt.close(fig)
+    _write_md(out, 8, "GLA distortion vs codebook size", quick, fig8_body(curve, samples))
+
+
+def fig8_body(curve: list[tuple[int, float, float, float, float]], samples: int) -> list[str]:
+    """The .md of Figure 8 from its curve: (states, train MSE, test MSE, train distance, test distance)."""
     rows = ["| states | training: mean squared distance | test: mean squared distance | training: mean distance | "
             "test: mean distance | paper |", "|---|---|---|---|---|---|"]
     for c in curve:
         paper = "below 1000" if c[0] >= 256 else "-"
         rows.append(f"| {c[0]} | {c[1]:.0f} | {c[2]:.0f} | {c[3]:.1f} | {c[4]:.1f} | {paper} |")
-    at256 = next((c for c in curve if c[0] == 256), None)
-    body = [
+    below = [c[0] for c in curve if c[1] < 1000]
+    below_test = [c[0] for c in curve if c[2] < 1000]
+    first = f"{below[0]} states" if below else "no size shown"
+    first_test = f"{below_test[0]} states" if below_test else "no size shown"
+    ratios = [c[2] / c[1] for c in curve if c[1] > 0]
+    return [
         f"GLA with splitting (Tables 2-3, theta 0.001) on experiment 1's input vectors (x, y of the furthest target "
         f"in view; the mask (1000, 1000) when none), {samples} vectors gathered under random compass actions, "
         "1 robot, 10 targets.", "",
@@ -330,13 +347,12 @@ def make_fig8(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "scored here, so no evaluation seed is used).", "", *rows, "",
         "The seed does not define its distortion; we give the mean squared distance to the nearest code vector "
         "(what the GLA minimises) and the mean distance.",
-        (f"Where we match: training and test curves lie on top of each other (the codebook generalises), and "
-         f"distortion falls steadily with size. At 256 states ours is {at256[1]:.0f} (squared) or {at256[3]:.1f} "
-         "(distance): below the seed's 1000 only as a mean distance, so the seed's 1000 is probably not a "
-         "squared distance, or its data were more concentrated." if at256 else
-         "Quick version: too few levels to compare with the seed's 256-state statement."),
+        f"Where we match: the mean squared distortion first falls below 1000 at {first} on the training data "
+        f"and at {first_test} on the test data (the seed: below 1000 for 256 states or more, on both), and it "
+        "falls steadily with size. Test distortion follows training distortion, the test/training ratio "
+        f"growing from {min(ratios):.2f} to {max(ratios):.1f} as the cells shrink towards the sampling noise "
+        "of one training set.",
     ]
-    _write_md(out, 8, "GLA distortion vs codebook size", quick, body)
 
 
 # --- VQQL training jobs (figures 10 and 12) ------------------------------------------
@@ -381,7 +397,7 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     say = progress or (lambda m: None)
     levels = (16, 64) if quick else FIG10_LEVELS
     lengths = (100, 500) if quick else FIG10_LENGTHS
-    seeds = _seeds(quick, 5, 2)
+    seeds = _seeds(quick, 3, 2)
     ticks = 300 if quick else 1000
     overrides = {"batch": 20} | ({"samples": 5000} if quick else {})
     with tempfile.TemporaryDirectory() as tmp:
