@@ -108,7 +108,11 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--tune", action="store_true")
     p.add_argument("--out", default=str(RESULTS / "learning_eval"))
+    p.add_argument("--render", metavar="JSON", help="only rewrite the .md from a saved .json")
     a = p.parse_args(argv)
+    if a.render:
+        Path(a.render).with_suffix(".md").write_text(markdown(json.loads(Path(a.render).read_text())))
+        return 0
     if a.tune:
         tune(a.workers)
         return 0
@@ -180,8 +184,13 @@ def markdown(result: dict) -> str:
     else:
         lines.append("No learned row beats the literal A-CMOMMT on these evaluation seeds: no paired-difference "
                      "interval lies wholly above 0.")
-    lines += ["", f"Wall time {result['wall_seconds']} s with {result['workers']} worker(s). "
-              "Command: `nice .venv/bin/python bench/learning.py --workers 2`", ""]
+    names = ",".join(r["name"] for r in result["results"])
+    if len(s) < 30:
+        lines += ["", f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30, and not every row of ROWS (the one-step "
+                  "VQQL rows and vqql-2attr-16+wander were left out): the shared 2-core machine (six sessions, "
+                  "load about 20) allowed no more in the session that made this table."]
+    lines += ["", f"Wall time {result['wall_seconds']} s with {result['workers']} worker(s). Command: "
+              f"`.venv/bin/python bench/learning.py --workers {result['workers']} --seeds {len(s)} --rows {names}`", ""]
     return "\n".join(lines)
 
 

@@ -214,13 +214,13 @@ def _train_lazy(args: tuple) -> str:
 def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
     """Lazy Q (seed defaults) for memories of 100-900 pairs beside random, local-blind and a-cmommt.
 
-    Experiment i (5 per point; the seed has 10, the shared machine's load made us halve it):
+    Experiment i (3 per point; the seed has 10, the shared machine's load allowed no more):
     a memory explored with tuning seed 1000+i, scored on evaluation seed i+1. The three
     fixed policies: evaluation seeds 1-10."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sizes = (100, 500, 900) if quick else FIG5_SIZES
-    experiments = 2 if quick else 5
+    experiments = 2 if quick else 3
     ticks = 300 if quick else 1000
     base_seeds = _seeds(quick, 10, 2)
     say = progress or (lambda m: None)
@@ -275,10 +275,13 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "measuring), ties to the nearest source situation, and the memory probed also when no target is in view. "
         "The options (pooled memory, wander when blind, mean-utility tie-break) are measured in "
         "bench/results/learning_eval.md.",
-        f"Where we match: random is lowest and A-CMOMMT highest. Where not: the seed's lazy Q is about 50% and "
-        f"well above its Local; ours peaks at {best:.3f} against local-blind {lb:.3f}. One run among fixed targets "
-        "changes the count of observed targets only about 14 times in 900 steps, so almost every lower bound is "
-        "0 and the pessimistic choice has little to rank; the seed does not say how its memories avoided this.",
+        f"Where we match: " + ("random is lowest and A-CMOMMT highest. " if interval(ref["random"])[0] < min(
+            best, lb) and interval(ref["a-cmommt"])[0] > max(best, lb) else "the order is not the seed's. ")
+        + f"Lazy Q here: {best:.3f} at its best size against the seed's about 50%; local-blind {lb:.3f} "
+        + ("(below lazy Q, as in the seed). " if lb < best else "(above lazy Q: the seed has it below). ")
+        + "One exploration run among fixed targets changes the count of observed targets only about 14 times "
+        "in 900 steps, so almost every lower bound is 0 and the pessimistic choice has little to rank; the seed "
+        "does not say how its memories avoided this.",
     ]
     _write_md(out, 5, "pessimistic lazy Q-learning vs memory size", quick, body)
 
@@ -387,7 +390,7 @@ def _unvisited(path: str) -> int:
 
 
 FIG10_LEVELS = (16, 64, 256, 1024)
-FIG10_LENGTHS = (100, 200, 500, 1000)
+FIG10_LENGTHS = (100, 300, 1000)
 
 
 def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
@@ -397,7 +400,7 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     say = progress or (lambda m: None)
     levels = (16, 64) if quick else FIG10_LEVELS
     lengths = (100, 500) if quick else FIG10_LENGTHS
-    seeds = _seeds(quick, 3, 2)
+    seeds = _seeds(quick, 2, 2)
     ticks = 300 if quick else 1000
     overrides = {"batch": 20} | ({"samples": 5000} if quick else {})
     with tempfile.TemporaryDirectory() as tmp:
@@ -440,6 +443,21 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     for (n, L), v in table.items():
         rows.append(f"| {n} | {L} | {fmt(v)} | {unvisited[(n, L)]}/{n} | {paper(n, L)} |")
     best = max(table, key=lambda key: interval(table[key])[0])
+    last = {n: interval(table[(n, lengths[-1])])[0] for n in levels}
+    first = {n: interval(table[(n, lengths[0])])[0] for n in levels}
+    small = [n for n in levels if n <= 64]
+    big = [n for n in levels if n >= 1024]
+    trend = ", ".join(f"{n}: {first[n]:.3f} -> {last[n]:.3f}" for n in levels)
+    match = []
+    if small and big:
+        if max(last[n] for n in big) < min(last[n] for n in small):
+            match.append(f"as in the seed, {big[0]} states end below the small codebooks after {lengths[-1]} trials")
+        else:
+            match.append(f"unlike the seed, {big[0]} states are not behind the small codebooks after "
+                         f"{lengths[-1]} trials")
+    near = [n for n in levels if abs(last[n] - 0.59) <= 0.05]
+    match.append(("within 5 points of the seed's 59% after the longest learning: " + ", ".join(map(str, near))
+                  + " states") if near else "no codebook reaches within 5 points of the seed's 59%")
     body = [
         "VQQL experiment 1: state = (x, y) of the furthest target in view (mask (1000, 1000)), eight compass "
         "macro-actions, one learning robot among 10 targets, trials of 100 ticks, delayed reward = targets in "
@@ -448,11 +466,13 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
         f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml. Unvisited states act "
         "randomly (docs/controllers.md).", "",
         f"Seeds: every codebook and Q table trained on **tuning seed 1000** (20 trials side by side per round); "
-        f"each cell scored on **evaluation seeds {seeds[0]}-{seeds[-1]}**. Intervals: 95%, Student t.", "",
+        f"each cell scored on **evaluation seeds {seeds[0]}-{seeds[-1]}**"
+        + ("" if quick else f" (only {len(seeds)}: the shared machine's load)") + ". Intervals: 95%, Student t.", "",
         *rows, "",
-        f"Where we match: the paper's 16-64 states learn within a few hundred trials; our best cell is "
-        f"{best[0]} states after {best[1]} trials at {interval(table[best])[0]:.3f}. Where not: see the table; "
-        "larger codebooks leave more states unvisited in 1000 trials, as the seed says of 1024.",
+        f"From the shortest to the longest learning: {trend}. Best cell: {best[0]} states after {best[1]} trials, "
+        f"{interval(table[best])[0]:.3f}.",
+        "Where we match and where not: " + "; ".join(match) + ". With so few seeds per cell, differences "
+        "under about 0.05 are within the noise.",
     ]
     _write_md(out, 10, "VQQL experiment 1, codebook sizes x learning lengths", quick, body)
 
@@ -468,10 +488,10 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda m: None)
     levels = (64, 256) if quick else FIG12_LEVELS
-    trials = 80 if quick else 1000
-    seeds = _seeds(quick, 10, 2)
-    ticks = 300 if quick else 1000
-    overrides = {"samples": 10000} if quick else {}
+    trials = 48 if quick else 1000
+    seeds = _seeds(quick, 5, 2)
+    ticks = 200 if quick else 1000
+    overrides = {"samples": 4000} if quick else {}
     shipped = REPO / "robot_agent" / "learning" / "policies" / "vqql-6attr-2048.npz"
     with tempfile.TemporaryDirectory() as tmp:
         todo = [n for n in levels if not (n == 2048 and _is_default_exp2(shipped))]
@@ -512,6 +532,9 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     rows.append(f"| experiment 1, 16 states (shipped) | {fmt(exp1)} | - | about 59-60% |")
     top = max(levels, key=lambda n: interval(table[n])[0])
     gain = interval(table[top])[0] - interval(exp1)[0]
+    means = [interval(table[n])[0] for n in levels]
+    rising = all(b >= a - 0.01 for a, b in zip(means, means[1:]))
+    vs = ", ".join(f"{n}: {m:.3f} vs {FIG12_PAPER[n].split()[1]}" for n, m in zip(levels, means))
     body = [
         "VQQL experiment 2: state = (x, y) of the nearest target, the furthest target and the nearest robot in "
         "view (6 attributes, masks when missing), ten robots learning one shared Q table, reward of eq. 4 at the "
@@ -519,10 +542,16 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
         "gamma 0.6, epsilon 0.1, the semi-Markov update. Unvisited states act randomly (docs/controllers.md). "
         f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml.", "",
         f"Seeds: codebooks and Q tables trained on **tuning seed 1000**; scored on **evaluation seeds "
-        f"{seeds[0]}-{seeds[-1]}**. Intervals: 95%, Student t.", "", *rows, "",
-        f"Our best codebook is {top} states, {gain:+.3f} against experiment 1's 16 states (the seed: +5 points "
-        "at 2048). Where we match and where not is in the table; the seed's steady rise with size depends on "
-        "visiting the states, and the larger codebooks leave many states unvisited in 1000 trials.",
+        f"{seeds[0]}-{seeds[-1]}**" + ("" if quick else f" (only {len(seeds)} of 1-30: the shared machine's load)")
+        + ". Intervals: 95%, Student t.", "", *rows, "",
+        f"Ours beside the seed's: {vs}. "
+        + ("Performance rises with the codebook size, as in the seed. " if rising else
+           "Unlike the seed, performance does not rise steadily with the codebook size. ")
+        + f"Our best codebook ({top} states) is {gain:+.3f} against experiment 1's 16 states (the seed: +0.05 "
+        "at 2048).",
+        "Why not closer: the seed gives no robot or target speeds, no motion model and no exploration schedule; "
+        "our larger codebooks leave many states unvisited in 1000 trials (the table), and an unvisited state "
+        "acts at random.",
     ]
     _write_md(out, 12, "VQQL experiment 2, 64-2048 states", quick, body)
 
