@@ -281,7 +281,10 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         + ("(below lazy Q, as in the seed). " if lb < best else "(above lazy Q: the seed has it below). ")
         + "One exploration run among fixed targets changes the count of observed targets only about 14 times "
         "in 900 steps, so almost every lower bound is 0 and the pessimistic choice has little to rank; the seed "
-        "does not say how its memories avoided this.",
+        "does not say how its memories avoided this."
+        + (" Below random: with no target in view the literal algorithm probes the memory too and copies the "
+           "action of an empty situation, which is often slow or turning; the wander-when-blind option lifts "
+           "lazy Q above random (bench/results/learning_eval.md)." if best < interval(ref["random"])[0] else ""),
     ]
     _write_md(out, 5, "pessimistic lazy Q-learning vs memory size", quick, body)
 
