@@ -403,7 +403,7 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     say = progress or (lambda m: None)
     levels = (16, 64) if quick else FIG10_LEVELS
     lengths = (100, 500) if quick else FIG10_LENGTHS
-    seeds = _seeds(quick, 2, 2)
+    seeds = _seeds(quick, 4, 2)
     ticks = 300 if quick else 1000
     overrides = {"batch": 20} | ({"samples": 5000} if quick else {})
     with tempfile.TemporaryDirectory() as tmp:
