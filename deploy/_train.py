@@ -20,11 +20,6 @@ import sys
 from pathlib import Path
 
 
-def add_parser(sub) -> argparse.ArgumentParser:
-    """Register `train` on the `swarm` subparsers (help only: arguments are parsed by main)."""
-    return sub.add_parser("train", help="train a lazyq or vqql policy file (see `swarm train --help`)", add_help=False)
-
-
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="swarm train", description="Train a learned CMOMMT policy (seed 2.3, 2.4).")
     sub = p.add_subparsers(dest="method", metavar="METHOD", required=True)
@@ -149,3 +144,6 @@ def run(argv: list[str]) -> int:
         return 2
     print(json.dumps(info))
     return 0
+
+
+main = run  # deploy/cli.py's _OWN_PARSERS calls main(argv)

@@ -38,6 +38,8 @@ def _parser() -> argparse.ArgumentParser:
                     help="no credentials and no ACL: any process that reaches the hub may publish as anyone")
     up.add_argument("--no-progress", action="store_true", help="no progress bar (logs and CI)")
     up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
+    up.add_argument("--live", nargs="?", type=int, const=8765, default=None, metavar="PORT",
+                    help="serve the run to Foxglove over WebSocket on localhost (default port 8765; needs [live])")
 
     demo = sub.add_parser("demo", help="cmommt-paper, 10 robots, one killed at tick 300 and restarted at 600")
     demo.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -77,12 +79,21 @@ def _parser() -> argparse.ArgumentParser:
                     help="an address clients dial the router by (repeatable; localhost, 127.0.0.1, router always)")
     cr.add_argument("--no-tls", action="store_true", help="user/password only (no CA, no certificates)")
 
-    from ._train import add_parser as add_train_parser
-
-    add_train_parser(sub)
     sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
     sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
+    for name, (_module, text) in _OWN_PARSERS.items():
+        sub.add_parser(name, help=text, add_help=False)
     return p
+
+
+# Commands that parse their own arguments: name -> (module of deploy with a main(argv), help)
+_OWN_PARSERS = {
+    "check-driver": ("_check_driver", "check a live robot driver against the driver contract (docs/porting.md)"),
+    "ros2-bridge": ("_ros2_bridge", "map one robot's commands and sensors to and from ROS 2 topics over Zenoh"),
+    "plot": ("_plotcmd", "redraw a run's plots from its trace"),
+    "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
+    "train": ("_train", "train a lazyq or vqql policy file (see `swarm train --help`)"),
+}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,10 +107,14 @@ def main(argv: list[str] | None = None) -> int:
             print(f"swarm {argv[0]}: the monitor does not provide {argv[0]}_main yet", file=sys.stderr)
             return 2
         return int(fn(argv[1:]) or 0)
-    if argv[:1] == ["train"]:  # its own parser (deploy/_train.py)
-        from ._train import run as train_run
+    if argv[:1] and argv[0] in _OWN_PARSERS:
+        import importlib
 
-        return train_run(argv[1:])
+        module = importlib.import_module(f"deploy.{_OWN_PARSERS[argv[0]][0]}")
+        try:
+            return int(module.main(argv[1:]) or 0)
+        except KeyboardInterrupt:
+            return 130
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:
@@ -155,7 +170,7 @@ def _dispatch(args) -> int:
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
         launcher = Launcher(sc, out, router=router, mesh=mesh, progress=not args.no_progress,
                             insecure=getattr(args, "insecure", False),
-                            start_timeout=getattr(args, "start_timeout", 60.0))
+                            start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None))
         return launcher.run()
     if args.command == "sim":
         from ._simcmd import run_sim
