@@ -1,4 +1,4 @@
-"""The `swarm` command: up, demo, sim, compose, router, trace, fault.
+"""The `swarm` command: up, demo, sim, sweep, figures, compose, router, trace, fault.
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -46,6 +46,21 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--seeds", type=int, default=1, help="how many consecutive seeds (default 1)")
     run_flags(sim, with_mode=False)
     sim.add_argument("--no-progress", action="store_true")
+
+    sw = sub.add_parser("sweep", help="a grid of scenario overrides x controllers x seeds, in-process, "
+                                      "on every local core or a dask cluster; resumable")
+    sw.add_argument("grid", help="grid file (TOML; see docs/usage.md)")
+    sw.add_argument("--workers", type=int, default=None, help="local processes (default: every core; 1 = this process)")
+    sw.add_argument("--dask", default=None, metavar="ADDRESS", help="run on this dask.distributed scheduler instead")
+    sw.add_argument("--out", default=None, metavar="FILE", help="results table (CSV; default runs/sweep-<grid>/results.csv)")
+    sw.add_argument("--no-progress", action="store_true")
+
+    fig = sub.add_parser("figures", help="regenerate the seed's figures (figN.png and figN.md)")
+    fig.add_argument("numbers", nargs="*", metavar="N", help="figure numbers (default: every available one)")
+    fig.add_argument("--list", action="store_true", help="list the figures and whether each is available")
+    fig.add_argument("--quick", action="store_true", help="a small version: few seeds, short runs")
+    fig.add_argument("--out", default=None, metavar="DIR", help="folder (default docs/figures)")
+    fig.add_argument("--workers", type=int, default=None, help="processes a figure may use (default: every core)")
 
     comp = sub.add_parser("compose", help="write a docker compose file (JSON, which is YAML) for the scenario")
     comp.add_argument("scenario")
@@ -117,6 +132,22 @@ def _dispatch(args) -> int:
             raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
         return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress)
+    if args.command == "sweep":
+        from ._sweep import GridError, SweepError, sweep_main
+
+        try:
+            return sweep_main(args.grid, workers=args.workers, dask=args.dask, out=args.out,
+                              progress=not args.no_progress)
+        except GridError as e:
+            print(f"swarm sweep: bad grid: {e}", file=sys.stderr)
+            return 2
+        except SweepError as e:
+            print(f"swarm sweep: {e}", file=sys.stderr)
+            return e.code
+    if args.command == "figures":
+        from ._figures import figures_main
+
+        return figures_main(args.numbers, list_only=args.list, quick=args.quick, out=args.out, workers=args.workers)
     if args.command == "compose":
         from ._compose import compose_text
 

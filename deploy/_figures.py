@@ -1,0 +1,439 @@
+"""`swarm figures`: the seed's figures, each by one command, and Figures 3 and 14 themselves.
+
+The registry maps a figure number to a lazily imported target
+("module:function"; the list is in docs/figures/README.md), so a module that is not
+there yet only makes its figure "not available". Every target writes
+``out/figN.png`` and ``out/figN.md`` and has the signature::
+
+    make_figN(out: Path, *, quick: bool = False, workers: int = 1,
+              progress: Callable[[str], None] | None = None) -> None
+
+Figures 3 and 14 run their cells through the sweep engine (deploy/_sweep.py),
+so they are ``deploy.sim.simulate`` runs like every other number of the project.
+"""
+
+from __future__ import annotations
+
+import importlib
+import os
+import sys
+import tempfile
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+REGISTRY: dict[int, str] = {
+    3: "deploy._figures:make_fig3",
+    5: "deploy._figures_learning:make_fig5",
+    8: "deploy._figures_learning:make_fig8",
+    10: "deploy._figures_learning:make_fig10",
+    12: "deploy._figures_learning:make_fig12",
+    14: "deploy._figures:make_fig14",
+    21: "deploy._figures_boxpush:make_fig21",
+    23: "deploy._figures_boxpush:make_fig23",
+}
+TITLES = {
+    3: "A-CMOMMT, Local, Random and Fixed over the ratio n/m of targets to robots (random and linear targets)",
+    5: "Pessimistic lazy Q-learning against lazy memory size",
+    8: "GLA distortion against codebook size (training and test data)",
+    10: "VQQL experiment 1: codebook sizes x learning lengths",
+    12: "VQQL experiment 2: 64, 256, 1024 and 2048 states",
+    14: "Every CMOMMT approach side by side",
+    21: "Box pushing, experiment 1: motivation trace (and its learning twin)",
+    23: "Box pushing, experiment 2: motivation trace (and its learning twin)",
+}
+DEFAULT_OUT = Path("docs/figures")
+EVALUATION_SEEDS = list(range(1, 31))  # DESIGN.md: report on seeds 1-30, never tuned on
+BASE_SCENARIO = "cmommt-paper"  # the DESIGN.md fixed CMOMMT parameters
+
+Progress = Callable[[str], None]
+
+
+class FigureError(ValueError):
+    pass
+
+
+def resolve_target(number: int) -> Callable:
+    """The figure's function; FigureError saying why it is not available."""
+    module_name, _, attr = REGISTRY[number].partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ModuleNotFoundError as e:
+        if e.name and (module_name == e.name or module_name.startswith(e.name + ".")):
+            raise FigureError(f"figure {number} is not available: module {module_name} is not there "
+                              f"(not built yet)") from None
+        raise FigureError(f"figure {number} is not available: importing {module_name} failed: {e}") from None
+    except Exception as e:  # noqa: BLE001 - a broken module makes its figure unavailable, named
+        raise FigureError(f"figure {number} is not available: importing {module_name} failed: "
+                          f"{type(e).__name__}: {e}") from None
+    fn = getattr(module, attr, None)
+    if not callable(fn):
+        raise FigureError(f"figure {number} is not available: {module_name} has no function {attr}")
+    return fn
+
+
+def availability() -> dict[int, str | None]:
+    """Figure -> None when available, else the reason."""
+    out = {}
+    for n in REGISTRY:
+        try:
+            resolve_target(n)
+            out[n] = None
+        except FigureError as e:
+            out[n] = str(e)
+    return out
+
+
+def figures_main(numbers: list[str], *, list_only: bool = False, quick: bool = False, out: str | None = None,
+                 workers: int | None = None) -> int:
+    from rich.console import Console
+
+    console = Console(stderr=True)
+    allowed = ", ".join(str(n) for n in REGISTRY)
+    if list_only:
+        for n, why in availability().items():
+            state = "available" if why is None else f"not available ({why.split(': ', 1)[-1]})"
+            print(f"{n:>3}  {REGISTRY[n]:<40} {state}\n     {TITLES[n]}")
+        return 0
+    wanted: list[int] = []
+    for text in numbers:
+        try:
+            n = int(text)
+        except ValueError:
+            n = -1
+        if n not in REGISTRY:
+            print(f"swarm figures: no figure {text!r}; allowed: {allowed}", file=sys.stderr)
+            return 2
+        if n not in wanted:
+            wanted.append(n)
+    if workers is not None and workers < 1:
+        print(f"swarm figures: --workers {workers}: must be 1 or more", file=sys.stderr)
+        return 2
+    targets: dict[int, Callable] = {}
+    if wanted:
+        for n in wanted:
+            try:
+                targets[n] = resolve_target(n)
+            except FigureError as e:
+                print(f"swarm figures: {e}", file=sys.stderr)
+                return 2
+    else:
+        for n, why in availability().items():
+            if why is None:
+                targets[n] = resolve_target(n)
+            else:
+                console.print(f"skipping: {why}")
+    out_dir = Path(out) if out else DEFAULT_OUT
+    out_dir.mkdir(parents=True, exist_ok=True)
+    n_workers = workers or os.cpu_count() or 1
+    for n, fn in targets.items():
+        t0 = time.monotonic()
+        console.print(f"[bold]figure {n}[/bold]{' (quick)' if quick else ''}: {TITLES[n]}")
+        fn(out_dir, quick=quick, workers=n_workers, progress=lambda line, _n=n: console.print(f"  fig{_n}: {line}"))
+        console.print(f"  wrote {out_dir / f'fig{n}.png'} and {out_dir / f'fig{n}.md'} "
+                      f"({time.monotonic() - t0:.0f} s)")
+    return 0
+
+
+# --- the sweeps behind Figures 3 and 14 --------------------------------------------
+def command(number: int, quick: bool) -> str:
+    return f"swarm figures {number}{' --quick' if quick else ''}"
+
+
+def _sweep(grid_data: dict, *, workers: int, progress: Progress | None, label: str):
+    """Run a grid through the sweep engine in a scratch table; (grid, table)."""
+    from . import _scenarios
+    from ._sweep import parse_grid, run_grid
+
+    base = _scenarios.resolve(BASE_SCENARIO)
+    grid = parse_grid(grid_data, base_scenario=base, name=label)
+    state = {"total": 0, "done": 0, "t0": time.monotonic(), "last": 0.0}
+
+    def on_start(total: int, already: int) -> None:
+        state["total"] = total
+        if progress:
+            progress(f"{total} runs ({len(grid.seeds)} seeds x {total // len(grid.seeds)} settings) "
+                     f"on {workers} worker(s)")
+
+    def on_row(cell, row) -> None:
+        state["done"] += 1
+        now = time.monotonic()
+        if progress and (now - state["last"] > 10 or state["done"] == state["total"]):
+            state["last"] = now
+            progress(f"{state['done']}/{state['total']} runs, {now - state['t0']:.0f} s")
+
+    # A scratch table per call: a committed figure must come from this code, never from rows of an older one.
+    with tempfile.TemporaryDirectory(prefix=f"swarm-{label}-") as tmp:
+        table, _ = run_grid(grid, Path(tmp) / "results.csv", workers=workers, on_row=on_row, on_start=on_start)
+    return grid, table
+
+
+def _fmt(s: dict | None) -> str:
+    if not s:
+        return "-"
+    return f"{s['mean']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]"
+
+
+def _seeds_line(seeds: list[int]) -> str:
+    kind = "evaluation seeds" if seeds[-1] <= 30 else "seeds"
+    span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))
+    return f"{kind} {span} ({len(seeds)} per point; none of them used for tuning or training)"
+
+
+def _header(number: int, quick: bool) -> list[str]:
+    lines = []
+    if quick:
+        lines += ["> **quick** version (few seeds, short runs): a smoke check, not the figure. "
+                  f"The full one: `{command(number, False)}`.", ""]
+    return lines
+
+
+# --- Figure 3 ------------------------------------------------------------------
+FIG3_CONTROLLERS = ["a-cmommt", "local", "random", "fixed"]
+FIG3_LABELS = {"a-cmommt": "A-CMOMMT", "local": "Local (unweighted force vectors)", "random": "Random",
+               "fixed": "Fixed"}
+FIG3_ROBOTS = 10  # m: DESIGN.md's comparison team; n varies
+FIG3_TARGETS = [2, 5, 10, 20]  # n/m = 0.2 to 2: below and above the seed's 1/2 (more points cost an hour each here)
+FIG3_TARGETS_QUICK = [5, 10, 20]
+FIG3_MOTIONS = ["random", "linear"]
+
+
+def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
+    """The seed's Figure 3: four approaches over n/m, for random and linear target motion."""
+    targets = FIG3_TARGETS_QUICK if quick else FIG3_TARGETS
+    seeds = [1, 2, 3] if quick else EVALUATION_SEEDS
+    ticks = 200 if quick else 1000
+    grid, table = _sweep({"controllers": FIG3_CONTROLLERS, "seeds": seeds, "ticks": ticks,
+                          "overrides": {"world": {"target_motion": FIG3_MOTIONS, "targets": targets}}},
+                         workers=workers, progress=progress, label="fig3")
+    from ._sweep import summarize
+
+    summary = summarize(grid, table)
+    val = {(e["world.target_motion"], e["world.targets"], e["controller"]): e.get("cmommt.observed_fraction")
+           for e in summary}
+    _plot_fig3(out / "fig3.png", val, targets, quick, len(seeds), ticks)
+
+    lines = ["# Figure 3: " + TITLES[3], ""] + _header(3, quick)
+    lines += [
+        f"Mean fraction of targets observed by at least one robot (the seed's A / n) with its 95 % interval "
+        f"(Student t over seeds), for m = {FIG3_ROBOTS} robots and n targets, {ticks} ticks per run. Every other "
+        "parameter is DESIGN.md's fixed CMOMMT set (`deploy/scenarios/cmommt-paper.toml`: disc of radius 5000, "
+        "sensing range 1000, robots 40 and targets 20 per tick); the seed gives none of them, so the values are "
+        "ours, fixed once. Controllers by name with their default parameters.", "",
+        "| target motion | n/m | " + " | ".join(FIG3_LABELS[c] for c in FIG3_CONTROLLERS) + " | best (ours) | paper |",
+        "|---|---|" + "---|" * len(FIG3_CONTROLLERS) + "---|---|",
+    ]
+    wins_above_half = [0, 0]
+    for motion in FIG3_MOTIONS:
+        for n in targets:
+            cells = [val.get((motion, n, c)) for c in FIG3_CONTROLLERS]
+            means = {c: s["mean"] for c, s in zip(FIG3_CONTROLLERS, cells) if s}
+            best = max(means, key=means.get) if means else "-"
+            ratio = n / FIG3_ROBOTS
+            paper = "A-CMOMMT best" if ratio > 0.5 else "-"
+            if ratio > 0.5:
+                wins_above_half[1] += 1
+                wins_above_half[0] += best == "a-cmommt"
+            lines.append(f"| {motion} | {ratio:g} | " + " | ".join(_fmt(s) for s in cells)
+                         + f" | {FIG3_LABELS.get(best, best)} | {paper} |")
+    lines += [
+        "", "The seed prints Figure 3 as a plot without numbers; its text says A-CMOMMT \"performed best for a "
+        "ratio of targets to robots greater than 1/2\", so the `paper` column gives that claim where it applies "
+        "and \"-\" elsewhere.", "",
+        f"Command: `{command(3, quick)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
+        f"Seeds: {_seeds_line(seeds)}.", "",
+        "Where we match the seed and where not:", "",
+    ]
+    lines += _fig3_notes(val, targets, wins_above_half)
+    (out / "fig3.md").write_text("\n".join(lines) + "\n")
+
+
+def _fig3_notes(val: dict, targets: list[int], wins: list[int]) -> list[str]:
+    def mean(motion, n, c):
+        s = val.get((motion, n, c))
+        return s["mean"] if s else float("nan")
+
+    notes = [f"- A-CMOMMT is the best of the four in {wins[0]} of the {wins[1]} settings with n/m > 1/2 "
+             "(the seed: best in all of them)."]
+    gaps = [mean(m, n, "a-cmommt") - mean(m, n, "local") for m in FIG3_MOTIONS for n in targets]
+    notes.append(f"- A-CMOMMT minus Local ranges from {min(gaps):+.3f} to {max(gaps):+.3f} in observed fraction "
+                 "over these settings: what A-CMOMMT's weights add to the same force vectors.")
+    margins = [mean(m, n, c) - max(mean(m, n, "random"), mean(m, n, "fixed")) for m in FIG3_MOTIONS
+               for n in targets for c in ("a-cmommt", "local")]
+    above = sum(x > 0 for x in margins)
+    notes.append(f"- The force-vector approaches are above both control cases (Random, Fixed) in {above} of "
+                 f"{len(margins)} (approach, setting) pairs; smallest margin {min(margins):+.3f}.")
+    for motion in FIG3_MOTIONS:
+        first, last = mean(motion, targets[0], "a-cmommt"), mean(motion, targets[-1], "a-cmommt")
+        notes.append(f"- {motion} targets: A-CMOMMT observes {first:.3f} of the targets at n/m = "
+                     f"{targets[0] / FIG3_ROBOTS:g} and {last:.3f} at n/m = {targets[-1] / FIG3_ROBOTS:g}.")
+    return notes
+
+
+def _plot_fig3(path: Path, val: dict, targets: list[int], quick: bool, n_seeds: int, ticks: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2), sharey=True)
+    x = [n / FIG3_ROBOTS for n in targets]
+    for ax, motion in zip(axes, FIG3_MOTIONS):
+        for c, marker in zip(FIG3_CONTROLLERS, "osD^"):
+            s = [val.get((motion, n, c)) for n in targets]
+            y = [v["mean"] if v else float("nan") for v in s]
+            err = [[v["mean"] - v["ci95"][0] if v else 0 for v in s], [v["ci95"][1] - v["mean"] if v else 0 for v in s]]
+            ax.errorbar(x, y, yerr=err, marker=marker, capsize=3, label=FIG3_LABELS[c].split(" (")[0])
+        ax.axvline(0.5, color="grey", lw=0.8, ls=":")
+        ax.set_title(f"{motion} target motion")
+        ax.set_xlabel("n/m (targets per robot)")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("observed fraction (A / n)")
+    axes[0].set_ylim(0, 1)
+    axes[0].legend()
+    fig.suptitle(f"Figure 3{' (quick)' if quick else ''}: m = {FIG3_ROBOTS} robots, {n_seeds} seeds per point, "
+                 f"{ticks} ticks; bars: 95 % interval")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+# --- Figure 14 -----------------------------------------------------------------
+@dataclass(frozen=True)
+class Approach:
+    label: str
+    controller: str
+    params: tuple = ()  # (name, value) pairs
+    paper: str = "-"
+    note: str = ""
+
+
+FIG14_APPROACHES = [
+    Approach("a-cmommt", "a-cmommt", paper="71 %", note="the best human-generated solution"),
+    Approach("local", "local", note="Figure 3's unweighted force vectors"),
+    Approach("local-blind", "local-blind", note="Figure 5's robot-unaware policy; the seed: below lazy Q"),
+    Approach("random", "random", note="the seed: lowest"),
+    Approach("fixed", "fixed"),
+    Approach("lazyq", "lazyq", paper="50 %", note="pessimistic lazy Q-learning, shipped memory"),
+    Approach("vqql-2attr-16", "vqql", (("attributes", 2),), paper="59 %", note="VQQL exp. 1, shipped policy"),
+    Approach("vqql-6attr-2048", "vqql", (("attributes", 6),), paper="64-65 %",
+             note="VQQL exp. 2, shipped policy (the seed: 64 % in the text, about 65 % in Figure 14)"),
+]
+
+
+def approach_available(a: Approach) -> str | None:
+    """None when the approach can run in this tree, else why not (a controller or policy not there yet)."""
+    import copy
+
+    from swarm_bus import ScenarioError, parse_scenario
+
+    from . import _scenarios
+    from ._sweep import ControllerChoice, apply_controller
+
+    raw = copy.deepcopy(_scenarios.resolve(BASE_SCENARIO).raw)
+    apply_controller(raw, ControllerChoice(a.label, a.controller, dict(a.params)))
+    try:
+        parse_scenario(raw, BASE_SCENARIO)
+        from robot_agent.controllers import make_controller
+
+        make_controller(a.controller, dict(a.params), "")
+    except (ScenarioError, ValueError, OSError, KeyError) as e:
+        return f"{type(e).__name__}: {e}"
+    except Exception as e:  # noqa: BLE001 - e.g. a policy file of an older format: that row only
+        return f"{type(e).__name__}: {e}"
+    return None
+
+
+def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
+    """The seed's Figure 14: every approach on the same scenario and seeds, the seed's numbers beside."""
+    seeds = [1, 2, 3] if quick else EVALUATION_SEEDS
+    ticks = 200 if quick else 1000
+    missing = {a.label: approach_available(a) for a in FIG14_APPROACHES}
+    runnable = [a for a in FIG14_APPROACHES if missing[a.label] is None]
+    for a in FIG14_APPROACHES:
+        if missing[a.label] and progress:
+            progress(f"{a.label}: not available ({missing[a.label]})")
+    controllers = [{"label": a.label, "controller": a.controller, "params": dict(a.params)} for a in runnable]
+    grid, table = _sweep({"controllers": controllers, "seeds": seeds, "ticks": ticks}, workers=workers,
+                         progress=progress, label="fig14")
+    from ._sweep import summarize
+
+    res = {e["controller"]: e.get("cmommt.observed_fraction") for e in summarize(grid, table)}
+    _plot_fig14(out / "fig14.png", res, quick, len(seeds), ticks)
+    lines = ["# Figure 14: " + TITLES[14], ""] + _header(14, quick)
+    lines += [
+        f"Mean fraction of targets observed by at least one robot (the seed's A / n) with its 95 % interval "
+        f"(Student t over seeds): 10 robots, 10 randomly moving targets, {ticks} ticks, DESIGN.md's fixed "
+        "parameters (`deploy/scenarios/cmommt-paper.toml`). Controllers by name with their default parameters; "
+        "the learned ones with their shipped policies (`robot_agent/learning/policies/`).", "",
+        "| approach | controller | ours | paper | what it is |", "|---|---|---|---|---|",
+    ]
+    for a in FIG14_APPROACHES:
+        params = "".join(f", {k} = {v}" for k, v in a.params)
+        ours = "not available" if missing[a.label] else _fmt(res.get(a.label))
+        lines.append(f"| {a.label} | `{a.controller}`{params} | {ours} | {a.paper} | {a.note} |")
+    lines += ["", "The seed's numbers are from its text (section 2.4: lazy Q about 50 %, VQQL 59 % with 16 "
+              "states and 64 % with 2048, A-CMOMMT 71 %); \"-\" where it gives none.", "",
+              f"Command: `{command(14, quick)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
+              f"Seeds: {_seeds_line(seeds)}. The learned policies were trained on tuning seeds (1000-1099), not "
+              "on these.", ""]
+    not_avail = [f"`{k}` ({v})" for k, v in missing.items() if v]
+    if not_avail:
+        lines += ["Not available in this tree: " + "; ".join(not_avail) + ".", ""]
+    lines += ["Where we match the seed and where not:", ""] + _fig14_notes(res)
+    (out / "fig14.md").write_text("\n".join(lines) + "\n")
+
+
+def _fig14_notes(res: dict) -> list[str]:
+    def m(label):
+        s = res.get(label)
+        return s["mean"] if s else None
+
+    notes = []
+    order = sorted((k for k in res if m(k) is not None), key=lambda k: -m(k))
+    notes.append("- Order here: " + " > ".join(f"{k} ({m(k):.3f})" for k in order) + ".")
+    paper_order = ["a-cmommt", "vqql-6attr-2048", "vqql-2attr-16", "lazyq"]
+    ours = [k for k in order if k in paper_order]
+    notes.append(f"- The seed's order of the four it gives numbers for is {' > '.join(paper_order)}; ours is "
+                 f"{' > '.join(ours)}{' (the same)' if ours == paper_order else ''}.")
+    if m("lazyq") is not None and m("local-blind") is not None:
+        verdict = "above" if m("lazyq") > m("local-blind") else "not above"
+        notes.append(f"- Lazy Q is {verdict} the robot-unaware Local ({m('lazyq'):.3f} vs {m('local-blind'):.3f}); "
+                     "the seed's Figure 5 puts it above.")
+    low = min((k for k in order), key=lambda k: m(k)) if order else None
+    if low:
+        notes.append(f"- Lowest: {low} (the seed: Random lowest).")
+    return notes
+
+
+def _plot_fig14(path: Path, res: dict, quick: bool, n_seeds: int, ticks: int) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    labels = [a.label for a in FIG14_APPROACHES]
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    ys = range(len(labels))
+    for y, a in zip(ys, FIG14_APPROACHES):
+        s = res.get(a.label)
+        if s:
+            ax.barh(y, s["mean"], xerr=[[s["mean"] - s["ci95"][0]], [s["ci95"][1] - s["mean"]]], color="tab:blue",
+                    capsize=3, label="ours (95 % interval)" if y == 0 else None)
+        else:
+            ax.text(0.01, y, "not available", va="center", color="grey")
+        if a.paper != "-":
+            v = float(a.paper.split()[0].split("-")[-1]) / 100
+            ax.plot([v], [y], "D", color="tab:red", label="paper" if a.label == "a-cmommt" else None)
+    ax.set_yticks(list(ys), labels)
+    ax.invert_yaxis()
+    ax.set_xlim(0, 1)
+    ax.set_xlabel("observed fraction (A / n)")
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(loc="lower right")
+    ax.set_title(f"Figure 14{' (quick)' if quick else ''}: 10 robots, 10 random targets, {n_seeds} seeds, "
+                 f"{ticks} ticks")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

@@ -1,0 +1,654 @@
+"""`swarm sweep GRID.toml`: a grid of scenario overrides x controllers x seeds, run in-process.
+
+Every cell is one ``deploy.sim.simulate`` run (the same cores and delivery rule
+as a lockstep swarm), so a sweep's numbers are the swarm's numbers. Cells run
+on a process pool over the local cores, or on an existing dask.distributed
+cluster (``--dask ADDRESS``), or in this process (``--workers 1``).
+
+The grid file::
+
+    scenario = "cmommt-paper"            # a shipped name or a path (relative to the grid file)
+    controllers = ["a-cmommt", "local"]  # or tables {label, controller, params, policy}; default: the scenario's
+    seeds = [1, 2, 3]                    # or {first = 1, count = 30}; default: the scenario's seed
+    ticks = 500                          # optional: a shorter mission
+    [overrides]                          # dotted scenario keys, each a list of values (an axis)
+    world.targets = [5, 10, 20]
+    world.target_motion = ["random", "linear"]
+
+The results table (CSV) has one row per (overrides, controller, seed) and is
+written one fsync'ed line per finished cell, so a sweep cut short (even by
+SIGKILL) resumes: the rows already there are not run again, and a partly
+written last line is dropped. A summary per cell (mean and 95 percent interval
+over seeds) goes beside it as ``<name>.summary.csv``.
+"""
+
+from __future__ import annotations
+
+import copy
+import csv
+import io
+import itertools
+import json
+import os
+import time
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+
+class GridError(ValueError):
+    """A bad grid file: names the field and what is allowed."""
+
+    def __init__(self, field_name: str, message: str):
+        super().__init__(f"grid field {field_name!r}: {message}")
+        self.field = field_name
+
+
+class SweepError(RuntimeError):
+    """A cell failed (exit 1), or the results file cannot be used (exit 2: nothing ran)."""
+
+    def __init__(self, message: str, code: int = 1):
+        super().__init__(message)
+        self.code = code
+
+
+# Score columns per world kind: the scorer's scalar results (monitor.scoring).
+SCORE_COLUMNS = {
+    "cmommt": ["cmommt.A", "cmommt.observed_fraction", "cmommt.ticks", "cmommt.targets"],
+    "boxpush": ["box.progress", "box.goal_tick", "box.max_misalignment", "box.ticks"],
+}
+# Constants of a setting (the same for every seed): in the table, not in the summary.
+NOT_SUMMARIZED = {"cmommt.ticks", "cmommt.targets", "box.ticks", "wall_seconds"}
+PRIMARY = {"cmommt": "cmommt.observed_fraction", "boxpush": "box.progress"}
+SCENARIO_LABEL = "scenario"  # the controller label when the grid keeps the scenario's own controllers
+GRID_KEYS = ("name", "scenario", "controllers", "seeds", "ticks", "overrides")
+CONTROLLER_KEYS = ("label", "controller", "params", "policy")
+
+
+@dataclass(frozen=True)
+class ControllerChoice:
+    """One value of the controller axis: every robot group runs `controller` (with params and policy)."""
+
+    label: str
+    controller: str | None  # None: the scenario's own
+    params: dict = field(default_factory=dict)
+    policy: str = ""
+
+
+@dataclass(frozen=True)
+class Cell:
+    """One run: the override values (in the grid's key order), a controller and a seed."""
+
+    values: tuple
+    controller: str  # the label
+    seed: int
+    scenario: dict  # the resolved raw scenario (picklable; a worker parses it again)
+
+    def key(self) -> tuple[str, ...]:
+        return tuple(cell_text(v) for v in self.values) + (self.controller, str(self.seed))
+
+
+@dataclass
+class Grid:
+    name: str
+    base: Any  # swarm_bus.Scenario
+    keys: list[str]  # dotted override keys (the axes), in file order
+    axes: list[list]  # their values
+    controllers: list[ControllerChoice]
+    seeds: list[int]
+    ticks: int | None = None
+    scenarios: dict = field(default_factory=dict)  # (values, label) -> raw scenario, validated
+
+    @property
+    def kinds(self) -> list[str]:
+        return sorted({raw.get("world", {}).get("kind", "cmommt") for raw in self.scenarios.values()})
+
+    @property
+    def columns(self) -> list[str]:
+        cols = list(self.keys) + ["controller", "seed"]
+        for kind in self.kinds:
+            cols += SCORE_COLUMNS[kind]
+        return cols + ["wall_seconds"]
+
+    @property
+    def key_width(self) -> int:
+        return len(self.keys) + 2
+
+    def cells(self) -> list[Cell]:
+        out = []
+        for values in itertools.product(*self.axes):
+            for c in self.controllers:
+                raw = self.scenarios[(_hashable(values), c.label)]
+                for s in self.seeds:
+                    out.append(Cell(tuple(values), c.label, s, raw))
+        return out
+
+
+def cell_text(value: Any) -> str:
+    """How a value is written in the table (and matched on resume): strings as they are, the rest as JSON."""
+    return value if isinstance(value, str) else json.dumps(value, sort_keys=True)
+
+
+def _hashable(values: Iterable) -> tuple:
+    return tuple(json.dumps(v, sort_keys=True) for v in values)
+
+
+# --- the grid file -----------------------------------------------------------
+def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
+    """TOML's nested tables of [overrides] back to dotted keys; a leaf is a list (an axis) or one value."""
+    out: dict[str, Any] = {}
+    for k, v in table.items():
+        path = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, dict):
+            if not v:
+                raise GridError(f"overrides.{path}", "an empty table; expected a list of values")
+            out.update(_flatten(v, path))
+        else:
+            out[path] = v
+    return out
+
+
+def set_dotted(raw: dict, dotted: str, value: Any) -> None:
+    """Set a dotted scenario key in raw tables; a number part indexes a list (robots.0.count)."""
+    parts = dotted.split(".")
+    node: Any = raw
+    for i, p in enumerate(parts):
+        last = i == len(parts) - 1
+        if isinstance(node, list):
+            if not p.isdigit() or int(p) >= len(node):
+                raise GridError(f"overrides.{dotted}", f"{p!r} is not an index of the list at "
+                                f"{'.'.join(parts[:i]) or '(top)'} (0..{len(node) - 1})")
+            if last:
+                node[int(p)] = value
+            else:
+                node = node[int(p)]
+        elif isinstance(node, dict):
+            if last:
+                node[p] = value
+            else:
+                node = node.setdefault(p, {})
+        else:
+            raise GridError(f"overrides.{dotted}", f"{'.'.join(parts[:i])} is a value, not a table")
+
+
+def _controllers(raw: Any) -> list[ControllerChoice]:
+    if raw is None:
+        return [ControllerChoice(SCENARIO_LABEL, None)]
+    if not isinstance(raw, list) or not raw:
+        raise GridError("controllers", "expected a non-empty list of controller names or tables "
+                        "{label, controller, params, policy}")
+    out, labels = [], set()
+    for i, item in enumerate(raw):
+        where = f"controllers[{i}]"
+        if isinstance(item, str):
+            choice = ControllerChoice(item, item)
+        elif isinstance(item, dict):
+            for k in item:
+                if k not in CONTROLLER_KEYS:
+                    raise GridError(f"{where}.{k}", f"unknown key; allowed keys here are: {', '.join(CONTROLLER_KEYS)}")
+            name = item.get("controller")
+            if not isinstance(name, str) or not name:
+                raise GridError(f"{where}.controller", "is required: the controller's scenario name")
+            label = item.get("label", name)
+            params = item.get("params", {})
+            policy = item.get("policy", "")
+            if not isinstance(label, str) or not label:
+                raise GridError(f"{where}.label", "expected a non-empty string")
+            if not isinstance(params, dict):
+                raise GridError(f"{where}.params", "expected a table of controller parameters")
+            if not isinstance(policy, str):
+                raise GridError(f"{where}.policy", "expected a file name")
+            choice = ControllerChoice(label, name, dict(params), policy)
+        else:
+            raise GridError(where, f"expected a controller name or a table, got {type(item).__name__}")
+        if choice.label in labels:
+            raise GridError(where, f"label {choice.label!r} is used twice; give one a `label`")
+        labels.add(choice.label)
+        out.append(choice)
+    return out
+
+
+def _seeds(raw: Any, default: int) -> list[int]:
+    if raw is None:
+        return [default]
+    if isinstance(raw, dict):
+        for k in raw:
+            if k not in ("first", "count"):
+                raise GridError(f"seeds.{k}", "unknown key; allowed keys here are: count, first")
+        first, count = raw.get("first", 1), raw.get("count")
+        if not isinstance(first, int) or isinstance(first, bool) or first < 0:
+            raise GridError("seeds.first", f"expected an integer 0 or more, got {first!r}")
+        if not isinstance(count, int) or isinstance(count, bool) or count < 1:
+            raise GridError("seeds.count", f"expected an integer 1 or more, got {count!r}")
+        return list(range(first, first + count))
+    if not isinstance(raw, list) or not raw:
+        raise GridError("seeds", "expected a non-empty list of seeds or a table {first, count}")
+    for i, s in enumerate(raw):
+        if not isinstance(s, int) or isinstance(s, bool) or s < 0:
+            raise GridError(f"seeds[{i}]", f"expected an integer 0 or more, got {s!r}")
+    if len(set(raw)) != len(raw):
+        raise GridError("seeds", "a seed is listed twice")
+    return list(raw)
+
+
+def apply_controller(raw: dict, choice: ControllerChoice) -> None:
+    if choice.controller is None:
+        return
+    for g in raw.get("robots", []):
+        g["controller"] = choice.controller
+        g["policy"] = choice.policy
+        g["controller_params"] = dict(choice.params)
+
+
+def parse_grid(data: dict, *, base_dir: Path = Path("."), base_scenario=None, name: str = "sweep") -> Grid:
+    """Validate a whole grid: every (overrides, controller) scenario is built and checked before anything runs."""
+    from swarm_bus import ScenarioError, parse_scenario
+
+    from . import _scenarios
+
+    if not isinstance(data, dict):
+        raise GridError("(top)", "expected a table")
+    for k in data:
+        if k not in GRID_KEYS:
+            raise GridError(k, f"unknown key; allowed keys are: {', '.join(GRID_KEYS)}")
+    gname = data.get("name", name)
+    if not isinstance(gname, str) or not gname:
+        raise GridError("name", "expected a non-empty string")
+    if base_scenario is None:
+        ref = data.get("scenario")
+        if not isinstance(ref, str) or not ref:
+            raise GridError("scenario", "is required: a shipped scenario name (e.g. cmommt-paper) or a file")
+        path = Path(ref)
+        if not path.is_absolute() and (base_dir / path).exists():
+            ref = str(base_dir / path)
+        try:
+            base_scenario = _scenarios.resolve(ref)
+        except ScenarioError as e:
+            raise GridError("scenario", str(e)) from None
+    ticks = data.get("ticks")
+    if ticks is not None:
+        if not isinstance(ticks, int) or isinstance(ticks, bool) or ticks < 1:
+            raise GridError("ticks", f"expected an integer 1 or more, got {ticks!r}")
+        try:
+            base_scenario = _scenarios.resolve(base_scenario, ticks=ticks)
+        except ScenarioError as e:
+            raise GridError("ticks", str(e)) from None
+    base_raw = copy.deepcopy(base_scenario.raw)
+    base_raw.setdefault("monitor", {})["plots"] = False  # a sweep keeps scores, not plots
+    overrides = data.get("overrides", {})
+    if not isinstance(overrides, dict):
+        raise GridError("overrides", "expected a table of dotted scenario keys, each a list of values")
+    flat = _flatten(overrides)
+    keys, axes = [], []
+    for k, v in flat.items():
+        if k in ("seed", "ticks"):
+            raise GridError(f"overrides.{k}", f"set `{k}` at the grid's top level, not as an override")
+        values = v if isinstance(v, list) else [v]
+        if not values:
+            raise GridError(f"overrides.{k}", "an empty list; an axis needs one value or more")
+        if len({json.dumps(x, sort_keys=True) for x in values}) != len(values):
+            raise GridError(f"overrides.{k}", "a value is listed twice")
+        keys.append(k)
+        axes.append(values)
+    for reserved in ("controller", "seed", "wall_seconds"):
+        if reserved in keys:
+            raise GridError(f"overrides.{reserved}", "is a column of the results table; not an override")
+    controllers = _controllers(data.get("controllers"))
+    seeds = _seeds(data.get("seeds"), base_scenario.seed)
+    grid = Grid(gname, base_scenario, keys, axes, controllers, seeds, ticks)
+    for choice_i, choice in enumerate(controllers):
+        raw_c = copy.deepcopy(base_raw)
+        apply_controller(raw_c, choice)
+        try:
+            parse_scenario(raw_c, base_scenario.source)
+        except ScenarioError as e:
+            where = "controllers" if data.get("controllers") is not None else "scenario"
+            raise GridError(f"{where}[{choice_i}]" if where == "controllers" else where, str(e)) from None
+        for values in itertools.product(*axes):
+            raw = copy.deepcopy(raw_c)
+            for k, v in zip(keys, values):
+                set_dotted(raw, k, copy.deepcopy(v))
+            try:
+                parse_scenario(raw, base_scenario.source)
+            except ScenarioError as e:
+                bad = next((k for k in keys if e.field == k or e.field.startswith(k + ".")), None)
+                raise GridError(f"overrides.{bad}" if bad else "overrides", f"{dict(zip(keys, values))}: {e}") from None
+            grid.scenarios[(_hashable(values), choice.label)] = raw
+    for kind in grid.kinds:
+        if kind not in SCORE_COLUMNS:
+            raise GridError("scenario", f"world kind {kind!r} has no score columns")
+    return grid
+
+
+def load_grid(path: str | Path) -> Grid:
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as e:
+        raise GridError("(file)", f"cannot read {path}: {e.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as e:
+        raise GridError("(file)", f"{path} is not valid TOML: {e}") from None
+    return parse_grid(data, base_dir=path.resolve().parent, name=path.stem)
+
+
+# --- one cell (runs in a worker) -------------------------------------------
+def _limit_threads() -> None:
+    # Each cell is small numpy work; BLAS threads per worker only fight over the cores.
+    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ.setdefault(var, "1")
+
+
+def _die_with_parent() -> None:
+    """Pool worker initializer: on Linux the kernel kills the worker when the sweep dies (even by SIGKILL)."""
+    _limit_threads()
+    try:
+        import ctypes
+        import signal
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):
+        pass
+
+
+def run_cell(raw: dict, seed: int) -> dict[str, Any]:
+    """The scores of one run: the scorer's scalar results under their report names (cmommt.A, ...)."""
+    from swarm_bus import parse_scenario
+
+    from .sim import simulate
+
+    t0 = time.perf_counter()
+    sc = parse_scenario(raw, "sweep")
+    run = simulate(sc, seed, keep_truths=False)
+    kind = sc.world["kind"]
+    prefix = "box" if kind == "boxpush" else "cmommt"
+    scores = {f"{prefix}.{k}": v for k, v in run.score.items() if isinstance(v, (int, float, type(None)))
+              and not isinstance(v, bool)}
+    scores["wall_seconds"] = round(time.perf_counter() - t0, 3)
+    return scores
+
+
+def _run_payload(payload: tuple[dict, int]) -> dict[str, Any]:
+    return run_cell(*payload)
+
+
+# --- the results table -------------------------------------------------------
+class ResultsTable:
+    """An append-only CSV: a header, then one line per finished cell, each written whole and fsync'ed."""
+
+    def __init__(self, path: Path, columns: list[str], key_width: int):
+        self.path = Path(path)
+        self.columns = columns
+        self.key_width = key_width
+        self.rows: dict[tuple, dict[str, str]] = {}
+        self.dropped_partial = False
+        self._open()
+
+    def _open(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        if not self.path.exists() or self.path.stat().st_size == 0:
+            self.path.write_text(self._line(self.columns))
+            return
+        data = self.path.read_bytes()
+        if not data.endswith(b"\n"):
+            # killed in the middle of a line: drop that line (its cell runs again)
+            cut = data.rfind(b"\n") + 1
+            with open(self.path, "r+b") as f:
+                f.truncate(cut)
+                f.flush()
+                os.fsync(f.fileno())
+            data = data[:cut]
+            self.dropped_partial = True
+        if not data:
+            self.path.write_text(self._line(self.columns))
+            return
+        lines = list(csv.reader(io.StringIO(data.decode("utf-8", errors="replace"))))
+        header = lines[0]
+        if header != self.columns:
+            raise SweepError(f"{self.path} holds another grid's results (columns {header}, this grid's are "
+                             f"{self.columns}); give this sweep another --out or delete the file", code=2)
+        for n, row in enumerate(lines[1:], start=2):
+            if len(row) != len(self.columns):
+                raise SweepError(f"{self.path} line {n} has {len(row)} fields, expected {len(self.columns)}: "
+                                 "the file was changed by hand; fix or delete it", code=2)
+            key = tuple(row[: self.key_width])
+            if key in self.rows:
+                raise SweepError(f"{self.path} line {n} repeats the row {key}; fix or delete the file", code=2)
+            self.rows[key] = dict(zip(self.columns, row))
+
+    def _line(self, values: list[str]) -> str:
+        buf = io.StringIO()
+        csv.writer(buf, lineterminator="\n").writerow(values)
+        return buf.getvalue()
+
+    def append(self, cell: Cell, scores: dict[str, Any]) -> dict[str, str]:
+        key = cell.key()
+        if key in self.rows:
+            raise SweepError(f"row {key} is already in {self.path}")
+        row = dict(zip(self.columns, key))
+        for c in self.columns[self.key_width:]:
+            v = scores.get(c)
+            row[c] = "" if v is None else repr(float(v)) if isinstance(v, float) else str(v)
+        line = self._line([row[c] for c in self.columns])
+        # one write of the whole line, then fsync: a kill leaves at most one partial last line
+        fd = os.open(self.path, os.O_WRONLY | os.O_APPEND)
+        try:
+            os.write(fd, line.encode())
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+        self.rows[key] = row
+        return row
+
+
+# --- running -----------------------------------------------------------------
+def _executor(workers: int):
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    _limit_threads()  # inherited by the workers before they import numpy
+    # spawn: the sweep may hold threads (the progress bar); forking a threaded process is unsafe
+    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_die_with_parent)
+
+
+def run_grid(grid: Grid, out: Path, *, workers: int | None = None, dask: str | None = None,
+             on_row: Callable[[Cell, dict], None] | None = None, on_start: Callable[[int, int], None] | None = None
+             ) -> tuple[ResultsTable, int]:
+    """Run every cell not yet in `out`; returns the table and how many cells this call ran.
+
+    workers 1 (and no dask): in this process. on_start(total, already_done) before the first run;
+    on_row(cell, row) after each row is written."""
+    table = ResultsTable(out, grid.columns, grid.key_width)
+    cells = grid.cells()
+    todo = [c for c in cells if c.key() not in table.rows]
+    if on_start is not None:
+        on_start(len(cells), len(cells) - len(todo))
+    if not todo:
+        return table, 0
+    workers = workers or os.cpu_count() or 1
+
+    def done(cell: Cell, scores: dict) -> None:
+        row = table.append(cell, scores)
+        if on_row is not None:
+            on_row(cell, row)
+
+    def failed(cell: Cell, e: BaseException) -> SweepError:
+        where = ", ".join(f"{k}={cell_text(v)}" for k, v in zip(grid.keys, cell.values))
+        return SweepError(f"cell ({where + ', ' if where else ''}controller={cell.controller}, seed={cell.seed}) "
+                          f"failed: {type(e).__name__}: {e}")
+
+    if dask:
+        _run_dask(dask, todo, done, failed)
+    elif workers == 1:
+        for cell in todo:
+            try:
+                scores = run_cell(cell.scenario, cell.seed)
+            except Exception as e:  # noqa: BLE001 - reported with the cell that failed
+                raise failed(cell, e) from e
+            done(cell, scores)
+    else:
+        from concurrent.futures import FIRST_COMPLETED, wait
+
+        with _executor(min(workers, len(todo))) as pool:
+            pending = {}
+            try:
+                for cell in todo:
+                    pending[pool.submit(_run_payload, (cell.scenario, cell.seed))] = cell
+                while pending:
+                    finished, _ = wait(pending, return_when=FIRST_COMPLETED)
+                    for fut in finished:
+                        cell = pending.pop(fut)
+                        e = fut.exception()
+                        if e is not None:
+                            raise failed(cell, e) from e
+                        done(cell, fut.result())
+            except BaseException:
+                for fut in pending:
+                    fut.cancel()
+                raise
+    return table, len(todo)
+
+
+def _run_dask(address: str, todo: list[Cell], done, failed) -> None:
+    try:
+        from dask.distributed import Client, as_completed
+    except ImportError:
+        raise SweepError("--dask needs dask.distributed: pip install 'alliance-swarm[dask]'", code=2) from None
+    try:
+        client = Client(address, timeout="20s")
+    except (OSError, TimeoutError) as e:
+        raise SweepError(f"cannot reach the dask scheduler at {address}: {e}", code=2) from None
+    try:
+        futures = {client.submit(run_cell, cell.scenario, cell.seed, pure=False): cell for cell in todo}
+        try:
+            for fut in as_completed(list(futures)):
+                cell = futures[fut]
+                try:
+                    scores = fut.result()
+                except Exception as e:  # noqa: BLE001 - reported with the cell that failed
+                    raise failed(cell, e) from e
+                done(cell, scores)
+        except BaseException:
+            client.cancel(list(futures))
+            raise
+    finally:
+        client.close()
+
+
+# --- summary -------------------------------------------------------------------
+def _number(text: str) -> float | None:
+    try:
+        return float(text)
+    except ValueError:
+        return None
+
+
+def summarize(grid: Grid, table: ResultsTable) -> list[dict[str, Any]]:
+    """One entry per (override values, controller) of the grid: n seeds, and mean and 95 % interval per score."""
+    from ._simcmd import mean_ci95
+
+    out = []
+    scores = [c for c in grid.columns[grid.key_width:] if c not in NOT_SUMMARIZED]
+    for values in itertools.product(*grid.axes):
+        for choice in grid.controllers:
+            prefix = tuple(cell_text(v) for v in values) + (choice.label,)
+            rows = [table.rows[prefix + (str(s),)] for s in grid.seeds if prefix + (str(s),) in table.rows]
+            entry: dict[str, Any] = {k: v for k, v in zip(grid.keys, values)}
+            entry["controller"] = choice.label
+            entry["n"] = len(rows)
+            for c in scores:
+                xs = [x for x in (_number(r[c]) for r in rows) if x is not None]
+                if xs:
+                    m, (lo, hi) = mean_ci95(xs)
+                    entry[c] = {"mean": m, "ci95": [lo, hi], "per_seed": xs}
+            out.append(entry)
+    return out
+
+
+def write_summary(grid: Grid, summary: list[dict], path: Path) -> None:
+    scores = [c for c in grid.columns[grid.key_width:] if c not in NOT_SUMMARIZED]
+    cols = list(grid.keys) + ["controller", "n"]
+    for c in scores:
+        cols += [f"{c}.mean", f"{c}.ci95_low", f"{c}.ci95_high"]
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(cols)
+    for e in summary:
+        row = [cell_text(e[k]) for k in grid.keys] + [e["controller"], str(e["n"])]
+        for c in scores:
+            s = e.get(c)
+            row += [repr(s["mean"]), repr(s["ci95"][0]), repr(s["ci95"][1])] if s else ["", "", ""]
+        w.writerow(row)
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(buf.getvalue())
+    os.replace(tmp, path)
+
+
+def summary_path(out: Path) -> Path:
+    return out.with_name(out.stem + ".summary.csv")
+
+
+# --- the command ---------------------------------------------------------------
+def default_out(grid_file: Path) -> Path:
+    """Fixed per grid (not timestamped), so running the same command again resumes."""
+    return Path("runs") / f"sweep-{grid_file.stem}" / "results.csv"
+
+
+def sweep_main(grid_file: str, *, workers: int | None, dask: str | None, out: str | None,
+               progress: bool = True) -> int:
+    from rich.console import Console
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn, \
+        TimeRemainingColumn
+    from rich.table import Table
+
+    console = Console(stderr=True)
+    if workers is not None and workers < 1:
+        raise GridError("--workers", f"{workers}: must be 1 or more")
+    grid = load_grid(grid_file)  # GridError -> exit 2, nothing ran
+    out_path = Path(out) if out else default_out(Path(grid_file))
+    n_workers = workers or os.cpu_count() or 1
+    where = f"dask cluster {dask}" if dask else ("this process" if n_workers == 1 else f"{n_workers} local processes")
+    cols = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+            TimeRemainingColumn()]
+    t0 = time.monotonic()
+    with Progress(*cols, console=console, disable=not progress) as bar:
+        task = bar.add_task("cells", total=None)
+
+        def on_start(total: int, already: int) -> None:
+            bar.update(task, total=total, completed=already)
+            if already:
+                console.print(f"resuming: {already} of {total} rows already in {out_path}")
+            console.print(f"sweep {grid.name}: {total} cells ({len(grid.cells()) // len(grid.seeds)} settings x "
+                          f"{len(grid.seeds)} seeds) on {where}; results in {out_path}")
+
+        def on_row(cell: Cell, row: dict) -> None:
+            bar.advance(task)
+
+        table, ran = run_grid(grid, out_path, workers=n_workers, dask=dask, on_row=on_row, on_start=on_start)
+    if table.dropped_partial:
+        console.print(f"dropped a partly written last line of {out_path} (its cell ran again)")
+    summary = summarize(grid, table)
+    write_summary(grid, summary, summary_path(out_path))
+    primary = [PRIMARY[k] for k in grid.kinds]
+    t = Table(title=f"sweep {grid.name}: mean and 95 % interval over seeds")
+    for k in grid.keys:
+        t.add_column(k)
+    t.add_column("controller")
+    t.add_column("n", justify="right")
+    for p in primary:
+        t.add_column(p, justify="right")
+    for e in summary:
+        cells = [cell_text(e[k]) for k in grid.keys] + [e["controller"], str(e["n"])]
+        for p in primary:
+            s = e.get(p)
+            cells.append(f"{s['mean']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]" if s else "-")
+        t.add_row(*cells)
+    Console().print(t)
+    console.print(f"ran {ran} cells in {time.monotonic() - t0:.1f} s; {len(table.rows)} rows in {out_path}; "
+                  f"summary in {summary_path(out_path)}")
+    return 0
