@@ -86,7 +86,7 @@ def availability() -> dict[int, str | None]:
 
 
 def figures_main(numbers: list[str], *, list_only: bool = False, quick: bool = False, out: str | None = None,
-                 workers: int | None = None) -> int:
+                 workers: int | None = None, seeds: int | None = None) -> int:
     from rich.console import Console
 
     console = Console(stderr=True)
@@ -110,6 +110,10 @@ def figures_main(numbers: list[str], *, list_only: bool = False, quick: bool = F
     if workers is not None and workers < 1:
         print(f"swarm figures: --workers {workers}: must be 1 or more", file=sys.stderr)
         return 2
+    if seeds is not None and not 1 <= seeds <= len(EVALUATION_SEEDS):
+        print(f"swarm figures: --seeds {seeds}: must be 1 to {len(EVALUATION_SEEDS)} (the evaluation seeds)",
+              file=sys.stderr)
+        return 2
     targets: dict[int, Callable] = {}
     if wanted:
         for n in wanted:
@@ -124,21 +128,32 @@ def figures_main(numbers: list[str], *, list_only: bool = False, quick: bool = F
                 targets[n] = resolve_target(n)
             else:
                 console.print(f"skipping: {why}")
+    if seeds is not None:
+        import inspect
+
+        for n, fn in targets.items():
+            if "seeds" not in inspect.signature(fn).parameters:
+                print(f"swarm figures: figure {n} does not take --seeds", file=sys.stderr)
+                return 2
     out_dir = Path(out) if out else DEFAULT_OUT
     out_dir.mkdir(parents=True, exist_ok=True)
     n_workers = workers or os.cpu_count() or 1
     for n, fn in targets.items():
         t0 = time.monotonic()
         console.print(f"[bold]figure {n}[/bold]{' (quick)' if quick else ''}: {TITLES[n]}")
-        fn(out_dir, quick=quick, workers=n_workers, progress=lambda line, _n=n: console.print(f"  fig{_n}: {line}"))
+        kw = {} if seeds is None else {"seeds": list(range(1, seeds + 1))}
+        fn(out_dir, quick=quick, workers=n_workers, progress=lambda line, _n=n: console.print(f"  fig{_n}: {line}"),
+           **kw)
         console.print(f"  wrote {out_dir / f'fig{n}.png'} and {out_dir / f'fig{n}.md'} "
                       f"({time.monotonic() - t0:.0f} s)")
     return 0
 
 
 # --- the sweeps behind Figures 3 and 14 --------------------------------------------
-def command(number: int, quick: bool) -> str:
-    return f"swarm figures {number}{' --quick' if quick else ''}"
+def command(number: int, quick: bool, seeds: list[int] | None = None) -> str:
+    default = [1, 2, 3] if quick else EVALUATION_SEEDS
+    extra = f" --seeds {len(seeds)}" if seeds is not None and list(seeds) != default else ""
+    return f"swarm figures {number}{' --quick' if quick else ''}{extra}"
 
 
 def _sweep(grid_data: dict, *, workers: int, progress: Progress | None, label: str):
@@ -163,10 +178,39 @@ def _sweep(grid_data: dict, *, workers: int, progress: Progress | None, label: s
             state["last"] = now
             progress(f"{state['done']}/{state['total']} runs, {now - state['t0']:.0f} s")
 
-    # A scratch table per call: a committed figure must come from this code, never from rows of an older one.
-    with tempfile.TemporaryDirectory(prefix=f"swarm-{label}-") as tmp:
-        table, _ = run_grid(grid, Path(tmp) / "results.csv", workers=workers, on_row=on_row, on_start=on_start)
+    # The table is named by a fingerprint of the grid and of the code that makes the numbers, so an
+    # interrupted figure resumes where it stopped but never reuses rows of other code.
+    path = CACHE_DIR / f"{label}-{fingerprint(grid_data)}.csv"
+    try:
+        table, _ = run_grid(grid, path, workers=workers, on_row=on_row, on_start=on_start)
+    except OSError:  # a read-only checkout: a scratch table
+        with tempfile.TemporaryDirectory(prefix=f"swarm-{label}-") as tmp:
+            table, _ = run_grid(grid, Path(tmp) / "results.csv", workers=workers, on_row=on_row, on_start=on_start)
     return grid, table
+
+
+CACHE_DIR = Path(__file__).resolve().parent.parent / "runs" / "figures"
+# What a CMOMMT run's numbers depend on: the cores, the controllers and their shipped policies, the
+# scoring, the in-process runner and the sweep engine.
+CODE_ROOTS = ("swarm_bus", "robot_agent", "world_service", "monitor")
+CODE_FILES = ("deploy/sim.py", "deploy/_sweep.py", "deploy/_scenarios.py")
+
+
+def fingerprint(grid_data: dict) -> str:
+    import hashlib
+    import json
+
+    root = Path(__file__).resolve().parent.parent
+    # the seeds are not in it: rows are keyed by seed, so a run over fewer seeds reuses (and extends) them
+    h = hashlib.sha256(json.dumps({k: v for k, v in grid_data.items() if k != "seeds"}, sort_keys=True).encode())
+    files = [root / f for f in CODE_FILES] + sorted(root.glob("deploy/scenarios/*.toml"))
+    for d in CODE_ROOTS:
+        files += sorted(p for p in (root / d).rglob("*") if p.suffix in (".py", ".npz", ".json", ".toml"))
+    for f in files:
+        if f.is_file():
+            h.update(str(f.relative_to(root)).encode())
+            h.update(f.read_bytes())
+    return h.hexdigest()[:12]
 
 
 def _fmt(s: dict | None) -> str:
@@ -181,11 +225,14 @@ def _seeds_line(seeds: list[int]) -> str:
     return f"{kind} {span} ({len(seeds)} per point; none of them used for tuning or training)"
 
 
-def _header(number: int, quick: bool) -> list[str]:
+def _header(number: int, quick: bool, seeds: list[int]) -> list[str]:
     lines = []
     if quick:
         lines += ["> **quick** version (few seeds, short runs): a smoke check, not the figure. "
                   f"The full one: `{command(number, False)}`.", ""]
+    elif seeds != EVALUATION_SEEDS:
+        lines += [f"> Made with {len(seeds)} of the {len(EVALUATION_SEEDS)} evaluation seeds (`--seeds "
+                  f"{len(seeds)}`); the full figure is `{command(number, False)}`.", ""]
     return lines
 
 
@@ -199,14 +246,17 @@ FIG3_TARGETS_QUICK = [5, 10, 20]
 FIG3_MOTIONS = ["random", "linear"]
 
 
-def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
-    """The seed's Figure 3: four approaches over n/m, for random and linear target motion."""
+def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None,
+              seeds: list[int] | None = None) -> None:
+    """The seed's Figure 3: four approaches over n/m, for random and linear target motion.
+
+    seeds: the evaluation seeds (default 1-30; quick 1-3)."""
     targets = FIG3_TARGETS_QUICK if quick else FIG3_TARGETS
-    seeds = [1, 2, 3] if quick else EVALUATION_SEEDS
+    seeds = list(seeds) if seeds else [1, 2, 3] if quick else EVALUATION_SEEDS
     ticks = 200 if quick else 1000
     grid, table = _sweep({"controllers": FIG3_CONTROLLERS, "seeds": seeds, "ticks": ticks,
                           "overrides": {"world": {"target_motion": FIG3_MOTIONS, "targets": targets}}},
-                         workers=workers, progress=progress, label="fig3")
+                         workers=workers, progress=progress, label="fig3-quick" if quick else "fig3")
     from ._sweep import summarize
 
     summary = summarize(grid, table)
@@ -214,7 +264,7 @@ def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
            for e in summary}
     _plot_fig3(out / "fig3.png", val, targets, quick, len(seeds), ticks)
 
-    lines = ["# Figure 3: " + TITLES[3], ""] + _header(3, quick)
+    lines = ["# Figure 3: " + TITLES[3], ""] + _header(3, quick, seeds)
     lines += [
         f"Mean fraction of targets observed by at least one robot (the seed's A / n) with its 95 % interval "
         f"(Student t over seeds), for m = {FIG3_ROBOTS} robots and n targets, {ticks} ticks per run. Every other "
@@ -241,7 +291,7 @@ def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "", "The seed prints Figure 3 as a plot without numbers; its text says A-CMOMMT \"performed best for a "
         "ratio of targets to robots greater than 1/2\", so the `paper` column gives that claim where it applies "
         "and \"-\" elsewhere.", "",
-        f"Command: `{command(3, quick)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
+        f"Command: `{command(3, quick, seeds)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
         f"Seeds: {_seeds_line(seeds)}.", "",
         "Where we match the seed and where not:", "",
     ]
@@ -345,9 +395,12 @@ def approach_available(a: Approach) -> str | None:
     return None
 
 
-def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
-    """The seed's Figure 14: every approach on the same scenario and seeds, the seed's numbers beside."""
-    seeds = [1, 2, 3] if quick else EVALUATION_SEEDS
+def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None,
+               seeds: list[int] | None = None) -> None:
+    """The seed's Figure 14: every approach on the same scenario and seeds, the seed's numbers beside.
+
+    seeds: the evaluation seeds (default 1-30; quick 1-3)."""
+    seeds = list(seeds) if seeds else [1, 2, 3] if quick else EVALUATION_SEEDS
     ticks = 200 if quick else 1000
     missing = {a.label: approach_available(a) for a in FIG14_APPROACHES}
     runnable = [a for a in FIG14_APPROACHES if missing[a.label] is None]
@@ -356,12 +409,12 @@ def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
             progress(f"{a.label}: not available ({missing[a.label]})")
     controllers = [{"label": a.label, "controller": a.controller, "params": dict(a.params)} for a in runnable]
     grid, table = _sweep({"controllers": controllers, "seeds": seeds, "ticks": ticks}, workers=workers,
-                         progress=progress, label="fig14")
+                         progress=progress, label="fig14-quick" if quick else "fig14")
     from ._sweep import summarize
 
     res = {e["controller"]: e.get("cmommt.observed_fraction") for e in summarize(grid, table)}
     _plot_fig14(out / "fig14.png", res, quick, len(seeds), ticks)
-    lines = ["# Figure 14: " + TITLES[14], ""] + _header(14, quick)
+    lines = ["# Figure 14: " + TITLES[14], ""] + _header(14, quick, seeds)
     lines += [
         f"Mean fraction of targets observed by at least one robot (the seed's A / n) with its 95 % interval "
         f"(Student t over seeds): 10 robots, 10 randomly moving targets, {ticks} ticks, DESIGN.md's fixed "
@@ -375,7 +428,7 @@ def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
         lines.append(f"| {a.label} | `{a.controller}`{params} | {ours} | {a.paper} | {a.note} |")
     lines += ["", "The seed's numbers are from its text (section 2.4: lazy Q about 50 %, VQQL 59 % with 16 "
               "states and 64 % with 2048, A-CMOMMT 71 %); \"-\" where it gives none.", "",
-              f"Command: `{command(14, quick)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
+              f"Command: `{command(14, quick, seeds)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
               f"Seeds: {_seeds_line(seeds)}. The learned policies were trained on tuning seeds (1000-1099), not "
               "on these.", ""]
     not_avail = [f"`{k}` ({v})" for k, v in missing.items() if v]

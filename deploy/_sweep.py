@@ -19,7 +19,9 @@ The results table (CSV) has one row per (overrides, controller, seed) and is
 written one fsync'ed line per finished cell, so a sweep cut short (even by
 SIGKILL) resumes: the rows already there are not run again, and a partly
 written last line is dropped. A summary per cell (mean and 95 percent interval
-over seeds) goes beside it as ``<name>.summary.csv``.
+over seeds) goes beside it as ``<name>.summary.csv``. Cells run seed by seed
+(every setting at the first seed, then the second, ...), so a sweep cut short
+has every setting at the same first seeds.
 """
 
 from __future__ import annotations
@@ -465,7 +467,9 @@ def run_grid(grid: Grid, out: Path, *, workers: int | None = None, dask: str | N
     on_row(cell, row) after each row is written."""
     table = ResultsTable(out, grid.columns, grid.key_width)
     cells = grid.cells()
-    todo = [c for c in cells if c.key() not in table.rows]
+    # Seed by seed: a sweep cut short has every setting at its first seeds, not some settings at all of them.
+    order = {s: i for i, s in enumerate(grid.seeds)}
+    todo = sorted((c for c in cells if c.key() not in table.rows), key=lambda c: order[c.seed])
     if on_start is not None:
         on_start(len(cells), len(cells) - len(todo))
     if not todo:

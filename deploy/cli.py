@@ -61,6 +61,8 @@ def _parser() -> argparse.ArgumentParser:
     fig.add_argument("--quick", action="store_true", help="a small version: few seeds, short runs")
     fig.add_argument("--out", default=None, metavar="DIR", help="folder (default docs/figures)")
     fig.add_argument("--workers", type=int, default=None, help="processes a figure may use (default: every core)")
+    fig.add_argument("--seeds", type=int, default=None, metavar="K",
+                     help="only the first K evaluation seeds (figures 3 and 14; default all 30)")
 
     comp = sub.add_parser("compose", help="write a docker compose file (JSON, which is YAML) for the scenario")
     comp.add_argument("scenario")
@@ -147,7 +149,8 @@ def _dispatch(args) -> int:
     if args.command == "figures":
         from ._figures import figures_main
 
-        return figures_main(args.numbers, list_only=args.list, quick=args.quick, out=args.out, workers=args.workers)
+        return figures_main(args.numbers, list_only=args.list, quick=args.quick, out=args.out, workers=args.workers,
+                            seeds=args.seeds)
     if args.command == "compose":
         from ._compose import compose_text
 

@@ -1,0 +1,82 @@
+"""`swarm figures`: the registry, --list, unknown and unavailable figures, and a quick Figure 3."""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from deploy import _figures
+from deploy.cli import main as swarm
+
+REPO = Path(__file__).resolve().parents[2]
+FIGURES = [3, 5, 8, 10, 12, 14, 21, 23]
+
+
+def test_the_registry_is_the_shared_interface():
+    assert sorted(_figures.REGISTRY) == FIGURES
+    assert _figures.REGISTRY[3] == "deploy._figures:make_fig3"
+    assert _figures.REGISTRY[14] == "deploy._figures:make_fig14"
+    assert all(_figures.REGISTRY[n].startswith("deploy._figures_learning:") for n in (5, 8, 10, 12))
+    assert all(_figures.REGISTRY[n].startswith("deploy._figures_boxpush:") for n in (21, 23))
+
+
+def test_list_names_every_figure_and_whether_it_is_available():
+    p = subprocess.run([sys.executable, "-m", "deploy.cli", "figures", "--list"], cwd=REPO, capture_output=True,
+                       text=True, timeout=120)
+    assert p.returncode == 0, p.stderr
+    lines = {int(line.split()[0]): line for line in p.stdout.splitlines() if line[:3].strip().isdigit()}
+    assert sorted(lines) == FIGURES
+    assert lines[3].rstrip().endswith("available") and "not available" not in lines[3]
+    assert "not available" not in lines[14]
+
+
+def test_an_unknown_figure_exits_2_naming_the_allowed_ones(capsys):
+    assert swarm(["figures", "4"]) == 2
+    err = capsys.readouterr().err
+    assert "'4'" in err and "allowed: 3, 5, 8, 10, 12, 14, 21, 23" in err
+
+
+def test_a_missing_module_makes_its_figure_not_available(monkeypatch, capsys, tmp_path):
+    monkeypatch.setitem(_figures.REGISTRY, 5, "deploy._no_such_figures_module:make_fig5")
+    assert _figures.availability()[5] and "not available" in _figures.availability()[5]
+    assert swarm(["figures", "--list"]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.strip().startswith("5 "))
+    assert "not available" in line and "deploy._no_such_figures_module" in line
+    assert swarm(["figures", "5", "--out", str(tmp_path)]) == 2  # asked for: a clear error, nothing written
+    assert "figure 5 is not available" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
+    monkeypatch.setitem(_figures.REGISTRY, 5, "deploy._figures:no_such_function")
+    assert "no function no_such_function" in _figures.availability()[5]
+
+
+def test_an_approach_that_does_not_exist_is_a_not_available_row(monkeypatch, tmp_path):
+    monkeypatch.setattr(_figures, "FIG14_APPROACHES", [
+        _figures.Approach("random", "random", note="the seed: lowest"),
+        _figures.Approach("no-such", "no-such-controller", paper="12 %"),
+    ])
+    _figures.make_fig14(tmp_path, quick=True, workers=1)
+    md = (tmp_path / "fig14.md").read_text()
+    assert (tmp_path / "fig14.png").stat().st_size > 0
+    row = next(x for x in md.splitlines() if x.startswith("| no-such "))
+    assert "not available" in row and "12 %" in row
+    assert next(x for x in md.splitlines() if x.startswith("| random "))[len("| random | `random` | "):][0].isdigit()
+    assert "| approach | controller | ours | paper |" in md
+
+
+@pytest.mark.slow
+def test_figure_3_quick_writes_its_plot_and_a_table_with_a_paper_column(tmp_path):
+    p = subprocess.run([sys.executable, "-m", "deploy.cli", "figures", "3", "--quick", "--out", str(tmp_path),
+                        "--workers", "2"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert p.returncode == 0, p.stderr
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["fig3.md", "fig3.png"]
+    assert (tmp_path / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    md = (tmp_path / "fig3.md").read_text()
+    assert "quick" in md.splitlines()[2]
+    header = next(x for x in md.splitlines() if x.startswith("| target motion"))
+    assert [c.strip() for c in header.strip("|").split("|")][-1] == "paper"
+    rows = [x for x in md.splitlines() if x.startswith("| random |") or x.startswith("| linear |")]
+    assert len(rows) == 2 * len(_figures.FIG3_TARGETS_QUICK)
+    assert "`swarm figures 3 --quick`" in md and "evaluation seeds 1-3" in md
