@@ -180,7 +180,8 @@ def _sweep(grid_data: dict, *, workers: int, progress: Progress | None, label: s
 
     # The table is named by a fingerprint of the grid and of the code that makes the numbers, so an
     # interrupted figure resumes where it stopped but never reuses rows of other code.
-    path = CACHE_DIR / f"{label}-{fingerprint(grid_data)}.csv"
+    cache = Path(os.environ.get("SWARM_FIGURES_CACHE") or CACHE_DIR)
+    path = cache / f"{label}-{fingerprint(grid_data)}.csv"
     try:
         table, _ = run_grid(grid, path, workers=workers, on_row=on_row, on_start=on_start)
     except OSError:  # a read-only checkout: a scratch table
@@ -189,7 +190,7 @@ def _sweep(grid_data: dict, *, workers: int, progress: Progress | None, label: s
     return grid, table
 
 
-CACHE_DIR = Path(__file__).resolve().parent.parent / "runs" / "figures"
+CACHE_DIR = Path(__file__).resolve().parent.parent / "runs" / "figures"  # SWARM_FIGURES_CACHE overrides
 # What a CMOMMT run's numbers depend on: the cores, the controllers and their shipped policies, the
 # scoring, the in-process runner and the sweep engine.
 CODE_ROOTS = ("swarm_bus", "robot_agent", "world_service", "monitor")

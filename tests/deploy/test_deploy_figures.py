@@ -53,11 +53,15 @@ def test_a_missing_module_makes_its_figure_not_available(monkeypatch, capsys, tm
 
 
 def test_an_approach_that_does_not_exist_is_a_not_available_row(monkeypatch, tmp_path):
+    monkeypatch.setenv("SWARM_FIGURES_CACHE", str(tmp_path / "cache"))
     monkeypatch.setattr(_figures, "FIG14_APPROACHES", [
         _figures.Approach("random", "random", note="the seed: lowest"),
         _figures.Approach("no-such", "no-such-controller", paper="12 %"),
     ])
-    _figures.make_fig14(tmp_path, quick=True, workers=1)
+    out = tmp_path / "out"
+    out.mkdir()
+    _figures.make_fig14(out, quick=True, workers=1)
+    tmp_path = out
     md = (tmp_path / "fig14.md").read_text()
     assert (tmp_path / "fig14.png").stat().st_size > 0
     row = next(x for x in md.splitlines() if x.startswith("| no-such "))
@@ -68,8 +72,13 @@ def test_an_approach_that_does_not_exist_is_a_not_available_row(monkeypatch, tmp
 
 @pytest.mark.slow
 def test_figure_3_quick_writes_its_plot_and_a_table_with_a_paper_column(tmp_path):
-    p = subprocess.run([sys.executable, "-m", "deploy.cli", "figures", "3", "--quick", "--out", str(tmp_path),
-                        "--workers", "2"], cwd=REPO, capture_output=True, text=True, timeout=300)
+    import os
+
+    env = dict(os.environ, SWARM_FIGURES_CACHE=str(tmp_path / "cache"))  # every run made here, none reused
+    out = tmp_path / "out"
+    p = subprocess.run([sys.executable, "-m", "deploy.cli", "figures", "3", "--quick", "--out", str(out),
+                        "--workers", "2"], cwd=REPO, capture_output=True, text=True, timeout=300, env=env)
+    tmp_path = out
     assert p.returncode == 0, p.stderr
     assert sorted(x.name for x in tmp_path.iterdir()) == ["fig3.md", "fig3.png"]
     assert (tmp_path / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -80,3 +89,11 @@ def test_figure_3_quick_writes_its_plot_and_a_table_with_a_paper_column(tmp_path
     rows = [x for x in md.splitlines() if x.startswith("| random |") or x.startswith("| linear |")]
     assert len(rows) == 2 * len(_figures.FIG3_TARGETS_QUICK)
     assert "`swarm figures 3 --quick`" in md and "evaluation seeds 1-3" in md
+    cached = list((tmp_path.parent / "cache").glob("fig3-quick-*.csv"))
+    assert len(cached) == 1 and len(cached[0].read_text().splitlines()) == 1 + 4 * 2 * 3 * 3
+
+
+def test_seeds_out_of_range_exits_2(capsys):
+    assert swarm(["figures", "3", "--seeds", "0"]) == 2
+    assert "--seeds 0" in capsys.readouterr().err
+    assert swarm(["figures", "3", "--seeds", "31"]) == 2

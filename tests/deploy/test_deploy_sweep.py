@@ -77,6 +77,13 @@ def test_grid_runs_one_row_per_cell_with_the_sims_scores(tmp_path):
     assert ran == 0 and len(read_rows(tmp_path / "r.csv")[1]) == 8
 
 
+def test_cells_run_seed_by_seed_so_a_cut_sweep_has_every_setting_at_its_first_seeds(tmp_path):
+    grid = _sweep.load_grid(write(tmp_path, SMALL))
+    order: list[int] = []
+    _sweep.run_grid(grid, tmp_path / "r.csv", workers=1, on_row=lambda cell, row: order.append(cell.seed))
+    assert order == [1] * 4 + [2] * 4
+
+
 def test_a_partly_written_last_line_is_dropped_and_its_cell_runs_again(tmp_path):
     grid = _sweep.load_grid(write(tmp_path, SMALL))
     out = tmp_path / "r.csv"
