@@ -430,13 +430,34 @@ def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     lines += ["", "The seed's numbers are from its text (section 2.4: lazy Q about 50 %, VQQL 59 % with 16 "
               "states and 64 % with 2048, A-CMOMMT 71 %); \"-\" where it gives none.", "",
               f"Command: `{command(14, quick, seeds)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
-              f"Seeds: {_seeds_line(seeds)}. The learned policies were trained on tuning seeds (1000-1099), not "
-              "on these.", ""]
+              f"Seeds: {_seeds_line(seeds)}. " + _training_seeds(runnable), ""]
     not_avail = [f"`{k}` ({v})" for k, v in missing.items() if v]
     if not_avail:
         lines += ["Not available in this tree: " + "; ".join(not_avail) + ".", ""]
     lines += ["Where we match the seed and where not:", ""] + _fig14_notes(res)
     (out / "fig14.md").write_text("\n".join(lines) + "\n")
+
+
+def _training_seeds(approaches: list[Approach]) -> str:
+    """What the shipped policies' own headers say they were trained on (the policy file is the record)."""
+    parts = []
+    for a in approaches:
+        if a.controller not in ("lazyq", "vqql"):
+            continue
+        try:
+            from robot_agent.learning._policy import load_policy, resolve_policy_path
+
+            params = dict(a.params)
+            path = resolve_policy_path(a.controller, None, params.get("attributes"))
+            header, _ = load_policy(path, a.controller)
+            seeds = {k: v for k, v in header.items() if "seed" in k}
+            parts.append(f"{a.label} (`{path.name}`): " + (", ".join(f"{k} {v}" for k, v in sorted(seeds.items()))
+                                                          or "no seed in its header"))
+        except Exception as e:  # noqa: BLE001 - an older or newer policy format: say so, do not fail the figure
+            parts.append(f"{a.label}: header not readable ({type(e).__name__})")
+    if not parts:
+        return ""
+    return "Training seeds of the learned policies, from their files' headers: " + "; ".join(parts) + "."
 
 
 def _fig14_notes(res: dict) -> list[str]:
