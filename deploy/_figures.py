@@ -223,7 +223,23 @@ def _fmt(s: dict | None) -> str:
 def _seeds_line(seeds: list[int]) -> str:
     kind = "evaluation seeds" if seeds[-1] <= 30 else "seeds"
     span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))
-    return f"{kind} {span} ({len(seeds)} per point; none of them used for tuning or training)"
+    return f"{kind} {span} ({len(seeds)} per point; DESIGN.md reserves seeds 1-30 for evaluation){_tuning_caveat()}"
+
+
+def _tuning_caveat() -> str:
+    """Said where A-CMOMMT's defaults still carry the additions issue 12 found tuned on seeds 1-8."""
+    try:
+        from robot_agent.controllers import FORCE_PARAMS
+
+        rule = FORCE_PARAMS["weight_rule"].default
+        covered = FORCE_PARAMS["covered_search"].default if "covered_search" in FORCE_PARAMS else 0.0
+    except Exception:  # noqa: BLE001 - another parameter layout: nothing to say
+        return ""
+    if rule == "closer" or covered:
+        return (f". Caveat: in this tree A-CMOMMT's defaults (weight_rule = {rule}, covered_search = {covered}) "
+                "are additions that were tuned on seeds 1-8 (bench/cmommt_eval.py), so for `a-cmommt` these "
+                "are not clean evaluation seeds")
+    return ""
 
 
 def _header(number: int, quick: bool, seeds: list[int]) -> list[str]:
