@@ -6,7 +6,7 @@ a process pool over every core, and on a dask LocalCluster with as many worker
 processes (when dask is installed). Each writes its own scratch table; the rows
 must be the same numbers every way. Prints JSON and writes bench/results/sweep.json.
 
-    nice .venv/bin/python bench/sweep.py [--seeds 6] [--ticks 300] [--workers N] [--repeat 2]
+    nice .venv/bin/python bench/sweep.py [--seeds 8] [--ticks 1000] [--workers N] [--repeat 2]
 
 The machine is shared, so the three ways take turns (one, pool, dask, one, ...)
 --repeat times and each keeps its fastest time; the load average before and
@@ -43,8 +43,8 @@ def _rows(path: Path) -> list[tuple]:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=6)
-    ap.add_argument("--ticks", type=int, default=300)
+    ap.add_argument("--seeds", type=int, default=8)
+    ap.add_argument("--ticks", type=int, default=1000)  # a figure's cell: pool start-up is part of it
     ap.add_argument("--repeat", type=int, default=2)
     ap.add_argument("--workers", type=int, default=os.cpu_count() or 1)
     ap.add_argument("--out", default=str(RESULTS / "sweep.json"), help="'' = do not write")
