@@ -29,6 +29,7 @@ from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, SimClock, T
 from swarm_bus import keys
 
 SIM_SWARM = "sim"
+SIGNAL_KINDS = ("kill", "stop", "pause", "resume")  # faults that signal a running process
 
 @dataclass
 class SimRun:
@@ -38,6 +39,7 @@ class SimRun:
     truths: list[Truth] = field(default_factory=list)
     activities: list[list[Activity]] = field(default_factory=list)  # per tick, in robot order
     faults: list[dict] = field(default_factory=list)  # as applied, with the tick
+    failed: list[dict] = field(default_factory=list)  # faults that could not be applied (as the monitor's fault_failed)
     score: dict = field(default_factory=dict)
 
     @property
@@ -63,6 +65,7 @@ class _Robot:
         self.engine = engine
         self.delayed: list = []  # (due tick, order, Activity)
         self.paused = False
+        self.handled = born - 1  # the latest tick its brain handled
         self.sent = 0
         self.pending: list[Activity] = []  # due for delivery at the robot's next handled tick
 
@@ -106,6 +109,11 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
         plan = schedule.plan(f, t)
         kind, target = f["kind"], f.get("target", "")
         params = dict(f.get("params") or {})
+        if kind in SIGNAL_KINDS and target not in robots:
+            # the supervisor cannot signal a process that is not running: the fault fails, is not
+            # applied and not reported as applied (its undo, if any, is scheduled all the same)
+            run.failed.append(dict(plan.fault, result="failed", detail=f"{kind}: robot/{target} is not running"))
+            return
         if kind in ("kill", "stop"):
             world.set_alive(target, False)
             robots.pop(target, None)
@@ -121,8 +129,16 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             world.set_alive(target, True)
             start(target, t)
         elif kind in ("pause", "resume"):
-            if target in robots:
-                robots[target].paused = kind == "pause"
+            r = robots.get(target)
+            if r is not None:
+                r.paused = kind == "pause"
+                if kind == "resume" and t > r.handled + 1:
+                    # It missed ticks: it hears nothing sent from its last handled tick on (the
+                    # process drops it: whether a SIGSTOPped process still gets it depends on
+                    # whether its lease ran out, a race on wall time; robot_agent/_process.py).
+                    r.born = t
+                    r.pending.clear()
+                    r.delayed.clear()
         elif kind == "degrade":
             world.degrade(target, params)
         elif kind == "restore":
@@ -175,6 +191,7 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             for msg in r.pending:
                 r.brain.on_activity(msg)
             r.pending.clear()
+            r.handled = t
             cmd, acts = r.brain.on_sensors(sensors[rid])
             for a in acts:
                 r.sent += 1  # the envelope a bus would give it: per-sender seq from 1

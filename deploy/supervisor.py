@@ -41,6 +41,7 @@ from typing import Callable
 
 PR_SET_PDEATHSIG = 1
 ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "start")
+RESUME_LIVE_TIMEOUT = 5.0  # wall seconds a resumed process may take to show its liveliness token again
 _SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
 
 # Looked up once in the parent: the pre-exec hook in the child must call prctl and nothing else.
@@ -391,6 +392,11 @@ class Supervisor:
                 self._killpg(child, signal.SIGCONT)  # SIGTERM waits on a stopped process otherwise
         self._killpg(child, _SIGNALS[action])
         child.paused = action == "pause" or (child.paused and action not in ("resume",))
+        if action in ("kill", "stop"):
+            # "done" once it is gone: a second kill at the same barrier then finds it not running
+            # and fails, every time, as deploy/sim.py has it (not depending on how fast it was reaped)
+            with contextlib.suppress(subprocess.TimeoutExpired):
+                child.popen.wait(self.stop_timeout)  # type: ignore[union-attr]
 
     def _terminate(self, child: Child, timeout: float, reason: str) -> None:
         if not child.running:
@@ -464,7 +470,13 @@ class Supervisor:
         try:
             child = self._child(msg.target)
             if msg.action in _SIGNALS:
+                with self._lock:
+                    puts_before = self._puts.get(msg.target, 0)
                 self._call(self._signal, child, msg.action, timeout=30)
+                if msg.action == "resume" and self.bus is not None and not self.alive.get(msg.target, False):
+                    # paused past its lease: "done" once its liveliness token is back, so that the
+                    # barrier the resume is applied at does not race the process's reconnection
+                    self.wait_live(msg.target, timeout=min(self.live_timeout, RESUME_LIVE_TIMEOUT), after=puts_before)
                 after = (msg.params or {}).get("restart_after")
                 if msg.action in ("kill", "stop") and isinstance(after, (int, float)) and not isinstance(after, bool):
                     # world-kill / monitor-kill: nobody else is left to ask for the restart

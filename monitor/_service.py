@@ -137,6 +137,7 @@ class MonitorService:
                     barrier_ticks.append(int(rec.get("tick", -1)))
                 self.last_barrier = max(self.last_barrier, int(rec.get("tick", -1)))
                 self.observer.world_tick = max(self.observer.world_tick, self.last_barrier)
+        self.observer.suspicions.new_episodes()  # recorded by the predecessor already
         for t in sorted(set(barrier_ticks))[-ANSWERS_KEPT:]:
             self.answers[t] = applied_at.get(t, [])
         if previous.records:
@@ -226,6 +227,8 @@ class MonitorService:
         elif kind == "activity":
             self.writer.append(_msg_record(msg, key, wall))
             self.observer.on_activity(msg, wall)
+            for ep in self.observer.suspicions.new_episodes():
+                self._record_suspicion(ep, wall)
         elif kind == "clock":
             self.observer.on_clock(msg.tick, msg.phase, wall)
             if msg.phase == "barrier":
@@ -256,6 +259,14 @@ class MonitorService:
             name, alive = msg
             self.writer.append({"rec": "alive", "wall": wall, "process": name, "alive": alive, "tick": self.observer.last_tick})
             self.observer.on_liveliness(name, alive, wall)
+
+    def _record_suspicion(self, ep: dict, wall: float) -> None:
+        """One "presumed dead" episode as an event record of the trace (not published: the
+        report sums them; the trace keeps each pair and tick)."""
+        what = "true" if ep["true"] else "false"
+        text = f"{ep['observer']} presumes {ep['teammate']} dead at tick {ep['tick']} ({what})"
+        ev = Event(source="monitor", name="suspicion", level="info", text=text, tick=ep["tick"], fields=dict(ep))
+        self.writer.append({"rec": "event", "wall": wall, "key": "", "m": dict(ev.to_fields(), k="event", src="monitor", seq=0)})
 
     def _event(self, name: str, text: str, level: str = "info", fields: dict | None = None) -> None:
         ev = Event(source="monitor", name=name, level=level, text=text, tick=max(self.observer.last_tick, 0), fields=fields or {})

@@ -25,6 +25,7 @@ from typing import Any, Iterable
 
 from swarm_bus import Activity, Truth
 
+from ._suspicions import SuspicionTracker
 from .scoring import BoxScorer, CmommtScorer
 
 DETECTABLE_KINDS = ("kill", "stop", "pause", "replace")  # faults that silence a robot's broadcasts
@@ -87,6 +88,7 @@ class RunObserver:
         self.robots: dict[str, _RobotObs] = {}
         self.faults: list[dict] = []
         self.detections: list[dict] = []
+        self.suspicions = SuspicionTracker(self.tick_seconds)
         self.takeovers: list[dict] = []
         self._watches: list[dict] = []
         # every CMOMMT robot tracks and searches: "another robot on the faulted one's task" is always true
@@ -164,6 +166,7 @@ class RunObserver:
             r.tasks[act.task] = r.tasks.get(act.task, 0) + 1
         r.threshold = act.threshold
         r.sensor_timeouts += int(act.sensor_timeout)
+        self.suspicions.on_activity(act.robot, act.incarnation, act.tick, act.robots_present)
         if act.motivation:
             r.motivation.add((act.tick, act.time, dict(act.motivation)))
         for w in self._watches:
@@ -171,6 +174,11 @@ class RunObserver:
                 continue
             if w.get("closed_tick") is not None and act.tick >= w["closed_tick"]:
                 continue
+            d = w["detected"]
+            if d is not None and d["detected_tick"] == act.tick and self._order(act.robot) < self._order(d["detected_by"]) \
+                    and prev_present is not None and w["robot"] in prev_present and w["robot"] not in act.robots_present:
+                # several teammates noticed at the same tick: the first in robot order, not in arrival order
+                d["detected_by"] = act.robot
             if w["detected"] is None and prev_present is not None and w["robot"] in prev_present and w["robot"] not in act.robots_present:
                 w["detected"] = {"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"],
                                  "detected_tick": act.tick, "detected_by": act.robot,
@@ -182,6 +190,9 @@ class RunObserver:
                               "taken_tick": act.tick, "taken_by": act.robot, "latency_ticks": act.tick - w["fault_tick"],
                               "latency_seconds": self._seconds(act.tick - w["fault_tick"])}
                 self.takeovers.append(w["taken"])
+
+    def _order(self, rid: str) -> tuple:
+        return (self.robot_ids.index(rid), "") if rid in self.robot_ids else (len(self.robot_ids), rid)
 
     def _seconds(self, ticks: int) -> float | None:
         # rounded: 92 ticks of 0.1 s is 9.2, not 9.200000000000001
@@ -197,6 +208,7 @@ class RunObserver:
     def on_fault(self, entry: dict) -> None:
         """An applied fault: {kind, target, tick, wall_time, ...}."""
         self.faults.append(dict(entry))
+        self.suspicions.on_fault(entry)
         kind, target, tick = entry.get("kind"), entry.get("target", ""), int(entry.get("tick", 0))
         if kind in DETECTABLE_KINDS and target:
             r = self.robots.get(target)
@@ -271,6 +283,8 @@ class RunObserver:
             "detections": list(self.detections),
             "undetected": self.unanswered(),
             "takeovers": list(self.takeovers),
+            # teammates presumed dead, per observer and teammate, true and false (monitor/_suspicions.py)
+            "suspicions": self.suspicions.summary(),
             # faults whose robot had a task that no teammate named afterwards (e.g. Experiment 2's GREEN going home)
             "not_taken_over": [{"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"], "task": w["task"]}
                                for w in self._watches if w["task"] and w["taken"] is None],

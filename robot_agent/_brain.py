@@ -70,6 +70,12 @@ class RobotBrain:
         self.core = AllianceCore(spec.id, self.mission.behaviour_sets, AllianceParams.from_scenario(spec.alliance),
                                  clock, np.random.default_rng(core_ss))
         self._set_of_task = {getattr(b, "task", b.name): b.name for b in self.mission.behaviour_sets}
+        self.liveness = None  # alliance.liveness = "gossip": robot_agent/alliance/_liveness.py
+        if spec.alliance.get("liveness", "tau") == "gossip":
+            from robot_agent.alliance._liveness import GossipLiveness
+
+            self.liveness = GossipLiveness(spec.id, scenario.robot_ids, scenario.tick_seconds)
+            self.core.heard_elsewhere = lambda k: self.liveness.heard_time(k, self.clock.now(), self.last_tick)
         self.period = 1.0 / float(spec.alliance["rho"])
         self.team = TeamView(robot=spec.id, time=clock.now())
         self._next_broadcast: float | None = None
@@ -87,6 +93,9 @@ class RobotBrain:
         rid = msg.robot
         if rid == self.id:
             return
+        if self.liveness is not None:
+            # before the duplicate check: a reordered older broadcast's table may still hold news
+            self.liveness.on_broadcast(rid, msg.tick, msg.heard)
         key = (msg.incarnation, msg.seq)
         prev = self._last_heard.get(rid)
         if prev is not None and key <= prev:
@@ -158,7 +167,7 @@ class RobotBrain:
                      incarnation=self.incarnation, position=[float(self.last_pose[0]), float(self.last_pose[1])],
                      observed_targets=[[float(x), float(y)] for x, y in self.last_targets],
                      robots_present=list(self.core.robots_present()), sensor_timeout=self.timed_out,
-                     completed=completed)
+                     completed=completed, heard=self.liveness.table() if self.liveness is not None else [])
         if s is not None:
             a.motivation = {k: float(v) for k, v in s.motivation.items()}
             a.impatience = {k: float(v) for k, v in s.impatience.items()}

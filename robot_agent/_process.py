@@ -34,6 +34,7 @@ from ._brain import RobotBrain
 
 log = logging.getLogger("robot_agent")
 SYNC_WAIT = 2.0  # wall seconds a robot waits for the broadcasts the world says were sent before a tick
+FROZEN_GAP = 1.0  # wall seconds a 50 ms queue wait must overrun to mean this process was stopped
 
 
 def parser() -> argparse.ArgumentParser:
@@ -134,6 +135,10 @@ class Shell:
         self.last_activity_seq = 0  # of this incarnation's newest broadcast: Command.activity_seq
         self.repeated_ticks = 0
         self.world_heard: list = [None]  # main() shares the clock subscriber's cell
+        # lockstep: broadcasts of ticks before this one are never handed to the brain (sent before
+        # this process started, or while it was paused: see on_sensors)
+        self.deaf_before = 0
+        self.last_awake = time.monotonic()  # the main loop's latest wake-up (a SIGSTOP shows as a gap)
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -145,11 +150,14 @@ class Shell:
 
     def run(self) -> None:
         while not self.stopping.is_set():
+            self.last_awake = time.monotonic()
             try:
                 kind, msg = self.inbox.get(timeout=0.05)
             except queue.Empty:
+                self.note_frozen()
                 self.check_timeout()
                 continue
+            self.note_frozen()
             if kind == "stop":
                 return
             if kind == "a":
@@ -158,8 +166,18 @@ class Shell:
                 self.on_sensors(self.newest_sensors(msg))
             self.check_timeout()
 
+    def note_frozen(self) -> None:
+        """A wait of 50 ms that took over FROZEN_GAP: this process was stopped (a pause fault's
+        SIGSTOP), not the world silent. The safety clock restarts now, or a resumed robot would
+        stop and broadcast before it even read the sensors queued for it."""
+        now = time.monotonic()
+        if now - self.last_awake > FROZEN_GAP and self.last_sensors is not None:
+            self.last_sensors = max(self.last_sensors, now)
+
     def on_activity(self, msg: Activity) -> None:
         if self.lockstep:
+            if msg.tick < self.deaf_before:
+                return  # sent while this process was paused, or before it started
             self.held.append(msg)
         else:
             self.brain.on_activity(msg)
@@ -192,13 +210,18 @@ class Shell:
             return
         if self.lockstep:
             self.bus.set_tick(msg.tick)
-            if last is None:
+            if last is None or msg.tick > last.tick + 1:
                 # This process starts at this tick (first start, or a restart at its barrier):
                 # what teammates sent before never reached it - there is no history on the bus,
                 # and deploy/sim.py gives a robot born at tick t nothing sent before t. Waiting
                 # for those seqs would only run out the world's deadline.
+                # Or it skipped ticks: a lockstep world skips none for a robot it waits for, so it
+                # was paused. What was sent while it was stopped reached it or not depending on
+                # whether its lease ran out (a race on wall time): it hears none of it, from
+                # its last answered tick on, as deploy/sim.py models a resumed robot.
                 for rid, q in msg.activity_seqs.items():
                     self.given_up[rid] = max(q, self.given_up.get(rid, 0))
+                self.deaf_before = msg.tick
                 self.held = [a for a in self.held if a.tick >= msg.tick]
             want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
                     if rid != self.id and q > self.given_up.get(rid, 0)}
@@ -217,7 +240,7 @@ class Shell:
                 except queue.Empty:
                     break
                 if item[0] == "a":
-                    self.held.append(item[1])
+                    self.on_activity(item[1])
                 else:
                     self.inbox.put(item)  # a later tick's sensors, or stop: handle next
                     break

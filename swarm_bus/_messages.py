@@ -73,6 +73,7 @@ def point(dims: int = 2) -> Any:
 
 
 ID = string(64)
+HeardTick = tuple[ID, integer()]  # [robot id, tick]
 Point = point(2)
 Pose = point(3)
 NonNegative = number(0)
@@ -239,6 +240,9 @@ class Activity(Message, tag="activity"):
     sensor_timeout: bool = False  # no sensor message within the safety timeout; commanding a stop
     completed: list_of(TaskCompletion) = field(default_factory=list)  # since the previous broadcast
     task_times: dict_of(NonNegative) = field(default_factory=dict)  # "robot:task" -> learned task_time (seconds)
+    # alliance.liveness = "gossip": [[teammate, tick of its newest broadcast known to the sender], ...];
+    # receivers use at most one entry per robot of the scenario (robot_agent/alliance/_liveness.py)
+    heard: list_of(HeardTick, 10_000) = field(default_factory=list)
 
 
 class BoxTruth(_Struct):

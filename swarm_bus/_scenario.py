@@ -160,6 +160,8 @@ ALLIANCE = {
     "fixed_psi": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before yielding (0 = initial_task_time)"),
     "fixed_lambda": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)"),
     "sensor_timeout": F(NUM, 1.0, lo=0.0, help="seconds without a sensor message before the robot stops"),
+    "liveness": F(str, "tau", ("tau", "gossip"), help="presumed dead: tau = the seed's rule (not heard by this robot "
+                  "within tau); gossip = not heard by anyone within tau (broadcasts carry last-heard ticks)"),
 }
 
 BUS = {

@@ -402,11 +402,32 @@ class WorldService:
         for f in ack.applied:
             if isinstance(f, dict):
                 self.apply_fault(f)
+        self.await_resumed([f.get("target") for f in ack.applied if isinstance(f, dict) and f.get("kind") == "resume"])
+
+    def await_resumed(self, robots: list) -> None:
+        """A robot paused longer than its lease lost its liveliness token; it comes back once
+        the process runs again. Wait (bounded) for it, or this tick would not wait for the
+        resumed robot's command, and whether it did would depend on wall time."""
+        wanted = {r for r in robots if r in self.world.agents}
+        if not wanted:
+            return
+        deadline = self.wall() + self.scenario.world["lockstep_deadline"]
+        with self.cond:
+            while not self.stop.is_set() and not wanted <= self.live:
+                left = deadline - self.wall()
+                if left <= 0:
+                    log.warning("world: resumed %s not live again within the deadline", ", ".join(sorted(wanted - self.live)))
+                    break
+                self.cond.wait(left)
 
     def publish_tick(self, tick: int) -> None:
         truth, sensors = self.world.observe()
         seqs = self.current_activity_seqs()
         for rid, s in sensors.items():
+            if self.lockstep and rid in self.paused_robots:
+                # A stopped process reads nothing; after its resume it must find only the tick it
+                # resumes at, as in deploy/sim.py, not a backlog it would answer first.
+                continue
             s.activity_seqs = seqs
             self.bus.publish(keys.sensors(self.sid, rid), s)
         self.publish_clock(tick, "tick")

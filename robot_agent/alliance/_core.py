@@ -145,6 +145,9 @@ class AllianceCore:
         self._teammates: dict[str, _Teammate] = {}
         self._new_episodes: set[str] = set()  # tasks a teammate (re)started since the last step
         self._present_before: set[str] = set()
+        # Liveness hook (robot_agent/alliance/_liveness.py): teammate -> the newest time anyone
+        # is known to have heard it; None = the seed's rule (only this robot's own hearing).
+        self.heard_elsewhere = None
         self._pending_events: list[str] = []
         # Own prior per task: the smallest prior among the sets achieving it.
         self._own_prior: dict[str, float] = {}
@@ -219,6 +222,8 @@ class AllianceCore:
 
     def _present(self, t: float) -> list[str]:
         tau = self.params.tau
+        if self.heard_elsewhere is not None:
+            return sorted(k for k, m in self._teammates.items() if t - max(m.last_heard, self.heard_elsewhere(k)) <= tau)
         return sorted(k for k, m in self._teammates.items() if t - m.last_heard <= tau)
 
     def task_time(self, robot: str, task: str) -> float:
