@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test bench clean
+.PHONY: demo test chaos bench clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -25,6 +25,11 @@ demo: $(STAMP)
 
 test: $(TEST_STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
+
+# The long forms of tests/chaos: random fault schedules replayed both ways (30 schedules of
+# 300 ticks) and 10,000 fuzzed messages per kind through every handler (under 30 minutes).
+chaos: $(TEST_STAMP)
+	SWARM_CHAOS=long $(PY) -m pytest -q -p no:cacheprovider --timeout 1700 tests/chaos $(PYTEST_ARGS)
 
 bench: $(TEST_STAMP)
 	$(PY) bench/bus.py

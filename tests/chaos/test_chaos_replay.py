@@ -1,0 +1,51 @@
+"""Exact replay under random fault schedules: `swarm up` (real processes, lockstep) and
+`swarm sim` (deploy/sim.py) give the same cmommt.A, detections, suspicions and every truth
+tick, for every fault kind alone and combined (tests/chaos/replay_tools.py draws them).
+
+Short here (a fixed handful of examples, 120 ticks: about a minute); ``make chaos`` runs the
+long form (SWARM_CHAOS=long: random examples, 300 ticks). A kind added later (``join``) is
+drawn once it is registered in replay_tools.EXTRA_KINDS.
+"""
+
+from __future__ import annotations
+
+import os
+
+import pytest
+from hypothesis import HealthCheck, Phase, example, given, settings
+
+from tests.chaos.replay_tools import differences, fault_schedules, scenario_raw
+
+pytestmark = pytest.mark.integration
+
+LONG = os.environ.get("SWARM_CHAOS") == "long"
+TICKS = 300 if LONG else 120
+EXAMPLES = int(os.environ.get("SWARM_CHAOS_EXAMPLES", "30" if LONG else "3"))
+
+# Every kind at once: the combination the issue saw diverge (A 6.370 vs 6.358).
+EVERYTHING = [
+    {"at": 10, "kind": "kill", "target": "r3", "duration": 30},
+    {"at": 15, "kind": "restart", "target": "r1"},
+    {"at": 20, "kind": "replace", "target": "r2", "params": {"controller": "local"}},
+    {"at": 25, "kind": "pause", "target": "r4", "duration": 40},
+    {"at": 30, "kind": "partition", "duration": 30, "params": {"groups": [["r0", "r1"], ["r2", "r3", "r4"]], "oneway": True}},
+    {"at": 35, "kind": "loss", "target": "r0,r1,r2", "params": {"burst": {"p_enter": 0.2, "p_exit": 0.3, "loss_bad": 0.9, "loss_good": 0.0},
+                                                                 "dst": ["r0", "r1", "r2", "r3", "r4"]}},
+    {"at": 40, "kind": "latency", "target": "r3", "duration": 40, "params": {"latency": 3, "jitter": 2, "dst": ["r0", "r4"]}},
+    {"at": 45, "kind": "degrade", "target": "r0", "duration": 20, "params": {"max_speed": 10.0}},
+    {"at": 70, "kind": "stop", "target": "r1"},
+    {"at": 80, "kind": "restart", "target": "r1"},
+    {"at": 90, "kind": "kill", "target": "r1"},
+    {"at": 90, "kind": "kill", "target": "r1"},  # the second one fails: nothing to signal
+    {"at": 100, "kind": "heal"},
+]
+
+
+@settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=not LONG,
+          phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck), print_blob=True)
+@example(faults=EVERYTHING)
+@given(faults=fault_schedules(TICKS, max_faults=6 if LONG else 4))
+def test_up_and_sim_replay_the_same_run(faults, tmp_path_factory):
+    tmp = tmp_path_factory.mktemp("replay")
+    diffs = differences(scenario_raw(faults, TICKS), tmp)
+    assert not diffs, f"schedule {faults}:\n" + "\n".join(diffs)
