@@ -11,7 +11,10 @@ objects and the same delivery rule as a multi-process lockstep run
   physics stepped to that tick and before its sensors (the barrier): kill/stop -> body dead and brain dropped;
   restart -> a new brain (incarnation + 1), body alive; replace -> new body
   and a new brain with that body/controller; degrade/restore -> the world;
-  pause/resume -> the brain skips ticks (the body holds its last command);
+  pause/resume -> the brain skips ticks (the body holds its last command); a robot
+  resumed after it missed ticks hears nothing sent from its last handled tick on (the
+  process drops it too: what a SIGSTOPped process still received depends on its lease);
+  kill/stop/pause/resume of a robot that is not running fail, as the supervisor's do;
   loss/latency/partition/heal -> impairment rules; ``duration`` schedules the
   undoing fault.
 

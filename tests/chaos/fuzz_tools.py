@@ -127,6 +127,32 @@ def payloads(draw, kind: str) -> bytes:
     return bytes(data)
 
 
+def mutants(data: bytes, seed: int, n: int) -> list[bytes]:
+    """`n` byte-level mutants of `data` (bit flips, cuts, insertions, repeats), from a seeded RNG:
+    cheap variations around one drawn payload."""
+    import random
+
+    rnd = random.Random(seed)
+    out = []
+    for _ in range(n):
+        b = bytearray(data)
+        for _ in range(rnd.randint(1, 3)):
+            if not b:
+                break
+            i = rnd.randrange(len(b))
+            op = rnd.randrange(4)
+            if op == 0:
+                b[i] ^= 1 << rnd.randrange(8)
+            elif op == 1:
+                del b[i:]
+            elif op == 2:
+                b[i:i] = bytes(rnd.randrange(256) for _ in range(rnd.randint(1, 8)))
+            else:
+                b[i] = rnd.choice([0xc0, 0xc2, 0xc3, 0xcb, 0xcf, 0xd3, 0xdc, 0xde, 0xff, 0x00])
+        out.append(bytes(b))
+    return out
+
+
 # --- the real receivers ------------------------------------------------------
 class _Publisher:
     def __init__(self) -> None:
