@@ -46,6 +46,7 @@ HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barr
 
 CHECKPOINT_FORMAT = 1
 END_EVENT_GRACE = 0.1  # wall seconds between the run_ended event and the end clock
+END_CLOCK_LINGER = 0.2  # wall seconds the world stays on the bus after its end clock
 
 
 def scenario_digest(scenario: swarm_bus.Scenario) -> str:
@@ -225,6 +226,9 @@ class WorldService:
         kind, target, params = f.get("kind"), f.get("target", ""), f.get("params") or {}
         w = self.world
         try:
+            if kind in ("kill", "stop", "restart", "replace"):
+                # a new process (or none) is not the paused one: nothing of the pause is left
+                self.paused_robots.discard(target)
             if kind in ("kill", "stop"):
                 self.set_alive(target, False, f"fault {kind}")
             elif kind == "restart":
@@ -575,6 +579,10 @@ class WorldService:
         self.stop.wait(END_EVENT_GRACE)
         # the state after the last step, so that the monitor sees tick = ticks too
         self.publish_clock(self.ticks_run, "end")
+        # The session closes when this returns: give the end clock a moment to leave, or the
+        # launcher may see the world gone without its end (seen on a loaded machine: swarm up
+        # failed a completed run with "world exited unexpectedly with code 0").
+        time.sleep(END_CLOCK_LINGER)
 
     def end_fields(self) -> dict:
         return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,

@@ -32,6 +32,7 @@ EVERYTHING = [
     {"at": 35, "kind": "loss", "target": "r0,r1,r2", "params": {"burst": {"p_enter": 0.2, "p_exit": 0.3, "loss_bad": 0.9, "loss_good": 0.0},
                                                                  "dst": ["r0", "r1", "r2", "r3", "r4"]}},
     {"at": 40, "kind": "latency", "target": "r3", "duration": 40, "params": {"latency": 3, "jitter": 2, "dst": ["r0", "r4"]}},
+    {"at": 50, "kind": "restart", "target": "r4"},  # a paused robot restarted: the new process is not paused
     {"at": 45, "kind": "degrade", "target": "r0", "duration": 20, "params": {"max_speed": 10.0}},
     {"at": 70, "kind": "stop", "target": "r1"},
     {"at": 80, "kind": "restart", "target": "r1"},

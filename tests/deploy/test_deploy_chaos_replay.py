@@ -29,3 +29,16 @@ def test_cmommt_chaos_up_equals_sim(tmp_path):
     assert main(["sim", "cmommt-chaos", "--out", str(tmp_path / "sim"), "--no-progress"]) == 0
     sim = json.loads((tmp_path / "sim" / "report.json").read_text())
     assert up["cmommt"]["A"] == sim["cmommt"]["A"], (up["cmommt"], sim["cmommt"])
+    assert up["detections"] == [dict(d) for d in sim["detections"]]
+    assert up["suspicions"] == sim["suspicions"]
+
+    # and every truth tick, not only the score
+    from deploy.sim import simulate
+    from swarm_bus import load_scenario
+    from tests.chaos.replay_tools import up_truths
+
+    truths = up_truths(out)
+    run = simulate(load_scenario(out / "scenario.json"))
+    assert sorted(truths) == list(range(len(run.truths)))
+    bad = [t for t, tr in enumerate(run.truths) if truths[t] != tr.to_fields()]
+    assert not bad, f"truths differ from tick {bad[0]}"
