@@ -177,8 +177,10 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             for msg in outbox:
                 if msg.robot == rid or msg.tick < r.born:
                     continue
-                delays = r.engine.decide(f"robot/{msg.robot}", keys.activity(SIM_SWARM, msg.robot), msg.seq, t - 1) \
-                    if r.engine.active else [0.0]
+                # the message's own tick picks the rules in force for it, as the bus does: a rule
+                # added at tick t does not touch a broadcast of t-1 delivered at t
+                delays = r.engine.decide(f"robot/{msg.robot}", keys.activity(SIM_SWARM, msg.robot), msg.seq, t - 1,
+                                         tick=msg.tick) if r.engine.active else [0.0]
                 for d in delays:
                     if d <= 0:
                         r.pending.append(msg)
