@@ -56,7 +56,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--seeds", type=int, default=10, help="evaluation seeds 1..N (default 10)")
     ap.add_argument("--loss", default="0,0.1,0.2,0.3,0.4")
     ap.add_argument("--no-write", action="store_true")
+    ap.add_argument("--markdown-only", action="store_true", help="rewrite liveness.md from liveness.json")
     args = ap.parse_args(argv)
+    if args.markdown_only:
+        (RESULTS / "liveness.md").write_text(markdown(json.loads((RESULTS / "liveness.json").read_text())))
+        return 0
     losses = [float(x) for x in args.loss.split(",")]
     seeds = list(range(1, args.seeds + 1))
     t0 = time.process_time()
@@ -118,8 +122,10 @@ def markdown(r: dict) -> str:
         d = row["detection_latency_s"]
         lines.append(f"| {row['loss']:.0%} | {row['liveness']} | {row['false_per_run_mean']:.1f} | {row['false_total']} | "
                      f"{row['true_total']} | {d['p50']} | {d['max']} | {'yes' if row['detected_within_bound'] else 'NO'} |")
-    lines += ["", "False suspicions, tau over gossip: " + ", ".join(
-        f"{k}: {'no false with gossip' if v is None else f'{v:.1f}x'}" for k, v in r["false_ratio_tau_over_gossip"].items()),
+    lines += ["", "False suspicions, tau / gossip: " + ", ".join(
+        f"{float(k):.0%}: {'gossip none' if v is None else f'{v:.1f}x'}" for k, v in r["false_ratio_tau_over_gossip"].items()) + ".",
+        "", "`true` counts episodes (an observer's broadcast dropping the killed robot); under tau at high loss some "
+        "observers had already (falsely) dropped it when it was killed, so fewer than 9 per run are new episodes.",
         f"CPU: {r['cpu_s']} s.", ""]
     return "\n".join(lines)
 
