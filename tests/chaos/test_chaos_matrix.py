@@ -5,7 +5,8 @@ before and after the fault). Set SWARM_MATRIX_OUT=FILE to write the figures as J
 kill, monitor-kill and world-kill have their own tests in tests/deploy (test_deploy_up_faults,
 test_deploy_up_resume); here: stop (SIGTERM), pause shorter and longer than tau, restart,
 replace, partition and heal, loss with bursts, latency, degrade. Base: 5 robots, tau 1.5 s,
-rho 2/s, 160 ticks of 0.1 s; every fault at tick 60.
+rho 2/s, 160 ticks of 0.1 s; every fault at tick 60. `make test` runs the pause longer
+than tau and the partition; `make chaos` (SWARM_CHAOS=long) runs them all.
 """
 
 from __future__ import annotations
@@ -19,6 +20,7 @@ from monitor import read_records
 from tests.chaos.replay_tools import ROBOTS, run_up, scenario_raw
 
 pytestmark = pytest.mark.integration
+long_only = pytest.mark.skipif(os.environ.get("SWARM_CHAOS") != "long", reason="make chaos runs it (SWARM_CHAOS=long)")
 
 AT = 60
 TICKS = 160
@@ -70,6 +72,7 @@ def down_detected_by_all(rep: dict, robot: str, others: list[str]) -> None:
     assert s["detection_latency_s"]["max"] <= BOUND + 1e-9, s
 
 
+@long_only
 def test_stop_is_a_sigterm_the_robot_exits_cleanly_and_is_detected(tmp_path):
     rep, recs = run(tmp_path, "stop", [{"at": AT, "kind": "stop", "target": "r1"}])
     exits = rep["processes"]["robot/r1"]["exits"]
@@ -78,6 +81,7 @@ def test_stop_is_a_sigterm_the_robot_exits_cleanly_and_is_detected(tmp_path):
     assert rep["suspicions"]["false"] == 0
 
 
+@long_only
 def test_pause_shorter_than_tau_goes_unnoticed(tmp_path):
     rep, recs = run(tmp_path, "pause-short", [{"at": AT, "kind": "pause", "target": "r2", "duration": 5}])
     assert [f["kind"] for f in rep["faults"]] == ["pause", "resume"]
@@ -94,6 +98,7 @@ def test_pause_longer_than_tau_is_detected_and_the_robot_is_back_after_the_resum
             assert "r2" in rep["broadcasts"][r]["robots_present"], (r, rep["broadcasts"][r])
 
 
+@long_only
 def test_restart_of_a_running_robot_swaps_the_process_within_the_barrier(tmp_path):
     rep, recs = run(tmp_path, "restart", [{"at": AT, "kind": "restart", "target": "r3"}])
     assert rep["broadcasts"]["r3"]["incarnations"] == [0, 1]
@@ -102,6 +107,7 @@ def test_restart_of_a_running_robot_swaps_the_process_within_the_barrier(tmp_pat
     assert [a["alive"] for a in alive][-2:] == [False, True]
 
 
+@long_only
 def test_replace_runs_the_new_controller_under_the_same_id(tmp_path):
     rep, recs = run(tmp_path, "replace", [{"at": AT, "kind": "replace", "target": "r3", "params": {"controller": "random"}}])
     assert rep["broadcasts"]["r3"]["incarnations"] == [0, 1]
@@ -121,6 +127,7 @@ def test_partition_cuts_the_groups_apart_and_heal_joins_them(tmp_path):
         assert sorted(rep["broadcasts"][r]["robots_present"]) == [x for x in ROBOTS if x != r], rep["broadcasts"][r]
 
 
+@long_only
 def test_loss_with_bursts_drops_broadcasts_and_the_monitor_counts_the_false_suspicions(tmp_path):
     burst = {"p_enter": 0.2, "p_exit": 0.2, "loss_bad": 1.0, "loss_good": 0.0}
     rep, recs = run(tmp_path, "loss-burst", [{"at": AT, "kind": "loss", "target": ",".join(ROBOTS),
@@ -134,6 +141,7 @@ def test_loss_with_bursts_drops_broadcasts_and_the_monitor_counts_the_false_susp
     assert all(e["m"]["tick"] >= AT for e in events)
 
 
+@long_only
 def test_latency_below_tau_delays_broadcasts_and_nobody_is_presumed_dead(tmp_path):
     rep, recs = run(tmp_path, "latency", [{"at": AT, "kind": "latency", "target": "r0", "duration": 60,
                                            "params": {"latency": 5, "jitter": 2, "dst": ROBOTS}}])
@@ -143,6 +151,7 @@ def test_latency_below_tau_delays_broadcasts_and_nobody_is_presumed_dead(tmp_pat
     assert bus_stats(tmp_path, "r0")["dropped_by_impairment"] == 0
 
 
+@long_only
 def test_degrade_stuck_holds_the_body_and_restore_frees_it(tmp_path):
     rep, recs = run(tmp_path, "degrade", [{"at": AT, "kind": "degrade", "target": "r4", "duration": 30,
                                            "params": {"stuck": True}}])
