@@ -93,8 +93,10 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
     incarnation = {rid: 0 for rid in order}
     overrides: dict[str, dict] = {rid: {} for rid in order}  # body/controller after a replace
     robots: dict[str, _Robot] = {}
+    started: set[str] = set()  # robots that have had a process
 
     def start(rid: str, born: int = 0) -> None:
+        started.add(rid)
         ov = overrides[rid]
         brain = RobotBrain(specs[rid], scenario, clock, seed, incarnation[rid], controller=ov.get("controller"),
                            body=ov.get("body"))
@@ -122,6 +124,11 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             world.set_alive(target, False)
             robots.pop(target, None)
         elif kind == "join":  # incarnation 0, born at this barrier (the supervisor's first start)
+            if target in robots:  # the supervisor does not start a process that is running
+                run.failed.append(dict(plan.fault, result="failed", detail=f"join: robot/{target} is already running"))
+                return
+            if target in started:  # it ran and was killed: a start is its next incarnation
+                incarnation[target] += 1
             world.set_alive(target, True)
             start(target, t)
         elif kind in ("restart", "replace"):

@@ -1,9 +1,9 @@
 """Run one scenario both ways (real processes under `swarm up` lockstep, and deploy/sim.py
 in-process) and list every difference: cmommt.A, detections, suspicions, and each truth tick.
 
-Also the hypothesis strategy of random fault schedules the replay property test draws from.
-``EXTRA_KINDS`` is the hook for fault kinds added later (``join``): a kind registered there
-with a drawing function is drawn like the built-in ones.
+Also the hypothesis strategy of random fault schedules the replay property test draws from
+(every kind, ``join`` included). ``EXTRA_KINDS`` is the hook for kinds added later: a kind
+registered there with a drawing function is drawn like the built-in ones.
 """
 
 from __future__ import annotations
@@ -127,10 +127,16 @@ def _degrade(draw, robots, ticks):
     return [f]
 
 
+def _join(draw, robots, ticks):
+    # the target is absent from tick 0 (Scenario.joining_ids) and starts at `at`
+    return [{"at": _at(draw, ticks), "kind": "join", "target": _robot(draw, robots)}]
+
+
 KINDS: dict[str, Callable] = {
     "kill": _process_fault("kill"), "stop": _process_fault("stop"), "pause": _process_fault("pause"),
     "pause-resume": _pause_resume, "restart": _process_fault("restart"), "replace": _replace,
     "loss": _loss, "latency": _latency, "partition": _partition, "heal": _heal, "degrade": _degrade,
+    "join": _join,
 }
 
 
@@ -139,8 +145,14 @@ def fault_schedules(draw, ticks: int, robots=ROBOTS, max_faults: int = 4, kinds:
     table = {**KINDS, **EXTRA_KINDS}
     names = kinds or sorted(table)
     out: list[dict] = []
+    joined: set[str] = set()
     for _ in range(draw(st.integers(1, max_faults))):
-        out += table[draw(st.sampled_from(names))](draw, robots, ticks)
+        for f in table[draw(st.sampled_from(names))](draw, robots, ticks):
+            if f["kind"] == "join":  # a scenario lets a robot join once
+                if f["target"] in joined:
+                    continue
+                joined.add(f["target"])
+            out.append(f)
     return out
 
 
