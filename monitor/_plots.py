@@ -55,6 +55,20 @@ def dead_windows(rows: list[tuple]) -> list[tuple[int, int]]:
     return out
 
 
+# a fault on a robot marked where its body was then: x where it went wrong, ^ where it came back
+_TRAJECTORY_MARKS = {"kill": "x", "stop": "x", "pause": "x", "replace": "x", "degrade": "x",
+                     "restart": "^", "resume": "^", "restore": "^"}
+
+
+def _score_text(observer: RunObserver) -> str:
+    """', A = 6.51 of 10 targets (65.1 %)': the paper's score, for a title."""
+    c = observer.cmommt
+    if not c.ticks or observer.world_kind != "cmommt":
+        return ""
+    n = observer.n_targets
+    return f"\nA = {c.A:.2f} of {n} targets ({100 * c.observed_fraction:.1f} %) over {c.ticks} ticks"
+
+
 def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
     import matplotlib
 
@@ -84,15 +98,19 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
         ax.plot(ser.rows[0][1], ser.rows[0][2], "o", color=cmap(i % 10), ms=4)
         by_tick = {r[0]: r for r in ser.rows}
         for f in faults:
-            if f.get("target") == rid and f.get("kind") in ("kill", "stop", "pause", "replace", "degrade"):
+            if f.get("target") == rid and f.get("kind") in _TRAJECTORY_MARKS:
                 near = min(by_tick, key=lambda t: abs(t - int(f.get("tick", 0))))
-                ax.plot(by_tick[near][1], by_tick[near][2], "x", color="black", ms=9, mew=2)
+                ax.plot(by_tick[near][1], by_tick[near][2], _TRAJECTORY_MARKS[f["kind"]], color="black", ms=8, mew=2,
+                        fillstyle="none")
                 ax.annotate(f"{f['kind']}@{f.get('tick')}", (by_tick[near][1], by_tick[near][2]), fontsize=7)
     ax.set_aspect("equal")
-    ax.set_title(f"{observer.name}: trajectories (x = fault)")
-    ax.legend(fontsize=6, loc="upper right", ncol=2)
+    ax.set_xlabel("x (arena units)")
+    ax.set_ylabel("y (arena units)")
+    ax.set_title(f"{observer.name}: trajectories (o = start, x = fault, ^ = back: restart, resume, restore)"
+                 f"{_score_text(observer)}", fontsize=9)
+    ax.legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)  # beside the arena, not on it
     p = plots / "trajectories.png"
-    fig.savefig(p, dpi=90)
+    fig.savefig(p, dpi=90, bbox_inches="tight")
     plt.close(fig)
     written.append(str(p))
 
@@ -115,17 +133,19 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
         ax.axvspan(g.get("after_tick", 0), g.get("resumed_tick") or g.get("after_tick", 0) + 1, color="black", alpha=0.3,
                    label="monitor gap")
     ax.set_ylim(0, 1.05)
-    ax.set_xlabel("tick")
-    ax.set_ylabel("fraction of targets observed")
-    ax.legend(fontsize=7, loc="lower right")
+    tick_s = getattr(observer.scenario, "tick_seconds", None)
+    ax.set_xlabel(f"tick ({tick_s:g} s of run clock each)" if tick_s else "tick")
+    ax.set_ylabel("fraction of targets\nobserved (0..1)")
+    ax.set_title(f"{observer.name}: observed fraction{_score_text(observer)}", fontsize=9)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
     p = plots / "observed_fraction.png"
     fig.tight_layout()
-    fig.savefig(p, dpi=90)
+    fig.savefig(p, dpi=90, bbox_inches="tight")
     plt.close(fig)
     written.append(str(p))
 
     # motivation levels per robot and behaviour set (paper Figs. 21, 23)
-    p = plot_motivation(observer, plots / "motivation.png")
+    p = plot_motivation(observer, plots / "motivation.png", per_robot=len(observer.robots) > PER_ROBOT_PANELS_FROM)
     if p:
         written.append(p)
 
@@ -137,23 +157,30 @@ def write_plots(out_dir: str | Path, observer: RunObserver) -> list[str]:
             ax.plot(bs["tick"], bs["misalignment"], label="misalignment")
             for k, (a, b, label) in enumerate(fault_windows(faults, last)):
                 ax.axvspan(a, max(b, a + 0.5), color=f"C{(k % 8) + 2}", alpha=0.2, label=label)
-            ax.legend(fontsize=7)
+            ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0)
             ax.set_xlabel("tick")
+            ax.set_ylabel("distance (arena units)")
+            ax.set_title(f"{observer.name}: box progress and misalignment", fontsize=9)
             p = plots / "box.png"
             fig.tight_layout()
-            fig.savefig(p, dpi=90)
+            fig.savefig(p, dpi=90, bbox_inches="tight")
             plt.close(fig)
             written.append(str(p))
     return written
 
 
+PER_ROBOT_PANELS_FROM = 3  # beyond this many robots, one motivation panel per robot rather than per set
+
+
 def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", only: list[str] | None = None,
-                    dpi: int = 90, clip: float = 0.0) -> str:
+                    dpi: int = 90, clip: float = 0.0, per_robot: bool = False) -> str:
     """The motivation levels of the seed's Figures 21 and 23: one panel per robot and behaviour set,
     the threshold dashed, the robot's faults marked, no line drawn across a silence or a death.
     ``only``: these robots (default all). ``clip`` > 0 draws each panel from 0 to clip x threshold
-    (the seed's figures show 0..theta; an active set's level keeps rising past it). Returns the
-    path written ("" when nothing to plot)."""
+    (the seed's figures show 0..theta; an active set's level keeps rising past it). ``per_robot``:
+    one panel per robot instead, a line per behaviour set (the same colour in every panel, a
+    legend beside the panels) and one y scale shared by all, so that ten robots stay readable
+    and comparable. Returns the path written ("" when nothing to plot)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -165,9 +192,17 @@ def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", on
     if not robots:
         return ""
     tick_s = float(getattr(observer.scenario, "tick_seconds", 0.0) or 0.0)
-    panels = [(rid, r, b) for rid, r in robots for b in sorted({b for row in r.motivation.rows for b in row[2]})]
-    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.1 * len(panels) + 0.8), sharex=True, squeeze=False)
-    for k, (ax, (rid, r, b)) in enumerate(zip(axes[:, 0], panels)):
+    sets_of = {rid: sorted({b for row in r.motivation.rows for b in row[2]}) for rid, r in robots}
+    all_sets = sorted({b for sets in sets_of.values() for b in sets})
+    if per_robot:
+        panels = [(rid, r, sets_of[rid]) for rid, r in robots]
+    else:
+        panels = [(rid, r, [b]) for rid, r in robots for b in sets_of[rid]]
+    fig, axes = plt.subplots(len(panels), 1, figsize=(9, 1.1 * len(panels) + 0.8), sharex=True, sharey=per_robot,
+                             squeeze=False)
+    lines = [(k, ax, rid, r, b) for k, (ax, (rid, r, sets)) in enumerate(zip(axes[:, 0], panels)) for b in sets]
+    labelled: set = set()
+    for k, ax, rid, r, b in lines:
         pts = [(row[1], row[2][b]) for row in r.motivation.rows if b in row[2]]
         spacing = sorted(q2[0] - q1[0] for q1, q2 in zip(pts, pts[1:]))
         silence = 3 * spacing[len(spacing) // 2] if spacing else float("inf")
@@ -180,7 +215,11 @@ def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", on
                 ys.append(float("nan"))
             xs.append(x)
             ys.append(y)
-        ax.plot(xs, ys, lw=1, color=f"C{k % 10}")
+        if per_robot:
+            ax.plot(xs, ys, lw=1, color=f"C{all_sets.index(b) % 10}", label=None if b in labelled else b)
+            labelled.add(b)
+        else:
+            ax.plot(xs, ys, lw=1, color=f"C{k % 10}")
         ax.axhline(r.threshold, color="black", ls="--", lw=0.8)
         if clip > 0:
             ax.set_ylim(0, clip * r.threshold)
@@ -192,12 +231,16 @@ def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", on
                             xytext=(2, 2), textcoords="offset points")
         for a, b2 in dead:
             ax.axvspan(a, b2, color="grey", alpha=0.25, lw=0)
-        ax.set_ylabel(f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
+        ax.set_ylabel(rid if per_robot else f"{rid}\n{b}", rotation=0, ha="right", va="center", fontsize=7)
+    if per_robot:
+        fig.supylabel("motivation level (activation at the dashed threshold)", fontsize=8)
+        axes[0, 0].legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0), borderaxespad=0,
+                          title="behaviour set", title_fontsize=7)
     axes[-1, 0].set_xlabel("run-clock seconds")
-    fig.suptitle(title or "motivation per robot and behaviour set (dashed: threshold; red: faults of that robot; grey: dead)",
-                 fontsize=9)
-    fig.tight_layout()
-    fig.savefig(path, dpi=dpi)
+    fig.suptitle(title or ("motivation per robot" + ("" if per_robot else " and behaviour set")
+                           + " (dashed: threshold; red: faults of that robot; grey: dead)"), fontsize=9)
+    fig.tight_layout(rect=(0, 0, 1, 0.97))  # room for the title above the first panel
+    fig.savefig(path, dpi=dpi, bbox_inches="tight")
     plt.close(fig)
     return str(path)
 
