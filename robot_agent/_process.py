@@ -105,8 +105,7 @@ def main(argv: list[str] | None = None) -> int:
                 inbox.put(("end", None))  # the final refusal counts go out while the monitor still listens
 
         bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
-                      check=lambda m, k: None if m.src == "world" or (m.src == "supervisor" and m.phase == "end")
-                      else "not from the world")  # the launcher relays the world's end to a late monitor
+                      check=checks.clock)  # the launcher relays the world's end to a late monitor
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
@@ -130,6 +129,18 @@ class ReceiverChecks:
     def sensors(self, msg: Sensors, key: str) -> str | None:
         if msg.robot != self.id:
             return "sensors of another robot"
+        return self.ticks.check(msg.tick)
+
+    def clock(self, msg: ClockMessage, key: str) -> str | None:
+        """The world's clock moves the same reference as the sensors. A robot back from a
+        pause (SIGSTOP past the window) hears the world's Clock(paused) of the resume barrier
+        before any sensors; a reference taken only from sensors would refuse the first
+        sensors (a lockstep deadline miss: the run no longer replays) and every teammate's
+        broadcast until then."""
+        if msg.src == "supervisor" and msg.phase == "end":
+            return None
+        if msg.src != "world":
+            return "not from the world"
         return self.ticks.check(msg.tick)
 
 

@@ -6,7 +6,8 @@ incarnation far above the last one heard, is refused (the bus counts it) instead
 
 A real jump (a process that was down, a world resumed while this one was away) is
 not lost for good: a jump is refused once and believed when the next message from
-the same source continues it (within the window of the refused one). A one-off
+the same source continues it (the same tick or within the window of the refused
+one: a held barrier repeats its Clock(paused) at one tick). A one-off
 forgery never gets that confirmation; a sender that keeps forging a consistent
 stream is what only the transport's access control stops (docs/security.md).
 
@@ -50,7 +51,7 @@ class TickWindow:
             self._pending = None
             return None
         pending = self._pending
-        if pending is not None and pending < tick <= pending + self.ahead:
+        if pending is not None and pending <= tick <= pending + self.ahead:
             self.ref = tick  # the jump continues: believed
             self._pending = None
             return None
@@ -77,6 +78,7 @@ class ActivityGuard:
         self.step = step
         self.incarnation: dict[str, int] = {}
         self._pending: dict[str, tuple[int, int]] = {}  # robot -> (incarnation, seq) of a refused jump
+        self._ahead: dict[str, int] = {}  # robot -> its newest tick heard beyond this receiver's window
 
     def __call__(self, msg, key: str) -> str | None:
         rid = msg.robot
@@ -88,7 +90,7 @@ class ActivityGuard:
         if msg.seq >> 32 != inc:
             return "seq does not belong to the incarnation"
         now = self.now_tick()
-        if now is not None and msg.tick > now + self.ahead:
+        if now is not None and msg.tick > now + self.ahead and not self._receiver_behind(rid, msg.tick):
             return TICK_AHEAD
         known = self.incarnation.get(rid, 0)
         if inc <= known + self.step:
@@ -103,3 +105,13 @@ class ActivityGuard:
             return None
         self._pending[rid] = (inc, msg.seq)
         return INCARNATION_JUMP
+
+    def _receiver_behind(self, rid: str, tick: int) -> bool:
+        """True when another robot's broadcasts are beyond the window too, at about the same
+        tick: then it is this receiver that is behind (back from a pause: its reference is
+        stale, and its backlog of teammates' broadcasts can come before the world's clocks,
+        since Zenoh orders messages per sender only), not one teammate that is ahead. One
+        robot's far-future ticks (a buggy driver, or an outsider under that name) still
+        find no second robot there and are refused; several names at once are the ACL's."""
+        self._ahead[rid] = tick
+        return any(other != rid and abs(t - tick) <= self.ahead for other, t in self._ahead.items())

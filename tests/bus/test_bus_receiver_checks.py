@@ -24,6 +24,8 @@ def test_tick_window_refuses_far_ahead_and_believes_a_jump_only_when_it_continue
     assert w.check(17) is None and w.check(10_002) == TICK_AHEAD  # never confirmed by a real message in between
     # a real jump (a process that was away): refused once, believed when the next one continues it
     assert w.check(500) == TICK_AHEAD and w.check(501) is None and w.ref == 501
+    # a held barrier repeats its clock at one tick: the repeat confirms the jump
+    assert w.check(900) == TICK_AHEAD and w.check(900) is None and w.ref == 900
 
 
 def _act(rid="r1", inc=0, n=1, tick=0):
@@ -101,3 +103,16 @@ def test_the_forgery_watch_sees_messages_under_our_name_that_we_never_sent(sessi
         assert world.stats()["forged"] == {"clock": 2}
         rep = world.refusal_report(now=0.0)
         assert rep["forged_total"] == 2 and world.refusal_report(now=0.5) is None
+
+
+def test_activity_guard_believes_the_receiver_is_behind_when_two_teammates_are_ahead():
+    """Back from a pause, a robot's backlog of broadcasts can come before the world's clocks:
+    two teammates beyond the window at about one tick mean this receiver is behind. One
+    teammate alone beyond it (a glitch, or an outsider under one name) is still refused."""
+    now = [60]
+    g = ActivityGuard(["r0", "r1", "r2"], lambda: now[0], ahead=5)
+    assert g(_act("r1", tick=70), KEY) == TICK_AHEAD  # the first of the backlog: nothing to compare with
+    assert g(_act("r0", tick=70), "swarm/s/robot/r0/activity") is None  # a second robot there too
+    assert g(_act("r1", n=2, tick=75), KEY) is None
+    assert g(_act("r1", n=3, tick=10_000), KEY) == TICK_AHEAD  # far beyond every other robot's tick
+    assert g(_act("r1", n=4, tick=10_001), KEY) == TICK_AHEAD  # one name alone never confirms itself
