@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 import copy
+import json
 import re
 import time
 from pathlib import Path
 
 from swarm_bus import Scenario, ScenarioError, load_scenario, parse_scenario
+from swarm_bus._scenario import SCENARIO_DIRS, find_scenario, shipped_scenarios
 
-SCENARIO_DIR = Path(__file__).resolve().parent / "scenarios"
+SCENARIO_DIR = SCENARIO_DIRS[0]  # deploy/scenarios, where swarm_bus.load_scenario finds shipped names
 
 # swarm demo: cmommt-paper with one robot killed at tick 300 and restarted at 600.
 DEMO_BASE = "cmommt-paper"
@@ -21,18 +23,7 @@ DEMO_FAULTS = [
 
 
 def shipped() -> list[str]:
-    return sorted(p.stem for p in SCENARIO_DIR.glob("*.toml"))
-
-
-def find_scenario(name_or_path: str) -> Path:
-    """A file path, or the name of a shipped scenario ('cmommt-paper')."""
-    p = Path(name_or_path)
-    if p.exists():
-        return p
-    q = SCENARIO_DIR / f"{name_or_path}.toml"
-    if "/" not in name_or_path and q.exists():
-        return q
-    raise ScenarioError("(file)", f"no scenario file {name_or_path!r}; shipped scenarios: {', '.join(shipped())}")
+    return shipped_scenarios()
 
 
 def parse_scale(items: list[str]) -> list[tuple[str, int]]:
@@ -60,11 +51,54 @@ def resolve(name_or_path: str | Scenario, *, scale: list[str] = (), seed: int | 
         changes["mode"] = mode
     if changes:
         if ticks is not None:
-            # faults after the shortened end would be rejected; a shorter run simply does not reach them
+            # faults at or after the shortened end would be rejected; a shorter run simply does not reach them
             raw = copy.deepcopy(sc.raw)
-            raw["faults"] = [f for f in raw.get("faults", []) if isinstance(f, dict) and f.get("at", 0) <= ticks]
+            raw["faults"] = [f for f in raw.get("faults", [])
+                             if not (isinstance(f, dict) and isinstance(f.get("at"), (int, float)) and f["at"] >= ticks)]
             sc = parse_scenario(raw, sc.source)
         sc = sc.with_overrides(**changes)
+    preflight(sc)
+    return sc
+
+
+def preflight(sc: Scenario) -> Scenario:
+    """Build, once, what the processes will build from the scenario (the monitor's fault
+    schedule, every distinct controller with its policy file), so that a mistake only
+    they could find still stops the run here, before anything starts. swarm_bus's
+    validator should already have refused it; a failure here is a gap in the schema."""
+    from monitor._faults import FaultError, FaultSchedule
+    from robot_agent.controllers import make_controller
+
+    try:
+        FaultSchedule(sc.robot_ids, sc.mode, sc.faults, bodies=list(sc.bodies))
+    except FaultError as e:
+        raise ScenarioError(e.where, str(e).split(": ", 1)[-1]) from None
+    built: set[str] = set()
+
+    def build(where: str, controller: str, params: dict, policy: str) -> None:
+        if controller == "boxpush":  # a mission of its own, no controller object
+            return
+        from robot_agent._cmommt_mission import _NEEDS_ARENA
+
+        params = dict(params)
+        if controller in _NEEDS_ARENA:  # as the mission fills it in
+            params.setdefault("arena_radius", float(sc.world["arena_radius"]))
+        key = json.dumps([controller, params, policy], sort_keys=True, default=str)
+        if key in built:
+            return
+        built.add(key)
+        try:
+            make_controller(controller, params, policy)
+        except (ValueError, KeyError, OSError) as e:
+            raise ScenarioError(where, f"controller {controller!r}: {e}") from None
+
+    for gi, g in enumerate(sc.groups):
+        params = {**sc.controllers.get(g["controller"], {}), **g["controller_params"]}
+        build(f"robots[{gi}].controller_params", g["controller"], params, g["policy"])
+    for fi, f in enumerate(sc.faults):
+        if f["kind"] == "replace" and "controller" in f["params"]:
+            c = f["params"]["controller"]
+            build(f"faults[{fi}].params", c, sc.controllers.get(c, {}), f["params"].get("policy", ""))
     return sc
 
 
@@ -74,7 +108,7 @@ def demo_scenario() -> Scenario:
     raw["name"] = "demo"
     raw["description"] = f"{DEMO_BASE} with {DEMO_VICTIM} killed at tick 300 and restarted at 600"
     raw["faults"] = list(raw.get("faults", [])) + copy.deepcopy(DEMO_FAULTS)
-    return parse_scenario(raw, base.source)
+    return preflight(parse_scenario(raw, base.source))
 
 
 def default_out(scenario: Scenario, root: str | Path = "runs") -> Path:

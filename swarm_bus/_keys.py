@@ -10,7 +10,8 @@ from __future__ import annotations
 import re
 
 ROOT = "swarm"
-_CHUNK = re.compile(r"^[A-Za-z0-9_\-]+$")
+CHUNK_PATTERN = r"^[A-Za-z0-9_-]+$"  # also the scenario schema's pattern for ids and names
+_CHUNK = re.compile(CHUNK_PATTERN)
 
 # Roles a process can have; the part of a process name before the slash.
 ROLES = ("robot", "world", "monitor", "supervisor", "cli", "router")

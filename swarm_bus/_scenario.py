@@ -1,13 +1,20 @@
 """Scenario files: one TOML file describes a whole swarm, like a compose file.
 
 Every process reads the same file (``--scenario FILE``), so the schema lives in
-the shared wire package. ``load_scenario`` validates the whole file before
-anything starts: an unknown key, a wrong type or a value out of range raises
-:class:`ScenarioError` naming the field and what is allowed.
+the shared wire package (swarm_bus._schema: msgspec Structs). ``load_scenario``
+checks the whole file in one pass before anything starts, the same pass in the
+launcher, ``swarm sim`` and every process:
 
-Sections: top level (name, mode, ticks, seed, tick_seconds), [world],
-[bodies.NAME], [[robots]] groups, [alliance], [controllers.NAME], [bus],
-[monitor], [[faults]]. Defaults are the fixed CMOMMT parameters of DESIGN.md.
+1. the Structs: types, ranges, choices, unknown keys, per fault kind its params;
+2. the rules between tables (``_check_rules``): faults name known robots and fall
+   inside the run, ids are unique, start poses lie in the arena, controller
+   params match the schema their controller declares, policy files exist,
+   min_delay <= max_delay, and what the wire format could not carry.
+
+A mistake raises :class:`ScenarioError`, whose ``field`` is the path
+(``faults[2].params.probability``) and whose message says what is allowed.
+The resolved :class:`Scenario` keeps plain dicts (``scenario.world["targets"]``),
+with every default filled in; defaults are the fixed CMOMMT parameters of DESIGN.md.
 """
 
 from __future__ import annotations
@@ -15,10 +22,22 @@ from __future__ import annotations
 import copy
 import json
 import math
+import re
 import tomllib
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
+
+import msgspec
+
+from . import _impairment
+from . import _schema as S
+
+# Shipped scenarios, found by name ("cmommt-paper"): the launcher's scenario folder.
+SCENARIO_DIRS: list[Path] = [Path(__file__).resolve().parent.parent / "deploy" / "scenarios"]
+CONTROLLERS = S.controller_names()  # the shipped ones; S.controller_names() also lists registered plugins
+DEFAULT_BODIES = S.DEFAULT_BODIES
+SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults")
 
 
 class ScenarioError(ValueError):
@@ -29,188 +48,151 @@ class ScenarioError(ValueError):
         self.field = field
 
 
-# --- field specs -----------------------------------------------------------
-@dataclass(frozen=True)
-class F:
-    """One field: its type, default, allowed values or range."""
-
-    type: type | tuple
-    default: Any = None
-    choices: tuple | None = None
-    lo: float | None = None
-    hi: float | None = None
-    help: str = ""
-
-    def check(self, path: str, value: Any) -> Any:
-        types = self.type if isinstance(self.type, tuple) else (self.type,)
-        if float in types and isinstance(value, int) and not isinstance(value, bool):
-            value = float(value)
-        if isinstance(value, bool) and bool not in types:
-            raise ScenarioError(path, f"expected {_tname(types)}, got a boolean")
-        if not isinstance(value, types):
-            raise ScenarioError(path, f"expected {_tname(types)}, got {type(value).__name__} {value!r}")
-        if isinstance(value, float) and not math.isfinite(value):
-            raise ScenarioError(path, f"{value} is not a finite number")
-        if self.choices is not None and value not in self.choices:
-            allowed = ", ".join(repr(c) for c in self.choices)
-            raise ScenarioError(path, f"{value!r} is not allowed; allowed values are {allowed}")
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            if self.lo is not None and value < self.lo:
-                raise ScenarioError(path, f"{value} is below the minimum {self.lo}{_range(self)}")
-            if self.hi is not None and value > self.hi:
-                raise ScenarioError(path, f"{value} is above the maximum {self.hi}{_range(self)}")
-        return value
+# --- msgspec's errors, said for people ------------------------------------------------------------
+_AT = re.compile(r"^(?P<detail>.*?)(?: - at `(?P<path>[^`]*)`)?$", re.S)
+_TYPE_NAMES = {"int": "an integer", "float": "a number", "str": "a string", "bool": "a boolean (true or false)",
+               "array": "a list", "object": "a table", "null": "nothing"}
 
 
-def _tname(types: tuple) -> str:
-    names = {int: "an integer", float: "a number", str: "a string", bool: "a boolean", list: "a list", dict: "a table"}
-    return " or ".join(names.get(t, t.__name__) for t in types)
-
-
-def _range(f: F) -> str:
-    lo = "-inf" if f.lo is None else f.lo
-    hi = "inf" if f.hi is None else f.hi
-    return f" (allowed: {lo} to {hi})"
-
-
-NUM = (float,)
-CONTROLLERS = ("a-cmommt", "local", "random", "fixed", "lazyq", "vqql", "boxpush")
-
-TOP = {
-    "name": F(str, "unnamed"),
-    "description": F(str, ""),
-    "mode": F(str, "lockstep", ("lockstep", "realtime")),
-    "ticks": F(int, 1000, lo=1, hi=10_000_000),
-    "seed": F(int, 0, lo=0, hi=2**63 - 1),
-    "tick_seconds": F(NUM, 0.1, lo=1e-4, hi=60, help="run-clock seconds per tick (lockstep: simulated; realtime: wall period)"),
-}
-
-WORLD = {
-    "kind": F(str, "cmommt", ("cmommt", "boxpush")),
-    "arena_radius": F(NUM, 5000.0, lo=1.0),
-    "sensing_range": F(NUM, 1000.0, lo=0.0),
-    "targets": F(int, 10, lo=0, hi=100_000),
-    "target_speed": F(NUM, 20.0, lo=0.0),
-    "target_motion": F(str, "random", ("random", "linear", "evasive")),
-    "heading_change_probability": F(NUM, 0.05, lo=0.0, hi=1.0),
-    "evasion_range": F(NUM, 1000.0, lo=0.0),
-    "obstacles": F(list, []),  # [{x, y, radius}]
-    "sensor_noise_range": F(NUM, 0.0, lo=0.0, help="std of range noise, distance units"),
-    "sensor_noise_bearing": F(NUM, 0.0, lo=0.0, help="std of bearing noise, radians"),
-    "sensor_miss_probability": F(NUM, 0.0, lo=0.0, hi=1.0),
-    "odometry_noise": F(NUM, 0.0, lo=0.0, help="std of the position a robot believes, distance units"),
-    "lockstep_deadline": F(NUM, 2.0, lo=0.001, hi=3600, help="wall seconds the world waits for a tick's commands"),
-    "on_missing_command": F(str, "hold", ("hold", "stop")),
-    "realtime_hz": F(NUM, 10.0, lo=0.01, hi=1000),
-    "start_timeout": F(NUM, 60.0, lo=0.0, help="wall seconds the world waits for the expected robots before tick 0"),
-    # box pushing (kind = "boxpush")
-    "box_length": F(NUM, 100.0, lo=0.0),
-    "box_misalignment_limit": F(NUM, 20.0, lo=0.0),
-    "box_goal": F(NUM, 1000.0, lo=0.0, help="progress at which the box has crossed the room"),
-}
-
-BODY = {
-    "max_speed": F(NUM, 40.0, lo=0.0, help="distance per tick"),
-    "max_turn_rate": F(NUM, math.pi, lo=0.0, help="radians per tick"),
-    "push_strength": F(NUM, 1.0, lo=0.0, help="box displacement per second of pushing"),
-    "push_duration": F(NUM, 2.0, lo=0.0, help="seconds one push lasts"),
-    "can_switch_ends": F(bool, True),
-    "travel_time": F(NUM, 5.0, lo=0.0, help="seconds to move from one box end to the other"),
-    "sensing_range": F(NUM, -1.0, help="-1 = the world's sensing range"),
-    "sensor_noise_range": F(NUM, -1.0, lo=-1.0, help="std of range noise; -1 = the world's"),
-    "sensor_miss_probability": F(NUM, -1.0, lo=-1.0, hi=1.0, help="-1 = the world's"),
-}
-
-# Built-in body types; a scenario's [bodies.NAME] adds or overrides.
-DEFAULT_BODIES = {
-    "cmommt": {},
-    "r2": {"push_strength": 1.0, "push_duration": 2.0, "can_switch_ends": True, "travel_time": 5.0},
-    "genghis": {"max_speed": 10.0, "push_strength": 0.4, "push_duration": 5.0, "can_switch_ends": False, "travel_time": 0.0},
-}
-
-GROUP = {
-    "name": F(str, "robot"),
-    "count": F(int, 1, lo=0, hi=10_000),
-    "ids": F(list, []),
-    "body": F(str, "cmommt"),
-    "controller": F(str, "a-cmommt", CONTROLLERS),
-    "policy": F(str, "", help="file of a learned policy (lazyq, vqql)"),
-    "start": F(list, [], help="start poses [[x, y, heading], ...]; default uniform in the disc from the seed"),
-    "box_end": F(str, "none", ("left", "right", "none"), help="box pushing: the end the robot starts at"),
-    "alliance": F(dict, {}),  # per-group overrides of [alliance]
-    "controller_params": F(dict, {}),  # per-group overrides of [controllers.NAME]
-}
-
-ALLIANCE = {
-    "tau": F(NUM, 3.0, lo=0.0, help="seconds of silence before a teammate is presumed dead"),
-    "rho": F(NUM, 1.0, lo=1e-6, help="activity broadcasts per second"),
-    "theta": F(NUM, 1.0, lo=1e-9, help="activation threshold"),
-    "mu": F(int, 10, lo=1, hi=10_000, help="trials kept per robot and task"),
-    "strategy": F(str, "III", ("I", "II", "III")),
-    "phase": F(str, "adaptive", ("active", "adaptive", "none"), help="none = plain ALLIANCE, no learning"),
-    "min_delay": F(NUM, 1.0, lo=0.0),
-    "max_delay": F(NUM, 10.0, lo=0.0),
-    "boredom_rate": F(NUM, 0.0, lo=0.0),
-    "boredom_threshold": F(NUM, 1e9, lo=0.0),
-    "lambda_factor": F(NUM, 3.0, lo=0.0, help="lambda = lambda_factor x own task_time"),
-    "initial_task_time": F(NUM, 5.0, lo=0.0, help="task_time before any trial, seconds"),
-    "fixed_delta_fast": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: impatience rate per second (0 = theta/min_delay)"),
-    "fixed_delta_slow": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: slow impatience rate per second"),
-    "random_increment_period": F(NUM, 0.0, lo=0.0, help="active learning: seconds per theta*U(0,1) increment (0 = 1/rho)"),
-    "fixed_psi": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before yielding (0 = initial_task_time)"),
-    "fixed_lambda": F(NUM, 0.0, lo=0.0, help="plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)"),
-    "sensor_timeout": F(NUM, 1.0, lo=0.0, help="seconds without a sensor message before the robot stops"),
-}
-
-BUS = {
-    "lease_ms": F(int, 1000, lo=100, hi=600_000),
-    "impairments": F(list, [], help="rules, see docs/protocol.md"),
-    "router": F(bool, False),
-}
-
-MONITOR = {
-    "fsync_interval": F(NUM, 1.0, lo=0.0, hi=60.0),
-    "plots": F(bool, True),
-    "barrier_timeout": F(NUM, 30.0, lo=0.0, help="wall seconds the world waits for the monitor at a barrier; "
-                         "longer than fault_timeout, because a restart applied at a barrier can take seconds to "
-                         "show liveliness on a loaded machine. The world waits only while the monitor is alive, "
-                         "so a dead monitor costs nothing"),
-    "fault_timeout": F(NUM, 10.0, lo=0.0, hi=3600, help="wall seconds the monitor waits for the supervisor's report on a process fault"),
-    "status_interval": F(NUM, 0.5, lo=0.01, hi=60, help="wall seconds between MonitorStatus messages"),
-}
-
-FAULT = {
-    "at": F(NUM, None, lo=0.0, help="tick (lockstep) or tick of the realtime run"),
-    "kind": F(str, None, ("kill", "stop", "pause", "resume", "restart", "replace", "loss", "latency",
-                          "partition", "heal", "degrade", "world-kill", "monitor-kill")),
-    "target": F(str, ""),
-    "duration": F(NUM, 0.0, lo=0.0),
-    "params": F(dict, {}),
-}
-
-
-def _check_table(path: str, raw: Any, spec: dict[str, F], extra_ok: bool = False) -> dict:
-    if not isinstance(raw, dict):
-        raise ScenarioError(path or "(top)", f"expected a table, got {type(raw).__name__}")
-    out = {}
-    for k, v in raw.items():
-        p = f"{path}.{k}" if path else k
-        if k not in spec:
-            if extra_ok:
-                out[k] = v
-                continue
-            allowed = ", ".join(sorted(spec))
-            raise ScenarioError(p, f"unknown key; allowed keys here are: {allowed}")
-        out[k] = spec[k].check(p, v)
-    for k, f in spec.items():
-        if k not in out:
-            if f.default is None:
-                p = f"{path}.{k}" if path else k
-                raise ScenarioError(p, "is required")
-            out[k] = copy.deepcopy(f.default)
+def _steps(path: str) -> list:
+    """'$.faults[2].params' -> ['faults', 2, 'params']."""
+    out: list = []
+    for name, index in re.findall(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]", path[1:] if path.startswith("$") else path):
+        out.append(name if name else (Ellipsis if index == "..." else int(index)))
     return out
 
 
+def _path(steps: list) -> str:
+    s = ""
+    for st in steps:
+        s += f"[{st}]" if isinstance(st, int) else ("[...]" if st is Ellipsis else (f".{st}" if s else st))
+    return s or "(top)"
+
+
+def _members(info: Any) -> list:
+    while isinstance(info, msgspec.inspect.Metadata):  # a description wraps the type
+        info = info.type
+    if isinstance(info, msgspec.inspect.UnionType):
+        return [t for t in info.types if not isinstance(t, msgspec.inspect.NoneType)]
+    return [info]
+
+
+def _pick(info: Any, value: Any) -> Any:
+    """The member of a union that `value` was being converted to."""
+    members = _members(info)
+    if len(members) == 1 or info is None:
+        return members[0]
+    for m in members:
+        if isinstance(m, msgspec.inspect.StructType) and isinstance(value, dict):
+            tag = m.tag_field
+            if tag is None or value.get(tag) == m.tag:
+                return m
+        if isinstance(m, msgspec.inspect.ListType) and isinstance(value, list):
+            return m
+        if isinstance(m, msgspec.inspect.StrType) and isinstance(value, str):
+            return m
+    return members[0] if members else info
+
+
+def _walk(info: Any, raw: Any, steps: list) -> tuple[Any, Any, Any]:
+    """(type info, raw value, parent type info) at `steps`."""
+    parent = None
+    for st in steps:
+        info = _pick(info, raw)
+        parent = info
+        try:
+            raw = raw[st] if raw is not None else None
+        except (LookupError, TypeError):
+            raw = None
+        if isinstance(info, msgspec.inspect.StructType):
+            info = next((f.type for f in info.fields if f.encode_name == st), None)
+        elif isinstance(info, (msgspec.inspect.ListType, msgspec.inspect.DictType)):
+            info = info.item_type if isinstance(info, msgspec.inspect.ListType) else info.value_type
+        else:
+            return None, raw, parent
+    return info, raw, parent
+
+
+def _tags(info: Any) -> list:
+    return [m.tag for m in _members(info) if isinstance(m, msgspec.inspect.StructType) and m.tag is not None]
+
+
+def _allowed(values) -> str:
+    return ", ".join(repr(v) for v in values)
+
+
+def _range(info: Any) -> str:
+    lo = getattr(info, "ge", None)
+    hi = getattr(info, "le", None)
+    return f"allowed: {'-inf' if lo is None else f'{lo:g}'} to {'inf' if hi is None else f'{hi:g}'}"
+
+
+def _explain(error: msgspec.ValidationError, root: type, raw: Any, prefix: list) -> ScenarioError:
+    m = _AT.match(str(error))
+    detail, path = m.group("detail"), m.group("path") or "$"
+    steps = _steps(path)
+    where = prefix + steps
+    info, value, parent = _walk(msgspec.inspect.type_info(root), raw, steps)
+    if detail.startswith("Object contains unknown field `"):
+        key = detail.split("`")[1]
+        struct = _pick(info, value)
+        names = sorted(f.encode_name for f in getattr(struct, "fields", ()))
+        allowed = ", ".join(names) if names else "none (this kind takes no params)"
+        return ScenarioError(_path(where + [key]), f"unknown key; allowed keys here are: {allowed}")
+    if detail.startswith("Object missing required field `"):
+        key = detail.split("`")[1]
+        structs = [m for m in _members(info) if isinstance(m, msgspec.inspect.StructType)]
+        tags = _tags(info)
+        if tags and key == structs[0].tag_field:
+            return ScenarioError(_path(where + [key]), f"is required; allowed values are {_allowed(tags)}")
+        return ScenarioError(_path(where + [key]), "is required")
+    if detail.startswith("Invalid value") and parent is not None and isinstance(steps[-1], str):
+        tags = _tags(_walk(msgspec.inspect.type_info(root), raw, steps[:-1])[0])
+        if tags:
+            return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(tags)}")
+    target = _pick(info, value) if info is not None else None
+    if isinstance(target, msgspec.inspect.LiteralType) or detail.startswith("Invalid enum value"):
+        values = getattr(target, "values", ())
+        return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(values)}")
+    got = re.match(r"Expected `([^`]*)`, got `([^`]*)`$", detail)
+    if got:
+        want = " or ".join(_TYPE_NAMES.get(t.strip(), t.strip()) for t in got.group(1).split("|"))
+        if isinstance(target, msgspec.inspect.LiteralType):
+            return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(target.values)}")
+        return ScenarioError(_path(where), f"expected {want}, got {got.group(2)} {value!r}")
+    if isinstance(value, float) and not math.isfinite(value):
+        return ScenarioError(_path(where), f"{value} is not a finite number; {_range(target)}")
+    bound = re.match(r"Expected `(int|float)` (>=|<=|>|<) (\S+)$", detail)
+    if bound:
+        side = "below the minimum" if bound.group(2).startswith(">") else "above the maximum"
+        return ScenarioError(_path(where), f"{value!r} is {side} {bound.group(3)} ({_range(target)})")
+    length = re.match(r"Expected `(str|array|object)` of length (>=|<=) (\d+)$", detail)
+    if length:
+        n = int(length.group(3))
+        if length.group(1) == "str":
+            if length.group(2) == ">=":
+                return ScenarioError(_path(where), "must not be empty")
+            return ScenarioError(_path(where), f"{value!r} is {len(value)} characters long; at most {n} are allowed")
+        have = len(value) if hasattr(value, "__len__") else "?"
+        side = "at least" if length.group(2) == ">=" else "at most"
+        what = "start pose [x, y] or [x, y, heading]" if len(where) >= 2 and where[-2] == "start" else "list"
+        return ScenarioError(_path(where), f"expected a {what} of {side} {n} items, got {have}")
+    regex = re.match(r"Expected `str` matching regex '(.*)'$", detail)
+    if regex:
+        pattern = regex.group(1)
+        return ScenarioError(_path(where), f"{value!r} is not allowed: {S.PATTERN_HELP.get(pattern, 'must match ' + pattern)}")
+    return ScenarioError(_path(where), detail[:1].lower() + detail[1:])
+
+
+def _convert(raw: Any, cls: Any, prefix: list | None = None) -> Any:
+    """msgspec.convert, its error turned into a ScenarioError at `prefix` + the error's path."""
+    try:
+        return msgspec.convert(raw, cls)
+    except msgspec.ValidationError as e:
+        raise _explain(e, cls, raw, prefix or []) from None
+
+
+# --- the resolved scenario ---------------------------------------------------------------------------
 @dataclass
 class RobotSpec:
     """One robot as it will run: the group's settings resolved."""
@@ -244,13 +226,13 @@ class Scenario:
     monitor: dict
     faults: list
     source: str = ""
+    spec: Any = field(default=None, repr=False)  # the typed swarm_bus._schema.ScenarioFile
 
     @property
     def robots(self) -> list[RobotSpec]:
         out = []
         for g in self.groups:
-            ids = g["ids"] or [f"{g['name']}{i}" for i in range(g["count"])]
-            for i, rid in enumerate(ids):
+            for i, rid in enumerate(group_ids(g)):
                 body = self.bodies[g["body"]]
                 ctrl = dict(self.controllers.get(g["controller"], {}))
                 ctrl.update(g["controller_params"])
@@ -263,7 +245,7 @@ class Scenario:
     @property
     def robot_ids(self) -> list[str]:
         """PettingZoo's possible_agents: every robot that may ever run (fixed)."""
-        return [r.id for r in self.robots]
+        return [rid for g in self.groups for rid in group_ids(g)]
 
     def robot(self, robot_id: str) -> RobotSpec:
         for r in self.robots:
@@ -272,98 +254,302 @@ class Scenario:
         raise KeyError(f"robot {robot_id!r} is not in scenario {self.name!r} (robots: {', '.join(self.robot_ids)})")
 
     def with_overrides(self, **changes: Any) -> "Scenario":
-        """A copy with top-level or dotted fields changed ('world.targets', 'ticks'), re-validated."""
+        """A copy with fields changed ('world.targets', 'ticks', 'robots[0].count'), re-validated."""
         raw = copy.deepcopy(self.raw)
         for dotted, value in changes.items():
-            parts = dotted.replace("__", ".").split(".")
-            node = raw
-            for p in parts[:-1]:
-                node = node.setdefault(p, {})
-            node[parts[-1]] = value
+            set_path(raw, dotted.replace("__", "."), value)
         return parse_scenario(raw, self.source)
 
     def scaled(self, group: str, count: int) -> "Scenario":
         raw = copy.deepcopy(self.raw)
         for g in raw.get("robots", []):
-            if g.get("name", "robot") == group:
+            if isinstance(g, dict) and g.get("name", "robot") == group:
                 g["count"] = count
                 g.pop("ids", None)
                 return parse_scenario(raw, self.source)
-        names = ", ".join(g.get("name", "robot") for g in raw.get("robots", []))
+        names = ", ".join(str(g.get("name", "robot")) for g in raw.get("robots", []) if isinstance(g, dict))
         raise ScenarioError("robots", f"no group named {group!r} to scale; groups: {names}")
+
+
+def group_ids(group: dict) -> list[str]:
+    return list(group["ids"]) or [f"{group['name']}{i}" for i in range(group["count"])]
+
+
+# --- overrides: --set K=V ----------------------------------------------------------------------------
+def set_path(raw: dict, dotted: str, value: Any) -> None:
+    """Set 'world.targets' or 'robots[0].count' in a raw scenario table (tables made as needed)."""
+    steps = _steps("." + dotted)
+    if not steps or any(st is Ellipsis for st in steps):
+        raise ScenarioError(dotted or "(top)", "expected a field path like world.targets or robots[0].count")
+    node: Any = raw
+    for i, st in enumerate(steps[:-1]):
+        nxt = steps[i + 1]
+        try:
+            if isinstance(st, int):
+                node = node[st]
+            else:
+                if not isinstance(node, dict):
+                    raise TypeError
+                node = node.setdefault(st, [] if isinstance(nxt, int) else {})
+        except (LookupError, TypeError):
+            raise ScenarioError(_path(steps[: i + 1]), "no such table or list entry to set a field in") from None
+    last = steps[-1]
+    try:
+        node[last] = value
+    except (LookupError, TypeError):
+        raise ScenarioError(dotted, "no such table or list entry to set") from None
+
+
+def parse_set(item: str) -> tuple[str, Any]:
+    """'world.targets=5' -> ('world.targets', 5). The value is read as TOML (5, 0.5, true,
+    "text", [1, 2]); anything that is not a TOML value is taken as a string."""
+    key, sep, text = item.partition("=")
+    key = key.strip()
+    if not sep or not key:
+        raise ScenarioError("--set", f"{item!r}: expected FIELD=VALUE, e.g. world.targets=5")
+    try:
+        value = tomllib.loads(f"v = {text.strip()}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text.strip()
+    return key, value
+
+
+def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
+    """The scenario with every FIELD=VALUE of `items` applied, validated once at the end."""
+    raw = copy.deepcopy(scenario.raw)
+    for item in items:
+        key, value = parse_set(item)
+        set_path(raw, key, value)
+    return parse_scenario(raw, scenario.source)
+
+
+# --- the rules between tables ----------------------------------------------------------------------
+def _robot_list(where: str, spec: Any, robot_ids: list[str], allow_all: bool = True) -> list[str]:
+    items = [s.strip() for s in spec.split(",") if s.strip()] if isinstance(spec, str) else list(spec)
+    if not items and not allow_all:
+        raise ScenarioError(where, f"needs at least one robot id; robots are: {', '.join(robot_ids)}")
+    known = set(robot_ids)
+    out = []
+    for it in items:
+        rid = it[len("robot/"):] if it.startswith("robot/") else it
+        if rid not in known:
+            raise ScenarioError(where, f"unknown robot {it!r}; robots are: {', '.join(robot_ids)}")
+        out.append(rid)
+    return out
+
+
+def _check_policy(where: str, policy: str) -> None:
+    if policy and not Path(policy).is_file():
+        raise ScenarioError(where, f"policy file {policy!r} does not exist (paths are relative to {Path.cwd()})")
+
+
+def _check_controller(where: str, name: str) -> type:
+    try:
+        return S.controller_params_schema(name)
+    except KeyError:
+        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {_allowed(S.controller_names())}") from None
+    except (ImportError, AttributeError, TypeError) as e:
+        raise ScenarioError(where, f"controller {name!r}: its parameter schema cannot be loaded: {e}") from None
+
+
+def _check_params(where: list, controller: str, params: dict) -> None:
+    schema = _check_controller(_path(where[:-1] + ["controller"]) if where[-1] == "controller_params" else _path(where), controller)
+    _convert(params, schema, where)
+    policy = params.get("policy")
+    if isinstance(policy, str):
+        _check_policy(_path(where + ["policy"]), policy)
+
+
+def _check_rules(spec: S.ScenarioFile) -> None:
+    world = spec.world
+    bodies = set(DEFAULT_BODIES) | set(spec.bodies)
+    # robots: at least one, ids unique and within the wire's id length
+    robot_ids: list[str] = []
+    seen: dict[str, int] = {}
+    for i, g in enumerate(spec.robots):
+        if g.ids:
+            ids = list(g.ids)
+        else:
+            longest = f"{g.name}{max(g.count - 1, 0)}"
+            if len(longest) > S.ID_LENGTH:
+                raise ScenarioError(f"robots[{i}].name", f"robot ids {g.name}0..{longest} would be longer than the "
+                                    f"{S.ID_LENGTH} characters the wire allows")
+            ids = [f"{g.name}{j}" for j in range(g.count)]
+        for rid in ids:
+            if rid in seen:
+                raise ScenarioError(f"robots[{i}].ids" if g.ids else f"robots[{i}].name",
+                                    f"robot id {rid!r} is used twice (also in robots[{seen[rid]}])")
+            seen[rid] = i
+        robot_ids.extend(ids)
+        if g.body not in bodies:
+            raise ScenarioError(f"robots[{i}].body", f"unknown body {g.body!r}; allowed values are {_allowed(sorted(bodies))}")
+        _check_controller(f"robots[{i}].controller", g.controller)
+        _check_policy(f"robots[{i}].policy", g.policy)
+        merged = {**spec.controllers.get(g.controller, {}), **g.controller_params}
+        _check_params([f"robots[{i}]", "controller_params"], g.controller, merged)
+        if len(g.start) > len(ids):
+            raise ScenarioError(f"robots[{i}].start", f"{len(g.start)} start poses for {len(ids)} robots")
+        for j, pose in enumerate(g.start):
+            if math.hypot(pose[0], pose[1]) > world.arena_radius:
+                raise ScenarioError(f"robots[{i}].start[{j}]", f"[{pose[0]:g}, {pose[1]:g}] is outside the arena "
+                                    f"(a disc of radius {world.arena_radius:g} around the origin)")
+        mn = g.alliance.min_delay if g.alliance.min_delay is not msgspec.UNSET else spec.alliance.min_delay
+        mx = g.alliance.max_delay if g.alliance.max_delay is not msgspec.UNSET else spec.alliance.max_delay
+        if mn > mx:
+            raise ScenarioError(f"robots[{i}].alliance.min_delay", f"{mn:g} is above max_delay {mx:g}; allowed: 0 to max_delay")
+    if not robot_ids:
+        raise ScenarioError("robots", "no robots at all; give at least one [[robots]] group with count >= 1 or ids")
+    if len(robot_ids) > S.MAX_ROBOTS:
+        raise ScenarioError("robots", f"{len(robot_ids)} robots; a Sensors message can list at most {S.MAX_ROBOTS}")
+    if spec.alliance.min_delay > spec.alliance.max_delay:
+        raise ScenarioError("alliance.min_delay", f"{spec.alliance.min_delay:g} is above max_delay "
+                            f"{spec.alliance.max_delay:g}; allowed: 0 to max_delay")
+    for name, params in spec.controllers.items():
+        _check_controller(f"controllers.{name}", name)
+        _check_params(["controllers", name], name, params)
+    # the run clock must stay on the wire: Sensors.time = tick x tick_seconds
+    if spec.ticks * spec.tick_seconds > S.MAX_TIME:
+        raise ScenarioError("ticks", f"{spec.ticks} ticks of {spec.tick_seconds:g} s reach {spec.ticks * spec.tick_seconds:g} s "
+                            f"of run clock; the wire carries at most {S.MAX_TIME:g} s")
+    for name, body in spec.bodies.items():
+        if body.sensing_range > S.MAX_SENSING_RANGE:  # pragma: no cover (the Struct bounds it)
+            raise ScenarioError(f"bodies.{name}.sensing_range", "beyond the wire's limit")
+    for i, obstacle in enumerate(world.obstacles):
+        if math.hypot(obstacle.x, obstacle.y) > world.arena_radius + obstacle.radius:
+            raise ScenarioError(f"world.obstacles[{i}]", f"({obstacle.x:g}, {obstacle.y:g}) lies outside the arena "
+                                f"(radius {world.arena_radius:g})")
+    try:
+        _impairment.validate_rules([msgspec.to_builtins(r) for r in spec.bus.impairments])
+    except ValueError as e:  # what the Struct lets through, the engine refuses: say so here, not in a process
+        raise ScenarioError("bus.impairments", str(e)) from None
+    for i, f in enumerate(spec.faults):
+        _check_fault(f"faults[{i}]", f, spec, robot_ids, bodies)
+
+
+def _check_fault(where: str, f: Any, spec: S.ScenarioFile, robot_ids: list[str], bodies: set[str]) -> None:
+    kind = f.__struct_config__.tag
+    if f.at >= spec.ticks:
+        raise ScenarioError(f"{where}.at", f"{f.at:g} is not before the end of the run; allowed: 0 <= at < ticks ({spec.ticks})")
+    p = f.params
+    unset = msgspec.UNSET
+    if kind in ("kill", "stop", "pause", "resume", "restart", "replace", "degrade"):
+        ids = _robot_list(f"{where}.target", f.target, robot_ids, allow_all=False)
+        if len(ids) != 1:
+            raise ScenarioError(f"{where}.target", f"{kind} takes exactly one robot id, got {len(ids)}")
+    elif kind in ("world-kill", "monitor-kill"):
+        service = kind.split("-")[0]
+        if f.target not in ("", service):
+            raise ScenarioError(f"{where}.target", f"{f.target!r} is not allowed; allowed values are '', {service!r}")
+    elif kind in ("loss", "latency"):
+        _robot_list(f"{where}.target", f.target, robot_ids)
+        if p.dst is not unset:
+            _robot_list(f"{where}.params.dst", p.dst, robot_ids)
+    elif f.target:
+        raise ScenarioError(f"{where}.target", f"{kind} takes no target (its params say what it applies to)")
+    if kind == "replace":
+        if p.body is unset and p.controller is unset:
+            raise ScenarioError(f"{where}.params", "replace needs a body and/or a controller")
+        if p.body is not unset and p.body not in bodies:
+            raise ScenarioError(f"{where}.params.body", f"unknown body {p.body!r}; allowed values are {_allowed(sorted(bodies))}")
+        if p.controller is not unset:
+            _check_controller(f"{where}.params.controller", p.controller)
+            _check_params([where, "params"], p.controller, dict(spec.controllers.get(p.controller, {})))
+        if p.policy is not unset:
+            _check_policy(f"{where}.params.policy", p.policy)
+    elif kind == "loss" and p.probability is unset and p.burst is unset:
+        raise ScenarioError(f"{where}.params", "loss needs probability (0 to 1) and/or burst")
+    elif kind == "latency":
+        jitter = 0.0 if p.jitter is unset else p.jitter
+        if p.latency + jitter > S.MAX_DELAY:
+            raise ScenarioError(f"{where}.params.latency", f"latency + jitter = {p.latency + jitter:g} is beyond the "
+                                f"wire limit {S.MAX_DELAY:g} (ticks in lockstep, seconds in realtime)")
+    elif kind == "partition":
+        members: dict[str, int] = {}
+        for gi, group in enumerate(p.groups):
+            for rid in _robot_list(f"{where}.params.groups[{gi}]", group, robot_ids, allow_all=False):
+                if rid in members:
+                    raise ScenarioError(f"{where}.params.groups[{gi}]", f"robot {rid!r} is in two groups "
+                                        f"(also in groups[{members[rid]}])")
+                members[rid] = gi
+        if len(p.groups) == 1 and len(members) == len(robot_ids):
+            raise ScenarioError(f"{where}.params.groups", "a single group holding every robot partitions nothing")
+    elif kind == "degrade" and not msgspec.to_builtins(p):
+        names = ", ".join(x.name for x in msgspec.structs.fields(p))
+        raise ScenarioError(f"{where}.params", f"degrade needs at least one of: {names}")
+
+
+# --- parsing --------------------------------------------------------------------------------------
+def validate(raw: Any) -> S.ScenarioFile:
+    """The whole check (Structs, then the rules between tables); the typed file, or ScenarioError."""
+    if not isinstance(raw, dict):
+        raise ScenarioError("(top)", f"expected a table, got {type(raw).__name__}")
+    raw = dict(raw)
+    bodies = raw.get("bodies")
+    if isinstance(bodies, dict):
+        # built-in body types are merged under the file's; name the body in any error
+        merged = {}
+        for name, params in bodies.items():
+            _convert(name, S.Chunk, ["bodies", name])
+            if not isinstance(params, dict):
+                raise ScenarioError(f"bodies.{name}", f"expected a table, got {type(params).__name__}")
+            merged[name] = {**DEFAULT_BODIES.get(name, {}), **params}
+            _convert(merged[name], S.Body, ["bodies", name])
+        raw["bodies"] = merged
+    controllers = raw.get("controllers")
+    if isinstance(controllers, dict):
+        for name, params in controllers.items():
+            if not isinstance(params, dict):
+                raise ScenarioError(f"controllers.{name}", f"expected a table of parameters, got {type(params).__name__}")
+    spec = _convert(raw, S.ScenarioFile)
+    _check_rules(spec)
+    return spec
 
 
 def parse_scenario(raw: dict, source: str = "") -> Scenario:
     raw = copy.deepcopy(raw)
-    sections = {"world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults"}
-    top = _check_table("", {k: v for k, v in raw.items() if k not in sections}, TOP)
-    world = _check_table("world", raw.get("world", {}), WORLD)
-    bodies = {name: _check_table(f"bodies.{name}", dict(params), BODY) for name, params in DEFAULT_BODIES.items()}
-    raw_bodies = raw.get("bodies", {})
-    if not isinstance(raw_bodies, dict):
-        raise ScenarioError("bodies", "expected a table of body types")
-    for name, params in raw_bodies.items():
-        merged = dict(DEFAULT_BODIES.get(name, {}))
-        if not isinstance(params, dict):
-            raise ScenarioError(f"bodies.{name}", "expected a table")
-        merged.update(params)
-        bodies[name] = _check_table(f"bodies.{name}", merged, BODY)
-    for name, b in bodies.items():
+    spec = validate(raw)
+    plain = msgspec.to_builtins(spec)
+    bodies = {name: msgspec.to_builtins(msgspec.convert(dict(params), S.Body)) for name, params in DEFAULT_BODIES.items()}
+    bodies.update(plain["bodies"])
+    for b in bodies.values():
         if b["sensing_range"] < 0:
-            b["sensing_range"] = world["sensing_range"]
-    alliance = _check_table("alliance", raw.get("alliance", {}), ALLIANCE)
-    controllers = raw.get("controllers", {})
-    if not isinstance(controllers, dict):
-        raise ScenarioError("controllers", "expected a table of controller parameter tables")
-    for name, params in controllers.items():
-        if name not in CONTROLLERS:
-            raise ScenarioError(f"controllers.{name}", f"unknown controller; allowed: {', '.join(CONTROLLERS)}")
-        if not isinstance(params, dict):
-            raise ScenarioError(f"controllers.{name}", "expected a table")
-    groups_raw = raw.get("robots", [{"name": "robot", "count": 10}] if "robots" not in raw else [])
-    if not isinstance(groups_raw, list) or not groups_raw:
-        raise ScenarioError("robots", "expected one or more [[robots]] groups")
+            b["sensing_range"] = plain["world"]["sensing_range"]
     groups = []
-    seen_ids: set[str] = set()
-    for i, g in enumerate(groups_raw):
-        g = _check_table(f"robots[{i}]", g, GROUP)
-        if g["body"] not in bodies:
-            raise ScenarioError(f"robots[{i}].body", f"unknown body {g['body']!r}; allowed: {', '.join(sorted(bodies))}")
-        for key in ("alliance",):
-            _check_table(f"robots[{i}].alliance", {k: v for k, v in g[key].items()}, {k: F(f.type, 0, f.choices, f.lo, f.hi) for k, f in ALLIANCE.items()})
-        ids = g["ids"] or [f"{g['name']}{j}" for j in range(g["count"])]
+    for g in plain["robots"]:
         if g["ids"]:
-            g["count"] = len(ids)
-        for rid in ids:
-            if not isinstance(rid, str) or not rid or not all(c.isalnum() or c in "_-" for c in rid):
-                raise ScenarioError(f"robots[{i}].ids", f"robot id {rid!r} must match [A-Za-z0-9_-]+")
-            if rid in seen_ids:
-                raise ScenarioError(f"robots[{i}].ids", f"robot id {rid!r} is used twice")
-            seen_ids.add(rid)
-        for j, pose in enumerate(g["start"]):
-            if not (isinstance(pose, list) and len(pose) in (2, 3) and all(isinstance(c, (int, float)) and not isinstance(c, bool) for c in pose)):
-                raise ScenarioError(f"robots[{i}].start[{j}]", "expected [x, y] or [x, y, heading]")
+            g["count"] = len(g["ids"])
         groups.append(g)
-    bus = _check_table("bus", raw.get("bus", {}), BUS)
-    monitor = _check_table("monitor", raw.get("monitor", {}), MONITOR)
-    faults_raw = raw.get("faults", [])
-    if not isinstance(faults_raw, list):
-        raise ScenarioError("faults", "expected a list of [[faults]] tables")
-    faults = [_check_table(f"faults[{i}]", f, FAULT) for i, f in enumerate(faults_raw)]
-    for i, f in enumerate(faults):
-        if f["at"] > top["ticks"]:
-            raise ScenarioError(f"faults[{i}].at", f"{f['at']} is after the end of the run (ticks = {top['ticks']})")
-    for i, o in enumerate(world["obstacles"]):
-        if not (isinstance(o, dict) and set(o) == {"x", "y", "radius"}):
-            raise ScenarioError(f"world.obstacles[{i}]", "expected a table with exactly x, y, radius")
-    return Scenario(raw=raw, name=top["name"], mode=top["mode"], ticks=top["ticks"], seed=top["seed"],
-                    tick_seconds=top["tick_seconds"], world=world, bodies=bodies, groups=groups, alliance=alliance,
-                    controllers={k: dict(v) for k, v in controllers.items()}, bus=bus, monitor=monitor,
-                    faults=faults, source=source)
+    faults = []
+    for f in plain["faults"]:
+        faults.append({"at": f["at"], "kind": f["kind"], "target": f["target"], "duration": f.get("duration", 0.0),
+                       "params": f["params"]})
+    return Scenario(raw=raw, name=spec.name, mode=spec.mode, ticks=spec.ticks, seed=spec.seed,
+                    tick_seconds=spec.tick_seconds, world=plain["world"], bodies=bodies, groups=groups,
+                    alliance=plain["alliance"], controllers={k: dict(v) for k, v in plain["controllers"].items()},
+                    bus=plain["bus"], monitor=plain["monitor"], faults=faults, source=source, spec=spec)
+
+
+def shipped_scenarios() -> list[str]:
+    return sorted({p.stem for d in SCENARIO_DIRS for p in d.glob("*.toml")})
+
+
+def find_scenario(name_or_path: str | Path) -> Path:
+    """A file path, or the name of a shipped scenario ('cmommt-paper')."""
+    p = Path(name_or_path)
+    if p.exists():
+        return p
+    name = str(name_or_path)
+    if "/" not in name and not name.startswith("."):
+        for d in SCENARIO_DIRS:
+            q = d / f"{name.removesuffix('.toml')}.toml"
+            if q.exists():
+                return q
+    raise ScenarioError("(file)", f"no scenario file {name!r}; shipped scenarios: {', '.join(shipped_scenarios())}")
 
 
 def load_scenario(path: str | Path) -> Scenario:
-    path = Path(path)
+    """A scenario file (.toml, or the .json a run folder holds), or a shipped scenario's name."""
+    path = find_scenario(path)
     try:
         text = path.read_text()
     except OSError as e:
@@ -385,3 +571,7 @@ def load_scenario(path: str | Path) -> Scenario:
 def dump_scenario(scenario: Scenario, path: str | Path) -> None:
     """Write the scenario's raw tables as JSON (what every child process of a run reads)."""
     Path(path).write_text(json.dumps(scenario.raw, indent=2, sort_keys=True))
+
+
+def scenario_json_schema() -> dict:
+    return S.scenario_json_schema()

@@ -66,9 +66,13 @@ def test_shipped_scenarios_load_and_match_the_design():
 
 
 def test_overrides_and_demo():
-    s = _scenarios.resolve("cmommt-chaos", scale=["r=3"], seed=7, ticks=250, mode="realtime")
-    assert s.robot_ids == ["r0", "r1", "r2"] and s.seed == 7 and s.ticks == 250 and s.mode == "realtime"
-    assert all(f["at"] <= 250 for f in s.faults)  # later faults are simply not reached
+    s = _scenarios.resolve("cmommt-chaos", seed=7, ticks=250, mode="realtime")
+    assert s.seed == 7 and s.ticks == 250 and s.mode == "realtime"
+    assert s.faults and all(f["at"] < 250 for f in s.faults)  # later faults are simply not reached
+    assert _scenarios.resolve("cmommt-paper", scale=["r=3"]).robot_ids == ["r0", "r1", "r2"]
+    # scaled down below the robots its faults name, chaos is refused up front (not by the monitor)
+    with pytest.raises(_scenarios.ScenarioError, match=r"faults\[0\]\.target.*unknown robot 'r3'"):
+        _scenarios.resolve("cmommt-chaos", scale=["r=3"])
     d = _scenarios.demo_scenario()
     assert d.name == "demo" and len(d.robots) == 10 and d.ticks == 1000 and d.mode == "lockstep"
     assert [(f["at"], f["kind"], f["target"]) for f in d.faults] == [(300, "kill", "r3"), (600, "restart", "r3")]

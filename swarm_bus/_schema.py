@@ -1,0 +1,517 @@
+"""The scenario file's schema: msgspec Structs, the same library as the wire messages.
+
+The Structs *are* the schema: msgspec checks types, ranges, choices and unknown
+keys while it converts a parsed TOML/JSON file, and ``scenario_json_schema()``
+publishes the same thing as a JSON Schema for editors (taplo, Even Better TOML).
+What one table cannot say about another (a fault naming a robot, a start pose
+inside the arena) is checked by swarm_bus._scenario after the conversion.
+
+Limits that the wire format imposes (coordinates, ids, speeds, times, how many
+robots a Sensors message can list) are read from the message classes of
+swarm_bus._messages, not copied, so the scenario can never ask for a value
+every receiver would drop.
+
+Controllers declare their parameters: ``register_controller_params(name, schema)``
+with a Struct, a table of Param-like specs (``default``, ``help``, ``lo``,
+``choices``), or a "module:attribute" string naming either, imported when first
+needed (the shipped controllers are registered that way, as a plugin's entry
+point would be).
+"""
+
+import importlib
+import math
+from typing import Annotated, Any, Literal, Union
+
+import msgspec
+from msgspec import UNSET, Meta, UnsetType, field
+
+from . import _impairment
+from . import _keys
+from . import _messages as wire
+
+
+# --- limits from the wire format ---------------------------------------------
+def _field_info(cls: type, name: str) -> Any:
+    info = msgspec.inspect.type_info(cls)
+    for f in info.fields:
+        if f.name == name:
+            t = f.type
+            while isinstance(t, msgspec.inspect.UnionType):
+                t = next(x for x in t.types if not isinstance(x, msgspec.inspect.NoneType))
+            return t
+    raise KeyError(f"{cls.__name__} has no field {name!r}")
+
+
+def _upper(cls: type, name: str) -> float:
+    return _field_info(cls, name).le
+
+
+def _max_length(cls: type, name: str) -> int:
+    return _field_info(cls, name).max_length
+
+
+MAX_COORD = wire.MAX_COORD  # every position on the wire is within +-MAX_COORD
+ID_LENGTH = _max_length(wire.Sensors, "robot")  # a robot id, as every message carries it
+BODY_NAME_LENGTH = _max_length(wire.Activity, "body")
+MAX_SPEED = _upper(wire.Command, "speed")  # distance per tick a Command can carry
+MAX_TURN_RATE = _upper(wire.Command, "turn_rate")
+MAX_SENSING_RANGE = _upper(wire.Sensors, "sensing_range")
+MAX_TIME = _upper(wire.Sensors, "time")  # run-clock seconds a Sensors/Activity can carry
+MAX_TARGETS = _max_length(wire.Truth, "targets")
+MAX_ROBOTS = _max_length(wire.Sensors, "activity_seqs")  # Sensors lists every robot's last activity seq
+MAX_THRESHOLD = _upper(wire.Activity, "threshold")
+MAX_FAULT_TARGET = _max_length(wire.Fault, "target")
+# Robots are placed inside the arena; odometry noise and offsets to what they see must
+# stay on the wire too, hence half the coordinate bound.
+MAX_ARENA_RADIUS = MAX_COORD / 2
+MAX_DELAY = _impairment.MAX_DELAY  # impairment latency/jitter (ticks in lockstep, seconds in realtime)
+MAX_TICKS = 10_000_000
+CHUNK_PATTERN = _keys.CHUNK_PATTERN  # one key chunk: robot ids, group and body names
+# A scenario name becomes the run folder runs/<name>-<time> and the swarm id: no '/', and
+# it cannot start with '-' (the swarm id would read as a command-line flag) or '.'.
+NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$"
+NAME_LENGTH = 128
+
+PATTERN_HELP = {
+    CHUNK_PATTERN: "letters, digits, '_' and '-' only",
+    NAME_PATTERN: "letters, digits, '_', '-' and '.', not starting with '-' or '.' (it names runs/<name>-<time>/ and the swarm id)",
+}
+
+
+# --- field types ---------------------------------------------------------------
+def num(lo: float = -MAX_COORD, hi: float = MAX_COORD, help: str = "") -> Any:
+    """A finite float in [lo, hi] (the bounds are also what rejects NaN and inf)."""
+    return Annotated[float, Meta(ge=lo, le=hi, description=help)] if help else Annotated[float, Meta(ge=lo, le=hi)]
+
+
+def integer(lo: int = 0, hi: int = 2**62, help: str = "") -> Any:
+    return Annotated[int, Meta(ge=lo, le=hi, description=help)] if help else Annotated[int, Meta(ge=lo, le=hi)]
+
+
+def text(max_length: int = 4096, pattern: str | None = None, help: str = "", min_length: int = 0) -> Any:
+    kw: dict[str, Any] = {"max_length": max_length}
+    if pattern is not None:
+        kw["pattern"] = pattern
+    if min_length:
+        kw["min_length"] = min_length
+    if help:
+        kw["description"] = help
+    return Annotated[str, Meta(**kw)]
+
+
+def described(t: Any, help: str) -> Any:
+    return Annotated[t, Meta(description=help)]
+
+
+Probability = num(0.0, 1.0)
+Distance = num(0.0, MAX_COORD)
+Seconds = num(0.0, MAX_TIME)
+RobotId = text(ID_LENGTH, CHUNK_PATTERN, min_length=1)
+Chunk = text(ID_LENGTH, CHUNK_PATTERN, min_length=1)
+StartPose = Annotated[list[num(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)], Meta(min_length=2, max_length=3)]
+# a comma list "r0,r1" or a list ["r0", "r1"] of robot ids; '' = every robot (where allowed)
+RobotList = Union[text(MAX_FAULT_TARGET), Annotated[list[text(ID_LENGTH + 6)], Meta(max_length=MAX_ROBOTS)]]
+
+
+class Table(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
+    """A scenario table: unknown keys are refused."""
+
+
+# --- [world] --------------------------------------------------------------------
+class Obstacle(Table):
+    x: num(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)
+    y: num(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)
+    radius: num(0.0, MAX_ARENA_RADIUS)
+
+
+class World(Table):
+    kind: Literal["cmommt", "boxpush"] = "cmommt"
+    arena_radius: num(1.0, MAX_ARENA_RADIUS, "radius of the disc arena (half the wire's coordinate bound at most)") = 5000.0
+    sensing_range: num(0.0, MAX_SENSING_RANGE, "targets and robots within it are sensed (360 degrees)") = 1000.0
+    targets: integer(0, MAX_TARGETS) = 10
+    target_speed: num(0.0, MAX_COORD, "distance per tick") = 20.0
+    target_motion: Literal["random", "linear", "evasive"] = "random"
+    heading_change_probability: described(Probability, "random motion: chance per tick of a new uniform heading") = 0.05
+    evasion_range: Distance = 1000.0
+    obstacles: list[Obstacle] = field(default_factory=list)
+    sensor_noise_range: num(0.0, MAX_COORD, "std of range noise, distance units") = 0.0
+    sensor_noise_bearing: num(0.0, 2 * math.pi, "std of bearing noise, radians") = 0.0
+    sensor_miss_probability: Probability = 0.0
+    odometry_noise: num(0.0, MAX_COORD, "std of the position a robot believes, distance units") = 0.0
+    lockstep_deadline: num(0.001, 3600.0, "wall seconds the world waits for a tick's commands") = 2.0
+    on_missing_command: Literal["hold", "stop"] = "hold"
+    realtime_hz: num(0.01, 1000.0) = 10.0
+    start_timeout: num(0.0, 86400.0, "wall seconds the world waits for the expected robots before tick 0") = 60.0
+    box_length: Distance = 100.0
+    box_misalignment_limit: Distance = 20.0
+    box_goal: num(0.0, MAX_COORD, "box pushing: progress at which the box has crossed the room") = 1000.0
+
+
+# --- [bodies.NAME] ----------------------------------------------------------------
+class Body(Table):
+    max_speed: num(0.0, MAX_SPEED, "distance per tick (a Command carries at most this)") = 40.0
+    max_turn_rate: num(0.0, MAX_TURN_RATE, "radians per tick") = math.pi
+    push_strength: num(0.0, MAX_COORD, "box displacement per second of pushing") = 1.0
+    push_duration: num(0.0, MAX_TIME, "seconds one push lasts") = 2.0
+    can_switch_ends: bool = True
+    travel_time: num(0.0, MAX_TIME, "seconds to move from one box end to the other") = 5.0
+    sensing_range: num(-1.0, MAX_SENSING_RANGE, "-1 = the world's sensing range") = -1.0
+    sensor_noise_range: num(-1.0, MAX_COORD, "std of range noise; -1 = the world's") = -1.0
+    sensor_miss_probability: num(-1.0, 1.0, "-1 = the world's") = -1.0
+
+
+# Built-in body types; a scenario's [bodies.NAME] adds or overrides.
+DEFAULT_BODIES: dict[str, dict] = {
+    "cmommt": {},
+    "r2": {"push_strength": 1.0, "push_duration": 2.0, "can_switch_ends": True, "travel_time": 5.0},
+    "genghis": {"max_speed": 10.0, "push_strength": 0.4, "push_duration": 5.0, "can_switch_ends": False, "travel_time": 0.0},
+}
+
+
+# --- [alliance] -------------------------------------------------------------------
+class Alliance(Table):
+    tau: num(0.0, MAX_TIME, "seconds of silence before a teammate is presumed dead") = 3.0
+    rho: num(1e-6, 1e6, "activity broadcasts per second") = 1.0
+    theta: num(1e-9, MAX_THRESHOLD, "activation threshold (an Activity carries it)") = 1.0
+    mu: integer(1, 10_000, "trials kept per robot and task") = 10
+    strategy: Literal["I", "II", "III"] = "III"
+    phase: described(Literal["active", "adaptive", "none"], "none = plain ALLIANCE, no learning") = "adaptive"
+    min_delay: num(0.0, MAX_TIME, "seconds; at most max_delay") = 1.0
+    max_delay: num(0.0, MAX_TIME, "seconds; at least min_delay") = 10.0
+    boredom_rate: num(0.0, MAX_COORD) = 0.0
+    boredom_threshold: num(0.0, 1e300) = 1e9
+    lambda_factor: num(0.0, MAX_COORD, "lambda = lambda_factor x own task_time") = 3.0
+    initial_task_time: num(0.0, MAX_TIME, "task_time before any trial, seconds") = 5.0
+    fixed_delta_fast: num(0.0, MAX_COORD, "plain ALLIANCE: impatience rate per second (0 = theta/min_delay)") = 0.0
+    fixed_delta_slow: num(0.0, MAX_COORD, "plain ALLIANCE: slow impatience rate per second") = 0.0
+    random_increment_period: num(0.0, MAX_TIME, "active learning: seconds per theta*U(0,1) increment (0 = 1/rho)") = 0.0
+    fixed_psi: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before yielding (0 = initial_task_time)") = 0.0
+    fixed_lambda: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)") = 0.0
+    sensor_timeout: num(0.0, MAX_TIME, "seconds without a sensor message before the robot stops") = 1.0
+
+
+def _all_optional(cls: type, name: str) -> type:
+    """The same table with every field optional (unset = inherit): a group's overrides."""
+    fields = [(f.name, Union[f.type, UnsetType], UNSET) for f in msgspec.structs.fields(cls)]
+    return msgspec.defstruct(name, fields, bases=(Table,), module=__name__)
+
+
+GroupAlliance = _all_optional(Alliance, "GroupAlliance")
+
+
+# --- [[robots]] ---------------------------------------------------------------------
+class Group(Table):
+    name: described(Chunk, "ids are NAME0, NAME1, ... unless ids is given") = "robot"
+    count: integer(0, MAX_ROBOTS) = 1
+    ids: Annotated[list[RobotId], Meta(max_length=MAX_ROBOTS, description="explicit robot ids (then count is their number)")] = field(default_factory=list)
+    body: text(BODY_NAME_LENGTH, CHUNK_PATTERN, "a built-in body (cmommt, r2, genghis) or one of [bodies]") = "cmommt"
+    controller: text(256, help="a registered controller") = "a-cmommt"
+    policy: text(4096, help="file of a learned policy (lazyq, vqql); must exist") = ""
+    start: Annotated[list[StartPose], Meta(max_length=MAX_ROBOTS, description="start poses [[x, y, heading], ...] inside the arena; default uniform in the disc from the seed")] = field(default_factory=list)
+    box_end: described(Literal["left", "right", "none"], "box pushing: the end the robot starts at") = "none"
+    alliance: GroupAlliance = field(default_factory=GroupAlliance)  # type: ignore[valid-type]
+    controller_params: described(dict[str, Any], "overrides of [controllers.NAME] for this group; the controller's parameters") = field(default_factory=dict)
+
+
+# --- [bus] ----------------------------------------------------------------------------
+class Burst(Table):
+    p_enter: Probability
+    p_exit: Probability
+    loss_bad: Probability = 1.0
+    loss_good: Probability = 0.0
+
+
+class FaultBurst(Table):
+    p_enter: Probability
+    p_exit: Probability
+    loss_bad: Probability
+    loss_good: Probability
+
+
+Patterns = Union[text(256, min_length=1), Annotated[list[text(256, min_length=1)], Meta(min_length=1)]]
+Delay = num(0.0, MAX_DELAY, "ticks in lockstep, seconds in realtime")
+
+
+class ImpairmentRule(Table):
+    """One rule of docs/protocol.md "Impairment rules"; unset fields take the engine's defaults."""
+
+    id: Union[text(128), UnsetType] = UNSET
+    src: Union[Patterns, UnsetType] = UNSET
+    dst: Union[Patterns, UnsetType] = UNSET
+    key: Union[text(512, min_length=1), UnsetType] = UNSET
+    loss: Union[Probability, UnsetType] = UNSET
+    burst: Union[Burst, UnsetType] = UNSET
+    latency: Union[Delay, UnsetType] = UNSET
+    jitter: Union[Delay, UnsetType] = UNSET
+    duplicate: Union[Probability, UnsetType] = UNSET
+    block: Union[bool, UnsetType] = UNSET
+
+
+class BusTable(Table):
+    lease_ms: integer(100, 600_000) = 1000
+    impairments: described(list[ImpairmentRule], "link rules in force from the start (docs/protocol.md)") = field(default_factory=list)
+    router: bool = False
+
+
+# --- [monitor] --------------------------------------------------------------------------
+class MonitorTable(Table):
+    fsync_interval: num(0.0, 60.0) = 1.0
+    plots: bool = True
+    barrier_timeout: num(0.0, 86400.0, "wall seconds the world waits for the monitor at a barrier; longer than "
+                         "fault_timeout, because a restart applied at a barrier can take seconds to show liveliness on "
+                         "a loaded machine. The world waits only while the monitor is alive") = 30.0
+    fault_timeout: num(0.0, 3600.0, "wall seconds the monitor waits for the supervisor's report on a process fault") = 10.0
+    status_interval: num(0.01, 60.0, "wall seconds between MonitorStatus messages") = 0.5
+
+
+# --- [[faults]] -----------------------------------------------------------------------------
+# One Struct per kind, tagged on `kind`: each kind has its own params (unknown ones refused),
+# and only kinds that can be undone take a duration.
+Tick = num(0.0, MAX_TICKS, "tick (lockstep) or tick of the realtime run; 0 <= at < ticks")
+Duration = num(0.0, MAX_TICKS, "> 0 schedules the undoing fault at at + duration")
+
+
+class NoParams(Table):
+    pass
+
+
+class FaultBase(Table, tag_field="kind", kw_only=True):
+    at: Tick
+    target: text(MAX_FAULT_TARGET) = ""
+
+
+class Undoable(FaultBase):
+    duration: Duration = 0.0
+
+
+class ReplaceParams(Table):
+    body: Union[text(BODY_NAME_LENGTH, CHUNK_PATTERN), UnsetType] = UNSET
+    controller: Union[text(256, min_length=1), UnsetType] = UNSET
+    policy: Union[text(4096, min_length=1), UnsetType] = UNSET
+
+
+class ServiceParams(Table):
+    restart_after: Union[num(0.0, 86400.0, "wall seconds until the service is started again"), UnsetType] = UNSET
+
+
+class LossParams(Table):
+    probability: Union[Probability, UnsetType] = UNSET
+    burst: Union[FaultBurst, UnsetType] = UNSET
+    dst: Union[RobotList, UnsetType] = UNSET
+
+
+class LatencyParams(Table):
+    latency: Delay
+    jitter: Union[Delay, UnsetType] = UNSET
+    dst: Union[RobotList, UnsetType] = UNSET
+
+
+class PartitionParams(Table):
+    groups: Annotated[list[RobotList], Meta(min_length=1)]
+    oneway: Union[bool, UnsetType] = UNSET
+
+
+class DegradeParams(Table):
+    max_speed: Union[num(0.0, MAX_SPEED), UnsetType] = UNSET
+    push_strength: Union[num(0.0, MAX_COORD), UnsetType] = UNSET
+    sensing_range: Union[num(0.0, MAX_SENSING_RANGE), UnsetType] = UNSET
+    sensor_noise_range: Union[num(0.0, MAX_COORD), UnsetType] = UNSET
+    sensor_miss_probability: Union[Probability, UnsetType] = UNSET
+    stuck: Union[bool, UnsetType] = UNSET
+
+
+class KillFault(Undoable, tag="kill"):
+    params: NoParams = field(default_factory=NoParams)
+
+
+class StopFault(Undoable, tag="stop"):
+    params: NoParams = field(default_factory=NoParams)
+
+
+class PauseFault(Undoable, tag="pause"):
+    params: NoParams = field(default_factory=NoParams)
+
+
+class ResumeFault(FaultBase, tag="resume"):
+    params: NoParams = field(default_factory=NoParams)
+
+
+class RestartFault(FaultBase, tag="restart"):
+    params: NoParams = field(default_factory=NoParams)
+
+
+class ReplaceFault(FaultBase, tag="replace"):
+    params: ReplaceParams = field(default_factory=ReplaceParams)
+
+
+class LossFault(Undoable, tag="loss"):
+    params: LossParams = field(default_factory=LossParams)
+
+
+class LatencyFault(Undoable, tag="latency", kw_only=True):
+    params: LatencyParams
+
+
+class PartitionFault(Undoable, tag="partition", kw_only=True):
+    params: PartitionParams
+
+
+class HealFault(FaultBase, tag="heal"):
+    params: NoParams = field(default_factory=NoParams)
+
+
+class DegradeFault(Undoable, tag="degrade"):
+    params: DegradeParams = field(default_factory=DegradeParams)
+
+
+class WorldKillFault(FaultBase, tag="world-kill"):
+    params: ServiceParams = field(default_factory=ServiceParams)
+
+
+class MonitorKillFault(FaultBase, tag="monitor-kill"):
+    params: ServiceParams = field(default_factory=ServiceParams)
+
+
+FAULT_TYPES: dict[str, type] = {c.__struct_config__.tag: c for c in (
+    KillFault, StopFault, PauseFault, ResumeFault, RestartFault, ReplaceFault, LossFault, LatencyFault,
+    PartitionFault, HealFault, DegradeFault, WorldKillFault, MonitorKillFault)}
+if set(FAULT_TYPES) != set(wire.FAULT_KINDS):
+    raise TypeError(f"scenario fault kinds {sorted(FAULT_TYPES)} differ from the wire's {sorted(wire.FAULT_KINDS)}")
+AnyFault = Union[tuple(FAULT_TYPES.values())]
+
+
+# --- the file ----------------------------------------------------------------------------------
+def _default_robots() -> list:
+    return [Group(name="robot", count=10)]
+
+
+class ScenarioFile(Table):
+    """A scenario file (TOML, or the resolved JSON a run folder holds)."""
+
+    name: text(NAME_LENGTH, NAME_PATTERN, min_length=1) = "unnamed"
+    description: text(4096) = ""
+    mode: Literal["lockstep", "realtime"] = "lockstep"
+    ticks: integer(1, MAX_TICKS) = 1000
+    seed: integer(0, 2**63 - 1) = 0
+    tick_seconds: num(1e-4, 60.0, "run-clock seconds per tick (lockstep: simulated; realtime: wall period)") = 0.1
+    world: World = field(default_factory=World)
+    bodies: Annotated[dict[Chunk, Body], Meta(description="body types by name; built-ins cmommt, r2, genghis can be overridden")] = field(default_factory=dict)
+    robots: Annotated[list[Group], Meta(description="robot groups; at least one robot in all")] = field(default_factory=_default_robots)
+    alliance: Alliance = field(default_factory=Alliance)
+    controllers: Annotated[dict[str, dict[str, Any]], Meta(description="parameters per controller name, each checked against the schema the controller declares")] = field(default_factory=dict)
+    bus: BusTable = field(default_factory=BusTable)
+    monitor: MonitorTable = field(default_factory=MonitorTable)
+    faults: list[AnyFault] = field(default_factory=list)  # type: ignore[valid-type]
+
+
+# --- controller parameter schemas -----------------------------------------------------------------
+class BoxpushParams(Table):
+    pass
+
+
+class LazyqParams(Table):
+    policy: Union[text(4096, min_length=1), UnsetType] = UNSET
+    neighbours: Union[integer(1, 100_000), UnsetType] = UNSET
+    bound_neighbours: Union[integer(1, 100_000), UnsetType] = UNSET
+    utility: Union[Literal["reinforcement", "return"], UnsetType] = UNSET
+    blind: Union[Literal["wander", "memory"], UnsetType] = UNSET
+    arena_radius: Union[num(0.0, MAX_ARENA_RADIUS), UnsetType] = UNSET
+    wall_margin: Union[num(1.0, MAX_COORD), UnsetType] = UNSET
+    heading_change_probability: Union[Probability, UnsetType] = UNSET
+
+
+class VqqlParams(Table):
+    policy: Union[text(4096, min_length=1), UnsetType] = UNSET
+    attributes: Union[Literal[2, 6], UnsetType] = UNSET
+    blind: Union[Literal["stay", "wander"], UnsetType] = UNSET
+    max_macro_ticks: Union[integer(1, MAX_TICKS), UnsetType] = UNSET
+
+
+# name -> a params Struct, a table of Param-like specs, or "module:attribute" naming one of them
+_CONTROLLER_SCHEMAS: dict[str, Any] = {
+    "a-cmommt": "robot_agent.controllers:FORCE_PARAMS",
+    "local": "robot_agent.controllers:FORCE_PARAMS",
+    "random": "robot_agent.controllers:RANDOM_PARAMS",
+    "fixed": "robot_agent.controllers:FIXED_PARAMS",
+    "lazyq": LazyqParams,
+    "vqql": VqqlParams,
+    "boxpush": BoxpushParams,
+}
+_resolved: dict[str, type] = {}
+
+
+def register_controller_params(name: str, schema: Any) -> None:
+    """Declare controller `name` and its parameters (a Struct, a table of Param-like specs
+    or "module:attribute"); the scenario validator then accepts it and checks its params."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"controller name {name!r}: expected a non-empty string")
+    _CONTROLLER_SCHEMAS[name] = schema
+    _resolved.pop(name, None)
+
+
+def controller_names() -> tuple[str, ...]:
+    return tuple(_CONTROLLER_SCHEMAS)
+
+
+def _struct_name(controller: str) -> str:
+    return "".join(p.capitalize() for p in controller.replace("_", "-").split("-") if p) + "Params"
+
+
+def struct_from_specs(controller: str, specs: dict) -> type:
+    """A params Struct from a table of Param-like specs (default, help, lo, choices)."""
+    fields = []
+    for pname, p in specs.items():
+        default, help_text = getattr(p, "default", None), getattr(p, "help", "")
+        lo, choices = getattr(p, "lo", None), getattr(p, "choices", None)
+        if choices:
+            t: Any = Annotated[Literal[tuple(choices)], Meta(description=help_text)]
+        elif isinstance(default, bool):
+            t = described(bool, help_text)
+        elif isinstance(default, str):
+            t = text(4096, help=help_text)
+        else:
+            t = num(-MAX_COORD if lo is None else lo, MAX_COORD, help_text)
+        # None: the controller derives the value (from the sensing range, the arena, ...)
+        fields.append((pname, Union[t, UnsetType], UNSET))
+    return msgspec.defstruct(_struct_name(controller), fields, bases=(Table,), module=__name__)
+
+
+def controller_params_schema(name: str) -> type:
+    """The params Struct of a registered controller; KeyError for an unknown name."""
+    hit = _resolved.get(name)
+    if hit is not None:
+        return hit
+    schema = _CONTROLLER_SCHEMAS[name]
+    if isinstance(schema, str):
+        module, _, attr = schema.partition(":")
+        schema = getattr(importlib.import_module(module), attr)
+    if isinstance(schema, dict):
+        schema = struct_from_specs(name, schema)
+    if not (isinstance(schema, type) and issubclass(schema, msgspec.Struct)):
+        raise TypeError(f"controller {name!r}: its parameter schema is not a msgspec Struct or a table of specs")
+    _resolved[name] = schema
+    return schema
+
+
+# --- the JSON Schema ---------------------------------------------------------------------------
+def scenario_json_schema() -> dict:
+    """A JSON Schema (2020-12) of scenario files, the registered controllers' parameters included."""
+    names = controller_names()
+    param_types = {n: controller_params_schema(n) for n in names}
+    unique = list(dict.fromkeys(param_types.values()))
+    tops, defs = msgspec.json.schema_components([ScenarioFile] + unique, ref_template="#/$defs/{name}")
+    top = tops[0]
+    refs = {n: {"$ref": f"#/$defs/{t.__name__}"} for n, t in param_types.items()}
+    group = defs["Group"]
+    group["properties"]["controller"]["enum"] = list(names)
+    cases = [{"if": {"properties": {"controller": {"const": n}}, "required": ["controller"]},
+              "then": {"properties": {"controller_params": refs[n]}}} for n in names]
+    cases.append({"if": {"not": {"required": ["controller"]}},
+                  "then": {"properties": {"controller_params": refs[Group().controller]}}})
+    group["allOf"] = cases
+    defs["ScenarioFile"]["properties"]["controllers"] = {
+        "type": "object", "description": "parameters per controller name",
+        "properties": refs, "additionalProperties": False}
+    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "alliance-swarm scenario",
+            **top, "$defs": defs}
+
