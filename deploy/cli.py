@@ -1,4 +1,4 @@
-"""The `swarm` command: up, demo, sim, compose, router, trace, fault.
+"""The `swarm` command: up, demo, sim, compose, router, schema, trace, fault.
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -59,6 +59,9 @@ def _parser() -> argparse.ArgumentParser:
     rt.add_argument("--lease-ms", type=int, default=None)
     rt.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5")
 
+    sch = sub.add_parser("schema", help="print the JSON Schema of scenario files (for taplo / Even Better TOML)")
+    sch.add_argument("--markdown", action="store_true", help="a table of every field instead (docs/usage.md)")
+
     sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
     sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
     return p
@@ -92,6 +95,14 @@ def main(argv: list[str] | None = None) -> int:
 def _dispatch(args) -> int:
     from . import _scenarios
 
+    if args.command == "schema":
+        import json
+
+        from swarm_bus import scenario_json_schema
+        from swarm_bus._schema_doc import markdown_table
+
+        sys.stdout.write(markdown_table() if args.markdown else json.dumps(scenario_json_schema(), indent=2) + "\n")
+        return 0
     if args.command == "router":
         from ._router import run_router
 

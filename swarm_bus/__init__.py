@@ -10,7 +10,8 @@ Public API (everything else is private and may change):
 - impairments: ImpairmentEngine, Rule, validate_rule(s), partition_rules
 - liveliness: AliveSet (fed by Bus.watch_alive / Bus.alive_set)
 - clocks: Clock, WallClock, SimClock, ManualClock
-- scenarios: load_scenario, parse_scenario, Scenario, RobotSpec, ScenarioError
+- scenarios: load_scenario (a file or a shipped name), parse_scenario, Scenario, RobotSpec,
+  ScenarioError, dump_scenario, scenario_json_schema, register_controller_params, apply_sets
 """
 
 from . import _keys as keys
@@ -45,7 +46,9 @@ from ._messages import (
     decode,
     encode,
 )
-from ._scenario import RobotSpec, Scenario, ScenarioError, dump_scenario, load_scenario, parse_scenario
+from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_scenario,
+                        parse_set, scenario_json_schema)
+from ._schema import controller_names, register_controller_params
 from ._session import SessionOptions, add_session_arguments, impairment_rules_from_args, open_session, options_from_args
 
 __all__ = [
@@ -56,5 +59,6 @@ __all__ = [
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
     "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
+    "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
 ]

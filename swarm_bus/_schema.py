@@ -64,6 +64,9 @@ MAX_FAULT_TARGET = _max_length(wire.Fault, "target")
 # Robots are placed inside the arena; odometry noise and offsets to what they see must
 # stay on the wire too, hence half the coordinate bound.
 MAX_ARENA_RADIUS = MAX_COORD / 2
+# Noise std at most 1/100 of the coordinate bound: a believed pose or a noisy offset
+# 50 std away still stays on the wire.
+MAX_NOISE = MAX_COORD / 100
 MAX_DELAY = _impairment.MAX_DELAY  # impairment latency/jitter (ticks in lockstep, seconds in realtime)
 MAX_TICKS = 10_000_000
 CHUNK_PATTERN = _keys.CHUNK_PATTERN  # one key chunk: robot ids, group and body names
@@ -129,15 +132,15 @@ class World(Table):
     arena_radius: num(1.0, MAX_ARENA_RADIUS, "radius of the disc arena (half the wire's coordinate bound at most)") = 5000.0
     sensing_range: num(0.0, MAX_SENSING_RANGE, "targets and robots within it are sensed (360 degrees)") = 1000.0
     targets: integer(0, MAX_TARGETS) = 10
-    target_speed: num(0.0, MAX_COORD, "distance per tick") = 20.0
+    target_speed: num(0.0, MAX_SPEED, "distance per tick (at most a robot's command limit, so a step past the wall stays on the wire)") = 20.0
     target_motion: Literal["random", "linear", "evasive"] = "random"
     heading_change_probability: described(Probability, "random motion: chance per tick of a new uniform heading") = 0.05
     evasion_range: Distance = 1000.0
     obstacles: list[Obstacle] = field(default_factory=list)
-    sensor_noise_range: num(0.0, MAX_COORD, "std of range noise, distance units") = 0.0
+    sensor_noise_range: num(0.0, MAX_NOISE, "std of range noise, distance units") = 0.0
     sensor_noise_bearing: num(0.0, 2 * math.pi, "std of bearing noise, radians") = 0.0
     sensor_miss_probability: Probability = 0.0
-    odometry_noise: num(0.0, MAX_COORD, "std of the position a robot believes, distance units") = 0.0
+    odometry_noise: num(0.0, MAX_NOISE, "std of the position a robot believes, distance units") = 0.0
     lockstep_deadline: num(0.001, 3600.0, "wall seconds the world waits for a tick's commands") = 2.0
     on_missing_command: Literal["hold", "stop"] = "hold"
     realtime_hz: num(0.01, 1000.0) = 10.0
@@ -156,7 +159,7 @@ class Body(Table):
     can_switch_ends: bool = True
     travel_time: num(0.0, MAX_TIME, "seconds to move from one box end to the other") = 5.0
     sensing_range: num(-1.0, MAX_SENSING_RANGE, "-1 = the world's sensing range") = -1.0
-    sensor_noise_range: num(-1.0, MAX_COORD, "std of range noise; -1 = the world's") = -1.0
+    sensor_noise_range: num(-1.0, MAX_NOISE, "std of range noise; -1 = the world's") = -1.0
     sensor_miss_probability: num(-1.0, 1.0, "-1 = the world's") = -1.0
 
 
@@ -315,7 +318,7 @@ class DegradeParams(Table):
     max_speed: Union[num(0.0, MAX_SPEED), UnsetType] = UNSET
     push_strength: Union[num(0.0, MAX_COORD), UnsetType] = UNSET
     sensing_range: Union[num(0.0, MAX_SENSING_RANGE), UnsetType] = UNSET
-    sensor_noise_range: Union[num(0.0, MAX_COORD), UnsetType] = UNSET
+    sensor_noise_range: Union[num(0.0, MAX_NOISE), UnsetType] = UNSET
     sensor_miss_probability: Union[Probability, UnsetType] = UNSET
     stuck: Union[bool, UnsetType] = UNSET
 
@@ -409,22 +412,26 @@ class BoxpushParams(Table):
     pass
 
 
+def _opt(t: Any, help: str) -> Any:
+    return Union[described(t, help), UnsetType]
+
+
 class LazyqParams(Table):
-    policy: Union[text(4096, min_length=1), UnsetType] = UNSET
-    neighbours: Union[integer(1, 100_000), UnsetType] = UNSET
-    bound_neighbours: Union[integer(1, 100_000), UnsetType] = UNSET
-    utility: Union[Literal["reinforcement", "return"], UnsetType] = UNSET
-    blind: Union[Literal["wander", "memory"], UnsetType] = UNSET
-    arena_radius: Union[num(0.0, MAX_ARENA_RADIUS), UnsetType] = UNSET
-    wall_margin: Union[num(1.0, MAX_COORD), UnsetType] = UNSET
-    heading_change_probability: Union[Probability, UnsetType] = UNSET
+    policy: _opt(text(4096, min_length=1), "policy file (default: the shipped one)") = UNSET
+    neighbours: _opt(integer(1, 100_000), "k of the k-nearest situations looked up (default: the policy's, else 8)") = UNSET
+    bound_neighbours: _opt(integer(1, 100_000), "bound on the neighbours counted (default: the policy's)") = UNSET
+    utility: _opt(Literal["reinforcement", "return"], "utility of a stored step (default: the policy's)") = UNSET
+    blind: _opt(Literal["wander", "memory"], "what to do with no target in view (default wander)") = UNSET
+    arena_radius: _opt(num(0.0, MAX_ARENA_RADIUS), "wall avoidance (the mission fills it in)") = UNSET
+    wall_margin: _opt(num(1.0, MAX_COORD), "distance from the wall at which it turns back (default 300)") = UNSET
+    heading_change_probability: _opt(Probability, "wander: chance per tick of a new heading (default 0.05)") = UNSET
 
 
 class VqqlParams(Table):
-    policy: Union[text(4096, min_length=1), UnsetType] = UNSET
-    attributes: Union[Literal[2, 6], UnsetType] = UNSET
-    blind: Union[Literal["stay", "wander"], UnsetType] = UNSET
-    max_macro_ticks: Union[integer(1, MAX_TICKS), UnsetType] = UNSET
+    policy: _opt(text(4096, min_length=1), "policy file (default: the shipped one for the attribute count)") = UNSET
+    attributes: _opt(Literal[2, 6], "state attributes; must match the policy's") = UNSET
+    blind: _opt(Literal["stay", "wander"], "what to do with no target in view (default: the policy's, else stay)") = UNSET
+    max_macro_ticks: _opt(integer(1, MAX_TICKS), "ticks one macro action may last (default: the policy's, else 100)") = UNSET
 
 
 # name -> a params Struct, a table of Param-like specs, or "module:attribute" naming one of them
@@ -458,22 +465,26 @@ def _struct_name(controller: str) -> str:
 
 
 def struct_from_specs(controller: str, specs: dict) -> type:
-    """A params Struct from a table of Param-like specs (default, help, lo, choices)."""
+    """A params Struct from a table of Param-like specs (default, help, lo, choices). Every
+    field is optional: the controller fills in its own default (shown in the schema)."""
     fields = []
     for pname, p in specs.items():
         default, help_text = getattr(p, "default", None), getattr(p, "help", "")
         lo, choices = getattr(p, "lo", None), getattr(p, "choices", None)
+        meta = Meta(description=help_text, extra_json_schema={} if default is None else {"default": default})
         if choices:
-            t: Any = Annotated[Literal[tuple(choices)], Meta(description=help_text)]
+            t: Any = Annotated[Literal[tuple(choices)], meta]
         elif isinstance(default, bool):
-            t = described(bool, help_text)
+            t = Annotated[bool, meta]
         elif isinstance(default, str):
-            t = text(4096, help=help_text)
+            t = Annotated[str, Meta(max_length=4096), meta]
         else:
-            t = num(-MAX_COORD if lo is None else lo, MAX_COORD, help_text)
-        # None: the controller derives the value (from the sensing range, the arena, ...)
+            t = Annotated[float, Meta(ge=-MAX_COORD if lo is None else lo, le=MAX_COORD), meta]
         fields.append((pname, Union[t, UnsetType], UNSET))
     return msgspec.defstruct(_struct_name(controller), fields, bases=(Table,), module=__name__)
+
+
+_from_specs: dict[int, type] = {}  # one Struct per spec table (a-cmommt and local share theirs)
 
 
 def controller_params_schema(name: str) -> type:
@@ -486,7 +497,10 @@ def controller_params_schema(name: str) -> type:
         module, _, attr = schema.partition(":")
         schema = getattr(importlib.import_module(module), attr)
     if isinstance(schema, dict):
-        schema = struct_from_specs(name, schema)
+        built = _from_specs.get(id(schema))
+        if built is None:
+            built = _from_specs[id(schema)] = struct_from_specs(name, schema)
+        schema = built
     if not (isinstance(schema, type) and issubclass(schema, msgspec.Struct)):
         raise TypeError(f"controller {name!r}: its parameter schema is not a msgspec Struct or a table of specs")
     _resolved[name] = schema
