@@ -68,11 +68,16 @@ def preflight(sc: Scenario) -> Scenario:
     validator should already have refused it; a failure here is a gap in the schema."""
     from monitor._faults import FaultError, FaultSchedule
     from robot_agent.controllers import make_controller
+    from world_service import make_world
 
     try:
         FaultSchedule(sc.robot_ids, sc.mode, sc.faults, bodies=list(sc.bodies))
     except FaultError as e:
         raise ScenarioError(e.where, str(e).split(": ", 1)[-1]) from None
+    try:
+        make_world(sc).reset(sc.seed)  # places robots and targets (obstacles may leave no room)
+    except ValueError as e:
+        raise ScenarioError("world.obstacles" if "obstacle" in str(e) else "world", str(e)) from None
     built: set[str] = set()
 
     def build(where: str, controller: str, params: dict, policy: str) -> None:

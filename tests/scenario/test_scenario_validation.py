@@ -158,3 +158,33 @@ def test_the_scenarios_limits_come_from_the_message_classes():
             swarm_bus.decode(swarm_bus.encode(bad))
     with pytest.raises(swarm_bus.InvalidMessage):
         swarm_bus.decode(swarm_bus.encode(swarm_bus.Command(robot="r", tick=0, speed=S.MAX_SPEED * 2)))
+
+
+PREFLIGHT = {
+    # valid table by table, but the world cannot place anybody
+    "obstacles cover the arena": ({"world": {"arena_radius": 100.0, "obstacles": [{"x": 0, "y": 0, "radius": 200}]}},
+                                  "scenario field 'world.obstacles': obstacles cover (nearly) the whole arena: "
+                                  "cannot place robots and targets"),
+    # the policy file exists, but it is not what the parameters ask for (found by loading it)
+    "policy of the wrong shape": ({"robots": [{"name": "r", "count": 3, "controller": "vqql",
+                                               "policy": "robot_agent/learning/policies/vqql-2attr-16.npz",
+                                               "controller_params": {"attributes": 6}}]},
+                                  "scenario field 'robots[0].controller_params': controller 'vqql': attributes: the "
+                                  "policy 'robot_agent/learning/policies/vqql-2attr-16.npz' uses 2, the parameters "
+                                  "ask for 6"),
+}
+
+
+@pytest.mark.parametrize("case_id", sorted(PREFLIGHT))
+@pytest.mark.parametrize("command", ["up", "sim"])
+def test_what_only_building_finds_is_still_found_before_anything_starts(case_id, command, tmp_path, capsys,
+                                                                        monkeypatch):
+    monkeypatch.chdir(REPO)
+    change, message = PREFLIGHT[case_id]
+    swarm_bus.parse_scenario({**BASE, **change})  # the library's pass accepts it...
+    f = tmp_path / "bad.json"
+    f.write_text(json.dumps({**BASE, **change}))
+    before = _children()
+    assert main([command, str(f), "--out", str(tmp_path / "run"), "--no-progress"]) == 2
+    assert capsys.readouterr().err == f"swarm {command}: bad scenario: {message}\n"  # ...the launcher's does not
+    assert not (tmp_path / "run").exists() and _children() <= before
