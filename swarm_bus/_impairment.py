@@ -40,6 +40,7 @@ RULE_FIELDS = ("id", "src", "dst", "key", "loss", "burst", "latency", "jitter", 
 BURST_FIELDS = ("p_enter", "p_exit", "loss_bad", "loss_good")
 OPS = ("set", "add", "remove", "clear")
 MAX_DELAY = 1e6  # latency and jitter of a rule (the scenario schema reads it from here)
+_DELAY_TEXT = f"{MAX_DELAY:.0e}".replace("e+0", "e")  # "1e6"
 
 # How many rule-set versions (lockstep, by start tick) are kept for late messages.
 _HISTORY = 16
@@ -73,7 +74,7 @@ def _probability(rule_id: str, name: str, value: Any) -> float:
 
 def _duration(rule_id: str, name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or not 0.0 <= value <= MAX_DELAY:
-        raise ValueError(f"impairment rule {rule_id!r} field {name!r}: {value!r}; allowed values are numbers in [0, {MAX_DELAY:g}] (ticks in lockstep, seconds in realtime)")
+        raise ValueError(f"impairment rule {rule_id!r} field {name!r}: {value!r}; allowed values are numbers in [0, {_DELAY_TEXT}] (ticks in lockstep, seconds in realtime)")
     return float(value)
 
 
