@@ -132,10 +132,11 @@ def validate_fault(raw: Any, robot_ids: list[str], where: str = "fault", bodies:
                 raise FaultError(f"{where}.params.{k}", f"expected a non-empty string, got {params[k]!r}")
         if bodies is not None and "body" in params and params["body"] not in set(bodies):
             raise FaultError(f"{where}.params.body", f"unknown body {params['body']!r}; allowed: {', '.join(sorted(bodies))}")
-        from swarm_bus._scenario import CONTROLLERS
+        from swarm_bus import controller_names  # the registry: plugin controllers included
 
-        if "controller" in params and params["controller"] not in CONTROLLERS:
-            raise FaultError(f"{where}.params.controller", f"{params['controller']!r}; allowed: {', '.join(CONTROLLERS)}")
+        if "controller" in params and params["controller"] not in controller_names():
+            raise FaultError(f"{where}.params.controller",
+                             f"{params['controller']!r}; allowed: {', '.join(controller_names())}")
     elif kind in SERVICE_KINDS:
         service = kind.split("-")[0]
         if target not in ("", service):

@@ -399,7 +399,7 @@ class ScenarioFile(Table):
     tick_seconds: num(1e-4, 60.0, "run-clock seconds per tick (lockstep: simulated; realtime: wall period)") = 0.1
     world: World = field(default_factory=World)
     bodies: Annotated[dict[Chunk, Body], Meta(description="body types by name; built-ins cmommt, r2, genghis can be overridden")] = field(default_factory=dict)
-    robots: Annotated[list[Group], Meta(description="robot groups; at least one robot in all")] = field(default_factory=_default_robots)
+    robots: Annotated[list[Group], Meta(min_length=1, description="robot groups; at least one robot in all")] = field(default_factory=_default_robots)
     alliance: Alliance = field(default_factory=Alliance)
     controllers: Annotated[dict[str, dict[str, Any]], Meta(description="parameters per controller name, each checked against the schema the controller declares")] = field(default_factory=dict)
     bus: BusTable = field(default_factory=BusTable)
@@ -509,13 +509,14 @@ def controller_params_schema(name: str) -> type:
 
 # --- the JSON Schema ---------------------------------------------------------------------------
 def scenario_json_schema() -> dict:
-    """A JSON Schema (2020-12) of scenario files, the registered controllers' parameters included."""
+    """A JSON Schema of scenario files, the registered controllers' parameters included.
+    Draft-07 (``definitions``, if/then): the draft editors' TOML tooling reads most widely."""
     names = controller_names()
     param_types = {n: controller_params_schema(n) for n in names}
     unique = list(dict.fromkeys(param_types.values()))
-    tops, defs = msgspec.json.schema_components([ScenarioFile] + unique, ref_template="#/$defs/{name}")
+    tops, defs = msgspec.json.schema_components([ScenarioFile] + unique, ref_template="#/definitions/{name}")
     top = tops[0]
-    refs = {n: {"$ref": f"#/$defs/{t.__name__}"} for n, t in param_types.items()}
+    refs = {n: {"$ref": f"#/definitions/{t.__name__}"} for n, t in param_types.items()}
     group = defs["Group"]
     group["properties"]["controller"]["enum"] = list(names)
     cases = [{"if": {"properties": {"controller": {"const": n}}, "required": ["controller"]},
@@ -526,6 +527,6 @@ def scenario_json_schema() -> dict:
     defs["ScenarioFile"]["properties"]["controllers"] = {
         "type": "object", "description": "parameters per controller name",
         "properties": refs, "additionalProperties": False}
-    return {"$schema": "https://json-schema.org/draft/2020-12/schema", "title": "alliance-swarm scenario",
-            **top, "$defs": defs}
+    return {"$schema": "http://json-schema.org/draft-07/schema#", "title": "alliance-swarm scenario",
+            **top, "definitions": defs}
 

@@ -41,7 +41,7 @@ def test_every_shipped_scenario_loads_by_name_and_round_trips(name, tmp_path):
 @pytest.mark.parametrize("name", _scenarios.shipped())
 def test_every_shipped_scenario_passes_the_json_schema(name):
     raw = tomllib.loads(_scenarios.find_scenario(name).read_text())
-    validator = jsonschema.Draft202012Validator(swarm_bus.scenario_json_schema())
+    validator = jsonschema.Draft7Validator(swarm_bus.scenario_json_schema())
     assert [e.message for e in validator.iter_errors(raw)] == []
 
 
@@ -67,11 +67,11 @@ def test_defaults_are_the_fixed_cmommt_parameters():
 def test_swarm_schema_prints_the_json_schema(capsys):
     assert main(["schema"]) == 0
     schema = json.loads(capsys.readouterr().out)
-    jsonschema.Draft202012Validator.check_schema(schema)
-    assert schema["$schema"].endswith("2020-12/schema")
-    group = schema["$defs"]["Group"]
+    jsonschema.Draft7Validator.check_schema(schema)
+    assert schema["$schema"] == "http://json-schema.org/draft-07/schema#"
+    group = schema["definitions"]["Group"]
     assert set(group["properties"]["controller"]["enum"]) >= {"a-cmommt", "local", "lazyq", "boxpush"}
-    assert "weight_rule" in schema["$defs"]["ACmommtParams"]["properties"]
+    assert "weight_rule" in schema["definitions"]["ACmommtParams"]["properties"]
 
 
 class SpinParams(S.Table):
@@ -90,7 +90,7 @@ def test_a_plugin_controller_declares_its_parameters():
             swarm_bus.parse_scenario(raw)
         assert str(info.value) == ("scenario field 'robots[0].controller_params.rate': 30.0 is above the maximum "
                                    "10.0 (allowed: 0 to 10)")
-        validator = jsonschema.Draft202012Validator(swarm_bus.scenario_json_schema())
+        validator = jsonschema.Draft7Validator(swarm_bus.scenario_json_schema())
         assert not validator.is_valid(raw)
         raw["robots"][0]["controller_params"] = {"rate": 3.0}
         assert validator.is_valid(raw)

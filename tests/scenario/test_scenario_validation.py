@@ -49,8 +49,8 @@ def test_broken_scenario_is_refused_with_its_message(case):
 @pytest.fixture(scope="module")
 def json_schema():
     schema = swarm_bus.scenario_json_schema()
-    jsonschema.Draft202012Validator.check_schema(schema)
-    return jsonschema.Draft202012Validator(schema)
+    jsonschema.Draft7Validator.check_schema(schema)
+    return jsonschema.Draft7Validator(schema)
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
