@@ -37,6 +37,7 @@ from . import _schema as S
 SCENARIO_DIRS: list[Path] = [Path(__file__).resolve().parent.parent / "deploy" / "scenarios"]
 CONTROLLERS = S.controller_names()  # the shipped ones; S.controller_names() also lists registered plugins
 DEFAULT_BODIES = S.DEFAULT_BODIES
+NO_ROBOTS = "no robots at all; give at least one [[robots]] group with count >= 1 or ids"
 SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults")
 
 
@@ -167,6 +168,8 @@ def _explain(error: msgspec.ValidationError, root: type, raw: Any, prefix: list)
         side = "below the minimum" if bound.group(2).startswith(">") else "above the maximum"
         return ScenarioError(_path(where), f"{value!r} is {side} {bound.group(3)} ({_range(target)})")
     length = re.match(r"Expected `(str|array|object)` of length (>=|<=) (\d+)$", detail)
+    if length and where == ["robots"]:
+        return ScenarioError("robots", NO_ROBOTS)
     if length:
         n = int(length.group(3))
         if length.group(1) == "str":
@@ -363,6 +366,9 @@ def _check_params(where: list, controller: str, params: dict) -> None:
 def _check_rules(spec: S.ScenarioFile) -> None:
     world = spec.world
     bodies = set(DEFAULT_BODIES) | set(spec.bodies)
+    for name, params in spec.controllers.items():  # before the groups, so an error names the table it is in
+        _check_controller(f"controllers.{name}", name)
+        _check_params(["controllers", name], name, params)
     # robots: at least one, ids unique and within the wire's id length
     robot_ids: list[str] = []
     seen: dict[str, int] = {}
@@ -398,15 +404,12 @@ def _check_rules(spec: S.ScenarioFile) -> None:
         if mn > mx:
             raise ScenarioError(f"robots[{i}].alliance.min_delay", f"{mn:g} is above max_delay {mx:g}; allowed: 0 to max_delay")
     if not robot_ids:
-        raise ScenarioError("robots", "no robots at all; give at least one [[robots]] group with count >= 1 or ids")
+        raise ScenarioError("robots", NO_ROBOTS)
     if len(robot_ids) > S.MAX_ROBOTS:
         raise ScenarioError("robots", f"{len(robot_ids)} robots; a Sensors message can list at most {S.MAX_ROBOTS}")
     if spec.alliance.min_delay > spec.alliance.max_delay:
         raise ScenarioError("alliance.min_delay", f"{spec.alliance.min_delay:g} is above max_delay "
                             f"{spec.alliance.max_delay:g}; allowed: 0 to max_delay")
-    for name, params in spec.controllers.items():
-        _check_controller(f"controllers.{name}", name)
-        _check_params(["controllers", name], name, params)
     # the run clock must stay on the wire: Sensors.time = tick x tick_seconds
     if spec.ticks * spec.tick_seconds > S.MAX_TIME:
         raise ScenarioError("ticks", f"{spec.ticks} ticks of {spec.tick_seconds:g} s reach {spec.ticks * spec.tick_seconds:g} s "

@@ -115,7 +115,7 @@ CASES = [
          f"{F} 'controllers.smart': unknown controller 'smart'; allowed values are 'a-cmommt', 'local', "
          "'random', 'fixed', 'lazyq', 'vqql', 'boxpush'", True),
     Case("bad value in [controllers.NAME]", {"controllers": {"a-cmommt": {"weight_rule": "all"}}},
-         f"{F} 'robots[0].controller_params.weight_rule': 'all' is not allowed; allowed values are 'closer', "
+         f"{F} 'controllers.a-cmommt.weight_rule': 'all' is not allowed; allowed values are 'closer', "
          "'count', 'shared'", True),
     Case("every group empty", {"robots": [{"name": "r", "count": 0}]},
          f"{F} 'robots': no robots at all; give at least one [[robots]] group with count >= 1 or ids", False),
