@@ -95,12 +95,10 @@ def _pick(info: Any, value: Any) -> Any:
     return members[0] if members else info
 
 
-def _walk(info: Any, raw: Any, steps: list) -> tuple[Any, Any, Any]:
-    """(type info, raw value, parent type info) at `steps`."""
-    parent = None
+def _walk(info: Any, raw: Any, steps: list) -> tuple[Any, Any]:
+    """(type info, raw value) at `steps` of an error path."""
     for st in steps:
         info = _pick(info, raw)
-        parent = info
         try:
             raw = raw[st] if raw is not None else None
         except (LookupError, TypeError):
@@ -110,8 +108,8 @@ def _walk(info: Any, raw: Any, steps: list) -> tuple[Any, Any, Any]:
         elif isinstance(info, (msgspec.inspect.ListType, msgspec.inspect.DictType)):
             info = info.item_type if isinstance(info, msgspec.inspect.ListType) else info.value_type
         else:
-            return None, raw, parent
-    return info, raw, parent
+            return None, raw
+    return info, raw
 
 
 def _tags(info: Any) -> list:
@@ -133,7 +131,7 @@ def _explain(error: msgspec.ValidationError, root: type, raw: Any, prefix: list)
     detail, path = m.group("detail"), m.group("path") or "$"
     steps = _steps(path)
     where = prefix + steps
-    info, value, parent = _walk(msgspec.inspect.type_info(root), raw, steps)
+    info, value = _walk(msgspec.inspect.type_info(root), raw, steps)
     if detail.startswith("Object contains unknown field `"):
         key = detail.split("`")[1]
         struct = _pick(info, value)
@@ -147,7 +145,7 @@ def _explain(error: msgspec.ValidationError, root: type, raw: Any, prefix: list)
         if tags and key == structs[0].tag_field:
             return ScenarioError(_path(where + [key]), f"is required; allowed values are {_allowed(tags)}")
         return ScenarioError(_path(where + [key]), "is required")
-    if detail.startswith("Invalid value") and parent is not None and isinstance(steps[-1], str):
+    if detail.startswith("Invalid value") and steps and isinstance(steps[-1], str):  # a union's tag
         tags = _tags(_walk(msgspec.inspect.type_info(root), raw, steps[:-1])[0])
         if tags:
             return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(tags)}")
