@@ -248,6 +248,18 @@ class Scenario:
         """PettingZoo's possible_agents: every robot that may ever run (fixed)."""
         return [rid for g in self.groups for rid in group_ids(g)]
 
+    @property
+    def joining_ids(self) -> list[str]:
+        """Robots a ``join`` fault starts later: not running (not among the agents) at tick 0."""
+        joins = {f["target"] for f in self.faults if f["kind"] == "join"}
+        return [rid for rid in self.robot_ids if rid in joins]
+
+    @property
+    def robot_ids_at_start(self) -> list[str]:
+        """PettingZoo's agents at reset: every robot but the ones a join fault starts later."""
+        later = set(self.joining_ids)
+        return [rid for rid in self.robot_ids if rid not in later]
+
     def robot(self, robot_id: str) -> RobotSpec:
         for r in self.robots:
             if r.id == robot_id:
@@ -423,8 +435,14 @@ def _check_rules(spec: S.ScenarioFile) -> None:
         _impairment.validate_rules([msgspec.to_builtins(r) for r in spec.bus.impairments])
     except ValueError as e:  # what the Struct lets through, the engine refuses: say so here, not in a process
         raise ScenarioError("bus.impairments", str(e)) from None
+    joined: dict[str, int] = {}
     for i, f in enumerate(spec.faults):
         _check_fault(f"faults[{i}]", f, spec, robot_ids, bodies)
+        if f.__struct_config__.tag == "join":
+            rid = _robot_list(f"faults[{i}].target", f.target, robot_ids)[0]
+            if rid in joined:
+                raise ScenarioError(f"faults[{i}].target", f"robot {rid!r} joins twice (also in faults[{joined[rid]}])")
+            joined[rid] = i
 
 
 def _check_fault(where: str, f: Any, spec: S.ScenarioFile, robot_ids: list[str], bodies: set[str]) -> None:
@@ -433,7 +451,10 @@ def _check_fault(where: str, f: Any, spec: S.ScenarioFile, robot_ids: list[str],
         raise ScenarioError(f"{where}.at", f"{f.at:g} is not before the end of the run; allowed: 0 <= at < ticks ({spec.ticks})")
     p = f.params
     unset = msgspec.UNSET
-    if kind in ("kill", "stop", "pause", "resume", "restart", "replace", "degrade"):
+    if kind == "join" and f.target not in robot_ids:
+        raise ScenarioError(f"{where}.target", f"join needs a robot id declared in [[robots]], got {f.target!r}; "
+                            f"robots are: {', '.join(robot_ids)}")
+    if kind in ("kill", "stop", "pause", "resume", "restart", "replace", "degrade", "join"):
         ids = _robot_list(f"{where}.target", f.target, robot_ids, allow_all=False)
         if len(ids) != 1:
             raise ScenarioError(f"{where}.target", f"{kind} takes exactly one robot id, got {len(ids)}")

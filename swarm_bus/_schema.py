@@ -191,6 +191,7 @@ class Alliance(Table):
     fixed_psi: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before yielding (0 = initial_task_time)") = 0.0
     fixed_lambda: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)") = 0.0
     sensor_timeout: num(0.0, MAX_TIME, "seconds without a sensor message before the robot stops") = 1.0
+    learn_teammates: described(bool, "ablation: false = teammates' trials are not learned (each keeps initial_task_time)") = True
 
 
 def _all_optional(cls: type, name: str) -> type:
@@ -375,9 +376,15 @@ class MonitorKillFault(FaultBase, tag="monitor-kill"):
     params: ServiceParams = field(default_factory=ServiceParams)
 
 
+class JoinFault(FaultBase, tag="join"):
+    """Start a robot declared in [[robots]] that does not run from tick 0 (once)."""
+
+    params: NoParams = field(default_factory=NoParams)
+
+
 FAULT_TYPES: dict[str, type] = {c.__struct_config__.tag: c for c in (
     KillFault, StopFault, PauseFault, ResumeFault, RestartFault, ReplaceFault, LossFault, LatencyFault,
-    PartitionFault, HealFault, DegradeFault, WorldKillFault, MonitorKillFault)}
+    PartitionFault, HealFault, DegradeFault, WorldKillFault, MonitorKillFault, JoinFault)}
 if set(FAULT_TYPES) != set(wire.FAULT_KINDS):
     raise TypeError(f"scenario fault kinds {sorted(FAULT_TYPES)} differ from the wire's {sorted(wire.FAULT_KINDS)}")
 AnyFault = Union[tuple(FAULT_TYPES.values())]

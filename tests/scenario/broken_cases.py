@@ -85,7 +85,8 @@ CASES = [
     # --- our own ---------------------------------------------------------------------------------
     Case("unknown fault kind", fault(kind="explode", target="r0"),
          f"{F} 'faults[0].kind': 'explode' is not allowed; allowed values are 'kill', 'stop', 'pause', 'resume', "
-         "'restart', 'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill'", True),
+         "'restart', 'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', "
+         "'join'", True),
     Case("robot id used twice", {"robots": [{"name": "r", "count": 3}, {"name": "x", "ids": ["r1"]}]},
          f"{F} 'robots[1].ids': robot id 'r1' is used twice (also in robots[0])", False),
     Case("start pose outside the arena", group(start=[[6000.0, 0.0]]),
@@ -121,7 +122,7 @@ CASES = [
          f"{F} 'robots': no robots at all; give at least one [[robots]] group with count >= 1 or ids", False),
     Case("unknown key in a group's alliance", group(alliance={"tua": 2.0}),
          f"{F} 'robots[0].alliance.tua': unknown key; allowed keys here are: boredom_rate, boredom_threshold, "
-         "fixed_delta_fast, fixed_delta_slow, fixed_lambda, fixed_psi, initial_task_time, lambda_factor, max_delay, "
+         "fixed_delta_fast, fixed_delta_slow, fixed_lambda, fixed_psi, initial_task_time, lambda_factor, learn_teammates, max_delay, "
          "min_delay, mu, phase, random_increment_period, rho, sensor_timeout, strategy, tau, theta", True),
     Case("a boolean for ticks", {"ticks": True},
          f"{F} 'ticks': expected an integer, got bool True", True),
@@ -140,5 +141,10 @@ CASES = [
          f"{F} 'robots[0].body': unknown body 'tank'; allowed values are 'cmommt', 'genghis', 'r2'", False),
     Case("fault without a kind", {"faults": [{"at": 3, "target": "r0"}]},
          f"{F} 'faults[0].kind': is required; allowed values are 'kill', 'stop', 'pause', 'resume', 'restart', "
-         "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill'", True),
+         "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', 'join'", True),
+    Case("a robot that joins twice", {"faults": [{"at": 3, "kind": "join", "target": "r2"},
+                                                 {"at": 9, "kind": "join", "target": "r2"}]},
+         f"{F} 'faults[1].target': robot 'r2' joins twice (also in faults[0])", False),
+    Case("join of an undeclared robot", fault(kind="join", target="GENGHIS"),
+         f"{F} 'faults[0].target': join needs a robot id declared in [[robots]], got 'GENGHIS'; {R3}", False),
 ]
