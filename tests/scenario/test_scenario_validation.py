@@ -188,3 +188,24 @@ def test_what_only_building_finds_is_still_found_before_anything_starts(case_id,
     assert main([command, str(f), "--out", str(tmp_path / "run"), "--no-progress"]) == 2
     assert capsys.readouterr().err == f"swarm {command}: bad scenario: {message}\n"  # ...the launcher's does not
     assert not (tmp_path / "run").exists() and _children() <= before
+
+
+PROCESSES = {
+    "robot_agent": ["--id", "r0"],
+    "world_service": ["--out", "OUT"],
+    "monitor": ["--out", "OUT"],
+}
+
+
+@pytest.mark.parametrize("case_id", ["fault names an unknown robot", "NaN start pose"])
+@pytest.mark.parametrize("program", sorted(PROCESSES))
+def test_every_process_runs_the_same_pass_on_its_scenario_file(program, case_id, tmp_path):
+    """A process started by hand on a broken file (the launcher never gets this far) refuses it
+    with the launcher's message, before it opens a session."""
+    f = tmp_path / "scenario.json"
+    f.write_text(json.dumps(BY_ID[case_id].raw()))
+    extra = [str(tmp_path / "out") if a == "OUT" else a for a in PROCESSES[program]]
+    proc = subprocess.run([PY, "-m", program, "--scenario", str(f), "--swarm-id", "t", *extra],
+                          capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert proc.returncode == 2, proc.stderr
+    assert BY_ID[case_id].message in proc.stderr and "Traceback" not in proc.stderr
