@@ -1,4 +1,4 @@
-"""The `swarm` command: up, demo, sim, compose, router, credentials, schema, trace, fault.
+"""The `swarm` command: up, demo, sim, compose, router, credentials, train, schema, trace, fault.
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -95,6 +95,7 @@ _OWN_PARSERS = {
     "ros2-bridge": ("_ros2_bridge", "map one robot's commands and sensors to and from ROS 2 topics over Zenoh"),
     "plot": ("_plotcmd", "redraw a run's plots from its trace"),
     "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
+    "train": ("_train", "train a lazyq or vqql policy file (see `swarm train --help`)"),
 }
 
 
@@ -129,6 +130,13 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     except KeyboardInterrupt:
         return 130
+    except ValueError as e:  # a bad policy file named by a scenario: a typed error, exit 2
+        from robot_agent.learning import PolicyError
+
+        if not isinstance(e, PolicyError):
+            raise
+        print(f"swarm {args.command}: bad policy file: {e}", file=sys.stderr)
+        return 2
 
 
 def _dispatch(args) -> int:

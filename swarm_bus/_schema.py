@@ -428,7 +428,8 @@ class LazyqParams(Table):
     neighbours: _opt(integer(1, 100_000), "k of the k-nearest situations looked up (default: the policy's, else 8)") = UNSET
     bound_neighbours: _opt(integer(1, 100_000), "bound on the neighbours counted (default: the policy's)") = UNSET
     utility: _opt(Literal["reinforcement", "return"], "utility of a stored step (default: the policy's)") = UNSET
-    blind: _opt(Literal["wander", "memory"], "what to do with no target in view (default wander)") = UNSET
+    tie_break: _opt(Literal["nearest", "mean"], "among equally near situations: the nearest one's action, or the mean utility (default: the policy's, else nearest)") = UNSET
+    blind: _opt(Literal["wander", "memory"], "what to do with no target in view (default: the policy's, else memory)") = UNSET
     arena_radius: _opt(num(0.0, MAX_ARENA_RADIUS), "wall avoidance (the mission fills it in)") = UNSET
     wall_margin: _opt(num(1.0, MAX_COORD), "distance from the wall at which it turns back (default 300)") = UNSET
     heading_change_probability: _opt(Probability, "wander: chance per tick of a new heading (default 0.05)") = UNSET
@@ -439,12 +440,14 @@ class VqqlParams(Table):
     attributes: _opt(Literal[2, 6], "state attributes; must match the policy's") = UNSET
     blind: _opt(Literal["stay", "wander"], "what to do with no target in view (default: the policy's, else stay)") = UNSET
     max_macro_ticks: _opt(integer(1, MAX_TICKS), "ticks one macro action may last (default: the policy's, else 100)") = UNSET
+    unvisited: _opt(Literal["random", "nearest", "first"], "action in a state never visited in training (default random)") = UNSET
 
 
 # name -> a params Struct, a table of Param-like specs, or "module:attribute" naming one of them
 _CONTROLLER_SCHEMAS: dict[str, Any] = {
     "a-cmommt": "robot_agent.controllers:FORCE_PARAMS",
     "local": "robot_agent.controllers:FORCE_PARAMS",
+    "local-blind": "robot_agent.controllers:LOCAL_BLIND_PARAMS",
     "random": "robot_agent.controllers:RANDOM_PARAMS",
     "fixed": "robot_agent.controllers:FIXED_PARAMS",
     "lazyq": LazyqParams,

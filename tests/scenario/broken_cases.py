@@ -111,13 +111,13 @@ CASES = [
          f"{F} 'alliance.theta': 100000000.0 is above the maximum 10000000.0 (allowed: 1e-09 to 1e+07)", True),
     Case("unknown controller", group(controller="smart"),
          f"{F} 'robots[0].controller': unknown controller 'smart'; allowed values are 'a-cmommt', 'local', "
-         "'random', 'fixed', 'lazyq', 'vqql', 'boxpush'", True),
+         "'local-blind', 'random', 'fixed', 'lazyq', 'vqql', 'boxpush'", True),
     Case("parameters of an unknown controller", {"controllers": {"smart": {"iq": 200}}},
          f"{F} 'controllers.smart': unknown controller 'smart'; allowed values are 'a-cmommt', 'local', "
-         "'random', 'fixed', 'lazyq', 'vqql', 'boxpush'", True),
+         "'local-blind', 'random', 'fixed', 'lazyq', 'vqql', 'boxpush'", True),
     Case("bad value in [controllers.NAME]", {"controllers": {"a-cmommt": {"weight_rule": "all"}}},
          f"{F} 'controllers.a-cmommt.weight_rule': 'all' is not allowed; allowed values are 'closer', "
-         "'count', 'shared'", True),
+         "'count', 'nearby', 'shared'", True),
     Case("every group empty", {"robots": [{"name": "r", "count": 0}]},
          f"{F} 'robots': no robots at all; give at least one [[robots]] group with count >= 1 or ids", False),
     Case("unknown key in a group's alliance", group(alliance={"tua": 2.0}),

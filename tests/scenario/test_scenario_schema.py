@@ -137,3 +137,10 @@ def test_the_docs_scenario_tables_are_generated_from_the_schema():
 
 def test_every_fault_kind_of_the_wire_has_a_schema():
     assert set(S.FAULT_TYPES) == set(swarm_bus.FAULT_KINDS)
+
+
+def test_the_learned_controllers_schemas_list_exactly_the_parameters_they_read():
+    from robot_agent.learning import _controllers as learned
+
+    assert {f.name for f in msgspec.structs.fields(S.LazyqParams)} == set(learned.LAZYQ_PARAMS)
+    assert {f.name for f in msgspec.structs.fields(S.VqqlParams)} == set(learned.VQQL_PARAMS)
