@@ -80,7 +80,7 @@ def preflight(sc: Scenario) -> Scenario:
         raise ScenarioError("world.obstacles" if "obstacle" in str(e) else "world", str(e)) from None
     built: set[str] = set()
 
-    def build(where: str, controller: str, params: dict, policy: str) -> None:
+    def build(where: str, controller: str, params: dict, policy: str, policy_where: str) -> None:
         if controller == "boxpush":  # a mission of its own, no controller object
             return
         from robot_agent._cmommt_mission import _NEEDS_ARENA
@@ -92,18 +92,23 @@ def preflight(sc: Scenario) -> Scenario:
         if key in built:
             return
         built.add(key)
+        from robot_agent.learning import PolicyError
+
         try:
             make_controller(controller, params, policy)
+        except PolicyError as e:  # the file named by the scenario, not its parameters
+            raise ScenarioError(policy_where if policy else f"{where}.policy", f"bad policy file: {e}") from None
         except (ValueError, KeyError, OSError) as e:
             raise ScenarioError(where, f"controller {controller!r}: {e}") from None
 
     for gi, g in enumerate(sc.groups):
         params = {**sc.controllers.get(g["controller"], {}), **g["controller_params"]}
-        build(f"robots[{gi}].controller_params", g["controller"], params, g["policy"])
+        build(f"robots[{gi}].controller_params", g["controller"], params, g["policy"], f"robots[{gi}].policy")
     for fi, f in enumerate(sc.faults):
         if f["kind"] == "replace" and "controller" in f["params"]:
             c = f["params"]["controller"]
-            build(f"faults[{fi}].params", c, sc.controllers.get(c, {}), f["params"].get("policy", ""))
+            build(f"faults[{fi}].params", c, sc.controllers.get(c, {}), f["params"].get("policy", ""),
+                  f"faults[{fi}].params.policy")
     return sc
 
 
