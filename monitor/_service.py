@@ -11,6 +11,7 @@ broadcast as sent, whatever link faults it puts on the robots.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import itertools
 import logging
 import math
@@ -26,6 +27,7 @@ from typing import Any
 import msgpack
 
 import swarm_bus
+import swarm_bus._guards
 from swarm_bus import (
     SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Event, Fault, Message, MonitorStatus, ProcessReport,
     Truth, decode, keys,
@@ -33,8 +35,9 @@ from swarm_bus import (
 
 from ._faults import REQUEST_BASE, FaultError, FaultSchedule, UNDO
 from ._plots import write_report_and_plots
-from ._record import RecordWriter
-from .report import RunObserver
+from ._record import RecordWriter, TraceLocked
+from ._record import ScanResult
+from .report import RunObserver, with_verdict
 
 log = logging.getLogger("monitor")
 
@@ -62,6 +65,139 @@ def message_from_record(rec: dict) -> Message | None:
         return None
 
 
+TRUTH_CONFLICT = "conflicting duplicate of a tick"  # an intrusion: two different truths for one tick
+
+
+class MonitorChecks:
+    """The monitor's receiver checks (Zenoh's thread, arrival order). Truth and clock only from
+    the world, for the scenario's robots, within the window of the world's tick as heard; a
+    second truth of a tick that differs from the first is refused (the first is scored).
+    Broadcasts by ActivityGuard; fault requests only from an operator (`swarm fault`)."""
+
+    DIGESTS_KEPT = 512
+
+    def __init__(self, scenario: swarm_bus.Scenario):
+        window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
+        self.ticks = swarm_bus.TickWindow(window)
+        self.robot_ids = list(scenario.robot_ids)
+        self.activity = swarm_bus.ActivityGuard(scenario.robot_ids, lambda: self.ticks.ref, ahead=window)
+        self._digests: dict[int, bytes] = {}
+
+    def truth(self, msg: Truth, key: str) -> str | None:
+        if msg.src != "world":
+            return "not from the world"
+        if msg.robot_ids != self.robot_ids:  # one list comparison: linear in what the message holds
+            return "robots are not the scenario's"
+        n = len(self.robot_ids)
+        if len(msg.poses) != n or len(msg.alive) != n or len(msg.observing) != n:
+            return "per-robot lists do not match the robots"
+        if self.ticks.ahead_of(msg.tick):
+            return swarm_bus._guards.TICK_AHEAD
+        digest = hashlib.blake2b(swarm_bus.encode(msg, src="", seq=0), digest_size=16).digest()
+        old = self._digests.get(msg.tick)
+        if old is not None and old != digest:
+            return TRUTH_CONFLICT
+        self._digests[msg.tick] = digest
+        if len(self._digests) > self.DIGESTS_KEPT:
+            for t in sorted(self._digests)[:len(self._digests) - self.DIGESTS_KEPT]:
+                del self._digests[t]
+        self.ticks.check(msg.tick)
+        return None
+
+    def clock(self, msg, key: str) -> str | None:
+        if msg.src == "supervisor" and msg.phase == "end":
+            return None  # the launcher relays the world's end to a monitor that missed it
+        if msg.src != "world":
+            return "not from the world"
+        return self.ticks.check(msg.tick)
+
+    def fault_request(self, msg, key: str) -> str | None:
+        if msg.src != "cli":
+            return "not from an operator"
+        return None
+
+
+# The report fields only the live monitor process knows (its own bus, its writer, its schedule):
+# a report rebuilt from the trace leaves them out (or, for the record, says what it read).
+LIVE_ONLY_FIELDS = ("monitor_bus", "record", "pending_faults", "messages", "invalid_fault_requests")
+
+
+def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict:
+    """Feed recorded records to `observer` as the live monitor fed it; returns what the records
+    say about the monitor itself (last wall and tick, barrier ticks, applied faults per tick,
+    the open/close records). `clocks`: replay barrier and end clocks too (a rebuild; a restarted
+    monitor takes them from the live world instead)."""
+    info: dict = {"last_wall": None, "last_tick": -1, "barrier_ticks": [], "repeats": 0, "applied_at": {},
+                  "faults": [], "open": None, "close": None}
+    for rec in records:
+        kind = rec.get("rec")
+        info["last_wall"] = rec.get("wall", info["last_wall"])
+        if kind in ("truth", "activity", "event", "process_report"):
+            msg = message_from_record(rec)
+            if isinstance(msg, Truth):
+                observer.on_truth(msg, rec.get("wall"))
+                info["last_tick"] = max(info["last_tick"], msg.tick)
+            elif isinstance(msg, Activity):
+                observer.on_activity(msg, rec.get("wall"))
+            elif isinstance(msg, Event):
+                observer.on_event(msg.source or msg.src, msg.name, msg.fields)
+            elif isinstance(msg, ProcessReport):
+                observer.on_process_report(msg.to_fields())
+        elif kind == "clock" and clocks:
+            msg = message_from_record(rec)
+            if isinstance(msg, ClockMessage):
+                observer.on_clock(msg.tick, msg.phase, rec.get("wall"))
+        elif kind == "fault":
+            entry = rec.get("fault", {})
+            if entry.get("result") != "ok" and entry.get("result") is not None:
+                continue
+            observer.on_fault(entry)
+            info["faults"].append(entry)
+            info["applied_at"].setdefault(int(entry.get("tick", -1)), []).append(entry)
+        elif kind == "alive":
+            observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), rec.get("wall"))
+        elif kind == "gap":
+            observer.on_gap(rec)
+        elif kind == "barrier":
+            tick = int(rec.get("tick", -1))
+            if rec.get("repeat"):
+                info["repeats"] += 1
+            else:
+                info["barrier_ticks"].append(tick)
+            if clocks:
+                observer.on_clock(tick, "barrier", rec.get("wall"))
+            else:
+                observer.world_tick = max(observer.world_tick, tick)
+        elif kind == "open":
+            info["open"] = info["open"] or rec
+        elif kind == "close":
+            info["close"] = rec
+    return info
+
+
+def rebuild_report(run_dir: str | Path, scenario: swarm_bus.Scenario | None = None) -> tuple[dict, ScanResult]:
+    """report.json from a run folder's trace.rec alone (`swarm report`): the same score, faults,
+    detections and verdict as the monitor's own report, so a lost monitor loses no score."""
+    from ._record import scan
+
+    run = Path(run_dir)
+    if scenario is None:
+        scenario = swarm_bus.load_scenario(run / "scenario.json")
+    res = scan(run / "trace.rec")
+    observer = RunObserver(scenario)
+    info = feed_records(observer, res.records)
+    opened, closed = info["open"] or {}, info["close"] or {}
+    extra = {"swarm_id": opened.get("swarm_id", ""), "end_reason": closed.get("reason", "no close record (monitor lost)"),
+             "trace": "trace.rec", "barriers_answered": len(info["barrier_ticks"]), "barriers_repeated": info["repeats"],
+             "rebuilt_from_trace": {"records": len(res.records), "torn_tail_bytes": res.torn_tail_bytes,
+                                    "corrupt": [dict(c) for c in res.corrupt]}}
+    report = observer.report(extra=extra)
+    trace_problems = [{"code": "trace_corrupt", "message": f"trace.rec: {c['bytes']} bad bytes at offset {c['offset']}"}
+                      for c in res.corrupt]
+    with_verdict(report, trace_problems)
+    return report, res
+
+
 class MonitorService:
     def __init__(self, scenario: swarm_bus.Scenario, swarm_id: str, out_dir: str | Path, *,
                  wall=time.time) -> None:
@@ -74,6 +210,7 @@ class MonitorService:
         self.writer = RecordWriter(self.out / "trace.rec", fsync_interval=self.cfg["fsync_interval"])
         self.observer = RunObserver(scenario)
         self.schedule = FaultSchedule(scenario.robot_ids, scenario.mode, scenario.faults, bodies=list(scenario.bodies))
+        self.checks = MonitorChecks(scenario)
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.bus: Bus | None = None
         self.stop_reason: str | None = None
@@ -165,12 +302,19 @@ class MonitorService:
                 self._reports_cond.notify_all()
             put(("process_report", msg, key, self.wall()))
 
-        bus.subscribe(keys.truth(sid), on("truth"), expect=Truth)
-        bus.subscribe(keys.clock(sid), on("clock"), expect=ClockMessage)
-        bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity)
+        ck = self.checks
+        bus.subscribe(keys.truth(sid), on("truth"), expect=Truth, check=ck.truth)
+        bus.subscribe(keys.clock(sid), on("clock"), expect=ClockMessage, check=ck.clock)
+        bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity, check=ck.activity)
         bus.subscribe(keys.all_events(sid), on("event"), expect=Event)
-        bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault)
-        bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport)
+        bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault, check=ck.fault_request)
+        bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport,
+                      check=lambda m, k: None if m.src == "supervisor" else "not from the supervisor")
+        # what only the monitor publishes: anything else there under its name is forged (the
+        # receivers take it from "monitor"; only the transport's ACL keeps it off the bus)
+        for k in (keys.barrier_ack(sid), keys.impairment(sid), keys.world_control(sid), keys.supervisor_control(sid),
+                  keys.monitor_status(sid)):
+            bus.watch_forgeries(k, (k,))
 
         def on_alive(name: str, alive: bool) -> None:
             if alive:
@@ -199,6 +343,7 @@ class MonitorService:
             now = time.monotonic()
             if now >= next_status:
                 self.publish_status()
+                self.record_refusals()
                 next_status = now + interval
             self.writer.maybe_sync()
         # whatever arrived before the end is still recorded; after Clock(end), what the world
@@ -257,9 +402,19 @@ class MonitorService:
             self.writer.append({"rec": "alive", "wall": wall, "process": name, "alive": alive, "tick": self.observer.last_tick})
             self.observer.on_liveliness(name, alive, wall)
 
+    def record_refusals(self, force: bool = False) -> None:
+        """The monitor's own refusals and forgeries seen, into the trace (as every process's are)."""
+        if self.bus is None:
+            return
+        rep = self.bus.refusal_report(time.monotonic(), force=force)
+        if rep is not None:
+            self._event("messages_refused", f"monitor refused {rep['refused_total']} message(s), saw "
+                        f"{rep['forged_total']} forged under its name", level="warning", fields=rep)
+
     def _event(self, name: str, text: str, level: str = "info", fields: dict | None = None) -> None:
         ev = Event(source="monitor", name=name, level=level, text=text, tick=max(self.observer.last_tick, 0), fields=fields or {})
         self.writer.append({"rec": "event", "wall": self.wall(), "key": "", "m": dict(ev.to_fields(), k="event", src="monitor", seq=0)})
+        self.observer.on_event("monitor", name, ev.fields)  # as a rebuild from the trace will
         if level != "info":
             log.warning("%s", text)
         if self.bus is not None:
@@ -370,6 +525,8 @@ class MonitorService:
             log.exception("could not publish status")
 
     def finish(self, reason: str) -> dict:
+        if self.bus is not None:
+            self.record_refusals(force=True)  # the final counts
         self.writer.append({"rec": "close", "wall": self.wall(), "reason": reason, "tick": self.observer.last_tick})
         own = self.bus.stats() if self.bus is not None else {}
         extra = {"swarm_id": self.swarm_id, "end_reason": reason, "trace": "trace.rec",
@@ -377,7 +534,9 @@ class MonitorService:
                             "fsyncs": self.writer.fsyncs, "restarted": self.restarted},
                  "barriers_answered": self.barriers_answered, "barriers_repeated": self.barriers_repeated, "invalid_fault_requests": self.invalid_requests,
                  "pending_faults": self.schedule.pending(), "monitor_bus": own}
-        report = self.observer.report(messages=self.observer.messages(own=own), extra=extra)
+        damage = [{"code": "trace_corrupt", "message": f"trace.rec: {c['bytes']} bad bytes at offset {c['offset']} "
+                   f"(found by this monitor at its start)"} for c in self.writer.previous.corrupt]
+        report = with_verdict(self.observer.report(messages=self.observer.messages(own=own), extra=extra), damage)
         self.writer.sync()
         write_report_and_plots(self.out, self.observer, report, plots=self.cfg["plots"])
         self.publish_status(done=True)
@@ -397,7 +556,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = swarm_bus.load_scenario(args.scenario)
         service = MonitorService(scenario, args.swarm_id, args.out)
-    except (swarm_bus.ScenarioError, FaultError) as e:
+    except (swarm_bus.ScenarioError, FaultError, TraceLocked) as e:
         print(f"monitor: {e}", file=sys.stderr)
         return 2
     stop = threading.Event()

@@ -435,6 +435,7 @@ def _check_rules(spec: S.ScenarioFile) -> None:
         _impairment.validate_rules([msgspec.to_builtins(r) for r in spec.bus.impairments])
     except ValueError as e:  # what the Struct lets through, the engine refuses: say so here, not in a process
         raise ScenarioError("bus.impairments", str(e)) from None
+    _check_payload(spec, robot_ids)
     joined: dict[str, int] = {}
     for i, f in enumerate(spec.faults):
         _check_fault(f"faults[{i}]", f, spec, robot_ids, bodies)
@@ -443,6 +444,28 @@ def _check_rules(spec: S.ScenarioFile) -> None:
             if rid in joined:
                 raise ScenarioError(f"faults[{i}].target", f"robot {rid!r} joins twice (also in faults[{joined[rid]}])")
             joined[rid] = i
+
+
+def _check_payload(spec: S.ScenarioFile, robot_ids: list[str]) -> None:
+    """The largest Truth and Sensors the run can make (every target, every robot, every one
+    in view) must fit under the receivers' payload cap, or each would be dropped unread."""
+    from . import _messages as wire
+
+    n, m = spec.world.targets, len(robot_ids)
+    far = float(S.MAX_ARENA_RADIUS)
+    truth = wire.Truth(tick=spec.ticks, time=spec.ticks * spec.tick_seconds, robot_ids=robot_ids,
+                       poses=[[far, far, 3.0]] * m, alive=[True] * m, targets=[[far, far]] * n,
+                       observing=[[] for _ in range(m)])
+    longest = max(robot_ids, key=len)
+    sensors = wire.Sensors(robot=longest, tick=spec.ticks, time=spec.ticks * spec.tick_seconds, pose=[far, far, 3.0],
+                           sensing_range=spec.world.sensing_range, targets=[[far, far]] * n,
+                           robots=[[far, far]] * (m - 1), activity_seqs={r: 2**40 for r in robot_ids})
+    for what, msg in (("Truth", truth), ("Sensors", sensors)):
+        size = len(wire.encode(msg, src="world", seq=2**40))
+        if size > S.MAX_PAYLOAD:
+            raise ScenarioError("world.targets" if n * 19 > S.MAX_PAYLOAD / 2 else "robots",
+                                f"{n} targets and {m} robots make a {what} message of {size} bytes; the wire's "
+                                f"payload cap is {S.MAX_PAYLOAD} bytes")
 
 
 def _check_fault(where: str, f: Any, spec: S.ScenarioFile, robot_ids: list[str], bodies: set[str]) -> None:

@@ -61,6 +61,12 @@ MAX_TARGETS = _max_length(wire.Truth, "targets")
 MAX_ROBOTS = _max_length(wire.Sensors, "activity_seqs")  # Sensors lists every robot's last activity seq
 MAX_THRESHOLD = _upper(wire.Activity, "threshold")
 MAX_FAULT_TARGET = _max_length(wire.Fault, "target")
+MAX_DEGRADE_SPEED = _upper(wire.FaultParams, "max_speed")  # what a degrade may ask for on the wire
+MAX_DEGRADE_RANGE = _upper(wire.FaultParams, "sensing_range")
+MAX_DEGRADE = _upper(wire.FaultParams, "push_strength")
+POLICY_LENGTH = _max_length(wire.FaultParams, "policy")
+MAX_PARTITION_GROUPS = _max_length(wire.FaultParams, "groups")
+MAX_PAYLOAD = wire.MAX_PAYLOAD  # bytes: receivers drop a bigger sample unread
 # Robots are placed inside the arena; odometry noise and offsets to what they see must
 # stay on the wire too, hence half the coordinate bound.
 MAX_ARENA_RADIUS = MAX_COORD / 2
@@ -291,7 +297,7 @@ class Undoable(FaultBase):
 class ReplaceParams(Table):
     body: Union[text(BODY_NAME_LENGTH, CHUNK_PATTERN), UnsetType] = UNSET
     controller: Union[text(256, min_length=1), UnsetType] = UNSET
-    policy: Union[text(4096, min_length=1), UnsetType] = UNSET
+    policy: Union[text(POLICY_LENGTH, min_length=1), UnsetType] = UNSET
 
 
 class ServiceParams(Table):
@@ -311,15 +317,15 @@ class LatencyParams(Table):
 
 
 class PartitionParams(Table):
-    groups: Annotated[list[RobotList], Meta(min_length=1)]
+    groups: Annotated[list[RobotList], Meta(min_length=1, max_length=MAX_PARTITION_GROUPS)]
     oneway: Union[bool, UnsetType] = UNSET
 
 
 class DegradeParams(Table):
-    max_speed: Union[num(0.0, MAX_SPEED), UnsetType] = UNSET
-    push_strength: Union[num(0.0, MAX_COORD), UnsetType] = UNSET
-    sensing_range: Union[num(0.0, MAX_SENSING_RANGE), UnsetType] = UNSET
-    sensor_noise_range: Union[num(0.0, MAX_NOISE), UnsetType] = UNSET
+    max_speed: Union[num(0.0, min(MAX_SPEED, MAX_DEGRADE_SPEED)), UnsetType] = UNSET
+    push_strength: Union[num(0.0, MAX_DEGRADE), UnsetType] = UNSET
+    sensing_range: Union[num(0.0, min(MAX_SENSING_RANGE, MAX_DEGRADE_RANGE)), UnsetType] = UNSET
+    sensor_noise_range: Union[num(0.0, min(MAX_NOISE, MAX_DEGRADE)), UnsetType] = UNSET
     sensor_miss_probability: Union[Probability, UnsetType] = UNSET
     stuck: Union[bool, UnsetType] = UNSET
 

@@ -92,7 +92,7 @@ CASES = [
     Case("start pose outside the arena", group(start=[[6000.0, 0.0]]),
          f"{F} 'robots[0].start[0]': [6000, 0] is outside the arena (a disc of radius 5000 around the origin)", False),
     Case("degraded sensing range the wire refuses", fault(kind="degrade", target="r1", params={"sensing_range": 2e7}),
-         f"{F} 'faults[0].params.sensing_range': 20000000.0 is above the maximum 10000000.0 (allowed: 0 to 1e+07)", True),
+         f"{F} 'faults[0].params.sensing_range': 20000000.0 is above the maximum 1000000.0 (allowed: 0 to 1e+06)", True),
     Case("max_speed beyond a Command's limit", {"bodies": {"cmommt": {"max_speed": 2e6}}},
          f"{F} 'bodies.cmommt.max_speed': 2000000.0 is above the maximum 1000000.0 (allowed: 0 to 1e+06)", True),
     Case("run clock beyond the wire's time", {"ticks": 10_000_000, "tick_seconds": 2.0},
@@ -142,6 +142,9 @@ CASES = [
     Case("fault without a kind", {"faults": [{"at": 3, "target": "r0"}]},
          f"{F} 'faults[0].kind': is required; allowed values are 'kill', 'stop', 'pause', 'resume', 'restart', "
          "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', 'join'", True),
+    Case("targets beyond the wire's payload cap", {"world": {"targets": 100_000}},
+         f"{F} 'world.targets': 100000 targets and 3 robots make a Truth message of 1900208 bytes; the wire's "
+         "payload cap is 1048576 bytes", False),
     Case("a robot that joins twice", {"faults": [{"at": 3, "kind": "join", "target": "r2"},
                                                  {"at": 9, "kind": "join", "target": "r2"}]},
          f"{F} 'faults[1].target': robot 'r2' joins twice (also in faults[0])", False),
