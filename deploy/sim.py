@@ -12,7 +12,10 @@ objects and the same delivery rule as a multi-process lockstep run
   restart -> a new brain (incarnation + 1), body alive; join -> the first brain
   (incarnation 0) of a robot absent since tick 0, body alive; replace -> new body
   and a new brain with that body/controller; degrade/restore -> the world;
-  pause/resume -> the brain skips ticks (the body holds its last command);
+  pause/resume -> the brain skips ticks (the body holds its last command); a robot
+  resumed after it missed ticks hears nothing sent from its last handled tick on (the
+  process drops it too: what a SIGSTOPped process still received depends on its lease);
+  kill/stop/pause/resume of a robot that is not running fail, as the supervisor's do;
   loss/latency/partition/heal -> impairment rules; ``duration`` schedules the
   undoing fault.
 
@@ -30,6 +33,7 @@ from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, SimClock, T
 from swarm_bus import keys
 
 SIM_SWARM = "sim"
+SIGNAL_KINDS = ("kill", "stop", "pause", "resume")  # faults that signal a running process
 
 @dataclass
 class SimRun:
@@ -39,6 +43,7 @@ class SimRun:
     truths: list[Truth] = field(default_factory=list)
     activities: list[list[Activity]] = field(default_factory=list)  # per tick, in robot order
     faults: list[dict] = field(default_factory=list)  # as applied, with the tick
+    failed: list[dict] = field(default_factory=list)  # faults that could not be applied (as the monitor's fault_failed)
     score: dict = field(default_factory=dict)
 
     @property
@@ -64,6 +69,7 @@ class _Robot:
         self.engine = engine
         self.delayed: list = []  # (due tick, order, Activity)
         self.paused = False
+        self.handled = born - 1  # the latest tick its brain handled
         self.sent = 0
         self.pending: list[Activity] = []  # due for delivery at the robot's next handled tick
 
@@ -87,8 +93,10 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
     incarnation = {rid: 0 for rid in order}
     overrides: dict[str, dict] = {rid: {} for rid in order}  # body/controller after a replace
     robots: dict[str, _Robot] = {}
+    started: set[str] = set()  # robots that have had a process
 
     def start(rid: str, born: int = 0) -> None:
+        started.add(rid)
         ov = overrides[rid]
         brain = RobotBrain(specs[rid], scenario, clock, seed, incarnation[rid], controller=ov.get("controller"),
                            body=ov.get("body"))
@@ -107,10 +115,20 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
         plan = schedule.plan(f, t)
         kind, target = f["kind"], f.get("target", "")
         params = dict(f.get("params") or {})
+        if kind in SIGNAL_KINDS and target not in robots:
+            # the supervisor cannot signal a process that is not running: the fault fails, is not
+            # applied and not reported as applied (its undo, if any, is scheduled all the same)
+            run.failed.append(dict(plan.fault, result="failed", detail=f"{kind}: robot/{target} is not running"))
+            return
         if kind in ("kill", "stop"):
             world.set_alive(target, False)
             robots.pop(target, None)
         elif kind == "join":  # incarnation 0, born at this barrier (the supervisor's first start)
+            if target in robots:  # the supervisor does not start a process that is running
+                run.failed.append(dict(plan.fault, result="failed", detail=f"join: robot/{target} is already running"))
+                return
+            if target in started:  # it ran and was killed: a start is its next incarnation
+                incarnation[target] += 1
             world.set_alive(target, True)
             start(target, t)
         elif kind in ("restart", "replace"):
@@ -125,8 +143,16 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             world.set_alive(target, True)
             start(target, t)
         elif kind in ("pause", "resume"):
-            if target in robots:
-                robots[target].paused = kind == "pause"
+            r = robots.get(target)
+            if r is not None:
+                r.paused = kind == "pause"
+                if kind == "resume" and t > r.handled + 1:
+                    # It missed ticks: it hears nothing sent from its last handled tick on (the
+                    # process drops it: whether a SIGSTOPped process still gets it depends on
+                    # whether its lease ran out, a race on wall time; robot_agent/_process.py).
+                    r.born = t
+                    r.pending.clear()
+                    r.delayed.clear()
         elif kind == "degrade":
             world.degrade(target, params)
         elif kind == "restore":
@@ -162,8 +188,10 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             for msg in outbox:
                 if msg.robot == rid or msg.tick < r.born:
                     continue
-                delays = r.engine.decide(f"robot/{msg.robot}", keys.activity(SIM_SWARM, msg.robot), msg.seq, t - 1) \
-                    if r.engine.active else [0.0]
+                # the message's own tick picks the rules in force for it, as the bus does: a rule
+                # added at tick t does not touch a broadcast of t-1 delivered at t
+                delays = r.engine.decide(f"robot/{msg.robot}", keys.activity(SIM_SWARM, msg.robot), msg.seq, t - 1,
+                                         tick=msg.tick) if r.engine.active else [0.0]
                 for d in delays:
                     if d <= 0:
                         r.pending.append(msg)
@@ -179,6 +207,7 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             for msg in r.pending:
                 r.brain.on_activity(msg)
             r.pending.clear()
+            r.handled = t
             cmd, acts = r.brain.on_sensors(sensors[rid])
             for a in acts:
                 r.sent += 1  # the envelope a bus would give it: per-sender seq from 1

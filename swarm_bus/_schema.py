@@ -197,6 +197,7 @@ class Alliance(Table):
     fixed_psi: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before yielding (0 = initial_task_time)") = 0.0
     fixed_lambda: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)") = 0.0
     sensor_timeout: num(0.0, MAX_TIME, "seconds without a sensor message before the robot stops") = 1.0
+    liveness: described(Literal["tau", "gossip"], "presumed dead: tau = the seed's rule (not heard by this robot within tau); gossip = not heard by anyone within tau (broadcasts carry last-heard ticks)") = "tau"
     learn_teammates: described(bool, "ablation: false = teammates' trials are not learned (each keeps initial_task_time)") = True
 
 

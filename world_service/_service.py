@@ -46,6 +46,7 @@ HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barr
 
 CHECKPOINT_FORMAT = 1
 END_EVENT_GRACE = 0.1  # wall seconds between the run_ended event and the end clock
+END_CLOCK_LINGER = 0.2  # wall seconds the world stays on the bus after its end clock
 
 
 def scenario_digest(scenario: swarm_bus.Scenario) -> str:
@@ -266,6 +267,9 @@ class WorldService:
         kind, target, params = f.get("kind"), f.get("target", ""), f.get("params") or {}
         w = self.world
         try:
+            if kind in ("kill", "stop", "restart", "replace"):
+                # a new process (or none) is not the paused one: nothing of the pause is left
+                self.paused_robots.discard(target)
             if kind in ("kill", "stop"):
                 self.set_alive(target, False, f"fault {kind}")
             elif kind in ("restart", "join"):
@@ -457,11 +461,32 @@ class WorldService:
         for f in ack.applied:
             if isinstance(f, dict):
                 self.apply_fault(f)
+        self.await_resumed([f.get("target") for f in ack.applied if isinstance(f, dict) and f.get("kind") == "resume"])
+
+    def await_resumed(self, robots: list) -> None:
+        """A robot paused longer than its lease lost its liveliness token; it comes back once
+        the process runs again. Wait (bounded) for it, or this tick would not wait for the
+        resumed robot's command, and whether it did would depend on wall time."""
+        wanted = {r for r in robots if r in self.world.agents}
+        if not wanted:
+            return
+        deadline = self.wall() + self.scenario.world["lockstep_deadline"]
+        with self.cond:
+            while not self.stop.is_set() and not wanted <= self.live:
+                left = deadline - self.wall()
+                if left <= 0:
+                    log.warning("world: resumed %s not live again within the deadline", ", ".join(sorted(wanted - self.live)))
+                    break
+                self.cond.wait(left)
 
     def publish_tick(self, tick: int) -> None:
         truth, sensors = self.world.observe()
         seqs = self.current_activity_seqs()
         for rid, s in sensors.items():
+            if self.lockstep and rid in self.paused_robots:
+                # A stopped process reads nothing; after its resume it must find only the tick it
+                # resumes at, as in deploy/sim.py, not a backlog it would answer first.
+                continue
             s.activity_seqs = seqs
             self.bus.publish(keys.sensors(self.sid, rid), s)
         self.publish_clock(tick, "tick")
@@ -610,6 +635,10 @@ class WorldService:
         self.stop.wait(END_EVENT_GRACE)
         # the state after the last step, so that the monitor sees tick = ticks too
         self.publish_clock(self.ticks_run, "end")
+        # The session closes when this returns: give the end clock a moment to leave, or the
+        # launcher may see the world gone without its end (seen on a loaded machine: swarm up
+        # failed a completed run with "world exited unexpectedly with code 0").
+        time.sleep(END_CLOCK_LINGER)
 
     def end_fields(self) -> dict:
         return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,
