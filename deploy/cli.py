@@ -1,4 +1,4 @@
-"""The `swarm` command: up, demo, sim, sweep, figures, compose, router, credentials, train, trace, fault, report.
+"""The `swarm` command: up, demo, sim, sweep, figures, compose, router, credentials, train, schema, trace, fault, report.
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -96,6 +96,9 @@ def _parser() -> argparse.ArgumentParser:
                     help="an address clients dial the router by (repeatable; localhost, 127.0.0.1, router always)")
     cr.add_argument("--no-tls", action="store_true", help="user/password only (no CA, no certificates)")
 
+    sch = sub.add_parser("schema", help="print the JSON Schema of scenario files (for taplo / Even Better TOML)")
+    sch.add_argument("--markdown", action="store_true", help="a table of every field instead (docs/usage.md)")
+
     sub.add_parser("trace", help="read a recorded trace (see `swarm trace --help`)", add_help=False)
     sub.add_parser("fault", help="inject a fault into a running swarm (see `swarm fault --help`)", add_help=False)
     sub.add_parser("report", help="rebuild a run folder's report.json from its trace.rec (see `swarm report --help`)",
@@ -162,6 +165,14 @@ def main(argv: list[str] | None = None) -> int:
 def _dispatch(args) -> int:
     from . import _scenarios
 
+    if args.command == "schema":
+        import json
+
+        from swarm_bus import scenario_json_schema
+        from swarm_bus._schema_doc import markdown_table
+
+        sys.stdout.write(markdown_table() if args.markdown else json.dumps(scenario_json_schema(), indent=2) + "\n")
+        return 0
     if args.command == "router":
         from ._router import run_router
 
