@@ -122,6 +122,11 @@ class MonitorChecks:
 LIVE_ONLY_FIELDS = ("monitor_bus", "record", "pending_faults", "messages", "invalid_fault_requests")
 
 
+# Trace records the monitor writes from what it derived itself (one per suspicion episode,
+# from the activity records): input to nobody, or a rebuild would count them twice.
+DERIVED_EVENTS = frozenset({"suspicion"})
+
+
 def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict:
     """Feed recorded records to `observer` as the live monitor fed it; returns what the records
     say about the monitor itself (last wall and tick, barrier ticks, applied faults per tick,
@@ -140,6 +145,8 @@ def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict
             elif isinstance(msg, Activity):
                 observer.on_activity(msg, rec.get("wall"))
             elif isinstance(msg, Event):
+                if msg.name in DERIVED_EVENTS and (msg.source or msg.src) == "monitor":
+                    continue  # the observer derives these again from the records above
                 observer.on_event(msg.source or msg.src, msg.name, msg.fields)
             elif isinstance(msg, ProcessReport):
                 observer.on_process_report(msg.to_fields())
