@@ -461,11 +461,11 @@ def _training_seeds(approaches: list[Approach]) -> str:
         if a.controller not in ("lazyq", "vqql"):
             continue
         try:
-            from robot_agent.learning._policy import load_policy, resolve_policy_path
+            from robot_agent.learning._policy import read_header, resolve_policy_path
 
             params = dict(a.params)
             path = resolve_policy_path(a.controller, None, params.get("attributes"))
-            header, _ = load_policy(path, a.controller)
+            header = read_header(path)  # the whole header: method, params, seed, training world
             seeds = {k: v for k, v in header.items() if "seed" in k}
             parts.append(f"{a.label} (`{path.name}`): " + (", ".join(f"{k} {v}" for k, v in sorted(seeds.items()))
                                                           or "no seed in its header"))

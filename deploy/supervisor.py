@@ -472,11 +472,9 @@ class Supervisor:
 
     def _handle_control(self, msg) -> None:
         """Carry out one ProcessControl; the spawn itself runs on the worker thread."""
+        wall_time = round(time.time() - self.started_at, 3)
         try:
             child = self._child(msg.target)
-            with self._lock:
-                self.controls_done.append({"action": msg.action, "target": msg.target, "request": msg.request,
-                                           "src": msg.src, "wall_time": round(time.time() - self.started_at, 3)})
             if msg.action in _SIGNALS:
                 with self._lock:
                     puts_before = self._puts.get(msg.target, 0)
@@ -502,6 +500,11 @@ class Supervisor:
         except Exception as e:
             self._report(msg.target, "failed", request=msg.request, detail=f"{msg.action}: {e}")
             return
+        # Only what was carried out: a control that failed (a second kill of a robot already
+        # gone) changed nothing, and the monitor records it as failed, not as applied.
+        with self._lock:
+            self.controls_done.append({"action": msg.action, "target": msg.target, "request": msg.request,
+                                       "src": msg.src, "wall_time": wall_time})
         c = self.children[msg.target]
         self._report(msg.target, "done", request=msg.request, pid=c.pid, incarnation=c.incarnation, detail=msg.action)
 
