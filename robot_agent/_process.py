@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
     checks = ReceiverChecks(args.id, scenario.robot_ids, window)
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
                             seq_base=args.incarnation << 32) as bus:
-        bus.tick_reference = lambda: checks.ticks.ref  # the window of ImpairmentControl.tick
+        bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
         bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors,
                       check=checks.sensors)
         bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity,
@@ -110,6 +110,7 @@ def main(argv: list[str] | None = None) -> int:
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
         shell.world_heard = world_heard
+        shell.checks = checks
         shell.run()
         log.info("%s stopping; bus %s", name, bus.stats())
     return 0
@@ -124,11 +125,25 @@ class ReceiverChecks:
     def __init__(self, robot_id: str, robot_ids, window: int):
         self.id = robot_id
         self.ticks = swarm_bus.TickWindow(window)
-        self.activity = swarm_bus.ActivityGuard(robot_ids, lambda: self.ticks.ref, ahead=window)
+        # The world's clock has a window of its own: a forged far-future clock and forged
+        # sensors of the same tick must not confirm each other's jump.
+        self.clock_ticks = swarm_bus.TickWindow(window, repeat_confirms=True)
+        self.activity = swarm_bus.ActivityGuard(robot_ids, self.reference, ahead=window)
+
+    def reference(self) -> int | None:
+        """This robot's idea of the world's tick: its sensors' or, newer, the world's clock."""
+        self.ticks.follow(self.clock_ticks.ref)
+        return self.ticks.ref
+
+    def forget(self) -> None:
+        """This process was stopped (a pause fault's SIGSTOP): its reference says nothing now."""
+        self.ticks.forget()
+        self.clock_ticks.forget()
 
     def sensors(self, msg: Sensors, key: str) -> str | None:
         if msg.robot != self.id:
             return "sensors of another robot"
+        self.reference()
         return self.ticks.check(msg.tick)
 
     def clock(self, msg: ClockMessage, key: str) -> str | None:
@@ -141,7 +156,7 @@ class ReceiverChecks:
             return None
         if msg.src != "world":
             return "not from the world"
-        return self.ticks.check(msg.tick)
+        return self.clock_ticks.check(msg.tick)
 
 
 HELD_PER_ROBOT = 64  # lockstep: broadcasts held per teammate at most (the tick window bounds them anyway)
@@ -227,6 +242,12 @@ class Shell:
         now = time.monotonic()
         if now - self.last_awake > FROZEN_GAP and self.last_sensors is not None:
             self.last_sensors = max(self.last_sensors, now)
+            checks = getattr(self, "checks", None)
+            if checks is not None:
+                # Stopped past the lease, the session is gone; what comes over the new one is
+                # ticks ahead: the first tick heard is the reference again (before it arrives,
+                # since reconnecting takes longer than this wake-up).
+                checks.forget()
 
     def on_activity(self, msg: Activity) -> None:
         if self.lockstep:

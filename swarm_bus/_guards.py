@@ -6,8 +6,8 @@ incarnation far above the last one heard, is refused (the bus counts it) instead
 
 A real jump (a process that was down, a world resumed while this one was away) is
 not lost for good: a jump is refused once and believed when the next message from
-the same source continues it (the same tick or within the window of the refused
-one: a held barrier repeats its Clock(paused) at one tick). A one-off
+the same source continues it (within the window of the refused one; for the world's
+clock also the same tick again: a held barrier repeats its Clock(paused)). A one-off
 forgery never gets that confirmation; a sender that keeps forging a consistent
 stream is what only the transport's access control stops (docs/security.md).
 
@@ -36,10 +36,23 @@ def tick_window(mode: str, realtime_hz: float = 10.0) -> int:
 class TickWindow:
     """The receiver's reference tick and the check of a new tick against it."""
 
-    def __init__(self, ahead: int = TICK_WINDOW):
+    def __init__(self, ahead: int = TICK_WINDOW, repeat_confirms: bool = False):
         self.ahead = ahead
+        # A stream that repeats a tick on purpose (the world's Clock(paused) while a barrier
+        # holds) may confirm a jump by the same tick; others only by a later one.
+        self.repeat_confirms = repeat_confirms
         self.ref: int | None = None
         self._pending: int | None = None
+
+    def follow(self, ref: int | None) -> None:
+        """Move the reference up to another stream's (confirmed) reference of the same sender."""
+        if ref is not None and (self.ref is None or ref > self.ref):
+            self.ref = ref
+
+    def forget(self) -> None:
+        """No reference any more (this process was stopped): the next tick heard is the new one."""
+        self.ref = None
+        self._pending = None
 
     def check(self, tick: int) -> str | None:
         """None (accepted; the reference moves up to `tick`) or the reason it is refused.
@@ -51,7 +64,8 @@ class TickWindow:
             self._pending = None
             return None
         pending = self._pending
-        if pending is not None and pending <= tick <= pending + self.ahead:
+        if pending is not None and (pending < tick or (self.repeat_confirms and pending == tick)) \
+                and tick <= pending + self.ahead:
             self.ref = tick  # the jump continues: believed
             self._pending = None
             return None

@@ -24,8 +24,14 @@ def test_tick_window_refuses_far_ahead_and_believes_a_jump_only_when_it_continue
     assert w.check(17) is None and w.check(10_002) == TICK_AHEAD  # never confirmed by a real message in between
     # a real jump (a process that was away): refused once, believed when the next one continues it
     assert w.check(500) == TICK_AHEAD and w.check(501) is None and w.ref == 501
-    # a held barrier repeats its clock at one tick: the repeat confirms the jump
-    assert w.check(900) == TICK_AHEAD and w.check(900) is None and w.ref == 900
+    assert w.check(900) == TICK_AHEAD and w.check(900) == TICK_AHEAD  # the same tick again: no continuation
+    # the world's clock repeats one tick while a barrier holds: there, the repeat confirms the jump
+    c = TickWindow(5, repeat_confirms=True)
+    assert c.check(10) is None and c.check(900) == TICK_AHEAD and c.check(900) is None and c.ref == 900
+    w.follow(c.ref)
+    assert w.ref == 900 and w.check(903) is None  # sensors follow the clock's confirmed reference
+    w.forget()
+    assert w.ref is None and w.check(5) is None and w.ref == 5  # stopped: the next tick is the reference
 
 
 def _act(rid="r1", inc=0, n=1, tick=0):

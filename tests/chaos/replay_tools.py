@@ -9,16 +9,12 @@ registered there with a drawing function is drawn like the built-in ones.
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 from pathlib import Path
 from typing import Callable
 
 from hypothesis import strategies as st
 
-from tests.conftest import REPO
+from tests.conftest import run_swarm_up
 
 # A small, fast base: 5 robots, 4 targets, a 2500 arena so that robots meet and hear each
 # other; rho 2/s and tau 1.5 s so that a few hundred ticks hold several broadcast periods.
@@ -161,15 +157,7 @@ def run_up(raw: dict, out: Path, timeout: float = 240) -> tuple[int, str]:
     out.mkdir(parents=True, exist_ok=True)
     path = out / "scenario.json"
     path.write_text(json.dumps(raw))
-    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(path), "--out", str(out / "up"), "--no-progress"],
-                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        text, _ = p.communicate(timeout=timeout)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait(10)
-    return p.returncode, text.decode(errors="replace")
+    return run_swarm_up(str(path), "--out", str(out / "up"), timeout=timeout)
 
 
 def up_truths(run_dir: Path) -> dict[int, dict]:
