@@ -16,6 +16,7 @@ import threading
 import time
 
 import msgpack
+import zenoh
 
 from swarm_bus import (
     Activity, BarrierAck, ClockMessage, Command, ImpairmentControl, ProcessControl, SessionOptions, Sensors, Truth,
@@ -123,7 +124,9 @@ def main() -> int:
         built = attacks(sid, fired_at, last_truth[0])
         for name in wanted:
             for key, payload in built[name]:
-                session.put(key, payload)
+                # BLOCK, as the project's own publishers: DROP loses a few percent of a burst on
+                # this kind of machine (ZENOH_NOTES.md), and the tests count every refusal exactly
+                session.put(key, payload, congestion_control=zenoh.CongestionControl.BLOCK)
                 sent[name] = sent.get(name, 0) + 1
         time.sleep(0.5)  # let the samples leave before the session closes
         for s in subs:
