@@ -16,33 +16,6 @@ from ._record import scan
 from .report import RunObserver
 
 
-def feed(observer: RunObserver, rec: dict) -> None:
-    """One trace record into the observer (the records that carry what the plots and
-    the report show; bookkeeping records are skipped)."""
-    from ._service import message_from_record
-
-    kind = rec.get("rec")
-    wall = rec.get("wall")
-    if kind in ("truth", "activity", "event", "process_report"):
-        msg = message_from_record(rec)
-        if isinstance(msg, swarm_bus.Truth):
-            observer.on_truth(msg, wall)
-        elif isinstance(msg, swarm_bus.Activity):
-            observer.on_activity(msg, wall)
-        elif isinstance(msg, swarm_bus.Event):
-            observer.on_event(msg.source, msg.name, msg.fields)
-        elif isinstance(msg, swarm_bus.ProcessReport):
-            observer.on_process_report(msg.to_fields())
-    elif kind == "fault":
-        entry = rec.get("fault", {})
-        if entry.get("result") in ("ok", None):
-            observer.on_fault(entry)
-    elif kind == "alive":
-        observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), wall)
-    elif kind == "gap":
-        observer.on_gap(rec)
-
-
 def observer_from_run(run: str | Path) -> RunObserver:
     """A RunObserver rebuilt from RUN/trace.rec (and RUN/scenario.json when present)."""
     run = Path(run)
@@ -55,9 +28,11 @@ def observer_from_run(run: str | Path) -> RunObserver:
         raise ValueError(f"{trace}: not a trace (no record frames)")
     scen = folder / "scenario.json"
     scenario = swarm_bus.load_scenario(scen) if scen.exists() else None
+    from ._service import feed_records
+
     observer = RunObserver(scenario)
-    for rec in res.records:
-        feed(observer, rec)
+    # the same feed as `swarm report`'s rebuild (derived records skipped, clocks replayed)
+    feed_records(observer, res.records)
     return observer
 
 
