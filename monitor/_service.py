@@ -28,12 +28,14 @@ import msgpack
 
 import swarm_bus
 import swarm_bus._guards
+import swarm_bus._scenario
+from swarm_bus import _counters
 from swarm_bus import (
     SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Event, Fault, Message, MonitorStatus, ProcessReport,
     Truth, decode, keys,
 )
 
-from ._faults import REQUEST_BASE, FaultError, FaultSchedule, UNDO
+from ._faults import REQUEST_BASE, UNDO, FaultError, FaultSchedule, validate_fault
 from ._plots import write_report_and_plots
 from ._record import RecordWriter, TraceLocked
 from ._record import ScanResult
@@ -44,6 +46,7 @@ log = logging.getLogger("monitor")
 # Wall seconds the monitor keeps handling what arrives after Clock(end): samples on different
 # keys are not delivered in order, and the world's run_ended event was seen after its end clock.
 END_DRAIN_SECONDS = 0.3
+END_STATS_SECONDS = 3.0  # wall seconds, after Clock(end), to wait for the bus_stats of every process still alive
 SUPERVISOR_GRACE_SECONDS = 1.0  # a fault waits this long for the supervisor's liveliness, then fails
 ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resumed from a checkpoint)
 
@@ -63,6 +66,11 @@ def message_from_record(rec: dict) -> Message | None:
         return decode(msgpack.packb(dict(m, v=SCHEMA_VERSION), use_bin_type=True))
     except swarm_bus.InvalidMessage:
         return None
+
+
+class TraceMismatch(Exception):
+    """The run folder's trace was written by another swarm or for another scenario: appending to
+    it would mix two runs (issue 18: a second `swarm up` into a used folder)."""
 
 
 TRUTH_CONFLICT = "conflicting duplicate of a tick"  # an intrusion: two different truths for one tick
@@ -239,7 +247,28 @@ class MonitorService:
         self.invalid_requests = 0
         self.restarted = False
         self._self_kill: tuple[int, list] | None = None  # (tick, ProcessControls) of a monitor-kill being applied
+        self.digest = swarm_bus._scenario.scenario_digest(scenario)
+        try:
+            self._check_same_run(self.writer.previous)
+        except TraceMismatch:
+            self.writer.close()
+            raise
         self._replay(self.writer.previous)
+
+    def _check_same_run(self, previous) -> None:
+        """Resume only a trace of this swarm id and scenario (its first open record says whose it is)."""
+        opened = next((r for r in previous.records if r.get("rec") == "open"), None)
+        if opened is None:
+            return
+        theirs, digest = opened.get("swarm_id"), opened.get("scenario_digest")
+        if theirs != self.swarm_id:
+            what = f"swarm {theirs!r}"
+        elif digest is not None and digest != self.digest:
+            what = f"another scenario ({opened.get('scenario')!r}, seed {opened.get('seed')})"
+        else:
+            return
+        raise TraceMismatch(f"{self.out / 'trace.rec'} is the trace of {what}, not of swarm {self.swarm_id!r} with this "
+                            f"scenario: give the run another folder (swarm up --out, or --force to replace it)")
 
     # --- restart: rebuild the state from what the predecessor recorded ---------
     def _replay(self, previous) -> None:
@@ -293,7 +322,7 @@ class MonitorService:
             self.observer.on_gap(gap)
         self.writer.append({"rec": "open", "wall": self.wall(), "pid": os.getpid(), "swarm_id": self.swarm_id,
                             "scenario": self.scenario.name, "seed": self.scenario.seed, "mode": self.scenario.mode,
-                            "restart": self.restarted})
+                            "scenario_digest": self.digest, "restart": self.restarted})
 
     # --- bus wiring: callbacks only enqueue -------------------------------
     def attach(self, bus: Bus) -> None:
@@ -355,12 +384,19 @@ class MonitorService:
                 next_status = now + interval
             self.writer.maybe_sync()
         # whatever arrived before the end is still recorded; after Clock(end), what the world
-        # sent just before it (run_ended, the last truth) may still be on its way: wait a moment
-        until = time.monotonic() + (self.end_drain if self.stop_reason == "end" else 0.0)
+        # sent just before it (run_ended, the last truth) may still be on its way: wait a moment,
+        # and (bounded) for the message counters every process still alive sends as it exits
+        ended = self.stop_reason == "end"
+        start = time.monotonic()
+        until = start + (self.end_drain if ended else 0.0)
+        stats_until = start + (END_STATS_SECONDS if ended else 0.0)
         while True:
-            left = until - time.monotonic()
+            now = time.monotonic()
+            if now >= until and now < stats_until and not self._counters_missing():
+                stats_until = now
+            left = max(until, stats_until) - now
             try:
-                item = self.queue.get(timeout=left) if left > 0 else self.queue.get_nowait()
+                item = self.queue.get(timeout=min(left, 0.05)) if left > 0 else self.queue.get_nowait()
             except queue.Empty:
                 if left > 0 and not stop.is_set():
                     continue
@@ -368,6 +404,11 @@ class MonitorService:
             if item[0] != "clock":
                 self.handle(*item)
         return self.stop_reason
+
+    def _counters_missing(self) -> list[str]:
+        """Robots and the world still alive whose final bus_stats has not arrived."""
+        done = {p for p, incs in self.observer.process_stats.items() if any(c.get("final") for c in incs.values())}
+        return sorted(n for n in self.alive if (n == "world" or n.startswith("robot/")) and n not in done)
 
     def handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
         if kind == "truth":
@@ -398,19 +439,37 @@ class MonitorService:
         elif kind == "fault_request":
             self.writer.append(dict(_msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
             now = self.last_barrier + 1 if self.scenario.mode == "lockstep" else max(self.observer.last_tick, 0)
+            # `swarm fault` waits for the answer to its request: it knows it by its envelope (src, seq)
+            asked = {"request": msg.to_fields(), "request_src": msg.src, "request_seq": msg.seq}
             try:
-                f = self.schedule.add(msg, now_tick=now)
+                checked = validate_fault(msg, self.schedule.robot_ids, "fault request", self.schedule.bodies)
             except FaultError as e:
                 self.invalid_requests += 1
-                self._event("fault_rejected", str(e), level="warning", fields={"request": msg.to_fields()})
+                self._event("fault_rejected", str(e), level="warning", fields=dict(asked, code="invalid"))
                 return
-            self._event("fault_accepted", f"{f['kind']} {f['target']} at {f['at']}", fields={"fault": f})
+            why = self._no_carrier(checked)
+            if why:  # valid, but nobody could carry it out: not scheduled, nothing changed
+                self.invalid_requests += 1
+                self._event("fault_rejected", why, level="warning", fields=dict(asked, code="no_carrier"))
+                return
+            f = self.schedule.add(msg, now_tick=now)
+            self._event("fault_accepted", f"{f['kind']} {f['target']} at {f['at']}", fields=dict(asked, fault=f))
             if self.scenario.mode == "realtime":
                 self.apply_due(max(self.observer.last_tick, 0), barrier=False)
         elif kind == "alive":
             name, alive = msg
             self.writer.append({"rec": "alive", "wall": wall, "process": name, "alive": alive, "tick": self.observer.last_tick})
             self.observer.on_liveliness(name, alive, wall)
+
+    def _no_carrier(self, f: dict) -> str:
+        """Why a run-time fault could not be carried out at all (a process fault with no
+        supervisor on the bus), or ''."""
+        from ._faults import PROCESS_KINDS, SERVICE_KINDS
+
+        if (f["kind"] in PROCESS_KINDS or f["kind"] in SERVICE_KINDS) and "supervisor" not in self.alive:
+            return (f"{f['kind']} {f['target']}: no supervisor is alive to carry out a process fault (process "
+                    f"faults need the processes started by `swarm up`)")
+        return ""
 
     def record_refusals(self, force: bool = False) -> None:
         """The monitor's own refusals and forgeries seen, into the trace (as every process's are)."""
@@ -574,7 +633,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         scenario = swarm_bus.load_scenario(args.scenario)
         service = MonitorService(scenario, args.swarm_id, args.out)
-    except (swarm_bus.ScenarioError, FaultError, TraceLocked) as e:
+    except (swarm_bus.ScenarioError, FaultError, TraceLocked, TraceMismatch) as e:
         print(f"monitor: {e}", file=sys.stderr)
         return 2
     stop = threading.Event()
@@ -607,11 +666,21 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-def fault_main(argv: list[str] | None = None) -> int:
-    """`swarm fault KIND [TARGET] [--at T] [--duration D] [--param KEY=JSON ...]`: one run-time fault to the monitor."""
-    import json
+# `swarm fault` exit codes: the monitor refused the request as invalid (nothing changed) / could
+# not carry it out or did not answer
+FAULT_REJECTED_EXIT = 2
+FAULT_FAILED_EXIT = 1
 
-    ap = argparse.ArgumentParser(prog="swarm fault", description="Send one fault to a running swarm's monitor")
+
+def fault_main(argv: list[str] | None = None) -> int:
+    """`swarm fault KIND [TARGET] [--at T] [--duration D] [--param KEY=JSON ...]`: one run-time fault
+    to the monitor; waits for its fault_accepted or fault_rejected and says which."""
+    import json
+    import random
+
+    ap = argparse.ArgumentParser(prog="swarm fault", description="Send one fault to a running swarm's monitor and "
+                                 "wait for its answer (exit 0 accepted, 2 rejected as invalid, 1 not carried out or "
+                                 "no answer)")
     ap.add_argument("kind", choices=swarm_bus.FAULT_KINDS)
     ap.add_argument("target", nargs="?", default="", help="robot id, comma list of ids, rule id (heal), or empty")
     ap.add_argument("--swarm-id", required=True)
@@ -620,6 +689,8 @@ def fault_main(argv: list[str] | None = None) -> int:
     ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                     help="fault parameter, VALUE as JSON when it parses (probability=0.3, groups=[[\"r0\"],[\"r1\"]])")
     ap.add_argument("--wait", type=float, default=3.0, help="seconds to wait for the monitor to be seen")
+    ap.add_argument("--reply-timeout", type=float, default=10.0, metavar="S",
+                    help="seconds to wait for the monitor's accept or reject (default 10)")
     swarm_bus.add_session_arguments(ap)
     args = ap.parse_args(argv)
     params: dict[str, Any] = {}
@@ -639,16 +710,39 @@ def fault_main(argv: list[str] | None = None) -> int:
         print(f"swarm fault: {e}", file=sys.stderr)
         return 2
     seen = threading.Event()
+    answered = threading.Event()
+    answer: list[Event] = []
+    # A random seq base: the monitor answers by the request's (src, seq), and every operator is "cli"
+    seq_base = random.SystemRandom().getrandbits(40) << 20
     with swarm_bus.open_session(swarm_bus.options_from_args(args)) as session:
-        bus = Bus(session, args.swarm_id, "cli", listen_impairment_control=False)
+        bus = Bus(session, args.swarm_id, "cli", listen_impairment_control=False, seq_base=seq_base)
         try:
+            def on_event(ev, key) -> None:
+                f = ev.fields if isinstance(ev.fields, dict) else {}
+                if (ev.name in ("fault_accepted", "fault_rejected") and f.get("request_src") == "cli"
+                        and f.get("request_seq") == fault.seq and fault.seq):
+                    answer.append(ev)
+                    answered.set()
+
+            bus.subscribe(keys.event(args.swarm_id, "monitor"), on_event, expect=Event,
+                          check=lambda m, k: None if m.src == "monitor" else "not from the monitor")
             bus.watch_alive(lambda name, alive: seen.set() if (name == "monitor" and alive) else None, role="monitor")
             if not seen.wait(args.wait):
                 print(f"swarm fault: no monitor seen in swarm {args.swarm_id} within {args.wait} s", file=sys.stderr)
-                return 1
+                return FAULT_FAILED_EXIT
             bus.publish(keys.fault_request(args.swarm_id), fault)
-            time.sleep(0.2)  # let the sample leave before the session closes
+            if not answered.wait(args.reply_timeout):
+                print(f"swarm fault: sent {args.kind} {args.target}, but the monitor of {args.swarm_id} did not answer "
+                      f"within {args.reply_timeout:g} s (see its log)", file=sys.stderr)
+                return FAULT_FAILED_EXIT
         finally:
             bus.close()
-    print(f"sent {args.kind} {args.target} at {args.at} to the monitor of {args.swarm_id}")
+    ev = answer[0]
+    if ev.name == "fault_rejected":
+        code = FAULT_FAILED_EXIT if (ev.fields or {}).get("code") == "no_carrier" else FAULT_REJECTED_EXIT
+        print(f"swarm fault: rejected by the monitor: {ev.text}", file=sys.stderr)
+        return code
+    f = (ev.fields or {}).get("fault") or {}
+    print(f"accepted: {f.get('kind', args.kind)} {f.get('target', args.target)} at tick {f.get('at', args.at):g} "
+          f"by the monitor of {args.swarm_id}")
     return 0

@@ -111,7 +111,8 @@ class RunObserver:
         self.gaps: list[dict] = []
         self.events: dict[str, int] = {}
         self.process_reports: list[dict] = []
-        self.process_stats: dict[str, dict] = {}  # process -> its last reported bus stats
+        # process -> incarnation -> its bus_stats (swarm_bus._counters): the newest of each incarnation
+        self.process_stats: dict[str, dict[int, dict]] = {}
         self.truths_seen = 0
         self.alive_now = 0
         self.world_tick = -1  # the latest tick the world's clock announced (truths may be missing: a gap)
@@ -242,7 +243,9 @@ class RunObserver:
     def on_event(self, source: str, name: str, fields: dict | None = None) -> None:
         self.events[name] = self.events.get(name, 0) + 1
         if name == "bus_stats" and isinstance(fields, dict):
-            self.process_stats[source] = dict(fields)
+            inc = fields.get("incarnation", 0)
+            inc = inc if isinstance(inc, int) and not isinstance(inc, bool) else 0
+            self.process_stats.setdefault(str(source), {})[inc] = dict(fields)
         elif name == "messages_refused" and isinstance(fields, dict):
             self.refusals[str(source)] = {"refused": _counts(fields.get("refused")), "forged": _counts(fields.get("forged"))}
         elif name == "run_ended" and isinstance(fields, dict) and ("refused" in fields or "forged" in fields):
@@ -274,18 +277,15 @@ class RunObserver:
                 f"robots alive {self.alive_now}/{len(self.robot_ids)}  faults {len(self.faults)}")
 
     def messages(self, own: dict | None = None) -> dict:
-        keys = ("sent", "received", "dropped_by_impairment", "invalid")
-        total = {k: 0 for k in keys}
-        by_process = {}
+        """Every process's message counters (its bus_stats events, summed over incarnations;
+        the monitor's own bus as `own`); the launcher adds those of killed processes from
+        their logs (messages_with_logs)."""
+        from swarm_bus._counters import counters
+
+        per = {p: dict(incs) for p, incs in self.process_stats.items()}
         if own:
-            by_process["monitor"] = {k: own.get(k, 0) for k in keys}
-        for proc, st in self.process_stats.items():
-            by_process[proc] = {k: st.get(k, 0) for k in keys}
-        for st in by_process.values():
-            for k in keys:
-                v = st.get(k, 0)
-                total[k] += v if isinstance(v, (int, float)) else 0
-        return dict(total, by_process=by_process)
+            per["monitor"] = {0: dict(counters(own), final=True)}
+        return messages_summary(per)
 
     def report(self, *, messages: dict | None = None, extra: dict | None = None) -> dict:
         c = self.cmommt.result()
@@ -433,3 +433,23 @@ def build_report(scenario: Any, truths: Iterable[Truth], activities: Iterable[Ac
     if observer_out is not None:
         observer_out.append(obs)
     return obs.report(messages=messages, extra=extra)
+
+
+def messages_summary(per: dict[str, dict[int, dict]], sources: dict[str, str] | None = None) -> dict:
+    """report.json's `messages`: the totals, and `by_process` (each process's counts summed
+    over its incarnations, with `incarnations` reported and where they came from). `invalid`
+    repeats `malformed` under its older name."""
+    from swarm_bus._counters import COUNT_FIELDS, total
+
+    by_process: dict[str, dict] = {}
+    totals = {k: 0 for k in COUNT_FIELDS}
+    for proc in sorted(per):
+        t = total(per[proc])
+        t["invalid"] = t["malformed"]
+        t["incarnations_reported"] = sorted(int(i) for i in per[proc])
+        t["source"] = (sources or {}).get(proc, "bus_stats")
+        by_process[proc] = t
+        for k in COUNT_FIELDS:
+            totals[k] += t[k]
+    totals["invalid"] = totals["malformed"]
+    return dict(totals, by_process=by_process)

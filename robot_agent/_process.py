@@ -11,6 +11,12 @@ Sensors for a tick already answered (a world resumed from its checkpoint repeats
 the tick it was killed in): the last command is published again, unchanged; the
 brain does not run twice for one tick (its timers, broadcasts and learning would).
 
+End: the world's Clock(end) ends the process (exit 0) once its counters are out (Event
+bus_stats, swarm_bus._counters); so does SIGTERM. With no world for --world-timeout
+seconds (its liveliness token absent and none of its clocks or sensors heard; counted on
+an injectable clock), the process exits with WORLD_GONE_EXIT: a robot started by hand
+never outlives a world that went away.
+
 Safety: no sensor message within alliance.sensor_timeout wall seconds (counted
 from the first sensors; in lockstep at least world.lockstep_deadline + 0.5 s,
 since a lockstep world is silent while it waits for slow teammates) -> a stop
@@ -29,12 +35,37 @@ import time
 
 import swarm_bus
 from swarm_bus import Activity, ClockMessage, Event, ScenarioError, Sensors, SimClock, WallClock, keys
+from swarm_bus import _counters
 
 from ._brain import RobotBrain
 
 log = logging.getLogger("robot_agent")
 SYNC_WAIT = 2.0  # wall seconds a robot waits for the broadcasts the world says were sent before a tick
 FROZEN_GAP = 1.0  # wall seconds a 50 ms queue wait must overrun to mean this process was stopped
+WORLD_TIMEOUT = 120.0  # default --world-timeout: longer than a swarm's start-up and a world-kill's restart_after
+WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 is the end of the run)
+END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
+
+
+class WorldWatch:
+    """Whether the world has been absent for `timeout` seconds of `now` (an injectable clock):
+    its liveliness token gone (or never seen) and none of its messages heard since. 0 = never."""
+
+    def __init__(self, timeout: float, now=time.monotonic):
+        self.timeout = float(timeout)
+        self.now = now
+        self.present = False
+        self.last_heard = now()
+
+    def heard(self) -> None:
+        self.last_heard = self.now()
+
+    def alive(self, alive: bool) -> None:
+        self.present = alive
+        self.last_heard = self.now()
+
+    def gone(self) -> bool:
+        return self.timeout > 0 and not self.present and self.now() - self.last_heard > self.timeout
 
 
 def parser() -> argparse.ArgumentParser:
@@ -46,6 +77,9 @@ def parser() -> argparse.ArgumentParser:
     p.add_argument("--policy", default=None, help="learned policy file (lazyq, vqql)")
     p.add_argument("--body", default=None, help="body type name (after a replace)")
     p.add_argument("--incarnation", type=int, default=0, help="0 at first start, +1 at every restart")
+    p.add_argument("--world-timeout", type=float, default=WORLD_TIMEOUT, metavar="S",
+                   help=f"exit (code {WORLD_GONE_EXIT}) after S wall seconds with no world on the bus "
+                        f"(default {WORLD_TIMEOUT:g}; 0 = wait forever)")
     swarm_bus.add_session_arguments(p)
     return p
 
@@ -65,6 +99,8 @@ def main(argv: list[str] | None = None) -> int:
         options = swarm_bus.options_from_args(args)
     except (ScenarioError, KeyError, ValueError) as e:
         return _fail(str(e).strip("'\""))
+    if not args.world_timeout >= 0:
+        return _fail(f"--world-timeout {args.world_timeout}: must be 0 or more seconds")
     lockstep = scenario.mode == "lockstep"
     clock = SimClock(scenario.tick_seconds) if lockstep else WallClock()
     try:
@@ -89,31 +125,37 @@ def main(argv: list[str] | None = None) -> int:
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
                             seq_base=args.incarnation << 32) as bus:
         bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
-        bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: inbox.put(("s", m)), expect=Sensors,
-                      check=checks.sensors)
+        bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: (watch.heard(), inbox.put(("s", m))),
+                      expect=Sensors, check=checks.sensors)
         bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity,
                       check=checks.activity)
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
             bus.watch_forgeries(key, (key,))
         world_heard = [None]  # wall time of the world's newest clock message (set on Zenoh's thread)
+        watch = WorldWatch(args.world_timeout)
 
         def on_clock(m, k) -> None:
+            watch.heard()
             if lockstep:
                 world_heard[0] = time.monotonic()
             if m.phase == "end":
-                inbox.put(("end", None))  # the final refusal counts go out while the monitor still listens
+                inbox.put(("end", None))  # the final counts go out while the monitor still listens
 
         bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
                       check=checks.clock)  # the launcher relays the world's end to a late monitor
+        bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
         shell.world_heard = world_heard
         shell.checks = checks
-        shell.run()
-        log.info("%s stopping; bus %s", name, bus.stats())
-    return 0
+        shell.world = watch
+        why = shell.run()
+        shell.publish_counters(final=True)
+        time.sleep(END_LINGER)
+        log.info("%s stopping (%s); bus %s", name, why, bus.stats())
+    return WORLD_GONE_EXIT if why == "world gone" else 0
 
 
 class ReceiverChecks:
@@ -203,6 +245,9 @@ class Shell:
         # this process started, or while it was paused: see on_sensors)
         self.deaf_before = 0
         self.last_awake = time.monotonic()  # the main loop's latest wake-up (a SIGSTOP shows as a gap)
+        self.world: WorldWatch | None = None  # main() sets it: the world's absence ends the process
+        self.incarnation = int(getattr(args, "incarnation", 0))
+        self.next_counters_log = 0.0
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -212,22 +257,27 @@ class Shell:
         command.activity_seq = self.last_activity_seq
         self.bus.publish(self.key_command, command)
 
-    def run(self) -> None:
+    def run(self) -> str:
+        """Handle what arrives until the end of the run; returns why it stopped."""
         while not self.stopping.is_set():
             self.last_awake = time.monotonic()
+            self.log_counters()
             try:
                 kind, msg = self.inbox.get(timeout=0.05)
             except queue.Empty:
                 self.note_frozen()
                 self.report_refusals()
                 self.check_timeout()
+                if self.world is not None and self.world.gone():
+                    log.warning("no world on the bus for %.0fs: exiting", self.world.timeout)
+                    return "world gone"
                 continue
             self.note_frozen()
             if kind == "stop":
-                return
+                return "signal"
             if kind == "end":
                 self.report_refusals(force=True)
-                continue
+                return "end of the run"
             self.report_refusals()
             if kind == "a":
                 self.on_activity(msg)
@@ -335,6 +385,27 @@ class Shell:
         command, activities = self.brain.on_sensors(msg)
         self.publish(command, activities)
         self.last_command = command
+
+    def counters(self, final: bool = False) -> dict:
+        return _counters.counters(self.bus.stats(), self.incarnation, final=final)
+
+    def log_counters(self) -> None:
+        """A line the launcher reads back should this process be killed (it publishes nothing then)."""
+        now = time.monotonic()
+        if now >= self.next_counters_log:
+            self.next_counters_log = now + _counters.STATS_LOG_SECONDS
+            log.info("%s", _counters.log_line(self.counters()))
+
+    def publish_counters(self, final: bool = True) -> None:
+        c = self.counters(final=final)
+        log.info("%s", _counters.log_line(c))
+        try:
+            self.bus.publish(keys.event(self.sid, "robot", self.id), Event(
+                source=f"robot/{self.id}", name=_counters.STATS_EVENT, tick=max(0, self.brain.last_tick),
+                text=f"received {c['received']}, dropped {c['dropped']} ({c['dropped_by_impairment']} by impairment)",
+                fields=c))
+        except Exception:
+            log.exception("could not publish the message counters")
 
     def report_refusals(self, force: bool = False) -> None:
         rep = self.bus.refusal_report(time.monotonic(), force=force)

@@ -32,8 +32,12 @@ from typing import Any, Iterable, Sequence
 import numpy as np
 
 # Messages of these kinds, from these roles, are never impaired: a partition must
-# never block its own heal, nor a kill its confirmation.
-EXEMPT_KINDS = frozenset({"impairment", "process_control", "process_report", "barrier_ack", "fault", "world_control", "monitor_status"})
+# never block its own heal, nor a kill its confirmation. The world's clock (its barriers,
+# holds and end of run) and events (run_ended, each process's bus_stats at exit) steer and
+# account for the run rather than model a radio: a loss rule still in force at the end must
+# not hide the end from the launcher or from a robot that should exit on it.
+EXEMPT_KINDS = frozenset({"impairment", "process_control", "process_report", "barrier_ack", "fault", "world_control",
+                          "monitor_status", "clock", "event"})
 EXEMPT_ROLES = frozenset({"monitor", "supervisor", "cli"})
 
 RULE_FIELDS = ("id", "src", "dst", "key", "loss", "burst", "latency", "jitter", "duplicate", "block")

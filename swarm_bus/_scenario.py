@@ -613,6 +613,14 @@ def load_scenario(path: str | Path) -> Scenario:
     return parse_scenario(raw, str(path))
 
 
+def scenario_digest(scenario: Scenario) -> str:
+    """Identifies a run's scenario (seed, ticks and every table): the world's checkpoint and the
+    monitor's trace carry it, and neither resumes a file of another."""
+    import hashlib
+
+    return hashlib.sha256(json.dumps(scenario.raw, sort_keys=True, default=str).encode()).hexdigest()
+
+
 def dump_scenario(scenario: Scenario, path: str | Path) -> None:
     """Write the scenario's raw tables as JSON (what every child process of a run reads)."""
     Path(path).write_text(json.dumps(scenario.raw, indent=2, sort_keys=True))

@@ -21,7 +21,6 @@ replaced, run_ended (with every count).
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import logging
 import os
@@ -33,7 +32,7 @@ from collections import Counter
 from pathlib import Path
 
 import swarm_bus
-from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, keys
+from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, _counters, keys
 
 from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
 from ._checkpoint import CheckpointError, CheckpointWriter, read_checkpoint
@@ -47,17 +46,21 @@ HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barr
 CHECKPOINT_FORMAT = 1
 END_EVENT_GRACE = 0.1  # wall seconds between the run_ended event and the end clock
 END_CLOCK_LINGER = 0.2  # wall seconds the world stays on the bus after its end clock
+WAIT_PROGRESS_SECONDS = 5.0  # wall seconds between "waiting for ..." lines before tick 0
 
 
-def scenario_digest(scenario: swarm_bus.Scenario) -> str:
-    """Identifies the run's scenario (seed, ticks and every table): a checkpoint of another one is not resumed."""
-    return hashlib.sha256(json.dumps(scenario.raw, sort_keys=True, default=str).encode()).hexdigest()
+class ResumeRefused(Exception):
+    """A checkpoint in the run folder belongs to another swarm or scenario: resuming it would
+    mix two runs, starting afresh would overwrite it."""
+
+
+from swarm_bus._scenario import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
 
 
 class WorldService:
     def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic,
                  out: str | Path | None = None, resume: bool = True, checkpoint_every: int = 1,
-                 checkpoint_sync: float = 1.0, miss_event_interval: float = 1.0):
+                 checkpoint_sync: float = 1.0, miss_event_interval: float = 1.0, monitor_timeout: float | None = None):
         if checkpoint_every < 1:
             raise ValueError("checkpoint_every must be >= 1")
         self.bus = bus
@@ -117,6 +120,10 @@ class WorldService:
         self.checkpoint_bytes = 0
         self.checkpoint_errors = 0
         self.already_ended = False
+        # wall seconds to wait for the monitor before tick 0 (it records from the first tick):
+        # the scenario's world.start_timeout unless given; 0 = a run without a monitor
+        self.monitor_timeout = float(scenario.world["start_timeout"] if monitor_timeout is None else monitor_timeout)
+        self.next_counters_log = 0.0
         self._incarnation_start: float | None = None  # wall time this process started ticking
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -210,18 +217,41 @@ class WorldService:
         b.declare_alive("world")
 
     def wait_for_robots(self, wanted: set[str] | None = None) -> None:
+        """Before the first tick: wait (bounded by world.start_timeout) for the robots, and
+        (bounded by monitor_timeout) for the monitor, so that it records from the first tick.
+        Says every WAIT_PROGRESS_SECONDS what it is still waiting for."""
         wanted = set(self.scenario.robot_ids_at_start) if wanted is None else wanted
-        deadline = self.wall() + self.scenario.world["start_timeout"]
+        start = self.wall()
+        deadline = start + self.scenario.world["start_timeout"]
+        monitor_deadline = start + self.monitor_timeout
+        next_note = start + WAIT_PROGRESS_SECONDS
         with self.cond:
-            while not self.stop.is_set() and not wanted <= self.live:
-                left = deadline - self.wall()
-                if left <= 0:
+            while not self.stop.is_set():
+                now = self.wall()
+                robots_due = not wanted <= self.live and now < deadline
+                monitor_due = not self.monitor_alive and now < monitor_deadline
+                if not (robots_due or monitor_due):
                     break
-                self.cond.wait(min(left, 0.5))
-        missing = sorted(wanted - self.live)
+                if now >= next_note:
+                    next_note = now + WAIT_PROGRESS_SECONDS
+                    log.info("world: waiting for %s (%.0fs so far)", self._waiting_for(wanted, monitor_due), now - start)
+                ends = [t for t, due in ((deadline, robots_due), (monitor_deadline, monitor_due)) if due]
+                self.cond.wait(max(0.0, min(min(ends), next_note) - now))
+            missing = sorted(wanted - self.live)
+            monitor = self.monitor_alive
         if missing:
             log.warning("world: starting without %s (not alive after %.1fs)", ", ".join(missing),
                         self.scenario.world["start_timeout"])
+        if not monitor and self.monitor_timeout > 0 and not self.stop.is_set():
+            log.warning("world: starting without the monitor (not alive after %.1fs): the ticks before it "
+                        "comes are not recorded", self.monitor_timeout)
+
+    def _waiting_for(self, wanted: set[str], monitor: bool) -> str:
+        """'the monitor and robots r3, r7' (called holding self.cond)."""
+        missing = sorted(wanted - self.live)
+        parts = (["the monitor"] if monitor else []) + ([f"robot{'s' if len(missing) > 1 else ''} {', '.join(missing)}"]
+                                                         if missing else [])
+        return " and ".join(parts) or "nothing"
 
     # --- applying what arrived ---------------------------------------------
     def apply_pending(self) -> None:
@@ -378,12 +408,14 @@ class WorldService:
         if ck is None:
             return None
         why = ""
+        if ck.get("swarm_id") != self.sid or ck.get("digest") != self.digest:
+            # another run's folder: resuming would mix the runs, starting afresh would overwrite it
+            other = (f"swarm {ck.get('swarm_id')!r}" if ck.get("swarm_id") != self.sid
+                     else f"another scenario ({ck.get('scenario')!r}, seed {ck.get('seed')})")
+            raise ResumeRefused(f"{self.out} holds the checkpoint of {other}, not of swarm {self.sid!r} with this "
+                                f"scenario: use another --out, or --no-resume to start afresh over it")
         if ck.get("format") != CHECKPOINT_FORMAT:
             why = f"checkpoint format {ck.get('format')!r}, this world writes {CHECKPOINT_FORMAT}"
-        elif ck.get("digest") != self.digest:
-            why = f"checkpoint of another scenario ({ck.get('scenario')!r}, seed {ck.get('seed')})"
-        elif ck.get("swarm_id") != self.sid:
-            why = f"checkpoint of swarm {ck.get('swarm_id')!r}, not {self.sid!r}"
         elif ck.get("ended"):
             self.already_ended = True
             why = f"the run completed (tick {ck.get('tick')})"
@@ -425,7 +457,25 @@ class WorldService:
             tick=tick, time=tick * self.scenario.tick_seconds, phase=phase,
             mode="lockstep" if self.lockstep else "realtime", ticks_total=self.scenario.ticks))
 
+    def counters(self, final: bool = False) -> dict:
+        return _counters.counters(self.bus.stats(), len(self.resumed_from), final=final)
+
+    def log_counters(self) -> None:
+        """A line the launcher reads back should this process be killed (it publishes nothing then)."""
+        now = time.monotonic()
+        if now >= self.next_counters_log:
+            self.next_counters_log = now + _counters.STATS_LOG_SECONDS
+            log.info("%s", _counters.log_line(self.counters()))
+
+    def publish_counters(self) -> None:
+        """The message counters at exit (Event bus_stats), before run_ended and the end clock."""
+        c = self.counters(final=True)
+        log.info("%s", _counters.log_line(c))
+        self.event(_counters.STATS_EVENT, f"received {c['received']}, dropped {c['dropped']} "
+                   f"({c['dropped_by_impairment']} by impairment)", c)
+
     def report_refusals(self) -> None:
+        self.log_counters()
         rep = self.bus.refusal_report(self.wall())
         if rep is not None:
             self.event("messages_refused", f"world refused {rep['refused_total']} message(s), saw {rep['forged_total']} "
@@ -627,6 +677,7 @@ class WorldService:
         self.wall_seconds = self.wall_before + self.elapsed()
         if self.outcome == "completed":
             self.save_checkpoint(self.scenario.ticks, ended=True)  # a restart now must not run it again
+        self.publish_counters()
         self.event("run_ended", f"{self.outcome} after {self.ticks_run} of {self.scenario.ticks} ticks, "
                    f"{sum(self.deadline_misses.values())} deadline misses", self.end_fields(),
                    level="info" if self.outcome == "completed" else "warning")
@@ -695,6 +746,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-sync", type=float, default=1.0, metavar="S",
                    help="fsync a checkpoint at most every S wall seconds (default 1; 0 = every one): the others "
                         "survive a kill of the world, not a machine crash")
+    p.add_argument("--monitor-timeout", type=float, default=None, metavar="S",
+                   help="wall seconds to wait for the monitor before tick 0, so that it records from the first tick "
+                        "(default: the scenario's world.start_timeout; 0 = a run without a monitor)")
     swarm_bus.add_session_arguments(p)
     return p
 
@@ -712,6 +766,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
         if not args.checkpoint_sync >= 0:
             raise ValueError(f"--checkpoint-sync must be >= 0 seconds, got {args.checkpoint_sync}")
+        if args.monitor_timeout is not None and not args.monitor_timeout >= 0:
+            raise ValueError(f"--monitor-timeout must be >= 0 seconds, got {args.monitor_timeout}")
     except ScenarioError as e:
         print(f"world_service: {e}", file=sys.stderr)
         return 2
@@ -722,17 +778,23 @@ def main(argv: list[str] | None = None) -> int:
     with swarm_bus.open_bus(options, args.swarm_id, "world", lockstep=scenario.mode == "lockstep",
                             seed=scenario.seed, rules=rules) as bus:
         service = WorldService(bus, scenario, world, out=args.out, resume=not args.no_resume,
-                               checkpoint_every=args.checkpoint_every, checkpoint_sync=args.checkpoint_sync)
+                               checkpoint_every=args.checkpoint_every, checkpoint_sync=args.checkpoint_sync,
+                               monitor_timeout=args.monitor_timeout)
         signal.signal(signal.SIGTERM, service.request_stop)
         signal.signal(signal.SIGINT, service.request_stop)
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
+        refused = False
         try:
             service.run()
+        except ResumeRefused as e:  # the folder is another run's: leave every file of it as it is
+            refused = True
+            print(f"world_service: {e}", file=sys.stderr)
+            return 2
         finally:
             summary = service.summary()
             if service.checkpoint_writer is not None:
                 service.checkpoint_writer.close()
-            if args.out and service.outcome != "already completed":  # keep the report of the run that completed
+            if args.out and service.outcome != "already completed" and not refused:  # keep the report of the run that completed
                 out = Path(args.out)
                 out.mkdir(parents=True, exist_ok=True)
                 tmp = out / "world.json.tmp"

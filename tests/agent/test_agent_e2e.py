@@ -47,7 +47,7 @@ def run_swarm(spawn, tmp_path, port, swarm_id, sc):
                         "--mode", "client", "--connect", endpoint, name=f"{sc.name}-{r}") for r in ROBOTS]
         world = spawn("world_service", "--scenario", str(path), "--swarm-id", swarm_id, "--mode", "client",
                       "--connect", endpoint,
-                      "--out", str(tmp_path / sc.name), name=f"{sc.name}-world")
+                      "--out", str(tmp_path / sc.name), "--monitor-timeout", "0", name=f"{sc.name}-world")
         try:
             assert world.wait(timeout=60) == 0, spawn.log(world)[-2000:]
         except subprocess.TimeoutExpired:

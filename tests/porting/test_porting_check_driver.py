@@ -39,7 +39,7 @@ def check_driver(hub: str, swarm_id: str, *extra: str) -> tuple[int, dict, str]:
 
 def test_the_world_service_in_realtime_passes(spawn, hub, swarm_id, tmp_path):
     world = spawn("world_service", "--scenario", str(HERE / "porting.toml"), "--swarm-id", swarm_id, "--mode", "client",
-                  "--connect", hub, "--out", str(tmp_path / "run"), name="world")
+                  "--connect", hub, "--out", str(tmp_path / "run"), "--monitor-timeout", "0", name="world")
     rc, rep, err = check_driver(hub, swarm_id)
     assert rc == 0, (json.dumps(rep, indent=1), err, spawn.log(world)[-2000:])
     assert rep["failed"] == [] and [c["name"] for c in rep["checks"]] == [

@@ -11,7 +11,7 @@ from swarm_bus import Command
 from world_service import make_world
 from world_service._checkpoint import MAGIC, CheckpointError, CheckpointWriter, decode_record, read_checkpoint
 from world_service._events import MissReporter
-from world_service._service import WorldService
+from world_service._service import ResumeRefused, WorldService
 
 HERE = Path(__file__).parent
 
@@ -162,9 +162,12 @@ def test_which_checkpoint_a_start_resumes(tmp_path):
     s.save_checkpoint(12)
     assert service(sc, tmp_path).find_checkpoint()["tick"] == 12
     assert service(sc, tmp_path, resume=False).find_checkpoint() is None
-    other = service(sc.with_overrides(seed=8), tmp_path)
-    assert other.find_checkpoint() is None and "another scenario" in other.resume_note
-    assert service(sc, tmp_path, sid="s2").find_checkpoint() is None
+    # another run's checkpoint is refused: resuming would mix two runs, a fresh start overwrite it
+    with pytest.raises(ResumeRefused, match="another scenario"):
+        service(sc.with_overrides(seed=8), tmp_path).find_checkpoint()
+    with pytest.raises(ResumeRefused, match="swarm 's1'"):
+        service(sc, tmp_path, sid="s2").find_checkpoint()
+    assert service(sc.with_overrides(seed=8), tmp_path, resume=False).find_checkpoint() is None
     s.save_checkpoint(sc.ticks, ended=True)
     done = service(sc, tmp_path)
     assert done.find_checkpoint() is None and done.already_ended

@@ -68,7 +68,8 @@ def rec(port, swarm_id):
 
 
 def world_args(scen, swarm_id, rec, out):
-    return ["--scenario", str(scen), "--swarm-id", swarm_id, "--connect", rec.endpoint, "--out", str(out)]
+    return ["--scenario", str(scen), "--swarm-id", swarm_id, "--connect", rec.endpoint, "--out", str(out),
+            "--monitor-timeout", "0"]  # no monitor (one test starts one first)
 
 
 def robots(spawn, swarm_id, rec, ids, delay=None):

@@ -47,7 +47,7 @@ def observer(port, swarm_id):
 
 def start(spawn, observer, swarm_id, scen, out, robots, die=None):
     world = spawn("world_service", "--scenario", str(scen), "--swarm-id", swarm_id, "--connect", observer.endpoint,
-                  "--out", str(out), name="world")
+                  "--out", str(out), "--monitor-timeout", "0", name="world")
     procs = [spawn("tests.world.standin_robot", "--id", r, "--swarm-id", swarm_id, "--connect", observer.endpoint,
                    *(["--die-at", str(die[1])] if die and die[0] == r else []), name=f"robot-{r}") for r in robots]
     return world, procs
