@@ -5,10 +5,9 @@ from __future__ import annotations
 import copy
 import json
 import re
-import time
 from pathlib import Path
 
-from swarm_bus import Scenario, ScenarioError, load_scenario, parse_scenario
+from swarm_bus import Scenario, ScenarioError, apply_sets, load_scenario, parse_scenario
 from swarm_bus._scenario import SCENARIO_DIRS, find_scenario, shipped_scenarios
 
 SCENARIO_DIR = SCENARIO_DIRS[0]  # deploy/scenarios, where swarm_bus.load_scenario finds shipped names
@@ -37,9 +36,12 @@ def parse_scale(items: list[str]) -> list[tuple[str, int]]:
 
 
 def resolve(name_or_path: str | Scenario, *, scale: list[str] = (), seed: int | None = None, ticks: int | None = None,
-            mode: str | None = None) -> Scenario:
-    """Load and apply overrides; everything is validated again after each change."""
+            mode: str | None = None, sets: list[str] = ()) -> Scenario:
+    """Load and apply overrides (--set FIELD=VALUE first, then the named flags, which win);
+    everything is validated again after each change."""
     sc = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(find_scenario(name_or_path))
+    if sets:
+        sc = apply_sets(sc, list(sets))
     for group, count in parse_scale(list(scale)):
         sc = sc.scaled(group, count)
     changes = {}
@@ -122,10 +124,7 @@ def demo_scenario() -> Scenario:
 
 
 def default_out(scenario: Scenario, root: str | Path = "runs") -> Path:
-    stamp = time.strftime("%Y%m%d-%H%M%S")
-    base = Path(root) / f"{scenario.name}-{stamp}"
-    out, n = base, 1
-    while out.exists():
-        n += 1
-        out = Path(f"{base}-{n}")
-    return out
+    """runs/<scenario>-<timestamp>/, under runs/ whatever the scenario's name (deploy/_runs.py)."""
+    from ._runs import default_out as under_runs
+
+    return under_runs(scenario, root)

@@ -30,6 +30,7 @@ from pathlib import Path
 from swarm_bus import ClockMessage, MonitorStatus, Scenario, SessionOptions, dump_scenario, keys, open_bus
 from swarm_bus import security
 
+from . import _runs
 from .supervisor import ProcessSpec, Supervisor, log_file_name
 
 PY = sys.executable
@@ -110,7 +111,7 @@ PROGRAMS = {"monitor": [PY, "-m", "monitor"], "world": [PY, "-m", "world_service
 
 
 def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: str, session_args: list[str],
-                  programs: dict | None = None, identity=None) -> dict:
+                  programs: dict | None = None, identity=None, first_incarnations: dict | None = None) -> dict:
     """The command line of every process of the run (the table in docs/architecture.md).
     `programs` replaces the program part per role (tests run stand-ins); `identity(name)`
     gives a process's own credential flags (docs/security.md), kept across its restarts."""
@@ -122,16 +123,19 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 
     monitor = ProcessSpec("monitor", [*prog["monitor"], *common, "--out", str(out), *own("monitor")])
     world = ProcessSpec("world", [*prog["world"], *common, "--out", str(out), *own("world")])
+    first = first_incarnations or {}
     robots = [ProcessSpec(keys.process_name("robot", r.id), [*prog["robot"], "--id", r.id, *common,
                                                             *own(keys.process_name("robot", r.id))],
-                          incarnation_flag=True) for r in scenario.robots]
+                          incarnation_flag=True, exits_at_end=True,
+                          first_incarnation=first.get(keys.process_name("robot", r.id), 0)) for r in scenario.robots]
     return {"monitor": monitor, "world": world, "robots": robots}
 
 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
-                 mesh: bool = False, insecure: bool = False, live: int | None = None):
+                 mesh: bool = False, insecure: bool = False, live: int | None = None, swarm_id: str | None = None,
+                 resume: dict | None = None, detached: bool = False):
         from rich.console import Console
 
         self.scenario = scenario
@@ -151,7 +155,11 @@ class Launcher:
         self.live = live  # a WebSocket port: serve the run to Foxglove (`swarm live`)
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end,
                               ahead=tick_window(scenario.mode, (scenario.world or {}).get("realtime_hz", 10.0)))
-        self.swarm_id = make_swarm_id(scenario)
+        # a resumed run keeps its swarm id: its monitor and world continue their own trace and checkpoint
+        self.resume = resume
+        self.swarm_id = (resume or {}).get("swarm_id") or swarm_id or make_swarm_id(scenario)
+        self.detached = detached
+        self._files_lock = threading.Lock()
         self.interrupted = 0
         self.monitor_restarts = 0
         self.end_seen_at: float | None = None
@@ -169,7 +177,18 @@ class Launcher:
             self.sup.close(timeout=1.0)
             os._exit(130)
 
+    def _note_processes(self) -> None:
+        """processes.json for `swarm ps` (from the main loop and every exit)."""
+        if self.sup is None:
+            return
+        with self._files_lock:
+            try:
+                _runs.write_processes(self.out, self.sup, self.state.tick)
+            except OSError:
+                pass
+
     def _on_exit(self, child, record) -> None:
+        self._note_processes()
         # a monitor that crashes (or is kill -9'd by hand) mid-run is started again: it appends
         # to the same trace and the report marks the gap; the robots never needed it
         name = child.spec.name
@@ -197,6 +216,11 @@ class Launcher:
     def run(self) -> int:
         out = self.out
         (out / "logs").mkdir(parents=True, exist_ok=True)
+        from swarm_bus._scenario import scenario_digest
+
+        _runs.write_run(out, swarm_id=self.swarm_id, scenario=self.scenario.name, command="up", state="starting",
+                        scenario_digest=scenario_digest(self.scenario), started_wall=time.time(), folder=str(out),
+                        detached=self.detached, resumed=bool(self.resume), exit_code=None)
         scenario_file = out / "scenario.json"
         dump_scenario(self.scenario, scenario_file)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
@@ -232,12 +256,13 @@ class Launcher:
             child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
                                         connect_timeout_ms=-1 if clients else None)
             self.endpoint = hub
+            _runs.write_run(out, endpoint=hub, topology=self.topology)
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
             self.console.print(f"  security: {self.security['summary']}", soft_wrap=True)
             cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
-                               f"{'--mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
+                               f"{'--zenoh-mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
@@ -267,6 +292,8 @@ class Launcher:
                 signal.signal(s, h)
         report = self._write_report(sup, code)
         code = self.exit_code
+        self._note_processes()
+        _runs.write_run(out, state="ended", exit_code=code, outcome=report.get("outcome"))
         self._summary(report, code)
         return code
 
@@ -292,7 +319,7 @@ class Launcher:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args, self.programs,
-                              identity)
+                              identity, first_incarnations=self._previous_incarnations())
         # A robot a join fault starts is supervised from the beginning but started by the
         # supervisor at the barrier of its join (the monitor's ProcessControl "start").
         joining = {keys.process_name("robot", r) for r in self.scenario.joining_ids}
@@ -319,6 +346,8 @@ class Launcher:
                 sup.start(specs["world"])
                 sup.wait_live("world", self.start_timeout)
                 bar.update(starting, completed=n_robots + 2, info=f"all {n_robots + 2} processes live")
+                _runs.write_run(self.out, state="running")
+                self._note_processes()
             except (_Interrupted, InterruptedError):
                 return 130
             except (TimeoutError, RuntimeError) as e:
@@ -329,9 +358,13 @@ class Launcher:
             ticking = bar.add_task("ticks", total=self.scenario.ticks, info="")
             end_seen_at = None
             relayed_at = 0.0
+            noted_at = time.monotonic()
             while True:
                 if self.interrupted:
                     return 130
+                if time.monotonic() - noted_at > 1.0:
+                    noted_at = time.monotonic()
+                    self._note_processes()
                 self._check_services()
                 if st.failure:
                     return 1
@@ -368,6 +401,14 @@ class Launcher:
                     st.failure = f"no progress for {STALL_SECONDS:.0f}s at tick {st.tick}"
                     return 1
                 time.sleep(0.1)
+
+    def _previous_incarnations(self) -> dict:
+        """A resumed run's robots: each starts at the incarnation after its last (seqs keep rising)."""
+        if not self.resume:
+            return {}
+        rows = ((_runs.read_json(self.out / _runs.PROCESSES_FILE) or {}).get("processes") or {})
+        return {n: int(r.get("incarnations", 0)) for n, r in rows.items()
+                if isinstance(r, dict) and isinstance(r.get("incarnations"), int)}
 
     def _check_interrupt(self) -> None:
         if self.interrupted:
@@ -433,6 +474,7 @@ class Launcher:
                                                      "refused", "forged") if k in w}
             except (OSError, json.JSONDecodeError, TypeError):
                 pass
+        self._recover_counters(report, sup)
         exits = sup.exits()
         report["processes"] = {
             name: {"incarnations": sup.children[name].incarnation + 1, "exits": recs,
@@ -445,6 +487,9 @@ class Launcher:
             "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "last_tick": self.state.tick, "out": str(self.out),
             "security": {k: v for k, v in self.security.items() if k != "summary"},
+            "resumed": bool(self.resume),
+            "end_clock_seen": bool(self.state.clock_end),  # the world's Clock(end) reached the launcher
+            "stopped_by": "swarm down" if (self.interrupted and (self.out / _runs.DOWN_FILE).exists()) else "",
         }
         self._verdict(report, sup, monitor_wrote, code)
         report["launcher"]["exit_code"] = self.exit_code = 1 if (report["problems"] and code == 0) else code
@@ -452,6 +497,45 @@ class Launcher:
         tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
         os.replace(tmp, path)
         return report
+
+    def _recover_counters(self, report: dict, sup: Supervisor) -> None:
+        """Every process's message counters in report.messages: an incarnation whose bus_stats
+        event the monitor never got (killed, or the monitor was gone) from its log's last
+        bus_stats line (swarm_bus._counters)."""
+        from monitor.report import messages_summary
+        from swarm_bus import _counters
+
+        msgs = report.get("messages") if isinstance(report.get("messages"), dict) else {}
+        by = msgs.get("by_process") if isinstance(msgs.get("by_process"), dict) else {}
+        per: dict[str, dict] = {}
+        sources: dict[str, str] = {}
+        for name, row in by.items():
+            if isinstance(row, dict):
+                per[name] = {-1: {k: row.get(k, 0) for k in _counters.COUNT_FIELDS}}  # already summed
+                sources[name] = str(row.get("source", "bus_stats"))
+        for name in sorted(sup.children):
+            if not (name == "world" or name.startswith("robot/")):
+                continue
+            reported = set((by.get(name) or {}).get("incarnations_reported") or [])
+            try:
+                logged = _counters.from_log((self.out / "logs" / log_file_name(name)).read_text(errors="replace"))
+            except OSError:
+                continue
+            if name == "world":  # the world counts its incarnations by its resumes; the log by its starts
+                logged = {k: dict(v, incarnation=k) for k, v in logged.items()}
+            added = {k: v for k, v in logged.items() if k not in reported}
+            if not added:
+                continue
+            per.setdefault(name, {}).update(added)
+            sources[name] = "log" if not reported else "bus_stats+log"
+        if not per:
+            return
+        summary = messages_summary(per, sources)
+        for name, row in summary["by_process"].items():
+            old = by.get(name) or {}
+            row["incarnations_reported"] = sorted(set(old.get("incarnations_reported") or [])
+                                                  | {k for k in per[name] if k >= 0})
+        report["messages"] = dict(msgs, **summary)
 
     def _verdict(self, report: dict, sup: Supervisor, monitor_wrote: bool, code: int) -> None:
         """report.json's `outcome` and `problems`: the monitor's (or the rebuilt) verdict, with

@@ -1,4 +1,5 @@
-"""The `swarm` command: up, demo, sim, sweep, figures, compose, router, credentials, train, schema, trace, fault, report.
+"""The `swarm` command: up, demo, sim, sweep, figures, compose, router, credentials, train, schema, trace, fault, report,
+and the compose verbs config, ps, logs, down (deploy/_runcmds.py).
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -19,12 +20,25 @@ def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="swarm", description="Run an ALLIANCE / CMOMMT robot swarm as real processes over Zenoh.")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
-    def run_flags(sp, with_mode=True):
+    def scenario_flags(sp, with_mode=True):
+        from swarm_bus._session import DeprecatedSpelling
+
         sp.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
         sp.add_argument("--ticks", type=int, default=None, help="override the mission length in ticks")
-        sp.add_argument("--out", default=None, help="run folder (default runs/<scenario>-<timestamp>/)")
+        sp.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help="override any scenario field, e.g. world.targets=15 (value read as TOML; repeatable)")
         if with_mode:
-            sp.add_argument("--mode", choices=("lockstep", "realtime"), default=None, help="override the scenario's time mode")
+            sp.add_argument("--time-mode", dest="mode", choices=("lockstep", "realtime"), default=None,
+                            help="override the scenario's time mode")
+            sp.add_argument("--mode", dest="mode", choices=("lockstep", "realtime"), action=DeprecatedSpelling,
+                            new="--time-mode", help=argparse.SUPPRESS)
+
+    def run_flags(sp, with_mode=True):
+        scenario_flags(sp, with_mode)
+        sp.add_argument("--out", default=None, help="run folder (default runs/<scenario>-<timestamp>/); one run per folder")
+        sp.add_argument("--force", action="store_true", help="replace the run already in --out")
+        sp.add_argument("--resume", action="store_true", help="continue the (unfinished) run in --out: same swarm id "
+                        "and scenario; its monitor appends to its trace, its world resumes from its checkpoint")
 
     up = sub.add_parser("up", help="start the world, the monitor and every robot as processes and run the mission")
     up.add_argument("scenario", help="scenario file, or the name of a shipped one (e.g. cmommt-paper)")
@@ -40,6 +54,27 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
     up.add_argument("--live", nargs="?", type=int, const=8765, default=None, metavar="PORT",
                     help="serve the run to Foxglove over WebSocket on localhost (default port 8765; needs [live])")
+    up.add_argument("-d", "--detach", action="store_true",
+                    help="start the run in the background and return (its run id printed; see swarm ps/logs/down)")
+    up.add_argument("--swarm-id", default=None, help=argparse.SUPPRESS)  # a detached run's id, chosen by its parent
+
+    cfg = sub.add_parser("config", help="print the resolved scenario (overrides applied, validated); start nothing")
+    cfg.add_argument("scenario")
+    cfg.add_argument("--scale", action="append", default=[], metavar="GROUP=N")
+    scenario_flags(cfg)
+
+    ps = sub.add_parser("ps", help="list runs under runs/, or one run's processes (incarnations, state)")
+    ps.add_argument("run", nargs="?", default=None, metavar="RUN", help="run folder, run id (swarm id) or folder name")
+
+    lg = sub.add_parser("logs", help="a run's process logs (all merged by time, or one process)")
+    lg.add_argument("run", metavar="RUN")
+    lg.add_argument("process", nargs="?", default=None, metavar="PROCESS",
+                    help="robot/r3 (or r3), world, monitor, supervisor-launched router/live, or launcher")
+    lg.add_argument("-f", "--follow", action="store_true", help="keep printing new lines until the run ends")
+
+    dn = sub.add_parser("down", help="stop every process of a (detached) run cleanly; its report is still written")
+    dn.add_argument("run", metavar="RUN")
+    dn.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for the run to stop (default 60)")
 
     demo = sub.add_parser("demo", help="cmommt-paper, 10 robots, one killed at tick 300 and restarted at 600")
     demo.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -192,27 +227,49 @@ def _dispatch(args) -> int:
         print(f"wrote credentials for {len(sc.robots)} robots and {len(security.SERVICE_PRINCIPALS)} services "
               f"of swarm {args.swarm_id} to {creds.folder}")
         return 0
+    if args.command in ("config", "ps", "logs", "down"):
+        from . import _runcmds
+
+        return getattr(_runcmds, f"{args.command}_main")(args)
     if args.command in ("up", "demo"):
+        from ._runs import RunFolderError, prepare_out
         from ._up import Launcher
 
         if args.command == "demo":
             sc = _scenarios.demo_scenario()
             router = mesh = False
         else:
-            sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode)
+            sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode,
+                                    sets=args.set)
             router, mesh = args.router, args.mesh
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
+        try:
+            previous = prepare_out(out, sc, resume=getattr(args, "resume", False), force=getattr(args, "force", False))
+        except RunFolderError as e:
+            print(f"swarm {args.command}: {e}", file=sys.stderr)
+            return 2
+        if getattr(args, "detach", False):
+            from ._runcmds import detach
+
+            return detach(args, sc, out, previous)
         launcher = Launcher(sc, out, router=router, mesh=mesh, progress=not args.no_progress,
                             insecure=getattr(args, "insecure", False),
-                            start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None))
+                            start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None),
+                            swarm_id=getattr(args, "swarm_id", None), resume=previous)
         return launcher.run()
     if args.command == "sim":
+        from ._runs import RunFolderError, prepare_out
         from ._simcmd import run_sim
 
-        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks)
+        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks, sets=args.set)
         if args.seeds < 1:
             raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
+        try:
+            prepare_out(out, sc, resume=args.resume, force=args.force, command="sim")
+        except RunFolderError as e:
+            print(f"swarm sim: {e}", file=sys.stderr)
+            return 2
         return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress)
     if args.command == "sweep":
         from ._sweep import GridError, SweepError, sweep_main

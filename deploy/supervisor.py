@@ -66,6 +66,10 @@ class ProcessSpec:
     # robots take --incarnation K (and --body/--controller on replace); services do not
     incarnation_flag: bool = False
     cwd: str | None = None
+    # a process that ends by itself at the end of the run (a robot on Clock(end)): its exit with
+    # code 0 is the end, expected, even if the launcher has not heard the end yet
+    exits_at_end: bool = False
+    first_incarnation: int = 0  # a resumed run's robots go on counting from their last incarnation
 
 
 @dataclass
@@ -193,6 +197,7 @@ class Supervisor:
             if spec.name in self.children:
                 raise ValueError(f"process {spec.name!r} is already supervised")
             child = self.children[spec.name] = Child(spec)
+            child.incarnation = spec.first_incarnation - 1
             return child
 
     def start(self, spec_or_name: ProcessSpec | str) -> Child:
@@ -364,7 +369,8 @@ class Supervisor:
             pass
         rc = popen.wait()
         with self._lock:
-            reason = child.expected_exit or self.ending_reason
+            reason = child.expected_exit or self.ending_reason or (
+                "exited at the end of the run" if rc == 0 and child.spec.exits_at_end else "")
             record = ExitRecord(incarnation, popen.pid, rc, bool(reason),
                                 reason or ("unexpected" if rc else "exited by itself"), round(time.time() - self.started_at, 3))
             child.exits.append(record)

@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import sys
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -50,7 +51,7 @@ class SessionOptions:
 
     def to_args(self) -> list[str]:
         """The command-line flags that rebuild these options in a child process."""
-        out = ["--mode", self.mode]
+        out = ["--zenoh-mode", self.mode]
         for e in self.listen:
             out += ["--listen", e]
         for e in self.connect:
@@ -78,9 +79,24 @@ class SessionOptions:
         return self.user is not None or self.tls_cert is not None
 
 
+class DeprecatedSpelling(argparse.Action):
+    """An old flag name that still works, saying once on stderr which name replaced it."""
+
+    def __init__(self, option_strings, dest, new: str = "", **kw):
+        self.new = new
+        super().__init__(option_strings, dest, **kw)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"{parser.prog}: {option_string} {values} is deprecated, say {self.new} {values}", file=sys.stderr)
+        setattr(namespace, self.dest, values)
+
+
 def add_session_arguments(parser: argparse.ArgumentParser) -> None:
     g = parser.add_argument_group("zenoh session")
-    g.add_argument("--mode", choices=MODES, default="peer", help="zenoh session mode (default: peer)")
+    g.add_argument("--zenoh-mode", dest="mode", choices=MODES, default="peer",
+                   help="zenoh session mode (default: peer)")
+    g.add_argument("--mode", dest="mode", choices=MODES, action=DeprecatedSpelling, new="--zenoh-mode",
+                   help=argparse.SUPPRESS)
     g.add_argument("--listen", action="append", default=[], metavar="ENDPOINT", help="endpoint to listen on, e.g. tcp/127.0.0.1:7447 (repeatable)")
     g.add_argument("--connect", action="append", default=[], metavar="ENDPOINT", help="endpoint to connect to (repeatable)")
     g.add_argument("--lease-ms", type=int, default=None, help="transport lease in ms (a hung peer is noticed after about 0.75 of it)")

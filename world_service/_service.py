@@ -224,7 +224,7 @@ class WorldService:
         start = self.wall()
         deadline = start + self.scenario.world["start_timeout"]
         monitor_deadline = start + self.monitor_timeout
-        next_note = start + WAIT_PROGRESS_SECONDS
+        next_note = start + 1.0  # the first line soon: a hand-started world says at once what it waits for
         with self.cond:
             while not self.stop.is_set():
                 now = self.wall()

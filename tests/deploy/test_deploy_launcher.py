@@ -124,7 +124,7 @@ def test_a_run_leaves_its_folder_and_no_process(tmp_path, topology):
         log = (out / "logs" / (n.replace("/", "-") + ".log")).read_text()
         assert f" {n} | " in log and ("starting pid" in log or "listening on" in log)
     robot_log = (out / "logs" / "robot-r1.log").read_text()
-    assert "--id r1" in robot_log and ("--mode client" in robot_log) is (topology != "mesh") and "--incarnation 0" in robot_log
+    assert "--id r1" in robot_log and ("--zenoh-mode client" in robot_log) is (topology != "mesh") and "--incarnation 0" in robot_log
     assert rep["launcher"]["topology"] == {"mesh": "peer mesh", "router": "router process", "star": "star (hub is a router)"}[topology]
     assert f"report: {out / 'report.json'}" in text.replace("\n", "")
     assert_all_gone(exit_pids(rep))

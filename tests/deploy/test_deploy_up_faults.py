@@ -80,7 +80,7 @@ class Up:
         return self.log.read_text(errors="replace")
 
     def fault_command(self):
-        """The `swarm fault --swarm-id S --connect E [--mode client]` the launcher prints."""
+        """The `swarm fault --swarm-id S --connect E [--zenoh-mode client]` the launcher prints."""
         wait_until(lambda: "faults by hand:" in self.text(), 30, what="the launcher's swarm id line")
         line = next(ln for ln in self.text().splitlines() if "faults by hand:" in ln)
         m = re.search(r"swarm fault (.*?) KIND TARGET", line)
