@@ -1,0 +1,135 @@
+"""`swarm up -d`, `ps`, `logs`, `fault`, `down` (issue 18) with real processes: the run goes on
+after `up -d` returns, `ps` lists its processes, `logs` reads them, `fault` says the monitor's
+answer, `down` stops everything cleanly with the report written. Whatever fails, the
+detached launcher (a session leader) and its children are killed at teardown."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import psutil
+import pytest
+
+from deploy import _runs
+from tests.conftest import wait_until
+
+pytestmark = pytest.mark.integration
+
+LONG = """
+name = "detached"
+ticks = 200000
+seed = 4
+[world]
+targets = 3
+[monitor]
+plots = false
+[[robots]]
+name = "r"
+count = 2
+"""
+
+
+@pytest.fixture
+def swarm(tmp_path, monkeypatch, capsys):
+    """`swarm ARGS` in this process, run from tmp_path (its runs/ holds the run, found by its id);
+    `up -d` leaves its launcher running in a session of its own, as from a shell."""
+    from deploy.cli import main
+
+    monkeypatch.chdir(tmp_path)
+
+    def run(*args):
+        capsys.readouterr()
+        code = main(list(args))
+        got = capsys.readouterr()
+        return code, got.out, got.err
+
+    return run
+
+
+@pytest.fixture
+def run_dir(tmp_path):
+    out = tmp_path / "runs" / "first"
+    try:
+        yield out
+    finally:
+        info = _runs.read_json(out / _runs.RUN_FILE) or {}
+        pid = info.get("launcher_pid")
+        if isinstance(pid, int) and _runs.launcher_alive(info):
+            try:
+                kids = psutil.Process(pid).children(recursive=True)
+            except psutil.NoSuchProcess:
+                kids = []
+            for k in kids:
+                try:
+                    k.kill()
+                except psutil.NoSuchProcess:
+                    pass
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
+    sc = tmp_path / "detached.toml"
+    sc.write_text(LONG)
+    t0 = time.monotonic()
+    code, out, err = swarm("up", str(sc), "-d", "--out", "runs/first", "--set", "world.targets=2")
+    assert code == 0, out + err
+    run_id = out.splitlines()[0]
+    info = _runs.read_json(run_dir / _runs.RUN_FILE)
+    assert info["swarm_id"] == run_id and _runs.launcher_alive(info)
+    assert time.monotonic() - t0 < 60  # returned while the run goes on
+
+    def processes():
+        return (_runs.read_json(run_dir / _runs.PROCESSES_FILE) or {}).get("processes") or {}
+
+    wait_until(lambda: {"monitor", "world", "robot/r0", "robot/r1"} <= {n for n, r in processes().items()
+                                                                       if r["state"] == "running"},
+               90, interval=0.2, what="every process running")
+    code, out, err = swarm("ps", str(run_dir))
+    assert code == 0 and "running" in out.splitlines()[0], out + err
+    assert any(ln.startswith("robot/r1") and " running " in ln for ln in out.splitlines()), out
+    code, out, err = swarm("ps")  # every run under ./runs, by its id
+    assert code == 0 and run_id in out and "running" in out, out + err
+    code, out, err = swarm("logs", str(run_dir), "world")
+    assert code == 0 and " world | " in out, out + err
+    code, out, err = swarm("logs", str(run_dir))
+    assert code == 0 and " monitor | " in out and " robot/r0 | " in out
+    assert swarm("logs", run_id, "nobody")[0] == 2
+    # a follower prints lines as they come, until the run ends
+    follower = subprocess.Popen([sys.executable, "-m", "deploy.cli", "logs", "-f", run_id, "r1"], cwd=tmp_path,
+                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        hand = [a for a in (run_dir / "launcher.log").read_text().split() if a]  # the printed `swarm fault` line
+        i = hand.index("fault")
+        fault_args = hand[i + 1:hand.index("KIND", i)]
+        code, out, err = swarm("fault", "kill", "r9", *fault_args, "--wait", "20")
+        assert code == 2 and "unknown robot" in err, out + err
+        code, out, err = swarm("fault", "degrade", "r0", "--param", "max_speed=10", *fault_args, "--wait", "20")
+        assert code == 0 and "accepted: degrade r0" in out, out + err
+
+        code, out, err = swarm("down", run_id)
+        assert code == 0 and "stopped run" in out, out + err
+        text, _ = follower.communicate(timeout=30)
+    finally:
+        if follower.poll() is None:
+            os.killpg(follower.pid, signal.SIGKILL)
+            follower.wait(10)
+    assert follower.returncode == 0 and " robot/r1 | " in text and "exited with code" in text
+    rep = json.loads((run_dir / "report.json").read_text())
+    assert rep["launcher"]["stopped_by"] == "swarm down" and rep["cmommt"]["ticks"] > 0
+    assert {f["kind"] for f in rep["faults"]} == {"degrade"}
+    assert not _runs.launcher_alive(info) and _runs.run_state(run_dir) != "running"
+    for r in processes().values():
+        assert r["state"] in ("exited", "not started"), r
+    pids = [e["pid"] for p in rep["processes"].values() for e in p["exits"]]
+    wait_until(lambda: not any(psutil.pid_exists(p) and psutil.Process(p).status() != psutil.STATUS_ZOMBIE
+                               for p in pids), 10, what="no process left")
+    code, out, err = swarm("down", run_id)
+    assert code == 0 and "not running" in out, out + err
