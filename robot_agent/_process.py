@@ -152,6 +152,10 @@ def main(argv: list[str] | None = None) -> int:
         shell.checks = checks
         shell.world = watch
         why = shell.run()
+        # on its way out: a SIGTERM now (the launcher stopping a run that just ended) must not
+        # turn a clean exit into death by signal while the session closes
+        for sig in (signal.SIGTERM, signal.SIGINT):
+            signal.signal(sig, signal.SIG_IGN)
         shell.publish_counters(final=True)
         time.sleep(END_LINGER)
         log.info("%s stopping (%s); bus %s", name, why, bus.stats())

@@ -142,7 +142,7 @@ def test_three_hosts_over_mutual_tls_with_the_acl(hosts, tmp_path, swarm_id):
     common = ["--scenario", str(sc_file), "--swarm-id", swarm_id]
 
     def client(host: str, principal: str) -> list[str]:
-        return ["--mode", "client", "--connect", f"tls/{hosts.router_ip[host]}:7447", "--connect-timeout-ms", "-1",
+        return ["--zenoh-mode", "client", "--connect", f"tls/{hosts.router_ip[host]}:7447", "--connect-timeout-ms", "-1",
                 "--lease-ms", "1000", *creds.session_flags(principal)]
 
     procs: list[subprocess.Popen] = []
@@ -160,7 +160,7 @@ def test_three_hosts_over_mutual_tls_with_the_acl(hosts, tmp_path, swarm_id):
             procs.append(hosts.run("B", [py, "-m", "robot_agent", "--id", r, *common, *client("B", f"robot-{r}")],
                                    logs / f"robot-{r}.log"))
         # on the robots' host: an outsider with no credential, and robot r0's credential used on r1's keys
-        outsider = hosts.run("B", [py, ATTACKER, "--swarm-id", swarm_id, "--seconds", "5", "--mode", "client",
+        outsider = hosts.run("B", [py, ATTACKER, "--swarm-id", swarm_id, "--seconds", "5", "--zenoh-mode", "client",
                                    "--connect", f"tls/{hosts.router_ip['B']}:7447"], logs / "outsider.log")
         impostor = hosts.run("B", [py, ATTACKER, "--swarm-id", swarm_id, "--victim", "r1", "--seconds", "120",
                                    *client("B", "robot-r0")], logs / "impostor.log")
