@@ -528,6 +528,9 @@ class Launcher:
                 continue
             per.setdefault(name, {}).update(added)
             sources[name] = "log" if not reported else "bus_stats+log"
+        if self.bus is not None:  # the launcher's own session (the supervisor)
+            per["supervisor"] = {0: _counters.counters(self.bus.stats(), final=True)}
+            sources["supervisor"] = "launcher"
         if not per:
             return
         summary = messages_summary(per, sources)

@@ -650,6 +650,10 @@ def main(argv: list[str] | None = None) -> int:
                 log.info("monitor up: swarm %s, scenario %s, %d scheduled faults%s", args.swarm_id, scenario.name,
                          len(scenario.faults), " (restarted: appending to the trace)" if service.restarted else "")
                 reason = service.run(stop)
+                # writing the report now: a stop asked for meanwhile (the launcher's, once the world
+                # has ended) must not kill the process half-way or turn its clean exit into a signal
+                for sig in (signal.SIGTERM, signal.SIGINT):
+                    signal.signal(sig, signal.SIG_IGN)
                 report = service.finish(reason)
                 log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
                          report["cmommt"]["observed_fraction"], report["ticks"])

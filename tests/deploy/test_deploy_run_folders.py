@@ -5,13 +5,17 @@ trace and checkpoint; the default folder stays under runs/."""
 from __future__ import annotations
 
 import json
+import os
+import signal
+import subprocess
+import sys
 
 import pytest
 
 from deploy import _runs
 from deploy.cli import main
 from swarm_bus import parse_scenario
-from tests.conftest import run_swarm_up
+from tests.conftest import REPO, kill_tree, run_swarm_up, wait_until
 
 SMALL = """
 name = "folders"
@@ -104,3 +108,27 @@ def test_the_monitor_refuses_the_trace_of_another_swarm_or_scenario(tmp_path):
     again = MonitorService(sc, "swarm-a", tmp_path)  # the same run: a restarted monitor appends
     assert again.restarted
     again.writer.close()
+
+
+@pytest.mark.integration
+def test_resume_continues_an_interrupted_run_as_the_same_swarm(tmp_path):
+    sc, out = tmp_path / "long.toml", tmp_path / "run"
+    sc.write_text(SMALL.replace("ticks = 30", "ticks = 2500").replace("[[faults]]\nat = 12\nkind = \"kill\"\ntarget = \"r2\"\n",
+                                                                    "[monitor]\nplots = false\n"))
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress"],
+                         cwd=REPO, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    try:
+        wait_until(lambda: ((_runs.read_json(out / _runs.PROCESSES_FILE) or {}).get("tick", -1)) > 200, 120,
+                   interval=0.2, what="200 ticks run")
+        os.kill(p.pid, signal.SIGINT)
+        assert p.wait(60) == 130
+    finally:
+        kill_tree(p)
+    first = json.loads((out / "report.json").read_text())
+    assert first["cmommt"]["ticks"] < 2500
+    code, text = run_swarm_up(str(sc), "--out", str(out), "--resume", timeout=240)
+    assert code == 0, text
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["launcher"]["swarm_id"] == first["launcher"]["swarm_id"] and rep["launcher"]["resumed"] is True
+    assert rep["cmommt"]["ticks"] == 2500 and rep["world"]["resumed_from"] and len(rep["gaps"]) == 1
+    assert rep["processes"]["robot/r0"]["exits"][0]["incarnation"] == 1  # counting on from the first run's
