@@ -158,7 +158,8 @@ def main(argv: list[str] | None = None) -> int:
             signal.signal(sig, signal.SIG_IGN)
         shell.publish_counters(final=True)
         time.sleep(END_LINGER)
-        log.info("%s stopping (%s); bus %s", name, why, bus.stats())
+        log.info("%s: %s", name, why)
+        log.info("%s stopping; bus %s", name, bus.stats())  # tests/chaos reads this line
     return WORLD_GONE_EXIT if why == "world gone" else 0
 
 
@@ -266,15 +267,15 @@ class Shell:
         while not self.stopping.is_set():
             self.last_awake = time.monotonic()
             self.log_counters()
+            if self.world is not None and self.world.gone():  # teammates' broadcasts may still arrive
+                log.warning("no world on the bus for %.0fs: exiting", self.world.timeout)
+                return "world gone"
             try:
                 kind, msg = self.inbox.get(timeout=0.05)
             except queue.Empty:
                 self.note_frozen()
                 self.report_refusals()
                 self.check_timeout()
-                if self.world is not None and self.world.gone():
-                    log.warning("no world on the bus for %.0fs: exiting", self.world.timeout)
-                    return "world gone"
                 continue
             self.note_frozen()
             if kind == "stop":
@@ -288,6 +289,7 @@ class Shell:
             elif kind == "s":
                 self.on_sensors(self.newest_sensors(msg))
             self.check_timeout()
+        return "signal"
 
     def note_frozen(self) -> None:
         """A wait of 50 ms that took over FROZEN_GAP: this process was stopped (a pause fault's
