@@ -159,6 +159,34 @@ class Launcher:
         self.bus = None
         self.exit_code = 1
         self.t0 = time.monotonic()
+        self.connect: str | None = None  # `--connect`: the swarm's router, which runs already
+        self.placed: set[str] = set()  # processes [hosts] puts on other hosts (their `swarm node` runs them)
+
+    def join(self, endpoint: str | None, *, swarm_id: str | None = None, credentials: str | None = None,
+             router: bool = False, mesh: bool = False) -> str:
+        """`swarm up --connect`: join a router that runs already, start only what the scenario
+        places on no host, and leave the rest to each host's `swarm node` (deploy/_node.py).
+        Returns why not ("" when fine): bad input, nothing started."""
+        from ._node import default_swarm_id, load_joining_credentials
+
+        if endpoint is None:
+            return "--swarm-id and --credentials go with --connect ROUTER"
+        if router or mesh:
+            return "--connect joins a router that runs already: --router and --mesh do not go with it"
+        where = self.scenario.placement
+        for service in ("world", "monitor"):
+            if service in where:
+                return (f"--connect: [hosts] places {service} on host {where[service]}, but swarm up --connect runs "
+                        f"the world and the monitor itself; take it off [hosts.{where[service]}].run, or run every "
+                        f"process under a `swarm node`")
+        sid = swarm_id or default_swarm_id(self.scenario)
+        try:
+            keys.check_chunk(sid, "--swarm-id")
+            self.credentials = load_joining_credentials(credentials, self.insecure, endpoint, "--connect")
+        except ValueError as e:
+            return str(e)
+        self.connect, self.swarm_id, self.placed = endpoint, sid, set(where)
+        return ""
 
     # --- signals: Ctrl-C stops cleanly, a second one stops at once ---------
     def _on_signal(self, signum, frame) -> None:
@@ -202,6 +230,8 @@ class Launcher:
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
         lease = self.scenario.bus["lease_ms"]
         sup = self.sup = Supervisor(out / "logs", on_exit=self._on_exit, live_timeout=self.start_timeout)
+        if self.placed:
+            sup.owns = lambda target: target not in self.placed  # the others' node answers for them
         code = 1
         try:
             port = free_port()
@@ -218,7 +248,12 @@ class Launcher:
             creds = self._make_credentials(clients)
             if creds is not None and self.router:
                 hub = f"tls/127.0.0.1:{port}"  # as `swarm router` runs on a real network
-            if self.router:
+            if self.connect:
+                from ._node import session_for
+
+                hub, clients, self.topology = self.connect, True, "joined router"
+                opts = session_for(hub, lease, creds, "supervisor")
+            elif self.router:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
                                                  *(["--credentials", str(creds.folder)] if creds else ["--insecure"])]))
                 opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
@@ -226,7 +261,7 @@ class Launcher:
                 opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
             else:
                 opts = SessionOptions(mode="peer", listen=[hub], lease_ms=lease)
-            if creds is not None:
+            if creds is not None and not self.connect:
                 # the hub of the star checks every child's password and enforces the ACL itself
                 opts = security.with_identity(opts, creds, "supervisor", router=star)
             child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
@@ -273,6 +308,14 @@ class Launcher:
     def _make_credentials(self, clients: bool):
         """A fresh credential per process in DIR/credentials (0600), unless --insecure; a gossip
         mesh has no hub to enforce the ACL at, so it runs without (and says so)."""
+        if self.connect:
+            creds = self.credentials
+            self.security = ({"enabled": False, "reason": "--insecure", "summary": "[yellow]off[/yellow] (--insecure): "
+                              "the router admits anyone"} if creds is None else
+                             {"enabled": True, "authentication": "mtls+usrpwd" if creds.tls else "usrpwd", "acl": True,
+                              "acl_enforced_by": "router", "credentials": str(creds.folder),
+                              "summary": f"the swarm's credentials from {creds.folder}; ACL enforced by its router"})
+            return creds
         if self.insecure or not clients:
             why = "--insecure" if self.insecure else "--mesh: a peer mesh has no router to enforce the ACL at"
             self.security = {"enabled": False, "reason": why, "summary": f"[yellow]off[/yellow] ({why}): any local "
@@ -280,7 +323,8 @@ class Launcher:
             return None
         tls = self.router
         creds = self.credentials = security.make_credentials(self.out / "credentials", self.swarm_id,
-                                                             [r.id for r in self.scenario.robots], tls=tls)
+                                                             [r.id for r in self.scenario.robots], tls=tls,
+                                                             hosts=list(self.scenario.hosts))
         how = "mutual TLS (swarm CA) + user/password" if tls else "user/password"
         where = "the router process" if self.router else "the launcher's hub"
         self.security = {"enabled": True, "authentication": "mtls+usrpwd" if tls else "usrpwd", "acl": True,
@@ -297,10 +341,11 @@ class Launcher:
         # supervisor at the barrier of its join (the monitor's ProcessControl "start").
         joining = {keys.process_name("robot", r) for r in self.scenario.joining_ids}
         for spec in specs["robots"]:
-            if spec.name in joining:
+            if spec.name in joining and spec.name not in self.placed:
                 sup.add(spec)
-        specs["robots"] = [s for s in specs["robots"] if s.name not in joining]
-        n_robots = len(specs["robots"])
+        elsewhere = [s.name for s in specs["robots"] if s.name in self.placed and s.name not in joining]
+        specs["robots"] = [s for s in specs["robots"] if s.name not in joining and s.name not in self.placed]
+        n_robots = len(specs["robots"]) + len(elsewhere)
         box_run = (self.scenario.world or {}).get("kind") == "boxpush"
         cols = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
         with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
@@ -316,6 +361,11 @@ class Launcher:
                 sup.start_many(specs["robots"], max_starting=8, timeout=self.start_timeout,
                                progress=lambda k: (bar.update(starting, completed=1 + k, info=f"robots live {k}/{n_robots}"),
                                                    self._check_interrupt()))
+                for k, name in enumerate(elsewhere):  # started by their hosts' `swarm node`
+                    sup.wait_live(name, self.start_timeout)
+                    live = n_robots - len(elsewhere) + k + 1
+                    bar.update(starting, completed=1 + live, info=f"robots live {live}/{n_robots}")
+                    self._check_interrupt()
                 sup.start(specs["world"])
                 sup.wait_live("world", self.start_timeout)
                 bar.update(starting, completed=n_robots + 2, info=f"all {n_robots + 2} processes live")
@@ -443,6 +493,7 @@ class Launcher:
             "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
             "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""),
             "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
+            "placed_elsewhere": sorted(self.placed),
             "last_tick": self.state.tick, "out": str(self.out),
             "security": {k: v for k, v in self.security.items() if k != "summary"},
         }

@@ -40,6 +40,7 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
     up.add_argument("--live", nargs="?", type=int, const=8765, default=None, metavar="PORT",
                     help="serve the run to Foxglove over WebSocket on localhost (default port 8765; needs [live])")
+    _several_hosts_flags(up)
 
     demo = sub.add_parser("demo", help="cmommt-paper, 10 robots, one killed at tick 300 and restarted at 600")
     demo.add_argument("--out", default=None, help=argparse.SUPPRESS)
@@ -108,6 +109,16 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+def _several_hosts_flags(up) -> None:
+    """`swarm up --connect`: join a swarm's router that runs already (docs/usage.md, "From one host to several")."""
+    up.add_argument("--connect", default=None, metavar="ENDPOINT",
+                    help="join this `swarm router` instead of starting a hub; processes the scenario's [hosts] place "
+                         "elsewhere are left to `swarm node` there")
+    up.add_argument("--swarm-id", default=None, help="with --connect: the swarm id (default: from the scenario's name)")
+    up.add_argument("--credentials", default=None, metavar="DIR",
+                    help="with --connect: the swarm's credentials (`swarm credentials`)")
+
+
 # Commands that parse their own arguments: name -> (module of deploy with a main(argv), help)
 _OWN_PARSERS = {
     "check-driver": ("_check_driver", "check a live robot driver against the driver contract (docs/porting.md)"),
@@ -115,6 +126,7 @@ _OWN_PARSERS = {
     "plot": ("_plotcmd", "redraw a run's plots from its trace"),
     "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
     "train": ("_train", "train a lazyq or vqql policy file (see `swarm train --help`)"),
+    "node": ("_node", "one host's supervisor: start and fault the processes a scenario places on it ([hosts])"),
 }
 
 
@@ -205,6 +217,11 @@ def _dispatch(args) -> int:
         launcher = Launcher(sc, out, router=router, mesh=mesh, progress=not args.no_progress,
                             insecure=getattr(args, "insecure", False),
                             start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None))
+        if getattr(args, "connect", None) is not None or getattr(args, "credentials", None) or getattr(args, "swarm_id", None):
+            why = launcher.join(args.connect, swarm_id=args.swarm_id, credentials=args.credentials, router=router, mesh=mesh)
+            if why:
+                print(f"swarm up: {why}", file=sys.stderr)
+                return 2
         return launcher.run()
     if args.command == "sim":
         from ._simcmd import run_sim

@@ -17,6 +17,10 @@
   for every run-time impairment rule in force (``impairment_flags``): a new subscriber
   never hears the ImpairmentControls sent before it existed.
 * Every exit is reported (``ProcessReport(exited)``, ``expected`` false when nobody asked).
+* Several hosts: each host's ``swarm node`` (deploy/_node.py) is this same supervisor with
+  ``owns`` (the processes placed on its host: controls for any other are left to their
+  own supervisor, not refused) and ``report_key`` (its own key, ``node/HOST/report``,
+  which only its principal may put on).
 * ``close()`` (also run by ``atexit`` and by the launcher's signal handlers) leaves no
   child behind: SIGTERM to each process group, then SIGKILL.
 """
@@ -120,7 +124,8 @@ class Supervisor:
     and liveliness waits; without it the supervisor is a plain process manager."""
 
     def __init__(self, log_dir: str | Path, bus=None, *, swarm_id: str = "", live_timeout: float = 30.0,
-                 stop_timeout: float = 5.0, on_exit: Callable[[Child, ExitRecord], None] | None = None):
+                 stop_timeout: float = 5.0, on_exit: Callable[[Child, ExitRecord], None] | None = None,
+                 owns: Callable[[str], bool] | None = None, report_key: Callable[[str], str] | None = None):
         self.log_dir = Path(log_dir)
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.bus = bus
@@ -128,6 +133,9 @@ class Supervisor:
         self.live_timeout = live_timeout
         self.stop_timeout = stop_timeout
         self.on_exit = on_exit
+        # which control targets are this supervisor's (None: all); the others' supervisor answers them
+        self.owns = owns
+        self.report_key = report_key  # swarm id -> the key reports go on (default supervisor/report)
         self.children: dict[str, Child] = {}
         self._lock = threading.RLock()
         self._live_cond = threading.Condition(self._lock)
@@ -159,7 +167,13 @@ class Supervisor:
         bus.watch_alive(self._on_alive)
         bus.subscribe(keys.supervisor_control(swarm_id), self._on_control, expect=ProcessControl,
                       check=lambda m, k: None if m.src == "monitor" else "not from the monitor")
-        bus.watch_forgeries(keys.supervisor_report(swarm_id), (keys.supervisor_report(swarm_id),))
+        own = self._report_key()
+        bus.watch_forgeries(own, (own,))
+
+    def _report_key(self) -> str:
+        from swarm_bus import keys
+
+        return self.report_key(self.swarm_id) if self.report_key else keys.supervisor_report(self.swarm_id)
 
     # --- the worker thread: every spawn and every request runs here ---------
     def _work(self) -> None:
@@ -468,6 +482,8 @@ class Supervisor:
             self._live_cond.notify_all()
 
     def _on_control(self, msg, key: str) -> None:  # zenoh thread: hand over at once
+        if self.owns is not None and not self.owns(msg.target):
+            return  # placed on another host: its node carries it out and answers
         threading.Thread(target=self._handle_control, args=(msg,), name="supervisor-request", daemon=True).start()
 
     def _handle_control(self, msg) -> None:
@@ -543,7 +559,7 @@ class Supervisor:
                       incarnation=max(0, incarnation), expected=expected)
         try:
             with self._publish_lock:  # not self._lock: zenoh's thread takes that one in _on_alive
-                self.bus.publish(keys.supervisor_report(self.swarm_id), ProcessReport(**fields))
+                self.bus.publish(self._report_key(), ProcessReport(**fields))
         except Exception as e:  # closed session at shutdown
             print(f"supervisor: could not publish report for {target}: {e}", file=sys.stderr)
 

@@ -318,6 +318,7 @@ class MonitorService:
         bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault, check=ck.fault_request)
         bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport,
                       check=lambda m, k: None if m.src == "supervisor" else "not from the supervisor")
+        bus.subscribe(keys.all_node_reports(sid), on_report, expect=ProcessReport, check=self._check_node_report)
         # what only the monitor publishes: anything else there under its name is forged (the
         # receivers take it from "monitor"; only the transport's ACL keeps it off the bus)
         for k in (keys.barrier_ack(sid), keys.impairment(sid), keys.world_control(sid), keys.supervisor_control(sid),
@@ -333,6 +334,21 @@ class MonitorService:
 
         bus.watch_alive(on_alive)
         bus.declare_alive("monitor")
+
+    def _check_node_report(self, msg, key: str) -> str | None:
+        """A `swarm node`'s report: from that host's node (its key, which the ACL gives only that
+        node), on a process the scenario places on that host."""
+        host = keys.parse_node_host(self.swarm_id, key)
+        if host is None or msg.src != keys.process_name("node", host):
+            return "not from the node of its key"
+        if self.scenario.placement.get(msg.target) != host:
+            return f"{msg.target} is not placed on host {host}"
+        return None
+
+    def _supervisor_of(self, target: str) -> str:
+        """Who carries out process controls on `target`: its host's node, else `swarm up`'s supervisor."""
+        host = self.scenario.placement.get(target)
+        return keys.process_name("node", host) if host else "supervisor"
 
     # --- the main loop ----------------------------------------------------
     def run(self, stop: threading.Event) -> str:
@@ -515,9 +531,12 @@ class MonitorService:
         # the supervisor's liveliness arrives soon after start; do not fail a fault at tick 0 on a race,
         # but give it only a short grace (fixed once, here: a bound re-read each loop never expires)
         grace_deadline = min(deadline, time.monotonic() + SUPERVISOR_GRACE_SECONDS)
-        while "supervisor" not in self.alive and time.monotonic() < grace_deadline:
+        owner = self._supervisor_of(pc.target)
+        while owner not in self.alive and time.monotonic() < grace_deadline:
             time.sleep(0.01)
-        if "supervisor" not in self.alive:
+        if owner not in self.alive:
+            if owner != "supervisor":
+                return "failed", f"{pc.target} is placed on host {owner.split('/', 1)[1]}, whose `swarm node` is not alive"
             return "failed", "no supervisor is alive (start the run with `swarm up`)"
         self.bus.publish(keys.supervisor_control(self.swarm_id), pc)
         with self._reports_cond:

@@ -34,7 +34,7 @@ import numpy as np
 # Messages of these kinds, from these roles, are never impaired: a partition must
 # never block its own heal, nor a kill its confirmation.
 EXEMPT_KINDS = frozenset({"impairment", "process_control", "process_report", "barrier_ack", "fault", "world_control", "monitor_status"})
-EXEMPT_ROLES = frozenset({"monitor", "supervisor", "cli"})
+EXEMPT_ROLES = frozenset({"monitor", "supervisor", "cli", "node"})
 
 RULE_FIELDS = ("id", "src", "dst", "key", "loss", "burst", "latency", "jitter", "duplicate", "block")
 BURST_FIELDS = ("p_enter", "p_exit", "loss_bad", "loss_good")

@@ -14,7 +14,7 @@ CHUNK_PATTERN = r"^[A-Za-z0-9_-]+$"  # also the scenario schema's pattern for id
 _CHUNK = re.compile(CHUNK_PATTERN)
 
 # Roles a process can have; the part of a process name before the slash.
-ROLES = ("robot", "world", "monitor", "supervisor", "cli", "router")
+ROLES = ("robot", "world", "monitor", "supervisor", "cli", "router", "node")
 
 
 def check_chunk(value: str, what: str) -> str:
@@ -98,6 +98,25 @@ def supervisor_control(swarm_id: str) -> str:
 
 def supervisor_report(swarm_id: str) -> str:
     return f"{prefix(swarm_id)}/supervisor/report"
+
+
+def node_report(swarm_id: str, host: str) -> str:
+    """ProcessReports of the `swarm node` of host `host` (its own key: the ACL lets only that
+    node put here, and the monitor takes from it reports on that host's processes only)."""
+    return f"{prefix(swarm_id)}/node/{check_chunk(host, 'host')}/report"
+
+
+def all_node_reports(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/node/*/report"
+
+
+def parse_node_host(swarm_id: str, key: str) -> str | None:
+    """'swarm/s/node/lab-a/report' -> 'lab-a'."""
+    head = f"{prefix(swarm_id)}/node/"
+    if not key.startswith(head) or not key.endswith("/report"):
+        return None
+    host = key[len(head):-len("/report")]
+    return host if _CHUNK.match(host) else None
 
 
 # --- bus control and events -------------------------------------------------

@@ -38,7 +38,7 @@ SCENARIO_DIRS: list[Path] = [Path(__file__).resolve().parent.parent / "deploy" /
 CONTROLLERS = S.controller_names()  # the shipped ones; S.controller_names() also lists registered plugins
 DEFAULT_BODIES = S.DEFAULT_BODIES
 NO_ROBOTS = "no robots at all; give at least one [[robots]] group with count >= 1 or ids"
-SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults")
+SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults", "hosts")
 
 
 class ScenarioError(ValueError):
@@ -228,6 +228,19 @@ class Scenario:
     faults: list
     source: str = ""
     spec: Any = field(default=None, repr=False)  # the typed swarm_bus._schema.ScenarioFile
+    hosts: dict = field(default_factory=dict)  # [hosts.NAME]: {"run": [...]} per host
+
+    @property
+    def placement(self) -> dict[str, str]:
+        """Process name ('robot/r3', 'world', 'monitor') -> the host [hosts] puts it on; a
+        process missing here runs where `swarm up` runs."""
+        return host_placement(self.hosts, {g["name"]: group_ids(g) for g in self.groups})
+
+    def processes_on(self, host: str) -> list[str]:
+        """The processes [hosts] places on `host`, in the scenario's order (world, monitor, robots)."""
+        where = self.placement
+        names = ["world", "monitor"] + [f"robot/{r}" for r in self.robot_ids]
+        return [n for n in names if where.get(n) == host]
 
     @property
     def robots(self) -> list[RobotSpec]:
@@ -436,6 +449,7 @@ def _check_rules(spec: S.ScenarioFile) -> None:
     except ValueError as e:  # what the Struct lets through, the engine refuses: say so here, not in a process
         raise ScenarioError("bus.impairments", str(e)) from None
     _check_payload(spec, robot_ids)
+    _check_hosts(spec)
     joined: dict[str, int] = {}
     for i, f in enumerate(spec.faults):
         _check_fault(f"faults[{i}]", f, spec, robot_ids, bodies)
@@ -444,6 +458,47 @@ def _check_rules(spec: S.ScenarioFile) -> None:
             if rid in joined:
                 raise ScenarioError(f"faults[{i}].target", f"robot {rid!r} joins twice (also in faults[{joined[rid]}])")
             joined[rid] = i
+
+
+def host_placement(hosts: dict, groups: dict[str, list[str]], where: str = "hosts") -> dict[str, str]:
+    """Process name -> host from the [hosts] tables (`hosts`: name -> {"run": [entries]};
+    `groups`: group name -> its robot ids). Raises ScenarioError naming the entry that is
+    unknown, ambiguous or places a process on a second host."""
+    robot_ids = [r for ids in groups.values() for r in ids]
+    known = set(robot_ids)
+    out: dict[str, str] = {}
+    first: dict[str, str] = {}  # process -> the entry path that placed it
+    for host, table in hosts.items():
+        for j, entry in enumerate(table["run"]):
+            path = f"{where}.{host}.run[{j}]"
+            name = entry[len("robot/"):] if entry.startswith("robot/") else entry
+            if entry in ("world", "monitor"):
+                procs = [entry]
+            elif name in groups and name in known and not entry.startswith("robot/"):
+                raise ScenarioError(path, f"{entry!r} is both a group and a robot id; write robot/{name} for the robot")
+            elif name in groups and not entry.startswith("robot/"):
+                procs = [f"robot/{r}" for r in groups[name]]
+            elif name in known:
+                procs = [f"robot/{name}"]
+            else:
+                raise ScenarioError(path, f"{entry!r} is not a group, a robot id, world or monitor; groups are: "
+                                    f"{', '.join(groups)}; robots are: {', '.join(robot_ids)}")
+            for proc in procs:
+                if proc in out:
+                    other = out[proc]
+                    also = "twice on this host" if other == host else f"on two hosts, {other} and {host}"
+                    raise ScenarioError(path, f"{proc} is placed {also} (also by {first[proc]})")
+                out[proc] = host
+                first[proc] = path
+    return out
+
+
+def _check_hosts(spec: S.ScenarioFile) -> None:
+    groups: dict[str, list[str]] = {}
+    for g in spec.robots:
+        ids = list(g.ids) or [f"{g.name}{j}" for j in range(g.count)]
+        groups.setdefault(g.name, []).extend(ids)
+    host_placement(msgspec.to_builtins(spec.hosts), groups)
 
 
 def _check_payload(spec: S.ScenarioFile, robot_ids: list[str]) -> None:
@@ -571,7 +626,8 @@ def parse_scenario(raw: dict, source: str = "") -> Scenario:
     return Scenario(raw=raw, name=spec.name, mode=spec.mode, ticks=spec.ticks, seed=spec.seed,
                     tick_seconds=spec.tick_seconds, world=plain["world"], bodies=bodies, groups=groups,
                     alliance=plain["alliance"], controllers={k: dict(v) for k, v in plain["controllers"].items()},
-                    bus=plain["bus"], monitor=plain["monitor"], faults=faults, source=source, spec=spec)
+                    bus=plain["bus"], monitor=plain["monitor"], faults=faults, source=source, spec=spec,
+                    hosts=plain["hosts"])
 
 
 def shipped_scenarios() -> list[str]:

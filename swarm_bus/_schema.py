@@ -397,6 +397,18 @@ if set(FAULT_TYPES) != set(wire.FAULT_KINDS):
 AnyFault = Union[tuple(FAULT_TYPES.values())]
 
 
+# --- [hosts.NAME] ------------------------------------------------------------------------
+# Where each process runs when a swarm spans several machines (`swarm node`, `swarm up
+# --connect`, `swarm compose --hosts`). An entry is a group name, a robot id, "world" or
+# "monitor"; whatever no host lists runs where `swarm up` runs.
+HostEntry = text(ID_LENGTH + 6, min_length=1)  # "robot/" + a robot id at most
+
+
+class Host(Table):
+    run: Annotated[list[HostEntry], Meta(min_length=1, max_length=MAX_ROBOTS + 2,
+                                         description="what runs on this host: group names, robot ids, world, monitor")]
+
+
 # --- the file ----------------------------------------------------------------------------------
 def _default_robots() -> list:
     return [Group(name="robot", count=10)]
@@ -419,6 +431,8 @@ class ScenarioFile(Table):
     bus: BusTable = field(default_factory=BusTable)
     monitor: MonitorTable = field(default_factory=MonitorTable)
     faults: list[AnyFault] = field(default_factory=list)  # type: ignore[valid-type]
+    hosts: Annotated[dict[Chunk, Host], Meta(description="hosts by name and what runs on each (`swarm node --host NAME`); "
+                                             "what no host lists runs with `swarm up`")] = field(default_factory=dict)
 
 
 # --- controller parameter schemas -----------------------------------------------------------------

@@ -109,7 +109,8 @@ def table(cls: type, skip: tuple = ()) -> str:
 def markdown_table() -> str:
     out = [BEGIN, ""]
     sections = [
-        ("Top level", S.ScenarioFile, ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults")),
+        ("Top level", S.ScenarioFile, ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults",
+                                        "hosts")),
         ("`[world]`", S.World, ()),
         ("`[[world.obstacles]]` (discs targets and robots bounce off)", S.Obstacle, ()),
         ("`[bodies.NAME]` (built-in: `cmommt`, `r2`, `genghis`; see DEFAULT_BODIES)", S.Body, ()),
@@ -119,6 +120,7 @@ def markdown_table() -> str:
         ("`[[bus.impairments]]` (unset fields take the engine's defaults)", S.ImpairmentRule, ()),
         ("`burst` of an impairment rule (Gilbert-Elliott loss)", S.Burst, ()),
         ("`[monitor]`", S.MonitorTable, ()),
+        ("`[hosts.NAME]` (several hosts: what runs on each; see \"From one host to several\")", S.Host, ()),
     ]
     for title, cls, skip in sections:
         out += [f"#### {title}", "", table(cls, skip)]

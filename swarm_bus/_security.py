@@ -24,20 +24,24 @@ from . import _keys as keys
 # as a username and as a certificate common name).
 SERVICE_PRINCIPALS = ("world", "monitor", "supervisor", "cli", "router")
 ROBOT_PREFIX = "robot-"
+NODE_PREFIX = "node-"  # the `swarm node` of a host: "node-<host>"
 
 
 def principal_for(process_name: str) -> str:
-    """'robot/r3' -> 'robot-r3'; 'world' -> 'world'."""
+    """'robot/r3' -> 'robot-r3'; 'node/lab-a' -> 'node-lab-a'; 'world' -> 'world'."""
     role, _, ident = process_name.partition("/")
     if role == "robot" and ident:
         return ROBOT_PREFIX + keys.check_chunk(ident, "robot id")
+    if role == "node" and ident:
+        return NODE_PREFIX + keys.check_chunk(ident, "host")
     if role in SERVICE_PRINCIPALS and not ident:
         return role
     raise ValueError(f"process {process_name!r} has no principal (allowed: robot/<id>, {', '.join(SERVICE_PRINCIPALS)})")
 
 
-def principals(robot_ids: Iterable[str]) -> list[str]:
-    return [principal_for(keys.process_name("robot", r)) for r in robot_ids] + list(SERVICE_PRINCIPALS)
+def principals(robot_ids: Iterable[str], hosts: Iterable[str] = ()) -> list[str]:
+    return ([principal_for(keys.process_name("robot", r)) for r in robot_ids] + list(SERVICE_PRINCIPALS)
+            + [principal_for(keys.process_name("node", h)) for h in hosts])
 
 
 @dataclass(frozen=True)
@@ -49,12 +53,16 @@ class Grant:
     tokens: tuple[str, ...]
 
 
-def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
+def grants(swarm_id: str, robot_ids: Sequence[str], hosts: Sequence[str] = ()) -> list[Grant]:
     """Every principal's publishing rights in swarm `swarm_id` (docs/security.md's table).
 
     The supervisor may also put the world's Clock: it relays the world's Clock(end) to a
     monitor restarted around the end (deploy/_up.py). It already owns every process
-    (it can kill any of them), so this gives it nothing new."""
+    (it can kill any of them), so this gives it nothing new.
+
+    The `swarm node` of each host in `hosts` reports on its own key only, never on the
+    supervisor's nor another node's; the monitor takes from that key reports on the
+    processes the scenario places on that host only (deploy/_node.py)."""
     s = swarm_id
     out = [Grant(principal_for(keys.process_name("robot", r)),
                  (keys.activity(s, r), keys.command(s, r), keys.event(s, "robot", r)),
@@ -70,6 +78,8 @@ def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
         Grant("cli", (keys.fault_request(s),), ()),
         Grant("router", (), (keys.liveliness(s, "router"),)),
     ]
+    out += [Grant(principal_for(keys.process_name("node", h)), (keys.node_report(s, h), keys.event(s, "node", h)),
+                  (keys.liveliness(s, "node", h),)) for h in hosts]
     return out
 
 
@@ -78,7 +88,7 @@ def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
 _READ = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
 
 
-def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "usernames") -> dict:
+def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "usernames", hosts: Sequence[str] = ()) -> dict:
     """The router's `access_control` config: deny by default; a principal's ingress puts and
     liveliness tokens only on its own keys; every principal may subscribe to the swarm and
     receive (egress) all of it. `match` is how Zenoh names the subject of a link:
@@ -94,7 +104,7 @@ def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "userna
     ]
     subjects = [{"id": "member"}]  # no condition: every link that passed authentication
     policies = [{"id": "members", "rules": ["read", "deliver"], "subjects": ["member"]}]
-    for g in grants(swarm_id, robot_ids):
+    for g in grants(swarm_id, robot_ids, hosts):
         own: list[str] = []
         if g.puts:
             rules.append({"id": f"put-{g.principal}", "messages": ["put"], "flows": ["ingress"],
@@ -185,25 +195,27 @@ def _write_private(path: Path, data: bytes) -> None:
 
 
 def make_credentials(folder: str | Path, swarm_id: str, robot_ids: Sequence[str], *, tls: bool = False,
-                     router_hosts: Sequence[str] = ("localhost", "127.0.0.1", "router")) -> Credentials:
+                     router_hosts: Sequence[str] = ("localhost", "127.0.0.1", "router"),
+                     hosts: Sequence[str] = ()) -> Credentials:
     """Write a fresh credential for every principal of the swarm into `folder`: a random
     password each (and the router's dictionary of them), the ACL, and with `tls` a swarm CA
     and one certificate per principal (common name = principal; the router's and the
-    supervisor's also name `router_hosts`, the addresses clients dial). Running it again rotates everything."""
+    supervisor's also name `router_hosts`, the addresses clients dial); `hosts` are the
+    scenario's [hosts], one `swarm node` principal each. Running it again rotates everything."""
     import json
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     os.chmod(folder, 0o700)
     creds = Credentials(folder, tls)
-    names = principals(robot_ids)
+    names = principals(robot_ids, hosts)
     users = []
     for p in names:
         pw = secrets.token_urlsafe(24)
         _write_private(creds.password_file(p), pw.encode())
         users.append(f"{p}:{pw}")
     _write_private(creds.dictionary_file, ("\n".join(users) + "\n").encode())
-    acl = access_control(swarm_id, robot_ids, "cert_common_names" if tls else "usernames")
+    acl = access_control(swarm_id, robot_ids, "cert_common_names" if tls else "usernames", hosts)
     _write_private(creds.acl_file, json.dumps(acl, indent=1).encode())
     if tls:
         _make_tls(creds, names, router_hosts)
@@ -258,10 +270,10 @@ def _make_tls(creds: Credentials, names: Sequence[str], router_hosts: Sequence[s
         _write_private(creds.key_file(p), pem_key(key))
 
 
-def grants_table(swarm_id: str = "SID", robot_id: str = "ID") -> str:
+def grants_table(swarm_id: str = "SID", robot_id: str = "ID", host: str = "HOST") -> str:
     """docs/security.md's table of who may publish what (a test checks the page against it)."""
     rows = ["| principal | may put on | may hold the liveliness token |", "|---|---|---|"]
-    for g in grants(swarm_id, [robot_id]):
+    for g in grants(swarm_id, [robot_id], [host]):
         puts = "<br>".join(f"`{k}`" for k in g.puts) or "nothing"
         tokens = "<br>".join(f"`{k}`" for k in g.tokens) or "none"
         rows.append(f"| `{g.principal}` | {puts} | {tokens} |")
