@@ -200,9 +200,10 @@ def _dispatch(args) -> int:
             return 2
         hosts = ["localhost", "127.0.0.1", "router", *args.host]
         creds = security.make_credentials(args.out, args.swarm_id, [r.id for r in sc.robots], tls=not args.no_tls,
-                                          router_hosts=hosts)
+                                          router_hosts=hosts, hosts=list(sc.hosts))
         print(f"wrote credentials for {len(sc.robots)} robots and {len(security.SERVICE_PRINCIPALS)} services "
-              f"of swarm {args.swarm_id} to {creds.folder}")
+              f"of swarm {args.swarm_id} to {creds.folder}"
+              + (f", and for the swarm node of host{'s' if len(sc.hosts) > 1 else ''} {', '.join(sc.hosts)}" if sc.hosts else ""))
         return 0
     if args.command in ("up", "demo"):
         from ._up import Launcher

@@ -595,6 +595,11 @@ def validate(raw: Any) -> S.ScenarioFile:
             merged[name] = {**DEFAULT_BODIES.get(name, {}), **params}
             _convert(merged[name], S.Body, ["bodies", name])
         raw["bodies"] = merged
+    hosts = raw.get("hosts")
+    if isinstance(hosts, dict):  # a host name is a key chunk (its node's principal and keys): name the host
+        for name, table in hosts.items():
+            _convert(name, S.Chunk, ["hosts", name])
+            _convert(table, S.Host, ["hosts", name])  # msgspec would say hosts[...] of an error inside
     controllers = raw.get("controllers")
     if isinstance(controllers, dict):
         for name, params in controllers.items():

@@ -42,27 +42,29 @@ def _ip(*args: str) -> subprocess.CompletedProcess:
 
 
 class Hosts:
-    """Namespaces R (router), S (services), B (robots); R-S and R-B veth pairs."""
+    """One network namespace per host: the first of `names` (default R, the router's) joined
+    by a veth pair to each of the others (default S for services, B for robots)."""
 
-    def __init__(self):
+    def __init__(self, names: str = "RSB"):
         tag = f"{os.getpid() % 100000}"
-        self.ns = {h: f"sw{tag}{h}" for h in "RSB"}
+        self.ns = {h: f"sw{tag}{h}" for h in names}
         net = 100 + os.getpid() % 100
-        self.router_ip = {"S": f"10.{net}.1.1", "B": f"10.{net}.2.1"}
+        hub, others = names[0], names[1:]
+        self.router_ip = {h: f"10.{net}.{i}.1" for i, h in enumerate(others, start=1)}
         self.links = []
         try:
             for h in self.ns.values():
                 self._must("netns", "add", h)
                 self._must("-n", h, "link", "set", "lo", "up")
-            for i, h in enumerate("SB", start=1):
+            for i, h in enumerate(others, start=1):
                 a, b = f"sw{tag}r{h}", f"sw{tag}{h}r"
                 self._must("link", "add", a, "type", "veth", "peer", "name", b)
                 self.links.append(a)
-                self._must("link", "set", a, "netns", self.ns["R"])
+                self._must("link", "set", a, "netns", self.ns[hub])
                 self._must("link", "set", b, "netns", self.ns[h])
-                self._must("-n", self.ns["R"], "addr", "add", f"10.{net}.{i}.1/24", "dev", a)
+                self._must("-n", self.ns[hub], "addr", "add", f"10.{net}.{i}.1/24", "dev", a)
                 self._must("-n", self.ns[h], "addr", "add", f"10.{net}.{i}.2/24", "dev", b)
-                self._must("-n", self.ns["R"], "link", "set", a, "up")
+                self._must("-n", self.ns[hub], "link", "set", a, "up")
                 self._must("-n", self.ns[h], "link", "set", b, "up")
         except Exception:
             self.remove()
