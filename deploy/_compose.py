@@ -1,14 +1,33 @@
-"""`swarm compose`: a docker compose file for real hosts.
+"""`swarm compose`: docker compose files for one host, or one per host (`--hosts`).
 
-Written as JSON, which is valid YAML, so no YAML library is needed. One service per
-robot with its id written out (never a replica number), a router every process
-connects to as a client, the world and the monitor. The resolved scenario travels
-inside the file as an inline compose config (`configs.scenario.content`), so the
-file is the whole deployment. Process faults need `swarm up`'s supervisor; under
-compose a crashed robot is simply not restarted (restart: "no").
+Written as JSON, which is valid YAML, so no YAML library is needed; every file is checked
+against the Compose Specification's own JSON Schema by tests/deploy/test_compose_spec.py.
+The resolved scenario travels inside each file as an inline compose config
+(`configs.scenario.content`), so a file is the whole deployment of its host.
+docs/compose.md explains every choice below.
+
+One host (`compose_document`): one service per process, robots with their ids written
+out (never replica numbers), a router every process connects to as a client.
+* Healthchecks are liveliness: ``swarm health NAME`` asks the bus whether the process
+  holds its token, with the service's own credential. The monitor waits for a healthy
+  router, the robots too, the world for a healthy monitor and every robot of tick 0.
+* The run's files go to ``./runs/$SWARM_RUN`` (a new name per `docker compose up`; the
+  file refuses to start without one), so a second run never finds the first one's
+  trace or checkpoint.
+* Containers exit by themselves at the end: robots and world on the end clock, the
+  monitor once its report is written, the router (``--until-end``) once the monitor has
+  gone, so `docker compose up` returns and nothing is torn down before the report.
+  Use plain `up`, not `--abort-on-container-exit` (a killed robot would end the run).
+* Process faults cannot work here: no supervisor owns the containers. The file says so
+  (``x-alliance-swarm.process_faults``) and the monitor fails each such fault with that
+  reason; robots that only a join fault starts are behind the ``join`` profile.
+
+Several hosts (`compose_host_documents`, the scenario's ``[hosts]``): one file per host
+with a ``swarm node`` service that starts the processes placed on that host and carries
+out the monitor's process faults on them (deploy/_node.py), and the router on one host.
 
 Unless `insecure`, the router listens with mutual TLS and enforces the swarm's ACL, and
-every service gets only its own credential as compose secrets (docs/security.md): the
+every service gets only its own credentials as compose secrets (docs/security.md): the
 files `swarm credentials` writes into `credentials/` next to the compose file, mounted
 under SECRETS_DIR with the same names."""
 
@@ -16,73 +35,214 @@ from __future__ import annotations
 
 import json
 
-from swarm_bus import Scenario, keys, security
+from swarm_bus import Scenario, ScenarioError, keys, security
 
 IMAGE = "alliance-swarm:latest"
 ROUTER_PORT = 7447
 SCENARIO_PATH = "/etc/swarm/scenario.json"
 SECRETS_DIR = "/run/secrets/swarm"
 CREDENTIALS = "credentials"  # the folder, next to the compose file, that holds the secret files
+OUT = "/runs"  # the run folder inside a container
+# one folder per run on the host; compose refuses to start without SWARM_RUN (`${VAR:?message}`)
+RUN_VOLUME = "./runs/${SWARM_RUN:?set SWARM_RUN to a new run name for every docker compose up}:" + OUT
+PROCESS_FAULTS = ("kill", "stop", "pause", "resume", "restart", "replace", "join", "world-kill", "monitor-kill")
+NOT_RUN = ("generated and checked against the Compose Specification's JSON Schema; not run under docker by the "
+           "project's tests (no container runtime on its machines): see docs/compose.md")
+# liveliness healthchecks: often enough that dependants start soon, patient while zenoh is imported
+HEALTH = {"interval": "10s", "timeout": "10s", "retries": 3, "start_period": "120s", "start_interval": "1s"}
+
+
+class _Builder:
+    """What every file of one swarm shares: the swarm id, the client flags, the secrets."""
+
+    def __init__(self, scenario: Scenario, swarm_id: str | None, lease_ms: int | None, context: str, insecure: bool,
+                 credentials: str):
+        self.scenario = scenario
+        self.sid = compose_swarm_id(scenario, swarm_id)
+        self.lease = lease_ms or scenario.bus["lease_ms"]
+        self.insecure = insecure
+        self.proto = "tcp" if insecure else "tls"
+        self.credentials = credentials
+        self.build = {"context": context, "dockerfile": "deploy/Dockerfile"}
+        self.config = [{"source": "scenario", "target": SCENARIO_PATH}]
+        self.inside = security.Credentials(_PurePath(SECRETS_DIR), tls=True)
+        self.files: dict[str, str] = {}  # secret name -> file name in the credential folder
+
+    def client(self, address: str = "router") -> list[str]:
+        return ["--mode", "client", "--connect", f"{self.proto}/{address}:{ROUTER_PORT}", "--connect-timeout-ms", "-1",
+                "--lease-ms", str(self.lease)]
+
+    def secrets_of(self, principal: str, router: bool = False, extra: tuple[str, ...] = ()) -> tuple[list[str], list[dict]]:
+        """`principal`'s credential flags and the secret mounts they need (plus files `extra`)."""
+        if self.insecure:
+            return [], []
+        flags = self.inside.session_flags(principal, router=router)
+        paths = [p for p in flags[1::2] if p.startswith(SECRETS_DIR + "/")] + [f"{SECRETS_DIR}/{x}" for x in extra]
+        return flags, self._mounts(paths)
+
+    def _mounts(self, paths: list[str]) -> list[dict]:
+        mounts = []
+        for path in dict.fromkeys(paths):
+            name = path.rsplit("/", 1)[1]
+            secret = "swarm-" + name.replace(".", "-")
+            self.files[secret] = name
+            mounts.append({"source": secret, "target": path})
+        return mounts
+
+    def health(self, name: str, flags: list[str], address: str = "router") -> dict:
+        # a bounded connect: a check that waited for the router forever would only ever time out
+        client = ["--mode", "client", "--connect", f"{self.proto}/{address}:{ROUTER_PORT}", "--connect-timeout-ms", "5000"]
+        test = ["CMD", "python", "-m", "deploy.cli", "health", name, "--swarm-id", self.sid, *client, *flags]
+        return {"test": test, **HEALTH}
+
+    def router(self) -> dict:
+        flags, mounts = self.secrets_of("router", router=True)
+        cmd = ["python", "-m", "deploy.cli", "router", "--listen", f"{self.proto}/0.0.0.0:{ROUTER_PORT}", "--swarm-id",
+               self.sid, "--until-end", *(["--insecure"] if self.insecure else ["--credentials", SECRETS_DIR])]
+        if not self.insecure:  # the router needs its user list and the ACL too
+            mounts = self._mounts([m["target"] for m in mounts] + [f"{SECRETS_DIR}/router.users", f"{SECRETS_DIR}/acl.json"])
+        # its own health: a client session of the router's principal on its own port
+        svc = {"image": IMAGE, "build": self.build, "init": True, "restart": "no", "command": cmd,
+               "ports": [f"{ROUTER_PORT}:{ROUTER_PORT}"],
+               "healthcheck": self.health("router", self.secrets_of("router")[0], address="127.0.0.1"),
+               "stop_grace_period": "10s"}
+        if mounts:
+            svc["secrets"] = mounts
+        return svc
+
+    def document(self, name: str, services: dict, note: dict) -> dict:
+        doc = {"name": name, "services": services,
+               "configs": {"scenario": {"content": json.dumps(self.scenario.raw, sort_keys=True)}},
+               "x-alliance-swarm": {"swarm_id": self.sid, "scenario": self.scenario.name, "run_folder": "./runs/<SWARM_RUN>",
+                                    "not_run": NOT_RUN, **note}}
+        if self.files:
+            doc["secrets"] = {s: {"file": f"{self.credentials}/{f}"} for s, f in sorted(self.files.items())}
+            self.files = {}
+        return doc
 
 
 def compose_document(scenario: Scenario, swarm_id: str | None = None, lease_ms: int | None = None, context: str = ".",
                      insecure: bool = False, credentials: str = CREDENTIALS) -> dict:
-    """`context` is the repository root and `credentials` the credential folder, as seen from
-    the compose file's folder."""
-    sid = compose_swarm_id(scenario, swarm_id)
-    lease = lease_ms or scenario.bus["lease_ms"]
-    proto = "tcp" if insecure else "tls"
-    client = ["--mode", "client", "--connect", f"{proto}/router:{ROUTER_PORT}", "--connect-timeout-ms", "-1",
-              "--lease-ms", str(lease)]
-    common = ["--scenario", SCENARIO_PATH, "--swarm-id", sid]
-    build = {"context": context, "dockerfile": "deploy/Dockerfile"}
-    config = [{"source": "scenario", "target": SCENARIO_PATH}]
-    inside = security.Credentials(_PurePath(SECRETS_DIR), tls=True)
-    files: dict[str, str] = {}  # secret name -> file name in the credential folder
+    """One host, one service per process. `context` is the repository root and
+    `credentials` the credential folder, as seen from the compose file's folder."""
+    b = _Builder(scenario, swarm_id, lease_ms, context, insecure, credentials)
+    common = ["--scenario", SCENARIO_PATH, "--swarm-id", b.sid]
+    healthy = {"condition": "service_healthy"}
 
-    def secrets_of(principal: str, router: bool = False) -> tuple[list[str], list[dict]]:
-        if insecure:
-            return [], []
-        flags = inside.session_flags(principal, router=router)
-        mounts = []
-        for path in flags[1::2]:
-            if path.startswith(SECRETS_DIR + "/"):
-                name = path.rsplit("/", 1)[1]
-                secret = "swarm-" + name.replace(".", "-")
-                files[secret] = name
-                mounts.append({"source": secret, "target": path})
-        return flags, mounts
-
-    def service(principal: str, command: list[str], **extra) -> dict:
-        flags, mounts = secrets_of(principal)
-        s = {"image": IMAGE, "build": build, "command": [*command, *flags], "configs": config, "depends_on": ["router"],
-             "restart": "no", "init": True}
+    def service(name: str, command: list[str], depends: list[str], **extra) -> dict:
+        flags, mounts = b.secrets_of(security.principal_for(name))
+        s = {"image": IMAGE, "build": b.build, "command": [*command, *b.client(), *flags], "configs": b.config,
+             "depends_on": {d: dict(healthy) for d in depends}, "restart": "no", "init": True,
+             "healthcheck": b.health(name, flags)}
         if mounts:
             s["secrets"] = mounts
         s.update(extra)
         return s
 
-    router_flags, router_mounts = secrets_of("router", router=True)
-    router_cmd = ["python", "-m", "deploy.cli", "router", "--listen", f"{proto}/0.0.0.0:{ROUTER_PORT}", "--swarm-id", sid,
-                  *(["--insecure"] if insecure else ["--credentials", SECRETS_DIR])]
+    joining = set(scenario.joining_ids)
+    at_start = [keys.process_name("robot", r) for r in scenario.robot_ids if r not in joining]
     services: dict = {
-        "router": {"image": IMAGE, "build": build, "init": True, "restart": "unless-stopped", "command": router_cmd,
-                   "ports": [f"{ROUTER_PORT}:{ROUTER_PORT}"], **({"secrets": router_mounts} if router_mounts else {})},
-        "monitor": service("monitor", ["python", "-m", "monitor", *common, "--out", "/runs", *client], volumes=["./runs:/runs"]),
-        "world": service("world", ["python", "-m", "world_service", *common, "--out", "/runs", *client],
-                         volumes=["./runs:/runs"], depends_on=["router", "monitor"]),
+        "router": b.router(),
+        # the monitor writes its report on the end clock and on SIGTERM: give it the time
+        "monitor": service("monitor", ["python", "-m", "monitor", *common, "--out", OUT], ["router"],
+                           volumes=[RUN_VOLUME], stop_grace_period="90s"),
+        "world": service("world", ["python", "-m", "world_service", *common, "--out", OUT],
+                         ["router", "monitor", *[_service_name(n) for n in at_start]], volumes=[RUN_VOLUME]),
     }
     for r in scenario.robots:
-        principal = security.principal_for(keys.process_name("robot", r.id))
-        services[f"robot-{r.id}"] = service(principal, ["python", "-m", "robot_agent", "--id", r.id, *common, *client])
-    doc = {
-        "name": sid.lower(),
-        "services": services,
-        "configs": {"scenario": {"content": json.dumps(scenario.raw, sort_keys=True)}},
-    }
-    if files:
-        doc["secrets"] = {name: {"file": f"{credentials}/{f}"} for name, f in sorted(files.items())}
-    return doc
+        name = keys.process_name("robot", r.id)
+        extra = {"profiles": ["join"]} if r.id in joining else {}
+        services[_service_name(name)] = service(name, ["python", "-m", "robot_agent", "--id", r.id, *common], ["router"],
+                                                **extra)
+    wanted = [f for f in scenario.faults if f["kind"] in PROCESS_FAULTS]
+    note = {"process_faults": {
+        "carried_out_by": "nobody: every process is a container of its own and no supervisor owns them",
+        "cannot": list(PROCESS_FAULTS),
+        "these_scenario_faults_will_fail": [f"{f['kind']} {f['target'] or ''} at {f['at']:g}".replace("  ", " ")
+                                            for f in wanted],
+        "instead": "`swarm compose --hosts` (a swarm node per host carries them out), or `swarm up`",
+    }}
+    if joining:
+        note["join_profile"] = (f"robots {', '.join(sorted(joining))} start only with a join fault, which cannot work "
+                                "here; `docker compose --profile join up` starts them from the beginning instead")
+    return b.document(b.sid.lower(), services, note)
+
+
+def compose_host_documents(scenario: Scenario, swarm_id: str | None = None, lease_ms: int | None = None,
+                           context: str = ".", insecure: bool = False, credentials: str = CREDENTIALS,
+                           router_host: str | None = None, router_address: str | None = None,
+                           services_host: str = "services") -> dict[str, dict]:
+    """One file per host of the scenario's [hosts]: a `swarm node` that runs (and faults)
+    what is placed there, and the router on `router_host` (default: the monitor's host),
+    which the other hosts dial at `router_address` (default: that host's name). What no
+    host lists (usually the world and the monitor: where `swarm up` runs) is placed on
+    `services_host`; the scenario inside every file says so, so the monitor sends those
+    processes' faults to that host's node."""
+    if not scenario.hosts:
+        raise ScenarioError("hosts", "--hosts needs [hosts.NAME] tables that say what runs where")
+    scenario = with_unplaced_on(scenario, services_host)
+    placed = scenario.placement
+    router_host = router_host or placed["monitor"]
+    if router_host not in scenario.hosts:
+        raise ScenarioError("hosts", f"--router-host {router_host}: not a host of the scenario; its hosts are: "
+                            f"{', '.join(scenario.hosts)}")
+    address = router_address or router_host
+    b = _Builder(scenario, swarm_id, lease_ms, context, insecure, credentials)
+    docs: dict[str, dict] = {}
+    for host in scenario.hosts:
+        mine = scenario.processes_on(host)
+        node = keys.process_name("node", host)
+        here = host == router_host
+        dial = "router" if here else address
+        flags, mounts = b.secrets_of(security.principal_for(node), extra=() if insecure else ("acl.json",))
+        for proc in mine:  # the node hands each child its own credential
+            mounts += b.secrets_of(security.principal_for(proc))[1]
+        cmd = ["python", "-m", "deploy.cli", "node", SCENARIO_PATH, "--host", host, "--connect",
+               f"{b.proto}/{dial}:{ROUTER_PORT}", "--swarm-id", b.sid, "--out", OUT,
+               *(["--insecure"] if insecure else ["--credentials", SECRETS_DIR])]
+        svc = {"image": IMAGE, "build": b.build, "command": cmd, "configs": b.config, "restart": "no", "init": True,
+               "volumes": [RUN_VOLUME], "healthcheck": b.health(node, flags, address=dial),
+               # the node stops its processes on SIGTERM, and a monitor placed here writes its report first
+               "stop_grace_period": "120s"}
+        if mounts:
+            svc["secrets"] = _unique(mounts)
+        services = {}
+        if here:
+            services["router"] = b.router()
+            svc["depends_on"] = {"router": {"condition": "service_healthy"}}
+        services["node"] = svc
+        note = {"host": host, "processes": mine,
+                "process_faults": {"carried_out_by": f"this host's swarm node ({node})", "cannot": []},
+                "router": f"{b.proto}/{address}:{ROUTER_PORT}" + (" (runs here)" if here else "")}
+        docs[host] = b.document(f"{b.sid.lower()}-{host.lower()}", services, note)
+    return docs
+
+
+def with_unplaced_on(scenario: Scenario, host: str) -> Scenario:
+    """The scenario with every process no [hosts] table lists added to host `host`'s."""
+    import copy
+
+    from swarm_bus import parse_scenario
+
+    everyone = ["world", "monitor"] + [keys.process_name("robot", r) for r in scenario.robot_ids]
+    missing = [n for n in everyone if n not in scenario.placement]
+    if not missing:
+        return scenario
+    raw = copy.deepcopy(scenario.raw)
+    table = raw.setdefault("hosts", {}).setdefault(host, {"run": []})
+    table["run"] = list(table.get("run", [])) + missing
+    try:
+        return parse_scenario(raw, scenario.source)
+    except ScenarioError as e:
+        raise ScenarioError(e.field, f"--services-host {host}: {str(e).split(': ', 1)[-1]}") from None
+
+
+def _unique(mounts: list[dict]) -> list[dict]:
+    return list({m["target"]: m for m in mounts}.values())
+
+
+def _service_name(process: str) -> str:
+    return process.replace("/", "-")
 
 
 def compose_swarm_id(scenario: Scenario, swarm_id: str | None = None) -> str:
@@ -101,3 +261,7 @@ class _PurePath(str):
 
 def compose_text(scenario: Scenario, **kw) -> str:
     return json.dumps(compose_document(scenario, **kw), indent=2) + "\n"
+
+
+def compose_host_texts(scenario: Scenario, **kw) -> dict[str, str]:
+    return {h: json.dumps(d, indent=2) + "\n" for h, d in compose_host_documents(scenario, **kw).items()}

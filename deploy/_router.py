@@ -21,13 +21,16 @@ DEFAULT_LISTEN = "tls/127.0.0.1:7447"
 
 
 def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = None, cfg: list[str] = (),
-               credentials: str | None = None, insecure: bool = False) -> int:
+               credentials: str | None = None, insecure: bool = False, until_end: bool = False) -> int:
     if credentials is None and not insecure:
         print("swarm router: needs --credentials DIR (made by `swarm credentials`), or --insecure to admit anyone",
               file=sys.stderr)
         return 2
     if credentials is not None and insecure:
         print("swarm router: --credentials and --insecure exclude each other", file=sys.stderr)
+        return 2
+    if until_end and not swarm_id:
+        print("swarm router: --until-end needs --swarm-id (the swarm whose end it waits for)", file=sys.stderr)
         return 2
     opts = SessionOptions(mode="router", listen=list(listen) or [DEFAULT_LISTEN], lease_ms=lease_ms, overrides=list(cfg))
     if credentials is not None:
@@ -63,8 +66,11 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
             how = "insecure: no authentication, no ACL" if insecure else \
                 f"{'mutual TLS + ' if opts.tls_cert else ''}user/password, ACL from {opts.acl_file}"
             print(f"swarm router: listening on {', '.join(opts.listen)} (zid {session.zid()}; {how})", flush=True)
+            end = EndWatch(session, swarm_id) if until_end else None
             while not stop.wait(0.5):
-                pass
+                if end is not None and end.over():
+                    print(f"swarm router: the run is over ({end.why}); leaving", flush=True)
+                    break
             print("swarm router: stopping", flush=True)
             if token is not None:
                 token.undeclare()
@@ -74,3 +80,50 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
         for s, h in old.items():
             signal.signal(s, h)
     return 0
+
+
+class EndWatch:
+    """`--until-end` (compose): the run is over once the world's Clock(end) was seen and the
+    monitor's liveliness token is gone (it has written its report), or END_GRACE_SECONDS
+    after the end at the latest. Until then every process still has its router, so
+    nothing is torn down before the report exists."""
+
+    END_GRACE_SECONDS = 120.0
+
+    def __init__(self, session, swarm_id: str):
+        import time
+
+        from swarm_bus import ClockMessage, decode
+
+        self._time = time.monotonic
+        self.ended_at: float | None = None
+        self.monitor_alive = False
+        self.why = ""
+
+        def on_clock(sample) -> None:  # zenoh thread: flags only
+            try:
+                msg = decode(sample.payload.to_bytes(), expect=ClockMessage)
+            except Exception:
+                return
+            if msg.phase == "end" and msg.src in ("world", "supervisor") and self.ended_at is None:
+                self.ended_at = self._time()
+
+        import zenoh
+
+        def on_monitor(sample) -> None:
+            self.monitor_alive = sample.kind == zenoh.SampleKind.PUT
+
+        self._subs = [session.declare_subscriber(keys.clock(swarm_id), on_clock),
+                      session.liveliness().declare_subscriber(keys.liveliness(swarm_id, "monitor"), on_monitor,
+                                                              history=True)]
+
+    def over(self) -> bool:
+        if self.ended_at is None:
+            return False
+        if not self.monitor_alive:
+            self.why = "the world's end was seen and the monitor has left"
+            return True
+        if self._time() - self.ended_at > self.END_GRACE_SECONDS:
+            self.why = f"the monitor is still there {self.END_GRACE_SECONDS:.0f} s after the end"
+            return True
+        return False

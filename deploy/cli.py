@@ -77,6 +77,14 @@ def _parser() -> argparse.ArgumentParser:
     comp.add_argument("--insecure", action="store_true", help="plain TCP, no credentials, no ACL")
     comp.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
                       help="another address robots on other hosts dial the router by (goes into its certificate)")
+    comp.add_argument("--hosts", action="store_true", help="one file per host of the scenario's [hosts] "
+                      "(-o names a folder): a swarm node on each, which carries out process faults")
+    comp.add_argument("--router-host", default=None, metavar="HOST", help="with --hosts: the host the router runs on "
+                      "(default: the monitor's)")
+    comp.add_argument("--router-address", default=None, metavar="NAME_OR_IP",
+                      help="with --hosts: the address the other hosts dial the router by (default: its host's name)")
+    comp.add_argument("--services-host", default="services", metavar="HOST",
+                      help="with --hosts: the host of every process no [hosts] table lists (default: services)")
 
     rt = sub.add_parser("router", help="a Zenoh router (Python session in router mode) until SIGTERM/SIGINT")
     rt.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
@@ -87,6 +95,8 @@ def _parser() -> argparse.ArgumentParser:
     rt.add_argument("--credentials", default=None, metavar="DIR", help="the swarm's credentials (`swarm credentials`): "
                     "TLS certificate, user list and ACL of the router")
     rt.add_argument("--insecure", action="store_true", help="admit any client, no ACL (a trusted network only)")
+    rt.add_argument("--until-end", action="store_true", help="leave once the run of --swarm-id has ended and its "
+                    "monitor has gone (compose: the last container to exit)")
 
     cr = sub.add_parser("credentials", help="make a swarm's credentials: a CA, a certificate and password per process, the ACL")
     cr.add_argument("scenario")
@@ -127,6 +137,7 @@ _OWN_PARSERS = {
     "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
     "train": ("_train", "train a lazyq or vqql policy file (see `swarm train --help`)"),
     "node": ("_node", "one host's supervisor: start and fault the processes a scenario places on it ([hosts])"),
+    "health": ("_health", "exit 0 if a process of a swarm holds its liveliness token (compose healthchecks)"),
 }
 
 
@@ -188,7 +199,8 @@ def _dispatch(args) -> int:
     if args.command == "router":
         from ._router import run_router
 
-        return run_router(args.listen, args.swarm_id, args.lease_ms, args.cfg, args.credentials, args.insecure)
+        return run_router(args.listen, args.swarm_id, args.lease_ms, args.cfg, args.credentials, args.insecure,
+                          until_end=args.until_end)
     if args.command == "credentials":
         from swarm_bus import keys, security
 
@@ -249,6 +261,8 @@ def _dispatch(args) -> int:
 
         return figures_main(args.numbers, list_only=args.list, quick=args.quick, out=args.out, workers=args.workers,
                             seeds=args.seeds)
+    if args.command == "compose" and args.hosts:
+        return _compose_hosts(args)
     if args.command == "compose":
         from ._compose import compose_text
 
@@ -265,7 +279,8 @@ def _dispatch(args) -> int:
             print(f"wrote {out} ({len(sc.robots)} robots, router, world, monitor); build with {REPO / 'deploy' / 'Dockerfile'}")
             if not args.insecure:
                 creds = security.make_credentials(out.parent / CREDENTIALS, sid, [r.id for r in sc.robots], tls=True,
-                                                  router_hosts=["router", "localhost", "127.0.0.1", *args.host])
+                                                  router_hosts=["router", "localhost", "127.0.0.1", *args.host],
+                                                  hosts=list(sc.hosts))
                 print(f"wrote the swarm's credentials (its secrets) to {creds.folder}; rerun to rotate them")
         else:
             sys.stdout.write(compose_text(sc, swarm_id=args.swarm_id, insecure=args.insecure))
@@ -274,6 +289,41 @@ def _dispatch(args) -> int:
                       f"{args.scenario} --swarm-id {sid} --out {CREDENTIALS}`", file=sys.stderr)
         return 0
     raise AssertionError(args.command)
+
+
+def _compose_hosts(args) -> int:
+    """`swarm compose S --hosts -o DIR`: DIR/compose.HOST.yaml per host, and DIR/credentials/."""
+    from swarm_bus import security
+
+    from . import _scenarios
+    from ._compose import CREDENTIALS, compose_host_texts, compose_swarm_id
+
+    if not args.output:
+        print("swarm compose: --hosts writes one file per host: give -o DIR", file=sys.stderr)
+        return 2
+    sc = _scenarios.resolve(args.scenario, scale=args.scale)
+    folder = Path(args.output)
+    context = os.path.relpath(REPO, folder.resolve())
+    texts = compose_host_texts(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure,
+                               router_host=args.router_host, router_address=args.router_address,
+                               services_host=args.services_host)
+    from ._compose import with_unplaced_on
+
+    sc = with_unplaced_on(sc, args.services_host)
+    folder.mkdir(parents=True, exist_ok=True)
+    for host, text in texts.items():
+        (folder / f"compose.{host}.yaml").write_text(text)
+    router_host = args.router_host or sc.placement["monitor"]
+    print(f"wrote {', '.join(f'compose.{h}.yaml' for h in texts)} to {folder} (router on {router_host}); "
+          f"build with {REPO / 'deploy' / 'Dockerfile'}")
+    if not args.insecure:
+        address = args.router_address or router_host
+        creds = security.make_credentials(folder / CREDENTIALS, compose_swarm_id(sc, args.swarm_id),
+                                          [r.id for r in sc.robots], tls=True, hosts=list(sc.hosts),
+                                          router_hosts=["router", "localhost", "127.0.0.1", address, *args.host])
+        print(f"wrote the swarm's credentials to {creds.folder}; copy each host its file and only the credential "
+              f"files its file names (docs/compose.md); rerun to rotate them")
+    return 0
 
 
 if __name__ == "__main__":
