@@ -1,5 +1,6 @@
-# One image for every process of the swarm (router, world, monitor, robots);
-# the compose file from `swarm compose` picks the command per service.
+# One image for every process of the swarm (router, world, monitor, robots, and the
+# `swarm node` of a host, which starts that host's processes inside its own container);
+# the compose file from `swarm compose` picks the command per service (docs/compose.md).
 FROM python:3.11-slim
 WORKDIR /app
 ENV PYTHONUNBUFFERED=1 PIP_NO_CACHE_DIR=1
