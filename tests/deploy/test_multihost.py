@@ -175,7 +175,9 @@ def _loopback(tmp_path: Path, swarm_id: str, scenario_text: str, nodes: tuple[st
     return code, node_codes
 
 
+@pytest.mark.skipif(not namespaces_allowed(), reason="the four-namespace test above runs the same, and more, here")
 def test_loopback_hosts_kill_restart_partition_give_sims_score(tmp_path, swarm_id):
+    # where namespaces are not allowed, the same run on one machine's loopback
     code, node_codes = _loopback(tmp_path, swarm_id, SCENARIO, ("lab-a", "lab-b"))
     assert (code, node_codes) == (0, [0, 0]), _logs(tmp_path)
     _check_run(tmp_path / "run", tmp_path / "node-lab-a", swarm_bus.load_scenario(tmp_path / "multihost.toml"))
