@@ -30,7 +30,7 @@ _STAMP = re.compile(r"^(\d\d:\d\d:\d\d\.\d\d\d) ")
 # --- up -d ---------------------------------------------------------------------------------------
 def child_argv(args, out: Path, swarm_id: str, resume: bool) -> list[str]:
     """The `swarm up` command line of a detached run's launcher (the checks of --out are done)."""
-    argv = [PY, "-m", "deploy.cli", "up", args.scenario, "--out", str(out), "--swarm-id", swarm_id, "--no-progress"]
+    argv = [PY, "-m", "deploy.cli", "up", args.scenario, "--out", str(out), "--run-id", swarm_id, "--no-progress"]
     for g in args.scale:
         argv += ["--scale", g]
     for item in args.set:
@@ -46,6 +46,9 @@ def child_argv(args, out: Path, swarm_id: str, resume: bool) -> list[str]:
     argv += ["--start-timeout", str(args.start_timeout)]
     if args.live is not None:
         argv += ["--live", str(args.live)]
+    for flag in ("connect", "swarm_id", "credentials"):  # joining a router of several hosts
+        if getattr(args, flag, None) is not None:
+            argv += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
     if resume:
         argv.append("--resume")
     return argv
@@ -56,7 +59,7 @@ def detach(args, scenario, out: Path, previous: dict | None) -> int:
     wait until it has written run.json, print the run id and return."""
     from ._up import make_swarm_id
 
-    swarm_id = (previous or {}).get("swarm_id") or make_swarm_id(scenario)
+    swarm_id = (previous or {}).get("swarm_id") or getattr(args, "swarm_id", None) or make_swarm_id(scenario)
     out.mkdir(parents=True, exist_ok=True)
     log = open(out / LAUNCHER_LOG, "ab")
     try:

@@ -38,7 +38,7 @@ import numpy as np
 # not hide the end from the launcher or from a robot that should exit on it.
 EXEMPT_KINDS = frozenset({"impairment", "process_control", "process_report", "barrier_ack", "fault", "world_control",
                           "monitor_status", "clock", "event"})
-EXEMPT_ROLES = frozenset({"monitor", "supervisor", "cli"})
+EXEMPT_ROLES = frozenset({"monitor", "supervisor", "cli", "node"})
 
 RULE_FIELDS = ("id", "src", "dst", "key", "loss", "burst", "latency", "jitter", "duplicate", "block")
 BURST_FIELDS = ("p_enter", "p_exit", "loss_bad", "loss_good")
