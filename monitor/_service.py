@@ -239,6 +239,14 @@ class MonitorService:
         self.invalid_requests = 0
         self.restarted = False
         self._self_kill: tuple[int, list] | None = None  # (tick, ProcessControls) of a monitor-kill being applied
+        # A barrier with nothing due is answered on Zenoh's thread (answer_barrier_now), not after
+        # everything queued before it. The schedule and the answers are then shared: the main
+        # thread holds _schedule_lock while it changes them, and the fast answer only tries it.
+        # _order_lock orders fault requests against fast answers: a request queued before a
+        # barrier is applied at that barrier, as when every barrier waited for the main thread.
+        self._schedule_lock = threading.RLock()
+        self._order_lock = threading.Lock()
+        self._requests_queued = 0
         self._replay(self.writer.previous)
 
     # --- restart: rebuild the state from what the predecessor recorded ---------
@@ -310,12 +318,22 @@ class MonitorService:
                 self._reports_cond.notify_all()
             put(("process_report", msg, key, self.wall()))
 
+        def on_clock(msg, key):
+            if msg.phase == "barrier" and self.answer_barrier_now(msg, key):
+                return
+            put(("clock", msg, key, self.wall()))
+
+        def on_request(msg, key):
+            with self._order_lock:
+                self._requests_queued += 1
+                put(("fault_request", msg, key, self.wall()))
+
         ck = self.checks
         bus.subscribe(keys.truth(sid), on("truth"), expect=Truth, check=ck.truth)
-        bus.subscribe(keys.clock(sid), on("clock"), expect=ClockMessage, check=ck.clock)
+        bus.subscribe(keys.clock(sid), on_clock, expect=ClockMessage, check=ck.clock)
         bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity, check=ck.activity)
         bus.subscribe(keys.all_events(sid), on("event"), expect=Event)
-        bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault, check=ck.fault_request)
+        bus.subscribe(keys.fault_request(sid), on_request, expect=Fault, check=ck.fault_request)
         bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport,
                       check=lambda m, k: None if m.src == "supervisor" else "not from the supervisor")
         # what only the monitor publishes: anything else there under its name is forged (the
@@ -347,7 +365,15 @@ class MonitorService:
             except queue.Empty:
                 item = None
             if item is not None:
-                self.handle(*item)
+                prof = self.bus.prof if self.bus is not None else None  # None unless SWARM_PROFILE
+                if prof is None:
+                    self.handle(*item)
+                else:
+                    t0 = time.thread_time()
+                    self.handle(*item)
+                    prof.add("cpu:handle:" + item[0], time.thread_time() - t0)
+                    if item[0] == "truth":
+                        prof.tick()
             now = time.monotonic()
             if now >= next_status:
                 self.publish_status()
@@ -369,7 +395,51 @@ class MonitorService:
                 self.handle(*item)
         return self.stop_reason
 
+    def answer_barrier_now(self, msg, key: str) -> bool:
+        """Zenoh's thread: answer Clock(barrier) at once when no fault is due at its tick and
+        nothing queued could make one due (a fault request); the main thread records it later,
+        in queue order ("barrier_answered"). False: the main thread answers it, as it always did.
+        The answer is the one the main thread would give (nothing applied); only its wait for
+        what was queued before it goes (the world's barrier round trip)."""
+        if self.scenario.mode != "lockstep" or self.bus is None:
+            return False
+        tick = msg.tick
+        with self._order_lock:
+            if self._requests_queued or self._self_kill is not None or self.stop_reason is not None:
+                return False
+            if not self._schedule_lock.acquire(blocking=False):
+                return False  # the main thread is applying faults (maybe waiting for the supervisor)
+            try:
+                due = self.schedule.next_at
+                if tick in self.answers or tick <= self.last_barrier or (due is not None and due <= tick):
+                    return False
+                self.answers[tick] = []
+                for old in sorted(self.answers)[:-ANSWERS_KEPT]:
+                    del self.answers[old]
+                self.last_barrier = tick
+                self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(tick=tick, applied=[]))
+            finally:
+                self._schedule_lock.release()
+            self.queue.put(("barrier_answered", msg, key, self.wall()))
+        return True
+
     def handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
+        if kind == "barrier_answered":  # answered on Zenoh's thread: recorded here, in queue order
+            self.observer.on_clock(msg.tick, msg.phase, wall)
+            self.writer.append({"rec": "barrier", "wall": wall, "tick": msg.tick})
+            self.barriers_answered += 1
+            return
+        if kind == "fault_request":
+            try:
+                with self._schedule_lock:
+                    self._handle(kind, msg, key, wall)
+            finally:
+                with self._order_lock:
+                    self._requests_queued = max(0, self._requests_queued - 1)
+            return
+        self._handle(kind, msg, key, wall)
+
+    def _handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
         if kind == "truth":
             self.writer.append(_msg_record(msg, key, wall))
             self.observer.on_truth(msg, wall)
@@ -443,6 +513,10 @@ class MonitorService:
 
     # --- faults -----------------------------------------------------------
     def on_barrier(self, tick: int, wall: float | None = None) -> None:
+        with self._schedule_lock:
+            self._on_barrier(tick, wall)
+
+    def _on_barrier(self, tick: int, wall: float | None = None) -> None:
         assert self.bus is not None
         repeat = tick in self.answers
         self.writer.append({"rec": "barrier", "wall": self.wall() if wall is None else wall, "tick": tick,
@@ -472,6 +546,10 @@ class MonitorService:
                 self.bus.publish(keys.supervisor_control(self.swarm_id), pc)  # type: ignore[union-attr]
 
     def apply_due(self, tick: int, barrier: bool) -> tuple[list[dict], list]:
+        with self._schedule_lock:
+            return self._apply_due(tick, barrier)
+
+    def _apply_due(self, tick: int, barrier: bool) -> tuple[list[dict], list]:
         applied: list[dict] = []
         deferred = []
         for f in self.schedule.due(tick):
@@ -585,7 +663,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with swarm_bus.open_session(opts) as session:
             bus = Bus(session, args.swarm_id, "monitor", lockstep=scenario.mode == "lockstep",
-                      listen_impairment_control=False)
+                      listen_impairment_control=False, sole=True)
             try:
                 service.attach(bus)
                 log.info("monitor up: swarm %s, scenario %s, %d scheduled faults%s", args.swarm_id, scenario.name,
@@ -595,6 +673,8 @@ def main(argv: list[str] | None = None) -> int:
                 log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
                          report["cmommt"]["observed_fraction"], report["ticks"])
             finally:
+                if bus.prof is not None:
+                    bus.prof.dump()
                 bus.close()
     except Exception:
         log.exception("monitor failed")

@@ -111,7 +111,11 @@ def main(argv: list[str] | None = None) -> int:
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
         shell.world_heard = world_heard
         shell.checks = checks
-        shell.run()
+        try:
+            shell.run()
+        finally:
+            if shell.prof is not None:
+                shell.prof.dump()
         log.info("%s stopping; bus %s", name, bus.stats())
     return 0
 
@@ -203,6 +207,7 @@ class Shell:
         # this process started, or while it was paused: see on_sensors)
         self.deaf_before = 0
         self.last_awake = time.monotonic()  # the main loop's latest wake-up (a SIGSTOP shows as a gap)
+        self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -216,7 +221,13 @@ class Shell:
         while not self.stopping.is_set():
             self.last_awake = time.monotonic()
             try:
-                kind, msg = self.inbox.get(timeout=0.05)
+                if self.prof is None:
+                    kind, msg = self.inbox.get(timeout=0.05)
+                else:
+                    t0 = time.perf_counter()
+                    kind, msg = self.inbox.get(timeout=0.05)
+                    self.prof.add("wait:inbox", time.perf_counter() - t0)
+                    self.prof.count(f"inbox_{kind}")
             except queue.Empty:
                 self.note_frozen()
                 self.report_refusals()
@@ -306,6 +317,7 @@ class Shell:
                 self.held = [a for a in self.held if a.tick >= msg.tick]
             want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
                     if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
+            t_wait = time.perf_counter() if self.prof is not None else 0.0
             if want and not self.bus.wait_seen("activity", want, SYNC_WAIT):
                 # Lost for good (e.g. published before the link to that teammate existed): wait for
                 # it once, not at every tick until its next broadcast.
@@ -315,6 +327,8 @@ class Shell:
                     self.given_up[n[len("robot/"):]] = q
                 log.warning("tick %d: broadcasts listed but not received within %.1fs: %s", msg.tick, SYNC_WAIT,
                             ", ".join(f"{n} seq {q}" for n, q in sorted(missing.items())))
+            if self.prof is not None:
+                self.prof.add("wait:teammates", time.perf_counter() - t_wait)
             while True:  # what arrived while waiting
                 try:
                     item = self.inbox.get_nowait()
@@ -332,8 +346,18 @@ class Shell:
             self.clock.on_tick(msg.tick)
             for a in due:
                 self.brain.on_activity(a)
-        command, activities = self.brain.on_sensors(msg)
-        self.publish(command, activities)
+        prof = self.prof
+        if prof is None:
+            command, activities = self.brain.on_sensors(msg)
+            self.publish(command, activities)
+        else:
+            t0 = time.thread_time()
+            command, activities = self.brain.on_sensors(msg)
+            t1 = time.thread_time()
+            self.publish(command, activities)
+            prof.add("cpu:brain", t1 - t0)
+            prof.add("cpu:publish", time.thread_time() - t1)
+            prof.tick()
         self.last_command = command
 
     def report_refusals(self, force: bool = False) -> None:

@@ -22,6 +22,7 @@ from ._clock import Clock, ManualClock, SimClock, WallClock
 from ._guards import ActivityGuard, TickWindow, tick_window
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
 from ._liveliness import AliveSet
+from ._profile import TickProfile, profiler_for
 from ._messages import (
     BOX_ACTIONS,
     FAULT_KINDS,
@@ -64,6 +65,6 @@ __all__ = [
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
     "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
-    "ActivityGuard", "TickWindow", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
+    "ActivityGuard", "TickWindow", "TickProfile", "profiler_for", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
 ]
 from ._messages import INCARNATION_STEP, MAX_DEGRADE, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)

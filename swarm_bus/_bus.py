@@ -23,6 +23,7 @@ from . import _keys as keys
 from ._impairment import ImpairmentEngine, is_exempt
 from ._liveliness import AliveSet
 from ._messages import MAX_PAYLOAD, MESSAGE_TYPES, TICK_WINDOW, ImpairmentControl, InvalidMessage, Message, decode, encode
+from ._profile import profiler_for
 from ._session import SessionOptions, open_session
 
 log = logging.getLogger("swarm_bus")
@@ -57,7 +58,8 @@ class _Payload:
 
 class Bus:
     def __init__(self, session, swarm_id: str, name: str, *, impairment: ImpairmentEngine | None = None,
-                 lockstep: bool = False, listen_impairment_control: bool = True, seq_base: int = 0):
+                 lockstep: bool = False, listen_impairment_control: bool = True, seq_base: int = 0,
+                 sole: bool = False):
         import zenoh
 
         self._zenoh = zenoh
@@ -71,6 +73,13 @@ class Bus:
         if type(seq_base) is not int or not 0 <= seq_base <= 2**61:
             raise ValueError(f"seq_base {seq_base!r}: allowed values are integers in [0, 2**61]")
         self.seq_base = seq_base
+        # sole: the only Bus on its session (a process's, see open_bus). Its subscriptions then take
+        # remote samples only: its own publications (every sensors message the world sends, a robot's
+        # own activity on the wildcard) are never handed back to it to be decoded and dropped, and a
+        # sample under its own name can only be someone else's (watch_forgeries). Buses sharing a
+        # session (tests) must hear each other, so it is off by default.
+        self.sole = sole
+        self._origin = {"allowed_origin": zenoh.Locality.REMOTE} if sole else {}
         self.impairment = impairment or ImpairmentEngine(name, lockstep=lockstep)
         self._publishers: dict[str, object] = {}
         self._pub_slots: dict[str, list] = {}  # key -> [publisher, itertools.count of seqs, last seq, kind]
@@ -104,6 +113,8 @@ class Bus:
         # lockstep: the process's newest tick as its receive thread knows it (a robot: its last
         # sensors, kept in arrival order), for the window of ImpairmentControl.tick; None: no check
         self.tick_reference: Callable[[], int | None] | None = None
+        # SWARM_PROFILE: the process's loop profile (None, the default, costs one test per use)
+        self.prof = profiler_for(name)
         if listen_impairment_control:
             self.subscribe(keys.impairment(swarm_id), self._on_impairment_control, expect=ImpairmentControl,
                            check=self._check_impairment_control)
@@ -123,7 +134,7 @@ class Bus:
         # (two threads racing on one key may put them out of order; one thread never does).
         msg.src = self.name
         msg.seq = seq = next(slot[1])
-        own = self._own_seqs.get(key)
+        own = None if self.sole else self._own_seqs.get(key)
         if own is not None:
             if len(own) > 65_536:
                 own.clear()  # bounded; an echo older than that is long delivered
@@ -158,7 +169,20 @@ class Bus:
         the highest-seen seqs of wait_seen included, has taken note of it."""
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-        self._subs.append(self.session.declare_subscriber(key_expr, self._receiver(handler, expect, fixed_key, check)))
+        callback = self._receiver(handler, expect, fixed_key, check)
+        if self.prof is not None:
+            callback = self._timed(callback, "cpu:zenoh_cb:" + (expect.KIND if isinstance(expect, type) else key_expr))
+        self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
+
+    def _timed(self, callback, section: str):
+        prof, clock = self.prof, time.thread_time  # CPU of Zenoh's thread: not the waits for the GIL
+
+        def timed(sample) -> None:
+            t0 = clock()
+            callback(sample)
+            prof.add(section, clock() - t0)  # type: ignore[union-attr]
+
+        return timed
 
     def _receive(self, data: bytes, key: str, handler: Handler, expect, check: Check | None = None) -> None:
         """Decode, validate, count, impair, deliver one payload (what a sample on `key`
@@ -184,6 +208,7 @@ class Bus:
         for k in keys_published:
             self._own_seqs.setdefault(k, set())
         name = self.name
+        sole = self.sole
         put_kind = self._zenoh.SampleKind.PUT
         delivered: dict[str, set[int]] = {}
 
@@ -200,22 +225,27 @@ class Bus:
                     return
                 if msg.src != name:
                     return
-                key = str(sample.key_expr)
-                own = self._own_seqs.get(key)
-                seen = delivered.setdefault(key, set())
+                if sole:  # remote samples only: ours never come back, so this one is not ours
+                    own = seen = None
+                else:
+                    key = str(sample.key_expr)
+                    own = self._own_seqs.get(key)
+                    seen = delivered.setdefault(key, set())
                 if own is None or msg.seq not in own or msg.seq in seen:
                     self.forged[bounded_kind(msg.KIND)] += 1
                     if len(self.forged) == 1 and sum(self.forged.values()) == 1:
                         log.error("%s: a %s message on %s claims to be from this process but was not sent by it",
-                                  name, msg.KIND, key)
+                                  name, msg.KIND, sample.key_expr)
                     return
+                assert seen is not None
                 if len(seen) > 65_536:
                     seen.clear()
                 seen.add(msg.seq)
             except Exception:
                 self.handler_errors["forgery-watch"] += 1
 
-        self._subs.append(self.session.declare_subscriber(key_expr, on_sample))
+        callback = on_sample if self.prof is None else self._timed(on_sample, "cpu:zenoh_cb:forgery-watch")
+        self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
 
     def _receiver(self, handler: Handler, expect, fixed_key: str | None, check: Check | None = None) -> Callable[[object], None]:
         """The Zenoh callback of one subscription, as one closure over what it needs: it
@@ -489,7 +519,7 @@ def open_bus(options: SessionOptions, swarm_id: str, name: str, *, lockstep: boo
     bus.impairments plus the process's --impair flags). `seq_base`: see Bus."""
     with open_session(options) as session:
         engine = ImpairmentEngine(name, seed=seed, lockstep=lockstep, rules=list(rules))
-        bus = Bus(session, swarm_id, name, impairment=engine, lockstep=lockstep, seq_base=seq_base)
+        bus = Bus(session, swarm_id, name, impairment=engine, lockstep=lockstep, seq_base=seq_base, sole=True)
         try:
             yield bus
         finally:

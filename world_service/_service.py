@@ -593,33 +593,52 @@ class WorldService:
         period = 1.0 / self.scenario.world["realtime_hz"]
         start = (self._incarnation_start or self.wall()) - first * period  # a resumed realtime run keeps its rate from here
         self.outcome = "stopped"
+        prof = self.bus.prof  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
+        lap, cpu = time.perf_counter, time.thread_time
         for tick in range(first, self.scenario.ticks):
             self.tick_now = tick
             if self.stop.is_set():
                 break
+            if prof is not None:
+                prof.tick()
+                t0, c0 = lap(), cpu()
             if tick % self.checkpoint_every == 0 and not (ck is not None and tick == first):
                 self.save_checkpoint(tick)
             self.apply_pending()
             self.wait_while_paused(tick)
+            if prof is not None:
+                t1 = lap()
+                prof.add("cpu:checkpoint_and_pending", cpu() - c0)
             if self.lockstep:
                 with self.cond:
                     monitor = self.monitor_alive
                 if monitor:
                     self.barrier(tick)
                 self.apply_pending()
+            if prof is not None:
+                t2, c2 = lap(), cpu()
+                prof.add("wait:barrier_round_trip", t2 - t1)
             if self.stop.is_set():
                 break
             self.publish_tick(tick)
+            if prof is not None:
+                t3, c3 = lap(), cpu()
+                prof.add("cpu:observe_and_publish", c3 - c2)
             if self.lockstep:
                 commands = self.collect_lockstep(tick)
             else:
                 commands = self.collect_realtime(tick, start + (tick + 1) * period)
+            if prof is not None:
+                c4 = cpu()
+                prof.add("wait:commands", lap() - t3)
             if self.stop.is_set():
                 break
             self.report_misses()
             self.report_refusals()
             self.note_sent_activity(commands)
             self.world.step(commands)
+            if prof is not None:
+                prof.add("cpu:step_and_reports", cpu() - c4)
             self.ticks_run = tick + 1
         else:
             self.outcome = "completed"
@@ -729,6 +748,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             service.run()
         finally:
+            if bus.prof is not None:
+                bus.prof.dump()
             summary = service.summary()
             if service.checkpoint_writer is not None:
                 service.checkpoint_writer.close()

@@ -300,7 +300,7 @@ class AllianceCore:
         use_teammates = p.strategy != "I"
         known = [me] + (present if use_teammates else [])
         # high/low over the known robots able to do each of this robot's tasks.
-        times = {task: {k: self.task_time(k, task) for k in known if self._can_do(k, task)} for task in self._tasks}
+        times = self._known_task_times(known)
         no_knowledge = learning and not self.monitors.robots()  # the seed's prose: all tasks in category 2
         all_times = [v for per in times.values() for v in per.values()]
         high, low = max(all_times), min(all_times)
@@ -444,6 +444,28 @@ class AllianceCore:
             task_times=self._task_time_table(),
             events=events,
         )
+
+    def _known_task_times(self, known: list[str]) -> dict[str, dict[str, float]]:
+        """task -> {robot: task_time} over the known robots able to do it: what
+        ``{task: {k: self.task_time(k, task) for k in known if self._can_do(k, task)}}`` says,
+        with the lookups hoisted out of the loop (it runs for every teammate at every tick)."""
+        me = self.robot_id
+        mates = self._teammates
+        prior = self.params.initial_task_time
+        own_prior = self._own_prior
+        monitor_time = self.monitors.task_time
+        out: dict[str, dict[str, float]] = {}
+        for task in self._tasks:
+            per: dict[str, float] = {}
+            for k in known:
+                if k == me:
+                    per[k] = monitor_time(k, task, own_prior.get(task, prior))
+                    continue
+                mate = mates.get(k)
+                if mate is None or mate.tasks is None or task in mate.tasks:
+                    per[k] = monitor_time(k, task, prior)
+            out[task] = per
+        return out
 
     def _can_do(self, robot: str, task: str) -> bool:
         if robot == self.robot_id:

@@ -80,17 +80,18 @@ def target_weights(own_position: np.ndarray, targets_abs: np.ndarray, teammate_t
     for rid, seen in teammate_targets.items():
         if len(seen) == 0:
             continue
-        diff = targets_abs[:, None, :] - seen[None, :, :]
-        hit = ((diff * diff).sum(axis=2) <= r2).any(axis=1)
-        if rule == "closer":
+        # Who counts first: of a hundred teammates a few are nearby, and the match below is
+        # the costly part (the same weights either way: a teammate that does not count adds nothing).
+        if rule in ("closer", "nearby"):
             pos = teammate_positions.get(rid)
             if pos is None:
                 continue
-            hit &= np.hypot(*(targets_abs - pos).T) < own_dist
-        elif rule == "nearby":
-            pos = teammate_positions.get(rid)
-            if pos is None or nearby_range is None or np.hypot(*(pos - own_position)) > nearby_range:
+            if rule == "nearby" and (nearby_range is None or np.hypot(*(pos - own_position)) > nearby_range):
                 continue
+        diff = targets_abs[:, None, :] - seen[None, :, :]
+        hit = ((diff * diff).sum(axis=2) <= r2).any(axis=1)
+        if rule == "closer":
+            hit &= np.hypot(*(targets_abs - pos).T) < own_dist
         observers += hit
     if rule == "count":
         return shared_weight ** observers
