@@ -193,7 +193,17 @@ def run_stack(n: int, ticks: int, mode: str = "lockstep", extra_args: list[str] 
     work = Path(tempfile.mkdtemp(prefix=f"scale{n}-"))
     out, prof = work / "run", work / "profile"
     env = dict(os.environ, SWARM_PROFILE=str(prof), SWARM_PROFILE_ONLY=profile_only)
-    argv = [PY, "-m", "deploy.cli", "up", "cmommt-paper", "--scale", f"r={n}", "--ticks", str(ticks),
+    import copy
+
+    import swarm_bus
+
+    # cmommt-paper as shipped but for its end-of-run plots (minutes of matplotlib for 100 robots;
+    # nothing of the ticking)
+    raw = copy.deepcopy(swarm_bus.load_scenario("cmommt-paper").raw)
+    raw.setdefault("monitor", {})["plots"] = False
+    scenario_file = work / "cmommt-paper.json"
+    swarm_bus.dump_scenario(swarm_bus.parse_scenario(raw), scenario_file)
+    argv = [PY, "-m", "deploy.cli", "up", str(scenario_file), "--scale", f"r={n}", "--ticks", str(ticks),
             "--mode", mode, "--out", str(out), *(extra_args or [])]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0, t0_unix = time.monotonic(), time.time()
@@ -259,7 +269,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.skeleton_child is not None:
         return skeleton_child(args)
     ticks = parse_ticks(args.ticks)
-    result: dict = {"bench": "scale", "scenario": "cmommt-paper --scale r=N, lockstep, default security",
+    result: dict = {"bench": "scale", "scenario": "cmommt-paper --scale r=N, lockstep, default security, "
+                                                "monitor.plots off (end-of-run only)",
                     "skeleton": f"router hub + N client processes, one {PAYLOAD_BYTES}-byte msgpack message each way "
                                 "per tick, answered from the Zenoh callback",
                     "machine": machine(), "by_n": {}}

@@ -131,7 +131,7 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
-                 mesh: bool = False, insecure: bool = False, live: int | None = None):
+                 mesh: bool = False, insecure: bool = False, live: int | None = None, fork_server: bool = True):
         from rich.console import Console
 
         self.scenario = scenario
@@ -149,6 +149,8 @@ class Launcher:
         self.credentials: security.Credentials | None = None
         self.security: dict = {}
         self.live = live  # a WebSocket port: serve the run to Foxglove (`swarm live`)
+        self.fork_server = fork_server  # robots forked from a pre-imported template (deploy/_forkserver.py)
+        self._template = None  # (Popen, socket path, its folder) while it runs
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end,
                               ahead=tick_window(scenario.mode, (scenario.world or {}).get("realtime_hz", 10.0)))
         self.swarm_id = make_swarm_id(scenario)
@@ -263,6 +265,7 @@ class Launcher:
             code = 1
         finally:
             sup.close()
+            self._stop_fork_server()
             for s, h in old.items():
                 signal.signal(s, h)
         report = self._write_report(sup, code)
@@ -299,6 +302,7 @@ class Launcher:
         for spec in specs["robots"]:
             if spec.name in joining:
                 sup.add(spec)
+        self._use_fork_server(specs["robots"])  # joining robots too: their specs are the same objects
         specs["robots"] = [s for s in specs["robots"] if s.name not in joining]
         n_robots = len(specs["robots"])
         box_run = (self.scenario.world or {}).get("kind") == "boxpush"
@@ -368,6 +372,62 @@ class Launcher:
                     st.failure = f"no progress for {STALL_SECONDS:.0f}s at tick {st.tick}"
                     return 1
                 time.sleep(0.1)
+
+    def _use_fork_server(self, robot_specs: list) -> None:
+        """Start the robots' template (deploy/_forkserver.py) and have every robot spec, restarts
+        included, forked from it. Off with --no-fork-server, with stand-in programs (tests), and
+        where the launcher cannot be the robots' reaper (not Linux); a template that does not come
+        up leaves the robots spawned as before."""
+        import subprocess
+        import tempfile
+
+        from . import _forkserver
+
+        if not self.fork_server or (self.programs or {}).get("robot") or not robot_specs:
+            return
+        if not _forkserver.become_subreaper():
+            return
+        folder = tempfile.mkdtemp(prefix="swarm-fork-")  # short: a unix socket path has at most 107 bytes
+        path = os.path.join(folder, "template.sock")
+        log = open(self.out / "logs" / "forkserver.log", "ab")
+        try:
+            argv = [PY, "-m", "deploy._forkserver", "--socket", path, "--reaper", str(os.getpid())]
+            from .supervisor import _SETPRIV
+
+            if _SETPRIV:
+                argv = [_SETPRIV, "--pdeathsig", "KILL", "--", *argv]
+            popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                     cwd=str(Path(__file__).resolve().parent.parent), start_new_session=True,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        finally:
+            log.close()
+        self._template = (popen, path, folder)
+        if not _forkserver.wait_ready(path, popen, self.start_timeout):
+            self._stop_fork_server()
+            return
+        prefix = len(PROGRAMS["robot"])
+
+        def fork(argv: list[str], env: dict, cwd):
+            return _forkserver.fork_robot(path, argv[prefix:], env, cwd)
+
+        for spec in robot_specs:
+            spec.fork = fork
+
+    def _stop_fork_server(self) -> None:
+        import shutil
+        import subprocess
+
+        if self._template is None:
+            return
+        popen, _, folder = self._template
+        self._template = None
+        popen.terminate()
+        try:
+            popen.wait(5)
+        except subprocess.TimeoutExpired:
+            popen.kill()
+            popen.wait(5)
+        shutil.rmtree(folder, ignore_errors=True)
 
     def _check_interrupt(self) -> None:
         if self.interrupted:

@@ -37,6 +37,8 @@ def _parser() -> argparse.ArgumentParser:
     up.add_argument("--insecure", action="store_true",
                     help="no credentials and no ACL: any process that reaches the hub may publish as anyone")
     up.add_argument("--no-progress", action="store_true", help="no progress bar (logs and CI)")
+    up.add_argument("--no-fork-server", action="store_true",
+                    help="start every robot as a new interpreter instead of forking it from a pre-imported template")
     up.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
     up.add_argument("--live", nargs="?", type=int, const=8765, default=None, metavar="PORT",
                     help="serve the run to Foxglove over WebSocket on localhost (default port 8765; needs [live])")
@@ -204,7 +206,8 @@ def _dispatch(args) -> int:
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
         launcher = Launcher(sc, out, router=router, mesh=mesh, progress=not args.no_progress,
                             insecure=getattr(args, "insecure", False),
-                            start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None))
+                            start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None),
+                            fork_server=not getattr(args, "no_fork_server", False))
         return launcher.run()
     if args.command == "sim":
         from ._simcmd import run_sim

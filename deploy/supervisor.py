@@ -66,6 +66,9 @@ class ProcessSpec:
     # robots take --incarnation K (and --body/--controller on replace); services do not
     incarnation_flag: bool = False
     cwd: str | None = None
+    # fork(argv, env, cwd) -> a Popen-like process, or OSError: start it from a pre-imported
+    # template instead of a new interpreter (deploy/_forkserver.py); None: subprocess
+    fork: Callable | None = None
 
 
 @dataclass
@@ -341,8 +344,11 @@ class Supervisor:
         log.write(f"{_stamp()} {child.spec.name} | --- start incarnation {child.incarnation}: {' '.join(child.argv())}\n".encode())
         log.flush()
         try:
-            child.popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                           env=env, cwd=child.spec.cwd, start_new_session=True, close_fds=True, **kwargs)
+            child.popen = self._forked(child, env, log)
+            if child.popen is None:
+                child.popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=subprocess.PIPE,
+                                               stderr=subprocess.STDOUT, env=env, cwd=child.spec.cwd,
+                                               start_new_session=True, close_fds=True, **kwargs)
         except OSError as e:
             log.write(f"{_stamp()} {child.spec.name} | --- could not start: {e}\n".encode())
             log.close()
@@ -351,6 +357,16 @@ class Supervisor:
                                       name=f"log-{child.spec.name}", daemon=True)
         child.pump.start()
         self._report(child.spec.name, "started", pid=child.pid, incarnation=child.incarnation)
+
+    def _forked(self, child: Child, env: dict, log):
+        """The process from the spec's fork server, or None (none, or unreachable: spawn instead)."""
+        if child.spec.fork is None:
+            return None
+        try:
+            return child.spec.fork(child.argv(), env, child.spec.cwd)
+        except OSError as e:
+            log.write(f"{_stamp()} {child.spec.name} | --- fork server unavailable ({e}): spawning\n".encode())
+            return None
 
     def _pump(self, child: Child, popen: subprocess.Popen, incarnation: int, log) -> None:
         """Copy the child's output into its log with a prefix; then reap it and report the exit."""

@@ -95,6 +95,8 @@ class WorldService:
         self.wall_before = 0.0  # wall seconds run by the incarnations before a resume
         self.tick_now = 0
         self.misses = MissReporter(miss_event_interval)
+        self.sensors_sent_at: dict[int, float] = {}  # SWARM_PROFILE only: tick -> perf_counter of its sensors
+        self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
         self.events_published = 0
         # checkpoints
         self.out = Path(out) if out is not None else None
@@ -157,6 +159,11 @@ class WorldService:
     # --- callbacks (Zenoh threads: record and wake, nothing more) ----------
     def _on_command(self, msg, key: str) -> None:
         rid = msg.robot
+        prof = self.prof
+        if prof is not None:  # SWARM_PROFILE: sensors out -> command in, per robot-tick
+            sent = self.sensors_sent_at.get(msg.tick)
+            if sent is not None:
+                prof.sample("command_latency_ms", 1000.0 * (time.perf_counter() - sent))
         with self.cond:
             old = self.commands.get(rid)
             if old is None or msg.tick >= old.tick:
@@ -479,7 +486,10 @@ class WorldService:
                     break
                 self.cond.wait(left)
 
-    def publish_tick(self, tick: int) -> None:
+    def publish_tick(self, tick: int, clock: bool = True) -> None:
+        if self.prof is not None:
+            self.sensors_sent_at[tick] = time.perf_counter()
+            self.sensors_sent_at.pop(tick - 50, None)
         truth, sensors = self.world.observe()
         seqs = self.current_activity_seqs()
         for rid, s in sensors.items():
@@ -489,7 +499,8 @@ class WorldService:
                 continue
             s.activity_seqs = seqs
             self.bus.publish(keys.sensors(self.sid, rid), s)
-        self.publish_clock(tick, "tick")
+        if clock:
+            self.publish_clock(tick, "tick")
         self.bus.publish(keys.truth(self.sid), truth)
 
     def expected(self) -> set[str]:
@@ -521,8 +532,15 @@ class WorldService:
                     break
                 self.cond.wait(left)
             got, self.commands = self.commands, {}
+        prof = self.prof
         for r in self.expected():
             c = got.get(r)
+            if prof is not None:  # SWARM_PROFILE: how old the command used is (0: this tick's answer)
+                prof.count("robot_ticks")
+                if c is None:
+                    prof.count("no_command")
+                else:
+                    prof.sample("command_age_ticks", tick - c.tick)
             if c is None or c.tick < tick:
                 self.deadline_misses[r] += 1
                 self.misses.note(r, tick)
@@ -593,7 +611,7 @@ class WorldService:
         period = 1.0 / self.scenario.world["realtime_hz"]
         start = (self._incarnation_start or self.wall()) - first * period  # a resumed realtime run keeps its rate from here
         self.outcome = "stopped"
-        prof = self.bus.prof  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
+        prof = self.prof
         lap, cpu = time.perf_counter, time.thread_time
         for tick in range(first, self.scenario.ticks):
             self.tick_now = tick
@@ -609,6 +627,7 @@ class WorldService:
             if prof is not None:
                 t1 = lap()
                 prof.add("cpu:checkpoint_and_pending", cpu() - c0)
+            monitor = False
             if self.lockstep:
                 with self.cond:
                     monitor = self.monitor_alive
@@ -620,7 +639,10 @@ class WorldService:
                 prof.add("wait:barrier_round_trip", t2 - t1)
             if self.stop.is_set():
                 break
-            self.publish_tick(tick)
+            # One clock per tick: the barrier's, when there was one (every process that hears the
+            # clock takes it for the world alive at that tick; a second one per tick cost every
+            # robot a message), else the tick's.
+            self.publish_tick(tick, clock=not monitor)
             if prof is not None:
                 t3, c3 = lap(), cpu()
                 prof.add("cpu:observe_and_publish", c3 - c2)
