@@ -33,7 +33,7 @@ from swarm_bus import (
     Truth, decode, keys,
 )
 
-from ._faults import REQUEST_BASE, FaultError, FaultSchedule, UNDO
+from ._faults import REQUEST_BASE, UNDO_BASE, FaultError, FaultSchedule, UNDO
 from ._plots import write_report_and_plots
 from ._record import RecordWriter, TraceLocked
 from ._record import ScanResult
@@ -46,6 +46,9 @@ log = logging.getLogger("monitor")
 END_DRAIN_SECONDS = 0.3
 SUPERVISOR_GRACE_SECONDS = 1.0  # a fault waits this long for the supervisor's liveliness, then fails
 ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resumed from a checkpoint)
+# A barrier answer may tell the world to skip the barriers of up to this many ticks ahead when
+# nothing is due there (BarrierAck.next_barrier); a run-time request waits at most that long.
+BARRIER_STRIDE = 10
 
 
 def _msg_record(msg: Message, key: str, wall: float) -> dict:
@@ -365,7 +368,7 @@ class MonitorService:
             except queue.Empty:
                 item = None
             if item is not None:
-                prof = self.bus.prof if self.bus is not None else None  # None unless SWARM_PROFILE
+                prof = getattr(self.bus, "prof", None)  # None unless SWARM_PROFILE
                 if prof is None:
                     self.handle(*item)
                 else:
@@ -417,7 +420,8 @@ class MonitorService:
                 for old in sorted(self.answers)[:-ANSWERS_KEPT]:
                     del self.answers[old]
                 self.last_barrier = tick
-                self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(tick=tick, applied=[]))
+                self.bus.publish(keys.barrier_ack(self.swarm_id),
+                                 BarrierAck(tick=tick, applied=[], next_barrier=self._next_barrier(tick)))
             finally:
                 self._schedule_lock.release()
             self.queue.put(("barrier_answered", msg, key, self.wall()))
@@ -467,6 +471,8 @@ class MonitorService:
             self.observer.on_process_report(msg.to_fields())
         elif kind == "fault_request":
             self.writer.append(dict(_msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
+            # lockstep: due at once, so applied at the first barrier the world holds (the one promised
+            # in the latest answer's next_barrier, or any earlier one)
             now = self.last_barrier + 1 if self.scenario.mode == "lockstep" else max(self.observer.last_tick, 0)
             try:
                 f = self.schedule.add(msg, now_tick=now)
@@ -532,10 +538,22 @@ class MonitorService:
         self.answers[tick] = applied
         for old in sorted(self.answers)[:-ANSWERS_KEPT]:
             del self.answers[old]
-        self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(tick=tick, applied=applied))
+        self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(
+            tick=tick, applied=applied, next_barrier=tick + 1 if deferred else self._next_barrier(tick)))
         self.barriers_answered += 1
         if deferred:  # monitor-kill: we go down after the world has its answer and we have its truth
             self._self_kill = (tick, deferred)
+
+    def _next_barrier(self, tick: int) -> int:
+        """BarrierAck.next_barrier for the answer to `tick`: the next tick anything is due at
+        (the schedule, scheduled undos included, is the only source of faults at a known tick),
+        at most BARRIER_STRIDE ahead; the next tick when a request is waiting or this monitor is
+        going down. Called with _schedule_lock held."""
+        nxt = tick + 1
+        if self._requests_queued == 0 and self._self_kill is None and self.stop_reason is None:
+            due = self.schedule.next_at
+            nxt = tick + BARRIER_STRIDE if due is None else max(tick + 1, min(tick + BARRIER_STRIDE, math.ceil(due)))
+        return nxt
 
     def _go_down_if_due(self, tick: int) -> None:
         if self._self_kill is not None and tick >= self._self_kill[0]:
@@ -555,7 +573,9 @@ class MonitorService:
         for f in self.schedule.due(tick):
             plan = self.schedule.plan(f, tick)
             entry = plan.fault
-            entry["late"] = tick > math.ceil(f["at"])  # due while no monitor was there (a restart gap)
+            # due while no monitor was there (a restart gap). Not a run-time request: only a running
+            # monitor holds one, and its first barrier may be up to BARRIER_STRIDE ticks away.
+            entry["late"] = tick > math.ceil(f["at"]) and not REQUEST_BASE < f.get("ident", 0) < REQUEST_BASE + UNDO_BASE
             result, detail = "ok", ""
             assert self.bus is not None
             if plan.impairment is not None:

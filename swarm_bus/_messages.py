@@ -404,6 +404,9 @@ class BarrierAck(Message, tag="barrier_ack"):
     KIND: ClassVar[str] = "barrier_ack"
     tick: integer()
     applied: list_of(Plain) = field(default_factory=list)  # [Fault fields]
+    # The next tick the world holds a barrier for: nothing is due at the ticks between (0, or
+    # tick + 1: the next one). One round trip then covers several ticks.
+    next_barrier: integer() = 0
 
 
 PROCESS_ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "start")

@@ -71,6 +71,9 @@ class WorldService:
         self.robot_ids = set(world.possible_agents)
         self.window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
         self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
+        # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
+        # 0 again whenever the monitor's liveliness changes (a new monitor has promised nothing)
+        self.next_barrier = 0
         self.activity_guard = swarm_bus.ActivityGuard(world.possible_agents, lambda: self.tick_now, ahead=self.window)
         self.last_refusal_event = 0.0
         # written by callbacks, read by the main loop, all under self.cond
@@ -174,6 +177,7 @@ class WorldService:
         with self.cond:
             if name == "monitor":
                 self.monitor_alive = alive
+                self.next_barrier = 0
             elif name.startswith("robot/"):
                 rid = name[len("robot/"):]
                 if rid in self.robot_ids:
@@ -464,6 +468,10 @@ class WorldService:
                 self.barrier_timeouts += 1
                 log.warning("world: no barrier ack from the monitor for tick %d", tick)
             return
+        with self.cond:
+            # a promise only from the monitor that answered (a liveliness change since resets it)
+            if self.monitor_alive and ack.next_barrier > tick + 1:
+                self.next_barrier = ack.next_barrier
         self.apply_pending()  # liveliness changes the monitor's faults caused, before its verdict
         for f in ack.applied:
             if isinstance(f, dict):
@@ -631,6 +639,7 @@ class WorldService:
             if self.lockstep:
                 with self.cond:
                     monitor = self.monitor_alive
+                    monitor = monitor and tick >= self.next_barrier
                 if monitor:
                     self.barrier(tick)
                 self.apply_pending()

@@ -161,10 +161,16 @@ def test_kill_at_t_applied_at_t_and_detected_within_tau_plus_broadcast_period(tm
     recs = read_records(up.out / "trace.rec")
     req = next(i for i, r in enumerate(recs) if r["rec"] == "fault_request")
     last_barrier = max([r["tick"] for r in recs[:req] if r["rec"] == "barrier"], default=-1)
+    # the world holds barriers only where something may be due (BarrierAck.next_barrier): the
+    # next one after the request is at most BARRIER_STRIDE ticks after the last one before it
+    next_barrier = min(r["tick"] for r in recs[req:] if r["rec"] == "barrier")
     rts = [f for f in rep["faults"] if f["target"] == "r3"]
     assert rts, ("the run-time fault was never applied", rep["faults"], rep.get("invalid_fault_requests"))
     rt = rts[0]
-    assert rt["kind"] == "kill" and rt["result"] == "ok" and rt["tick"] == last_barrier + 1 and rt["tick"] >= 50
+    from monitor._service import BARRIER_STRIDE
+
+    assert rt["kind"] == "kill" and rt["result"] == "ok" and rt["tick"] == next_barrier and rt["tick"] >= 50
+    assert 0 < next_barrier - last_barrier <= BARRIER_STRIDE and not rt.get("late"), (last_barrier, rt)
     assert dead_from(truths, "r3")[0] == rt["tick"]
     assert rep["processes"]["robot/r3"]["exits"][0]["reason"] == "kill requested"
     assert ("router" in rep["processes"]) is router
