@@ -36,7 +36,8 @@ class TeamView:
 
     def present(self) -> dict[str, Activity]:
         """The latest broadcast of every teammate the core holds present."""
-        return {rid: a for rid, a in self.last_activity.items() if rid in self.robots_present and rid != self.robot}
+        present = set(self.robots_present)  # a set: a list's `in` made this N^2 per tick
+        return {rid: a for rid, a in self.last_activity.items() if rid in present and rid != self.robot}
 
 
 @runtime_checkable

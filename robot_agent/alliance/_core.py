@@ -194,6 +194,10 @@ class AllianceCore:
         self._pending_events: list[str] = []
         # Own prior per task: the smallest prior among the sets achieving it.
         self._own_prior: dict[str, float] = {}
+        self._tasks_version = 0  # bumped when a teammate's tasks change (the cache of _known_task_times)
+        self._heard_version = 0  # bumped at every hear (the cache of _present)
+        self._present_cache: tuple | None = None
+        self._times_cache: tuple | None = None
         for b in self.behaviour_sets:
             prior = params.initial_task_time if b.prior_task_time is None else b.prior_task_time
             self._own_prior[b.task] = min(prior, self._own_prior.get(b.task, math.inf))
@@ -211,7 +215,10 @@ class AllianceCore:
         if time < mate.last_heard:
             return  # a late, reordered broadcast says nothing new
         if tasks:
-            mate.tasks = frozenset(tasks)
+            can = frozenset(tasks)
+            if can != mate.tasks:
+                mate.tasks = can
+                self._tasks_version += 1
         if task:
             continuing = mate.task == task and time - mate.last_heard <= self.params.tau
             if not continuing:
@@ -222,6 +229,7 @@ class AllianceCore:
             mate.ever_named.add(task)
         mate.task = task
         mate.last_heard = time
+        self._heard_version += 1
 
     def hear_completion(self, teammate: str, task: str, started: float, finished: float) -> None:
         """A teammate finished a trial of `task`: its performance monitor records it.
@@ -273,7 +281,13 @@ class AllianceCore:
         tau = self.params.tau
         if self.heard_elsewhere is not None:
             return sorted(k for k, m in self._teammates.items() if t - max(m.last_heard, self.heard_elsewhere(k)) <= tau)
-        return sorted(k for k, m in self._teammates.items() if t - m.last_heard <= tau)
+        key = (t, tau, self._heard_version)  # several calls per tick, with nothing heard between
+        cache = self._present_cache
+        if cache is not None and cache[0] == key:
+            return list(cache[1])
+        present = sorted(k for k, m in self._teammates.items() if t - m.last_heard <= tau)
+        self._present_cache = (key, present)
+        return list(present)
 
     def task_time(self, robot: str, task: str) -> float:
         prior = self._own_prior.get(task, self.params.initial_task_time) if robot == self.robot_id else self.params.initial_task_time
@@ -449,22 +463,27 @@ class AllianceCore:
         """task -> {robot: task_time} over the known robots able to do it: what
         ``{task: {k: self.task_time(k, task) for k in known if self._can_do(k, task)}}`` says,
         with the lookups hoisted out of the loop (it runs for every teammate at every tick)."""
+        key = (tuple(known), self.monitors.version, self._tasks_version)
+        cache = self._times_cache
+        if cache is not None and cache[0] == key:
+            return cache[1]  # nothing it depends on changed (read only by step)
         me = self.robot_id
         mates = self._teammates
         prior = self.params.initial_task_time
         own_prior = self._own_prior
-        monitor_time = self.monitors.task_time
+        learned = self.monitors._cached  # PerformanceMonitors.task_time(robot, task, prior), inlined
         out: dict[str, dict[str, float]] = {}
         for task in self._tasks:
             per: dict[str, float] = {}
             for k in known:
                 if k == me:
-                    per[k] = monitor_time(k, task, own_prior.get(task, prior))
+                    per[k] = learned.get((k, task), own_prior.get(task, prior))
                     continue
                 mate = mates.get(k)
                 if mate is None or mate.tasks is None or task in mate.tasks:
-                    per[k] = monitor_time(k, task, prior)
+                    per[k] = learned.get((k, task), prior)
             out[task] = per
+        self._times_cache = (key, out)
         return out
 
     def _can_do(self, robot: str, task: str) -> bool:
