@@ -71,6 +71,9 @@ class WorldService:
         self.robot_ids = set(world.possible_agents)
         self.window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
         self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
+        # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
+        # 0 again whenever the monitor's liveliness changes (a new monitor has promised nothing)
+        self.next_barrier = 0
         self.activity_guard = swarm_bus.ActivityGuard(world.possible_agents, lambda: self.tick_now, ahead=self.window)
         self.last_refusal_event = 0.0
         # written by callbacks, read by the main loop, all under self.cond
@@ -95,6 +98,8 @@ class WorldService:
         self.wall_before = 0.0  # wall seconds run by the incarnations before a resume
         self.tick_now = 0
         self.misses = MissReporter(miss_event_interval)
+        self.sensors_sent_at: dict[int, float] = {}  # SWARM_PROFILE only: tick -> perf_counter of its sensors
+        self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
         self.events_published = 0
         # checkpoints
         self.out = Path(out) if out is not None else None
@@ -157,6 +162,11 @@ class WorldService:
     # --- callbacks (Zenoh threads: record and wake, nothing more) ----------
     def _on_command(self, msg, key: str) -> None:
         rid = msg.robot
+        prof = self.prof
+        if prof is not None:  # SWARM_PROFILE: sensors out -> command in, per robot-tick
+            sent = self.sensors_sent_at.get(msg.tick)
+            if sent is not None:
+                prof.sample("command_latency_ms", 1000.0 * (time.perf_counter() - sent))
         with self.cond:
             old = self.commands.get(rid)
             if old is None or msg.tick >= old.tick:
@@ -167,6 +177,7 @@ class WorldService:
         with self.cond:
             if name == "monitor":
                 self.monitor_alive = alive
+                self.next_barrier = 0
             elif name.startswith("robot/"):
                 rid = name[len("robot/"):]
                 if rid in self.robot_ids:
@@ -457,6 +468,10 @@ class WorldService:
                 self.barrier_timeouts += 1
                 log.warning("world: no barrier ack from the monitor for tick %d", tick)
             return
+        with self.cond:
+            # a promise only from the monitor that answered (a liveliness change since resets it)
+            if self.monitor_alive and ack.next_barrier > tick + 1:
+                self.next_barrier = ack.next_barrier
         self.apply_pending()  # liveliness changes the monitor's faults caused, before its verdict
         for f in ack.applied:
             if isinstance(f, dict):
@@ -479,7 +494,10 @@ class WorldService:
                     break
                 self.cond.wait(left)
 
-    def publish_tick(self, tick: int) -> None:
+    def publish_tick(self, tick: int, clock: bool = True) -> None:
+        if self.prof is not None:
+            self.sensors_sent_at[tick] = time.perf_counter()
+            self.sensors_sent_at.pop(tick - 50, None)
         truth, sensors = self.world.observe()
         seqs = self.current_activity_seqs()
         for rid, s in sensors.items():
@@ -489,7 +507,8 @@ class WorldService:
                 continue
             s.activity_seqs = seqs
             self.bus.publish(keys.sensors(self.sid, rid), s)
-        self.publish_clock(tick, "tick")
+        if clock:
+            self.publish_clock(tick, "tick")
         self.bus.publish(keys.truth(self.sid), truth)
 
     def expected(self) -> set[str]:
@@ -521,8 +540,15 @@ class WorldService:
                     break
                 self.cond.wait(left)
             got, self.commands = self.commands, {}
+        prof = self.prof
         for r in self.expected():
             c = got.get(r)
+            if prof is not None:  # SWARM_PROFILE: how old the command used is (0: this tick's answer)
+                prof.count("robot_ticks")
+                if c is None:
+                    prof.count("no_command")
+                else:
+                    prof.sample("command_age_ticks", tick - c.tick)
             if c is None or c.tick < tick:
                 self.deadline_misses[r] += 1
                 self.misses.note(r, tick)
@@ -593,33 +619,57 @@ class WorldService:
         period = 1.0 / self.scenario.world["realtime_hz"]
         start = (self._incarnation_start or self.wall()) - first * period  # a resumed realtime run keeps its rate from here
         self.outcome = "stopped"
+        prof = self.prof
+        lap, cpu = time.perf_counter, time.thread_time
         for tick in range(first, self.scenario.ticks):
             self.tick_now = tick
             if self.stop.is_set():
                 break
+            if prof is not None:
+                prof.tick()
+                t0, c0 = lap(), cpu()
             if tick % self.checkpoint_every == 0 and not (ck is not None and tick == first):
                 self.save_checkpoint(tick)
             self.apply_pending()
             self.wait_while_paused(tick)
+            if prof is not None:
+                t1 = lap()
+                prof.add("cpu:checkpoint_and_pending", cpu() - c0)
+            monitor = False
             if self.lockstep:
                 with self.cond:
                     monitor = self.monitor_alive
+                    monitor = monitor and tick >= self.next_barrier
                 if monitor:
                     self.barrier(tick)
                 self.apply_pending()
+            if prof is not None:
+                t2, c2 = lap(), cpu()
+                prof.add("wait:barrier_round_trip", t2 - t1)
             if self.stop.is_set():
                 break
-            self.publish_tick(tick)
+            # One clock per tick: the barrier's, when there was one (every process that hears the
+            # clock takes it for the world alive at that tick; a second one per tick cost every
+            # robot a message), else the tick's.
+            self.publish_tick(tick, clock=not monitor)
+            if prof is not None:
+                t3, c3 = lap(), cpu()
+                prof.add("cpu:observe_and_publish", c3 - c2)
             if self.lockstep:
                 commands = self.collect_lockstep(tick)
             else:
                 commands = self.collect_realtime(tick, start + (tick + 1) * period)
+            if prof is not None:
+                c4 = cpu()
+                prof.add("wait:commands", lap() - t3)
             if self.stop.is_set():
                 break
             self.report_misses()
             self.report_refusals()
             self.note_sent_activity(commands)
             self.world.step(commands)
+            if prof is not None:
+                prof.add("cpu:step_and_reports", cpu() - c4)
             self.ticks_run = tick + 1
         else:
             self.outcome = "completed"
@@ -729,6 +779,8 @@ def main(argv: list[str] | None = None) -> int:
         try:
             service.run()
         finally:
+            if bus.prof is not None:
+                bus.prof.dump()
             summary = service.summary()
             if service.checkpoint_writer is not None:
                 service.checkpoint_writer.close()
