@@ -40,9 +40,9 @@ def child_argv(args, out: Path, swarm_id: str, resume: bool) -> list[str]:
             argv += [f"--{flag}", str(getattr(args, flag))]
     if args.mode is not None:
         argv += ["--time-mode", args.mode]
-    for flag in ("router", "mesh", "insecure"):
-        if getattr(args, flag):
-            argv.append(f"--{flag}")
+    for flag in ("router", "mesh", "insecure", "no_fork_server"):
+        if getattr(args, flag, False):
+            argv.append(f"--{flag.replace('_', '-')}")
     argv += ["--start-timeout", str(args.start_timeout)]
     if args.live is not None:
         argv += ["--live", str(args.live)]
