@@ -72,8 +72,11 @@ def detach(args, scenario, out: Path, previous: dict | None) -> int:
     while time.monotonic() < deadline:
         info = _runs.read_json(out / _runs.RUN_FILE) or {}
         if info.get("launcher_pid") == p.pid and info.get("swarm_id") == swarm_id:
-            print(f"{swarm_id}\nstarted run {swarm_id} in the background (launcher pid {p.pid}), folder {out}\n"
-                  f"  swarm ps {swarm_id}    swarm logs -f {swarm_id}    swarm down {swarm_id}")
+            try:
+                print(f"{swarm_id}\nstarted run {swarm_id} in the background (launcher pid {p.pid}), folder {out}\n"
+                      f"  swarm ps {swarm_id}    swarm logs -f {swarm_id}    swarm down {swarm_id}", flush=True)
+            except BrokenPipeError:  # `swarm up -d | head -1`: the run goes on all the same
+                pass
             return 0
         if p.poll() is not None:
             break

@@ -499,7 +499,9 @@ class Launcher:
         prefix = len(PROGRAMS["robot"])
 
         def fork(argv: list[str], env: dict, cwd):
-            return _forkserver.fork_robot(path, argv[prefix:], env, cwd)
+            # the launcher's own folder, as a spawned child would inherit it: the template runs in
+            # the repository, and a relative --out (runs/x) names a folder from where `swarm up` ran
+            return _forkserver.fork_robot(path, argv[prefix:], env, cwd or os.getcwd())
 
         for spec in robot_specs:
             spec.fork = fork
