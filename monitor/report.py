@@ -300,7 +300,9 @@ class RunObserver:
             "targets": self.n_targets or c["targets"],
             "cmommt": c,
             "faults": [dict(f, wall_time=f.get("wall_time")) for f in self.faults],
-            "detections": list(self.detections),
+            # in tick order, and within a tick in robot order: not in the order the broadcasts happened
+            # to arrive (two faults noticed at one tick by different teammates; deploy/sim.py's order)
+            "detections": sorted(self.detections, key=lambda d: (d["detected_tick"], self._order(d["detected_by"]))),
             "undetected": self.unanswered(),
             "takeovers": list(self.takeovers),
             # teammates presumed dead, per observer and teammate, true and false (monitor/_suspicions.py)

@@ -16,6 +16,7 @@ import psutil
 import pytest
 
 from deploy import _runs
+from monitor import read_records
 from tests.conftest import wait_until
 
 pytestmark = pytest.mark.integration
@@ -113,6 +114,9 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
         assert code == 2 and "unknown robot" in err, out + err
         code, out, err = swarm("fault", "degrade", "r0", "--param", "max_speed=10", *fault_args, "--wait", "20")
         assert code == 0 and "accepted: degrade r0" in out, out + err
+        # accepted now, applied at the next barrier the world holds: in the trace before we stop
+        wait_until(lambda: any(r["rec"] == "fault" for r in read_records(run_dir / "trace.rec")), 30, interval=0.1,
+                   what="the degrade applied")
 
         code, out, err = swarm("down", run_id)
         assert code == 0 and "stopped run" in out, out + err
