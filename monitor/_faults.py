@@ -21,32 +21,33 @@ from __future__ import annotations
 
 import heapq
 import itertools
-import math
 from dataclasses import dataclass, field
 from typing import Any, Iterable
 
-from swarm_bus import FAULT_KINDS, ImpairmentControl, ProcessControl, WorldControl
-from swarm_bus import MAX_DEGRADE
+import msgspec
+
+from swarm_bus import FAULT_KINDS, ImpairmentControl, ProcessControl, ScenarioError, WorldControl, parse_fault
+from swarm_bus import _schema as S
 
 UNDO_BASE = 1_000_000
 REQUEST_BASE = 2_000_000
 
-PROCESS_KINDS = ("kill", "stop", "pause", "resume", "restart", "replace", "join")
-SERVICE_KINDS = ("world-kill", "monitor-kill")
+# What each kind becomes, from the schema's table (swarm_bus._schema.FAULT_KINDS_SPEC): a kind
+# aimed at one robot is a process fault unless it acts on the body; a service kind is a process
+# fault on that service's process.
+SERVICES = {kind: row.target for kind, row in S.FAULT_KINDS_SPEC.items()
+            if row.target not in ("robot", "robots", "none")}
+SERVICE_KINDS = tuple(SERVICES)
 LINK_KINDS = ("loss", "latency", "partition", "heal")
 CAPABILITY_KINDS = ("degrade", "restore")  # restore only ever comes from a degrade's duration
+PROCESS_KINDS = tuple(k for k, row in S.FAULT_KINDS_SPEC.items() if row.target == "robot" and k not in CAPABILITY_KINDS)
 ALL_KINDS = tuple(FAULT_KINDS) + ("restore",)
 ROBOT_TARGET_KINDS = PROCESS_KINDS + CAPABILITY_KINDS
 
 UNDO = {"pause": "resume", "kill": "restart", "stop": "restart", "loss": "heal", "latency": "heal",
         "partition": "heal", "degrade": "restore"}
-
-# bounded like the wire's DegradeParams (swarm_bus.MAX_DEGRADE): a degrade is a fault, not a new world
-DEGRADE_PARAMS = {
-    "max_speed": (0.0, MAX_DEGRADE), "push_strength": (0.0, MAX_DEGRADE), "sensing_range": (0.0, MAX_DEGRADE),
-    "sensor_noise_range": (0.0, MAX_DEGRADE), "sensor_miss_probability": (0.0, 1.0),
-}
-BURST_PARAMS = ("p_enter", "p_exit", "loss_bad", "loss_good")
+if set(UNDO) != {k for k, row in S.FAULT_KINDS_SPEC.items() if row.undoable}:
+    raise TypeError("monitor/_faults.UNDO and the schema's undoable fault kinds differ")
 
 
 class FaultError(ValueError):
@@ -57,161 +58,59 @@ class FaultError(ValueError):
         self.where = where
 
 
-def _num(where: str, v: Any, lo: float = 0.0, hi: float = math.inf) -> float:
-    if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
-        raise FaultError(where, f"expected a finite number, got {v!r}")
-    if not lo <= v <= hi:
-        raise FaultError(where, f"{v} is outside the allowed range [{lo}, {hi}]")
-    return float(v)
-
-
-def _robots(where: str, spec: Any, robot_ids: list[str], allow_all: bool = True) -> list[str]:
-    """A comma list (or list) of robot ids; '' means all robots."""
-    if isinstance(spec, str):
-        items = [s.strip() for s in spec.split(",") if s.strip()]
-    elif isinstance(spec, (list, tuple)):
-        items = list(spec)
-    else:
-        raise FaultError(where, f"expected robot ids (a comma list), got {spec!r}")
-    if not items:
-        if not allow_all:
-            raise FaultError(where, "needs at least one robot id")
-        return []
-    out = []
-    for it in items:
-        rid = it[len("robot/"):] if isinstance(it, str) and it.startswith("robot/") else it
-        if rid not in robot_ids:
-            raise FaultError(where, f"unknown robot {it!r}; robots are: {', '.join(robot_ids)}")
-        out.append(rid)
-    return out
+def _ids(spec: Any) -> list[str]:
+    items = [s.strip() for s in spec.split(",") if s.strip()] if isinstance(spec, str) else list(spec)
+    return [s[len("robot/"):] if s.startswith("robot/") else s for s in items]
 
 
 def validate_fault(raw: Any, robot_ids: list[str], where: str = "fault", bodies: Iterable[str] | None = None) -> dict:
-    """Check one fault entry and return it normalised ({kind, target, at, duration, params, ident})."""
+    """Check one fault entry and return it normalised ({kind, target, at, duration, params, ident}).
+
+    The check is the scenario's (swarm_bus.parse_fault: the schema's Structs, then the rules
+    between fields), so a run-time request is held to exactly what a [[faults]] entry is; what
+    is left here is the engine's normal form (robot ids without 'robot/', a single partition
+    group completed by the rest, defaults filled in)."""
     if hasattr(raw, "KIND") and hasattr(raw, "to_fields"):
         raw = raw.to_fields()
     if not isinstance(raw, dict):
         raise FaultError(where, f"expected a table, got {type(raw).__name__}")
-    allowed_keys = {"kind", "target", "at", "duration", "params", "ident"}
-    extra = set(raw) - allowed_keys
-    if extra:
-        raise FaultError(f"{where}.{sorted(extra)[0]}", f"unknown key; allowed keys are: {', '.join(sorted(allowed_keys))}")
-    kind = raw.get("kind")
-    if kind not in ALL_KINDS:
-        raise FaultError(f"{where}.kind", f"{kind!r} is not a fault kind; allowed: {', '.join(FAULT_KINDS)}")
-    target = raw.get("target", "")
-    if not isinstance(target, str):
-        raise FaultError(f"{where}.target", f"expected a string, got {target!r}")
-    at = _num(f"{where}.at", raw.get("at", 0.0))
-    duration = _num(f"{where}.duration", raw.get("duration", 0.0))
-    params = raw.get("params", {}) or {}
-    if not isinstance(params, dict):
-        raise FaultError(f"{where}.params", f"expected a table, got {type(params).__name__}")
-    params = dict(params)
-    ident = raw.get("ident", 0)
+    raw = dict(raw)
+    raw.setdefault("at", 0.0)  # a request without one: now (FaultSchedule.add)
+    ident = raw.pop("ident", 0)
     if isinstance(ident, bool) or not isinstance(ident, int) or ident < 0:
         raise FaultError(f"{where}.ident", f"expected a non-negative integer, got {ident!r}")
-
-    def only(*names: str) -> None:
-        for k in params:
-            if k not in names:
-                allowed = ", ".join(names) if names else "none"
-                raise FaultError(f"{where}.params.{k}", f"unknown parameter for {kind}; allowed: {allowed}")
-
-    if kind in ROBOT_TARGET_KINDS:
-        target = _robots(f"{where}.target", target, robot_ids, allow_all=False)
-        if len(target) != 1:
-            raise FaultError(f"{where}.target", f"{kind} takes exactly one robot id, got {len(target)}")
-        target = target[0]
-    if kind in ("kill", "stop", "pause", "resume", "restart", "join"):
-        only()
-    elif kind == "replace":
-        only("body", "controller", "policy")
-        if not ("body" in params or "controller" in params):
-            raise FaultError(f"{where}.params", "replace needs a body and/or a controller")
-        for k in params:
-            if not isinstance(params[k], str) or not params[k]:
-                raise FaultError(f"{where}.params.{k}", f"expected a non-empty string, got {params[k]!r}")
-        if bodies is not None and "body" in params and params["body"] not in set(bodies):
-            raise FaultError(f"{where}.params.body", f"unknown body {params['body']!r}; allowed: {', '.join(sorted(bodies))}")
-        from swarm_bus import controller_names  # the registry: plugin controllers included
-
-        if "controller" in params and params["controller"] not in controller_names():
-            raise FaultError(f"{where}.params.controller",
-                             f"{params['controller']!r}; allowed: {', '.join(controller_names())}")
-    elif kind in SERVICE_KINDS:
-        service = kind.split("-")[0]
-        if target not in ("", service):
-            raise FaultError(f"{where}.target", f"{kind} targets {service!r} (or ''), got {target!r}")
-        target = service
-        only("restart_after")
-        if "restart_after" in params:
-            params["restart_after"] = _num(f"{where}.params.restart_after", params["restart_after"])
-    elif kind in ("loss", "latency"):
-        _robots(f"{where}.target", target, robot_ids)
-        if kind == "loss":
-            only("probability", "burst", "dst")
-            if "probability" not in params and "burst" not in params:
-                raise FaultError(f"{where}.params", "loss needs probability (0..1) and/or burst")
-            if "probability" in params:
-                params["probability"] = _num(f"{where}.params.probability", params["probability"], 0.0, 1.0)
-            if "burst" in params:
-                b = params["burst"]
-                if not isinstance(b, dict) or set(b) != set(BURST_PARAMS):
-                    raise FaultError(f"{where}.params.burst", f"expected a table with exactly {', '.join(BURST_PARAMS)}")
-                params["burst"] = {k: _num(f"{where}.params.burst.{k}", b[k], 0.0, 1.0) for k in BURST_PARAMS}
-        else:
-            only("latency", "jitter", "dst")
-            if "latency" not in params:
-                raise FaultError(f"{where}.params.latency", "is required (ticks in lockstep, seconds in realtime)")
-            params["latency"] = _num(f"{where}.params.latency", params["latency"])
-            params["jitter"] = _num(f"{where}.params.jitter", params.get("jitter", 0.0))
-        if "dst" in params:
-            params["dst"] = _robots(f"{where}.params.dst", params["dst"], robot_ids)
-    elif kind == "partition":
-        only("groups", "oneway")
-        groups = params.get("groups")
-        if not isinstance(groups, list) or not groups:
-            raise FaultError(f"{where}.params.groups", "expected a list of groups of robot ids, e.g. [[\"r0\",\"r1\"],[\"r2\"]]")
-        seen: set[str] = set()
-        norm = []
-        for gi, g in enumerate(groups):
-            ids = _robots(f"{where}.params.groups[{gi}]", g, robot_ids, allow_all=False)
-            dup = seen.intersection(ids)
-            if dup:
-                raise FaultError(f"{where}.params.groups[{gi}]", f"robot {sorted(dup)[0]!r} is in two groups")
-            seen.update(ids)
-            norm.append(ids)
-        if len(norm) == 1:
-            # one group: it is cut off from every other robot
-            rest = [r for r in robot_ids if r not in seen]
-            if not rest:
-                raise FaultError(f"{where}.params.groups", "a single group holding every robot partitions nothing")
-            norm.append(rest)
-        params["groups"] = norm
-        oneway = params.get("oneway", False)
-        if not isinstance(oneway, bool):
-            raise FaultError(f"{where}.params.oneway", f"expected true or false, got {oneway!r}")
-        params["oneway"] = oneway
-    elif kind == "heal":
-        only()
-    elif kind == "degrade":
-        only(*DEGRADE_PARAMS, "stuck")
-        if not params:
-            raise FaultError(f"{where}.params", f"degrade needs at least one of: {', '.join(list(DEGRADE_PARAMS) + ['stuck'])}")
-        for k, v in params.items():
-            if k == "stuck":
-                if not isinstance(v, bool):
-                    raise FaultError(f"{where}.params.stuck", f"expected true or false, got {v!r}")
-            else:
-                params[k] = _num(f"{where}.params.{k}", v, *DEGRADE_PARAMS[k])
-    if duration > 0 and kind not in UNDO:
-        raise FaultError(f"{where}.duration", f"{kind} has nothing to undo; duration is allowed only for: {', '.join(UNDO)}")
-    return {"kind": kind, "target": target, "at": at, "duration": duration, "params": params, "ident": ident}
+    kind = raw.get("kind")
+    row = S.FAULT_KINDS_SPEC.get(kind) if isinstance(kind, str) else None
+    if row is not None and not row.undoable and raw.get("duration") in (0, 0.0):
+        del raw["duration"]  # a Fault message always carries one; 0 = none
+    if raw.get("params") is None:
+        raw.pop("params", None)
+    try:
+        f = parse_fault(raw, list(robot_ids), where, None if bodies is None else set(bodies))
+    except ScenarioError as e:
+        raise FaultError(e.field, e.message) from None
+    params = msgspec.to_builtins(f.params)
+    target = f.target
+    if row.target == "robot":
+        target = _ids(target)[0]
+    elif kind in SERVICES:
+        target = SERVICES[kind]
+    if kind == "latency":
+        params.setdefault("jitter", 0.0)
+    if "dst" in params:
+        params["dst"] = _ids(params["dst"])
+    if kind == "partition":
+        groups = [_ids(g) for g in params["groups"]]
+        if len(groups) == 1:  # one group: it is cut off from every other robot
+            groups.append([r for r in robot_ids if r not in set(groups[0])])
+        params["groups"] = groups
+        params.setdefault("oneway", False)
+    return {"kind": kind, "target": target, "at": float(f.at), "duration": float(getattr(f, "duration", 0.0)),
+            "params": params, "ident": ident}
 
 
 def process_name(kind: str, target: str) -> str:
-    return target if kind in SERVICE_KINDS else f"robot/{target}"
+    return SERVICES[kind] if kind in SERVICES else f"robot/{target}"
 
 
 @dataclass

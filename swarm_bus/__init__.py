@@ -49,8 +49,8 @@ from ._messages import (
     decode,
     encode,
 )
-from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_scenario,
-                        parse_set, scenario_json_schema)
+from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_fault,
+                        parse_scenario, parse_set, scenario_json_schema)
 from ._schema import controller_names, register_controller_params
 from ._session import SessionOptions, add_session_arguments, impairment_rules_from_args, open_session, options_from_args
 
@@ -62,7 +62,7 @@ __all__ = [
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
     "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
-    "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
+    "parse_fault", "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
     "ActivityGuard", "TickWindow", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
 ]

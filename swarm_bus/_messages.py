@@ -381,6 +381,7 @@ FAULT_KINDS = (
     "kill", "stop", "pause", "resume", "restart", "replace",
     "loss", "latency", "partition", "heal", "degrade",
     "world-kill", "monitor-kill",
+    "router",  # kill the Zenoh router process of the run, start it again on the same endpoint
     "join",  # start a robot declared in the scenario but not running from tick 0
 )
 

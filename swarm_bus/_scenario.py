@@ -47,6 +47,7 @@ class ScenarioError(ValueError):
     def __init__(self, field: str, message: str):
         super().__init__(f"scenario field {field!r}: {message}")
         self.field = field
+        self.message = message
 
 
 # --- msgspec's errors, said for people ------------------------------------------------------------
@@ -438,7 +439,7 @@ def _check_rules(spec: S.ScenarioFile) -> None:
     _check_payload(spec, robot_ids)
     joined: dict[str, int] = {}
     for i, f in enumerate(spec.faults):
-        _check_fault(f"faults[{i}]", f, spec, robot_ids, bodies)
+        check_fault(f"faults[{i}]", f, robot_ids, bodies, spec.ticks, spec.controllers)
         if f.__struct_config__.tag == "join":
             rid = _robot_list(f"faults[{i}].target", f.target, robot_ids)[0]
             if rid in joined:
@@ -468,27 +469,31 @@ def _check_payload(spec: S.ScenarioFile, robot_ids: list[str]) -> None:
                                 f"payload cap is {S.MAX_PAYLOAD} bytes")
 
 
-def _check_fault(where: str, f: Any, spec: S.ScenarioFile, robot_ids: list[str], bodies: set[str]) -> None:
+def check_fault(where: str, f: Any, robot_ids: list[str], bodies: set[str], ticks: int | None = None,
+                controllers: dict | None = None) -> None:
+    """The rules one typed fault (S.AnyFault) cannot state alone: the robots it names exist, it
+    falls inside the run (when `ticks` is known), what its params name is known. The same pass
+    for a scenario's [[faults]] and for a fault requested at run time (monitor/_faults)."""
     kind = f.__struct_config__.tag
-    if f.at >= spec.ticks:
-        raise ScenarioError(f"{where}.at", f"{f.at:g} is not before the end of the run; allowed: 0 <= at < ticks ({spec.ticks})")
+    spec_row = S.FAULT_KINDS_SPEC[kind]
+    if ticks is not None and f.at >= ticks:
+        raise ScenarioError(f"{where}.at", f"{f.at:g} is not before the end of the run; allowed: 0 <= at < ticks ({ticks})")
     p = f.params
     unset = msgspec.UNSET
     if kind == "join" and f.target not in robot_ids:
         raise ScenarioError(f"{where}.target", f"join needs a robot id declared in [[robots]], got {f.target!r}; "
                             f"robots are: {', '.join(robot_ids)}")
-    if kind in ("kill", "stop", "pause", "resume", "restart", "replace", "degrade", "join"):
+    if spec_row.target == "robot":
         ids = _robot_list(f"{where}.target", f.target, robot_ids, allow_all=False)
         if len(ids) != 1:
             raise ScenarioError(f"{where}.target", f"{kind} takes exactly one robot id, got {len(ids)}")
-    elif kind in ("world-kill", "monitor-kill"):
-        service = kind.split("-")[0]
-        if f.target not in ("", service):
-            raise ScenarioError(f"{where}.target", f"{f.target!r} is not allowed; allowed values are '', {service!r}")
-    elif kind in ("loss", "latency"):
+    elif spec_row.target == "robots":
         _robot_list(f"{where}.target", f.target, robot_ids)
         if p.dst is not unset:
             _robot_list(f"{where}.params.dst", p.dst, robot_ids)
+    elif spec_row.target != "none":  # a service: world, monitor, router
+        if f.target not in ("", spec_row.target):
+            raise ScenarioError(f"{where}.target", f"{f.target!r} is not allowed; allowed values are '', {spec_row.target!r}")
     elif f.target:
         raise ScenarioError(f"{where}.target", f"{kind} takes no target (its params say what it applies to)")
     if kind == "replace":
@@ -498,7 +503,7 @@ def _check_fault(where: str, f: Any, spec: S.ScenarioFile, robot_ids: list[str],
             raise ScenarioError(f"{where}.params.body", f"unknown body {p.body!r}; allowed values are {_allowed(sorted(bodies))}")
         if p.controller is not unset:
             _check_controller(f"{where}.params.controller", p.controller)
-            _check_params([where, "params"], p.controller, dict(spec.controllers.get(p.controller, {})))
+            _check_params([where, "params"], p.controller, dict((controllers or {}).get(p.controller, {})))
         if p.policy is not unset:
             _check_policy(f"{where}.params.policy", p.policy)
     elif kind == "loss" and p.probability is unset and p.burst is unset:
@@ -521,6 +526,16 @@ def _check_fault(where: str, f: Any, spec: S.ScenarioFile, robot_ids: list[str],
     elif kind == "degrade" and not msgspec.to_builtins(p):
         names = ", ".join(x.name for x in msgspec.structs.fields(p))
         raise ScenarioError(f"{where}.params", f"degrade needs at least one of: {names}")
+
+
+def parse_fault(raw: Any, robot_ids: list[str], where: str = "fault", bodies: set[str] | None = None,
+                ticks: int | None = None, controllers: dict | None = None) -> Any:
+    """One fault table (a scenario entry or a run-time request's fields) as its typed Struct,
+    checked by the schema and then by check_fault; ScenarioError names the field."""
+    prefix = _steps("." + where) if where else []
+    f = _convert(raw, S.AnyFault, prefix)
+    check_fault(where, f, robot_ids, set(DEFAULT_BODIES) if bodies is None else set(bodies), ticks, controllers)
+    return f
 
 
 # --- parsing --------------------------------------------------------------------------------------

@@ -276,8 +276,11 @@ class MonitorTable(Table):
 
 
 # --- [[faults]] -----------------------------------------------------------------------------
-# One Struct per kind, tagged on `kind`: each kind has its own params (unknown ones refused),
-# and only kinds that can be undone take a duration.
+# One Struct per kind, tagged on `kind`, made from the table FAULT_KINDS_SPEC below: each kind
+# has its own params (unknown ones refused), says what its target names, and only kinds that
+# can be undone take a duration. swarm_bus._scenario checks what one fault cannot say alone
+# (the robots it names exist, at < ticks); monitor/_faults.validate_fault runs the same two
+# steps on a run-time request. A new kind is one row here (and one in the wire's FAULT_KINDS).
 Tick = num(0.0, MAX_TICKS, "tick (lockstep) or tick of the realtime run; 0 <= at < ticks")
 Duration = num(0.0, MAX_TICKS, "> 0 schedules the undoing fault at at + duration")
 
@@ -303,6 +306,16 @@ class ReplaceParams(Table):
 
 class ServiceParams(Table):
     restart_after: Union[num(0.0, 86400.0, "wall seconds until the service is started again"), UnsetType] = UNSET
+
+
+# A router outage holds a lockstep run at its barrier (docs/architecture.md "Router faults"), so
+# it is measured in wall seconds, and bounded well inside the world's barrier_timeout.
+MAX_ROUTER_DOWN = 20.0
+
+
+class RouterParams(Table):
+    restart_after: num(0.0, MAX_ROUTER_DOWN, "wall seconds the router stays down before it is started again on "
+                       "the same endpoint (0 = a restart)") = 0.0
 
 
 class LossParams(Table):
@@ -331,67 +344,43 @@ class DegradeParams(Table):
     stuck: Union[bool, UnsetType] = UNSET
 
 
-class KillFault(Undoable, tag="kill"):
-    params: NoParams = field(default_factory=NoParams)
+class FaultKind(msgspec.Struct, frozen=True):
+    """One row of FAULT_KINDS_SPEC: what a fault kind takes."""
+
+    params: type  # its params Struct
+    target: str  # "robot" (exactly one id), "robots" (ids, '' = all), "none", or a service name
+    undoable: bool = False  # takes a duration (the undoing fault is monitor/_faults.UNDO[kind])
+    params_required: bool = False  # params has required fields: no default table
+    help: str = ""
 
 
-class StopFault(Undoable, tag="stop"):
-    params: NoParams = field(default_factory=NoParams)
+FAULT_KINDS_SPEC: dict[str, FaultKind] = {
+    "kill": FaultKind(NoParams, "robot", undoable=True, help="SIGKILL"),
+    "stop": FaultKind(NoParams, "robot", undoable=True, help="SIGTERM"),
+    "pause": FaultKind(NoParams, "robot", undoable=True, help="SIGSTOP (resume: SIGCONT)"),
+    "resume": FaultKind(NoParams, "robot"),
+    "restart": FaultKind(NoParams, "robot", help="the same id, a new process"),
+    "replace": FaultKind(ReplaceParams, "robot", help="the same id with a new body and/or controller"),
+    "loss": FaultKind(LossParams, "robots", undoable=True),
+    "latency": FaultKind(LatencyParams, "robots", undoable=True, params_required=True),
+    "partition": FaultKind(PartitionParams, "none", undoable=True, params_required=True),
+    "heal": FaultKind(NoParams, "none"),
+    "degrade": FaultKind(DegradeParams, "robot", undoable=True),
+    "world-kill": FaultKind(ServiceParams, "world"),
+    "monitor-kill": FaultKind(ServiceParams, "monitor"),
+    "router": FaultKind(RouterParams, "router", help="kill the Zenoh router, start it again on the same endpoint"),
+    "join": FaultKind(NoParams, "robot", help="start a robot declared in [[robots]] that does not run from tick 0 (once)"),
+}
 
 
-class PauseFault(Undoable, tag="pause"):
-    params: NoParams = field(default_factory=NoParams)
+def _fault_struct(kind: str, spec: FaultKind) -> type:
+    name = "".join(p.capitalize() for p in kind.split("-")) + "Fault"
+    params = ("params", spec.params) if spec.params_required else ("params", spec.params, field(default_factory=spec.params))
+    return msgspec.defstruct(name, [params], bases=(Undoable if spec.undoable else FaultBase,),
+                             tag=kind, kw_only=True, module=__name__)
 
 
-class ResumeFault(FaultBase, tag="resume"):
-    params: NoParams = field(default_factory=NoParams)
-
-
-class RestartFault(FaultBase, tag="restart"):
-    params: NoParams = field(default_factory=NoParams)
-
-
-class ReplaceFault(FaultBase, tag="replace"):
-    params: ReplaceParams = field(default_factory=ReplaceParams)
-
-
-class LossFault(Undoable, tag="loss"):
-    params: LossParams = field(default_factory=LossParams)
-
-
-class LatencyFault(Undoable, tag="latency", kw_only=True):
-    params: LatencyParams
-
-
-class PartitionFault(Undoable, tag="partition", kw_only=True):
-    params: PartitionParams
-
-
-class HealFault(FaultBase, tag="heal"):
-    params: NoParams = field(default_factory=NoParams)
-
-
-class DegradeFault(Undoable, tag="degrade"):
-    params: DegradeParams = field(default_factory=DegradeParams)
-
-
-class WorldKillFault(FaultBase, tag="world-kill"):
-    params: ServiceParams = field(default_factory=ServiceParams)
-
-
-class MonitorKillFault(FaultBase, tag="monitor-kill"):
-    params: ServiceParams = field(default_factory=ServiceParams)
-
-
-class JoinFault(FaultBase, tag="join"):
-    """Start a robot declared in [[robots]] that does not run from tick 0 (once)."""
-
-    params: NoParams = field(default_factory=NoParams)
-
-
-FAULT_TYPES: dict[str, type] = {c.__struct_config__.tag: c for c in (
-    KillFault, StopFault, PauseFault, ResumeFault, RestartFault, ReplaceFault, LossFault, LatencyFault,
-    PartitionFault, HealFault, DegradeFault, WorldKillFault, MonitorKillFault, JoinFault)}
+FAULT_TYPES: dict[str, type] = {kind: _fault_struct(kind, spec) for kind, spec in FAULT_KINDS_SPEC.items()}
 if set(FAULT_TYPES) != set(wire.FAULT_KINDS):
     raise TypeError(f"scenario fault kinds {sorted(FAULT_TYPES)} differ from the wire's {sorted(wire.FAULT_KINDS)}")
 AnyFault = Union[tuple(FAULT_TYPES.values())]

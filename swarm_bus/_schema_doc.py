@@ -126,9 +126,10 @@ def markdown_table() -> str:
             "Every fault has `at` (a tick, `0 <= at < ticks`) and `target`; kinds marked * also take "
             "`duration` (> 0 schedules the undoing fault). `params` per kind (unknown ones are refused):", "",
             "| kind | target | params |", "|---|---|---|"]
-    targets = {"loss": "robot ids ('' = all)", "latency": "robot ids ('' = all)", "world-kill": "'' or 'world'",
-               "monitor-kill": "'' or 'monitor'", "partition": "none", "heal": "none"}
+    targets = {"robot": "one robot id", "robots": "robot ids ('' = all)", "none": "none"}
     for kind, cls in S.FAULT_TYPES.items():
+        target = S.FAULT_KINDS_SPEC[kind].target
+        target = targets.get(target, f"'' or '{target}'")
         undo = "*" if "duration" in {f.name for f in msgspec.structs.fields(cls)} else ""
         params_cls = next(f.type for f in mi.type_info(cls).fields if f.name == "params")
         params_cls, _ = _unwrap(params_cls)
@@ -136,7 +137,7 @@ def markdown_table() -> str:
         for f in params_cls.fields:
             t, allowed = _type(f.type)
             fields.append(f"`{f.name}` ({t}{', ' + allowed if allowed else ''}{', required' if f.required else ''})")
-        out.append(f"| `{kind}`{undo} | {targets.get(kind, 'one robot id')} | {'; '.join(fields) or 'none'} |")
+        out.append(f"| `{kind}`{undo} | {target} | {'; '.join(fields) or 'none'} |")
     out += ["", "#### Controller parameters (`[controllers.NAME]` and a group's `controller_params`)", ""]
     shown: dict[type, str] = {}
     for name in S.controller_names():

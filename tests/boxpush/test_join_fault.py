@@ -47,7 +47,7 @@ def test_monitor_plans_a_join_as_a_supervisor_start():
     join = [f for f in schedule.pending() if f["kind"] == "join"][0]
     plan = schedule.plan(join, 850)
     assert plan.process.action == "start" and plan.process.target == "robot/GENGHIS" and plan.undo is None
-    with pytest.raises(ValueError, match="unknown parameter"):
+    with pytest.raises(ValueError, match="params.body: unknown key"):
         schedule.add({"kind": "join", "target": "GENGHIS", "params": {"body": "r2"}})
 
 

@@ -93,21 +93,21 @@ def test_restart_skips_applied_idents():
 
 
 @pytest.mark.parametrize("entry, where, words", [
-    ({"at": 1, "kind": "explode", "target": "r0"}, "faults[0].kind", "allowed: kill"),
+    ({"at": 1, "kind": "explode", "target": "r0"}, "faults[0].kind", "allowed values are 'kill', 'stop'"),
     ({"at": 1, "kind": "kill", "target": "r9"}, "faults[0].target", "unknown robot 'r9'"),
-    ({"at": 1, "kind": "kill", "target": ""}, "faults[0].target", "at least one robot"),
+    ({"at": 1, "kind": "kill", "target": ""}, "faults[0].target", "needs at least one robot id; robots are: r0"),
     ({"at": 1, "kind": "kill", "target": "r0,r1"}, "faults[0].target", "exactly one robot"),
-    ({"at": -1, "kind": "kill", "target": "r0"}, "faults[0].at", "outside"),
-    ({"at": 1, "kind": "loss", "params": {"probability": 1.5}}, "faults[0].params.probability", "outside"),
-    ({"at": 1, "kind": "loss", "params": {}}, "faults[0].params", "probability"),
-    ({"at": 1, "kind": "latency", "params": {"jitter": 1}}, "faults[0].params.latency", "required"),
+    ({"at": -1, "kind": "kill", "target": "r0"}, "faults[0].at", "-1 is below the minimum 0.0 (allowed: 0 to 1e+07)"),
+    ({"at": 1, "kind": "loss", "params": {"probability": 1.5}}, "faults[0].params.probability", "1.5 is above the maximum 1.0 (allowed: 0 to 1)"),
+    ({"at": 1, "kind": "loss", "params": {}}, "faults[0].params", "loss needs probability (0 to 1) and/or burst"),
+    ({"at": 1, "kind": "latency", "params": {"jitter": 1}}, "faults[0].params.latency", "is required"),
     ({"at": 1, "kind": "partition", "params": {"groups": [["r0"], ["r0", "r1"]]}}, "faults[0].params.groups[1]", "two groups"),
-    ({"at": 1, "kind": "degrade", "target": "r0", "params": {"wings": 1}}, "faults[0].params.wings", "allowed: max_speed"),
-    ({"at": 1, "kind": "replace", "target": "r0", "params": {}}, "faults[0].params", "body"),
-    ({"at": 1, "kind": "replace", "target": "r0", "params": {"controller": "magic"}}, "faults[0].params.controller", "a-cmommt"),
-    ({"at": 1, "kind": "heal", "duration": 2}, "faults[0].duration", "nothing to undo"),
-    ({"at": 1, "kind": "world-kill", "target": "r0"}, "faults[0].target", "targets 'world'"),
-    ({"at": 1, "kind": "kill", "target": "r0", "when": 3}, "faults[0].when", "unknown key"),
+    ({"at": 1, "kind": "degrade", "target": "r0", "params": {"wings": 1}}, "faults[0].params.wings", "unknown key; allowed keys here are: max_speed, push_strength"),
+    ({"at": 1, "kind": "replace", "target": "r0", "params": {}}, "faults[0].params", "replace needs a body and/or a controller"),
+    ({"at": 1, "kind": "replace", "target": "r0", "params": {"controller": "magic"}}, "faults[0].params.controller", "unknown controller 'magic'; allowed values are 'a-cmommt'"),
+    ({"at": 1, "kind": "heal", "duration": 2}, "faults[0].duration", "unknown key; allowed keys here are: at, params, target"),
+    ({"at": 1, "kind": "world-kill", "target": "r0"}, "faults[0].target", "'r0' is not allowed; allowed values are '', 'world'"),
+    ({"at": 1, "kind": "kill", "target": "r0", "when": 3}, "faults[0].when", "unknown key; allowed keys here are: at, duration, params, target"),
 ])
 def test_bad_entries_name_the_field(entry, where, words):
     with pytest.raises(FaultError) as e:

@@ -86,7 +86,7 @@ CASES = [
     Case("unknown fault kind", fault(kind="explode", target="r0"),
          f"{F} 'faults[0].kind': 'explode' is not allowed; allowed values are 'kill', 'stop', 'pause', 'resume', "
          "'restart', 'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', "
-         "'join'", True),
+         "'router', 'join'", True),
     Case("robot id used twice", {"robots": [{"name": "r", "count": 3}, {"name": "x", "ids": ["r1"]}]},
          f"{F} 'robots[1].ids': robot id 'r1' is used twice (also in robots[0])", False),
     Case("start pose outside the arena", group(start=[[6000.0, 0.0]]),
@@ -141,7 +141,8 @@ CASES = [
          f"{F} 'robots[0].body': unknown body 'tank'; allowed values are 'cmommt', 'genghis', 'r2'", False),
     Case("fault without a kind", {"faults": [{"at": 3, "target": "r0"}]},
          f"{F} 'faults[0].kind': is required; allowed values are 'kill', 'stop', 'pause', 'resume', 'restart', "
-         "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', 'join'", True),
+         "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', 'router', "
+         "'join'", True),
     Case("targets beyond the wire's payload cap", {"world": {"targets": 100_000}},
          f"{F} 'world.targets': 100000 targets and 3 robots make a Truth message of 1900208 bytes; the wire's "
          "payload cap is 1048576 bytes", False),
