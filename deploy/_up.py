@@ -137,6 +137,11 @@ class Launcher:
         self.scenario = scenario
         self.out = Path(out)
         self.router = router
+        # A router fault needs a router the supervisor can kill and start again: the hub then
+        # runs as its own process (`swarm router`, plain TCP unless --router asked for TLS)
+        # instead of inside the launcher, whose session is the supervisor's.
+        self.router_faults = any(f["kind"] == "router" for f in scenario.faults)
+        self.router_process = router or self.router_faults
         self.console = console or Console(stderr=False)
         self.show_progress = progress
         self.start_timeout = start_timeout
@@ -212,13 +217,13 @@ class Launcher:
             # deploy/sim.py. In a peer mesh (--mesh) the links to a restarted robot form by gossip
             # after it is live and its first broadcasts can be lost; N robots also make N^2/2
             # links (100 on 2 cores never finished starting), hence MESH_MAX_ROBOTS.
-            star = not self.router and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
-            self.topology = "router process" if self.router else ("star (hub is a router)" if star else "peer mesh")
-            clients = self.router or star
+            star = not self.router_process and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
+            self.topology = "router process" if self.router_process else ("star (hub is a router)" if star else "peer mesh")
+            clients = self.router_process or star
             creds = self._make_credentials(clients)
             if creds is not None and self.router:
                 hub = f"tls/127.0.0.1:{port}"  # as `swarm router` runs on a real network
-            if self.router:
+            if self.router_process:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
                                                  *(["--credentials", str(creds.folder)] if creds else ["--insecure"])]))
                 opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
@@ -282,9 +287,9 @@ class Launcher:
         creds = self.credentials = security.make_credentials(self.out / "credentials", self.swarm_id,
                                                              [r.id for r in self.scenario.robots], tls=tls)
         how = "mutual TLS (swarm CA) + user/password" if tls else "user/password"
-        where = "the router process" if self.router else "the launcher's hub"
+        where = "the router process" if self.router_process else "the launcher's hub"
         self.security = {"enabled": True, "authentication": "mtls+usrpwd" if tls else "usrpwd", "acl": True,
-                         "acl_enforced_by": "router" if self.router else "hub", "credentials": str(creds.folder),
+                         "acl_enforced_by": "router" if self.router_process else "hub", "credentials": str(creds.folder),
                          "summary": f"{how}, one credential per process; ACL enforced by {where}"}
         return creds
 
@@ -306,7 +311,7 @@ class Launcher:
         with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
             starting = bar.add_task("starting", total=n_robots + 2, info="")
             try:
-                if self.router:
+                if self.router_process:
                     sup.wait_live("router", self.start_timeout)
                 for name in ("monitor",):
                     sup.start(specs[name])
@@ -441,7 +446,7 @@ class Launcher:
         }
         report["launcher"] = {
             "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
-            "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""),
+            "failure": self.state.failure, "router": self.router_process, "endpoint": getattr(self, "endpoint", ""),
             "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "last_tick": self.state.tick, "out": str(self.out),
             "security": {k: v for k, v in self.security.items() if k != "summary"},

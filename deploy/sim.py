@@ -162,7 +162,8 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
             rules_in_force.apply(ctl.op, ctl.rules, ctl.tick)
             for r in robots.values():
                 r.engine.apply(ctl.op, ctl.rules, ctl.tick)
-        # world-kill / monitor-kill have no in-process meaning: recorded only
+        # world-kill / monitor-kill have no in-process meaning, and a router fault takes no run
+        # time (a lockstep barrier holds through the outage, docs/architecture.md): recorded only
         run.faults.append(plan.fault)
 
     run = SimRun(scenario=scenario.name, seed=seed, ticks=total)

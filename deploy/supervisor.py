@@ -42,6 +42,10 @@ from typing import Callable
 PR_SET_PDEATHSIG = 1
 ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "start")
 RESUME_LIVE_TIMEOUT = 5.0  # wall seconds a resumed process may take to show its liveliness token again
+ROUTER = "router"  # the process name of the run's Zenoh router (`swarm up` with a router process)
+# A router fault waits this long before the kill, so that what the router has already taken
+# (the last broadcasts and truth before the barrier) leaves it first.
+ROUTER_SETTLE = 0.5
 _SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
 
 # Looked up once in the parent: the pre-exec hook in the child must call prctl and nothing else.
@@ -475,7 +479,9 @@ class Supervisor:
         wall_time = round(time.time() - self.started_at, 3)
         try:
             child = self._child(msg.target)
-            if msg.action in _SIGNALS:
+            if msg.target == ROUTER and msg.action in ("kill", "stop", "restart"):
+                self._router_outage(child, msg)
+            elif msg.action in _SIGNALS:
                 with self._lock:
                     puts_before = self._puts.get(msg.target, 0)
                 self._call(self._signal, child, msg.action, timeout=30)
@@ -507,6 +513,46 @@ class Supervisor:
                                        "src": msg.src, "wall_time": wall_time})
         c = self.children[msg.target]
         self._report(msg.target, "done", request=msg.request, pid=c.pid, incarnation=c.incarnation, detail=msg.action)
+
+    def _router_outage(self, child: Child, msg) -> None:
+        """Kill the router, start it again on the same endpoint after params.restart_after
+        seconds, and return once every process that was live before is live again (a paused
+        one reconnects when it is resumed, and its resume waits for that).
+
+        The supervisor's own session is a client of that router: whatever it publishes while
+        the router is down is lost, so the report goes out only after the reconnection, when
+        the monitor (which waits for it, holding the lockstep barrier) can hear it."""
+        after = (msg.params or {}).get("restart_after") or 0.0
+        if not isinstance(after, (int, float)) or isinstance(after, bool) or after < 0:
+            raise ValueError(f"restart_after {after!r}: expected a number of seconds >= 0")
+        if not child.running:
+            raise RuntimeError(f"{child.spec.name} is not running")
+        with self._lock:
+            # the processes this supervisor runs (not itself, not a passing `swarm fault`)
+            live = {n for n, a in self.alive.items() if a and n != ROUTER and n in self.children}
+            puts = {n: self._puts.get(n, 0) for n in live}
+        time.sleep(ROUTER_SETTLE)
+        child.expected_exit = f"router fault ({msg.action})"
+        self._call(self._signal, child, "kill", timeout=30)
+        time.sleep(float(after))
+        before = self._call(self._restart, child, {}, timeout=60)
+        if self.bus is None:
+            return
+        self.wait_live(ROUTER, after=before)
+        deadline = time.monotonic() + self.live_timeout
+        with self._live_cond:
+            while True:
+                missing = sorted(n for n in live if not (self.alive.get(n) and self._puts.get(n, 0) > puts[n])
+                                 and self.children[n].running and not self.children[n].paused)
+                if not missing:
+                    return
+                if self.cancelled:
+                    raise InterruptedError("gave up waiting for the reconnection: interrupted")
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    raise TimeoutError(f"not live again {self.live_timeout:.0f}s after the router came back: "
+                                       f"{', '.join(missing)}")
+                self._live_cond.wait(min(left, 0.2))
 
     def restart_later(self, name: str, delay: float) -> None:
         """Start `name` again (same spec, next incarnation) once it has exited and `delay` s passed."""

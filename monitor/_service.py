@@ -511,7 +511,10 @@ class MonitorService:
     def _process_fault(self, pc) -> tuple[str, str]:
         """Send to the supervisor and wait (bounded) for its done/failed report."""
         assert self.bus is not None
-        deadline = time.monotonic() + self.cfg["fault_timeout"]
+        wait = self.cfg["fault_timeout"]
+        if pc.target == "router":  # the report comes once the router is back and everyone reconnected
+            wait += float((pc.params or {}).get("restart_after") or 0.0)
+        deadline = time.monotonic() + wait
         # the supervisor's liveliness arrives soon after start; do not fail a fault at tick 0 on a race,
         # but give it only a short grace (fixed once, here: a bound re-read each loop never expires)
         grace_deadline = min(deadline, time.monotonic() + SUPERVISOR_GRACE_SECONDS)
@@ -527,7 +530,7 @@ class MonitorService:
                     return ("ok" if rep.event == "done" else "failed"), rep.detail
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    return "failed", f"no report from the supervisor within {self.cfg['fault_timeout']} s"
+                    return "failed", f"no report from the supervisor within {wait:g} s"
                 self._reports_cond.wait(left)
 
     # --- status and the end -----------------------------------------------

@@ -180,6 +180,7 @@ class Shell:
         self.bus, self.brain, self.clock, self.inbox, self.stopping = bus, brain, clock, inbox, stopping
         self.lockstep = lockstep
         self.sid, self.id = args.swarm_id, args.id
+        self.args_mode = getattr(args, "mode", "peer")
         self.timeout = float(brain.spec.alliance["sensor_timeout"])
         if lockstep and self.timeout > 0:
             # A lockstep world legitimately goes quiet while it waits (up to its deadline) for a
@@ -347,6 +348,15 @@ class Shell:
             except Exception:
                 log.exception("could not publish the refusal report")
 
+    def router_lost(self) -> bool:
+        """A client that has lost its router (the bus is down, not the world)."""
+        if self.args_mode != "client":
+            return False
+        try:
+            return not list(self.bus.session.info.routers_zid())
+        except Exception:
+            return False
+
     def check_timeout(self) -> None:
         if self.timeout <= 0 or self.last_sensors is None:
             return
@@ -354,6 +364,11 @@ class Shell:
         # messages: it is alive and nothing moves, so there is nothing to stop.
         heard = max(self.last_sensors, self.world_heard[0] or 0.0)
         if time.monotonic() - heard <= self.timeout:
+            return
+        if self.lockstep and self.router_lost():
+            # A router fault: the world holds its barrier through the outage (nothing moves),
+            # so it is not silent; a stop now would be a broadcast the in-process run never makes.
+            self.world_heard[0] = time.monotonic()
             return
         first = not self.brain.timed_out
         command, activities = self.brain.on_sensor_timeout()

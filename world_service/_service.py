@@ -24,6 +24,7 @@ import argparse
 import hashlib
 import json
 import logging
+import math
 import os
 import signal
 import sys
@@ -42,6 +43,10 @@ from ._world import World, make_world
 
 log = logging.getLogger("world_service")
 HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barrier holds
+# A router fault (docs/architecture.md "Router faults"): every token vanishes when the router does,
+# the robots' a moment before its own; those losses (and the returns after it) are the outage's.
+OUTAGE_LEAD = 0.25  # wall seconds before the router's loss that a robot's loss still belongs to it
+RECONNECT_GRACE = 5.0  # wall seconds after the router is back that a held barrier waits for the monitor
 
 
 CHECKPOINT_FORMAT = 1
@@ -76,8 +81,15 @@ class WorldService:
         # written by callbacks, read by the main loop, all under self.cond
         self.commands: dict[str, Command] = {}
         self.live: set[str] = set()
-        self.live_events: list[tuple[str, bool]] = []
+        self.live_events: list[tuple[str, bool, float]] = []  # (robot, alive, wall time)
         self.monitor_alive = False
+        # the run's router process (a client star), as its liveliness token shows it
+        self.router_seen = False
+        self.router_up = False
+        self.router_lost_at = 0.0
+        self.router_back_at = 0.0
+        self.router_losses = 0
+        self.monitor_lost_at = -math.inf
         self.acks: dict[int, BarrierAck] = {}
         self.controls: list[WorldControl] = []
         # main-loop state
@@ -166,12 +178,22 @@ class WorldService:
     def _on_alive(self, name: str, alive: bool) -> None:
         with self.cond:
             if name == "monitor":
+                if self.monitor_alive and not alive:
+                    self.monitor_lost_at = self.wall()
                 self.monitor_alive = alive
+            elif name == "router":
+                self.router_seen = True
+                if self.router_up and not alive:
+                    self.router_losses += 1
+                    self.router_lost_at = self.wall()
+                elif alive and not self.router_up:
+                    self.router_back_at = self.wall()
+                self.router_up = alive
             elif name.startswith("robot/"):
                 rid = name[len("robot/"):]
                 if rid in self.robot_ids:
                     (self.live.add if alive else self.live.discard)(rid)
-                    self.live_events.append((rid, alive))
+                    self.live_events.append((rid, alive, self.wall()))
             self.cond.notify_all()
 
     def _on_ack(self, msg, key: str) -> None:
@@ -228,7 +250,7 @@ class WorldService:
         with self.cond:
             events, self.live_events = self.live_events, []
             controls, self.controls = self.controls, []
-        for rid, alive in events:
+        for rid, alive, _ in events:
             if not alive and rid in self.paused_robots:
                 continue  # a paused (SIGSTOPped) robot loses its lease; its body keeps the last command
             self.set_alive(rid, alive, "liveliness")
@@ -431,14 +453,27 @@ class WorldService:
             self.event("messages_refused", f"world refused {rep['refused_total']} message(s), saw {rep['forged_total']} "
                        f"forged under its name", rep, level="warning")
 
+    def bus_down(self) -> bool:
+        """The run's router is gone, or back so recently that the monitor's token may still be
+        on its way (under self.cond). Only a client star has a router process to lose."""
+        if not self.router_seen:
+            return False
+        if self.router_up and self.wall() - self.monitor_lost_at < OUTAGE_LEAD:
+            return True  # the monitor's token went first: the router's loss may be a moment behind
+        return not self.router_up or (not self.monitor_alive and self.wall() - self.router_back_at < RECONNECT_GRACE)
+
     def barrier(self, tick: int) -> None:
         with self.cond:
             self.barrier_tick = tick  # before the clock goes out: the answer may come at once
+            live_before, losses_before = set(self.live), self.router_losses
         self.publish_clock(tick, "barrier")
         deadline = self.wall() + self.scenario.monitor["barrier_timeout"]
         next_heartbeat = self.wall() + HOLD_HEARTBEAT
         with self.cond:
-            while tick not in self.acks and self.monitor_alive and not self.stop.is_set():
+            # A router fault is applied at this barrier: while the bus is down nothing can tick
+            # (no commands, no acks), so the barrier holds through the outage, and the run goes
+            # on at this tick as if no time had passed (exact replay, deploy/sim.py).
+            while tick not in self.acks and (self.monitor_alive or self.bus_down()) and not self.stop.is_set():
                 left = deadline - self.wall()
                 if left <= 0:
                     break
@@ -452,6 +487,9 @@ class WorldService:
             ack = self.acks.pop(tick, None)
             for old in [t for t in self.acks if t < tick]:
                 del self.acks[old]
+            outage = self.router_losses != losses_before
+        if outage:
+            self.forget_outage(live_before)
         if ack is None:
             if self.monitor_alive and not self.stop.is_set():
                 self.barrier_timeouts += 1
@@ -462,6 +500,36 @@ class WorldService:
             if isinstance(f, dict):
                 self.apply_fault(f)
         self.await_resumed([f.get("target") for f in ack.applied if isinstance(f, dict) and f.get("kind") == "resume"])
+
+    def forget_outage(self, live_before: set[str]) -> None:
+        """After a router outage at a barrier: wait (bounded) for every robot that was live before
+        it to be live again, then drop its loss and return, which were the bus's, not the robot's
+        (a body set dead and alive again would lose its last command). A robot that is not back
+        keeps its loss: it is gone."""
+        deadline = self.wall() + self.scenario.monitor["fault_timeout"]
+        live_before = live_before - self.paused_robots  # a stopped process reconnects once resumed
+        with self.cond:
+            while not self.stop.is_set() and not live_before <= self.live:
+                left = deadline - self.wall()
+                if left <= 0:
+                    log.warning("world: %s not live again after the router outage",
+                                ", ".join(sorted(live_before - self.live)))
+                    break
+                self.cond.wait(min(left, 0.5))
+            since = self.router_lost_at - OUTAGE_LEAD
+            back = live_before & self.live
+            kept, flapped = [], set()
+            for ev in self.live_events:
+                rid, alive, wall = ev
+                if rid in back and wall >= since and (not alive and rid not in flapped
+                                                      or alive and rid in flapped and ("+" + rid) not in flapped):
+                    flapped.add(rid if not alive else "+" + rid)
+                    continue
+                kept.append(ev)
+            self.live_events = kept
+        self.event("router_outage", f"bus down at the barrier of tick {self.barrier_tick}; "
+                   f"{len(back)} robot(s) back", {"tick": self.barrier_tick, "robots_back": sorted(back),
+                                                   "robots_lost": sorted(live_before - self.live)})
 
     def await_resumed(self, robots: list) -> None:
         """A robot paused longer than its lease lost its liveliness token; it comes back once
