@@ -37,6 +37,10 @@ STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuc
 END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
 MESH_MAX_ROBOTS = 24  # `--mesh` with more robots than this still gets the star (a mesh would not start)
 MONITOR_RESTARTS = 3  # unexpected monitor exits restarted by the launcher before the run fails
+# Clients of a router process retry a lost router every 0.1-0.5 s, not zenoh's 1-4 s: after a
+# router fault the outage ends when the router is back, not up to 4 s later (a realtime run
+# ticks on meanwhile, a lockstep barrier holds).
+RECONNECT = "connect/retry:{period_init_ms:100,period_max_ms:500,period_increase_factor:1.5}"
 
 
 def free_port() -> int:
@@ -226,7 +230,8 @@ class Launcher:
             if self.router_process:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
                                                  *(["--credentials", str(creds.folder)] if creds else ["--insecure"])]))
-                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
+                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease,
+                                      overrides=[RECONNECT])
             elif star:
                 opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
             else:
@@ -235,7 +240,8 @@ class Launcher:
                 # the hub of the star checks every child's password and enforces the ACL itself
                 opts = security.with_identity(opts, creds, "supervisor", router=star)
             child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
-                                        connect_timeout_ms=-1 if clients else None)
+                                        connect_timeout_ms=-1 if clients else None,
+                                        overrides=[RECONNECT] if self.router_process else [])
             self.endpoint = hub
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")

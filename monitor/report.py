@@ -115,11 +115,17 @@ class RunObserver:
         self.truths_seen = 0
         self.alive_now = 0
         self.world_tick = -1  # the latest tick the world's clock announced (truths may be missing: a gap)
+        self._truth_runs: list[list[int]] = []  # [first, last] runs of the truth ticks recorded
         self.end_tick: int | None = None  # Clock(end).tick: the world's own count of ticks run
 
     # --- feeding ----------------------------------------------------------
     def on_truth(self, truth: Truth, wall: float | None = None) -> None:
         self.truths_seen += 1
+        runs, t = self._truth_runs, truth.tick
+        if runs and runs[-1][1] + 1 == t:
+            runs[-1][1] = t
+        elif not runs or not runs[-1][0] <= t <= runs[-1][1]:
+            runs.append([t, t])
         self.cmommt.update(truth)
         if self.box is not None:
             self.box.update(truth)
@@ -256,6 +262,18 @@ class RunObserver:
         g.setdefault("resumed_tick", None)
         self.gaps.append(g)
 
+    def unrecorded_ranges(self) -> list[list[int]]:
+        """[first, last] runs of the ticks the world ran (up to its end) with no truth recorded."""
+        end = self.end_tick if self.end_tick is not None else (max((r[1] for r in self._truth_runs), default=-1) + 1)
+        out, nxt = [], 0
+        for first, last in sorted(self._truth_runs):
+            if first > nxt:
+                out.append([nxt, min(first, end) - 1])
+            nxt = max(nxt, last + 1)
+        if nxt < end:
+            out.append([nxt, end - 1])
+        return [r for r in out if r[0] <= r[1]]
+
     # --- reading ----------------------------------------------------------
     def unanswered(self) -> list[dict]:
         return [{"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"],
@@ -322,6 +340,7 @@ class RunObserver:
             "end_tick": self.end_tick,
             # ticks the world ran that no truth was recorded for (a monitor gap, or lost truths)
             "unrecorded_ticks": max(0, (self.end_tick if self.end_tick is not None else c["ticks"]) - c["ticks"]),
+            "unrecorded_ranges": self.unrecorded_ranges(),
             "events": dict(self.events),
             "process_reports": list(self.process_reports),
             # per process: messages its receiver checks refused, and messages seen forged under its name
@@ -369,15 +388,31 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
         explained = bool(gaps) and len(kills) >= len(gaps) and all(
             k <= int(g.get("after_tick", -1)) + 1 for k, g in zip(kills, gaps))
         text = f"{ran - scored} of {ran} ticks the world ran were not scored (no truth recorded for them)"
+        ranges = report.get("unrecorded_ranges")
+        routers = sorted(int(f.get("tick", 0)) for f in report.get("faults", []) if f.get("kind") == "router")
+        # a realtime run keeps ticking while the router is down: each router fault explains the
+        # first run of unscored ticks at or after its tick (a lockstep barrier holds instead)
+        by_router = bool(routers) and isinstance(ranges, list) and bool(ranges) and all(
+            any(k <= r[0] and not any(k <= q[0] < r[0] for q in ranges) for k in routers) for r in ranges)
         if explained:
             notes.append(_problem("ticks_unscored_by_fault", text + ", each gap after a scheduled monitor-kill"))
+        elif by_router:
+            notes.append(_problem("ticks_unscored_by_fault", text + ", each run of them the outage of a scheduled "
+                                  "router fault (ticks " + ", ".join(f"{a}-{b}" for a, b in ranges) + ")"))
         else:
             problems.append(_problem("ticks_unscored", text))
     controls, intrusions, data, forged = [], [], 0, []
+    jumped = 0
+    jumps = len([f for f in report.get("faults", []) if f.get("kind") == "router"]) if report.get("mode") == "realtime" else 0
     for proc, r in sorted((report.get("refusals") or {}).items()):
         for tag, n in (r.get("refused") or {}).items():
             kind, _, reason = tag.partition(":")
-            if kind in CONTROL_KINDS:
+            if reason == "tick ahead of the window" and n <= jumps:
+                # after a realtime router outage the world's clock is ahead of every receiver's
+                # window: its first clock, sensors or truth is refused, the next confirms the jump
+                # (one per kind, process and outage)
+                jumped += n
+            elif kind in CONTROL_KINDS:
                 controls.append(f"{proc} refused {n} {kind} ({reason})")
             elif reason in INTRUSION_REASONS:
                 intrusions.append(f"{proc} refused {n} {kind} ({reason})")
@@ -386,6 +421,9 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
         for kind, n in (r.get("forged") or {}).items():
             if n:
                 forged.append(f"{proc} saw {n} {kind} message(s) under its name that it never sent")
+    if jumped:
+        notes.append(_problem("ticks_jumped_by_fault", f"{jumped} messages refused as ahead of the receivers' tick "
+                              f"window right after {jumps} scheduled router outage(s) (the jump is then confirmed)"))
     if controls or intrusions:
         problems.append(_problem("forged_control_refused", "; ".join(controls + intrusions)))
     if forged:
