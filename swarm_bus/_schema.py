@@ -310,7 +310,7 @@ class ServiceParams(Table):
 
 # A router outage holds a lockstep run at its barrier (docs/architecture.md "Router faults"), so
 # it is measured in wall seconds, and bounded well inside the world's barrier_timeout.
-MAX_ROUTER_DOWN = 20.0
+MAX_ROUTER_DOWN = 10.0
 
 
 class RouterParams(Table):

@@ -2,7 +2,7 @@
 in-process) and list every difference: cmommt.A, detections, suspicions, and each truth tick.
 
 Also the hypothesis strategy of random fault schedules the replay property test draws from
-(every kind, ``join`` included). ``EXTRA_KINDS`` is the hook for kinds added later: a kind
+(every kind, ``join`` and ``router`` included). ``EXTRA_KINDS`` is the hook for kinds added later: a kind
 registered there with a drawing function is drawn like the built-in ones.
 """
 
@@ -123,6 +123,11 @@ def _degrade(draw, robots, ticks):
     return [f]
 
 
+def _router(draw, robots, ticks):
+    # a kill of the router process for restart_after wall seconds (0 = a restart of it)
+    return [{"at": _at(draw, ticks), "kind": "router", "params": {"restart_after": draw(st.sampled_from([0.0, 0.5, 1.5]))}}]
+
+
 def _join(draw, robots, ticks):
     # the target is absent from tick 0 (Scenario.joining_ids) and starts at `at`
     return [{"at": _at(draw, ticks), "kind": "join", "target": _robot(draw, robots)}]
@@ -132,8 +137,12 @@ KINDS: dict[str, Callable] = {
     "kill": _process_fault("kill"), "stop": _process_fault("stop"), "pause": _process_fault("pause"),
     "pause-resume": _pause_resume, "restart": _process_fault("restart"), "replace": _replace,
     "loss": _loss, "latency": _latency, "partition": _partition, "heal": _heal, "degrade": _degrade,
-    "join": _join,
+    "join": _join, "router": _router,
 }
+# A SIGSTOPped process cannot reconnect: paused across a router outage, a robot misses the
+# ImpairmentControls sent before its resume (docs/architecture.md "Router faults"), so the
+# strategy does not draw a pause into a schedule with a router fault.
+PAUSES = ("pause", "pause-resume")
 
 
 @st.composite
@@ -142,8 +151,11 @@ def fault_schedules(draw, ticks: int, robots=ROBOTS, max_faults: int = 4, kinds:
     names = kinds or sorted(table)
     out: list[dict] = []
     joined: set[str] = set()
-    for _ in range(draw(st.integers(1, max_faults))):
-        for f in table[draw(st.sampled_from(names))](draw, robots, ticks):
+    drawn = [draw(st.sampled_from(names)) for _ in range(draw(st.integers(1, max_faults)))]
+    if "router" in drawn:
+        drawn = [k for k in drawn if k not in PAUSES] or ["router"]
+    for name in drawn:
+        for f in table[name](draw, robots, ticks):
             if f["kind"] == "join":  # a scenario lets a robot join once
                 if f["target"] in joined:
                     continue

@@ -120,3 +120,19 @@ def test_validate_accepts_fault_message():
 
     f = validate_fault(Fault(kind="latency", target="r0,r1", params={"latency": 2}), ROBOTS)
     assert f["params"] == {"latency": 2.0, "jitter": 0.0}
+
+
+def test_a_router_request_is_held_to_the_schema_and_becomes_a_kill_of_the_router_process():
+    from swarm_bus import Fault
+
+    s = FaultSchedule(ROBOTS)
+    f = s.add(Fault(kind="router", params={"restart_after": 1.5}), now_tick=7)
+    plan = s.plan(f, 7)
+    assert (plan.process.action, plan.process.target, plan.process.params) == ("kill", "router", {"restart_after": 1.5})
+    assert plan.undo is None and not plan.self_kill
+    with pytest.raises(FaultError) as e:
+        s.add(Fault(kind="router", params={"restart_after": 60.0}))
+    assert e.value.where == "fault request.params.restart_after" and "above the maximum 10" in str(e.value)
+    with pytest.raises(FaultError) as e:
+        s.add(Fault(kind="router", target="r0"))
+    assert e.value.where == "fault request.target" and "allowed values are '', 'router'" in str(e.value)

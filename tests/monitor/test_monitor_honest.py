@@ -43,6 +43,27 @@ def test_a_gap_after_a_scheduled_monitor_kill_is_a_note_a_gap_by_hand_is_a_probl
     assert codes(problems) == ["ticks_unscored"]
 
 
+def test_unscored_ticks_after_a_router_fault_are_its_outage_any_other_run_of_them_is_a_problem():
+    router = {"kind": "router", "tick": 30}
+    problems, notes = assess(_report(ticks=80, unrecorded_ranges=[[34, 53]], faults=[router], mode="realtime"))
+    assert problems == [] and codes(notes) == ["ticks_unscored_by_fault"]
+    # a second run of lost truths: the fault explains only the first one after it
+    problems, _ = assess(_report(ticks=70, unrecorded_ranges=[[34, 53], [60, 69]], faults=[router], mode="realtime"))
+    assert codes(problems) == ["ticks_unscored"]
+    problems, _ = assess(_report(ticks=80, unrecorded_ranges=[[10, 29]], faults=[router], mode="realtime"))
+    assert codes(problems) == ["ticks_unscored"]  # before the fault
+
+
+def test_the_clock_jump_after_a_realtime_router_outage_is_a_note_once_per_outage():
+    router = {"kind": "router", "tick": 30}
+    once = {"robot/r1": {"refused": {"clock:tick ahead of the window": 1, "sensors:tick ahead of the window": 1}}}
+    problems, notes = assess(_report(refusals=once, faults=[router], mode="realtime"))
+    assert problems == [] and codes(notes) == ["ticks_jumped_by_fault"]
+    twice = {"robot/r1": {"refused": {"clock:tick ahead of the window": 2}}}
+    assert codes(assess(_report(refusals=twice, faults=[router], mode="realtime"))[0]) == ["forged_control_refused"]
+    assert codes(assess(_report(refusals=once, faults=[router], mode="lockstep"))[0]) == ["forged_control_refused"]
+
+
 def test_one_refused_control_fails_the_run_and_data_refusals_only_beyond_the_threshold():
     one_control = {"world": {"refused": {"barrier_ack:no barrier outstanding for its tick": 1}}}
     assert codes(assess(_report(refusals=one_control))[0]) == ["forged_control_refused"]

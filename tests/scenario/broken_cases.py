@@ -151,4 +151,8 @@ CASES = [
          f"{F} 'faults[1].target': robot 'r2' joins twice (also in faults[0])", False),
     Case("join of an undeclared robot", fault(kind="join", target="GENGHIS"),
          f"{F} 'faults[0].target': join needs a robot id declared in [[robots]], got 'GENGHIS'; {R3}", False),
+    Case("router fault aimed at a robot", fault(kind="router", target="r0"),
+         f"{F} 'faults[0].target': 'r0' is not allowed; allowed values are '', 'router'", False),
+    Case("router down longer than a held barrier allows", fault(kind="router", params={"restart_after": 30}),
+         f"{F} 'faults[0].params.restart_after': 30 is above the maximum 10.0 (allowed: 0 to 10)", True),
 ]
