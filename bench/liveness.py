@@ -11,8 +11,9 @@ latency from the kill to the broadcast that drops it.
 
 Evaluation seeds 1..N (default 10: 100 runs of about 5 s on the shared 2-core machine; the
 stated subset of seeds 1-30). Writes bench/results/liveness.json and .md, prints the JSON.
+bench/results holds all 30 evaluation seeds (300 runs, about 40 minutes under nice):
 
-    nice .venv/bin/python bench/liveness.py [--seeds 10] [--loss 0,0.1,0.2,0.3,0.4]
+    nice -n 5 .venv/bin/python bench/liveness.py --seeds 30 [--loss 0,0.1,0.2,0.3,0.4]
 """
 
 from __future__ import annotations
@@ -122,8 +123,10 @@ def markdown(r: dict) -> str:
         d = row["detection_latency_s"]
         lines.append(f"| {row['loss']:.0%} | {row['liveness']} | {row['false_per_run_mean']:.1f} | {row['false_total']} | "
                      f"{row['true_total']} | {d['p50']} | {d['max']} | {'yes' if row['detected_within_bound'] else 'NO'} |")
+    tau_false = {f"{row['loss']:g}": row["false_total"] for row in r["rows"] if row["liveness"] == "tau"}
     lines += ["", "False suspicions, tau / gossip: " + ", ".join(
-        f"{float(k):.0%}: {'gossip none' if v is None else f'{v:.1f}x'}" for k, v in r["false_ratio_tau_over_gossip"].items()) + ".",
+        f"{float(k):.0%}: {f'tau {tau_false[k]}, gossip 0' if v is None else f'{v:.1f}x'}"
+        for k, v in r["false_ratio_tau_over_gossip"].items()) + ".",
         "", "`true` counts episodes (an observer's broadcast dropping the killed robot); under tau at high loss some "
         "observers had already (falsely) dropped it when it was killed, so fewer than 9 per run are new episodes.",
         f"CPU: {r['cpu_s']} s.", ""]
