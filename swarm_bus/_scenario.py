@@ -440,6 +440,15 @@ def _check_rules(spec: S.ScenarioFile) -> None:
     joined: dict[str, int] = {}
     for i, f in enumerate(spec.faults):
         check_fault(f"faults[{i}]", f, robot_ids, bodies, spec.ticks, spec.controllers)
+        if f.__struct_config__.tag == "router" and spec.mode == "lockstep":
+            # the world holds the barrier while the monitor waits for the supervisor's report
+            # (up to fault_timeout + restart_after): it must not give up on it first
+            wait = spec.monitor.fault_timeout + f.params.restart_after
+            if wait >= spec.monitor.barrier_timeout:
+                raise ScenarioError(f"faults[{i}].params.restart_after", f"{f.params.restart_after:g} s plus "
+                                    f"monitor.fault_timeout {spec.monitor.fault_timeout:g} s reach "
+                                    f"monitor.barrier_timeout {spec.monitor.barrier_timeout:g} s; a lockstep barrier "
+                                    "holds through the outage, so allowed: restart_after < barrier_timeout - fault_timeout")
         if f.__struct_config__.tag == "join":
             rid = _robot_list(f"faults[{i}].target", f.target, robot_ids)[0]
             if rid in joined:

@@ -155,4 +155,9 @@ CASES = [
          f"{F} 'faults[0].target': 'r0' is not allowed; allowed values are '', 'router'", False),
     Case("router down longer than a held barrier allows", fault(kind="router", params={"restart_after": 30}),
          f"{F} 'faults[0].params.restart_after': 30 is above the maximum 10.0 (allowed: 0 to 10)", True),
+    Case("router outage longer than the world holds a barrier",
+         {**fault(kind="router", params={"restart_after": 8}), "monitor": {"barrier_timeout": 15.0}},
+         f"{F} 'faults[0].params.restart_after': 8 s plus monitor.fault_timeout 10 s reach monitor.barrier_timeout "
+         "15 s; a lockstep barrier holds through the outage, so allowed: restart_after < barrier_timeout - fault_timeout",
+         False),
 ]
