@@ -500,7 +500,9 @@ class WorldService:
                 del self.acks[old]
             outage = self.router_losses != losses_before
         if outage:
-            self.forget_outage(live_before)
+            ended = {f.get("target") for f in (ack.applied if ack is not None else [])
+                     if isinstance(f, dict) and f.get("kind") in ("kill", "stop")}
+            self.forget_outage(live_before, ended)
         if ack is None:
             if self.monitor_alive and not self.stop.is_set():
                 self.barrier_timeouts += 1
@@ -516,35 +518,36 @@ class WorldService:
                 self.apply_fault(f)
         self.await_resumed([f.get("target") for f in ack.applied if isinstance(f, dict) and f.get("kind") == "resume"])
 
-    def forget_outage(self, live_before: set[str]) -> None:
+    def forget_outage(self, live_before: set[str], ended: set[str] = frozenset()) -> None:
         """After a router outage at a barrier: wait (bounded) for every robot that was live before
-        it to be live again, then drop its loss and return, which were the bus's, not the robot's
-        (a body set dead and alive again would lose its last command). A robot that is not back
-        keeps its loss: it is gone."""
+        it to be live again (but those a kill or stop at this barrier `ended`, and paused ones,
+        which reconnect once resumed), then drop each one's first loss in the outage and the
+        return after it: the bus's, not the robot's (a body set dead and alive again would lose
+        its last command). Anything after that pair (a kill at the same barrier) stays."""
         deadline = self.wall() + self.scenario.monitor["fault_timeout"]
-        live_before = live_before - self.paused_robots  # a stopped process reconnects once resumed
+        wanted = live_before - self.paused_robots - set(ended)
         with self.cond:
-            while not self.stop.is_set() and not live_before <= self.live:
+            while not self.stop.is_set() and not wanted <= self.live:
                 left = deadline - self.wall()
                 if left <= 0:
                     log.warning("world: %s not live again after the router outage",
-                                ", ".join(sorted(live_before - self.live)))
+                                ", ".join(sorted(wanted - self.live)))
                     break
                 self.cond.wait(min(left, 0.5))
             since = self.router_lost_at - OUTAGE_LEAD
-            back = live_before & self.live
-            kept, flapped = [], set()
-            for ev in self.live_events:
-                rid, alive, wall = ev
-                if rid in back and wall >= since and (not alive and rid not in flapped
-                                                      or alive and rid in flapped and ("+" + rid) not in flapped):
-                    flapped.add(rid if not alive else "+" + rid)
+            drop: set[int] = set()
+            for rid in live_before:
+                loss = next((i for i, (r, alive, wall) in enumerate(self.live_events)
+                             if r == rid and not alive and wall >= since), None)
+                if loss is None:
                     continue
-                kept.append(ev)
-            self.live_events = kept
-        self.event("router_outage", f"bus down at the barrier of tick {self.barrier_tick}; "
-                   f"{len(back)} robot(s) back", {"tick": self.barrier_tick, "robots_back": sorted(back),
-                                                   "robots_lost": sorted(live_before - self.live)})
+                back = next((i for i, (r, alive, _) in enumerate(self.live_events) if i > loss and r == rid and alive), None)
+                if back is not None:
+                    drop.update((loss, back))
+            self.live_events = [ev for i, ev in enumerate(self.live_events) if i not in drop]
+            lost = sorted(wanted - self.live)
+        self.event("router_outage", f"bus down at the barrier of tick {self.barrier_tick}; {len(drop) // 2} robot(s) "
+                   f"back", {"tick": self.barrier_tick, "robots_back": len(drop) // 2, "robots_lost": lost})
 
     def await_resumed(self, robots: list) -> None:
         """A robot paused longer than its lease lost its liveliness token; it comes back once

@@ -49,7 +49,7 @@ def test_router_kill_and_restart_in_lockstep_replay_exactly(tmp_path):
     assert s["false"] == 0 and {o for o, row in s["true_by_pair"].items() if "r3" in row} == {"r0", "r1", "r2", "r4"}, s
     recs = read_records(tmp_path / "up" / "trace.rec")
     outages = [r["m"]["fields"] for r in recs if r.get("rec") == "event" and r["m"].get("name") == "router_outage"]
-    assert [o["tick"] for o in outages] == [30, 70] and outages[0]["robots_lost"] == ["r3"], outages
+    assert [(o["tick"], o["robots_lost"]) for o in outages] == [(30, []), (70, [])], outages
     # the bus really went down: every process's token vanished and came back, as the monitor saw it
     flaps = [r for r in recs if r.get("rec") == "alive" and r["process"] == "robot/r0"]
     assert [a["alive"] for a in flaps][:5] == [True, False, True, False, True], flaps
