@@ -86,7 +86,7 @@ CASES = [
     Case("unknown fault kind", fault(kind="explode", target="r0"),
          f"{F} 'faults[0].kind': 'explode' is not allowed; allowed values are 'kill', 'stop', 'pause', 'resume', "
          "'restart', 'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', "
-         "'join'", True),
+         "'router', 'join'", True),
     Case("robot id used twice", {"robots": [{"name": "r", "count": 3}, {"name": "x", "ids": ["r1"]}]},
          f"{F} 'robots[1].ids': robot id 'r1' is used twice (also in robots[0])", False),
     Case("start pose outside the arena", group(start=[[6000.0, 0.0]]),
@@ -141,7 +141,8 @@ CASES = [
          f"{F} 'robots[0].body': unknown body 'tank'; allowed values are 'cmommt', 'genghis', 'r2'", False),
     Case("fault without a kind", {"faults": [{"at": 3, "target": "r0"}]},
          f"{F} 'faults[0].kind': is required; allowed values are 'kill', 'stop', 'pause', 'resume', 'restart', "
-         "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', 'join'", True),
+         "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', 'router', "
+         "'join'", True),
     Case("targets beyond the wire's payload cap", {"world": {"targets": 100_000}},
          f"{F} 'world.targets': 100000 targets and 3 robots make a Truth message of 1900208 bytes; the wire's "
          "payload cap is 1048576 bytes", False),
@@ -150,4 +151,13 @@ CASES = [
          f"{F} 'faults[1].target': robot 'r2' joins twice (also in faults[0])", False),
     Case("join of an undeclared robot", fault(kind="join", target="GENGHIS"),
          f"{F} 'faults[0].target': join needs a robot id declared in [[robots]], got 'GENGHIS'; {R3}", False),
+    Case("router fault aimed at a robot", fault(kind="router", target="r0"),
+         f"{F} 'faults[0].target': 'r0' is not allowed; allowed values are '', 'router'", False),
+    Case("router down longer than a held barrier allows", fault(kind="router", params={"restart_after": 30}),
+         f"{F} 'faults[0].params.restart_after': 30 is above the maximum 10.0 (allowed: 0 to 10)", True),
+    Case("router outage longer than the world holds a barrier",
+         {**fault(kind="router", params={"restart_after": 8}), "monitor": {"barrier_timeout": 15.0}},
+         f"{F} 'faults[0].params.restart_after': 8 s plus monitor.fault_timeout 10 s reach monitor.barrier_timeout "
+         "15 s; a lockstep barrier holds through the outage, so allowed: restart_after < barrier_timeout - fault_timeout",
+         False),
 ]
