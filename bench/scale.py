@@ -204,7 +204,7 @@ def run_stack(n: int, ticks: int, mode: str = "lockstep", extra_args: list[str] 
     scenario_file = work / "cmommt-paper.json"
     swarm_bus.dump_scenario(swarm_bus.parse_scenario(raw), scenario_file)
     argv = [PY, "-m", "deploy.cli", "up", str(scenario_file), "--scale", f"r={n}", "--ticks", str(ticks),
-            "--mode", mode, "--out", str(out), *(extra_args or [])]
+            "--time-mode", mode, "--out", str(out), *(extra_args or [])]
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     t0, t0_unix = time.monotonic(), time.time()
     try:

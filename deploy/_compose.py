@@ -69,7 +69,7 @@ class _Builder:
         self.files: dict[str, str] = {}  # secret name -> file name in the credential folder
 
     def client(self, address: str = "router") -> list[str]:
-        return ["--mode", "client", "--connect", f"{self.proto}/{address}:{ROUTER_PORT}", "--connect-timeout-ms", "-1",
+        return ["--zenoh-mode", "client", "--connect", f"{self.proto}/{address}:{ROUTER_PORT}", "--connect-timeout-ms", "-1",
                 "--lease-ms", str(self.lease)]
 
     def secrets_of(self, principal: str, router: bool = False, extra: tuple[str, ...] = ()) -> tuple[list[str], list[dict]]:
@@ -91,7 +91,7 @@ class _Builder:
 
     def health(self, name: str, flags: list[str], address: str = "router") -> dict:
         # a bounded connect: a check that waited for the router forever would only ever time out
-        client = ["--mode", "client", "--connect", f"{self.proto}/{address}:{ROUTER_PORT}", "--connect-timeout-ms", "5000"]
+        client = ["--zenoh-mode", "client", "--connect", f"{self.proto}/{address}:{ROUTER_PORT}", "--connect-timeout-ms", "5000"]
         test = ["CMD", "python", "-m", "deploy.cli", "health", name, "--swarm-id", self.sid, *client, *flags]
         return {"test": test, **HEALTH}
 

@@ -47,8 +47,8 @@ def test_a_long_barrier_does_not_trip_the_robots_safety_timeout(spawn, tmp_path,
         mon.subscribe(keys.clock(swarm_id), on_clock, expect=ClockMessage)
         mon.declare_alive("monitor")  # the world holds each tick for this "monitor"'s ack
         robots = [spawn("robot_agent", "--id", r, "--scenario", str(path), "--swarm-id", swarm_id,
-                        "--mode", "client", "--connect", endpoint) for r in ("r0", "r1")]
-        world = spawn("world_service", "--scenario", str(path), "--swarm-id", swarm_id, "--mode", "client",
+                        "--zenoh-mode", "client", "--connect", endpoint) for r in ("r0", "r1")]
+        world = spawn("world_service", "--scenario", str(path), "--swarm-id", swarm_id, "--zenoh-mode", "client",
                       "--connect", endpoint)
         answered = 0
         deadline = time.monotonic() + 60

@@ -44,8 +44,8 @@ def run_swarm(spawn, tmp_path, port, swarm_id, sc):
         hub.subscribe(keys.truth(swarm_id), lambda m, k: truths.__setitem__(m.tick, m), expect=Truth)
         hub.subscribe(keys.all_activity(swarm_id), lambda m, k: activity.append(m), expect=Activity)
         robots = [spawn("robot_agent", "--id", r, "--scenario", str(path), "--swarm-id", swarm_id,
-                        "--mode", "client", "--connect", endpoint, name=f"{sc.name}-{r}") for r in ROBOTS]
-        world = spawn("world_service", "--scenario", str(path), "--swarm-id", swarm_id, "--mode", "client",
+                        "--zenoh-mode", "client", "--connect", endpoint, name=f"{sc.name}-{r}") for r in ROBOTS]
+        world = spawn("world_service", "--scenario", str(path), "--swarm-id", swarm_id, "--zenoh-mode", "client",
                       "--connect", endpoint,
                       "--out", str(tmp_path / sc.name), "--monitor-timeout", "0", name=f"{sc.name}-world")
         try:

@@ -60,7 +60,7 @@ def test_compose_names_every_process_with_its_arguments(tmp_path, capsys):
         assert cmd[:3] == ["python", "-m", module]
         arg = dict(zip(cmd[3::2], cmd[4::2]))
         assert arg["--swarm-id"] == "fleet" and arg["--scenario"] == "/etc/swarm/scenario.json"
-        assert arg["--mode"] == "client" and arg["--connect"] == "tls/router:7447" and arg["--connect-timeout-ms"] == "-1"
+        assert arg["--zenoh-mode"] == "client" and arg["--connect"] == "tls/router:7447" and arg["--connect-timeout-ms"] == "-1"
         # its own credential only, as compose secrets made next to the file
         principal = "robot-" + arg["--id"] if module == "robot_agent" else name
         assert arg["--user"] == principal and arg["--tls-cert"] == f"/run/secrets/swarm/{principal}.crt"

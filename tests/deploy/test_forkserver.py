@@ -42,7 +42,7 @@ HELPER = textwrap.dedent(r"""
         out["bad_rc"] = p.wait(20)
         out["bad_text"] = "robot_agent:" in text
         # a robot that waits for a hub that is not there: its own session and group; signals reach it
-        p = fs.fork_robot(path, ["--id", "r0", "--scenario", "cmommt-paper", "--swarm-id", "x", "--mode", "client",
+        p = fs.fork_robot(path, ["--id", "r0", "--scenario", "cmommt-paper", "--swarm-id", "x", "--zenoh-mode", "client",
                                  "--connect", "tcp/127.0.0.1:9", "--connect-timeout-ms", "-1"], env, None)
         time.sleep(0.5)
         out["killable_ppid"] = int(open(f"/proc/{p.pid}/stat").read().rsplit(")", 1)[1].split()[1])

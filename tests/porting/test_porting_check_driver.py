@@ -28,7 +28,7 @@ def hub(port):
 
 def check_driver_argv(hub: str, swarm_id: str, *extra: str) -> list[str]:
     return [sys.executable, "-m", "deploy.cli", "check-driver", "--robot", "r0", "--swarm-id", swarm_id,
-            "--mode", "client", "--connect", hub, "--duration", "1.0", "--restart-timeout", "3",
+            "--zenoh-mode", "client", "--connect", hub, "--duration", "1.0", "--restart-timeout", "3",
             "--command-timeout", "0.8", "--json", *extra]
 
 
@@ -38,7 +38,7 @@ def check_driver(hub: str, swarm_id: str, *extra: str) -> tuple[int, dict, str]:
 
 
 def test_the_world_service_in_realtime_passes(spawn, hub, swarm_id, tmp_path):
-    world = spawn("world_service", "--scenario", str(HERE / "porting.toml"), "--swarm-id", swarm_id, "--mode", "client",
+    world = spawn("world_service", "--scenario", str(HERE / "porting.toml"), "--swarm-id", swarm_id, "--zenoh-mode", "client",
                   "--connect", hub, "--out", str(tmp_path / "run"), "--monitor-timeout", "0", name="world")
     rc, rep, err = check_driver(hub, swarm_id)
     assert rc == 0, (json.dumps(rep, indent=1), err, spawn.log(world)[-2000:])
@@ -65,7 +65,7 @@ def test_each_broken_driver_fails_its_own_check(spawn, hub, swarm_id):
     checks = {}
     for flag, check in BROKEN:
         sid = f"{swarm_id}{check}"
-        spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", sid, "--mode", "client", "--connect", hub,
+        spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", sid, "--zenoh-mode", "client", "--connect", hub,
               flag, name=f"driver-{check}")
         checks[check] = subprocess.Popen(check_driver_argv(hub, sid), cwd=REPO, stdout=subprocess.PIPE,
                                          stderr=subprocess.PIPE, text=True, start_new_session=True)
@@ -86,7 +86,7 @@ def test_each_broken_driver_fails_its_own_check(spawn, hub, swarm_id):
 
 def test_the_correct_driver_passes(spawn, hub, swarm_id):
     """The ablation twin of the broken ones: the same driver without a flag passes every check."""
-    spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", swarm_id, "--mode", "client",
+    spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", swarm_id, "--zenoh-mode", "client",
           "--connect", hub, name="driver")
     rc, rep, err = check_driver(hub, swarm_id)
     assert rc == 0 and rep["passed"], json.dumps(rep["checks"], indent=1)

@@ -65,7 +65,7 @@ def test_a_websocket_client_subscribes_and_receives(spawn, port, swarm_id):
     hub = f"tcp/127.0.0.1:{port}"
     ws_port = free_port()
     with swarm_bus.open_bus(swarm_bus.SessionOptions(mode="router", listen=[hub]), swarm_id, "world") as bus:
-        live = spawn("deploy.cli", "live", "--swarm-id", swarm_id, "--port", str(ws_port), "--mode", "client",
+        live = spawn("deploy.cli", "live", "--swarm-id", swarm_id, "--port", str(ws_port), "--zenoh-mode", "client",
                      "--connect", hub, name="live")
         subscribed = threading.Event()
         stop = threading.Event()
@@ -123,7 +123,7 @@ def test_a_realtime_run_served_live_then_recorded(tmp_path):
     ws_port = free_port()
     out = tmp_path / "run"
     p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", "cmommt-paper", "--scale", "r=2", "--ticks", "80",
-                          "--mode", "realtime", "--live", str(ws_port), "--out", str(out), "--no-progress"],
+                          "--time-mode", "realtime", "--live", str(ws_port), "--out", str(out), "--no-progress"],
                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
     got: dict = {}
     try:

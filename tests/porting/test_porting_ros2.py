@@ -147,7 +147,7 @@ def test_the_bridge_carries_commands_to_cmd_vel_and_odometry_to_sensors(spawn, p
         agent.subscribe(keys.sensors(swarm_id, "r0"), lambda m, k: sensors.put(m), expect=Sensors)
         agent.declare_alive("robot", "r0")
         bridge = spawn("deploy.cli", "ros2-bridge", "--robot", "r0", "--swarm-id", swarm_id, "--namespace", ns,
-                       "--metres-per-unit", "0.01", "--command-timeout", "0.5", "--mode", "client", "--connect", hub,
+                       "--metres-per-unit", "0.01", "--command-timeout", "0.5", "--zenoh-mode", "client", "--connect", hub,
                        name="bridge")
         alive = agent.alive_set()
         wait_until(lambda: "driver/r0" in alive or bridge.poll() is not None, 30, what="the bridge's token")

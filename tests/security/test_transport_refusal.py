@@ -87,7 +87,7 @@ def secured(request, tmp_path, port, swarm_id):
 
 
 def client(ep: str) -> list[str]:
-    return ["--mode", "client", "--connect", ep]
+    return ["--zenoh-mode", "client", "--connect", ep]
 
 
 def test_outsiders_without_the_right_credential_are_refused_at_connect(secured, tmp_path):

@@ -60,7 +60,7 @@ def hub_of(out: Path) -> tuple[str, str]:
 
 def attacker(sid: str, hub: str, *flags: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, ATTACKER, "--swarm-id", sid, "--victim", "r1", "--seconds", "120",
-                             "--mode", "client", "--connect", hub, *flags], cwd=REPO, stdout=subprocess.PIPE,
+                             "--zenoh-mode", "client", "--connect", hub, *flags], cwd=REPO, stdout=subprocess.PIPE,
                             stderr=subprocess.STDOUT, start_new_session=True)
 
 
