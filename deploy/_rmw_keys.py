@@ -86,6 +86,17 @@ def liveliness_key(domain_id: int, session_id: str, node_id: int, entity_id: int
             f"{qos if qos is not None else qos_key()}")
 
 
+def liveliness_key_expr(domain_id: int, kind: str, namespace: str, node: str, **endpoint) -> str:
+    """The key expression every token `liveliness_key` gives this node (or endpoint) matches,
+    whatever its Zenoh session id and entity id (`*` there; node id 0, as the bridge's):
+    what an access-control rule grants a ros2 bridge, which learns its session id only when
+    it connects."""
+    key = liveliness_key(domain_id, "0", 0, 0, kind, namespace, node, **endpoint)
+    head = f"{LIVELINESS_PREFIX}/{domain_id}/0/0/0/"
+    assert key.startswith(head)
+    return f"{LIVELINESS_PREFIX}/{domain_id}/*/0/*/" + key[len(head):]
+
+
 def attachment(seq: int, timestamp_ns: int, gid: bytes) -> bytes:
     """What rmw_zenoh attaches to every put: seq (int64 LE), source time in ns since the
     epoch (int64 LE), the GID's length (one byte, 16) and the GID."""

@@ -41,6 +41,8 @@ from ._ros2 import (LASER_SCAN, ODOMETRY, TWIST, Ros2Missing, Units, command_to_
 log = logging.getLogger("ros2-bridge")
 
 ROLES = ("driver", "mirror")
+PRINCIPAL_PREFIX = "ros2-"  # the bridge of robot r3 authenticates as ros2-r3 (bridge_grant)
+DEFAULT_NODE = "alliance_bridge"
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -49,12 +51,60 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--namespace", required=True, help="the ROS 2 namespace of the robot's topics, e.g. /robot1")
     p.add_argument("--role", choices=ROLES, default="driver", help="driver: a ROS robot is the body; mirror: show a swarm robot in ROS")
     p.add_argument("--domain-id", type=int, default=0, help="ROS_DOMAIN_ID (default 0)")
-    p.add_argument("--node-name", default="alliance_bridge", help="the ROS node name announced")
+    p.add_argument("--node-name", default=DEFAULT_NODE, help="the ROS node name announced")
     p.add_argument("--metres-per-unit", type=float, default=1.0, help="metres per arena distance unit")
     p.add_argument("--seconds-per-tick", type=float, default=0.1, help="seconds per tick (speeds are per tick)")
     p.add_argument("--sensing-range", type=float, default=1000.0, help="driver role: the sensing range reported, arena units")
     p.add_argument("--command-timeout", type=float, default=1.0, help="driver role: seconds without a command before a zero Twist")
     swarm_bus.add_session_arguments(p)
+
+
+# The topics of each role, as (topic, ROS type, entity kind): MP = the bridge publishes,
+# MS = it subscribes. One table for the bridge and for its access-control grant.
+TOPICS = {
+    "driver": (("cmd_vel", TWIST, "MP"), ("odom", ODOMETRY, "MS"), ("target_scan", LASER_SCAN, "MS"),
+               ("robot_scan", LASER_SCAN, "MS")),
+    "mirror": (("odom", ODOMETRY, "MP"), ("target_scan", LASER_SCAN, "MP"), ("robot_scan", LASER_SCAN, "MP"),
+               ("cmd_vel", TWIST, "MP")),
+}
+
+
+def bridge_grant(swarm_id: str, robot: str, namespace: str, role: str = "driver", domain_id: int = 0,
+                 node_name: str = DEFAULT_NODE) -> "security.Grant":
+    """What the ros2 bridge of `robot` may do at the swarm's router, and nothing more
+    (principal ``ros2-<robot>``): put its own ROS topics and hold its own graph tokens
+    (rmw_zenoh's keys lie outside swarm/<sid>/**, which the swarm's ACL denies to everyone
+    else), read the ROS topics it subscribes to; in the driver role also what a driver may
+    (its robot's sensors, its token alive/driver/<robot>)."""
+    from swarm_bus import security
+
+    if role not in ROLES:
+        raise ValueError(f"ros2 bridge role {role!r}: one of {', '.join(ROLES)}")
+    keys.check_chunk(robot, "robot id")
+    node = keys.check_chunk(node_name, "ROS node name")
+    puts, tokens, reads = [], [rmw.liveliness_key_expr(domain_id, "NN", namespace, node)], []
+    for topic, ros_type, kind in TOPICS[role]:
+        h = type_hash(ros_type)
+        data = rmw.topic_key(domain_id, namespace, topic, ros_type, h)
+        (puts if kind == "MP" else reads).append(data)
+        tokens.append(rmw.liveliness_key_expr(domain_id, kind, namespace, node, topic=topic, ros_type=ros_type,
+                                              type_hash=h, qos=rmw.qos_key(depth=10)))
+    if role == "driver":
+        puts.insert(0, keys.sensors(swarm_id, robot))
+        tokens.insert(0, keys.liveliness(swarm_id, "driver", robot))
+    return security.Grant(PRINCIPAL_PREFIX + robot, tuple(puts), tuple(tokens), tuple(reads))
+
+
+def parse_bridge_spec(spec: str) -> tuple[str, str, str]:
+    """`--ros2-bridge ID:NAMESPACE[:ROLE]` -> (robot, namespace, role)."""
+    parts = spec.split(":")
+    if len(parts) not in (2, 3) or not parts[0] or not parts[1]:
+        raise ValueError(f"--ros2-bridge {spec!r}: expected ID:NAMESPACE[:ROLE], e.g. r3:/robot3 or r3:/robot3:mirror")
+    role = parts[2] if len(parts) == 3 else "driver"
+    if role not in ROLES:
+        raise ValueError(f"--ros2-bridge {spec!r}: role {role!r} is not one of {', '.join(ROLES)}")
+    rmw.fully_qualified_name(parts[1], "cmd_vel")
+    return parts[0], parts[1], role
 
 
 class Endpoint:
@@ -114,15 +164,14 @@ class Bridge:
 
     # --- driver role -----------------------------------------------------------
     def start_driver(self) -> None:
-        self.cmd_vel = self.endpoint("cmd_vel", TWIST, "MP")
-        odom = self.endpoint("odom", ODOMETRY, "MS")
-        self.session.declare_subscriber(odom.key, self._on_odom)
+        eps = {topic: self.endpoint(topic, ros_type, kind) for topic, ros_type, kind in TOPICS["driver"]}
+        self.cmd_vel = eps["cmd_vel"]
+        self.session.declare_subscriber(eps["odom"].key, self._on_odom)
         for ring in ("target", "robot"):
-            ep = self.endpoint(f"{ring}_scan", LASER_SCAN, "MS")
-            self.session.declare_subscriber(ep.key, lambda s, ring=ring: self._on_scan(ring, s))
+            self.session.declare_subscriber(eps[f"{ring}_scan"].key, lambda s, ring=ring: self._on_scan(ring, s))
         self.bus.subscribe(keys.command(self.sid, self.robot), self._on_command, expect=Command)
         self.bus.watch_alive(self._on_alive, "robot")
-        self.tokens.append(self.session.liveliness().declare_token(f"{keys.prefix(self.sid)}/alive/driver/{self.robot}"))
+        self.tokens.append(self.session.liveliness().declare_token(keys.liveliness(self.sid, "driver", self.robot)))
 
     def _on_alive(self, name: str, alive: bool) -> None:
         if name == f"robot/{self.robot}":
@@ -185,10 +234,9 @@ class Bridge:
 
     # --- mirror role -----------------------------------------------------------
     def start_mirror(self) -> None:
-        self.odom_out = self.endpoint("odom", ODOMETRY, "MP")
-        self.target_scan = self.endpoint("target_scan", LASER_SCAN, "MP")
-        self.robot_scan = self.endpoint("robot_scan", LASER_SCAN, "MP")
-        self.cmd_vel = self.endpoint("cmd_vel", TWIST, "MP")
+        eps = {topic: self.endpoint(topic, ros_type, kind) for topic, ros_type, kind in TOPICS["mirror"]}
+        self.odom_out, self.target_scan, self.robot_scan = eps["odom"], eps["target_scan"], eps["robot_scan"]
+        self.cmd_vel = eps["cmd_vel"]
         self.bus.subscribe(keys.sensors(self.sid, self.robot), self._mirror_sensors, expect=Sensors)
         self.bus.subscribe(keys.command(self.sid, self.robot), self._mirror_command, expect=Command)
 

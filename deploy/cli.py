@@ -95,6 +95,11 @@ def _parser() -> argparse.ArgumentParser:
     cr.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
                     help="an address clients dial the router by (repeatable; localhost, 127.0.0.1, router always)")
     cr.add_argument("--no-tls", action="store_true", help="user/password only (no CA, no certificates)")
+    cr.add_argument("--ros2-bridge", action="append", default=[], metavar="ID:NAMESPACE[:ROLE]",
+                    help="a credential ros2-ID for `swarm ros2-bridge --robot ID --namespace NAMESPACE [--role ROLE]`, "
+                         "granted exactly that bridge's ROS 2 keys (repeatable; needs the [ros2] extra)")
+    cr.add_argument("--ros2-domain", type=int, default=0, help="the bridges' ROS_DOMAIN_ID (default 0)")
+    cr.add_argument("--ros2-node", default=None, help="the bridges' --node-name (default alliance_bridge)")
 
     sch = sub.add_parser("schema", help="print the JSON Schema of scenario files (for taplo / Even Better TOML)")
     sch.add_argument("--markdown", action="store_true", help="a table of every field instead (docs/usage.md)")
@@ -116,6 +121,28 @@ _OWN_PARSERS = {
     "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
     "train": ("_train", "train a lazyq or vqql policy file (see `swarm train --help`)"),
 }
+
+
+def _ros2_bridge_grants(args, robot_ids: list[str]) -> list:
+    """`swarm credentials --ros2-bridge ID:NS[:ROLE]`: the bridges' grants (ValueError names the bad one)."""
+    if not args.ros2_bridge:
+        return []
+    from ._ros2 import Ros2Missing
+    from ._ros2_bridge import DEFAULT_NODE, bridge_grant, parse_bridge_spec
+
+    out, seen = [], set()
+    for spec in args.ros2_bridge:
+        robot, ns, role = parse_bridge_spec(spec)
+        if robot not in robot_ids:
+            raise ValueError(f"--ros2-bridge {spec!r}: robot {robot!r} is not in the scenario ({', '.join(robot_ids)})")
+        if robot in seen:
+            raise ValueError(f"--ros2-bridge {spec!r}: robot {robot!r} has a bridge already (one credential each)")
+        seen.add(robot)
+        try:
+            out.append(bridge_grant(args.swarm_id, robot, ns, role, args.ros2_domain, args.ros2_node or DEFAULT_NODE))
+        except Ros2Missing as e:
+            raise ValueError(str(e)) from None
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -187,9 +214,15 @@ def _dispatch(args) -> int:
             print(f"swarm credentials: {e}", file=sys.stderr)
             return 2
         hosts = ["localhost", "127.0.0.1", "router", *args.host]
+        try:
+            bridges = _ros2_bridge_grants(args, [r.id for r in sc.robots])
+        except ValueError as e:
+            print(f"swarm credentials: {e}", file=sys.stderr)
+            return 2
         creds = security.make_credentials(args.out, args.swarm_id, [r.id for r in sc.robots], tls=not args.no_tls,
-                                          router_hosts=hosts)
-        print(f"wrote credentials for {len(sc.robots)} robots and {len(security.SERVICE_PRINCIPALS)} services "
+                                          router_hosts=hosts, extra=bridges)
+        print(f"wrote credentials for {len(sc.robots)} robots (agent and driver each), "
+              f"{len(security.SERVICE_PRINCIPALS)} services{f' and {len(bridges)} ros2 bridges' if bridges else ''} "
               f"of swarm {args.swarm_id} to {creds.folder}")
         return 0
     if args.command in ("up", "demo"):

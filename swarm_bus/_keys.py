@@ -14,7 +14,7 @@ CHUNK_PATTERN = r"^[A-Za-z0-9_-]+$"  # also the scenario schema's pattern for id
 _CHUNK = re.compile(CHUNK_PATTERN)
 
 # Roles a process can have; the part of a process name before the slash.
-ROLES = ("robot", "world", "monitor", "supervisor", "cli", "router")
+ROLES = ("robot", "world", "monitor", "supervisor", "cli", "router", "driver")
 
 
 def check_chunk(value: str, what: str) -> str:

@@ -21,23 +21,33 @@ from typing import Iterable, Sequence
 from . import _keys as keys
 
 # Principals other than robots; a robot's principal is "robot-<id>" (one key chunk, usable
-# as a username and as a certificate common name).
+# as a username and as a certificate common name), and the driver of a real robot's body,
+# on the robot's own host, is "driver-<id>" (docs/porting.md).
 SERVICE_PRINCIPALS = ("world", "monitor", "supervisor", "cli", "router")
 ROBOT_PREFIX = "robot-"
+DRIVER_PREFIX = "driver-"
 
 
 def principal_for(process_name: str) -> str:
-    """'robot/r3' -> 'robot-r3'; 'world' -> 'world'."""
+    """'robot/r3' -> 'robot-r3'; 'driver/r3' -> 'driver-r3'; 'world' -> 'world'."""
     role, _, ident = process_name.partition("/")
     if role == "robot" and ident:
         return ROBOT_PREFIX + keys.check_chunk(ident, "robot id")
+    if role == "driver" and ident:
+        return DRIVER_PREFIX + keys.check_chunk(ident, "robot id")
     if role in SERVICE_PRINCIPALS and not ident:
         return role
-    raise ValueError(f"process {process_name!r} has no principal (allowed: robot/<id>, {', '.join(SERVICE_PRINCIPALS)})")
+    raise ValueError(f"process {process_name!r} has no principal (allowed: robot/<id>, driver/<id>, "
+                     f"{', '.join(SERVICE_PRINCIPALS)})")
 
 
 def principals(robot_ids: Iterable[str]) -> list[str]:
-    return [principal_for(keys.process_name("robot", r)) for r in robot_ids] + list(SERVICE_PRINCIPALS)
+    """Every principal of a swarm: each robot's agent and its body's driver, and the services.
+    A simulated run never uses the drivers' credentials (the world drives every body); they
+    exist so that any robot of the scenario can be carried to hardware with the same files."""
+    ids = list(robot_ids)
+    return ([principal_for(keys.process_name("robot", r)) for r in ids]
+            + [principal_for(keys.process_name("driver", r)) for r in ids] + list(SERVICE_PRINCIPALS))
 
 
 @dataclass(frozen=True)
@@ -47,6 +57,9 @@ class Grant:
     principal: str
     puts: tuple[str, ...]
     tokens: tuple[str, ...]
+    # keys outside swarm/<sid>/** it may also subscribe to and receive (every member reads the
+    # swarm's own keys): the ROS 2 topics a ros2 bridge reads from its robot
+    reads: tuple[str, ...] = ()
 
 
 def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
@@ -59,6 +72,11 @@ def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
     out = [Grant(principal_for(keys.process_name("robot", r)),
                  (keys.activity(s, r), keys.command(s, r), keys.event(s, "robot", r)),
                  (keys.liveliness(s, "robot", r),)) for r in robot_ids]
+    # A real robot's driver puts its own body's sensors only (it reads its commands as every
+    # member reads the swarm); the world keeps the right to every robot's sensors, which a
+    # simulated body needs and a real one does not use.
+    out += [Grant(principal_for(keys.process_name("driver", r)), (keys.sensors(s, r),),
+                  (keys.liveliness(s, "driver", r),)) for r in robot_ids]
     out += [
         Grant("world", (keys.all_sensors(s), keys.truth(s), keys.clock(s), keys.event(s, "world")),
               (keys.liveliness(s, "world"),)),
@@ -78,13 +96,21 @@ def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
 _READ = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
 
 
-def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "usernames") -> dict:
+def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "usernames",
+                   extra: Sequence[Grant] = ()) -> dict:
     """The router's `access_control` config: deny by default; a principal's ingress puts and
     liveliness tokens only on its own keys; every principal may subscribe to the swarm and
     receive (egress) all of it. `match` is how Zenoh names the subject of a link:
-    "usernames" (user/password) or "cert_common_names" (mutual TLS)."""
+    "usernames" (user/password) or "cert_common_names" (mutual TLS). `extra`: grants of
+    principals beyond the scenario's own (a ros2 bridge's, deploy/_ros2_bridge.bridge_grant),
+    whose `reads` lets them subscribe to and receive those keys too."""
     if match not in ("usernames", "cert_common_names"):
         raise ValueError(f"match {match!r}: allowed values are usernames, cert_common_names")
+    known = {g.principal for g in grants(swarm_id, robot_ids)}
+    for g in extra:
+        if g.principal in known:
+            raise ValueError(f"principal {g.principal!r} is already one of the swarm's own")
+        known.add(g.principal)
     everything = keys.everything(swarm_id)
     rules = [
         {"id": "read", "messages": list(_READ), "flows": ["ingress", "egress"], "permission": "allow",
@@ -94,7 +120,7 @@ def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "userna
     ]
     subjects = [{"id": "member"}]  # no condition: every link that passed authentication
     policies = [{"id": "members", "rules": ["read", "deliver"], "subjects": ["member"]}]
-    for g in grants(swarm_id, robot_ids):
+    for g in [*grants(swarm_id, robot_ids), *extra]:
         own: list[str] = []
         if g.puts:
             rules.append({"id": f"put-{g.principal}", "messages": ["put"], "flows": ["ingress"],
@@ -104,6 +130,12 @@ def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "userna
             rules.append({"id": f"alive-{g.principal}", "messages": ["liveliness_token"], "flows": ["ingress"],
                           "permission": "allow", "key_exprs": list(g.tokens)})
             own.append(f"alive-{g.principal}")
+        if g.reads:
+            rules.append({"id": f"read-{g.principal}", "messages": list(_READ), "flows": ["ingress", "egress"],
+                          "permission": "allow", "key_exprs": list(g.reads)})
+            rules.append({"id": f"receive-{g.principal}", "messages": ["put"], "flows": ["egress"],
+                          "permission": "allow", "key_exprs": list(g.reads)})
+            own += [f"read-{g.principal}", f"receive-{g.principal}"]
         if own:
             subjects.append({"id": g.principal, match: [g.principal]})
             policies.append({"id": f"own-{g.principal}", "rules": own, "subjects": [g.principal]})
@@ -185,25 +217,27 @@ def _write_private(path: Path, data: bytes) -> None:
 
 
 def make_credentials(folder: str | Path, swarm_id: str, robot_ids: Sequence[str], *, tls: bool = False,
-                     router_hosts: Sequence[str] = ("localhost", "127.0.0.1", "router")) -> Credentials:
+                     router_hosts: Sequence[str] = ("localhost", "127.0.0.1", "router"),
+                     extra: Sequence[Grant] = ()) -> Credentials:
     """Write a fresh credential for every principal of the swarm into `folder`: a random
     password each (and the router's dictionary of them), the ACL, and with `tls` a swarm CA
     and one certificate per principal (common name = principal; the router's and the
-    supervisor's also name `router_hosts`, the addresses clients dial). Running it again rotates everything."""
+    supervisor's also name `router_hosts`, the addresses clients dial). `extra`: grants of
+    further principals (access_control). Running it again rotates everything."""
     import json
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     os.chmod(folder, 0o700)
     creds = Credentials(folder, tls)
-    names = principals(robot_ids)
+    acl = access_control(swarm_id, robot_ids, "cert_common_names" if tls else "usernames", extra)  # refuses clashes first
+    names = principals(robot_ids) + [g.principal for g in extra]
     users = []
     for p in names:
         pw = secrets.token_urlsafe(24)
         _write_private(creds.password_file(p), pw.encode())
         users.append(f"{p}:{pw}")
     _write_private(creds.dictionary_file, ("\n".join(users) + "\n").encode())
-    acl = access_control(swarm_id, robot_ids, "cert_common_names" if tls else "usernames")
     _write_private(creds.acl_file, json.dumps(acl, indent=1).encode())
     if tls:
         _make_tls(creds, names, router_hosts)

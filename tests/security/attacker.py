@@ -1,6 +1,7 @@
 """A process that tries to harm a swarm through its Zenoh hub, speaking the project's own codec.
 
-usage: attacker.py --swarm-id SID --victim r1 [--as r0] [--seconds S] [--attack NAME ...] SESSION-FLAGS...
+usage: attacker.py --swarm-id SID --victim r1 [--as r0] [--seconds S] [--attack NAME ...] [--put KEY ...]
+                   [--token KEY ...] SESSION-FLAGS...
 
 Prints one JSON line: {"connected": bool, "error": str}, then (connected) publishes every
 chosen attack every 20 ms, with forged `src`, until S seconds passed or SIGTERM; prints
@@ -15,8 +16,8 @@ import sys
 import threading
 
 import swarm_bus
-from swarm_bus import (Activity, BarrierAck, ClockMessage, Command, Fault, ImpairmentControl, ProcessControl, Truth,
-                       encode, keys)
+from swarm_bus import (Activity, BarrierAck, ClockMessage, Command, Fault, ImpairmentControl, ProcessControl, Sensors,
+                       Truth, encode, keys)
 
 
 def attacks(sid: str, victim: str, me: str) -> dict[str, list[tuple[str, object]]]:
@@ -36,6 +37,11 @@ def attacks(sid: str, victim: str, me: str) -> dict[str, list[tuple[str, object]
         "ack": [(keys.barrier_ack(sid), BarrierAck(tick=t, src="monitor")) for t in range(0, 200, 5)],
         "impair": [(keys.impairment(sid), ImpairmentControl(op="set", rules=[{"id": "x", "loss": 1.0}], src="monitor"))],
         "own_activity": [(keys.activity(sid, me), Activity(robot=me, tick=0, time=0.0, src=f"robot/{me}"))] if me else [],
+        # a driver's: its own body's sensors, and another robot's
+        "own_sensors": [(keys.sensors(sid, me), Sensors(robot=me, tick=0, time=0.0, pose=[0, 0, 0], sensing_range=1.0,
+                                                        src=f"driver/{me}"))] if me else [],
+        "sensors": [(keys.sensors(sid, victim), Sensors(robot=victim, tick=0, time=0.0, pose=[0, 0, 0], sensing_range=1.0,
+                                                        src="world"))],
     }
 
 
@@ -46,12 +52,14 @@ def main() -> int:
     p.add_argument("--as", dest="me", default="", help="the robot whose credential this is (for own_activity)")
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--attack", action="append", default=[])
+    p.add_argument("--put", action="append", default=[], metavar="KEY", help="also put a few raw bytes on KEY (any key)")
+    p.add_argument("--token", action="append", default=[], metavar="KEY", help="also declare a liveliness token KEY")
     swarm_bus.add_session_arguments(p)
     a = p.parse_args()
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     table = attacks(a.swarm_id, a.victim, a.me)
-    chosen = a.attack or [k for k in table if k != "own_activity"]
+    chosen = a.attack or ([] if (a.put or a.token) else [k for k in table if k not in ("own_activity", "own_sensors")])
     try:
         ctx = swarm_bus.open_session(swarm_bus.options_from_args(a))
         session = ctx.__enter__()
@@ -64,6 +72,7 @@ def main() -> int:
         token = None
         if "liveliness" in chosen:
             token = session.liveliness().declare_token(keys.liveliness(a.swarm_id, "robot", a.victim + "x"))
+        tokens = [session.liveliness().declare_token(k) for k in a.token]
         deadline = threading.Timer(a.seconds, stop.set)
         deadline.start()
         while not stop.is_set():
@@ -71,10 +80,13 @@ def main() -> int:
                 for key, msg in table[name]:
                     session.put(key, encode(msg, seq=sent + 1))  # rising, never taken for a duplicate
                     sent += 1
+            for key in a.put:
+                session.put(key, b"\x00forged")
+                sent += 1
             stop.wait(0.02)
         deadline.cancel()
-        if token is not None:
-            token.undeclare()
+        for t in ([token] if token is not None else []) + tokens:
+            t.undeclare()
     finally:
         ctx.__exit__(None, None, None)
     print(json.dumps({"sent": sent}), flush=True)
