@@ -118,6 +118,7 @@ _OWN_PARSERS = {
     "check-driver": ("_check_driver", "check a live robot driver against the driver contract (docs/porting.md)"),
     "ros2-bridge": ("_ros2_bridge", "map one robot's commands and sensors to and from ROS 2 topics over Zenoh"),
     "plot": ("_plotcmd", "redraw a run's plots from its trace"),
+    "replay-robot": ("_replay_robot", "replay one robot's recorded sensors through its brain and check its commands"),
     "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
     "train": ("_train", "train a lazyq or vqql policy file (see `swarm train --help`)"),
 }

@@ -29,8 +29,8 @@ import msgpack
 import swarm_bus
 import swarm_bus._guards
 from swarm_bus import (
-    SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Event, Fault, Message, MonitorStatus, ProcessReport,
-    Truth, decode, keys,
+    SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Command, Event, Fault, Message, MonitorStatus,
+    ProcessReport, Sensors, Truth, decode, keys,
 )
 
 from ._faults import REQUEST_BASE, FaultError, FaultSchedule, UNDO
@@ -114,6 +114,22 @@ class MonitorChecks:
     def fault_request(self, msg, key: str) -> str | None:
         if msg.src != "cli":
             return "not from an operator"
+        return None
+
+    # What only the trace's record of robots' sensors and commands needs (monitor.record_io_every):
+    # the sender and key must be the robot's; the robot one of the scenario's.
+    def sensors(self, msg: Sensors, key: str) -> str | None:
+        if msg.robot not in self.activity.robots:
+            return "not a robot of the scenario"
+        if msg.src not in ("world", f"driver/{msg.robot}") or not key.endswith(f"/robot/{msg.robot}/sensors"):
+            return "not from the world or the robot's driver"
+        return None
+
+    def command(self, msg: Command, key: str) -> str | None:
+        if msg.robot not in self.activity.robots:
+            return "not a robot of the scenario"
+        if msg.src != f"robot/{msg.robot}" or not key.endswith(f"/robot/{msg.robot}/command"):
+            return "not from the robot"
         return None
 
 
@@ -316,6 +332,18 @@ class MonitorService:
         bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity, check=ck.activity)
         bus.subscribe(keys.all_events(sid), on("event"), expect=Event)
         bus.subscribe(keys.fault_request(sid), on("fault_request"), expect=Fault, check=ck.fault_request)
+        every = int(self.cfg.get("record_io_every", 0))
+        if every > 0:
+            only = frozenset(self.cfg.get("record_io_robots") or self.scenario.robot_ids)
+
+            def sampled(kind: str):
+                def enqueue(msg, key):  # the sampling here: what is not recorded costs the main thread nothing
+                    if msg.robot in only and msg.tick % every == 0:
+                        put((kind, msg, key, self.wall()))
+                return enqueue
+
+            bus.subscribe(keys.all_sensors(sid), sampled("sensors"), expect=Sensors, check=ck.sensors)
+            bus.subscribe(keys.all_commands(sid), sampled("command"), expect=Command, check=ck.command)
         bus.subscribe(keys.supervisor_report(sid), on_report, expect=ProcessReport,
                       check=lambda m, k: None if m.src == "supervisor" else "not from the supervisor")
         # what only the monitor publishes: anything else there under its name is forged (the
@@ -392,6 +420,8 @@ class MonitorService:
         elif kind == "event":
             self.writer.append(_msg_record(msg, key, wall))
             self.observer.on_event(msg.source or msg.src, msg.name, msg.fields)
+        elif kind in ("sensors", "command"):
+            self.writer.append(_msg_record(msg, key, wall))  # input to no score: for replay and viewers
         elif kind == "process_report":
             self.writer.append(_msg_record(msg, key, wall))
             self.observer.on_process_report(msg.to_fields())

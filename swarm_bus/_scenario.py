@@ -436,6 +436,8 @@ def _check_rules(spec: S.ScenarioFile) -> None:
     except ValueError as e:  # what the Struct lets through, the engine refuses: say so here, not in a process
         raise ScenarioError("bus.impairments", str(e)) from None
     _check_payload(spec, robot_ids)
+    for j, rid in enumerate(spec.monitor.record_io_robots):
+        _robot_list(f"monitor.record_io_robots[{j}]", [rid], robot_ids)
     joined: dict[str, int] = {}
     for i, f in enumerate(spec.faults):
         _check_fault(f"faults[{i}]", f, spec, robot_ids, bodies)

@@ -273,6 +273,13 @@ class MonitorTable(Table):
                          "a loaded machine. The world waits only while the monitor is alive") = 30.0
     fault_timeout: num(0.0, 3600.0, "wall seconds the monitor waits for the supervisor's report on a process fault") = 10.0
     status_interval: num(0.01, 60.0, "wall seconds between MonitorStatus messages") = 0.5
+    # Each robot's sensors and commands in the trace: what `swarm replay-robot` feeds through a
+    # robot's brain offline (it needs every tick), what MCAP's /sensors and /command show.
+    # Off by default: about 0.8 kB per robot and recorded tick (docs/usage.md, "The trace").
+    record_io_every: integer(0, 10**9, "record each robot's sensors and commands every k-th tick in trace.rec "
+                             "(1 = every tick, as `swarm replay-robot` needs; 0 = off)") = 0
+    record_io_robots: Annotated[list[RobotId], Meta(max_length=MAX_ROBOTS, description=(
+        "only these robots' sensors and commands (empty = every robot)"))] = field(default_factory=list)
 
 
 # --- [[faults]] -----------------------------------------------------------------------------
