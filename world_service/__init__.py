@@ -2,12 +2,15 @@
 
 Public API (everything else is private):
 - ``make_world(scenario) -> World``: the message-level world (``CmommtWorld`` or
-  ``BoxPushWorld`` by ``scenario.world["kind"]``), PettingZoo-like:
-  ``possible_agents``, ``agents``, ``tick``, ``reset(seed)``, ``step(commands)``
+  ``BoxPushWorld`` by ``scenario.world["kind"]``), message-level (PettingZoo's
+  agent names, not its API): ``possible_agents``, ``agents``, ``tick``, ``reset(seed)``, ``step(commands)``
   both returning ``(Truth, {robot_id: Sensors})``, ``observe()`` (the current
   tick, cached), ``set_alive``, ``replace_body``, ``degrade``/``restore`` (the
   names in ``DEGRADE_PARAMS``), ``body(robot_id)``.
 - ``check_world(world)``: conformance check (raises ``WorldCheckError``).
+- ``world_service.rl.CmommtParallelEnv``: the CMOMMT world as a PettingZoo ParallelEnv
+  (rewards, terminations, truncations, gymnasium spaces; docs/rl.md). Not imported here:
+  it needs the ``[rl]`` extra.
 - The pure numpy cores, no Zenoh: ``BatchedCmommt`` (K worlds at once, arrays
   (K, m) and (K, n); world k seeded s_k follows exactly the single world seeded
   s_k), ``CmommtCore`` (K = 1), ``CmommtParams``, ``Readings``; ``BoxPushCore``.

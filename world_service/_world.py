@@ -1,4 +1,5 @@
-"""World: the message-level API over the cores (like a PettingZoo parallel env).
+"""World: the message-level API over the cores (PettingZoo's agent names; the real
+ParallelEnv, with rewards and spaces, is world_service.rl).
 
 ``make_world(scenario)`` builds a CMOMMT or box-pushing world. ``reset(seed)``
 and ``step(commands)`` return ``(Truth, {robot_id: Sensors})`` for the new tick,
