@@ -130,12 +130,18 @@ def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "userna
             rules.append({"id": f"alive-{g.principal}", "messages": ["liveliness_token"], "flows": ["ingress"],
                           "permission": "allow", "key_exprs": list(g.tokens)})
             own.append(f"alive-{g.principal}")
-        if g.reads:
+        outside = [k for k in g.puts if not k.startswith(everything[:-2])]
+        if g.reads or outside:
+            # Declarations both ways on what it reads and on what it puts outside the swarm's
+            # keys: a session puts only where it has heard of a subscriber (Zenoh's write-side
+            # filtering), so a ROS node's subscription to the bridge's cmd_vel must reach it.
             rules.append({"id": f"read-{g.principal}", "messages": list(_READ), "flows": ["ingress", "egress"],
-                          "permission": "allow", "key_exprs": list(g.reads)})
+                          "permission": "allow", "key_exprs": list(g.reads) + outside})
+            own.append(f"read-{g.principal}")
+        if g.reads:
             rules.append({"id": f"receive-{g.principal}", "messages": ["put"], "flows": ["egress"],
                           "permission": "allow", "key_exprs": list(g.reads)})
-            own += [f"read-{g.principal}", f"receive-{g.principal}"]
+            own.append(f"receive-{g.principal}")
         if own:
             subjects.append({"id": g.principal, match: [g.principal]})
             policies.append({"id": f"own-{g.principal}", "rules": own, "subjects": [g.principal]})

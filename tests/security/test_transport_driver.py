@@ -57,7 +57,9 @@ def test_a_bridge_grant_is_its_own_ros_keys_and_what_a_driver_may():
     assert keys.sensors(SID, "r1") not in mirror.puts and odom in mirror.puts and not mirror.reads
     acl = security.access_control(SID, ROBOTS, "usernames", [g])
     rules = {r["id"]: r for r in acl["rules"]}
-    assert rules["read-ros2-r1"]["key_exprs"] == list(g.reads) and rules["receive-ros2-r1"]["flows"] == ["egress"]
+    assert rules["receive-ros2-r1"]["key_exprs"] == list(g.reads) and rules["receive-ros2-r1"]["flows"] == ["egress"]
+    # subscriptions to its own cmd_vel must reach it (a session puts only where it knows a subscriber)
+    assert rules["read-ros2-r1"]["key_exprs"] == [*g.reads, cmd]
     with pytest.raises(ValueError, match="already one of the swarm's own"):
         security.access_control(SID, ROBOTS, "usernames", [security.Grant("driver-r1", (), ())])
 
@@ -115,7 +117,7 @@ class RosHub:
     """A router session with the swarm's ACL (principal `supervisor`, unfiltered: it is the
     agent and the ROS robot here) recording every key that reaches it, ROS keys included."""
 
-    def __init__(self, ep: str, creds):
+    def __init__(self, ep: str, creds, ros_keys=()):
         opts = security.with_identity(SessionOptions(mode="router", listen=[ep]), creds, "supervisor", router=True)
         self._ctx = open_session(opts)
         self.s = self._ctx.__enter__()
@@ -131,6 +133,8 @@ class RosHub:
         # `**` does not match a verbatim chunk such as rmw_zenoh's "@ros2_lv": that needs its own
         self.subs = [self.s.declare_subscriber("**", on), self.s.liveliness().declare_subscriber("**", on),
                      self.s.liveliness().declare_subscriber("@ros2_lv/**", on)]
+        if ros_keys:  # as a ROS robot subscribes: to its own topic's exact key
+            self.subs += [self.s.declare_subscriber(k, lambda sample: None) for k in ros_keys]
 
     def seen(self) -> set[str]:
         with self.lock:
@@ -150,7 +154,10 @@ def ros_secured(tmp_path, port, swarm_id):
     creds = security.make_credentials(tmp_path / "credentials", swarm_id, ROBOTS, tls=False,
                                       extra=[bridge_grant(swarm_id, "r0", "/robot1")])
     ep = f"tcp/127.0.0.1:{port}"
-    hub = RosHub(ep, creds)
+    from deploy import _rmw_keys as rmw
+    from deploy._ros2 import TWIST, type_hash
+
+    hub = RosHub(ep, creds, [rmw.topic_key(0, "/robot1", "cmd_vel", TWIST, type_hash(TWIST))])
     try:
         yield hub, creds, ep, swarm_id
     finally:
