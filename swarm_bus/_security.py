@@ -26,28 +26,33 @@ from . import _keys as keys
 SERVICE_PRINCIPALS = ("world", "monitor", "supervisor", "cli", "router")
 ROBOT_PREFIX = "robot-"
 DRIVER_PREFIX = "driver-"
+NODE_PREFIX = "node-"  # the `swarm node` of a host: "node-<host>"
 
 
 def principal_for(process_name: str) -> str:
-    """'robot/r3' -> 'robot-r3'; 'driver/r3' -> 'driver-r3'; 'world' -> 'world'."""
+    """'robot/r3' -> 'robot-r3'; 'driver/r3' -> 'driver-r3'; 'node/lab-a' -> 'node-lab-a'; 'world' -> 'world'."""
     role, _, ident = process_name.partition("/")
     if role == "robot" and ident:
         return ROBOT_PREFIX + keys.check_chunk(ident, "robot id")
     if role == "driver" and ident:
         return DRIVER_PREFIX + keys.check_chunk(ident, "robot id")
+    if role == "node" and ident:
+        return NODE_PREFIX + keys.check_chunk(ident, "host")
     if role in SERVICE_PRINCIPALS and not ident:
         return role
-    raise ValueError(f"process {process_name!r} has no principal (allowed: robot/<id>, driver/<id>, "
+    raise ValueError(f"process {process_name!r} has no principal (allowed: robot/<id>, driver/<id>, node/<host>, "
                      f"{', '.join(SERVICE_PRINCIPALS)})")
 
 
-def principals(robot_ids: Iterable[str]) -> list[str]:
-    """Every principal of a swarm: each robot's agent and its body's driver, and the services.
-    A simulated run never uses the drivers' credentials (the world drives every body); they
-    exist so that any robot of the scenario can be carried to hardware with the same files."""
+def principals(robot_ids: Iterable[str], hosts: Iterable[str] = ()) -> list[str]:
+    """Every principal of a swarm: each robot's agent and its body's driver, the services, and
+    each host's node. A simulated run never uses the drivers' credentials (the world drives
+    every body); they exist so that any robot of the scenario can be carried to hardware
+    with the same files."""
     ids = list(robot_ids)
     return ([principal_for(keys.process_name("robot", r)) for r in ids]
-            + [principal_for(keys.process_name("driver", r)) for r in ids] + list(SERVICE_PRINCIPALS))
+            + [principal_for(keys.process_name("driver", r)) for r in ids] + list(SERVICE_PRINCIPALS)
+            + [principal_for(keys.process_name("node", h)) for h in hosts])
 
 
 @dataclass(frozen=True)
@@ -62,12 +67,16 @@ class Grant:
     reads: tuple[str, ...] = ()
 
 
-def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
+def grants(swarm_id: str, robot_ids: Sequence[str], hosts: Sequence[str] = ()) -> list[Grant]:
     """Every principal's publishing rights in swarm `swarm_id` (docs/security.md's table).
 
     The supervisor may also put the world's Clock: it relays the world's Clock(end) to a
     monitor restarted around the end (deploy/_up.py). It already owns every process
-    (it can kill any of them), so this gives it nothing new."""
+    (it can kill any of them), so this gives it nothing new.
+
+    The `swarm node` of each host in `hosts` reports on its own key only, never on the
+    supervisor's nor another node's; the monitor takes from that key reports on the
+    processes the scenario places on that host only (deploy/_node.py)."""
     s = swarm_id
     out = [Grant(principal_for(keys.process_name("robot", r)),
                  (keys.activity(s, r), keys.command(s, r), keys.event(s, "robot", r)),
@@ -88,6 +97,8 @@ def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
         Grant("cli", (keys.fault_request(s),), ()),
         Grant("router", (), (keys.liveliness(s, "router"),)),
     ]
+    out += [Grant(principal_for(keys.process_name("node", h)), (keys.node_report(s, h), keys.event(s, "node", h)),
+                  (keys.liveliness(s, "node", h),)) for h in hosts]
     return out
 
 
@@ -96,7 +107,7 @@ def grants(swarm_id: str, robot_ids: Sequence[str]) -> list[Grant]:
 _READ = ("declare_subscriber", "declare_liveliness_subscriber", "liveliness_query")
 
 
-def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "usernames",
+def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "usernames", hosts: Sequence[str] = (),
                    extra: Sequence[Grant] = ()) -> dict:
     """The router's `access_control` config: deny by default; a principal's ingress puts and
     liveliness tokens only on its own keys; every principal may subscribe to the swarm and
@@ -106,7 +117,7 @@ def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "userna
     whose `reads` lets them subscribe to and receive those keys too."""
     if match not in ("usernames", "cert_common_names"):
         raise ValueError(f"match {match!r}: allowed values are usernames, cert_common_names")
-    known = {g.principal for g in grants(swarm_id, robot_ids)}
+    known = {g.principal for g in grants(swarm_id, robot_ids, hosts)}
     for g in extra:
         if g.principal in known:
             raise ValueError(f"principal {g.principal!r} is already one of the swarm's own")
@@ -120,7 +131,7 @@ def access_control(swarm_id: str, robot_ids: Sequence[str], match: str = "userna
     ]
     subjects = [{"id": "member"}]  # no condition: every link that passed authentication
     policies = [{"id": "members", "rules": ["read", "deliver"], "subjects": ["member"]}]
-    for g in [*grants(swarm_id, robot_ids), *extra]:
+    for g in [*grants(swarm_id, robot_ids, hosts), *extra]:
         own: list[str] = []
         if g.puts:
             rules.append({"id": f"put-{g.principal}", "messages": ["put"], "flows": ["ingress"],
@@ -224,20 +235,21 @@ def _write_private(path: Path, data: bytes) -> None:
 
 def make_credentials(folder: str | Path, swarm_id: str, robot_ids: Sequence[str], *, tls: bool = False,
                      router_hosts: Sequence[str] = ("localhost", "127.0.0.1", "router"),
-                     extra: Sequence[Grant] = ()) -> Credentials:
+                     hosts: Sequence[str] = (), extra: Sequence[Grant] = ()) -> Credentials:
     """Write a fresh credential for every principal of the swarm into `folder`: a random
     password each (and the router's dictionary of them), the ACL, and with `tls` a swarm CA
     and one certificate per principal (common name = principal; the router's and the
-    supervisor's also name `router_hosts`, the addresses clients dial). `extra`: grants of
-    further principals (access_control). Running it again rotates everything."""
+    supervisor's also name `router_hosts`, the addresses clients dial); `hosts` are the
+    scenario's [hosts], one `swarm node` principal each; `extra`: grants of further principals
+    (access_control). Running it again rotates everything."""
     import json
 
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
     os.chmod(folder, 0o700)
     creds = Credentials(folder, tls)
-    acl = access_control(swarm_id, robot_ids, "cert_common_names" if tls else "usernames", extra)  # refuses clashes first
-    names = principals(robot_ids) + [g.principal for g in extra]
+    acl = access_control(swarm_id, robot_ids, "cert_common_names" if tls else "usernames", hosts, extra)  # refuses clashes first
+    names = principals(robot_ids, hosts) + [g.principal for g in extra]
     users = []
     for p in names:
         pw = secrets.token_urlsafe(24)
@@ -298,10 +310,10 @@ def _make_tls(creds: Credentials, names: Sequence[str], router_hosts: Sequence[s
         _write_private(creds.key_file(p), pem_key(key))
 
 
-def grants_table(swarm_id: str = "SID", robot_id: str = "ID") -> str:
+def grants_table(swarm_id: str = "SID", robot_id: str = "ID", host: str = "HOST") -> str:
     """docs/security.md's table of who may publish what (a test checks the page against it)."""
     rows = ["| principal | may put on | may hold the liveliness token |", "|---|---|---|"]
-    for g in grants(swarm_id, [robot_id]):
+    for g in grants(swarm_id, [robot_id], [host]):
         puts = "<br>".join(f"`{k}`" for k in g.puts) or "nothing"
         tokens = "<br>".join(f"`{k}`" for k in g.tokens) or "none"
         rows.append(f"| `{g.principal}` | {puts} | {tokens} |")
