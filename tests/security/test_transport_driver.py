@@ -55,13 +55,13 @@ def test_a_bridge_grant_is_its_own_ros_keys_and_what_a_driver_may():
     assert all(t.startswith("@ros2_lv/0/*/0/*/") and "%robot1" in t for t in g.tokens[1:])
     mirror = bridge_grant(SID, "r1", "/robot1", "mirror")
     assert keys.sensors(SID, "r1") not in mirror.puts and odom in mirror.puts and not mirror.reads
-    acl = security.access_control(SID, ROBOTS, "usernames", [g])
+    acl = security.access_control(SID, ROBOTS, "usernames", extra=[g])
     rules = {r["id"]: r for r in acl["rules"]}
     assert rules["receive-ros2-r1"]["key_exprs"] == list(g.reads) and rules["receive-ros2-r1"]["flows"] == ["egress"]
     # subscriptions to its own cmd_vel must reach it (a session puts only where it knows a subscriber)
     assert rules["read-ros2-r1"]["key_exprs"] == [*g.reads, cmd]
     with pytest.raises(ValueError, match="already one of the swarm's own"):
-        security.access_control(SID, ROBOTS, "usernames", [security.Grant("driver-r1", (), ())])
+        security.access_control(SID, ROBOTS, "usernames", extra=[security.Grant("driver-r1", (), ())])
 
 
 def test_credentials_cli_writes_a_bridge_credential_and_refuses_a_bad_spec(tmp_path, capsys):
