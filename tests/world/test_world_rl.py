@@ -126,10 +126,24 @@ def test_docs_training_example_runs(tmp_path, monkeypatch):
 # --- the policy in the swarm -------------------------------------------------------------------
 @pytest.fixture
 def linear_policy_controller():
-    """tests/world/rl_policy.py registered as controller "linear-policy" in this process."""
+    """tests/world/rl_policy.py registered as controller "linear-policy" in this process: as a
+    plugin (swarm_bus._plugins, docs/plugins.md) where plugins exist, else in the older
+    in-process tables (register_controller and its parameter schema)."""
+    from tests.world import rl_policy
+
+    try:
+        from swarm_bus import _plugins
+    except ImportError:
+        _plugins = None
+    if _plugins is not None:
+        _plugins.register("controller", "linear-policy", rl_policy.factory)
+        try:
+            yield rl_policy
+        finally:
+            _plugins.unregister("controller", "linear-policy")
+        return
     from robot_agent import controllers
     from swarm_bus import _schema
-    from tests.world import rl_policy
 
     controllers.register_controller("linear-policy",
                                     lambda params, policy: rl_policy.factory(msgspec.convert(params, rl_policy.Params)))
