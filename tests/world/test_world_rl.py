@@ -148,7 +148,12 @@ def linear_policy_controller():
     controllers.register_controller("linear-policy",
                                     lambda params, policy: rl_policy.factory(msgspec.convert(params, rl_policy.Params)))
     _schema.register_controller_params("linear-policy", rl_policy.Params)
-    yield rl_policy
+    try:
+        yield rl_policy
+    finally:  # the tables have no unregister: other tests list the known controllers in their messages
+        controllers._FACTORIES.pop("linear-policy", None)
+        _schema._CONTROLLER_SCHEMAS.pop("linear-policy", None)
+        _schema._resolved.pop("linear-policy", None)
 
 
 def run_env(sc: swarm_bus.Scenario, weights: np.ndarray, seed: int, steps: int):
