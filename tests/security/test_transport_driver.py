@@ -133,8 +133,10 @@ class RosHub:
         # `**` does not match a verbatim chunk such as rmw_zenoh's "@ros2_lv": that needs its own
         self.subs = [self.s.declare_subscriber("**", on), self.s.liveliness().declare_subscriber("**", on),
                      self.s.liveliness().declare_subscriber("@ros2_lv/**", on)]
-        if ros_keys:  # as a ROS robot subscribes: to its own topic's exact key
-            self.subs += [self.s.declare_subscriber(k, lambda sample: None) for k in ros_keys]
+        # The exact subscriptions the real peers declare (a ROS robot's to its cmd_vel, the agent's
+        # to its sensors): a session puts only where it has heard of a subscriber, and whether
+        # the router passes on a `**` subscription through the ACL is not what is tested here
+        self.subs += [self.s.declare_subscriber(k, on) for k in ros_keys]
 
     def seen(self) -> set[str]:
         with self.lock:
@@ -157,7 +159,8 @@ def ros_secured(tmp_path, port, swarm_id):
     from deploy import _rmw_keys as rmw
     from deploy._ros2 import TWIST, type_hash
 
-    hub = RosHub(ep, creds, [rmw.topic_key(0, "/robot1", "cmd_vel", TWIST, type_hash(TWIST))])
+    hub = RosHub(ep, creds, [rmw.topic_key(0, "/robot1", "cmd_vel", TWIST, type_hash(TWIST)),
+                             keys.sensors(swarm_id, "r0")])
     try:
         yield hub, creds, ep, swarm_id
     finally:
