@@ -37,6 +37,10 @@ STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuc
 END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
 MESH_MAX_ROBOTS = 24  # `--mesh` with more robots than this still gets the star (a mesh would not start)
 MONITOR_RESTARTS = 3  # unexpected monitor exits restarted by the launcher before the run fails
+# Clients of a router process retry a lost router every 0.1-0.5 s, not zenoh's 1-4 s: after a
+# router fault the outage ends when the router is back, not up to 4 s later (a realtime run
+# ticks on meanwhile, a lockstep barrier holds).
+RECONNECT = "connect/retry:{period_init_ms:100,period_max_ms:500,period_increase_factor:1.5}"
 
 
 def free_port() -> int:
@@ -137,6 +141,11 @@ class Launcher:
         self.scenario = scenario
         self.out = Path(out)
         self.router = router
+        # A router fault needs a router the supervisor can kill and start again: the hub then
+        # runs as its own process (`swarm router`, plain TCP unless --router asked for TLS)
+        # instead of inside the launcher, whose session is the supervisor's.
+        self.router_faults = any(f["kind"] == "router" for f in scenario.faults)
+        self.router_process = router or self.router_faults
         self.console = console or Console(stderr=False)
         self.show_progress = progress
         self.start_timeout = start_timeout
@@ -244,9 +253,9 @@ class Launcher:
             # deploy/sim.py. In a peer mesh (--mesh) the links to a restarted robot form by gossip
             # after it is live and its first broadcasts can be lost; N robots also make N^2/2
             # links (100 on 2 cores never finished starting), hence MESH_MAX_ROBOTS.
-            star = not self.router and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
-            self.topology = "router process" if self.router else ("star (hub is a router)" if star else "peer mesh")
-            clients = self.router or star
+            star = not self.router_process and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
+            self.topology = "router process" if self.router_process else ("star (hub is a router)" if star else "peer mesh")
+            clients = self.router_process or star
             creds = self._make_credentials(clients)
             if creds is not None and self.router:
                 hub = f"tls/127.0.0.1:{port}"  # as `swarm router` runs on a real network
@@ -255,10 +264,11 @@ class Launcher:
 
                 hub, clients, self.topology = self.connect, True, "joined router"
                 opts = session_for(hub, lease, creds, "supervisor")
-            elif self.router:
+            elif self.router_process:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
                                                  *(["--credentials", str(creds.folder)] if creds else ["--insecure"])]))
-                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
+                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease,
+                                      overrides=[RECONNECT])
             elif star:
                 opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
             else:
@@ -267,7 +277,8 @@ class Launcher:
                 # the hub of the star checks every child's password and enforces the ACL itself
                 opts = security.with_identity(opts, creds, "supervisor", router=star)
             child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
-                                        connect_timeout_ms=-1 if clients else None)
+                                        connect_timeout_ms=-1 if clients else None,
+                                        overrides=[RECONNECT] if self.router_process else [])
             self.endpoint = hub
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
@@ -329,9 +340,9 @@ class Launcher:
                                                              [r.id for r in self.scenario.robots], tls=tls,
                                                              hosts=list(self.scenario.hosts))
         how = "mutual TLS (swarm CA) + user/password" if tls else "user/password"
-        where = "the router process" if self.router else "the launcher's hub"
+        where = "the router process" if self.router_process else "the launcher's hub"
         self.security = {"enabled": True, "authentication": "mtls+usrpwd" if tls else "usrpwd", "acl": True,
-                         "acl_enforced_by": "router" if self.router else "hub", "credentials": str(creds.folder),
+                         "acl_enforced_by": "router" if self.router_process else "hub", "credentials": str(creds.folder),
                          "summary": f"{how}, one credential per process; ACL enforced by {where}"}
         return creds
 
@@ -356,7 +367,7 @@ class Launcher:
         with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
             starting = bar.add_task("starting", total=n_robots + 2, info="")
             try:
-                if self.router:
+                if self.router_process:
                     sup.wait_live("router", self.start_timeout)
                 for name in ("monitor",):
                     sup.start(specs[name])
@@ -552,7 +563,7 @@ class Launcher:
         }
         report["launcher"] = {
             "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
-            "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""),
+            "failure": self.state.failure, "router": self.router_process, "endpoint": getattr(self, "endpoint", ""),
             "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "placed_elsewhere": sorted(self.placed),
             "last_tick": self.state.tick, "out": str(self.out),
