@@ -87,7 +87,7 @@ def tune(workers: int) -> dict:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--seeds", type=int, default=30, help="how many evaluation seeds from --first-seed (all 30)")
     ap.add_argument("--first-seed", type=int, default=1)
     ap.add_argument("--rows", default=",".join(ROWS))
     ap.add_argument("--workers", type=int, default=1)
@@ -162,9 +162,9 @@ def markdown(result: dict) -> str:
                   f"Nothing else was tuned: do1/do2/dr1/dr2, robot_size and the search parameters are the "
                   f"documented defaults, fixed before measuring.", ""]
     if len(s) < 30:
-        lines += [f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30: the shared 2-core machine (six sessions, load "
-                  "about 20) allowed no more in the session that made this table; `--seeds 30` runs all.", ""]
-    lines += [f"Command: `.venv/bin/python bench/cmommt_eval.py --workers {result['workers']} --seeds {len(s)}`", ""]
+        lines += [f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30; the full table (the default) is `--seeds 30`.", ""]
+    seeds_flag = "" if len(s) == 30 and s[0] == 1 else f" --seeds {len(s)}"
+    lines += [f"Command: `.venv/bin/python bench/cmommt_eval.py --workers {result['workers']}{seeds_flag}`", ""]
     return "\n".join(lines)
 
 

@@ -102,7 +102,7 @@ def tune(workers: int) -> dict:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--seeds", type=int, default=30, help="how many evaluation seeds from --first-seed (all 30)")
     p.add_argument("--first-seed", type=int, default=1)
     p.add_argument("--rows", default=",".join(ROWS))
     p.add_argument("--workers", type=int, default=1)
@@ -184,13 +184,16 @@ def markdown(result: dict) -> str:
     else:
         lines.append("No learned row beats the literal A-CMOMMT on these evaluation seeds: no paired-difference "
                      "interval lies wholly above 0.")
-    names = ",".join(r["name"] for r in result["results"])
-    if len(s) < 30:
-        lines += ["", f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30, and not every row of ROWS (the one-step "
-                  "VQQL rows and vqql-2attr-16+wander were left out): the shared 2-core machine (six sessions, "
-                  "load about 20) allowed no more in the session that made this table."]
+    names = [r["name"] for r in result["results"]]
+    left_out = [n for n in ROWS if n not in names]
+    if len(s) < 30 or left_out:
+        lines += ["", f"Evaluation seeds {s[0]}-{s[-1]} of 1-30" + (f"; rows left out: {', '.join(left_out)}"
+                                                                    if left_out else "")
+                  + ". The full table (the default) is every row on `--seeds 30`."]
+    flags = ("" if len(s) == 30 and s[0] == 1 else f" --seeds {len(s)}") + (f" --rows {','.join(names)}"
+                                                                            if left_out else "")
     lines += ["", f"Wall time {result['wall_seconds']} s with {result['workers']} worker(s). Command: "
-              f"`.venv/bin/python bench/learning.py --workers {result['workers']} --seeds {len(s)} --rows {names}`", ""]
+              f"`.venv/bin/python bench/learning.py --workers {result['workers']}{flags}`", ""]
     return "\n".join(lines)
 
 

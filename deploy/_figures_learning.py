@@ -214,27 +214,31 @@ def _train_lazy(args: tuple) -> str:
 def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
     """Lazy Q (seed defaults) for memories of 100-900 pairs beside random, local-blind and a-cmommt.
 
-    Experiment i (3 per point; the seed has 10, the shared machine's load allowed no more):
-    a memory explored with tuning seed 1000+i, scored on evaluation seed i+1. The three
-    fixed policies: evaluation seeds 1-10."""
+    Experiment i (10 per point, as in the seed): a memory explored with tuning seed 1000+i,
+    scored on evaluation seeds 3i+1..3i+3, so the ten experiments cover seeds 1-30; a point's
+    interval is over its ten experiment means. The three fixed policies: evaluation seeds 1-30."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     sizes = (100, 500, 900) if quick else FIG5_SIZES
-    experiments = 2 if quick else 3
+    experiments = 2 if quick else 10
+    per_experiment = 1 if quick else 3
     ticks = 300 if quick else 1000
-    base_seeds = _seeds(quick, 10, 2)
+    base_seeds = _seeds(quick, 30, 2)
     say = progress or (lambda m: None)
     with tempfile.TemporaryDirectory() as tmp:
         train = [(str(Path(tmp) / f"m{size}-{i}.npz"), size, 1000 + i) for size in sizes for i in range(experiments)]
         say(f"fig5: exploring {len(train)} lazy memories (tuning seeds 1000-{999 + experiments})")
         _map(_train_lazy, train, workers)
-        jobs = [Job.of("lazyq", i + 1, {}, path, ticks) for (path, size, seed), i in
-                zip(train, [i for _ in sizes for i in range(experiments)])]
+        # experiment i = tuning seed 1000+i, scored on evaluation seeds i*per_experiment+1 onwards
+        jobs = [Job.of("lazyq", (seed - 1000) * per_experiment + k + 1, {}, path, ticks)
+                for path, size, seed in train for k in range(per_experiment)]
         refs = ("random", "local-blind", "a-cmommt")
         jobs += [Job.of(c, s, {}, "", ticks) for c in refs for s in base_seeds]
         scores = run_jobs(jobs, workers, say, "fig5: ")
-    lazy = {size: scores[k * experiments:(k + 1) * experiments] for k, size in enumerate(sizes)}
-    off = len(sizes) * experiments
+    runs = experiments * per_experiment
+    lazy = {size: [float(np.mean(scores[k * runs + e * per_experiment:k * runs + (e + 1) * per_experiment]))
+                   for e in range(experiments)] for k, size in enumerate(sizes)}
+    off = len(sizes) * runs
     ref = {c: scores[off + k * len(base_seeds): off + (k + 1) * len(base_seeds)] for k, c in enumerate(refs)}
     plt = _plt()
     fig, ax = plt.subplots(figsize=(6.4, 4.2))
@@ -255,7 +259,8 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
     plt.close(fig)
     rows = ["| policy | memory | ours: mean (95% interval) | runs | paper |", "|---|---|---|---|---|"]
     for s in sizes:
-        rows.append(f"| lazy Q (seed defaults, n = 8) | {s} | {fmt(lazy[s])} | {len(lazy[s])} | about 50% |")
+        rows.append(f"| lazy Q (seed defaults, n = 8) | {s} | {fmt(lazy[s])} | {experiments} x {per_experiment} | "
+                    "about 50% |")
     paper_ref = {"random": "lowest (-)", "local-blind": "below lazy Q (-)", "a-cmommt": "about 71%"}
     for c in refs:
         rows.append(f"| {c} | - | {fmt(ref[c])} | {len(ref[c])} | {paper_ref[c]} |")
@@ -267,9 +272,12 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "or motion model, ours are fixed once).", "",
         f"Seeds: {experiments} experiments per point (the seed: 10). The lazy memory of experiment i is explored "
         f"on **tuning seed 1000+i** (i = 0..{experiments - 1}), the "
-        f"first N steps of one exploration run of one robot among 15-25 fixed targets; experiment i scored on "
-        f"**evaluation seed i+1**. random, local-blind and a-cmommt: evaluation seeds "
-        f"{base_seeds[0]}-{base_seeds[-1]}. Intervals: 95%, Student t.", "", *rows, "",
+        f"first N steps of one exploration run of one robot among 15-25 fixed targets; experiment i is scored on "
+        + (f"**evaluation seeds {per_experiment}i+1 to {per_experiment}i+{per_experiment}**, so the "
+           f"{experiments} experiments cover evaluation seeds 1-{runs} (`runs`: experiments x seeds each; "
+           "a point's interval is over its experiment means)" if per_experiment > 1 else "**evaluation seed i+1**")
+        + f". random, local-blind and a-cmommt: evaluation seeds {base_seeds[0]}-{base_seeds[-1]}. "
+        "Intervals: 95%, Student t.", "", *rows, "",
         "Lazy Q here is the seed's algorithm with nothing added: one exploration run, U = +1/-1/0, the "
         "Pessimistic choice over the matcher's n = 8 nearest situations (the seed gives no n; 8 was fixed before "
         "measuring), ties to the nearest source situation, and the memory probed also when no target is in view. "
@@ -403,7 +411,7 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     say = progress or (lambda m: None)
     levels = (16, 64) if quick else FIG10_LEVELS
     lengths = (100, 500) if quick else FIG10_LENGTHS
-    seeds = _seeds(quick, 4, 2)
+    seeds = _seeds(quick, 30, 2)
     ticks = 300 if quick else 1000
     overrides = {"batch": 20} | ({"samples": 5000} if quick else {})
     with tempfile.TemporaryDirectory() as tmp:
@@ -451,6 +459,7 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     small = [n for n in levels if n <= 64]
     big = [n for n in levels if n >= 1024]
     trend = ", ".join(f"{n}: {first[n]:.3f} -> {last[n]:.3f}" for n in levels)
+    half = float(np.median([(interval(v)[2] - interval(v)[1]) / 2 for v in table.values()]))
     match = []
     if small and big:
         if max(last[n] for n in big) < min(last[n] for n in small):
@@ -469,13 +478,13 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
         f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml. Unvisited states act "
         "randomly (docs/controllers.md).", "",
         f"Seeds: every codebook and Q table trained on **tuning seed 1000** (20 trials side by side per round); "
-        f"each cell scored on **evaluation seeds {seeds[0]}-{seeds[-1]}**"
-        + ("" if quick else f" (only {len(seeds)}: the shared machine's load)") + ". Intervals: 95%, Student t.", "",
+        f"each cell scored on **evaluation seeds {seeds[0]}-{seeds[-1]}** ({len(seeds)} runs per cell). "
+        "Intervals: 95%, Student t.", "",
         *rows, "",
         f"From the shortest to the longest learning: {trend}. Best cell: {best[0]} states after {best[1]} trials, "
         f"{interval(table[best])[0]:.3f}.",
-        "Where we match and where not: " + "; ".join(match) + ". With so few seeds per cell, differences "
-        "under about 0.05 are within the noise.",
+        "Where we match and where not: " + "; ".join(match) + f". The median half-width of a cell's 95% "
+        f"interval is {half:.3f}: differences smaller than that are within the noise.",
     ]
     _write_md(out, 10, "VQQL experiment 1, codebook sizes x learning lengths", quick, body)
 
@@ -492,7 +501,7 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     say = progress or (lambda m: None)
     levels = (64, 256) if quick else FIG12_LEVELS
     trials = 48 if quick else 1000
-    seeds = _seeds(quick, 5, 2)
+    seeds = _seeds(quick, 30, 2)
     ticks = 200 if quick else 1000
     overrides = {"samples": 4000} if quick else {}
     shipped = REPO / "robot_agent" / "learning" / "policies" / "vqql-6attr-2048.npz"
@@ -545,7 +554,7 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
         "gamma 0.6, epsilon 0.1, the semi-Markov update. Unvisited states act randomly (docs/controllers.md). "
         f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml.", "",
         f"Seeds: codebooks and Q tables trained on **tuning seed 1000**; scored on **evaluation seeds "
-        f"{seeds[0]}-{seeds[-1]}**" + ("" if quick else f" (only {len(seeds)} of 1-30: the shared machine's load)")
+        f"{seeds[0]}-{seeds[-1]}** ({len(seeds)} runs per row)"
         + ". Intervals: 95%, Student t.", "", *rows, "",
         f"Ours beside the seed's: {vs}. "
         + ("Performance rises with the codebook size, as in the seed. " if rising else

@@ -50,3 +50,46 @@ def test_score_cache_reuses_identical_missions(tmp_path, monkeypatch):
     (tmp_path / "c.jsonl").open("a").write('["cut short')  # a line torn by a kill is measured again
     assert F.run_jobs([a]) == [0.51]
     assert all(json.loads(line) for line in (tmp_path / "c.jsonl").read_text().splitlines()[:3])
+
+
+def _fake_runs(monkeypatch):
+    """Record every figure's jobs without running them: training is skipped, scores are fixed."""
+    calls = []
+
+    def fake_jobs(jobs, workers=1, progress=None, label=""):
+        calls.extend(jobs)
+        return list(np.linspace(0.2, 0.8, len(jobs)))
+
+    def fake_map(fn, args, workers):
+        if fn is F._train_vqql_snapshots:
+            return [[f"{a[0]}/fake-{a[2]}-{n}.npz" for n in a[3]] for a in args]
+        return [None for _ in args]
+
+    monkeypatch.setattr(F, "run_jobs", fake_jobs)
+    monkeypatch.setattr(F, "_map", fake_map)
+    monkeypatch.setattr(F, "_unvisited", lambda path: 0)
+    return calls
+
+
+def test_full_figures_score_every_evaluation_seed_and_fig5_has_ten_experiments(tmp_path, monkeypatch):
+    calls = _fake_runs(monkeypatch)
+    F.make_fig5(tmp_path, quick=False)
+    lazy = [j for j in calls if j.controller == "lazyq"]
+    for size in F.FIG5_SIZES:
+        mine = [j for j in lazy if f"m{size}-" in j.policy]
+        experiments = {j.policy.rsplit("-", 1)[1] for j in mine}
+        assert len(experiments) == 10  # memories of tuning seeds 1000-1009
+        assert sorted(j.seed for j in mine) == list(F.EVAL_SEEDS)  # ten experiments x 3 seeds = 1-30
+    for c in ("random", "local-blind", "a-cmommt"):
+        assert sorted(j.seed for j in calls if j.controller == c) == list(F.EVAL_SEEDS)
+    md = (tmp_path / "fig5.md").read_text()
+    assert "10 experiments per point" in md and "evaluation seeds 1-30" in md and "| 10 x 3 |" in md
+    for make, name in ((F.make_fig10, "fig10"), (F.make_fig12, "fig12")):
+        calls.clear()
+        make(tmp_path, quick=False)
+        by_policy = {}
+        for j in calls:
+            by_policy.setdefault(j.policy, []).append(j.seed)
+        assert by_policy and all(sorted(s) == list(F.EVAL_SEEDS) for s in by_policy.values()), name
+        md = (tmp_path / f"{name}.md").read_text()
+        assert "evaluation seeds 1-30" in md and "load" not in md
