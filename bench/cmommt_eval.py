@@ -30,7 +30,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from deploy._figures_learning import Job, interval, run_jobs  # noqa: E402
+from deploy._figures_learning import Job, run_jobs  # noqa: E402
+from deploy._stats import interval, paired_difference  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 
@@ -63,11 +64,8 @@ def paired(rows: dict, base: str = "a-cmommt") -> dict:
     if base not in rows:
         return out
     for name, r in rows.items():
-        if name == base:
-            continue
-        d = [x - y for x, y in zip(r["per_seed"], rows[base]["per_seed"])]
-        mean, lo, hi = interval(d)
-        out[f"{name} - {base}"] = {"mean": mean, "ci95": [lo, hi], "wins": sum(x > 0 for x in d), "seeds": len(d)}
+        if name != base:
+            out[f"{name} - {base}"] = paired_difference(r["per_seed"], rows[base]["per_seed"])
     return out
 
 

@@ -31,7 +31,8 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from deploy._figures_learning import Job, interval, run_jobs  # noqa: E402
+from deploy._figures_learning import Job, run_jobs  # noqa: E402
+from deploy._stats import interval, paired_difference  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 POLICIES = REPO / "robot_agent" / "learning" / "policies"
@@ -147,9 +148,7 @@ def main(argv=None) -> int:
     if base is not None:
         for r in rows:
             if r["controller"] in ("lazyq", "vqql"):
-                d = [x - y for x, y in zip(r["scores"], base)]
-                m, lo, hi = interval(d)
-                r["minus_a_cmommt"] = {"mean": m, "ci95": [lo, hi], "wins": sum(x > 0 for x in d)}
+                r["minus_a_cmommt"] = paired_difference(r["scores"], base)
     result = {"bench": "learning", "scenario": "deploy/scenarios/cmommt-paper.toml", "ticks": 1000, "seeds": seeds,
               "train_seed": TRAIN_SEED, "results": rows, "wall_seconds": round(time.perf_counter() - t0, 1),
               "workers": a.workers}

@@ -14,7 +14,6 @@ Runs of one figure go to a process pool when ``workers`` > 1.
 from __future__ import annotations
 
 import json
-import math
 import os
 import tempfile
 import time
@@ -25,6 +24,8 @@ from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from ._stats import interval
 
 REPO = Path(__file__).resolve().parent.parent
 SCENARIO = REPO / "deploy" / "scenarios" / "cmommt-paper.toml"
@@ -142,23 +143,6 @@ def _run_jobs(jobs: list[Job], workers: int, progress: Progress | None, label: s
                 record(i - 1, v)
             tick(i)
     return out
-
-
-# t(0.975, df) for a 95 percent interval; df >= 30 uses the normal value.
-_T975 = {1: 12.706, 2: 4.303, 3: 3.182, 4: 2.776, 5: 2.571, 6: 2.447, 7: 2.365, 8: 2.306, 9: 2.262, 10: 2.228,
-         11: 2.201, 12: 2.179, 13: 2.160, 14: 2.145, 15: 2.131, 16: 2.120, 17: 2.110, 18: 2.101, 19: 2.093,
-         20: 2.086, 21: 2.080, 22: 2.074, 23: 2.069, 24: 2.064, 25: 2.060, 26: 2.056, 27: 2.052, 28: 2.048,
-         29: 2.045}
-
-
-def interval(values) -> tuple[float, float, float]:
-    """Mean and its 95 percent Student-t interval."""
-    a = np.asarray(list(values), dtype=float)
-    mean = float(a.mean())
-    if len(a) < 2:
-        return mean, mean, mean
-    half = _T975.get(len(a) - 1, 1.96) * float(a.std(ddof=1)) / math.sqrt(len(a))
-    return mean, mean - half, mean + half
 
 
 def fmt(values) -> str:

@@ -8,27 +8,13 @@ report["cmommt"] like cmommt.A."""
 from __future__ import annotations
 
 import json
-import math
 import os
 import time
 from pathlib import Path
 
 from swarm_bus import Scenario, dump_scenario
 
-# two-sided 97.5 percent quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond
-_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
-
-
-def mean_ci95(values: list[float]) -> tuple[float, list[float]]:
-    n = len(values)
-    m = sum(values) / n
-    if n < 2:
-        return m, [m, m]
-    sd = math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1))
-    t = _T975[n - 2] if n - 1 <= len(_T975) else 1.96
-    half = t * sd / math.sqrt(n)
-    return m, [m - half, m + half]
+from ._stats import mean_ci95
 
 
 def observed_fraction(report: dict) -> float | None:

@@ -554,7 +554,7 @@ def _number(text: str) -> float | None:
 
 def summarize(grid: Grid, table: ResultsTable) -> list[dict[str, Any]]:
     """One entry per (override values, controller) of the grid: n seeds, and mean and 95 % interval per score."""
-    from ._simcmd import mean_ci95
+    from ._stats import mean_ci95
 
     out = []
     scores = [c for c in grid.columns[grid.key_width:] if c not in NOT_SUMMARIZED]
