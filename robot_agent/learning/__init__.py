@@ -8,7 +8,8 @@
   update), ``VqqlConfig``, ``train_vqql``, controller ``make_vqql``.
 
 Defaults are the seed's; every addition is a named option (docs/controllers.md).
-Training: ``swarm train lazyq|vqql --out FILE`` (or ``python -m robot_agent.learning train``).
+Training: ``swarm train lazyq|vqql --out FILE`` (or ``python -m robot_agent.learning lazyq|vqql ...``,
+the same CLI: ``_cli.py``).
 """
 
 from ._controllers import LazyQController, VqqlController, make_lazyq, make_vqql

@@ -177,6 +177,11 @@ def test_swarm_train_cli_on_a_tiny_run_and_its_errors(tmp_path):
     assert read_header(lz)["params"]["memory_size"] == 200
     r = _swarm("train", "show", str(out))
     assert r.returncode == 0 and json.loads(r.stdout)["kind"] == "vqql"
+    # python -m robot_agent.learning is the same CLI (one implementation), the older leading "train" too
+    for module_args in (("show",), ("train", "show")):
+        m = subprocess.run([sys.executable, "-m", "robot_agent.learning", *module_args, str(out)], cwd=REPO,
+                           capture_output=True, text=True, timeout=60)
+        assert m.returncode == 0 and m.stdout == r.stdout, m.stderr
     r = _swarm("train", "show", str(out), "--method", "lazyq")
     assert r.returncode == 2 and "expected 'lazyq'" in r.stderr
     cut = tmp_path / "cut.npz"
