@@ -21,7 +21,6 @@ bench/results/cmommt_tuning.json.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -32,6 +31,7 @@ sys.path.insert(0, str(REPO))
 
 from deploy._figures_learning import Job, run_jobs  # noqa: E402
 from deploy._stats import interval, paired_difference  # noqa: E402
+from bench._rows import chosen, row_parser  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 
@@ -84,14 +84,8 @@ def tune(workers: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=30, help="how many evaluation seeds from --first-seed (all 30)")
-    ap.add_argument("--first-seed", type=int, default=1)
-    ap.add_argument("--rows", default=",".join(ROWS))
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--tune", action="store_true", help="choose shared_weight on tuning seeds 1000-1019")
-    ap.add_argument("--out", default=str(RESULTS), help="folder for cmommt_eval.md/.json ('' = do not write)")
-    ap.add_argument("--render", metavar="JSON", help="only rewrite the .md from a saved .json")
+    ap = row_parser(__doc__.splitlines()[0], ROWS, str(RESULTS), "folder for cmommt_eval.md/.json ('' = do not write)",
+                    "choose shared_weight on tuning seeds 1000-1019")
     args = ap.parse_args(argv)
     if args.render:
         Path(args.render).with_suffix(".md").write_text(markdown(json.loads(Path(args.render).read_text())))
@@ -99,13 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.tune:
         tune(args.workers)
         return 0
-    names = [r for r in args.rows.split(",") if r]
-    unknown = [r for r in names if r not in ROWS]
-    if unknown:
-        ap.error(f"unknown row {unknown[0]!r}; allowed: {', '.join(ROWS)}")
-    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    if any(s >= 1000 for s in seeds):
-        print("note: seeds >= 1000 are tuning seeds", file=sys.stderr)
+    names, seeds = chosen(ap, args, ROWS)
     jobs = [Job.of(ROWS[n][0], s, ROWS[n][1]) for n in names for s in seeds]
     t0 = time.perf_counter()
     scores = run_jobs(jobs, args.workers, lambda m: print(m, file=sys.stderr, flush=True))

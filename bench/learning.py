@@ -21,7 +21,6 @@ Figure 5 (lazy Q against memory size) is `swarm figures 5` (docs/figures/fig5.md
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile
@@ -33,6 +32,7 @@ sys.path.insert(0, str(REPO))
 
 from deploy._figures_learning import Job, run_jobs  # noqa: E402
 from deploy._stats import interval, paired_difference  # noqa: E402
+from bench._rows import chosen, row_parser  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 POLICIES = REPO / "robot_agent" / "learning" / "policies"
@@ -102,14 +102,8 @@ def tune(workers: int) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=30, help="how many evaluation seeds from --first-seed (all 30)")
-    p.add_argument("--first-seed", type=int, default=1)
-    p.add_argument("--rows", default=",".join(ROWS))
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--tune", action="store_true")
-    p.add_argument("--out", default=str(RESULTS / "learning_eval"))
-    p.add_argument("--render", metavar="JSON", help="only rewrite the .md from a saved .json")
+    p = row_parser(__doc__.splitlines()[0], ROWS, str(RESULTS / "learning_eval"),
+                   "path of learning_eval.json/.md (without the suffix)", "choose lazy Q's matcher n on tuning seeds")
     a = p.parse_args(argv)
     if a.render:
         Path(a.render).with_suffix(".md").write_text(markdown(json.loads(Path(a.render).read_text())))
@@ -117,11 +111,7 @@ def main(argv=None) -> int:
     if a.tune:
         tune(a.workers)
         return 0
-    names = [r for r in a.rows.split(",") if r]
-    unknown = [r for r in names if r not in ROWS]
-    if unknown:
-        p.error(f"unknown row {unknown[0]!r}; allowed: {', '.join(ROWS)}")
-    seeds = list(range(a.first_seed, a.first_seed + a.seeds))
+    names, seeds = chosen(p, a, ROWS)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         files = {}

@@ -93,3 +93,15 @@ def test_full_figures_score_every_evaluation_seed_and_fig5_has_ten_experiments(t
         assert by_policy and all(sorted(s) == list(F.EVAL_SEEDS) for s in by_policy.values()), name
         md = (tmp_path / f"{name}.md").read_text()
         assert "evaluation seeds 1-30" in md and "load" not in md
+
+
+def test_paired_difference_is_seed_by_seed_and_refuses_other_seeds():
+    import pytest
+
+    from deploy._stats import interval, paired_difference
+
+    d = paired_difference([0.5, 0.7, 0.6], [0.4, 0.5, 0.6])
+    assert d["mean"] == pytest.approx(0.1) and d["wins"] == 2 and d["seeds"] == 3
+    assert d["ci95"] == pytest.approx(list(interval([0.1, 0.2, 0.0])[1:]))
+    with pytest.raises(ValueError, match="seeds must be the same"):
+        paired_difference([0.5], [0.4, 0.5])
