@@ -248,8 +248,6 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
     paper_ref = {"random": "lowest (-)", "local-blind": "below lazy Q (-)", "a-cmommt": "about 71%"}
     for c in refs:
         rows.append(f"| {c} | - | {fmt(ref[c])} | {len(ref[c])} | {paper_ref[c]} |")
-    best = max(interval(lazy[s])[0] for s in sizes)
-    lb = interval(ref["local-blind"])[0]
     body = [
         "Pessimistic lazy Q-learning against lazy memory size, 10 robots and 10 randomly moving targets, "
         f"{ticks} ticks, deploy/scenarios/cmommt-paper.toml (DESIGN.md fixed parameters; the seed gives no speeds "
@@ -267,18 +265,40 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "measuring), ties to the nearest source situation, and the memory probed also when no target is in view. "
         "The options (pooled memory, wander when blind, mean-utility tie-break) are measured in "
         "bench/results/learning_eval.md.",
-        f"Where we match: " + ("random is lowest and A-CMOMMT highest. " if interval(ref["random"])[0] < min(
-            best, lb) and interval(ref["a-cmommt"])[0] > max(best, lb) else "the order is not the seed's. ")
-        + f"Lazy Q here: {best:.3f} at its best size against the seed's about 50%; local-blind {lb:.3f} "
-        + ("(below lazy Q, as in the seed). " if lb < best else "(above lazy Q: the seed has it below). ")
-        + "One exploration run among fixed targets changes the count of observed targets only about 14 times "
-        "in 900 steps, so almost every lower bound is 0 and the pessimistic choice has little to rank; the seed "
-        "does not say how its memories avoided this."
-        + (" Below random: with no target in view the literal algorithm probes the memory too and copies the "
-           "action of an empty situation, which is often slow or turning; the wander-when-blind option lifts "
-           "lazy Q above random (bench/results/learning_eval.md)." if best < interval(ref["random"])[0] else ""),
+        fig5_match({size: interval(lazy[size])[0] for size in sizes}, {c: interval(ref[c])[0] for c in refs}),
     ]
     _write_md(out, 5, "pessimistic lazy Q-learning vs memory size", quick, body)
+
+
+def fig5_match(lazy: dict[int, float], ref: dict[str, float]) -> str:
+    """Figure 5's "where we match" from the means: lazy Q per memory size, and the three fixed policies.
+
+    The seed's order is random lowest, then local-blind, then lazy Q (about 50%), A-CMOMMT highest."""
+    best_size = max(lazy, key=lazy.get)
+    best, rnd, lb, top = lazy[best_size], ref["random"], ref["local-blind"], ref["a-cmommt"]
+    below_random = [n for n in lazy if lazy[n] < rnd]
+    match = []
+    if top > max(best, lb):
+        match.append(f"A-CMOMMT is highest ({top:.3f}; the seed: about 71%)")
+    if not below_random:
+        match.append(f"lazy Q is above random ({rnd:.3f}) at every memory size")
+    text = ("Where we match: " + "; ".join(match) + ". " if match else "") + "Where not: "
+    text += f"lazy Q reaches {best:.3f} at its best size ({best_size} pairs) against the seed's about 50%"
+    if below_random:
+        text += (f"; it is below random ({rnd:.3f}) at {len(below_random)} of {len(lazy)} memory sizes "
+                 f"({', '.join(map(str, below_random))}; the seed: random lowest)")
+    above_lb = [n for n in lazy if lazy[n] > lb]
+    text += (f"; local-blind ({lb:.3f}) is above lazy Q at every size (the seed has it below). " if not above_lb
+             else f"; lazy Q is above local-blind ({lb:.3f}) at {len(above_lb)} of {len(lazy)} sizes, as in the "
+             "seed. ")
+    text += ("One exploration run among fixed targets changes the count of observed targets only about 14 times "
+             "in 900 steps, so almost every lower bound is 0 and the pessimistic choice has little to rank; the "
+             "seed does not say how its memories avoided this.")
+    if below_random:
+        text += (" Below random: with no target in view the literal algorithm probes the memory too and copies the "
+                 "action of an empty situation, which is often slow or turning; the wander-when-blind option lifts "
+                 "lazy Q above random (bench/results/learning_eval.md).")
+    return text
 
 
 # --- Figure 8: GLA distortion against codebook size ---------------------------------
