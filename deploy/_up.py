@@ -30,6 +30,7 @@ from pathlib import Path
 from swarm_bus import ClockMessage, MonitorStatus, Scenario, SessionOptions, dump_scenario, keys, open_bus
 from swarm_bus import security
 
+from . import _runs
 from .supervisor import ProcessSpec, Supervisor, log_file_name
 
 PY = sys.executable
@@ -37,6 +38,10 @@ STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuc
 END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
 MESH_MAX_ROBOTS = 24  # `--mesh` with more robots than this still gets the star (a mesh would not start)
 MONITOR_RESTARTS = 3  # unexpected monitor exits restarted by the launcher before the run fails
+# Clients of a router process retry a lost router every 0.1-0.5 s, not zenoh's 1-4 s: after a
+# router fault the outage ends when the router is back, not up to 4 s later (a realtime run
+# ticks on meanwhile, a lockstep barrier holds).
+RECONNECT = "connect/retry:{period_init_ms:100,period_max_ms:500,period_increase_factor:1.5}"
 
 
 def free_port() -> int:
@@ -110,7 +115,7 @@ PROGRAMS = {"monitor": [PY, "-m", "monitor"], "world": [PY, "-m", "world_service
 
 
 def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: str, session_args: list[str],
-                  programs: dict | None = None, identity=None) -> dict:
+                  programs: dict | None = None, identity=None, first_incarnations: dict | None = None) -> dict:
     """The command line of every process of the run (the table in docs/architecture.md).
     `programs` replaces the program part per role (tests run stand-ins); `identity(name)`
     gives a process's own credential flags (docs/security.md), kept across its restarts."""
@@ -122,21 +127,29 @@ def process_specs(scenario: Scenario, scenario_file: Path, out: Path, swarm_id: 
 
     monitor = ProcessSpec("monitor", [*prog["monitor"], *common, "--out", str(out), *own("monitor")])
     world = ProcessSpec("world", [*prog["world"], *common, "--out", str(out), *own("world")])
+    first = first_incarnations or {}
     robots = [ProcessSpec(keys.process_name("robot", r.id), [*prog["robot"], "--id", r.id, *common,
                                                             *own(keys.process_name("robot", r.id))],
-                          incarnation_flag=True) for r in scenario.robots]
+                          incarnation_flag=True, exits_at_end=True,
+                          first_incarnation=first.get(keys.process_name("robot", r.id), 0)) for r in scenario.robots]
     return {"monitor": monitor, "world": world, "robots": robots}
 
 
 class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
-                 mesh: bool = False, insecure: bool = False, live: int | None = None):
+                 mesh: bool = False, insecure: bool = False, live: int | None = None, fork_server: bool = True,
+                 swarm_id: str | None = None, resume: dict | None = None, detached: bool = False):
         from rich.console import Console
 
         self.scenario = scenario
         self.out = Path(out)
         self.router = router
+        # A router fault needs a router the supervisor can kill and start again: the hub then
+        # runs as its own process (`swarm router`, plain TCP unless --router asked for TLS)
+        # instead of inside the launcher, whose session is the supervisor's.
+        self.router_faults = any(f["kind"] == "router" for f in scenario.faults)
+        self.router_process = router or self.router_faults
         self.console = console or Console(stderr=False)
         self.show_progress = progress
         self.start_timeout = start_timeout
@@ -149,9 +162,15 @@ class Launcher:
         self.credentials: security.Credentials | None = None
         self.security: dict = {}
         self.live = live  # a WebSocket port: serve the run to Foxglove (`swarm live`)
+        self.fork_server = fork_server  # robots forked from a pre-imported template (deploy/_forkserver.py)
+        self._template = None  # (Popen, socket path, its folder) while it runs
         self.state = RunState(ticks=scenario.ticks, on_end=self._on_end,
                               ahead=tick_window(scenario.mode, (scenario.world or {}).get("realtime_hz", 10.0)))
-        self.swarm_id = make_swarm_id(scenario)
+        # a resumed run keeps its swarm id: its monitor and world continue their own trace and checkpoint
+        self.resume = resume
+        self.swarm_id = (resume or {}).get("swarm_id") or swarm_id or make_swarm_id(scenario)
+        self.detached = detached
+        self._files_lock = threading.Lock()
         self.interrupted = 0
         self.monitor_restarts = 0
         self.end_seen_at: float | None = None
@@ -197,7 +216,18 @@ class Launcher:
             self.sup.close(timeout=1.0)
             os._exit(130)
 
+    def _note_processes(self) -> None:
+        """processes.json for `swarm ps` (from the main loop and every exit)."""
+        if self.sup is None:
+            return
+        with self._files_lock:
+            try:
+                _runs.write_processes(self.out, self.sup, self.state.tick)
+            except OSError:
+                pass
+
     def _on_exit(self, child, record) -> None:
+        self._note_processes()
         # a monitor that crashes (or is kill -9'd by hand) mid-run is started again: it appends
         # to the same trace and the report marks the gap; the robots never needed it
         name = child.spec.name
@@ -225,6 +255,11 @@ class Launcher:
     def run(self) -> int:
         out = self.out
         (out / "logs").mkdir(parents=True, exist_ok=True)
+        from swarm_bus._scenario import scenario_digest
+
+        _runs.write_run(out, swarm_id=self.swarm_id, scenario=self.scenario.name, command="up", state="starting",
+                        scenario_digest=scenario_digest(self.scenario), started_wall=time.time(), folder=str(out),
+                        detached=self.detached, resumed=bool(self.resume), exit_code=None)
         scenario_file = out / "scenario.json"
         dump_scenario(self.scenario, scenario_file)
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
@@ -242,9 +277,9 @@ class Launcher:
             # deploy/sim.py. In a peer mesh (--mesh) the links to a restarted robot form by gossip
             # after it is live and its first broadcasts can be lost; N robots also make N^2/2
             # links (100 on 2 cores never finished starting), hence MESH_MAX_ROBOTS.
-            star = not self.router and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
-            self.topology = "router process" if self.router else ("star (hub is a router)" if star else "peer mesh")
-            clients = self.router or star
+            star = not self.router_process and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
+            self.topology = "router process" if self.router_process else ("star (hub is a router)" if star else "peer mesh")
+            clients = self.router_process or star
             creds = self._make_credentials(clients)
             if creds is not None and self.router:
                 hub = f"tls/127.0.0.1:{port}"  # as `swarm router` runs on a real network
@@ -253,10 +288,11 @@ class Launcher:
 
                 hub, clients, self.topology = self.connect, True, "joined router"
                 opts = session_for(hub, lease, creds, "supervisor")
-            elif self.router:
+            elif self.router_process:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
                                                  *(["--credentials", str(creds.folder)] if creds else ["--insecure"])]))
-                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease)
+                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease,
+                                      overrides=[RECONNECT])
             elif star:
                 opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
             else:
@@ -265,14 +301,16 @@ class Launcher:
                 # the hub of the star checks every child's password and enforces the ACL itself
                 opts = security.with_identity(opts, creds, "supervisor", router=star)
             child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
-                                        connect_timeout_ms=-1 if clients else None)
+                                        connect_timeout_ms=-1 if clients else None,
+                                        overrides=[RECONNECT] if self.router_process else [])
             self.endpoint = hub
+            _runs.write_run(out, endpoint=hub, topology=self.topology)
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
             self.console.print(f"  security: {self.security['summary']}", soft_wrap=True)
             cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
-                               f"{'--mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
+                               f"{'--zenoh-mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
@@ -298,10 +336,13 @@ class Launcher:
             code = 1
         finally:
             sup.close()
+            self._stop_fork_server()
             for s, h in old.items():
                 signal.signal(s, h)
         report = self._write_report(sup, code)
         code = self.exit_code
+        self._note_processes()
+        _runs.write_run(out, state="ended", exit_code=code, outcome=report.get("outcome"))
         self._summary(report, code)
         return code
 
@@ -326,9 +367,9 @@ class Launcher:
                                                              [r.id for r in self.scenario.robots], tls=tls,
                                                              hosts=list(self.scenario.hosts))
         how = "mutual TLS (swarm CA) + user/password" if tls else "user/password"
-        where = "the router process" if self.router else "the launcher's hub"
+        where = "the router process" if self.router_process else "the launcher's hub"
         self.security = {"enabled": True, "authentication": "mtls+usrpwd" if tls else "usrpwd", "acl": True,
-                         "acl_enforced_by": "router" if self.router else "hub", "credentials": str(creds.folder),
+                         "acl_enforced_by": "router" if self.router_process else "hub", "credentials": str(creds.folder),
                          "summary": f"{how}, one credential per process; ACL enforced by {where}"}
         return creds
 
@@ -336,13 +377,15 @@ class Launcher:
         from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
         specs = process_specs(self.scenario, scenario_file, self.out, self.swarm_id, session_args, self.programs,
-                              identity)
+                              identity, first_incarnations=self._previous_incarnations())
         # A robot a join fault starts is supervised from the beginning but started by the
         # supervisor at the barrier of its join (the monitor's ProcessControl "start").
         joining = {keys.process_name("robot", r) for r in self.scenario.joining_ids}
         for spec in specs["robots"]:
             if spec.name in joining and spec.name not in self.placed:
                 sup.add(spec)
+        # robots started here (joining ones too: their specs are the same objects), not those placed elsewhere
+        self._use_fork_server([s for s in specs["robots"] if s.name not in self.placed])
         elsewhere = [s.name for s in specs["robots"] if s.name in self.placed and s.name not in joining]
         specs["robots"] = [s for s in specs["robots"] if s.name not in joining and s.name not in self.placed]
         n_robots = len(specs["robots"]) + len(elsewhere)
@@ -351,7 +394,7 @@ class Launcher:
         with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
             starting = bar.add_task("starting", total=n_robots + 2, info="")
             try:
-                if self.router:
+                if self.router_process:
                     sup.wait_live("router", self.start_timeout)
                 for name in ("monitor",):
                     sup.start(specs[name])
@@ -369,6 +412,8 @@ class Launcher:
                 sup.start(specs["world"])
                 sup.wait_live("world", self.start_timeout)
                 bar.update(starting, completed=n_robots + 2, info=f"all {n_robots + 2} processes live")
+                _runs.write_run(self.out, state="running")
+                self._note_processes()
             except (_Interrupted, InterruptedError):
                 return 130
             except (TimeoutError, RuntimeError) as e:
@@ -379,9 +424,13 @@ class Launcher:
             ticking = bar.add_task("ticks", total=self.scenario.ticks, info="")
             end_seen_at = None
             relayed_at = 0.0
+            noted_at = time.monotonic()
             while True:
                 if self.interrupted:
                     return 130
+                if time.monotonic() - noted_at > 1.0:
+                    noted_at = time.monotonic()
+                    self._note_processes()
                 self._check_services()
                 if st.failure:
                     return 1
@@ -418,6 +467,71 @@ class Launcher:
                     st.failure = f"no progress for {STALL_SECONDS:.0f}s at tick {st.tick}"
                     return 1
                 time.sleep(0.1)
+
+    def _previous_incarnations(self) -> dict:
+        """A resumed run's robots: each starts at the incarnation after its last (seqs keep rising)."""
+        if not self.resume:
+            return {}
+        rows = ((_runs.read_json(self.out / _runs.PROCESSES_FILE) or {}).get("processes") or {})
+        return {n: int(r.get("incarnations", 0)) for n, r in rows.items()
+                if isinstance(r, dict) and isinstance(r.get("incarnations"), int)}
+    def _use_fork_server(self, robot_specs: list) -> None:
+        """Start the robots' template (deploy/_forkserver.py) and have every robot spec, restarts
+        included, forked from it. Off with --no-fork-server, with stand-in programs (tests), and
+        where the launcher cannot be the robots' reaper (not Linux); a template that does not come
+        up leaves the robots spawned as before."""
+        import subprocess
+        import tempfile
+
+        from . import _forkserver
+
+        if not self.fork_server or (self.programs or {}).get("robot") or not robot_specs:
+            return
+        if not _forkserver.become_subreaper():
+            return
+        folder = tempfile.mkdtemp(prefix="swarm-fork-")  # short: a unix socket path has at most 107 bytes
+        path = os.path.join(folder, "template.sock")
+        log = open(self.out / "logs" / "forkserver.log", "ab")
+        try:
+            argv = [PY, "-m", "deploy._forkserver", "--socket", path, "--reaper", str(os.getpid())]
+            from .supervisor import _SETPRIV
+
+            if _SETPRIV:
+                argv = [_SETPRIV, "--pdeathsig", "KILL", "--", *argv]
+            popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                     cwd=str(Path(__file__).resolve().parent.parent), start_new_session=True,
+                                     env=dict(os.environ, PYTHONUNBUFFERED="1"))
+        finally:
+            log.close()
+        self._template = (popen, path, folder)
+        if not _forkserver.wait_ready(path, popen, self.start_timeout):
+            self._stop_fork_server()
+            return
+        prefix = len(PROGRAMS["robot"])
+
+        def fork(argv: list[str], env: dict, cwd):
+            # the launcher's own folder, as a spawned child would inherit it: the template runs in
+            # the repository, and a relative --out (runs/x) names a folder from where `swarm up` ran
+            return _forkserver.fork_robot(path, argv[prefix:], env, cwd or os.getcwd())
+
+        for spec in robot_specs:
+            spec.fork = fork
+
+    def _stop_fork_server(self) -> None:
+        import shutil
+        import subprocess
+
+        if self._template is None:
+            return
+        popen, _, folder = self._template
+        self._template = None
+        popen.terminate()
+        try:
+            popen.wait(5)
+        except subprocess.TimeoutExpired:
+            popen.kill()
+            popen.wait(5)
+        shutil.rmtree(folder, ignore_errors=True)
 
     def _check_interrupt(self) -> None:
         if self.interrupted:
@@ -483,6 +597,7 @@ class Launcher:
                                                      "refused", "forged") if k in w}
             except (OSError, json.JSONDecodeError, TypeError):
                 pass
+        self._recover_counters(report, sup)
         exits = sup.exits()
         report["processes"] = {
             name: {"incarnations": sup.children[name].incarnation + 1, "exits": recs,
@@ -491,11 +606,14 @@ class Launcher:
         }
         report["launcher"] = {
             "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
-            "failure": self.state.failure, "router": self.router, "endpoint": getattr(self, "endpoint", ""),
+            "failure": self.state.failure, "router": self.router_process, "endpoint": getattr(self, "endpoint", ""),
             "topology": getattr(self, "topology", ""), "wall_seconds": round(time.monotonic() - self.t0, 2),
             "placed_elsewhere": sorted(self.placed),
             "last_tick": self.state.tick, "out": str(self.out),
             "security": {k: v for k, v in self.security.items() if k != "summary"},
+            "resumed": bool(self.resume),
+            "end_clock_seen": bool(self.state.clock_end),  # the world's Clock(end) reached the launcher
+            "stopped_by": "swarm down" if (self.interrupted and (self.out / _runs.DOWN_FILE).exists()) else "",
         }
         self._verdict(report, sup, monitor_wrote, code)
         report["launcher"]["exit_code"] = self.exit_code = 1 if (report["problems"] and code == 0) else code
@@ -503,6 +621,48 @@ class Launcher:
         tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
         os.replace(tmp, path)
         return report
+
+    def _recover_counters(self, report: dict, sup: Supervisor) -> None:
+        """Every process's message counters in report.messages: an incarnation whose bus_stats
+        event the monitor never got (killed, or the monitor was gone) from its log's last
+        bus_stats line (swarm_bus._counters)."""
+        from monitor.report import messages_summary
+        from swarm_bus import _counters
+
+        msgs = report.get("messages") if isinstance(report.get("messages"), dict) else {}
+        by = msgs.get("by_process") if isinstance(msgs.get("by_process"), dict) else {}
+        per: dict[str, dict] = {}
+        sources: dict[str, str] = {}
+        for name, row in by.items():
+            if isinstance(row, dict):
+                per[name] = {-1: {k: row.get(k, 0) for k in _counters.COUNT_FIELDS}}  # already summed
+                sources[name] = str(row.get("source", "bus_stats"))
+        for name in sorted(sup.children):
+            if not (name == "world" or name.startswith("robot/")):
+                continue
+            reported = set((by.get(name) or {}).get("incarnations_reported") or [])
+            try:
+                logged = _counters.from_log((self.out / "logs" / log_file_name(name)).read_text(errors="replace"))
+            except OSError:
+                continue
+            if name == "world":  # the world counts its incarnations by its resumes; the log by its starts
+                logged = {k: dict(v, incarnation=k) for k, v in logged.items()}
+            added = {k: v for k, v in logged.items() if k not in reported}
+            if not added:
+                continue
+            per.setdefault(name, {}).update(added)
+            sources[name] = "log" if not reported else "bus_stats+log"
+        if self.bus is not None:  # the launcher's own session (the supervisor)
+            per["supervisor"] = {0: _counters.counters(self.bus.stats(), final=True)}
+            sources["supervisor"] = "launcher"
+        if not per:
+            return
+        summary = messages_summary(per, sources)
+        for name, row in summary["by_process"].items():
+            old = by.get(name) or {}
+            row["incarnations_reported"] = sorted(set(old.get("incarnations_reported") or [])
+                                                  | {k for k in per[name] if k >= 0})
+        report["messages"] = dict(msgs, **summary)
 
     def _verdict(self, report: dict, sup: Supervisor, monitor_wrote: bool, code: int) -> None:
         """report.json's `outcome` and `problems`: the monitor's (or the rebuilt) verdict, with

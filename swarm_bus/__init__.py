@@ -22,6 +22,7 @@ from ._clock import Clock, ManualClock, SimClock, WallClock
 from ._guards import ActivityGuard, TickWindow, tick_window
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
 from ._liveliness import AliveSet
+from ._profile import TickProfile, profiler_for
 from ._messages import (
     BOX_ACTIONS,
     FAULT_KINDS,
@@ -49,8 +50,8 @@ from ._messages import (
     decode,
     encode,
 )
-from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_scenario,
-                        parse_set, scenario_json_schema)
+from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_fault,
+                        parse_scenario, parse_set, scenario_json_schema)
 from ._schema import controller_names, register_controller_params
 from ._session import SessionOptions, add_session_arguments, impairment_rules_from_args, open_session, options_from_args
 
@@ -62,8 +63,8 @@ __all__ = [
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
     "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
-    "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
+    "parse_fault", "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
-    "ActivityGuard", "TickWindow", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
+    "ActivityGuard", "TickWindow", "TickProfile", "profiler_for", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
 ]
 from ._messages import INCARNATION_STEP, MAX_DEGRADE, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)

@@ -381,6 +381,7 @@ FAULT_KINDS = (
     "kill", "stop", "pause", "resume", "restart", "replace",
     "loss", "latency", "partition", "heal", "degrade",
     "world-kill", "monitor-kill",
+    "router",  # kill the Zenoh router process of the run, start it again on the same endpoint
     "join",  # start a robot declared in the scenario but not running from tick 0
 )
 
@@ -404,6 +405,9 @@ class BarrierAck(Message, tag="barrier_ack"):
     KIND: ClassVar[str] = "barrier_ack"
     tick: integer()
     applied: list_of(Plain) = field(default_factory=list)  # [Fault fields]
+    # The next tick the world holds a barrier for: nothing is due at the ticks between (0, or
+    # tick + 1: the next one). One round trip then covers several ticks.
+    next_barrier: integer() = 0
 
 
 PROCESS_ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "start")
