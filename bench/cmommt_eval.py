@@ -21,7 +21,6 @@ bench/results/cmommt_tuning.json.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -30,7 +29,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from deploy._figures_learning import Job, interval, run_jobs  # noqa: E402
+from deploy._figures_learning import Job, run_jobs  # noqa: E402
+from deploy._stats import interval, paired_difference  # noqa: E402
+from bench._rows import chosen, row_parser  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 
@@ -63,11 +64,8 @@ def paired(rows: dict, base: str = "a-cmommt") -> dict:
     if base not in rows:
         return out
     for name, r in rows.items():
-        if name == base:
-            continue
-        d = [x - y for x, y in zip(r["per_seed"], rows[base]["per_seed"])]
-        mean, lo, hi = interval(d)
-        out[f"{name} - {base}"] = {"mean": mean, "ci95": [lo, hi], "wins": sum(x > 0 for x in d), "seeds": len(d)}
+        if name != base:
+            out[f"{name} - {base}"] = paired_difference(r["per_seed"], rows[base]["per_seed"])
     return out
 
 
@@ -86,14 +84,8 @@ def tune(workers: int) -> dict:
 
 
 def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--seeds", type=int, default=10)
-    ap.add_argument("--first-seed", type=int, default=1)
-    ap.add_argument("--rows", default=",".join(ROWS))
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--tune", action="store_true", help="choose shared_weight on tuning seeds 1000-1019")
-    ap.add_argument("--out", default=str(RESULTS), help="folder for cmommt_eval.md/.json ('' = do not write)")
-    ap.add_argument("--render", metavar="JSON", help="only rewrite the .md from a saved .json")
+    ap = row_parser(__doc__.splitlines()[0], ROWS, str(RESULTS), "folder for cmommt_eval.md/.json ('' = do not write)",
+                    "choose shared_weight on tuning seeds 1000-1019")
     args = ap.parse_args(argv)
     if args.render:
         Path(args.render).with_suffix(".md").write_text(markdown(json.loads(Path(args.render).read_text())))
@@ -101,13 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.tune:
         tune(args.workers)
         return 0
-    names = [r for r in args.rows.split(",") if r]
-    unknown = [r for r in names if r not in ROWS]
-    if unknown:
-        ap.error(f"unknown row {unknown[0]!r}; allowed: {', '.join(ROWS)}")
-    seeds = list(range(args.first_seed, args.first_seed + args.seeds))
-    if any(s >= 1000 for s in seeds):
-        print("note: seeds >= 1000 are tuning seeds", file=sys.stderr)
+    names, seeds = chosen(ap, args, ROWS)
     jobs = [Job.of(ROWS[n][0], s, ROWS[n][1]) for n in names for s in seeds]
     t0 = time.perf_counter()
     scores = run_jobs(jobs, args.workers, lambda m: print(m, file=sys.stderr, flush=True))
@@ -162,9 +148,9 @@ def markdown(result: dict) -> str:
                   f"Nothing else was tuned: do1/do2/dr1/dr2, robot_size and the search parameters are the "
                   f"documented defaults, fixed before measuring.", ""]
     if len(s) < 30:
-        lines += [f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30: the shared 2-core machine (six sessions, load "
-                  "about 20) allowed no more in the session that made this table; `--seeds 30` runs all.", ""]
-    lines += [f"Command: `.venv/bin/python bench/cmommt_eval.py --workers {result['workers']} --seeds {len(s)}`", ""]
+        lines += [f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30; the full table (the default) is `--seeds 30`.", ""]
+    seeds_flag = "" if len(s) == 30 and s[0] == 1 else f" --seeds {len(s)}"
+    lines += [f"Command: `.venv/bin/python bench/cmommt_eval.py --workers {result['workers']}{seeds_flag}`", ""]
     return "\n".join(lines)
 
 

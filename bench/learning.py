@@ -21,7 +21,6 @@ Figure 5 (lazy Q against memory size) is `swarm figures 5` (docs/figures/fig5.md
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import tempfile
@@ -31,7 +30,9 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
-from deploy._figures_learning import Job, interval, run_jobs  # noqa: E402
+from deploy._figures_learning import Job, run_jobs  # noqa: E402
+from deploy._stats import interval, paired_difference  # noqa: E402
+from bench._rows import chosen, row_parser  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
 POLICIES = REPO / "robot_agent" / "learning" / "policies"
@@ -101,14 +102,8 @@ def tune(workers: int) -> dict:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--first-seed", type=int, default=1)
-    p.add_argument("--rows", default=",".join(ROWS))
-    p.add_argument("--workers", type=int, default=1)
-    p.add_argument("--tune", action="store_true")
-    p.add_argument("--out", default=str(RESULTS / "learning_eval"))
-    p.add_argument("--render", metavar="JSON", help="only rewrite the .md from a saved .json")
+    p = row_parser(__doc__.splitlines()[0], ROWS, str(RESULTS / "learning_eval"),
+                   "path of learning_eval.json/.md (without the suffix)", "choose lazy Q's matcher n on tuning seeds")
     a = p.parse_args(argv)
     if a.render:
         Path(a.render).with_suffix(".md").write_text(markdown(json.loads(Path(a.render).read_text())))
@@ -116,11 +111,7 @@ def main(argv=None) -> int:
     if a.tune:
         tune(a.workers)
         return 0
-    names = [r for r in a.rows.split(",") if r]
-    unknown = [r for r in names if r not in ROWS]
-    if unknown:
-        p.error(f"unknown row {unknown[0]!r}; allowed: {', '.join(ROWS)}")
-    seeds = list(range(a.first_seed, a.first_seed + a.seeds))
+    names, seeds = chosen(p, a, ROWS)
     t0 = time.perf_counter()
     with tempfile.TemporaryDirectory() as tmp:
         files = {}
@@ -147,9 +138,7 @@ def main(argv=None) -> int:
     if base is not None:
         for r in rows:
             if r["controller"] in ("lazyq", "vqql"):
-                d = [x - y for x, y in zip(r["scores"], base)]
-                m, lo, hi = interval(d)
-                r["minus_a_cmommt"] = {"mean": m, "ci95": [lo, hi], "wins": sum(x > 0 for x in d)}
+                r["minus_a_cmommt"] = paired_difference(r["scores"], base)
     result = {"bench": "learning", "scenario": "deploy/scenarios/cmommt-paper.toml", "ticks": 1000, "seeds": seeds,
               "train_seed": TRAIN_SEED, "results": rows, "wall_seconds": round(time.perf_counter() - t0, 1),
               "workers": a.workers}
@@ -184,13 +173,16 @@ def markdown(result: dict) -> str:
     else:
         lines.append("No learned row beats the literal A-CMOMMT on these evaluation seeds: no paired-difference "
                      "interval lies wholly above 0.")
-    names = ",".join(r["name"] for r in result["results"])
-    if len(s) < 30:
-        lines += ["", f"Only evaluation seeds {s[0]}-{s[-1]} of 1-30, and not every row of ROWS (the one-step "
-                  "VQQL rows and vqql-2attr-16+wander were left out): the shared 2-core machine (six sessions, "
-                  "load about 20) allowed no more in the session that made this table."]
+    names = [r["name"] for r in result["results"]]
+    left_out = [n for n in ROWS if n not in names]
+    if len(s) < 30 or left_out:
+        lines += ["", f"Evaluation seeds {s[0]}-{s[-1]} of 1-30" + (f"; rows left out: {', '.join(left_out)}"
+                                                                    if left_out else "")
+                  + ". The full table (the default) is every row on `--seeds 30`."]
+    flags = ("" if len(s) == 30 and s[0] == 1 else f" --seeds {len(s)}") + (f" --rows {','.join(names)}"
+                                                                            if left_out else "")
     lines += ["", f"Wall time {result['wall_seconds']} s with {result['workers']} worker(s). Command: "
-              f"`.venv/bin/python bench/learning.py --workers {result['workers']} --seeds {len(s)} --rows {names}`", ""]
+              f"`.venv/bin/python bench/learning.py --workers {result['workers']}{flags}`", ""]
     return "\n".join(lines)
 
 
