@@ -83,11 +83,9 @@ def preflight(sc: Scenario) -> Scenario:
     def build(where: str, controller: str, params: dict, policy: str, policy_where: str) -> None:
         if controller == "boxpush":  # a mission of its own, no controller object
             return
-        from robot_agent._cmommt_mission import _NEEDS_ARENA
+        from robot_agent._cmommt_mission import controller_params_for
 
-        params = dict(params)
-        if controller in _NEEDS_ARENA:  # as the mission fills it in
-            params.setdefault("arena_radius", float(sc.world["arena_radius"]))
+        params = controller_params_for(controller, params, sc)  # as the mission hands them over
         key = json.dumps([controller, params, policy], sort_keys=True, default=str)
         if key in built:
             return
@@ -99,17 +97,46 @@ def preflight(sc: Scenario) -> Scenario:
         except PolicyError as e:  # the file named by the scenario, not its parameters
             raise ScenarioError(policy_where if policy else f"{where}.policy", f"bad policy file: {e}") from None
         except (ValueError, KeyError, OSError) as e:
-            raise ScenarioError(where, f"controller {controller!r}: {e}") from None
+            said = str(e)
+            raise ScenarioError(where, said if said.startswith(f"controller {controller!r}") else
+                                f"controller {controller!r}: {said}") from None
 
     for gi, g in enumerate(sc.groups):
         params = {**sc.controllers.get(g["controller"], {}), **g["controller_params"]}
         build(f"robots[{gi}].controller_params", g["controller"], params, g["policy"], f"robots[{gi}].policy")
+    _build_missions(sc)
     for fi, f in enumerate(sc.faults):
         if f["kind"] == "replace" and "controller" in f["params"]:
             c = f["params"]["controller"]
             build(f"faults[{fi}].params", c, sc.controllers.get(c, {}), f["params"].get("policy", ""),
                   f"faults[{fi}].params.policy")
     return sc
+
+
+def _build_missions(sc: Scenario) -> None:
+    """Each group's mission, built once for its first robot as the robot process will (a
+    plugin's own constructor may refuse what its schema let through)."""
+    import numpy as np
+
+    from robot_agent import make_mission
+    from robot_agent._mission import mission_name
+    from robot_agent.learning import PolicyError
+
+    first = {}
+    for r in sc.robots:
+        first.setdefault(r.group, r)
+    for gi, g in enumerate(sc.groups):
+        spec = first.get(g["name"])
+        if spec is None:
+            continue
+        try:
+            make_mission(spec, sc, np.random.default_rng(0))
+        except PolicyError:
+            continue  # named at its field by the controller build above
+        except (ValueError, KeyError, OSError) as e:
+            name = mission_name(spec)
+            where = f"robots[{gi}].mission" if g.get("mission") else f"robots[{gi}]"
+            raise ScenarioError(where, f"mission {name!r} cannot be built for robot {spec.id!r}: {e}") from None
 
 
 def demo_scenario() -> Scenario:

@@ -21,10 +21,9 @@ import numpy as np
 from swarm_bus import Command, RobotSpec, Scenario, Sensors, TaskCompletion
 
 from ._mission import TeamView
-from .controllers import Action, Observation, make_controller
+from .controllers import Action, Observation, controller_params_fields, make_controller
 
 TRACK, SEARCH = "track", "search"
-_NEEDS_ARENA = ("a-cmommt", "local", "local-blind", "random", "lazyq")
 _EMPTY = np.zeros((0, 2))
 
 
@@ -34,15 +33,24 @@ def cmommt_behaviour_sets() -> list:
     return [BehaviourSet(name=TRACK, task=TRACK), BehaviourSet(name=SEARCH, task=SEARCH)]
 
 
+def controller_params_for(controller: str, params: dict, scenario: Scenario) -> dict:
+    """The controller's parameters as the mission hands them over: a controller that
+    declares ``arena_radius`` and was not given one gets the scenario's."""
+    params = dict(params)
+    if "arena_radius" not in params and "arena_radius" in controller_params_fields(controller):
+        params["arena_radius"] = float(scenario.world["arena_radius"])
+    return params
+
+
 class CmommtMission:
-    def __init__(self, spec: RobotSpec, scenario: Scenario, rng: np.random.Generator, controller: str | None = None,
-                 policy: str = ""):
+    """Mission plugin ``cmommt`` (no parameters of its own): the group's controller drives."""
+
+    def __init__(self, spec: RobotSpec, scenario: Scenario, rng: np.random.Generator, params: object = None, *,
+                 controller: str | None = None, policy: str | None = None):
         self.robot = spec.id
         self.controller_name = controller or spec.controller
-        params = dict(spec.controller_params)
-        if self.controller_name in _NEEDS_ARENA and "arena_radius" not in params:
-            params["arena_radius"] = float(scenario.world["arena_radius"])
-        self.controller = make_controller(self.controller_name, params, policy)
+        params = controller_params_for(self.controller_name, spec.controller_params, scenario)
+        self.controller = make_controller(self.controller_name, params, spec.policy if policy is None else policy)
         self.behaviour_sets = cmommt_behaviour_sets()
         self.max_speed = float(spec.body_params["max_speed"])
         self.max_turn_rate = float(spec.body_params["max_turn_rate"])

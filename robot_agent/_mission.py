@@ -6,10 +6,11 @@ active set (or none) into a body command, and reports the tasks it completed.
 The brain (robot_agent._brain) glues core and mission together; a mission
 never touches the bus, the clock or the world's truth.
 
-Missions are looked up by controller name (``make_mission``): the CMOMMT
-controllers (a-cmommt, local, random, fixed, lazyq, vqql) run
-``CmommtMission``; ``boxpush`` runs ``robot_agent.boxpush.BoxPushMission``,
-constructed as ``BoxPushMission(spec, scenario, rng)``.
+Missions are plugins (``make_mission``; docs/plugins.md): a group's ``mission``,
+else the one its controller names (controller ``boxpush`` names ``boxpush``,
+robot_agent.boxpush.BoxPushMission), else ``cmommt`` (CmommtMission, which
+drives the group's controller). A factory is called as
+``factory(spec, scenario, rng, params)`` with ``params`` typed by its ``Params``.
 """
 
 from __future__ import annotations
@@ -61,24 +62,52 @@ class Mission(Protocol):
         ...
 
 
-MissionFactory = Callable[[RobotSpec, Scenario, np.random.Generator], Mission]
-_MISSIONS: dict[str, MissionFactory] = {}
+# factory(spec, scenario, rng, params) -> Mission; params is an instance of factory.Params
+MissionFactory = Callable[[RobotSpec, Scenario, np.random.Generator, object], Mission]
+_MISSIONS: dict[str, MissionFactory] = {}  # in-process registrations, before the plugins
 
 
-def register_mission(controller: str, factory: MissionFactory) -> None:
-    """Make `controller` (a scenario controller name) run the mission `factory` builds."""
-    _MISSIONS[controller] = factory
+def register_mission(name: str, factory: MissionFactory) -> None:
+    """A mission in this process, by name (a group's ``mission``). Another process (a robot)
+    finds a mission only as a plugin (entry point ``alliance_swarm.missions``)."""
+    _MISSIONS[name] = factory
+
+
+def mission_name(spec: RobotSpec) -> str:
+    """The group's ``mission``, else the one its controller names, else cmommt."""
+    from swarm_bus import _plugins
+
+    if spec.mission:
+        return spec.mission
+    try:
+        return _plugins.load("controller", spec.controller).mission
+    except _plugins.PluginError:  # an in-process controller (register_controller)
+        return _plugins.DEFAULT_MISSION
 
 
 def make_mission(spec: RobotSpec, scenario: Scenario, rng: np.random.Generator, controller: str | None = None,
                  policy: str | None = None) -> Mission:
-    name = controller or spec.controller
-    if name == "boxpush" and name not in _MISSIONS:
-        from robot_agent.boxpush import BoxPushMission  # H3's mission; imported only when asked for
+    """The robot's mission (its controller inside, for missions that drive one). `controller`
+    and `policy` replace the spec's (a replace fault's)."""
+    import dataclasses
 
-        register_mission("boxpush", BoxPushMission)
-    if name in _MISSIONS:
-        return _MISSIONS[name](spec, scenario, rng)
-    from ._cmommt_mission import CmommtMission
+    from swarm_bus import _plugins
 
-    return CmommtMission(spec, scenario, rng, controller=name, policy=spec.policy if policy is None else policy)
+    if controller and controller != spec.controller:
+        spec = dataclasses.replace(spec, controller=controller)
+    if policy is not None:
+        spec = dataclasses.replace(spec, policy=policy)
+    name = mission_name(spec)
+    factory = _MISSIONS.get(name)
+    if factory is not None:
+        return factory(spec, scenario, rng, None)
+    plugin = _plugins.load("mission", name)
+    from .controllers import _typed_params
+
+    typed = _typed_params(name, plugin.params, dict(spec.mission_params), kind="mission")
+    try:
+        return plugin.factory(spec, scenario, rng, typed)
+    except (ValueError, OSError):
+        raise
+    except Exception as e:  # a plugin's own failure: name the plugin (the cause stays chained)
+        raise _plugins.PluginError("mission", name, f"its factory raised {type(e).__name__}: {e}") from e

@@ -52,9 +52,9 @@ OPPOSITE = {"left": "right", "right": "left"}
 
 
 class BoxPushMission:
-    """Mission(spec, scenario, rng) for controller "boxpush"."""
+    """Mission plugin ``boxpush`` (no parameters of its own), the one controller "boxpush" names."""
 
-    def __init__(self, spec: RobotSpec, scenario: Scenario, rng: np.random.Generator):
+    def __init__(self, spec: RobotSpec, scenario: Scenario, rng: np.random.Generator, params: object = None):
         self.robot = spec.id
         self.body = spec.body
         body = spec.body_params  # the body in force (after a replace, the new one)

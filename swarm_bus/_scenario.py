@@ -31,6 +31,7 @@ from typing import Any
 import msgspec
 
 from . import _impairment
+from . import _plugins
 from . import _schema as S
 
 # Shipped scenarios, found by name ("cmommt-paper"): the launcher's scenario folder.
@@ -208,6 +209,8 @@ class RobotSpec:
     policy: str
     start: list | None
     box_end: str
+    mission: str = ""  # the group's; "" = the one the controller names (robot_agent.make_mission)
+    mission_params: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -240,7 +243,8 @@ class Scenario:
                 alli = dict(self.alliance)
                 alli.update(g["alliance"])
                 start = g["start"][i] if i < len(g["start"]) else None
-                out.append(RobotSpec(rid, g["name"], g["body"], body, g["controller"], ctrl, alli, g["policy"], start, g["box_end"]))
+                out.append(RobotSpec(rid, g["name"], g["body"], body, g["controller"], ctrl, alli, g["policy"], start, g["box_end"],
+                                     g["mission"], dict(g["mission_params"])))
         return out
 
     @property
@@ -360,17 +364,52 @@ def _check_controller(where: str, name: str) -> type:
     try:
         return S.controller_params_schema(name)
     except KeyError:
-        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {_allowed(S.controller_names())}") from None
+        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {_allowed(S.controller_names())}, "
+                                   f"or a 'package.module:factory'") from None
+    except _plugins.PluginError as e:
+        raise ScenarioError(where, str(e)) from None
     except (ImportError, AttributeError, TypeError) as e:
         raise ScenarioError(where, f"controller {name!r}: its parameter schema cannot be loaded: {e}") from None
 
 
-def _check_params(where: list, controller: str, params: dict) -> None:
+def _convert_params(where: list, kind: str, name: str, params: dict, schema: type) -> None:
+    """A plugin's parameters against its schema; the error names the field and the plugin."""
+    try:
+        _convert(params, schema, where)
+    except ScenarioError as e:
+        raise ScenarioError(e.field, f"{str(e).split(': ', 1)[1]} (a parameter of {kind} {name!r})") from None
+
+
+def _check_params(where: list, controller: str, params: dict, policy: str = "") -> None:
     schema = _check_controller(_path(where[:-1] + ["controller"]) if where[-1] == "controller_params" else _path(where), controller)
-    _convert(params, schema, where)
-    policy = params.get("policy")
-    if isinstance(policy, str):
-        _check_policy(_path(where + ["policy"]), policy)
+    _convert_params(where, "controller", controller, params, schema)
+    given = params.get("policy")
+    if isinstance(given, str):
+        _check_policy(_path(where + ["policy"]), given)
+    if policy and "policy" not in {f.name for f in msgspec.structs.fields(schema)}:
+        raise ScenarioError(_path(where[:-1] + ["policy"]), f"controller {controller!r} reads no policy file "
+                            f"(its parameters have no 'policy'), got {policy!r}")
+
+
+def _mission_of(where: str, controller: str, mission: str) -> str:
+    """The mission a group runs: its own `mission`, else the one its controller names."""
+    if mission:
+        return mission
+    try:
+        return _plugins.load("controller", controller).mission
+    except _plugins.PluginError:  # declared in-process only (register_controller_params)
+        return _plugins.DEFAULT_MISSION
+
+
+def _check_mission(where: list, controller: str, mission: str, params: dict) -> None:
+    name = _mission_of(_path(where + ["controller"]), controller, mission)
+    field_name = _path(where + ["mission"]) if mission else _path(where + ["controller"])
+    try:
+        plugin = _plugins.load("mission", name)
+    except _plugins.PluginError as e:
+        said = "" if mission else f" (the mission controller {controller!r} runs in)"
+        raise ScenarioError(field_name, f"{e}{said}") from None
+    _convert_params(where + ["mission_params"], "mission", name, params, plugin.params)
 
 
 def _check_rules(spec: S.ScenarioFile) -> None:
@@ -402,7 +441,8 @@ def _check_rules(spec: S.ScenarioFile) -> None:
         _check_controller(f"robots[{i}].controller", g.controller)
         _check_policy(f"robots[{i}].policy", g.policy)
         merged = {**spec.controllers.get(g.controller, {}), **g.controller_params}
-        _check_params([f"robots[{i}]", "controller_params"], g.controller, merged)
+        _check_params([f"robots[{i}]", "controller_params"], g.controller, merged, g.policy)
+        _check_mission([f"robots[{i}]"], g.controller, g.mission, g.mission_params)
         if len(g.start) > len(ids):
             raise ScenarioError(f"robots[{i}].start", f"{len(g.start)} start poses for {len(ids)} robots")
         for j, pose in enumerate(g.start):

@@ -216,12 +216,15 @@ class Group(Table):
     count: integer(0, MAX_ROBOTS) = 1
     ids: Annotated[list[RobotId], Meta(max_length=MAX_ROBOTS, description="explicit robot ids (then count is their number)")] = field(default_factory=list)
     body: text(BODY_NAME_LENGTH, CHUNK_PATTERN, "a built-in body (cmommt, r2, genghis) or one of [bodies]") = "cmommt"
-    controller: text(256, help="a registered controller") = "a-cmommt"
+    controller: text(256, help="an installed controller (entry point alliance_swarm.controllers) or 'package.module:factory'") = "a-cmommt"
     policy: text(4096, help="file of a learned policy (lazyq, vqql); must exist") = ""
     start: Annotated[list[StartPose], Meta(max_length=MAX_ROBOTS, description="start poses [[x, y, heading], ...] inside the arena; default uniform in the disc from the seed")] = field(default_factory=list)
     box_end: described(Literal["left", "right", "none"], "box pushing: the end the robot starts at") = "none"
     alliance: GroupAlliance = field(default_factory=GroupAlliance)  # type: ignore[valid-type]
     controller_params: described(dict[str, Any], "overrides of [controllers.NAME] for this group; the controller's parameters") = field(default_factory=dict)
+    mission: text(256, help="an installed mission (entry point alliance_swarm.missions) or 'package.module:factory'; "
+                  "default: the one the controller names, else cmommt") = ""
+    mission_params: described(dict[str, Any], "the mission's parameters, checked against the schema it declares") = field(default_factory=dict)
 
 
 # --- [bus] ----------------------------------------------------------------------------
@@ -450,31 +453,37 @@ class VqqlParams(Table):
     unvisited: _opt(Literal["random", "nearest", "first"], "action in a state never visited in training (default random)") = UNSET
 
 
-# name -> a params Struct, a table of Param-like specs, or "module:attribute" naming one of them
-_CONTROLLER_SCHEMAS: dict[str, Any] = {
-    "a-cmommt": "robot_agent.controllers:FORCE_PARAMS",
-    "local": "robot_agent.controllers:FORCE_PARAMS",
-    "local-blind": "robot_agent.controllers:LOCAL_BLIND_PARAMS",
-    "random": "robot_agent.controllers:RANDOM_PARAMS",
-    "fixed": "robot_agent.controllers:FIXED_PARAMS",
-    "lazyq": LazyqParams,
-    "vqql": VqqlParams,
-    "boxpush": BoxpushParams,
-}
+# In-process declarations (register_controller_params): name -> a params Struct, a table of
+# Param-like specs, or "module:attribute" naming one of them. Everything else, the shipped
+# controllers included, is a plugin found through swarm_bus._plugins (entry points).
+_CONTROLLER_SCHEMAS: dict[str, Any] = {}
 _resolved: dict[str, type] = {}
 
 
 def register_controller_params(name: str, schema: Any) -> None:
     """Declare controller `name` and its parameters (a Struct, a table of Param-like specs
-    or "module:attribute"); the scenario validator then accepts it and checks its params."""
+    or "module:attribute") in this process; the scenario validator then accepts it and
+    checks its params. An installed plugin declares them as its factory's ``Params``."""
     if not isinstance(name, str) or not name:
         raise ValueError(f"controller name {name!r}: expected a non-empty string")
     _CONTROLLER_SCHEMAS[name] = schema
     _resolved.pop(name, None)
 
 
-def controller_names() -> tuple[str, ...]:
-    return tuple(_CONTROLLER_SCHEMAS)
+def controller_names(distribution: str | None = None) -> tuple[str, ...]:
+    """Declared in-process, then every installed controller plugin (or one distribution's)."""
+    from . import _plugins
+
+    installed = _plugins.names("controller", distribution)
+    if distribution is not None:
+        return tuple(installed)
+    return tuple(dict.fromkeys([*_CONTROLLER_SCHEMAS, *installed]))
+
+
+def mission_names(distribution: str | None = None) -> tuple[str, ...]:
+    from . import _plugins
+
+    return tuple(_plugins.names("mission", distribution))
 
 
 def _struct_name(controller: str) -> str:
@@ -505,10 +514,21 @@ _from_specs: dict[int, type] = {}  # one Struct per spec table (a-cmommt and loc
 
 
 def controller_params_schema(name: str) -> type:
-    """The params Struct of a registered controller; KeyError for an unknown name."""
+    """The params Struct of a controller: declared in-process, else its plugin's ``Params``.
+    KeyError for a name declared nowhere; swarm_bus._plugins.PluginError for a plugin that
+    cannot be loaded (unknown, not importable, no usable schema)."""
     hit = _resolved.get(name)
     if hit is not None:
         return hit
+    if name not in _CONTROLLER_SCHEMAS:
+        from . import _plugins
+
+        try:
+            return _plugins.load("controller", name).params
+        except _plugins.PluginError as e:
+            if e.reason.startswith("unknown;"):
+                raise KeyError(name) from e
+            raise
     schema = _CONTROLLER_SCHEMAS[name]
     if isinstance(schema, str):
         module, _, attr = schema.partition(":")
@@ -525,25 +545,64 @@ def controller_params_schema(name: str) -> type:
 
 
 # --- the JSON Schema ---------------------------------------------------------------------------
-def scenario_json_schema() -> dict:
-    """A JSON Schema of scenario files, the registered controllers' parameters included.
-    Draft-07 (``definitions``, if/then): the draft editors' TOML tooling reads most widely."""
-    names = controller_names()
-    param_types = {n: controller_params_schema(n) for n in names}
-    unique = list(dict.fromkeys(param_types.values()))
-    tops, defs = msgspec.json.schema_components([ScenarioFile] + unique, ref_template="#/definitions/{name}")
+def _plugin_schemas(problems: list | None) -> dict[str, dict[str, type]]:
+    """kind -> name -> params Struct of every plugin that loads (a broken one is left out,
+    as the validator refuses it, and its error goes to `problems`)."""
+    from . import _plugins
+
+    out: dict[str, dict[str, type]] = {"controller": {}, "mission": {}}
+    for kind, listed in (("controller", controller_names()), ("mission", mission_names())):
+        for n in listed:
+            try:
+                out[kind][n] = controller_params_schema(n) if kind == "controller" else _plugins.load(kind, n).params
+            except (KeyError, ImportError, AttributeError, TypeError, ValueError) as e:
+                if problems is not None:
+                    problems.append(str(e))
+    return out
+
+
+def scenario_json_schema(problems: list | None = None) -> dict:
+    """A JSON Schema of scenario files, every installed plugin's parameters included.
+    Draft-07 (``definitions``, if/then): the draft editors' TOML tooling reads most widely.
+    A "package.module:factory" plugin's parameters cannot be known here: any table passes."""
+    from . import _plugins
+
+    plugins = _plugin_schemas(problems)
+    tops, defs = msgspec.json.schema_components([ScenarioFile], ref_template="#/definitions/{name}")
     top = tops[0]
-    refs = {n: {"$ref": f"#/definitions/{t.__name__}"} for n, t in param_types.items()}
+    own = {k: set(_plugins.names(k, _plugins.OWN_DISTRIBUTION)) for k in plugins}
+    refs: dict[str, dict[str, dict]] = {"controller": {}, "mission": {}}
+    for kind, table in plugins.items():
+        done: dict[type, dict] = {}
+        for n, t in table.items():
+            if t not in done:
+                # ours keep their Struct names; anyone else's are prefixed, so that two plugins'
+                # "Params" never collide
+                prefix = "" if n in own[kind] else f"{kind}.{n}."
+                (ref,), more = msgspec.json.schema_components([t], ref_template=f"#/definitions/{prefix}{{name}}")
+                defs.update({prefix + k: v for k, v in more.items()})
+                done[t] = ref
+            refs[kind][n] = done[t]
     group = defs["Group"]
-    group["properties"]["controller"]["enum"] = list(names)
+    any_table = {"type": "object"}
+    for kind in ("controller", "mission"):
+        names = list(refs[kind])
+        group["properties"][kind] = {**{k: v for k, v in group["properties"][kind].items() if k != "type"},
+                                     "anyOf": [{"enum": names}, {"type": "string", "pattern": _plugins.PATH_PATTERN}]}
+        if kind == "mission":
+            group["properties"][kind]["anyOf"][0]["enum"] = ["", *names]
     cases = [{"if": {"properties": {"controller": {"const": n}}, "required": ["controller"]},
-              "then": {"properties": {"controller_params": refs[n]}}} for n in names]
-    cases.append({"if": {"not": {"required": ["controller"]}},
-                  "then": {"properties": {"controller_params": refs[Group().controller]}}})
+              "then": {"properties": {"controller_params": ref}}} for n, ref in refs["controller"].items()]
+    default = refs["controller"].get(Group().controller)
+    if default is not None:
+        cases.append({"if": {"not": {"required": ["controller"]}}, "then": {"properties": {"controller_params": default}}})
+    cases += [{"if": {"properties": {"mission": {"const": n}}, "required": ["mission"]},
+               "then": {"properties": {"mission_params": ref}}} for n, ref in refs["mission"].items()]
     group["allOf"] = cases
+    group["properties"]["controller_params"] = {**group["properties"]["controller_params"], **any_table}
     defs["ScenarioFile"]["properties"]["controllers"] = {
         "type": "object", "description": "parameters per controller name",
-        "properties": refs, "additionalProperties": False}
+        "properties": refs["controller"], "additionalProperties": False,
+        "patternProperties": {_plugins.PATH_PATTERN: any_table}}
     return {"$schema": "http://json-schema.org/draft-07/schema#", "title": "alliance-swarm scenario",
             **top, "definitions": defs}
-

@@ -139,7 +139,7 @@ def markdown_table() -> str:
         out.append(f"| `{kind}`{undo} | {targets.get(kind, 'one robot id')} | {'; '.join(fields) or 'none'} |")
     out += ["", "#### Controller parameters (`[controllers.NAME]` and a group's `controller_params`)", ""]
     shown: dict[type, str] = {}
-    for name in S.controller_names():
+    for name in S.controller_names("alliance-swarm"):  # ours only: the docs do not change with what else is installed
         cls = S.controller_params_schema(name)
         if cls in shown:
             out += [f"`{name}`: the same parameters as `{shown[cls]}`.", ""]

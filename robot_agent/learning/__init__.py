@@ -36,13 +36,3 @@ __all__ = [
     "transition_utility", "vq_features",
 ]
 
-
-def _register_with_controllers() -> None:
-    # robot_agent.controllers imports this package lazily when "lazyq" or "vqql"
-    # is first asked for, and expects it to register both factories on import.
-    from robot_agent.controllers import register_controller
-
-    register(register_controller)
-
-
-_register_with_controllers()

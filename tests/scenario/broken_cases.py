@@ -12,6 +12,10 @@ import copy
 from dataclasses import dataclass
 from typing import Any
 
+import swarm_bus
+
+# every controller installed here (ours, and e.g. examples/spin-controller's when CI installs it)
+INSTALLED = ", ".join(repr(n) for n in swarm_bus.controller_names())
 BASE: dict[str, Any] = {"name": "t", "ticks": 50, "robots": [{"name": "r", "count": 3}]}
 R3 = "robots are: r0, r1, r2"
 
@@ -61,7 +65,7 @@ CASES = [
     Case("junk controller_params", group(controller_params={"junk": 1}),
          f"{F} 'robots[0].controller_params.junk': unknown key; allowed keys here are: arena_radius, covered_search, "
          "do1, do2, do3, dr1, dr2, match_radius, predictive_range, robot_size, search_gain, search_turn_probability, "
-         "shared_weight, wall_margin, weight_rule", True, True),
+         "shared_weight, wall_margin, weight_rule (a parameter of controller 'a-cmommt')", True, True),
     Case("no robots at all", {"robots": []},
          f"{F} 'robots': no robots at all; give at least one [[robots]] group with count >= 1 or ids", True, True),
     Case("NaN start pose", group(start=[[float("nan"), 0.0]]),
@@ -110,14 +114,14 @@ CASES = [
     Case("theta beyond what an Activity carries", {"alliance": {"theta": 1e8}},
          f"{F} 'alliance.theta': 100000000.0 is above the maximum 10000000.0 (allowed: 1e-09 to 1e+07)", True),
     Case("unknown controller", group(controller="smart"),
-         f"{F} 'robots[0].controller': unknown controller 'smart'; allowed values are 'a-cmommt', 'local', "
-         "'local-blind', 'random', 'fixed', 'lazyq', 'vqql', 'boxpush'", True),
+         f"{F} 'robots[0].controller': unknown controller 'smart'; allowed values are {INSTALLED}, "
+         "or a 'package.module:factory'", True),
     Case("parameters of an unknown controller", {"controllers": {"smart": {"iq": 200}}},
-         f"{F} 'controllers.smart': unknown controller 'smart'; allowed values are 'a-cmommt', 'local', "
-         "'local-blind', 'random', 'fixed', 'lazyq', 'vqql', 'boxpush'", True),
+         f"{F} 'controllers.smart': unknown controller 'smart'; allowed values are {INSTALLED}, "
+         "or a 'package.module:factory'", True),
     Case("bad value in [controllers.NAME]", {"controllers": {"a-cmommt": {"weight_rule": "all"}}},
          f"{F} 'controllers.a-cmommt.weight_rule': 'all' is not allowed; allowed values are 'closer', "
-         "'count', 'nearby', 'shared'", True),
+         "'count', 'nearby', 'shared' (a parameter of controller 'a-cmommt')", True),
     Case("every group empty", {"robots": [{"name": "r", "count": 0}]},
          f"{F} 'robots': no robots at all; give at least one [[robots]] group with count >= 1 or ids", False),
     Case("unknown key in a group's alliance", group(alliance={"tua": 2.0}),

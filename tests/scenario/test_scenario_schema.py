@@ -70,7 +70,9 @@ def test_swarm_schema_prints_the_json_schema(capsys):
     jsonschema.Draft7Validator.check_schema(schema)
     assert schema["$schema"] == "http://json-schema.org/draft-07/schema#"
     group = schema["definitions"]["Group"]
-    assert set(group["properties"]["controller"]["enum"]) >= {"a-cmommt", "local", "lazyq", "boxpush"}
+    names, path = group["properties"]["controller"]["anyOf"]  # an installed name, or package.module:factory
+    assert set(names["enum"]) >= {"a-cmommt", "local", "lazyq", "boxpush"} and path["pattern"]
+    assert set(group["properties"]["mission"]["anyOf"][0]["enum"]) >= {"", "cmommt", "boxpush"}
     assert "weight_rule" in schema["definitions"]["ACmommtParams"]["properties"]
 
 
@@ -89,7 +91,7 @@ def test_a_plugin_controller_declares_its_parameters():
         with pytest.raises(swarm_bus.ScenarioError) as info:
             swarm_bus.parse_scenario(raw)
         assert str(info.value) == ("scenario field 'robots[0].controller_params.rate': 30.0 is above the maximum "
-                                   "10.0 (allowed: 0 to 10)")
+                                   "10.0 (allowed: 0 to 10) (a parameter of controller 'spin')")
         validator = jsonschema.Draft7Validator(swarm_bus.scenario_json_schema())
         assert not validator.is_valid(raw)
         raw["robots"][0]["controller_params"] = {"rate": 3.0}
