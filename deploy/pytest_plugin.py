@@ -145,7 +145,7 @@ class Run:
     def log(self, process: str) -> str:
         """A process's log ('world', 'monitor', 'robot/r3' or 'r3')."""
         logs = self.out / "logs"
-        for name in (process, process.replace("/", "_"), f"robot_{process}", f"robot-{process}"):
+        for name in (process, process.replace("/", "-"), f"robot-{process}"):
             p = logs / f"{name}.log"
             if p.exists():
                 return p.read_text(errors="replace")

@@ -253,12 +253,17 @@ def records_of_sim(run: Any) -> list[dict]:
     """An in-process run (deploy.sim.SimRun) as trace records, so the same properties read it."""
     import msgspec
 
+    from swarm_bus._messages import _enc_hook  # what a message holds that msgspec cannot say alone
+
+    def plain(msg: Any) -> dict:
+        return msgspec.to_builtins(msg, enc_hook=_enc_hook)
+
     recs: list[dict] = []
     for tr in run.truths:
-        recs.append({"rec": "truth", "m": msgspec.to_builtins(tr)})
+        recs.append({"rec": "truth", "m": plain(tr)})
     for per_tick in run.activities:
         for a in per_tick:
-            recs.append({"rec": "activity", "m": msgspec.to_builtins(a)})
+            recs.append({"rec": "activity", "m": plain(a)})
     for f in run.faults:
         recs.append({"rec": "fault", "tick": f.get("tick"), "fault": {"result": "ok", **dict(f)}})
     return recs
