@@ -23,8 +23,17 @@ $(TEST_STAMP): pyproject.toml | $(PY)
 demo: $(STAMP)
 	$(PY) -m deploy.cli demo
 
-test: $(TEST_STAMP)
+# The example user package (examples/spin-controller) installed beside the project, as a
+# user would: the whole suite then runs with a foreign plugin present, and so do its own tests.
+EXAMPLE := examples/spin-controller
+EXAMPLE_STAMP := $(VENV)/.installed-example
+$(EXAMPLE_STAMP): $(TEST_STAMP) $(wildcard $(EXAMPLE)/pyproject.toml $(EXAMPLE)/spin_controller/*.py)
+	$(PY) -m pip install --quiet ./$(EXAMPLE)
+	@touch $@
+
+test: $(EXAMPLE_STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
+	cd $(EXAMPLE) && ../../$(PY) -m pytest -q -p no:cacheprovider
 
 # The long forms of tests/chaos: random fault schedules replayed both ways (30 schedules of
 # 300 ticks) and 10,000 fuzzed messages per kind through every handler (under 30 minutes).
@@ -36,4 +45,4 @@ bench: $(TEST_STAMP)
 	$(PY) bench/world.py
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info
+	rm -rf $(VENV) runs build *.egg-info $(EXAMPLE)/build $(EXAMPLE)/*.egg-info
