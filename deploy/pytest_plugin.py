@@ -270,6 +270,15 @@ class Swarm:
         return run
 
     # --- cleanup ---------------------------------------------------------
+    def __enter__(self) -> "Swarm":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        """For a module- or session-scoped fixture of one's own: ``with Swarm(dir) as s:``."""
+        left = self.close()
+        if left and exc[0] is None:
+            raise AssertionError(f"the swarm left {len(left)} process(es) behind (pids {left}); killed")
+
     def _stop(self, p: subprocess.Popen) -> None:
         """The launcher first (SIGTERM: it stops its children), then its group by force."""
         if p.poll() is None:

@@ -8,8 +8,9 @@ own report so that a test can hold the two against each other:
   fault's) whose robots_present no longer lists the robot where that teammate's
   previous broadcast did; ``None`` when none came before the robot was back.
 - ``bodies_driven_after_death``: a body that moved between two ticks at which the
-  world held it dead, or that was alive while its robot was down (after a kill or
-  stop, before its restart, replace or join).
+  world held it dead (in a box world, where the world draws each robot at its end of
+  the box, one that still pushed), or that was alive while its robot was down (after
+  a kill or stop, before its restart, replace or join).
 - ``observed_fraction(start, end)``: the mean, over truth ticks in [start, end), of
   the fraction of targets observed by at least one robot (the score's own measure).
 - ``takeovers``: per applied kill/stop of a robot that had a task (its latest
@@ -172,7 +173,13 @@ class Trace:
                 if alive and any(t <= tick and (b is None or tick < b) for t, b in down.get(rid, [])):
                     out.append(DrivenBody(rid, tick, "alive while its robot was down"))
                 prev = last.get(rid)
-                if prev is not None and not prev[0] and not alive and pose is not None and prev[1] is not None:
+                box = tr.get("box")
+                if isinstance(box, dict):
+                    # a box world draws each robot at its end of the box (the box carries it):
+                    # there a dead body is driven if it still pushes
+                    if prev is not None and not prev[0] and not alive and rid in (box.get("pushing") or {}):
+                        out.append(DrivenBody(rid, tick, f"dead, yet pushing the {box['pushing'][rid]} end"))
+                elif prev is not None and not prev[0] and not alive and pose is not None and prev[1] is not None:
                     moved = math.hypot(pose[0] - prev[1][0], pose[1] - prev[1][1])
                     if moved > tolerance or abs(pose[2] - prev[1][2]) > tolerance:
                         out.append(DrivenBody(rid, tick, f"dead, yet moved {moved:g} (turned "

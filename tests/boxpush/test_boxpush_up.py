@@ -6,8 +6,9 @@ the seed's behaviour, the join reported like the other process faults, and the p
 import pytest
 
 import swarm_bus
-from boxpush_checks import (SCEN, check_experiment_1, check_experiment_2, check_experiment_2_ablation,
-                            experiment_1_pause, up_run)
+from boxpush_checks import SCEN, check_experiment_1, check_experiment_2, check_experiment_2_ablation, experiment_1_pause
+
+from deploy.pytest_plugin import Swarm
 
 pytestmark = [pytest.mark.integration, pytest.mark.timeout(600)]
 
@@ -16,12 +17,15 @@ NAMES = ("boxpush-failure", "boxpush-failure-nolearning", "boxpush-heterogeneity
 
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
+    """The four runs through the pytest plugin's Swarm (deploy/pytest_plugin.py): real
+    processes, every one gone at the end of the module."""
     out = {}
-    for name in NAMES:
-        d = tmp_path_factory.mktemp(name)
-        acts, report, truths = up_run(name, d / "run")
-        out[name] = (d / "run", acts, report, truths)
-    return out
+    with Swarm(tmp_path_factory.mktemp("boxpush-up")) as swarm:
+        for name in NAMES:
+            run = swarm.up(SCEN / f"{name}.toml", timeout=180)
+            acts = sorted(run.trace.activities, key=lambda a: (a["tick"], a["robot"]))
+            out[name] = (run.out, acts, run.report.raw, run.trace.truths, run)
+        yield out
 
 
 def _scenario(name):
@@ -32,7 +36,7 @@ def _scenario(name):
 def test_up_gives_the_same_box_as_sim(runs, name):
     from deploy.sim import simulate
 
-    _, _, report, _ = runs[name]
+    _, _, report, _, _ = runs[name]
     sim = simulate(_scenario(name), keep_truths=False).score
     box = report["box"]
     assert report["ticks"] == sim["ticks"]
@@ -43,16 +47,20 @@ def test_up_gives_the_same_box_as_sim(runs, name):
 
 
 def test_experiment_1_from_the_trace(runs):
-    _, acts, report, _ = runs["boxpush-failure"]
+    _, acts, report, _, run = runs["boxpush-failure"]
     s = _scenario("boxpush-failure")
     check_experiment_1(s, acts, report["box"])
     kill = next(f for f in s.faults if f["kind"] == "kill")["at"]
     # the monitor's own account of it: BLUE takes GREEN's end after the kill
     assert [(t["task"], t["taken_by"], t["fault_tick"]) for t in report["takeovers"]] == [("push_left", "BLUE", kill)]
+    # and the trace's, read independently of the monitor: within the seed's tau of the kill
+    (took,) = run.trace.assert_task_taken_over(within_s=s.alliance["tau"] + 1.0)
+    assert (took.task, took.taken_by, took.taken_tick) == ("push_left", "BLUE", report["takeovers"][0]["taken_tick"])
+    run.trace.assert_no_body_driven_after_death()
 
 
 def test_experiment_1_ablation_pause_from_its_delta_slow(runs):
-    _, acts, report, _ = runs["boxpush-failure-nolearning"]
+    _, acts, report, _, _ = runs["boxpush-failure-nolearning"]
     s = _scenario("boxpush-failure-nolearning")
     fig = check_experiment_1(s, acts, report["box"], with_return=False)
     assert fig["pause_after_heard"] == pytest.approx(s.alliance["initial_task_time"], abs=s.tick_seconds + 1e-9)
@@ -61,7 +69,7 @@ def test_experiment_1_ablation_pause_from_its_delta_slow(runs):
 
 
 def test_experiment_2_from_the_trace(runs):
-    _, acts, report, truths = runs["boxpush-heterogeneity"]
+    _, acts, report, truths, _ = runs["boxpush-heterogeneity"]
     s = _scenario("boxpush-heterogeneity")
     check_experiment_2(s, acts, report["box"], truths)
     # GENGHIS joined as its own robot, reported like the other process faults
@@ -71,7 +79,7 @@ def test_experiment_2_from_the_trace(runs):
 
 
 def test_experiment_2_ablation_from_the_trace(runs):
-    _, acts, report, truths = runs["boxpush-heterogeneity-nolearning"]
+    _, acts, report, truths, _ = runs["boxpush-heterogeneity-nolearning"]
     s = _scenario("boxpush-heterogeneity-nolearning")
     fig = check_experiment_2_ablation(s, acts, report["box"], truths)
     assert fig["blue_takeovers_while_genghis_pushes"] >= 2
@@ -81,7 +89,7 @@ def test_experiment_2_ablation_from_the_trace(runs):
 
 @pytest.mark.parametrize("name", ["boxpush-failure", "boxpush-heterogeneity"])
 def test_motivation_plots_in_the_run_folder(runs, name):
-    d, _, _, _ = runs[name]
+    d, _, _, _, _ = runs[name]
     pngs = sorted(p.name for p in (d / "plots").glob("*.png"))
     assert any("motivation" in p for p in pngs), pngs
     assert all((d / "plots" / p).stat().st_size > 5000 for p in pngs)

@@ -90,11 +90,15 @@ def test_a_failed_run_raises_unless_asked_not_to(swarm):
 def test_cleanup_kills_what_a_run_left_behind(tmp_path):
     import subprocess
     import sys
+    import time
 
     s = Swarm(tmp_path)
     env = {**__import__("os").environ, "ALLIANCE_SWARM_TEST_RUN": s.mark}
     orphan = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"], env=env, start_new_session=True)
     try:
+        deadline = time.monotonic() + 10  # until the child has exec'd (with its environment)
+        while _processes_marked(s.mark) != [orphan.pid] and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert _processes_marked(s.mark) == [orphan.pid]
         s_left = s.close()
         assert s_left == [orphan.pid] and orphan.wait(timeout=10) == -9
