@@ -171,7 +171,10 @@ def _dispatch(args) -> int:
         from swarm_bus import scenario_json_schema
         from swarm_bus._schema_doc import markdown_table
 
-        sys.stdout.write(markdown_table() if args.markdown else json.dumps(scenario_json_schema(), indent=2) + "\n")
+        problems: list = []  # installed plugins that cannot be loaded: left out, and said so
+        sys.stdout.write(markdown_table() if args.markdown else json.dumps(scenario_json_schema(problems), indent=2) + "\n")
+        for problem in problems:
+            print(f"swarm schema: left out: {problem}", file=sys.stderr)
         return 0
     if args.command == "router":
         from ._router import run_router
