@@ -658,5 +658,7 @@ def dump_scenario(scenario: Scenario, path: str | Path) -> None:
     Path(path).write_text(json.dumps(scenario.raw, indent=2, sort_keys=True))
 
 
-def scenario_json_schema() -> dict:
-    return S.scenario_json_schema()
+def scenario_json_schema(problems: list | None = None) -> dict:
+    """The JSON Schema of scenario files; installed plugins that cannot be loaded are left
+    out (the validator refuses them too), their errors appended to `problems`."""
+    return S.scenario_json_schema(problems)
