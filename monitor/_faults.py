@@ -135,8 +135,9 @@ def validate_fault(raw: Any, robot_ids: list[str], where: str = "fault", bodies:
         if bodies is not None and "body" in params and params["body"] not in set(bodies):
             raise FaultError(f"{where}.params.body", f"unknown body {params['body']!r}; allowed: {', '.join(sorted(bodies))}")
         from swarm_bus import controller_names  # the registry: plugin controllers included
+        from swarm_bus._plugins import is_path  # a "package.module:factory" (the validator imports it)
 
-        if "controller" in params and params["controller"] not in controller_names():
+        if "controller" in params and params["controller"] not in controller_names() and not is_path(params["controller"]):
             raise FaultError(f"{where}.params.controller",
                              f"{params['controller']!r}; allowed: {', '.join(controller_names())}")
     elif kind in SERVICE_KINDS:

@@ -142,3 +142,37 @@ def test_swarm_up_and_sim_exit_2_naming_the_plugin_before_anything_starts(comman
         assert p.stderr.startswith(f"swarm {command}: bad scenario: scenario field {field!r}: "), (case, p.stderr)
         assert said in p.stderr, (case, p.stderr)
         assert not out.exists(), case  # nothing started, no run folder
+
+
+def test_the_json_schema_rejects_what_the_validator_rejects_for_an_installed_plugin(plugin_dir):
+    import jsonschema
+
+    import myplugin
+
+    _plugins.register("controller", "circle-t", myplugin.Circle)
+    _plugins.register("mission", "labelled-t", myplugin.Labelled)
+    try:
+        validator = jsonschema.Draft7Validator(swarm_bus.scenario_json_schema())
+        good = {"controller": "circle-t", "controller_params": {"turn_rate": 0.2},
+                "mission": "labelled-t", "mission_params": {"label": "a"}}
+        cases = {
+            "good": (good, True),
+            "unknown controller": ({"controller": "circle-x"}, False),
+            "parameter of the wrong type": ({**good, "controller_params": {"turn_rate": "fast"}}, False),
+            "unknown parameter": ({**good, "controller_params": {"radius": 3}}, False),
+            "unknown mission": ({**good, "mission": "labelled-x"}, False),
+            "mission parameter of the wrong type": ({**good, "mission_params": {"label": 3}}, False),
+            "a module path": ({"controller": "myplugin:Circle", "controller_params": {"turn_rate": 0.2}}, True),
+        }
+        for case, (group, ok) in cases.items():
+            raw = _raw(group)
+            try:
+                swarm_bus.parse_scenario(raw)
+                accepted = True
+            except swarm_bus.ScenarioError:
+                accepted = False
+            assert accepted == ok, case
+            assert validator.is_valid(raw) == ok, case
+    finally:
+        _plugins.unregister("controller", "circle-t")
+        _plugins.unregister("mission", "labelled-t")
