@@ -2,7 +2,8 @@
 
 Public API:
 - RobotBrain (pure: ALLIANCE core + mission, no bus), robot_seed_sequence
-- Mission, TeamView, make_mission, register_mission; CmommtMission
+- Mission, TeamView, make_mission, register_mission; CmommtMission (controllers and missions
+  are plugins: docs/plugins.md)
 - controllers: robot_agent.controllers (make_controller, register_controller, ...)
 """
 

@@ -13,6 +13,8 @@ Public API (everything else is private and may change):
 - clocks: Clock, WallClock, SimClock, ManualClock
 - scenarios: load_scenario (a file or a shipped name), parse_scenario, Scenario, RobotSpec,
   ScenarioError, dump_scenario, scenario_json_schema, register_controller_params, apply_sets
+- plugins: controller_names, mission_names (installed controllers and missions: entry points
+  alliance_swarm.controllers / alliance_swarm.missions, docs/plugins.md); PluginError
 """
 
 from . import _keys as keys
@@ -51,7 +53,8 @@ from ._messages import (
 )
 from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_scenario,
                         parse_set, scenario_json_schema)
-from ._schema import controller_names, register_controller_params
+from ._plugins import PluginError
+from ._schema import controller_names, mission_names, register_controller_params
 from ._session import SessionOptions, add_session_arguments, impairment_rules_from_args, open_session, options_from_args
 
 __all__ = [
@@ -62,7 +65,7 @@ __all__ = [
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
     "SchemaVersionError", "Sensors", "TaskCompletion", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
-    "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
+    "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names", "mission_names", "PluginError",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
     "ActivityGuard", "TickWindow", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
 ]

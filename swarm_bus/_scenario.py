@@ -36,7 +36,7 @@ from . import _schema as S
 
 # Shipped scenarios, found by name ("cmommt-paper"): the launcher's scenario folder.
 SCENARIO_DIRS: list[Path] = [Path(__file__).resolve().parent.parent / "deploy" / "scenarios"]
-CONTROLLERS = S.controller_names()  # the shipped ones; S.controller_names() also lists registered plugins
+CONTROLLERS = tuple(_plugins.SHIPPED["controller"])  # the shipped ones; S.controller_names() lists every installed plugin
 DEFAULT_BODIES = S.DEFAULT_BODIES
 NO_ROBOTS = "no robots at all; give at least one [[robots]] group with count >= 1 or ids"
 SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults")
