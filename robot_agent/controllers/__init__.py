@@ -10,6 +10,8 @@ from __future__ import annotations
 
 from typing import Callable
 
+import msgspec
+
 from ._base import Action, Controller, Observation
 from ._blind import LOCAL_BLIND_PARAMS, LocalBlindController, centre_of_gravity
 from ._cmommt import (FIXED_PARAMS, FORCE_PARAMS, RANDOM_PARAMS, FixedController, ForceController, Param,
@@ -37,8 +39,6 @@ def controller_names() -> list[str]:
 
 def controller_params_fields(name: str) -> set[str]:
     """The parameter names a controller declares (empty for an in-process one without a schema)."""
-    import msgspec
-
     from swarm_bus import _schema
 
     try:
@@ -74,7 +74,7 @@ def make_controller(name: str, params: dict | None = None, policy: str = "") -> 
         return factory(params, policy)
     plugin = _plugins.load("controller", name)  # PluginError is a ValueError
     if policy:
-        if "policy" not in {f.name for f in msgspec_fields(plugin.params)}:
+        if "policy" not in {f.name for f in msgspec.structs.fields(plugin.params)}:
             raise ValueError(f"controller {name!r} reads no policy file (its parameters have no 'policy'), got {policy!r}")
         params["policy"] = policy
     typed = _typed_params(name, plugin.params, params)
@@ -84,12 +84,6 @@ def make_controller(name: str, params: dict | None = None, policy: str = "") -> 
         raise
     except Exception as e:  # a plugin's own failure: name the plugin (the cause stays chained)
         raise _plugins.PluginError("controller", name, f"its factory raised {type(e).__name__}: {e}") from e
-
-
-def msgspec_fields(schema: type):
-    import msgspec
-
-    return msgspec.structs.fields(schema)
 
 
 __all__ = [
