@@ -176,3 +176,17 @@ def test_the_json_schema_rejects_what_the_validator_rejects_for_an_installed_plu
     finally:
         _plugins.unregister("controller", "circle-t")
         _plugins.unregister("mission", "labelled-t")
+
+
+def test_a_source_checkout_without_metadata_still_finds_ours(monkeypatch):
+    def missing(name):
+        raise _plugins.metadata.PackageNotFoundError(name)
+
+    monkeypatch.setattr(_plugins, "_own", None)
+    monkeypatch.setattr(_plugins, "_loaded", {})
+    monkeypatch.setattr(_plugins, "_scan", {})
+    monkeypatch.setattr(_plugins.metadata, "distribution", missing)
+    monkeypatch.setattr(_plugins.metadata, "entry_points", lambda group: [])
+    assert _plugins.names("controller", _plugins.OWN_DISTRIBUTION) == sorted(_plugins.SHIPPED["controller"])
+    assert _plugins.load("controller", "a-cmommt").params is _plugins.load("controller", "local").params
+    assert _plugins.load("mission", "boxpush").factory.__name__ == "BoxPushMission"
