@@ -6,7 +6,8 @@ own report so that a test can hold the two against each other:
 
 - ``detections``: per applied kill/stop, the first teammate broadcast (tick >= the
   fault's) whose robots_present no longer lists the robot where that teammate's
-  previous broadcast did; ``None`` when none came before the robot was back.
+  previous broadcast did (several at that tick: the first in robot order, not in
+  arrival order); ``None`` when none came before the robot was back.
 - ``bodies_driven_after_death``: a body that moved between two ticks at which the
   world held it dead (in a box world, where the world draws each robot at its end of
   the box, one that still pushed), or that was alive while its robot was down (after
@@ -135,9 +136,27 @@ class Trace:
                 if back is not None and a["tick"] >= back:
                     break
                 listed[mate] = rid in a.get("robots_present", [])
+            if hit is not None:  # several noticing at that tick: the first in robot order, as the monitor says
+                same = [a for a in self.activities if a["tick"] == hit["tick"] and a.get("robot") != rid
+                        and rid not in a.get("robots_present", []) and self._listed_before(a, rid)]
+                hit = min(same or [hit], key=lambda a: self._order(a.get("robot", "")))
             out.append(Detection(rid, f["kind"], t, hit["tick"] if hit else None, hit["robot"] if hit else "",
                                  self.seconds(hit["tick"] - t) if hit else None))
         return out
+
+    def _order(self, rid: str) -> tuple:
+        ids = self.truths[0].get("robot_ids", []) if self.truths else []
+        return (ids.index(rid), rid) if rid in ids else (len(ids), rid)
+
+    def _listed_before(self, act: dict, rid: str) -> bool:
+        """The sender's previous broadcast (before `act`) listed `rid`."""
+        prev = None
+        for a in self.activities:
+            if a is act:
+                break
+            if a.get("robot") == act.get("robot"):
+                prev = a
+        return prev is not None and rid in prev.get("robots_present", [])
 
     def assert_every_kill_detected(self, within_s: float) -> list[Detection]:
         """Every kill/stop noticed by a teammate within `within_s` run-clock seconds (a robot

@@ -121,3 +121,17 @@ def test_long_runs_are_skipped_unless_asked_for(pytester):
     """)
     pytester.runpytest("-p", "no:cacheprovider").assert_outcomes(passed=1, skipped=1)
     pytester.runpytest("-p", "no:cacheprovider", "--swarm-long").assert_outcomes(passed=2)
+
+
+def test_a_detection_at_one_tick_names_the_first_in_robot_order_not_in_arrival_order():
+    def act(robot, tick, present):
+        return {"rec": "activity", "m": {"robot": robot, "tick": tick, "robots_present": present, "task": "",
+                                         "completed": []}}
+
+    truth = {"rec": "truth", "m": {"tick": 0, "robot_ids": ["r0", "r1", "r2"], "alive": [True] * 3,
+                                   "poses": [[0, 0, 0]] * 3, "targets": [], "observing": [[], [], []]}}
+    recs = [truth, act("r2", 0, ["r0", "r1"]), act("r0", 0, ["r1", "r2"]),
+            {"rec": "fault", "fault": {"kind": "kill", "target": "r1", "tick": 5, "result": "ok"}},
+            act("r2", 30, ["r0"]), act("r0", 30, ["r2"])]
+    (d,) = Trace(recs, 0.1).detections()
+    assert (d.detected_tick, d.detected_by, d.latency_s) == (30, "r0", 2.5)

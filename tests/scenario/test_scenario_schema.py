@@ -76,29 +76,29 @@ def test_swarm_schema_prints_the_json_schema(capsys):
     assert "weight_rule" in schema["definitions"]["ACmommtParams"]["properties"]
 
 
-class SpinParams(S.Table):
+class TwirlParams(S.Table):
     rate: S.num(0.0, 10.0) = 1.0
 
 
 def test_a_plugin_controller_declares_its_parameters():
-    raw = {"robots": [{"name": "s", "count": 2, "controller": "spin", "controller_params": {"rate": 3.0}}]}
-    with pytest.raises(swarm_bus.ScenarioError, match="unknown controller 'spin'"):
+    raw = {"robots": [{"name": "s", "count": 2, "controller": "twirl-test", "controller_params": {"rate": 3.0}}]}
+    with pytest.raises(swarm_bus.ScenarioError, match="unknown controller 'twirl-test'"):
         swarm_bus.parse_scenario(raw)
-    swarm_bus.register_controller_params("spin", SpinParams)
+    swarm_bus.register_controller_params("twirl-test", TwirlParams)
     try:
         assert swarm_bus.parse_scenario(raw).robots[0].controller_params == {"rate": 3.0}
         raw["robots"][0]["controller_params"] = {"rate": 30.0}
         with pytest.raises(swarm_bus.ScenarioError) as info:
             swarm_bus.parse_scenario(raw)
         assert str(info.value) == ("scenario field 'robots[0].controller_params.rate': 30.0 is above the maximum "
-                                   "10.0 (allowed: 0 to 10) (a parameter of controller 'spin')")
+                                   "10.0 (allowed: 0 to 10) (a parameter of controller 'twirl-test')")
         validator = jsonschema.Draft7Validator(swarm_bus.scenario_json_schema())
         assert not validator.is_valid(raw)
         raw["robots"][0]["controller_params"] = {"rate": 3.0}
         assert validator.is_valid(raw)
     finally:
-        S._CONTROLLER_SCHEMAS.pop("spin")
-        S._resolved.pop("spin", None)
+        S._CONTROLLER_SCHEMAS.pop("twirl-test")
+        S._resolved.pop("twirl-test", None)
 
 
 def test_a_controller_schema_from_param_specs_and_module_paths():
