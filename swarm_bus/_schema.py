@@ -11,11 +11,12 @@ robots a Sensors message can list) are read from the message classes of
 swarm_bus._messages, not copied, so the scenario can never ask for a value
 every receiver would drop.
 
-Controllers declare their parameters: ``register_controller_params(name, schema)``
-with a Struct, a table of Param-like specs (``default``, ``help``, ``lo``,
-``choices``), or a "module:attribute" string naming either, imported when first
-needed (the shipped controllers are registered that way, as a plugin's entry
-point would be).
+Controllers and missions are plugins (swarm_bus._plugins: entry points, ours
+included, or "package.module:factory"); each declares its parameters as its
+factory's ``Params`` Struct, which the validator converts a group's parameters to
+and ``scenario_json_schema`` joins in. ``register_controller_params(name, schema)``
+declares one in this process only (a Struct, a table of Param-like specs, or a
+"module:attribute" string naming either).
 """
 
 import importlib
