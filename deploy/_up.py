@@ -459,7 +459,9 @@ class Launcher:
         prefix = len(PROGRAMS["robot"])
 
         def fork(argv: list[str], env: dict, cwd):
-            return _forkserver.fork_robot(path, argv[prefix:], env, cwd)
+            # the launcher's directory, as a spawned robot inherits it: the template runs in the
+            # repository, but the run folder (runs/...) and a "module:factory" plugin are the user's
+            return _forkserver.fork_robot(path, argv[prefix:], env, cwd or os.getcwd())
 
         for spec in robot_specs:
             spec.fork = fork
