@@ -111,15 +111,22 @@ class RunObserver:
         self.gaps: list[dict] = []
         self.events: dict[str, int] = {}
         self.process_reports: list[dict] = []
-        self.process_stats: dict[str, dict] = {}  # process -> its last reported bus stats
+        # process -> incarnation -> its bus_stats (swarm_bus._counters): the newest of each incarnation
+        self.process_stats: dict[str, dict[int, dict]] = {}
         self.truths_seen = 0
         self.alive_now = 0
         self.world_tick = -1  # the latest tick the world's clock announced (truths may be missing: a gap)
+        self._truth_runs: list[list[int]] = []  # [first, last] runs of the truth ticks recorded
         self.end_tick: int | None = None  # Clock(end).tick: the world's own count of ticks run
 
     # --- feeding ----------------------------------------------------------
     def on_truth(self, truth: Truth, wall: float | None = None) -> None:
         self.truths_seen += 1
+        runs, t = self._truth_runs, truth.tick
+        if runs and runs[-1][1] + 1 == t:
+            runs[-1][1] = t
+        elif not runs or not runs[-1][0] <= t <= runs[-1][1]:
+            runs.append([t, t])
         self.cmommt.update(truth)
         if self.box is not None:
             self.box.update(truth)
@@ -242,7 +249,9 @@ class RunObserver:
     def on_event(self, source: str, name: str, fields: dict | None = None) -> None:
         self.events[name] = self.events.get(name, 0) + 1
         if name == "bus_stats" and isinstance(fields, dict):
-            self.process_stats[source] = dict(fields)
+            inc = fields.get("incarnation", 0)
+            inc = inc if isinstance(inc, int) and not isinstance(inc, bool) else 0
+            self.process_stats.setdefault(str(source), {})[inc] = dict(fields)
         elif name == "messages_refused" and isinstance(fields, dict):
             self.refusals[str(source)] = {"refused": _counts(fields.get("refused")), "forged": _counts(fields.get("forged"))}
         elif name == "run_ended" and isinstance(fields, dict) and ("refused" in fields or "forged" in fields):
@@ -255,6 +264,18 @@ class RunObserver:
         g = dict(gap)
         g.setdefault("resumed_tick", None)
         self.gaps.append(g)
+
+    def unrecorded_ranges(self) -> list[list[int]]:
+        """[first, last] runs of the ticks the world ran (up to its end) with no truth recorded."""
+        end = self.end_tick if self.end_tick is not None else (max((r[1] for r in self._truth_runs), default=-1) + 1)
+        out, nxt = [], 0
+        for first, last in sorted(self._truth_runs):
+            if first > nxt:
+                out.append([nxt, min(first, end) - 1])
+            nxt = max(nxt, last + 1)
+        if nxt < end:
+            out.append([nxt, end - 1])
+        return [r for r in out if r[0] <= r[1]]
 
     # --- reading ----------------------------------------------------------
     def unanswered(self) -> list[dict]:
@@ -274,18 +295,15 @@ class RunObserver:
                 f"robots alive {self.alive_now}/{len(self.robot_ids)}  faults {len(self.faults)}")
 
     def messages(self, own: dict | None = None) -> dict:
-        keys = ("sent", "received", "dropped_by_impairment", "invalid")
-        total = {k: 0 for k in keys}
-        by_process = {}
+        """Every process's message counters (its bus_stats events, summed over incarnations;
+        the monitor's own bus as `own`); the launcher adds those of killed processes from
+        their logs (messages_with_logs)."""
+        from swarm_bus._counters import counters
+
+        per = {p: dict(incs) for p, incs in self.process_stats.items()}
         if own:
-            by_process["monitor"] = {k: own.get(k, 0) for k in keys}
-        for proc, st in self.process_stats.items():
-            by_process[proc] = {k: st.get(k, 0) for k in keys}
-        for st in by_process.values():
-            for k in keys:
-                v = st.get(k, 0)
-                total[k] += v if isinstance(v, (int, float)) else 0
-        return dict(total, by_process=by_process)
+            per["monitor"] = {0: dict(counters(own), final=True)}
+        return messages_summary(per)
 
     def report(self, *, messages: dict | None = None, extra: dict | None = None) -> dict:
         c = self.cmommt.result()
@@ -300,7 +318,9 @@ class RunObserver:
             "targets": self.n_targets or c["targets"],
             "cmommt": c,
             "faults": [dict(f, wall_time=f.get("wall_time")) for f in self.faults],
-            "detections": list(self.detections),
+            # in tick order, and within a tick in robot order: not in the order the broadcasts happened
+            # to arrive (two faults noticed at one tick by different teammates; deploy/sim.py's order)
+            "detections": sorted(self.detections, key=lambda d: (d["detected_tick"], self._order(d["detected_by"]))),
             "undetected": self.unanswered(),
             "takeovers": list(self.takeovers),
             # teammates presumed dead, per observer and teammate, true and false (monitor/_suspicions.py)
@@ -322,6 +342,7 @@ class RunObserver:
             "end_tick": self.end_tick,
             # ticks the world ran that no truth was recorded for (a monitor gap, or lost truths)
             "unrecorded_ticks": max(0, (self.end_tick if self.end_tick is not None else c["ticks"]) - c["ticks"]),
+            "unrecorded_ranges": self.unrecorded_ranges(),
             "events": dict(self.events),
             "process_reports": list(self.process_reports),
             # per process: messages its receiver checks refused, and messages seen forged under its name
@@ -369,15 +390,31 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
         explained = bool(gaps) and len(kills) >= len(gaps) and all(
             k <= int(g.get("after_tick", -1)) + 1 for k, g in zip(kills, gaps))
         text = f"{ran - scored} of {ran} ticks the world ran were not scored (no truth recorded for them)"
+        ranges = report.get("unrecorded_ranges")
+        routers = sorted(int(f.get("tick", 0)) for f in report.get("faults", []) if f.get("kind") == "router")
+        # a realtime run keeps ticking while the router is down: each router fault explains the
+        # first run of unscored ticks at or after its tick (a lockstep barrier holds instead)
+        by_router = bool(routers) and isinstance(ranges, list) and bool(ranges) and all(
+            any(k <= r[0] and not any(k <= q[0] < r[0] for q in ranges) for k in routers) for r in ranges)
         if explained:
             notes.append(_problem("ticks_unscored_by_fault", text + ", each gap after a scheduled monitor-kill"))
+        elif by_router:
+            notes.append(_problem("ticks_unscored_by_fault", text + ", each run of them the outage of a scheduled "
+                                  "router fault (ticks " + ", ".join(f"{a}-{b}" for a, b in ranges) + ")"))
         else:
             problems.append(_problem("ticks_unscored", text))
     controls, intrusions, data, forged = [], [], 0, []
+    jumped = 0
+    jumps = len([f for f in report.get("faults", []) if f.get("kind") == "router"]) if report.get("mode") == "realtime" else 0
     for proc, r in sorted((report.get("refusals") or {}).items()):
         for tag, n in (r.get("refused") or {}).items():
             kind, _, reason = tag.partition(":")
-            if kind in CONTROL_KINDS:
+            if reason == "tick ahead of the window" and n <= jumps:
+                # after a realtime router outage the world's clock is ahead of every receiver's
+                # window: its first clock, sensors or truth is refused, the next confirms the jump
+                # (one per kind, process and outage)
+                jumped += n
+            elif kind in CONTROL_KINDS:
                 controls.append(f"{proc} refused {n} {kind} ({reason})")
             elif reason in INTRUSION_REASONS:
                 intrusions.append(f"{proc} refused {n} {kind} ({reason})")
@@ -386,6 +423,9 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
         for kind, n in (r.get("forged") or {}).items():
             if n:
                 forged.append(f"{proc} saw {n} {kind} message(s) under its name that it never sent")
+    if jumped:
+        notes.append(_problem("ticks_jumped_by_fault", f"{jumped} messages refused as ahead of the receivers' tick "
+                              f"window right after {jumps} scheduled router outage(s) (the jump is then confirmed)"))
     if controls or intrusions:
         problems.append(_problem("forged_control_refused", "; ".join(controls + intrusions)))
     if forged:
@@ -433,3 +473,23 @@ def build_report(scenario: Any, truths: Iterable[Truth], activities: Iterable[Ac
     if observer_out is not None:
         observer_out.append(obs)
     return obs.report(messages=messages, extra=extra)
+
+
+def messages_summary(per: dict[str, dict[int, dict]], sources: dict[str, str] | None = None) -> dict:
+    """report.json's `messages`: the totals, and `by_process` (each process's counts summed
+    over its incarnations, with `incarnations` reported and where they came from). `invalid`
+    repeats `malformed` under its older name."""
+    from swarm_bus._counters import COUNT_FIELDS, total
+
+    by_process: dict[str, dict] = {}
+    totals = {k: 0 for k in COUNT_FIELDS}
+    for proc in sorted(per):
+        t = total(per[proc])
+        t["invalid"] = t["malformed"]
+        t["incarnations_reported"] = sorted(int(i) for i in per[proc])
+        t["source"] = (sources or {}).get(proc, "bus_stats")
+        by_process[proc] = t
+        for k in COUNT_FIELDS:
+            totals[k] += t[k]
+    totals["invalid"] = totals["malformed"]
+    return dict(totals, by_process=by_process)

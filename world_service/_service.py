@@ -21,9 +21,9 @@ replaced, run_ended (with every count).
 from __future__ import annotations
 
 import argparse
-import hashlib
 import json
 import logging
+import math
 import os
 import signal
 import sys
@@ -33,7 +33,7 @@ from collections import Counter
 from pathlib import Path
 
 import swarm_bus
-from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, keys
+from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, _counters, keys
 
 from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
 from ._checkpoint import CheckpointError, CheckpointWriter, read_checkpoint
@@ -42,22 +42,30 @@ from ._world import World, make_world
 
 log = logging.getLogger("world_service")
 HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barrier holds
+# A router fault (docs/architecture.md "Router faults"): every token vanishes when the router does,
+# the robots' a moment before its own; those losses (and the returns after it) are the outage's.
+OUTAGE_LEAD = 0.25  # wall seconds before the router's loss that a robot's loss still belongs to it
+RECONNECT_GRACE = 5.0  # wall seconds after the router is back that a held barrier waits for the monitor
 
 
 CHECKPOINT_FORMAT = 1
 END_EVENT_GRACE = 0.1  # wall seconds between the run_ended event and the end clock
 END_CLOCK_LINGER = 0.2  # wall seconds the world stays on the bus after its end clock
+WAIT_PROGRESS_SECONDS = 5.0  # wall seconds between "waiting for ..." lines before tick 0
 
 
-def scenario_digest(scenario: swarm_bus.Scenario) -> str:
-    """Identifies the run's scenario (seed, ticks and every table): a checkpoint of another one is not resumed."""
-    return hashlib.sha256(json.dumps(scenario.raw, sort_keys=True, default=str).encode()).hexdigest()
+class ResumeRefused(Exception):
+    """A checkpoint in the run folder belongs to another swarm or scenario: resuming it would
+    mix two runs, starting afresh would overwrite it."""
+
+
+from swarm_bus._scenario import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
 
 
 class WorldService:
     def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic,
                  out: str | Path | None = None, resume: bool = True, checkpoint_every: int = 1,
-                 checkpoint_sync: float = 1.0, miss_event_interval: float = 1.0):
+                 checkpoint_sync: float = 1.0, miss_event_interval: float = 1.0, monitor_timeout: float | None = None):
         if checkpoint_every < 1:
             raise ValueError("checkpoint_every must be >= 1")
         self.bus = bus
@@ -79,8 +87,15 @@ class WorldService:
         # written by callbacks, read by the main loop, all under self.cond
         self.commands: dict[str, Command] = {}
         self.live: set[str] = set()
-        self.live_events: list[tuple[str, bool]] = []
+        self.live_events: list[tuple[str, bool, float]] = []  # (robot, alive, wall time)
         self.monitor_alive = False
+        # the run's router process (a client star), as its liveliness token shows it
+        self.router_seen = False
+        self.router_up = False
+        self.router_lost_at = 0.0
+        self.router_back_at = 0.0
+        self.router_losses = 0
+        self.monitor_lost_at = -math.inf
         self.acks: dict[int, BarrierAck] = {}
         self.controls: list[WorldControl] = []
         # main-loop state
@@ -122,6 +137,10 @@ class WorldService:
         self.checkpoint_bytes = 0
         self.checkpoint_errors = 0
         self.already_ended = False
+        # wall seconds to wait for the monitor before tick 0 (it records from the first tick):
+        # the scenario's world.start_timeout unless given; 0 = a run without a monitor
+        self.monitor_timeout = float(scenario.world["start_timeout"] if monitor_timeout is None else monitor_timeout)
+        self.next_counters_log = 0.0
         self._incarnation_start: float | None = None  # wall time this process started ticking
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -176,13 +195,23 @@ class WorldService:
     def _on_alive(self, name: str, alive: bool) -> None:
         with self.cond:
             if name == "monitor":
+                if self.monitor_alive and not alive:
+                    self.monitor_lost_at = self.wall()
                 self.monitor_alive = alive
                 self.next_barrier = 0
+            elif name == "router":
+                self.router_seen = True
+                if self.router_up and not alive:
+                    self.router_losses += 1
+                    self.router_lost_at = self.wall()
+                elif alive and not self.router_up:
+                    self.router_back_at = self.wall()
+                self.router_up = alive
             elif name.startswith("robot/"):
                 rid = name[len("robot/"):]
                 if rid in self.robot_ids:
                     (self.live.add if alive else self.live.discard)(rid)
-                    self.live_events.append((rid, alive))
+                    self.live_events.append((rid, alive, self.wall()))
             self.cond.notify_all()
 
     def _on_ack(self, msg, key: str) -> None:
@@ -221,25 +250,48 @@ class WorldService:
         b.declare_alive("world")
 
     def wait_for_robots(self, wanted: set[str] | None = None) -> None:
+        """Before the first tick: wait (bounded by world.start_timeout) for the robots, and
+        (bounded by monitor_timeout) for the monitor, so that it records from the first tick.
+        Says every WAIT_PROGRESS_SECONDS what it is still waiting for."""
         wanted = set(self.scenario.robot_ids_at_start) if wanted is None else wanted
-        deadline = self.wall() + self.scenario.world["start_timeout"]
+        start = self.wall()
+        deadline = start + self.scenario.world["start_timeout"]
+        monitor_deadline = start + self.monitor_timeout
+        next_note = start + 1.0  # the first line soon: a hand-started world says at once what it waits for
         with self.cond:
-            while not self.stop.is_set() and not wanted <= self.live:
-                left = deadline - self.wall()
-                if left <= 0:
+            while not self.stop.is_set():
+                now = self.wall()
+                robots_due = not wanted <= self.live and now < deadline
+                monitor_due = not self.monitor_alive and now < monitor_deadline
+                if not (robots_due or monitor_due):
                     break
-                self.cond.wait(min(left, 0.5))
-        missing = sorted(wanted - self.live)
+                if now >= next_note:
+                    next_note = now + WAIT_PROGRESS_SECONDS
+                    log.info("world: waiting for %s (%.0fs so far)", self._waiting_for(wanted, monitor_due), now - start)
+                ends = [t for t, due in ((deadline, robots_due), (monitor_deadline, monitor_due)) if due]
+                self.cond.wait(max(0.0, min(min(ends), next_note) - now))
+            missing = sorted(wanted - self.live)
+            monitor = self.monitor_alive
         if missing:
             log.warning("world: starting without %s (not alive after %.1fs)", ", ".join(missing),
                         self.scenario.world["start_timeout"])
+        if not monitor and self.monitor_timeout > 0 and not self.stop.is_set():
+            log.warning("world: starting without the monitor (not alive after %.1fs): the ticks before it "
+                        "comes are not recorded", self.monitor_timeout)
+
+    def _waiting_for(self, wanted: set[str], monitor: bool) -> str:
+        """'the monitor and robots r3, r7' (called holding self.cond)."""
+        missing = sorted(wanted - self.live)
+        parts = (["the monitor"] if monitor else []) + ([f"robot{'s' if len(missing) > 1 else ''} {', '.join(missing)}"]
+                                                         if missing else [])
+        return " and ".join(parts) or "nothing"
 
     # --- applying what arrived ---------------------------------------------
     def apply_pending(self) -> None:
         with self.cond:
             events, self.live_events = self.live_events, []
             controls, self.controls = self.controls, []
-        for rid, alive in events:
+        for rid, alive, _ in events:
             if not alive and rid in self.paused_robots:
                 continue  # a paused (SIGSTOPped) robot loses its lease; its body keeps the last command
             self.set_alive(rid, alive, "liveliness")
@@ -389,12 +441,14 @@ class WorldService:
         if ck is None:
             return None
         why = ""
+        if ck.get("swarm_id") != self.sid or ck.get("digest") != self.digest:
+            # another run's folder: resuming would mix the runs, starting afresh would overwrite it
+            other = (f"swarm {ck.get('swarm_id')!r}" if ck.get("swarm_id") != self.sid
+                     else f"another scenario ({ck.get('scenario')!r}, seed {ck.get('seed')})")
+            raise ResumeRefused(f"{self.out} holds the checkpoint of {other}, not of swarm {self.sid!r} with this "
+                                f"scenario: use another --out, or --no-resume to start afresh over it")
         if ck.get("format") != CHECKPOINT_FORMAT:
             why = f"checkpoint format {ck.get('format')!r}, this world writes {CHECKPOINT_FORMAT}"
-        elif ck.get("digest") != self.digest:
-            why = f"checkpoint of another scenario ({ck.get('scenario')!r}, seed {ck.get('seed')})"
-        elif ck.get("swarm_id") != self.sid:
-            why = f"checkpoint of swarm {ck.get('swarm_id')!r}, not {self.sid!r}"
         elif ck.get("ended"):
             self.already_ended = True
             why = f"the run completed (tick {ck.get('tick')})"
@@ -436,20 +490,51 @@ class WorldService:
             tick=tick, time=tick * self.scenario.tick_seconds, phase=phase,
             mode="lockstep" if self.lockstep else "realtime", ticks_total=self.scenario.ticks))
 
+    def counters(self, final: bool = False) -> dict:
+        return _counters.counters(self.bus.stats(), len(self.resumed_from), final=final)
+
+    def log_counters(self) -> None:
+        """A line the launcher reads back should this process be killed (it publishes nothing then)."""
+        now = time.monotonic()
+        if now >= self.next_counters_log:
+            self.next_counters_log = now + _counters.STATS_LOG_SECONDS
+            log.info("%s", _counters.log_line(self.counters()))
+
+    def publish_counters(self) -> None:
+        """The message counters at exit (Event bus_stats), before run_ended and the end clock."""
+        c = self.counters(final=True)
+        log.info("%s", _counters.log_line(c))
+        self.event(_counters.STATS_EVENT, f"received {c['received']}, dropped {c['dropped']} "
+                   f"({c['dropped_by_impairment']} by impairment)", c)
+
     def report_refusals(self) -> None:
+        self.log_counters()
         rep = self.bus.refusal_report(self.wall())
         if rep is not None:
             self.event("messages_refused", f"world refused {rep['refused_total']} message(s), saw {rep['forged_total']} "
                        f"forged under its name", rep, level="warning")
 
+    def bus_down(self) -> bool:
+        """The run's router is gone, or back so recently that the monitor's token may still be
+        on its way (under self.cond). Only a client star has a router process to lose."""
+        if not self.router_seen:
+            return False
+        if self.router_up and self.wall() - self.monitor_lost_at < OUTAGE_LEAD:
+            return True  # the monitor's token went first: the router's loss may be a moment behind
+        return not self.router_up or (not self.monitor_alive and self.wall() - self.router_back_at < RECONNECT_GRACE)
+
     def barrier(self, tick: int) -> None:
         with self.cond:
             self.barrier_tick = tick  # before the clock goes out: the answer may come at once
+            live_before, losses_before = set(self.live), self.router_losses
         self.publish_clock(tick, "barrier")
         deadline = self.wall() + self.scenario.monitor["barrier_timeout"]
         next_heartbeat = self.wall() + HOLD_HEARTBEAT
         with self.cond:
-            while tick not in self.acks and self.monitor_alive and not self.stop.is_set():
+            # A router fault is applied at this barrier: while the bus is down nothing can tick
+            # (no commands, no acks), so the barrier holds through the outage, and the run goes
+            # on at this tick as if no time had passed (exact replay, deploy/sim.py).
+            while tick not in self.acks and (self.monitor_alive or self.bus_down()) and not self.stop.is_set():
                 left = deadline - self.wall()
                 if left <= 0:
                     break
@@ -463,6 +548,11 @@ class WorldService:
             ack = self.acks.pop(tick, None)
             for old in [t for t in self.acks if t < tick]:
                 del self.acks[old]
+            outage = self.router_losses != losses_before
+        if outage:
+            ended = {f.get("target") for f in (ack.applied if ack is not None else [])
+                     if isinstance(f, dict) and f.get("kind") in ("kill", "stop")}
+            self.forget_outage(live_before, ended)
         if ack is None:
             if self.monitor_alive and not self.stop.is_set():
                 self.barrier_timeouts += 1
@@ -477,6 +567,37 @@ class WorldService:
             if isinstance(f, dict):
                 self.apply_fault(f)
         self.await_resumed([f.get("target") for f in ack.applied if isinstance(f, dict) and f.get("kind") == "resume"])
+
+    def forget_outage(self, live_before: set[str], ended: set[str] = frozenset()) -> None:
+        """After a router outage at a barrier: wait (bounded) for every robot that was live before
+        it to be live again (but those a kill or stop at this barrier `ended`, and paused ones,
+        which reconnect once resumed), then drop each one's first loss in the outage and the
+        return after it: the bus's, not the robot's (a body set dead and alive again would lose
+        its last command). Anything after that pair (a kill at the same barrier) stays."""
+        deadline = self.wall() + self.scenario.monitor["fault_timeout"]
+        wanted = live_before - self.paused_robots - set(ended)
+        with self.cond:
+            while not self.stop.is_set() and not wanted <= self.live:
+                left = deadline - self.wall()
+                if left <= 0:
+                    log.warning("world: %s not live again after the router outage",
+                                ", ".join(sorted(wanted - self.live)))
+                    break
+                self.cond.wait(min(left, 0.5))
+            since = self.router_lost_at - OUTAGE_LEAD
+            drop: set[int] = set()
+            for rid in live_before:
+                loss = next((i for i, (r, alive, wall) in enumerate(self.live_events)
+                             if r == rid and not alive and wall >= since), None)
+                if loss is None:
+                    continue
+                back = next((i for i, (r, alive, _) in enumerate(self.live_events) if i > loss and r == rid and alive), None)
+                if back is not None:
+                    drop.update((loss, back))
+            self.live_events = [ev for i, ev in enumerate(self.live_events) if i not in drop]
+            lost = sorted(wanted - self.live)
+        self.event("router_outage", f"bus down at the barrier of tick {self.barrier_tick}; {len(drop) // 2} robot(s) "
+                   f"back", {"tick": self.barrier_tick, "robots_back": len(drop) // 2, "robots_lost": lost})
 
     def await_resumed(self, robots: list) -> None:
         """A robot paused longer than its lease lost its liveliness token; it comes back once
@@ -677,6 +798,7 @@ class WorldService:
         self.wall_seconds = self.wall_before + self.elapsed()
         if self.outcome == "completed":
             self.save_checkpoint(self.scenario.ticks, ended=True)  # a restart now must not run it again
+        self.publish_counters()
         self.event("run_ended", f"{self.outcome} after {self.ticks_run} of {self.scenario.ticks} ticks, "
                    f"{sum(self.deadline_misses.values())} deadline misses", self.end_fields(),
                    level="info" if self.outcome == "completed" else "warning")
@@ -745,6 +867,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoint-sync", type=float, default=1.0, metavar="S",
                    help="fsync a checkpoint at most every S wall seconds (default 1; 0 = every one): the others "
                         "survive a kill of the world, not a machine crash")
+    p.add_argument("--monitor-timeout", type=float, default=None, metavar="S",
+                   help="wall seconds to wait for the monitor before tick 0, so that it records from the first tick "
+                        "(default: the scenario's world.start_timeout; 0 = a run without a monitor)")
     swarm_bus.add_session_arguments(p)
     return p
 
@@ -762,6 +887,8 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
         if not args.checkpoint_sync >= 0:
             raise ValueError(f"--checkpoint-sync must be >= 0 seconds, got {args.checkpoint_sync}")
+        if args.monitor_timeout is not None and not args.monitor_timeout >= 0:
+            raise ValueError(f"--monitor-timeout must be >= 0 seconds, got {args.monitor_timeout}")
     except ScenarioError as e:
         print(f"world_service: {e}", file=sys.stderr)
         return 2
@@ -772,19 +899,25 @@ def main(argv: list[str] | None = None) -> int:
     with swarm_bus.open_bus(options, args.swarm_id, "world", lockstep=scenario.mode == "lockstep",
                             seed=scenario.seed, rules=rules) as bus:
         service = WorldService(bus, scenario, world, out=args.out, resume=not args.no_resume,
-                               checkpoint_every=args.checkpoint_every, checkpoint_sync=args.checkpoint_sync)
+                               checkpoint_every=args.checkpoint_every, checkpoint_sync=args.checkpoint_sync,
+                               monitor_timeout=args.monitor_timeout)
         signal.signal(signal.SIGTERM, service.request_stop)
         signal.signal(signal.SIGINT, service.request_stop)
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
+        refused = False
         try:
             service.run()
+        except ResumeRefused as e:  # the folder is another run's: leave every file of it as it is
+            refused = True
+            print(f"world_service: {e}", file=sys.stderr)
+            return 2
         finally:
             if bus.prof is not None:
                 bus.prof.dump()
             summary = service.summary()
             if service.checkpoint_writer is not None:
                 service.checkpoint_writer.close()
-            if args.out and service.outcome != "already completed":  # keep the report of the run that completed
+            if args.out and service.outcome != "already completed" and not refused:  # keep the report of the run that completed
                 out = Path(args.out)
                 out.mkdir(parents=True, exist_ok=True)
                 tmp = out / "world.json.tmp"
