@@ -194,6 +194,7 @@ class BatchedCmommt:
         sensor_gens = [generator(s, "sensors") for s in seeds]
         self._miss_draws = ChunkedDraws(sensor_gens, (m, n + m), "uniform", self.chunk // 4 or 1)
         self._noise_draws = ChunkedDraws(sensor_gens, (m, n + m, 2), "normal", self.chunk // 4 or 1)
+        self._held_draws: dict[str, tuple[int, np.ndarray]] = {}  # stream -> (tick, block): _sensor_draws
         self._odo_draws = ChunkedDraws([generator(s, "odometry") for s in seeds], (m, 2), "normal", self.chunk)
         self.tick = 0
         return self.observe()
@@ -296,6 +297,18 @@ class BatchedCmommt:
         self.target_vel = vel
 
     # --- sensing -----------------------------------------------------------
+    def _sensor_draws(self, stream: str) -> np.ndarray:
+        """The tick's block of one sensor stream ("miss" or "noise"), drawn once per tick.
+        Sensing again within a tick (a fault changed a body or who is alive) re-reads the same
+        block: how often a world senses again differs between a live world (which re-senses for
+        each control at a barrier) and `swarm sim`, and must not move the stream of later ticks."""
+        held = self.__dict__.setdefault("_held_draws", {})
+        block = held.get(stream)
+        if block is None or block[0] != self.tick:
+            draws = self._miss_draws if stream == "miss" else self._noise_draws
+            block = held[stream] = (self.tick, draws.next())
+        return block[1]
+
     def observe(self) -> Readings:
         K, m, n = self.K, self.m, self.n
         others = np.concatenate([self.target_pos, self.robot_pos], axis=1)  # (K, n+m)
@@ -306,7 +319,7 @@ class BatchedCmommt:
         observing = seen[:, :, :n]
         miss = self.sensor_miss_probability
         if _count(miss):
-            seen = seen & (self._miss_draws.next() >= miss[:, :, None])
+            seen = seen & (self._sensor_draws("miss") >= miss[:, :, None])
         # Only a few pairs are in range (sensing covers a small part of the arena): bearings,
         # noise and rings are computed for those alone.
         flat = np.flatnonzero(seen)
@@ -315,7 +328,7 @@ class BatchedCmommt:
         noisy_r = _count(self.sensor_noise_range)
         sigma_b = self.params.sensor_noise_bearing
         if noisy_r or sigma_b > 0:
-            z = self._noise_draws.next().reshape(-1, 2)[flat]  # drawn whole, so use never shifts the stream
+            z = self._sensor_draws("noise").reshape(-1, 2)[flat]  # drawn whole, so use never shifts the stream
             rmax = np.broadcast_to(rng, seen.shape).ravel()[flat]
             sigma_r = np.broadcast_to(self.sensor_noise_range[:, :, None], seen.shape).ravel()[flat]
             d = np.clip(d + sigma_r * z[:, 0], 0.0, rmax)

@@ -104,7 +104,11 @@ def test_restart_of_a_running_robot_swaps_the_process_within_the_barrier(tmp_pat
     assert rep["broadcasts"]["r3"]["incarnations"] == [0, 1]
     assert rep["suspicions"]["true"] == 0 and rep["suspicions"]["false"] == 0, rep["suspicions"]
     alive = [r for r in recs if r.get("rec") == "alive" and r.get("process") == "robot/r3"]
-    assert [a["alive"] for a in alive][-2:] == [False, True]
+    # robots exit on the end clock (issue 18), so the last token loss is the end of the run's
+    end = [a for a in alive if a["tick"] >= TICKS - 1]
+    assert [a["alive"] for a in end] == [False], end
+    during = [a["alive"] for a in alive if a["tick"] < TICKS - 1]
+    assert during[-2:] == [False, True], alive
 
 
 @long_only

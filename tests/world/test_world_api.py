@@ -172,3 +172,27 @@ def test_stuck_body_pushes_nothing_and_dead_body_does_nothing():
     assert sensors["blue"].box.push_completed  # it believes it pushed
     assert truth.box.left == 0.0 and truth.box.right == 0.0
     assert "genghis" not in sensors and truth.alive == [True, False]
+
+
+def test_sensing_again_within_a_tick_reads_the_same_draws():
+    """A fault at a barrier makes a live world sense again within a tick (each control
+    invalidates the readings); `swarm sim` senses fewer times. With sensor misses and noise
+    on, the extra senses must neither change that tick's sensors nor shift later ticks'
+    (the chaos property test found A diverge after a replace while another robot had misses)."""
+    sc = swarm_bus.load_scenario("cmommt-paper").with_overrides(**{
+        "world.sensor_miss_probability": 0.5, "world.sensor_noise_range": 20.0, "world.sensor_noise_bearing": 0.1})
+    once, again = make_world(sc), make_world(sc)
+    once.reset(3)
+    again.reset(3)
+    ids = list(once.possible_agents)
+    seen = 0
+    for tick in range(1, 60):
+        a = once.step({})
+        b = again.step({})
+        if tick % 5 == 0:  # what a control at a barrier does: the readings are taken again
+            for _ in range(3):
+                again.degrade(ids[0], {})
+                assert again.observe()[1] == b[1]
+        assert a == b, tick
+        seen += sum(len(x.targets) for x in a[1].values())
+    assert seen > 0  # detections to miss and to blur: else the draws would not matter
