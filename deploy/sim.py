@@ -139,7 +139,8 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
                 if "controller" in params:
                     overrides[target]["controller"] = params["controller"]
             robots.pop(target, None)  # a fresh process, whether or not the old one was running
-            incarnation[target] += 1
+            if target in started:  # a robot that never had a process (a join not yet due) starts as
+                incarnation[target] += 1  # incarnation 0, the supervisor's first start
             world.set_alive(target, True)
             start(target, t)
         elif kind in ("pause", "resume"):

@@ -50,3 +50,15 @@ def test_up_and_sim_replay_the_same_run(faults, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("replay")
     diffs = differences(scenario_raw(faults, TICKS), tmp)
     assert not diffs, f"schedule {faults}:\n" + "\n".join(diffs)
+
+
+def test_sim_numbers_a_restart_before_a_join_as_the_supervisor_does():
+    """A robot whose join is not due yet has no process: a restart of it is the supervisor's first
+    start (incarnation 0), and sim's brain must take the same incarnation (its seed), or the runs
+    part when a random choice comes (make chaos's property test found them apart at tick 262)."""
+    from tests.chaos.replay_tools import run_sim
+
+    faults = [{"at": 2, "kind": "restart", "target": "r0"}, {"at": 104, "kind": "join", "target": "r0"}]
+    sim, _ = run_sim(scenario_raw(faults, TICKS))
+    assert sim["broadcasts"]["r0"]["incarnations"] == [0]
+    assert [f["kind"] for f in sim["faults"]] == ["restart"]  # the join finds it running and fails
