@@ -19,12 +19,11 @@ and regenerates the README's performance table (bench/perf_table.py).
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from scale import ROOT, loadavg, machine, run_stack, summarize_profile  # noqa: E402
+from scale import ROOT, loadavg, machine, run_stack, summarize_profile, write_result  # noqa: E402
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -61,14 +60,7 @@ def main(argv: list[str] | None = None) -> int:
         "stack": stack,
         "profile": {name: summarize_profile(p) for name, p in profiles.items()},
     }
-    text = json.dumps(result, indent=2)
-    print(text)
-    if not args.no_write:
-        Path(args.out).write_text(text + "\n")
-        import perf_table
-
-        perf_table.main([])
-    return 0
+    return write_result(result, args)
 
 
 if __name__ == "__main__":

@@ -292,6 +292,12 @@ def main(argv: list[str] | None = None) -> int:
               f"{(entry.get('skeleton') or {}).get('ticks_per_s')} ticks/s, ratio {entry.get('ratio_to_skeleton')}, "
               f"load {entry['loadavg_after']}", file=sys.stderr)
     result["ratio_to_skeleton"] = {n: e.get("ratio_to_skeleton") for n, e in result["by_n"].items()}
+    return write_result(result, args)
+
+
+def write_result(result: dict, args) -> int:
+    """Print the JSON and, unless --no-write, keep it at --out and regenerate the README's
+    performance table from it (scale.py and realtime.py both end here)."""
     text = json.dumps(result, indent=2)
     print(text)
     if not args.no_write:
