@@ -104,6 +104,7 @@ class RobotBrain:
         self._last_heard[rid] = key
         now = self.clock.now()
         self.team.last_activity[rid] = msg
+        self.team.changed.add(rid)
         # The teammate's own "rid:task" task_times keys name the tasks it can do.
         tasks = [k[len(rid) + 1:] for k in (msg.task_times or {}) if k.startswith(rid + ":")]
         self.core.hear(rid, msg.task, now, tasks=tasks)
@@ -121,10 +122,12 @@ class RobotBrain:
         now = self.clock.now()
         self.team.time = now
         self.team.robots_present = list(self.core.robots_present())
+        self.team.present_version = self.core.present_version
         if self.state is None:
             self.core.begin()  # the first tick: no motivation for the time before this incarnation ran
         self.state = self.core.step(self.mission.feedback(msg, self.team))
         command = self.mission.act(self.core.active, msg, self.team)
+        self.team.changed.clear()
         completed = self.mission.completions()
         for c in completed:
             self.core.complete(self._set_of_task.get(c.task, c.task), started=c.started)

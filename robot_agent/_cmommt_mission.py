@@ -57,26 +57,15 @@ class CmommtMission:
         self.rng = rng
         self._started = False
         self._cache: dict[str, tuple[object, np.ndarray, np.ndarray | None]] = {}
+        # (team view, its present_version, present ids, teammate_targets, teammate_positions)
+        self._view: tuple | None = None
 
     def feedback(self, sensors: Sensors, team: TeamView) -> dict[str, bool]:
         seen = len(sensors.targets) > 0
         return {TRACK: seen, SEARCH: not seen}
 
     def observation(self, sensors: Sensors, team: TeamView) -> Observation:
-        mates_targets: dict[str, np.ndarray] = {}
-        mates_pos: dict[str, np.ndarray] = {}
-        # in robot-id order: arrival order differs between processes and the sim, and the
-        # controller's sums (predictive_range, weights) must not depend on it
-        for rid, act in sorted(team.present().items()):
-            cached = self._cache.get(rid)
-            if cached is None or cached[0] is not act:  # arrays only rebuilt when a new broadcast arrived
-                tg = np.asarray(act.observed_targets, dtype=float).reshape(-1, 2) if act.observed_targets else _EMPTY
-                pos = np.asarray(act.position, dtype=float) if act.position is not None else None
-                cached = (act, tg, pos)
-                self._cache[rid] = cached
-            mates_targets[rid] = cached[1]
-            if cached[2] is not None:
-                mates_pos[rid] = cached[2]
+        mates_targets, mates_pos = self._teammates(team)
         rs = sensors.sensing_range
         return Observation(
             tick=sensors.tick, time=sensors.time, pose=np.asarray(sensors.pose, dtype=float),
@@ -85,7 +74,50 @@ class CmommtMission:
             target_ring=np.asarray(sensors.target_ring, dtype=float) if sensors.target_ring else np.full(16, rs),
             robot_ring=np.asarray(sensors.robot_ring, dtype=float) if sensors.robot_ring else np.full(16, rs),
             sensing_range=rs, max_speed=self.max_speed, max_turn_rate=self.max_turn_rate,
-            teammate_targets=mates_targets, teammate_positions=mates_pos)
+            teammate_targets=dict(mates_targets), teammate_positions=dict(mates_pos))  # copies: ours are kept
+
+    def _teammates(self, team: TeamView) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """Present teammates' broadcast targets and positions as arrays, in robot-id order
+        (arrival order differs between processes and the sim, and the controller's sums,
+        predictive_range and weights, must not depend on it). With the brain's change feed
+        (TeamView.present_version, .changed) only the teammates whose broadcast changed are
+        redone while the membership stays; the dicts are the same as a rebuild would give."""
+        view = self._view
+        if team.present_version is not None and view is not None and view[0] is team \
+                and view[1] == team.present_version:
+            _, _, present, mates_targets, mates_pos = view
+            for rid in team.changed:
+                if rid not in present:
+                    continue
+                act = team.last_activity.get(rid)
+                if act is None or rid not in mates_targets:
+                    break  # a member with no broadcast yet (gossip) or gone: rebuild
+                tg, pos = self._arrays(rid, act)
+                if (pos is None) != (rid not in mates_pos):
+                    break  # a position came or went: its place in mates_pos changes
+                mates_targets[rid] = tg
+                if pos is not None:
+                    mates_pos[rid] = pos
+            else:
+                return mates_targets, mates_pos
+        mates_targets = {}
+        mates_pos = {}
+        for rid, act in sorted(team.present().items()):
+            tg, pos = self._arrays(rid, act)
+            mates_targets[rid] = tg
+            if pos is not None:
+                mates_pos[rid] = pos
+        self._view = (team, team.present_version, frozenset(team.robots_present), mates_targets, mates_pos)
+        return mates_targets, mates_pos
+
+    def _arrays(self, rid: str, act) -> tuple[np.ndarray, np.ndarray | None]:
+        cached = self._cache.get(rid)
+        if cached is None or cached[0] is not act:  # arrays only rebuilt when a new broadcast arrived
+            tg = np.asarray(act.observed_targets, dtype=float).reshape(-1, 2) if act.observed_targets else _EMPTY
+            pos = np.asarray(act.position, dtype=float) if act.position is not None else None
+            cached = (act, tg, pos)
+            self._cache[rid] = cached
+        return cached[1], cached[2]
 
     def act(self, active: str | None, sensors: Sensors, team: TeamView) -> Command:
         obs = self.observation(sensors, team)

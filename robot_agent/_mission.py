@@ -34,6 +34,13 @@ class TeamView:
     time: float  # run-clock seconds of the tick being handled
     robots_present: list[str] = field(default_factory=list)  # from the ALLIANCE core (heard within tau)
     last_activity: dict[str, Activity] = field(default_factory=dict)  # teammate id -> its latest broadcast
+    # A change feed for missions that keep per-teammate work between ticks (CmommtMission):
+    # the brain sets present_version (the core's: it changes whenever robots_present's
+    # membership does) and keeps in `changed` the teammates whose last_activity it replaced
+    # since the previous tick (a set, so bounded by the team; emptied after each tick). None:
+    # no feed (a view built by hand), every tick is read from scratch.
+    present_version: int | None = None
+    changed: set[str] = field(default_factory=set)
 
     def present(self) -> dict[str, Activity]:
         """The latest broadcast of every teammate the core holds present."""

@@ -195,8 +195,14 @@ class AllianceCore:
         # Own prior per task: the smallest prior among the sets achieving it.
         self._own_prior: dict[str, float] = {}
         self._tasks_version = 0  # bumped when a teammate's tasks change (the cache of _known_task_times)
-        self._heard_version = 0  # bumped at every hear (the cache of _present)
-        self._present_cache: tuple | None = None
+        # robots_present, kept between steps (see _present_view): the sorted list, the set, the
+        # time it was computed at and the oldest last_heard in it; None = recompute
+        self._present_state: tuple | None = None
+        self._present_list: list[str] = []
+        self._present_set: frozenset[str] = frozenset()
+        self.present_version = 0  # bumped whenever robots_present's membership changes
+        self._mate_task_version = 0  # bumped whenever a teammate's current task changes (the cache of doing)
+        self._doing_cache: tuple | None = None
         self._times_cache: tuple | None = None
         for b in self.behaviour_sets:
             prior = params.initial_task_time if b.prior_task_time is None else b.prior_task_time
@@ -227,9 +233,12 @@ class AllianceCore:
                     self._new_episodes.add(task)
             mate.last_named[task] = time
             mate.ever_named.add(task)
-        mate.task = task
+        if mate.task != task:
+            mate.task = task
+            self._mate_task_version += 1
         mate.last_heard = time
-        self._heard_version += 1
+        if teammate not in self._present_set:
+            self._present_state = None  # a teammate that was not present may be now
 
     def hear_completion(self, teammate: str, task: str, started: float, finished: float) -> None:
         """A teammate finished a trial of `task`: its performance monitor records it.
@@ -275,19 +284,64 @@ class AllianceCore:
         return self._active
 
     def robots_present(self) -> list[str]:
-        return self._present(float(self.clock.now()))
+        return list(self._present_view(float(self.clock.now())))
 
-    def _present(self, t: float) -> list[str]:
+    def _present_view(self, t: float) -> list[str]:
+        """robots_present at t: the sorted teammates with t - last_heard <= tau (read only:
+        the list is kept until the membership changes, and then replaced, never mutated).
+
+        Without gossip it is recomputed only when it may have changed: a teammate that was
+        not in it is heard (hear() drops the state), or t passes the oldest last_heard in it
+        + tau, or the clock went back. Between those the membership is the same as a scan
+        would give, float for float: members' last_heard only rise (t - last_heard only
+        falls), and a non-member's t - last_heard only grows with t."""
         tau = self.params.tau
         if self.heard_elsewhere is not None:
-            return sorted(k for k, m in self._teammates.items() if t - max(m.last_heard, self.heard_elsewhere(k)) <= tau)
-        key = (t, tau, self._heard_version)  # several calls per tick, with nothing heard between
-        cache = self._present_cache
-        if cache is not None and cache[0] == key:
-            return list(cache[1])
-        present = sorted(k for k, m in self._teammates.items() if t - m.last_heard <= tau)
-        self._present_cache = (key, present)
-        return list(present)
+            present = sorted(k for k, m in self._teammates.items() if t - max(m.last_heard, self.heard_elsewhere(k)) <= tau)
+            if present != self._present_list:
+                self._set_present(present)
+            return self._present_list
+        state = self._present_state
+        if state is not None and t >= state[0] and t - state[1] <= tau:
+            return self._present_list
+        mates = self._teammates
+        present = sorted(k for k, m in mates.items() if t - m.last_heard <= tau)
+        if present != self._present_list:
+            self._set_present(present)
+        self._present_state = (t, min((mates[k].last_heard for k in present), default=math.inf))
+        return self._present_list
+
+    def _set_present(self, present: list[str]) -> None:
+        self._present_list = present
+        self._present_set = frozenset(present)
+        self.present_version += 1
+
+    def _doing(self, t: float, present: list[str]) -> dict[str, list[str]]:
+        """Who is performing which task: comm_received(i,k,j,t-tau,t), read as k's latest
+        broadcast (heard within tau) naming j; see "Performing" in the module docstring.
+        Read only (kept while the membership and every teammate's task stay the same)."""
+        tau = self.params.tau
+        mates = self._teammates
+        if self.heard_elsewhere is None:
+            # Without gossip a present k was heard within tau, and hear() sets last_named[task]
+            # and last_heard together: the window check below holds for every present k.
+            key = (self.present_version, self._mate_task_version)
+            cache = self._doing_cache
+            if cache is not None and cache[0] == key:
+                return cache[1]
+            doing: dict[str, list[str]] = {task: [] for task in self._tasks}
+            for k in present:
+                task = mates[k].task
+                if task and task in doing:
+                    doing[task].append(k)
+            self._doing_cache = (key, doing)
+            return doing
+        doing = {task: [] for task in self._tasks}
+        for k in present:
+            mate = mates[k]
+            if mate.task in doing and t - mate.last_named.get(mate.task, -math.inf) <= tau:
+                doing[mate.task].append(k)
+        return doing
 
     def task_time(self, robot: str, task: str) -> float:
         prior = self._own_prior.get(task, self.params.initial_task_time) if robot == self.robot_id else self.params.initial_task_time
@@ -300,33 +354,25 @@ class AllianceCore:
         dt = max(0.0, t - self._last_step)
         self._last_step = t
         events, self._pending_events = self._pending_events, []
-        present = self._present(t)
-        present_set = set(present)
-        for k in sorted(self._present_before - present_set):
-            events.append(f"lost {k} (silent > tau)")
-        for k in sorted(present_set - self._present_before):
-            events.append(f"present {k}")
-        self._present_before = present_set
+        present = self._present_view(t)
+        present_set = self._present_set
+        if present_set is not self._present_before:  # the membership changed since the last step
+            for k in sorted(self._present_before - present_set):
+                events.append(f"lost {k} (silent > tau)")
+            for k in sorted(present_set - self._present_before):
+                events.append(f"present {k}")
+            self._present_before = present_set
         new_episodes, self._new_episodes = self._new_episodes, set()
 
         me = self.robot_id
         learning = p.phase != "none"
         use_teammates = p.strategy != "I"
-        known = [me] + (present if use_teammates else [])
-        # high/low over the known robots able to do each of this robot's tasks.
-        times = self._known_task_times(known)
+        # high/low over the known robots (this one and, but for strategy I, the present ones)
+        # able to do each of this robot's tasks.
+        times, high, low, others_min = self._known_task_times(present if use_teammates else [])
         no_knowledge = learning and not self.monitors.robots()  # the seed's prose: all tasks in category 2
-        all_times = [v for per in times.values() for v in per.values()]
-        high, low = max(all_times), min(all_times)
         scale_factor = (p.max_delay - p.min_delay) / (high - low) if high - low > _EPS else 0.0
-
-        # Who is performing which task: comm_received(i,k,j,t-tau,t), read as k's latest broadcast
-        # (heard within tau) naming j; see "Performing" in the module docstring.
-        doing: dict[str, list[str]] = {task: [] for task in self._tasks}
-        for k in present:
-            mate = self._teammates[k]
-            if mate.task in doing and t - mate.last_named.get(mate.task, -math.inf) <= p.tau:
-                doing[mate.task].append(k)
+        doing = self._doing(t, present)
 
         prev_active = self._active
         # boredom(t) = prod_j activity_suppression_ij(t) * (boredom(t-1) + rate*dt): reset while any set is active.
@@ -340,8 +386,8 @@ class AllianceCore:
         for b in self.behaviour_sets:
             j, task = b.name, b.task
             own = times[task][me]
-            others = [v for k, v in times[task].items() if k != me]
-            cat = 1 if (not others or own <= min(others) + _EPS) and not doing[task] and not no_knowledge else 2
+            least = others_min[task]  # min over the others, None when there are none
+            cat = 1 if (least is None or own <= least + _EPS) and not doing[task] and not no_knowledge else 2
             category[j] = cat
             acquiescence[j] = 1
             fb = bool(feedback.get(j, False))
@@ -453,21 +499,25 @@ class AllianceCore:
             acquiescence=acquiescence,
             category=category,
             boredom=self._boredom,
-            robots_present=present,
+            robots_present=list(present),
             threshold=p.theta,
             task_times=self._task_time_table(),
             events=events,
         )
 
-    def _known_task_times(self, known: list[str]) -> dict[str, dict[str, float]]:
-        """task -> {robot: task_time} over the known robots able to do it: what
-        ``{task: {k: self.task_time(k, task) for k in known if self._can_do(k, task)}}`` says,
-        with the lookups hoisted out of the loop (it runs for every teammate at every tick)."""
-        key = (tuple(known), self.monitors.version, self._tasks_version)
+    def _known_task_times(self, mates_known: list[str]) -> tuple[dict[str, dict[str, float]], float, float, dict]:
+        """(times, high, low, others_min). times: task -> {robot: task_time} over the known
+        robots (this one, then `mates_known`) able to do it: what ``{task: {k: self.task_time(k,
+        task) for k in known if self._can_do(k, task)}}`` says, with the lookups hoisted out of
+        the loop. high/low: the largest and smallest of all those times; others_min: task ->
+        the smallest time of a robot other than this one (None: no other). Kept (read only by
+        step) while the present teammates, the trials and the teammates' tasks stay the same."""
+        key = (self.present_version if mates_known else -1, self.monitors.version, self._tasks_version)
         cache = self._times_cache
         if cache is not None and cache[0] == key:
-            return cache[1]  # nothing it depends on changed (read only by step)
+            return cache[1]
         me = self.robot_id
+        known = [me, *mates_known]
         mates = self._teammates
         prior = self.params.initial_task_time
         own_prior = self._own_prior
@@ -483,8 +533,14 @@ class AllianceCore:
                 if mate is None or mate.tasks is None or task in mate.tasks:
                     per[k] = learned.get((k, task), prior)
             out[task] = per
-        self._times_cache = (key, out)
-        return out
+        all_times = [v for per in out.values() for v in per.values()]
+        others_min = {}
+        for task, per in out.items():
+            others = [v for k, v in per.items() if k != me]
+            others_min[task] = min(others) if others else None
+        result = (out, max(all_times), min(all_times), others_min)
+        self._times_cache = (key, result)
+        return result
 
     def _can_do(self, robot: str, task: str) -> bool:
         if robot == self.robot_id:

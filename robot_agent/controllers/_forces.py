@@ -77,16 +77,27 @@ def target_weights(own_position: np.ndarray, targets_abs: np.ndarray, teammate_t
     own_dist = np.hypot(*(targets_abs - own_position).T) if k else np.zeros(0)
     observers = np.zeros(k)
     r2 = match_radius * match_radius
-    for rid, seen in teammate_targets.items():
+    # Who counts first: of a hundred teammates a few are nearby, and the match below is
+    # the costly part (the same weights either way: a teammate that does not count adds nothing).
+    counted = teammate_targets
+    if rule == "nearby":
+        if nearby_range is None:
+            return weights
+        # one vectorised distance per teammate (elementwise the same hypot as one at a time)
+        ids = list(teammate_positions)
+        if not ids:
+            return weights
+        off = np.array(list(teammate_positions.values()), dtype=float).reshape(-1, 2) - own_position
+        far = np.hypot(off[:, 0], off[:, 1]) > nearby_range
+        # in teammate_positions' order; any order gives the same counts (whole numbers added)
+        counted = {rid: teammate_targets[rid] for rid in (ids[i] for i in np.flatnonzero(~far))
+                   if rid in teammate_targets}
+    for rid, seen in counted.items():
         if len(seen) == 0:
             continue
-        # Who counts first: of a hundred teammates a few are nearby, and the match below is
-        # the costly part (the same weights either way: a teammate that does not count adds nothing).
         if rule in ("closer", "nearby"):
             pos = teammate_positions.get(rid)
             if pos is None:
-                continue
-            if rule == "nearby" and (nearby_range is None or np.hypot(*(pos - own_position)) > nearby_range):
                 continue
         diff = targets_abs[:, None, :] - seen[None, :, :]
         hit = ((diff * diff).sum(axis=2) <= r2).any(axis=1)
