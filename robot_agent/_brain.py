@@ -89,7 +89,8 @@ class RobotBrain:
         self.dropped_stale = 0
 
     # --- teammates ---------------------------------------------------------
-    def on_activity(self, msg: Activity) -> None:
+    def on_activity(self, msg: Activity, now: float | None = None) -> None:
+        """`now`: when it was received, on this robot's clock (default: now)."""
         rid = msg.robot
         if rid == self.id:
             return
@@ -102,7 +103,8 @@ class RobotBrain:
             self.dropped_stale += 1  # a duplicate or a reordered older broadcast: already acted on
             return
         self._last_heard[rid] = key
-        now = self.clock.now()
+        if now is None:
+            now = self.clock.now()
         self.team.last_activity[rid] = msg
         self.team.changed.add(rid)
         # The teammate's own "rid:task" task_times keys name the tasks it can do.

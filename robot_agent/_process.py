@@ -1,6 +1,10 @@
 """The robot process: a thin shell around RobotBrain (docs/architecture.md).
 
-Zenoh callbacks only enqueue; the main thread does the work. In lockstep, on
+Zenoh callbacks only enqueue; the main thread does the work. Teammates' broadcasts do not
+wake it: their callback appends them (with the receipt time on the run clock) to a deque
+the main thread drains before each sensors message and every 50 ms while idle; only
+sensors, the end and signals go through the inbox. At 100 robots that is 10 broadcasts a
+tick per robot that no longer cost a thread handoff each. In lockstep, on
 Sensors(t): bus.set_tick(t) (releases tick-delayed messages), wait (bounded)
 until the activity seqs the world listed have physically arrived, hand the
 brain every teammate broadcast of a tick before t, set the SimClock to t, run
@@ -26,6 +30,7 @@ command and a broadcast saying so; it resumes when sensors return.
 from __future__ import annotations
 
 import argparse
+import collections
 import logging
 import queue
 import signal
@@ -122,13 +127,17 @@ def main(argv: list[str] | None = None) -> int:
     # teammates' highest-seen and the world's activity_seqs keep rising across a restart.
     window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
     checks = ReceiverChecks(args.id, scenario.robot_ids, window)
+    # (Activity, receipt time on the run clock: realtime only) appended on Zenoh's thread
+    arrived: collections.deque = collections.deque()
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
                             seq_base=args.incarnation << 32) as bus:
         bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
         bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: (watch.heard(), inbox.put(("s", m))),
                       expect=Sensors, check=checks.sensors)
-        bus.subscribe(keys.all_activity(args.swarm_id), lambda m, k: inbox.put(("a", m)), expect=Activity,
-                      check=checks.activity)
+        receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
+        bus.subscribe(keys.all_activity(args.swarm_id),
+                      lambda m, k: arrived.append((m, receipt() if receipt is not None else None)),
+                      expect=Activity, check=checks.activity)
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
             bus.watch_forgeries(key, (key,))
@@ -149,6 +158,7 @@ def main(argv: list[str] | None = None) -> int:
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
         shell.world_heard = world_heard
+        shell.arrived = arrived
         shell.checks = checks
         shell.world = watch
         try:
@@ -259,6 +269,7 @@ class Shell:
         self.incarnation = int(getattr(args, "incarnation", 0))
         self.next_counters_log = 0.0
         self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
+        self.arrived: collections.deque = collections.deque()  # main() shares the activity subscriber's
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -286,6 +297,7 @@ class Shell:
                     self.prof.count(f"inbox_{kind}")
             except queue.Empty:
                 self.note_frozen()
+                self.drain_arrived()
                 self.report_refusals()
                 self.check_timeout()
                 continue
@@ -317,13 +329,28 @@ class Shell:
                 # since reconnecting takes longer than this wake-up).
                 checks.forget()
 
-    def on_activity(self, msg: Activity) -> None:
+    def drain_arrived(self) -> None:
+        """Hand over the broadcasts the activity callback has appended, in arrival order."""
+        arrived = self.arrived
+        if not arrived:
+            return
+        t0 = time.thread_time() if self.prof is not None else 0.0
+        n = 0
+        while arrived:
+            msg, received = arrived.popleft()
+            self.on_activity(msg, received)
+            n += 1
+        if self.prof is not None:
+            self.prof.add("cpu:activities", time.thread_time() - t0)
+            self.prof.count("activities", n)
+
+    def on_activity(self, msg: Activity, received: float | None = None) -> None:
         if self.lockstep:
             if msg.tick < self.deaf_before:
                 return  # sent while this process was paused, or before it started
             self.hold(msg)
         else:
-            self.brain.on_activity(msg)
+            self.brain.on_activity(msg, received)
 
     def hold(self, msg: Activity) -> None:
         if len(self.held) >= self.held_cap:  # bounded whatever arrives: the oldest goes
@@ -351,6 +378,7 @@ class Shell:
 
     def on_sensors(self, msg: Sensors) -> None:
         self.last_sensors = time.monotonic()
+        self.drain_arrived()  # what arrived before these sensors, as if each had woken the loop
         last = self.last_command
         if last is not None and msg.tick == last.tick:
             self.repeated_ticks += 1
@@ -386,7 +414,8 @@ class Shell:
                             ", ".join(f"{n} seq {q}" for n, q in sorted(missing.items())))
             if self.prof is not None:
                 self.prof.add("wait:teammates", time.perf_counter() - t_wait)
-            while True:  # what arrived while waiting
+            self.drain_arrived()  # what arrived while waiting (later ticks' broadcasts are held too)
+            while True:  # broadcasts put in the inbox (tests do) come after
                 try:
                     item = self.inbox.get_nowait()
                 except queue.Empty:
