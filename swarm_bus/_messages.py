@@ -31,6 +31,7 @@ MAX_PAYLOAD = 1 << 20  # bytes; a sample above it is dropped before it is decode
 TICK_WINDOW = 5  # ticks: a tick further ahead of the receiver's own is refused, never "latest wins"
 INCARNATION_STEP = 2  # an incarnation may rise by at most this much from the last one heard
 MAX_DEGRADE = 1e6  # a degrade value (speed, range, strength...) above it is refused
+BARRIER_STRIDE = 10  # ticks: BarrierAck.next_barrier lies at most this far past the acked tick
 
 
 class InvalidMessage(ValueError):

@@ -34,6 +34,7 @@ from pathlib import Path
 
 import swarm_bus
 from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, _counters, keys
+from swarm_bus._messages import BARRIER_STRIDE
 
 from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
 from ._checkpoint import CheckpointError, CheckpointWriter, read_checkpoint
@@ -560,8 +561,10 @@ class WorldService:
             return
         with self.cond:
             # a promise only from the monitor that answered (a liveliness change since resets it)
+            # and never past the stride the protocol allows: a malformed or hostile ack must not
+            # let the world run unheld (faults and requests unapplied) for as long as it says
             if self.monitor_alive and ack.next_barrier > tick + 1:
-                self.next_barrier = ack.next_barrier
+                self.next_barrier = min(ack.next_barrier, tick + BARRIER_STRIDE)
         self.apply_pending()  # liveliness changes the monitor's faults caused, before its verdict
         for f in ack.applied:
             if isinstance(f, dict):
