@@ -4,7 +4,10 @@ Zenoh callbacks only enqueue; the main thread does the work. Teammates' broadcas
 wake it: their callback appends them (with the receipt time on the run clock) to a deque
 the main thread drains before each sensors message and every 50 ms while idle; only
 sensors, the end and signals go through the inbox. At 100 robots that is 10 broadcasts a
-tick per robot that no longer cost a thread handoff each. In lockstep, on
+tick per robot that no longer cost a thread handoff each. In realtime they do not even run
+Python on Zenoh's thread: the subscription is polled (Bus.subscribe_polled) at those same
+moments, so a broadcast is heard when polled, at most a tick (or 50 ms) after it arrived.
+In lockstep, on
 Sensors(t): bus.set_tick(t) (releases tick-delayed messages), wait (bounded)
 until the activity seqs the world listed have physically arrived, hand the
 brain every teammate broadcast of a tick before t, set the SimClock to t, run
@@ -135,9 +138,13 @@ def main(argv: list[str] | None = None) -> int:
         bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: (watch.heard(), inbox.put(("s", m))),
                       expect=Sensors, check=checks.sensors)
         receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
-        bus.subscribe(keys.all_activity(args.swarm_id),
-                      lambda m, k: arrived.append((m, receipt() if receipt is not None else None)),
-                      expect=Activity, check=checks.activity)
+        on_arrival = lambda m, k: arrived.append((m, receipt() if receipt is not None else None))  # noqa: E731
+        poll_activity = None
+        if lockstep:  # the seqs seen must move as they arrive: on_sensors waits for them (wait_seen)
+            bus.subscribe(keys.all_activity(args.swarm_id), on_arrival, expect=Activity, check=checks.activity)
+        else:  # realtime: Zenoh's thread only queues them; the main thread polls before each tick
+            poll_activity = bus.subscribe_polled(keys.all_activity(args.swarm_id), on_arrival, expect=Activity,
+                                                 check=checks.activity)
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
             bus.watch_forgeries(key, (key,))
@@ -159,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep)
         shell.world_heard = world_heard
         shell.arrived = arrived
+        shell.poll_activity = poll_activity
         shell.checks = checks
         shell.world = watch
         try:
@@ -270,6 +278,7 @@ class Shell:
         self.next_counters_log = 0.0
         self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
         self.arrived: collections.deque = collections.deque()  # main() shares the activity subscriber's
+        self.poll_activity = None  # realtime: the polled activity subscription (Bus.subscribe_polled)
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -331,6 +340,8 @@ class Shell:
 
     def drain_arrived(self) -> None:
         """Hand over the broadcasts the activity callback has appended, in arrival order."""
+        if self.poll_activity is not None:
+            self.poll_activity()  # realtime: their receipt time is now (at most a tick or 50 ms late)
         arrived = self.arrived
         if not arrived:
             return

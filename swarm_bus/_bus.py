@@ -38,6 +38,9 @@ _KNOWN_KINDS = frozenset(MESSAGE_TYPES) | {"unknown", "oversize"}
 _MAX_REASONS = 64  # distinct refusal reasons kept per bus (reasons come from code, not from messages)
 # Kinds only the run's services send to steer it: one refused is an intrusion, not noise.
 CONTROL_KINDS = frozenset({"clock", "barrier_ack", "impairment", "world_control", "process_control"})
+# samples a polled subscription holds before Zenoh's receive path waits for a poll: about 40 s
+# of a 100-robot swarm's broadcasts (1/s each), so a poll every 50 ms never lets it fill
+POLLED_CAPACITY = 4096
 
 
 def bounded_kind(kind: str) -> str:
@@ -173,6 +176,39 @@ class Bus:
         if self.prof is not None:
             callback = self._timed(callback, "cpu:zenoh_cb:" + (expect.KIND if isinstance(expect, type) else key_expr))
         self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
+
+    def subscribe_polled(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None,
+                         capacity: int = POLLED_CAPACITY) -> Callable[[], int]:
+        """As subscribe(), but Zenoh's thread only queues the samples (in Rust: no Python, no
+        GIL): the returned poll() runs each queued sample through the same decode, checks,
+        seqs seen, impairment and handler on the caller's thread, and returns how many. Call
+        it often (a full queue of `capacity` samples stalls the session's receive path).
+        wait_seen() does not see these samples until polled: not for lockstep's waits."""
+        fixed_key = None if any(c in key_expr for c in "*$") else key_expr
+        on_sample = self._receiver(handler, expect, fixed_key, check)
+        sub = self.session.declare_subscriber(key_expr, self._zenoh.handlers.FifoChannel(capacity), **self._origin)
+        self._subs.append(sub)
+        prof = self.prof
+        section = "cpu:polled:" + (expect.KIND if isinstance(expect, type) else key_expr)
+
+        def poll() -> int:
+            n = 0
+            t0 = time.thread_time() if prof is not None else 0.0
+            while not self._closed:
+                try:
+                    sample = sub.try_recv()
+                except Exception:  # undeclared under us (closing)
+                    break
+                if sample is None:
+                    break
+                on_sample(sample)
+                n += 1
+            if prof is not None and n:
+                prof.add(section, time.thread_time() - t0)
+                prof.count(section, n)
+            return n
+
+        return poll
 
     def _timed(self, callback, section: str):
         prof, clock = self.prof, time.thread_time  # CPU of Zenoh's thread: not the waits for the GIL

@@ -88,6 +88,7 @@ class TickProfile:
         now = (time.perf_counter(), time.process_time(), time.thread_time())
         if self._first is None:
             self._first = now
+            self._threads_first = _thread_cpu()
             self.first_tick_wall = time.time()
             if self._cprofile is not None:
                 self._cprofile.enable()
@@ -104,6 +105,14 @@ class TickProfile:
             out["wall_us_per_tick"] = round(1e6 * wall / ticks, 1)
             out["cpu_us_per_tick"] = round(1e6 * (self._last[1] - self._first[1]) / ticks, 1)
             out["main_thread_cpu_us_per_tick"] = round(1e6 * (self._last[2] - self._first[2]) / ticks, 1)
+            # every thread's CPU (user + system) since the first tick, summed by thread name (the
+            # main thread is "python"; zenoh's runtime threads are net-0, rx-0, tx-0, app-0, ...)
+            before = getattr(self, "_threads_first", {})
+            by_name: dict[str, float] = {}
+            for tid, (name, cpu) in _thread_cpu().items():
+                by_name[name] = by_name.get(name, 0.0) + cpu - before.get(tid, (name, 0.0))[1]
+            out["threads_cpu_us_per_tick"] = {k: round(1e6 * v / ticks, 1) for k, v in
+                                              sorted(by_name.items(), key=lambda kv: -kv[1])}
         out["sections_us_per_tick"] = {k: round(1e6 * v[0] / ticks, 1) for k, v in
                                        sorted(self.sections.items(), key=lambda kv: -kv[1][0])}
         out["section_calls_per_tick"] = {k: round(v[1] / ticks, 2) for k, v in self.sections.items()}
@@ -126,6 +135,24 @@ class TickProfile:
             os.replace(tmp, path)
         except Exception:
             pass
+
+
+def _thread_cpu() -> dict[int, tuple[str, float]]:
+    """thread id -> (name, CPU seconds so far), from /proc/self/task (empty elsewhere)."""
+    out: dict[int, tuple[str, float]] = {}
+    hz = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
+    try:
+        for tid in os.listdir("/proc/self/task"):
+            try:
+                stat = Path(f"/proc/self/task/{tid}/stat").read_text()
+                name = stat[stat.index("(") + 1:stat.rindex(")")]
+                fields = stat[stat.rindex(")") + 2:].split()
+                out[int(tid)] = (name, (int(fields[11]) + int(fields[12])) / hz)
+            except (OSError, ValueError, IndexError):
+                continue
+    except OSError:
+        pass
+    return out
 
 
 def _quantiles(values: list[float]) -> dict:
