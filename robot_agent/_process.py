@@ -135,8 +135,13 @@ def main(argv: list[str] | None = None) -> int:
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
                             seq_base=args.incarnation << 32) as bus:
         bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
-        bus.subscribe(keys.sensors(args.swarm_id, args.id), lambda m, k: (watch.heard(), inbox.put(("s", m))),
-                      expect=Sensors, check=checks.sensors)
+        on_sensors = lambda m, k: (watch.heard(), inbox.put(("s", m)))  # noqa: E731
+        receive_sensors = None
+        if lockstep:  # checked on Zenoh's thread in arrival order with the broadcasts (their tick window)
+            bus.subscribe(keys.sensors(args.swarm_id, args.id), on_sensors, expect=Sensors, check=checks.sensors)
+        else:  # realtime: the raw sample goes into the inbox (no Python on Zenoh's thread); decoded here
+            receive_sensors = bus.subscribe_handoff(keys.sensors(args.swarm_id, args.id), inbox.put, on_sensors,
+                                                    expect=Sensors, check=checks.sensors)
         receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
         on_arrival = lambda m, k: arrived.append((m, receipt() if receipt is not None else None))  # noqa: E731
         poll_activity = None
@@ -158,8 +163,13 @@ def main(argv: list[str] | None = None) -> int:
             if m.phase == "end":
                 inbox.put(("end", None))  # the final counts go out while the monitor still listens
 
-        bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
-                      check=checks.clock)  # the launcher relays the world's end to a late monitor
+        poll_clock = None
+        if lockstep:  # its arrival times the robot's safety clock while the world holds a barrier
+            bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
+                          check=checks.clock)  # the launcher relays the world's end to a late monitor
+        else:  # realtime: polled with the broadcasts (the end is seen within a tick)
+            poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
+                                              check=checks.clock)
         bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
@@ -167,6 +177,8 @@ def main(argv: list[str] | None = None) -> int:
         shell.world_heard = world_heard
         shell.arrived = arrived
         shell.poll_activity = poll_activity
+        shell.poll_clock = poll_clock
+        shell.receive_sensors = receive_sensors
         shell.checks = checks
         shell.world = watch
         try:
@@ -279,6 +291,8 @@ class Shell:
         self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
         self.arrived: collections.deque = collections.deque()  # main() shares the activity subscriber's
         self.poll_activity = None  # realtime: the polled activity subscription (Bus.subscribe_polled)
+        self.poll_clock = None  # realtime: the polled clock subscription
+        self.receive_sensors = None  # realtime: decodes a raw sensors sample taken from the inbox
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -298,11 +312,16 @@ class Shell:
                 return "world gone"
             try:
                 if self.prof is None:
-                    kind, msg = self.inbox.get(timeout=0.05)
+                    item = self.inbox.get(timeout=0.05)
                 else:
                     t0 = time.perf_counter()
-                    kind, msg = self.inbox.get(timeout=0.05)
+                    item = self.inbox.get(timeout=0.05)
                     self.prof.add("wait:inbox", time.perf_counter() - t0)
+                if type(item) is not tuple:  # a raw sample (realtime sensors): its handler queues it decoded
+                    self.receive_sensors(item)  # type: ignore[misc]
+                    continue
+                kind, msg = item
+                if self.prof is not None:
                     self.prof.count(f"inbox_{kind}")
             except queue.Empty:
                 self.note_frozen()
@@ -342,6 +361,8 @@ class Shell:
         """Hand over the broadcasts the activity callback has appended, in arrival order."""
         if self.poll_activity is not None:
             self.poll_activity()  # realtime: their receipt time is now (at most a tick or 50 ms late)
+        if self.poll_clock is not None:
+            self.poll_clock()
         arrived = self.arrived
         if not arrived:
             return
@@ -377,6 +398,9 @@ class Shell:
                 item = self.inbox.get_nowait()
             except queue.Empty:
                 break
+            if type(item) is not tuple:  # a raw sample: decoded, it comes back as ("s", msg)
+                self.receive_sensors(item)  # type: ignore[misc]
+                continue
             if item[0] == "s" and item[1].tick >= msg.tick:
                 msg = item[1]
             elif item[0] == "a":

@@ -210,6 +210,20 @@ class Bus:
 
         return poll
 
+    def subscribe_handoff(self, key_expr: str, put: Callable[[object], None], handler: Handler, expect=None,
+                          check: Check | None = None) -> Callable[[object], None]:
+        """As subscribe(), but Zenoh's thread only calls `put(sample)` (e.g. a SimpleQueue's
+        put: C code, no Python frame) to hand the raw sample to the caller's own thread, which
+        passes it to the returned receive(sample): the decode, checks, seqs seen, impairment
+        and handler run there. For a process whose main thread waits on that queue anyway:
+        the sample wakes it once and is decoded where its handler's work runs, warm."""
+        fixed_key = None if any(c in key_expr for c in "*$") else key_expr
+        receive = self._receiver(handler, expect, fixed_key, check)
+        if self.prof is not None:
+            receive = self._timed(receive, "cpu:handoff:" + (expect.KIND if isinstance(expect, type) else key_expr))
+        self._subs.append(self.session.declare_subscriber(key_expr, put, **self._origin))
+        return receive
+
     def _timed(self, callback, section: str):
         prof, clock = self.prof, time.thread_time  # CPU of Zenoh's thread: not the waits for the GIL
 
