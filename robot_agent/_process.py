@@ -1,12 +1,13 @@
 """The robot process: a thin shell around RobotBrain (docs/architecture.md).
 
-Zenoh callbacks only enqueue; the main thread does the work. Teammates' broadcasts do not
-wake it: their callback appends them (with the receipt time on the run clock) to a deque
-the main thread drains before each sensors message and every 50 ms while idle; only
-sensors, the end and signals go through the inbox. At 100 robots that is 10 broadcasts a
-tick per robot that no longer cost a thread handoff each. In realtime they do not even run
-Python on Zenoh's thread: the subscription is polled (Bus.subscribe_polled) at those same
-moments, so a broadcast is heard when polled, at most a tick (or 50 ms) after it arrived.
+No Python runs on Zenoh's thread: the main thread does all the work. The sensors sample
+goes raw into the inbox (the subscription's callback is the queue's own C put) and is
+decoded by the main thread waiting there; teammates' broadcasts and the world's clocks
+wait in Zenoh's queues (Bus.subscribe_polled) until the main thread polls them: before
+each sensors message, every 50 ms while idle, and while it waits for the broadcasts the
+world listed. At 100 robots that is 10 broadcasts a tick per robot that cost no thread
+handoff and no GIL hand-over each. A realtime broadcast is heard when polled, at most a
+tick (or 50 ms) after it arrived; a lockstep one at the tick that hands it over, as before.
 In lockstep, on
 Sensors(t): bus.set_tick(t) (releases tick-delayed messages), wait (bounded)
 until the activity seqs the world listed have physically arrived, hand the
@@ -135,21 +136,16 @@ def main(argv: list[str] | None = None) -> int:
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
                             seq_base=args.incarnation << 32) as bus:
         bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
+        # No Python on Zenoh's thread: the raw sensors sample goes into the inbox and is decoded
+        # here; broadcasts and clocks wait in Zenoh's queues until the main thread polls them
+        # (before each tick, every 50 ms while idle, and while it waits for listed broadcasts).
         on_sensors = lambda m, k: (watch.heard(), inbox.put(("s", m)))  # noqa: E731
-        receive_sensors = None
-        if lockstep:  # checked on Zenoh's thread in arrival order with the broadcasts (their tick window)
-            bus.subscribe(keys.sensors(args.swarm_id, args.id), on_sensors, expect=Sensors, check=checks.sensors)
-        else:  # realtime: the raw sample goes into the inbox (no Python on Zenoh's thread); decoded here
-            receive_sensors = bus.subscribe_handoff(keys.sensors(args.swarm_id, args.id), inbox.put, on_sensors,
-                                                    expect=Sensors, check=checks.sensors)
+        receive_sensors = bus.subscribe_handoff(keys.sensors(args.swarm_id, args.id), inbox.put, on_sensors,
+                                                expect=Sensors, check=checks.sensors)
         receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
         on_arrival = lambda m, k: arrived.append((m, receipt() if receipt is not None else None))  # noqa: E731
-        poll_activity = None
-        if lockstep:  # the seqs seen must move as they arrive: on_sensors waits for them (wait_seen)
-            bus.subscribe(keys.all_activity(args.swarm_id), on_arrival, expect=Activity, check=checks.activity)
-        else:  # realtime: Zenoh's thread only queues them; the main thread polls before each tick
-            poll_activity = bus.subscribe_polled(keys.all_activity(args.swarm_id), on_arrival, expect=Activity,
-                                                 check=checks.activity)
+        poll_activity = bus.subscribe_polled(keys.all_activity(args.swarm_id), on_arrival, expect=Activity,
+                                             check=checks.activity)
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
             bus.watch_forgeries(key, (key,))
@@ -163,13 +159,8 @@ def main(argv: list[str] | None = None) -> int:
             if m.phase == "end":
                 inbox.put(("end", None))  # the final counts go out while the monitor still listens
 
-        poll_clock = None
-        if lockstep:  # its arrival times the robot's safety clock while the world holds a barrier
-            bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
-                          check=checks.clock)  # the launcher relays the world's end to a late monitor
-        else:  # realtime: polled with the broadcasts (the end is seen within a tick)
-            poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
-                                              check=checks.clock)
+        # the launcher relays the world's end to a late monitor; polled, the end is seen within 50 ms
+        poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage, check=checks.clock)
         bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
@@ -359,10 +350,10 @@ class Shell:
 
     def drain_arrived(self) -> None:
         """Hand over the broadcasts the activity callback has appended, in arrival order."""
+        if self.poll_clock is not None:  # first: a clock moves the tick window the broadcasts are checked in
+            self.poll_clock()
         if self.poll_activity is not None:
             self.poll_activity()  # realtime: their receipt time is now (at most a tick or 50 ms late)
-        if self.poll_clock is not None:
-            self.poll_clock()
         arrived = self.arrived
         if not arrived:
             return
@@ -438,7 +429,7 @@ class Shell:
             want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
                     if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
             t_wait = time.perf_counter() if self.prof is not None else 0.0
-            if want and not self.bus.wait_seen("activity", want, SYNC_WAIT):
+            if want and not self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
                 # Lost for good (e.g. published before the link to that teammate existed): wait for
                 # it once, not at every tick until its next broadcast.
                 seen = self.bus.seen("activity")

@@ -41,6 +41,7 @@ CONTROL_KINDS = frozenset({"clock", "barrier_ack", "impairment", "world_control"
 # samples a polled subscription holds before Zenoh's receive path waits for a poll: about 40 s
 # of a 100-robot swarm's broadcasts (1/s each), so a poll every 50 ms never lets it fill
 POLLED_CAPACITY = 4096
+POLL_PAUSE_MIN, POLL_PAUSE_MAX = 0.0002, 0.005  # seconds between polls while wait_seen waits on a polled subscription
 
 
 def bounded_kind(kind: str) -> str:
@@ -183,7 +184,7 @@ class Bus:
         GIL): the returned poll() runs each queued sample through the same decode, checks,
         seqs seen, impairment and handler on the caller's thread, and returns how many. Call
         it often (a full queue of `capacity` samples stalls the session's receive path).
-        wait_seen() does not see these samples until polled: not for lockstep's waits."""
+        wait_seen() sees these samples only once polled: pass it the poll."""
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
         on_sample = self._receiver(handler, expect, fixed_key, check)
         sub = self.session.declare_subscriber(key_expr, self._zenoh.handlers.FifoChannel(capacity), **self._origin)
@@ -422,11 +423,25 @@ class Bus:
                 _, _, handler, msg, key = heapq.heappop(self._delayed)
             self._deliver(handler, msg, key)
 
-    def wait_seen(self, kind: str, seqs: dict[str, int], timeout: float) -> bool:
+    def wait_seen(self, kind: str, seqs: dict[str, int], timeout: float,
+                  poll: Callable[[], int] | None = None) -> bool:
         """Block until, for every sender in `seqs`, a `kind` message with seq >= seqs[sender]
         has arrived (whatever the impairment layer then did with it). False on timeout.
-        Lockstep uses it so that every robot sees the same broadcasts at the same tick."""
+        Lockstep uses it so that every robot sees the same broadcasts at the same tick.
+        `poll`: the poll() of the polled subscription that receives them (subscribe_polled):
+        it is called until they are in, with short sleeps between (nothing else moves the seqs)."""
         deadline = time.monotonic() + timeout
+        if poll is not None:
+            pause = POLL_PAUSE_MIN
+            while True:
+                poll()
+                if all(self._seen.get((kind, s), 0) >= q for s, q in seqs.items() if s != self.name):
+                    return True
+                left = deadline - time.monotonic()
+                if left <= 0 or self._closed:
+                    return False
+                time.sleep(min(pause, left))
+                pause = min(2 * pause, POLL_PAUSE_MAX)
         with self._seen_cond:
             self._seen_waiters += 1
             try:

@@ -186,3 +186,31 @@ def test_lockstep_publish_of_a_tick_advances_the_bus(session, swarm_id):
         assert got == []
         world.publish(keys.clock(swarm_id), swarm_bus.ClockMessage(tick=4, time=0.4))
         assert got == [3]
+
+
+def test_polled_and_handed_off_subscriptions_run_the_pipeline_on_the_callers_thread(session, swarm_id):
+    """subscribe_polled: nothing is handled until poll(), which then runs decode, checks, seqs
+    seen and handler on the calling thread; wait_seen with the poll sees them. subscribe_handoff:
+    Zenoh only calls the given put; receive() does the rest. Refusals count as for subscribe."""
+    import queue
+
+    got, threads = [], set()
+    raw: queue.SimpleQueue = queue.SimpleQueue()
+    with Bus(session, swarm_id, "robot/r1") as rx, Bus(session, swarm_id, "robot/r2", listen_impairment_control=False) as tx:
+        handler = lambda m, k: (got.append(m.tick), threads.add(threading.get_ident()))  # noqa: E731
+        poll = rx.subscribe_polled(keys.all_activity(swarm_id), handler, expect=Activity,
+                                   check=lambda m, k: "odd tick" if m.tick % 2 else None)
+        receive = rx.subscribe_handoff(keys.sensors(swarm_id, "r1"), raw.put, handler)
+        for t in range(4):
+            tx.publish(keys.activity(swarm_id, "r2"), _activity(t))
+        time.sleep(0.2)  # time to arrive (and be queued)
+        assert got == [] and rx.received["activity"] == 0  # queued in Zenoh, not handled
+        assert rx.wait_seen("activity", {"robot/r2": 3}, timeout=5, poll=poll)
+        assert got == [0, 2] and rx.refused["activity:odd tick"] == 2 and rx.seen("activity") == {"robot/r2": 3}
+        assert poll() == 0 and rx.wait_seen("activity", {"robot/r2": 9}, timeout=0.05, poll=poll) is False
+        tx.publish(keys.sensors(swarm_id, "r1"), swarm_bus.Sensors(robot="r1", tick=7, time=0.7, pose=[0.0, 0.0, 0.0],
+                                                                sensing_range=1.0))
+        sample = raw.get(timeout=5)
+        assert got == [0, 2]
+        receive(sample)
+        assert got == [0, 2, 7] and threads == {threading.get_ident()}
