@@ -123,8 +123,10 @@ class RobotBrain:
         self.last_targets = [[px + dx, py + dy] for dx, dy in msg.targets]
         now = self.clock.now()
         self.team.time = now
-        self.team.robots_present = list(self.core.robots_present())
-        self.team.present_version = self.core.present_version
+        present = self.core.present_view()  # read only
+        if self.team.present_version != self.core.present_version:  # a copy only when it changed
+            self.team.robots_present = list(present)
+            self.team.present_version = self.core.present_version
         if self.state is None:
             self.core.begin()  # the first tick: no motivation for the time before this incarnation ran
         self.state = self.core.step(self.mission.feedback(msg, self.team))

@@ -199,6 +199,7 @@ class AllianceCore:
         # time it was computed at and the oldest last_heard in it; None = recompute
         self._present_state: tuple | None = None
         self._present_list: list[str] = []
+        self._present_public: list[str] = []
         self._present_set: frozenset[str] = frozenset()
         self.present_version = 0  # bumped whenever robots_present's membership changes
         self._mate_task_version = 0  # bumped whenever a teammate's current task changes (the cache of doing)
@@ -286,6 +287,11 @@ class AllianceCore:
     def robots_present(self) -> list[str]:
         return list(self._present_view(float(self.clock.now())))
 
+    def present_view(self) -> list[str]:
+        """robots_present() now without the copy: read only (see _present_view); present_version
+        says when it changed."""
+        return self._present_view(float(self.clock.now()))
+
     def _present_view(self, t: float) -> list[str]:
         """robots_present at t: the sorted teammates with t - last_heard <= tau (read only:
         the list is kept until the membership changes, and then replaced, never mutated).
@@ -313,6 +319,7 @@ class AllianceCore:
 
     def _set_present(self, present: list[str]) -> None:
         self._present_list = present
+        self._present_public = list(present)  # MotivationState's: shared by the states until it changes
         self._present_set = frozenset(present)
         self.present_version += 1
 
@@ -499,7 +506,7 @@ class AllianceCore:
             acquiescence=acquiescence,
             category=category,
             boredom=self._boredom,
-            robots_present=list(present),
+            robots_present=self._present_public,
             threshold=p.theta,
             task_times=self._task_time_table(),
             events=events,
