@@ -1,9 +1,10 @@
 """The robot process: a thin shell around RobotBrain (docs/architecture.md).
 
-No Python runs on Zenoh's thread: the main thread does all the work. The sensors sample
+Almost no Python runs on Zenoh's thread: the main thread does the work. The sensors sample
 goes raw into the inbox (the subscription's callback is the queue's own C put) and is
-decoded by the main thread waiting there; teammates' broadcasts and the world's clocks
-wait in Zenoh's queues (Bus.subscribe_polled) until the main thread polls them: before
+decoded by the main thread waiting there; teammates' broadcasts (and in realtime the world's
+clocks; a lockstep clock must move the tick window on arrival, see main()) wait in Zenoh's
+queues (Bus.subscribe_polled) until the main thread polls them: before
 each sensors message, every 50 ms while idle, and while it waits for the broadcasts the
 world listed. At 100 robots that is 10 broadcasts a tick per robot that cost no thread
 handoff and no GIL hand-over each. A realtime broadcast is heard when polled, at most a
@@ -159,8 +160,16 @@ def main(argv: list[str] | None = None) -> int:
             if m.phase == "end":
                 inbox.put(("end", None))  # the final counts go out while the monitor still listens
 
-        # the launcher relays the world's end to a late monitor; polled, the end is seen within 50 ms
-        poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage, check=checks.clock)
+        # (the launcher relays the world's end to a late monitor)
+        poll_clock = None
+        if lockstep:
+            # On Zenoh's thread, in arrival order: the clock moves the tick reference that the
+            # impairment controls arriving after it (also on Zenoh's thread) are checked against;
+            # polled later, a robot back from a pause refused the controls of its resume barrier.
+            bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage, check=checks.clock)
+        else:  # realtime (no tick window on controls): polled with the broadcasts, the end seen within 50 ms
+            poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
+                                              check=checks.clock)
         bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
@@ -308,8 +317,8 @@ class Shell:
                     t0 = time.perf_counter()
                     item = self.inbox.get(timeout=0.05)
                     self.prof.add("wait:inbox", time.perf_counter() - t0)
-                if type(item) is not tuple:  # a raw sample (realtime sensors): its handler queues it decoded
-                    self.receive_sensors(item)  # type: ignore[misc]
+                if type(item) is not tuple:  # a raw sensors sample: its handler queues it decoded
+                    self.take_raw(item)
                     continue
                 kind, msg = item
                 if self.prof is not None:
@@ -347,6 +356,17 @@ class Shell:
                 # ticks ahead: the first tick heard is the reference again (before it arrives,
                 # since reconnecting takes longer than this wake-up).
                 checks.forget()
+
+    def take_raw(self, sample) -> None:
+        """Decode and check a raw sensors sample from the inbox. First what its arrival says
+        of this process (stopped past FROZEN_GAP: the tick reference is forgotten) and the
+        clocks that came before it: a robot back from a pause hears the resume barrier's
+        Clock(paused) before any sensors, and that clock must move its tick window first, as
+        when it was handled on arrival (else the first sensors are refused: a deadline miss)."""
+        self.note_frozen()
+        if self.poll_clock is not None:
+            self.poll_clock()
+        self.receive_sensors(sample)  # type: ignore[misc]
 
     def drain_arrived(self) -> None:
         """Hand over the broadcasts the activity callback has appended, in arrival order."""
@@ -390,7 +410,7 @@ class Shell:
             except queue.Empty:
                 break
             if type(item) is not tuple:  # a raw sample: decoded, it comes back as ("s", msg)
-                self.receive_sensors(item)  # type: ignore[misc]
+                self.take_raw(item)
                 continue
             if item[0] == "s" and item[1].tick >= msg.tick:
                 msg = item[1]
