@@ -25,6 +25,7 @@ from typing import Any, Iterable
 
 from swarm_bus import Activity, Truth
 
+from ._seqgaps import SeqGaps
 from ._suspicions import SuspicionTracker
 from .scoring import BoxScorer, CmommtScorer
 
@@ -111,6 +112,7 @@ class RunObserver:
         self.gaps: list[dict] = []
         self.events: dict[str, int] = {}
         self.process_reports: list[dict] = []
+        self.activity_seqs = SeqGaps()  # broadcasts the monitor never heard (envelope seq gaps)
         # process -> incarnation -> its bus_stats (swarm_bus._counters): the newest of each incarnation
         self.process_stats: dict[str, dict[int, dict]] = {}
         self.truths_seen = 0
@@ -167,6 +169,7 @@ class RunObserver:
 
     def on_activity(self, act: Activity, wall: float | None = None) -> None:
         r = self.robots.setdefault(act.robot, _RobotObs())
+        self.activity_seqs.on_seq(act.robot, act.seq)
         prev_present = r.present
         prev_task = r.task
         r.count += 1
@@ -325,6 +328,8 @@ class RunObserver:
             "takeovers": list(self.takeovers),
             # teammates presumed dead, per observer and teammate, true and false (monitor/_suspicions.py)
             "suspicions": self.suspicions.summary(),
+            # robot -> its activity broadcasts the monitor never heard (seq numbers skipped)
+            "activity_missed": self.activity_seqs.missed(),
             # faults whose robot had a task that no teammate named afterwards (e.g. Experiment 2's GREEN going home)
             "not_taken_over": [{"robot": w["robot"], "fault_kind": w["kind"], "fault_tick": w["fault_tick"], "task": w["task"]}
                                for w in self._watches if w["task"] and w["taken"] is None],
@@ -372,7 +377,8 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
     """(problems, notes) of a report: what makes a run fail, and what it did that was planned.
 
     Problems: the run ended before its planned ticks or without an end recorded; it scored
-    fewer ticks than the world ran (unless a scheduled monitor-kill explains every gap); a
+    fewer ticks than the world ran (unless a scheduled monitor-kill explains every gap); it
+    never heard some robot's activity broadcast (unless a monitor-kill or router fault explains it); a
     control message (clock, barrier ack, impairment, world control, process control) was
     refused, or a message was seen forged under a process's name; more than `threshold`
     other messages were refused. The launcher adds what only it knows (deploy/_up.py)."""
@@ -403,6 +409,18 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
                                   "router fault (ticks " + ", ".join(f"{a}-{b}" for a, b in ranges) + ")"))
         else:
             problems.append(_problem("ticks_unscored", text))
+    missed = {str(r): n for r, n in (report.get("activity_missed") or {}).items() if isinstance(n, int) and n > 0}
+    if missed:
+        lost = sum(missed.values())
+        text = (f"the monitor never heard {lost} activity broadcast(s) (seq numbers skipped: "
+                + ", ".join(f"{r} {n}" for r, n in sorted(missed.items())) + "), so the trace and the "
+                "liveness figures lack them")
+        # a monitor restart or a router outage loses broadcasts by design: the fault explains them
+        explaining = sorted({f.get("kind") for f in report.get("faults", []) if f.get("kind") in ("monitor-kill", "router")})
+        if explaining:
+            notes.append(_problem("activity_missed_by_fault", text + ", during scheduled " + " and ".join(explaining) + " faults"))
+        else:
+            problems.append(_problem("activity_missed", text))
     controls, intrusions, data, forged = [], [], 0, []
     jumped = 0
     jumps = len([f for f in report.get("faults", []) if f.get("kind") == "router"]) if report.get("mode") == "realtime" else 0

@@ -64,6 +64,43 @@ def test_the_clock_jump_after_a_realtime_router_outage_is_a_note_once_per_outage
     assert codes(assess(_report(refusals=once, faults=[router], mode="lockstep"))[0]) == ["forged_control_refused"]
 
 
+def test_a_broadcast_the_monitor_never_heard_fails_the_run_unless_a_monitor_or_router_fault_explains_it():
+    problems, notes = assess(_report(activity_missed={"r2": 3}))
+    assert codes(problems) == ["activity_missed"] and "r2 3" in problems[0]["message"] and notes == []
+    for kind in ("monitor-kill", "router"):
+        problems, notes = assess(_report(activity_missed={"r2": 3}, faults=[{"kind": kind, "tick": 40}]))
+        assert problems == [] and codes(notes) == ["activity_missed_by_fault"]
+    # other faults lose nothing on the monitor's unimpaired bus: still a problem
+    problems, _ = assess(_report(activity_missed={"r2": 1}, faults=[{"kind": "loss", "tick": 40}]))
+    assert codes(problems) == ["activity_missed"]
+
+
+def test_seq_gaps_count_skipped_numbers_per_incarnation_late_arrivals_fill_them_memory_bounded():
+    from monitor._seqgaps import MISSING_KEPT, SeqGaps
+
+    g = SeqGaps()
+    for n in (1, 2, 4, 5, 8):
+        g.on_seq("r1", n)
+    assert g.missed() == {"r1": 3}  # 3, 6, 7
+    g.on_seq("r1", 6)  # reordered by latency: arrived after all
+    g.on_seq("r1", 5)  # a duplicate changes nothing
+    assert g.missed() == {"r1": 2}
+    # a restart numbers from 1 above its incarnation's base: no gap between incarnations
+    for n in (1, 2, 3):
+        g.on_seq("r2", n)
+    for n in (1, 2):
+        g.on_seq("r2", (1 << 32) | n)
+    assert g.missed() == {"r1": 2}
+    # an incarnation whose first broadcasts never arrived
+    g.on_seq("r3", (2 << 32) | 3)
+    assert g.missed() == {"r1": 2, "r3": 2}
+    # a huge jump is counted, not remembered number by number
+    big = SeqGaps()
+    big.on_seq("r4", 10 * MISSING_KEPT)
+    assert big.missed() == {"r4": 10 * MISSING_KEPT - 1}
+    assert len(big._streams[("r4", 0)].missing) == MISSING_KEPT
+
+
 def test_one_refused_control_fails_the_run_and_data_refusals_only_beyond_the_threshold():
     one_control = {"world": {"refused": {"barrier_ack:no barrier outstanding for its tick": 1}}}
     assert codes(assess(_report(refusals=one_control))[0]) == ["forged_control_refused"]
@@ -157,6 +194,25 @@ def test_swarm_report_rebuilds_the_monitors_own_report_from_the_trace(tmp_path, 
     left_out = set(LIVE_ONLY_FIELDS) | {"plots", "rebuilt_from_trace"}
     assert {k: v for k, v in own.items() if k not in left_out} == {k: v for k, v in rebuilt.items() if k not in left_out}
     assert rebuilt["cmommt"]["ticks"] == 80 and len(rebuilt["faults"]) == 2 and rebuilt["broadcasts"]["r1"]["incarnations"] == [0, 1]
+    assert own["activity_missed"] == {} == rebuilt["activity_missed"]  # a restart starts new numbers, no gap
+    # ablation: the same trace without one of r1's broadcasts (second incarnation) says the monitor missed it
+    from monitor._record import scan
+
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "scenario.json").write_bytes((out / "scenario.json").read_bytes())
+    records = scan(out / "trace.rec").records
+    r1 = [i for i, r in enumerate(records) if r.get("rec") == "activity" and r["m"].get("robot") == "r1"
+          and r["m"].get("incarnation") == 1]
+    assert len(r1) >= 3
+    writer = RecordWriter(cut / "trace.rec")
+    for i, r in enumerate(records):
+        if i != r1[1]:
+            writer.append(r)
+    writer.close()
+    assert report_main([str(cut), "--stdout"]) == 1
+    lost = json.loads(capsys.readouterr().out)
+    assert lost["activity_missed"] == {"r1": 1} and codes(lost["problems"]) == ["activity_missed"]
     # a lost report comes back from the trace alone
     (out / "report.json").unlink()
     assert report_main([str(out)]) == 0
