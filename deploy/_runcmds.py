@@ -110,6 +110,15 @@ def _table(rows: list[list[str]], head: list[str]) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _run_folder(verb: str, run: str | None) -> Path | None:
+    """The run folder `run` names (or the newest), or None after saying why on stderr."""
+    try:
+        return _runs.find_run(run)
+    except _runs.RunFolderError as e:
+        print(f"swarm {verb}: {e}", file=sys.stderr)
+        return None
+
+
 def ps_main(args) -> int:
     if args.run is None:
         runs = _runs.list_runs()
@@ -124,10 +133,8 @@ def ps_main(args) -> int:
                          time.strftime("%Y-%m-%d %H:%M:%S", time.localtime(started)) if started else "?", str(d)])
         sys.stdout.write(_table(rows, ["RUN", "SCENARIO", "STATE", "STARTED", "FOLDER"]))
         return 0
-    try:
-        d = _runs.find_run(args.run)
-    except _runs.RunFolderError as e:
-        print(f"swarm ps: {e}", file=sys.stderr)
+    d = _run_folder("ps", args.run)
+    if d is None:
         return 2
     info = _runs.read_json(d / _runs.RUN_FILE) or {}
     procs = _runs.read_json(d / _runs.PROCESSES_FILE) or {}
@@ -182,8 +189,10 @@ def _merged(lines_by_file: list[list[str]]) -> list[str]:
 
 
 def logs_main(args) -> int:
+    d = _run_folder("logs", args.run)
+    if d is None:
+        return 2
     try:
-        d = _runs.find_run(args.run)
         files = _log_files(d, args.process)
     except _runs.RunFolderError as e:
         print(f"swarm logs: {e}", file=sys.stderr)
@@ -227,10 +236,8 @@ def logs_main(args) -> int:
 
 # --- down ------------------------------------------------------------------------------------------
 def down_main(args) -> int:
-    try:
-        d = _runs.find_run(args.run)
-    except _runs.RunFolderError as e:
-        print(f"swarm down: {e}", file=sys.stderr)
+    d = _run_folder("down", args.run)
+    if d is None:
         return 2
     info = _runs.read_json(d / _runs.RUN_FILE) or {}
     sid = info.get("swarm_id", d.name)

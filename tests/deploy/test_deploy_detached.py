@@ -137,3 +137,13 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
                                for p in pids), 10, what="no process left")
     code, out, err = swarm("down", run_id)
     assert code == 0 and "not running" in out, out + err
+
+
+@pytest.mark.parametrize("verb", ["ps", "logs", "down"])
+def test_a_verb_on_a_run_that_does_not_exist_exits_2_and_says_so(verb, tmp_path):
+    code = "import sys; from deploy.cli import main; sys.exit(main(sys.argv[1:]))"
+    out = subprocess.run([sys.executable, "-c", code, verb, "no-such-run"], cwd=tmp_path,
+                         capture_output=True, text=True, timeout=60,
+                         env=dict(os.environ, PYTHONPATH=os.path.dirname(os.path.dirname(os.path.dirname(__file__)))))
+    assert out.returncode == 2
+    assert out.stderr.startswith(f"swarm {verb}: no run 'no-such-run'"), out.stderr
