@@ -112,6 +112,7 @@ class RunObserver:
         self.gaps: list[dict] = []
         self.events: dict[str, int] = {}
         self.process_reports: list[dict] = []
+        self.faults_failed: list[dict] = []  # scheduled or requested faults the run could not carry out
         self.activity_seqs = SeqGaps()  # broadcasts the monitor never heard (envelope seq gaps)
         # process -> incarnation -> its bus_stats (swarm_bus._counters): the newest of each incarnation
         self.process_stats: dict[str, dict[int, dict]] = {}
@@ -251,6 +252,10 @@ class RunObserver:
 
     def on_event(self, source: str, name: str, fields: dict | None = None) -> None:
         self.events[name] = self.events.get(name, 0) + 1
+        if name == "fault_failed" and source == "monitor" and isinstance(fields, dict) and isinstance(fields.get("fault"), dict):
+            f = fields["fault"]
+            if len(self.faults_failed) < FAILED_KEPT:
+                self.faults_failed.append({k: f.get(k) for k in ("tick", "kind", "target", "detail")})
         if name == "bus_stats" and isinstance(fields, dict):
             inc = fields.get("incarnation", 0)
             inc = inc if isinstance(inc, int) and not isinstance(inc, bool) else 0
@@ -321,6 +326,7 @@ class RunObserver:
             "targets": self.n_targets or c["targets"],
             "cmommt": c,
             "faults": [dict(f, wall_time=f.get("wall_time")) for f in self.faults],
+            "faults_failed": list(self.faults_failed),
             # in tick order, and within a tick in robot order: not in the order the broadcasts happened
             # to arrive (two faults noticed at one tick by different teammates; deploy/sim.py's order)
             "detections": sorted(self.detections, key=lambda d: (d["detected_tick"], self._order(d["detected_by"]))),
@@ -364,6 +370,11 @@ class RunObserver:
 
 
 # --- the run's verdict ----------------------------------------------------------
+FAILED_KEPT = 1000  # failed faults listed in report.json (the trace keeps every one)
+# A fault whose target was not in the state it acts on (a kill of a robot already gone, a join of
+# one running) found nothing to do, as deploy/sim.py has it too: planned by the schedule, not a
+# failure of the run. Any other failure (no supervisor or node, no answer, a start that failed) is.
+MOOT_FAULT_DETAILS = (" is not running", " is already running")
 REFUSAL_THRESHOLD = 10  # refused data messages (a buggy driver's few glitches) tolerated before the run fails
 CONTROL_KINDS = ("clock", "barrier_ack", "impairment", "world_control", "process_control")
 INTRUSION_REASONS = ("conflicting duplicate of a tick",)  # refused data that can only be a second sender
@@ -409,6 +420,20 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
                                   "router fault (ticks " + ", ".join(f"{a}-{b}" for a, b in ranges) + ")"))
         else:
             problems.append(_problem("ticks_unscored", text))
+    failed = [f for f in report.get("faults_failed") or [] if isinstance(f, dict)]
+    moot = [f for f in failed if str(f.get("detail") or "").endswith(MOOT_FAULT_DETAILS)]
+    broken = [f for f in failed if f not in moot]
+
+    def said(fs: list[dict]) -> str:
+        return "; ".join(f"{f.get('kind')} {f.get('target')} at tick {f.get('tick')}: {f.get('detail')}" for f in fs[:5]) + (
+            f"; and {len(fs) - 5} more (trace.rec has each)" if len(fs) > 5 else "")
+
+    if broken:
+        problems.append(_problem("fault_failed", f"{len(broken)} fault(s) could not be carried out, so the run is not "
+                                 f"the one scheduled: {said(broken)}"))
+    if moot:
+        notes.append(_problem("fault_moot", f"{len(moot)} fault(s) found their target not in the state they act on "
+                              f"and changed nothing: {said(moot)}"))
     missed = {str(r): n for r, n in (report.get("activity_missed") or {}).items() if isinstance(n, int) and n > 0}
     if missed:
         lost = sum(missed.values())

@@ -202,4 +202,7 @@ def test_ablation_without_the_robots_node_a_kill_fails_and_says_so(tmp_path, swa
         assert result == "failed" and "placed on host lab-c, whose `swarm node` is not alive" in detail, tried
     rep = json.loads((tmp_path / "run" / "report.json").read_text())
     assert rep["faults"] == [] and rep["events"]["fault_failed"] == 2
-    assert node_codes == [0, 0]
+    # and the run is not green: the kill the scenario asked for never happened
+    assert [(f["kind"], f["target"]) for f in rep["faults_failed"]] == [("join", "c0"), ("kill", "c0")]
+    assert rep["outcome"] == "failed" and [p["code"] for p in rep["problems"]] == ["fault_failed"], rep["problems"]
+    assert code == 1 and node_codes == [0, 0]

@@ -101,6 +101,15 @@ def test_seq_gaps_count_skipped_numbers_per_incarnation_late_arrivals_fill_them_
     assert len(big._streams[("r4", 0)].missing) == MISSING_KEPT
 
 
+def test_a_fault_that_could_not_be_carried_out_fails_the_run_one_that_found_nothing_to_do_is_a_note():
+    no_node = {"tick": 10, "kind": "kill", "target": "c0", "detail": "c0 is placed on host lab-c, whose `swarm node` is not alive"}
+    gone = {"tick": 12, "kind": "kill", "target": "r1", "detail": "kill: r1 is not running"}
+    problems, notes = assess(_report(faults_failed=[no_node, gone]))
+    assert codes(problems) == ["fault_failed"] and "lab-c" in problems[0]["message"]
+    assert codes(notes) == ["fault_moot"] and "r1 at tick 12" in notes[0]["message"]
+    assert assess(_report(faults_failed=[gone]))[0] == []
+
+
 def test_one_refused_control_fails_the_run_and_data_refusals_only_beyond_the_threshold():
     one_control = {"world": {"refused": {"barrier_ack:no barrier outstanding for its tick": 1}}}
     assert codes(assess(_report(refusals=one_control))[0]) == ["forged_control_refused"]
