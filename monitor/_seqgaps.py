@@ -34,7 +34,9 @@ class SeqGaps:
     def on_seq(self, sender: str, seq: int) -> None:
         if type(seq) is not int or seq <= 0:
             return
-        stream = self._streams.setdefault((sender, seq >> 32), _Stream())
+        stream = self._streams.get((sender, seq >> 32))
+        if stream is None:
+            stream = self._streams[(sender, seq >> 32)] = _Stream()
         n = seq & SEQ_LOW
         if n > stream.highest:
             skipped = n - stream.highest - 1
