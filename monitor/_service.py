@@ -91,7 +91,12 @@ class MonitorChecks:
         window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
         self.ticks = swarm_bus.TickWindow(window)
         self.robot_ids = list(scenario.robot_ids)
-        self.activity = swarm_bus.ActivityGuard(scenario.robot_ids, lambda: self.ticks.ref, ahead=window)
+        # The monitor is outside the lockstep loop between barriers (the world waits for it only
+        # every BARRIER_STRIDE ticks), and a robot's broadcast reached it up to 7 ticks ahead of
+        # the world's truths it had heard (tests/boxpush, 2 runs in 5 under load): refused, the
+        # broadcast was lost to the trace. The robots' own window stays TICK_WINDOW.
+        lag = BARRIER_STRIDE if scenario.mode == "lockstep" else 0
+        self.activity = swarm_bus.ActivityGuard(scenario.robot_ids, lambda: self.ticks.ref, ahead=window + lag)
         self._digests: dict[int, bytes] = {}
 
     def truth(self, msg: Truth, key: str) -> str | None:

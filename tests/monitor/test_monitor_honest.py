@@ -101,6 +101,27 @@ def test_seq_gaps_count_skipped_numbers_per_incarnation_late_arrivals_fill_them_
     assert len(big._streams[("r4", 0)].missing) == MISSING_KEPT
 
 
+def test_the_monitors_lockstep_window_for_broadcasts_is_a_barrier_stride_wider_than_a_robots():
+    # the monitor trails the lockstep loop between barriers: a broadcast 7 ticks ahead of the
+    # truths it heard is a robot's real one (seen in tests/boxpush), not to be refused and lost
+    from monitor._service import BARRIER_STRIDE, MonitorChecks
+    from swarm_bus import Activity, ActivityGuard
+    from swarm_bus._guards import TICK_AHEAD
+
+    sc = parse_scenario({"name": "w", "ticks": 100, "robots": [{"name": "r", "count": 2}]})
+    checks = MonitorChecks(sc)
+    assert checks.clock(type("C", (), {"src": "world", "tick": 20, "phase": "tick"})(), "k") is None
+
+    def act(tick):
+        return Activity(robot="r1", tick=tick, time=0.0, src="robot/r1", seq=1)
+
+    key = "swarm/x/robot/r1/activity"
+    assert checks.activity(act(27), key) is None
+    assert checks.activity(act(20 + 5 + BARRIER_STRIDE + 1), key) == TICK_AHEAD  # still bounded
+    robot = ActivityGuard(sc.robot_ids, lambda: 20, ahead=5)  # a robot's, in the loop: 5
+    assert robot(act(27), key) == TICK_AHEAD
+
+
 def test_a_fault_that_could_not_be_carried_out_fails_the_run_one_that_found_nothing_to_do_is_a_note():
     no_node = {"tick": 10, "kind": "kill", "target": "c0", "detail": "c0 is placed on host lab-c, whose `swarm node` is not alive"}
     gone = {"tick": 12, "kind": "kill", "target": "r1", "detail": "kill: r1 is not running"}
