@@ -52,6 +52,7 @@ SHIPPED: dict[str, dict[str, str]] = {
         "fixed": "robot_agent.controllers._plugins:fixed",
         "lazyq": "robot_agent.controllers._plugins:lazyq",
         "vqql": "robot_agent.controllers._plugins:vqql",
+        "learned-forces": "robot_agent.controllers._plugins:learned_forces",
         "boxpush": "robot_agent.controllers._plugins:boxpush",
     },
     "mission": {

@@ -18,6 +18,7 @@ from swarm_bus import _schema
 from ._base import Controller
 from ._blind import LOCAL_BLIND_PARAMS, LocalBlindController
 from ._cmommt import FIXED_PARAMS, FORCE_PARAMS, RANDOM_PARAMS, FixedController, ForceController, RandomController
+from ._learned import LEARNED_FORCES_PARAMS, make_learned_forces
 
 
 def given(params: msgspec.Struct) -> dict:
@@ -57,6 +58,7 @@ local = Shipped(lambda p: ForceController("local", p, cooperative=False), _FORCE
 local_blind = Shipped(LocalBlindController, _schema.struct_from_specs("local-blind", LOCAL_BLIND_PARAMS))
 random = Shipped(RandomController, _schema.struct_from_specs("random", RANDOM_PARAMS))
 fixed = Shipped(FixedController, _schema.struct_from_specs("fixed", FIXED_PARAMS))
+learned_forces = Shipped(make_learned_forces, _schema.struct_from_specs("learned-forces", LEARNED_FORCES_PARAMS))
 lazyq = Shipped(_lazyq, _schema.LazyqParams)
 vqql = Shipped(_vqql, _schema.VqqlParams)
 # Box pushing has no controller: its mission drives the body (robot_agent/boxpush.py). The

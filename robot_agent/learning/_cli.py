@@ -1,16 +1,23 @@
-"""`swarm train lazyq|vqql ...` and `swarm train show FILE`: the one training CLI.
+"""`swarm train lazyq|vqql|forces ...` and `swarm train show FILE`: the one training CLI.
 
 `swarm train` (deploy/_train.py) and `python -m robot_agent.learning` are both this
 module, so the learning package can be trained without the deploy tools.
 
     swarm train lazyq --out lazyq.npz [--seed 1000] [--memory-size 900] [--neighbours 8] ...
     swarm train vqql --out v.npz [--experiment 1|2] [--levels N] [--trials N] [--seed 1000] ...
+    swarm train forces --out f.npz [--generations 16] [--population 16] [--workers 2] [--seed 1000] ...
     swarm train show FILE          # the policy's header; exit 2 if it is not a readable policy
 
 The defaults are the seed's (docs/controllers.md); every addition beyond it
 is a flag, off by default. Training seeds should be tuning seeds (1000-1099):
-evaluation seeds 1-30 are for scoring only. The policy file's header names the
+evaluation seeds 1-30 are for scoring only (``forces`` refuses them: its fitness
+and validation seeds must lie in 1000-1099). The policy file's header names the
 method, every parameter, the seed and the training world.
+
+``forces`` is not one of the seed's learners: a cross-entropy policy search over
+A-CMOMMT's own force-field parameters (robot_agent/learning/_policy_search.py),
+run by the ``learned-forces`` controller. Each candidate is scored by the real
+in-process mission (deploy.sim), so it needs the deploy package and takes minutes.
 
 Exit codes: 0 written, 2 bad arguments or a bad policy file (nothing written).
 """
@@ -60,9 +67,22 @@ def _parser() -> argparse.ArgumentParser:
     vq.add_argument("--ticks-per-time-unit", type=float, help="ticks per unit of macro-action duration (default 10 = 1 s)")
     vq.add_argument("--start-in-view", action="store_true", help="option: a 1-robot trial starts with a target in view")
 
+    fo = sub.add_parser("forces", parents=[common],
+                        help="cross-entropy search over A-CMOMMT's force-field parameters (learned-forces)")
+    fo.add_argument("--generations", type=int, default=16, help="generations (default 16)")
+    fo.add_argument("--population", type=int, default=16, help="candidates per generation, the mean included")
+    fo.add_argument("--elite", type=int, default=4, help="best candidates that move the distribution (default 4)")
+    fo.add_argument("--seeds-per-generation", type=int, default=6,
+                    help="fresh fitness seeds per generation, shared by its candidates (default 6)")
+    fo.add_argument("--fitness-seeds", default="1000-1079", help="tuning seeds fitness is drawn from, LO-HI")
+    fo.add_argument("--validation-seeds", default="1080-1099", help="held-out tuning seeds of the final check")
+    fo.add_argument("--sigma", type=float, default=0.15, help="initial spread in unit-cube coordinates")
+    fo.add_argument("--ticks", type=int, default=1000, help="ticks per scored mission (default 1000)")
+    fo.add_argument("--workers", type=int, default=2, help="process pool size for the scored missions")
+
     sh = sub.add_parser("show", help="print a policy file's header (exit 2 if it is not a valid policy)")
     sh.add_argument("file")
-    sh.add_argument("--method", dest="require", choices=("lazyq", "vqql"), help="also require this method")
+    sh.add_argument("--method", dest="require", choices=("lazyq", "vqql", "forces"), help="also require this method")
     return p
 
 
@@ -89,15 +109,41 @@ class _Bar:
             self.progress.stop()
 
 
-def _targets(text: str) -> tuple[int, int]:
+def _targets(text: str, flag: str = "--targets", example: str = "15-25") -> tuple[int, int]:
     lo, _, hi = text.partition("-")
     try:
         a, b = int(lo), int(hi or lo)
     except ValueError:
-        raise ValueError(f"--targets {text!r}: expected LO-HI, e.g. 15-25") from None
+        raise ValueError(f"{flag} {text!r}: expected LO-HI, e.g. {example}") from None
     if not 1 <= a <= b:
-        raise ValueError(f"--targets {text!r}: expected 1 <= LO <= HI")
+        raise ValueError(f"{flag} {text!r}: expected 1 <= LO <= HI")
     return a, b
+
+
+def _train_forces(a, out: Path) -> dict:
+    from ._policy_search import SearchConfig, train_forces
+
+    cfg = SearchConfig(generations=a.generations, population=a.population, elite=a.elite,
+                       seeds_per_generation=a.seeds_per_generation,
+                       fitness_seeds=_targets(a.fitness_seeds, "--fitness-seeds", "1000-1079"),
+                       validation_seeds=_targets(a.validation_seeds, "--validation-seeds", "1080-1099"),
+                       sigma=a.sigma, ticks=a.ticks, workers=a.workers)
+    cfg.check()  # bad arguments before any run
+    bar = _Bar(not a.no_progress, "forces generations", cfg.generations)
+    done = 0
+
+    def progress(line: str) -> None:
+        nonlocal done
+        if a.no_progress:
+            print(line, file=sys.stderr, flush=True)
+            return
+        done += line.startswith("forces: generation")
+        bar.update(done, note=line.split(": ", 1)[-1][:90])
+
+    try:
+        return train_forces(out, cfg, a.seed, progress=progress)
+    finally:
+        bar.close()
 
 
 def run(argv: list[str]) -> int:
@@ -126,6 +172,8 @@ def run(argv: list[str]) -> int:
                 bar.update(1)
             finally:
                 bar.close()
+        elif a.method == "forces":
+            info = _train_forces(a, out)
         else:
             cfg = VqqlConfig.experiment(a.experiment, levels=a.levels, trials=a.trials, batch=a.batch,
                                         samples=a.samples, epsilon=a.epsilon, alpha=a.alpha, gamma=a.gamma,

@@ -1,6 +1,6 @@
 """Policy files: one .npz per learned policy, with a JSON header.
 
-The header (array ``meta``) names the method (``kind``: lazyq or vqql), the
+The header (array ``meta``) names the method (``kind``: lazyq, vqql or forces), the
 format version, the training parameters, the training seed and the scenario
 trained on. ``load_policy`` checks all of it, and the arrays' shapes, before a
 controller is built: a missing, truncated, corrupt or mismatched file raises
@@ -20,9 +20,10 @@ POLICY_DIR = Path(__file__).resolve().parent / "policies"
 DEFAULT_POLICIES = {
     "lazyq": POLICY_DIR / "lazyq.npz",
     "vqql": POLICY_DIR / "vqql-2attr-16.npz",
+    "forces": POLICY_DIR / "forces-cem.npz",
 }
 FORMAT_VERSION = 1
-METHODS = ("lazyq", "vqql")
+METHODS = ("lazyq", "vqql", "forces")
 
 
 class PolicyError(ValueError):
@@ -100,6 +101,38 @@ def _check_vqql(path: Path, meta: dict, arrays: dict) -> None:
         raise PolicyError(f"policy file {str(path)!r}: visits of shape {arrays['visits'].shape}, q_values {q.shape}")
 
 
+def _check_forces(path: Path, meta: dict, arrays: dict) -> None:
+    """A policy-search result: the controller_params a learned-forces controller runs, which must be
+    valid A-CMOMMT parameters, and the training curve."""
+    from robot_agent.controllers._cmommt import FORCE_PARAMS, resolve_params
+
+    from ._policy_search import CURVE_COLUMNS
+
+    params = meta.get("params", {})
+    cp = params.get("controller_params")
+    if not isinstance(cp, dict) or not cp:
+        raise PolicyError(f"policy file {str(path)!r}: header has no controller_params object")
+    walls = {"arena_radius", "wall_margin"} & set(cp)
+    if walls:
+        raise PolicyError(f"policy file {str(path)!r}: controller_params sets {', '.join(sorted(walls))}, "
+                          f"which belong to the scenario, not to a policy")
+    try:
+        p = resolve_params("learned-forces", cp, FORCE_PARAMS)
+    except ValueError as e:
+        raise PolicyError(f"policy file {str(path)!r}: bad controller_params: {e}") from None
+    for names in (("do1", "do2", "do3"), ("dr1", "dr2")):
+        vals = [p[n] for n in names]
+        if None in vals or not (vals[0] > 0 and all(a < b for a, b in zip(vals, vals[1:]))):
+            raise PolicyError(f"policy file {str(path)!r}: controller_params need 0 < "
+                              f"{' < '.join(names)}, got {dict(zip(names, vals))}")
+    _require(path, arrays, ("curve",))
+    curve = arrays["curve"]
+    if curve.ndim != 2 or curve.shape[1] != len(CURVE_COLUMNS) or params.get("curve_columns") != list(CURVE_COLUMNS):
+        raise PolicyError(f"policy file {str(path)!r}: training curve of shape {curve.shape} and columns "
+                          f"{params.get('curve_columns')!r}; expected (generations, {len(CURVE_COLUMNS)}) "
+                          f"with columns {list(CURVE_COLUMNS)}")
+
+
 def load_policy(path: str | Path, kind: str) -> tuple[dict, dict[str, np.ndarray]]:
     """(params, arrays) of a checked policy of the expected kind; PolicyError otherwise."""
     path = Path(path)
@@ -112,6 +145,8 @@ def load_policy(path: str | Path, kind: str) -> tuple[dict, dict[str, np.ndarray
         _check_lazyq(path, arrays)
     elif kind == "vqql":
         _check_vqql(path, meta, arrays)
+    elif kind == "forces":
+        _check_forces(path, meta, arrays)
     return dict(meta.get("params", {})), arrays
 
 
