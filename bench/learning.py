@@ -4,7 +4,9 @@ In-process (deploy.sim.simulate: the world core plus one RobotBrain per robot,
 the lockstep delivery rule) on deploy/scenarios/cmommt-paper.toml (the DESIGN.md
 fixed scenario: 10 robots, 10 random targets, 1000 ticks), every robot running
 the row's controller. Rows: each shipped policy with the seed-faithful defaults,
-then each named option beyond the seed on its own, then the reference controllers.
+then each named option beyond the seed on its own, then learned-forces (a policy
+search over A-CMOMMT's own force-field parameters: not one of the seed's learners)
+beside the hand-set options of the same family, then the reference controllers.
 Policies for option rows that need their own training are trained here on tuning
 seed 1000. Writes bench/results/learning_eval.{json,md}: means with 95 percent
 intervals over evaluation seeds 1-30, and each learned row's paired difference
@@ -60,10 +62,19 @@ ROWS = {
     "vqql-6attr-2048+nearest": ("vqql", "vqql-6attr-2048.npz", {"unvisited": "nearest"},
                                 "option: an unvisited state acts as its nearest visited one"),
     "vqql-6attr-2048+one-step": ("vqql", "vqql-6attr-2048-one-step", {}, "option: one-step update"),
+    "learned-forces": ("learned-forces", "forces-cem.npz", {},
+                       "not a seed learner: cross-entropy search over A-CMOMMT's force-field parameters "
+                       "(`swarm train forces`, tuning seeds 1000-1099)"),
+    "a-cmommt+closer": ("a-cmommt", None, {"weight_rule": "closer", "shared_weight": 0.25},
+                        "hand option of the same family: only nearer teammates lower w_lk (0.25)"),
+    "a-cmommt+count": ("a-cmommt", None, {"weight_rule": "count"},
+                       "hand option of the same family: w_lk = 0.5 ** observers"),
     "a-cmommt": ("a-cmommt", None, {}, "reference: the literal A-CMOMMT"),
     "local-blind": ("local-blind", None, {}, "reference: Figure 5's Local"),
     "random": ("random", None, {}, "reference: random movement"),
 }
+LEARNED = ("lazyq", "vqql", "learned-forces")
+TRAIN_SEEDS = {"learned-forces": "tuning seeds 1000-1099 (fitness 1000-1079, validation 1080-1099)"}
 PAPER = {"lazyq": "about 50%", "vqql-2attr-16": "about 59%", "vqql-6attr-2048": "64-65%",
          "a-cmommt": "about 71%", "local-blind": "below lazy Q", "random": "lowest"}
 TUNE_N = (4, 8, 16, 32)
@@ -132,13 +143,18 @@ def main(argv=None) -> int:
         rows.append({"name": n, "controller": ROWS[n][0], "params": ROWS[n][2], "about": ROWS[n][3],
                      "policy": (f"robot_agent/learning/policies/{pol}" if pol and pol.endswith(".npz")
                                 else (f"trained here on seed {TRAIN_SEED}: {TRAINED[pol]}" if pol else "")),
+                     **({"trained_on": TRAIN_SEEDS[ROWS[n][0]]} if ROWS[n][0] in TRAIN_SEEDS else {}),
                      "mean": mean, "ci95": [lo, hi], "scores": v, "paper": PAPER.get(n, "-")})
         if n == "a-cmommt":
             base = v
     if base is not None:
         for r in rows:
-            if r["controller"] in ("lazyq", "vqql"):
+            if r["controller"] in LEARNED or (r["controller"] == "a-cmommt" and r["params"]):
                 r["minus_a_cmommt"] = paired_difference(r["scores"], base)
+    hand = [r for r in rows if r["controller"] == "a-cmommt" and r["params"]]
+    for r in rows:
+        if r["controller"] == "learned-forces" and hand:
+            r["minus_hand_options"] = {h["name"]: paired_difference(r["scores"], h["scores"]) for h in hand}
     result = {"bench": "learning", "scenario": "deploy/scenarios/cmommt-paper.toml", "ticks": 1000, "seeds": seeds,
               "train_seed": TRAIN_SEED, "results": rows, "wall_seconds": round(time.perf_counter() - t0, 1),
               "workers": a.workers}
@@ -155,8 +171,9 @@ def markdown(result: dict) -> str:
     lines = [f"# Learned CMOMMT controllers (bench/learning.py)", "",
              f"Mean observed fraction (the paper's A / n), 1000 ticks, `{result['scenario']}` (DESIGN.md fixed "
              f"parameters: the seed gives no speeds, motion model or noise; ours are fixed once). "
-             f"**Evaluation seeds {s[0]}-{s[-1]}**; every policy was trained on tuning seed {result['train_seed']} "
-             f"and nothing was tuned on evaluation seeds. Interval: 95 percent, Student t over seeds. "
+             f"**Evaluation seeds {s[0]}-{s[-1]}**; every lazy Q and VQQL policy was trained on tuning seed "
+             f"{result['train_seed']}, learned-forces on tuning seeds 1000-1099, "
+             f"and nothing was trained or tuned on evaluation seeds. Interval: 95 percent, Student t over seeds. "
              f"`vs a-cmommt`: the paired difference against the literal A-CMOMMT on the same seeds.", "",
              "| row | mean | 95% interval | vs a-cmommt (95% interval, seeds won) | paper | what it is |",
              "|---|---|---|---|---|---|"]
@@ -165,7 +182,8 @@ def markdown(result: dict) -> str:
         vs = f"{d['mean']:+.3f} ({d['ci95'][0]:+.3f} to {d['ci95'][1]:+.3f}, {d['wins']}/{len(s)})" if d else "-"
         lines.append(f"| {r['name']} | {r['mean']:.3f} | {r['ci95'][0]:.3f} - {r['ci95'][1]:.3f} | {vs} | "
                      f"{r['paper']} | {r['about']} |")
-    beat = [r for r in result["results"] if r.get("minus_a_cmommt") and r["minus_a_cmommt"]["ci95"][0] > 0]
+    beat = [r for r in result["results"] if r["controller"] in LEARNED and r.get("minus_a_cmommt")
+            and r["minus_a_cmommt"]["ci95"][0] > 0]
     lines += [""]
     if beat:
         lines.append("Learned rows whose whole 95% interval of the paired difference lies above the literal "
@@ -173,6 +191,15 @@ def markdown(result: dict) -> str:
     else:
         lines.append("No learned row beats the literal A-CMOMMT on these evaluation seeds: no paired-difference "
                      "interval lies wholly above 0.")
+    if not any(r["controller"] in ("lazyq", "vqql") for r in beat):
+        lines.append("\nNo lazy Q or VQQL row (the seed's learners) beats it. learned-forces is a learned "
+                     "parameterisation of the seed's hand-designed A-CMOMMT, not one of the seed's learners.")
+    for r in result["results"]:
+        if r.get("minus_hand_options"):
+            lines.append("")
+        for h, d in r.get("minus_hand_options", {}).items():
+            lines.append(f"- {r['name']} minus {h} (the same family, set by hand): {d['mean']:+.3f} "
+                         f"({d['ci95'][0]:+.3f} to {d['ci95'][1]:+.3f}, {d['wins']}/{len(s)} seeds won).")
     names = [r["name"] for r in result["results"]]
     left_out = [n for n in ROWS if n not in names]
     if len(s) < 30 or left_out:
