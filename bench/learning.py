@@ -46,6 +46,16 @@ TRAINED = {
     "vqql-2attr-16-one-step": ("vqql", {"experiment": 1, "update": "one-step"}),
     "vqql-6attr-2048-one-step": ("vqql", {"experiment": 2, "update": "one-step"}),
 }
+
+
+def learned_values(**override) -> dict:
+    """The shipped learned-forces policy's controller_params, some replaced (for an analysis row)."""
+    from robot_agent.learning import load_policy
+
+    params, _ = load_policy(POLICIES / "forces-cem.npz", "forces")
+    return dict(params["controller_params"], **override)
+
+
 # name -> (controller, policy (a shipped file name, a TRAINED key or None), controller_params, what it is)
 ROWS = {
     "lazyq": ("lazyq", "lazyq.npz", {}, "seed-faithful: one exploration run, 900 pairs, n = 8, pessimistic choice"),
@@ -65,6 +75,8 @@ ROWS = {
     "learned-forces": ("learned-forces", "forces-cem.npz", {},
                        "not a seed learner: cross-entropy search over A-CMOMMT's force-field parameters "
                        "(`swarm train forces`, tuning seeds 1000-1099)"),
+    "learned-forces-values+nearby": ("a-cmommt", None, learned_values(weight_rule="nearby"),
+                                     "analysis: learned-forces' values with the literal weight rule (nearby)"),
     "a-cmommt+closer": ("a-cmommt", None, {"weight_rule": "closer", "shared_weight": 0.25},
                         "hand option of the same family: only nearer teammates lower w_lk (0.25)"),
     "a-cmommt+count": ("a-cmommt", None, {"weight_rule": "count"},
@@ -198,7 +210,7 @@ def markdown(result: dict) -> str:
         if r.get("minus_hand_options"):
             lines.append("")
         for h, d in r.get("minus_hand_options", {}).items():
-            lines.append(f"- {r['name']} minus {h} (the same family, set by hand): {d['mean']:+.3f} "
+            lines.append(f"- {r['name']} minus {h} (another point of the same family): {d['mean']:+.3f} "
                          f"({d['ci95'][0]:+.3f} to {d['ci95'][1]:+.3f}, {d['wins']}/{len(s)} seeds won).")
     names = [r["name"] for r in result["results"]]
     left_out = [n for n in ROWS if n not in names]
