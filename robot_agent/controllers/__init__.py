@@ -3,6 +3,7 @@
 ``make_controller(name, params, policy)`` builds one by its scenario name, as a plugin
 (swarm_bus._plugins: entry points ``alliance_swarm.controllers``, or "package.module:factory"):
 ours are ``a-cmommt``, ``local`` (Figure 3), ``local-blind`` (Figure 5), ``random``, ``fixed``,
+``learned-forces`` (A-CMOMMT run with a policy search's parameters, ``_learned``),
 and ``lazyq`` and ``vqql`` from ``robot_agent.learning`` (robot_agent.controllers._plugins).
 """
 

@@ -25,6 +25,4 @@ def make_learned_forces(params: dict) -> ForceController:
     params = dict(params)
     file = resolve_policy_path("forces", params.pop("policy", None) or None)
     header, _ = load_policy(file, "forces")
-    controller = ForceController("learned-forces", {**header["controller_params"], **params}, cooperative=True)
-    controller.policy_file = str(file)
-    return controller
+    return ForceController("learned-forces", {**header["controller_params"], **params}, cooperative=True)
