@@ -51,7 +51,7 @@ SUPERVISOR_GRACE_SECONDS = 1.0  # a fault waits this long for the supervisor's l
 ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resumed from a checkpoint)
 # A barrier answer may tell the world to skip the barriers of up to this many ticks ahead when
 # nothing is due there (BarrierAck.next_barrier); a run-time request waits at most that long.
-from swarm_bus._messages import BARRIER_STRIDE  # noqa: E402,F401 (the world caps acks with it too)
+from swarm_bus._messages import BARRIER_STRIDE  # noqa: E402 (the world caps acks with it too)
 
 
 def _msg_record(msg: Message, key: str, wall: float) -> dict:
