@@ -449,10 +449,17 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
     controls, intrusions, data, forged = [], [], 0, []
     jumped = 0
     jumps = len([f for f in report.get("faults", []) if f.get("kind") == "router"]) if report.get("mode") == "realtime" else 0
+    # a robot stopped (pause) past its lease comes back with a stale tick reference: its first
+    # clock (or sensors) after the resume is refused as ahead of its window, the next confirms the
+    # jump - one per kind and pause, and only that robot's own
+    pauses: dict[str, int] = {}
+    for f in report.get("faults", []):
+        if f.get("kind") == "pause":
+            pauses["robot/" + str(f.get("target"))] = pauses.get("robot/" + str(f.get("target")), 0) + 1
     for proc, r in sorted((report.get("refusals") or {}).items()):
         for tag, n in (r.get("refused") or {}).items():
             kind, _, reason = tag.partition(":")
-            if reason == "tick ahead of the window" and n <= jumps:
+            if reason == "tick ahead of the window" and n <= jumps + pauses.get(proc, 0):
                 # after a realtime router outage the world's clock is ahead of every receiver's
                 # window: its first clock, sensors or truth is refused, the next confirms the jump
                 # (one per kind, process and outage)
@@ -468,7 +475,8 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
                 forged.append(f"{proc} saw {n} {kind} message(s) under its name that it never sent")
     if jumped:
         notes.append(_problem("ticks_jumped_by_fault", f"{jumped} messages refused as ahead of the receivers' tick "
-                              f"window right after {jumps} scheduled router outage(s) (the jump is then confirmed)"))
+                              f"window right after {jumps} scheduled router outage(s) and {sum(pauses.values())} "
+                              f"pause(s) of the receiving robot (the jump is then confirmed)"))
     if controls or intrusions:
         problems.append(_problem("forged_control_refused", "; ".join(controls + intrusions)))
     if forged:

@@ -64,6 +64,19 @@ def test_the_clock_jump_after_a_realtime_router_outage_is_a_note_once_per_outage
     assert codes(assess(_report(refusals=once, faults=[router], mode="lockstep"))[0]) == ["forged_control_refused"]
 
 
+def test_the_clock_jump_of_a_robot_back_from_its_pause_is_a_note_once_per_pause_and_only_its_own():
+    # make chaos: pause r0 at 2, resume at 287 - r0's first clock after it was refused, the next confirmed
+    pause = {"kind": "pause", "target": "r0", "tick": 2}
+    once = {"robot/r0": {"refused": {"clock:tick ahead of the window": 1}}}
+    problems, notes = assess(_report(refusals=once, faults=[pause], mode="lockstep"))
+    assert problems == [] and codes(notes) == ["ticks_jumped_by_fault"]
+    twice = {"robot/r0": {"refused": {"clock:tick ahead of the window": 2}}}
+    assert codes(assess(_report(refusals=twice, faults=[pause]))[0]) == ["forged_control_refused"]
+    other = {"robot/r1": {"refused": {"clock:tick ahead of the window": 1}}}  # r1 was never paused
+    assert codes(assess(_report(refusals=other, faults=[pause]))[0]) == ["forged_control_refused"]
+    assert codes(assess(_report(refusals=once))[0]) == ["forged_control_refused"]  # no pause at all
+
+
 def test_a_broadcast_the_monitor_never_heard_fails_the_run_unless_a_monitor_or_router_fault_explains_it():
     problems, notes = assess(_report(activity_missed={"r2": 3}))
     assert codes(problems) == ["activity_missed"] and "r2 3" in problems[0]["message"] and notes == []
