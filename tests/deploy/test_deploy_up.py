@@ -3,15 +3,11 @@
 from __future__ import annotations
 
 import json
-import os
-import signal
-import subprocess
-import sys
 
 import psutil
 import pytest
 
-from tests.conftest import REPO, wait_until
+from tests.conftest import REPO, run_swarm_up, wait_until
 
 SMALL = """
 name = "small"
@@ -35,14 +31,8 @@ def run_up(tmp_path, *extra, timeout=120):
     sc = tmp_path / "small.toml"
     sc.write_text(SMALL)
     out = tmp_path / "run"
-    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress", *extra],
-                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        text, _ = p.communicate(timeout=timeout)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-    return p.returncode, text.decode(errors="replace"), out
+    code, text = run_swarm_up(str(sc), "--out", str(out), *extra, timeout=timeout)
+    return code, text, out
 
 
 def gone(pid):

@@ -118,12 +118,13 @@ def test_the_monitors_lockstep_window_for_broadcasts_is_a_barrier_stride_wider_t
     # the monitor trails the lockstep loop between barriers: a broadcast 7 ticks ahead of the
     # truths it heard is a robot's real one (seen in tests/boxpush), not to be refused and lost
     from monitor._service import BARRIER_STRIDE, MonitorChecks
-    from swarm_bus import Activity, ActivityGuard
+    from swarm_bus import Activity, ActivityGuard, ClockMessage
     from swarm_bus._guards import TICK_AHEAD
 
     sc = parse_scenario({"name": "w", "ticks": 100, "robots": [{"name": "r", "count": 2}]})
     checks = MonitorChecks(sc)
-    assert checks.clock(type("C", (), {"src": "world", "tick": 20, "phase": "tick"})(), "k") is None
+    heard = ClockMessage(tick=20, time=2.0, phase="tick", mode="lockstep", ticks_total=100, src="world", seq=1)
+    assert checks.clock(heard, "swarm/x/world/clock") is None
 
     def act(tick):
         return Activity(robot="r1", tick=tick, time=0.0, src="robot/r1", seq=1)

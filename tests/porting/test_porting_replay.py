@@ -7,8 +7,6 @@ restart, a partition, loss and latency; a second, short one samples every 3rd ti
 from __future__ import annotations
 
 import json
-import os
-import signal
 import subprocess
 import sys
 from collections import Counter
@@ -19,7 +17,7 @@ import pytest
 import swarm_bus
 from deploy._replay_robot import ReplayError, replay_robot
 from monitor._record import frame, scan
-from tests.conftest import REPO
+from tests.conftest import REPO, run_swarm_up
 
 pytestmark = pytest.mark.integration
 SCENARIO = Path(__file__).with_name("replay.toml")
@@ -29,16 +27,9 @@ BYTES_PER_ROBOT_TICK = 1000
 
 
 def swarm_up(scenario: Path, out: Path, timeout: float = 400) -> str:
-    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(scenario), "--out", str(out), "--no-progress"],
-                         cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
-    try:
-        text, _ = p.communicate(timeout=timeout)
-    finally:
-        if p.poll() is None:
-            os.killpg(p.pid, signal.SIGKILL)
-            p.wait()
-    assert p.returncode == 0, text.decode(errors="replace")[-3000:]
-    return text.decode(errors="replace")
+    code, text = run_swarm_up(str(scenario), "--out", str(out), timeout=timeout)
+    assert code == 0, text[-3000:]
+    return text
 
 
 @pytest.fixture(scope="module")

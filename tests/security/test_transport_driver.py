@@ -173,6 +173,15 @@ def _bridge(spawn, ep, sid, flags):
                  name="bridge")
 
 
+def _live_bridge(hub: RosHub, spawn, ep, sid, flags):
+    """A bridge started with `flags`, once its driver token is on the hub."""
+    bridge = _bridge(spawn, ep, sid, flags)
+    wait_until(lambda: f"swarm/{sid}/alive/driver/r0" in hub.seen() or bridge.poll() is not None, 30,
+               what="the bridge's driver token")
+    assert bridge.poll() is None, spawn.log(bridge)
+    return bridge
+
+
 def _round_trip(hub: RosHub, sid: str, bridge, spawn, timeout: float) -> tuple[bool, bool]:
     """The hub as agent and ROS robot: a command in, is a Twist out on cmd_vel? An odometry
     message in, are sensors out? Returns (twist seen, sensors seen) within `timeout`."""
@@ -202,10 +211,7 @@ def _round_trip(hub: RosHub, sid: str, bridge, spawn, timeout: float) -> tuple[b
 @pytest.mark.integration
 def test_a_ros2_bridge_with_its_credential_carries_both_ways_through_the_acl(ros_secured, spawn):
     hub, creds, ep, sid = ros_secured
-    bridge = _bridge(spawn, ep, sid, creds.session_flags("ros2-r0"))
-    wait_until(lambda: f"swarm/{sid}/alive/driver/r0" in hub.seen() or bridge.poll() is not None, 30,
-               what="the bridge's driver token")
-    assert bridge.poll() is None, spawn.log(bridge)
+    bridge = _live_bridge(hub, spawn, ep, sid, creds.session_flags("ros2-r0"))
     twist, sensors = _round_trip(hub, sid, bridge, spawn, 20)
     assert twist and sensors, (twist, sensors, spawn.log(bridge))
     ros_tokens = {k for k in hub.seen() if k.startswith("@ros2_lv/")}
@@ -220,10 +226,7 @@ def test_ablation_the_bridge_under_a_driver_credential_reaches_no_ros_key(ros_se
     """The same bridge with `driver-r0`'s credential (no ROS grant): its swarm side passes (its
     token), but no Twist reaches the ROS side and no odometry reaches it, so no sensors."""
     hub, creds, ep, sid = ros_secured
-    bridge = _bridge(spawn, ep, sid, creds.session_flags("driver-r0"))
-    wait_until(lambda: f"swarm/{sid}/alive/driver/r0" in hub.seen() or bridge.poll() is not None, 30,
-               what="the bridge's driver token")
-    assert bridge.poll() is None, spawn.log(bridge)
+    bridge = _live_bridge(hub, spawn, ep, sid, creds.session_flags("driver-r0"))
     twist, sensors = _round_trip(hub, sid, bridge, spawn, 3)
     assert (twist, sensors) == (False, False)
     assert not {k for k in hub.seen() if k.startswith("@ros2_lv/")}
