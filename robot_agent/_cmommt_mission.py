@@ -24,7 +24,55 @@ from ._mission import TeamView
 from .controllers import Action, Observation, controller_params_fields, make_controller
 
 TRACK, SEARCH = "track", "search"
-_EMPTY = np.zeros((0, 2))
+
+
+def _ring(ring: list, sensing_range: float) -> np.ndarray:
+    return np.asarray(ring, dtype=float) if ring else np.full(16, sensing_range)
+
+
+# SensorObservation's array fields: name -> build(sensors, (teammate targets, teammate positions))
+_FIELDS = {
+    "pose": lambda s, m: np.asarray(s.pose, dtype=float),
+    "targets": lambda s, m: np.asarray(s.targets, dtype=float).reshape(-1, 2),
+    "robots": lambda s, m: np.asarray(s.robots, dtype=float).reshape(-1, 2),
+    "target_ring": lambda s, m: _ring(s.target_ring, s.sensing_range),
+    "robot_ring": lambda s, m: _ring(s.robot_ring, s.sensing_range),
+    "teammate_targets": lambda s, m: {k: np.asarray(v, dtype=float).reshape(-1, 2) for k, v in m[0].items()},
+    "teammate_positions": lambda s, m: {k: np.asarray(v, dtype=float) for k, v in m[1].items()},
+}
+
+
+class SensorObservation(Observation):
+    """The Observation the mission hands its controller, made from the Sensors message and
+    the present teammates' broadcasts. Each array field is built from those lists on its
+    first read, and lists() / teammate_lists() hand over the lists themselves: a controller
+    that reads only the lists (ForceController) costs no numpy call here. The values are the
+    same either way; the lists are the message's, read only."""
+
+    def __init__(self, sensors: Sensors, max_speed: float, max_turn_rate: float,
+                 mates_targets: dict[str, list], mates_pos: dict[str, list]):
+        self.tick = sensors.tick
+        self.time = sensors.time
+        self.sensing_range = sensors.sensing_range
+        self.max_speed = max_speed
+        self.max_turn_rate = max_turn_rate
+        self._sensors = sensors
+        self._mates = (mates_targets, mates_pos)
+
+    def __getattr__(self, name: str):  # only reached for a field not built yet
+        build = _FIELDS.get(name)
+        if build is None:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        value = build(self._sensors, self._mates)
+        setattr(self, name, value)
+        return value
+
+    def lists(self) -> tuple[list, list, list]:
+        s = self._sensors
+        return s.pose, s.targets, s.robots
+
+    def teammate_lists(self) -> tuple[dict[str, list], dict[str, list]]:
+        return self._mates
 
 
 def cmommt_behaviour_sets() -> list:
@@ -56,7 +104,6 @@ class CmommtMission:
         self.max_turn_rate = float(spec.body_params["max_turn_rate"])
         self.rng = rng
         self._started = False
-        self._cache: dict[str, tuple[object, np.ndarray, np.ndarray | None]] = {}
         # (team view, its present_version, present ids, teammate_targets, teammate_positions)
         self._view: tuple | None = None
 
@@ -66,58 +113,46 @@ class CmommtMission:
 
     def observation(self, sensors: Sensors, team: TeamView) -> Observation:
         mates_targets, mates_pos = self._teammates(team)
-        rs = sensors.sensing_range
-        return Observation(
-            tick=sensors.tick, time=sensors.time, pose=np.asarray(sensors.pose, dtype=float),
-            targets=np.asarray(sensors.targets, dtype=float).reshape(-1, 2),
-            robots=np.asarray(sensors.robots, dtype=float).reshape(-1, 2),
-            target_ring=np.asarray(sensors.target_ring, dtype=float) if sensors.target_ring else np.full(16, rs),
-            robot_ring=np.asarray(sensors.robot_ring, dtype=float) if sensors.robot_ring else np.full(16, rs),
-            sensing_range=rs, max_speed=self.max_speed, max_turn_rate=self.max_turn_rate,
-            teammate_targets=dict(mates_targets), teammate_positions=dict(mates_pos))  # copies: ours are kept
+        return SensorObservation(sensors, self.max_speed, self.max_turn_rate, mates_targets, mates_pos)
 
-    def _teammates(self, team: TeamView) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray]]:
-        """Present teammates' broadcast targets and positions as arrays, in robot-id order
-        (arrival order differs between processes and the sim, and the controller's sums,
-        predictive_range and weights, must not depend on it). With the brain's change feed
-        (TeamView.present_version, .changed) only the teammates whose broadcast changed are
-        redone while the membership stays; the dicts are the same as a rebuild would give."""
+    def _teammates(self, team: TeamView) -> tuple[dict[str, list], dict[str, list]]:
+        """Present teammates' broadcast targets and positions (the broadcasts' own lists), in
+        robot-id order (arrival order differs between processes and the sim, and the
+        controller's sums, predictive_range and weights, must not depend on it). With the
+        brain's change feed (TeamView.present_version, .changed) only the teammates whose
+        broadcast changed are redone while the membership stays; the dicts are the same as a
+        rebuild would give. A dict, once handed out, is never changed (an observation a
+        controller keeps stays as it was): a change is made in a copy."""
         view = self._view
         if team.present_version is not None and view is not None and view[0] is team \
                 and view[1] == team.present_version:
             _, _, present, mates_targets, mates_pos = view
+            if not team.changed:
+                return mates_targets, mates_pos
+            mates_targets, mates_pos = dict(mates_targets), dict(mates_pos)
             for rid in team.changed:
                 if rid not in present:
                     continue
                 act = team.last_activity.get(rid)
                 if act is None or rid not in mates_targets:
                     break  # a member with no broadcast yet (gossip) or gone: rebuild
-                tg, pos = self._arrays(rid, act)
+                pos = act.position
                 if (pos is None) != (rid not in mates_pos):
                     break  # a position came or went: its place in mates_pos changes
-                mates_targets[rid] = tg
+                mates_targets[rid] = act.observed_targets or []
                 if pos is not None:
                     mates_pos[rid] = pos
             else:
+                self._view = (team, team.present_version, present, mates_targets, mates_pos)
                 return mates_targets, mates_pos
         mates_targets = {}
         mates_pos = {}
         for rid, act in sorted(team.present().items()):
-            tg, pos = self._arrays(rid, act)
-            mates_targets[rid] = tg
-            if pos is not None:
-                mates_pos[rid] = pos
+            mates_targets[rid] = act.observed_targets or []
+            if act.position is not None:
+                mates_pos[rid] = act.position
         self._view = (team, team.present_version, frozenset(team.robots_present), mates_targets, mates_pos)
         return mates_targets, mates_pos
-
-    def _arrays(self, rid: str, act) -> tuple[np.ndarray, np.ndarray | None]:
-        cached = self._cache.get(rid)
-        if cached is None or cached[0] is not act:  # arrays only rebuilt when a new broadcast arrived
-            tg = np.asarray(act.observed_targets, dtype=float).reshape(-1, 2) if act.observed_targets else _EMPTY
-            pos = np.asarray(act.position, dtype=float) if act.position is not None else None
-            cached = (act, tg, pos)
-            self._cache[rid] = cached
-        return cached[1], cached[2]
 
     def act(self, active: str | None, sensors: Sensors, team: TeamView) -> Command:
         obs = self.observation(sensors, team)

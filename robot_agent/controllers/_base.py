@@ -30,6 +30,19 @@ class Observation:
     teammate_targets: dict[str, np.ndarray] = field(default_factory=dict)  # id -> (p, 2)
     teammate_positions: dict[str, np.ndarray] = field(default_factory=dict)  # id -> (2,)
 
+    # Python lists of the same values, for a controller that loops over the few entries a
+    # robot sees: at these sizes numpy's cost per call exceeds the arithmetic. A mission may
+    # hand over a subclass that holds the lists already (CmommtMission's SensorObservation).
+    def lists(self) -> tuple[list[float], list[list[float]], list[list[float]]]:
+        """(pose, targets, robots) as lists of floats: [x, y, heading], [[dx, dy], ...] twice."""
+        return (np.asarray(self.pose, dtype=float).tolist(), np.asarray(self.targets, dtype=float).reshape(-1, 2).tolist(),
+                np.asarray(self.robots, dtype=float).reshape(-1, 2).tolist())
+
+    def teammate_lists(self) -> tuple[dict[str, list[list[float]]], dict[str, list[float]]]:
+        """teammate_targets and teammate_positions, in their order, with lists for arrays (read only)."""
+        return ({k: np.asarray(v, dtype=float).reshape(-1, 2).tolist() for k, v in self.teammate_targets.items()},
+                {k: np.asarray(v, dtype=float).tolist() for k, v in self.teammate_positions.items()})
+
 
 @dataclass
 class Action:

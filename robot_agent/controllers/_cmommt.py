@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from ._base import Action, Observation
-from ._forces import WEIGHT_RULES, robot_repulsion, target_attraction, target_weights
+from ._forces import (WEIGHT_RULES, attraction, check_robot_ranges, check_target_ranges, hypots, numpy_sum, repulsion,
+                      weights)
 
 
 @dataclass(frozen=True)
@@ -173,56 +174,67 @@ class ForceController:
 
     def forces(self, obs: Observation) -> tuple[float, float, bool]:
         """The resultant (fx, fy) and whether any target exerted a force (sets self.covered:
-        1 - the largest weight of a target in view, 0 when none is covered)."""
+        1 - the largest weight of a target in view, 0 when none is covered). Python floats
+        over the observation's lists (see _forces: numpy's results, bit for bit)."""
         self.covered = 0.0
         p = self.params
         do1, do2, do3, dr1, dr2 = self.ranges(obs.sensing_range)
-        pos = obs.pose[:2]
-        offsets = obs.targets.reshape(-1, 2)
-        if p["predictive_range"] > 0 and obs.teammate_targets:
-            offsets = np.vstack([offsets, self._predicted(obs, offsets, do3)])
+        pose, offsets, robots = obs.lists()
+        px, py = pose[0], pose[1]
+        if p["predictive_range"] > 0:
+            mates_targets, mates_pos = obs.teammate_lists()
+            if mates_targets:
+                offsets = list(offsets) + self._predicted(px, py, mates_targets, obs.sensing_range, do3)
+        k = len(offsets)
+        if not k and not robots:
+            return 0.0, 0.0, False
+        # one hypot call for the targets' and the robots' distances
+        dist = hypots([o[0] for o in offsets] + [r[0] for r in robots], [o[1] for o in offsets] + [r[1] for r in robots])
         fx = fy = 0.0
         tracking = False
-        if len(offsets):
-            d = np.hypot(offsets[:, 0], offsets[:, 1])
-            mag = target_attraction(d, do1, do2, do3)
+        if k:
+            check_target_ranges(do1, do2, do3)
+            d = dist[:k]
+            mag = [attraction(x, do1, do2, do3) for x in d]
             if self.cooperative:
-                w = target_weights(pos, pos + offsets, obs.teammate_targets, obs.teammate_positions,
-                                   p["weight_rule"], p["shared_weight"], p["match_radius"], obs.sensing_range)
-                mag = mag * w
-                self.covered = 1.0 - float(w.max())
-            safe = np.maximum(d, 1e-9)
-            fx += float((mag * offsets[:, 0] / safe).sum())
-            fy += float((mag * offsets[:, 1] / safe).sum())
-            tracking = bool((d <= do3).any())
-        robots = obs.robots.reshape(-1, 2)
-        if len(robots):
-            d = np.hypot(robots[:, 0], robots[:, 1])
-            mag = robot_repulsion(d, dr1, dr2)
-            safe = np.maximum(d, 1e-9)
-            fx += float((mag * robots[:, 0] / safe).sum())
-            fy += float((mag * robots[:, 1] / safe).sum())
+                mates_targets, mates_pos = obs.teammate_lists()
+                w = weights([px, py], [[px + o[0], py + o[1]] for o in offsets], mates_targets, mates_pos,
+                            p["weight_rule"], p["shared_weight"], p["match_radius"], obs.sensing_range)
+                mag = [m * wi for m, wi in zip(mag, w)]
+                self.covered = 1.0 - max(w)
+            safe = [1e-9 if x < 1e-9 else x for x in d]  # np.maximum(d, 1e-9)
+            fx += numpy_sum([m * o[0] / sd for m, o, sd in zip(mag, offsets, safe)])
+            fy += numpy_sum([m * o[1] / sd for m, o, sd in zip(mag, offsets, safe)])
+            tracking = any(x <= do3 for x in d)
+        if robots:
+            check_robot_ranges(dr1, dr2)
+            d = dist[k:]
+            mag = [repulsion(x, dr1, dr2) for x in d]
+            safe = [1e-9 if x < 1e-9 else x for x in d]  # np.maximum(d, 1e-9)
+            fx += numpy_sum([m * r[0] / sd for m, r, sd in zip(mag, robots, safe)])
+            fy += numpy_sum([m * r[1] / sd for m, r, sd in zip(mag, robots, safe)])
         return fx, fy, tracking
 
-    def _predicted(self, obs: Observation, own: np.ndarray, do3: float) -> np.ndarray:
-        """Targets present teammates broadcast that lie beyond own sensing but within do3.
+    def _predicted(self, px: float, py: float, mates_targets: dict[str, list], sensing_range: float,
+                   do3: float) -> list[list[float]]:
+        """Targets present teammates broadcast that lie beyond own sensing but within do3, as
+        offsets from (px, py).
 
         A target several teammates report (within match_radius of one already kept, in
         teammate-id order) is kept once: otherwise it would pull as many times as it has
         observers, unlike a target the robot sees itself."""
-        pos = obs.pose[:2]
-        extra = [seen - pos for _, seen in sorted(obs.teammate_targets.items()) if len(seen)]
-        if not extra:
-            return np.zeros((0, 2))
-        off = np.vstack(extra)
-        d = np.hypot(off[:, 0], off[:, 1])
-        off = off[(d > obs.sensing_range) & (d <= do3)]
+        off = [[sx - px, sy - py] for _, seen in sorted(mates_targets.items()) for sx, sy in seen]
+        if not off:
+            return []
+        d = hypots([o[0] for o in off], [o[1] for o in off])
         r2 = self.params["match_radius"] ** 2
-        kept: list[np.ndarray] = []
-        for o in off:
-            if not any(float(((o - k) ** 2).sum()) <= r2 for k in kept):
-                kept.append(o)
-        return np.array(kept, dtype=float).reshape(-1, 2)
+        kept: list[list[float]] = []
+        for (ox, oy), dist in zip(off, d):
+            if not (dist > sensing_range and dist <= do3):
+                continue
+            if not any((ox - kx) * (ox - kx) + (oy - ky) * (oy - ky) <= r2 for kx, ky in kept):
+                kept.append([ox, oy])
+        return kept
 
     def act(self, obs: Observation) -> Action:
         p = self.params
@@ -232,12 +244,13 @@ class ForceController:
             h = self._wander.step(p["search_turn_probability"])
             fx += pull * p["search_gain"] * math.cos(h)
             fy += pull * p["search_gain"] * math.sin(h)
-        wx, wy = _wall_force(obs.pose, p["arena_radius"], p["wall_margin"])
+        pose = obs.lists()[0]
+        wx, wy = _wall_force(pose, p["arena_radius"], p["wall_margin"])
         if wx or wy:
             fx, fy = fx + wx, fy + wy
             if not tracking:  # point the wander heading back inside so it does not fight the wall
                 self._wander.heading = math.atan2(fy, fx)
-        return steer(fx, fy, float(obs.pose[2]), obs.max_speed, obs.max_turn_rate, p["robot_size"])
+        return steer(fx, fy, float(pose[2]), obs.max_speed, obs.max_turn_rate, p["robot_size"])
 
 
 class RandomController:

@@ -29,30 +29,128 @@ import numpy as np
 
 WEIGHT_RULES = ("nearby", "shared", "closer", "count")
 
+# The controller's arithmetic runs on Python floats over the few entries a robot sees (at
+# these sizes numpy's cost per call exceeds the work), and gives numpy's results bit for
+# bit: + - * / and comparisons are the same IEEE operations; a distance is numpy's hypot
+# (math.hypot rounds differently now and then), one call per list; a sum is numpy_sum.
+
+
+def hypots(xs: list[float], ys: list[float]) -> list[float]:
+    """np.hypot elementwise (the library's hypot, as the vectorised code used)."""
+    if not xs:
+        return []
+    return np.hypot(xs, ys).tolist()
+
+
+_PAIRWISE_EXACT_UP_TO = 8192  # numpy reduces in buffers of this many; beyond, ask numpy
+
+
+def numpy_sum(values: list[float]) -> float:
+    """float(np.sum(values)) for float64 values, computed in Python: numpy's pairwise
+    summation (below 8 values one after the other from 0.0; up to 128 eight partial sums;
+    above, the halves at a multiple of 8), so that a sum does not change by a rounding when
+    the arrays it came from become lists."""
+    n = len(values)
+    if n > _PAIRWISE_EXACT_UP_TO:
+        return float(np.sum(np.asarray(values, dtype=float)))
+    return _pairwise(values, 0, n)
+
+
+def _pairwise(a: list[float], lo: int, n: int) -> float:
+    if n < 8:
+        res = 0.0
+        for i in range(lo, lo + n):
+            res += a[i]
+        return res
+    if n <= 128:
+        r0, r1, r2, r3, r4, r5, r6, r7 = a[lo:lo + 8]
+        i = 8
+        whole = n - n % 8
+        while i < whole:
+            j = lo + i
+            r0 += a[j]
+            r1 += a[j + 1]
+            r2 += a[j + 2]
+            r3 += a[j + 3]
+            r4 += a[j + 4]
+            r5 += a[j + 5]
+            r6 += a[j + 6]
+            r7 += a[j + 7]
+            i += 8
+        res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+        for j in range(lo + i, lo + n):
+            res += a[j]
+        return res
+    half = n // 2
+    half -= half % 8
+    return _pairwise(a, lo, half) + _pairwise(a, lo + half, n - half)
+
+
+def check_target_ranges(do1: float, do2: float, do3: float) -> None:
+    if not 0 < do1 < do2 < do3:
+        raise ValueError(f"need 0 < do1 < do2 < do3, got do1={do1}, do2={do2}, do3={do3}")
+
+
+def check_robot_ranges(dr1: float, dr2: float) -> None:
+    if not 0 < dr1 < dr2:
+        raise ValueError(f"need 0 < dr1 < dr2, got dr1={dr1}, dr2={dr2}")
+
+
+def attraction(d: float, do1: float, do2: float, do3: float) -> float:
+    """|f_lk| at one distance (ranges checked by the caller: check_target_ranges)."""
+    if d <= do1:
+        return d / do1 - 1.0
+    if d <= do2:
+        return (d - do1) / (do2 - do1)
+    if d <= do3:
+        return (do3 - d) / (do3 - do2)
+    return 0.0
+
+
+def repulsion(d: float, dr1: float, dr2: float) -> float:
+    """|g_li| at one distance (ranges checked by the caller: check_robot_ranges); never positive."""
+    if d <= dr1:
+        return -1.0
+    if d <= dr2:
+        return (d - dr2) / (dr2 - dr1)
+    return 0.0
+
 
 def target_attraction(d: np.ndarray | float, do1: float, do2: float, do3: float) -> np.ndarray:
     """|f_lk| for distance(s) d (vectorised)."""
-    if not 0 < do1 < do2 < do3:
-        raise ValueError(f"need 0 < do1 < do2 < do3, got do1={do1}, do2={do2}, do3={do3}")
+    check_target_ranges(do1, do2, do3)
     d = np.asarray(d, dtype=float)
-    return np.where(
-        d <= do1, d / do1 - 1.0,
-        np.where(d <= do2, (d - do1) / (do2 - do1),
-                 np.where(d <= do3, (do3 - d) / (do3 - do2), 0.0)))
+    return np.array([attraction(x, do1, do2, do3) for x in d.ravel().tolist()], dtype=float).reshape(d.shape)
 
 
 def robot_repulsion(d: np.ndarray | float, dr1: float, dr2: float) -> np.ndarray:
     """|g_li| for distance(s) d (vectorised); never positive."""
-    if not 0 < dr1 < dr2:
-        raise ValueError(f"need 0 < dr1 < dr2, got dr1={dr1}, dr2={dr2}")
+    check_robot_ranges(dr1, dr2)
     d = np.asarray(d, dtype=float)
-    return np.where(d <= dr1, -1.0, np.where(d <= dr2, (d - dr2) / (dr2 - dr1), 0.0))
+    return np.array([repulsion(x, dr1, dr2) for x in d.ravel().tolist()], dtype=float).reshape(d.shape)
 
 
 def target_weights(own_position: np.ndarray, targets_abs: np.ndarray, teammate_targets: dict[str, np.ndarray],
                    teammate_positions: dict[str, np.ndarray], rule: str, shared_weight: float,
                    match_radius: float, nearby_range: float | None = None) -> np.ndarray:
-    """w_lk for each target this robot sees (rows of targets_abs, world frame).
+    """w_lk for each target this robot sees (rows of targets_abs, world frame): weights() on arrays."""
+    own = np.asarray(own_position, dtype=float).tolist()
+    targets = np.asarray(targets_abs, dtype=float).reshape(-1, 2).tolist()
+    mates = {k: np.asarray(v, dtype=float).reshape(-1, 2).tolist() for k, v in teammate_targets.items()}
+    positions = {k: np.asarray(v, dtype=float).tolist() for k, v in teammate_positions.items()}
+    return np.array(weights(own, targets, mates, positions, rule, shared_weight, match_radius, nearby_range),
+                    dtype=float)
+
+
+# A squared distance this far (relatively) from the squared range decides "beyond the range"
+# as hypot would: hypot and x*x + y*y are each within a few ulps of the true values.
+_GUARD = 1e-9
+
+
+def weights(own_position: list[float], targets_abs: list[list[float]], teammate_targets: dict[str, list],
+            teammate_positions: dict[str, list], rule: str, shared_weight: float,
+            match_radius: float, nearby_range: float | None = None) -> list[float]:
+    """w_lk for each target this robot sees (targets_abs: [x, y] in the world frame).
 
     A target counts as observed by a teammate when one of the target positions
     that teammate broadcast (observed_targets, only teammates in robots_present
@@ -71,39 +169,49 @@ def target_weights(own_position: np.ndarray, targets_abs: np.ndarray, teammate_t
     - ``count``: w = shared_weight ** (number of present teammates observing it).
     """
     k = len(targets_abs)
-    weights = np.ones(k)
+    ones = [1.0] * k
     if k == 0 or not teammate_targets:
-        return weights
-    own_dist = np.hypot(*(targets_abs - own_position).T) if k else np.zeros(0)
-    observers = np.zeros(k)
+        return ones
+    ox, oy = own_position[0], own_position[1]
     r2 = match_radius * match_radius
     # Who counts first: of a hundred teammates a few are nearby, and the match below is
     # the costly part (the same weights either way: a teammate that does not count adds nothing).
     counted = teammate_targets
     if rule == "nearby":
-        if nearby_range is None:
-            return weights
-        # one vectorised distance per teammate (elementwise the same hypot as one at a time)
-        ids = list(teammate_positions)
-        if not ids:
-            return weights
-        off = np.array(list(teammate_positions.values()), dtype=float).reshape(-1, 2) - own_position
-        far = np.hypot(off[:, 0], off[:, 1]) > nearby_range
-        # in teammate_positions' order; any order gives the same counts (whole numbers added)
-        counted = {rid: teammate_targets[rid] for rid in (ids[i] for i in np.flatnonzero(~far))
-                   if rid in teammate_targets}
+        if nearby_range is None or not teammate_positions:
+            return ones
+        counted = {}
+        near2 = nearby_range * nearby_range
+        lo, hi = near2 * (1 - _GUARD), near2 * (1 + _GUARD)
+        for rid, (x, y) in teammate_positions.items():  # any order gives the same counts
+            dx, dy = x - ox, y - oy
+            s = dx * dx + dy * dy
+            if s > hi or (not s < lo and hypots([dx], [dy])[0] > nearby_range):
+                continue  # beyond the range (hypot(dx, dy) > nearby_range)
+            seen = teammate_targets.get(rid)
+            if seen is not None:
+                counted[rid] = seen
+    own_dist = hypots([x - ox for x, _ in targets_abs], [y - oy for _, y in targets_abs]) if rule == "closer" else ()
+    observers = [0] * k
     for rid, seen in counted.items():
         if len(seen) == 0:
             continue
+        pos = None
         if rule in ("closer", "nearby"):
             pos = teammate_positions.get(rid)
             if pos is None:
                 continue
-        diff = targets_abs[:, None, :] - seen[None, :, :]
-        hit = ((diff * diff).sum(axis=2) <= r2).any(axis=1)
         if rule == "closer":
-            hit &= np.hypot(*(targets_abs - pos).T) < own_dist
-        observers += hit
+            px, py = pos[0], pos[1]
+            theirs = hypots([x - px for x, _ in targets_abs], [y - py for _, y in targets_abs])
+        for i, (tx, ty) in enumerate(targets_abs):
+            if rule == "closer" and not theirs[i] < own_dist[i]:
+                continue
+            for sx, sy in seen:
+                dx, dy = tx - sx, ty - sy
+                if dx * dx + dy * dy <= r2:
+                    observers[i] += 1
+                    break
     if rule == "count":
-        return shared_weight ** observers
-    return np.where(observers > 0, shared_weight, 1.0)
+        return np.power(shared_weight, np.asarray(observers, dtype=float)).tolist()  # numpy's pow, as before
+    return [shared_weight if n > 0 else 1.0 for n in observers]

@@ -27,7 +27,7 @@ def test_a_target_reported_by_three_teammates_is_predicted_once():
     c = controller()
     same = {rid: np.array([[1500.0 + dx, 0.0]]) for rid, dx in (("b", 0.0), ("c", 10.0), ("d", -20.0))}
     other = {"e": np.array([[0.0, 1500.0]])}
-    predicted = c._predicted(obs({**same, **other}), np.zeros((0, 2)), 2000.0)
+    predicted = c._predicted(0.0, 0.0, obs({**same, **other}).teammate_lists()[0], 1000.0, 2000.0)
     assert len(predicted) == 2
     fx, fy, _ = c.forces(obs({**same, **other}))
     assert fx == pytest.approx(fy)  # both targets pull alike: the thrice-reported one is not over-weighted
@@ -36,7 +36,7 @@ def test_a_target_reported_by_three_teammates_is_predicted_once():
 def test_targets_further_apart_than_the_match_radius_both_stay():
     c = controller()
     mates = {"b": np.array([[1500.0, 0.0]]), "c": np.array([[1500.0, 100.0]])}
-    assert len(c._predicted(obs(mates), np.zeros((0, 2)), 2000.0)) == 2
+    assert len(c._predicted(0.0, 0.0, obs(mates).teammate_lists()[0], 1000.0, 2000.0)) == 2
 
 
 def test_teammate_order_does_not_change_the_forces():
