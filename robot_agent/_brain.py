@@ -81,12 +81,27 @@ class RobotBrain:
         self._next_broadcast: float | None = None
         self._pending_completed: list[TaskCompletion] = []
         self._last_heard: dict[str, tuple[int, int]] = {}  # teammate -> (incarnation, seq) of its latest broadcast
+        self._mate_tasks: dict[str, tuple[frozenset, frozenset]] = {}  # teammate -> (task_times keys, tasks)
         self.state = None
         self.last_tick = 0
-        self.last_pose: list = [0.0, 0.0, 0.0]
-        self.last_targets: list = []
+        self._last_sensors: Sensors | None = None  # the latest tick's (last_pose, last_targets)
         self.timed_out = False
         self.dropped_stale = 0
+
+    @property
+    def last_pose(self) -> list:
+        """The pose of the latest tick's sensors ([0, 0, 0] before any)."""
+        s = self._last_sensors
+        return [0.0, 0.0, 0.0] if s is None else list(s.pose)
+
+    @property
+    def last_targets(self) -> list:
+        """The targets of the latest tick's sensors, in the world frame."""
+        s = self._last_sensors
+        if s is None:
+            return []
+        px, py = s.pose[0], s.pose[1]
+        return [[px + dx, py + dy] for dx, dy in s.targets]
 
     # --- teammates ---------------------------------------------------------
     def on_activity(self, msg: Activity, now: float | None = None) -> None:
@@ -107,20 +122,28 @@ class RobotBrain:
             now = self.clock.now()
         self.team.last_activity[rid] = msg
         self.team.changed.add(rid)
-        # The teammate's own "rid:task" task_times keys name the tasks it can do.
-        tasks = [k[len(rid) + 1:] for k in (msg.task_times or {}) if k.startswith(rid + ":")]
-        self.core.hear(rid, msg.task, now, tasks=tasks)
+        self.core.hear(rid, msg.task, now, tasks=self._tasks_named(rid, msg.task_times))
         for c in msg.completed:
             self.core.hear_completion(rid, c.task, c.started, c.finished)
             self.mission.on_teammate_completion(rid, c)
+
+    def _tasks_named(self, rid: str, task_times: dict | None) -> frozenset[str]:
+        """The tasks a teammate can do: its own "rid:task" task_times keys. The same keys as
+        in its previous broadcast (nearly always) give the same frozenset object back."""
+        keys = (task_times or {}).keys()
+        kept = self._mate_tasks.get(rid)
+        if kept is not None and kept[0] == keys:
+            return kept[1]
+        prefix = rid + ":"
+        tasks = frozenset(k[len(prefix):] for k in keys if k.startswith(prefix))
+        self._mate_tasks[rid] = (frozenset(keys), tasks)
+        return tasks
 
     # --- one tick ----------------------------------------------------------
     def on_sensors(self, msg: Sensors) -> tuple[Command, list[Activity]]:
         self.timed_out = False
         self.last_tick = msg.tick
-        self.last_pose = list(msg.pose)
-        px, py = msg.pose[0], msg.pose[1]
-        self.last_targets = [[px + dx, py + dy] for dx, dy in msg.targets]
+        self._last_sensors = msg  # what a broadcast says is derived only when one is due
         now = self.clock.now()
         self.team.time = now
         present = self.core.present_view()  # read only
@@ -172,8 +195,9 @@ class RobotBrain:
             for b in self.mission.behaviour_sets:
                 if b.name == active:
                     task = getattr(b, "task", active)
+        pose = self.last_pose
         a = Activity(robot=self.id, tick=tick, time=now, task=task, behaviour=active or "", body=self.body,
-                     incarnation=self.incarnation, position=[float(self.last_pose[0]), float(self.last_pose[1])],
+                     incarnation=self.incarnation, position=[float(pose[0]), float(pose[1])],
                      observed_targets=[[float(x), float(y)] for x, y in self.last_targets],
                      robots_present=list(self.core.robots_present()), sensor_timeout=self.timed_out,
                      completed=completed, heard=self.liveness.table() if self.liveness is not None else [])

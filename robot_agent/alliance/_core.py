@@ -205,6 +205,7 @@ class AllianceCore:
         self._mate_task_version = 0  # bumped whenever a teammate's current task changes (the cache of doing)
         self._doing_cache: tuple | None = None
         self._times_cache: tuple | None = None
+        self._table_cache: tuple | None = None  # (monitors.version, _task_time_table)
         for b in self.behaviour_sets:
             prior = params.initial_task_time if b.prior_task_time is None else b.prior_task_time
             self._own_prior[b.task] = min(prior, self._own_prior.get(b.task, math.inf))
@@ -221,7 +222,7 @@ class AllianceCore:
             mate = self._teammates[teammate] = _Teammate()
         if time < mate.last_heard:
             return  # a late, reordered broadcast says nothing new
-        if tasks:
+        if tasks and tasks is not mate.tasks:  # the brain hands the same frozenset while they stay
             can = frozenset(tasks)
             if can != mate.tasks:
                 mate.tasks = can
@@ -377,7 +378,7 @@ class AllianceCore:
         # high/low over the known robots (this one and, but for strategy I, the present ones)
         # able to do each of this robot's tasks.
         times, high, low, others_min = self._known_task_times(present if use_teammates else [])
-        no_knowledge = learning and not self.monitors.robots()  # the seed's prose: all tasks in category 2
+        no_knowledge = learning and not self.monitors.version  # no trial of any robot yet (the seed's prose): all tasks in category 2
         scale_factor = (p.max_delay - p.min_delay) / (high - low) if high - low > _EPS else 0.0
         doing = self._doing(t, present)
 
@@ -556,6 +557,12 @@ class AllianceCore:
         return mate is None or mate.tasks is None or task in mate.tasks
 
     def _task_time_table(self) -> dict[str, float]:
-        """'robot:task' -> task_time for this robot and every robot with a recorded trial."""
-        robots = {self.robot_id} | self.monitors.robots()
-        return {f"{k}:{task}": self.task_time(k, task) for k in sorted(robots) for task in sorted(self._tasks)}
+        """'robot:task' -> task_time for this robot and every robot with a recorded trial (a
+        copy of the table kept while no trial is recorded: task_time reads only the monitors
+        and the fixed priors)."""
+        kept = self._table_cache
+        if kept is None or kept[0] != self.monitors.version:
+            robots = {self.robot_id} | self.monitors.robots()
+            table = {f"{k}:{task}": self.task_time(k, task) for k in sorted(robots) for task in sorted(self._tasks)}
+            kept = self._table_cache = (self.monitors.version, table)
+        return dict(kept[1])
