@@ -16,6 +16,8 @@ the broadcasts of teammates in robots_present only, never the world's truth.
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from swarm_bus import Command, RobotSpec, Scenario, Sensors, TaskCompletion
@@ -106,6 +108,7 @@ class CmommtMission:
         self._started = False
         # (team view, its present_version, present ids, teammate_targets, teammate_positions)
         self._view: tuple | None = None
+        self._handed: weakref.ref | None = None  # the latest observation (holding the view's dicts)
 
     def feedback(self, sensors: Sensors, team: TeamView) -> dict[str, bool]:
         seen = len(sensors.targets) > 0
@@ -113,7 +116,9 @@ class CmommtMission:
 
     def observation(self, sensors: Sensors, team: TeamView) -> Observation:
         mates_targets, mates_pos = self._teammates(team)
-        return SensorObservation(sensors, self.max_speed, self.max_turn_rate, mates_targets, mates_pos)
+        obs = SensorObservation(sensors, self.max_speed, self.max_turn_rate, mates_targets, mates_pos)
+        self._handed = weakref.ref(obs)
+        return obs
 
     def _teammates(self, team: TeamView) -> tuple[dict[str, list], dict[str, list]]:
         """Present teammates' broadcast targets and positions (the broadcasts' own lists), in
@@ -121,15 +126,17 @@ class CmommtMission:
         controller's sums, predictive_range and weights, must not depend on it). With the
         brain's change feed (TeamView.present_version, .changed) only the teammates whose
         broadcast changed are redone while the membership stays; the dicts are the same as a
-        rebuild would give. A dict, once handed out, is never changed (an observation a
-        controller keeps stays as it was): a change is made in a copy."""
+        rebuild would give. A dict an observation still holds is never changed (one a
+        controller kept stays as it was): then a change is made in a copy."""
         view = self._view
         if team.present_version is not None and view is not None and view[0] is team \
                 and view[1] == team.present_version:
             _, _, present, mates_targets, mates_pos = view
             if not team.changed:
                 return mates_targets, mates_pos
-            mates_targets, mates_pos = dict(mates_targets), dict(mates_pos)
+            handed = self._handed
+            if handed is not None and handed() is not None:
+                mates_targets, mates_pos = dict(mates_targets), dict(mates_pos)
             for rid in team.changed:
                 if rid not in present:
                     continue

@@ -189,7 +189,8 @@ class ForceController:
         if not k and not robots:
             return 0.0, 0.0, False
         # one hypot call for the targets' and the robots' distances
-        dist = hypots([o[0] for o in offsets] + [r[0] for r in robots], [o[1] for o in offsets] + [r[1] for r in robots])
+        xs, ys = zip(*offsets, *robots)
+        dist = hypots(xs, ys)
         fx = fy = 0.0
         tracking = False
         if k:

@@ -25,6 +25,8 @@ crosses a breakpoint.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 WEIGHT_RULES = ("nearby", "shared", "closer", "count")
@@ -35,7 +37,7 @@ WEIGHT_RULES = ("nearby", "shared", "closer", "count")
 # (math.hypot rounds differently now and then), one call per list; a sum is numpy_sum.
 
 
-def hypots(xs: list[float], ys: list[float]) -> list[float]:
+def hypots(xs: Sequence[float], ys: Sequence[float]) -> list[float]:
     """np.hypot elementwise (the library's hypot, as the vectorised code used)."""
     if not xs:
         return []
@@ -51,6 +53,11 @@ def numpy_sum(values: list[float]) -> float:
     above, the halves at a multiple of 8), so that a sum does not change by a rounding when
     the arrays it came from become lists."""
     n = len(values)
+    if n < 8:  # the common case, inlined
+        res = 0.0
+        for v in values:
+            res += v
+        return res
     if n > _PAIRWISE_EXACT_UP_TO:
         return float(np.sum(np.asarray(values, dtype=float)))
     return _pairwise(values, 0, n)
@@ -183,14 +190,17 @@ def weights(own_position: list[float], targets_abs: list[list[float]], teammate_
         counted = {}
         near2 = nearby_range * nearby_range
         lo, hi = near2 * (1 - _GUARD), near2 * (1 + _GUARD)
-        for rid, (x, y) in teammate_positions.items():  # any order gives the same counts
-            dx, dy = x - ox, y - oy
+        for rid, seen in teammate_targets.items():  # any order gives the same counts
+            if not seen:
+                continue  # sees nothing: counts for nothing wherever it is
+            pos = teammate_positions.get(rid)
+            if pos is None:
+                continue
+            dx, dy = pos[0] - ox, pos[1] - oy
             s = dx * dx + dy * dy
             if s > hi or (not s < lo and hypots([dx], [dy])[0] > nearby_range):
                 continue  # beyond the range (hypot(dx, dy) > nearby_range)
-            seen = teammate_targets.get(rid)
-            if seen is not None:
-                counted[rid] = seen
+            counted[rid] = seen
     own_dist = hypots([x - ox for x, _ in targets_abs], [y - oy for _, y in targets_abs]) if rule == "closer" else ()
     observers = [0] * k
     for rid, seen in counted.items():

@@ -94,3 +94,49 @@ def test_sensor_observation_fields_are_the_eager_arrays():
         assert lazy.teammate_lists() == eager.teammate_lists()
     with pytest.raises(AttributeError):
         lazy.no_such_field
+
+
+def test_an_observation_kept_by_a_controller_keeps_its_teammates():
+    """The mission changes its teammate dicts in place only when no observation holds them:
+    one a controller kept shows the broadcasts of its own tick, also when read later."""
+    from swarm_bus import Activity, ManualClock, parse_scenario
+    from robot_agent import RobotBrain
+
+    scen = parse_scenario({"name": "t", "robots": [{"name": "r", "count": 3}]})
+    clock = ManualClock()
+    brain = RobotBrain(scen.robot("r0"), scen, clock, seed=1)
+    kept = []
+    brain.mission.controller.act = lambda obs, act=brain.mission.controller.act: (kept.append(obs), act(obs))[1]
+    for tick in range(6):
+        clock.set(tick * 0.1)
+        for i, rid in enumerate(("r1", "r2")):
+            brain.on_activity(Activity(robot=rid, tick=tick, time=clock.now(), position=[float(tick), float(i)],
+                                       observed_targets=[[float(tick), 0.0]], seq=tick + 1))
+        brain.on_sensors(Sensors(robot="r0", tick=tick, time=clock.now(), pose=[0.0, 0.0, 0.0], sensing_range=1000.0))
+    for tick, obs in enumerate(kept):
+        if tick == 0:
+            continue  # the first tick: no teammate present yet
+        assert obs.teammate_lists() == ({"r1": [[float(tick), 0.0]], "r2": [[float(tick), 0.0]]},
+                                        {"r1": [float(tick), 0.0], "r2": [float(tick), 1.0]})
+        assert obs.teammate_positions["r2"].tolist() == [float(tick), 1.0]
+    # With no observation held the dicts are changed in place (no copy per tick); while one
+    # is held, in a copy.
+    mission = brain.mission
+
+    def tick(t):
+        clock.set(t * 0.1)
+        brain.on_activity(Activity(robot="r1", tick=t, time=clock.now(), position=[float(t), 0.0], observed_targets=[],
+                                   seq=t + 1))
+        brain.on_sensors(Sensors(robot="r0", tick=t, time=clock.now(), pose=[0.0, 0.0, 0.0], sensing_range=1000.0))
+
+    held = kept[-1]  # tick 5's observation
+    del obs
+    kept.clear()
+    before = mission._view[3]
+    tick(6)
+    assert mission._view[3] is not before and held.teammate_lists()[0] is before
+    del held
+    kept.clear()
+    before = mission._view[3]
+    tick(7)
+    assert mission._view[3] is before and before["r1"] == []
