@@ -33,7 +33,9 @@ class TeamView:
     robot: str  # this robot's id
     time: float  # run-clock seconds of the tick being handled
     robots_present: list[str] = field(default_factory=list)  # from the ALLIANCE core (heard within tau)
-    last_activity: dict[str, Activity] = field(default_factory=dict)  # teammate id -> its latest broadcast
+    # teammate id -> its latest broadcast, as a TeammateActivity in a robot process: its
+    # robots_present is undecoded there (call .present() for the ids; docs/protocol.md)
+    last_activity: dict[str, Activity] = field(default_factory=dict)
     # A change feed for missions that keep per-teammate work between ticks (CmommtMission):
     # the brain sets present_version (the core's: it changes whenever robots_present's
     # membership does) and keeps in `changed` the teammates whose last_activity it replaced

@@ -44,7 +44,7 @@ import threading
 import time
 
 import swarm_bus
-from swarm_bus import Activity, ClockMessage, Event, ScenarioError, Sensors, SimClock, WallClock, keys
+from swarm_bus import Activity, ClockMessage, Event, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
 from swarm_bus import _counters
 
 from ._brain import RobotBrain
@@ -145,7 +145,8 @@ def main(argv: list[str] | None = None) -> int:
                                                 expect=Sensors, check=checks.sensors)
         receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
         on_arrival = lambda m, k: arrived.append((m, receipt() if receipt is not None else None))  # noqa: E731
-        poll_activity = bus.subscribe_polled(keys.all_activity(args.swarm_id), on_arrival, expect=Activity,
+        # TeammateActivity: teammates' robots_present stays undecoded (no robot acts on it)
+        poll_activity = bus.subscribe_polled(keys.all_activity(args.swarm_id), on_arrival, expect=TeammateActivity,
                                              check=checks.activity)
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):

@@ -338,6 +338,27 @@ class Activity(Message, tag="activity"):
     heard: list_of(HeardTick, 10_000) = field(default_factory=list)
 
 
+class TeammateActivity(Activity, tag="activity"):
+    """An Activity as a teammate's robot process decodes it: the same message, with
+    `robots_present` kept as its undecoded msgpack (a msgspec.Raw slice of the sample).
+    That list is the sender's view of *its* teammates: the monitor scores it, no robot acts
+    on it (a robot's own robots_present comes from its own ALLIANCE core). At 100 robots its
+    99 ids were about three quarters of a broadcast's decode, ten broadcasts a tick per
+    robot. Every field a robot reads is decoded and validated as in Activity; the raw part
+    is still parsed as msgpack (a malformed one is a decode error) and bounded by
+    MAX_PAYLOAD. present() decodes and validates it for whoever needs it."""
+
+    KIND: ClassVar[str] = "activity"
+    robots_present: msgspec.Raw = field(default_factory=lambda: _EMPTY_LIST)  # type: ignore[assignment]
+
+    def present(self) -> list[str]:
+        """The sender's robots_present, decoded and validated (InvalidMessage if it is not a list of ids)."""
+        try:
+            return _present_decoder.decode(self.robots_present)
+        except Exception as e:
+            raise InvalidMessage("activity", f"field 'robots_present': {_lower(str(e))}") from None
+
+
 class BoxTruth(_Struct):
     left: number()  # how far the left end has moved (distance units)
     right: number()
@@ -518,6 +539,10 @@ def _enc_hook(obj: Any) -> Any:
 _encoder = msgspec.msgpack.Encoder(enc_hook=_enc_hook)
 _decoder = msgspec.msgpack.Decoder(Union[tuple(MESSAGE_TYPES.values())])  # tagged on "k"
 _untyped = msgspec.msgpack.Decoder()
+_EMPTY_LIST = msgspec.Raw(b"\x90")  # msgpack's empty array
+_present_decoder = msgspec.msgpack.Decoder(list_of(ID))
+# expect= classes decoded by a decoder of their own (a narrower view of one kind; see TeammateActivity)
+_NARROW = {TeammateActivity: msgspec.msgpack.Decoder(TeammateActivity)}
 
 
 def encode(msg: Message, src: str | None = None, seq: int | None = None) -> bytes:
@@ -533,9 +558,13 @@ def encode(msg: Message, src: str | None = None, seq: int | None = None) -> byte
 def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None = None) -> Message:
     """Decode and validate one message. Raises InvalidMessage (SchemaVersionError for a
     version mismatch); never anything else."""
+    narrow = _NARROW.get(expect)  # type: ignore[arg-type]
     try:
-        msg = _decoder.decode(data)
+        msg = (narrow or _decoder).decode(data)
     except Exception as e:  # msgspec's DecodeError/ValidationError, OverflowError for huge ints, ...
+        if narrow is not None:
+            # The same explanation as without the narrow view: another kind is "expected <kind>".
+            raise _narrow_refusal(data, expect, e) from None  # type: ignore[arg-type]
         raise _explain(data, e) from None
     cls = msg.__class__
     if msg.v is _UNREAD_VERSION:
@@ -558,6 +587,17 @@ def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None
             except ValueError as e:
                 raise InvalidMessage(cls.KIND, f"field {name!r}: {e}") from None
     return msg
+
+
+def _narrow_refusal(data: bytes, expect: type[Message], error: Exception) -> InvalidMessage:
+    """The InvalidMessage the full decoder gives for what a narrow view refused."""
+    try:
+        other = _decoder.decode(data)
+    except Exception as e:
+        return _explain(data, e)
+    if other.__class__.KIND == expect.KIND:  # valid in full but not in the view: cannot happen, say so
+        return InvalidMessage(expect.KIND, f"{type(error).__name__}: {error}")
+    return InvalidMessage(other.__class__.KIND, f"expected {expect.KIND}")
 
 
 def _lower(text: str) -> str:
