@@ -5,10 +5,11 @@ goes raw into the inbox (the subscription's callback is the queue's own C put) a
 decoded by the main thread waiting there; teammates' broadcasts (and in realtime the world's
 clocks; a lockstep clock must move the tick window on arrival, see main()) wait in Zenoh's
 queues (Bus.subscribe_polled) until the main thread polls them: before
-each sensors message, every 50 ms while idle, and while it waits for the broadcasts the
+each sensors message, whenever the loop wakes idle (every 50 ms in lockstep, 1.5 ticks in
+realtime: idle_wait), and while it waits for the broadcasts the
 world listed. At 100 robots that is 10 broadcasts a tick per robot that cost no thread
 handoff and no GIL hand-over each. A realtime broadcast is heard when polled, at most a
-tick (or 50 ms) after it arrived; a lockstep one at the tick that hands it over, as before.
+tick after it arrived; a lockstep one at the tick that hands it over, as before.
 In lockstep, on
 Sensors(t): bus.set_tick(t) (releases tick-delayed messages), wait (bounded)
 until the activity seqs the world listed have physically arrived, hand the
@@ -51,7 +52,19 @@ from ._brain import RobotBrain
 
 log = logging.getLogger("robot_agent")
 SYNC_WAIT = 2.0  # wall seconds a robot waits for the broadcasts the world says were sent before a tick
-FROZEN_GAP = 1.0  # wall seconds a 50 ms queue wait must overrun to mean this process was stopped
+FROZEN_GAP = 1.0  # wall seconds an idle queue wait must overrun to mean this process was stopped
+IDLE_WAIT = 0.05  # wall seconds of an idle wait for the inbox (lockstep; realtime: see idle_wait)
+
+
+def idle_wait(mode: str, realtime_hz: float) -> float:
+    """How long the main loop waits for the inbox before it wakes with nothing to do. In
+    realtime sensors come every 1/hz and every broadcast and clock is polled before them, so
+    a wake in between polls nothing the next sensors would not: 1.5 periods means no idle
+    wake while the world ticks (at 100 robots, one wake a tick fewer per robot). Lockstep
+    keeps 50 ms: the world may be silent while it waits, and the loop polls while idle."""
+    if mode != "realtime" or not realtime_hz > 0:
+        return IDLE_WAIT
+    return max(IDLE_WAIT, 1.5 / float(realtime_hz))
 WORLD_TIMEOUT = 120.0  # default --world-timeout: longer than a swarm's start-up and a world-kill's restart_after
 WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 is the end of the run)
 END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
@@ -139,7 +152,7 @@ def main(argv: list[str] | None = None) -> int:
         bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
         # No Python on Zenoh's thread: the raw sensors sample goes into the inbox and is decoded
         # here; broadcasts and clocks wait in Zenoh's queues until the main thread polls them
-        # (before each tick, every 50 ms while idle, and while it waits for listed broadcasts).
+        # (before each tick, when the loop wakes idle, and while it waits for listed broadcasts).
         on_sensors = lambda m, k: (watch.heard(), inbox.put(("s", m)))  # noqa: E731
         receive_sensors = bus.subscribe_handoff(keys.sensors(args.swarm_id, args.id), inbox.put, on_sensors,
                                                 expect=Sensors, check=checks.sensors)
@@ -168,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
             # impairment controls arriving after it (also on Zenoh's thread) are checked against;
             # polled later, a robot back from a pause refused the controls of its resume barrier.
             bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage, check=checks.clock)
-        else:  # realtime (no tick window on controls): polled with the broadcasts, the end seen within 50 ms
+        else:  # realtime (no tick window on controls): polled with the broadcasts, the end seen within idle_wait
             poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
                                               check=checks.clock)
         bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
@@ -264,6 +277,7 @@ class Shell:
         self.sid, self.id = args.swarm_id, args.id
         self.args_mode = getattr(args, "mode", "peer")
         self.timeout = float(brain.spec.alliance["sensor_timeout"])
+        self.idle_wait = idle_wait(scenario.mode, float(scenario.world.get("realtime_hz", 10.0) or 0.0))
         if lockstep and self.timeout > 0:
             # A lockstep world legitimately goes quiet while it waits (up to its deadline) for a
             # slow teammate's command; a stop then would replace the answer it is about to use.
@@ -313,10 +327,10 @@ class Shell:
                 return "world gone"
             try:
                 if self.prof is None:
-                    item = self.inbox.get(timeout=0.05)
+                    item = self.inbox.get(timeout=self.idle_wait)
                 else:
                     t0 = time.perf_counter()
-                    item = self.inbox.get(timeout=0.05)
+                    item = self.inbox.get(timeout=self.idle_wait)
                     self.prof.add("wait:inbox", time.perf_counter() - t0)
                 if type(item) is not tuple:  # a raw sensors sample: its handler queues it decoded
                     self.take_raw(item)
@@ -345,7 +359,7 @@ class Shell:
         return "signal"
 
     def note_frozen(self) -> None:
-        """A wait of 50 ms that took over FROZEN_GAP: this process was stopped (a pause fault's
+        """An idle wait that took over FROZEN_GAP: this process was stopped (a pause fault's
         SIGSTOP), not the world silent. The safety clock restarts now, or a resumed robot would
         stop and broadcast before it even read the sensors queued for it."""
         now = time.monotonic()
@@ -374,7 +388,7 @@ class Shell:
         if self.poll_clock is not None:  # first: a clock moves the tick window the broadcasts are checked in
             self.poll_clock()
         if self.poll_activity is not None:
-            self.poll_activity()  # realtime: their receipt time is now (at most a tick or 50 ms late)
+            self.poll_activity()  # realtime: their receipt time is now (at most a tick late)
         arrived = self.arrived
         if not arrived:
             return
