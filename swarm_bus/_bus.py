@@ -41,6 +41,8 @@ CONTROL_KINDS = frozenset({"clock", "barrier_ack", "impairment", "world_control"
 # samples a polled subscription holds before Zenoh's receive path waits for a poll: about 40 s
 # of a 100-robot swarm's broadcasts (1/s each), so a poll every 50 ms never lets it fill
 POLLED_CAPACITY = 4096
+HELD_CONTROLS = 64  # ImpairmentControls held ahead of the tick window at most (see _on_impairment_control)
+CONTROL_HOLD_TICKS = 2 * TICK_WINDOW  # ticks handled before a control still ahead of the window is refused
 POLL_PAUSE_MIN, POLL_PAUSE_MAX = 0.0002, 0.005  # seconds between polls while wait_seen waits on a polled subscription
 
 
@@ -117,6 +119,10 @@ class Bus:
         # lockstep: the process's newest tick as its receive thread knows it (a robot: its last
         # sensors, kept in arrival order), for the window of ImpairmentControl.tick; None: no check
         self.tick_reference: Callable[[], int | None] | None = None
+        # ImpairmentControls ahead of that window, with the tick handled when each came (see
+        # _on_impairment_control); released from the receive path and set_tick
+        self._held_controls: list = []
+        self._control_lock = threading.RLock()
         # SWARM_PROFILE: the process's loop profile (None, the default, costs one test per use)
         self.prof = profiler_for(name)
         if listen_impairment_control:
@@ -341,6 +347,8 @@ class Bus:
                     if self._seen_waiters:
                         with self._seen_cond:
                             self._seen_cond.notify_all()
+                if self._held_controls:  # a control held ahead of the window may be due now
+                    self._release_controls()
                 if not engine._active or is_exempt(kind, src):
                     try:
                         handler(msg, key)
@@ -462,6 +470,8 @@ class Bus:
 
     def set_tick(self, tick: int) -> None:
         """Lockstep: the process has reached `tick`; deliver what was delayed until then."""
+        if self._held_controls:
+            self._release_controls()
         due = []
         with self._lock:
             if tick <= self._tick:
@@ -473,17 +483,51 @@ class Bus:
             self._deliver(handler, msg, key)
 
     def _check_impairment_control(self, msg: Message, key: str) -> str | None:
-        """Only the monitor changes link impairments; in lockstep it does so at the barrier of
-        the control's tick, so a tick far from this process's own is not one of its controls."""
+        """Only the monitor changes link impairments (its tick window is the handler's)."""
         if msg.src != "monitor":
             return "not from the monitor"
-        ref = self.tick_reference() if (self.lockstep and self.tick_reference is not None) else None
-        if ref is not None and abs(msg.tick - ref) > TICK_WINDOW:  # type: ignore[attr-defined]
-            return "tick outside the window"
         return None
 
+    def _control_ahead(self, tick: int) -> tuple[bool, int | None]:
+        """(whether a control of `tick` is ahead of this process's window, the reference)."""
+        ref = self.tick_reference() if (self.lockstep and self.tick_reference is not None) else None
+        return ref is not None and tick - ref > TICK_WINDOW, ref
+
     def _on_impairment_control(self, msg: Message, key: str) -> None:
+        """In lockstep the monitor sends a control at the barrier of its tick, so one far ahead
+        of this process's tick is not one of its controls, and one behind is late: both are
+        normal for a process back from a pause (SIGSTOP within its lease), whose backlog brings
+        the world's clocks and the monitor's controls in either order (Zenoh orders each
+        sender's messages, not two senders' streams). So a control ahead is held until this
+        process's tick reference reaches its window, and refused only if it is still ahead
+        once the process has handled CONTROL_HOLD_TICKS more ticks (set_tick: a backlog moves
+        the reference, not the ticks handled); a control behind is applied: it holds from its
+        own tick on (ImpairmentEngine keeps the versions), whenever it arrives."""
         assert isinstance(msg, ImpairmentControl)
+        with self._control_lock:
+            self._held_controls.append((msg, self._tick))
+            self._release_controls()
+
+    def _release_controls(self) -> None:
+        """Apply the held controls now within the window, in arrival order; refuse the stale
+        ones (and the oldest beyond HELD_CONTROLS)."""
+        with self._control_lock:  # re-entrant: the handler holds it already
+            self._release_held()
+
+    def _release_held(self) -> None:
+        keep = []
+        for msg, held_at in self._held_controls:
+            if not self._control_ahead(msg.tick)[0]:
+                self._apply_impairment_control(msg)
+            elif self._tick - held_at > CONTROL_HOLD_TICKS:
+                self.refuse(msg.KIND, "tick outside the window")
+            else:
+                keep.append((msg, held_at))
+        while len(keep) > HELD_CONTROLS:
+            self.refuse(keep.pop(0)[0].KIND, "tick outside the window")
+        self._held_controls = keep
+
+    def _apply_impairment_control(self, msg: ImpairmentControl) -> None:
         try:
             self.impairment.apply(msg.op, msg.rules, tick=msg.tick)
         except ValueError as e:
