@@ -157,7 +157,8 @@ def replay_robot(scenario: Scenario, records: Sequence[dict], robot: str, *, imp
     spec = scenario.robot(robot)
     seed = scenario.seed
     clock = SimClock(scenario.tick_seconds)
-    planner = FaultSchedule(scenario.robot_ids, scenario.mode, [], bodies=list(scenario.bodies))
+    planner = FaultSchedule(scenario.robot_ids, scenario.mode, [], bodies=list(scenario.bodies),
+                            rules=scenario.bus["impairments"])
     in_force = ImpairmentEngine(f"robot/{robot}", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
     overrides: dict[str, str] = {}
     order = itertools.count()

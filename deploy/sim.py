@@ -109,7 +109,8 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
 
     # The monitor's own schedule and planner: the same undo faults, idents and link rules
     # as a multi-process run.
-    schedule = FaultSchedule(order, "lockstep", scenario.faults, bodies=list(scenario.bodies))
+    schedule = FaultSchedule(order, "lockstep", scenario.faults, bodies=list(scenario.bodies),
+                             rules=scenario.bus["impairments"])
 
     def apply(f: dict, t: int) -> None:
         plan = schedule.plan(f, t)

@@ -7,6 +7,9 @@ messages that apply it (docs/architecture.md "Faults"):
 
 - process faults -> one ProcessControl for the supervisor (join -> action "start")
 - link faults    -> one ImpairmentControl(tick) for every process
+- resume         -> the ProcessControl, and (once any link fault has been applied) an
+                    ImpairmentControl(set) of every rule in force: a robot paused past its
+                    lease lost its session and the controls sent meanwhile (see resync_control)
 - capability     -> nothing here in lockstep (the world applies it from the BarrierAck);
                     a WorldControl in realtime
 and, when ``duration > 0``, schedules the undoing fault at ``at + duration``.
@@ -26,7 +29,7 @@ from typing import Any, Iterable
 
 import msgspec
 
-from swarm_bus import FAULT_KINDS, ImpairmentControl, ProcessControl, ScenarioError, WorldControl, parse_fault
+from swarm_bus import FAULT_KINDS, ImpairmentControl, ImpairmentEngine, ProcessControl, ScenarioError, WorldControl, parse_fault
 from swarm_bus import _schema as S
 
 UNDO_BASE = 1_000_000
@@ -129,8 +132,14 @@ class FaultSchedule:
     """The pending faults of a run, and the link rules that faults have put in force."""
 
     def __init__(self, robot_ids: list[str], mode: str = "lockstep", faults: Iterable[Any] = (),
-                 bodies: Iterable[str] | None = None, skip_idents: Iterable[int] = ()):
+                 bodies: Iterable[str] | None = None, skip_idents: Iterable[int] = (),
+                 rules: Iterable[Any] = ()):
+        """`rules`: the scenario's bus.impairments, in force in every process from its start."""
         self.robot_ids = list(robot_ids)
+        # Every rule in force, as the processes' engines hold it (the scenario's, then each link
+        # control planned here): what a resumed robot is given again (resync_control).
+        self.rules_in_force = ImpairmentEngine("schedule", rules=list(rules))
+        self.link_controls = 0  # link controls planned so far: none, and a resume needs no resync
         self.mode = mode
         self.bodies = list(bodies) if bodies is not None else None
         self._heap: list = []
@@ -161,6 +170,8 @@ class FaultSchedule:
     def note_applied(self, fault: dict) -> None:
         """Replay of a fault applied by an earlier monitor: keep its rules known, skip it."""
         self._skip.add(fault.get("ident", -1))
+        if fault.get("kind") in LINK_KINDS:
+            self._track(self._impairment(fault, int(fault.get("tick", 0))))
         self._remember_rules(fault)
         self._heap = [e for e in self._heap if e[2]["ident"] not in self._skip]
         heapq.heapify(self._heap)
@@ -198,6 +209,9 @@ class FaultSchedule:
             out.self_kill = kind == "monitor-kill"
         elif kind in LINK_KINDS:
             out.impairment = self._impairment(entry, tick)
+            self._track(out.impairment)
+        if kind == "resume":
+            out.impairment = self.resync_control(tick)
         elif kind in CAPABILITY_KINDS:
             if self.mode == "realtime":
                 out.world = WorldControl(op=kind, robot=target, params=dict(params), tick=tick)
@@ -211,6 +225,20 @@ class FaultSchedule:
             self._push(undo)
         self._remember_rules(entry)
         return out
+
+    def _track(self, control: ImpairmentControl) -> None:
+        self.rules_in_force.apply(control.op, control.rules)
+        self.link_controls += 1
+
+    def resync_control(self, tick: int) -> ImpairmentControl | None:
+        """The control a resume sends after the process is resumed: every rule in force
+        (op set). A robot SIGSTOPped past its lease lost its session, and with it every
+        ImpairmentControl sent while it was stopped; deploy/sim.py's paused brain had them
+        all. To the processes that heard them all, this set changes nothing. None while no
+        link fault was ever applied (the rules are still the scenario's)."""
+        if not self.link_controls:
+            return None
+        return ImpairmentControl(op="set", rules=self.rules_in_force.rules, tick=tick)
 
     def _remember_rules(self, entry: dict) -> None:
         if entry["kind"] in ("loss", "latency", "partition"):

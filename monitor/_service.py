@@ -248,7 +248,8 @@ class MonitorService:
         self.cfg = scenario.monitor
         self.writer = RecordWriter(self.out / "trace.rec", fsync_interval=self.cfg["fsync_interval"])
         self.observer = RunObserver(scenario)
-        self.schedule = FaultSchedule(scenario.robot_ids, scenario.mode, scenario.faults, bodies=list(scenario.bodies))
+        self.schedule = FaultSchedule(scenario.robot_ids, scenario.mode, scenario.faults, bodies=list(scenario.bodies),
+                                      rules=scenario.bus["impairments"])
         self.checks = MonitorChecks(scenario)
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.bus: Bus | None = None
@@ -693,8 +694,6 @@ class MonitorService:
             entry["late"] = tick > math.ceil(f["at"]) and not REQUEST_BASE < f.get("ident", 0) < REQUEST_BASE + UNDO_BASE
             result, detail = "ok", ""
             assert self.bus is not None
-            if plan.impairment is not None:
-                self.bus.publish(keys.impairment(self.swarm_id), plan.impairment)
             if plan.world is not None:
                 self.bus.publish(keys.world_control(self.swarm_id), plan.world)
             if plan.process is not None:
@@ -704,6 +703,11 @@ class MonitorService:
                     deferred.append(plan.process)
                 else:
                     result, detail = self._process_fault(plan.process)
+            # After the process fault: a resume's resync must reach the resumed robot, which
+            # is live again (reconnected, if it was paused past its lease) once it is done; a
+            # resume that failed changed nothing, as in deploy/sim.py.
+            if plan.impairment is not None and result == "ok":
+                self.bus.publish(keys.impairment(self.swarm_id), plan.impairment)
             entry.update(wall_time=self.wall(), result=result, detail=detail)
             self.writer.append({"rec": "fault", "wall": entry["wall_time"], "tick": tick, "fault": entry})
             self.writer.sync()  # an applied fault is never lost, whatever happens next

@@ -62,3 +62,18 @@ def test_sim_numbers_a_restart_before_a_join_as_the_supervisor_does():
     sim, _ = run_sim(scenario_raw(faults, TICKS))
     assert sim["broadcasts"]["r0"]["incarnations"] == [0]
     assert [f["kind"] for f in sim["faults"]] == ["restart"]  # the join finds it running and fails
+
+
+@pytest.mark.parametrize("pause,ticks", [(150, 250), (500, 600)], ids=["backlog", "past-the-lease"])
+def test_a_robot_paused_across_link_faults_replays(pause, ticks, tmp_path):
+    """r1 is SIGSTOPped while a loss and a latency rule aimed at it come in. Back within its
+    session (backlog), it got the monitor's controls after the world's later clocks and
+    refused them as "outside the window" (make chaos's failing schedule; the run exited 1).
+    Stopped past its lease (5 s of wall time here), it lost them with its session and heard
+    r0 that the in-process run's r1 did not (first truth difference at tick 562). The
+    resume's resync (monitor/_faults.py) and late controls taken make both replay."""
+    faults = [{"at": 20, "kind": "pause", "target": "r1", "duration": pause},
+              {"at": 50, "kind": "loss", "target": "r0,r2,r3,r4", "params": {"probability": 1.0, "dst": ["r1"]}},
+              {"at": 60, "kind": "latency", "target": "r0", "params": {"latency": 3, "dst": ["r1"]}}]
+    diffs = differences(scenario_raw(faults, ticks), tmp_path)
+    assert not diffs, "\n".join(diffs)

@@ -136,3 +136,33 @@ def test_a_router_request_is_held_to_the_schema_and_becomes_a_kill_of_the_router
     with pytest.raises(FaultError) as e:
         s.add(Fault(kind="router", target="r0"))
     assert e.value.where == "fault request.target" and "allowed values are '', 'router'" in str(e.value)
+
+
+def test_a_resume_resends_every_rule_in_force_once_a_link_fault_was_applied():
+    """A robot paused past its lease lost its session and the ImpairmentControls sent while it
+    was stopped: the resume's set gives them back (deploy/sim.py's paused brain had them all)."""
+    s = FaultSchedule(ROBOTS, faults=[
+        {"at": 1, "kind": "pause", "target": "r1", "duration": 9},
+        {"at": 3, "kind": "loss", "target": "r0", "params": {"probability": 1.0, "dst": ["r1"]}},
+        {"at": 4, "kind": "latency", "target": "r2", "params": {"latency": 2}, "duration": 2},
+    ], rules=[{"id": "static", "loss": 0.1}])
+    plans = {f["kind"] + str(t): s.plan(f, t) for t in range(12) for f in s.due(t)}
+    assert plans["pause1"].impairment is None
+    resync = plans["resume10"].impairment
+    assert resync.op == "set" and resync.tick == 10
+    assert [r["id"] for r in resync.rules] == ["static", "fault2"]  # the latency was healed at 6
+    assert plans["resume10"].process.action == "resume"
+
+
+def test_no_resync_while_the_rules_are_the_scenarios():
+    s = FaultSchedule(ROBOTS, faults=[{"at": 1, "kind": "pause", "target": "r1", "duration": 2}])
+    plans = [s.plan(f, t) for t in range(4) for f in s.due(t)]
+    assert [p.impairment for p in plans] == [None, None]
+
+
+def test_a_restarted_monitor_knows_the_rules_its_predecessor_applied():
+    s = FaultSchedule(ROBOTS, faults=[{"at": 9, "kind": "resume", "target": "r1"}])
+    s.note_applied({"kind": "loss", "target": "r0", "at": 2.0, "duration": 0.0, "tick": 2, "ident": 7,
+                    "params": {"probability": 0.5}})
+    (resume,) = s.due(9)
+    assert [r["id"] for r in s.plan(resume, 9).impairment.rules] == ["fault7"]
