@@ -153,7 +153,8 @@ def main(argv: list[str] | None = None) -> int:
         # No Python on Zenoh's thread: the raw sensors sample goes into the inbox and is decoded
         # here; broadcasts and clocks wait in Zenoh's queues until the main thread polls them
         # (before each tick, when the loop wakes idle, and while it waits for listed broadcasts).
-        on_sensors = lambda m, k: (watch.heard(), inbox.put(("s", m)))  # noqa: E731
+        decoded: list = []  # the sensors receive_sensors just decoded and checked (Shell.decode_raw)
+        on_sensors = lambda m, k: (watch.heard(), decoded.append(m))  # noqa: E731
         receive_sensors = bus.subscribe_handoff(keys.sensors(args.swarm_id, args.id), inbox.put, on_sensors,
                                                 expect=Sensors, check=checks.sensors)
         receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
@@ -193,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         shell.poll_activity = poll_activity
         shell.poll_clock = poll_clock
         shell.receive_sensors = receive_sensors
+        shell.decoded = decoded
         shell.checks = checks
         shell.world = watch
         try:
@@ -307,7 +309,8 @@ class Shell:
         self.arrived: collections.deque = collections.deque()  # main() shares the activity subscriber's
         self.poll_activity = None  # realtime: the polled activity subscription (Bus.subscribe_polled)
         self.poll_clock = None  # realtime: the polled clock subscription
-        self.receive_sensors = None  # realtime: decodes a raw sensors sample taken from the inbox
+        self.receive_sensors = None  # decodes a raw sensors sample taken from the inbox
+        self.decoded: list = []  # main() shares the sensors handler's cell: what receive_sensors let through
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -332,8 +335,14 @@ class Shell:
                     t0 = time.perf_counter()
                     item = self.inbox.get(timeout=self.idle_wait)
                     self.prof.add("wait:inbox", time.perf_counter() - t0)
-                if type(item) is not tuple:  # a raw sensors sample: its handler queues it decoded
-                    self.take_raw(item)
+                if type(item) is not tuple:  # a raw sensors sample: decoded and handled at once
+                    if self.prof is not None:
+                        self.prof.count("inbox_s")
+                    self.report_refusals()
+                    msg = self.decode_raw(item)  # also notes a stop (note_frozen) first
+                    if msg is not None:
+                        self.on_sensors(self.newest_sensors(msg), clock_polled=True)
+                    self.check_timeout()
                     continue
                 kind, msg = item
                 if self.prof is not None:
@@ -372,7 +381,7 @@ class Shell:
                 # since reconnecting takes longer than this wake-up).
                 checks.forget()
 
-    def take_raw(self, sample) -> None:
+    def decode_raw(self, sample) -> Sensors | None:
         """Decode and check a raw sensors sample from the inbox. First what its arrival says
         of this process (stopped past FROZEN_GAP: the tick reference is forgotten) and the
         clocks that came before it: a robot back from a pause hears the resume barrier's
@@ -382,10 +391,15 @@ class Shell:
         if self.poll_clock is not None:
             self.poll_clock()
         self.receive_sensors(sample)  # type: ignore[misc]
+        # Handled here rather than queued again: one pass of the loop per tick, not two.
+        msg = self.decoded[-1] if self.decoded else None
+        self.decoded.clear()
+        return msg
 
-    def drain_arrived(self) -> None:
-        """Hand over the broadcasts the activity callback has appended, in arrival order."""
-        if self.poll_clock is not None:  # first: a clock moves the tick window the broadcasts are checked in
+    def drain_arrived(self, clock_polled: bool = False) -> None:
+        """Hand over the broadcasts the activity callback has appended, in arrival order.
+        `clock_polled`: the clock was polled just before (decode_raw), not again."""
+        if self.poll_clock is not None and not clock_polled:  # first: a clock moves the tick window the broadcasts are checked in
             self.poll_clock()
         if self.poll_activity is not None:
             self.poll_activity()  # realtime: their receipt time is now (at most a tick late)
@@ -424,8 +438,10 @@ class Shell:
                 item = self.inbox.get_nowait()
             except queue.Empty:
                 break
-            if type(item) is not tuple:  # a raw sample: decoded, it comes back as ("s", msg)
-                self.take_raw(item)
+            if type(item) is not tuple:  # a raw sample
+                raw = self.decode_raw(item)
+                if raw is not None and raw.tick >= msg.tick:
+                    msg = raw
                 continue
             if item[0] == "s" and item[1].tick >= msg.tick:
                 msg = item[1]
@@ -437,9 +453,9 @@ class Shell:
             self.inbox.put(item)
         return msg
 
-    def on_sensors(self, msg: Sensors) -> None:
+    def on_sensors(self, msg: Sensors, clock_polled: bool = False) -> None:
         self.last_sensors = time.monotonic()
-        self.drain_arrived()  # what arrived before these sensors, as if each had woken the loop
+        self.drain_arrived(clock_polled)  # what arrived before these sensors, as if each had woken the loop
         last = self.last_command
         if last is not None and msg.tick == last.tick:
             self.repeated_ticks += 1
