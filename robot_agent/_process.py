@@ -5,10 +5,11 @@ goes raw into the inbox (the subscription's callback is the queue's own C put) a
 decoded by the main thread waiting there; teammates' broadcasts (and in realtime the world's
 clocks; a lockstep clock must move the tick window on arrival, see main()) wait in Zenoh's
 queues (Bus.subscribe_polled) until the main thread polls them: before
-each sensors message, every 50 ms while idle, and while it waits for the broadcasts the
+each sensors message, whenever the loop wakes idle (every 50 ms in lockstep, 1.5 ticks in
+realtime: idle_wait), and while it waits for the broadcasts the
 world listed. At 100 robots that is 10 broadcasts a tick per robot that cost no thread
 handoff and no GIL hand-over each. A realtime broadcast is heard when polled, at most a
-tick (or 50 ms) after it arrived; a lockstep one at the tick that hands it over, as before.
+tick after it arrived; a lockstep one at the tick that hands it over, as before.
 In lockstep, on
 Sensors(t): bus.set_tick(t) (releases tick-delayed messages), wait (bounded)
 until the activity seqs the world listed have physically arrived, hand the
@@ -44,14 +45,26 @@ import threading
 import time
 
 import swarm_bus
-from swarm_bus import Activity, ClockMessage, Event, ScenarioError, Sensors, SimClock, WallClock, keys
+from swarm_bus import Activity, ClockMessage, Event, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
 from swarm_bus import _counters
 
 from ._brain import RobotBrain
 
 log = logging.getLogger("robot_agent")
 SYNC_WAIT = 2.0  # wall seconds a robot waits for the broadcasts the world says were sent before a tick
-FROZEN_GAP = 1.0  # wall seconds a 50 ms queue wait must overrun to mean this process was stopped
+FROZEN_GAP = 1.0  # wall seconds an idle queue wait must overrun to mean this process was stopped
+IDLE_WAIT = 0.05  # wall seconds of an idle wait for the inbox (lockstep; realtime: see idle_wait)
+
+
+def idle_wait(mode: str, realtime_hz: float) -> float:
+    """How long the main loop waits for the inbox before it wakes with nothing to do. In
+    realtime sensors come every 1/hz and every broadcast and clock is polled before them, so
+    a wake in between polls nothing the next sensors would not: 1.5 periods means no idle
+    wake while the world ticks (at 100 robots, one wake a tick fewer per robot). Lockstep
+    keeps 50 ms: the world may be silent while it waits, and the loop polls while idle."""
+    if mode != "realtime" or not realtime_hz > 0:
+        return IDLE_WAIT
+    return max(IDLE_WAIT, 1.5 / float(realtime_hz))
 WORLD_TIMEOUT = 120.0  # default --world-timeout: longer than a swarm's start-up and a world-kill's restart_after
 WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 is the end of the run)
 END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
@@ -139,13 +152,15 @@ def main(argv: list[str] | None = None) -> int:
         bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
         # No Python on Zenoh's thread: the raw sensors sample goes into the inbox and is decoded
         # here; broadcasts and clocks wait in Zenoh's queues until the main thread polls them
-        # (before each tick, every 50 ms while idle, and while it waits for listed broadcasts).
-        on_sensors = lambda m, k: (watch.heard(), inbox.put(("s", m)))  # noqa: E731
+        # (before each tick, when the loop wakes idle, and while it waits for listed broadcasts).
+        decoded: list = []  # the sensors receive_sensors just decoded and checked (Shell.decode_raw)
+        on_sensors = lambda m, k: (watch.heard(), decoded.append(m))  # noqa: E731
         receive_sensors = bus.subscribe_handoff(keys.sensors(args.swarm_id, args.id), inbox.put, on_sensors,
                                                 expect=Sensors, check=checks.sensors)
         receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
         on_arrival = lambda m, k: arrived.append((m, receipt() if receipt is not None else None))  # noqa: E731
-        poll_activity = bus.subscribe_polled(keys.all_activity(args.swarm_id), on_arrival, expect=Activity,
+        # TeammateActivity: teammates' robots_present stays undecoded (no robot acts on it)
+        poll_activity = bus.subscribe_polled(keys.all_activity(args.swarm_id), on_arrival, expect=TeammateActivity,
                                              check=checks.activity)
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
@@ -167,7 +182,7 @@ def main(argv: list[str] | None = None) -> int:
             # impairment controls arriving after it (also on Zenoh's thread) are checked against;
             # polled later, a robot back from a pause refused the controls of its resume barrier.
             bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage, check=checks.clock)
-        else:  # realtime (no tick window on controls): polled with the broadcasts, the end seen within 50 ms
+        else:  # realtime (no tick window on controls): polled with the broadcasts, the end seen within idle_wait
             poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
                                               check=checks.clock)
         bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
@@ -179,6 +194,7 @@ def main(argv: list[str] | None = None) -> int:
         shell.poll_activity = poll_activity
         shell.poll_clock = poll_clock
         shell.receive_sensors = receive_sensors
+        shell.decoded = decoded
         shell.checks = checks
         shell.world = watch
         try:
@@ -263,6 +279,7 @@ class Shell:
         self.sid, self.id = args.swarm_id, args.id
         self.args_mode = getattr(args, "mode", "peer")
         self.timeout = float(brain.spec.alliance["sensor_timeout"])
+        self.idle_wait = idle_wait(scenario.mode, float(scenario.world.get("realtime_hz", 10.0) or 0.0))
         if lockstep and self.timeout > 0:
             # A lockstep world legitimately goes quiet while it waits (up to its deadline) for a
             # slow teammate's command; a stop then would replace the answer it is about to use.
@@ -292,7 +309,8 @@ class Shell:
         self.arrived: collections.deque = collections.deque()  # main() shares the activity subscriber's
         self.poll_activity = None  # realtime: the polled activity subscription (Bus.subscribe_polled)
         self.poll_clock = None  # realtime: the polled clock subscription
-        self.receive_sensors = None  # realtime: decodes a raw sensors sample taken from the inbox
+        self.receive_sensors = None  # decodes a raw sensors sample taken from the inbox
+        self.decoded: list = []  # main() shares the sensors handler's cell: what receive_sensors let through
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
@@ -312,13 +330,19 @@ class Shell:
                 return "world gone"
             try:
                 if self.prof is None:
-                    item = self.inbox.get(timeout=0.05)
+                    item = self.inbox.get(timeout=self.idle_wait)
                 else:
                     t0 = time.perf_counter()
-                    item = self.inbox.get(timeout=0.05)
+                    item = self.inbox.get(timeout=self.idle_wait)
                     self.prof.add("wait:inbox", time.perf_counter() - t0)
-                if type(item) is not tuple:  # a raw sensors sample: its handler queues it decoded
-                    self.take_raw(item)
+                if type(item) is not tuple:  # a raw sensors sample: decoded and handled at once
+                    if self.prof is not None:
+                        self.prof.count("inbox_s")
+                    self.report_refusals()
+                    msg = self.decode_raw(item)  # also notes a stop (note_frozen) first
+                    if msg is not None:
+                        self.on_sensors(self.newest_sensors(msg), clock_polled=True)
+                    self.check_timeout()
                     continue
                 kind, msg = item
                 if self.prof is not None:
@@ -344,7 +368,7 @@ class Shell:
         return "signal"
 
     def note_frozen(self) -> None:
-        """A wait of 50 ms that took over FROZEN_GAP: this process was stopped (a pause fault's
+        """An idle wait that took over FROZEN_GAP: this process was stopped (a pause fault's
         SIGSTOP), not the world silent. The safety clock restarts now, or a resumed robot would
         stop and broadcast before it even read the sensors queued for it."""
         now = time.monotonic()
@@ -357,7 +381,7 @@ class Shell:
                 # since reconnecting takes longer than this wake-up).
                 checks.forget()
 
-    def take_raw(self, sample) -> None:
+    def decode_raw(self, sample) -> Sensors | None:
         """Decode and check a raw sensors sample from the inbox. First what its arrival says
         of this process (stopped past FROZEN_GAP: the tick reference is forgotten) and the
         clocks that came before it: a robot back from a pause hears the resume barrier's
@@ -367,13 +391,18 @@ class Shell:
         if self.poll_clock is not None:
             self.poll_clock()
         self.receive_sensors(sample)  # type: ignore[misc]
+        # Handled here rather than queued again: one pass of the loop per tick, not two.
+        msg = self.decoded[-1] if self.decoded else None
+        self.decoded.clear()
+        return msg
 
-    def drain_arrived(self) -> None:
-        """Hand over the broadcasts the activity callback has appended, in arrival order."""
-        if self.poll_clock is not None:  # first: a clock moves the tick window the broadcasts are checked in
+    def drain_arrived(self, clock_polled: bool = False) -> None:
+        """Hand over the broadcasts the activity callback has appended, in arrival order.
+        `clock_polled`: the clock was polled just before (decode_raw), not again."""
+        if self.poll_clock is not None and not clock_polled:  # first: a clock moves the tick window the broadcasts are checked in
             self.poll_clock()
         if self.poll_activity is not None:
-            self.poll_activity()  # realtime: their receipt time is now (at most a tick or 50 ms late)
+            self.poll_activity()  # realtime: their receipt time is now (at most a tick late)
         arrived = self.arrived
         if not arrived:
             return
@@ -409,8 +438,10 @@ class Shell:
                 item = self.inbox.get_nowait()
             except queue.Empty:
                 break
-            if type(item) is not tuple:  # a raw sample: decoded, it comes back as ("s", msg)
-                self.take_raw(item)
+            if type(item) is not tuple:  # a raw sample
+                raw = self.decode_raw(item)
+                if raw is not None and raw.tick >= msg.tick:
+                    msg = raw
                 continue
             if item[0] == "s" and item[1].tick >= msg.tick:
                 msg = item[1]
@@ -422,9 +453,9 @@ class Shell:
             self.inbox.put(item)
         return msg
 
-    def on_sensors(self, msg: Sensors) -> None:
+    def on_sensors(self, msg: Sensors, clock_polled: bool = False) -> None:
         self.last_sensors = time.monotonic()
-        self.drain_arrived()  # what arrived before these sensors, as if each had woken the loop
+        self.drain_arrived(clock_polled)  # what arrived before these sensors, as if each had woken the loop
         last = self.last_command
         if last is not None and msg.tick == last.tick:
             self.repeated_ticks += 1
