@@ -414,8 +414,9 @@ class AllianceCore:
                     delta_fast = p.fixed_delta_fast or p.theta / max(p.min_delay, _EPS)
                 rate = delta_fast
                 slow = []
-                for k in doing[task]:
-                    phi = times[task].get(k, self.task_time(k, task)) if p.strategy == "III" else own
+                known = times[task]
+                for k in doing[task]:  # task_time() only for a k that times leaves out (it cannot do the task)
+                    phi = (known[k] if k in known else self.task_time(k, task)) if p.strategy == "III" else own
                     start = self._teammates[k].episode_start.get(task, -math.inf)
                     if t - start < phi:  # k's current attempt is younger than phi_ij(k)
                         if learning:
