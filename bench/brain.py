@@ -209,7 +209,9 @@ def callgrind_instructions(root: str | None, path: str, ticks: int) -> int:
         out = os.path.join(tmp, "cg.out")
         cmd = ["valgrind", "--tool=callgrind", f"--callgrind-out-file={out}", sys.executable, __file__,
                "--child-replay", path, "--ticks", str(ticks), "--root", root or THIS]
-        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        # a fixed string hash: dict layouts, and so the instruction count, repeat from run to run
+        env = {**os.environ, "PYTHONHASHSEED": "0"}
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env)
         with open(out) as f:
             for line in f:
                 if line.startswith("summary:") or line.startswith("totals:"):
