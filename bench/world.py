@@ -7,12 +7,26 @@ counted as robots x worlds x steps per second. Also the message-level
 World.step (Truth and Sensors objects built) for reference.
 Each figure is the best of a few repeats (the machine is shared and noisy); the
 cpu_* figures divide by this process's CPU time instead of wall time.
+
+``--parts``: the world service's serial work per tick, in microseconds of this thread's CPU
+time (the median over the ticks of the best of a few passes), part by part, for cmommt-paper
+at N = 10, 30, 100 robots: the checkpoint (snapshot, record, write), publishing the tick
+(every Sensors and the Truth encoded as the bus would send them; the bus's own put is not in
+it) and the step (commands resolved, physics, sensing, messages built), and within the step the
+readings (core.observe) and the message building. ``--baseline DIR`` runs the same in a checkout
+at DIR (e.g. a `git worktree` of main) in a subprocess, alternating with this one, and adds the
+ratios this/baseline.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import os
+import statistics
+import subprocess
 import sys
+import tempfile
 import time
 
 import numpy as np
@@ -80,5 +94,115 @@ def main() -> None:
     }))
 
 
+class _StubBus:
+    """What WorldService needs of a bus to checkpoint and publish a tick: publish encodes, as
+    the real bus does before its put; `seen` lists every robot's activity, as in a lockstep run."""
+
+    swarm_id = "bench"
+    prof = None
+
+    def __init__(self, robots):
+        self._seen = {f"robot/{r}": (1 << 32) + 40 + i for i, r in enumerate(robots)}
+        self.sent_bytes = 0
+
+    def seen(self, kind: str) -> dict:
+        return dict(self._seen) if kind == "activity" else {}
+
+    def publish(self, key: str, msg) -> None:
+        msg.src, msg.seq = "world", 1
+        self.sent_bytes += len(swarm_bus.encode(msg))
+
+
+def parts(robots: int, ticks: int, passes: int) -> dict:
+    """Per-part CPU microseconds per tick of the world service, in-process (see --parts)."""
+    from world_service._service import WorldService
+
+    base = swarm_bus.load_scenario(os.path.join(os.path.dirname(__file__), "..", "deploy", "scenarios", "cmommt-paper.toml"))
+    scenario = base if robots == len(base.robot_ids) else base.scaled("r", robots)
+    rng = np.random.default_rng(3)
+    ids = list(scenario.robot_ids)
+    plan = [{rid: swarm_bus.Command(robot=rid, tick=t, speed=float(rng.uniform(20, 40)), turn_rate=float(rng.uniform(-0.3, 0.3)),
+                                    activity_seq=(1 << 32) + t)
+             for rid in ids} for t in range(ticks)]
+    cpu = time.thread_time
+    best: dict[str, list[float]] = {}
+    size = 0
+    for _ in range(passes):
+        world = make_world(scenario)
+        bus = _StubBus(ids)
+        with tempfile.TemporaryDirectory() as folder:
+            service = WorldService(bus, scenario, world, out=folder, monitor_timeout=0)
+            world.reset(scenario.seed)
+            service._incarnation_start = service.wall()
+            sample: dict[str, list[float]] = {k: [] for k in ("checkpoint", "publish", "step", "readings", "messages")}
+            for t in range(ticks):
+                service.tick_now = t
+                c0 = cpu()
+                service.save_checkpoint(t)
+                c1 = cpu()
+                service.publish_tick(t)
+                c2 = cpu()
+                service.note_sent_activity(plan[t])
+                world.step(plan[t])
+                c3 = cpu()
+                world._observe_core()  # the messages again (the step built them once)
+                c4 = cpu()
+                sample["checkpoint"].append(c1 - c0)
+                sample["publish"].append(c2 - c1)
+                sample["step"].append(c3 - c2)
+                sample["messages"].append(c4 - c3)
+            # the readings on a copy (sensing draws odometry: the run above must not see it)
+            twin = make_world(scenario)
+            twin.load_snapshot(world.snapshot())
+            for _t in range(ticks):
+                c0 = cpu()
+                twin.core.observe()
+                sample["readings"].append(cpu() - c0)
+            size = service.checkpoint_bytes
+            if service.checkpoint_writer is not None:
+                service.checkpoint_writer.close()
+        for k, v in sample.items():
+            m = statistics.median(v) * 1e6
+            best[k] = best.get(k, []) + [m]
+    out = {k: round(min(v), 1) for k, v in best.items()}
+    out["tick"] = round(out["checkpoint"] + out["publish"] + out["step"], 1)
+    out["checkpoint_bytes"] = size
+    return out
+
+
+def run_parts(sizes, ticks: int, passes: int) -> dict:
+    return {str(n): parts(n, ticks, passes) for n in sizes}
+
+
+def parts_main(args) -> None:
+    sizes = [int(x) for x in args.robots.split(",")]
+    if not args.baseline:
+        result = run_parts(sizes, args.ticks, args.passes)
+        print(json.dumps({"parts_us_per_tick": result, "ticks": args.ticks, "passes": args.passes}))
+        return
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    cmd = [sys.executable, os.path.abspath(__file__), "--parts", "--robots", args.robots, "--ticks", str(args.ticks),
+           "--passes", "1"]
+    runs: dict[str, list[dict]] = {"this": [], "baseline": []}
+    for _ in range(args.passes):  # alternate, so that a change in the machine's load hits both
+        for name, root in (("baseline", os.path.abspath(args.baseline)), ("this", here)):
+            env = dict(os.environ, PYTHONPATH=root)
+            done = subprocess.run(cmd, cwd=root, env=env, capture_output=True, text=True, check=True)
+            runs[name].append(json.loads(done.stdout)["parts_us_per_tick"])
+    merged = {name: {n: {k: min(r[n][k] for r in rs) for k in rs[0][n]} for n in rs[0]} for name, rs in runs.items()}
+    ratio = {n: {k: round(merged["this"][n][k] / merged["baseline"][n][k], 3) for k in merged["this"][n]
+                 if merged["baseline"][n][k]} for n in merged["this"]}
+    print(json.dumps({"parts_us_per_tick": merged["this"], "baseline_parts_us_per_tick": merged["baseline"],
+                      "ratio_to_baseline": ratio, "baseline": os.path.abspath(args.baseline), "ticks": args.ticks,
+                      "passes": args.passes}))
+
+
 if __name__ == "__main__":
-    main()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--parts", action="store_true", help="the world service's CPU per tick, part by part")
+    ap.add_argument("--robots", default="10,30,100", help="team sizes for --parts (default 10,30,100)")
+    ap.add_argument("--ticks", type=int, default=200, help="ticks per pass for --parts (default 200)")
+    ap.add_argument("--passes", type=int, default=3, help="passes for --parts; the best is kept (default 3)")
+    ap.add_argument("--baseline", default=None, metavar="DIR", help="--parts also in the checkout at DIR, with ratios")
+    a = ap.parse_args()
+    parts_main(a) if a.parts else main()
