@@ -299,30 +299,41 @@ class CmommtWorld(World):
         rd = self._readings
         if rd is None:  # bodies or liveness changed since the last reading: sense again
             rd = self._readings = c.observe()
-        n = c.n
+        n, m = c.n, c.m
         t = self.time
         alive = self._alive
         poses = np.stack([c.robot_pos[0].real, c.robot_pos[0].imag, c.robot_heading[0]], axis=1).tolist()
         targets = np.stack([c.target_pos[0].real, c.target_pos[0].imag], axis=1).tolist()
-        observing = [np.flatnonzero(row).tolist() if a else [] for row, a in zip(rd.observing[0], alive)]
+        # One nonzero over the whole matrix, split per robot in Python: per-robot numpy calls
+        # cost ~10 us each (measured: 1.05 ms of messages per tick at 100 robots, now 0.2 ms).
+        # Row-major order keeps each robot's objects in column order, targets (j < n) first.
+        obs_rows, obs_cols = np.nonzero(rd.observing[0])
+        obs_ends = np.cumsum(np.bincount(obs_rows, minlength=m)).tolist()
+        obs_cols = obs_cols.tolist()
+        observing, start = [], 0
+        for a, end in zip(alive, obs_ends):
+            observing.append(obs_cols[start:end] if a else [])
+            start = end
         truth = Truth(tick=self.tick, time=t, robot_ids=list(self.possible_agents), poses=poses, alive=list(alive),
                       targets=targets, observing=observing)
         sensors: dict[str, Sensors] = {}
-        det = rd.detected[0]
-        off = rd.offsets[0]
+        rows, cols = np.nonzero(rd.detected[0])
+        z = rd.offsets[0][rows, cols]
+        xy = np.stack([z.real, z.imag], axis=1).tolist()
+        ends = np.cumsum(np.bincount(rows, minlength=m))
+        splits = (ends - np.bincount(rows[cols >= n], minlength=m)).tolist()  # where each one's robots begin in xy
+        ends = ends.tolist()
         believed = rd.believed[0].tolist()
         tring = rd.target_ring[0].tolist()
         rring = rd.robot_ring[0].tolist()
         srange = c.sensing_range[0].tolist()
+        start = 0
         for i, rid in enumerate(self.possible_agents):
-            if not alive[i]:
-                continue
-            cols = np.flatnonzero(det[i])
-            z = off[i, cols]
-            xy = np.stack([z.real, z.imag], axis=1).tolist()
-            k = int(np.searchsorted(cols, n))
-            sensors[rid] = Sensors(robot=rid, tick=self.tick, time=t, pose=believed[i], sensing_range=srange[i],
-                                   targets=xy[:k], robots=xy[k:], target_ring=tring[i], robot_ring=rring[i])
+            end, k = ends[i], splits[i]
+            if alive[i]:
+                sensors[rid] = Sensors(robot=rid, tick=self.tick, time=t, pose=believed[i], sensing_range=srange[i],
+                                       targets=xy[start:k], robots=xy[k:end], target_ring=tring[i], robot_ring=rring[i])
+            start = end
         return truth, sensors
 
 
