@@ -158,12 +158,36 @@ class BatchedCmommt:
     _DERIVED = ("_obs_c", "_obs_r", "_not_self", "_ring_base", "_sector_scale", "_pair_ok")
 
     def __getstate__(self) -> dict:
-        return {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+        state = {k: v for k, v in self.__dict__.items() if k not in self._DERIVED}
+        held = state.get("_held_draws")
+        if held:
+            # A held block is the last one its stream handed out: stored as that (None), the
+            # stream's chunk being drawn again on load anyway (it was 264 of a noisy 100-robot
+            # snapshot's 300 kB).
+            state["_held_draws"] = {name: (tick, None if self._last_handed_out(name, block) else block)
+                                    for name, (tick, block) in held.items()}
+        return state
 
     def __setstate__(self, state: dict) -> None:
         self.__dict__.update(state)
+        held = self.__dict__.get("_held_draws")
+        if held:
+            self._held_draws = {name: (tick, self._stream(name)._buf[self._stream(name)._next - 1] if block is None
+                                       else block) for name, (tick, block) in held.items()}
         self._build_fixed()
         self.alive_changed()
+
+    def _stream(self, name: str) -> ChunkedDraws:
+        return self._miss_draws if name == "miss" else self._noise_draws
+
+    def _last_handed_out(self, name: str, block: np.ndarray) -> bool:
+        draws = self._stream(name)
+        buf = draws._buf
+        if buf is None or draws._next < 1:
+            return False
+        last = buf[draws._next - 1]
+        return (block.shape == last.shape and block.dtype == last.dtype
+                and block.__array_interface__["data"][0] == last.__array_interface__["data"][0])
 
     # --- set-up ------------------------------------------------------------
     def reset(self, seeds, start_poses: list | None = None) -> Readings:
@@ -305,8 +329,7 @@ class BatchedCmommt:
         held = self.__dict__.setdefault("_held_draws", {})
         block = held.get(stream)
         if block is None or block[0] != self.tick:
-            draws = self._miss_draws if stream == "miss" else self._noise_draws
-            block = held[stream] = (self.tick, draws.next())
+            block = held[stream] = (self.tick, self._stream(stream).next())
         return block[1]
 
     def observe(self) -> Readings:

@@ -17,7 +17,7 @@ from swarm_bus import BoxSensing, BoxTruth, Command, Scenario, Sensors, Truth
 from swarm_bus import MAX_DEGRADE
 
 from ._boxpush import BoxPushCore
-from ._cmommt import CmommtCore, CmommtParams
+from ._cmommt import SECTORS, CmommtCore, CmommtParams, Readings
 
 # Capability faults the world accepts (World.degrade); value checks per name.
 DEGRADE_PARAMS = ("max_speed", "max_turn_rate", "push_strength", "sensing_range", "sensor_noise_range",
@@ -56,6 +56,36 @@ def _CoreWithoutParams(core) -> dict:
     fields = core.__getstate__()
     fields.pop("params", None)
     return {"_params_from_world": True, "fields": fields}
+
+
+def _sparse_readings(rd: Readings) -> dict:
+    """The tick's readings for a snapshot, only what the messages are built from: the offsets
+    of the objects detected (the rest of the matrix is never read; it was 176 of a checkpoint's
+    237 KB at 100 robots), each ring as its largest value (the range, in a sector that saw
+    nothing) and the sectors that differ from it, the observed pairs as flat indices.
+    _readings_from_sparse builds the arrays back, bit for bit where they are read (the offsets
+    of objects not detected are 0)."""
+    detected = np.flatnonzero(rd.detected)
+    rings = np.stack([rd.target_ring, rd.robot_ring])  # (2, K, m, 16)
+    top = rings.max(axis=-1)
+    varied = np.flatnonzero(rings.view(np.int64) != np.broadcast_to(top[..., None], rings.shape).view(np.int64))
+    return {"_sparse_readings": True, "shape": list(rd.detected.shape), "detected": detected.astype(np.int32),
+            "offsets": rd.offsets.ravel()[detected], "ring_top": top, "ring_varied": varied.astype(np.int32),
+            "ring_values": rings.ravel()[varied], "observing": np.flatnonzero(rd.observing).astype(np.int32),
+            "targets": rd.observing.shape[-1], "believed": rd.believed}
+
+
+def _readings_from_sparse(st: dict) -> Readings:
+    shape = tuple(st["shape"])
+    detected = np.zeros(shape, bool)
+    detected.ravel()[st["detected"]] = True
+    offsets = np.zeros(shape, complex)
+    offsets.ravel()[st["detected"]] = st["offsets"]
+    rings = np.repeat(st["ring_top"][..., None], SECTORS, axis=-1)
+    rings.ravel()[st["ring_varied"]] = st["ring_values"]
+    observing = np.zeros((*shape[:-1], int(st["targets"])), bool)
+    observing.ravel()[st["observing"]] = True
+    return Readings(offsets, detected, rings[0], rings[1], observing, st["believed"])
 
 
 def _core_from_fields(cls: type, fields: dict, params) -> Any:
@@ -181,6 +211,8 @@ class World:
         state = {k: v for k, v in self.__dict__.items() if k not in self._NOT_STORED}
         if "core" in state and hasattr(state["core"], "params"):
             state["core"] = _CoreWithoutParams(state["core"])
+        if isinstance(state.get("_readings"), Readings):
+            state["_readings"] = _sparse_readings(state["_readings"])
         return pack({"state_version": STATE_VERSION, "kind": self.kind, "robots": self.possible_agents, "state": state})
 
     def load_snapshot(self, blob: bytes) -> None:
@@ -203,6 +235,9 @@ class World:
         core = state.get("core")
         if isinstance(core, dict) and core.get("_params_from_world"):  # see _CoreWithoutParams
             state["core"] = _core_from_fields(type(self.core), core["fields"], self.params)
+        readings = state.get("_readings")
+        if isinstance(readings, dict) and readings.get("_sparse_readings"):  # see _sparse_readings
+            state["_readings"] = _readings_from_sparse(readings)
         self.__dict__.update(state)
         self._cache = None
 

@@ -74,6 +74,37 @@ def test_the_snapshot_holds_stream_positions_not_chunks():
     assert len(w.snapshot()) < 30_000  # the drawn chunks alone are ~400 kB
 
 
+def test_the_snapshot_holds_the_readings_detected_not_the_whole_matrix():
+    # 100 robots: the (robot, object) offset matrix alone is 176 kB, the whole snapshot was 237 kB
+    sc = scenario(**dict(NOISY, robots=[{"name": "r", "count": 100}]))
+    w = make_world(sc)
+    w.reset(sc.seed)
+    run(w, 0, 5)
+    assert len(w.snapshot()) < 60_000
+    resumed = make_world(sc)
+    resumed.load_snapshot(w.snapshot())
+    assert resumed.observe() == w.observe()
+    assert run(resumed, 5, 30) == run(w, 5, 30)
+
+
+def test_a_snapshot_with_the_whole_readings_matrix_still_loads():
+    # what World.snapshot wrote before the readings were stored sparse
+    from world_service._state import STATE_VERSION, pack
+    from world_service._world import _CoreWithoutParams
+
+    sc = scenario(**NOISY)
+    w = make_world(sc)
+    w.reset(sc.seed)
+    run(w, 0, 7)
+    state = {k: v for k, v in w.__dict__.items() if k not in w._NOT_STORED}
+    state["core"] = _CoreWithoutParams(w.core)
+    old = pack({"state_version": STATE_VERSION, "kind": w.kind, "robots": w.possible_agents, "state": state})
+    resumed = make_world(sc)
+    resumed.load_snapshot(old)
+    assert resumed.observe() == w.observe()
+    assert run(resumed, 7, 40) == run(w, 7, 40)
+
+
 def test_box_world_snapshot_continues_exactly():
     sc = swarm_bus.parse_scenario({
         "tick_seconds": 0.5, "world": {"kind": "boxpush"},
