@@ -31,13 +31,18 @@ class StateError(ValueError):
     """State that this codec does not write or read (says what)."""
 
 
-def _classes() -> dict[str, type]:
-    from ._boxpush import BoxPushCore, BoxRobot
-    from ._cmommt import BatchedCmommt, CmommtCore, CmommtParams, Readings, _HeadingChanges
-    from ._rng import ChunkedDraws
+_CLASSES: dict[str, type] = {}
 
-    return {c.__name__: c for c in (BatchedCmommt, CmommtCore, CmommtParams, Readings, ChunkedDraws, _HeadingChanges,
-                                    BoxPushCore, BoxRobot)}
+
+def _classes() -> dict[str, type]:
+    if not _CLASSES:  # imported late: those modules import this one
+        from ._boxpush import BoxPushCore, BoxRobot
+        from ._cmommt import BatchedCmommt, CmommtCore, CmommtParams, Readings, _HeadingChanges
+        from ._rng import ChunkedDraws
+
+        _CLASSES.update({c.__name__: c for c in (BatchedCmommt, CmommtCore, CmommtParams, Readings, ChunkedDraws,
+                                                 _HeadingChanges, BoxPushCore, BoxRobot)})
+    return _CLASSES
 
 
 def _fields(obj: Any) -> dict:
@@ -46,31 +51,67 @@ def _fields(obj: Any) -> dict:
     return dict(obj.__dict__ if not isinstance(state, dict) else state)
 
 
+def _array(obj: np.ndarray) -> msgpack.ExtType:
+    if obj.dtype.hasobject:
+        raise StateError("an array of Python objects cannot be stored")
+    a = np.ascontiguousarray(obj)
+    return msgpack.ExtType(_ARRAY, _pack([a.dtype.str, list(a.shape), a.tobytes()]))
+
+
+def _scalar(obj: np.generic) -> msgpack.ExtType:
+    return msgpack.ExtType(_SCALAR, _pack([obj.dtype.str, obj.tobytes()]))
+
+
+def _bigint(obj: int) -> msgpack.ExtType:  # beyond 64 bits (msgpack's own ints end there): a PCG64 state
+    return msgpack.ExtType(_BIGINT, str(obj).encode())
+
+
+def _tuple(obj: tuple) -> msgpack.ExtType:
+    return msgpack.ExtType(_TUPLE, _pack(list(obj)))
+
+
+def _complex(obj: complex) -> msgpack.ExtType:
+    return msgpack.ExtType(_COMPLEX, _pack([obj.real, obj.imag]))
+
+
+def _generator(obj: np.random.Generator) -> msgpack.ExtType:
+    # several draw streams share one generator (the sensors' miss and noise draws): the
+    # snapshot keeps that sharing, as the running world has it
+    ref = _memo.setdefault(id(obj), (len(_memo), obj))[0]
+    return msgpack.ExtType(_GENERATOR, _pack([ref, obj.bit_generator.state]))
+
+
+def _message(obj: swarm_bus.Message) -> msgpack.ExtType:
+    return msgpack.ExtType(_MESSAGE, swarm_bus.encode(obj))
+
+
+def _object(obj: Any) -> msgpack.ExtType:
+    return msgpack.ExtType(_OBJECT, _pack([type(obj).__name__, _fields(obj)]))
+
+
+def _encoder_for(cls: type):
+    """How an object of class `cls` is stored (by class alone), or None: not storable."""
+    for base, encoder in ((np.ndarray, _array), (np.generic, _scalar), (int, _bigint), (tuple, _tuple),
+                          (complex, _complex), (np.random.Generator, _generator), (swarm_bus.Message, _message)):
+        if issubclass(cls, base):
+            return encoder
+    return _object if _classes().get(cls.__name__) is cls else None
+
+
+# class -> its encoder: a checkpoint at every tick stores the same few classes (measured: the
+# isinstance chain and a new msgpack Packer per nested value were most of a 10-robot snapshot)
+_ENCODERS: dict[type, Any] = {}
+
+
 def _default(obj: Any) -> msgpack.ExtType:
-    if isinstance(obj, np.ndarray):
-        if obj.dtype.hasobject:
-            raise StateError("an array of Python objects cannot be stored")
-        a = np.ascontiguousarray(obj)
-        return msgpack.ExtType(_ARRAY, _pack([a.dtype.str, list(a.shape), a.tobytes()]))
-    if isinstance(obj, np.generic):
-        return msgpack.ExtType(_SCALAR, _pack([obj.dtype.str, obj.tobytes()]))
-    if isinstance(obj, int):  # beyond 64 bits (msgpack's own ints end there): a PCG64 state
-        return msgpack.ExtType(_BIGINT, str(obj).encode())
-    if isinstance(obj, tuple):
-        return msgpack.ExtType(_TUPLE, _pack(list(obj)))
-    if isinstance(obj, complex):
-        return msgpack.ExtType(_COMPLEX, _pack([obj.real, obj.imag]))
-    if isinstance(obj, np.random.Generator):
-        # several draw streams share one generator (the sensors' miss and noise draws): the
-        # snapshot keeps that sharing, as the running world has it
-        ref = _memo.setdefault(id(obj), (len(_memo), obj))[0]
-        return msgpack.ExtType(_GENERATOR, _pack([ref, obj.bit_generator.state]))
-    if isinstance(obj, swarm_bus.Message):
-        return msgpack.ExtType(_MESSAGE, swarm_bus.encode(obj))
-    name = type(obj).__name__
-    if _classes().get(name) is type(obj):
-        return msgpack.ExtType(_OBJECT, _pack([name, _fields(obj)]))
-    raise StateError(f"a {type(obj).__module__}.{name} is not part of the world's storable state")
+    cls = type(obj)
+    encoder = _ENCODERS.get(cls)
+    if encoder is None:
+        encoder = _encoder_for(cls)
+        if encoder is None:
+            raise StateError(f"a {cls.__module__}.{cls.__name__} is not part of the world's storable state")
+        _ENCODERS[cls] = encoder
+    return encoder(obj)
 
 
 def _ext_hook(code: int, data: bytes) -> Any:
@@ -120,8 +161,25 @@ def _ext_hook(code: int, data: bytes) -> Any:
 _memo: dict = {}  # shared objects of the snapshot being packed or unpacked (one at a time: _lock)
 
 
+_packers: list[msgpack.Packer] = []  # one per nesting depth (a Packer is busy while its `default` runs)
+_depth = 0
+
+
 def _pack(value: Any) -> bytes:
-    return msgpack.packb(value, default=_default, use_bin_type=True, strict_types=True)
+    """msgpack.packb(value, default=_default, use_bin_type=True, strict_types=True), the same
+    bytes, without building a Packer for every nested value."""
+    global _depth
+    if _depth == len(_packers):
+        _packers.append(msgpack.Packer(default=_default, use_bin_type=True, strict_types=True))
+    depth = _depth
+    _depth += 1
+    try:
+        return _packers[depth].pack(value)
+    except BaseException:
+        _packers[depth] = msgpack.Packer(default=_default, use_bin_type=True, strict_types=True)  # a clean buffer
+        raise
+    finally:
+        _depth = depth
 
 
 def _unpack(data: bytes) -> Any:
