@@ -32,6 +32,8 @@ import time
 from collections import Counter
 from pathlib import Path
 
+import msgspec
+
 import swarm_bus
 from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, _counters, keys
 from swarm_bus._messages import BARRIER_STRIDE
@@ -63,6 +65,20 @@ class ResumeRefused(Exception):
 from swarm_bus._scenario import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
 
 
+_seqs_encoder = msgspec.msgpack.Encoder()
+
+
+def shared_activity_seqs(seqs: dict[str, int]):
+    """Sensors.activity_seqs, encoded once for all N messages of a tick: a msgspec.Raw of the
+    map, which msgspec writes into each message as it is, the same bytes the map gives
+    (measured: a 100-entry map was 4.5 of a Sensors message's 6 us to encode, N^2 per tick).
+    The map itself where it cannot be encoded so (a value that is not a plain int)."""
+    try:
+        return msgspec.Raw(_seqs_encoder.encode(seqs))
+    except (TypeError, OverflowError):
+        return seqs
+
+
 class WorldService:
     def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic,
                  out: str | Path | None = None, resume: bool = True, checkpoint_every: int = 1,
@@ -78,6 +94,7 @@ class WorldService:
         self.cond = threading.Condition()  # RLock inside: a signal handler may take it on the main thread
         self.stop = threading.Event()
         self.robot_ids = set(world.possible_agents)
+        self.sensor_keys = {rid: keys.sensors(self.sid, rid) for rid in world.possible_agents}
         self.window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
         self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
         # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
@@ -623,14 +640,15 @@ class WorldService:
             self.sensors_sent_at[tick] = time.perf_counter()
             self.sensors_sent_at.pop(tick - 50, None)
         truth, sensors = self.world.observe()
-        seqs = self.current_activity_seqs()
+        seqs = shared_activity_seqs(self.current_activity_seqs())
+        sensor_keys = self.sensor_keys
         for rid, s in sensors.items():
             if self.lockstep and rid in self.paused_robots:
                 # A stopped process reads nothing; after its resume it must find only the tick it
                 # resumes at, as in deploy/sim.py, not a backlog it would answer first.
                 continue
             s.activity_seqs = seqs
-            self.bus.publish(keys.sensors(self.sid, rid), s)
+            self.bus.publish(sensor_keys[rid], s)
         if clock:
             self.publish_clock(tick, "tick")
         self.bus.publish(keys.truth(self.sid), truth)

@@ -80,7 +80,7 @@ class _FakeWorldBus:
         return dict(self._seen) if kind == "activity" else {}
 
     def publish(self, key, msg) -> None:
-        self.published.append(msg)
+        self.published.append(swarm_bus.decode(swarm_bus.encode(msg, src="world", seq=1)))  # what a robot receives
 
 
 def test_world_lists_what_the_command_says_was_sent_not_what_arrived():

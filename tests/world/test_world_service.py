@@ -155,3 +155,20 @@ def test_bad_scenario_exits_2_before_opening_a_session(tmp_path, swarm_id):
                        capture_output=True, text=True, timeout=30)
     assert p.returncode == 2
     assert "world.target_motion" in p.stderr and "evasive" in p.stderr
+
+
+def test_the_activity_seqs_encoded_once_give_each_sensors_message_the_bytes_of_the_map():
+    import msgspec
+
+    from world_service._service import shared_activity_seqs
+
+    seqs = {f"r{i}": (3 << 32) + i * 7 for i in range(100)}
+    shared = shared_activity_seqs(seqs)
+    assert isinstance(shared, msgspec.Raw)
+    plain = swarm_bus.Sensors(robot="r1", tick=4, time=0.4, pose=[1.0, 2.0, 0.5], sensing_range=900.0,
+                              targets=[[3.0, -4.0]], target_ring=[900.0] * 16, robot_ring=[900.0] * 16, activity_seqs=seqs)
+    once = msgspec.structs.replace(plain, activity_seqs=shared)
+    assert swarm_bus.encode(once, src="world", seq=9) == swarm_bus.encode(plain, src="world", seq=9)
+    assert swarm_bus.decode(swarm_bus.encode(once, src="world", seq=9)).activity_seqs == seqs
+    # a value the plain encoder cannot write stays a map (the bus then says what is wrong with it)
+    assert shared_activity_seqs({"r1": 1 << 70}) == {"r1": 1 << 70}
