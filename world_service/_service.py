@@ -104,6 +104,9 @@ class WorldService:
         self.last_refusal_event = 0.0
         # written by callbacks, read by the main loop, all under self.cond
         self.commands: dict[str, Command] = {}
+        # collect_lockstep: the robots whose command for awaiting_tick has not come yet
+        self.awaiting: set[str] = set()
+        self.awaiting_tick = 0
         self.live: set[str] = set()
         self.live_events: list[tuple[str, bool, float]] = []  # (robot, alive, wall time)
         self.monitor_alive = False
@@ -208,7 +211,14 @@ class WorldService:
             old = self.commands.get(rid)
             if old is None or msg.tick >= old.tick:
                 self.commands[rid] = msg
-                self.cond.notify_all()
+                # Wake the main loop only for the last command it waits for (collect_lockstep):
+                # a wake per command cost a thread switch and an O(N) check each, N^2 per tick;
+                # realtime waits for its deadline, not for commands.
+                awaiting = self.awaiting
+                if rid in awaiting and msg.tick >= self.awaiting_tick:
+                    awaiting.discard(rid)
+                    if not awaiting:
+                        self.cond.notify_all()
 
     def _on_alive(self, name: str, alive: bool) -> None:
         with self.cond:
@@ -666,7 +676,11 @@ class WorldService:
                 left = deadline - self.wall()
                 if left <= 0:
                     break
+                # _on_command wakes this when the last of them has answered; a liveliness change,
+                # a stop or the deadline wake it too, and the set is worked out again
+                self.awaiting, self.awaiting_tick = set(waiting), tick
                 self.cond.wait(left)
+            self.awaiting = set()
             got = {r: c for r, c in self.commands.items() if c.tick == tick}
             missed = sorted(self.expected() - set(got))
         for r in missed:
