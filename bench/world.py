@@ -12,7 +12,8 @@ cpu_* figures divide by this process's CPU time instead of wall time.
 time (the median over the ticks of the best of a few passes), part by part, for cmommt-paper
 at N = 10, 30, 100 robots: the checkpoint (snapshot, record, write), publishing the tick
 (every Sensors and the Truth encoded as the bus would send them; the bus's own put is not in
-it) and the step (commands resolved, physics, sensing, messages built), and within the step the
+it), collecting the commands (the main thread's CPU in collect_lockstep while another thread
+hands the N commands over as zenoh's callback thread would) and the step (commands resolved, physics, sensing, messages built), and within the step the
 readings (core.observe) and the message building. ``--baseline DIR`` runs the same in a checkout
 at DIR (e.g. a `git worktree` of main) in a subprocess, alternating with this one, and adds the
 ratios this/baseline.
@@ -23,10 +24,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import queue
 import statistics
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 
 import numpy as np
@@ -113,6 +116,18 @@ class _StubBus:
         self.sent_bytes += len(swarm_bus.encode(msg))
 
 
+def _answer(service, answers: "queue.Queue") -> None:
+    """The robots' commands arriving as zenoh's callback thread hands them over, one every
+    ~50 us of wall time (they come spread over the robots' compute, not at once)."""
+    key = f"swarm/{service.sid}/robot/x/command"
+    while True:
+        commands = answers.get()
+        for c in commands.values():
+            time.sleep(50e-6)
+            service._on_command(c, key)
+        answers.task_done()
+
+
 def parts(robots: int, ticks: int, passes: int) -> dict:
     """Per-part CPU microseconds per tick of the world service, in-process (see --parts)."""
     from world_service._service import WorldService
@@ -134,7 +149,11 @@ def parts(robots: int, ticks: int, passes: int) -> dict:
             service = WorldService(bus, scenario, world, out=folder, monitor_timeout=0)
             world.reset(scenario.seed)
             service._incarnation_start = service.wall()
-            sample: dict[str, list[float]] = {k: [] for k in ("checkpoint", "publish", "step", "readings", "messages")}
+            sample: dict[str, list[float]] = {k: [] for k in ("checkpoint", "publish", "collect", "step", "readings",
+                                                              "messages")}
+            service.live = set(ids)
+            answers: queue.Queue = queue.Queue()
+            threading.Thread(target=_answer, args=(service, answers), daemon=True).start()
             for t in range(ticks):
                 service.tick_now = t
                 c0 = cpu()
@@ -142,6 +161,11 @@ def parts(robots: int, ticks: int, passes: int) -> dict:
                 c1 = cpu()
                 service.publish_tick(t)
                 c2 = cpu()
+                answers.put(plan[t])
+                service.collect_lockstep(t)
+                c5 = cpu()
+                answers.join()
+                c6 = cpu()
                 service.note_sent_activity(plan[t])
                 world.step(plan[t])
                 c3 = cpu()
@@ -149,7 +173,8 @@ def parts(robots: int, ticks: int, passes: int) -> dict:
                 c4 = cpu()
                 sample["checkpoint"].append(c1 - c0)
                 sample["publish"].append(c2 - c1)
-                sample["step"].append(c3 - c2)
+                sample["collect"].append(c5 - c2)
+                sample["step"].append(c3 - c6)
                 sample["messages"].append(c4 - c3)
             # the readings on a copy (sensing draws odometry: the run above must not see it)
             twin = make_world(scenario)
@@ -165,7 +190,7 @@ def parts(robots: int, ticks: int, passes: int) -> dict:
             m = statistics.median(v) * 1e6
             best[k] = best.get(k, []) + [m]
     out = {k: round(min(v), 1) for k, v in best.items()}
-    out["tick"] = round(out["checkpoint"] + out["publish"] + out["step"], 1)
+    out["tick"] = round(out["checkpoint"] + out["publish"] + out.get("collect", 0.0) + out["step"], 1)
     out["checkpoint_bytes"] = size
     return out
 
