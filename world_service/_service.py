@@ -21,6 +21,7 @@ replaced, run_ended (with every count).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import math
@@ -890,6 +891,15 @@ class WorldService:
         }
 
 
+def calm_gc() -> None:
+    """Everything built so far (modules, scenario, world) lives as long as the process: out of
+    the collector's sight (gc.freeze), and a young-generation pass every 50,000 container
+    allocations instead of 700. The messages a tick builds are freed by reference counting;
+    the collector only walked them (callgrind, 100 robots: 7 percent of the step)."""
+    gc.freeze()
+    gc.set_threshold(50_000, 20, 100)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m world_service", description="The swarm's world: bodies, targets, sensors, box.")
     p.add_argument("--scenario", required=True, help="scenario file (.toml or the launcher's .json)")
@@ -938,6 +948,7 @@ def main(argv: list[str] | None = None) -> int:
                                monitor_timeout=args.monitor_timeout)
         signal.signal(signal.SIGTERM, service.request_stop)
         signal.signal(signal.SIGINT, service.request_stop)
+        calm_gc()
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
         refused = False
         try:
