@@ -96,6 +96,7 @@ class WorldService:
         self.stop = threading.Event()
         self.robot_ids = set(world.possible_agents)
         self.sensor_keys = {rid: keys.sensors(self.sid, rid) for rid in world.possible_agents}
+        self.command_key_robot = {keys.command(self.sid, rid): rid for rid in world.possible_agents}
         self.window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
         self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
         # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
@@ -169,7 +170,7 @@ class WorldService:
 
     # --- receiver checks (Zenoh threads; a reason refuses, the bus counts it) ----
     def _check_command(self, msg, key: str) -> str | None:
-        rid = keys.parse_robot_id(self.sid, key)
+        rid = self.command_key_robot.get(key)  # the key of a robot of the scenario, else None
         if rid not in self.robot_ids or msg.robot != rid or msg.src != f"robot/{rid}":
             self.foreign_commands += 1
             return "not the robot's own"

@@ -5,6 +5,7 @@ import queue
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -172,3 +173,23 @@ def test_the_activity_seqs_encoded_once_give_each_sensors_message_the_bytes_of_t
     assert swarm_bus.decode(swarm_bus.encode(once, src="world", seq=9)).activity_seqs == seqs
     # a value the plain encoder cannot write stays a map (the bus then says what is wrong with it)
     assert shared_activity_seqs({"r1": 1 << 70}) == {"r1": 1 << 70}
+
+
+def test_a_command_is_taken_only_on_its_own_robots_key_under_its_own_name():
+    from world_service import make_world
+    from world_service._service import WorldService
+
+    class _Bus:
+        swarm_id = "s1"
+
+    sc = swarm_bus.load_scenario(Path(__file__).parent / "minimal.toml")
+    ids = list(sc.robot_ids)
+    svc = WorldService(_Bus(), sc, make_world(sc))
+    own = swarm_bus.Command(robot=ids[0], tick=0, src=f"robot/{ids[0]}", seq=1)
+    assert svc._check_command(own, keys.command("s1", ids[0])) is None
+    assert svc._check_command(own, keys.command("s1", ids[1])) == "not the robot's own"
+    assert svc._check_command(own, keys.command("s2", ids[0])) == "not the robot's own"
+    assert svc._check_command(own, "swarm/s1/robot/r99/command") == "not the robot's own"
+    forged = swarm_bus.Command(robot=ids[0], tick=0, src=f"robot/{ids[1]}", seq=1)
+    assert svc._check_command(forged, keys.command("s1", ids[0])) == "not the robot's own"
+    assert svc.foreign_commands == 4
