@@ -9,6 +9,7 @@ msgpack extension types (the payload of each is itself msgpack):
   1 ndarray [dtype, shape, bytes]  2 int beyond 64 bits (decimal text)  3 tuple [items]
   4 complex [re, im]  5 object [class name, fields]  6 numpy Generator [bit generator state]
   7 numpy scalar [dtype, bytes]  8 wire message (swarm_bus codec bytes)
+  9 map of wire messages (``MessageMap``: one msgpack map, each value a message's swarm_bus bytes)
 """
 
 from __future__ import annotations
@@ -18,13 +19,14 @@ from typing import Any
 import threading
 
 import msgpack
+import msgspec
 import numpy as np
 
 import swarm_bus
 
 STATE_VERSION = 1
 _lock = threading.RLock()
-_ARRAY, _BIGINT, _TUPLE, _COMPLEX, _OBJECT, _GENERATOR, _SCALAR, _MESSAGE = range(1, 9)
+_ARRAY, _BIGINT, _TUPLE, _COMPLEX, _OBJECT, _GENERATOR, _SCALAR, _MESSAGE, _MESSAGE_MAP = range(1, 10)
 
 
 class StateError(ValueError):
@@ -85,13 +87,37 @@ def _message(obj: swarm_bus.Message) -> msgpack.ExtType:
     return msgpack.ExtType(_MESSAGE, swarm_bus.encode(obj))
 
 
+class MessageMap(dict):
+    """A map of names to wire messages stored with one encoder call (the world's last command
+    per robot: one ext per message was 160 us of a 100-robot checkpoint). Read back as a dict."""
+
+
+def _envelope_version(obj: Any) -> int:
+    if isinstance(obj, int):  # a message's `v` not read from the wire (swarm_bus writes it as the version)
+        return int(obj)
+    raise TypeError(f"{type(obj).__name__} is not a plain wire value")
+
+
+_map_encoder = msgspec.msgpack.Encoder(enc_hook=_envelope_version)
+
+
+def _message_map(obj: MessageMap) -> msgpack.ExtType:
+    if all(isinstance(k, str) and isinstance(m, swarm_bus.Message) for k, m in obj.items()):
+        try:
+            # each value the bytes swarm_bus.encode gives that message (msgpack nests as it is)
+            return msgpack.ExtType(_MESSAGE_MAP, _map_encoder.encode(obj))
+        except (TypeError, OverflowError, msgspec.EncodeError):
+            pass
+    return dict(obj)  # a plain map, each message its own ext (what it always was)
+
+
 def _object(obj: Any) -> msgpack.ExtType:
     return msgpack.ExtType(_OBJECT, _pack([type(obj).__name__, _fields(obj)]))
 
 
 def _encoder_for(cls: type):
     """How an object of class `cls` is stored (by class alone), or None: not storable."""
-    for base, encoder in ((np.ndarray, _array), (np.generic, _scalar), (int, _bigint), (tuple, _tuple),
+    for base, encoder in ((MessageMap, _message_map), (np.ndarray, _array), (np.generic, _scalar), (int, _bigint), (tuple, _tuple),
                           (complex, _complex), (np.random.Generator, _generator), (swarm_bus.Message, _message)):
         if issubclass(cls, base):
             return encoder
@@ -144,6 +170,16 @@ def _ext_hook(code: int, data: bytes) -> Any:
         return g
     if code == _MESSAGE:
         return swarm_bus.decode(data)
+    if code == _MESSAGE_MAP:
+        unpacker = msgpack.Unpacker(raw=False, strict_map_key=False)
+        unpacker.feed(data)
+        out = {}
+        for _ in range(unpacker.read_map_header()):
+            name = unpacker.unpack()
+            start = unpacker.tell()
+            unpacker.skip()
+            out[name] = swarm_bus.decode(data[start:unpacker.tell()])
+        return out
     if code == _OBJECT:
         name, fields = _unpack(data)
         cls = _classes().get(name)

@@ -206,13 +206,14 @@ class World:
         """The world's whole mutable state (tick, bodies, degradations, liveness, last
         commands, positions, every random stream's position) as bytes for ``load_snapshot``
         (versioned msgpack, see _state; never a pickle)."""
-        from ._state import STATE_VERSION, pack
+        from ._state import STATE_VERSION, MessageMap, pack
 
         state = {k: v for k, v in self.__dict__.items() if k not in self._NOT_STORED}
         if "core" in state and hasattr(state["core"], "params"):
             state["core"] = _CoreWithoutParams(state["core"])
         if isinstance(state.get("_readings"), Readings):
             state["_readings"] = _sparse_readings(state["_readings"])
+        state["_last"] = MessageMap(self._last)
         return pack({"state_version": STATE_VERSION, "kind": self.kind, "robots": self.possible_agents, "state": state})
 
     def load_snapshot(self, blob: bytes) -> None:

@@ -277,3 +277,19 @@ def test_a_boxpush_world_resumes_from_its_snapshot():
     resumed.load_snapshot(ref.snapshot())
     for t in range(10, 30):
         assert resumed.step(acts(t)) == ref.step(acts(t))
+
+
+def test_the_last_commands_are_stored_as_one_map_with_each_message_as_the_wire_has_it():
+    import msgpack
+
+    from world_service._state import _MESSAGE_MAP, MessageMap, pack, unpack
+
+    wired = swarm_bus.decode(swarm_bus.encode(Command(robot="r1", tick=3, speed=12.5, activity_seq=9), src="robot/r1", seq=4))
+    last = {"r0": Command(robot="r0", tick=3, speed=1.0, turn_rate=-0.25), "r1": wired}
+    blob = pack({"_last": MessageMap(last)})
+    ext = msgpack.unpackb(blob, raw=False, ext_hook=lambda code, data: (code, data))["_last"]
+    assert ext[0] == _MESSAGE_MAP
+    assert ext[1] == b"\x82" + b"".join(  # a map of two entries
+        msgpack.packb(k) + swarm_bus.encode(m) for k, m in last.items())
+    back = unpack(blob)["_last"]
+    assert back == last and type(back) is dict
