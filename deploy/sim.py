@@ -119,14 +119,15 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
         if kind in SIGNAL_KINDS and target not in robots:
             # the supervisor cannot signal a process that is not running: the fault fails, is not
             # applied and not reported as applied (its undo, if any, is scheduled all the same)
-            run.failed.append(dict(plan.fault, result="failed", detail=f"{kind}: robot/{target} is not running"))
+            run.failed.append(dict(plan.fault, result="failed", detail=f"{kind}: robot/{target} is not running", moot=True))
             return
         if kind in ("kill", "stop"):
             world.set_alive(target, False)
             robots.pop(target, None)
         elif kind == "join":  # incarnation 0, born at this barrier (the supervisor's first start)
             if target in robots:  # the supervisor does not start a process that is running
-                run.failed.append(dict(plan.fault, result="failed", detail=f"join: robot/{target} is already running"))
+                run.failed.append(dict(plan.fault, result="failed", detail=f"join: robot/{target} is already running",
+                                       moot=True))
                 return
             if target in started:  # it ran and was killed: a start is its next incarnation
                 incarnation[target] += 1

@@ -52,6 +52,13 @@ ROUTER = "router"  # the process name of the run's Zenoh router (`swarm up` with
 ROUTER_SETTLE = 0.5
 _SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
 
+
+class MootControl(RuntimeError):
+    """A control whose target is not in the state it acts on (a signal to a process that is not
+    running, a start of one that is): nothing changed. Reported failed with moot=True, which
+    the verdict notes (fault_moot) instead of failing the run (fault_failed)."""
+
+
 # Looked up once in the parent: the pre-exec hook in the child must call prctl and nothing else.
 _SETPRIV = shutil.which("setpriv")
 try:
@@ -430,7 +437,7 @@ class Supervisor:
         if action not in _SIGNALS:
             raise ValueError(f"action {action!r}: allowed are {', '.join(_SIGNALS)}")
         if not child.running:
-            raise RuntimeError(f"{child.spec.name} is not running")
+            raise MootControl(f"{child.spec.name} is not running")
         if action in ("kill", "stop"):
             child.expected_exit = f"{action} requested"
             if child.paused:
@@ -533,7 +540,7 @@ class Supervisor:
                     self.restart_later(msg.target, float(after))
             elif msg.action in ("restart", "replace", "start"):
                 if msg.action == "start" and child.running:
-                    raise RuntimeError(f"{msg.target} is already running")
+                    raise MootControl(f"{msg.target} is already running")
                 params = dict(msg.params) if msg.action == "replace" else {}
                 if msg.action == "replace" and not any(k in params for k in ("body", "controller")):
                     raise ValueError("replace needs params body and/or controller")
@@ -542,7 +549,8 @@ class Supervisor:
             else:
                 raise ValueError(f"action {msg.action!r}: allowed are {', '.join(ACTIONS)}")
         except Exception as e:
-            self._report(msg.target, "failed", request=msg.request, detail=f"{msg.action}: {e}")
+            self._report(msg.target, "failed", request=msg.request, detail=f"{msg.action}: {e}",
+                         moot=isinstance(e, MootControl))
             return
         # Only what was carried out: a control that failed (a second kill of a robot already
         # gone) changed nothing, and the monitor records it as failed, not as applied.
@@ -617,14 +625,14 @@ class Supervisor:
                 self.pending_restarts.discard(name)
 
     def _report(self, target: str, event: str, *, request: int = 0, pid: int = 0, returncode: int | None = None,
-                detail: str = "", incarnation: int = 0, expected: bool = False) -> None:
+                detail: str = "", incarnation: int = 0, expected: bool = False, moot: bool = False) -> None:
         if self.bus is None:
             return
         from swarm_bus import ProcessReport, keys
 
         fields = dict(target=target, event=event, request=request, pid=pid, detail=detail[:4000],
                       returncode=None if returncode is None else max(-1024, min(1024, returncode)),
-                      incarnation=max(0, incarnation), expected=expected)
+                      incarnation=max(0, incarnation), expected=expected, moot=moot)
         try:
             with self._publish_lock:  # not self._lock: zenoh's thread takes that one in _on_alive
                 self.bus.publish(self._report_key(), ProcessReport(**fields))

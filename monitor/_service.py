@@ -702,7 +702,9 @@ class MonitorService:
                 if plan.self_kill:
                     deferred.append(plan.process)
                 else:
-                    result, detail = self._process_fault(plan.process)
+                    result, detail, moot = self._process_fault(plan.process)
+                    if moot:
+                        entry["moot"] = True
             # After the process fault: a resume's resync must reach the resumed robot, which
             # is live again (reconnected, if it was paused past its lease) once it is done; a
             # resume that failed changed nothing, as in deploy/sim.py.
@@ -725,8 +727,9 @@ class MonitorService:
                 self.bus.publish(keys.supervisor_control(self.swarm_id), pc)  # type: ignore[union-attr]
         return applied, deferred
 
-    def _process_fault(self, pc) -> tuple[str, str]:
-        """Send to the supervisor and wait (bounded) for its done/failed report."""
+    def _process_fault(self, pc) -> tuple[str, str, bool]:
+        """Send to the supervisor and wait (bounded) for its done/failed report: (result,
+        detail, moot: the report says the target was not in the state the action acts on)."""
         assert self.bus is not None
         wait = self.cfg["fault_timeout"]
         if pc.target == "router":  # the report comes once the router is back and everyone reconnected
@@ -740,17 +743,17 @@ class MonitorService:
             time.sleep(0.01)
         if owner not in self.alive:
             if owner != "supervisor":
-                return "failed", f"{pc.target} is placed on host {owner.split('/', 1)[1]}, whose `swarm node` is not alive"
-            return "failed", "no supervisor is alive (start the run with `swarm up`)"
+                return "failed", f"{pc.target} is placed on host {owner.split('/', 1)[1]}, whose `swarm node` is not alive", False
+            return "failed", "no supervisor is alive (start the run with `swarm up`)", False
         self.bus.publish(keys.supervisor_control(self.swarm_id), pc)
         with self._reports_cond:
             while True:
                 rep = self._reports.get(pc.request)
                 if rep is not None and rep.event in ("done", "failed"):
-                    return ("ok" if rep.event == "done" else "failed"), rep.detail
+                    return ("ok" if rep.event == "done" else "failed"), rep.detail, rep.event == "failed" and rep.moot
                 left = deadline - time.monotonic()
                 if left <= 0:
-                    return "failed", f"no report from the supervisor within {wait:g} s"
+                    return "failed", f"no report from the supervisor within {wait:g} s", False
                 self._reports_cond.wait(left)
 
     # --- status and the end -----------------------------------------------

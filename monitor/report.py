@@ -255,7 +255,10 @@ class RunObserver:
         if name == "fault_failed" and source == "monitor" and isinstance(fields, dict) and isinstance(fields.get("fault"), dict):
             f = fields["fault"]
             if len(self.faults_failed) < FAILED_KEPT:
-                self.faults_failed.append({k: f.get(k) for k in ("tick", "kind", "target", "detail")})
+                kept = {k: f.get(k) for k in ("tick", "kind", "target", "detail")}
+                if f.get("moot") is True:
+                    kept["moot"] = True
+                self.faults_failed.append(kept)
         if name == "bus_stats" and isinstance(fields, dict):
             inc = fields.get("incarnation", 0)
             inc = inc if isinstance(inc, int) and not isinstance(inc, bool) else 0
@@ -373,8 +376,8 @@ class RunObserver:
 FAILED_KEPT = 1000  # failed faults listed in report.json (the trace keeps every one)
 # A fault whose target was not in the state it acts on (a kill of a robot already gone, a join of
 # one running) found nothing to do, as deploy/sim.py has it too: planned by the schedule, not a
-# failure of the run. Any other failure (no supervisor or node, no answer, a start that failed) is.
-MOOT_FAULT_DETAILS = (" is not running", " is already running")
+# failure of the run. The supervisor says so (ProcessReport.moot; the fault record's "moot").
+# Any other failure (no supervisor or node, no answer, a start that failed) is one.
 REFUSAL_THRESHOLD = 10  # refused data messages (a buggy driver's few glitches) tolerated before the run fails
 CONTROL_KINDS = ("clock", "barrier_ack", "impairment", "world_control", "process_control")
 INTRUSION_REASONS = ("conflicting duplicate of a tick",)  # refused data that can only be a second sender
@@ -421,7 +424,7 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
         else:
             problems.append(_problem("ticks_unscored", text))
     failed = [f for f in report.get("faults_failed") or [] if isinstance(f, dict)]
-    moot = [f for f in failed if str(f.get("detail") or "").endswith(MOOT_FAULT_DETAILS)]
+    moot = [f for f in failed if f.get("moot") is True]
     broken = [f for f in failed if f not in moot]
 
     def said(fs: list[dict]) -> str:

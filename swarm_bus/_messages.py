@@ -457,6 +457,9 @@ class ProcessReport(Message, tag="process_report"):
     detail: string(4096) = ""
     incarnation: integer() = 0  # of the process the report is about (0 = first start)
     expected: bool = False  # exited: true when a request or the shutdown asked for it
+    # failed: the target was not in the state the action acts on (a signal to a process that is
+    # not running, a start of one that is): nothing changed, as deploy/sim.py has it too
+    moot: bool = False
 
 
 class ImpairmentControl(Message, tag="impairment"):

@@ -138,11 +138,14 @@ def test_the_monitors_lockstep_window_for_broadcasts_is_a_barrier_stride_wider_t
 
 def test_a_fault_that_could_not_be_carried_out_fails_the_run_one_that_found_nothing_to_do_is_a_note():
     no_node = {"tick": 10, "kind": "kill", "target": "c0", "detail": "c0 is placed on host lab-c, whose `swarm node` is not alive"}
-    gone = {"tick": 12, "kind": "kill", "target": "r1", "detail": "kill: r1 is not running"}
+    gone = {"tick": 12, "kind": "kill", "target": "r1", "detail": "kill: r1 is not running", "moot": True}
     problems, notes = assess(_report(faults_failed=[no_node, gone]))
     assert codes(problems) == ["fault_failed"] and "lab-c" in problems[0]["message"]
     assert codes(notes) == ["fault_moot"] and "r1 at tick 12" in notes[0]["message"]
     assert assess(_report(faults_failed=[gone]))[0] == []
+    # the supervisor's flag decides, not the wording: the same detail without it fails the run
+    unflagged = {k: v for k, v in gone.items() if k != "moot"}
+    assert codes(assess(_report(faults_failed=[unflagged]))[0]) == ["fault_failed"]
 
 
 def test_one_refused_control_fails_the_run_and_data_refusals_only_beyond_the_threshold():

@@ -29,7 +29,7 @@ def service(tmp_path):
 def test_no_supervisor_fails_after_the_grace_not_the_fault_timeout(tmp_path):
     svc = service(tmp_path)
     t0 = time.monotonic()
-    result, detail = svc._process_fault(ProcessControl(action="kill", target="robot/r1", request=1))
+    result, detail, moot = svc._process_fault(ProcessControl(action="kill", target="robot/r1", request=1))
     took = time.monotonic() - t0
     assert result == "failed" and "no supervisor" in detail
     assert SUPERVISOR_GRACE_SECONDS <= took < SUPERVISOR_GRACE_SECONDS + 3.0, took  # fault_timeout is 10 s
