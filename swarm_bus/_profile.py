@@ -5,7 +5,7 @@
 of its loop, the wall seconds spent and the calls, counts its ticks, and writes
 ``DIR/<name>.json`` when it stops (``robot/r0`` -> ``robot-r0.json``): microseconds per
 tick per section, the process's CPU per tick (every thread: zenoh's included), the
-main thread's, and its memory. ``SWARM_PROFILE_CPROFILE=1`` adds cProfile's top
+main thread's, the garbage collector's passes (section ``cpu:gc``), and its memory. ``SWARM_PROFILE_CPROFILE=1`` adds cProfile's top
 functions of the main thread (slower; for finding where a section's time goes, not
 for its size).
 
@@ -16,6 +16,7 @@ a production run pays nothing else.
 from __future__ import annotations
 
 import fnmatch
+import gc
 import json
 import os
 import resource
@@ -64,10 +65,19 @@ class TickProfile:
         self._last: tuple[float, float, float] | None = None
         self.first_tick_wall: float | None = None  # unix time
         self._cprofile = None
+        self._gc_started = 0.0
+        gc.callbacks.append(self._on_gc)  # the collector's passes: section cpu:gc, counts gc_gen<n>
         if cprofile:
             import cProfile
 
             self._cprofile = cProfile.Profile()
+
+    def _on_gc(self, phase: str, info: dict) -> None:
+        if phase == "start":
+            self._gc_started = time.thread_time()
+            return
+        self.add("cpu:gc", time.thread_time() - self._gc_started)
+        self.count(f"gc_gen{info.get('generation')}")
 
     def add(self, section: str, seconds: float) -> None:
         s = self.sections.get(section)
