@@ -269,7 +269,9 @@ class WorldService:
         b = self.bus
         b.tick_reference = lambda: self.tick_now
         b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command, check=self._check_command)
-        b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.Activity, check=self.activity_guard)
+        # only seqs are read: robots_present stays undecoded (swarm_bus.TeammateActivity)
+        b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.TeammateActivity,
+                    check=self.activity_guard)
         b.subscribe(keys.barrier_ack(self.sid), self._on_ack, expect=BarrierAck, check=self._check_ack)
         b.subscribe(keys.world_control(self.sid), self._on_control, expect=WorldControl, check=self._check_control)
         # what only the world publishes: anything else there under its name is forged
