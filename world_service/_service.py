@@ -21,6 +21,7 @@ replaced, run_ended (with every count).
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import logging
 import math
@@ -31,6 +32,8 @@ import threading
 import time
 from collections import Counter
 from pathlib import Path
+
+import msgspec
 
 import swarm_bus
 from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, _counters, keys
@@ -63,6 +66,20 @@ class ResumeRefused(Exception):
 from swarm_bus._scenario import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
 
 
+_seqs_encoder = msgspec.msgpack.Encoder()
+
+
+def shared_activity_seqs(seqs: dict[str, int]):
+    """Sensors.activity_seqs, encoded once for all N messages of a tick: a msgspec.Raw of the
+    map, which msgspec writes into each message as it is, the same bytes the map gives
+    (measured: a 100-entry map was 4.5 of a Sensors message's 6 us to encode, N^2 per tick).
+    The map itself where it cannot be encoded so (a value that is not a plain int)."""
+    try:
+        return msgspec.Raw(_seqs_encoder.encode(seqs))
+    except (TypeError, OverflowError):
+        return seqs
+
+
 class WorldService:
     def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic,
                  out: str | Path | None = None, resume: bool = True, checkpoint_every: int = 1,
@@ -78,6 +95,8 @@ class WorldService:
         self.cond = threading.Condition()  # RLock inside: a signal handler may take it on the main thread
         self.stop = threading.Event()
         self.robot_ids = set(world.possible_agents)
+        self.sensor_keys = {rid: keys.sensors(self.sid, rid) for rid in world.possible_agents}
+        self.command_key_robot = {keys.command(self.sid, rid): rid for rid in world.possible_agents}
         self.window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
         self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
         # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
@@ -87,6 +106,9 @@ class WorldService:
         self.last_refusal_event = 0.0
         # written by callbacks, read by the main loop, all under self.cond
         self.commands: dict[str, Command] = {}
+        # collect_lockstep: the robots whose command for awaiting_tick has not come yet
+        self.awaiting: set[str] = set()
+        self.awaiting_tick = 0
         self.live: set[str] = set()
         self.live_events: list[tuple[str, bool, float]] = []  # (robot, alive, wall time)
         self.monitor_alive = False
@@ -148,7 +170,7 @@ class WorldService:
 
     # --- receiver checks (Zenoh threads; a reason refuses, the bus counts it) ----
     def _check_command(self, msg, key: str) -> str | None:
-        rid = keys.parse_robot_id(self.sid, key)
+        rid = self.command_key_robot.get(key)  # the key of a robot of the scenario, else None
         if rid not in self.robot_ids or msg.robot != rid or msg.src != f"robot/{rid}":
             self.foreign_commands += 1
             return "not the robot's own"
@@ -191,7 +213,14 @@ class WorldService:
             old = self.commands.get(rid)
             if old is None or msg.tick >= old.tick:
                 self.commands[rid] = msg
-                self.cond.notify_all()
+                # Wake the main loop only for the last command it waits for (collect_lockstep):
+                # a wake per command cost a thread switch and an O(N) check each, N^2 per tick;
+                # realtime waits for its deadline, not for commands.
+                awaiting = self.awaiting
+                if rid in awaiting and msg.tick >= self.awaiting_tick:
+                    awaiting.discard(rid)
+                    if not awaiting:
+                        self.cond.notify_all()
 
     def _on_alive(self, name: str, alive: bool) -> None:
         with self.cond:
@@ -240,7 +269,9 @@ class WorldService:
         b = self.bus
         b.tick_reference = lambda: self.tick_now
         b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command, check=self._check_command)
-        b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.Activity, check=self.activity_guard)
+        # only seqs are read: robots_present stays undecoded (swarm_bus.TeammateActivity)
+        b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.TeammateActivity,
+                    check=self.activity_guard)
         b.subscribe(keys.barrier_ack(self.sid), self._on_ack, expect=BarrierAck, check=self._check_ack)
         b.subscribe(keys.world_control(self.sid), self._on_control, expect=WorldControl, check=self._check_control)
         # what only the world publishes: anything else there under its name is forged
@@ -623,14 +654,15 @@ class WorldService:
             self.sensors_sent_at[tick] = time.perf_counter()
             self.sensors_sent_at.pop(tick - 50, None)
         truth, sensors = self.world.observe()
-        seqs = self.current_activity_seqs()
+        seqs = shared_activity_seqs(self.current_activity_seqs())
+        sensor_keys = self.sensor_keys
         for rid, s in sensors.items():
             if self.lockstep and rid in self.paused_robots:
                 # A stopped process reads nothing; after its resume it must find only the tick it
                 # resumes at, as in deploy/sim.py, not a backlog it would answer first.
                 continue
             s.activity_seqs = seqs
-            self.bus.publish(keys.sensors(self.sid, rid), s)
+            self.bus.publish(sensor_keys[rid], s)
         if clock:
             self.publish_clock(tick, "tick")
         self.bus.publish(keys.truth(self.sid), truth)
@@ -648,7 +680,11 @@ class WorldService:
                 left = deadline - self.wall()
                 if left <= 0:
                     break
+                # _on_command wakes this when the last of them has answered; a liveliness change,
+                # a stop or the deadline wake it too, and the set is worked out again
+                self.awaiting, self.awaiting_tick = set(waiting), tick
                 self.cond.wait(left)
+            self.awaiting = set()
             got = {r: c for r, c in self.commands.items() if c.tick == tick}
             missed = sorted(self.expected() - set(got))
         for r in missed:
@@ -858,6 +894,15 @@ class WorldService:
         }
 
 
+def calm_gc() -> None:
+    """Everything built so far (modules, scenario, world) lives as long as the process: out of
+    the collector's sight (gc.freeze), and a young-generation pass every 50,000 container
+    allocations instead of 700. The messages a tick builds are freed by reference counting;
+    the collector only walked them (callgrind, 100 robots: 7 percent of the step)."""
+    gc.freeze()
+    gc.set_threshold(50_000, 20, 100)
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m world_service", description="The swarm's world: bodies, targets, sensors, box.")
     p.add_argument("--scenario", required=True, help="scenario file (.toml or the launcher's .json)")
@@ -906,6 +951,7 @@ def main(argv: list[str] | None = None) -> int:
                                monitor_timeout=args.monitor_timeout)
         signal.signal(signal.SIGTERM, service.request_stop)
         signal.signal(signal.SIGINT, service.request_stop)
+        calm_gc()
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
         refused = False
         try:
