@@ -459,7 +459,8 @@ class Shell:
         last = self.last_command
         if last is not None and msg.tick == last.tick:
             self.repeated_ticks += 1
-            log.info("sensors of tick %d again (a restarted world): the same command once more", msg.tick)
+            log.info("sensors of tick %d again (a restarted world, or a lockstep resend): the same command once more",
+                     msg.tick)
             self.bus.publish(self.key_command, last)
             return
         if self.lockstep:

@@ -46,6 +46,7 @@ from ._world import World, make_world
 
 log = logging.getLogger("world_service")
 HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barrier holds
+SENSORS_RESEND = 0.5  # lockstep: wall seconds before a tick's sensors go again to robots that have not answered
 # A router fault (docs/architecture.md "Router faults"): every token vanishes when the router does,
 # the robots' a moment before its own; those losses (and the returns after it) are the outage's.
 OUTAGE_LEAD = 0.25  # wall seconds before the router's loss that a robot's loss still belongs to it
@@ -125,6 +126,8 @@ class WorldService:
         self.paused_robots: set[str] = set()
         self.run_paused = False
         self.deadline_misses: Counter[str] = Counter()
+        self.sensors_resent = 0  # lockstep: sensors sent again to a robot that had not answered (resend_sensors)
+        self.tick_sensors: dict = {}  # robot -> the Sensors published at the current tick
         self.late_commands: Counter[str] = Counter()
         self.foreign_commands = 0
         self.barrier_timeouts = 0
@@ -656,6 +659,7 @@ class WorldService:
         truth, sensors = self.world.observe()
         seqs = shared_activity_seqs(self.current_activity_seqs())
         sensor_keys = self.sensor_keys
+        self.tick_sensors = {}
         for rid, s in sensors.items():
             if self.lockstep and rid in self.paused_robots:
                 # A stopped process reads nothing; after its resume it must find only the tick it
@@ -663,6 +667,7 @@ class WorldService:
                 continue
             s.activity_seqs = seqs
             self.bus.publish(sensor_keys[rid], s)
+            self.tick_sensors[rid] = s
         if clock:
             self.publish_clock(tick, "tick")
         self.bus.publish(keys.truth(self.sid), truth)
@@ -672,18 +677,23 @@ class WorldService:
 
     def collect_lockstep(self, tick: int) -> dict[str, Command]:
         deadline = self.wall() + self.scenario.world["lockstep_deadline"]
+        resend = self.wall() + SENSORS_RESEND
         with self.cond:
             while not self.stop.is_set():
                 waiting = [r for r in self.expected() if (c := self.commands.get(r)) is None or c.tick < tick]
                 if not waiting:
                     break
-                left = deadline - self.wall()
+                now = self.wall()
+                left = deadline - now
                 if left <= 0:
                     break
+                if now >= resend:
+                    self.resend_sensors(waiting)
+                    resend = now + SENSORS_RESEND
                 # _on_command wakes this when the last of them has answered; a liveliness change,
-                # a stop or the deadline wake it too, and the set is worked out again
+                # a stop, the deadline or the next resend wake it too, and the set is worked out again
                 self.awaiting, self.awaiting_tick = set(waiting), tick
-                self.cond.wait(left)
+                self.cond.wait(max(0.0, min(left, resend - now)))
             self.awaiting = set()
             got = {r: c for r, c in self.commands.items() if c.tick == tick}
             missed = sorted(self.expected() - set(got))
@@ -691,6 +701,19 @@ class WorldService:
             self.deadline_misses[r] += 1
             self.misses.note(r, tick)
         return got
+
+    def resend_sensors(self, robots) -> None:
+        """Lockstep: the tick's sensors again to robots that have not answered. A robot resumed
+        past its lease is live again (its liveliness token back) a moment before the router
+        has its subscriptions again, so the sensors of its resume tick could be lost and the
+        world would wait out its deadline (no exact replay). A robot that has answered that
+        tick already sends the same command again (robot_agent/_process.py); one still at
+        work handles the tick once."""
+        for rid in robots:
+            s = self.tick_sensors.get(rid)
+            if s is not None:
+                self.sensors_resent += 1
+                self.bus.publish(self.sensor_keys[rid], s)
 
     def collect_realtime(self, tick: int, due: float) -> dict[str, Command]:
         with self.cond:
@@ -855,6 +878,7 @@ class WorldService:
         return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,
                 "deadline_misses": sum(self.deadline_misses.values()),
                 "deadline_misses_per_robot": dict(self.deadline_misses),
+                "sensors_resent": self.sensors_resent,
                 "late_commands_per_robot": dict(self.late_commands),
                 "barrier_timeouts": self.barrier_timeouts, "faults_applied": self.faults_applied,
                 "resumed_from": list(self.resumed_from),
@@ -870,6 +894,7 @@ class WorldService:
             "ticks_per_s": round(self.ticks_run / self.wall_seconds, 1) if self.wall_seconds > 0 else None,
             "deadline_misses": sum(self.deadline_misses.values()),
             "deadline_misses_per_robot": dict(self.deadline_misses),
+            "sensors_resent": self.sensors_resent,
             "late_commands_per_robot": dict(self.late_commands),
             "commands_missing_per_robot": {r: n for r, n in self.world.commands_missing.items() if n},
             "foreign_commands": self.foreign_commands,

@@ -4,6 +4,8 @@ python -m tests.world.standin_robot --id r0 --swarm-id S --connect tcp/... [--di
 It publishes an Activity every 5 ticks (before its command, as a robot does)
 and crashes (os._exit, no goodbye) on the sensors of --die-at. --delay S
 sleeps S seconds before each command (a robot slower than the world's rate).
+--drop-at TICK --drop-copies N ignores the first N sensors messages of that tick (as if
+the bus lost them; the world resends to a robot that has not answered).
 """
 
 import argparse
@@ -22,6 +24,8 @@ def main() -> None:
     p.add_argument("--swarm-id", required=True)
     p.add_argument("--die-at", type=int, default=-1)
     p.add_argument("--delay", type=float, default=0.0)
+    p.add_argument("--drop-at", type=int, default=-1)
+    p.add_argument("--drop-copies", type=int, default=0)
     swarm_bus.add_session_arguments(p)
     args = p.parse_args()
     inbox: queue.Queue = queue.Queue()
@@ -38,6 +42,9 @@ def main() -> None:
                 continue
             if s.tick == args.die_at:
                 os._exit(3)
+            if s.tick == args.drop_at and args.drop_copies > 0:
+                args.drop_copies -= 1
+                continue
             if s.tick % 5 == 0:
                 bus.publish(keys.activity(args.swarm_id, args.id), Activity(robot=args.id, tick=s.tick, time=s.time))
             if args.delay > 0:

@@ -46,11 +46,12 @@ def observer(port, swarm_id):
     o.close()
 
 
-def start(spawn, observer, swarm_id, scen, out, robots, die=None):
+def start(spawn, observer, swarm_id, scen, out, robots, die=None, extra=None):
     world = spawn("world_service", "--scenario", str(scen), "--swarm-id", swarm_id, "--connect", observer.endpoint,
                   "--out", str(out), "--monitor-timeout", "0", name="world")
     procs = [spawn("tests.world.standin_robot", "--id", r, "--swarm-id", swarm_id, "--connect", observer.endpoint,
-                   *(["--die-at", str(die[1])] if die and die[0] == r else []), name=f"robot-{r}") for r in robots]
+                   *(["--die-at", str(die[1])] if die and die[0] == r else []), *((extra or {}).get(r, [])),
+                   name=f"robot-{r}") for r in robots]
     return world, procs
 
 
@@ -101,6 +102,23 @@ def test_a_robot_killed_mid_run_stalls_the_world_at_most_one_deadline(spawn, obs
     assert all(observer.truth[t].alive[1] for t in range(10))
     assert not any(observer.truth[t].alive[1] for t in range(12, 30))
     assert observer.truth[29].alive[0] and observer.truth[29].alive[2]
+
+
+def test_lost_sensors_are_sent_again_before_the_deadline(spawn, observer, swarm_id, tmp_path):
+    """r1 loses the first sensors of tick 10 and answers the resend: no deadline miss, and
+    the run does not wait out the 4 s deadline. r2 ignores every copy of tick 10 (the resend
+    switched off, as far as it is concerned): one miss, after the deadline."""
+    deadline = 4.0
+    scen = scenario_file(tmp_path, ticks=20, **{"world.lockstep_deadline": deadline})
+    out = tmp_path / "run"
+    world, _ = start(spawn, observer, swarm_id, scen, out, ["r0", "r1", "r2"],
+                     extra={"r1": ["--drop-at", "10", "--drop-copies", "1"],
+                            "r2": ["--drop-at", "12", "--drop-copies", "1000"]})
+    summary = finish(spawn, world, out)
+    assert summary["outcome"] == "completed" and summary["ticks_run"] == 20, summary
+    assert summary["deadline_misses_per_robot"] == {"r2": 1}, summary
+    assert summary["sensors_resent"] >= 1 + int(deadline / 0.5) - 1, summary  # r1 once, r2 every 0.5 s
+    assert summary["wall_seconds"] < 2 * deadline, summary  # r1's loss cost 0.5 s, not a deadline
 
 
 def test_barrier_faults_apply_at_their_tick(spawn, port, swarm_id, tmp_path):
