@@ -343,8 +343,11 @@ def _limit_threads() -> None:
         os.environ.setdefault(var, "1")
 
 
-def _die_with_parent() -> None:
-    """Pool worker initializer: on Linux the kernel kills the worker when the sweep dies (even by SIGKILL)."""
+def _die_with_parent(parent: int | None = None) -> None:
+    """Pool worker initializer: on Linux the kernel kills the worker when the sweep dies (even by
+    SIGKILL). A sweep killed while this worker was still starting (spawn: a fresh interpreter
+    importing, before this runs) is already gone, and a death signal asked for after it never
+    comes: the worker then exits here instead of waiting forever for work (CI found one left)."""
     _limit_threads()
     try:
         import ctypes
@@ -355,6 +358,8 @@ def _die_with_parent() -> None:
         libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
     except (OSError, AttributeError):
         pass
+    if parent is not None and os.getppid() != parent:
+        os._exit(1)
 
 
 def run_cell(raw: dict, seed: int) -> dict[str, Any]:
@@ -455,7 +460,7 @@ def _executor(workers: int):
     _limit_threads()  # inherited by the workers before they import numpy
     # spawn: the sweep may hold threads (the progress bar); forking a threaded process is unsafe
     return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_die_with_parent)
+                               initializer=_die_with_parent, initargs=(os.getpid(),))
 
 
 def run_grid(grid: Grid, out: Path, *, workers: int | None = None, dask: str | None = None,
