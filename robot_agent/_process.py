@@ -498,10 +498,12 @@ class Shell:
                     item = self.inbox.get_nowait()
                 except queue.Empty:
                     break
-                if item[0] == "a":
+                if type(item) is tuple and item[0] == "a":
                     self.on_activity(item[1])
                 else:
-                    self.inbox.put(item)  # a later tick's sensors, or stop: handle next
+                    # a later tick's sensors (a raw sample: handed over by Zenoh's thread while this
+                    # one waited for teammates), or stop: handle next
+                    self.inbox.put(item)
                     break
             due = [a for a in self.held if a.tick < msg.tick]
             self.held = [a for a in self.held if a.tick >= msg.tick]
