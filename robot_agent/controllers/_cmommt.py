@@ -185,6 +185,11 @@ class ForceController:
             mates_targets, mates_pos = obs.teammate_lists()
             if mates_targets:
                 offsets = list(offsets) + self._predicted(px, py, mates_targets, obs.sensing_range, do3)
+        if offsets and not 0 < do1 < do2 < do3:
+            # A degenerate force profile (do3 defaults to the sensing range, which a degrade fault
+            # or a driver may set to 0): nothing sensed attracts. It raised before, so a robot
+            # sent no command for that tick (make chaos's fuzzing found it).
+            offsets = []
         k = len(offsets)
         if not k and not robots:
             return 0.0, 0.0, False
