@@ -204,14 +204,14 @@ class FaultSchedule:
             out.process = ProcessControl(action="start", target=process_name(kind, target), params={})
         elif kind in PROCESS_KINDS:
             out.process = ProcessControl(action=kind, target=process_name(kind, target), params=dict(params))
+            if kind == "resume":
+                out.impairment = self.resync_control(tick)
         elif kind in SERVICE_KINDS:
             out.process = ProcessControl(action="kill", target=target, params=dict(params))
             out.self_kill = kind == "monitor-kill"
         elif kind in LINK_KINDS:
             out.impairment = self._impairment(entry, tick)
             self._track(out.impairment)
-        if kind == "resume":
-            out.impairment = self.resync_control(tick)
         elif kind in CAPABILITY_KINDS:
             if self.mode == "realtime":
                 out.world = WorldControl(op=kind, robot=target, params=dict(params), tick=tick)

@@ -54,6 +54,9 @@ log = logging.getLogger("robot_agent")
 SYNC_WAIT = 2.0  # wall seconds a robot waits for the broadcasts the world says were sent before a tick
 FROZEN_GAP = 1.0  # wall seconds an idle queue wait must overrun to mean this process was stopped
 IDLE_WAIT = 0.05  # wall seconds of an idle wait for the inbox (lockstep; realtime: see idle_wait)
+WORLD_TIMEOUT = 120.0  # default --world-timeout: longer than a swarm's start-up and a world-kill's restart_after
+WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 is the end of the run)
+END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
 
 
 def idle_wait(mode: str, realtime_hz: float) -> float:
@@ -65,9 +68,6 @@ def idle_wait(mode: str, realtime_hz: float) -> float:
     if mode != "realtime" or not realtime_hz > 0:
         return IDLE_WAIT
     return max(IDLE_WAIT, 1.5 / float(realtime_hz))
-WORLD_TIMEOUT = 120.0  # default --world-timeout: longer than a swarm's start-up and a world-kill's restart_after
-WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 is the end of the run)
-END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
 
 
 class WorldWatch:

@@ -488,10 +488,10 @@ class Bus:
             return "not from the monitor"
         return None
 
-    def _control_ahead(self, tick: int) -> tuple[bool, int | None]:
-        """(whether a control of `tick` is ahead of this process's window, the reference)."""
+    def _control_ahead(self, tick: int) -> bool:
+        """Whether a control of `tick` is ahead of this process's tick window."""
         ref = self.tick_reference() if (self.lockstep and self.tick_reference is not None) else None
-        return ref is not None and tick - ref > TICK_WINDOW, ref
+        return ref is not None and tick - ref > TICK_WINDOW
 
     def _on_impairment_control(self, msg: Message, key: str) -> None:
         """In lockstep the monitor sends a control at the barrier of its tick, so one far ahead
@@ -512,20 +512,17 @@ class Bus:
         """Apply the held controls now within the window, in arrival order; refuse the stale
         ones (and the oldest beyond HELD_CONTROLS)."""
         with self._control_lock:  # re-entrant: the handler holds it already
-            self._release_held()
-
-    def _release_held(self) -> None:
-        keep = []
-        for msg, held_at in self._held_controls:
-            if not self._control_ahead(msg.tick)[0]:
-                self._apply_impairment_control(msg)
-            elif self._tick - held_at > CONTROL_HOLD_TICKS:
-                self.refuse(msg.KIND, "tick outside the window")
-            else:
-                keep.append((msg, held_at))
-        while len(keep) > HELD_CONTROLS:
-            self.refuse(keep.pop(0)[0].KIND, "tick outside the window")
-        self._held_controls = keep
+            keep = []
+            for msg, held_at in self._held_controls:
+                if not self._control_ahead(msg.tick):
+                    self._apply_impairment_control(msg)
+                elif self._tick - held_at > CONTROL_HOLD_TICKS:
+                    self.refuse(msg.KIND, "tick outside the window")
+                else:
+                    keep.append((msg, held_at))
+            while len(keep) > HELD_CONTROLS:
+                self.refuse(keep.pop(0)[0].KIND, "tick outside the window")
+            self._held_controls = keep
 
     def _apply_impairment_control(self, msg: ImpairmentControl) -> None:
         try:

@@ -667,7 +667,8 @@ class WorldService:
                 continue
             s.activity_seqs = seqs
             self.bus.publish(sensor_keys[rid], s)
-            self.tick_sensors[rid] = s
+            if self.lockstep:  # what resend_sensors may send again; realtime never waits for an answer
+                self.tick_sensors[rid] = s
         if clock:
             self.publish_clock(tick, "tick")
         self.bus.publish(keys.truth(self.sid), truth)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from ._base import Action, Observation
-from ._forces import (WEIGHT_RULES, attraction, check_robot_ranges, check_target_ranges, hypots, numpy_sum, repulsion,
+from ._forces import (WEIGHT_RULES, attraction, check_robot_ranges, hypots, numpy_sum, repulsion,
                       weights)
 
 
@@ -198,8 +198,7 @@ class ForceController:
         dist = hypots(xs, ys)
         fx = fy = 0.0
         tracking = False
-        if k:
-            check_target_ranges(do1, do2, do3)
+        if k:  # the profile is valid here: a degenerate one emptied offsets above
             d = dist[:k]
             mag = [attraction(x, do1, do2, do3) for x in d]
             if self.cooperative:

@@ -43,3 +43,16 @@ def test_teammate_order_does_not_change_the_forces():
     mates = {"b": np.array([[1500.0, 0.0]]), "c": np.array([[1510.0, 30.0]]), "a": np.array([[-1200.0, 900.0]])}
     reordered = dict(reversed(list(mates.items())))
     assert controller().forces(obs(mates)) == controller().forces(obs(reordered))
+
+
+def test_a_sensing_range_of_zero_attracts_to_nothing_instead_of_raising():
+    """do3 defaults to the sensing range; a blinded body (degrade sensing_range 0) or a driver
+    that says 0 makes the force profile degenerate. The controller used to raise, so the robot
+    sent no command that tick (make chaos's long fuzzing drew it)."""
+    c = make_controller("a-cmommt", {})
+    blind = Observation(tick=0, time=0.0, pose=np.zeros(3), targets=np.array([[0.0, 0.0]]), robots=np.zeros((0, 2)),
+                        target_ring=np.zeros(16), robot_ring=np.zeros(16), sensing_range=0.0, max_speed=40.0,
+                        max_turn_rate=math.pi, teammate_targets={}, teammate_positions={})
+    c.reset(np.random.default_rng(0), blind)
+    assert c.forces(blind) == (0.0, 0.0, False)
+    c.act(blind)  # a command, not an exception

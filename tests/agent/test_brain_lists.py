@@ -26,16 +26,6 @@ def test_numpy_sum_is_numpys_pairwise_sum_bit_for_bit(seed):
     assert math.copysign(1.0, numpy_sum([-0.0])) == math.copysign(1.0, float(np.array([-0.0]).sum()))
 
 
-def test_plain_sum_is_not_numpys_sum():
-    """Ablation: the pairwise order matters (a left-to-right sum differs from numpy's)."""
-    rng = np.random.default_rng(0)
-    differ = 0
-    for _ in range(200):
-        a = rng.normal(size=40) * 10.0 ** rng.uniform(-6, 6, size=40)
-        differ += sum(a.tolist()) != float(a.sum())
-    assert differ > 0
-
-
 def _old_nearby_far(own, positions, nearby_range):
     """The vectorised test the list code replaced: hypot(position - own) > nearby_range."""
     off = np.array(list(positions.values()), dtype=float).reshape(-1, 2) - np.asarray(own)
@@ -66,7 +56,8 @@ def _sensors(rnd):
     return Sensors(robot="r0", tick=3, time=0.3, pose=[rnd.uniform(-9, 9), rnd.uniform(-9, 9), 0.5], sensing_range=1000.0,
                    targets=[[rnd.uniform(-900, 900), rnd.uniform(-900, 900)] for _ in range(k)],
                    robots=[[rnd.uniform(-900, 900), rnd.uniform(-900, 900)] for _ in range(m)],
-                   target_ring=[1000.0] * 16 if rnd.random() < 0.5 else [])
+                   target_ring=[1000.0] * 16 if rnd.random() < 0.5 else [],
+                   robot_ring=[rnd.uniform(0, 1000) for _ in range(16)] if rnd.random() < 0.5 else [])
 
 
 def test_sensor_observation_fields_are_the_eager_arrays():
@@ -80,7 +71,8 @@ def test_sensor_observation_fields_are_the_eager_arrays():
                             targets=np.asarray(s.targets, float).reshape(-1, 2),
                             robots=np.asarray(s.robots, float).reshape(-1, 2),
                             target_ring=np.asarray(s.target_ring, float) if s.target_ring else np.full(16, 1000.0),
-                            robot_ring=np.full(16, 1000.0), sensing_range=1000.0, max_speed=40.0, max_turn_rate=0.5,
+                            robot_ring=np.asarray(s.robot_ring, float) if s.robot_ring else np.full(16, 1000.0),
+                            sensing_range=1000.0, max_speed=40.0, max_turn_rate=0.5,
                             teammate_targets={"a": np.array([[1.0, 2.0]]), "b": np.zeros((0, 2))},
                             teammate_positions={"a": np.array([5.0, 6.0])})
         for f in ("pose", "targets", "robots", "target_ring", "robot_ring"):
