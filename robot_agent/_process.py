@@ -226,14 +226,24 @@ class ReceiverChecks:
         # sensors of the same tick must not confirm each other's jump.
         self.clock_ticks = swarm_bus.TickWindow(window, repeat_confirms=True)
         self.activity = swarm_bus.ActivityGuard(robot_ids, self.reference, ahead=window)
+        # forget() until the first sensors after it: the sensors alone take the reference anew
+        self.back_from_stop = False
 
     def reference(self) -> int | None:
-        """This robot's idea of the world's tick: its sensors' or, newer, the world's clock."""
-        self.ticks.follow(self.clock_ticks.ref)
+        """This robot's idea of the world's tick: its sensors' or, newer, the world's clock.
+        Back from a stop, the sensors' only until the first of them: stopped past its lease,
+        the robot's old session can still hand over the clocks it had queued (seen: ticks
+        21-236 arrived after forget(), of a pause from tick 20 to 520). Followed, they made a
+        reference that refused the resume tick's sensors and every resend of them (the same
+        tick confirms no jump): a deadline miss, no exact replay. A lockstep world sends no
+        sensors to a paused robot, so the sensors stream has no such backlog."""
+        if not self.back_from_stop:
+            self.ticks.follow(self.clock_ticks.ref)
         return self.ticks.ref
 
     def forget(self) -> None:
         """This process was stopped (a pause fault's SIGSTOP): its reference says nothing now."""
+        self.back_from_stop = True  # first: a clock arriving meanwhile must not be followed
         self.ticks.forget()
         self.clock_ticks.forget()
 
@@ -241,7 +251,12 @@ class ReceiverChecks:
         if msg.robot != self.id:
             return "sensors of another robot"
         self.reference()
-        return self.ticks.check(msg.tick)
+        why = self.ticks.check(msg.tick)
+        if why is None and self.back_from_stop:
+            # the world's stream again: its clocks go on from here (a backlog's are behind it)
+            self.back_from_stop = False
+            self.clock_ticks.follow(self.ticks.ref)
+        return why
 
     def clock(self, msg: ClockMessage, key: str) -> str | None:
         """The world's clock moves the same reference as the sensors. A robot back from a
@@ -377,8 +392,8 @@ class Shell:
             checks = getattr(self, "checks", None)
             if checks is not None:
                 # Stopped past the lease, the session is gone; what comes over the new one is
-                # ticks ahead: the first tick heard is the reference again (before it arrives,
-                # since reconnecting takes longer than this wake-up).
+                # ticks ahead: the first sensors heard are the reference again (they come after
+                # this wake-up, since reconnecting takes longer; ReceiverChecks.reference).
                 checks.forget()
 
     def decode_raw(self, sample) -> Sensors | None:

@@ -122,3 +122,55 @@ def test_activity_guard_believes_the_receiver_is_behind_when_two_teammates_are_a
     assert g(_act("r1", n=2, tick=75), KEY) is None
     assert g(_act("r1", n=3, tick=10_000), KEY) == TICK_AHEAD  # far beyond every other robot's tick
     assert g(_act("r1", n=4, tick=10_001), KEY) == TICK_AHEAD  # one name alone never confirms itself
+
+
+def _clock(tick, phase="tick"):
+    return swarm_bus.ClockMessage(tick=tick, time=tick * 0.1, phase=phase, src="world")
+
+
+def _sensors(tick, rid="r1"):
+    return Sensors(robot=rid, tick=tick, time=tick * 0.1, pose=[0.0, 0.0, 0.0], sensing_range=1000.0, src="world")
+
+
+def _robot_checks():
+    from robot_agent._process import ReceiverChecks
+
+    checks = ReceiverChecks("r1", ["r0", "r1"], swarm_bus.tick_window("lockstep"))
+    for t in range(20):  # r1 answers ticks 0-19; the barrier of tick 20 SIGSTOPs it
+        assert checks.clock(_clock(t), "c") is None and checks.sensors(_sensors(t), "s") is None
+    assert checks.clock(_clock(20, "barrier"), "c") is None
+    return checks
+
+
+def test_a_robot_back_from_a_stop_past_its_lease_takes_the_resume_ticks_sensors():
+    """The order a robot paused from tick 20 to 520 past its lease saw when the past-the-lease
+    replay test failed (a deadline miss at tick 520): its main thread woke first and forgot
+    its reference (Shell.note_frozen), then its old session handed over the clocks it still
+    had queued (ticks 21-236), then the new session brought the resume tick's sensors.
+    Followed, the backlog's clocks refused those sensors and every resend of them."""
+    checks = _robot_checks()
+    checks.forget()
+    for t in range(21, 237):
+        assert checks.clock(_clock(t), "c") is None
+    assert checks.sensors(_sensors(520), "s") is None and checks.reference() == 520
+    # the world's stream goes on: its next clock, a teammate's broadcast of the resume tick
+    assert checks.clock(_clock(521), "c") is None and checks.sensors(_sensors(521), "s") is None
+    assert checks.activity(_act("r0", tick=520), "swarm/s/robot/r0/activity") is None
+    # the window still holds: a far-future tick is refused, and a late clock of the backlog moves nothing
+    assert checks.sensors(_sensors(10_000), "s") == TICK_AHEAD
+    assert checks.clock(_clock(237), "c") is None and checks.reference() == 521
+
+
+def test_a_robot_back_within_its_session_still_follows_the_clocks_backlog():
+    """Not stopped long enough to forget (or its backlog complete): the sensors window follows
+    the world's clocks up to the resume barrier, as before, so the resume tick is in it."""
+    checks = _robot_checks()
+    for t in range(21, 170):
+        assert checks.clock(_clock(t), "c") is None
+    assert checks.clock(_clock(170, "barrier"), "c") is None
+    assert checks.reference() == 170 and checks.sensors(_sensors(170), "s") is None
+    stopped = _robot_checks()
+    stopped.forget()
+    for t in range(21, 520):
+        assert stopped.clock(_clock(t), "c") is None
+    assert stopped.clock(_clock(520, "barrier"), "c") is None and stopped.sensors(_sensors(520), "s") is None
