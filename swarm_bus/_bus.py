@@ -126,8 +126,12 @@ class Bus:
         # SWARM_PROFILE: the process's loop profile (None, the default, costs one test per use)
         self.prof = profiler_for(name)
         if listen_impairment_control:
+            # In order: a control holds for every message that arrives after it. On a thread of
+            # its own it could be applied after the main thread had polled those (seen: a robot
+            # resumed past its lease heard its teammates' broadcasts of the resume tick through
+            # the loss rule that the resume's resync had brought it just before them).
             self.subscribe(keys.impairment(swarm_id), self._on_impairment_control, expect=ImpairmentControl,
-                           check=self._check_impairment_control)
+                           check=self._check_impairment_control, in_order=True)
 
     # --- publishing --------------------------------------------------------
     def publish(self, key: str, msg: Message) -> None:
@@ -170,18 +174,26 @@ class Bus:
             return slot
 
     # --- subscribing -------------------------------------------------------
-    def subscribe(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None) -> None:
+    def subscribe(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None, *,
+                  in_order: bool = False) -> None:
         """handler(msg, key) for every valid message on `key_expr` that the impairment
-        layer lets through, on Zenoh's thread (or the delay timer's). `expect`: a
+        layer lets through, on a thread of its own (zenoh-python runs each callback
+        subscriber on a Python thread of its own; or the delay timer's). `expect`: a
         Message class (or tuple): anything else on the key is dropped as invalid.
         `check(msg, key)`: the receiver's own checks (src, tick window, incarnation); a
         reason returned refuses the message (counted in `refused`) before anything,
-        the highest-seen seqs of wait_seen included, has taken note of it."""
+        the highest-seen seqs of wait_seen included, has taken note of it.
+        `in_order`: the handler runs on Zenoh's network thread itself, so it is done before
+        any sample that arrived after this one reaches any subscription of the session
+        (each has its own thread or queue). Only for rare messages with a quick handler: the
+        session's receive path waits for it (and for the GIL)."""
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
         callback = self._receiver(handler, expect, fixed_key, check)
         if self.prof is not None:
             callback = self._timed(callback, "cpu:zenoh_cb:" + (expect.KIND if isinstance(expect, type) else key_expr))
+        if in_order:
+            callback = self._zenoh.handlers.Callback(callback, indirect=False)
         self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
 
     def subscribe_polled(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None,
