@@ -178,9 +178,10 @@ def main(argv: list[str] | None = None) -> int:
         # (the launcher relays the world's end to a late monitor)
         poll_clock = None
         if lockstep:
-            # On Zenoh's thread, in arrival order: the clock moves the tick reference that the
-            # impairment controls arriving after it (also on Zenoh's thread) are checked against;
-            # polled later, a robot back from a pause refused the controls of its resume barrier.
+            # On arrival (the subscription's own thread): the clock moves the tick reference that
+            # the impairment controls are checked against; polled later, a robot back from a
+            # pause refused the controls of its resume barrier. The two threads are not ordered:
+            # a control checked before the clock that preceded it is held, not refused (Bus).
             bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage, check=checks.clock)
         else:  # realtime (no tick window on controls): polled with the broadcasts, the end seen within idle_wait
             poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,

@@ -64,19 +64,19 @@ def test_sim_numbers_a_restart_before_a_join_as_the_supervisor_does():
     assert [f["kind"] for f in sim["faults"]] == ["restart"]  # the join finds it running and fails
 
 
-# past-the-lease still failed once under make chaos (a deadline miss at the resume tick, cause not
-# found): it runs in the long form only until that is understood (closing note, fifth session)
-PAUSES_ACROSS_LINK_FAULTS = [(150, 250)] + ([(500, 600)] if LONG else [])
-
-
-@pytest.mark.parametrize("pause,ticks", PAUSES_ACROSS_LINK_FAULTS, ids=["backlog", "past-the-lease"][:len(PAUSES_ACROSS_LINK_FAULTS)])
+@pytest.mark.parametrize("pause,ticks", [(150, 250), (500, 600)], ids=["backlog", "past-the-lease"])
 def test_a_robot_paused_across_link_faults_replays(pause, ticks, tmp_path):
     """r1 is SIGSTOPped while a loss and a latency rule aimed at it come in. Back within its
     session (backlog), it got the monitor's controls after the world's later clocks and
     refused them as "outside the window" (make chaos's failing schedule; the run exited 1).
-    Stopped past its lease (5 s of wall time here), it lost them with its session and heard
-    r0 that the in-process run's r1 did not (first truth difference at tick 562). The
-    resume's resync (monitor/_faults.py) and late controls taken make both replay."""
+    Stopped past its lease (1 s here; the pause is over a second of wall time), it lost them
+    with its session and heard r0 that the in-process run's r1 did not (first truth
+    difference at tick 562). The resume's resync (monitor/_faults.py) and late controls
+    taken make both replay. Past the lease it also failed now and then (6 of 54 runs) with a
+    deadline miss at the resume tick: its old session's queued clocks, handed over after it
+    woke, refused the resume tick's sensors (ReceiverChecks.reference); and (3 of 100) with
+    false suspicions: the resync, handled on a thread of its own, came after its teammates'
+    broadcasts of the resume tick (Bus: a control is applied on Zenoh's network thread)."""
     faults = [{"at": 20, "kind": "pause", "target": "r1", "duration": pause},
               {"at": 50, "kind": "loss", "target": "r0,r2,r3,r4", "params": {"probability": 1.0, "dst": ["r1"]}},
               {"at": 60, "kind": "latency", "target": "r0", "params": {"latency": 3, "dst": ["r1"]}}]
