@@ -33,10 +33,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "realtime.json"))
     ap.add_argument("--no-write", action="store_true")
     ap.add_argument("--keep", default=None, help="copy the run folder and profiles here")
+    ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a scenario override passed to swarm up, e.g. alliance.broadcast_phase=staggered (repeatable)")
     args = ap.parse_args(argv)
     ticks = int(round(args.seconds * 10))
     before = loadavg()
-    stack = run_stack(args.robots, ticks, mode="realtime", profile_only="robot/r0,world", keep=args.keep,
+    overrides = [a for kv in args.set for a in ("--set", kv)]
+    stack = run_stack(args.robots, ticks, mode="realtime", extra_args=overrides, profile_only="robot/r0,world", keep=args.keep,
                       timeout=args.seconds * 3 + 900)
     profiles = stack.pop("profiles")
     world = profiles.get("world", {})
@@ -48,6 +51,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "bench": "realtime", "scenario": f"cmommt-paper --scale r={args.robots} --mode realtime, 10 Hz, {ticks} ticks, "
                                                 "monitor.plots off (end-of-run only)",
+        "overrides": args.set,
         "machine": machine(), "loadavg_before": before, "loadavg_after": loadavg(),
         "robots": args.robots, "ticks": stack.get("ticks"), "robot_ticks": robot_ticks,
         "deadline_misses": misses,

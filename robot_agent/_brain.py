@@ -32,6 +32,20 @@ def robot_seed_sequence(seed: int, robot_id: str, incarnation: int) -> np.random
     return np.random.SeedSequence([int(seed), rid, int(incarnation)])
 
 
+def broadcast_phase_offset(phase: str, period: float, robot_ids: list[str], robot: str) -> float:
+    """Seconds by which `robot` shifts its broadcast cadence after its first broadcast:
+    0 for "aligned" (the seed's: a cadence of `period` from the first tick); for
+    "staggered", i/N of the period for robot i of the scenario's N possible robots, so that
+    N robots that start together spread their broadcasts evenly over the period instead
+    of all broadcasting in one tick (N-squared deliveries at once on one bus)."""
+    if phase == "aligned":
+        return 0.0
+    if phase != "staggered":
+        raise ValueError(f"alliance.broadcast_phase must be 'aligned' or 'staggered', not {phase!r}")
+    index = robot_ids.index(robot) if robot in robot_ids else 0
+    return period * index / max(1, len(robot_ids))
+
+
 def spec_after_replace(spec: RobotSpec, scenario: Scenario, body: str | None = None,
                        controller: str | None = None) -> RobotSpec:
     """The spec of a robot whose body and/or controller a ``replace`` fault changed.
@@ -77,6 +91,8 @@ class RobotBrain:
             self.liveness = GossipLiveness(spec.id, scenario.robot_ids, scenario.tick_seconds)
             self.core.heard_elsewhere = lambda k: self.liveness.heard_time(k, self.clock.now(), self.last_tick)
         self.period = 1.0 / float(spec.alliance["rho"])
+        self._phase_offset = broadcast_phase_offset(spec.alliance.get("broadcast_phase", "aligned"), self.period,
+                                                    scenario.robot_ids, spec.id)
         self.team = TeamView(robot=spec.id, time=clock.now())
         self._next_broadcast: float | None = None
         self._pending_completed: list[TaskCompletion] = []
@@ -179,7 +195,11 @@ class RobotBrain:
     # --- broadcasts --------------------------------------------------------
     def _due(self, now: float) -> bool:
         if self._next_broadcast is None:
+            # the first tick always broadcasts (teammates hear of a new robot at once); a
+            # staggered cadence then begins at its offset, so no gap is longer than 1/rho
             self._next_broadcast = now
+            if self._phase_offset > 0.0:
+                self._next_broadcast = now + self._phase_offset - self.period
         if now + 1e-9 < self._next_broadcast:
             return False
         while self._next_broadcast <= now + 1e-9:  # after a pause: one broadcast, not a burst

@@ -125,7 +125,7 @@ CASES = [
     Case("every group empty", {"robots": [{"name": "r", "count": 0}]},
          f"{F} 'robots': no robots at all; give at least one [[robots]] group with count >= 1 or ids", False),
     Case("unknown key in a group's alliance", group(alliance={"tua": 2.0}),
-         f"{F} 'robots[0].alliance.tua': unknown key; allowed keys here are: boredom_rate, boredom_threshold, "
+         f"{F} 'robots[0].alliance.tua': unknown key; allowed keys here are: boredom_rate, boredom_threshold, broadcast_phase, "
          "fixed_delta_fast, fixed_delta_slow, fixed_lambda, fixed_psi, initial_task_time, lambda_factor, learn_teammates, liveness, max_delay, "
          "min_delay, mu, phase, random_increment_period, rho, sensor_timeout, strategy, tau, theta", True),
     Case("a boolean for ticks", {"ticks": True},
