@@ -591,8 +591,8 @@ class Launcher:
         if world.exists():  # the world's own account: outcome, deadline misses (realtime), barrier timeouts
             try:
                 w = json.loads(world.read_text())
-                report["world"] = {k: w[k] for k in ("outcome", "ticks_run", "ticks_per_s", "deadline_misses",
-                                                     "late_commands_per_robot", "commands_missing_per_robot",
+                report["world"] = {k: w[k] for k in ("outcome", "mode", "ticks_run", "ticks_per_s", "deadline_misses",
+                                                     "deadline_misses_per_robot", "robot_ticks", "late_commands_per_robot", "commands_missing_per_robot",
                                                      "barrier_timeouts", "faults_applied", "resumed_from",
                                                      "refused", "forged") if k in w}
             except (OSError, json.JSONDecodeError, TypeError):
@@ -699,7 +699,8 @@ class Launcher:
         if self.interrupted:
             extra.append({"code": "interrupted", "message": "the run was interrupted"})
         report["launcher_problems"] = extra
-        with_verdict(report, extra)
+        with_verdict(report, extra, max_missed_share=self.scenario.monitor["max_missed_share"],
+                     links_impaired=bool(self.scenario.bus.get("impairments")))
 
     def _summary(self, report: dict, code: int) -> None:
         print_summary(self.console, report, self.out, code, self.state.failure)

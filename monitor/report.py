@@ -493,9 +493,61 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
     return problems, notes
 
 
-def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: int = REFUSAL_THRESHOLD) -> dict:
-    """The report with `outcome` ("ok" or "failed"), `problems` and `notes` set."""
+# Faults whose robot cannot answer for a while by design (its misses are the fault's), and
+# faults that lose or delay commands on the bus or stop the world (misses are then the experiment).
+ROBOT_DOWN_KINDS = ("kill", "stop", "pause", "restart", "replace", "degrade", "join")
+LINK_KINDS = ("loss", "latency", "partition", "router", "world-kill")
+
+
+def assess_deadlines(report: dict, max_missed_share: float, links_impaired: bool = False) -> tuple[list[dict], list[dict]]:
+    """(problems, notes) about realtime deadline misses, from the world's account that the
+    launcher puts in report["world"]: a realtime robot-tick without that tick's command ran on
+    the robot's older command. More than `max_missed_share` of the robot-ticks means the
+    machine (or the robots) did not keep up with the run's rate, so the score is not the
+    swarm's at that rate: a problem. Misses of robots that a process fault took down are
+    that fault's; with link faults, router faults or static impairments a miss cannot be told
+    from the experiment's own losses, so they are a note then. Lockstep misses are left to
+    exact replay (`swarm sim`)."""
+    w = report.get("world")
+    if not isinstance(w, dict) or w.get("mode") != "realtime":
+        return [], []
+    per_robot = w.get("deadline_misses_per_robot")
+    robot_ticks = w.get("robot_ticks")
+    if not isinstance(per_robot, dict) or not isinstance(robot_ticks, int) or robot_ticks <= 0:
+        return [], []
+    faults = [f for f in report.get("faults", []) if isinstance(f, dict)]
+    down = {str(f.get("target")) for f in faults if f.get("kind") in ROBOT_DOWN_KINDS}
+    counted = {str(r): n for r, n in per_robot.items() if isinstance(n, int) and n > 0 and str(r) not in down}
+    misses = sum(counted.values())
+    if not misses:
+        return [], []
+    share = misses / robot_ticks
+    worst = ", ".join(f"{r} {n}" for r, n in sorted(counted.items(), key=lambda kv: (-kv[1], kv[0]))[:5])
+    text = (f"{misses} of {robot_ticks} robot-ticks ({100 * share:.1f} %) ran without that tick's command "
+            f"(deadline missed; most: {worst})")
+    excused = sorted({str(f.get("kind")) for f in faults if f.get("kind") in LINK_KINDS})
+    if links_impaired:
+        excused.append("bus impairments")
+    if share <= max_missed_share:
+        return [], [_problem("deadline_misses", text + f", within monitor.max_missed_share = {max_missed_share}")]
+    if excused:
+        return [], [_problem("deadline_misses_by_fault", text + ", more than monitor.max_missed_share = "
+                             f"{max_missed_share}, with {' and '.join(excused)} in the run to explain them")]
+    return [_problem("deadlines_missed", text + f": more than monitor.max_missed_share = {max_missed_share}, so the "
+                     "robots did not keep up with the run's rate (too many robots for this machine, or a slow "
+                     "controller); the score is not the swarm's at that rate")], []
+
+
+def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: int = REFUSAL_THRESHOLD,
+                 max_missed_share: float | None = None, links_impaired: bool = False) -> dict:
+    """The report with `outcome` ("ok" or "failed"), `problems` and `notes` set. With
+    `max_missed_share` (the launcher's, which has the world's account), realtime deadline
+    misses are judged too (assess_deadlines)."""
     problems, notes = assess(report, threshold)
+    if max_missed_share is not None:
+        more_problems, more_notes = assess_deadlines(report, max_missed_share, links_impaired)
+        problems += more_problems
+        notes += more_notes
     problems = list(extra_problems) + problems
     report["problems"] = problems
     report["notes"] = notes

@@ -278,6 +278,9 @@ class MonitorTable(Table):
                          "a loaded machine. The world waits only while the monitor is alive") = 30.0
     fault_timeout: num(0.0, 3600.0, "wall seconds the monitor waits for the supervisor's report on a process fault") = 10.0
     status_interval: num(0.01, 60.0, "wall seconds between MonitorStatus messages") = 0.5
+    max_missed_share: num(0.0, 1.0, "realtime: the share of robot-ticks that may run without that tick's command (a "
+                          "missed deadline: the machine or the robot did not keep up) before the run fails; a process "
+                          "fault's robot's misses do not count, and with link or router faults misses are only a note") = 0.05
     # Each robot's sensors and commands in the trace: what `swarm replay-robot` feeds through a
     # robot's brain offline (it needs every tick), what MCAP's /sensors and /command show.
     # Off by default: about 0.8 kB per robot and recorded tick (docs/usage.md, "The trace").

@@ -129,6 +129,7 @@ class WorldService:
         self.sensors_resent = 0  # lockstep: sensors sent again to a robot that had not answered (resend_sensors)
         self.tick_sensors: dict = {}  # robot -> the Sensors published at the current tick
         self.late_commands: Counter[str] = Counter()
+        self.robot_ticks = 0  # robot-ticks a command was awaited for (the denominator of the missed share)
         self.foreign_commands = 0
         self.barrier_timeouts = 0
         self.faults_applied = 0
@@ -419,7 +420,7 @@ class WorldService:
     def service_state(self) -> dict:
         return {
             "deadline_misses": dict(self.deadline_misses), "late_commands": dict(self.late_commands),
-            "miss_totals": dict(self.misses.totals),
+            "robot_ticks": self.robot_ticks, "miss_totals": dict(self.misses.totals),
             "foreign_commands": self.foreign_commands, "barrier_timeouts": self.barrier_timeouts,
             "faults_applied": self.faults_applied, "control_errors": self.control_errors,
             "paused_robots": sorted(self.paused_robots), "run_paused": self.run_paused,
@@ -429,6 +430,7 @@ class WorldService:
     def load_service_state(self, st: dict) -> None:
         self.deadline_misses = Counter(st["deadline_misses"])
         self.late_commands = Counter(st["late_commands"])
+        self.robot_ticks = int(st.get("robot_ticks", 0))  # absent from snapshots before it was counted
         self.misses.totals = dict(st["miss_totals"])
         self.foreign_commands = st["foreign_commands"]
         self.barrier_timeouts = st["barrier_timeouts"]
@@ -697,7 +699,9 @@ class WorldService:
                 self.cond.wait(max(0.0, min(left, resend - now)))
             self.awaiting = set()
             got = {r: c for r, c in self.commands.items() if c.tick == tick}
-            missed = sorted(self.expected() - set(got))
+            expected = self.expected()
+            missed = sorted(expected - set(got))
+            self.robot_ticks += len(expected)
         for r in missed:
             self.deadline_misses[r] += 1
             self.misses.note(r, tick)
@@ -726,6 +730,7 @@ class WorldService:
             got, self.commands = self.commands, {}
         prof = self.prof
         for r in self.expected():
+            self.robot_ticks += 1
             c = got.get(r)
             if prof is not None:  # SWARM_PROFILE: how old the command used is (0: this tick's answer)
                 prof.count("robot_ticks")
@@ -878,7 +883,7 @@ class WorldService:
     def end_fields(self) -> dict:
         return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,
                 "deadline_misses": sum(self.deadline_misses.values()),
-                "deadline_misses_per_robot": dict(self.deadline_misses),
+                "deadline_misses_per_robot": dict(self.deadline_misses), "robot_ticks": self.robot_ticks,
                 "sensors_resent": self.sensors_resent,
                 "late_commands_per_robot": dict(self.late_commands),
                 "barrier_timeouts": self.barrier_timeouts, "faults_applied": self.faults_applied,
@@ -895,6 +900,7 @@ class WorldService:
             "ticks_per_s": round(self.ticks_run / self.wall_seconds, 1) if self.wall_seconds > 0 else None,
             "deadline_misses": sum(self.deadline_misses.values()),
             "deadline_misses_per_robot": dict(self.deadline_misses),
+            "robot_ticks": self.robot_ticks,
             "sensors_resent": self.sensors_resent,
             "late_commands_per_robot": dict(self.late_commands),
             "commands_missing_per_robot": {r: n for r, n in self.world.commands_missing.items() if n},
