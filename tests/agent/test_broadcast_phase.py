@@ -58,3 +58,17 @@ def test_the_offset_is_i_over_n_of_the_period_and_zero_when_aligned():
     assert broadcast_phase_offset("aligned", 2.0, ids, "r3") == 0.0
     with pytest.raises(ValueError, match="broadcast_phase"):
         broadcast_phase_offset("random", 2.0, ids, "r1")
+
+
+@pytest.mark.integration
+def test_a_staggered_swarm_up_replays_swarm_sim_across_a_kill_and_a_restart(tmp_path):
+    """Real processes over Zenoh, lockstep: the staggered cadence is the brain's own, so `swarm
+    up` still equals `swarm sim` tick for tick; and it is a different run from the aligned one."""
+    from tests.chaos.replay_tools import differences, run_sim, scenario_raw
+
+    faults = [{"at": 60, "kind": "kill", "target": "r2"}, {"at": 110, "kind": "restart", "target": "r2"}]
+    raw = scenario_raw(faults, 160, **{"alliance.broadcast_phase": "staggered"})
+    assert differences(raw, tmp_path) == []
+    _, aligned = run_sim(scenario_raw(faults, 160))
+    _, staggered = run_sim(raw)
+    assert aligned != staggered  # the option changes what teammates hear when, hence the run
