@@ -1,4 +1,5 @@
-"""Regenerate the README's performance table from bench/results/scale.json and realtime.json.
+"""Regenerate the README's performance table from bench/results/scale.json and realtime.json
+(and realtime-staggered.json, our broadcast option measured beside the default, when present).
 
     .venv/bin/python bench/perf_table.py [--check]
 
@@ -33,6 +34,15 @@ def _us(p: dict | None, key: str = "cpu_us_per_tick") -> str:
     return f"{v:,.0f}" if isinstance(v, (int, float)) else "-"
 
 
+def _verdict(result: dict) -> str:
+    """How `swarm up` judged the run: realtime runs missing more than monitor.max_missed_share fail."""
+    stack = result.get("stack") or {}
+    if stack.get("exit_code") in (None, 0):
+        return ""
+    codes = ", ".join(c for c in stack.get("problems") or [] if c) or "see report.json"
+    return f", so `swarm up` exits {stack.get('exit_code')} ({codes})"
+
+
 def table() -> str:
     lines = [BEGIN, "<!-- made by bench/perf_table.py from bench/results/scale.json and realtime.json; "
              "do not edit by hand -->"]
@@ -60,11 +70,20 @@ def table() -> str:
         mem = rt.get("robot_memory_mb") or {}
         lines += ["", f"Realtime (`bench/realtime.py`): {rt.get('robots')} robots at 10 Hz for {rt.get('ticks')} ticks: "
                   f"{rt.get('deadline_misses')} of {rt.get('robot_ticks')} robot-ticks missed their deadline "
-                  f"({100 * (rt.get('missed_share') or 0):.2f} %); command latency (sensors out -> command in) "
+                  f"({100 * (rt.get('missed_share') or 0):.2f} %){_verdict(rt)}; command latency (sensors out -> command in) "
                   f"p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms; age of the command used p99 {age.get('p99')} "
                   f"tick(s); all robots live and ticking {rt.get('startup_s')} s after launch; robot RSS "
                   f"{mem.get('max_rss_mb')} MB (PSS {mem.get('pss_mb')} MB); load average "
                   f"{(rt.get('loadavg_after') or ['-'])[0]}."]
+    staggered = _load("realtime-staggered.json")
+    if staggered:  # our option beside the seed's cadence (bench/realtime.py --set ... --out realtime-staggered.json)
+        lat = staggered.get("command_latency_ms") or {}
+        lines += ["", f"The same with `alliance.broadcast_phase = \"staggered\"` (our option, off by default: robot i of N "
+                  f"shifts its 1/rho broadcast cadence by i/N of the period): {staggered.get('deadline_misses')} of "
+                  f"{staggered.get('robot_ticks')} robot-ticks missed "
+                  f"({100 * (staggered.get('missed_share') or 0):.2f} %){_verdict(staggered)}; command latency p50 "
+                  f"{lat.get('p50')} ms, p99 {lat.get('p99')} ms; load average "
+                  f"{(staggered.get('loadavg_after') or ['-'])[0]}."]
     lines.append(END)
     return "\n".join(lines)
 

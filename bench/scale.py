@@ -220,6 +220,7 @@ def run_stack(n: int, ticks: int, mode: str = "lockstep", extra_args: list[str] 
         first_tick = (profiles.get("world") or {}).get("first_tick_unix")
         res = {
             "exit_code": done.returncode, "outcome": report.get("outcome"),
+            "problems": [p.get("code") for p in report.get("problems", []) if isinstance(p, dict)],
             "ticks": world.get("ticks_run"), "ticks_per_s": world.get("ticks_per_s"),
             "world_wall_s": world.get("wall_seconds"), "deadline_misses": world.get("deadline_misses"),
             "observed_fraction": (report.get("cmommt") or {}).get("observed_fraction"),
