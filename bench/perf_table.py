@@ -43,6 +43,13 @@ def _verdict(result: dict) -> str:
     return f", so `swarm up` exits {stack.get('exit_code')} ({codes})"
 
 
+def _misses_and_latency(rt: dict) -> str:
+    lat = rt.get("command_latency_ms") or {}
+    return (f"{rt.get('deadline_misses')} of {rt.get('robot_ticks')} robot-ticks missed their deadline "
+            f"({100 * (rt.get('missed_share') or 0):.2f} %){_verdict(rt)}; command latency (sensors out -> command in) "
+            f"p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms")
+
+
 def table() -> str:
     lines = [BEGIN, "<!-- made by bench/perf_table.py from bench/results/scale.json and realtime.json; "
              "do not edit by hand -->"]
@@ -66,24 +73,17 @@ def table() -> str:
                          f"| {(e.get('loadavg_after') or ['-'])[0]} |")
     rt = _load("realtime.json")
     if rt:
-        lat, age = rt.get("command_latency_ms") or {}, rt.get("command_age_ticks") or {}
-        mem = rt.get("robot_memory_mb") or {}
+        age, mem = rt.get("command_age_ticks") or {}, rt.get("robot_memory_mb") or {}
         lines += ["", f"Realtime (`bench/realtime.py`): {rt.get('robots')} robots at 10 Hz for {rt.get('ticks')} ticks: "
-                  f"{rt.get('deadline_misses')} of {rt.get('robot_ticks')} robot-ticks missed their deadline "
-                  f"({100 * (rt.get('missed_share') or 0):.2f} %){_verdict(rt)}; command latency (sensors out -> command in) "
-                  f"p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms; age of the command used p99 {age.get('p99')} "
+                  f"{_misses_and_latency(rt)}; age of the command used p99 {age.get('p99')} "
                   f"tick(s); all robots live and ticking {rt.get('startup_s')} s after launch; robot RSS "
                   f"{mem.get('max_rss_mb')} MB (PSS {mem.get('pss_mb')} MB); load average "
                   f"{(rt.get('loadavg_after') or ['-'])[0]}."]
     staggered = _load("realtime-staggered.json")
     if staggered:  # our option beside the seed's cadence (bench/realtime.py --set ... --out realtime-staggered.json)
-        lat = staggered.get("command_latency_ms") or {}
-        lines += ["", f"The same with `alliance.broadcast_phase = \"staggered\"` (our option, off by default: robot i of N "
-                  f"shifts its 1/rho broadcast cadence by i/N of the period): {staggered.get('deadline_misses')} of "
-                  f"{staggered.get('robot_ticks')} robot-ticks missed "
-                  f"({100 * (staggered.get('missed_share') or 0):.2f} %){_verdict(staggered)}; command latency p50 "
-                  f"{lat.get('p50')} ms, p99 {lat.get('p99')} ms; load average "
-                  f"{(staggered.get('loadavg_after') or ['-'])[0]}."]
+        lines += ["", "The same with `alliance.broadcast_phase = \"staggered\"` (our option, off by default: robot i of N "
+                  f"shifts its 1/rho broadcast cadence by i/N of the period): {_misses_and_latency(staggered)}; "
+                  f"load average {(staggered.get('loadavg_after') or ['-'])[0]}."]
     lines.append(END)
     return "\n".join(lines)
 
