@@ -215,7 +215,8 @@ def main(argv: list[str] | None = None) -> int:
 
 
 class ReceiverChecks:
-    """The robot's checks of what it receives (on Zenoh's thread, in arrival order): its
+    """The robot's checks of what it receives (each subscription's in its own arrival order,
+    on the thread that handles it; the subscriptions are not ordered with each other): its
     sensors' ticks within the window of the last ones (a far-future tick from a buggy driver
     or an outsider would freeze its clock), teammates' broadcasts by ActivityGuard against
     the same tick."""
