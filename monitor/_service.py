@@ -81,8 +81,9 @@ TRUTH_CONFLICT = "conflicting duplicate of a tick"  # an intrusion: two differen
 
 class MonitorChecks:
     """The monitor's receiver checks (per subscription in arrival order, on that subscription's
-    callback thread: zenoh-python gives each one its own; they are not ordered with each other). Truth and clock only from
-    the world, for the scenario's robots, within the window of the world's tick as heard; a
+    callback thread: zenoh-python gives each one its own; they are not ordered with each
+    other). Truth and clock only from the world, for the scenario's robots, within the
+    window of the world's tick as heard; a
     second truth of a tick that differs from the first is refused (the first is scored).
     Broadcasts by ActivityGuard; fault requests only from an operator (`swarm fault`)."""
 

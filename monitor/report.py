@@ -25,6 +25,7 @@ from typing import Any, Iterable
 
 from swarm_bus import Activity, Truth
 
+from ._faults import LINK_KINDS, ROBOT_TARGET_KINDS
 from ._seqgaps import SeqGaps
 from ._suspicions import SuspicionTracker
 from .scoring import BoxScorer, CmommtScorer
@@ -493,10 +494,9 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
     return problems, notes
 
 
-# Faults whose robot cannot answer for a while by design (its misses are the fault's), and
-# faults that lose or delay commands on the bus or stop the world (misses are then the experiment).
-ROBOT_DOWN_KINDS = ("kill", "stop", "pause", "restart", "replace", "degrade", "join")
-LINK_KINDS = ("loss", "latency", "partition", "router", "world-kill")
+# Faults that lose or delay commands on the bus or stop the world: misses are then the
+# experiment's. (A fault aimed at a robot, ROBOT_TARGET_KINDS, makes that robot's misses its own.)
+MISS_EXCUSING_KINDS = (*LINK_KINDS, "router", "world-kill")
 
 
 def assess_deadlines(report: dict, max_missed_share: float, links_impaired: bool = False) -> tuple[list[dict], list[dict]]:
@@ -516,7 +516,7 @@ def assess_deadlines(report: dict, max_missed_share: float, links_impaired: bool
     if not isinstance(per_robot, dict) or not isinstance(robot_ticks, int) or robot_ticks <= 0:
         return [], []
     faults = [f for f in report.get("faults", []) if isinstance(f, dict)]
-    down = {str(f.get("target")) for f in faults if f.get("kind") in ROBOT_DOWN_KINDS}
+    down = {str(f.get("target")) for f in faults if f.get("kind") in ROBOT_TARGET_KINDS}
     counted = {str(r): n for r, n in per_robot.items() if isinstance(n, int) and n > 0 and str(r) not in down}
     misses = sum(counted.values())
     if not misses:
@@ -525,7 +525,7 @@ def assess_deadlines(report: dict, max_missed_share: float, links_impaired: bool
     worst = ", ".join(f"{r} {n}" for r, n in sorted(counted.items(), key=lambda kv: (-kv[1], kv[0]))[:5])
     text = (f"{misses} of {robot_ticks} robot-ticks ({100 * share:.1f} %) ran without that tick's command "
             f"(deadline missed; most: {worst})")
-    excused = sorted({str(f.get("kind")) for f in faults if f.get("kind") in LINK_KINDS})
+    excused = sorted({str(f.get("kind")) for f in faults if f.get("kind") in MISS_EXCUSING_KINDS})
     if links_impaired:
         excused.append("bus impairments")
     if share <= max_missed_share:

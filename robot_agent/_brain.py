@@ -42,8 +42,7 @@ def broadcast_phase_offset(phase: str, period: float, robot_ids: list[str], robo
         return 0.0
     if phase != "staggered":
         raise ValueError(f"alliance.broadcast_phase must be 'aligned' or 'staggered', not {phase!r}")
-    index = robot_ids.index(robot) if robot in robot_ids else 0
-    return period * index / max(1, len(robot_ids))
+    return period * robot_ids.index(robot) / len(robot_ids)  # a robot is one of the scenario's
 
 
 def spec_after_replace(spec: RobotSpec, scenario: Scenario, body: str | None = None,

@@ -891,26 +891,15 @@ class WorldService:
                 "refused": dict(self.bus.refused), "forged": dict(self.bus.forged)}
 
     def summary(self) -> dict:
+        """world.json: the run_ended event's fields and the world's own figures."""
         return {
-            "outcome": self.outcome,
+            **self.end_fields(),
             "mode": self.scenario.mode,
-            "ticks_run": self.ticks_run,
-            "ticks_total": self.scenario.ticks,
             "wall_seconds": round(self.wall_seconds, 3),
             "ticks_per_s": round(self.ticks_run / self.wall_seconds, 1) if self.wall_seconds > 0 else None,
-            "deadline_misses": sum(self.deadline_misses.values()),
-            "deadline_misses_per_robot": dict(self.deadline_misses),
-            "robot_ticks": self.robot_ticks,
-            "sensors_resent": self.sensors_resent,
-            "late_commands_per_robot": dict(self.late_commands),
             "commands_missing_per_robot": {r: n for r, n in self.world.commands_missing.items() if n},
             "foreign_commands": self.foreign_commands,
-            "refused": dict(self.bus.refused),
-            "forged": dict(self.bus.forged),
-            "barrier_timeouts": self.barrier_timeouts,
-            "faults_applied": self.faults_applied,
             "control_errors": self.control_errors,
-            "resumed_from": list(self.resumed_from),
             "resume_note": self.resume_note,
             "events_published": self.events_published,
             "checkpoint": {

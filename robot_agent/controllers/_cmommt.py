@@ -181,10 +181,10 @@ class ForceController:
         do1, do2, do3, dr1, dr2 = self.ranges(obs.sensing_range)
         pose, offsets, robots = obs.lists()
         px, py = pose[0], pose[1]
-        if p["predictive_range"] > 0:
-            mates_targets, mates_pos = obs.teammate_lists()
-            if mates_targets:
-                offsets = list(offsets) + self._predicted(px, py, mates_targets, obs.sensing_range, do3)
+        # built once (a plain Observation converts its arrays on every call)
+        mates_targets, mates_pos = obs.teammate_lists() if p["predictive_range"] > 0 or self.cooperative else ({}, {})
+        if p["predictive_range"] > 0 and mates_targets:
+            offsets = list(offsets) + self._predicted(px, py, mates_targets, obs.sensing_range, do3)
         if offsets and not 0 < do1 < do2 < do3:
             # A degenerate force profile (do3 defaults to the sensing range, which a degrade fault
             # or a driver may set to 0): nothing sensed attracts. It raised before, so a robot
@@ -202,7 +202,6 @@ class ForceController:
             d = dist[:k]
             mag = [attraction(x, do1, do2, do3) for x in d]
             if self.cooperative:
-                mates_targets, mates_pos = obs.teammate_lists()
                 w = weights([px, py], [[px + o[0], py + o[1]] for o in offsets], mates_targets, mates_pos,
                             p["weight_rule"], p["shared_weight"], p["match_radius"], obs.sensing_range)
                 mag = [m * wi for m, wi in zip(mag, w)]

@@ -228,6 +228,6 @@ def differences(raw: dict, tmp: Path) -> list[str]:
             diffs.append(f"first truth difference at tick {t}: fields {fields}")
             break
     if up["world"].get("deadline_misses"):
-        per_robot = up["world"].get("deadline_misses_per_robot", up["world"]["deadline_misses"])
-        diffs.append(f"world deadline misses: {per_robot} (the world went on without a command: no exact replay)")
+        diffs.append(f"world deadline misses: {up['world']['deadline_misses_per_robot']} "
+                     "(the world went on without a command: no exact replay)")
     return diffs
