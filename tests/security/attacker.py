@@ -5,11 +5,12 @@ usage: attacker.py --swarm-id SID --victim r1 [--as r0] [--seconds S] [--attack 
 
 Prints one JSON line: {"connected": bool, "error": str}, then (connected) publishes every
 chosen attack every 20 ms, with forged `src`, until S seconds passed or SIGTERM; prints
-{"sent": n} at the end. Exit 0 either way: the test judges what the swarm received."""
+{"sent": n} once it stops publishing. Exit 0 either way: the test judges what the swarm received."""
 
 from __future__ import annotations
 
 import argparse
+import faulthandler
 import json
 import signal
 import sys
@@ -58,6 +59,8 @@ def main() -> int:
     a = p.parse_args()
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
+    # the harness asks for the stacks of an attacker that does not exit (tests/security: stop_attacker)
+    faulthandler.register(signal.SIGUSR1, all_threads=True)
     table = attacks(a.swarm_id, a.victim, a.me)
     chosen = a.attack or ([] if (a.put or a.token) else [k for k in table if k not in ("own_activity", "own_sensors")])
     try:
@@ -85,11 +88,13 @@ def main() -> int:
                 sent += 1
             stop.wait(0.02)
         deadline.cancel()
+        # The count is final here: printed before the undeclares and the close, so that an
+        # attacker whose close hangs once the hub is gone still reports what it sent.
+        print(json.dumps({"sent": sent}), flush=True)
         for t in ([token] if token is not None else []) + tokens:
             t.undeclare()
     finally:
         ctx.__exit__(None, None, None)
-    print(json.dumps({"sent": sent}), flush=True)
     return 0
 
 

@@ -12,6 +12,7 @@ import os
 import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -65,13 +66,24 @@ def attacker(sid: str, hub: str, *flags: str) -> subprocess.Popen:
 
 
 def stop_attacker(p: subprocess.Popen) -> list[dict]:
+    """The attacker's JSON lines. One that does not exit within 20 s of SIGTERM (seen once in a
+    loaded full suite, after the swarm and its hub were gone) is made to print its threads'
+    stacks and is killed; what it printed before still counts, and the stacks are in the
+    test's output."""
     if p.poll() is None:
         os.killpg(p.pid, signal.SIGTERM)
     try:
         text, _ = p.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        os.kill(p.pid, signal.SIGUSR1)
+        time.sleep(1.0)
+        kill_tree(p)
+        text, _ = p.communicate(timeout=20)
+        print(f"attacker {p.pid} did not exit within 20 s of SIGTERM; its output and stacks:\n"
+              f"{text.decode(errors='replace')[-8000:]}")
     finally:
         kill_tree(p)
-    return [json.loads(ln) for ln in text.decode().splitlines() if ln.startswith("{")]
+    return [json.loads(ln) for ln in text.decode(errors="replace").splitlines() if ln.startswith("{")]
 
 
 def exits(rep: dict, name: str) -> list[str]:
