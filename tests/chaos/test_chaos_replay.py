@@ -9,6 +9,7 @@ drawn once it is registered in replay_tools.EXTRA_KINDS.
 
 from __future__ import annotations
 
+import json
 import os
 
 import pytest
@@ -80,5 +81,12 @@ def test_a_robot_paused_across_link_faults_replays(pause, ticks, tmp_path):
     faults = [{"at": 20, "kind": "pause", "target": "r1", "duration": pause},
               {"at": 50, "kind": "loss", "target": "r0,r2,r3,r4", "params": {"probability": 1.0, "dst": ["r1"]}},
               {"at": 60, "kind": "latency", "target": "r0", "params": {"latency": 3, "dst": ["r1"]}}]
-    diffs = differences(scenario_raw(faults, ticks), tmp_path)
+    raw = scenario_raw(faults, ticks)
+    diffs = differences(raw, tmp_path)
     assert not diffs, "\n".join(diffs)
+    if pause == 500:  # the case is only what its name says while the pause outlasts the lease in wall time
+        applied = {f["kind"]: f["wall_time"] for f in json.loads((tmp_path / "up" / "report.json").read_text())["faults"]}
+        lease = json.loads((tmp_path / "up" / "scenario.json").read_text())["bus"]["lease_ms"] / 1000
+        paused = applied["resume"] - applied["pause"]
+        assert paused > lease, (f"r1 was stopped {paused:.2f} s, within its {lease:g} s lease: on this machine "
+                                f"{pause} ticks are too quick to test a pause past the lease; lengthen it")
