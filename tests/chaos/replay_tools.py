@@ -165,11 +165,12 @@ def fault_schedules(draw, ticks: int, robots=ROBOTS, max_faults: int = 4, kinds:
 
 
 # --- running both ways -------------------------------------------------------
-def run_up(raw: dict, out: Path, timeout: float = 240) -> tuple[int, str]:
+def run_up(raw: dict, out: Path, *flags: str, timeout: float = 240) -> tuple[int, str]:
+    """`swarm up` of `raw` into out/up; `flags` are more of its command line (e.g. --router)."""
     out.mkdir(parents=True, exist_ok=True)
     path = out / "scenario.json"
     path.write_text(json.dumps(raw))
-    return run_swarm_up(str(path), "--out", str(out / "up"), timeout=timeout)
+    return run_swarm_up(str(path), "--out", str(out / "up"), *flags, timeout=timeout)
 
 
 def up_truths(run_dir: Path) -> dict[int, dict]:
@@ -200,9 +201,9 @@ def _liveness_view(report: dict) -> dict:
     return {k: s.get(k) for k in ("false", "true", "false_by_pair", "true_by_pair", "detection_latency_s")}
 
 
-def differences(raw: dict, tmp: Path) -> list[str]:
+def differences(raw: dict, tmp: Path, *up_flags: str) -> list[str]:
     """Everything in which the two runs of `raw` differ ([] = an exact replay)."""
-    code, text = run_up(raw, tmp)
+    code, text = run_up(raw, tmp, *up_flags)
     if code != 0:
         return [f"swarm up exited {code}: {text[-2000:]}"]
     up = json.loads((tmp / "up" / "report.json").read_text())

@@ -12,6 +12,7 @@ after params.restart_after wall seconds (0 = a restart); every client reconnects
   completes, report.json is whole, the unscored ticks are the outage's, the false
   suspicions are recorded, exit 0. (`make chaos`)
 - a router that dies without a scheduled fault fails the run. (`make chaos`)
+- the same lockstep replay with `swarm up --router`, whose router speaks TLS. (`make test`)
 """
 
 from __future__ import annotations
@@ -54,6 +55,24 @@ def test_router_kill_and_restart_in_lockstep_replay_exactly(tmp_path):
     flaps = [r for r in recs if r.get("rec") == "alive" and r["process"] == "robot/r0"]
     assert [a["alive"] for a in flaps][:5] == [True, False, True, False, True], flaps
 
+
+
+def test_a_tls_router_killed_and_restarted_in_lockstep_replays_exactly(tmp_path):
+    """`swarm up --router`: the router process speaks TLS (as `swarm router` does between hosts);
+    every client must reconnect over TLS, checking the router's certificate again, after the
+    kill and after the restart."""
+    faults = [{"at": 30, "kind": "router", "params": {"restart_after": 1.0}}, {"at": 70, "kind": "router"}]
+    diffs = differences(scenario_raw(faults, 100), tmp_path, "--router")
+    assert not diffs, "\n".join(diffs)
+    rep = json.loads((tmp_path / "up" / "report.json").read_text())
+    assert rep["outcome"] == "ok", rep["problems"]
+    launcher = rep["launcher"]
+    assert launcher["topology"] == "router process" and launcher["endpoint"].startswith("tls/"), launcher
+    assert launcher["security"]["authentication"] == "mtls+usrpwd", launcher["security"]
+    assert rep["processes"]["router"]["incarnations"] == 3, rep["processes"]["router"]
+    recs = read_records(tmp_path / "up" / "trace.rec")
+    flaps = [r for r in recs if r.get("rec") == "alive" and r["process"] == "robot/r0"]
+    assert [a["alive"] for a in flaps][:5] == [True, False, True, False, True], flaps
 
 @long_only
 def test_router_outage_in_realtime_completes_with_the_outage_explained(tmp_path):
