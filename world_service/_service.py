@@ -659,7 +659,10 @@ class WorldService:
             self.sensors_sent_at[tick] = time.perf_counter()
             self.sensors_sent_at.pop(tick - 50, None)
         truth, sensors = self.world.observe()
-        seqs = shared_activity_seqs(self.current_activity_seqs())
+        # Only a lockstep robot waits for the broadcasts listed; a realtime one never reads the
+        # map, which at N robots is N entries in each of N messages per tick (at 100: 1.3 of
+        # a Sensors message's 1.9 kB, and 5.7 of its 7.5 us to decode).
+        seqs = shared_activity_seqs(self.current_activity_seqs()) if self.lockstep else None
         sensor_keys = self.sensor_keys
         self.tick_sensors = {}
         for rid, s in sensors.items():
@@ -667,7 +670,8 @@ class WorldService:
                 # A stopped process reads nothing; after its resume it must find only the tick it
                 # resumes at, as in deploy/sim.py, not a backlog it would answer first.
                 continue
-            s.activity_seqs = seqs
+            if seqs is not None:
+                s.activity_seqs = seqs
             self.bus.publish(sensor_keys[rid], s)
             if self.lockstep:  # what resend_sensors may send again; realtime never waits for an answer
                 self.tick_sensors[rid] = s

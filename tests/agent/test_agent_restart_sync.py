@@ -106,6 +106,27 @@ def test_world_lists_what_the_command_says_was_sent_not_what_arrived():
     assert svc.current_activity_seqs()[ids[0]] == 7
 
 
+
+def test_a_realtime_world_sends_no_activity_seqs():
+    """Only a lockstep robot waits for the broadcasts Sensors.activity_seqs lists; the realtime
+    world leaves the map out (N entries in each of N messages a tick). The same bookkeeping as
+    above, in realtime."""
+    from world_service import make_world
+    from world_service._service import WorldService
+
+    scenario = swarm_bus.load_scenario(WORLD_SCENARIO)
+    ids = list(scenario.robot_ids)
+    for mode in ("lockstep", "realtime"):
+        sc = swarm_bus.parse_scenario({**scenario.raw, "mode": mode})
+        world = make_world(sc)
+        world.reset(sc.seed)
+        bus = _FakeWorldBus({f"robot/{ids[0]}": 6})
+        svc = WorldService(bus, sc, world)
+        svc.publish_tick(1)
+        sensors = [m for m in bus.published if isinstance(m, swarm_bus.Sensors)]
+        assert len(sensors) == len(ids)
+        assert all(s.activity_seqs == ({ids[0]: 6} if mode == "lockstep" else {}) for s in sensors), mode
+
 class _FakeRobotBus:
     def __init__(self):
         self.out: list = []
