@@ -165,6 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
             bus.watch_forgeries(key, (key,))
+        bus.declare_publishers([(keys.command(args.swarm_id, args.id), "command"),
+                                (keys.activity(args.swarm_id, args.id), "activity")])
         world_heard = [None]  # wall time of the world's newest clock message (set on Zenoh's thread)
         watch = WorldWatch(args.world_timeout)
 

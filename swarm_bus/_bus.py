@@ -161,8 +161,18 @@ class Bus:
         """Messages published, per kind (a key carries one kind)."""
         out: Counter[str] = Counter()
         for slot in list(self._pub_slots.values()):
-            out[slot[3]] += slot[2] - self.seq_base
+            if slot[2] > self.seq_base:  # a publisher declared ahead (declare_publishers) that sent nothing yet is no kind sent
+                out[slot[3]] += slot[2] - self.seq_base
         return out
+
+    def declare_publishers(self, keys_and_kinds) -> None:
+        """Declare now the publishers of these (key, kind) pairs, which publish() would declare
+        at each key's first message. A process that starts publishing on many keys at once
+        (a world's sensors at its first tick: 100 declarations took 60 ms there) does it
+        before the clock runs instead."""
+        for key, kind in keys_and_kinds:
+            if key not in self._pub_slots:
+                self._declare_publisher(key, kind)
 
     def _declare_publisher(self, key: str, kind: str) -> list:
         with self._lock:

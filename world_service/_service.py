@@ -283,6 +283,9 @@ class WorldService:
         b.watch_forgeries(keys.truth(self.sid), (keys.truth(self.sid),))
         b.watch_forgeries(keys.all_sensors(self.sid), tuple(keys.sensors(self.sid, r) for r in self.world.possible_agents))
         b.watch_alive(self._on_alive)
+        # before the clock runs (they took 60 ms of the first tick at 100 robots)
+        b.declare_publishers([*((k, "sensors") for k in self.sensor_keys.values()),
+                              (keys.truth(self.sid), "truth"), (keys.clock(self.sid), "clock")])
         b.declare_alive("world")
 
     def wait_for_robots(self, wanted: set[str] | None = None) -> None:

@@ -311,3 +311,22 @@ def test_field_introspection_still_works():
     names = {f.name for f in msgspec.structs.fields(Truth)}
     assert {"tick", "time", "poses", "box"} <= names
     assert "incarnation" in {f.name for f in msgspec.structs.fields(ProcessReport)}
+
+
+def test_publishers_declared_ahead_send_nothing_and_count_nothing_until_used(swarm_id):
+    """Bus.declare_publishers (the world's sensors keys and a robot's own, before the first
+    tick): a declared publisher is no kind sent, and the first message on it is seq 1 as
+    before, received as usual."""
+    opts = swarm_bus.SessionOptions(mode="peer", listen=["tcp/127.0.0.1:0"])
+    key, other = swarm_bus.keys.command(swarm_id, "r1"), swarm_bus.keys.activity(swarm_id, "r1")
+    got = []
+    with swarm_bus.open_session(opts) as session:
+        with swarm_bus.Bus(session, swarm_id, "world") as bus, \
+                swarm_bus.Bus(session, swarm_id, "robot/r1", listen_impairment_control=False) as sender:
+            bus.subscribe(key, lambda m, k: got.append(m), expect=Command)
+            sender.declare_publishers([(key, "command"), (other, "activity")])
+            sender.declare_publishers([(key, "command")])  # again: the same publisher, not a second
+            assert sender.sent == Counter() and not dict(sender.sent)
+            sender.publish(key, Command(robot="r1", tick=0))
+            wait_until(lambda: got, 5, what="the command")
+            assert [m.seq for m in got] == [1] and dict(sender.sent) == {"command": 1}
