@@ -33,8 +33,8 @@ def robot_seed_sequence(seed: int, robot_id: str, incarnation: int) -> np.random
 
 
 def broadcast_phase_offset(phase: str, period: float, robot_ids: list[str], robot: str) -> float:
-    """Seconds by which `robot` shifts its broadcast cadence after its first broadcast:
-    0 for "aligned" (the seed's: a cadence of `period` from the first tick); for
+    """Seconds after its first tick at which `robot` first broadcasts, its cadence of
+    `period` following from there: 0 for "aligned" (the seed's: from the first tick); for
     "staggered", i/N of the period for robot i of the scenario's N possible robots, so that
     N robots that start together spread their broadcasts evenly over the period instead
     of all broadcasting in one tick (N-squared deliveries at once on one bus)."""
@@ -194,11 +194,11 @@ class RobotBrain:
     # --- broadcasts --------------------------------------------------------
     def _due(self, now: float) -> bool:
         if self._next_broadcast is None:
-            # the first tick always broadcasts (teammates hear of a new robot at once); a
-            # staggered cadence then begins at its offset, so no gap is longer than 1/rho
-            self._next_broadcast = now
-            if self._phase_offset > 0.0:
-                self._next_broadcast = now + self._phase_offset - self.period
+            # Aligned: the first tick broadcasts. Staggered: the first broadcast too waits for
+            # the robot's phase (within 1/rho of its first tick), or N robots that start
+            # together would still all broadcast in their first tick: a bus-wide burst that
+            # left 100 robots without commands for their first 3-7 ticks in realtime.
+            self._next_broadcast = now + self._phase_offset
         if now + 1e-9 < self._next_broadcast:
             return False
         while self._next_broadcast <= now + 1e-9:  # after a pause: one broadcast, not a burst

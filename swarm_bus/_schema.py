@@ -200,7 +200,7 @@ class Alliance(Table):
     sensor_timeout: num(0.0, MAX_TIME, "seconds without a sensor message before the robot stops") = 1.0
     liveness: described(Literal["tau", "gossip"], "presumed dead: tau = the seed's rule (not heard by this robot within tau); gossip = not heard by anyone within tau (broadcasts carry last-heard ticks)") = "tau"
     learn_teammates: described(bool, "ablation: false = teammates' trials are not learned (each keeps initial_task_time)") = True
-    broadcast_phase: described(Literal["aligned", "staggered"], "aligned = every robot's cadence of 1/rho starts at its first tick (robots that start together broadcast in the same tick); staggered = robot i of N shifts its cadence by i/N of 1/rho, spreading the N-squared fan-out over the period (our option, not the seed's)") = "aligned"
+    broadcast_phase: described(Literal["aligned", "staggered"], "aligned = every robot's cadence of 1/rho starts at its first tick (robots that start together broadcast in the same tick); staggered = robot i of N shifts its cadence, first broadcast included, by i/N of 1/rho, spreading the N-squared fan-out over the period (our option, not the seed's)") = "aligned"
 
 
 def _all_optional(cls: type, name: str) -> type:

@@ -1,5 +1,6 @@
 """alliance.broadcast_phase: "aligned" (the seed's: every robot's cadence of 1/rho starts at
-its first tick) against "staggered" (robot i of N shifts its cadence by i/N of 1/rho).
+its first tick) against "staggered" (robot i of N shifts its cadence, first broadcast
+included, by i/N of 1/rho).
 
 Robots that start together broadcast all in the same tick when aligned, N-squared deliveries
 at once on one bus; staggered spreads them over the period and no robot is silent longer
@@ -7,6 +8,7 @@ than 1/rho (tau's presumption of death is unaffected)."""
 
 from __future__ import annotations
 
+import math
 from collections import Counter
 
 import pytest
@@ -41,15 +43,17 @@ def test_aligned_robots_all_broadcast_in_the_same_ticks():
 
 def test_staggered_robots_spread_their_broadcasts_over_the_period():
     by_robot = broadcasts_by_tick("staggered")
-    per_tick = Counter(t for ticks in by_robot.values() for t in ticks if t > 0)
+    per_tick = Counter(t for ticks in by_robot.values() for t in ticks)
     per_period = int(round(1 / (RHO * TICK)))
-    assert max(per_tick.values()) <= -(-N // per_period), per_tick  # N/10 a tick, not N
-    assert len(per_tick) >= per_period * 5  # every tick after the first carries some
-    for rid, ticks in by_robot.items():
-        assert ticks[0] == 0  # a robot is heard of at once
+    # N/10 a tick, not N, from the first tick on: the first broadcasts are staggered too
+    assert max(per_tick.values()) <= -(-N // per_period), per_tick
+    assert len(per_tick) >= per_period * 5  # every tick carries some
+    for i, (rid, ticks) in enumerate(sorted(by_robot.items(), key=lambda kv: int(kv[0][1:]))):
+        assert ticks[0] == math.ceil(i * per_period / N - 1e-9), (rid, ticks)  # the first tick at its phase
+        assert ticks[0] <= per_period  # heard of within 1/rho of its start
         gaps = [b - a for a, b in zip(ticks, ticks[1:])]
         assert max(gaps) <= per_period, (rid, ticks)  # never silent longer than 1/rho
-        assert len(ticks) >= 6
+        assert len(ticks) >= 5
 
 
 def test_the_offset_is_i_over_n_of_the_period_and_zero_when_aligned():
