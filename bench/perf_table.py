@@ -82,7 +82,8 @@ def table() -> str:
     staggered = _load("realtime-staggered.json")
     if staggered:  # our option beside the seed's cadence (bench/realtime.py --set ... --out realtime-staggered.json)
         lines += ["", "The same with `alliance.broadcast_phase = \"staggered\"` (our option, off by default: robot i of N "
-                  f"shifts its 1/rho broadcast cadence by i/N of the period): {_misses_and_latency(staggered)}; "
+                  f"shifts its 1/rho broadcast cadence, first broadcast included, by i/N of the period): "
+                  f"{_misses_and_latency(staggered)}; "
                   f"load average {(staggered.get('loadavg_after') or ['-'])[0]}."]
     lines.append(END)
     return "\n".join(lines)
