@@ -45,7 +45,7 @@ import threading
 import time
 
 import swarm_bus
-from swarm_bus import Activity, ClockMessage, Event, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
+from swarm_bus import Activity, ClockMessage, Command, Event, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
 from swarm_bus import _counters
 
 from ._brain import RobotBrain
@@ -165,8 +165,8 @@ def main(argv: list[str] | None = None) -> int:
         # what only this robot publishes: a message there under its name that it did not send is forged
         for key in (keys.command(args.swarm_id, args.id), keys.activity(args.swarm_id, args.id)):
             bus.watch_forgeries(key, (key,))
-        bus.declare_publishers([(keys.command(args.swarm_id, args.id), "command"),
-                                (keys.activity(args.swarm_id, args.id), "activity")])
+        bus.declare_publishers([(keys.command(args.swarm_id, args.id), Command.KIND),
+                                (keys.activity(args.swarm_id, args.id), Activity.KIND)])
         world_heard = [None]  # wall time of the world's newest clock message (set on Zenoh's thread)
         watch = WorldWatch(args.world_timeout)
 

@@ -171,8 +171,7 @@ class Bus:
         (a world's sensors at its first tick: 100 declarations took 60 ms there) does it
         before the clock runs instead."""
         for key, kind in keys_and_kinds:
-            if key not in self._pub_slots:
-                self._declare_publisher(key, kind)
+            self._declare_publisher(key, kind)  # keeps a publisher already declared
 
     def _declare_publisher(self, key: str, kind: str) -> list:
         with self._lock:

@@ -281,8 +281,9 @@ class Sensors(Message, tag="sensors"):
     robot_ring: list_of(NonNegative, RING_SECTORS) = field(default_factory=list)
     box: BoxSensing | None = None
     # Lockstep only (a realtime world sends it empty): robot id -> seq of the last activity
-    # message it published before this tick, as the world saw it. A robot waits (bounded) until it has received those, so
-    # every process sees teammates' broadcasts of tick t from tick t+1 on: a rerun replays.
+    # message it published before this tick, as the world saw it. A robot waits (bounded)
+    # until it has received those, so every process sees teammates' broadcasts of tick t from
+    # tick t+1 on: a rerun replays.
     activity_seqs: dict_of(integer()) = field(default_factory=dict)
 
 

@@ -36,7 +36,7 @@ from pathlib import Path
 import msgspec
 
 import swarm_bus
-from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, WorldControl, _counters, keys
+from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, Sensors, Truth, WorldControl, _counters, keys
 from swarm_bus._messages import BARRIER_STRIDE
 
 from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
@@ -284,8 +284,8 @@ class WorldService:
         b.watch_forgeries(keys.all_sensors(self.sid), tuple(keys.sensors(self.sid, r) for r in self.world.possible_agents))
         b.watch_alive(self._on_alive)
         # before the clock runs (they took 60 ms of the first tick at 100 robots)
-        b.declare_publishers([*((k, "sensors") for k in self.sensor_keys.values()),
-                              (keys.truth(self.sid), "truth"), (keys.clock(self.sid), "clock")])
+        b.declare_publishers([*((k, Sensors.KIND) for k in self.sensor_keys.values()),
+                              (keys.truth(self.sid), Truth.KIND), (keys.clock(self.sid), ClockMessage.KIND)])
         b.declare_alive("world")
 
     def wait_for_robots(self, wanted: set[str] | None = None) -> None:

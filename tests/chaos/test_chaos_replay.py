@@ -65,8 +65,8 @@ def test_sim_numbers_a_restart_before_a_join_as_the_supervisor_does():
     assert [f["kind"] for f in sim["faults"]] == ["restart"]  # the join finds it running and fails
 
 
-@pytest.mark.parametrize("pause,ticks", [(150, 250), (500, 600)], ids=["backlog", "past-the-lease"])
-def test_a_robot_paused_across_link_faults_replays(pause, ticks, tmp_path):
+@pytest.mark.parametrize("pause,ticks,past_lease", [(150, 250, False), (500, 600, True)], ids=["backlog", "past-the-lease"])
+def test_a_robot_paused_across_link_faults_replays(pause, ticks, past_lease, tmp_path):
     """r1 is SIGSTOPped while a loss and a latency rule aimed at it come in. Back within its
     session (backlog), it got the monitor's controls after the world's later clocks and
     refused them as "outside the window" (make chaos's failing schedule; the run exited 1).
@@ -81,10 +81,9 @@ def test_a_robot_paused_across_link_faults_replays(pause, ticks, tmp_path):
     faults = [{"at": 20, "kind": "pause", "target": "r1", "duration": pause},
               {"at": 50, "kind": "loss", "target": "r0,r2,r3,r4", "params": {"probability": 1.0, "dst": ["r1"]}},
               {"at": 60, "kind": "latency", "target": "r0", "params": {"latency": 3, "dst": ["r1"]}}]
-    raw = scenario_raw(faults, ticks)
-    diffs = differences(raw, tmp_path)
+    diffs = differences(scenario_raw(faults, ticks), tmp_path)
     assert not diffs, "\n".join(diffs)
-    if pause == 500:  # the case is only what its name says while the pause outlasts the lease in wall time
+    if past_lease:  # the case is only what its name says while the pause outlasts the lease in wall time
         applied = {f["kind"]: f["wall_time"] for f in json.loads((tmp_path / "up" / "report.json").read_text())["faults"]}
         lease = json.loads((tmp_path / "up" / "scenario.json").read_text())["bus"]["lease_ms"] / 1000
         paused = applied["resume"] - applied["pause"]
