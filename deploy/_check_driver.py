@@ -8,8 +8,12 @@ its arrival time, then hands the record to the pure checks. Sensors are read
 from a raw subscriber rather than through Bus.subscribe, because the bus drops
 an invalid message silently; here each rejection and its reason is the point.
 
+Sensors are heard on an observer session of their own (no token, nothing published),
+so the robot is still watched after the agent's session closes (``agent-gone``).
+
 Exit code: 0 every check passed, 1 a check failed (each failed one is named on
-stderr), 2 bad arguments.
+stderr), no sensors came, or the bus could not be reached (one line saying so), 2 bad
+arguments.
 """
 
 from __future__ import annotations
@@ -21,6 +25,8 @@ import queue
 import sys
 import time
 from typing import Callable
+
+import zenoh
 
 import swarm_bus
 from swarm_bus import Command, InvalidMessage, Sensors, keys
@@ -58,7 +64,11 @@ def limits_from_args(args) -> Limits:
     return Limits(rate_hz=args.rate, rate_tolerance=args.rate_tolerance, jitter_tolerance=args.jitter_tolerance,
                   max_latency=args.max_latency, stop_timeout=args.stop_timeout, command_timeout=args.command_timeout,
                   restart_timeout=args.restart_timeout, position_noise=args.position_noise,
-                  heading_noise=args.heading_noise)
+                  heading_noise=args.heading_noise, speed=abs(args.speed))
+
+
+class NoSensors(Exception):
+    """Nothing to check: no sensors message came within --wait."""
 
 
 def to_sample(t: float, phase: str, payload: bytes) -> Sample:
@@ -72,18 +82,12 @@ def to_sample(t: float, phase: str, payload: bytes) -> Sample:
 class AgentStandIn:
     """One incarnation of the agent: a session, its token, its commands."""
 
-    def __init__(self, options, sid: str, robot: str, seq_base: int, arrivals: queue.Queue,
-                 on_token: Callable[[str, bool], None] | None):
+    def __init__(self, options, sid: str, robot: str, seq_base: int, on_token: Callable[[str, bool], None] | None):
         self.sid, self.robot = sid, robot
         self._stack = contextlib.ExitStack()
         session = self._stack.enter_context(swarm_bus.open_session(options))
         self.bus = swarm_bus.Bus(session, sid, keys.process_name("robot", robot), seq_base=seq_base)
         self._stack.callback(self.bus.close)
-
-        def on_sensors(sample) -> None:  # microseconds: stamp and hand over (ZENOH_NOTES)
-            arrivals.put((time.monotonic(), bytes(sample.payload.to_bytes())))
-
-        self._stack.callback(session.declare_subscriber(keys.sensors(sid, robot), on_sensors).undeclare)
         if on_token is not None:
             self.bus.watch_alive(on_token)
         self.bus.declare_alive("robot", robot)
@@ -91,6 +95,22 @@ class AgentStandIn:
 
     def command(self, tick: int, speed: float, turn: float) -> None:
         self.bus.publish(self.key, Command(robot=self.robot, tick=max(0, tick), speed=speed, turn_rate=turn))
+
+    def close(self) -> None:
+        self._stack.close()
+
+
+class SensorsObserver:
+    """A session that only listens to the robot's sensors: it outlives each agent incarnation."""
+
+    def __init__(self, options, sid: str, robot: str, arrivals: queue.Queue):
+        self._stack = contextlib.ExitStack()
+        session = self._stack.enter_context(swarm_bus.open_session(options))
+
+        def on_sensors(sample) -> None:  # microseconds: stamp and hand over (ZENOH_NOTES)
+            arrivals.put((time.monotonic(), bytes(sample.payload.to_bytes())))
+
+        self._stack.callback(session.declare_subscriber(keys.sensors(sid, robot), on_sensors).undeclare)
 
     def close(self) -> None:
         self._stack.close()
@@ -136,35 +156,29 @@ class Script:
                 agent.command(self.last_tick, speed, turn)
                 self.obs.last_command[phase] = time.monotonic()
 
-    def drain(self, phase: str) -> None:
-        while True:
-            try:
-                t, payload = self.arrivals.get_nowait()
-            except queue.Empty:
-                return
-            self.obs.samples.append(to_sample(t, phase, payload))
-
     def run(self) -> dict:
         a, lim = self.args, self.limits
         move_time = max(1.0, lim.max_latency + 0.5)
-        agent = AgentStandIn(self.options, a.swarm_id, a.robot, 0, self.arrivals, self.on_token)
+        observer = SensorsObserver(self.options, a.swarm_id, a.robot, self.arrivals)
+        agent = None
         try:
+            agent = AgentStandIn(self.options, a.swarm_id, a.robot, 0, self.on_token)
             # the clock starts with the first sensors: a driver (or world) that is still starting up
             # when the check begins is not judged on its start-up
             self.run_phase(agent, "wait", a.wait, "stop", until=lambda: any(s.error is None for s in self.obs.samples))
+            if not self.obs.samples:
+                raise NoSensors(f"no sensors from {a.robot} on swarm {a.swarm_id!r} in {a.wait:g} s: is its driver "
+                                "running, on this swarm id and router?")
             self.run_phase(agent, "listen", max(0.5, a.duration), "stop")
             self.run_phase(agent, "move", move_time, "move")
             self.run_phase(agent, "stop", max(1.0, lim.stop_timeout + 0.6), "stop")
             self.run_phase(agent, "move2", 0.6, "move")
             self.run_phase(agent, "silence", lim.command_timeout + 1.0, "none")
-            self.phase = "gap"
-            self.obs.phase_starts["gap"] = time.monotonic()
-            agent.close()
+            self.run_phase(agent, "move3", 0.6, "move")
+            agent.close()  # while the robot moves: its driver must stop on the token's loss
             agent = None
-            self.drain("gap")
-            time.sleep(1.0)
-            self.drain("gap")
-            agent = AgentStandIn(self.options, a.swarm_id, a.robot, RESTART_SEQ_BASE, self.arrivals, None)
+            self.run_phase(None, "gap", max(1.0, lim.stop_timeout + 0.6), "none")
+            agent = AgentStandIn(self.options, a.swarm_id, a.robot, RESTART_SEQ_BASE, None)
             n = len(self.obs.samples)
             self.run_phase(agent, "restart", lim.restart_timeout, "stop",
                            until=lambda: any(s.error is None for s in self.obs.samples[n:]))
@@ -174,6 +188,7 @@ class Script:
             self.obs.finished = time.monotonic()
             if agent is not None:
                 agent.close()
+            observer.close()
         results = evaluate(self.obs, lim)
         return report(self.obs, lim, results)
 
@@ -201,7 +216,15 @@ def main(argv: list[str] | None = None) -> int:
     except ValueError as e:
         print(f"swarm check-driver: {e}", file=sys.stderr)
         return 2
-    rep = Script(args, limits).run()
+    try:
+        rep = Script(args, limits).run()
+    except NoSensors as e:
+        print(f"swarm check-driver: {e}", file=sys.stderr)
+        return 1
+    except zenoh.ZError as e:
+        where = " ".join(args.connect or []) or "the default endpoints"
+        print(f"swarm check-driver: cannot reach the bus at {where}: {e}", file=sys.stderr)
+        return 1
     if args.json:
         print(json.dumps(rep, indent=2, sort_keys=True))
     else:

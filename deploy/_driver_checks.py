@@ -19,7 +19,11 @@ The script, in order (each phase begins when the previous one ends):
   driver must stop by itself within ``command_timeout`` of the last command
   (the agent's safety timeout stops a robot whose sensors go quiet; this is the
   other direction: a robot whose agent goes quiet);
-- ``gap``: the agent's session closes (its liveliness token goes, as in a crash);
+- ``move3`` then ``gap``: it moves the robot again and, while it moves, closes the
+  agent's session (its liveliness token goes, as in a crash): the driver must be still
+  within ``stop_timeout`` of the token's loss (``agent-gone``; an observer session,
+  which holds no token, keeps listening). A driver that stops publishing while no agent
+  is there is judged by where its robot is when sensors come back;
 - ``restart``: a new session (the next incarnation: seqs above the old ones)
   declares the token again; sensors must come back within ``restart_timeout``;
 - ``restart_move``: a move that must take effect within ``max_latency``;
@@ -31,8 +35,8 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass, field
 
-PHASES = ("wait", "listen", "move", "stop", "move2", "silence", "gap", "restart", "restart_move", "end")
-CHECKS = ("schema", "rate", "jitter", "latency", "stop", "silence", "liveliness", "restart")
+PHASES = ("wait", "listen", "move", "stop", "move2", "silence", "move3", "gap", "restart", "restart_move", "end")
+CHECKS = ("schema", "rate", "jitter", "latency", "stop", "silence", "liveliness", "agent-gone", "restart")
 
 
 @dataclass(frozen=True)
@@ -51,6 +55,7 @@ class Limits:
     position_noise: float = 1e-3  # a pose change within these counts as still
     heading_noise: float = 1e-3
     min_messages: int = 5  # fewer sensors messages than this in a phase proves nothing
+    speed: float = 10.0  # the test speed, distance per tick: what a robot may cover before it stops
 
 
 @dataclass
@@ -233,7 +238,7 @@ def check_stop(obs: Observation, limits: Limits) -> CheckResult:
 
 
 def check_silence(obs: Observation, limits: Limits) -> CheckResult:
-    return _still_within(obs, "silence", "silence", "gap", obs.last_command.get("move2"), limits.command_timeout,
+    return _still_within(obs, "silence", "silence", "move3", obs.last_command.get("move2"), limits.command_timeout,
                          "the last command", limits)
 
 
@@ -248,6 +253,35 @@ def check_liveliness(obs: Observation, limits: Limits) -> CheckResult:
     if lost:
         return CheckResult("liveliness", False, f"token {', '.join(lost)} went away during the test")
     return CheckResult("liveliness", True, f"token {', '.join(sorted(present_at_start))} present throughout")
+
+
+def check_agent_gone(obs: Observation, limits: Limits) -> CheckResult:
+    """The robot is still within stop_timeout of its agent's token going away while it moved."""
+    gone = obs.phase_starts.get("gap")
+    if gone is None:
+        return CheckResult("agent-gone", False, "the script did not reach the agent's exit", None, limits.stop_timeout)
+    end = obs.phase_starts.get("restart", obs.finished)
+    during = _valid(obs, gone, end)
+    if len(during) >= limits.min_messages:
+        t = settle_time(during, limits)
+        if t is None:
+            return CheckResult("agent-gone", False, f"still moving {end - gone:.2f} s after the agent's token went away",
+                               None, limits.stop_timeout)
+        took = max(0.0, t - gone)
+        return CheckResult("agent-gone", took <= limits.stop_timeout, f"still {took:.2f} s after the agent's token "
+                           f"went away (limit {limits.stop_timeout:g} s)", took, limits.stop_timeout)
+    # a driver that falls silent without its agent: judge by where the robot is when it speaks again
+    before = [s for s in obs.samples if s.error is None and s.pose is not None and s.t < gone]
+    after = _valid(obs, end, obs.finished)
+    if not before or not after:
+        return CheckResult("agent-gone", False, f"{len(during)} sensors messages after the agent's token went away and "
+                           "none after it came back: nothing tells whether the robot stopped", None, limits.stop_timeout)
+    a, b = before[-1].pose, after[0].pose
+    covered = math.hypot(b[0] - a[0], b[1] - a[1])
+    # at the test speed for stop_timeout, one tick more for the new token's first command
+    allowed = limits.speed * (limits.rate_hz * limits.stop_timeout + 1) + limits.position_noise
+    return CheckResult("agent-gone", covered <= allowed, f"moved {covered:.1f} while its agent was gone and its sensors "
+                       f"silent (at most {allowed:.1f}: --speed for --stop-timeout)", covered, allowed)
 
 
 def check_restart(obs: Observation, limits: Limits) -> CheckResult:
@@ -275,7 +309,8 @@ def check_restart(obs: Observation, limits: Limits) -> CheckResult:
 
 _CHECK_FUNCTIONS = {
     "schema": check_schema, "rate": check_rate, "jitter": check_jitter, "latency": check_latency,
-    "stop": check_stop, "silence": check_silence, "liveliness": check_liveliness, "restart": check_restart,
+    "stop": check_stop, "silence": check_silence, "liveliness": check_liveliness, "agent-gone": check_agent_gone,
+    "restart": check_restart,
 }
 
 

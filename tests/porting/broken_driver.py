@@ -9,8 +9,9 @@ python -m tests.porting.broken_driver --robot r0 --swarm-id S --connect tcp/... 
 --jitter          periods alternate 0.3 and 1.7 x the period (the mean rate is right)
 --ignore-stop     a command of speed 0 and turn 0 is ignored (the last moving command holds)
 --no-silence-stop holds the last command forever when commands cease
---no-restart      stops publishing for good once the agent's liveliness token goes
+--no-restart      publishes no more once the agent's token came back after a loss (it never serves a new incarnation)
 --no-token        declares no liveliness token of its own
+--ignore-agent-gone  keeps the last command when the agent's token goes (only its silence watchdog stops it)
 """
 
 from __future__ import annotations
@@ -33,7 +34,8 @@ def main() -> None:
     p.add_argument("--swarm-id", required=True)
     p.add_argument("--rate", type=float, default=10.0)
     p.add_argument("--command-timeout", type=float, default=0.5)
-    for flag in ("--bad-schema", "--slow", "--jitter", "--ignore-stop", "--no-silence-stop", "--no-restart", "--no-token"):
+    for flag in ("--bad-schema", "--slow", "--jitter", "--ignore-stop", "--no-silence-stop", "--no-restart", "--no-token",
+                 "--ignore-agent-gone"):
         p.add_argument(flag, action="store_true")
     swarm_bus.add_session_arguments(p)
     a = p.parse_args()
@@ -55,7 +57,8 @@ def main() -> None:
                 state["agent"] = alive
                 if not alive:
                     state["agent_lost"] = True
-                    state["cmd"] = (0.0, 0.0)  # no agent: stand still
+                    if not a.ignore_agent_gone:
+                        state["cmd"] = (0.0, 0.0)  # no agent: stand still
 
     x, y, heading = 100.0, -50.0, 0.3
     period = 1.0 / a.rate * (2.0 if a.slow else 1.0)
@@ -79,7 +82,8 @@ def main() -> None:
             heading = (heading + turn + math.pi) % (2 * math.pi) - math.pi
             x += speed * math.cos(heading)
             y += speed * math.sin(heading)
-            if agent and not (lost and a.no_restart):
+            # sensors go out with or without an agent (check-driver watches the robot stop when it goes)
+            if not (lost and agent and a.no_restart):
                 pose = [x, y, heading]
                 if a.bad_schema and tick % 4 == 3:
                     pose = [x, float("nan"), heading]

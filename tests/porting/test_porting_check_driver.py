@@ -43,31 +43,34 @@ def test_the_world_service_in_realtime_passes(spawn, hub, swarm_id, tmp_path):
     rc, rep, err = check_driver(hub, swarm_id)
     assert rc == 0, (json.dumps(rep, indent=1), err, spawn.log(world)[-2000:])
     assert rep["failed"] == [] and [c["name"] for c in rep["checks"]] == [
-        "schema", "rate", "jitter", "latency", "stop", "silence", "liveliness", "restart"]
+        "schema", "rate", "jitter", "latency", "stop", "silence", "liveliness", "agent-gone", "restart"]
     assert rep["messages"]["invalid"] == 0 and rep["messages"]["sensors"] > 40
 
 
 # Each flag breaks one part of the contract; the check named after it, and only it, fails.
-BROKEN = [
-    ("--bad-schema", "schema"),
-    ("--slow", "rate"),
-    ("--jitter", "jitter"),
-    ("--ignore-stop", "stop"),
-    ("--no-silence-stop", "silence"),
-    ("--no-token", "liveliness"),
-    ("--no-restart", "restart"),
-]
+# (driver flags, check-driver flags): the driver that ignores its agent's exit keeps a
+# silence watchdog of 1.2 s, within the check's 1.5 s, so only the token rule is missing.
+BROKEN = {
+    "schema": (["--bad-schema"], []),
+    "rate": (["--slow"], []),
+    "jitter": (["--jitter"], []),
+    "stop": (["--ignore-stop"], []),
+    "silence": (["--no-silence-stop"], []),
+    "liveliness": (["--no-token"], []),
+    "agent-gone": (["--ignore-agent-gone", "--command-timeout", "1.2"], ["--command-timeout", "1.5"]),
+    "restart": (["--no-restart"], []),
+}
 
 
 def test_each_broken_driver_fails_its_own_check(spawn, hub, swarm_id):
-    """All seven at once (a swarm id each, so they never cross): the script is a fixed
+    """All eight at once (a swarm id each, so they never cross): the script is a fixed
     ~10 s of wall time, and one after the other they cost a minute and more."""
     checks = {}
-    for flag, check in BROKEN:
-        sid = f"{swarm_id}{check}"
+    for check, (driver_flags, check_flags) in BROKEN.items():
+        sid = f"{swarm_id}{check.replace('-', '')}"
         spawn("tests.porting.broken_driver", "--robot", "r0", "--swarm-id", sid, "--zenoh-mode", "client", "--connect", hub,
-              flag, name=f"driver-{check}")
-        checks[check] = subprocess.Popen(check_driver_argv(hub, sid), cwd=REPO, stdout=subprocess.PIPE,
+              *driver_flags, name=f"driver-{check}")
+        checks[check] = subprocess.Popen(check_driver_argv(hub, sid, *check_flags), cwd=REPO, stdout=subprocess.PIPE,
                                          stderr=subprocess.PIPE, text=True, start_new_session=True)
     wrong = {}
     try:
@@ -96,3 +99,18 @@ def test_bad_arguments_exit_2_and_start_nothing():
     p = subprocess.run([sys.executable, "-m", "deploy.cli", "check-driver", "--robot", "r/0"], cwd=REPO,
                        capture_output=True, text=True, timeout=60)
     assert p.returncode == 2 and "robot id" in p.stderr
+
+
+def test_no_driver_is_one_line_not_eight_failures(hub, swarm_id):
+    p = subprocess.run(check_driver_argv(hub, swarm_id, "--wait", "1"), cwd=REPO, capture_output=True, text=True,
+                       timeout=60)
+    assert p.returncode == 1 and p.stdout == "", p.stdout
+    assert p.stderr.strip() == (f"swarm check-driver: no sensors from r0 on swarm '{swarm_id}' in 1 s: is its driver "
+                                "running, on this swarm id and router?")
+
+
+def test_an_unreachable_router_is_one_line(port):
+    p = subprocess.run([sys.executable, "-m", "deploy.cli", "check-driver", "--robot", "r0", "--zenoh-mode", "client",
+                        "--connect", f"tcp/127.0.0.1:{port}"], cwd=REPO, capture_output=True, text=True, timeout=60)
+    assert p.returncode == 1 and "Traceback" not in p.stderr, p.stderr
+    assert p.stderr.startswith(f"swarm check-driver: cannot reach the bus at tcp/127.0.0.1:{port}"), p.stderr

@@ -7,15 +7,16 @@ import math
 from deploy._driver_checks import (CHECKS, Limits, Observation, Sample, angle_difference, evaluate, percentile,
                                    report, settle_time)
 
-LIM = Limits()
+LIM = Limits(speed=5.0)  # the timeline's robot moves 5 units a tick
 
 
 def timeline(period=0.1, jitter=None, move_effect_after=1, stop_after=1, silence_after=2, restart_after=0.3,
-             bad_every=0, token=True) -> Observation:
+             bad_every=0, token=True, gone_after=1, heard_while_gone=True) -> Observation:
     """A driver as the script sees it: a sample every `period` s, moving while the script
-    commands a move (from `move_effect_after` samples on), and so on."""
+    commands a move (from `move_effect_after` samples on), and so on; `gone_after` samples
+    still moving once the agent's token went away, heard only if `heard_while_gone`."""
     obs = Observation(robot="r0")
-    durations = {"listen": 1.5, "move": 1.0, "stop": 1.1, "move2": 0.6, "silence": 2.0, "gap": 1.0,
+    durations = {"listen": 1.5, "move": 1.0, "stop": 1.1, "move2": 0.6, "silence": 2.0, "move3": 0.6, "gap": 1.1,
                  "restart": restart_after + 0.05, "restart_move": 1.0, "end": 0.5}
     t = 0.0
     for phase, d in durations.items():
@@ -34,10 +35,12 @@ def timeline(period=0.1, jitter=None, move_effect_after=1, stop_after=1, silence
                   or (phase == "stop" and n < stop_after)
                   or phase == "move2"
                   or (phase == "silence" and n < silence_after)
+                  or phase == "move3"
+                  or (phase == "gap" and n < gone_after)
                   or (phase == "restart_move" and n >= 1))
         if moving:
             x += 5.0
-        present = phase != "gap" and not (phase == "restart" and now - obs.phase_starts["restart"] < restart_after)
+        present = (phase != "gap" or heard_while_gone) and not (phase == "restart" and now - obs.phase_starts["restart"] < restart_after)
         if present:
             err = "field 'pose[0]': nan is not finite" if bad_every and tick % bad_every == bad_every - 1 else None
             obs.samples.append(Sample(now, phase, "r0", tick, None if err else (x, 0.0, 0.0), err))
@@ -67,6 +70,21 @@ def test_each_fault_fails_its_own_check():
     assert failed(timeline(silence_after=100)) == ["silence"]
     assert failed(timeline(token=False)) == ["liveliness"]
     assert failed(timeline(restart_after=10)) == ["restart"]
+    assert failed(timeline(gone_after=100)) == ["agent-gone"]
+    assert failed(timeline(gone_after=100, heard_while_gone=False)) == ["agent-gone"]
+
+
+def test_agent_gone_is_judged_while_heard_and_by_the_pose_after_a_silence():
+    heard = {r.name: r for r in evaluate(timeline(gone_after=3), LIM)}["agent-gone"]
+    assert heard.passed and math.isclose(heard.value, 0.2)  # its third sample after the loss is its last move
+    slow = {r.name: r for r in evaluate(timeline(gone_after=7), LIM)}["agent-gone"]
+    assert not slow.passed and "went away" in slow.detail
+    silent = {r.name: r for r in evaluate(timeline(heard_while_gone=False), LIM)}["agent-gone"]
+    assert silent.passed and silent.value == 5.0 and silent.limit == 30.0 + LIM.position_noise
+    # silent while gone and never back: nothing to judge by, so it cannot pass
+    nothing = timeline(heard_while_gone=False)
+    nothing.samples = [s for s in nothing.samples if s.t < nothing.phase_starts["gap"]]
+    assert "agent-gone" in failed(nothing)
 
 
 def test_limits_are_the_thresholds():
