@@ -265,6 +265,7 @@ class MonitorService:
         # Ids appear in no truth record, so replays are unaffected.
         self._request_base = (time.time_ns() // 1_000_000 % 2**40) * 1000
         self.last_barrier = -1
+        self.promised_barrier = 0  # next_barrier of the latest answer: the world holds no barrier before it
         self.barriers_answered = 0
         self.barriers_repeated = 0
         # tick -> the `applied` list it was answered with: a world resumed from a checkpoint asks
@@ -512,8 +513,9 @@ class MonitorService:
                 for old in sorted(self.answers)[:-ANSWERS_KEPT]:
                     del self.answers[old]
                 self.last_barrier = tick
+                self.promised_barrier = self._next_barrier(tick)
                 self.bus.publish(keys.barrier_ack(self.swarm_id),
-                                 BarrierAck(tick=tick, applied=[], next_barrier=self._next_barrier(tick)))
+                                 BarrierAck(tick=tick, applied=[], next_barrier=self.promised_barrier))
             finally:
                 self._schedule_lock.release()
             self.queue.put(("barrier_answered", msg, key, self.wall()))
@@ -567,7 +569,9 @@ class MonitorService:
             self.writer.append(dict(_msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
             # lockstep: due at once, so applied at the first barrier the world holds (the one promised
             # in the latest answer's next_barrier, or any earlier one)
-            now = self.last_barrier + 1 if self.scenario.mode == "lockstep" else max(self.observer.last_tick, 0)
+            # (or the tick after the latest truth, when the world runs inside a stride)
+            lockstep = self.scenario.mode == "lockstep"
+            now = max(self.last_barrier, self.observer.last_tick) + 1 if lockstep else max(self.observer.last_tick, 0)
             # `swarm fault` waits for the answer to its request: it knows it by its envelope (src, seq)
             asked = {"request": msg.to_fields(), "request_src": msg.src, "request_seq": msg.seq}
             try:
@@ -583,6 +587,8 @@ class MonitorService:
                 return
             f = self.schedule.add(msg, now_tick=now)
             self._event("fault_accepted", f"{f['kind']} {f['target']} at {f['at']}", fields=dict(asked, fault=f))
+            if lockstep:
+                self._revise_promise(math.ceil(f["at"]))
             if self.scenario.mode == "realtime":
                 self.apply_due(max(self.observer.last_tick, 0), barrier=False)
         elif kind == "alive":
@@ -656,11 +662,23 @@ class MonitorService:
         self.answers[tick] = applied
         for old in sorted(self.answers)[:-ANSWERS_KEPT]:
             del self.answers[old]
+        self.promised_barrier = tick + 1 if deferred else self._next_barrier(tick)
         self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(
-            tick=tick, applied=applied, next_barrier=tick + 1 if deferred else self._next_barrier(tick)))
+            tick=tick, applied=applied, next_barrier=self.promised_barrier))
         self.barriers_answered += 1
         if deferred:  # monitor-kill: we go down after the world has its answer and we have its truth
             self._self_kill = (tick, deferred)
+
+    def _revise_promise(self, due: int) -> None:
+        """A request due inside the stride the latest answer let the world skip: answer that
+        barrier again with the same faults and a next_barrier at the request's tick, so it lands
+        on it (or on the world's next tick, if the world is past it). Called with _schedule_lock held."""
+        tick = self.last_barrier
+        if tick < 0 or due >= self.promised_barrier or tick not in self.answers:
+            return
+        self.promised_barrier = max(tick + 1, due)
+        self.bus.publish(keys.barrier_ack(self.swarm_id), BarrierAck(  # type: ignore[union-attr]
+            tick=tick, applied=self.answers[tick], next_barrier=self.promised_barrier))
 
     def _next_barrier(self, tick: int) -> int:
         """BarrierAck.next_barrier for the answer to `tick`: the next tick anything is due at

@@ -103,6 +103,10 @@ class WorldService:
         # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
         # 0 again whenever the monitor's liveliness changes (a new monitor has promised nothing)
         self.next_barrier = 0
+        # A run-time fault request for a tick inside that stride: the monitor answers the barrier
+        # again with a lower next_barrier (docs/protocol.md), which holds until the next barrier.
+        self.barrier_consumed: int | None = None  # the barrier whose answer the world has taken
+        self.barrier_revision: float = math.inf
         self.activity_guard = swarm_bus.ActivityGuard(world.possible_agents, lambda: self.tick_now, ahead=self.window)
         self.last_refusal_event = 0.0
         # written by callbacks, read by the main loop, all under self.cond
@@ -252,6 +256,10 @@ class WorldService:
         with self.cond:
             if msg.tick < (self.barrier_tick or 0):
                 return  # the answer to a barrier that timed out: too late to apply
+            if msg.tick == self.barrier_consumed:
+                # a revision only ever lowers the promise: more barriers, never fewer (nor a fault twice)
+                self.barrier_revision = min(self.barrier_revision, max(msg.tick + 1, msg.next_barrier))
+                return
             self.acks[msg.tick] = msg
             self.cond.notify_all()
 
@@ -586,6 +594,8 @@ class WorldService:
                     next_heartbeat = self.wall() + HOLD_HEARTBEAT
                 self.cond.wait(min(left, max(0.0, next_heartbeat - self.wall())))
             ack = self.acks.pop(tick, None)
+            if ack is not None:
+                self.barrier_consumed, self.barrier_revision = tick, math.inf
             for old in [t for t in self.acks if t < tick]:
                 del self.acks[old]
             outage = self.router_losses != losses_before
@@ -835,7 +845,7 @@ class WorldService:
             if self.lockstep:
                 with self.cond:
                     monitor = self.monitor_alive
-                    monitor = monitor and tick >= self.next_barrier
+                    monitor = monitor and tick >= min(self.next_barrier, self.barrier_revision)
                 if monitor:
                     self.barrier(tick)
                 self.apply_pending()

@@ -281,3 +281,71 @@ def test_ctrl_c_mid_run_with_real_services_leaves_nothing_and_writes_the_report(
     # the world, stopped first, still sends Clock(end) with the ticks it ran; or SIGTERM ends the monitor
     assert rep["launcher"]["interrupted"] and rep["end_reason"] in ("end", "signal") and 30 <= rep["ticks"] < 5000
     assert json.loads((up.out / "world.json").read_text())["outcome"] == "stopped"
+
+
+STRIDE = """
+name = "stride"
+ticks = 400
+seed = 5
+mode = "lockstep"
+tick_seconds = 0.1
+[world]
+targets = 4
+[[robots]]
+name = "r"
+count = 3
+[[robots]]
+name = "s"
+count = 1
+controller = "tests.deploy.slow_controller:Slow"
+controller_params = {{ seconds = {seconds} }}
+"""
+
+
+def test_a_run_time_fault_inside_the_barrier_stride_lands_on_its_tick(tmp_path):
+    """With nothing due, the world holds a barrier only every BARRIER_STRIDE ticks. A request
+    for a tick inside that stride is applied on it (the monitor lowers its promise), not at
+    the stride's next barrier: sent at barrier b for b + 6, the kill lands at b + 6 (b + 10
+    before). A slow robot (20 ms a tick) gives the request 120 ms to arrive."""
+    import argparse
+    import random
+    import threading
+
+    import swarm_bus
+    from monitor._service import BARRIER_STRIDE
+    from swarm_bus import Bus, ClockMessage, Fault, keys
+
+    scn = tmp_path / "stride.toml"
+    scn.write_text(STRIDE.format(seconds=0.02))
+    up = Up(tmp_path, scn, "--insecure")
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--swarm-id")
+    swarm_bus.add_session_arguments(ap)
+    args = ap.parse_args([*up.fault_command(), "--connect-timeout-ms", "20000"])
+    barriers: list[int] = []
+    sent: list[int] = []
+    with swarm_bus.open_session(swarm_bus.options_from_args(args)) as session:
+        bus = Bus(session, args.swarm_id, "cli", listen_impairment_control=False,
+                  seq_base=random.SystemRandom().getrandbits(40) << 20)
+        ready = threading.Event()
+
+        def on_clock(msg, key):
+            if msg.phase == "barrier" and msg.tick >= 60 and not sent:
+                barriers.append(msg.tick)
+                ready.set()
+
+        try:
+            bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage)
+            assert ready.wait(60), up.text()
+            b = barriers[0]
+            sent.append(b + 6)
+            bus.publish(keys.fault_request(args.swarm_id), Fault(kind="kill", target="r2", at=float(b + 6)))
+        finally:
+            bus.close()
+    assert up.wait(120) == 0, up.text()
+    b = barriers[0]
+    rep, truths = up.report(), up.truths()
+    (kill,) = [f for f in rep["faults"] if f["target"] == "r2"]
+    assert (kill["at"], kill["tick"], kill["result"]) == (b + 6, b + 6, "ok"), (b, kill)
+    assert dead_from(truths, "r2")[0] == b + 6
+    assert 6 < BARRIER_STRIDE  # the tick lies inside the stride the barrier at b promised

@@ -35,3 +35,21 @@ def test_next_barrier_of_the_next_tick_or_none_changes_nothing(world):
         world.acks[5] = BarrierAck(tick=5, applied=[], next_barrier=promised)
         world.barrier(5)
         assert world.next_barrier == 0
+
+
+def test_a_second_answer_to_a_passed_barrier_only_lowers_the_promise(world):
+    """A run-time request for a tick inside the stride: the monitor answers the barrier again
+    with a lower next_barrier; the world holds that barrier, never applies the faults twice,
+    and no second answer can raise the promise."""
+    world.acks[5] = BarrierAck(tick=5, applied=[], next_barrier=15)
+    world.barrier(5)
+    assert (world.next_barrier, world.barrier_revision) == (15, float("inf"))
+    world._on_ack(BarrierAck(tick=5, applied=[{"kind": "kill", "target": "r1"}], next_barrier=8), "k")
+    assert world.barrier_revision == 8 and 5 not in world.acks  # not an answer waiting to be applied
+    world._on_ack(BarrierAck(tick=5, applied=[], next_barrier=14), "k")
+    world._on_ack(BarrierAck(tick=5, applied=[], next_barrier=0), "k")  # "the next tick"
+    assert world.barrier_revision == 6
+    # the next barrier's answer starts a new stride: the revision of the old one is gone
+    world.acks[8] = BarrierAck(tick=8, applied=[], next_barrier=18)
+    world.barrier(8)
+    assert (world.next_barrier, world.barrier_revision) == (18, float("inf"))
