@@ -98,7 +98,8 @@ class MonitorChecks:
         # the world's truths it had heard (tests/boxpush, 2 runs in 5 under load): refused, the
         # broadcast was lost to the trace. The robots' own window stays TICK_WINDOW.
         lag = BARRIER_STRIDE if scenario.mode == "lockstep" else 0
-        self.activity = swarm_bus.ActivityGuard(scenario.robot_ids, lambda: self.ticks.ref, ahead=window + lag)
+        self.activity = swarm_bus.ActivityGuard(scenario.robot_ids, lambda: self.ticks.ref, ahead=window + lag,
+                                                per_source=scenario.mode == "realtime")
         self._digests: dict[int, bytes] = {}
 
     def truth(self, msg: Truth, key: str) -> str | None:

@@ -144,7 +144,7 @@ def main(argv: list[str] | None = None) -> int:
     # Incarnation k's seqs start above k << 32: above anything an earlier incarnation sent, so
     # teammates' highest-seen and the world's activity_seqs keep rising across a restart.
     window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
-    checks = ReceiverChecks(args.id, scenario.robot_ids, window)
+    checks = ReceiverChecks(args.id, scenario.robot_ids, window, per_source=not lockstep)
     # (Activity, receipt time on the run clock: realtime only) appended on Zenoh's thread
     arrived: collections.deque = collections.deque()
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
@@ -223,13 +223,14 @@ class ReceiverChecks:
     or an outsider would freeze its clock), teammates' broadcasts by ActivityGuard against
     the same tick."""
 
-    def __init__(self, robot_id: str, robot_ids, window: int):
+    def __init__(self, robot_id: str, robot_ids, window: int, per_source: bool = False):
         self.id = robot_id
         self.ticks = swarm_bus.TickWindow(window)
         # The world's clock has a window of its own: a forged far-future clock and forged
         # sensors of the same tick must not confirm each other's jump.
         self.clock_ticks = swarm_bus.TickWindow(window, repeat_confirms=True)
-        self.activity = swarm_bus.ActivityGuard(robot_ids, self.reference, ahead=window)
+        # realtime: each teammate's broadcasts by its own stream (its ticks are its driver's)
+        self.activity = swarm_bus.ActivityGuard(robot_ids, self.reference, ahead=window, per_source=per_source)
         # forget() until the first sensors after it: the sensors alone take the reference anew
         self.back_from_stop = False
 

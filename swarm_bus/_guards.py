@@ -81,18 +81,27 @@ class ActivityGuard:
     """Checks an Activity broadcast: a robot of the scenario, on its own key, under its own
     name, a seq that belongs to its incarnation (bus seq_base = incarnation << 32), an
     incarnation that rises by at most INCARNATION_STEP (a larger jump needs a second
-    broadcast of that incarnation), and a tick within the window of the receiver's own
-    (`now_tick()`: None when the receiver has none yet)."""
+    broadcast of that incarnation), and a tick within a window.
+
+    Lockstep (the default): the window of the receiver's own tick (`now_tick()`: None when
+    the receiver has none yet), since every process counts the world's ticks. Realtime
+    (``per_source=True``): the window of that robot's own stream, whose first broadcast of
+    each incarnation is its reference. A realtime robot's tick is its own driver's counter,
+    so teammates that boot minutes apart differ by thousands of ticks; judged against the
+    receiver's tick, every broadcast of the later one was refused and it was presumed dead.
+    A glitch (one far-future tick) is still refused until the stream continues it."""
 
     def __init__(self, robot_ids, now_tick: Callable[[], int | None] = lambda: None, ahead: int = TICK_WINDOW,
-                 step: int = INCARNATION_STEP):
+                 step: int = INCARNATION_STEP, per_source: bool = False):
         self.robots = frozenset(robot_ids)
         self.now_tick = now_tick
         self.ahead = ahead
         self.step = step
+        self.per_source = per_source
         self.incarnation: dict[str, int] = {}
         self._pending: dict[str, tuple[int, int]] = {}  # robot -> (incarnation, seq) of a refused jump
         self._ahead: dict[str, int] = {}  # robot -> its newest tick heard beyond this receiver's window
+        self._streams: dict[str, tuple[int, TickWindow]] = {}  # per_source: robot -> (incarnation, its window)
 
     def __call__(self, msg, key: str) -> str | None:
         rid = msg.robot
@@ -103,9 +112,21 @@ class ActivityGuard:
         inc = msg.incarnation
         if msg.seq >> 32 != inc:
             return "seq does not belong to the incarnation"
+        if self.per_source:
+            return self._check_incarnation(rid, inc, msg.seq) or self._own_stream(rid, inc, msg.tick)
         now = self.now_tick()
         if now is not None and msg.tick > now + self.ahead and not self._receiver_behind(rid, msg.tick):
             return TICK_AHEAD
+        return self._check_incarnation(rid, inc, msg.seq)
+
+    def _own_stream(self, rid: str, inc: int, tick: int) -> str | None:
+        known, window = self._streams.get(rid, (-1, None))
+        if window is None or inc > known:  # a new incarnation (a reboot) starts a stream of its own
+            window = TickWindow(self.ahead)
+            self._streams[rid] = (inc, window)
+        return window.check(tick)
+
+    def _check_incarnation(self, rid: str, inc: int, seq: int) -> str | None:
         known = self.incarnation.get(rid, 0)
         if inc <= known + self.step:
             if inc > known:
@@ -113,11 +134,11 @@ class ActivityGuard:
             self._pending.pop(rid, None)
             return None
         pending = self._pending.get(rid)
-        if pending is not None and pending[0] == inc and msg.seq > pending[1]:
+        if pending is not None and pending[0] == inc and seq > pending[1]:
             self.incarnation[rid] = inc  # a second broadcast of that incarnation: a real restart we missed
             del self._pending[rid]
             return None
-        self._pending[rid] = (inc, msg.seq)
+        self._pending[rid] = (inc, seq)
         return INCARNATION_JUMP
 
     def _receiver_behind(self, rid: str, tick: int) -> bool:

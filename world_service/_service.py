@@ -107,7 +107,8 @@ class WorldService:
         # again with a lower next_barrier (docs/protocol.md), which holds until the next barrier.
         self.barrier_consumed: int | None = None  # the barrier whose answer the world has taken
         self.barrier_revision: float = math.inf
-        self.activity_guard = swarm_bus.ActivityGuard(world.possible_agents, lambda: self.tick_now, ahead=self.window)
+        self.activity_guard = swarm_bus.ActivityGuard(world.possible_agents, lambda: self.tick_now, ahead=self.window,
+                                                      per_source=scenario.mode == "realtime")
         self.last_refusal_event = 0.0
         # written by callbacks, read by the main loop, all under self.cond
         self.commands: dict[str, Command] = {}

@@ -12,6 +12,7 @@ python -m tests.porting.broken_driver --robot r0 --swarm-id S --connect tcp/... 
 --no-restart      publishes no more once the agent's token came back after a loss (it never serves a new incarnation)
 --no-token        declares no liveliness token of its own
 --ignore-agent-gone  keeps the last command when the agent's token goes (only its silence watchdog stops it)
+--first-tick N    its tick counter starts at N (a driver that booted N ticks before another)
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ def main() -> None:
     p.add_argument("--swarm-id", required=True)
     p.add_argument("--rate", type=float, default=10.0)
     p.add_argument("--command-timeout", type=float, default=0.5)
+    p.add_argument("--first-tick", type=int, default=0)
     for flag in ("--bad-schema", "--slow", "--jitter", "--ignore-stop", "--no-silence-stop", "--no-restart", "--no-token",
                  "--ignore-agent-gone"):
         p.add_argument(flag, action="store_true")
@@ -70,7 +72,7 @@ def main() -> None:
             f"{keys.prefix(a.swarm_id)}/alive/driver/{a.robot}")
         sensors_key = keys.sensors(a.swarm_id, a.robot)
         pub = bus.session.declare_publisher(sensors_key)
-        tick, t0 = 0, time.monotonic()
+        tick, t0 = a.first_tick, time.monotonic()
         due = t0
         while not stop.is_set():
             with lock:
