@@ -257,7 +257,9 @@ class MonitorService:
         self.queue: queue.SimpleQueue = queue.SimpleQueue()
         self.bus: Bus | None = None
         self.stop_reason: str | None = None
-        self.alive: set[str] = set()
+        # replaced whole on every change (Zenoh's thread), never changed in place: the main
+        # thread iterates it (_counters_missing), and a set changed meanwhile raises
+        self.alive: frozenset[str] = frozenset()
         self._reports: dict[int, ProcessReport] = {}
         self._reports_cond = threading.Condition()
         self._requests = itertools.count(1)
@@ -414,10 +416,7 @@ class MonitorService:
             bus.watch_forgeries(k, (k,))
 
         def on_alive(name: str, alive: bool) -> None:
-            if alive:
-                self.alive.add(name)
-            else:
-                self.alive.discard(name)
+            self.note_alive(name, alive)
             put(("alive", (name, alive), "", self.wall()))
 
         bus.watch_alive(on_alive)
@@ -487,6 +486,9 @@ class MonitorService:
             if item[0] != "clock":
                 self.handle(*item)
         return self.stop_reason
+
+    def note_alive(self, name: str, alive: bool) -> None:
+        self.alive = self.alive | {name} if alive else self.alive - {name}
 
     def _counters_missing(self) -> list[str]:
         """Robots and the world still alive whose final bus_stats has not arrived."""

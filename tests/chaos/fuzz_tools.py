@@ -228,7 +228,7 @@ class Receivers:
         self.world.world.reset(sc.seed)
         self.monitor = MonitorService(sc, SID, tmp / "monitor")
         self.monitor.bus = bus("monitor")
-        self.monitor.alive.add("supervisor")
+        self.monitor.note_alive("supervisor", True)
         clock = swarm_bus.SimClock(sc.tick_seconds)
         self.brain = RobotBrain(sc.robot("r0"), sc, clock, sc.seed)
         args = types.SimpleNamespace(swarm_id=SID, id="r0")

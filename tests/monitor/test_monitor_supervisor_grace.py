@@ -39,6 +39,6 @@ def test_no_supervisor_fails_after_the_grace_not_the_fault_timeout(tmp_path):
 def test_a_supervisor_that_appears_within_the_grace_gets_the_fault(tmp_path):
     svc = service(tmp_path)
     svc.cfg = dict(svc.cfg, fault_timeout=0.5)  # no report will come: end the wait for it soon
-    threading.Timer(0.2, lambda: svc.alive.add("supervisor")).start()
+    threading.Timer(0.2, lambda: svc.note_alive("supervisor", True)).start()
     svc._process_fault(ProcessControl(action="kill", target="robot/r1", request=1))
     assert [m.target for _, m in svc.bus.published] == ["robot/r1"]
