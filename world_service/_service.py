@@ -437,6 +437,7 @@ class WorldService:
             "faults_applied": self.faults_applied, "control_errors": self.control_errors,
             "paused_robots": sorted(self.paused_robots), "run_paused": self.run_paused,
             "activity_seqs": self.current_activity_seqs(), "resumed_from": list(self.resumed_from),
+            "sensors_resent": self.sensors_resent,
         }
 
     def load_service_state(self, st: dict) -> None:
@@ -452,6 +453,7 @@ class WorldService:
         self.run_paused = st["run_paused"]
         self.activity_seqs = dict(st["activity_seqs"])
         self.resumed_from = list(st["resumed_from"])
+        self.sensors_resent = int(st.get("sensors_resent", 0))  # absent from snapshots before it was kept
 
     def save_checkpoint(self, tick: int, ended: bool = False) -> None:
         if self.checkpoint_path is None:

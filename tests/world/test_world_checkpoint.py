@@ -293,3 +293,24 @@ def test_the_last_commands_are_stored_as_one_map_with_each_message_as_the_wire_h
         msgpack.packb(k) + swarm_bus.encode(m) for k, m in last.items())
     back = unpack(blob)["_last"]
     assert back == last and type(back) is dict
+
+
+def test_the_service_counts_survive_a_resume(tmp_path):
+    """Every count world.json reports for the whole run is in the checkpoint: a resumed world
+    goes on from it (sensors_resent was not, and counted from 0 again after a resume)."""
+    import swarm_bus
+    from tests.chaos.fuzz_tools import SID, InertSession, scenario
+    from world_service._service import WorldService
+
+    sc = scenario(tmp_path)
+
+    def service():
+        w = WorldService(swarm_bus.Bus(InertSession(), SID, "world", lockstep=True), sc, make_world(sc))
+        w.world.reset(sc.seed)
+        return w
+
+    before = service()
+    before.sensors_resent, before.robot_ticks, before.barrier_timeouts = 3, 40, 2
+    after = service()
+    after.load_service_state(before.service_state())
+    assert (after.sensors_resent, after.robot_ticks, after.barrier_timeouts) == (3, 40, 2)
