@@ -6,12 +6,44 @@ One place for them, so `swarm sim`, `swarm sweep`, `swarm figures` and the bench
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Iterable
 
-# two-sided 97.5 percent quantiles of Student's t for 1..30 degrees of freedom; 1.96 beyond
-_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
+def student_t_two_sided(t: float, df: int) -> float:
+    """P(|T| <= t) for Student's t with `df` (a whole number >= 1) degrees of freedom: the
+    finite series of Abramowitz & Stegun 26.7.3 (odd df) and 26.7.4 (even df) in
+    theta = atan(t / sqrt(df)), exact for whole df (linear in df)."""
+    if df < 1 or int(df) != df:
+        raise ValueError(f"degrees of freedom {df!r}: a whole number >= 1")
+    theta = math.atan(t / math.sqrt(df))
+    c2, s = math.cos(theta) ** 2, math.sin(theta)
+    if df % 2 == 0:
+        term = total = 1.0
+        for k in range(2, df, 2):  # (1*3*...*(k-1)) / (2*4*...*k) cos^k
+            term *= c2 * (k - 1) / k
+            total += term
+        return s * total
+    if df == 1:
+        return 2.0 * theta / math.pi
+    term = total = math.cos(theta)
+    for k in range(3, df - 1, 2):  # (2*4*...*(k-1)) / (1*3*...*k) cos^k
+        term *= c2 * (k - 1) / k
+        total += term
+    return 2.0 / math.pi * (theta + s * total)
+
+
+@functools.lru_cache(maxsize=256)
+def t_quantile_975(df: int) -> float:
+    """The two-sided 95 percent quantile of Student's t (its 97.5th percentile) for `df`
+    degrees of freedom, to 1e-12: the series above inverted by bisection."""
+    lo, hi = 0.0, 1.0
+    while student_t_two_sided(hi, df) < 0.95:
+        hi *= 2.0
+    while hi - lo > 1e-12 * hi:
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if student_t_two_sided(mid, df) < 0.95 else (lo, mid)
+    return 0.5 * (lo + hi)
 
 
 def mean_ci95(values: Iterable[float]) -> tuple[float, list[float]]:
@@ -22,7 +54,7 @@ def mean_ci95(values: Iterable[float]) -> tuple[float, list[float]]:
     if n < 2:
         return m, [m, m]
     sd = math.sqrt(sum((v - m) ** 2 for v in values) / (n - 1))
-    t = _T975[n - 2] if n - 1 <= len(_T975) else 1.96
+    t = t_quantile_975(n - 1)
     half = t * sd / math.sqrt(n)
     return m, [m - half, m + half]
 
