@@ -113,6 +113,18 @@ class LiveView:
             self.json["/faults"].log(fields)
 
 
+NEEDS = "needs foxglove-sdk: pip install 'alliance-swarm[live]'"
+
+
+def foxglove_missing() -> bool:
+    """No usable foxglove-sdk (the [live] extra): `swarm up --live` says so before it starts."""
+    try:
+        import foxglove  # noqa: F401
+    except ImportError:
+        return True
+    return False
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="swarm live", description="Serve a running swarm to Foxglove (WebSocket, localhost)")
     p.add_argument("--swarm-id", required=True)
@@ -130,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"swarm live: {e}", file=sys.stderr)
         return 2
     except ImportError:
-        print("swarm live: needs foxglove-sdk: pip install 'alliance-swarm[live]'", file=sys.stderr)
+        print(f"swarm live: {NEEDS}", file=sys.stderr)
         return 2
     import foxglove
 

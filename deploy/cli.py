@@ -306,6 +306,12 @@ def _dispatch(args) -> int:
             sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode,
                                     sets=args.set)
             router, mesh = args.router, args.mesh
+        if getattr(args, "live", None) is not None:
+            from ._live import NEEDS, foxglove_missing
+
+            if foxglove_missing():  # as `swarm trace --mcap` without mcap: before anything starts
+                print(f"swarm up: --live {NEEDS}", file=sys.stderr)
+                return 2
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
         try:
             previous = prepare_out(out, sc, resume=getattr(args, "resume", False), force=getattr(args, "force", False))
@@ -372,7 +378,13 @@ def _dispatch(args) -> int:
         if args.output:
             out = Path(args.output)
             context = os.path.relpath(REPO, out.resolve().parent)
-            out.write_text(compose_text(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure))
+            text = compose_text(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure)
+            try:
+                out.parent.mkdir(parents=True, exist_ok=True)
+                out.write_text(text)
+            except OSError as e:
+                print(f"swarm compose: -o {out}: {e.strerror or e}", file=sys.stderr)
+                return 2
             print(f"wrote {out} ({len(sc.robots)} robots, router, world, monitor); build with {REPO / 'deploy' / 'Dockerfile'}")
             if not args.insecure:
                 creds = security.make_credentials(out.parent / CREDENTIALS, sid, [r.id for r in sc.robots], tls=True,
