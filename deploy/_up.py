@@ -50,6 +50,20 @@ def free_port() -> int:
         return s.getsockname()[1]
 
 
+def on_one_machine(scenario: Scenario) -> Scenario:
+    """The scenario as `swarm up` without --connect runs it: [hosts] dropped, so that every
+    process (the monitor reads this placement) is the local supervisor's to start and fault."""
+    if not scenario.hosts:
+        return scenario
+    import copy
+
+    from swarm_bus import parse_scenario
+
+    raw = copy.deepcopy(scenario.raw)
+    raw.pop("hosts", None)
+    return parse_scenario(raw, scenario.source)
+
+
 def make_swarm_id(scenario: Scenario) -> str:
     base = "".join(c if c.isalnum() or c in "_-" else "-" for c in scenario.name)[:24] or "swarm"
     return f"{base}-{uuid.uuid4().hex[:6]}"
@@ -254,6 +268,8 @@ class Launcher:
 
     def run(self) -> int:
         out = self.out
+        if not self.connect:
+            self.scenario = on_one_machine(self.scenario)
         (out / "logs").mkdir(parents=True, exist_ok=True)
         from swarm_bus._scenario import scenario_digest
 

@@ -312,6 +312,10 @@ def _dispatch(args) -> int:
             if foxglove_missing():  # as `swarm trace --mcap` without mcap: before anything starts
                 print(f"swarm up: --live {NEEDS}", file=sys.stderr)
                 return 2
+        if getattr(args, "connect", None) is None:  # one machine: [hosts] ignored, as --resume then compares it
+            from ._up import on_one_machine
+
+            sc = on_one_machine(sc)
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
         try:
             previous = prepare_out(out, sc, resume=getattr(args, "resume", False), force=getattr(args, "force", False))
