@@ -49,6 +49,9 @@ END_DRAIN_SECONDS = 0.3
 END_STATS_SECONDS = 3.0  # wall seconds, after Clock(end), to wait for the bus_stats of every process still alive
 SUPERVISOR_GRACE_SECONDS = 1.0  # a fault waits this long for the supervisor's liveliness, then fails
 ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resumed from a checkpoint)
+# `swarm up` writes its topology to the run folder's run.json (deploy/_runs.py); only in this
+# one (deploy/_up.py: --router, or router faults in the scenario) is the router its supervisor's child
+ROUTER_PROCESS_TOPOLOGY = "router process"
 # A barrier answer may tell the world to skip the barriers of up to this many ticks ahead when
 # nothing is due there (BarrierAck.next_barrier); a run-time request waits at most that long.
 from swarm_bus._messages import BARRIER_STRIDE  # noqa: E402 (the world caps acks with it too)
@@ -597,6 +600,11 @@ class MonitorService:
 
         if f["kind"] not in PROCESS_KINDS and f["kind"] not in SERVICE_KINDS:
             return ""
+        if f["kind"] == "router":
+            topology = self._launcher_topology()
+            if topology and topology != ROUTER_PROCESS_TOPOLOGY:
+                return (f"router: this run has no router process to kill and start again (topology: {topology}); "
+                        f"router faults need `swarm up --router`, or a router fault in the scenario")
         owner = self._supervisor_of(f["target"] if f["kind"] in SERVICE_KINDS else process_name(f["kind"], f["target"]))
         if owner in self.alive:
             return ""
@@ -605,6 +613,17 @@ class MonitorService:
                     f"not alive to carry out a process fault")
         return (f"{f['kind']} {f['target']}: no supervisor is alive to carry out a process fault (process faults "
                 f"need the processes started by `swarm up` or a `swarm node`)")
+
+    def _launcher_topology(self) -> str:
+        """The topology `swarm up` wrote to this run folder's run.json, read at each request (a
+        resumed run may have another); '' when no launcher wrote one (processes by hand, compose)."""
+        import json
+
+        try:
+            topology = json.loads((self.out / "run.json").read_text()).get("topology")
+        except (OSError, ValueError, AttributeError):
+            return ""
+        return topology if isinstance(topology, str) else ""
 
     def record_refusals(self, force: bool = False) -> None:
         """The monitor's own refusals and forgeries seen, into the trace (as every process's are)."""
@@ -841,8 +860,8 @@ def main(argv: list[str] | None = None) -> int:
     return 0
 
 
-# `swarm fault` exit codes: the monitor refused the request as invalid (nothing changed) / could
-# not carry it out or did not answer
+# `swarm fault` exit codes: the monitor refused the request (invalid, or nobody in the run could
+# carry it out: nothing changed) / it failed later or the monitor did not answer
 FAULT_REJECTED_EXIT = 2
 FAULT_FAILED_EXIT = 1
 
@@ -854,8 +873,8 @@ def fault_main(argv: list[str] | None = None) -> int:
     import random
 
     ap = argparse.ArgumentParser(prog="swarm fault", description="Send one fault to a running swarm's monitor and "
-                                 "wait for its answer (exit 0 accepted, 2 rejected as invalid, 1 not carried out or "
-                                 "no answer)")
+                                 "wait for its answer (exit 0 accepted; 2 rejected: invalid, or the run cannot carry "
+                                 "it out, e.g. a router fault with no router process; 1 no answer)")
     ap.add_argument("kind", choices=swarm_bus.FAULT_KINDS)
     ap.add_argument("target", nargs="?", default="", help="robot id, comma list of ids, rule id (heal), or empty")
     ap.add_argument("--swarm-id", required=True)
@@ -914,9 +933,8 @@ def fault_main(argv: list[str] | None = None) -> int:
             bus.close()
     ev = answer[0]
     if ev.name == "fault_rejected":
-        code = FAULT_FAILED_EXIT if (ev.fields or {}).get("code") == "no_carrier" else FAULT_REJECTED_EXIT
         print(f"swarm fault: rejected by the monitor: {ev.text}", file=sys.stderr)
-        return code
+        return FAULT_REJECTED_EXIT
     f = (ev.fields or {}).get("fault") or {}
     print(f"accepted: {f.get('kind', args.kind)} {f.get('target', args.target)} at tick {f.get('at', args.at):g} "
           f"by the monitor of {args.swarm_id}")

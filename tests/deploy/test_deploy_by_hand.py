@@ -2,7 +2,7 @@
 world and the monitor each started on its own. The world waits for the monitor (saying so),
 so the first tick is recorded; every process exits by itself at the end of the run; a robot
 whose world never comes exits after --world-timeout; `swarm fault` says what the monitor
-answered and exits non-zero when it rejects the fault or no supervisor can carry it out."""
+answered and exits 2 when it rejects the fault, as invalid or because no supervisor can carry it out."""
 
 from __future__ import annotations
 
@@ -94,6 +94,6 @@ def test_swarm_fault_waits_for_the_monitors_answer(tmp_path, spawn, port, swarm_
     code, text = fault(swarm_id, client, "kill", "r9")
     assert code == 2 and "rejected by the monitor" in text and "unknown robot" in text, text
     code, text = fault(swarm_id, client, "kill", "r0")
-    assert code == 1 and "no supervisor" in text, text
+    assert code == 2 and "no supervisor" in text, text  # nobody could carry it out: refused, nothing changed
     code, text = fault(swarm_id, client, "loss", "r0", "--param", "probability=0.5")
     assert code == 0 and "accepted: loss r0" in text, text

@@ -15,8 +15,13 @@ import sys
 import uuid
 from pathlib import Path
 
+import psutil
+import pytest
+
+from deploy import _runs
 from deploy.cli import main
-from tests.conftest import REPO
+from monitor import read_records
+from tests.conftest import REPO, wait_until
 
 
 def test_compose_makes_the_folder_of_its_output(tmp_path, capsys):
@@ -133,3 +138,102 @@ def test_live_without_foxglove_exits_2_before_anything_starts(tmp_path):
     lines = [ln for ln in stderr.splitlines() if ln.strip()]
     assert len(lines) == 1 and "foxglove-sdk" in lines[0] and "[live]" in lines[0], stderr
     assert "ws://" not in stdout and not out.exists()  # nothing started, no run folder
+
+
+# --- swarm fault on a run whose topology cannot carry the fault out ---------------------------
+LONG = """
+name = "star"
+ticks = 200000
+seed = 4
+[world]
+targets = 2
+[monitor]
+plots = false
+[[robots]]
+name = "r"
+count = 2
+"""
+
+
+@pytest.fixture
+def detached(tmp_path):
+    """A run started with `swarm up -d` (a star: the launcher's hub), killed whatever happens."""
+    out = tmp_path / "runs" / "star"
+    try:
+        yield out
+    finally:
+        info = _runs.read_json(out / _runs.RUN_FILE) or {}
+        pid = info.get("launcher_pid")
+        if isinstance(pid, int) and _runs.launcher_alive(info):
+            try:
+                kids = psutil.Process(pid).children(recursive=True)
+            except psutil.NoSuchProcess:
+                kids = []
+            for k in kids:
+                try:
+                    k.kill()
+                except psutil.NoSuchProcess:
+                    pass
+            try:
+                os.killpg(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+
+
+@pytest.mark.integration
+def test_a_router_fault_on_a_star_run_is_refused_up_front(tmp_path, detached, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    sc = tmp_path / "star.toml"
+    sc.write_text(LONG)
+
+    def swarm(*args):
+        capsys.readouterr()
+        code = main(list(args))
+        got = capsys.readouterr()
+        return code, got.out, got.err
+
+    code, out, err = swarm("up", str(sc), "-d", "--out", "runs/star")
+    assert code == 0, out + err
+    run_id = out.splitlines()[0]
+    wait_until(lambda: (_runs.read_json(detached / _runs.RUN_FILE) or {}).get("state") == "running", 120,
+               interval=0.2, what="every process live")
+    hand = (detached / "launcher.log").read_text().split()
+    i = hand.index("fault")
+    fault_args = hand[i + 1:hand.index("KIND", i)]
+    code, out, err = swarm("fault", "router", *fault_args, "--wait", "20")
+    lines = [ln for ln in err.splitlines() if ln.strip()]
+    assert code == 2 and len(lines) == 1 and "no router process" in lines[0], out + err
+    assert "accepted" not in out
+    code, out, err = swarm("fault", "kill", "r1", *fault_args, "--wait", "20")  # the supervisor carries this one
+    assert code == 0 and "accepted: kill r1" in out, out + err
+    wait_until(lambda: any(r["rec"] == "fault" for r in read_records(detached / "trace.rec")), 60, interval=0.1,
+               what="the kill applied at the next barrier")
+    code, out, err = swarm("down", run_id)
+    assert code == 0, out + err
+    rep = json.loads((detached / "report.json").read_text())
+    assert [f["kind"] for f in rep["faults"]] == ["kill"] and rep["faults"][0]["result"] == "ok", rep["faults"]
+    assert not [p for p in rep["problems"] if p["code"] == "fault_failed"], rep["problems"]
+
+
+def test_the_monitor_takes_the_router_faults_carrier_from_the_launchers_topology(tmp_path):
+    """run.json's topology (written by `swarm up` before the monitor starts) says whether the
+    supervisor runs a router it can kill: only `--router` (or router faults in the scenario) does."""
+    from monitor._service import ROUTER_PROCESS_TOPOLOGY, MonitorService
+    from swarm_bus import parse_scenario
+
+    sc = parse_scenario({"name": "t", "ticks": 10, "robots": [{"name": "r", "count": 1}], "monitor": {"plots": False}})
+    svc = MonitorService(sc, "t", tmp_path)
+    try:
+        svc.alive.add("supervisor")
+        router = {"kind": "router", "target": "router", "params": {}}
+        assert svc._no_carrier(router) == ""  # no run.json: not `swarm up`'s run, the supervisor answers
+        for topology, refused in ((ROUTER_PROCESS_TOPOLOGY, False), ("star (hub is a router)", True),
+                                  ("peer mesh", True), ("joined router", True)):
+            (tmp_path / "run.json").write_text(json.dumps({"topology": topology}))
+            why = svc._no_carrier(router)
+            assert bool(why) == refused and (not why or f"topology: {topology}" in why), (topology, why)
+        assert svc._no_carrier({"kind": "kill", "target": "r0", "params": {}}) == ""  # the supervisor's, as before
+    finally:
+        svc.writer.close()
+    # the launcher's own words for the topology in which the router is its supervisor's child
+    assert f'"{ROUTER_PROCESS_TOPOLOGY}"' in (REPO / "deploy" / "_up.py").read_text()
