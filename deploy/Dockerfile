@@ -9,6 +9,7 @@ COPY swarm_bus ./swarm_bus
 COPY robot_agent ./robot_agent
 COPY world_service ./world_service
 COPY monitor ./monitor
+# deploy/credentials/ (from `swarm compose -o deploy/...`) is not copied: .dockerignore leaves it out
 COPY deploy ./deploy
 RUN pip install .
 # robots listen for their peers inside the compose network only; the router is published
