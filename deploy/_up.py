@@ -206,6 +206,9 @@ class Launcher:
             return "--swarm-id and --credentials go with --connect ROUTER"
         if router or mesh:
             return "--connect joins a router that runs already: --router and --mesh do not go with it"
+        if self.router_faults:
+            return ("--connect: the scenario has router faults, but the router it joins is nobody's child here to kill "
+                    "and start again; run it without --connect (swarm up then runs the router), or drop them")
         where = self.scenario.placement
         for service in ("world", "monitor"):
             if service in where:

@@ -237,3 +237,12 @@ def test_the_monitor_takes_the_router_faults_carrier_from_the_launchers_topology
         svc.writer.close()
     # the launcher's own words for the topology in which the router is its supervisor's child
     assert f'"{ROUTER_PROCESS_TOPOLOGY}"' in (REPO / "deploy" / "_up.py").read_text()
+
+
+def test_up_connect_refuses_a_scenario_with_router_faults(tmp_path, capsys):
+    f = tmp_path / "s.toml"
+    f.write_text(LONG.replace("ticks = 200000", "ticks = 100") + '[[faults]]\nat = 10\nkind = "router"\n')
+    assert main(["up", str(f), "--connect", "tcp/127.0.0.1:1", "--insecure", "--out", str(tmp_path / "r")]) == 2
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    assert len(err) == 1 and "router faults" in err[0], err
+    assert not (tmp_path / "r").exists()  # nothing started
