@@ -207,6 +207,20 @@ def _ros2_bridge_grants(args, robot_ids: list[str]) -> list:
 
 
 def main(argv: list[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    except BrokenPipeError:
+        # The reader of our output went away (`swarm trace RUN | head`): not our error. Python
+        # ignores SIGPIPE (so must we: a launcher's sockets rely on it); stdout goes to
+        # /dev/null, or its flush at exit would raise again.
+        try:
+            os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        except OSError:
+            pass
+        return 0
+
+
+def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     if argv[:1] == ["report"]:
         from ._report import report_main

@@ -11,6 +11,11 @@ from typing import Any, Sequence, TextIO
 from ._record import scan
 
 
+# What the monitor writes (its own records and the messages it records by their KIND)
+RECORD_KINDS = ("activity", "alive", "barrier", "clock", "close", "command", "event", "fault", "fault_request", "gap",
+                "open", "process_report", "sensors", "truth")
+
+
 def record_kind(rec: dict) -> str:
     return str(rec.get("rec", "?"))
 
@@ -44,7 +49,7 @@ def _summary(rec: dict, start_wall: float | None = None) -> str:
         for k, v in rec.items():
             if k not in ("rec", "wall"):
                 text = json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else str(v)
-                parts.append(f"{k}={text[:120]}")
+                parts.append(f"{k}={text}")  # whole: a value cut mid-JSON hid target and result
     return " ".join(parts)
 
 
@@ -72,6 +77,12 @@ def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> 
     if not res.records and res.size > 0:
         print(f"swarm trace: {path}: not a trace (no record frames in its {res.size} bytes; a trace.rec "
               "starts with b'SWR1')", file=sys.stderr)
+        return 2
+    known = set(RECORD_KINDS) | {record_kind(r) for r in res.records}
+    unknown = [k for k in args.kind if k not in known]
+    if unknown:
+        print(f"swarm trace: --kind {unknown[0]!r}: no such record kind; the kinds are {', '.join(sorted(known))}",
+              file=sys.stderr)
         return 2
     start_wall = next((r["wall"] for r in res.records if isinstance(r.get("wall"), (int, float))), None)
     recs = [r for r in res.records if not args.kind or record_kind(r) in args.kind]

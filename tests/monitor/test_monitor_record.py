@@ -84,3 +84,21 @@ def test_trace_main_filters_and_formats(tmp_path, capsys):
     trace_main([str(path), "--kind", "fault"], out=buf)
     assert "kill" in buf.getvalue()
     assert trace_main([str(tmp_path / "nope.rec")], out=io.StringIO()) == 2
+
+
+def test_trace_main_refuses_an_unknown_kind_and_shows_a_record_whole(tmp_path, capsys):
+    path = tmp_path / "trace.rec"
+    fault = {"kind": "latency", "target": "r1", "at": 300.0, "duration": 50.0, "params": {"latency": 3},
+             "ident": 2000001, "tick": 300, "wall_time": 1766500000.123, "result": "ok", "detail": ""}
+    with RecordWriter(path) as w:
+        for r in records(2):
+            w.append(r)
+        w.append({"rec": "fault", "wall": 3.0, "tick": 300, "fault": fault})
+    assert trace_main([str(path), "--kind", "nonsense"], out=io.StringIO()) == 2
+    err = capsys.readouterr().err
+    assert "--kind 'nonsense': no such record kind" in err and "fault" in err and "truth" in err
+    buf = io.StringIO()
+    assert trace_main([str(path), "--kind", "fault"], out=buf) == 0
+    (line,) = buf.getvalue().splitlines()
+    shown = json.loads(line.split("fault=", 1)[1])  # the whole record, not cut mid-JSON
+    assert shown["target"] == "r1" and shown["result"] == "ok"
