@@ -163,6 +163,10 @@ class CmommtScorer:
         }
 
 
+# completed pushes listed per robot, end and truth at most: a count in a truth (up to 2**62) is not a loop
+PUSHES_PER_UPDATE = 1000
+
+
 class BoxScorer:
     """Box pushing from Truth.box: progress, misalignment, pushes per robot and per end.
     Like CmommtScorer, a repeated tick (a world resumed from its checkpoint) is ignored and counted."""
@@ -213,7 +217,7 @@ class BoxScorer:
         for rid, counts in box.pushes.items():
             before = self._pushes.get(rid, {})
             for end in ("left", "right"):
-                for _ in range(max(0, counts.get(end, 0) - before.get(end, 0))):
+                for _ in range(min(PUSHES_PER_UPDATE, max(0, counts.get(end, 0) - before.get(end, 0)))):
                     start = self._push_start.pop(rid, None)
                     self._pushes_list.append({"robot": rid, "end": end, "tick_end": tick,
                                               "tick_start": start[1] if start and start[0] == end else None})

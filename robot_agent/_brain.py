@@ -18,6 +18,7 @@ Randomness comes only from SeedSequence(scenario seed, robot id, incarnation).
 from __future__ import annotations
 
 import hashlib
+import math
 
 import numpy as np
 
@@ -63,6 +64,31 @@ def spec_after_replace(spec: RobotSpec, scenario: Scenario, body: str | None = N
         spec = dataclasses.replace(spec, controller=controller,
                                    controller_params=dict(scenario.controllers.get(controller, {})))
     return spec
+
+
+EXACT_STEPS = 8  # periods added one at a time, as the cadence always did: the same sums, bit for bit
+
+
+def next_broadcast_after(nb: float, now: float, period: float) -> float:
+    """The first of nb, nb + period, ... after `now` (1e-9 s of slack): after a pause one
+    broadcast, not a burst. Up to EXACT_STEPS periods are added one by one (every normal run's
+    exact figures); a longer jump (a sensors message's clock far ahead) costs one
+    multiplication, not one addition per skipped period (1e15 s at rho = 10 was 1e16 of them)."""
+    limit = now + 1e-9
+    for _ in range(EXACT_STEPS):
+        if nb > limit:
+            return nb
+        nb += period
+    if nb > limit:
+        return nb
+    if not math.isfinite(limit):
+        return math.inf
+    nxt = nb + (math.floor((limit - nb) / period) + 1) * period
+    if nxt - period > limit:  # the division rounded up: one period too far
+        nxt -= period
+    if nxt <= limit:  # rounded down, or a period below the clock's resolution there
+        nxt = nxt + period if nxt + period > limit else math.nextafter(limit, math.inf)
+    return nxt
 
 
 class RobotBrain:
@@ -201,8 +227,7 @@ class RobotBrain:
             self._next_broadcast = now + self._phase_offset
         if now + 1e-9 < self._next_broadcast:
             return False
-        while self._next_broadcast <= now + 1e-9:  # after a pause: one broadcast, not a burst
-            self._next_broadcast += self.period
+        self._next_broadcast = next_broadcast_after(self._next_broadcast, now, self.period)
         return True
 
     def _activity(self, tick: int, now: float) -> Activity:
