@@ -161,6 +161,19 @@ LIVE_ONLY_FIELDS = ("monitor_bus", "record", "pending_faults", "messages", "inva
 DERIVED_EVENTS = frozenset({"suspicion"})
 
 
+def credit_event(observer: RunObserver, msg: Event, key: str) -> None:
+    """An event counts for the process its key names (key "": the monitor's own record), never
+    for the one its payload names: one that names another (source or src) is refused and
+    counted against the key's owner, the only principal the ACL lets put there."""
+    who = keys.event_process(key) if key else "monitor"
+    if who is None:
+        return  # not an event key (the subscription is event/**): nobody's
+    if msg.source != who or msg.src != who:
+        observer.on_misnamed(who, msg.KIND, msg.source if msg.source != who else msg.src)
+        return
+    observer.on_event(who, msg.name, msg.fields)
+
+
 def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict:
     """Feed recorded records to `observer` as the live monitor fed it; returns what the records
     say about the monitor itself (last wall and tick, barrier ticks, applied faults per tick,
@@ -179,9 +192,9 @@ def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict
             elif isinstance(msg, Activity):
                 observer.on_activity(msg, rec.get("wall"))
             elif isinstance(msg, Event):
-                if msg.name in DERIVED_EVENTS and (msg.source or msg.src) == "monitor":
+                if msg.name in DERIVED_EVENTS and not rec.get("key"):
                     continue  # the observer derives these again from the records above
-                observer.on_event(msg.source or msg.src, msg.name, msg.fields)
+                credit_event(observer, msg, rec.get("key") or "")
             elif isinstance(msg, ProcessReport):
                 observer.on_process_report(msg.to_fields())
         elif kind == "clock" and clocks:
@@ -321,7 +334,7 @@ class MonitorService:
                 elif isinstance(msg, Activity):
                     self.observer.on_activity(msg, rec.get("wall"))
                 elif isinstance(msg, Event):
-                    self.observer.on_event(msg.source, msg.name, msg.fields)
+                    credit_event(self.observer, msg, rec.get("key") or "")
                 elif isinstance(msg, ProcessReport):
                     self.observer.on_process_report(msg.to_fields())
             elif kind == "fault":
@@ -388,7 +401,9 @@ class MonitorService:
         bus.subscribe(keys.truth(sid), on("truth"), expect=Truth, check=ck.truth)
         bus.subscribe(keys.clock(sid), on_clock, expect=ClockMessage, check=ck.clock)
         bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity, check=ck.activity)
-        bus.subscribe(keys.all_events(sid), on("event"), expect=Event)
+        # own_name: an event under the monitor's name is never its own here (a sole bus), but
+        # someone's on their own key: credit_event counts it against that key's owner
+        bus.subscribe(keys.all_events(sid), on("event"), expect=Event, own_name=True)
         bus.subscribe(keys.fault_request(sid), on_request, expect=Fault, check=ck.fault_request)
         every = int(self.cfg.get("record_io_every", 0))
         if every > 0:
@@ -557,7 +572,7 @@ class MonitorService:
                 self.stop_reason = "end"
         elif kind == "event":
             self.writer.append(_msg_record(msg, key, wall))
-            self.observer.on_event(msg.source or msg.src, msg.name, msg.fields)
+            credit_event(self.observer, msg, key)
         elif kind in ("sensors", "command"):
             self.writer.append(_msg_record(msg, key, wall))  # input to no score: for replay and viewers
         elif kind == "process_report":

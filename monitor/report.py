@@ -31,6 +31,7 @@ from ._suspicions import SuspicionTracker
 from .scoring import BoxScorer, CmommtScorer
 
 DETECTABLE_KINDS = ("kill", "stop", "pause", "replace")  # faults that silence a robot's broadcasts
+MISNAMED_KEPT = 64  # distinct (kind, name claimed) counted per principal; beyond, "kind:other"
 _SERIES_CAP = 20_000  # points kept per trajectory series; beyond it every other point is dropped
 
 
@@ -95,6 +96,8 @@ class RunObserver:
         self._robot_set = set(self.robot_ids)
         # process -> its latest "messages_refused" report (refused/forged counts by kind:reason)
         self.refusals: dict[str, dict] = {}
+        # process -> {"kind:name claimed": n}: messages on its own key naming another process
+        self.misnamed: dict[str, dict[str, int]] = {}
         self.cmommt = CmommtScorer(self.tick_seconds, ticks_planned=getattr(scenario, "ticks", None))
         self.box = BoxScorer(world.get("box_goal"), world.get("box_misalignment_limit")) if self.world_kind == "boxpush" else None
         self.last_tick = -1
@@ -265,9 +268,28 @@ class RunObserver:
             inc = inc if isinstance(inc, int) and not isinstance(inc, bool) else 0
             self.process_stats.setdefault(str(source), {})[inc] = dict(fields)
         elif name == "messages_refused" and isinstance(fields, dict):
-            self.refusals[str(source)] = {"refused": _counts(fields.get("refused")), "forged": _counts(fields.get("forged"))}
+            self._merge_refusals(str(source), fields)
         elif name == "run_ended" and isinstance(fields, dict) and ("refused" in fields or "forged" in fields):
-            self.refusals[str(source)] = {"refused": _counts(fields.get("refused")), "forged": _counts(fields.get("forged"))}
+            self._merge_refusals(str(source), fields)
+
+    def _merge_refusals(self, source: str, fields: dict) -> None:
+        """A process's refusal counts only grow (each report is its running total): a later
+        report, an empty one included, never lowers what an earlier one said."""
+        kept = self.refusals.setdefault(source, {"refused": {}, "forged": {}})
+        for part in ("refused", "forged"):
+            have = kept[part]
+            for tag, n in _counts(fields.get(part)).items():
+                if n > have.get(tag, 0) and (tag in have or len(have) < 256):
+                    have[tag] = n
+
+    def on_misnamed(self, principal: str, kind: str, claimed: str) -> None:
+        """A message on `principal`'s own key naming another process as its sender: refused,
+        and counted against the key's owner (the only one the ACL lets put there)."""
+        mine = self.misnamed.setdefault(principal, {})
+        tag = f"{kind}:{claimed[:128]}"
+        if tag not in mine and len(mine) >= MISNAMED_KEPT:
+            tag = f"{kind}:other"
+        mine[tag] = mine.get(tag, 0) + 1
 
     def on_process_report(self, report: dict) -> None:
         self.process_reports.append(dict(report))
@@ -288,6 +310,12 @@ class RunObserver:
         if nxt < end:
             out.append([nxt, end - 1])
         return [r for r in out if r[0] <= r[1]]
+
+    def _refusals_out(self) -> dict:
+        out = {p: {k: dict(v) for k, v in r.items()} for p, r in self.refusals.items()}
+        for p, tags in self.misnamed.items():
+            out.setdefault(p, {"refused": {}, "forged": {}})["sent_as_others"] = dict(tags)
+        return dict(sorted(out.items()))
 
     # --- reading ----------------------------------------------------------
     def unanswered(self) -> list[dict]:
@@ -361,7 +389,7 @@ class RunObserver:
             "events": dict(self.events),
             "process_reports": list(self.process_reports),
             # per process: messages its receiver checks refused, and messages seen forged under its name
-            "refusals": {p: dict(r) for p, r in sorted(self.refusals.items())},
+            "refusals": self._refusals_out(),
         }
         if not self.takeovers_meaningful:
             out["takeovers_note"] = ("none reported: in CMOMMT every robot does the same tasks (track, search), "
@@ -450,7 +478,7 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
             notes.append(_problem("activity_missed_by_fault", text + ", during scheduled " + " and ".join(explaining) + " faults"))
         else:
             problems.append(_problem("activity_missed", text))
-    controls, intrusions, data, forged = [], [], 0, []
+    controls, intrusions, data, forged, misnamed = [], [], 0, [], []
     jumped = 0
     jumps = len([f for f in report.get("faults", []) if f.get("kind") == "router"]) if report.get("mode") == "realtime" else 0
     # a robot stopped (pause) past its lease comes back with a stale tick reference: its first
@@ -477,6 +505,11 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
         for kind, n in (r.get("forged") or {}).items():
             if n:
                 forged.append(f"{proc} saw {n} {kind} message(s) under its name that it never sent")
+        others = {t: n for t, n in (r.get("sent_as_others") or {}).items() if isinstance(n, int) and n > 0}
+        if others:
+            named = ", ".join(f"{t.partition(':')[2] or '(empty)'} {n}" for t, n in sorted(others.items())[:5])
+            misnamed.append(f"{proc} put {sum(others.values())} message(s) on its own key naming another process "
+                            f"as their sender ({named}{', ...' if len(others) > 5 else ''})")
     if jumped:
         notes.append(_problem("ticks_jumped_by_fault", f"{jumped} messages refused as ahead of the receivers' tick "
                               f"window right after {jumps} scheduled router outage(s) and {sum(pauses.values())} "
@@ -486,6 +519,9 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
     if forged:
         problems.append(_problem("forged_messages_seen", "; ".join(forged) + " (only the transport's access control "
                                  "keeps such messages off the bus: docs/security.md)"))
+    if misnamed:
+        problems.append(_problem("sent_as_others", "; ".join(misnamed) + ": refused and credited to no one else "
+                                 "(whoever holds that process's credential sent them: docs/security.md)"))
     if data > threshold:
         problems.append(_problem("intrusion_refused", f"{data} messages refused by receiver checks "
                                  f"(more than {threshold}: a second sender or a broken driver)"))

@@ -184,7 +184,7 @@ class Bus:
 
     # --- subscribing -------------------------------------------------------
     def subscribe(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None, *,
-                  in_order: bool = False) -> None:
+                  in_order: bool = False, own_name: bool = False) -> None:
         """handler(msg, key) for every valid message on `key_expr` that the impairment
         layer lets through, on a thread of its own (zenoh-python runs each callback
         subscriber on a Python thread of its own; or the delay timer's). `expect`: a
@@ -195,10 +195,12 @@ class Bus:
         `in_order`: the handler runs on Zenoh's network thread itself, so it is done before
         any sample that arrived after this one reaches any subscription of the session
         (each has its own thread or queue). Only for rare messages with a quick handler: the
-        session's receive path waits for it (and for the GIL)."""
+        session's receive path waits for it (and for the GIL).
+        `own_name` (a sole bus only): deliver samples that carry this process's name too, to
+        the check and handler (they cannot be its own), instead of dropping them as echoes."""
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-        callback = self._receiver(handler, expect, fixed_key, check)
+        callback = self._receiver(handler, expect, fixed_key, check, own_name=own_name and self.sole)
         if self.prof is not None:
             callback = self._timed(callback, "cpu:zenoh_cb:" + (expect.KIND if isinstance(expect, type) else key_expr))
         if in_order:
@@ -325,7 +327,8 @@ class Bus:
         callback = on_sample if self.prof is None else self._timed(on_sample, "cpu:zenoh_cb:forgery-watch")
         self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
 
-    def _receiver(self, handler: Handler, expect, fixed_key: str | None, check: Check | None = None) -> Callable[[object], None]:
+    def _receiver(self, handler: Handler, expect, fixed_key: str | None, check: Check | None = None,
+                  own_name: bool = False) -> Callable[[object], None]:
         """The Zenoh callback of one subscription, as one closure over what it needs: it
         runs for every sample, so it avoids every attribute lookup it can. Nothing escapes
         it into Zenoh's thread."""
@@ -350,7 +353,7 @@ class Bus:
                     self._count_invalid(e)
                     return
                 src = msg.src
-                if src == name:
+                if src == name and not own_name:
                     return  # our own publication echoed on a wildcard
                 kind = msg.KIND
                 received[kind] += 1

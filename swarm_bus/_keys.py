@@ -133,6 +133,15 @@ def all_events(swarm_id: str) -> str:
     return f"{prefix(swarm_id)}/event/**"
 
 
+def event_process(key: str) -> str | None:
+    """'swarm/s/event/robot/r3' -> 'robot/r3': the process whose events go on that key (the
+    only one the ACL lets put there), for any swarm id; None when it is no event key."""
+    parts = key.split("/")
+    if len(parts) < 4 or parts[0] != ROOT or parts[2] != "event" or not all(_CHUNK.match(p) for p in parts[3:]):
+        return None
+    return "/".join(parts[3:])
+
+
 # --- liveliness -------------------------------------------------------------
 def liveliness(swarm_id: str, role: str, ident: str | None = None) -> str:
     return f"{prefix(swarm_id)}/alive/{process_name(role, ident)}"

@@ -10,7 +10,7 @@ import pytest
 
 from monitor import BoxScorer, read_records
 from monitor._service import MonitorService
-from swarm_bus import BoxTruth, ClockMessage, Event, Truth, parse_scenario
+from swarm_bus import BoxTruth, ClockMessage, Event, Truth, keys, parse_scenario
 from tests.monitor.test_monitor_process import scenario_file, standins, start_monitor  # noqa: F401 (fixture)
 
 
@@ -33,10 +33,10 @@ def test_events_just_after_the_end_clock_are_still_recorded(tmp_path):
                           "monitor": {"plots": False}})
     svc = MonitorService(scn, "s1", tmp_path)
     end = ClockMessage(tick=3, time=0.3, phase="end")
-    ended = Event(source="world", name="run_ended", text="completed", tick=3, fields={"outcome": "completed"})
+    ended = Event(source="world", name="run_ended", text="completed", tick=3, fields={"outcome": "completed"}, src="world")
     svc.queue.put(("clock", end, "clock", time.time()))
     # the event arrives after the clock, as seen over zenoh (different keys, no order between them)
-    late = threading.Timer(0.12, lambda: svc.queue.put(("event", ended, "event/world", time.time())))
+    late = threading.Timer(0.12, lambda: svc.queue.put(("event", ended, keys.event("s1", "world"), time.time())))
     late.start()
     try:
         assert svc.run(threading.Event()) == "end"

@@ -1,7 +1,7 @@
 """A process that tries to harm a swarm through its Zenoh hub, speaking the project's own codec.
 
 usage: attacker.py --swarm-id SID --victim r1 [--as r0] [--seconds S] [--attack NAME ...] [--put KEY ...]
-                   [--token KEY ...] SESSION-FLAGS...
+                   [--put-bytes N] [--put-every S] [--token KEY ...] SESSION-FLAGS...
 
 Prints one JSON line: {"connected": bool, "error": str}, then (connected) publishes every
 chosen attack every 20 ms, with forged `src`, until S seconds passed or SIGTERM; prints
@@ -15,10 +15,11 @@ import json
 import signal
 import sys
 import threading
+import time
 
 import swarm_bus
-from swarm_bus import (Activity, BarrierAck, ClockMessage, Command, Fault, ImpairmentControl, ProcessControl, Sensors,
-                       Truth, encode, keys)
+from swarm_bus import (Activity, BarrierAck, ClockMessage, Command, Event, Fault, ImpairmentControl, ProcessControl,
+                       Sensors, Truth, encode, keys)
 
 
 def attacks(sid: str, victim: str, me: str) -> dict[str, list[tuple[str, object]]]:
@@ -38,12 +39,33 @@ def attacks(sid: str, victim: str, me: str) -> dict[str, list[tuple[str, object]
         "ack": [(keys.barrier_ack(sid), BarrierAck(tick=t, src="monitor")) for t in range(0, 200, 5)],
         "impair": [(keys.impairment(sid), ImpairmentControl(op="set", rules=[{"id": "x", "loss": 1.0}], src="monitor"))],
         "own_activity": [(keys.activity(sid, me), Activity(robot=me, tick=0, time=0.0, src=f"robot/{me}"))] if me else [],
+        # on its own legal event key: events naming others as their source (in the payload, the
+        # envelope or both), empty refusal reports and zeroed counters meant to erase others' counts
+        "own_events": own_events(sid, me) if me else [],
         # a driver's: its own body's sensors, and another robot's
         "own_sensors": [(keys.sensors(sid, me), Sensors(robot=me, tick=0, time=0.0, pose=[0, 0, 0], sensing_range=1.0,
                                                         src=f"driver/{me}"))] if me else [],
         "sensors": [(keys.sensors(sid, victim), Sensors(robot=victim, tick=0, time=0.0, pose=[0, 0, 0], sensing_range=1.0,
                                                         src="world"))],
     }
+
+
+def own_events(sid: str, me: str) -> list[tuple[str, object]]:
+    key, mine = keys.event(sid, "robot", me), f"robot/{me}"
+    failed = {"fault": {"tick": 3, "kind": "kill", "target": "r1", "detail": "forged"}}
+    zeroed = {"incarnation": 0, "sent": 0, "received": 0, "dropped": 0, "final": True}
+    out = []
+    for other in ("robot/r1", "world", "monitor"):
+        out += [(key, Event(source=other, name="messages_refused", fields={"refused": {"command:x": 50},
+                                                                         "forged": {"command": 5}}, src=mine)),
+                (key, Event(source=other, name="messages_refused", fields={}, src=mine)),
+                (key, Event(source=other, name="messages_refused", fields={}, src=other)),
+                (key, Event(source=other, name="bus_stats", fields=zeroed, src=mine)),
+                (key, Event(source=mine, name="run_ended", fields={"refused": {}}, src=other))]
+    out += [(key, Event(source="monitor", name="fault_failed", fields=failed, src=mine)),
+            (key, Event(source="monitor", name="fault_failed", fields=failed, src="monitor")),
+            (key, Event(source=mine, name="messages_refused", fields={}, src=mine))]  # its own: legal, empty
+    return out
 
 
 def main() -> int:
@@ -54,6 +76,8 @@ def main() -> int:
     p.add_argument("--seconds", type=float, default=60.0)
     p.add_argument("--attack", action="append", default=[])
     p.add_argument("--put", action="append", default=[], metavar="KEY", help="also put a few raw bytes on KEY (any key)")
+    p.add_argument("--put-bytes", type=int, default=0, metavar="N", help="--put payloads of N bytes instead")
+    p.add_argument("--put-every", type=float, default=0.0, metavar="S", help="--put at most every S seconds")
     p.add_argument("--token", action="append", default=[], metavar="KEY", help="also declare a liveliness token KEY")
     swarm_bus.add_session_arguments(p)
     a = p.parse_args()
@@ -62,7 +86,8 @@ def main() -> int:
     # the harness asks for the stacks of an attacker that does not exit (tests/security: stop_attacker)
     faulthandler.register(signal.SIGUSR1, all_threads=True)
     table = attacks(a.swarm_id, a.victim, a.me)
-    chosen = a.attack or ([] if (a.put or a.token) else [k for k in table if k not in ("own_activity", "own_sensors")])
+    chosen = a.attack or ([] if (a.put or a.token) else [k for k in table if k not in ("own_activity", "own_sensors",
+                                                                                      "own_events")])
     try:
         ctx = swarm_bus.open_session(swarm_bus.options_from_args(a))
         session = ctx.__enter__()
@@ -78,14 +103,17 @@ def main() -> int:
         tokens = [session.liveliness().declare_token(k) for k in a.token]
         deadline = threading.Timer(a.seconds, stop.set)
         deadline.start()
+        next_put = 0.0
         while not stop.is_set():
             for name in chosen:
                 for key, msg in table[name]:
                     session.put(key, encode(msg, seq=sent + 1))  # rising, never taken for a duplicate
                     sent += 1
-            for key in a.put:
-                session.put(key, b"\x00forged")
-                sent += 1
+            if time.monotonic() >= next_put:
+                next_put = time.monotonic() + a.put_every
+                for key in a.put:
+                    session.put(key, b"\x00" * a.put_bytes if a.put_bytes else b"\x00forged")
+                    sent += 1
             stop.wait(0.02)
         deadline.cancel()
         # The count is final here: printed before the undeclares and the close, so that an

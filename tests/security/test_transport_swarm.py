@@ -138,3 +138,49 @@ def test_ablation_insecure_lets_an_outsider_kill_a_robot(tmp_path):
     rep = json.loads((out / "report.json").read_text())
     assert rep["launcher"]["security"] == {"enabled": False, "reason": "--insecure"}
     assert "kill requested" in exits(rep, "robot/r1"), rep["processes"]["robot/r1"]
+
+
+def test_a_robots_own_credential_cannot_put_the_blame_on_others(tmp_path):
+    """Robot r0's credential, on its own legal key event/robot/r0, names robot/r1, the world and
+    the monitor as the source of refusal reports, counters, a failed fault and empty reports
+    meant to erase their counts. The blame lands on r0 (its key's owner) and nowhere else; no
+    count of the others is erased; the score is the attack-free run's."""
+    p, out = start_up(tmp_path, "clean")
+    code, text = finish(p)
+    assert code == 0, text
+    clean = json.loads((out / "report.json").read_text())
+
+    p, out = start_up(tmp_path, "attacked")
+    a = None
+    try:
+        sid, hub = hub_of(out)
+        a = attacker(sid, hub, "--as", "r0", "--attack=own_events", "--user", "robot-r0", "--password-file",
+                     str(out / "credentials" / "robot-r0.password"))
+        code, text = finish(p)
+    finally:
+        result = stop_attacker(a) if a else []
+    assert result and result[0]["connected"] is True and result[-1]["sent"] > 100, result
+    rep = json.loads((out / "report.json").read_text())
+    assert code == 1, text  # r0's forgery fails the run, and only it
+    assert [pr["code"] for pr in rep["problems"]] == ["sent_as_others"], rep["problems"]
+    assert "robot/r0 put" in rep["problems"][0]["message"]
+    assert rep["faults_failed"] == [] and rep["end_reason"] == "end"
+    assert rep["cmommt"]["A"] == clean["cmommt"]["A"] and rep["cmommt"]["per_robot"] == clean["cmommt"]["per_robot"]
+    blamed = rep["refusals"]["robot/r0"]["sent_as_others"]
+    assert {t.partition(":")[2] for t in blamed} == {"robot/r1", "world", "monitor"}, blamed
+    assert sum(blamed.values()) > 100
+    for proc, r in rep["refusals"].items():  # nothing charged to anyone else
+        if proc != "robot/r0":
+            assert r == clean["refusals"].get(proc, {"refused": {}, "forged": {}}), (proc, r)
+            assert "sent_as_others" not in r
+    # the others' counters are their own final reports, not the zeroed forgeries
+    for proc in ("robot/r1", "robot/r2", "world"):
+        mine, theirs = rep["messages"]["by_process"][proc], clean["messages"]["by_process"][proc]
+        assert mine["sent"] > 0 and mine["incarnations_reported"] == [0], (proc, mine)
+        if proc != "world":  # a robot's sends are its lockstep run's: the same as attack-free
+            assert mine["sent"] == theirs["sent"], (proc, mine, theirs)
+    from monitor._service import rebuild_report  # `swarm report`: the same blame from the trace alone
+
+    rebuilt, _ = rebuild_report(out)
+    assert rebuilt["refusals"] == rep["refusals"] and rebuilt["problems"] == rep["problems"]
+
