@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from typing import Any, Iterable
 
-from swarm_bus import Activity, Truth
+from swarm_bus import MAX_PAYLOAD, Activity, Truth
 
 from ._faults import LINK_KINDS, ROBOT_TARGET_KINDS
 from ._seqgaps import SeqGaps
@@ -527,6 +527,13 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
                                  f"(more than {threshold}: a second sender or a broken driver)"))
     elif data:
         notes.append(_problem("messages_refused", f"{data} messages refused by receiver checks (at most {threshold} tolerated)"))
+    by_process = (report.get("messages") or {}).get("by_process") if isinstance(report.get("messages"), dict) else None
+    big = {str(p): t["oversize"] for p, t in (by_process or {}).items()
+           if isinstance(t, dict) and isinstance(t.get("oversize"), int) and t["oversize"] > 0}
+    if big:
+        notes.append(_problem("oversize_dropped", f"{sum(big.values())} payload(s) over the {MAX_PAYLOAD}-byte cap dropped "
+                              "unread by their receivers (" + ", ".join(f"{p} {n}" for p, n in sorted(big.items())[:8])
+                              + "): no process of the swarm sends one, so a sender outside the protocol"))
     return problems, notes
 
 

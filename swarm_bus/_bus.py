@@ -94,6 +94,7 @@ class Bus:
         self._lock = threading.Lock()
         self.received: Counter[str] = Counter()
         self.invalid: Counter[str] = Counter()
+        self.oversize = 0  # payloads over MAX_PAYLOAD, dropped unread (not malformed: never decoded)
         self.dropped: Counter[str] = Counter()  # by impairment
         self.duplicated: Counter[str] = Counter()
         self.handler_errors: Counter[str] = Counter()
@@ -344,7 +345,7 @@ class Bus:
                     return  # DELETE samples carry no payload
                 data = sample.payload.to_bytes()
                 if len(data) > MAX_PAYLOAD:  # before any decoding work
-                    self._count_invalid(InvalidMessage("oversize", f"{len(data)} bytes, the cap is {MAX_PAYLOAD}"))
+                    self._count_oversize(len(data), fixed_key or str(sample.key_expr))
                     return
                 key = fixed_key or str(sample.key_expr)
                 try:
@@ -406,6 +407,13 @@ class Bus:
                 self._deliver(handler, msg, key)
             else:
                 self._schedule(d, handler, msg, key, msg_tick)
+
+    def _count_oversize(self, size: int, key: str) -> None:
+        self.oversize += 1
+        if "oversize" not in self._logged_invalid:
+            self._logged_invalid.add("oversize")
+            log.warning("%s: dropped a payload of %d bytes on %s unread, the cap is %d (logged once)", self.name, size,
+                        key[:200], MAX_PAYLOAD)
 
     def _count_invalid(self, e: InvalidMessage) -> None:
         kind = bounded_kind(e.kind)
@@ -606,6 +614,7 @@ class Bus:
             "duplicated_by_impairment": sum(self.duplicated.values()),
             "delayed_by_impairment": sum(self.delayed_count.values()),
             "invalid": sum(self.invalid.values()),
+            "oversize": self.oversize,
             "handler_errors": sum(self.handler_errors.values()),
             "refused": dict(self.refused),
             "forged": dict(self.forged),

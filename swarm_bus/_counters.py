@@ -19,13 +19,13 @@ STATS_LOG_SECONDS = 5.0  # wall seconds between the log lines a killed process l
 LOG_MARK = "bus_stats "
 # the fields of a bus_stats map that are counts (summed over incarnations in the report)
 COUNT_FIELDS = ("sent", "received", "dropped", "dropped_by_impairment", "malformed", "refused",
-                "duplicated_by_impairment", "delayed_by_impairment", "handler_errors")
+                "duplicated_by_impairment", "delayed_by_impairment", "handler_errors", "oversize")
 _START = re.compile(r"\| --- start incarnation (\d+)")
 
 
 def counters(stats: dict, incarnation: int = 0, final: bool = False) -> dict:
     """The bus_stats map from ``Bus.stats()``: flat counts only. ``dropped`` is every valid or
-    malformed message not handed to the process (impairment, malformed, refused by its checks);
+    malformed message not handed to the process (impairment, malformed, oversize, refused by its checks);
     ``final``: sent at exit (not a periodic line)."""
     refused = sum(v for v in (stats.get("refused") or {}).values() if isinstance(v, int))
     out: dict[str, Any] = {
@@ -34,13 +34,14 @@ def counters(stats: dict, incarnation: int = 0, final: bool = False) -> dict:
         "received": int(stats.get("received", 0)),
         "dropped_by_impairment": int(stats.get("dropped_by_impairment", 0)),
         "malformed": int(stats.get("invalid", 0)),
+        "oversize": int(stats.get("oversize", 0)),  # over the payload cap, dropped unread
         "refused": int(refused),
         "duplicated_by_impairment": int(stats.get("duplicated_by_impairment", 0)),
         "delayed_by_impairment": int(stats.get("delayed_by_impairment", 0)),
         "handler_errors": int(stats.get("handler_errors", 0)),
         "final": bool(final),
     }
-    out["dropped"] = out["dropped_by_impairment"] + out["malformed"] + out["refused"]
+    out["dropped"] = out["dropped_by_impairment"] + out["malformed"] + out["oversize"] + out["refused"]
     return out
 
 

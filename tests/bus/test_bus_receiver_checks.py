@@ -9,6 +9,7 @@ import msgpack
 import pytest
 
 import swarm_bus
+import swarm_bus._counters
 from swarm_bus import Activity, ActivityGuard, Sensors, TickWindow, encode, keys
 from swarm_bus._guards import INCARNATION_JUMP, TICK_AHEAD
 from tests.conftest import wait_until
@@ -74,8 +75,11 @@ def test_oversize_payloads_and_invented_kinds_are_counted_in_bounded_buckets(ses
             session.put(key, b"\x00" * (swarm_bus.MAX_PAYLOAD + 1))
             for i in range(300):  # a sender inventing kinds cannot grow the counters or the log
                 session.put(key, msgpack.packb({"v": 1, "k": f"kind{i}", "src": "x", "seq": 1}))
-            wait_until(lambda: sum(bus.invalid.values()) == 301, 10, what="all counted")
-        assert dict(bus.invalid) == {"oversize": 1, "other": 300} and not got
+            wait_until(lambda: sum(bus.invalid.values()) == 300, 10, what="all counted")
+            wait_until(lambda: bus.stats().get("oversize") == 1, 10, what="the oversize payload counted")
+        # an oversize payload has its own counter, not malformed's (bus_stats: report.json's messages)
+        assert dict(bus.invalid) == {"other": 300} and not got
+        assert swarm_bus._counters.counters(bus.stats())["oversize"] == 1
         assert len([r for r in caplog.records if "dropped" in r.getMessage()]) == 2
 
 

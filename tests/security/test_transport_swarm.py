@@ -184,3 +184,27 @@ def test_a_robots_own_credential_cannot_put_the_blame_on_others(tmp_path):
     rebuilt, _ = rebuild_report(out)
     assert rebuilt["refusals"] == rep["refusals"] and rebuilt["problems"] == rep["problems"]
 
+
+def test_payloads_over_the_size_cap_have_their_own_count_and_a_note(tmp_path):
+    """Robot r0's credential puts 1 MiB + 1 byte payloads on its own activity key: every receiver
+    drops them unread and counts them as `oversize` (not malformed) in report.json's messages,
+    and the verdict says so in a note."""
+    p, out = start_up(tmp_path, "oversize")
+    a = None
+    try:
+        sid, hub = hub_of(out)
+        from swarm_bus import MAX_PAYLOAD, keys
+
+        a = attacker(sid, hub, "--user", "robot-r0", "--password-file", str(out / "credentials" / "robot-r0.password"),
+                     "--put", keys.activity(sid, "r0"), "--put-bytes", str(MAX_PAYLOAD + 1), "--put-every", "0.2")
+        code, text = finish(p)
+    finally:
+        result = stop_attacker(a) if a else []
+    assert result and result[0]["connected"] is True and result[-1]["sent"] >= 2, result
+    assert code == 0, text  # a note, not a failure
+    rep = json.loads((out / "report.json").read_text())
+    msgs = rep["messages"]
+    assert msgs["oversize"] > 0 and msgs["malformed"] == 0, msgs
+    for proc in ("monitor", "world", "robot/r1", "robot/r2"):  # every subscriber of activity
+        assert msgs["by_process"][proc]["oversize"] > 0, (proc, msgs["by_process"][proc])
+    assert [n["code"] for n in rep["notes"] if n["code"] == "oversize_dropped"] == ["oversize_dropped"], rep["notes"]
