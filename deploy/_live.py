@@ -113,6 +113,22 @@ class LiveView:
             self.json["/faults"].log(fields)
 
 
+# What the view shows under a process's name is what that process's own key carried: a payload
+# naming another process (the ACL lets each put only on its own keys) is refused.
+def truth_check(msg: Truth, key: str) -> str | None:
+    return None if msg.src == "world" else "not from the world"
+
+
+def activity_check(msg: Activity, key: str) -> str | None:
+    own = f"robot/{msg.robot}"
+    return None if msg.src == own and key.endswith(f"/{own}/activity") else "src or key is not the robot's own"
+
+
+def event_check(msg: Event, key: str) -> str | None:
+    who = keys.event_process(key)
+    return None if who is not None and msg.source == msg.src == who else "source is not its key's process"
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(prog="swarm live", description="Serve a running swarm to Foxglove (WebSocket, localhost)")
     p.add_argument("--swarm-id", required=True)
@@ -143,9 +159,9 @@ def main(argv: list[str] | None = None) -> int:
     try:
         with swarm_bus.open_bus(options, args.swarm_id, "cli") as bus:
             sid = args.swarm_id
-            bus.subscribe(keys.truth(sid), view.on_truth, expect=Truth)
-            bus.subscribe(keys.all_activity(sid), view.on_activity, expect=Activity)
-            bus.subscribe(keys.all_events(sid), view.on_event, expect=Event)
+            bus.subscribe(keys.truth(sid), view.on_truth, expect=Truth, check=truth_check)
+            bus.subscribe(keys.all_activity(sid), view.on_activity, expect=Activity, check=activity_check)
+            bus.subscribe(keys.all_events(sid), view.on_event, expect=Event, check=event_check)
             stop.wait()
     finally:
         server.stop()
