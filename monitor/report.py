@@ -31,6 +31,9 @@ from ._suspicions import SuspicionTracker
 from .scoring import BoxScorer, CmommtScorer
 
 DETECTABLE_KINDS = ("kill", "stop", "pause", "replace")  # faults that silence a robot's broadcasts
+# processes, and event names or incarnations per process, the observer keeps counts for: what a
+# message names costs bounded memory (beyond: not kept, or counted as "other")
+PROCESSES_KEPT, NAMES_KEPT = 4096, 256
 MISNAMED_KEPT = 64  # distinct (kind, name claimed) counted per principal; beyond, "kind:other"
 _SERIES_CAP = 20_000  # points kept per trajectory series; beyond it every other point is dropped
 
@@ -255,7 +258,8 @@ class RunObserver:
         self.liveliness.append({"process": process, "alive": alive, "wall_time": wall, "tick": self.last_tick})
 
     def on_event(self, source: str, name: str, fields: dict | None = None) -> None:
-        self.events[name] = self.events.get(name, 0) + 1
+        counted = name if name in self.events or len(self.events) < NAMES_KEPT else "other"
+        self.events[counted] = self.events.get(counted, 0) + 1
         if name == "fault_failed" and source == "monitor" and isinstance(fields, dict) and isinstance(fields.get("fault"), dict):
             f = fields["fault"]
             if len(self.faults_failed) < FAILED_KEPT:
@@ -266,7 +270,9 @@ class RunObserver:
         if name == "bus_stats" and isinstance(fields, dict):
             inc = fields.get("incarnation", 0)
             inc = inc if isinstance(inc, int) and not isinstance(inc, bool) else 0
-            self.process_stats.setdefault(str(source), {})[inc] = dict(fields)
+            incs = self._kept(self.process_stats, str(source))
+            if incs is not None and (inc in incs or len(incs) < NAMES_KEPT):
+                incs[inc] = dict(fields)
         elif name == "messages_refused" and isinstance(fields, dict):
             self._merge_refusals(str(source), fields)
         elif name == "run_ended" and isinstance(fields, dict) and ("refused" in fields or "forged" in fields):
@@ -275,7 +281,9 @@ class RunObserver:
     def _merge_refusals(self, source: str, fields: dict) -> None:
         """A process's refusal counts only grow (each report is its running total): a later
         report, an empty one included, never lowers what an earlier one said."""
-        kept = self.refusals.setdefault(source, {"refused": {}, "forged": {}})
+        kept = self._kept(self.refusals, source, lambda: {"refused": {}, "forged": {}})
+        if kept is None:
+            return
         for part in ("refused", "forged"):
             have = kept[part]
             for tag, n in _counts(fields.get(part)).items():
@@ -285,11 +293,22 @@ class RunObserver:
     def on_misnamed(self, principal: str, kind: str, claimed: str) -> None:
         """A message on `principal`'s own key naming another process as its sender: refused,
         and counted against the key's owner (the only one the ACL lets put there)."""
-        mine = self.misnamed.setdefault(principal, {})
+        mine = self._kept(self.misnamed, principal)
+        if mine is None:
+            return
         tag = f"{kind}:{claimed[:128]}"
         if tag not in mine and len(mine) >= MISNAMED_KEPT:
             tag = f"{kind}:other"
         mine[tag] = mine.get(tag, 0) + 1
+
+    @staticmethod
+    def _kept(table: dict, process: str, new=dict):
+        """table[process], made if there is room (PROCESSES_KEPT: without an ACL a key may name
+        any process); None when there is none."""
+        entry = table.get(process)
+        if entry is None and len(table) < PROCESSES_KEPT:
+            entry = table[process] = new()
+        return entry
 
     def on_process_report(self, report: dict) -> None:
         self.process_reports.append(dict(report))
