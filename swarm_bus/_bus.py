@@ -94,6 +94,7 @@ class Bus:
         self._lock = threading.Lock()
         self.received: Counter[str] = Counter()
         self.invalid: Counter[str] = Counter()
+        self.oversize = 0  # payloads over MAX_PAYLOAD, dropped unread (not malformed: never decoded)
         self.dropped: Counter[str] = Counter()  # by impairment
         self.duplicated: Counter[str] = Counter()
         self.handler_errors: Counter[str] = Counter()
@@ -184,7 +185,7 @@ class Bus:
 
     # --- subscribing -------------------------------------------------------
     def subscribe(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None, *,
-                  in_order: bool = False) -> None:
+                  in_order: bool = False, own_name: bool = False) -> None:
         """handler(msg, key) for every valid message on `key_expr` that the impairment
         layer lets through, on a thread of its own (zenoh-python runs each callback
         subscriber on a Python thread of its own; or the delay timer's). `expect`: a
@@ -195,10 +196,12 @@ class Bus:
         `in_order`: the handler runs on Zenoh's network thread itself, so it is done before
         any sample that arrived after this one reaches any subscription of the session
         (each has its own thread or queue). Only for rare messages with a quick handler: the
-        session's receive path waits for it (and for the GIL)."""
+        session's receive path waits for it (and for the GIL).
+        `own_name` (a sole bus only): deliver samples that carry this process's name too, to
+        the check and handler (they cannot be its own), instead of dropping them as echoes."""
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-        callback = self._receiver(handler, expect, fixed_key, check)
+        callback = self._receiver(handler, expect, fixed_key, check, own_name=own_name and self.sole)
         if self.prof is not None:
             callback = self._timed(callback, "cpu:zenoh_cb:" + (expect.KIND if isinstance(expect, type) else key_expr))
         if in_order:
@@ -325,7 +328,8 @@ class Bus:
         callback = on_sample if self.prof is None else self._timed(on_sample, "cpu:zenoh_cb:forgery-watch")
         self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
 
-    def _receiver(self, handler: Handler, expect, fixed_key: str | None, check: Check | None = None) -> Callable[[object], None]:
+    def _receiver(self, handler: Handler, expect, fixed_key: str | None, check: Check | None = None,
+                  own_name: bool = False) -> Callable[[object], None]:
         """The Zenoh callback of one subscription, as one closure over what it needs: it
         runs for every sample, so it avoids every attribute lookup it can. Nothing escapes
         it into Zenoh's thread."""
@@ -341,7 +345,7 @@ class Bus:
                     return  # DELETE samples carry no payload
                 data = sample.payload.to_bytes()
                 if len(data) > MAX_PAYLOAD:  # before any decoding work
-                    self._count_invalid(InvalidMessage("oversize", f"{len(data)} bytes, the cap is {MAX_PAYLOAD}"))
+                    self._count_oversize(len(data), fixed_key or str(sample.key_expr))
                     return
                 key = fixed_key or str(sample.key_expr)
                 try:
@@ -350,7 +354,7 @@ class Bus:
                     self._count_invalid(e)
                     return
                 src = msg.src
-                if src == name:
+                if src == name and not own_name:
                     return  # our own publication echoed on a wildcard
                 kind = msg.KIND
                 received[kind] += 1
@@ -403,6 +407,13 @@ class Bus:
                 self._deliver(handler, msg, key)
             else:
                 self._schedule(d, handler, msg, key, msg_tick)
+
+    def _count_oversize(self, size: int, key: str) -> None:
+        self.oversize += 1
+        if "oversize" not in self._logged_invalid:
+            self._logged_invalid.add("oversize")
+            log.warning("%s: dropped a payload of %d bytes on %s unread, the cap is %d (logged once)", self.name, size,
+                        key[:200], MAX_PAYLOAD)
 
     def _count_invalid(self, e: InvalidMessage) -> None:
         kind = bounded_kind(e.kind)
@@ -603,6 +614,7 @@ class Bus:
             "duplicated_by_impairment": sum(self.duplicated.values()),
             "delayed_by_impairment": sum(self.delayed_count.values()),
             "invalid": sum(self.invalid.values()),
+            "oversize": self.oversize,
             "handler_errors": sum(self.handler_errors.values()),
             "refused": dict(self.refused),
             "forged": dict(self.forged),
