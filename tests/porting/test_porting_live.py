@@ -70,14 +70,18 @@ def test_a_websocket_client_subscribes_and_receives(spawn, port, swarm_id):
         subscribed = threading.Event()
         stop = threading.Event()
 
+        # each message under the name of the process whose key it goes on: the view refuses others
+        robot = swarm_bus.Bus(bus.session, swarm_id, "robot/r0")
+        monitor = swarm_bus.Bus(bus.session, swarm_id, "monitor")
+
         def world() -> None:  # keeps publishing until the client has what it wants
             tick = 0
             while not stop.is_set():
                 bus.publish(keys.truth(swarm_id), truth(tick))
-                bus.publish(keys.activity(swarm_id, "r0"), Activity(robot="r0", tick=tick, time=tick * 0.1,
-                                                                     motivation={"track": 0.5}))
-                bus.publish(keys.event(swarm_id, "monitor"), Event(source="monitor", name="fault_accepted",
-                                                                    tick=tick, fields={"fault": {"kind": "kill"}}))
+                robot.publish(keys.activity(swarm_id, "r0"), Activity(robot="r0", tick=tick, time=tick * 0.1,
+                                                                       motivation={"track": 0.5}))
+                monitor.publish(keys.event(swarm_id, "monitor"), Event(source="monitor", name="fault_accepted",
+                                                                        tick=tick, fields={"fault": {"kind": "kill"}}))
                 tick += 1
                 stop.wait(0.1)
 
