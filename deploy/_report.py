@@ -2,8 +2,8 @@
 
 The trace holds everything the monitor scored (every truth, broadcast, applied fault,
 event and gap), so the report follows from it alone: a monitor that died before writing
-its report loses no score. What only the launcher knows (processes, launcher, world) is
-kept from the report.json already there.
+its report loses no score. What only the launcher knows (processes, launcher, world,
+crashes) is kept from the report.json already there.
 
 Exit codes: 0 the run is ok, 1 it has problems (listed; report.json says the same),
 2 no trace or no scenario in the folder.
@@ -17,7 +17,7 @@ import os
 import sys
 from pathlib import Path
 
-LAUNCHER_FIELDS = ("processes", "launcher", "world")  # sections the launcher adds to report.json
+LAUNCHER_FIELDS = ("processes", "launcher", "world", "crashes")  # sections the launcher adds to report.json
 
 
 def report_main(argv: list[str] | None = None) -> int:
@@ -53,6 +53,14 @@ def report_main(argv: list[str] | None = None) -> int:
                 report["launcher_problems"] = launcher
             if launcher:
                 report["problems"] = launcher + report["problems"]
+                report["outcome"] = "failed"
+            # the launcher's crashes, judged by the scenario's monitor.crashes as the launcher did
+            from swarm_bus import load_scenario
+
+            problems, notes = monitor.assess_crashes(report, load_scenario(run / "scenario.json").monitor["crashes"])
+            report["problems"] = report["problems"] + problems
+            report["notes"] = report.get("notes", []) + notes
+            if problems:
                 report["outcome"] = "failed"
         except (OSError, json.JSONDecodeError, AttributeError):
             pass

@@ -31,7 +31,7 @@ from swarm_bus import ClockMessage, MonitorStatus, Scenario, SessionOptions, dum
 from swarm_bus import security
 
 from . import _runs
-from .supervisor import ProcessSpec, Supervisor, log_file_name
+from .supervisor import CRASH_TICK, ProcessSpec, Supervisor, log_file_name
 
 PY = sys.executable
 STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuck
@@ -173,6 +173,7 @@ class Launcher:
         self._files_lock = threading.Lock()
         self.interrupted = 0
         self.monitor_restarts = 0
+        self.unplanned_exits: list[tuple[float, dict]] = []  # (monotonic time, crash row) of every exit nobody asked for
         self.end_seen_at: float | None = None
         self.sup: Supervisor | None = None
         self.bus = None
@@ -228,6 +229,11 @@ class Launcher:
 
     def _on_exit(self, child, record) -> None:
         self._note_processes()
+        if not record.expected:  # a crash, unless it is a clean exit at the end (see _crashes)
+            self.unplanned_exits.append((time.monotonic(), {
+                "process": child.spec.name, "incarnation": record.incarnation,
+                "tick": self.state.tick if record.tick is None else record.tick,
+                "exit_code": record.returncode, "error": record.error}))
         # a monitor that crashes (or is kill -9'd by hand) mid-run is started again: it appends
         # to the same trace and the report marks the gap; the robots never needed it
         name = child.spec.name
@@ -604,6 +610,7 @@ class Launcher:
                    "unexpected_exits": sum(1 for r in recs if not r["expected"])}
             for name, recs in exits.items()
         }
+        report["crashes"] = self._crashes(report)
         report["launcher"] = {
             "swarm_id": self.swarm_id, "exit_code": code, "interrupted": bool(self.interrupted),
             "failure": self.state.failure, "router": self.router_process, "endpoint": getattr(self, "endpoint", ""),
@@ -621,6 +628,24 @@ class Launcher:
         tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
         os.replace(tmp, path)
         return report
+
+    def _crashes(self, report: dict) -> list[dict]:
+        """report.json's `crashes`: every exit of a process that nobody asked for (no fault, no
+        restart, no stop at the end or by `swarm down`), here or on another host's `swarm node`
+        (its ProcessReport, which the monitor recorded). An exit with code 0 by itself within a
+        second of the end is the end of the run, heard after the exit."""
+        end = self.end_seen_at
+        rows = [row for at, row in self.unplanned_exits
+                if row["exit_code"] != 0 or end is None or at < end - 1.0]
+        for r in report.get("process_reports") or []:
+            if (isinstance(r, dict) and r.get("event") == "exited" and not r.get("expected")
+                    and r.get("target") in self.placed and r.get("returncode") != 0):
+                detail = str(r.get("detail", ""))  # "unexpected (crashed at tick N): ERROR" (deploy/supervisor.py)
+                said = CRASH_TICK.search(detail.encode())
+                rows.append({"process": r["target"], "incarnation": r.get("incarnation", 0),
+                             "tick": int(said.group(1)) if said else r.get("tick", -1),
+                             "exit_code": r.get("returncode"), "error": detail.partition(": ")[2]})
+        return rows
 
     def _recover_counters(self, report: dict, sup: Supervisor) -> None:
         """Every process's message counters in report.messages: an incarnation whose bus_stats
@@ -700,7 +725,8 @@ class Launcher:
             extra.append({"code": "interrupted", "message": "the run was interrupted"})
         report["launcher_problems"] = extra
         with_verdict(report, extra, max_missed_share=self.scenario.monitor["max_missed_share"],
-                     links_impaired=bool(self.scenario.bus.get("impairments")))
+                     links_impaired=bool(self.scenario.bus.get("impairments")),
+                     crashes=self.scenario.monitor.get("crashes", "problem"))
 
     def _summary(self, report: dict, code: int) -> None:
         print_summary(self.console, report, self.out, code, self.state.failure)

@@ -89,6 +89,16 @@ class Problem(msgspec.Struct, kw_only=True):
     message: str = ""
 
 
+class Crash(msgspec.Struct, kw_only=True):
+    """A process exit no fault, restart or stop explains (report.json `crashes`)."""
+
+    process: str = ""
+    incarnation: int = 0
+    tick: int = -1  # the run's tick when the launcher saw the exit
+    exit_code: int | None = None  # negative: the signal that killed it
+    error: str = ""  # its log's last traceback line (else its last line)
+
+
 class Report(msgspec.Struct, kw_only=True):
     """report.json, typed where a test reads it; ``raw`` holds the whole file."""
 
@@ -97,6 +107,8 @@ class Report(msgspec.Struct, kw_only=True):
     mode: str = ""
     outcome: str = ""  # "ok" or what went wrong (swarm up); "" for swarm.sim
     problems: list[Problem] = []
+    notes: list[Problem] = []
+    crashes: list[Crash] = []  # `outcome` is "failed" with any, unless the scenario's monitor.crashes = "note"
     robots: list[str] = []
     ticks: int = 0
     tick_seconds: float = 0.1

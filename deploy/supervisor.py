@@ -33,6 +33,7 @@ import ctypes
 import json
 import os
 import queue
+import re
 import shutil
 import signal
 import subprocess
@@ -50,6 +51,7 @@ ROUTER = "router"  # the process name of the run's Zenoh router (`swarm up` with
 # A router fault waits this long before the kill, so that what the router has already taken
 # (the last broadcasts and truth before the barrier) leaves it first.
 ROUTER_SETTLE = 0.5
+CRASH_TICK = re.compile(rb"crashed at tick (\d+)")  # what a robot logs before its traceback (robot_agent/_process.py)
 _SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
 
 
@@ -98,6 +100,8 @@ class ExitRecord:
     expected: bool
     reason: str
     wall_time: float
+    error: str = ""  # the exception line of the incarnation's last traceback, else its last output line
+    tick: int | None = None  # the tick the process logged it crashed at (CRASH_TICK), if it did
 
 
 class Child:
@@ -401,11 +405,24 @@ class Supervisor:
     def _pump(self, child: Child, popen: subprocess.Popen, incarnation: int, log) -> None:
         """Copy the child's output into its log with a prefix; then reap it and report the exit."""
         prefix = f" {child.spec.name}"
+        last = error = b""
+        in_traceback = False
+        crash_tick = None
         try:
             assert popen.stdout is not None
             for line in iter(popen.stdout.readline, b""):
-                log.write(f"{_stamp()}{prefix} | ".encode() + line.rstrip(b"\n") + b"\n")
+                line = line.rstrip(b"\n")
+                log.write(f"{_stamp()}{prefix} | ".encode() + line + b"\n")
                 log.flush()
+                if line.strip():
+                    last = line
+                said = CRASH_TICK.search(line)
+                if said:
+                    crash_tick = int(said.group(1))
+                if line.startswith(b"Traceback (most recent call last)"):
+                    in_traceback = True
+                elif in_traceback and line[:1] not in (b" ", b"\t", b""):
+                    error, in_traceback = line, False  # the first unindented line ends a traceback
         except (OSError, ValueError):
             pass
         rc = popen.wait()
@@ -413,13 +430,19 @@ class Supervisor:
             reason = child.expected_exit or self.ending_reason or (
                 "exited at the end of the run" if rc == 0 and child.spec.exits_at_end else "")
             record = ExitRecord(incarnation, popen.pid, rc, bool(reason),
-                                reason or ("unexpected" if rc else "exited by itself"), round(time.time() - self.started_at, 3))
+                                reason or ("unexpected" if rc else "exited by itself"), round(time.time() - self.started_at, 3),
+                                (error or last).decode(errors="replace").strip()[:300], crash_tick)
             child.exits.append(record)
         with contextlib.suppress(Exception):
             log.write(f"{_stamp()}{prefix} | --- exited with code {rc} ({record.reason})\n".encode())
             log.close()
+        # an unplanned exit says its error: the launcher of a swarm of several hosts has only this
+        detail = record.reason
+        if not record.expected:
+            detail += "" if record.tick is None else f" (crashed at tick {record.tick})"
+            detail += f": {record.error}" if record.error else ""
         self._report(child.spec.name, "exited", pid=popen.pid, returncode=rc, incarnation=incarnation,
-                     expected=record.expected, detail=record.reason)
+                     expected=record.expected, detail=detail)
         if self.on_exit is not None:
             with contextlib.suppress(Exception):
                 self.on_exit(child, record)

@@ -270,7 +270,7 @@ class RunObserver:
             self.refusals[str(source)] = {"refused": _counts(fields.get("refused")), "forged": _counts(fields.get("forged"))}
 
     def on_process_report(self, report: dict) -> None:
-        self.process_reports.append(dict(report))
+        self.process_reports.append(dict(report, tick=self.last_tick))  # the tick says when a node's process exited
 
     def on_gap(self, gap: dict) -> None:
         g = dict(gap)
@@ -386,6 +386,38 @@ INTRUSION_REASONS = ("conflicting duplicate of a tick",)  # refused data that ca
 
 def _problem(code: str, message: str) -> dict:
     return {"code": code, "message": message}
+
+
+CRASHES_NAMED = 5  # crashes a problem names one by one (report.json `crashes` has each)
+
+
+def crash_text(c: dict) -> str:
+    """One crash of report.json's `crashes`, for a problem or note."""
+    code = c.get("exit_code")
+    how = f"was killed by signal {-code}" if isinstance(code, int) and code < 0 else f"exited with code {code}"
+    log = str(c.get("process", "")).replace("/", "-") + ".log"
+    return (f"{c.get('process')} (incarnation {c.get('incarnation')}) {how} at tick {c.get('tick')}: "
+            f"{c.get('error') or 'no error in its log'} (logs/{log})")
+
+
+def assess_crashes(report: dict, crashes: str = "problem") -> tuple[list[dict], list[dict]]:
+    """(problems, notes) about report["crashes"] (the launcher's: exits of processes that no
+    fault, restart or stop explains). A problem each, or with `crashes` = "note" (the scenario's
+    monitor.crashes: crashes are part of its experiment) one note."""
+    rows = [c for c in report.get("crashes") or [] if isinstance(c, dict)]
+    if not rows:
+        return [], []
+    if crashes == "note":
+        return [], [_problem("process_crashed", f"{len(rows)} process(es) exited unplanned, counted as part of the "
+                             "experiment (monitor.crashes = \"note\"): " + "; ".join(crash_text(c) for c in rows[:CRASHES_NAMED])
+                             + (f"; and {len(rows) - CRASHES_NAMED} more" if len(rows) > CRASHES_NAMED else ""))]
+    problems = [_problem("process_crashed", crash_text(c) + "; no fault, restart or stop explains it "
+                         "(monitor.crashes = \"note\" counts crashes as part of the experiment)")
+                for c in rows[:CRASHES_NAMED]]
+    if len(rows) > CRASHES_NAMED:
+        problems.append(_problem("process_crashed", f"and {len(rows) - CRASHES_NAMED} more crashes (report.json "
+                                 "`crashes` has each)"))
+    return problems, []
 
 
 def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict], list[dict]]:
@@ -539,11 +571,16 @@ def assess_deadlines(report: dict, max_missed_share: float, links_impaired: bool
 
 
 def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: int = REFUSAL_THRESHOLD,
-                 max_missed_share: float | None = None, links_impaired: bool = False) -> dict:
+                 max_missed_share: float | None = None, links_impaired: bool = False,
+                 crashes: str = "problem") -> dict:
     """The report with `outcome` ("ok" or "failed"), `problems` and `notes` set. With
     `max_missed_share` (the launcher's, which has the world's account), realtime deadline
-    misses are judged too (assess_deadlines)."""
+    misses are judged too (assess_deadlines); report["crashes"] (the launcher's) by
+    `crashes`, the scenario's monitor.crashes (assess_crashes)."""
     problems, notes = assess(report, threshold)
+    crash_problems, crash_notes = assess_crashes(report, crashes)
+    problems += crash_problems
+    notes += crash_notes
     if max_missed_share is not None:
         more_problems, more_notes = assess_deadlines(report, max_missed_share, links_impaired)
         problems += more_problems

@@ -202,6 +202,10 @@ def main(argv: list[str] | None = None) -> int:
         shell.world = watch
         try:
             why = shell.run()
+        except Exception:
+            # the supervisor reads the crash's tick from this line (deploy/supervisor.CRASH_TICK)
+            log.error("%s crashed at tick %d", name, brain.last_tick)
+            raise
         finally:
             if shell.prof is not None:
                 shell.prof.dump()

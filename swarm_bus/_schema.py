@@ -281,6 +281,9 @@ class MonitorTable(Table):
     max_missed_share: num(0.0, 1.0, "realtime: the share of robot-ticks that may run without that tick's command (a "
                           "missed deadline: the machine or the robot did not keep up) before the run fails; a process "
                           "fault's robot's misses do not count, and with link or router faults misses are only a note") = 0.05
+    crashes: described(Literal["problem", "note"], "a process that exits, or a plugin that raises, with no fault to "
+                       "explain it: problem = the run fails (process_crashed); note = crashes are part of the "
+                       "experiment, the run's verdict only notes them") = "problem"
     # Each robot's sensors and commands in the trace: what `swarm replay-robot` feeds through a
     # robot's brain offline (it needs every tick), what MCAP's /sensors and /command show.
     # Off by default: about 0.8 kB per robot and recorded tick (docs/usage.md, "The trace").

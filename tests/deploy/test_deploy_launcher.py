@@ -132,13 +132,19 @@ def test_a_run_leaves_its_folder_and_no_process(tmp_path, topology):
 
 @pytest.mark.integration
 def test_a_robot_crash_is_reported_and_the_run_goes_on(tmp_path):
+    """The run goes on without the robot (ALLIANCE tolerates it), but no fault explains the
+    exit: the run fails with process_crashed (issue 26: it used to end `outcome: ok`)."""
     p, out = launch(tmp_path, "--robot-args", "--crash-at 40 --crash-id r1")
     code, text = finish(p)
-    assert code == 0, text
+    assert code == 1, text
     rep = json.loads((out / "report.json").read_text())
     r1 = rep["processes"]["robot/r1"]
     assert r1["unexpected_exits"] == 1 and r1["exits"][0]["returncode"] == 3
     assert rep["processes"]["robot/r0"]["unexpected_exits"] == 0
+    (crash,) = rep["crashes"]
+    assert (crash["process"], crash["incarnation"], crash["exit_code"]) == ("robot/r1", 0, 3)
+    assert rep["outcome"] == "failed" and "process_crashed" in [q["code"] for q in rep["problems"]]
+    assert "problem: process_crashed: robot/r1 (incarnation 0) exited with code 3" in " ".join(text.split())
     assert_all_gone(exit_pids(rep))
 
 

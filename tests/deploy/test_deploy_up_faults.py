@@ -183,7 +183,8 @@ def test_monitor_kill_fault_with_restart_after_and_kill_9_by_hand(tmp_path):
     """The schedule kills the monitor at 60 (back after 0.2 s); later the test kill -9s it; the
     launcher restarts it. Two marked gaps, nothing recorded before either kill lost, the run ends
     and the report is the restarted monitor's, ended by the world's Clock(end); the kill by hand
-    lost ticks no fault explains, so the run exits 1 and says so."""
+    lost ticks no fault explains and is itself a crash (the scheduled kill is not), so the run
+    exits 1 and says both."""
     scn = scenario(tmp_path, ticks=1500, faults=kill_fault(60, "", kind="monitor-kill", params="{restart_after = 0.2}"))
     up = Up(tmp_path, scn)
     trace = up.out / "trace.rec"
@@ -208,7 +209,10 @@ def test_monitor_kill_fault_with_restart_after_and_kill_9_by_hand(tmp_path):
     assert after[:len(before)] == before  # nothing written before the kill -9 is lost or changed
     rep = up.report()
     assert rep["end_reason"] == "end" and rep["end_tick"] == 1500
-    assert rep["outcome"] == "failed" and [p["code"] for p in rep["problems"]] == ["ticks_unscored"], rep["problems"]
+    assert rep["outcome"] == "failed", rep["problems"]
+    assert sorted(p["code"] for p in rep["problems"]) == ["process_crashed", "ticks_unscored"], rep["problems"]
+    (crash,) = rep["crashes"]  # the kill by hand; the scheduled monitor-kill and both restarts are explained
+    assert (crash["process"], crash["incarnation"], crash["exit_code"]) == ("monitor", 1, -9), crash
     gaps = rep["gaps"]
     assert len(gaps) == 2, gaps
     # the monitor goes down only once it has recorded the truth of the tick it was killed at
