@@ -145,7 +145,9 @@ def ps_main(args) -> int:
     for name, r in sorted((procs.get("processes") or {}).items(), key=lambda kv: _natural(kv[0])):
         st = r.get("state", "?")
         if gone and st in ("running", "paused"):
-            st = f"{st}?"  # as last written by a launcher that is gone (its children died with it)
+            # as last written by a launcher that is gone: its children die with it, as a rule
+            alive = _runs.child_alive(r)
+            st = "gone" if alive is False else (st if alive else f"{st}?")
         last = r.get("last_exit") or {}
         rows.append([name, str(r.get("pid") or ""), str(r.get("incarnations", "")), st, str(r.get("exits", 0)),
                      f"{last.get('returncode')}: {last.get('reason')}" if last else ""])

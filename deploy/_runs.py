@@ -7,8 +7,8 @@ A run folder belongs to one run. `--out` on a folder that holds anything is refu
 The launcher writes, in the run folder:
 - ``run.json``: who runs it (swarm id, scenario name and digest, launcher pid and its start
   time, so a recycled pid is not taken for it), its hub endpoint, state and exit code;
-- ``processes.json``: every supervised process (pid, incarnation, state, exits), rewritten
-  as they change.
+- ``processes.json``: every supervised process (pid and its start time, incarnation, state,
+  exits), rewritten as they change.
 """
 
 from __future__ import annotations
@@ -82,6 +82,18 @@ def process_start_time(pid: int) -> int | None:
         return int(rest[19])
     except (IndexError, ValueError):
         return None
+
+
+def child_alive(row: dict) -> bool | None:
+    """Whether the process of a processes.json row still runs: its pid with the start time
+    recorded for it (a reused pid is another process). None: the row has no start time."""
+    pid = row.get("pid")
+    if not isinstance(pid, int) or pid <= 0:
+        return False
+    started = process_start_time(pid)
+    if started is None:
+        return False
+    return None if not isinstance(row.get("start_time"), int) else started == row["start_time"]
 
 
 def launcher_alive(info: dict | None) -> bool:
@@ -167,6 +179,16 @@ def write_run(out: Path, **fields) -> dict:
     return info
 
 
+_START_TIMES: dict[tuple, int | None] = {}  # (name, incarnation, pid) -> its start time: read once, not every second
+
+
+def _start_time(name: str, child) -> int | None:
+    key = (name, child.incarnation, child.pid)
+    if key not in _START_TIMES:
+        _START_TIMES[key] = process_start_time(child.pid)
+    return _START_TIMES[key]
+
+
 def write_processes(out: Path, sup, tick: int = -1) -> None:
     """processes.json from the supervisor's children (read by `swarm ps`)."""
     rows = {}
@@ -179,7 +201,7 @@ def write_processes(out: Path, sup, tick: int = -1) -> None:
         else:
             state = "exited"
         rows[name] = {"pid": c.pid or None, "incarnation": max(c.incarnation, 0), "incarnations": c.incarnation + 1,
-                      "state": state, "exits": len(c.exits),
+                      "state": state, "exits": len(c.exits), "start_time": _start_time(name, c) if c.running else None,
                       "unexpected_exits": sum(1 for e in c.exits if not e.expected),
                       "last_exit": None if last is None else {"returncode": last.returncode, "reason": last.reason}}
     _write_json(out / PROCESSES_FILE, {"tick": tick, "updated": time.time(), "processes": rows})
