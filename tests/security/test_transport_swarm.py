@@ -32,9 +32,9 @@ count = 3
 """
 
 
-def start_up(tmp_path: Path, name: str, *extra: str) -> tuple[subprocess.Popen, Path]:
+def start_up(tmp_path: Path, name: str, *extra: str, text: str = SMALL) -> tuple[subprocess.Popen, Path]:
     sc = tmp_path / "sec.toml"
-    sc.write_text(SMALL)
+    sc.write_text(text)
     out = tmp_path / name
     p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress", *extra],
                          cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True,
@@ -188,7 +188,10 @@ def test_payloads_over_the_size_cap_have_their_own_count_and_a_note(tmp_path):
     """Robot r0's credential puts 1 MiB + 1 byte payloads on its own activity key: every receiver
     drops them unread and counts them as `oversize` (not malformed) in report.json's messages,
     and the verdict says so in a note."""
-    p, out = start_up(tmp_path, "oversize")
+    # realtime, 6 s: the attacker starts once the monitor is up, and an 80-tick lockstep run
+    # could end (under a second) before its first put reached every receiver
+    p, out = start_up(tmp_path, "oversize", text=SMALL.replace('mode = "lockstep"', 'mode = "realtime"')
+                      .replace("ticks = 80", "ticks = 60"))
     a = None
     try:
         sid, hub = hub_of(out)
