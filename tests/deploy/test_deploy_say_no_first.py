@@ -224,7 +224,7 @@ def test_the_monitor_takes_the_router_faults_carrier_from_the_launchers_topology
     sc = parse_scenario({"name": "t", "ticks": 10, "robots": [{"name": "r", "count": 1}], "monitor": {"plots": False}})
     svc = MonitorService(sc, "t", tmp_path)
     try:
-        svc.alive.add("supervisor")
+        svc.note_alive("supervisor", True)
         router = {"kind": "router", "target": "router", "params": {}}
         assert svc._no_carrier(router) == ""  # no run.json: not `swarm up`'s run, the supervisor answers
         for topology, refused in ((ROUTER_PROCESS_TOPOLOGY, False), ("star (hub is a router)", True),
