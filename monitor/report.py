@@ -494,6 +494,23 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
     return problems, notes
 
 
+def assess_denials(report: dict) -> list[dict]:
+    """The problem `intrusion_denied` when the hub or router refused a login (report["denied"],
+    which only the launcher knows: it lists it among its own problems, so that `swarm report`
+    keeps it). Refused at the door, like intrusion_refused at the receivers: someone tried to
+    join the run's bus with a credential that is not theirs (docs/security.md, "Denials")."""
+    raw = report.get("denied")
+    denied = {str(k): n for k, n in raw.items() if isinstance(n, int) and not isinstance(n, bool) and n > 0} \
+        if isinstance(raw, dict) else {}
+    if not denied:
+        return []
+    reasons = report.get("denied_reasons") if isinstance(report.get("denied_reasons"), dict) else {}
+    return [_problem("intrusion_denied", f"the {report.get('denied_at', 'hub')} refused {sum(denied.values())} "
+                     "login(s): " + ", ".join(f"{k} {n}" for k, n in sorted(denied.items())[:10])
+                     + (f" ({', '.join(f'{r} {n}' for r, n in sorted(reasons.items())[:10])})" if reasons else "")
+                     + "; nobody got in, but someone tried")]
+
+
 # Faults that lose or delay commands on the bus or stop the world: misses are then the
 # experiment's. (A fault aimed at a robot, ROBOT_TARGET_KINDS, makes that robot's misses its own.)
 MISS_EXCUSING_KINDS = (*LINK_KINDS, "router", "world-kill")
