@@ -17,7 +17,8 @@ import os
 import sys
 from pathlib import Path
 
-LAUNCHER_FIELDS = ("processes", "launcher", "world")  # sections the launcher adds to report.json
+# sections the launcher adds to report.json
+LAUNCHER_FIELDS = ("processes", "launcher", "world", "denied", "denied_reasons", "denied_at")
 
 
 def report_main(argv: list[str] | None = None) -> int:

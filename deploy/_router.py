@@ -21,7 +21,8 @@ DEFAULT_LISTEN = "tls/127.0.0.1:7447"
 
 
 def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = None, cfg: list[str] = (),
-               credentials: str | None = None, insecure: bool = False, until_end: bool = False) -> int:
+               credentials: str | None = None, insecure: bool = False, until_end: bool = False,
+               denied_file: str | None = None) -> int:
     if credentials is None and not insecure:
         print("swarm router: needs --credentials DIR (made by `swarm credentials`), or --insecure to admit anyone",
               file=sys.stderr)
@@ -46,6 +47,7 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
             return 2
         opts = security.with_identity(opts, creds, "router", router=True)
     stop = threading.Event()
+    denials = _Denials(denied_file) if credentials is not None else None
 
     def on_signal(signum, frame) -> None:
         stop.set()
@@ -68,6 +70,8 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
             print(f"swarm router: listening on {', '.join(opts.listen)} (zid {session.zid()}; {how})", flush=True)
             end = EndWatch(session, swarm_id) if until_end else None
             while not stop.wait(0.5):
+                if denials is not None:
+                    denials.save()
                 if end is not None and end.over():
                     print(f"swarm router: the run is over ({end.why}); leaving", flush=True)
                     break
@@ -76,10 +80,53 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
                 token.undeclare()
         finally:
             ctx.__exit__(None, None, None)
+            if denials is not None:
+                denials.save(final=True)
     finally:
         for s, h in old.items():
             signal.signal(s, h)
     return 0
+
+
+class _Denials:
+    """Refused logins (swarm_bus._denials): one line each on stdout (the first REFUSALS_SAID), and
+    the counts in `path` whenever they change, so that `swarm up` reads them at the end."""
+
+    REFUSALS_SAID = 20  # a flood of bad logins is counted, not printed
+
+    def __init__(self, path: str | None):
+        from swarm_bus import _denials
+
+        self._denials = _denials
+        self.path = path
+        # a router restarted (a router fault) goes on counting where its predecessor stopped
+        self.log = _denials.capture_zenoh_log(on_refusal=self._said,
+                                              counter=_denials.DenialCounter(_denials.read_counts(path) if path else None))
+        self._said_count = 0
+        self._saved = self.log.counter.counts()
+
+    def _said(self, refusal: str) -> None:  # the log reader's thread
+        self._said_count += 1
+        if self._said_count <= self.REFUSALS_SAID:
+            print(f"swarm router: refused a login: {refusal}", flush=True)
+        elif self._said_count == self.REFUSALS_SAID + 1:
+            print("swarm router: further refused logins are counted, not printed", flush=True)
+
+    def save(self, final: bool = False) -> None:
+        if final:
+            self.log.sync()
+        counts = self.log.counter.counts()
+        if counts == self._saved and not final:
+            return
+        self._saved = counts
+        if self.path:
+            try:
+                self._denials.write_counts(self.path, counts)
+            except OSError as e:
+                print(f"swarm router: cannot write {self.path}: {e}", file=sys.stderr)
+        if final and counts["denied"]:
+            print("swarm router: refused logins: " + ", ".join(f"{k} {n}" for k, n in sorted(counts["denied"].items())),
+                  flush=True)
 
 
 class EndWatch:

@@ -42,6 +42,7 @@ MONITOR_RESTARTS = 3  # unexpected monitor exits restarted by the launcher befor
 # router fault the outage ends when the router is back, not up to 4 s later (a realtime run
 # ticks on meanwhile, a lockstep barrier holds).
 RECONNECT = "connect/retry:{period_init_ms:100,period_max_ms:500,period_increase_factor:1.5}"
+ROUTER_DENIED_FILE = "router-denied.json"  # `swarm router --denied-file`: the logins it refused
 
 
 def free_port() -> int:
@@ -290,7 +291,8 @@ class Launcher:
                 opts = session_for(hub, lease, creds, "supervisor")
             elif self.router_process:
                 sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
-                                                 *(["--credentials", str(creds.folder)] if creds else ["--insecure"])]))
+                                                 *(["--credentials", str(creds.folder), "--denied-file",
+                                                    str(out / ROUTER_DENIED_FILE)] if creds else ["--insecure"])]))
                 opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease,
                                       overrides=[RECONNECT])
             elif star:
@@ -311,6 +313,12 @@ class Launcher:
             cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
                                f"{'--zenoh-mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
+            if creds is not None and star and not self.connect:
+                # the hub's refused logins, from Zenoh's log (docs/security.md, "Denials"); its lines go
+                # to logs/hub.log, never to the console
+                from swarm_bus._denials import capture_zenoh_log
+
+                self.hub_log = capture_zenoh_log(out / "logs" / "hub.log")
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
@@ -598,6 +606,7 @@ class Launcher:
             except (OSError, json.JSONDecodeError, TypeError):
                 pass
         self._recover_counters(report, sup)
+        self._add_denials(report)
         exits = sup.exits()
         report["processes"] = {
             name: {"incarnations": sup.children[name].incarnation + 1, "exits": recs,
@@ -621,6 +630,23 @@ class Launcher:
         tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
         os.replace(tmp, path)
         return report
+
+    def _add_denials(self, report: dict) -> None:
+        """report.json's `denied` ({who: count}) and `denied_reasons`: the logins the hub (the
+        launcher's own session) or the router process refused (swarm_bus._denials)."""
+        from swarm_bus import _denials
+
+        counter = _denials.DenialCounter()
+        hub_log = getattr(self, "hub_log", None)
+        if hub_log is not None:
+            hub_log.sync()
+            counter.merge(hub_log.counter.counts())
+        if self.router_process and self.credentials is not None:
+            counter.merge(_denials.read_counts(self.out / ROUTER_DENIED_FILE))
+        counts = counter.counts()
+        if counts["denied"]:
+            report.update(counts)
+            report["denied_at"] = "router" if self.router_process else "hub"
 
     def _recover_counters(self, report: dict, sup: Supervisor) -> None:
         """Every process's message counters in report.messages: an incarnation whose bus_stats
@@ -694,6 +720,9 @@ class Launcher:
         own = self.bus.stats() if self.bus is not None else {}
         if own.get("refused") or own.get("forged"):
             report.setdefault("refusals", {})["supervisor"] = {"refused": own["refused"], "forged": own["forged"]}
+        from monitor.report import assess_denials
+
+        extra += assess_denials(report)
         if self.state.failure:
             extra.append({"code": "launcher_failure", "message": self.state.failure})
         if self.interrupted:
@@ -837,6 +866,13 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
     if sec:
         console.print("security: " + (f"{sec.get('authentication')}, ACL enforced by {sec.get('acl_enforced_by')}"
                                       if sec.get("enabled") else f"[yellow]off[/yellow] ({sec.get('reason')})"))
+    denied = report.get("denied") if isinstance(report.get("denied"), dict) else {}
+    if denied:
+        reasons = report.get("denied_reasons") if isinstance(report.get("denied_reasons"), dict) else {}
+        console.print(f"[red]denied:[/red] the {report.get('denied_at', 'hub')} refused {sum(denied.values())} login(s): "
+                      + ", ".join(f"{k} {n}" for k, n in sorted(denied.items()))
+                      + (f" ({', '.join(f'{r} {n}' for r, n in sorted(reasons.items()))})" if reasons else ""),
+                      soft_wrap=True)
     if failure:
         console.print(f"[red]failed:[/red] {failure}")
     for p in report.get("problems", []):

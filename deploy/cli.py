@@ -134,6 +134,8 @@ def _parser() -> argparse.ArgumentParser:
     rt.add_argument("--insecure", action="store_true", help="admit any client, no ACL (a trusted network only)")
     rt.add_argument("--until-end", action="store_true", help="leave once the run of --swarm-id has ended and its "
                     "monitor has gone (compose: the last container to exit)")
+    rt.add_argument("--denied-file", default=None, metavar="JSON", help="keep the count of refused logins in this "
+                    "file (used by swarm up --router; docs/security.md, \"Denials\")")
 
     cr = sub.add_parser("credentials", help="make a swarm's credentials: a CA, a certificate and password per process, the ACL")
     cr.add_argument("scenario")
@@ -268,7 +270,7 @@ def _dispatch(args) -> int:
         from ._router import run_router
 
         return run_router(args.listen, args.swarm_id, args.lease_ms, args.cfg, args.credentials, args.insecure,
-                          until_end=args.until_end)
+                          until_end=args.until_end, denied_file=args.denied_file)
     if args.command == "credentials":
         from swarm_bus import keys, security
 

@@ -96,6 +96,8 @@ def test_attacks_through_the_hub_are_refused_and_the_run_is_unchanged(tmp_path):
     assert code == 0, text
     clean = json.loads((out / "report.json").read_text())
     assert clean["launcher"]["security"]["enabled"] is True
+    # the ablation of the denials below: a run nobody attacked has none
+    assert "denied" not in clean and clean["outcome"] == "ok" and "denied:" not in text
 
     p, out = start_up(tmp_path, "attacked")
     attackers = []
@@ -106,15 +108,30 @@ def test_attacks_through_the_hub_are_refused_and_the_run_is_unchanged(tmp_path):
         wrong.write_text("guessed")
         attackers = [attacker(sid, hub),  # an outsider: no credential
                      attacker(sid, hub, "--user", "robot-r0", "--password-file", str(wrong)),  # a wrong password
+                     attacker(sid, hub, "--user", "nobody", "--password-file", str(wrong)),  # an unknown user
                      # a robot's own valid credential, on every key but its own
                      attacker(sid, hub, "--user", "robot-r0", "--password-file", str(creds / "robot-r0.password"))]
         code, text = finish(p)
     finally:
         results = [stop_attacker(a) for a in attackers]
-    assert code == 0, text
-    assert [r[0]["connected"] for r in results] == [False, False, True], results
-    assert results[2][-1]["sent"] > 500, "the impostor kept publishing through the whole run"
+    # the attack failed, and the verdict says that it was made: the hub refused three logins
+    assert code == 1, text
+    assert [r[0]["connected"] for r in results] == [False, False, False, True], results
+    assert results[3][-1]["sent"] > 500, "the impostor kept publishing through the whole run"
     rep = json.loads((out / "report.json").read_text())
+    assert rep["denied_at"] == "hub" and set(rep["denied"]) == {"127.0.0.1"}, rep.get("denied")
+    assert rep["denied"]["127.0.0.1"] >= 3
+    assert {r for r, n in rep["denied_reasons"].items() if n > 0} == {"no credential", "wrong password", "unknown user"}
+    assert [p["code"] for p in rep["problems"]] == ["intrusion_denied"], rep["problems"]
+    assert "denied: the hub refused" in text and "wrong password" in text
+    assert "DEBUG" not in text and "zenoh_transport" not in text  # Zenoh's log went to logs/hub.log
+    assert "Invalid password" in (out / "logs" / "hub.log").read_text()
+    # `swarm report` rebuilds the report from the trace and keeps what only the launcher knew
+    r = subprocess.run([sys.executable, "-m", "deploy.cli", "report", str(out)], cwd=REPO, capture_output=True, text=True,
+                       timeout=120)
+    assert r.returncode == 1, r.stdout + r.stderr
+    rebuilt = json.loads((out / "report.json").read_text())
+    assert rebuilt["denied"] == rep["denied"] and "intrusion_denied" in [p["code"] for p in rebuilt["problems"]]
     assert rep["end_reason"] == clean["end_reason"] == "end"
     assert rep["cmommt"]["ticks"] == 80 and rep["cmommt"]["missing_ticks"] == 0
     assert rep["cmommt"]["A"] == clean["cmommt"]["A"]
@@ -138,3 +155,46 @@ def test_ablation_insecure_lets_an_outsider_kill_a_robot(tmp_path):
     rep = json.loads((out / "report.json").read_text())
     assert rep["launcher"]["security"] == {"enabled": False, "reason": "--insecure"}
     assert "kill requested" in exits(rep, "robot/r1"), rep["processes"]["robot/r1"]
+
+
+def test_the_router_counts_refused_logins_over_tls_and_names_the_certificate(tmp_path):
+    """`swarm up --router`: the `swarm router` process counts what it refused (a valid robot
+    certificate with a wrong password, a certificate of another CA) and the launcher reads the
+    counts from the run folder; a run nobody attacked has none (the ablation)."""
+    from swarm_bus import security
+
+    p, out = start_up(tmp_path, "clean", "--router")
+    code, text = finish(p)
+    assert code == 0, text
+    clean = json.loads((out / "report.json").read_text())
+    assert clean["launcher"]["security"]["authentication"] == "mtls+usrpwd"
+    assert "denied" not in clean and clean["outcome"] == "ok" and "denied:" not in text
+
+    other = security.make_credentials(tmp_path / "other-ca", "elsewhere", ["r0"], tls=True)
+    p, out = start_up(tmp_path, "attacked", "--router")
+    attackers = []
+    try:
+        sid, hub = hub_of(out)
+        assert hub.startswith("tls/")
+        creds = out / "credentials"
+        wrong = tmp_path / "wrong.password"
+        wrong.write_text("guessed")
+        own_cert = ["--tls-ca", str(creds / "ca.pem"), "--tls-cert", str(creds / "robot-r0.crt"),
+                    "--tls-key", str(creds / "robot-r0.key")]
+        attackers = [attacker(sid, hub, "--user", "robot-r0", "--password-file", str(wrong), *own_cert),
+                     attacker(sid, hub, "--user", "robot-r0", "--password-file", str(other.password_file("robot-r0")),
+                              "--tls-ca", str(creds / "ca.pem"), "--tls-cert", str(other.cert_file("robot-r0")),
+                              "--tls-key", str(other.key_file("robot-r0")))]
+        code, text = finish(p)
+    finally:
+        results = [stop_attacker(a) for a in attackers]
+    assert code == 1, text
+    assert [r[0]["connected"] for r in results] == [False, False], results
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["denied_at"] == "router"
+    # over TLS the certificate names the principal whose password was wrong
+    assert rep["denied"].get("robot-r0", 0) >= 1 and rep["denied"].get("unknown address", 0) >= 1, rep["denied"]
+    assert rep["denied_reasons"].get("wrong password", 0) >= 1 and rep["denied_reasons"].get("bad certificate", 0) >= 1
+    assert [p["code"] for p in rep["problems"]] == ["intrusion_denied"], rep["problems"]
+    assert "denied: the router refused" in text
+    assert "swarm router: refused a login: robot-r0 (wrong password)" in (out / "logs" / "router.log").read_text()
