@@ -5,15 +5,22 @@ event and gap), so the report follows from it alone: a monitor that died before 
 its report loses no score. What only the launcher knows (processes, launcher, world) is
 kept from the report.json already there.
 
+The report.json it replaces is kept as report.json.prev (a rebuild may know less than
+the monitor did), unless that report.json is itself a rebuild from the trace and a
+report.json.prev is there already: rebuilding twice keeps the original. `--out FILE`
+writes the rebuild there instead and leaves report.json alone.
+
 Exit codes: 0 the run is ok, 1 it has problems (listed; report.json says the same),
-2 no trace or no scenario in the folder.
+2 no trace or no scenario in the folder, or the report could not be written (nothing changed).
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import os
+import shutil
 import sys
 from pathlib import Path
 
@@ -24,6 +31,9 @@ def report_main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="swarm report", description="Rebuild report.json of a run folder from its trace.rec")
     ap.add_argument("run", help="a run folder (holding trace.rec and scenario.json)")
     ap.add_argument("--stdout", action="store_true", help="print the report as JSON instead of writing report.json")
+    ap.add_argument("--out", default=None, metavar="FILE",
+                    help="write the rebuilt report to FILE and leave report.json as it is (default: replace "
+                         "report.json, keeping the old one as report.json.prev)")
     args = ap.parse_args(argv)
     import monitor
     from swarm_bus import ScenarioError
@@ -60,12 +70,55 @@ def report_main(argv: list[str] | None = None) -> int:
     if args.stdout:
         sys.stdout.write(text + "\n")
     else:
-        tmp = old.with_suffix(".json.tmp")
-        tmp.write_text(text)
-        os.replace(tmp, old)
+        target = Path(args.out) if args.out else old
+        try:
+            kept = _replace_keeping_previous(target, text, keep=args.out is None)
+        except OSError as e:
+            from swarm_bus._disk import describe_space
+
+            print(f"swarm report: cannot write {target}: {e.strerror} ({describe_space(target.parent)}); nothing "
+                  f"changed (--out FILE writes it elsewhere, --stdout prints it)", file=sys.stderr)
+            return 2
         c = report.get("cmommt", {})
-        print(f"report: {old} rebuilt from {res.valid_end} bytes of trace ({len(res.records)} records): "
-              f"{report.get('ticks')} ticks scored, A = {c.get('A', 0):.4f}, outcome {report['outcome']}")
+        print(f"report: {target} rebuilt from {res.valid_end} bytes of trace ({len(res.records)} records): "
+              f"{report.get('ticks')} ticks scored, A = {c.get('A', 0):.4f}, outcome {report['outcome']}"
+              + (f"; the report it replaced is {kept}" if kept else ""))
     for p in report["problems"]:
         print(f"problem: {p['code']}: {p['message']}", file=sys.stderr)
     return 0 if report["outcome"] == "ok" else 1
+
+
+def _replace_keeping_previous(path: Path, text: str, keep: bool) -> Path | None:
+    """Write `text` to `path` atomically; with `keep`, the report it replaces goes to
+    report.json.prev first (see the module's doc). Returns where the old one is kept, or None.
+    A failure leaves every file as it was."""
+    tmp = path.with_name(path.name + ".tmp")
+    prev = path.with_name(path.name + ".prev")
+    link = prev.with_name(prev.name + ".tmp")
+    try:
+        with open(tmp, "w") as f:
+            f.write(text)
+        kept = None
+        if keep and path.exists():
+            try:
+                rebuilt = "rebuilt_from_trace" in (json.loads(path.read_text()) or {})
+            except (OSError, json.JSONDecodeError, TypeError):
+                rebuilt = False
+            if rebuilt and prev.exists():
+                kept = prev  # the original, from before the first rebuild
+            else:
+                with contextlib.suppress(FileNotFoundError):
+                    link.unlink()
+                try:
+                    os.link(path, link)  # a second name: no space needed
+                except OSError:
+                    shutil.copyfile(path, link)
+                os.replace(link, prev)
+                kept = prev
+        os.replace(tmp, path)
+        return kept
+    except BaseException:
+        for leftover in (tmp, link):
+            with contextlib.suppress(OSError):
+                leftover.unlink()
+        raise

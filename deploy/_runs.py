@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 from swarm_bus import Scenario, load_scenario
+from swarm_bus._disk import write_atomic
 from swarm_bus._scenario import scenario_digest
 
 RUN_FILE = "run.json"
@@ -54,9 +55,7 @@ def default_out(scenario: Scenario, root: str | Path = RUNS_ROOT) -> Path:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=True, default=str))
-    os.replace(tmp, path)
+    write_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=str))
 
 
 def read_json(path: Path) -> dict | None:
@@ -218,4 +217,6 @@ def run_state(out: Path) -> str:
     if info.get("state") == "ended":
         code = info.get("exit_code")
         return "ok" if code == 0 else f"exited {code}"
+    if info.get("state") == "failed":  # the launcher could not record it (its folder's disk was full)
+        return f"disk full (exited {info.get('exit_code')})" if info.get("disk_full") else f"failed (exited {info.get('exit_code')})"
     return "gone (launcher killed)"

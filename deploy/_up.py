@@ -16,6 +16,7 @@ Order of events (docs/architecture.md, "Topology of swarm up"):
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -27,8 +28,9 @@ import uuid
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from swarm_bus import ClockMessage, MonitorStatus, Scenario, SessionOptions, dump_scenario, keys, open_bus
+from swarm_bus import ClockMessage, Event, MonitorStatus, Scenario, SessionOptions, dump_scenario, keys, open_bus
 from swarm_bus import security
+from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full, reserve, write_atomic
 
 from . import _runs
 from .supervisor import ProcessSpec, Supervisor, log_file_name
@@ -38,6 +40,11 @@ STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuc
 END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
 MESH_MAX_ROBOTS = 24  # `--mesh` with more robots than this still gets the star (a mesh would not start)
 MONITOR_RESTARTS = 3  # unexpected monitor exits restarted by the launcher before the run fails
+# Space held from the start for what the launcher writes last (report.json, run.json, processes.json),
+# freed just before: measured, a report takes ~6 kB plus ~3 kB per robot (15 kB with 3 robots, 38 kB
+# with 12 and 3 faults); this is twice that, and a page or two for each small file.
+RESERVE_FILE = "report.json.reserve"
+RESERVE_BASE, RESERVE_PER_ROBOT, RESERVE_PER_FAULT = 64 * 1024, 8 * 1024, 2 * 1024
 # Clients of a router process retry a lost router every 0.1-0.5 s, not zenoh's 1-4 s: after a
 # router fault the outage ends when the router is back, not up to 4 s later (a realtime run
 # ticks on meanwhile, a lockstep barrier holds).
@@ -173,6 +180,7 @@ class Launcher:
         self._files_lock = threading.Lock()
         self.interrupted = 0
         self.monitor_restarts = 0
+        self.disk_full = ""  # why the run folder is full (the problem disk_full), once anything found it so
         self.end_seen_at: float | None = None
         self.sup: Supervisor | None = None
         self.bus = None
@@ -223,14 +231,32 @@ class Launcher:
         with self._files_lock:
             try:
                 _runs.write_processes(self.out, self.sup, self.state.tick)
-            except OSError:
-                pass
+            except OSError as e:
+                if is_disk_full(e):
+                    self._on_disk_full(f"the launcher cannot write {_runs.PROCESSES_FILE}: {e.strerror}")
+
+    def _on_disk_full(self, what: str) -> None:
+        """Something could not write in the run folder for a full disk: the run fails with the
+        problem disk_full (a full disk does not get better by restarting into it)."""
+        if self.disk_full:
+            return
+        self.disk_full = (f"the run folder {self.out} is full ({describe_space(self.out)}): {what}; the run "
+                          f"stopped there, at the world's tick {self.state.tick}")
+        self.state.failure = self.state.failure or f"disk full: {self.disk_full}"
+
+    def _on_world_event(self, msg, key) -> None:
+        if msg.name == "disk_full":
+            self._on_disk_full(f"world: {msg.text}")
 
     def _on_exit(self, child, record) -> None:
         self._note_processes()
         # a monitor that crashes (or is kill -9'd by hand) mid-run is started again: it appends
         # to the same trace and the report marks the gap; the robots never needed it
         name = child.spec.name
+        if record.returncode == DISK_FULL_EXIT:  # it stopped for a full run folder: no restart into it
+            self._on_disk_full(f"{name} stopped for it (exit code {DISK_FULL_EXIT}"
+                               + (f": {child.last_line.strip()})" if child.last_line.strip() else ")"))
+            return
         if (not record.expected and name == "monitor" and self.sup is not None and not self.interrupted
                 and not self.state.failure and self.monitor_restarts < MONITOR_RESTARTS):
             self.monitor_restarts += 1
@@ -254,14 +280,23 @@ class Launcher:
 
     def run(self) -> int:
         out = self.out
-        (out / "logs").mkdir(parents=True, exist_ok=True)
         from swarm_bus._scenario import scenario_digest
 
-        _runs.write_run(out, swarm_id=self.swarm_id, scenario=self.scenario.name, command="up", state="starting",
-                        scenario_digest=scenario_digest(self.scenario), started_wall=time.time(), folder=str(out),
-                        detached=self.detached, resumed=bool(self.resume), exit_code=None)
         scenario_file = out / "scenario.json"
-        dump_scenario(self.scenario, scenario_file)
+        try:
+            (out / "logs").mkdir(parents=True, exist_ok=True)
+            self._reserve_space()
+            _runs.write_run(out, swarm_id=self.swarm_id, scenario=self.scenario.name, command="up", state="starting",
+                            scenario_digest=scenario_digest(self.scenario), started_wall=time.time(), folder=str(out),
+                            detached=self.detached, resumed=bool(self.resume), exit_code=None)
+            dump_scenario(self.scenario, scenario_file)
+        except OSError as e:  # nothing started yet: the verdict is this line
+            self._release_reserve()
+            why = f"disk full: the run folder {out} is full ({describe_space(out)})" if is_disk_full(e) else "cannot write"
+            print(f"swarm up: {why}: {e}; nothing started", file=sys.stderr)
+            with contextlib.suppress(OSError):
+                _runs.write_run(out, state="failed", exit_code=1)
+            return 1
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
         lease = self.scenario.bus["lease_ms"]
         sup = self.sup = Supervisor(out / "logs", on_exit=self._on_exit, live_timeout=self.start_timeout)
@@ -320,6 +355,8 @@ class Launcher:
                 bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage,
                               check=self.state.check_clock)
                 bus.watch_forgeries(keys.clock(self.swarm_id), (keys.clock(self.swarm_id),))  # our relay's key
+                bus.subscribe(keys.event(self.swarm_id, "world"), self._on_world_event, expect=Event,
+                              check=lambda m, k: None if m.src == "world" else "not from the world")
                 if self.live is not None:
                     # an observer that publishes nothing: the operator's (cli) credential is enough
                     sup.start(ProcessSpec("live", [PY, "-m", "deploy.cli", "live", "--swarm-id", self.swarm_id,
@@ -332,6 +369,8 @@ class Launcher:
                 finally:
                     self._shutdown(sup)
         except Exception as e:  # anything unforeseen still ends in a report and no process left
+            if is_disk_full(e):
+                self._on_disk_full(f"the launcher cannot write {e.filename or 'in it'}: {e.strerror}")
             self.state.failure = self.state.failure or f"launcher error: {type(e).__name__}: {e}"
             code = 1
         finally:
@@ -341,10 +380,51 @@ class Launcher:
                 signal.signal(s, h)
         report = self._write_report(sup, code)
         code = self.exit_code
+        try:  # a run that could not be recorded is "failed", not merely "ended"
+            _runs.write_run(out, state="failed" if self.disk_full else "ended", exit_code=code,
+                            outcome=report.get("outcome"), **({"disk_full": self.disk_full} if self.disk_full else {}))
+        except OSError as e:
+            print(f"swarm up: cannot write {out / _runs.RUN_FILE}: {e}", file=sys.stderr)
         self._note_processes()
-        _runs.write_run(out, state="ended", exit_code=code, outcome=report.get("outcome"))
-        self._summary(report, code)
+        with contextlib.suppress(OSError):  # a detached launcher's output is a file in that full folder
+            self._summary(report, code)
         return code
+
+    def _reserve_space(self) -> None:
+        """Hold the space report.json, run.json and processes.json take at the end (RESERVE_FILE),
+        so that a run folder that fills up still gets its report."""
+        size = (RESERVE_BASE + RESERVE_PER_ROBOT * len(self.scenario.robots)
+                + RESERVE_PER_FAULT * len(self.scenario.faults))
+        reserve(self.out / RESERVE_FILE, size)
+
+    def _release_reserve(self) -> None:
+        with contextlib.suppress(OSError):
+            (self.out / RESERVE_FILE).unlink()
+
+    def _save_report(self, path: Path, report: dict) -> None:
+        """report.json into the space reserved at the start; if even that is short, one with the
+        verdict only; if not even that, the verdict on stderr."""
+        self._release_reserve()
+        text = json.dumps(report, indent=2, sort_keys=True, default=str)
+        try:
+            write_atomic(path, text)
+            return
+        except OSError as e:
+            error = e
+        short = {k: report[k] for k in ("scenario", "seed", "mode", "ticks", "ticks_planned", "end_reason", "outcome",
+                                        "problems", "notes", "launcher_problems", "launcher", "report_source")
+                 if k in report}
+        short["truncated"] = (f"only the verdict: the whole report ({len(text)} bytes) could not be written "
+                              f"({error.strerror}, {describe_space(self.out)}); `swarm report` rebuilds it from trace.rec")
+        try:
+            write_atomic(path, json.dumps(short, indent=2, sort_keys=True, default=str))
+            return
+        except OSError as e:
+            error = e
+        print(f"swarm up: cannot write {path}: {error}; the verdict: outcome {report.get('outcome')}", file=sys.stderr)
+        for p in report.get("problems", []):
+            if isinstance(p, dict):
+                print(f"problem: {p.get('code')}: {p.get('message')}", file=sys.stderr)
 
     def _make_credentials(self, clients: bool):
         """A fresh credential per process in DIR/credentials (0600), unless --insecure; a gossip
@@ -431,6 +511,8 @@ class Launcher:
                 if time.monotonic() - noted_at > 1.0:
                     noted_at = time.monotonic()
                     self._note_processes()
+                if sup.log_error is not None and is_disk_full(sup.log_error[1]):
+                    self._on_disk_full(f"the launcher cannot write the log of {sup.log_error[0]}: {sup.log_error[1].strerror}")
                 self._check_services()
                 if st.failure:
                     return 1
@@ -617,9 +699,7 @@ class Launcher:
         }
         self._verdict(report, sup, monitor_wrote, code)
         report["launcher"]["exit_code"] = self.exit_code = 1 if (report["problems"] and code == 0) else code
-        tmp = path.with_suffix(".json.tmp")
-        tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
-        os.replace(tmp, path)
+        self._save_report(path, report)
         return report
 
     def _recover_counters(self, report: dict, sup: Supervisor) -> None:
@@ -694,7 +774,9 @@ class Launcher:
         own = self.bus.stats() if self.bus is not None else {}
         if own.get("refused") or own.get("forged"):
             report.setdefault("refusals", {})["supervisor"] = {"refused": own["refused"], "forged": own["forged"]}
-        if self.state.failure:
+        if self.disk_full:
+            extra.append({"code": "disk_full", "message": self.disk_full})
+        if self.state.failure and self.state.failure != f"disk full: {self.disk_full}":
             extra.append({"code": "launcher_failure", "message": self.state.failure})
         if self.interrupted:
             extra.append({"code": "interrupted", "message": "the run was interrupted"})

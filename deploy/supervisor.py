@@ -114,6 +114,7 @@ class Child:
         self.paused = False
         self.started_at = 0.0  # time.monotonic() of the latest start
         self.pump: threading.Thread | None = None
+        self.last_line = ""  # its latest output line, kept also when its log cannot be written
 
     @property
     def running(self) -> bool:
@@ -169,6 +170,7 @@ class Supervisor:
         # faults (a control nobody asked for is a forged one that only the transport's ACL stops)
         self.controls_done: list[dict] = []
         self.started_at = time.time()
+        self.log_error: tuple[str, OSError] | None = None  # (process, error): the first log write that failed
         self._worker = threading.Thread(target=self._work, name="supervisor", daemon=True)
         self._worker.start()
         atexit.register(self.close)
@@ -370,9 +372,8 @@ class Supervisor:
             argv = [_SETPRIV, "--pdeathsig", "KILL", "--", *argv]
         elif _prctl is not None:
             kwargs["preexec_fn"] = _die_with_parent
-        log = open(self.log_dir / log_file_name(child.spec.name), "ab")
-        log.write(f"{_stamp()} {child.spec.name} | --- start incarnation {child.incarnation}: {' '.join(child.argv())}\n".encode())
-        log.flush()
+        log = open(self.log_dir / log_file_name(child.spec.name), "ab", buffering=0)  # a line per write(), no buffer to lose
+        self._log(child, log, f"{_stamp()} {child.spec.name} | --- start incarnation {child.incarnation}: {' '.join(child.argv())}\n".encode())
         try:
             child.popen = self._forked(child, env, log)
             if child.popen is None:
@@ -380,7 +381,7 @@ class Supervisor:
                                                stderr=subprocess.STDOUT, env=env, cwd=child.spec.cwd,
                                                start_new_session=True, close_fds=True, **kwargs)
         except OSError as e:
-            log.write(f"{_stamp()} {child.spec.name} | --- could not start: {e}\n".encode())
+            self._log(child, log, f"{_stamp()} {child.spec.name} | --- could not start: {e}\n".encode())
             log.close()
             raise RuntimeError(f"could not start {child.spec.name}: {e}") from None
         child.pump = threading.Thread(target=self._pump, args=(child, child.popen, child.incarnation, log),
@@ -395,7 +396,7 @@ class Supervisor:
         try:
             return child.spec.fork(child.argv(), env, child.spec.cwd)
         except OSError as e:
-            log.write(f"{_stamp()} {child.spec.name} | --- fork server unavailable ({e}): spawning\n".encode())
+            self._log(child, log, f"{_stamp()} {child.spec.name} | --- fork server unavailable ({e}): spawning\n".encode())
             return None
 
     def _pump(self, child: Child, popen: subprocess.Popen, incarnation: int, log) -> None:
@@ -404,16 +405,20 @@ class Supervisor:
         try:
             assert popen.stdout is not None
             for line in iter(popen.stdout.readline, b""):
-                log.write(f"{_stamp()}{prefix} | ".encode() + line.rstrip(b"\n") + b"\n")
-                log.flush()
+                child.last_line = line.rstrip(b"\n").decode(errors="replace")[-500:]
+                # a log that cannot be written (a full disk) still drains the pipe: the child must not block on it
+                self._log(child, log, f"{_stamp()}{prefix} | ".encode() + line.rstrip(b"\n") + b"\n")
         except (OSError, ValueError):
             pass
         rc = popen.wait()
+        from swarm_bus._disk import DISK_FULL_EXIT
+
         with self._lock:
             reason = child.expected_exit or self.ending_reason or (
                 "exited at the end of the run" if rc == 0 and child.spec.exits_at_end else "")
             record = ExitRecord(incarnation, popen.pid, rc, bool(reason),
-                                reason or ("unexpected" if rc else "exited by itself"), round(time.time() - self.started_at, 3))
+                                reason or ("disk full" if rc == DISK_FULL_EXIT else "unexpected" if rc else "exited by itself"),
+                                round(time.time() - self.started_at, 3))
             child.exits.append(record)
         with contextlib.suppress(Exception):
             log.write(f"{_stamp()}{prefix} | --- exited with code {rc} ({record.reason})\n".encode())
@@ -423,6 +428,13 @@ class Supervisor:
         if self.on_exit is not None:
             with contextlib.suppress(Exception):
                 self.on_exit(child, record)
+
+    def _log(self, child: Child, log, data: bytes) -> None:
+        try:
+            log.write(data)
+        except OSError as e:
+            if self.log_error is None:
+                self.log_error = (child.spec.name, e)
 
     def _killpg(self, child: Child, sig: int) -> bool:
         if child.popen is None:

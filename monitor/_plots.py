@@ -257,7 +257,7 @@ def write_report_and_plots(out_dir: str | Path, observer: RunObserver, report: d
             report["plots"] = [os.path.relpath(p, out) for p in write_plots(out, observer)]
         except Exception as e:  # a plot failure must not cost the report
             report["plots_error"] = f"{type(e).__name__}: {e}"
-    tmp = out / "report.json.tmp"
-    tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=str))
-    os.replace(tmp, out / "report.json")
+    from swarm_bus._disk import write_atomic
+
+    write_atomic(out / "report.json", json.dumps(report, indent=2, sort_keys=True, default=str))
     return report

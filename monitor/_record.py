@@ -18,6 +18,10 @@ Every record is handed to the OS with one write() as soon as it is appended, so 
 SIGKILL loses nothing that was appended; fsync (for power loss) runs at least every
 ``fsync_interval`` seconds and on close.
 
+A write that fails (a full disk: ENOSPC) is cut off again, so the file still ends with
+its last whole record, and the writer appends nothing after it (``failed`` says why):
+a record after a hole would read as corruption in the middle.
+
 A writer opening an existing file cuts a torn tail off first (those bytes never
 were a record), then appends: a restarted monitor continues the same file.
 """
@@ -147,6 +151,8 @@ class RecordWriter:
         self.previous = scan(self.path)  # what an earlier writer (a killed monitor) left, read under the lock
         if self.previous.valid_end < self.previous.size and self.previous.torn_tail_bytes:
             os.ftruncate(self._fd, self.previous.size - self.previous.torn_tail_bytes)
+        self._end = os.fstat(self._fd).st_size  # where the next record starts
+        self.failed: OSError | None = None
         self._last_sync = self._clock()
         self._dirty = False
         self.records_written = 0
@@ -158,10 +164,17 @@ class RecordWriter:
         with self._lock:
             if self._fd < 0:
                 raise ValueError(f"record file {self.path} is closed")
+            if self.failed is not None:
+                raise OSError(self.failed.errno, f"appends stopped after: {self.failed.strerror}", str(self.path))
             view = memoryview(data)
-            while view:
-                n = os.write(self._fd, view)
-                view = view[n:]
+            try:
+                while view:
+                    n = os.write(self._fd, view)
+                    view = view[n:]
+            except OSError as e:
+                self._fail_locked(e)
+                raise
+            self._end += len(data)
             self.records_written += 1
             self.bytes_written += len(data)
             self._dirty = True
@@ -179,8 +192,19 @@ class RecordWriter:
             if self._fd >= 0:
                 self._sync_locked()
 
+    def _fail_locked(self, e: OSError) -> None:
+        self.failed = e
+        try:
+            os.ftruncate(self._fd, self._end)  # the part of the record that was written
+        except OSError:
+            pass  # the reader still stops at the torn tail
+
     def _sync_locked(self) -> None:
-        os.fsync(self._fd)
+        try:
+            os.fsync(self._fd)
+        except OSError as e:
+            self.failed = self.failed or e  # what the kernel could not write back is not ours to cut
+            raise
         self.fsyncs += 1
         self._dirty = False
         self._last_sync = self._clock()
@@ -193,9 +217,11 @@ class RecordWriter:
         with self._lock:
             if self._fd < 0:
                 return
-            self._sync_locked()
-            os.close(self._fd)
-            self._fd = -1
+            try:
+                self._sync_locked()
+            finally:
+                os.close(self._fd)
+                self._fd = -1
 
     def __enter__(self) -> "RecordWriter":
         return self

@@ -30,6 +30,7 @@ import swarm_bus
 import swarm_bus._guards
 import swarm_bus._scenario
 from swarm_bus import _counters
+from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full
 from swarm_bus import (
     SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Command, Event, Fault, Message, MonitorStatus,
     ProcessReport, Sensors, Truth, decode, keys,
@@ -805,6 +806,10 @@ def main(argv: list[str] | None = None) -> int:
     except (swarm_bus.ScenarioError, FaultError, TraceLocked, TraceMismatch) as e:
         print(f"monitor: {e}", file=sys.stderr)
         return 2
+    except OSError as e:
+        if not is_disk_full(e):
+            raise
+        return _stop_for_full_disk(None, Path(args.out), e)
     stop = threading.Event()
     for sig in (signal.SIGTERM, signal.SIGINT):
         signal.signal(sig, lambda *_: stop.set())
@@ -830,7 +835,9 @@ def main(argv: list[str] | None = None) -> int:
                 if bus.prof is not None:
                     bus.prof.dump()
                 bus.close()
-    except Exception:
+    except Exception as e:
+        if is_disk_full(e) or is_disk_full(service.writer.failed):
+            return _stop_for_full_disk(service, service.out, e)
         log.exception("monitor failed")
         if not service.writer.closed:
             try:
@@ -839,6 +846,24 @@ def main(argv: list[str] | None = None) -> int:
                 log.exception("could not write the report")
         return 1
     return 0
+
+
+def _stop_for_full_disk(service: MonitorService | None, out: Path, e: OSError) -> int:
+    """The run folder is full: stop recording (the trace ends with its last whole record) and
+    exit DISK_FULL_EXIT, which the launcher does not restart into the same full disk."""
+    tick = service.observer.last_tick if service is not None else -1
+    if service is not None:
+        try:
+            service.writer.close()
+        except OSError:
+            pass
+    why = e if is_disk_full(e) else service.writer.failed  # type: ignore[union-attr]
+    try:
+        print(f"monitor: disk full: the run folder {out} is full ({describe_space(out)}): {why}; recording stopped "
+              f"at tick {tick}", file=sys.stderr)
+    except OSError:
+        pass  # stderr on that same disk: the exit code says it
+    return DISK_FULL_EXIT
 
 
 # `swarm fault` exit codes: the monitor refused the request as invalid (nothing changed) / could

@@ -37,6 +37,7 @@ import msgspec
 
 import swarm_bus
 from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, Sensors, Truth, WorldControl, _counters, keys
+from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full, write_atomic
 from swarm_bus._messages import BARRIER_STRIDE
 
 from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
@@ -163,6 +164,7 @@ class WorldService:
         self.checkpoint_seconds = 0.0
         self.checkpoint_bytes = 0
         self.checkpoint_errors = 0
+        self.disk_full = False  # a checkpoint failed for a full disk: the world exits DISK_FULL_EXIT at the end
         self.already_ended = False
         # wall seconds to wait for the monitor before tick 0 (it records from the first tick):
         # the scenario's world.start_timeout unless given; 0 = a run without a monitor
@@ -462,10 +464,15 @@ class WorldService:
             if sync:
                 self.last_sync = now
                 self.checkpoints_synced += 1
-        except OSError as e:  # a full disk must not stop the run; it only loses the ability to resume
+        except OSError as e:  # a full disk must not stop the world; it only loses the ability to resume
             self.checkpoint_errors += 1
             if self.checkpoint_errors == 1:
                 log.error("world: cannot write checkpoint %s: %s", self.checkpoint_path, e)
+                self.disk_full = is_disk_full(e)
+                if self.disk_full:  # said on the bus: the log may be on that same disk; the launcher ends the run
+                    self.event("disk_full", f"cannot write checkpoint {self.checkpoint_path}: {e} "
+                               f"({describe_space(self.out)}); a restart cannot resume from here on",
+                               {"path": str(self.checkpoint_path), "error": str(e), "tick": tick}, level="error")
         self.checkpoint_seconds += time.perf_counter() - t0
 
     def find_checkpoint(self) -> dict | None:
@@ -981,7 +988,7 @@ def main(argv: list[str] | None = None) -> int:
         signal.signal(signal.SIGINT, service.request_stop)
         calm_gc()
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
-        refused = False
+        refused = disk_full = False
         try:
             service.run()
         except ResumeRefused as e:  # the folder is another run's: leave every file of it as it is
@@ -996,10 +1003,14 @@ def main(argv: list[str] | None = None) -> int:
                 service.checkpoint_writer.close()
             if args.out and service.outcome != "already completed" and not refused:  # keep the report of the run that completed
                 out = Path(args.out)
-                out.mkdir(parents=True, exist_ok=True)
-                tmp = out / "world.json.tmp"
-                tmp.write_text(json.dumps(summary, indent=2, sort_keys=True))
-                os.replace(tmp, out / "world.json")
+                try:
+                    out.mkdir(parents=True, exist_ok=True)
+                    write_atomic(out / "world.json", json.dumps(summary, indent=2, sort_keys=True))
+                except OSError as e:
+                    if not is_disk_full(e):
+                        raise
+                    log.error("world: cannot write %s: %s (%s)", out / "world.json", e, describe_space(out))
+                    disk_full = True
     log.info("world: %s after %d ticks (%s ticks/s, %d deadline misses)", summary["outcome"], summary["ticks_run"],
              summary["ticks_per_s"], summary["deadline_misses"])
-    return 0
+    return DISK_FULL_EXIT if disk_full or service.disk_full else 0
