@@ -82,30 +82,30 @@ def report_main(argv: list[str] | None = None) -> int:
         c = report.get("cmommt", {})
         print(f"report: {target} rebuilt from {res.valid_end} bytes of trace ({len(res.records)} records): "
               f"{report.get('ticks')} ticks scored, A = {c.get('A', 0):.4f}, outcome {report['outcome']}"
-              + (f"; the report it replaced is {kept}" if kept else ""))
+              + (f"; {kept}" if kept else ""))
     for p in report["problems"]:
         print(f"problem: {p['code']}: {p['message']}", file=sys.stderr)
     return 0 if report["outcome"] == "ok" else 1
 
 
-def _replace_keeping_previous(path: Path, text: str, keep: bool) -> Path | None:
+def _replace_keeping_previous(path: Path, text: str, keep: bool) -> str:
     """Write `text` to `path` atomically; with `keep`, the report it replaces goes to
-    report.json.prev first (see the module's doc). Returns where the old one is kept, or None.
-    A failure leaves every file as it was."""
+    report.json.prev first (see the module's doc). Returns where the previous report is
+    kept, said for the user ("" when none was). A failure leaves every file as it was."""
     tmp = path.with_name(path.name + ".tmp")
     prev = path.with_name(path.name + ".prev")
     link = prev.with_name(prev.name + ".tmp")
     try:
         with open(tmp, "w") as f:
             f.write(text)
-        kept = None
+        kept = ""
         if keep and path.exists():
             try:
                 rebuilt = "rebuilt_from_trace" in (json.loads(path.read_text()) or {})
             except (OSError, json.JSONDecodeError, TypeError):
                 rebuilt = False
             if rebuilt and prev.exists():
-                kept = prev  # the original, from before the first rebuild
+                kept = f"{prev} still holds the report from before the first rebuild"
             else:
                 with contextlib.suppress(FileNotFoundError):
                     link.unlink()
@@ -114,7 +114,7 @@ def _replace_keeping_previous(path: Path, text: str, keep: bool) -> Path | None:
                 except OSError:
                     shutil.copyfile(path, link)
                 os.replace(link, prev)
-                kept = prev
+                kept = f"the report it replaced is {prev}"
         os.replace(tmp, path)
         return kept
     except BaseException:

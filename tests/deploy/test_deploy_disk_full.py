@@ -1,5 +1,5 @@
 """A full disk under the run folder (issue 26): a real `swarm up` on a real 2 MiB tmpfs that
-a filler file fills mid-run. The run must end as a clean failure: exit 1, problem `disk_full`
+a filler file fills mid-run, or the run's own trace. The run must end as a clean failure: exit 1, problem `disk_full`
 in report.json, no traceback, run.json `failed`, no process left, the trace readable to its
 last whole record, and `swarm report` afterwards rebuilding from it while keeping the old
 report as report.json.prev."""
@@ -36,6 +36,13 @@ def tmpfs():
         yield where
 
 
+def gone(pid: int) -> bool:
+    try:
+        return psutil.Process(pid).status() == psutil.STATUS_ZOMBIE
+    except psutil.NoSuchProcess:
+        return True
+
+
 def leftovers(swarm_id: str) -> list[str]:
     """Live processes (not zombies) whose command line names this swarm."""
     found = []
@@ -49,9 +56,12 @@ def leftovers(swarm_id: str) -> list[str]:
 
 
 @pytest.mark.integration
-def test_a_full_disk_ends_the_run_as_a_clean_failure_and_swarm_report_keeps_the_old_report(tmp_path, tmpfs):
+@pytest.mark.parametrize("filled_by", ["a filler file", "the trace"])
+def test_a_full_disk_ends_the_run_as_a_clean_failure_and_swarm_report_keeps_the_old_report(tmp_path, tmpfs, filled_by):
     sc = tmp_path / "long.toml"
-    sc.write_text(LONG)
+    # the trace alone: every robot's sensors and commands recorded, ~4 kB a tick, fill 2 MiB in ~500 ticks
+    sc.write_text(LONG if filled_by == "a filler file" else LONG.replace("ticks = 1500", "ticks = 5000")
+                  .replace("plots = false", "plots = false\nrecord_io_every = 1"))
     out = tmpfs / "run"
     launcher = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress"],
                                 cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.PIPE, start_new_session=True)
@@ -62,7 +72,8 @@ def test_a_full_disk_ends_the_run_as_a_clean_failure_and_swarm_report_keeps_the_
         wait_until(lambda: ticking() or launcher.poll() is not None, 120, interval=0.05, what="the run to tick")
         assert launcher.poll() is None, launcher.communicate()
         swarm_id = json.loads((out / "run.json").read_text())["swarm_id"]
-        filler = fill(tmpfs)
+        started = [p.pid for p in psutil.Process(launcher.pid).children(recursive=True)]  # forked robots too
+        filler = fill(tmpfs) if filled_by == "a filler file" else None
         stdout, stderr = launcher.communicate(timeout=240)
     finally:
         kill_tree(launcher)
@@ -80,14 +91,17 @@ def test_a_full_disk_ends_the_run_as_a_clean_failure_and_swarm_report_keeps_the_
     # recording stopped: the monitor is not restarted again and again
     assert rep["processes"]["monitor"]["incarnations"] == 1, rep["processes"]["monitor"]
     assert not list(out.glob("*.tmp")), list(out.iterdir())
-    wait_until(lambda: not leftovers(swarm_id), 10, what=f"no process of swarm {swarm_id} left: {leftovers(swarm_id)}")
+    assert len(started) >= 5  # monitor, world, 3 robots (and the robots' fork server)
+    wait_until(lambda: not leftovers(swarm_id) and all(gone(pid) for pid in started), 10,
+               what=f"no process of swarm {swarm_id} left: {leftovers(swarm_id)}, {[p for p in started if not gone(p)]}")
     # the trace ends with its last whole record
     from monitor._record import scan
 
     res = scan(out / "trace.rec")
     assert res.records and res.torn_tail_bytes == 0 and res.corrupt == [], (res.torn_tail_bytes, res.corrupt)
     # space again: `swarm report` rebuilds from the trace and keeps the launcher's report
-    filler.unlink()
+    if filler is not None:
+        filler.unlink()
     again = subprocess.run([sys.executable, "-m", "deploy.cli", "report", str(out)], cwd=REPO, capture_output=True,
                            text=True, timeout=120)
     assert again.returncode == 1 and "Traceback" not in again.stderr, again.stdout + again.stderr
