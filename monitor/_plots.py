@@ -250,14 +250,18 @@ def write_report_and_plots(out_dir: str | Path, observer: RunObserver, report: d
     import json
     import os
 
+    from swarm_bus._disk import is_disk_full, write_atomic
+
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    full = None
     if plots:
         try:
             report["plots"] = [os.path.relpath(p, out) for p in write_plots(out, observer)]
         except Exception as e:  # a plot failure must not cost the report
             report["plots_error"] = f"{type(e).__name__}: {e}"
-    from swarm_bus._disk import write_atomic
-
+            full = e if is_disk_full(e) else None
     write_atomic(out / "report.json", json.dumps(report, indent=2, sort_keys=True, default=str))
+    if full is not None:
+        raise full  # a full disk is the run's problem (disk_full), not only the plots'
     return report

@@ -57,3 +57,22 @@ def test_a_monitor_restarted_on_a_full_run_folder_exits_disk_full_and_leaves_the
     assert got.returncode == DISK_FULL_EXIT, got.stderr
     assert "Traceback" not in got.stderr and f"the run folder {out} is full" in got.stderr, got.stderr
     assert (out / "trace.rec").read_bytes() == before
+
+
+def test_plots_that_do_not_fit_still_leave_the_report_and_say_disk_full(tmp_path, monkeypatch):
+    """Plots are not worth failing a report for, but a full disk is the run's problem: the
+    report is written first, then the error goes up (the monitor exits DISK_FULL_EXIT)."""
+    import json
+
+    from monitor import _plots
+    from monitor.report import RunObserver
+
+    def no_space(out, observer):
+        raise OSError(errno.ENOSPC, "No space left on device", str(out / "plots" / "trajectories.png"))
+
+    monkeypatch.setattr(_plots, "write_plots", no_space)
+    sc = parse_scenario({"name": "full", "ticks": 5, "robots": [{"name": "r", "count": 2}]})
+    with pytest.raises(OSError) as got:
+        _plots.write_report_and_plots(tmp_path, RunObserver(sc), {"scenario": "full"})
+    assert got.value.errno == errno.ENOSPC
+    assert "No space left" in json.loads((tmp_path / "report.json").read_text())["plots_error"]
