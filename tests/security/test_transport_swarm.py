@@ -243,11 +243,20 @@ def test_the_router_counts_refused_logins_over_tls_and_names_the_certificate(tmp
     assert "denied" not in clean and clean["outcome"] == "ok" and "denied:" not in text
 
     other = security.make_credentials(tmp_path / "other-ca", "elsewhere", ["r0"], tls=True)
-    p, out = start_up(tmp_path, "attacked", "--router")
+    # realtime, 6 s, and the attackers only once the world ticks: the router names a refused login
+    # by the connection it accepted just before, so one of the run's own processes still
+    # connecting at that instant took the blame (seen: {'monitor': 1} for robot-r0's wrong password)
+    p, out = start_up(tmp_path, "attacked", "--router", text=SMALL.replace('mode = "lockstep"', 'mode = "realtime"')
+                      .replace("ticks = 80", "ticks = 60"))
     attackers = []
     try:
         sid, hub = hub_of(out)
         assert hub.startswith("tls/")
+        from monitor import read_records
+
+        trace = out / "trace.rec"
+        wait_until(lambda: trace.exists() and any(r.get("rec") == "truth" for r in read_records(trace)), 60,
+                   interval=0.1, what="the run ticking, every process connected")
         creds = out / "credentials"
         wrong = tmp_path / "wrong.password"
         wrong.write_text("guessed")
