@@ -65,10 +65,15 @@ def report_main(argv: list[str] | None = None) -> int:
             if launcher:
                 report["problems"] = launcher + report["problems"]
                 report["outcome"] = "failed"
-            # the launcher's crashes, judged by the scenario's monitor.crashes as the launcher did
+            # what the launcher judged from its own sections (crashes, the world's deadline misses),
+            # judged again by the scenario's monitor settings as the launcher did
             from swarm_bus import load_scenario
 
-            problems, notes = monitor.assess_crashes(report, load_scenario(run / "scenario.json").monitor["crashes"])
+            sc = load_scenario(run / "scenario.json")
+            problems, notes = monitor.assess_crashes(report, sc.monitor["crashes"])
+            for more in (monitor.assess_deadlines(report, sc.monitor["max_missed_share"], bool(sc.bus.get("impairments"))),
+                         monitor.assess_lockstep_misses(report, sc.monitor["lockstep_misses"])):
+                problems, notes = problems + more[0], notes + more[1]
             report["problems"] = report["problems"] + problems
             report["notes"] = report.get("notes", []) + notes
             if problems:

@@ -708,7 +708,7 @@ class Launcher:
             try:
                 w = json.loads(world.read_text())
                 report["world"] = {k: w[k] for k in ("outcome", "mode", "ticks_run", "ticks_per_s", "deadline_misses",
-                                                     "deadline_misses_per_robot", "robot_ticks", "late_commands_per_robot", "commands_missing_per_robot",
+                                                     "deadline_misses_per_robot", "deadline_miss_ticks", "robot_ticks", "late_commands_per_robot", "commands_missing_per_robot",
                                                      "barrier_timeouts", "faults_applied", "resumed_from",
                                                      "refused", "forged") if k in w}
             except (OSError, json.JSONDecodeError, TypeError):
@@ -857,7 +857,8 @@ class Launcher:
         report["launcher_problems"] = extra
         with_verdict(report, extra, max_missed_share=self.scenario.monitor["max_missed_share"],
                      links_impaired=bool(self.scenario.bus.get("impairments")),
-                     crashes=self.scenario.monitor.get("crashes", "problem"))
+                     crashes=self.scenario.monitor.get("crashes", "problem"),
+                     lockstep_misses=self.scenario.monitor.get("lockstep_misses", "problem"))
 
     def _summary(self, report: dict, code: int) -> None:
         print_summary(self.console, report, self.out, code, self.state.failure)

@@ -4,7 +4,7 @@ Public API (everything else is private):
 - scoring (pure): CmommtScorer, BoxScorer
 - recording: RecordWriter, read_records, scan (ScanResult), trace_main (`swarm trace`)
 - faults (pure): FaultSchedule, FaultPlan, FaultError, validate_fault, link_rules; fault_main (`swarm fault`)
-- reports (pure): RunObserver, build_report, assess, assess_crashes, assess_deadlines, with_verdict, write_plots, write_report_and_plots;
+- reports (pure): RunObserver, build_report, assess, assess_crashes, assess_deadlines, assess_lockstep_misses, with_verdict, write_plots, write_report_and_plots;
   rebuild_report (report.json from a run folder's trace.rec: `swarm report`)
 - the process: main (`python -m monitor`)
 """
@@ -13,7 +13,7 @@ from ._faults import FaultError, FaultPlan, FaultSchedule, link_rules, validate_
 from ._plots import write_plots, write_report_and_plots
 from ._record import RecordWriter, ScanResult, TraceLocked, read_records, scan
 from ._trace import damage_lines, trace_main
-from .report import RunObserver, assess, assess_crashes, assess_deadlines, build_report, with_verdict
+from .report import RunObserver, assess, assess_crashes, assess_deadlines, assess_lockstep_misses, build_report, with_verdict
 from .scoring import BoxScorer, CmommtScorer
 
 
@@ -40,5 +40,5 @@ __all__ = [
     "RecordWriter", "ScanResult", "read_records", "scan", "trace_main",
     "FaultError", "FaultPlan", "FaultSchedule", "link_rules", "validate_fault", "fault_main",
     "RunObserver", "build_report", "write_plots", "write_report_and_plots", "main",
-    "TraceLocked", "damage_lines", "assess", "assess_crashes", "assess_deadlines", "with_verdict", "rebuild_report",
+    "TraceLocked", "damage_lines", "assess", "assess_crashes", "assess_deadlines", "assess_lockstep_misses", "with_verdict", "rebuild_report",
 ]

@@ -649,9 +649,37 @@ def assess_deadlines(report: dict, max_missed_share: float, links_impaired: bool
                      "controller); the score is not the swarm's at that rate")], []
 
 
+def assess_lockstep_misses(report: dict, rule: str = "problem") -> tuple[list[dict], list[dict]]:
+    """(problems, notes) about lockstep deadline misses (the world's account in report["world"]).
+    A lockstep robot-tick that waited out world.lockstep_deadline ran without its command: the
+    world held or stopped the body where the deterministic run (`swarm sim`, the same scenario
+    and seed) used that command, so the run is no longer that run. A problem, naming the ticks,
+    unless the scenario accepts wall-clock deadlines (monitor.lockstep_misses = "note")."""
+    w = report.get("world")
+    if not isinstance(w, dict) or w.get("mode") != "lockstep":
+        return [], []
+    per_robot = w.get("deadline_misses_per_robot")
+    if not isinstance(per_robot, dict):
+        return [], []
+    counted = {str(r): n for r, n in per_robot.items() if isinstance(n, int) and not isinstance(n, bool) and n > 0}
+    misses = sum(counted.values())
+    if not misses:
+        return [], []
+    ticks = [t for t in w.get("deadline_miss_ticks") or [] if isinstance(t, int)][:10]
+    worst = ", ".join(f"{r} {n}" for r, n in sorted(counted.items(), key=lambda kv: (-kv[1], kv[0]))[:5])
+    where = f"ticks {', '.join(map(str, ticks))}{', ...' if misses > len(ticks) else ''}; " if ticks else ""
+    text = (f"{misses} lockstep robot-tick(s) waited out world.lockstep_deadline and ran without that tick's "
+            f"command ({where}most: {worst})")
+    if rule == "note":
+        return [], [_problem("lockstep_misses", text + ", accepted by monitor.lockstep_misses = \"note\"")]
+    return [_problem("lockstep_diverged", text + ": the run is no longer the deterministic run `swarm sim` computes "
+                     "for this scenario and seed (a lost or delayed sensors or command message, or a robot too slow "
+                     "for the deadline)")], []
+
+
 def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: int = REFUSAL_THRESHOLD,
                  max_missed_share: float | None = None, links_impaired: bool = False,
-                 crashes: str = "problem") -> dict:
+                 crashes: str = "problem", lockstep_misses: str = "problem") -> dict:
     """The report with `outcome` ("ok" or "failed"), `problems` and `notes` set. With
     `max_missed_share` (the launcher's, which has the world's account), realtime deadline
     misses are judged too (assess_deadlines); report["crashes"] (the launcher's) by
@@ -662,6 +690,9 @@ def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: i
     notes += crash_notes
     if max_missed_share is not None:
         more_problems, more_notes = assess_deadlines(report, max_missed_share, links_impaired)
+        problems += more_problems
+        notes += more_notes
+        more_problems, more_notes = assess_lockstep_misses(report, lockstep_misses)
         problems += more_problems
         notes += more_notes
     problems = list(extra_problems) + problems

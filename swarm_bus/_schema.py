@@ -284,6 +284,10 @@ class MonitorTable(Table):
     crashes: described(Literal["problem", "note"], "a process that exits, or a plugin that raises, with no fault to "
                        "explain it: problem = the run fails (process_crashed); note = crashes are part of the "
                        "experiment, the run's verdict only notes them") = "problem"
+    lockstep_misses: described(Literal["problem", "note"], "lockstep: a robot-tick that waited out world.lockstep_deadline "
+                               "and ran without its command makes the run differ from the deterministic one `swarm sim` "
+                               "computes: problem = the run fails (lockstep_diverged, naming the ticks); note = the "
+                               "scenario accepts wall-clock deadlines on purpose") = "problem"
     # Each robot's sensors and commands in the trace: what `swarm replay-robot` feeds through a
     # robot's brain offline (it needs every tick), what MCAP's /sensors and /command show.
     # Off by default: about 0.8 kB per robot and recorded tick (docs/usage.md, "The trace").

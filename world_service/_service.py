@@ -46,6 +46,7 @@ from ._events import MissReporter
 from ._world import World, make_world
 
 log = logging.getLogger("world_service")
+MISS_TICKS_KEPT = 32  # ticks with a deadline miss that world.json names (the verdict quotes them)
 HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barrier holds
 SENSORS_RESEND = 0.5  # lockstep: wall seconds before a tick's sensors go again to robots that have not answered
 # A router fault (docs/architecture.md "Router faults"): every token vanishes when the router does,
@@ -133,6 +134,7 @@ class WorldService:
         self.run_paused = False
         self.deadline_misses: Counter[str] = Counter()
         self.sensors_resent = 0  # lockstep: sensors sent again to a robot that had not answered (resend_sensors)
+        self.miss_ticks: list[int] = []  # the first MISS_TICKS_KEPT ticks at which a robot missed its deadline
         self.tick_sensors: dict = {}  # robot -> the Sensors published at the current tick
         self.late_commands: Counter[str] = Counter()
         self.robot_ticks = 0  # robot-ticks a command was awaited for (the denominator of the missed share)
@@ -439,7 +441,7 @@ class WorldService:
             "faults_applied": self.faults_applied, "control_errors": self.control_errors,
             "paused_robots": sorted(self.paused_robots), "run_paused": self.run_paused,
             "activity_seqs": self.current_activity_seqs(), "resumed_from": list(self.resumed_from),
-            "sensors_resent": self.sensors_resent,
+            "sensors_resent": self.sensors_resent, "miss_ticks": list(self.miss_ticks),
         }
 
     def load_service_state(self, st: dict) -> None:
@@ -456,6 +458,7 @@ class WorldService:
         self.activity_seqs = dict(st["activity_seqs"])
         self.resumed_from = list(st["resumed_from"])
         self.sensors_resent = int(st.get("sensors_resent", 0))  # absent from snapshots before it was kept
+        self.miss_ticks = [int(t) for t in st.get("miss_ticks", [])][:MISS_TICKS_KEPT]
 
     def save_checkpoint(self, tick: int, ended: bool = False) -> None:
         if self.checkpoint_path is None:
@@ -732,7 +735,13 @@ class WorldService:
         for r in missed:
             self.deadline_misses[r] += 1
             self.misses.note(r, tick)
+        if missed:
+            self.note_miss_tick(tick)
         return got
+
+    def note_miss_tick(self, tick: int) -> None:
+        if len(self.miss_ticks) < MISS_TICKS_KEPT and (not self.miss_ticks or self.miss_ticks[-1] != tick):
+            self.miss_ticks.append(tick)
 
     def resend_sensors(self, robots) -> None:
         """Lockstep: the tick's sensors again to robots that have not answered. A robot resumed
@@ -768,6 +777,7 @@ class WorldService:
             if c is None or c.tick < tick:
                 self.deadline_misses[r] += 1
                 self.misses.note(r, tick)
+                self.note_miss_tick(tick)
             if c is not None and c.tick < tick:
                 self.late_commands[r] += 1  # it answered an earlier tick: applied now, one tick late
         return {r: c for r, c in got.items() if c.tick <= tick}
@@ -911,6 +921,7 @@ class WorldService:
         return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,
                 "deadline_misses": sum(self.deadline_misses.values()),
                 "deadline_misses_per_robot": dict(self.deadline_misses), "robot_ticks": self.robot_ticks,
+                "deadline_miss_ticks": list(self.miss_ticks),
                 "sensors_resent": self.sensors_resent,
                 "late_commands_per_robot": dict(self.late_commands),
                 "barrier_timeouts": self.barrier_timeouts, "faults_applied": self.faults_applied,

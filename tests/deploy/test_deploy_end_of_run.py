@@ -23,6 +23,10 @@ lockstep_deadline = 0.2
 [[robots]]
 name = "r"
 count = 2
+[monitor]
+# every sensors message is lost from tick 30 on, so the lockstep world waits out its deadline
+# each tick: on purpose here (this test is about the end getting through, not about replay)
+lockstep_misses = "note"
 [[faults]]
 at = 30
 kind = "loss"
