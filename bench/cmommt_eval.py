@@ -1,6 +1,6 @@
 """In-process CMOMMT evaluation of the hand-made controllers and every named option.
 
-The DESIGN.md fixed scenario (deploy/scenarios/cmommt-paper.toml: 10 robots,
+The fixed CMOMMT scenario of docs/parameters.md (deploy/scenarios/cmommt-paper.toml: 10 robots,
 10 randomly moving targets, disc of radius 5000, sensing range 1000, 1000
 ticks), every robot running the row's controller. Rows: the paper baselines
 with their defaults (a-cmommt with the literal w_lk, local = Figure 3's
@@ -124,7 +124,8 @@ def markdown(result: dict) -> str:
     s = result["seeds"]
     lines = [
         "# CMOMMT in-process evaluation (bench/cmommt_eval.py)", "",
-        f"Scenario: deploy/scenarios/cmommt-paper.toml (DESIGN.md fixed parameters: 10 robots, 10 randomly moving "
+        f"Scenario: deploy/scenarios/cmommt-paper.toml (the fixed parameters of docs/parameters.md: 10 robots, "
+        f"10 randomly moving "
         f"targets, arena radius 5000, sensing range 1000, 1000 ticks). **Evaluation seeds {s[0]}-{s[-1]}** "
         f"({len(s)} seeds), never used to tune anything. Metric: mean fraction of targets observed by at least "
         f"one robot (the paper's A / n). Interval: 95 percent, Student t over seeds.", "",

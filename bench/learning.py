@@ -1,8 +1,8 @@
 """Learned CMOMMT controllers against A-CMOMMT: the shipped policies and every named option.
 
 In-process (deploy.sim.simulate: the world core plus one RobotBrain per robot,
-the lockstep delivery rule) on deploy/scenarios/cmommt-paper.toml (the DESIGN.md
-fixed scenario: 10 robots, 10 random targets, 1000 ticks), every robot running
+the lockstep delivery rule) on deploy/scenarios/cmommt-paper.toml (the fixed
+CMOMMT scenario of docs/parameters.md: 10 robots, 10 random targets, 1000 ticks), every robot running
 the row's controller. Rows: each shipped policy with the seed-faithful defaults,
 then each named option beyond the seed on its own, then learned-forces (a policy
 search over A-CMOMMT's own force-field parameters: not one of the seed's learners)
@@ -181,8 +181,8 @@ def main(argv=None) -> int:
 def markdown(result: dict) -> str:
     s = result["seeds"]
     lines = [f"# Learned CMOMMT controllers (bench/learning.py)", "",
-             f"Mean observed fraction (the paper's A / n), 1000 ticks, `{result['scenario']}` (DESIGN.md fixed "
-             f"parameters: the seed gives no speeds, motion model or noise; ours are fixed once). "
+             f"Mean observed fraction (the paper's A / n), 1000 ticks, `{result['scenario']}` (the fixed parameters of "
+             f"docs/parameters.md: the seed gives no speeds, motion model or noise; ours are fixed once). "
              f"**Evaluation seeds {s[0]}-{s[-1]}**; every lazy Q and VQQL policy was trained on tuning seed "
              f"{result['train_seed']}, learned-forces on tuning seeds 1000-1099, "
              f"and nothing was trained or tuned on evaluation seeds. Interval: 95 percent, Student t over seeds. "

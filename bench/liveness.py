@@ -1,8 +1,8 @@
 """Liveness under message loss: false "presumed dead" suspicions and kill detection latency,
 for the seed's rule (alliance.liveness = "tau") and gossip heartbeats ("gossip").
 
-In-process (deploy/sim.py, the same cores and impairment rules as `swarm up`): the DESIGN.md
-fixed CMOMMT scenario (10 robots, 1000 ticks of 0.1 s, tau 3 s, rho 1/s), loss with
+In-process (deploy/sim.py, the same cores and impairment rules as `swarm up`): the fixed
+CMOMMT scenario of docs/parameters.md (10 robots, 1000 ticks of 0.1 s, tau 3 s, rho 1/s), loss with
 probability p on every robot-to-robot link from tick 1 (sensors and commands spared), and
 r3 killed at tick 500 so that every run also measures detection. Counted by the monitor's
 own SuspicionTracker (report.json "suspicions"): a false suspicion is a live teammate
@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
     ratios = {f"{loss:g}": (by[(loss, "tau")]["false_total"] / by[(loss, "gossip")]["false_total"]
                             if by[(loss, "gossip")]["false_total"] else None) for loss in losses}
     result = {
-        "bench": "liveness", "scenario": "DESIGN.md fixed CMOMMT (10 robots, 1000 ticks), loss on robot links, "
+        "bench": "liveness", "scenario": "fixed CMOMMT of docs/parameters.md (10 robots, 1000 ticks), "
+                 "loss on robot links, "
                  f"{KILLED} killed at tick {KILL_TICK}", "seeds": f"1-{args.seeds}", "tau_s": tau, "rho_hz": rho,
         "detection_bound_s": bound, "rows": rows,
         "false_ratio_tau_over_gossip": ratios,

@@ -44,8 +44,8 @@ TITLES = {
     23: "Box pushing, experiment 2: motivation trace (and its learning twin)",
 }
 DEFAULT_OUT = Path("docs/figures")
-EVALUATION_SEEDS = list(range(1, 31))  # DESIGN.md: report on seeds 1-30, never tuned on
-BASE_SCENARIO = "cmommt-paper"  # the DESIGN.md fixed CMOMMT parameters
+EVALUATION_SEEDS = list(range(1, 31))  # docs/parameters.md: report on seeds 1-30, never tuned on
+BASE_SCENARIO = "cmommt-paper"  # the fixed CMOMMT parameters (docs/parameters.md)
 
 Progress = Callable[[str], None]
 
@@ -223,7 +223,8 @@ def _fmt(s: dict | None) -> str:
 def _seeds_line(seeds: list[int]) -> str:
     kind = "evaluation seeds" if seeds[-1] <= 30 else "seeds"
     span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))
-    return f"{kind} {span} ({len(seeds)} per point; DESIGN.md reserves seeds 1-30 for evaluation){_tuning_caveat()}"
+    return (f"{kind} {span} ({len(seeds)} per point; docs/parameters.md reserves seeds 1-30 for evaluation)"
+            f"{_tuning_caveat()}")
 
 
 def _tuning_caveat() -> str:
@@ -257,7 +258,7 @@ def _header(number: int, quick: bool, seeds: list[int]) -> list[str]:
 FIG3_CONTROLLERS = ["a-cmommt", "local", "random", "fixed"]
 FIG3_LABELS = {"a-cmommt": "A-CMOMMT", "local": "Local (unweighted force vectors)", "random": "Random",
                "fixed": "Fixed"}
-FIG3_ROBOTS = 10  # m: DESIGN.md's comparison team; n varies
+FIG3_ROBOTS = 10  # m: the comparison team of docs/parameters.md; n varies
 FIG3_TARGETS = [2, 5, 10, 20]  # n/m = 0.2 to 2: below and above the seed's 1/2 (more points cost an hour each here)
 FIG3_TARGETS_QUICK = [5, 10, 20]
 FIG3_MOTIONS = ["random", "linear"]
@@ -285,7 +286,8 @@ def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
     lines += [
         f"Mean fraction of targets observed by at least one robot (the seed's A / n) with its 95 % interval "
         f"(Student t over seeds), for m = {FIG3_ROBOTS} robots and n targets, {ticks} ticks per run. Every other "
-        "parameter is DESIGN.md's fixed CMOMMT set (`deploy/scenarios/cmommt-paper.toml`: disc of radius 5000, "
+        "parameter is the fixed CMOMMT set of docs/parameters.md (`deploy/scenarios/cmommt-paper.toml`: "
+        "disc of radius 5000, "
         "sensing range 1000, robots 40 and targets 20 per tick); the seed gives none of them, so the values are "
         "ours, fixed once. Controllers by name with their default parameters.", "",
         "| target motion | n/m | " + " | ".join(FIG3_LABELS[c] for c in FIG3_CONTROLLERS) + " | best (ours) | paper |",
@@ -434,8 +436,9 @@ def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     lines = ["# Figure 14: " + TITLES[14], ""] + _header(14, quick, seeds)
     lines += [
         f"Mean fraction of targets observed by at least one robot (the seed's A / n) with its 95 % interval "
-        f"(Student t over seeds): 10 robots, 10 randomly moving targets, {ticks} ticks, DESIGN.md's fixed "
-        "parameters (`deploy/scenarios/cmommt-paper.toml`). Controllers by name with their default parameters; "
+        f"(Student t over seeds): 10 robots, 10 randomly moving targets, {ticks} ticks, the fixed "
+        "parameters of docs/parameters.md (`deploy/scenarios/cmommt-paper.toml`). Controllers by name with their "
+        "default parameters; "
         "the learned ones with their shipped policies (`robot_agent/learning/policies/`).", "",
         "| approach | controller | ours | paper | what it is |", "|---|---|---|---|---|",
     ]

@@ -4,7 +4,7 @@ Each ``make_figN(out, quick=, workers=, progress=)`` writes ``out/figN.png`` and
 ``out/figN.md`` (docs/FIGURES_INTERFACE: a table of ours beside the paper's,
 the command, the seeds, and where we match). Everything is scored in-process
 (deploy.sim.simulate: the world core and one RobotBrain per robot, the lockstep
-delivery rule) on the DESIGN.md fixed CMOMMT scenario, cmommt-paper.toml.
+delivery rule) on the fixed CMOMMT scenario of docs/parameters.md, cmommt-paper.toml.
 
 Seeds: every policy is trained on tuning seeds (1000-1099); every score is on
 evaluation seeds 1-30 (fewer with ``quick``), which nothing is trained or tuned on.
@@ -250,7 +250,8 @@ def make_fig5(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         rows.append(f"| {c} | - | {fmt(ref[c])} | {len(ref[c])} | {paper_ref[c]} |")
     body = [
         "Pessimistic lazy Q-learning against lazy memory size, 10 robots and 10 randomly moving targets, "
-        f"{ticks} ticks, deploy/scenarios/cmommt-paper.toml (DESIGN.md fixed parameters; the seed gives no speeds "
+        f"{ticks} ticks, deploy/scenarios/cmommt-paper.toml (the fixed parameters of docs/parameters.md; "
+        "the seed gives no speeds "
         "or motion model, ours are fixed once).", "",
         f"Seeds: {experiments} experiments per point (the seed: 10). The lazy memory of experiment i is explored "
         f"on **tuning seed 1000+i** (i = 0..{experiments - 1}), the "

@@ -14,7 +14,7 @@ launcher, ``swarm sim`` and every process:
 A mistake raises :class:`ScenarioError`, whose ``field`` is the path
 (``faults[2].params.probability``) and whose message says what is allowed.
 The resolved :class:`Scenario` keeps plain dicts (``scenario.world["targets"]``),
-with every default filled in; defaults are the fixed CMOMMT parameters of DESIGN.md.
+with every default filled in; defaults are the fixed CMOMMT parameters of docs/parameters.md.
 """
 
 from __future__ import annotations

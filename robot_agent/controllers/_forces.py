@@ -1,6 +1,6 @@
-"""A-CMOMMT force magnitudes and target weights (seed section 2.2, DESIGN.md).
+"""A-CMOMMT force magnitudes and target weights (seed section 2.2, docs/parameters.md).
 
-The printed piecewise formulas of section 2.2 are damaged; DESIGN.md fixes
+The printed piecewise formulas of section 2.2 are damaged; docs/parameters.md fixes
 the continuous piecewise-linear reading used here. Positive = attraction
 towards the other entity, negative = repulsion; ``d`` is the distance.
 

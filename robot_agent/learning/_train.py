@@ -166,7 +166,7 @@ class VqqlConfig:
     # "smdp": discount gamma**tau by the macro-action's duration tau (seed 2.4.1, "the time
     # that it has taken"); "one-step": gamma once per macro-action (eq. 1 as printed).
     update: str = "smdp"
-    # tau is counted in run-clock seconds (DESIGN.md: agent timing is in the run's clock):
+    # tau is counted in run-clock seconds (docs/parameters.md: agent timing is in the run's clock):
     # cmommt-paper's 0.1 s ticks, so 10 ticks = 1 time unit of gamma.
     ticks_per_time_unit: float = 10.0
     # Named option, off by default (the seed is silent on where a trial starts): in a
