@@ -162,7 +162,7 @@ class Node:
     def run(self) -> int:
         from swarm_bus import ClockMessage, MonitorStatus, dump_scenario, keys, open_bus, security
 
-        from ._up import process_specs
+        from ._specs import process_specs
         from .supervisor import Supervisor
 
         self.sup = None

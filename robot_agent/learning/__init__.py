@@ -7,8 +7,9 @@
 - VQQL: ``design_codebook`` (GLA with splitting), ``QTable`` (semi-Markov
   update), ``VqqlConfig``, ``train_vqql``, controller ``make_vqql``.
 
-- Not a seed learner: ``train_forces`` (``_policy_search``), a cross-entropy search over
-  A-CMOMMT's force-field family (``_force_family``) for the ``learned-forces`` controller.
+- Not a seed learner: the ``learned-forces`` controller's force-field family
+  (``_force_family``); its cross-entropy search scores candidates with the whole in-process
+  swarm (deploy.sim), so it lives in deploy (deploy/_policy_search.py, ``swarm train forces``).
 
 Defaults are the seed's; every addition is a named option (docs/controllers.md).
 Training: ``swarm train lazyq|vqql|forces --out FILE`` (or ``python -m robot_agent.learning lazyq|vqql ...``,
@@ -20,7 +21,6 @@ from ._features import situation, vq_features
 from ._gla import GlaResult, design_codebook, lloyd, nearest_code
 from ._lazy import LazyMemory, PessimisticPolicy, nearest_indices, transition_utility
 from ._policy import DEFAULT_POLICIES, POLICY_DIR, PolicyError, load_policy, save_policy
-from ._policy_search import SearchConfig, train_forces
 from ._qlearning import QTable
 from ._train import VqqlConfig, explore_lazy_memory, train_lazyq, train_vqql
 
@@ -35,9 +35,9 @@ def register(register_controller) -> None:
 
 __all__ = [
     "DEFAULT_POLICIES", "FACTORIES", "GlaResult", "LazyMemory", "LazyQController", "POLICY_DIR",
-    "PessimisticPolicy", "PolicyError", "QTable", "SearchConfig", "VqqlConfig", "VqqlController", "design_codebook",
+    "PessimisticPolicy", "PolicyError", "QTable", "VqqlConfig", "VqqlController", "design_codebook",
     "explore_lazy_memory", "load_policy", "lloyd", "make_lazyq", "make_vqql", "nearest_code",
-    "nearest_indices", "register", "save_policy", "situation", "train_forces", "train_lazyq", "train_vqql",
+    "nearest_indices", "register", "save_policy", "situation", "train_lazyq", "train_vqql",
     "transition_utility", "vq_features",
 ]
 

@@ -15,7 +15,7 @@ and validation seeds must lie in 1000-1099). The policy file's header names the
 method, every parameter, the seed and the training world.
 
 ``forces`` is not one of the seed's learners: a cross-entropy policy search over
-A-CMOMMT's own force-field parameters (robot_agent/learning/_policy_search.py),
+A-CMOMMT's own force-field parameters (deploy/_policy_search.py),
 run by the ``learned-forces`` controller. Each candidate is scored by the real
 in-process mission (deploy.sim), so it needs the deploy package and takes minutes.
 
@@ -120,9 +120,13 @@ def _targets(text: str, flag: str = "--targets", example: str = "15-25") -> tupl
     return a, b
 
 
-def _train_forces(a, out: Path) -> dict:
-    from ._policy_search import SearchConfig, train_forces
-
+def _train_forces(a, out: Path, search) -> dict:
+    """`search`: deploy/_policy_search.py (it scores candidates with the in-process swarm, deploy.sim,
+    which sits above this package); None when called as ``python -m robot_agent.learning``."""
+    if search is None:
+        raise ValueError("forces: run it as `swarm train forces` (its candidates are scored by the in-process "
+                         "swarm, which is deploy's)")
+    SearchConfig, train_forces = search.SearchConfig, search.train_forces
     cfg = SearchConfig(generations=a.generations, population=a.population, elite=a.elite,
                        seeds_per_generation=a.seeds_per_generation,
                        fitness_seeds=_targets(a.fitness_seeds, "--fitness-seeds", "1000-1079"),
@@ -146,7 +150,7 @@ def _train_forces(a, out: Path) -> dict:
         bar.close()
 
 
-def run(argv: list[str]) -> int:
+def run(argv: list[str], forces_search=None) -> int:
     a = _parser().parse_args(argv)
     from ._policy import PolicyError, load_policy, read_header
     from ._train import VqqlConfig, train_lazyq, train_vqql
@@ -173,7 +177,7 @@ def run(argv: list[str]) -> int:
             finally:
                 bar.close()
         elif a.method == "forces":
-            info = _train_forces(a, out)
+            info = _train_forces(a, out, forces_search)
         else:
             cfg = VqqlConfig.experiment(a.experiment, levels=a.levels, trials=a.trials, batch=a.batch,
                                         samples=a.samples, epsilon=a.epsilon, alpha=a.alpha, gamma=a.gamma,
@@ -197,8 +201,8 @@ def run(argv: list[str]) -> int:
     return 0
 
 
-def main(argv: list[str] | None = None) -> int:
-    """deploy/cli.py's _OWN_PARSERS calls main(argv); ``python -m robot_agent.learning`` calls it with
-    sys.argv, where a leading ``train`` (the older spelling) is accepted."""
+def main(argv: list[str] | None = None, forces_search=None) -> int:
+    """deploy/_train.py calls main(argv, its policy search); ``python -m robot_agent.learning`` calls
+    it with sys.argv, where a leading ``train`` (the older spelling) is accepted."""
     argv = sys.argv[1:] if argv is None else list(argv)
-    return run(argv[1:] if argv[:1] == ["train"] else argv)
+    return run(argv[1:] if argv[:1] == ["train"] else argv, forces_search)

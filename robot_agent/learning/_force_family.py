@@ -1,6 +1,6 @@
 """A-CMOMMT's force-field family as a point in [0, 1]^10 plus a weight rule.
 
-Policy search (``_policy_search``) moves through this family; the literal
+Policy search (deploy/_policy_search.py) moves through this family; the literal
 A-CMOMMT (robot_agent.controllers._cmommt.FORCE_PARAMS defaults, weight rule
 ``nearby``) is one point of it (``LITERAL``). Each coordinate maps linearly to
 one physical quantity between ``lo`` and ``hi``; the distances are chained
@@ -18,6 +18,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from robot_agent.controllers._forces import WEIGHT_RULES
+
+# columns of a policy search's training curve (deploy/_policy_search.py writes it, _policy checks it)
+CURVE_COLUMNS = ("generation", "mean_candidate", "best", "elite_mean", "literal", "sigma_mean")
 
 
 @dataclass(frozen=True)

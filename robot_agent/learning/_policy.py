@@ -106,7 +106,7 @@ def _check_forces(path: Path, meta: dict, arrays: dict) -> None:
     valid A-CMOMMT parameters, and the training curve."""
     from robot_agent.controllers._cmommt import FORCE_PARAMS, resolve_params
 
-    from ._policy_search import CURVE_COLUMNS
+    from ._force_family import CURVE_COLUMNS
 
     params = meta.get("params", {})
     cp = params.get("controller_params")

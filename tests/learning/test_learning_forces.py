@@ -9,8 +9,8 @@ from deploy._figures_learning import Job, score
 from robot_agent.controllers import make_controller
 from robot_agent.learning import POLICY_DIR, PolicyError, load_policy, save_policy
 from robot_agent.learning import _force_family as fam
-from robot_agent.learning._cli import run as train_cli
-from robot_agent.learning._policy_search import CURVE_COLUMNS, SearchConfig, search, train_forces
+from deploy._policy_search import CURVE_COLUMNS, SearchConfig, search, train_forces
+from deploy._train import run as train_cli
 
 TINY = SearchConfig(generations=2, population=3, elite=1, seeds_per_generation=1, validation_seeds=(1099, 1099),
                     ticks=30, workers=1)

@@ -28,11 +28,11 @@ from typing import Callable
 
 import numpy as np
 
-from . import _force_family as fam
-from ._policy import save_policy
+from robot_agent.learning import save_policy
+from robot_agent.learning import _force_family as fam
+from robot_agent.learning._force_family import CURVE_COLUMNS
 
 TUNING_SEEDS = range(1000, 1100)
-CURVE_COLUMNS = ("generation", "mean_candidate", "best", "elite_mean", "literal", "sigma_mean")
 Progress = Callable[[str], None]
 
 
@@ -72,7 +72,7 @@ class SearchConfig:
 
 
 def _jobs(points: list[tuple[np.ndarray, str]], seeds: list[int], ticks: int, sensing_range: float) -> list:
-    from deploy._figures_learning import Job
+    from ._figures_learning import Job
 
     return [Job.of("a-cmommt", s, fam.controller_params(fam.from_unit(u), rule, sensing_range), ticks=ticks)
             for u, rule in points for s in seeds]
@@ -80,7 +80,7 @@ def _jobs(points: list[tuple[np.ndarray, str]], seeds: list[int], ticks: int, se
 
 def _score(points, seeds, cfg: SearchConfig, sensing_range: float) -> np.ndarray:
     """(len(points), len(seeds)) observed fractions."""
-    from deploy._figures_learning import run_jobs
+    from ._figures_learning import run_jobs
 
     scores = run_jobs(_jobs(points, seeds, cfg.ticks, sensing_range), cfg.workers)
     return np.array(scores, dtype=float).reshape(len(points), len(seeds))
@@ -140,7 +140,7 @@ def search(cfg: SearchConfig, seed: int, sensing_range: float = 1000.0,
         progress(f"forces: validation of the final mean against the literal A-CMOMMT on seeds "
                  f"{vseeds[0]}-{vseeds[-1]}")
     val = _score([(mean, rule), literal], vseeds, cfg, sensing_range)
-    from deploy._stats import paired_difference
+    from ._stats import paired_difference
 
     return {"values": values, "rule": rule, "unit_mean": mean, "sigma": sigma, "rule_probabilities": probs,
             "controller_params": fam.controller_params(values, rule, sensing_range),
