@@ -124,6 +124,12 @@ class ActivityGuard:
         if window is None or inc > known:  # a new incarnation (a reboot) starts a stream of its own
             window = TickWindow(self.ahead)
             self._streams[rid] = (inc, window)
+        now = self.now_tick()
+        if window.ahead_of(tick) and now is not None and tick <= now + self.ahead:
+            # the receiver's own (confirmed) tick is there too: the whole run moved on (a realtime
+            # router outage), not this stream alone
+            window.follow(tick)
+            return None
         return window.check(tick)
 
     def _check_incarnation(self, rid: str, inc: int, seq: int) -> str | None:

@@ -40,3 +40,15 @@ def test_a_reboot_starts_a_stream_of_its_own():
     # incarnation 1: its driver counts from 0 again, then on; nothing of the old stream holds it
     assert [guard(*broadcast("r1", t, incarnation=1, n=k + 1)) for k, t in enumerate((0, 10, 20))] == [None] * 3
     assert guard(*broadcast("r1", 10**12, incarnation=1, n=9)) == TICK_AHEAD
+
+
+def test_a_jump_of_the_whole_run_costs_no_refusal():
+    """After a realtime router outage every stream jumps together: the receiver's own tick moved
+    there (confirmed by its clock), so a teammate's broadcast there is no jump of that stream alone."""
+    own = [100]
+    guard = ActivityGuard(["r0", "r1"], lambda: own[0], ahead=20, per_source=True)
+    assert guard(*broadcast("r1", 100, n=1)) is None
+    own[0] = 400  # the outage: the receiver's clock is confirmed at 400
+    assert guard(*broadcast("r1", 401, n=2)) is None and guard(*broadcast("r1", 411, n=3)) is None
+    # a far-future tick beyond both the stream's window and the receiver's is still refused
+    assert guard(*broadcast("r1", 10**9, n=4)) == TICK_AHEAD
