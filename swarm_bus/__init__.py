@@ -56,7 +56,7 @@ from ._messages import (
 from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_fault,
                         parse_scenario, parse_set, scenario_json_schema)
 from ._plugins import PluginError
-from ._schema import controller_names, mission_names, register_controller_params
+from ._plugins import controller_names, mission_names, register_controller_params
 from ._session import SessionOptions, add_session_arguments, impairment_rules_from_args, open_session, options_from_args
 
 __all__ = [

@@ -29,9 +29,12 @@ import sys
 import os
 from dataclasses import dataclass
 from importlib import metadata
-from typing import Any
+from typing import Annotated, Any, Literal, Union
 
 import msgspec
+from msgspec import UNSET, Meta, UnsetType
+
+from ._schema import MAX_COORD, Table
 
 GROUPS = {"controller": "alliance_swarm.controllers", "mission": "alliance_swarm.missions"}
 OWN_DISTRIBUTION = "alliance-swarm"
@@ -191,8 +194,6 @@ def params_schema(kind: str, name: str, factory: Any) -> type:
     if schema is None:
         return NoPluginParams
     if isinstance(schema, dict):
-        from ._schema import struct_from_specs
-
         return struct_from_specs(name if not is_path(name) else name.rpartition(":")[2], schema)
     if isinstance(schema, type) and issubclass(schema, msgspec.Struct):
         return schema
@@ -228,3 +229,89 @@ def load(kind: str, name: str) -> Plugin:
     plugin = Plugin(kind, name, factory, params_schema(kind, name, factory), origin, dist)
     _loaded[(kind, name)] = plugin
     return plugin
+
+
+# --- the registry of controllers' parameters ------------------------------------------------
+# In-process declarations (register_controller_params): name -> a params Struct, a table of
+# Param-like specs, or "module:attribute" naming one of them. Everything else, the shipped
+# controllers included, is a plugin found here (entry points).
+_CONTROLLER_SCHEMAS: dict[str, Any] = {}
+_resolved: dict[str, type] = {}
+
+
+def register_controller_params(name: str, schema: Any) -> None:
+    """Declare controller `name` and its parameters (a Struct, a table of Param-like specs
+    or "module:attribute") in this process; the scenario validator then accepts it and
+    checks its params. An installed plugin declares them as its factory's ``Params``."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"controller name {name!r}: expected a non-empty string")
+    _CONTROLLER_SCHEMAS[name] = schema
+    _resolved.pop(name, None)
+
+
+def controller_names(distribution: str | None = None) -> tuple[str, ...]:
+    """Declared in-process, then every installed controller plugin (or one distribution's)."""
+    installed = names("controller", distribution)
+    if distribution is not None:
+        return tuple(installed)
+    return tuple(dict.fromkeys([*_CONTROLLER_SCHEMAS, *installed]))
+
+
+def mission_names(distribution: str | None = None) -> tuple[str, ...]:
+    return tuple(names("mission", distribution))
+
+
+def _struct_name(controller: str) -> str:
+    return "".join(p.capitalize() for p in controller.replace("_", "-").split("-") if p) + "Params"
+
+
+def struct_from_specs(controller: str, specs: dict) -> type:
+    """A params Struct from a table of Param-like specs (default, help, lo, choices). Every
+    field is optional: the controller fills in its own default (shown in the schema)."""
+    fields = []
+    for pname, p in specs.items():
+        default, help_text = getattr(p, "default", None), getattr(p, "help", "")
+        lo, choices = getattr(p, "lo", None), getattr(p, "choices", None)
+        meta = Meta(description=help_text, extra_json_schema={} if default is None else {"default": default})
+        if choices:
+            t: Any = Annotated[Literal[tuple(choices)], meta]
+        elif isinstance(default, bool):
+            t = Annotated[bool, meta]
+        elif isinstance(default, str):
+            t = Annotated[str, Meta(max_length=4096), meta]
+        else:
+            t = Annotated[float, Meta(ge=-MAX_COORD if lo is None else lo, le=MAX_COORD), meta]
+        fields.append((pname, Union[t, UnsetType], UNSET))
+    return msgspec.defstruct(_struct_name(controller), fields, bases=(Table,), module=__name__)
+
+
+_from_specs: dict[int, type] = {}  # one Struct per spec table (a-cmommt and local share theirs)
+
+
+def controller_params_schema(name: str) -> type:
+    """The params Struct of a controller: declared in-process, else its plugin's ``Params``.
+    KeyError for a name declared nowhere; swarm_bus.PluginError for a plugin that
+    cannot be loaded (unknown, not importable, no usable schema)."""
+    hit = _resolved.get(name)
+    if hit is not None:
+        return hit
+    if name not in _CONTROLLER_SCHEMAS:
+        try:
+            return load("controller", name).params
+        except PluginError as e:
+            if e.reason.startswith("unknown;"):
+                raise KeyError(name) from e
+            raise
+    schema = _CONTROLLER_SCHEMAS[name]
+    if isinstance(schema, str):
+        module, _, attr = schema.partition(":")
+        schema = getattr(importlib.import_module(module), attr)
+    if isinstance(schema, dict):
+        built = _from_specs.get(id(schema))
+        if built is None:
+            built = _from_specs[id(schema)] = struct_from_specs(name, schema)
+        schema = built
+    if not (isinstance(schema, type) and issubclass(schema, msgspec.Struct)):
+        raise TypeError(f"controller {name!r}: its parameter schema is not a msgspec Struct or a table of specs")
+    _resolved[name] = schema
+    return schema

@@ -36,7 +36,7 @@ from . import _schema as S
 
 # Shipped scenarios, found by name ("cmommt-paper"): the launcher's scenario folder.
 SCENARIO_DIRS: list[Path] = [Path(__file__).resolve().parent.parent / "deploy" / "scenarios"]
-CONTROLLERS = tuple(_plugins.SHIPPED["controller"])  # the shipped ones; S.controller_names() lists every installed plugin
+CONTROLLERS = tuple(_plugins.SHIPPED["controller"])  # the shipped ones; _plugins.controller_names() lists every installed plugin
 DEFAULT_BODIES = S.DEFAULT_BODIES
 NO_ROBOTS = "no robots at all; give at least one [[robots]] group with count >= 1 or ids"
 SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults", "hosts")
@@ -376,9 +376,9 @@ def _check_policy(where: str, policy: str) -> None:
 
 def _check_controller(where: str, name: str) -> type:
     try:
-        return S.controller_params_schema(name)
+        return _plugins.controller_params_schema(name)
     except KeyError:
-        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {_allowed(S.controller_names())}, "
+        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {_allowed(_plugins.controller_names())}, "
                                    f"or a 'package.module:factory'") from None
     except _plugins.PluginError as e:
         raise ScenarioError(where, str(e)) from None
@@ -756,4 +756,6 @@ def dump_scenario(scenario: Scenario, path: str | Path) -> None:
 def scenario_json_schema(problems: list | None = None) -> dict:
     """The JSON Schema of scenario files; installed plugins that cannot be loaded are left
     out (the validator refuses them too), their errors appended to `problems`."""
-    return S.scenario_json_schema(problems)
+    from ._json_schema import scenario_json_schema as build
+
+    return build(problems)

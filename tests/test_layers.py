@@ -24,10 +24,8 @@ FLOORS = {
 }
 # (module prefix, package): the documented exceptions (docs/architecture.md)
 EXCEPTIONS = {("robot_agent.learning", "world_service")}
-# Circles that exist today, to be taken apart (issue 28); a new one fails. The scenario schema
-# asks the plugin registry for controllers' params and the registry builds params Structs
-# with the schema's types: the registry's half of _schema belongs in _plugins.
-KNOWN_CIRCLES: set[frozenset] = {frozenset({"swarm_bus._plugins", "swarm_bus._schema"})}
+# Circles that exist today, to be taken apart; a new one fails (none is left)
+KNOWN_CIRCLES: set[frozenset] = set()
 
 
 def module_name(path: Path) -> str:

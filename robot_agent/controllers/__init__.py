@@ -40,10 +40,10 @@ def controller_names() -> list[str]:
 
 def controller_params_fields(name: str) -> set[str]:
     """The parameter names a controller declares (empty for an in-process one without a schema)."""
-    from swarm_bus import _schema
+    from swarm_bus import _plugins
 
     try:
-        return {f.name for f in msgspec.structs.fields(_schema.controller_params_schema(name))}
+        return {f.name for f in msgspec.structs.fields(_plugins.controller_params_schema(name))}
     except (KeyError, ValueError, ImportError, AttributeError, TypeError):
         return set()
 

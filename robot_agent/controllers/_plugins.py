@@ -13,6 +13,7 @@ from typing import Any, Callable
 
 import msgspec
 
+from swarm_bus import _plugins as _registry
 from swarm_bus import _schema
 
 from ._base import Controller
@@ -51,14 +52,14 @@ def _vqql(p: dict) -> Controller:
 
 
 # a-cmommt and local read the same parameters: one Struct (named after the first)
-_FORCE = _schema.struct_from_specs("a-cmommt", FORCE_PARAMS)
+_FORCE = _registry.struct_from_specs("a-cmommt", FORCE_PARAMS)
 
 a_cmommt = Shipped(lambda p: ForceController("a-cmommt", p, cooperative=True), _FORCE)
 local = Shipped(lambda p: ForceController("local", p, cooperative=False), _FORCE)
-local_blind = Shipped(LocalBlindController, _schema.struct_from_specs("local-blind", LOCAL_BLIND_PARAMS))
-random = Shipped(RandomController, _schema.struct_from_specs("random", RANDOM_PARAMS))
-fixed = Shipped(FixedController, _schema.struct_from_specs("fixed", FIXED_PARAMS))
-learned_forces = Shipped(make_learned_forces, _schema.struct_from_specs("learned-forces", LEARNED_FORCES_PARAMS))
+local_blind = Shipped(LocalBlindController, _registry.struct_from_specs("local-blind", LOCAL_BLIND_PARAMS))
+random = Shipped(RandomController, _registry.struct_from_specs("random", RANDOM_PARAMS))
+fixed = Shipped(FixedController, _registry.struct_from_specs("fixed", FIXED_PARAMS))
+learned_forces = Shipped(make_learned_forces, _registry.struct_from_specs("learned-forces", LEARNED_FORCES_PARAMS))
 lazyq = Shipped(_lazyq, _schema.LazyqParams)
 vqql = Shipped(_vqql, _schema.VqqlParams)
 # Box pushing has no controller: its mission drives the body (robot_agent/boxpush.py). The

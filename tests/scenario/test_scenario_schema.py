@@ -14,6 +14,7 @@ import pytest
 import swarm_bus
 from deploy import _scenarios
 from deploy.cli import main
+from swarm_bus import _plugins
 from swarm_bus import _schema as S
 from swarm_bus._schema_doc import BEGIN, END, markdown_table
 
@@ -97,22 +98,22 @@ def test_a_plugin_controller_declares_its_parameters():
         raw["robots"][0]["controller_params"] = {"rate": 3.0}
         assert validator.is_valid(raw)
     finally:
-        S._CONTROLLER_SCHEMAS.pop("twirl-test")
-        S._resolved.pop("twirl-test", None)
+        _plugins._CONTROLLER_SCHEMAS.pop("twirl-test")
+        _plugins._resolved.pop("twirl-test", None)
 
 
 def test_a_controller_schema_from_param_specs_and_module_paths():
     from robot_agent.controllers import FORCE_PARAMS
 
-    assert {f.name for f in msgspec.structs.fields(S.controller_params_schema("a-cmommt"))} == set(FORCE_PARAMS)
-    assert S.controller_params_schema("a-cmommt") is S.controller_params_schema("local")  # one spec, one Struct
+    assert {f.name for f in msgspec.structs.fields(_plugins.controller_params_schema("a-cmommt"))} == set(FORCE_PARAMS)
+    assert _plugins.controller_params_schema("a-cmommt") is _plugins.controller_params_schema("local")  # one spec, one Struct
     swarm_bus.register_controller_params("broken", "no_such_module:PARAMS")
     try:
         with pytest.raises(swarm_bus.ScenarioError, match="'robots\\[0\\].controller': controller 'broken': its "
                                                           "parameter schema cannot be loaded"):
             swarm_bus.parse_scenario({"robots": [{"name": "b", "controller": "broken"}]})
     finally:
-        S._CONTROLLER_SCHEMAS.pop("broken")
+        _plugins._CONTROLLER_SCHEMAS.pop("broken")
 
 
 def test_set_overrides_are_read_as_toml_and_validated_once():

@@ -143,7 +143,7 @@ def linear_policy_controller():
             _plugins.unregister("controller", "linear-policy")
         return
     from robot_agent import controllers
-    from swarm_bus import _schema
+    from swarm_bus import _plugins as _schema
 
     controllers.register_controller("linear-policy",
                                     lambda params, policy: rl_policy.factory(msgspec.convert(params, rl_policy.Params)))
