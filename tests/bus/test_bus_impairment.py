@@ -216,10 +216,22 @@ def test_exempt_kinds_and_roles():
 
 
 def test_no_matching_rule_is_cheap():
-    import time
-
+    """A receiver no rule concerns does no per-message work beyond a lookup: the bus skips
+    decide() (not active), and decide() itself draws nothing. Checked by what it does, not by
+    a time bound (bench/bus.py measures the cost; a timed unit test fails on a loaded machine)."""
     e = ImpairmentEngine("robot/r1", rules=[{"id": "other", "dst": "world", "loss": 1.0}])
-    t0 = time.perf_counter()
-    for s in range(20_000):
-        e.decide("robot/r2", KEY, s)
-    assert not e.active and (time.perf_counter() - t0) / 20_000 < 20e-6  # generous for a loaded machine
+
+    def no_draw(*args):
+        raise AssertionError("a draw for a message no rule concerns")
+
+    e._hashed = e._drawn = no_draw
+    assert not e.active
+    assert all(e.decide("robot/r2", KEY, s) == [0.0] for s in range(1000)) and e.decisions == 0
+    # the ablation: a rule that does concern it draws
+    e.apply("set", [{"id": "mine", "dst": "robot/r1", "loss": 0.5}])
+    try:
+        e.decide("robot/r2", KEY, 1)
+    except AssertionError:
+        pass
+    else:
+        raise AssertionError("a concerning rule made no draw")
