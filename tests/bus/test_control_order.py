@@ -44,8 +44,9 @@ def test_a_control_holds_for_what_arrives_after_it_even_when_its_handling_is_lat
             r2.publish(keys.activity(swarm_id, "r2"), msg)
             return msg.seq
 
-        # until the link is up (the sender learns of the subscription a moment after it is declared)
-        wait_until(lambda: arrived(broadcast(1)), 10, what="a broadcast before the control")
+        # until the link is up (the sender learns of the subscription a moment after it is declared):
+        # any broadcast heard, not the one just sent, which a loaded machine may not have delivered yet
+        wait_until(lambda: broadcast(1) and arrived(1), 10, what="a broadcast before the control")
         cut = ImpairmentControl(op="add", rules=[{"id": "cut", "src": "robot/r2", "loss": 1.0}], tick=5)
         monitor.publish(keys.impairment(swarm_id), cut)
         after = broadcast(5)  # sent after the control, on the same link: the loss rule holds for it
