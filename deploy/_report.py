@@ -73,6 +73,9 @@ def report_main(argv: list[str] | None = None) -> int:
             report["notes"] = report.get("notes", []) + notes
             if problems:
                 report["outcome"] = "failed"
+            stopped_by = (previous.get("launcher") or {}).get("stopped_by")
+            if stopped_by:  # stopped on purpose, as the launcher judged it
+                monitor.report.as_stopped(report, stopped_by)
         except (OSError, json.JSONDecodeError, AttributeError):
             pass
     text = json.dumps(report, indent=2, sort_keys=True, default=str)
@@ -94,7 +97,7 @@ def report_main(argv: list[str] | None = None) -> int:
               + (f"; {kept}" if kept else ""))
     for p in report["problems"]:
         print(f"problem: {p['code']}: {p['message']}", file=sys.stderr)
-    return 0 if report["outcome"] == "ok" else 1
+    return 0 if report["outcome"] in ("ok", "stopped") else 1
 
 
 def _replace_keeping_previous(path: Path, text: str, keep: bool) -> str:

@@ -269,4 +269,9 @@ def down_main(args) -> int:
         return 1
     print(f"stopped run {sid} at tick {(rep.get('launcher') or {}).get('last_tick')}; outcome {rep.get('outcome')}; "
           f"report: {d / 'report.json'}")
-    return 0
+    if rep.get("outcome") in ("stopped", "ok"):  # ok: it reached its end as it was asked to stop
+        return 0
+    for p in rep.get("problems", []):
+        if isinstance(p, dict):
+            print(f"problem: {p.get('code')}: {p.get('message')}", file=sys.stderr)
+    return 1

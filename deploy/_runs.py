@@ -238,6 +238,8 @@ def run_state(out: Path) -> str:
         return "running"
     if info.get("state") == "ended":
         code = info.get("exit_code")
+        if info.get("outcome") == "stopped":  # by `swarm down` (exit 0) or Ctrl-C (130)
+            return "stopped" if code == 0 else f"stopped (exited {code})"
         return "ok" if code == 0 else f"exited {code}"
     if info.get("state") == "failed":  # the launcher could not record it (its folder's disk was full)
         return f"disk full (exited {info.get('exit_code')})" if info.get("disk_full") else f"failed (exited {info.get('exit_code')})"

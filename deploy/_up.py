@@ -194,6 +194,7 @@ class Launcher:
         self.detached = detached
         self._files_lock = threading.Lock()
         self.interrupted = 0
+        self.stop_signal = 0  # the signal of the first stop request (SIGINT: Ctrl-C)
         self.monitor_restarts = 0
         self.unplanned_exits: list[tuple[float, dict]] = []  # (monotonic time, crash row) of every exit nobody asked for
         self.disk_full = ""  # why the run folder is full (the problem disk_full), once anything found it so
@@ -237,6 +238,7 @@ class Launcher:
     # --- signals: Ctrl-C stops cleanly, a second one stops at once ---------
     def _on_signal(self, signum, frame) -> None:
         self.interrupted += 1
+        self.stop_signal = self.stop_signal or signum
         if self.sup is not None:
             self.sup.cancel_waits()
         if self.interrupted >= 2 and self.sup is not None:
@@ -731,12 +733,22 @@ class Launcher:
             "security": {k: v for k, v in self.security.items() if k != "summary"},
             "resumed": bool(self.resume),
             "end_clock_seen": bool(self.state.clock_end),  # the world's Clock(end) reached the launcher
-            "stopped_by": "swarm down" if (self.interrupted and (self.out / _runs.DOWN_FILE).exists()) else "",
+            "stopped_by": self._stopped_by(),
         }
         self._verdict(report, sup, monitor_wrote, code)
+        if report["launcher"]["stopped_by"] == "swarm down":  # asked for: 0 when it stopped cleanly
+            code = 0 if report["outcome"] == "stopped" else 1
         report["launcher"]["exit_code"] = self.exit_code = 1 if (report["problems"] and code == 0) else code
         self._save_report(path, report)
         return report
+
+    def _stopped_by(self) -> str:
+        """Who stopped the run before its end ("" when nobody did)."""
+        if not self.interrupted:
+            return ""
+        if (self.out / _runs.DOWN_FILE).exists():
+            return "swarm down"
+        return "Ctrl-C" if self.stop_signal == signal.SIGINT else signal.Signals(self.stop_signal).name
 
     def _crashes(self, report: dict) -> list[dict]:
         """report.json's `crashes`: every exit of a process that nobody asked for (no fault, no
@@ -852,12 +864,12 @@ class Launcher:
             extra.append({"code": "disk_full", "message": self.disk_full})
         if self.state.failure and self.state.failure != f"disk full: {self.disk_full}":
             extra.append({"code": "launcher_failure", "message": self.state.failure})
-        if self.interrupted:
-            extra.append({"code": "interrupted", "message": "the run was interrupted"})
         report["launcher_problems"] = extra
+        # a stop asked for (swarm down, Ctrl-C) is no failure: outcome "stopped" unless something else failed
         with_verdict(report, extra, max_missed_share=self.scenario.monitor["max_missed_share"],
                      links_impaired=bool(self.scenario.bus.get("impairments")),
-                     crashes=self.scenario.monitor.get("crashes", "problem"))
+                     crashes=self.scenario.monitor.get("crashes", "problem"),
+                     stopped_by=report["launcher"].get("stopped_by", ""))
 
     def _summary(self, report: dict, code: int) -> None:
         print_summary(self.console, report, self.out, code, self.state.failure)

@@ -105,7 +105,7 @@ class Report(msgspec.Struct, kw_only=True):
     scenario: str = ""
     seed: int = 0
     mode: str = ""
-    outcome: str = ""  # "ok" or what went wrong (swarm up); "" for swarm.sim
+    outcome: str = ""  # "ok", "failed", or "stopped" (by swarm down or Ctrl-C before its end; swarm up); "" for swarm.sim
     problems: list[Problem] = []
     notes: list[Problem] = []
     crashes: list[Crash] = []  # `outcome` is "failed" with any, unless the scenario's monitor.crashes = "note"
@@ -253,6 +253,10 @@ class Swarm:
             raise SwarmRunFailed(f"swarm up {sc.name}: exit code {p.returncode}, no report.json; output:\n{output[-3000:]}")
         run = Run(out, p.returncode, output, Report.load(report_file))
         self.runs.append(run)
+        if check and run.report.outcome == "stopped":  # exit 0 after `swarm down`: still not the run asked for
+            raise SwarmRunFailed(f"swarm up {sc.name}: stopped before its end by "
+                                 f"{run.report.raw.get('launcher', {}).get('stopped_by')} (exit code {p.returncode}); "
+                                 f"folder {out}")
         if check and p.returncode != 0:
             raise SwarmRunFailed(f"swarm up {sc.name}: exit code {p.returncode} (outcome {run.report.outcome!r}, "
                                  f"problems {[q.message for q in run.report.problems]}); folder {out}; output tail:\n"

@@ -649,10 +649,32 @@ def assess_deadlines(report: dict, max_missed_share: float, links_impaired: bool
                      "controller); the score is not the swarm's at that rate")], []
 
 
+# what a deliberate stop (`swarm down`, Ctrl-C) explains: a run stopped before its end
+STOP_EXPLAINS = ("ended_early", "no_end")
+
+
+def as_stopped(report: dict, stopped_by: str) -> dict:
+    """A run stopped on purpose: the problems the stop explains become notes, and with no
+    other problem its outcome is "stopped" (not "failed")."""
+    problems = [p for p in report.get("problems", []) if isinstance(p, dict)]
+    notes = [n for n in report.get("notes", []) if isinstance(n, dict)]
+    explained = [p for p in problems if p.get("code") in STOP_EXPLAINS]
+    problems = [p for p in problems if p.get("code") not in STOP_EXPLAINS]
+    if not any(n.get("code") == "stopped" for n in notes):
+        end = report.get("end_tick")
+        at = f" at tick {end}" if isinstance(end, int) else ""
+        notes.insert(0, _problem("stopped", f"the run was stopped{at} by {stopped_by}"))
+    report["problems"] = problems
+    report["notes"] = notes + explained
+    report["outcome"] = "failed" if problems else "stopped"
+    return report
+
+
 def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: int = REFUSAL_THRESHOLD,
                  max_missed_share: float | None = None, links_impaired: bool = False,
-                 crashes: str = "problem") -> dict:
-    """The report with `outcome` ("ok" or "failed"), `problems` and `notes` set. With
+                 crashes: str = "problem", stopped_by: str = "") -> dict:
+    """The report with `outcome` ("ok", "failed", or "stopped" when `stopped_by` names who
+    stopped it on purpose), `problems` and `notes` set. With
     `max_missed_share` (the launcher's, which has the world's account), realtime deadline
     misses are judged too (assess_deadlines); report["crashes"] (the launcher's) by
     `crashes`, the scenario's monitor.crashes (assess_crashes)."""
@@ -668,7 +690,7 @@ def with_verdict(report: dict, extra_problems: Iterable[dict] = (), threshold: i
     report["problems"] = problems
     report["notes"] = notes
     report["outcome"] = "failed" if problems else "ok"
-    return report
+    return as_stopped(report, stopped_by) if stopped_by else report
 
 
 def build_report(scenario: Any, truths: Iterable[Truth], activities: Iterable[Activity] = (),

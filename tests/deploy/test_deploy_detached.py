@@ -119,7 +119,8 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
                    what="the degrade applied")
 
         code, out, err = swarm("down", run_id)
-        assert code == 0 and "stopped run" in out, out + err
+        # a stop asked for is no failure: outcome stopped, and the launcher exits 0
+        assert code == 0 and "stopped run" in out and "outcome stopped" in out, out + err
         text, _ = follower.communicate(timeout=30)
     finally:
         if follower.poll() is None:
@@ -128,6 +129,13 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
     assert follower.returncode == 0 and " robot/r1 | " in text and "exited with code" in text
     rep = json.loads((run_dir / "report.json").read_text())
     assert rep["launcher"]["stopped_by"] == "swarm down" and rep["cmommt"]["ticks"] > 0
+    assert rep["outcome"] == "stopped" and rep["problems"] == [], rep["problems"]
+    assert rep["notes"][0]["code"] == "stopped" and "ended_early" in {n["code"] for n in rep["notes"]}
+    assert rep["launcher"]["exit_code"] == 0 and _runs.read_json(run_dir / _runs.RUN_FILE)["exit_code"] == 0
+    assert _runs.run_state(run_dir) == "stopped"
+    # rebuilt from the trace, it is still a stop, not a failure
+    code, out, err = swarm("report", str(run_dir), "--stdout")
+    assert code == 0 and json.loads(out)["outcome"] == "stopped", out + err
     assert {f["kind"] for f in rep["faults"]} == {"degrade"}
     assert not _runs.launcher_alive(info) and _runs.run_state(run_dir) != "running"
     for r in processes().values():

@@ -169,10 +169,13 @@ def test_ctrl_c_stops_everything_and_writes_the_report(tmp_path):
     wait_for_monitor_tick(out, 3, 30)  # not a fixed sleep: the world may take seconds to start ticking
     p.send_signal(signal.SIGINT)
     code, text = finish(p, timeout=40)
-    assert code == 130, text
+    assert code == 130, text  # the shell's code for Ctrl-C: `swarm up && next` stops there
     rep = json.loads((out / "report.json").read_text())
     assert rep["launcher"]["interrupted"] is True
     assert 0 < rep["launcher"]["last_tick"] < 2000
+    # stopped on purpose, not failed
+    assert rep["outcome"] == "stopped" and rep["launcher"]["stopped_by"] == "Ctrl-C", rep["problems"]
+    assert "outcome: stopped" in text
     assert_all_gone(pids + exit_pids(rep))
 
 
