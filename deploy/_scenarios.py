@@ -36,9 +36,10 @@ def parse_scale(items: list[str]) -> list[tuple[str, int]]:
 
 
 def resolve(name_or_path: str | Scenario, *, scale: list[str] = (), seed: int | None = None, ticks: int | None = None,
-            mode: str | None = None, sets: list[str] = ()) -> Scenario:
+            mode: str | None = None, sets: list[str] = (), dropped: list | None = None) -> Scenario:
     """Load and apply overrides (--set FIELD=VALUE first, then the named flags, which win);
-    everything is validated again after each change."""
+    everything is validated again after each change. `dropped` gets the faults a shorter
+    `ticks` leaves out (scheduled at or after its end)."""
     sc = name_or_path if isinstance(name_or_path, Scenario) else load_scenario(find_scenario(name_or_path))
     if sets:
         sc = apply_sets(sc, list(sets))
@@ -55,12 +56,28 @@ def resolve(name_or_path: str | Scenario, *, scale: list[str] = (), seed: int | 
         if ticks is not None:
             # faults at or after the shortened end would be rejected; a shorter run simply does not reach them
             raw = copy.deepcopy(sc.raw)
-            raw["faults"] = [f for f in raw.get("faults", [])
-                             if not (isinstance(f, dict) and isinstance(f.get("at"), (int, float)) and f["at"] >= ticks)]
+            late = [f for f in raw.get("faults", [])
+                    if isinstance(f, dict) and isinstance(f.get("at"), (int, float)) and f["at"] >= ticks]
+            raw["faults"] = [f for f in raw.get("faults", []) if not any(f is g for g in late)]
+            if dropped is not None:
+                dropped.extend(late)
             sc = parse_scenario(raw, sc.source)
         sc = sc.with_overrides(**changes)
     preflight(sc)
     return sc
+
+
+def dropped_line(ticks: int, faults: list[dict]) -> str:
+    """What a shorter --ticks left out, in one line ("" when nothing)."""
+    if not faults:
+        return ""
+    said = ", ".join(" ".join(str(x) for x in (f.get("kind"), f.get("target")) if x) + f" @{f.get('at')}" for f in faults)
+    return f"--ticks {ticks} drops {len(faults)} fault{'s' if len(faults) > 1 else ''}: {said}"
+
+
+def dropped_rows(faults: list[dict]) -> list[dict]:
+    """report.json's faults_dropped: each {at, kind, target} (and its params)."""
+    return [{k: f[k] for k in ("at", "kind", "target", "params") if k in f} for f in faults]
 
 
 def preflight(sc: Scenario) -> Scenario:

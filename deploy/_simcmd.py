@@ -37,7 +37,8 @@ def _seed_report(run, scenario: Scenario, seed: int) -> tuple[dict, object]:
     return rep, observers[0]
 
 
-def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: int | None = None, progress: bool = True) -> int:
+def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: int | None = None, progress: bool = True,
+            faults_dropped: list | None = None) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -78,7 +79,8 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
         c["observed_fraction_mean"] = m
         c["observed_fraction_ci95"] = ci
         c["observed_fraction_per_seed"] = fractions
-    report["sim"] = {"seeds": seeds, "first_seed": seed, "ticks": total_ticks, "wall_seconds": round(time.monotonic() - t0, 2)}
+    report["sim"] = {"seeds": seeds, "first_seed": seed, "ticks": total_ticks, "wall_seconds": round(time.monotonic() - t0, 2),
+                     "faults_dropped": list(faults_dropped or [])}
     if seeds == 1:
         from monitor import write_report_and_plots
 

@@ -161,7 +161,8 @@ class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
                  mesh: bool = False, insecure: bool = False, live: int | None = None, fork_server: bool = True,
-                 swarm_id: str | None = None, resume: dict | None = None, detached: bool = False):
+                 swarm_id: str | None = None, resume: dict | None = None, detached: bool = False,
+                 faults_dropped: list | None = None):
         from rich.console import Console
 
         self.scenario = scenario
@@ -192,6 +193,7 @@ class Launcher:
         self.resume = resume
         self.swarm_id = (resume or {}).get("swarm_id") or swarm_id or make_swarm_id(scenario)
         self.detached = detached
+        self.faults_dropped = list(faults_dropped or [])  # the scenario's faults a shorter --ticks left out
         self._files_lock = threading.Lock()
         self.interrupted = 0
         self.stop_signal = 0  # the signal of the first stop request (SIGINT: Ctrl-C)
@@ -734,6 +736,7 @@ class Launcher:
             "resumed": bool(self.resume),
             "end_clock_seen": bool(self.state.clock_end),  # the world's Clock(end) reached the launcher
             "stopped_by": self._stopped_by(),
+            "faults_dropped": self.faults_dropped,
         }
         self._verdict(report, sup, monitor_wrote, code)
         if report["launcher"]["stopped_by"] == "swarm down":  # asked for: 0 when it stopped cleanly

@@ -315,12 +315,13 @@ def _dispatch(args) -> int:
         from ._runs import RunFolderError, prepare_out
         from ._up import Launcher
 
+        dropped: list = []  # faults a shorter --ticks leaves out: said, and in the report, not an error
         if args.command == "demo":
             sc = _scenarios.demo_scenario()
             router = mesh = False
         else:
             sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode,
-                                    sets=args.set)
+                                    sets=args.set, dropped=dropped)
             router, mesh = args.router, args.mesh
         if getattr(args, "live", None) is not None:
             from ._live import NEEDS, foxglove_missing
@@ -338,6 +339,8 @@ def _dispatch(args) -> int:
         except RunFolderError as e:
             print(f"swarm {args.command}: {e}", file=sys.stderr)
             return 2
+        if dropped:
+            print(_scenarios.dropped_line(args.ticks, dropped), flush=True)
         if getattr(args, "detach", False):
             from ._runcmds import detach
 
@@ -346,7 +349,8 @@ def _dispatch(args) -> int:
                             insecure=getattr(args, "insecure", False),
                             start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None),
                             swarm_id=getattr(args, "run_id", None), resume=previous,
-                            fork_server=not getattr(args, "no_fork_server", False))
+                            fork_server=not getattr(args, "no_fork_server", False),
+                            faults_dropped=_scenarios.dropped_rows(dropped))
         if getattr(args, "connect", None) is not None or getattr(args, "credentials", None) or getattr(args, "swarm_id", None):
             why = launcher.join(args.connect, swarm_id=args.swarm_id, credentials=args.credentials, router=router, mesh=mesh)
             if why:
@@ -357,7 +361,8 @@ def _dispatch(args) -> int:
         from ._runs import RunFolderError, prepare_out
         from ._simcmd import run_sim
 
-        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks, sets=args.set)
+        dropped = []
+        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks, sets=args.set, dropped=dropped)
         if args.seeds < 1:
             raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
@@ -366,7 +371,10 @@ def _dispatch(args) -> int:
         except RunFolderError as e:
             print(f"swarm sim: {e}", file=sys.stderr)
             return 2
-        return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress)
+        if dropped:
+            print(_scenarios.dropped_line(args.ticks, dropped), flush=True)
+        return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress,
+                       faults_dropped=_scenarios.dropped_rows(dropped))
     if args.command == "sweep":
         from ._sweep import GridError, SweepError, sweep_main
 

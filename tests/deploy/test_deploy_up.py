@@ -70,3 +70,27 @@ def test_swarm_up_small_run_folder(tmp_path, topology):
         assert main(["sim", str(tmp_path / "small.toml"), "--out", str(tmp_path / "sim"), "--no-progress"]) == 0
         sim = json.loads((tmp_path / "sim" / "report.json").read_text())
         assert sim["cmommt"]["A"] == rep["cmommt"]["A"]
+
+
+@pytest.mark.integration
+def test_a_shorter_ticks_says_which_faults_it_drops_and_records_them(tmp_path):
+    code, text, out = run_up(tmp_path, "--ticks", "50")
+    assert code == 0, text
+    assert "--ticks 50 drops 1 fault: restart r1 @60" in text
+    rep = json.loads((out / "report.json").read_text())
+    assert rep["launcher"]["faults_dropped"] == [{"at": 60, "kind": "restart", "target": "r1"}]
+    assert [f["kind"] for f in rep["faults"]] == ["kill"]
+
+
+def test_sim_with_a_shorter_ticks_says_which_faults_it_drops(tmp_path, capsys):
+    from deploy.cli import main
+
+    sc = tmp_path / "small.toml"
+    sc.write_text(SMALL)
+    assert main(["sim", str(sc), "--ticks", "20", "--out", str(tmp_path / "sim"), "--no-progress"]) == 0
+    assert "--ticks 20 drops 2 faults: kill r1 @30, restart r1 @60" in capsys.readouterr().out
+    rep = json.loads((tmp_path / "sim" / "report.json").read_text())
+    assert [(f["kind"], f["at"]) for f in rep["sim"]["faults_dropped"]] == [("kill", 30), ("restart", 60)]
+    # nothing dropped, nothing said
+    assert main(["sim", str(sc), "--ticks", "61", "--out", str(tmp_path / "sim2"), "--no-progress"]) == 0
+    assert "drops" not in capsys.readouterr().out
