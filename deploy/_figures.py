@@ -44,6 +44,7 @@ TITLES = {
     23: "Box pushing, experiment 2: motivation trace (and its learning twin)",
 }
 DEFAULT_OUT = Path("docs/figures")
+QUICK_OUT = Path("runs/figures-quick")  # --quick without --out: never over the committed figures
 EVALUATION_SEEDS = list(range(1, 31))  # DESIGN.md: report on seeds 1-30, never tuned on
 BASE_SCENARIO = "cmommt-paper"  # the DESIGN.md fixed CMOMMT parameters
 
@@ -135,8 +136,10 @@ def figures_main(numbers: list[str], *, list_only: bool = False, quick: bool = F
             if "seeds" not in inspect.signature(fn).parameters:
                 print(f"swarm figures: figure {n} does not take --seeds", file=sys.stderr)
                 return 2
-    out_dir = Path(out) if out else DEFAULT_OUT
+    out_dir = Path(out) if out else (QUICK_OUT if quick else DEFAULT_OUT)
     out_dir.mkdir(parents=True, exist_ok=True)
+    if quick and not out:
+        console.print(f"--quick: writing to {out_dir} (docs/figures keeps the full figures; --out DIR to choose)")
     n_workers = workers or os.cpu_count() or 1
     for n, fn in targets.items():
         t0 = time.monotonic()

@@ -97,3 +97,25 @@ def test_seeds_out_of_range_exits_2(capsys):
     assert swarm(["figures", "3", "--seeds", "0"]) == 2
     assert "--seeds 0" in capsys.readouterr().err
     assert swarm(["figures", "3", "--seeds", "31"]) == 2
+
+
+def test_quick_without_out_writes_to_a_scratch_folder_not_over_the_committed_figures(monkeypatch, tmp_path, capsys):
+    wrote = []
+
+    def fake_figure(out_dir, quick, workers, progress):  # the folder choice, not the figure, is under test
+        wrote.append((Path(out_dir), quick))
+        (Path(out_dir) / "fig3.png").write_bytes(b"png")
+        (Path(out_dir) / "fig3.md").write_text("quick")
+
+    monkeypatch.setattr(_figures, "resolve_target", lambda n: fake_figure)
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "docs" / "figures").mkdir(parents=True)
+    assert swarm(["figures", "3", "--quick"]) == 0
+    assert wrote == [(Path("runs/figures-quick"), True)]
+    assert (tmp_path / "runs" / "figures-quick" / "fig3.png").exists()
+    assert list((tmp_path / "docs" / "figures").iterdir()) == []
+    assert "writing to runs/figures-quick" in capsys.readouterr().err
+    # --out still wins, and without --quick the default stays docs/figures
+    assert swarm(["figures", "3", "--quick", "--out", str(tmp_path / "mine")]) == 0
+    assert swarm(["figures", "3"]) == 0
+    assert wrote[1:] == [(tmp_path / "mine", True), (Path("docs/figures"), False)]
