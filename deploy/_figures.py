@@ -220,6 +220,8 @@ def fingerprint(grid_data: dict) -> str:
 def _fmt(s: dict | None) -> str:
     if not s:
         return "-"
+    if s.get("ci95") is None:  # below 3 seeds: no interval (_stats.reported_interval)
+        return f"{s['mean']:.3f} ({s.get('ci95_note', 'n < 3')})"
     return f"{s['mean']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]"
 
 
@@ -353,7 +355,8 @@ def _plot_fig3(path: Path, val: dict, targets: list[int], quick: bool, n_seeds: 
         for c, marker in zip(FIG3_CONTROLLERS, "osD^"):
             s = [val.get((motion, n, c)) for n in targets]
             y = [v["mean"] if v else float("nan") for v in s]
-            err = [[v["mean"] - v["ci95"][0] if v else 0 for v in s], [v["ci95"][1] - v["mean"] if v else 0 for v in s]]
+            err = [[v["mean"] - v["ci95"][0] if v and v["ci95"] else 0 for v in s],
+                   [v["ci95"][1] - v["mean"] if v and v["ci95"] else 0 for v in s]]
             ax.errorbar(x, y, yerr=err, marker=marker, capsize=3, label=FIG3_LABELS[c].split(" (")[0])
         ax.axvline(0.5, color="grey", lw=0.8, ls=":")
         ax.set_title(f"{motion} target motion")
@@ -513,7 +516,8 @@ def _plot_fig14(path: Path, res: dict, quick: bool, n_seeds: int, ticks: int) ->
     for y, a in zip(ys, FIG14_APPROACHES):
         s = res.get(a.label)
         if s:
-            ax.barh(y, s["mean"], xerr=[[s["mean"] - s["ci95"][0]], [s["ci95"][1] - s["mean"]]], color="tab:blue",
+            lo, hi = s["ci95"] or (s["mean"], s["mean"])
+            ax.barh(y, s["mean"], xerr=[[s["mean"] - lo], [hi - s["mean"]]], color="tab:blue",
                     capsize=3, label="ours (95 % interval)" if y == 0 else None)
         else:
             ax.text(0.01, y, "not available", va="center", color="grey")

@@ -73,3 +73,20 @@ def paired_difference(values: list[float], base: list[float]) -> dict:
     d = [x - y for x, y in zip(values, base)]
     m, ci = mean_ci95(d)
     return {"mean": m, "ci95": ci, "wins": sum(x > 0 for x in d), "seeds": len(d)}
+
+
+MIN_FOR_INTERVAL = 3  # with 2 values t is 12.7: the interval says nothing worth printing
+
+
+def reported_interval(values: Iterable[float], bounds: tuple[float, float] | None = None) -> dict:
+    """A table's mean and 95 percent interval: `ci95` None (and `ci95_note` "n < 3") with fewer
+    than MIN_FOR_INTERVAL values; within `bounds` (a fraction's (0, 1)) clipped, `ci95_clipped` True."""
+    values = [float(v) for v in values]
+    m, (lo, hi) = mean_ci95(values)
+    if len(values) < MIN_FOR_INTERVAL:
+        return {"mean": m, "ci95": None, "ci95_note": f"n < {MIN_FOR_INTERVAL}", "ci95_clipped": False}
+    clipped = False
+    if bounds is not None and (lo < bounds[0] or hi > bounds[1]):
+        lo, hi, clipped = max(lo, bounds[0]), min(hi, bounds[1]), True
+    return {"mean": m, "ci95": [lo, hi], "ci95_note": f"clipped to [{bounds[0]:g}, {bounds[1]:g}]" if clipped else "",
+            "ci95_clipped": clipped}

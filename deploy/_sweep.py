@@ -63,6 +63,8 @@ SCORE_COLUMNS = {
 # Constants of a setting (the same for every seed): in the table, not in the summary.
 NOT_SUMMARIZED = {"cmommt.ticks", "cmommt.targets", "box.ticks", "wall_seconds"}
 PRIMARY = {"cmommt": "cmommt.observed_fraction", "boxpush": "box.progress"}
+# Scores bounded by what they are (a fraction): their interval is clipped to the bounds, and flagged.
+BOUNDS = {"cmommt.observed_fraction": (0.0, 1.0)}
 SCENARIO_LABEL = "scenario"  # the controller label when the grid keeps the scenario's own controllers
 GRID_KEYS = ("name", "scenario", "controllers", "seeds", "ticks", "overrides")
 CONTROLLER_KEYS = ("label", "controller", "params", "policy")
@@ -558,8 +560,9 @@ def _number(text: str) -> float | None:
 
 
 def summarize(grid: Grid, table: ResultsTable) -> list[dict[str, Any]]:
-    """One entry per (override values, controller) of the grid: n seeds, and mean and 95 % interval per score."""
-    from ._stats import mean_ci95
+    """One entry per (override values, controller) of the grid: n seeds, and mean and 95 % interval per score
+    (none below 3 seeds; a fraction's clipped to [0, 1]: _stats.reported_interval)."""
+    from ._stats import reported_interval
 
     out = []
     scores = [c for c in grid.columns[grid.key_width:] if c not in NOT_SUMMARIZED]
@@ -573,8 +576,7 @@ def summarize(grid: Grid, table: ResultsTable) -> list[dict[str, Any]]:
             for c in scores:
                 xs = [x for x in (_number(r[c]) for r in rows) if x is not None]
                 if xs:
-                    m, (lo, hi) = mean_ci95(xs)
-                    entry[c] = {"mean": m, "ci95": [lo, hi], "per_seed": xs}
+                    entry[c] = dict(reported_interval(xs, BOUNDS.get(c)), per_seed=xs)
             out.append(entry)
     return out
 
@@ -583,7 +585,7 @@ def write_summary(grid: Grid, summary: list[dict], path: Path) -> None:
     scores = [c for c in grid.columns[grid.key_width:] if c not in NOT_SUMMARIZED]
     cols = list(grid.keys) + ["controller", "n"]
     for c in scores:
-        cols += [f"{c}.mean", f"{c}.ci95_low", f"{c}.ci95_high"]
+        cols += [f"{c}.mean", f"{c}.ci95_low", f"{c}.ci95_high", f"{c}.ci95_note"]
     buf = io.StringIO()
     w = csv.writer(buf, lineterminator="\n")
     w.writerow(cols)
@@ -591,7 +593,11 @@ def write_summary(grid: Grid, summary: list[dict], path: Path) -> None:
         row = [cell_text(e[k]) for k in grid.keys] + [e["controller"], str(e["n"])]
         for c in scores:
             s = e.get(c)
-            row += [repr(s["mean"]), repr(s["ci95"][0]), repr(s["ci95"][1])] if s else ["", "", ""]
+            if not s:
+                row += ["", "", "", ""]
+                continue
+            lo, hi = s["ci95"] or ("", "")  # blank below 3 seeds: the note says so
+            row += [repr(s["mean"]), repr(lo) if s["ci95"] else "", repr(hi) if s["ci95"] else "", s["ci95_note"]]
         w.writerow(row)
     tmp = path.with_name(path.name + ".tmp")
     tmp.write_text(buf.getvalue())
@@ -603,9 +609,12 @@ def summary_path(out: Path) -> Path:
 
 
 # --- the command ---------------------------------------------------------------
-def default_out(grid_file: Path) -> Path:
-    """Fixed per grid (not timestamped), so running the same command again resumes."""
-    return Path("runs") / f"sweep-{grid_file.stem}" / "results.csv"
+def default_out(grid: Grid) -> Path:
+    """Fixed per grid (not timestamped), so running the same command again resumes; named by the
+    grid's `name` (its file's name when it has none)."""
+    from ._runs import safe_name
+
+    return Path("runs") / f"sweep-{safe_name(grid.name)}" / "results.csv"
 
 
 def sweep_main(grid_file: str, *, workers: int | None, dask: str | None, out: str | None,
@@ -619,7 +628,7 @@ def sweep_main(grid_file: str, *, workers: int | None, dask: str | None, out: st
     if workers is not None and workers < 1:
         raise GridError("--workers", f"{workers}: must be 1 or more")
     grid = load_grid(grid_file)  # GridError -> exit 2, nothing ran
-    out_path = Path(out) if out else default_out(Path(grid_file))
+    out_path = Path(out) if out else default_out(grid)
     n_workers = workers or os.cpu_count() or 1
     where = f"dask cluster {dask}" if dask else ("this process" if n_workers == 1 else f"{n_workers} local processes")
     cols = [TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
@@ -651,13 +660,18 @@ def sweep_main(grid_file: str, *, workers: int | None, dask: str | None, out: st
     t.add_column("n", justify="right")
     for p in primary:
         t.add_column(p, justify="right")
+    clipped = False
     for e in summary:
         cells = [cell_text(e[k]) for k in grid.keys] + [e["controller"], str(e["n"])]
         for p in primary:
             s = e.get(p)
-            cells.append(f"{s['mean']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]" if s else "-")
+            clipped = clipped or bool(s and s["ci95_clipped"])
+            cells.append("-" if not s else f"{s['mean']:.3f} ({s['ci95_note']})" if s["ci95"] is None else
+                         f"{s['mean']:.3f} [{s['ci95'][0]:.3f}, {s['ci95'][1]:.3f}]{'*' if s['ci95_clipped'] else ''}")
         t.add_row(*cells)
     Console().print(t)
+    if clipped:
+        console.print("* the interval of a fraction, clipped to [0, 1] (the t interval reaches past it)")
     console.print(f"ran {ran} cells in {time.monotonic() - t0:.1f} s; {len(table.rows)} rows in {out_path}; "
                   f"summary in {summary_path(out_path)}")
     return 0

@@ -106,6 +106,39 @@ def test_a_results_file_of_another_grid_is_refused(tmp_path, capsys):
     assert out.read_text() == "a,b,c\n1,2,3\n"
 
 
+def test_fewer_than_3_seeds_print_no_interval_and_the_folder_is_the_grids_name(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    grid = write(tmp_path, 'name = "tiny"\n' + SMALL.replace("[2, 4]", "[2]").replace('"a-cmommt", ', ""))
+    assert swarm(["sweep", str(grid), "--workers", "1", "--no-progress"]) == 0
+    got = capsys.readouterr()
+    assert (tmp_path / "runs" / "sweep-tiny" / "results.csv").exists() and not (tmp_path / "runs" / "sweep-grid").exists()
+    row = next(ln for ln in got.out.splitlines() if " random " in ln)
+    assert "(n < 3)" in row and "[" not in row, got.out
+    header, rows = read_rows(tmp_path / "runs" / "sweep-tiny" / "results.summary.csv")
+    e = dict(zip(header, rows[0]))
+    assert e["cmommt.observed_fraction.ci95_low"] == e["cmommt.observed_fraction.ci95_high"] == ""
+    assert e["cmommt.observed_fraction.ci95_note"] == "n < 3" and float(e["cmommt.observed_fraction.mean"]) >= 0
+
+
+def test_the_interval_of_a_fraction_is_clipped_to_0_1_and_flagged(tmp_path):
+    grid = _sweep.load_grid(write(tmp_path, SMALL.replace("[1, 2]", "[1, 2, 3]")))
+
+    class Table:  # three seeds whose t interval reaches past 1
+        rows = {(cell_text, "3", c, str(s)): {"cmommt.observed_fraction": f, "cmommt.A": "1.0"}
+                for cell_text in ("2", "4") for c in ("a-cmommt", "random") for s, f in ((1, "1.0"), (2, "1.0"), (3, "0.9"))}
+
+    summary = _sweep.summarize(grid, Table())
+    s = summary[0]["cmommt.observed_fraction"]
+    assert s["ci95_clipped"] and s["ci95"][1] == 1.0 and 0.0 < s["ci95"][0] < s["mean"] < 1.0
+    a = summary[0]["cmommt.A"]  # not a fraction: left alone
+    assert not a["ci95_clipped"]
+    _sweep.write_summary(grid, summary, tmp_path / "s.csv")
+    header, rows = read_rows(tmp_path / "s.csv")
+    e = dict(zip(header, rows[0]))
+    assert float(e["cmommt.observed_fraction.ci95_high"]) == 1.0
+    assert e["cmommt.observed_fraction.ci95_note"] == "clipped to [0, 1]"
+
+
 def _sweep_proc(grid: Path, out: Path, *extra: str) -> subprocess.Popen:
     return subprocess.Popen([sys.executable, "-m", "deploy.cli", "sweep", str(grid), "--out", str(out),
                              "--no-progress", *extra], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
