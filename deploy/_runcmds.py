@@ -1,4 +1,5 @@
-"""The compose verbs around a run: `swarm up -d`, `swarm config`, `swarm ps`, `swarm logs`, `swarm down`.
+"""The compose verbs around a run: `swarm up -d`, `swarm config`, `swarm ps`, `swarm logs`, `swarm down`,
+and `swarm fault RUN ...` (the run's bus address and cli credential, for monitor.fault_main).
 
 A run is known by its folder (run.json, processes.json, logs/: deploy/_runs.py), so these
 commands need no bus and no daemon: `ps` reads the files the launcher keeps current,
@@ -275,3 +276,49 @@ def down_main(args) -> int:
         if isinstance(p, dict):
             print(f"problem: {p.get('code')}: {p.get('message')}", file=sys.stderr)
     return 1
+
+
+# --- fault RUN ---------------------------------------------------------------------------------------
+def fault_argv(argv: list[str]) -> list[str] | None:
+    """`swarm fault RUN KIND [TARGET] ...` as monitor.fault_main's own form (`KIND [TARGET] ...
+    --swarm-id SID --connect ENDPOINT [--zenoh-mode client] [the cli credential]`), from the run
+    folder's run.json and credentials/; argv unchanged when it starts with a fault kind or a flag.
+    None after saying why on stderr (exit 2)."""
+    from swarm_bus import FAULT_KINDS, security
+
+    if not argv or argv[0] in FAULT_KINDS or argv[0].startswith("-"):
+        return argv
+    run, rest = argv[0], argv[1:]
+    d = _run_folder("fault", run)
+    if d is None:
+        return None
+    given = [a for a in rest if a.split("=")[0] in ("--swarm-id", "--connect")]
+    if given:
+        print(f"swarm fault: {given[0].split('=')[0]} goes with the form without a run; {run} says the run "
+              f"(its swarm id and endpoint come from {d / _runs.RUN_FILE})", file=sys.stderr)
+        return None
+    info = _runs.read_json(d / _runs.RUN_FILE) or {}
+    sid = info.get("swarm_id")
+    if not _runs.launcher_alive(info):
+        print(f"swarm fault: run {sid or run} is not running ({_runs.run_state(d)})", file=sys.stderr)
+        return None
+    endpoint = info.get("endpoint")
+    if not sid or not endpoint:
+        print(f"swarm fault: run {sid or run} has no endpoint in {d / _runs.RUN_FILE} yet (still starting?)",
+              file=sys.stderr)
+        return None
+    out = [*rest, "--swarm-id", sid, "--connect", endpoint]
+    if info.get("topology") != "peer mesh":  # every other topology has a router for its clients
+        out += ["--zenoh-mode", "client"]
+    folder = info.get("credentials")
+    folder = Path(folder) if folder else (d / "credentials")
+    if (folder / "acl.json").is_file():  # none: an --insecure run
+        try:
+            out += security.load_credentials(folder).session_flags("cli")
+        except (ValueError, OSError) as e:
+            print(f"swarm fault: the credentials of run {sid}: {e}", file=sys.stderr)
+            return None
+    elif info.get("credentials"):
+        print(f"swarm fault: run {sid} uses the credentials in {folder}, which are not there", file=sys.stderr)
+        return None
+    return out

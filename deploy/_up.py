@@ -371,7 +371,8 @@ class Launcher:
                                         connect_timeout_ms=-1 if clients else None,
                                         overrides=[RECONNECT] if self.router_process else [])
             self.endpoint = hub
-            _runs.write_run(out, endpoint=hub, topology=self.topology)
+            _runs.write_run(out, endpoint=hub, topology=self.topology,  # `swarm fault RUN` reads them
+                            credentials=str(creds.folder) if creds is not None else None)
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
             self.console.print(f"  security: {self.security['summary']}", soft_wrap=True)

@@ -232,6 +232,14 @@ def _main(argv: list[str] | None) -> int:
     if argv[:1] in (["trace"], ["fault"]):
         import monitor
 
+        if argv[0] == "fault":  # `swarm fault RUN KIND ...`: the run folder says where and as whom
+            from ._runcmds import fault_argv
+
+            rest = fault_argv(argv[1:])
+            if rest is None:
+                return 2
+            argv = ["fault", *rest]
+
         fn = getattr(monitor, f"{argv[0]}_main", None)
         if fn is None:
             print(f"swarm {argv[0]}: the monitor does not provide {argv[0]}_main yet", file=sys.stderr)

@@ -935,7 +935,10 @@ def fault_main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="swarm fault", description="Send one fault to a running swarm's monitor and "
                                  "wait for its answer (exit 0 accepted; 2 rejected: invalid, or the run cannot carry "
-                                 "it out, e.g. a router fault with no router process; 1 no answer)")
+                                 "it out, e.g. a router fault with no router process; 1 no answer)",
+                                 epilog="`swarm fault RUN KIND [TARGET] ...` (RUN a run folder, or a run id or folder "
+                                        "name under runs/) takes --swarm-id, --connect and the credential from the "
+                                        "run folder")
     ap.add_argument("kind", choices=swarm_bus.FAULT_KINDS)
     ap.add_argument("target", nargs="?", default="", help="robot id, comma list of ids, rule id (heal), or empty")
     ap.add_argument("--swarm-id", required=True)

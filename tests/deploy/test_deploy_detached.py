@@ -114,9 +114,16 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
         assert code == 2 and "unknown robot" in err, out + err
         code, out, err = swarm("fault", "degrade", "r0", "--param", "max_speed=10", *fault_args, "--wait", "20")
         assert code == 0 and "accepted: degrade r0" in out, out + err
+        # as down and logs: the run by its id or folder, its endpoint and cli credential from the folder
+        code, out, err = swarm("fault", run_id, "degrade", "r1", "--param", "max_speed=9", "--wait", "20")
+        assert code == 0 and "accepted: degrade r1" in out, out + err
+        code, out, err = swarm("fault", str(run_dir), "kill", "r9", "--wait", "20")
+        assert code == 2 and "unknown robot" in err, out + err
+        code, out, err = swarm("fault", "no-such-run", "kill", "r1")
+        assert code == 2 and err.startswith("swarm fault: no run 'no-such-run'"), out + err
         # accepted now, applied at the next barrier the world holds: in the trace before we stop
-        wait_until(lambda: any(r["rec"] == "fault" for r in read_records(run_dir / "trace.rec")), 30, interval=0.1,
-                   what="the degrade applied")
+        wait_until(lambda: sum(r["rec"] == "fault" for r in read_records(run_dir / "trace.rec")) >= 2, 30,
+                   interval=0.1, what="both degrades applied")
 
         code, out, err = swarm("down", run_id)
         # a stop asked for is no failure: outcome stopped, and the launcher exits 0
@@ -136,7 +143,7 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
     # rebuilt from the trace, it is still a stop, not a failure
     code, out, err = swarm("report", str(run_dir), "--stdout")
     assert code == 0 and json.loads(out)["outcome"] == "stopped", out + err
-    assert {f["kind"] for f in rep["faults"]} == {"degrade"}
+    assert sorted((f["kind"], f["target"]) for f in rep["faults"]) == [("degrade", "r0"), ("degrade", "r1")]
     assert not _runs.launcher_alive(info) and _runs.run_state(run_dir) != "running"
     for r in processes().values():
         assert r["state"] in ("exited", "not started"), r
@@ -145,6 +152,8 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
                                for p in pids), 10, what="no process left")
     code, out, err = swarm("down", run_id)
     assert code == 0 and "not running" in out, out + err
+    code, out, err = swarm("fault", run_id, "kill", "r1")
+    assert code == 2 and "is not running" in err, out + err
 
 
 @pytest.mark.parametrize("verb", ["ps", "logs", "down"])
