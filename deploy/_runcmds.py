@@ -217,9 +217,14 @@ def logs_main(args) -> int:
             out.append(data[:cut].decode(errors="replace").splitlines())
         return out
 
+    from swarm_bus._counters import LOG_MARK
+
+    counters = LOG_MARK + "{"  # each process's counters every few seconds: most of a log, for the report
+
     def emit() -> None:
         for line in _merged(read_new()):
-            sys.stdout.write(line + "\n")
+            if args.bus_stats or counters not in line:
+                sys.stdout.write(line + "\n")
         sys.stdout.flush()
 
     emit()

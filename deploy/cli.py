@@ -74,6 +74,8 @@ def _parser() -> argparse.ArgumentParser:
     lg.add_argument("process", nargs="?", default=None, metavar="PROCESS",
                     help="robot/r3 (or r3), world, monitor, supervisor-launched router/live, or launcher")
     lg.add_argument("-f", "--follow", action="store_true", help="keep printing new lines until the run ends")
+    lg.add_argument("--bus-stats", action="store_true",
+                    help="also the processes' message-counter lines (bus_stats {...}, every 5 s), hidden by default")
 
     dn = sub.add_parser("down", help="stop every process of a (detached) run cleanly; its report is still written")
     dn.add_argument("run", metavar="RUN")

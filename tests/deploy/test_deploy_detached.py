@@ -134,6 +134,11 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
             os.killpg(follower.pid, signal.SIGKILL)
             follower.wait(10)
     assert follower.returncode == 0 and " robot/r1 | " in text and "exited with code" in text
+    # the message counters each process logs (at exit too) only when asked for
+    assert "bus_stats {" not in text
+    assert "bus_stats {" not in swarm("logs", run_id)[1]
+    code, out, err = swarm("logs", run_id, "r1", "--bus-stats")
+    assert code == 0 and "bus_stats {" in out, out + err
     rep = json.loads((run_dir / "report.json").read_text())
     assert rep["launcher"]["stopped_by"] == "swarm down" and rep["cmommt"]["ticks"] > 0
     assert rep["outcome"] == "stopped" and rep["problems"] == [], rep["problems"]
