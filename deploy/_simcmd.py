@@ -91,8 +91,10 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
         os.replace(tmp, out / "report.json")
     from ._up import print_summary
 
-    print_summary(console, {k: v for k, v in report.items() if k != "per_seed"}, out, 0)
-    if "observed_fraction_ci95" in report.get("cmommt", {}):
+    print_summary(console, {k: v for k, v in report.items() if k != "per_seed"}, out, 0,
+                  plots_note="" if seeds == 1 else "none for a multi-seed sim (one seed writes them)")
+    box_run = scenario.world.get("kind") == "boxpush"  # no targets: no observed fraction to speak of
+    if "observed_fraction_ci95" in report.get("cmommt", {}) and not box_run:
         lo, hi = report["cmommt"]["observed_fraction_ci95"]
         console.print(f"observed fraction over {seeds} seed(s): {report['cmommt']['observed_fraction_mean']:.3f} "
                       f"(95% interval {lo:.3f} to {hi:.3f})")

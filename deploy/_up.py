@@ -919,21 +919,47 @@ def flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def print_summary(console, report: dict, out: Path, code: int, failure: str = "") -> None:
+def _undo_words(f: dict, by_ident: dict) -> str:
+    """An undo the schedule made (a heal, resume, restart, restore at the end of a fault's
+    duration) in words: "end of loss from tick 300", not its internal rule id (fault2)."""
+    orig = by_ident.get(f.get("undoes"))
+    if orig is None:
+        return ""
+    target = "" if f.get("kind") == "heal" else str(orig.get("target") or "")
+    return f"end of {orig.get('kind')}{' ' + target if target else ''} from tick {orig.get('tick', orig.get('at'))}"
+
+
+def took_part(report: dict) -> int | None:
+    """The robots that ran at all: a broadcast heard, or a process started (a robot whose join
+    the run never reached did not); None when the report says neither."""
+    robots = [r for r in report.get("robots", []) if isinstance(r, str)]
+    heard = report.get("broadcasts") if isinstance(report.get("broadcasts"), dict) else {}
+    procs = report.get("processes") if isinstance(report.get("processes"), dict) else {}
+    if not heard and not procs:
+        return None
+    started = {n.partition("/")[2] for n, p in procs.items()
+               if n.startswith("robot/") and isinstance(p, dict) and p.get("incarnations", 0) >= 1}
+    return sum(1 for r in robots if r in heard or r in started)
+
+
+def print_summary(console, report: dict, out: Path, code: int, failure: str = "", plots_note: str = "") -> None:
     from rich.table import Table
 
     body = {k: v for k, v in report.items() if k not in ("processes", "launcher")}
-    # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
-    top = ("scenario", "seed", "mode", "ticks", "targets", "complete")
-    # a box-pushing run has no targets: its cmommt.* rows (A = 0) would only mislead
+    # a box-pushing run has no targets: its cmommt.* rows (A = 0) and `targets 0` would only mislead
     box_run = isinstance(body.get("box"), dict)
+    # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
+    top = ("scenario", "seed", "mode", "ticks", "complete") + (() if box_run else ("targets",))
     scores = ("box.",) if box_run else ("cmommt.", "box.")
     flat = {k: v for k, v in flatten(body).items()
             if (k in top or (k.startswith(scores) and k.count(".") == 1)
                 or k in ("world.outcome", "world.deadline_misses", "world.barrier_timeouts", "unrecorded_ticks"))
             and (isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60))}
     if isinstance(body.get("robots"), list):
-        flat["robots (count)"] = len(body["robots"])
+        ran = took_part(report)
+        n = len(body["robots"])
+        # the robots that took part: one whose join the run never reached is in the scenario only
+        flat["robots (count)"] = n if ran is None or ran == n else f"{ran} of {n}"
     for name in ("faults", "detections", "undetected", "takeovers"):
         if isinstance(body.get(name), list):
             flat[f"{name} (count)"] = len(body[name])
@@ -950,9 +976,13 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         ft = Table(title="faults")
         for c in ("tick", "kind", "target", "result"):
             ft.add_column(c)
+        by_ident = {f.get("ident"): f for f in faults if f.get("ident") is not None}
         for f in faults[:20]:
-            ft.add_row(str(f.get("tick", f.get("at", ""))), str(f.get("kind", "")), str(f.get("target", "")),
-                       str(f.get("result", "")))
+            undo = _undo_words(f, by_ident) if "undoes" in f else ""
+            kind, target = str(f.get("kind", "")), str(f.get("target", ""))
+            if undo:  # its target is the rule id (fault2) for a heal: say what it ends instead
+                kind, target = f"{kind} ({undo})", "" if f.get("kind") == "heal" else target
+            ft.add_row(str(f.get("tick", f.get("at", ""))), kind, target, str(f.get("result", "")))
         console.print(ft)
     detections = [d for d in report.get("detections", []) if isinstance(d, dict)]
     if detections:
@@ -992,18 +1022,20 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         for c in ("process", "incarnations", "exits (code: reason)", "unexpected"):
             pt.add_column(c)
         plain = []  # robots with one life that ended with the run: one row for all of them
+        listed_robots = False
         for name in sorted(procs, key=_natural):
             p = procs[name]
             if name.startswith("robot/") and p["incarnations"] == 1 and not p["unexpected_exits"]:
                 plain.append(name)
                 continue
+            listed_robots = listed_robots or name.startswith("robot/")
             exits = ", ".join(f"{e['returncode']}: {e['reason']}" for e in p["exits"])
             if len(exits) > 70:
                 exits = exits[:67] + "..."
             pt.add_row(name, str(p["incarnations"]), exits, str(p["unexpected_exits"]))
         if plain:
             reasons = sorted({e["reason"] for n in plain for e in procs[n]["exits"]})
-            label = plain[0] if len(plain) == 1 else f"{len(plain)} other robots"
+            label = plain[0] if len(plain) == 1 else f"{len(plain)} {'other ' if listed_robots else ''}robots"
             pt.add_row(label, "1", ", ".join(reasons)[:70], "0")
         console.print(pt)
     sec = (report.get("launcher") or {}).get("security") or {}
@@ -1029,7 +1061,10 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         console.print(f"outcome: {report['outcome']}")
     console.print(f"report: {out / 'report.json'}")
     plots = out / "plots"
-    console.print(f"plots:  {plots}" + ("" if plots.exists() else " (none written)"))
+    if plots_note:
+        console.print(f"plots:  {plots_note}")
+    else:
+        console.print(f"plots:  {plots}" + ("" if plots.exists() else " (none written)"))
     if (out / "logs").exists():
         console.print(f"logs:   {out / 'logs'}")
     console.print("[green]ok[/green]" if code == 0 else f"[red]exit code {code}[/red]")

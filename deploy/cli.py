@@ -162,6 +162,7 @@ def _parser() -> argparse.ArgumentParser:
                    add_help=False)
     for name, (_module, text) in _OWN_PARSERS.items():
         sub.add_parser(name, help=text, add_help=False)
+    p.verbs = sub.choices  # a verb's own parser, for the usage its bad flags print
     return p
 
 
@@ -256,7 +257,10 @@ def _main(argv: list[str] | None) -> int:
         except KeyboardInterrupt:
             return 130
     parser = _parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # `swarm up S --bogus`: `swarm up`'s usage, not the top level's (exit 2)
+        verb = parser.verbs.get(args.command) if args.command else None
+        (verb or parser).error(f"unrecognized arguments: {' '.join(unknown)}")
     if args.command is None:
         parser.print_help()
         return 2

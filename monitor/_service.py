@@ -884,8 +884,11 @@ def main(argv: list[str] | None = None) -> int:
                 for sig in (signal.SIGTERM, signal.SIGINT):
                     signal.signal(sig, signal.SIG_IGN)
                 report = service.finish(reason)
-                log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
-                         report["cmommt"]["observed_fraction"], report["ticks"])
+                if isinstance(report.get("box"), dict):  # a box run has no targets: A = 0 says nothing
+                    log.info("report written: box progress=%s ticks=%d", report["box"].get("progress"), report["ticks"])
+                else:
+                    log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
+                             report["cmommt"]["observed_fraction"], report["ticks"])
             finally:
                 if bus.prof is not None:
                     bus.prof.dump()
@@ -925,6 +928,13 @@ def _stop_for_full_disk(service: MonitorService | None, out: Path, e: OSError) -
 # carry it out: nothing changed) / it failed later or the monitor did not answer
 FAULT_REJECTED_EXIT = 2
 FAULT_FAILED_EXIT = 1
+
+
+def accepted_line(f: dict, kind: str, target: str, at: float, swarm_id: str) -> str:
+    """`swarm fault`'s answer: the fault as the monitor accepted it (a fault with no target, as a
+    loss on every link, names none)."""
+    what = " ".join(str(x) for x in (f.get("kind", kind), f.get("target", target)) if x)
+    return f"accepted: {what} at tick {f.get('at', at):g} by the monitor of {swarm_id}"
 
 
 def fault_main(argv: list[str] | None = None) -> int:
@@ -999,7 +1009,5 @@ def fault_main(argv: list[str] | None = None) -> int:
     if ev.name == "fault_rejected":
         print(f"swarm fault: rejected by the monitor: {ev.text}", file=sys.stderr)
         return FAULT_REJECTED_EXIT
-    f = (ev.fields or {}).get("fault") or {}
-    print(f"accepted: {f.get('kind', args.kind)} {f.get('target', args.target)} at tick {f.get('at', args.at):g} "
-          f"by the monitor of {args.swarm_id}")
+    print(accepted_line((ev.fields or {}).get("fault") or {}, args.kind, args.target, args.at, args.swarm_id))
     return 0

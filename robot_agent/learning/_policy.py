@@ -53,6 +53,9 @@ def read_header(path: str | Path) -> dict:
 def _read(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
     if not path.is_file():
         raise PolicyError(f"policy file {str(path)!r} does not exist")
+    if not zipfile.is_zipfile(path):  # else numpy's own error advises allow_pickle, which is never right here
+        raise PolicyError(f"policy file {str(path)!r} is not a readable policy: not a whole .npz file "
+                          f"(truncated or corrupt?)")
     try:
         with np.load(path, allow_pickle=False) as z:
             meta = json.loads(str(z["meta"]))

@@ -170,3 +170,10 @@ def test_small_lazyq_memory_beats_a_random_walk(tmp_path):
     learned = [evaluate(lambda: make_lazyq(options, str(tmp_path / "l.npz")), s, ticks=300) for s in seeds]
     reference = [evaluate(RandomWalk, s, ticks=300) for s in seeds]
     assert np.mean(learned) > np.mean(reference) + 0.05, (learned, reference)
+
+
+def test_a_file_that_is_no_npz_says_so_in_one_line_without_numpys_pickle_advice(tmp_path):
+    (tmp_path / "bad.npz").write_bytes(b"not a zip at all")
+    with pytest.raises(PolicyError) as e:
+        load_policy(tmp_path / "bad.npz", "vqql")
+    assert "not a whole .npz file" in str(e.value) and "pickle" not in str(e.value)
