@@ -61,10 +61,34 @@ def resolve(name_or_path: str | Scenario, *, scale: list[str] = (), seed: int | 
             raw["faults"] = [f for f in raw.get("faults", []) if not any(f is g for g in late)]
             if dropped is not None:
                 dropped.extend(late)
-            sc = parse_scenario(raw, sc.source)
+            # a robot whose join is dropped never joins: without its join it would run from tick 0
+            sc = _without_robots(raw, sc.source, [f.get("target") for f in late if f.get("kind") == "join"])
         sc = sc.with_overrides(**changes)
     preflight(sc)
     return sc
+
+
+def _without_robots(raw: dict, source, ids: list) -> Scenario:
+    """The scenario with the robots `ids` taken out of their groups (an id of `ids = [...]`, or
+    the last of a counted group); as it was when that leaves it invalid."""
+    if not ids:
+        return parse_scenario(raw, source)
+    cut = copy.deepcopy(raw)
+    groups = [g for g in cut.get("robots", []) if isinstance(g, dict)]
+    for rid in ids:
+        for g in groups:
+            if isinstance(g.get("ids"), list) and g["ids"] and rid in g["ids"]:
+                g["ids"] = [i for i in g["ids"] if i != rid]
+                g["count"] = len(g["ids"])
+                break
+            if not g.get("ids") and isinstance(g.get("count"), int) and rid == f"{g.get('name', 'robot')}{g['count'] - 1}":
+                g["count"] -= 1
+                break
+    cut["robots"] = [g for g in groups if g.get("ids") or g.get("count", 1)]
+    try:
+        return parse_scenario(cut, source)
+    except ScenarioError:
+        return parse_scenario(raw, source)
 
 
 def dropped_line(ticks: int, faults: list[dict]) -> str:
@@ -72,7 +96,9 @@ def dropped_line(ticks: int, faults: list[dict]) -> str:
     if not faults:
         return ""
     said = ", ".join(" ".join(str(x) for x in (f.get("kind"), f.get("target")) if x) + f" @{f.get('at')}" for f in faults)
-    return f"--ticks {ticks} drops {len(faults)} fault{'s' if len(faults) > 1 else ''}: {said}"
+    joins = [str(f.get("target")) for f in faults if f.get("kind") == "join"]
+    return (f"--ticks {ticks} drops {len(faults)} fault{'s' if len(faults) > 1 else ''}: {said}"
+            + (f" ({', '.join(joins)} never join{'s' if len(joins) == 1 else ''}: not in the run)" if joins else ""))
 
 
 def dropped_rows(faults: list[dict]) -> list[dict]:

@@ -94,3 +94,14 @@ def test_sim_with_a_shorter_ticks_says_which_faults_it_drops(tmp_path, capsys):
     # nothing dropped, nothing said
     assert main(["sim", str(sc), "--ticks", "61", "--out", str(tmp_path / "sim2"), "--no-progress"]) == 0
     assert "drops" not in capsys.readouterr().out
+
+
+def test_a_robot_whose_join_a_shorter_ticks_drops_is_not_in_the_run(tmp_path, capsys):
+    from deploy.cli import main
+
+    out = tmp_path / "b"
+    assert main(["sim", "boxpush-heterogeneity-nolearning", "--ticks", "840", "--out", str(out), "--no-progress"]) == 0
+    assert "(GENGHIS never joins: not in the run)" in capsys.readouterr().out
+    rep = json.loads((out / "report.json").read_text())
+    # it would otherwise run from tick 0, as if it had never been a joiner
+    assert rep["robots"] == ["GREEN", "BLUE"] and "GENGHIS" not in rep["broadcasts"]
