@@ -95,7 +95,12 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
                   plots_note="" if seeds == 1 else "none for a multi-seed sim (one seed writes them)")
     box_run = scenario.world.get("kind") == "boxpush"  # no targets: no observed fraction to speak of
     if "observed_fraction_ci95" in report.get("cmommt", {}) and not box_run:
-        lo, hi = report["cmommt"]["observed_fraction_ci95"]
-        console.print(f"observed fraction over {seeds} seed(s): {report['cmommt']['observed_fraction_mean']:.3f} "
-                      f"(95% interval {lo:.3f} to {hi:.3f})")
+        from ._stats import reported_interval
+
+        # as the sweep prints it: no interval below 3 seeds, a fraction's within [0, 1]
+        shown = reported_interval(report["cmommt"]["observed_fraction_per_seed"], (0.0, 1.0))
+        said = (f"{shown['ci95_note']}: no interval" if shown["ci95"] is None else
+                f"95% interval {shown['ci95'][0]:.3f} to {shown['ci95'][1]:.3f}"
+                + (f", {shown['ci95_note']}" if shown["ci95_clipped"] else ""))
+        console.print(f"observed fraction over {seeds} seed(s): {shown['mean']:.3f} ({said})")
     return 0

@@ -379,6 +379,7 @@ class Launcher:
             cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
                                f"{'--zenoh-mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
+            self.console.print(f"  or, on this machine: swarm fault {out} KIND TARGET", soft_wrap=True)
             if creds is not None and star and not self.connect:
                 # the hub's refused logins, from Zenoh's log (docs/security.md, "Denials"); its lines go
                 # to logs/hub.log, never to the console

@@ -107,6 +107,7 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
     follower = subprocess.Popen([sys.executable, "-m", "deploy.cli", "logs", "-f", run_id, "r1"], cwd=tmp_path,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
+        assert "or, on this machine: swarm fault runs/first KIND TARGET" in (run_dir / "launcher.log").read_text()
         hand = [a for a in (run_dir / "launcher.log").read_text().split() if a]  # the printed `swarm fault` line
         i = hand.index("fault")
         fault_args = hand[i + 1:hand.index("KIND", i)]

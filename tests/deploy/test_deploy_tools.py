@@ -92,9 +92,12 @@ def test_ci95_is_a_t_interval():
     assert mean_ci95([0.4]) == (0.4, [0.4, 0.4])
 
 
-def test_sim_over_seeds_writes_mean_and_interval(tmp_path):
+def test_sim_over_seeds_writes_mean_and_interval(tmp_path, capsys):
     out = tmp_path / "sim"
     assert main(["sim", "cmommt-paper", "--seed", "5", "--seeds", "2", "--ticks", "60", "--out", str(out), "--no-progress"]) == 0
+    # two seeds: t is 12.7, the printed line gives no interval (the report keeps its field)
+    line = next(ln for ln in capsys.readouterr().out.splitlines() if ln.startswith("observed fraction over 2"))
+    assert line.endswith("(n < 3: no interval)") and "95%" not in line, line
     rep = json.loads((out / "report.json").read_text())
     c = rep["cmommt"]
     assert rep["seeds"] == [5, 6] and len(rep["per_seed"]) == 2
