@@ -76,6 +76,8 @@ def report_main(argv: list[str] | None = None) -> int:
             stopped_by = (previous.get("launcher") or {}).get("stopped_by")
             if stopped_by:  # stopped on purpose, as the launcher judged it
                 monitor.report.as_stopped(report, stopped_by)
+                if previous.get("outcome") == "stopped" and report["outcome"] == "ok":
+                    report["outcome"] = "stopped"  # cut short, as the launcher saw: the trace's end may not say so
         except (OSError, json.JSONDecodeError, AttributeError):
             pass
     text = json.dumps(report, indent=2, sort_keys=True, default=str)

@@ -742,7 +742,7 @@ class Launcher:
         }
         self._verdict(report, sup, monitor_wrote, code)
         if report["launcher"]["stopped_by"] == "swarm down":  # asked for: 0 when it stopped cleanly
-            code = 0 if report["outcome"] == "stopped" else 1
+            code = 0 if report["outcome"] in ("stopped", "ok") else 1
         report["launcher"]["exit_code"] = self.exit_code = 1 if (report["problems"] and code == 0) else code
         self._save_report(path, report)
         return report

@@ -655,7 +655,7 @@ STOP_EXPLAINS = ("ended_early", "no_end")
 
 def as_stopped(report: dict, stopped_by: str) -> dict:
     """A run stopped on purpose: the problems the stop explains become notes, and with no
-    other problem its outcome is "stopped" (not "failed")."""
+    other problem its outcome is "stopped" (not "failed"); "ok" if it had reached its end."""
     problems = [p for p in report.get("problems", []) if isinstance(p, dict)]
     notes = [n for n in report.get("notes", []) if isinstance(n, dict)]
     explained = [p for p in problems if p.get("code") in STOP_EXPLAINS]
@@ -666,7 +666,7 @@ def as_stopped(report: dict, stopped_by: str) -> dict:
         notes.insert(0, _problem("stopped", f"the run was stopped{at} by {stopped_by}"))
     report["problems"] = problems
     report["notes"] = notes + explained
-    report["outcome"] = "failed" if problems else "stopped"
+    report["outcome"] = "failed" if problems else ("stopped" if explained else "ok")
     return report
 
 

@@ -51,3 +51,21 @@ def test_with_verdict_fails_a_whole_run_with_a_crash_and_not_with_the_note():
     assert rep["outcome"] == "failed" and codes(rep["problems"]) == ["process_crashed"]
     rep = with_verdict(dict(WHOLE, crashes=[BOOM]), crashes="note")
     assert rep["outcome"] == "ok" and codes(rep["notes"]) == ["process_crashed"] and not rep["problems"]
+
+
+def test_a_stop_asked_for_is_outcome_stopped_and_only_what_it_explains_becomes_a_note():
+    from monitor import with_verdict
+
+    cut = {"ticks_planned": 1000, "ticks": 412, "end_tick": 412}
+    rep = with_verdict(dict(cut), stopped_by="swarm down")
+    assert rep["outcome"] == "stopped" and rep["problems"] == []
+    assert [n["code"] for n in rep["notes"]] == ["stopped", "ended_early"]
+    assert rep["notes"][0]["message"] == "the run was stopped at tick 412 by swarm down"
+    # another failure still fails the run
+    rep = with_verdict(dict(cut), [{"code": "launcher_failure", "message": "x"}], stopped_by="Ctrl-C")
+    assert rep["outcome"] == "failed" and [p["code"] for p in rep["problems"]] == ["launcher_failure"]
+    # stopped once it had reached its end: it is whole
+    rep = with_verdict({"ticks_planned": 1000, "ticks": 1000, "end_tick": 1000}, stopped_by="SIGTERM")
+    assert rep["outcome"] == "ok" and rep["notes"][0]["code"] == "stopped"
+    # not stopped: as before
+    assert with_verdict(dict(cut))["outcome"] == "failed"
