@@ -981,6 +981,8 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         for f in faults[:20]:
             undo = _undo_words(f, by_ident) if "undoes" in f else ""
             kind, target = str(f.get("kind", "")), str(f.get("target", ""))
+            if not undo and kind == "heal" and target.startswith("fault") and target[5:].isdigit():
+                undo = _undo_words({"kind": "heal", "undoes": int(target[5:])}, by_ident)  # a heal by hand
             if undo:  # its target is the rule id (fault2) for a heal: say what it ends instead
                 kind, target = f"{kind} ({undo})", "" if f.get("kind") == "heal" else target
             ft.add_row(str(f.get("tick", f.get("at", ""))), kind, target, str(f.get("result", "")))

@@ -60,6 +60,10 @@ def test_an_undo_says_what_it_ends_not_its_rule_id():
     text = summary(rep)
     assert "heal (end of loss from tick 30)" in text and "fault1" not in text
     assert "resume (end of pause r1 from tick 40)" in text
+    # a heal by hand (swarm fault heal fault1) names the rule the same way
+    rep["faults"] = rep["faults"][:1] + [{"tick": 35, "kind": "heal", "target": "fault1", "ident": 2000001}]
+    text = summary(rep)
+    assert "heal (end of loss from tick 30)" in text and "fault1" not in text
 
 
 def test_the_robots_row_without_robots_listed_above_is_not_other_robots():
