@@ -1,4 +1,5 @@
-"""The compose verbs around a run: `swarm up -d`, `swarm config`, `swarm ps`, `swarm logs`, `swarm down`.
+"""The compose verbs around a run: `swarm up -d`, `swarm config`, `swarm ps`, `swarm logs`, `swarm down`,
+and `swarm fault RUN ...` (the run's bus address and cli credential, for monitor.fault_main).
 
 A run is known by its folder (run.json, processes.json, logs/: deploy/_runs.py), so these
 commands need no bus and no daemon: `ps` reads the files the launcher keeps current,
@@ -216,9 +217,14 @@ def logs_main(args) -> int:
             out.append(data[:cut].decode(errors="replace").splitlines())
         return out
 
+    from swarm_bus._counters import LOG_MARK
+
+    counters = LOG_MARK + "{"  # each process's counters every few seconds: most of a log, for the report
+
     def emit() -> None:
         for line in _merged(read_new()):
-            sys.stdout.write(line + "\n")
+            if args.bus_stats or counters not in line:
+                sys.stdout.write(line + "\n")
         sys.stdout.flush()
 
     emit()
@@ -269,4 +275,55 @@ def down_main(args) -> int:
         return 1
     print(f"stopped run {sid} at tick {(rep.get('launcher') or {}).get('last_tick')}; outcome {rep.get('outcome')}; "
           f"report: {d / 'report.json'}")
-    return 0
+    if rep.get("outcome") in ("stopped", "ok"):  # ok: it reached its end as it was asked to stop
+        return 0
+    for p in rep.get("problems", []):
+        if isinstance(p, dict):
+            print(f"problem: {p.get('code')}: {p.get('message')}", file=sys.stderr)
+    return 1
+
+
+# --- fault RUN ---------------------------------------------------------------------------------------
+def fault_argv(argv: list[str]) -> list[str] | None:
+    """`swarm fault RUN KIND [TARGET] ...` as monitor.fault_main's own form (`KIND [TARGET] ...
+    --swarm-id SID --connect ENDPOINT [--zenoh-mode client] [the cli credential]`), from the run
+    folder's run.json and credentials/; argv unchanged when it starts with a fault kind or a flag.
+    None after saying why on stderr (exit 2)."""
+    from swarm_bus import FAULT_KINDS, security
+
+    if not argv or argv[0] in FAULT_KINDS or argv[0].startswith("-"):
+        return argv
+    run, rest = argv[0], argv[1:]
+    d = _run_folder("fault", run)
+    if d is None:
+        return None
+    given = [a for a in rest if a.split("=")[0] in ("--swarm-id", "--connect")]
+    if given:
+        print(f"swarm fault: {given[0].split('=')[0]} goes with the form without a run; {run} says the run "
+              f"(its swarm id and endpoint come from {d / _runs.RUN_FILE})", file=sys.stderr)
+        return None
+    info = _runs.read_json(d / _runs.RUN_FILE) or {}
+    sid = info.get("swarm_id")
+    if not _runs.launcher_alive(info):
+        print(f"swarm fault: run {sid or run} is not running ({_runs.run_state(d)})", file=sys.stderr)
+        return None
+    endpoint = info.get("endpoint")
+    if not sid or not endpoint:
+        print(f"swarm fault: run {sid or run} has no endpoint in {d / _runs.RUN_FILE} yet (still starting?)",
+              file=sys.stderr)
+        return None
+    out = [*rest, "--swarm-id", sid, "--connect", endpoint]
+    if info.get("topology") != "peer mesh":  # every other topology has a router for its clients
+        out += ["--zenoh-mode", "client"]
+    folder = info.get("credentials")
+    folder = Path(folder) if folder else (d / "credentials")
+    if (folder / "acl.json").is_file():  # none: an --insecure run
+        try:
+            out += security.load_credentials(folder).session_flags("cli")
+        except (ValueError, OSError) as e:
+            print(f"swarm fault: the credentials of run {sid}: {e}", file=sys.stderr)
+            return None
+    elif info.get("credentials"):
+        print(f"swarm fault: run {sid} uses the credentials in {folder}, which are not there", file=sys.stderr)
+        return None
+    return out

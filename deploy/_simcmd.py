@@ -37,7 +37,8 @@ def _seed_report(run, scenario: Scenario, seed: int) -> tuple[dict, object]:
     return rep, observers[0]
 
 
-def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: int | None = None, progress: bool = True) -> int:
+def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: int | None = None, progress: bool = True,
+            faults_dropped: list | None = None) -> int:
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
 
@@ -78,7 +79,8 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
         c["observed_fraction_mean"] = m
         c["observed_fraction_ci95"] = ci
         c["observed_fraction_per_seed"] = fractions
-    report["sim"] = {"seeds": seeds, "first_seed": seed, "ticks": total_ticks, "wall_seconds": round(time.monotonic() - t0, 2)}
+    report["sim"] = {"seeds": seeds, "first_seed": seed, "ticks": total_ticks, "wall_seconds": round(time.monotonic() - t0, 2),
+                     "faults_dropped": list(faults_dropped or [])}
     if seeds == 1:
         from monitor import write_report_and_plots
 
@@ -89,9 +91,16 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
         os.replace(tmp, out / "report.json")
     from ._up import print_summary
 
-    print_summary(console, {k: v for k, v in report.items() if k != "per_seed"}, out, 0)
-    if "observed_fraction_ci95" in report.get("cmommt", {}):
-        lo, hi = report["cmommt"]["observed_fraction_ci95"]
-        console.print(f"observed fraction over {seeds} seed(s): {report['cmommt']['observed_fraction_mean']:.3f} "
-                      f"(95% interval {lo:.3f} to {hi:.3f})")
+    print_summary(console, {k: v for k, v in report.items() if k != "per_seed"}, out, 0,
+                  plots_note="" if seeds == 1 else "none for a multi-seed sim (one seed writes them)")
+    box_run = scenario.world.get("kind") == "boxpush"  # no targets: no observed fraction to speak of
+    if "observed_fraction_ci95" in report.get("cmommt", {}) and not box_run:
+        from ._stats import reported_interval
+
+        # as the sweep prints it: no interval below 3 seeds, a fraction's within [0, 1]
+        shown = reported_interval(report["cmommt"]["observed_fraction_per_seed"], (0.0, 1.0))
+        said = (f"{shown['ci95_note']}: no interval" if shown["ci95"] is None else
+                f"95% interval {shown['ci95'][0]:.3f} to {shown['ci95'][1]:.3f}"
+                + (f", {shown['ci95_note']}" if shown["ci95_clipped"] else ""))
+        console.print(f"observed fraction over {seeds} seed(s): {shown['mean']:.3f} ({said})")
     return 0

@@ -138,7 +138,8 @@ class Launcher:
     def __init__(self, scenario: Scenario, out: Path, *, router: bool = False, console=None, progress: bool = True,
                  start_timeout: float = 60.0, programs: dict | None = None, mesh_max_robots: int = MESH_MAX_ROBOTS,
                  mesh: bool = False, insecure: bool = False, live: int | None = None, fork_server: bool = True,
-                 swarm_id: str | None = None, resume: dict | None = None, detached: bool = False):
+                 swarm_id: str | None = None, resume: dict | None = None, detached: bool = False,
+                 faults_dropped: list | None = None):
         from rich.console import Console
 
         self.scenario = scenario
@@ -169,8 +170,10 @@ class Launcher:
         self.resume = resume
         self.swarm_id = (resume or {}).get("swarm_id") or swarm_id or make_swarm_id(scenario)
         self.detached = detached
+        self.faults_dropped = list(faults_dropped or [])  # the scenario's faults a shorter --ticks left out
         self._files_lock = threading.Lock()
         self.interrupted = 0
+        self.stop_signal = 0  # the signal of the first stop request (SIGINT: Ctrl-C)
         self.monitor_restarts = 0
         self.unplanned_exits: list[tuple[float, dict]] = []  # (monotonic time, crash row) of every exit nobody asked for
         self.disk_full = ""  # why the run folder is full (the problem disk_full), once anything found it so
@@ -214,6 +217,7 @@ class Launcher:
     # --- signals: Ctrl-C stops cleanly, a second one stops at once ---------
     def _on_signal(self, signum, frame) -> None:
         self.interrupted += 1
+        self.stop_signal = self.stop_signal or signum
         if self.sup is not None:
             self.sup.cancel_waits()
         if self.interrupted >= 2 and self.sup is not None:
@@ -344,13 +348,15 @@ class Launcher:
                                         connect_timeout_ms=-1 if clients else None,
                                         overrides=[RECONNECT] if self.router_process else [])
             self.endpoint = hub
-            _runs.write_run(out, endpoint=hub, topology=self.topology)
+            _runs.write_run(out, endpoint=hub, topology=self.topology,  # `swarm fault RUN` reads them
+                            credentials=str(creds.folder) if creds is not None else None)
             self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
                                f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
             self.console.print(f"  security: {self.security['summary']}", soft_wrap=True)
             cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
             self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
                                f"{'--zenoh-mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
+            self.console.print(f"  or, on this machine: swarm fault {out} KIND TARGET", soft_wrap=True)
             if creds is not None and star and not self.connect:
                 # the hub's refused logins, from Zenoh's log (docs/security.md, "Denials"); its lines go
                 # to logs/hub.log, never to the console
@@ -708,12 +714,23 @@ class Launcher:
             "security": {k: v for k, v in self.security.items() if k != "summary"},
             "resumed": bool(self.resume),
             "end_clock_seen": bool(self.state.clock_end),  # the world's Clock(end) reached the launcher
-            "stopped_by": "swarm down" if (self.interrupted and (self.out / _runs.DOWN_FILE).exists()) else "",
+            "stopped_by": self._stopped_by(),
+            "faults_dropped": self.faults_dropped,
         }
         self._verdict(report, sup, monitor_wrote, code)
+        if report["launcher"]["stopped_by"] == "swarm down":  # asked for: 0 when it stopped cleanly
+            code = 0 if report["outcome"] in ("stopped", "ok") else 1
         report["launcher"]["exit_code"] = self.exit_code = 1 if (report["problems"] and code == 0) else code
         self._save_report(path, report)
         return report
+
+    def _stopped_by(self) -> str:
+        """Who stopped the run before its end ("" when nobody did)."""
+        if not self.interrupted:
+            return ""
+        if (self.out / _runs.DOWN_FILE).exists():
+            return "swarm down"
+        return "Ctrl-C" if self.stop_signal == signal.SIGINT else signal.Signals(self.stop_signal).name
 
     def _crashes(self, report: dict) -> list[dict]:
         """report.json's `crashes`: every exit of a process that nobody asked for (no fault, no
@@ -829,13 +846,13 @@ class Launcher:
             extra.append({"code": "disk_full", "message": self.disk_full})
         if self.state.failure and self.state.failure != f"disk full: {self.disk_full}":
             extra.append({"code": "launcher_failure", "message": self.state.failure})
-        if self.interrupted:
-            extra.append({"code": "interrupted", "message": "the run was interrupted"})
         report["launcher_problems"] = extra
+        # a stop asked for (swarm down, Ctrl-C) is no failure: outcome "stopped" unless something else failed
         with_verdict(report, extra, max_missed_share=self.scenario.monitor["max_missed_share"],
                      links_impaired=bool(self.scenario.bus.get("impairments")),
                      crashes=self.scenario.monitor.get("crashes", "problem"),
-                     lockstep_misses=self.scenario.monitor.get("lockstep_misses", "problem"))
+                     lockstep_misses=self.scenario.monitor.get("lockstep_misses", "problem"),
+                     stopped_by=report["launcher"].get("stopped_by", ""))
 
     def _summary(self, report: dict, code: int) -> None:
         print_summary(self.console, report, self.out, code, self.state.failure)
@@ -881,21 +898,47 @@ def flatten(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def print_summary(console, report: dict, out: Path, code: int, failure: str = "") -> None:
+def _undo_words(f: dict, by_ident: dict) -> str:
+    """An undo the schedule made (a heal, resume, restart, restore at the end of a fault's
+    duration) in words: "end of loss from tick 300", not its internal rule id (fault2)."""
+    orig = by_ident.get(f.get("undoes"))
+    if orig is None:
+        return ""
+    target = "" if f.get("kind") == "heal" else str(orig.get("target") or "")
+    return f"end of {orig.get('kind')}{' ' + target if target else ''} from tick {orig.get('tick', orig.get('at'))}"
+
+
+def took_part(report: dict) -> int | None:
+    """The robots that ran at all: a broadcast heard, or a process started (a robot whose join
+    the run never reached did not); None when the report says neither."""
+    robots = [r for r in report.get("robots", []) if isinstance(r, str)]
+    heard = report.get("broadcasts") if isinstance(report.get("broadcasts"), dict) else {}
+    procs = report.get("processes") if isinstance(report.get("processes"), dict) else {}
+    if not heard and not procs:
+        return None
+    started = {n.partition("/")[2] for n, p in procs.items()
+               if n.startswith("robot/") and isinstance(p, dict) and p.get("incarnations", 0) >= 1}
+    return sum(1 for r in robots if r in heard or r in started)
+
+
+def print_summary(console, report: dict, out: Path, code: int, failure: str = "", plots_note: str = "") -> None:
     from rich.table import Table
 
     body = {k: v for k, v in report.items() if k not in ("processes", "launcher")}
-    # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
-    top = ("scenario", "seed", "mode", "ticks", "targets", "complete")
-    # a box-pushing run has no targets: its cmommt.* rows (A = 0) would only mislead
+    # a box-pushing run has no targets: its cmommt.* rows (A = 0) and `targets 0` would only mislead
     box_run = isinstance(body.get("box"), dict)
+    # one level deep (cmommt.A, box.progress): the per-robot and per-target detail stays in the file
+    top = ("scenario", "seed", "mode", "ticks", "complete") + (() if box_run else ("targets",))
     scores = ("box.",) if box_run else ("cmommt.", "box.")
     flat = {k: v for k, v in flatten(body).items()
             if (k in top or (k.startswith(scores) and k.count(".") == 1)
                 or k in ("world.outcome", "world.deadline_misses", "world.barrier_timeouts", "unrecorded_ticks"))
             and (isinstance(v, (int, float, bool)) or (isinstance(v, str) and len(v) < 60))}
     if isinstance(body.get("robots"), list):
-        flat["robots (count)"] = len(body["robots"])
+        ran = took_part(report)
+        n = len(body["robots"])
+        # the robots that took part: one whose join the run never reached is in the scenario only
+        flat["robots (count)"] = n if ran is None or ran == n else f"{ran} of {n}"
     for name in ("faults", "detections", "undetected", "takeovers"):
         if isinstance(body.get(name), list):
             flat[f"{name} (count)"] = len(body[name])
@@ -912,9 +955,15 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         ft = Table(title="faults")
         for c in ("tick", "kind", "target", "result"):
             ft.add_column(c)
+        by_ident = {f.get("ident"): f for f in faults if f.get("ident") is not None}
         for f in faults[:20]:
-            ft.add_row(str(f.get("tick", f.get("at", ""))), str(f.get("kind", "")), str(f.get("target", "")),
-                       str(f.get("result", "")))
+            undo = _undo_words(f, by_ident) if "undoes" in f else ""
+            kind, target = str(f.get("kind", "")), str(f.get("target", ""))
+            if not undo and kind == "heal" and target.startswith("fault") and target[5:].isdigit():
+                undo = _undo_words({"kind": "heal", "undoes": int(target[5:])}, by_ident)  # a heal by hand
+            if undo:  # its target is the rule id (fault2) for a heal: say what it ends instead
+                kind, target = f"{kind} ({undo})", "" if f.get("kind") == "heal" else target
+            ft.add_row(str(f.get("tick", f.get("at", ""))), kind, target, str(f.get("result", "")))
         console.print(ft)
     detections = [d for d in report.get("detections", []) if isinstance(d, dict)]
     if detections:
@@ -954,18 +1003,20 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         for c in ("process", "incarnations", "exits (code: reason)", "unexpected"):
             pt.add_column(c)
         plain = []  # robots with one life that ended with the run: one row for all of them
+        listed_robots = False
         for name in sorted(procs, key=_natural):
             p = procs[name]
             if name.startswith("robot/") and p["incarnations"] == 1 and not p["unexpected_exits"]:
                 plain.append(name)
                 continue
+            listed_robots = listed_robots or name.startswith("robot/")
             exits = ", ".join(f"{e['returncode']}: {e['reason']}" for e in p["exits"])
             if len(exits) > 70:
                 exits = exits[:67] + "..."
             pt.add_row(name, str(p["incarnations"]), exits, str(p["unexpected_exits"]))
         if plain:
             reasons = sorted({e["reason"] for n in plain for e in procs[n]["exits"]})
-            label = plain[0] if len(plain) == 1 else f"{len(plain)} other robots"
+            label = plain[0] if len(plain) == 1 else f"{len(plain)} {'other ' if listed_robots else ''}robots"
             pt.add_row(label, "1", ", ".join(reasons)[:70], "0")
         console.print(pt)
     sec = (report.get("launcher") or {}).get("security") or {}
@@ -991,7 +1042,10 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
         console.print(f"outcome: {report['outcome']}")
     console.print(f"report: {out / 'report.json'}")
     plots = out / "plots"
-    console.print(f"plots:  {plots}" + ("" if plots.exists() else " (none written)"))
+    if plots_note:
+        console.print(f"plots:  {plots_note}")
+    else:
+        console.print(f"plots:  {plots}" + ("" if plots.exists() else " (none written)"))
     if (out / "logs").exists():
         console.print(f"logs:   {out / 'logs'}")
     console.print("[green]ok[/green]" if code == 0 else f"[red]exit code {code}[/red]")

@@ -74,6 +74,8 @@ def _parser() -> argparse.ArgumentParser:
     lg.add_argument("process", nargs="?", default=None, metavar="PROCESS",
                     help="robot/r3 (or r3), world, monitor, supervisor-launched router/live, or launcher")
     lg.add_argument("-f", "--follow", action="store_true", help="keep printing new lines until the run ends")
+    lg.add_argument("--bus-stats", action="store_true",
+                    help="also the processes' message-counter lines (bus_stats {...}, every 5 s), hidden by default")
 
     dn = sub.add_parser("down", help="stop every process of a (detached) run cleanly; its report is still written")
     dn.add_argument("run", metavar="RUN")
@@ -101,7 +103,7 @@ def _parser() -> argparse.ArgumentParser:
     fig.add_argument("numbers", nargs="*", metavar="N", help="figure numbers (default: every available one)")
     fig.add_argument("--list", action="store_true", help="list the figures and whether each is available")
     fig.add_argument("--quick", action="store_true", help="a small version: few seeds, short runs")
-    fig.add_argument("--out", default=None, metavar="DIR", help="folder (default docs/figures)")
+    fig.add_argument("--out", default=None, metavar="DIR", help="folder (default docs/figures; with --quick, runs/figures-quick)")
     fig.add_argument("--workers", type=int, default=None, help="processes a figure may use (default: every core)")
     fig.add_argument("--seeds", type=int, default=None, metavar="K",
                      help="only the first K evaluation seeds (figures 3 and 14; default all 30)")
@@ -160,6 +162,7 @@ def _parser() -> argparse.ArgumentParser:
                    add_help=False)
     for name, (_module, text) in _OWN_PARSERS.items():
         sub.add_parser(name, help=text, add_help=False)
+    p.verbs = sub.choices  # a verb's own parser, for the usage its bad flags print
     return p
 
 
@@ -232,6 +235,14 @@ def _main(argv: list[str] | None) -> int:
     if argv[:1] in (["trace"], ["fault"]):
         import monitor
 
+        if argv[0] == "fault":  # `swarm fault RUN KIND ...`: the run folder says where and as whom
+            from ._runcmds import fault_argv
+
+            rest = fault_argv(argv[1:])
+            if rest is None:
+                return 2
+            argv = ["fault", *rest]
+
         fn = getattr(monitor, f"{argv[0]}_main", None)
         if fn is None:
             print(f"swarm {argv[0]}: the monitor does not provide {argv[0]}_main yet", file=sys.stderr)
@@ -246,7 +257,10 @@ def _main(argv: list[str] | None) -> int:
         except KeyboardInterrupt:
             return 130
     parser = _parser()
-    args = parser.parse_args(argv)
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # `swarm up S --bogus`: `swarm up`'s usage, not the top level's (exit 2)
+        verb = parser.verbs.get(args.command) if args.command else None
+        (verb or parser).error(f"unrecognized arguments: {' '.join(unknown)}")
     if args.command is None:
         parser.print_help()
         return 2
@@ -315,12 +329,13 @@ def _dispatch(args) -> int:
         from ._runs import RunFolderError, prepare_out
         from ._up import Launcher
 
+        dropped: list = []  # faults a shorter --ticks leaves out: said, and in the report, not an error
         if args.command == "demo":
             sc = _scenarios.demo_scenario()
             router = mesh = False
         else:
             sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode,
-                                    sets=args.set)
+                                    sets=args.set, dropped=dropped)
             router, mesh = args.router, args.mesh
         if getattr(args, "live", None) is not None:
             from ._live import NEEDS, foxglove_missing
@@ -338,6 +353,8 @@ def _dispatch(args) -> int:
         except RunFolderError as e:
             print(f"swarm {args.command}: {e}", file=sys.stderr)
             return 2
+        if dropped:
+            print(_scenarios.dropped_line(args.ticks, dropped), flush=True)
         if getattr(args, "detach", False):
             from ._runcmds import detach
 
@@ -346,7 +363,8 @@ def _dispatch(args) -> int:
                             insecure=getattr(args, "insecure", False),
                             start_timeout=getattr(args, "start_timeout", 60.0), live=getattr(args, "live", None),
                             swarm_id=getattr(args, "run_id", None), resume=previous,
-                            fork_server=not getattr(args, "no_fork_server", False))
+                            fork_server=not getattr(args, "no_fork_server", False),
+                            faults_dropped=_scenarios.dropped_rows(dropped))
         if getattr(args, "connect", None) is not None or getattr(args, "credentials", None) or getattr(args, "swarm_id", None):
             why = launcher.join(args.connect, swarm_id=args.swarm_id, credentials=args.credentials, router=router, mesh=mesh)
             if why:
@@ -357,7 +375,8 @@ def _dispatch(args) -> int:
         from ._runs import RunFolderError, prepare_out
         from ._simcmd import run_sim
 
-        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks, sets=args.set)
+        dropped = []
+        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks, sets=args.set, dropped=dropped)
         if args.seeds < 1:
             raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
@@ -366,7 +385,10 @@ def _dispatch(args) -> int:
         except RunFolderError as e:
             print(f"swarm sim: {e}", file=sys.stderr)
             return 2
-        return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress)
+        if dropped:
+            print(_scenarios.dropped_line(args.ticks, dropped), flush=True)
+        return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress,
+                       faults_dropped=_scenarios.dropped_rows(dropped))
     if args.command == "sweep":
         from ._sweep import GridError, SweepError, sweep_main
 

@@ -884,8 +884,11 @@ def main(argv: list[str] | None = None) -> int:
                 for sig in (signal.SIGTERM, signal.SIGINT):
                     signal.signal(sig, signal.SIG_IGN)
                 report = service.finish(reason)
-                log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
-                         report["cmommt"]["observed_fraction"], report["ticks"])
+                if isinstance(report.get("box"), dict):  # a box run has no targets: A = 0 says nothing
+                    log.info("report written: box progress=%s ticks=%d", report["box"].get("progress"), report["ticks"])
+                else:
+                    log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
+                             report["cmommt"]["observed_fraction"], report["ticks"])
             finally:
                 if bus.prof is not None:
                     bus.prof.dump()
@@ -927,6 +930,13 @@ FAULT_REJECTED_EXIT = 2
 FAULT_FAILED_EXIT = 1
 
 
+def accepted_line(f: dict, kind: str, target: str, at: float, swarm_id: str) -> str:
+    """`swarm fault`'s answer: the fault as the monitor accepted it (a fault with no target, as a
+    loss on every link, names none)."""
+    what = " ".join(str(x) for x in (f.get("kind", kind), f.get("target", target)) if x)
+    return f"accepted: {what} at tick {f.get('at', at):g} by the monitor of {swarm_id}"
+
+
 def fault_main(argv: list[str] | None = None) -> int:
     """`swarm fault KIND [TARGET] [--at T] [--duration D] [--param KEY=JSON ...]`: one run-time fault
     to the monitor; waits for its fault_accepted or fault_rejected and says which."""
@@ -935,7 +945,10 @@ def fault_main(argv: list[str] | None = None) -> int:
 
     ap = argparse.ArgumentParser(prog="swarm fault", description="Send one fault to a running swarm's monitor and "
                                  "wait for its answer (exit 0 accepted; 2 rejected: invalid, or the run cannot carry "
-                                 "it out, e.g. a router fault with no router process; 1 no answer)")
+                                 "it out, e.g. a router fault with no router process; 1 no answer)",
+                                 epilog="`swarm fault RUN KIND [TARGET] ...` (RUN a run folder, or a run id or folder "
+                                        "name under runs/) takes --swarm-id, --connect and the credential from the "
+                                        "run folder")
     ap.add_argument("kind", choices=swarm_bus.FAULT_KINDS)
     ap.add_argument("target", nargs="?", default="", help="robot id, comma list of ids, rule id (heal), or empty")
     ap.add_argument("--swarm-id", required=True)
@@ -996,7 +1009,5 @@ def fault_main(argv: list[str] | None = None) -> int:
     if ev.name == "fault_rejected":
         print(f"swarm fault: rejected by the monitor: {ev.text}", file=sys.stderr)
         return FAULT_REJECTED_EXIT
-    f = (ev.fields or {}).get("fault") or {}
-    print(f"accepted: {f.get('kind', args.kind)} {f.get('target', args.target)} at tick {f.get('at', args.at):g} "
-          f"by the monitor of {args.swarm_id}")
+    print(accepted_line((ev.fields or {}).get("fault") or {}, args.kind, args.target, args.at, args.swarm_id))
     return 0

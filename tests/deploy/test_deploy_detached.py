@@ -107,6 +107,7 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
     follower = subprocess.Popen([sys.executable, "-m", "deploy.cli", "logs", "-f", run_id, "r1"], cwd=tmp_path,
                                 stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
+        assert "or, on this machine: swarm fault runs/first KIND TARGET" in (run_dir / "launcher.log").read_text()
         hand = [a for a in (run_dir / "launcher.log").read_text().split() if a]  # the printed `swarm fault` line
         i = hand.index("fault")
         fault_args = hand[i + 1:hand.index("KIND", i)]
@@ -114,21 +115,41 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
         assert code == 2 and "unknown robot" in err, out + err
         code, out, err = swarm("fault", "degrade", "r0", "--param", "max_speed=10", *fault_args, "--wait", "20")
         assert code == 0 and "accepted: degrade r0" in out, out + err
+        # as down and logs: the run by its id or folder, its endpoint and cli credential from the folder
+        code, out, err = swarm("fault", run_id, "degrade", "r1", "--param", "max_speed=9", "--wait", "20")
+        assert code == 0 and "accepted: degrade r1" in out, out + err
+        code, out, err = swarm("fault", str(run_dir), "kill", "r9", "--wait", "20")
+        assert code == 2 and "unknown robot" in err, out + err
+        code, out, err = swarm("fault", "no-such-run", "kill", "r1")
+        assert code == 2 and err.startswith("swarm fault: no run 'no-such-run'"), out + err
         # accepted now, applied at the next barrier the world holds: in the trace before we stop
-        wait_until(lambda: any(r["rec"] == "fault" for r in read_records(run_dir / "trace.rec")), 30, interval=0.1,
-                   what="the degrade applied")
+        wait_until(lambda: sum(r["rec"] == "fault" for r in read_records(run_dir / "trace.rec")) >= 2, 30,
+                   interval=0.1, what="both degrades applied")
 
         code, out, err = swarm("down", run_id)
-        assert code == 0 and "stopped run" in out, out + err
+        # a stop asked for is no failure: outcome stopped, and the launcher exits 0
+        assert code == 0 and "stopped run" in out and "outcome stopped" in out, out + err
         text, _ = follower.communicate(timeout=30)
     finally:
         if follower.poll() is None:
             os.killpg(follower.pid, signal.SIGKILL)
             follower.wait(10)
     assert follower.returncode == 0 and " robot/r1 | " in text and "exited with code" in text
+    # the message counters each process logs (at exit too) only when asked for
+    assert "bus_stats {" not in text
+    assert "bus_stats {" not in swarm("logs", run_id)[1]
+    code, out, err = swarm("logs", run_id, "r1", "--bus-stats")
+    assert code == 0 and "bus_stats {" in out, out + err
     rep = json.loads((run_dir / "report.json").read_text())
     assert rep["launcher"]["stopped_by"] == "swarm down" and rep["cmommt"]["ticks"] > 0
-    assert {f["kind"] for f in rep["faults"]} == {"degrade"}
+    assert rep["outcome"] == "stopped" and rep["problems"] == [], rep["problems"]
+    assert rep["notes"][0]["code"] == "stopped" and "ended_early" in {n["code"] for n in rep["notes"]}
+    assert rep["launcher"]["exit_code"] == 0 and _runs.read_json(run_dir / _runs.RUN_FILE)["exit_code"] == 0
+    assert _runs.run_state(run_dir) == "stopped"
+    # rebuilt from the trace, it is still a stop, not a failure
+    code, out, err = swarm("report", str(run_dir), "--stdout")
+    assert code == 0 and json.loads(out)["outcome"] == "stopped", out + err
+    assert sorted((f["kind"], f["target"]) for f in rep["faults"]) == [("degrade", "r0"), ("degrade", "r1")]
     assert not _runs.launcher_alive(info) and _runs.run_state(run_dir) != "running"
     for r in processes().values():
         assert r["state"] in ("exited", "not started"), r
@@ -137,6 +158,8 @@ def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):
                                for p in pids), 10, what="no process left")
     code, out, err = swarm("down", run_id)
     assert code == 0 and "not running" in out, out + err
+    code, out, err = swarm("fault", run_id, "kill", "r1")
+    assert code == 2 and "is not running" in err, out + err
 
 
 @pytest.mark.parametrize("verb", ["ps", "logs", "down"])
