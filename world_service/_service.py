@@ -730,7 +730,8 @@ class WorldService:
             self.awaiting = set()
             got = {r: c for r, c in self.commands.items() if c.tick == tick}
             expected = self.expected()
-            missed = sorted(expected - set(got))
+            # a stop (swarm down, SIGTERM) cut this tick short: nobody waited out a deadline
+            missed = [] if self.stop.is_set() else sorted(expected - set(got))
             self.robot_ticks += len(expected)
         for r in missed:
             self.deadline_misses[r] += 1

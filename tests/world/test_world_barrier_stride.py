@@ -53,3 +53,16 @@ def test_a_second_answer_to_a_passed_barrier_only_lowers_the_promise(world):
     world.acks[8] = BarrierAck(tick=8, applied=[], next_barrier=18)
     world.barrier(8)
     assert (world.next_barrier, world.barrier_revision) == (18, float("inf"))
+
+
+def test_a_tick_cut_short_by_a_stop_is_no_deadline_miss(world):
+    """swarm down stops the world while it collects a tick's commands: the robots it still
+    expected did not miss a deadline (the verdict would call the run diverged for it)."""
+    rid = world.world.possible_agents[0]
+    world.live = {rid}
+    world.scenario.world["lockstep_deadline"] = 0.05
+    world.collect_lockstep(3)
+    assert world.deadline_misses[rid] == 1 and world.miss_ticks == [3]  # the ablation: a real miss
+    world.stop.set()
+    world.collect_lockstep(4)
+    assert world.deadline_misses[rid] == 1 and world.miss_ticks == [3]
