@@ -33,10 +33,9 @@ from swarm_bus import security
 from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full, reserve, write_atomic
 
 from . import _runs
-from ._specs import PROGRAMS, process_specs
+from ._specs import PROGRAMS, PY, process_specs
 from .supervisor import CRASH_TICK, ProcessSpec, Supervisor, log_file_name
 
-PY = sys.executable
 STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuck
 END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end
 MESH_MAX_ROBOTS = 24  # `--mesh` with more robots than this still gets the star (a mesh would not start)
@@ -284,13 +283,12 @@ class Launcher:
         if self.sup is not None:
             self.sup.ending_reason = "exited after the end of the run"
 
-    def run(self) -> int:
-        out = self.out
-        if not self.connect:
-            self.scenario = on_one_machine(self.scenario)
+    def _open_run_folder(self, scenario_file: Path) -> bool:
+        """logs/, the report's reserved space, run.json and scenario.json; False (said on stderr,
+        nothing started) when the folder cannot take them."""
         from swarm_bus._scenario import scenario_digest
 
-        scenario_file = out / "scenario.json"
+        out = self.out
         try:
             (out / "logs").mkdir(parents=True, exist_ok=True)
             self._reserve_space()
@@ -298,12 +296,21 @@ class Launcher:
                             scenario_digest=scenario_digest(self.scenario), started_wall=time.time(), folder=str(out),
                             detached=self.detached, resumed=bool(self.resume), exit_code=None)
             dump_scenario(self.scenario, scenario_file)
+            return True
         except OSError as e:  # nothing started yet: the verdict is this line
             self._release_reserve()
             why = f"disk full: the run folder {out} is full ({describe_space(out)})" if is_disk_full(e) else "cannot write"
             print(f"swarm up: {why}: {e}; nothing started", file=sys.stderr)
             with contextlib.suppress(OSError):
                 _runs.write_run(out, state="failed", exit_code=1)
+            return False
+
+    def run(self) -> int:
+        out = self.out
+        if not self.connect:
+            self.scenario = on_one_machine(self.scenario)
+        scenario_file = out / "scenario.json"
+        if not self._open_run_folder(scenario_file):
             return 1
         old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
         lease = self.scenario.bus["lease_ms"]

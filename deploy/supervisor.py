@@ -51,7 +51,7 @@ ROUTER = "router"  # the process name of the run's Zenoh router (`swarm up` with
 # A router fault waits this long before the kill, so that what the router has already taken
 # (the last broadcasts and truth before the barrier) leaves it first.
 ROUTER_SETTLE = 0.5
-CRASH_TICK = re.compile(rb"crashed at tick (\d+)")  # what a robot logs before its traceback (robot_agent/_process.py)
+CRASH_TICK = re.compile(rb"crashed at tick (\d{1,18})\b")  # what a robot logs before its traceback (robot_agent/_process.py); bounded: int() of thousands of digits raises
 _SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
 
 

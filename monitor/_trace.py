@@ -49,7 +49,7 @@ def _summary(rec: dict, start_wall: float | None = None) -> str:
         for k, v in rec.items():
             if k not in ("rec", "wall"):
                 text = json.dumps(v, sort_keys=True) if isinstance(v, (dict, list)) else str(v)
-                parts.append(f"{k}={text}")  # whole: a value cut mid-JSON hid target and result
+                parts.append(f"{k}={text}")  # whole: a value cut mid-JSON is unreadable
     return " ".join(parts)
 
 

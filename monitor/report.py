@@ -287,7 +287,7 @@ class RunObserver:
         for part in ("refused", "forged"):
             have = kept[part]
             for tag, n in _counts(fields.get(part)).items():
-                if n > have.get(tag, 0) and (tag in have or len(have) < 256):
+                if n > have.get(tag, 0) and (tag in have or len(have) < NAMES_KEPT):
                     have[tag] = n
 
     def on_misnamed(self, principal: str, kind: str, claimed: str) -> None:
@@ -578,14 +578,20 @@ def assess(report: dict, threshold: int = REFUSAL_THRESHOLD) -> tuple[list[dict]
                                  f"(more than {threshold}: a second sender or a broken driver)"))
     elif data:
         notes.append(_problem("messages_refused", f"{data} messages refused by receiver checks (at most {threshold} tolerated)"))
+    notes += assess_oversize(report)
+    return problems, notes
+
+
+def assess_oversize(report: dict) -> list[dict]:
+    """The note `oversize_dropped` when receivers dropped payloads over MAX_PAYLOAD unread."""
     by_process = (report.get("messages") or {}).get("by_process") if isinstance(report.get("messages"), dict) else None
     big = {str(p): t["oversize"] for p, t in (by_process or {}).items()
            if isinstance(t, dict) and isinstance(t.get("oversize"), int) and t["oversize"] > 0}
-    if big:
-        notes.append(_problem("oversize_dropped", f"{sum(big.values())} payload(s) over the {MAX_PAYLOAD}-byte cap dropped "
-                              "unread by their receivers (" + ", ".join(f"{p} {n}" for p, n in sorted(big.items())[:8])
-                              + "): no process of the swarm sends one, so a sender outside the protocol"))
-    return problems, notes
+    if not big:
+        return []
+    return [_problem("oversize_dropped", f"{sum(big.values())} payload(s) over the {MAX_PAYLOAD}-byte cap dropped "
+                     "unread by their receivers (" + ", ".join(f"{p} {n}" for p, n in sorted(big.items())[:8])
+                     + "): no process of the swarm sends one, so a sender outside the protocol")]
 
 
 def assess_denials(report: dict) -> list[dict]:

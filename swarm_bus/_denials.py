@@ -125,10 +125,9 @@ def read_counts(path: str | Path) -> dict:
 
 
 def write_counts(path: str | Path, counts: dict) -> None:
-    path = Path(path)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(json.dumps(counts, indent=1, sort_keys=True))
-    os.replace(tmp, path)
+    from ._disk import write_atomic
+
+    write_atomic(Path(path), json.dumps(counts, indent=1, sort_keys=True))
 
 
 class ZenohLog:

@@ -87,8 +87,8 @@ class ActivityGuard:
     the receiver has none yet), since every process counts the world's ticks. Realtime
     (``per_source=True``): the window of that robot's own stream, whose first broadcast of
     each incarnation is its reference. A realtime robot's tick is its own driver's counter,
-    so teammates that boot minutes apart differ by thousands of ticks; judged against the
-    receiver's tick, every broadcast of the later one was refused and it was presumed dead.
+    so teammates that boot minutes apart differ by thousands of ticks, and against the
+    receiver's tick every broadcast of the later one would be refused (a live teammate presumed dead).
     A glitch (one far-future tick) is still refused until the stream continues it."""
 
     def __init__(self, robot_ids, now_tick: Callable[[], int | None] = lambda: None, ahead: int = TICK_WINDOW,

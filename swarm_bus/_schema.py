@@ -19,7 +19,6 @@ declares one in this process only (a Struct, a table of Param-like specs, or a
 "module:attribute" string naming either).
 """
 
-import importlib
 import math
 from typing import Annotated, Any, Literal, Union
 

@@ -103,6 +103,32 @@ def run_swarm_up(*args: str, timeout: float = 300) -> tuple[int, str]:
     return p.returncode, text.decode(errors="replace")
 
 
+def kill_detached_run(out) -> None:
+    """SIGKILL a `swarm up -d` run's launcher (from its run.json) and every descendant, if it
+    still runs: a detached launcher is no child of the test, so kill_tree cannot reach it."""
+    import psutil
+
+    from deploy import _runs
+
+    info = _runs.read_json(out / _runs.RUN_FILE) or {}
+    pid = info.get("launcher_pid")
+    if not (isinstance(pid, int) and _runs.launcher_alive(info)):
+        return
+    try:
+        kids = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        kids = []
+    for k in kids:
+        try:
+            k.kill()
+        except psutil.NoSuchProcess:
+            pass
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
 def kill_tree(p: subprocess.Popen) -> None:
     """SIGKILL a launcher's process group and every descendant (the supervisor gives its
     children groups of their own; they would die by PR_SET_PDEATHSIG anyway, this does not

@@ -25,7 +25,6 @@ import gc
 import json
 import logging
 import math
-import os
 import signal
 import sys
 import threading
@@ -457,7 +456,7 @@ class WorldService:
         self.run_paused = st["run_paused"]
         self.activity_seqs = dict(st["activity_seqs"])
         self.resumed_from = list(st["resumed_from"])
-        self.sensors_resent = int(st.get("sensors_resent", 0))  # absent from snapshots before it was kept
+        self.sensors_resent = int(st.get("sensors_resent", 0))  # an older snapshot may lack it
         self.miss_ticks = [int(t) for t in st.get("miss_ticks", [])][:MISS_TICKS_KEPT]
 
     def save_checkpoint(self, tick: int, ended: bool = False) -> None:
@@ -482,11 +481,12 @@ class WorldService:
             self.checkpoint_errors += 1
             if self.checkpoint_errors == 1:
                 log.error("world: cannot write checkpoint %s: %s", self.checkpoint_path, e)
-                self.disk_full = is_disk_full(e)
-                if self.disk_full:  # said on the bus: the log may be on that same disk; the launcher ends the run
-                    self.event("disk_full", f"cannot write checkpoint {self.checkpoint_path}: {e} "
-                               f"({describe_space(self.out)}); a restart cannot resume from here on",
-                               {"path": str(self.checkpoint_path), "error": str(e), "tick": tick}, level="error")
+            if not self.disk_full and is_disk_full(e):  # a full disk after another error is one too
+                self.disk_full = True
+                # said on the bus: the log may be on that same disk; the launcher ends the run
+                self.event("disk_full", f"cannot write checkpoint {self.checkpoint_path}: {e} "
+                           f"({describe_space(self.out)}); a restart cannot resume from here on",
+                           {"path": str(self.checkpoint_path), "error": str(e), "tick": tick}, level="error")
         self.checkpoint_seconds += time.perf_counter() - t0
 
     def find_checkpoint(self) -> dict | None:

@@ -17,7 +17,7 @@ import pytest
 
 from deploy import _runs
 from monitor import read_records
-from tests.conftest import wait_until
+from tests.conftest import kill_detached_run, wait_until
 
 pytestmark = pytest.mark.integration
 
@@ -58,22 +58,7 @@ def run_dir(tmp_path):
     try:
         yield out
     finally:
-        info = _runs.read_json(out / _runs.RUN_FILE) or {}
-        pid = info.get("launcher_pid")
-        if isinstance(pid, int) and _runs.launcher_alive(info):
-            try:
-                kids = psutil.Process(pid).children(recursive=True)
-            except psutil.NoSuchProcess:
-                kids = []
-            for k in kids:
-                try:
-                    k.kill()
-                except psutil.NoSuchProcess:
-                    pass
-            try:
-                os.killpg(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        kill_detached_run(out)
 
 
 def test_up_detached_ps_logs_fault_down_round_trip(tmp_path, run_dir, swarm):

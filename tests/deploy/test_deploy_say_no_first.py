@@ -15,13 +15,12 @@ import sys
 import uuid
 from pathlib import Path
 
-import psutil
 import pytest
 
 from deploy import _runs
 from deploy.cli import main
 from monitor import read_records
-from tests.conftest import REPO, wait_until
+from tests.conftest import REPO, kill_detached_run, wait_until
 
 
 def test_compose_makes_the_folder_of_its_output(tmp_path, capsys):
@@ -162,22 +161,7 @@ def detached(tmp_path):
     try:
         yield out
     finally:
-        info = _runs.read_json(out / _runs.RUN_FILE) or {}
-        pid = info.get("launcher_pid")
-        if isinstance(pid, int) and _runs.launcher_alive(info):
-            try:
-                kids = psutil.Process(pid).children(recursive=True)
-            except psutil.NoSuchProcess:
-                kids = []
-            for k in kids:
-                try:
-                    k.kill()
-                except psutil.NoSuchProcess:
-                    pass
-            try:
-                os.killpg(pid, signal.SIGKILL)
-            except ProcessLookupError:
-                pass
+        kill_detached_run(out)
 
 
 @pytest.mark.integration

@@ -6,7 +6,6 @@ getting through."""
 
 from __future__ import annotations
 
-import ast
 import json
 import os
 import signal
@@ -30,6 +29,9 @@ mode = "lockstep"
 name = "r"
 count = 3
 """
+
+# 6 s: long enough for an attacker started once the run is up to reach every process
+SMALL_REALTIME = SMALL.replace('mode = "lockstep"', 'mode = "realtime"').replace("ticks = 80", "ticks = 60")
 
 
 def start_up(tmp_path: Path, name: str, *extra: str, text: str = SMALL) -> tuple[subprocess.Popen, Path]:
@@ -205,10 +207,8 @@ def test_payloads_over_the_size_cap_have_their_own_count_and_a_note(tmp_path):
     """Robot r0's credential puts 1 MiB + 1 byte payloads on its own activity key: every receiver
     drops them unread and counts them as `oversize` (not malformed) in report.json's messages,
     and the verdict says so in a note."""
-    # realtime, 6 s: the attacker starts once the monitor is up, and an 80-tick lockstep run
-    # could end (under a second) before its first put reached every receiver
-    p, out = start_up(tmp_path, "oversize", text=SMALL.replace('mode = "lockstep"', 'mode = "realtime"')
-                      .replace("ticks = 80", "ticks = 60"))
+    # the attacker starts once the monitor is up: an 80-tick lockstep run can end before its first put
+    p, out = start_up(tmp_path, "oversize", text=SMALL_REALTIME)
     a = None
     try:
         sid, hub = hub_of(out)
@@ -243,11 +243,9 @@ def test_the_router_counts_refused_logins_over_tls_and_names_the_certificate(tmp
     assert "denied" not in clean and clean["outcome"] == "ok" and "denied:" not in text
 
     other = security.make_credentials(tmp_path / "other-ca", "elsewhere", ["r0"], tls=True)
-    # realtime, 6 s, and the attackers only once the world ticks: the router names a refused login
-    # by the connection it accepted just before, so one of the run's own processes still
-    # connecting at that instant took the blame (seen: {'monitor': 1} for robot-r0's wrong password)
-    p, out = start_up(tmp_path, "attacked", "--router", text=SMALL.replace('mode = "lockstep"', 'mode = "realtime"')
-                      .replace("ticks = 80", "ticks = 60"))
+    # the attackers only once the world ticks: the router names a refused login by the connection
+    # it accepted just before, so a process of the run still connecting then would take the blame
+    p, out = start_up(tmp_path, "attacked", "--router", text=SMALL_REALTIME)
     attackers = []
     try:
         sid, hub = hub_of(out)
