@@ -3,7 +3,7 @@ for the seed's rule (alliance.liveness = "tau") and gossip heartbeats ("gossip")
 
 In-process (deploy/sim.py, the same cores and impairment rules as `swarm up`): the fixed
 CMOMMT scenario of docs/parameters.md (10 robots, 1000 ticks of 0.1 s, tau 3 s, rho 1/s), loss with
-probability p on every robot-to-robot link from tick 1 (sensors and commands spared), and
+probability p on every robot-to-robot link from tick 1 (a study of the broadcasts: `dst` = the robots, so sensors and commands stay whole), and
 r3 killed at tick 500 so that every run also measures detection. Counted by the monitor's
 own SuspicionTracker (report.json "suspicions"): a false suspicion is a live teammate
 dropped from an observer's robots_present; a true one is the killed robot dropped, its

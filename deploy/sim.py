@@ -7,6 +7,10 @@ objects and the same delivery rule as a multi-process lockstep run
 - a teammate's Activity broadcast of tick t is delivered to the others just
   before they handle tick t+1's sensors, in robot order, through a per-receiver
   ImpairmentEngine with the same rules (loss, latency in ticks, partitions);
+- the sensors of each robot and its commands go through a TickLink each (the
+  robot's engine for its sensors, one engine "world" for every command), as the
+  processes do: a robot whose sensors link has nothing due at tick t does not act
+  at t, and a body whose command link has nothing due applies on_missing_command;
 - the scenario's fault schedule is applied at exactly tick ``at``, after the
   physics stepped to that tick and before its sensors (the barrier): kill/stop -> body dead and brain dropped;
   restart -> a new brain (incarnation + 1), body alive; join -> the first brain
@@ -29,7 +33,7 @@ import itertools
 from dataclasses import dataclass, field
 from typing import Callable
 
-from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, SimClock, Truth
+from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, SimClock, TickLink, Truth, restamped
 from swarm_bus import keys
 
 SIM_SWARM = "sim"
@@ -45,6 +49,7 @@ class SimRun:
     faults: list[dict] = field(default_factory=list)  # as applied, with the tick
     failed: list[dict] = field(default_factory=list)  # faults that could not be applied (as the monitor's fault_failed)
     score: dict = field(default_factory=dict)
+    ticks_without_sensors: dict = field(default_factory=dict)  # robot -> ticks it did not act (sensors link)
 
     @property
     def observed_fraction(self) -> float:
@@ -67,6 +72,7 @@ class _Robot:
         # it existed (no history on the bus): the same here.
         self.born = born
         self.engine = engine
+        self.sensors_link = TickLink(engine, "world", keys.sensors(SIM_SWARM, brain.id))
         self.delayed: list = []  # (due tick, order, Activity)
         self.paused = False
         self.handled = born - 1  # the latest tick its brain handled
@@ -89,6 +95,10 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
     truth, sensors = world.reset(seed)
     # rules in force (scenario's plus link faults so far): a restarted robot starts with them
     rules_in_force = ImpairmentEngine("sim", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
+    # the world's own engine: what it receives (commands) fares by the rules whose dst is the world;
+    # its links outlive a robot's process, as the world service's do (a delayed command still lands)
+    world_engine = ImpairmentEngine("world", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
+    command_links = {rid: TickLink(world_engine, f"robot/{rid}", keys.command(SIM_SWARM, rid)) for rid in order}
     seq = itertools.count()
     incarnation = {rid: 0 for rid in order}
     overrides: dict[str, dict] = {rid: {} for rid in order}  # body/controller after a replace
@@ -163,6 +173,7 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
         if plan.impairment is not None:
             ctl = plan.impairment
             rules_in_force.apply(ctl.op, ctl.rules, ctl.tick)
+            world_engine.apply(ctl.op, ctl.rules, ctl.tick)
             for r in robots.values():
                 r.engine.apply(ctl.op, ctl.rules, ctl.tick)
         # world-kill / monitor-kill have no in-process meaning, and a router fault takes no run
@@ -212,15 +223,24 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
                 r.brain.on_activity(msg)
             r.pending.clear()
             r.handled = t
-            cmd, acts = r.brain.on_sensors(sensors[rid])
+            r.sensors_link.arrive(sensors[rid])
+            got = r.sensors_link.deliver(t)
+            if got is None:  # nothing delivered this tick: the robot does not act (Command.skipped)
+                run.ticks_without_sensors[rid] = run.ticks_without_sensors.get(rid, 0) + 1
+                continue
+            cmd, acts = r.brain.on_sensors(restamped(got, sensors[rid]))
             for a in acts:
                 r.sent += 1  # the envelope a bus would give it: per-sender seq from 1
                 a.src, a.seq = f"robot/{rid}", r.sent
                 outbox.append(a)
-            last_commands[rid] = cmd
-        for rid in list(last_commands):
-            if rid not in robots:
-                del last_commands[rid]
+            command_links[rid].arrive(cmd)
+        # what reaches the world for the step from t: each command link's delivery of tick t
+        last_commands = {}
+        for rid, link in command_links.items():
+            if link.in_flight:
+                c = link.deliver(t)
+                if c is not None:
+                    last_commands[rid] = c
         scorer.update(truth)
         if keep_truths:
             run.truths.append(truth)

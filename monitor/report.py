@@ -679,7 +679,7 @@ def assess_lockstep_misses(report: dict, rule: str = "problem") -> tuple[list[di
     if rule == "note":
         return [], [_problem("lockstep_misses", text + ", accepted by monitor.lockstep_misses = \"note\"")]
     return [_problem("lockstep_diverged", text + ": the run is no longer the deterministic run `swarm sim` computes "
-                     "for this scenario and seed (a lost or delayed sensors or command message, or a robot too slow "
+                     "for this scenario and seed (a robot too slow "
                      "for the deadline)")], []
 
 

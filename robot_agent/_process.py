@@ -155,8 +155,9 @@ def main(argv: list[str] | None = None) -> int:
         # (before each tick, when the loop wakes idle, and while it waits for listed broadcasts).
         decoded: list = []  # the sensors receive_sensors just decoded and checked (Shell.decode_raw)
         on_sensors = lambda m, k: (watch.heard(), decoded.append(m))  # noqa: E731
+        # lockstep: every sensors message as it arrives; the shell's sensors link impairs it
         receive_sensors = bus.subscribe_handoff(keys.sensors(args.swarm_id, args.id), inbox.put, on_sensors,
-                                                expect=Sensors, check=checks.sensors)
+                                                expect=Sensors, check=checks.sensors, impair=not lockstep)
         receipt = None if lockstep else clock.now  # lockstep: heard at the tick that hands it over
         on_arrival = lambda m, k: arrived.append((m, receipt() if receipt is not None else None))  # noqa: E731
         # TeammateActivity: teammates' robots_present stays undecoded (no robot acts on it)
@@ -319,6 +320,11 @@ class Shell:
         self.key_activity = keys.activity(self.sid, self.id)
         self.key_command = keys.command(self.sid, self.id)
         self.last_command = None  # the answer to the newest tick, sent again if that tick repeats
+        # lockstep: the world's sensors as the impairment rules deliver them (swarm_bus.TickLink);
+        # a tick with nothing delivered is answered with Command.skipped, and the brain does not run
+        self.sensors_link = swarm_bus.TickLink(bus.impairment, "world", keys.sensors(args.swarm_id, args.id), "sensors",
+                                               tally=bus)
+        self.ticks_without_sensors = 0
         self.last_activity_seq = 0  # of this incarnation's newest broadcast: Command.activity_seq
         self.repeated_ticks = 0
         self.world_heard: list = [None]  # main() shares the clock subscriber's cell
@@ -536,6 +542,12 @@ class Shell:
             self.clock.on_tick(msg.tick)
             for a in due:
                 self.brain.on_activity(a)
+            self.sensors_link.arrive(msg)
+            delivered = self.sensors_link.deliver(msg.tick)
+            if delivered is None:
+                self.skip(msg)
+                return
+            msg = swarm_bus.restamped(delivered, msg)
         prof = self.prof
         if prof is None:
             command, activities = self.brain.on_sensors(msg)
@@ -548,6 +560,16 @@ class Shell:
             prof.add("cpu:brain", t1 - t0)
             prof.add("cpu:publish", time.thread_time() - t1)
             prof.tick()
+        self.last_command = command
+
+    def skip(self, msg: Sensors) -> None:
+        """Lockstep: the sensors link has nothing for this tick (lost, or still delayed). The
+        robot does not act; its answer says so, and the world applies the body's
+        on_missing_command rule instead of waiting out its deadline."""
+        self.ticks_without_sensors += 1
+        command = Command(robot=self.id, tick=msg.tick, skipped=True)
+        command.activity_seq = self.last_activity_seq
+        self.bus.publish(self.key_command, command)
         self.last_command = command
 
     def counters(self, final: bool = False) -> dict:

@@ -8,7 +8,8 @@ Public API (everything else is private and may change):
 - sessions: SessionOptions, add_session_arguments, options_from_args, open_session
 - identity: ``swarm_bus.security`` (principals, grants, the ACL config, credential files)
 - the bus: Bus (typed publish/subscribe, validation, impairment, liveliness)
-- impairments: ImpairmentEngine, Rule, validate_rule(s), partition_rules
+- impairments: ImpairmentEngine, Rule, validate_rule(s), partition_rules; TickLink and
+  restamped (lockstep sensors and command links, decided at physical arrival)
 - liveliness: AliveSet (fed by Bus.watch_alive / Bus.alive_set)
 - clocks: Clock, WallClock, SimClock, ManualClock
 - scenarios: load_scenario (a file or a shipped name), parse_scenario, Scenario, RobotSpec,
@@ -24,6 +25,7 @@ from ._clock import Clock, ManualClock, SimClock, WallClock
 from ._guards import ActivityGuard, TickWindow, tick_window
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
 from ._liveliness import AliveSet
+from ._tick_link import TickLink, restamped
 from ._profile import TickProfile, profiler_for
 from ._messages import (
     BOX_ACTIONS,
@@ -61,7 +63,7 @@ from ._session import SessionOptions, add_session_arguments, impairment_rules_fr
 
 __all__ = [
     "keys", "security", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
-    "Rule", "partition_rules", "validate_rule", "validate_rules", "AliveSet",
+    "Rule", "partition_rules", "validate_rule", "validate_rules", "TickLink", "restamped", "AliveSet",
     "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
     "Activity", "BarrierAck", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",

@@ -185,7 +185,7 @@ class Bus:
 
     # --- subscribing -------------------------------------------------------
     def subscribe(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None, *,
-                  in_order: bool = False, own_name: bool = False) -> None:
+                  in_order: bool = False, own_name: bool = False, impair: bool = True) -> None:
         """handler(msg, key) for every valid message on `key_expr` that the impairment
         layer lets through, on a thread of its own (zenoh-python runs each callback
         subscriber on a Python thread of its own; or the delay timer's). `expect`: a
@@ -198,10 +198,12 @@ class Bus:
         (each has its own thread or queue). Only for rare messages with a quick handler: the
         session's receive path waits for it (and for the GIL).
         `own_name` (a sole bus only): deliver samples that carry this process's name too, to
-        the check and handler (they cannot be its own), instead of dropping them as echoes."""
+        the check and handler (they cannot be its own), instead of dropping them as echoes.
+        `impair=False`: the handler gets every message as it physically arrives and impairs
+        it itself (a lockstep TickLink: swarm_bus/_tick_link.py)."""
         # A key without wildcards is the key of every sample: skip str(sample.key_expr).
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-        callback = self._receiver(handler, expect, fixed_key, check, own_name=own_name and self.sole)
+        callback = self._receiver(handler, expect, fixed_key, check, own_name=own_name and self.sole, impair=impair)
         if self.prof is not None:
             callback = self._timed(callback, "cpu:zenoh_cb:" + (expect.KIND if isinstance(expect, type) else key_expr))
         if in_order:
@@ -242,14 +244,15 @@ class Bus:
         return poll
 
     def subscribe_handoff(self, key_expr: str, put: Callable[[object], None], handler: Handler, expect=None,
-                          check: Check | None = None) -> Callable[[object], None]:
+                          check: Check | None = None, impair: bool = True) -> Callable[[object], None]:
         """As subscribe(), but Zenoh's thread only calls `put(sample)` (e.g. a SimpleQueue's
         put: C code, no Python frame) to hand the raw sample to the caller's own thread, which
         passes it to the returned receive(sample): the decode, checks, seqs seen, impairment
         and handler run there. For a process whose main thread waits on that queue anyway:
-        the sample wakes it once and is decoded where its handler's work runs, warm."""
+        the sample wakes it once and is decoded where its handler's work runs, warm.
+        `impair`: as subscribe()'s."""
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-        receive = self._receiver(handler, expect, fixed_key, check)
+        receive = self._receiver(handler, expect, fixed_key, check, impair=impair)
         if self.prof is not None:
             receive = self._timed(receive, "cpu:handoff:" + (expect.KIND if isinstance(expect, type) else key_expr))
         self._subs.append(self.session.declare_subscriber(key_expr, put, **self._origin))
@@ -329,7 +332,7 @@ class Bus:
         self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
 
     def _receiver(self, handler: Handler, expect, fixed_key: str | None, check: Check | None = None,
-                  own_name: bool = False) -> Callable[[object], None]:
+                  own_name: bool = False, impair: bool = True) -> Callable[[object], None]:
         """The Zenoh callback of one subscription, as one closure over what it needs: it
         runs for every sample, so it avoids every attribute lookup it can. Nothing escapes
         it into Zenoh's thread."""
@@ -374,7 +377,7 @@ class Bus:
                             self._seen_cond.notify_all()
                 if self._held_controls:  # a control held ahead of the window may be due now
                     self._release_controls()
-                if not engine._active or is_exempt(kind, src):
+                if not impair or not engine._active or is_exempt(kind, src):
                     try:
                         handler(msg, key)
                     except Exception:

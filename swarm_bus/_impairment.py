@@ -48,6 +48,7 @@ _DELAY_TEXT = f"{MAX_DELAY:.0e}".replace("e+0", "e")  # "1e6"
 
 # How many rule-set versions (lockstep, by start tick) are kept for late messages.
 _HISTORY = 16
+_TICK_CACHE = 8192  # decide_tick's decisions kept (a repeat comes within a few ticks of the first copy)
 _UNIT = 2.0 ** -53
 _QUAD = struct.Struct("<4Q")
 
@@ -230,6 +231,7 @@ class ImpairmentEngine:
         # message still in flight.
         self._versions: list[tuple[int, list[Rule], list[Rule]]] = [(0, [], [])]
         self._cache: dict[tuple[int, str, str], tuple] = {}
+        self._tick_cache: dict[tuple[str, str, int], tuple] = {}  # decide_tick's, by (src, key, tick)
         self._active = False
         self._burst_bad: dict[tuple, bool] = {}
         self.dropped_by_rule: Counter[str] = Counter()
@@ -274,6 +276,8 @@ class ImpairmentEngine:
         kept = [v for v in self._versions if v[0] < start][-(_HISTORY - 1):]
         self._versions = kept + [(start, new, mine)]
         self._cache.clear()
+        # a decision of a tick the new version covers was made under the old one: draw it again
+        self._tick_cache = {k: v for k, v in self._tick_cache.items() if k[2] < start}
         self._active = any(v[2] for v in self._versions)
         live_ids = {r.id for v in self._versions for r in v[2]}
         self._burst_bad = {k: v for k, v in self._burst_bad.items() if k[0] in live_ids}
@@ -361,6 +365,21 @@ class ImpairmentEngine:
         if self.lockstep:
             return [float(max(0, math.floor(d + 0.5))) for d in delays]
         return [max(0.0, d) for d in delays]
+
+    def decide_tick(self, src: str, key: str, tick: int) -> list[float]:
+        """Lockstep, for a link that carries one message per tick (sensors, commands): the
+        delays of `tick`'s message, drawn from the tick rather than the seq, and decided once
+        per (src, key, tick). A resent or repeated message of a tick (a world resending
+        sensors, a robot answering a repeated tick, a world restarted from its checkpoint)
+        then fares as the first copy did, and a Gilbert-Elliott state steps once per tick."""
+        ck = (src, key, tick)
+        hit = self._tick_cache.get(ck)
+        if hit is None:
+            hit = self._tick_cache[ck] = tuple(self.decide(src, key, tick, tick=tick))
+            if len(self._tick_cache) > _TICK_CACHE:
+                oldest = tick - _TICK_CACHE // 4
+                self._tick_cache = {k: v for k, v in self._tick_cache.items() if k[2] >= oldest}
+        return list(hit)
 
     def stats(self) -> dict:
         return {"rules": len(self._versions[-1][1]), "rules_here": len(self._versions[-1][2]),

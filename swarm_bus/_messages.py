@@ -303,6 +303,10 @@ class Command(Message, tag="command"):
     # driver that does not say). The world lists it in the next Sensors.activity_seqs: what was
     # sent, not what happened to arrive (a command can overtake its activity on another key).
     activity_seq: integer() = 0
+    # Lockstep: the robot has no sensors for this tick (its sensors link lost or delayed them,
+    # docs/protocol.md "Impairments in lockstep"): it did not act, and the world applies the
+    # body's on_missing_command rule without waiting. A driver never sets it.
+    skipped: bool = False
 
 
 class TaskCompletion(_Struct):

@@ -166,6 +166,10 @@ class WorldService:
         # robot -> Command.activity_seq of its newest command used: what it had sent before it
         # (arrivals can lag: a command may overtake its activity, they travel on different keys)
         self.sent_activity_seqs: dict[str, int] = {}
+        # lockstep: each robot's command link (swarm_bus.TickLink), decided when a command arrives,
+        # so the world never waits for one the impairment rules lose or delay
+        self.command_links: dict[str, swarm_bus.TickLink] = {}  # robot -> link, from its first command
+        self.ticks_without_sensors: Counter[str] = Counter()  # lockstep: answers with Command.skipped
         self.checkpoints_written = 0
         self.checkpoint_seconds = 0.0
         self.checkpoint_bytes = 0
@@ -284,10 +288,13 @@ class WorldService:
     def subscribe(self) -> None:
         b = self.bus
         b.tick_reference = lambda: self.tick_now
-        b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command, check=self._check_command)
-        # only seqs are read: robots_present stays undecoded (swarm_bus.TeammateActivity)
+        # lockstep: every command as it arrives; its link (deliver_commands) impairs it
+        b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command, check=self._check_command,
+                    impair=not self.lockstep)
+        # only seqs are read (robots_present stays undecoded: swarm_bus.TeammateActivity), and those
+        # before any impairment: a broadcast the world does not hear is no radio link of the mission
         b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.TeammateActivity,
-                    check=self.activity_guard)
+                    check=self.activity_guard, impair=False)
         b.subscribe(keys.barrier_ack(self.sid), self._on_ack, expect=BarrierAck, check=self._check_ack)
         b.subscribe(keys.world_control(self.sid), self._on_control, expect=WorldControl, check=self._check_control)
         # what only the world publishes: anything else there under its name is forged
@@ -441,6 +448,7 @@ class WorldService:
             "paused_robots": sorted(self.paused_robots), "run_paused": self.run_paused,
             "activity_seqs": self.current_activity_seqs(), "resumed_from": list(self.resumed_from),
             "sensors_resent": self.sensors_resent, "miss_ticks": list(self.miss_ticks),
+            "ticks_without_sensors": dict(self.ticks_without_sensors),
         }
 
     def load_service_state(self, st: dict) -> None:
@@ -458,6 +466,7 @@ class WorldService:
         self.resumed_from = list(st["resumed_from"])
         self.sensors_resent = int(st.get("sensors_resent", 0))  # an older snapshot may lack it
         self.miss_ticks = [int(t) for t in st.get("miss_ticks", [])][:MISS_TICKS_KEPT]
+        self.ticks_without_sensors = Counter({str(k): int(v) for k, v in st.get("ticks_without_sensors", {}).items()})
 
     def save_checkpoint(self, tick: int, ended: bool = False) -> None:
         if self.checkpoint_path is None:
@@ -740,6 +749,29 @@ class WorldService:
             self.note_miss_tick(tick)
         return got
 
+    def deliver_commands(self, tick: int, answers: dict[str, Command]) -> dict[str, Command]:
+        """Lockstep: what reaches the bodies for the step from `tick`. Each answer of the tick
+        goes into its robot's command link at once; each link hands over what is due at `tick`
+        (a delayed command of an earlier tick too). An answer with `skipped` (the robot had no
+        sensors) is no command: the body applies on_missing_command, and the world says so."""
+        for rid, c in answers.items():
+            if c.skipped:
+                self.ticks_without_sensors[rid] += 1
+            else:
+                link = self.command_links.get(rid)
+                if link is None:
+                    link = self.command_links[rid] = swarm_bus.TickLink(
+                        self.bus.impairment, keys.process_name("robot", rid), keys.command(self.sid, rid), "command",
+                        tally=self.bus)
+                link.arrive(c)
+        out = {}
+        for rid, link in self.command_links.items():
+            if link.in_flight:
+                c = link.deliver(tick)
+                if c is not None:
+                    out[rid] = c
+        return out
+
     def note_miss_tick(self, tick: int) -> None:
         if len(self.miss_ticks) < MISS_TICKS_KEPT and (not self.miss_ticks or self.miss_ticks[-1] != tick):
             self.miss_ticks.append(tick)
@@ -781,7 +813,7 @@ class WorldService:
                 self.note_miss_tick(tick)
             if c is not None and c.tick < tick:
                 self.late_commands[r] += 1  # it answered an earlier tick: applied now, one tick late
-        return {r: c for r, c in got.items() if c.tick <= tick}
+        return {r: c for r, c in got.items() if c.tick <= tick and not c.skipped}
 
     def wait_while_paused(self, tick: int) -> None:
         if not self.run_paused:
@@ -883,9 +915,12 @@ class WorldService:
                 t3, c3 = lap(), cpu()
                 prof.add("cpu:observe_and_publish", c3 - c2)
             if self.lockstep:
-                commands = self.collect_lockstep(tick)
+                answers = self.collect_lockstep(tick)
+                self.note_sent_activity(answers)  # what was sent, whatever its command link does
+                commands = self.deliver_commands(tick, answers)
             else:
                 commands = self.collect_realtime(tick, start + (tick + 1) * period)
+                self.note_sent_activity(commands)
             if prof is not None:
                 c4 = cpu()
                 prof.add("wait:commands", lap() - t3)
@@ -893,7 +928,6 @@ class WorldService:
                 break
             self.report_misses()
             self.report_refusals()
-            self.note_sent_activity(commands)
             self.world.step(commands)
             if prof is not None:
                 prof.add("cpu:step_and_reports", cpu() - c4)
@@ -924,6 +958,7 @@ class WorldService:
                 "deadline_misses_per_robot": dict(self.deadline_misses), "robot_ticks": self.robot_ticks,
                 "deadline_miss_ticks": list(self.miss_ticks),
                 "sensors_resent": self.sensors_resent,
+                "ticks_without_sensors_per_robot": dict(self.ticks_without_sensors),
                 "late_commands_per_robot": dict(self.late_commands),
                 "barrier_timeouts": self.barrier_timeouts, "faults_applied": self.faults_applied,
                 "resumed_from": list(self.resumed_from),

@@ -75,6 +75,7 @@ class _FakeWorldBus:
     def __init__(self, seen: dict[str, int]):
         self._seen = seen
         self.published: list = []
+        self.impairment = ImpairmentEngine("world", lockstep=True)
 
     def seen(self, kind: str) -> dict[str, int]:
         return dict(self._seen) if kind == "activity" else {}

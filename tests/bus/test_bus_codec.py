@@ -286,7 +286,7 @@ def test_construction_defaults_and_envelope():
     c.src, c.seq = "robot/r1", 9  # the bus sets these
     raw = msgpack.unpackb(encode(c))
     assert raw == {"v": 1, "k": "command", "src": "robot/r1", "seq": 9, "robot": "r1", "tick": 2, "speed": 0.0,
-                   "turn_rate": 0.0, "box_action": "none", "activity_seq": 0}
+                   "turn_rate": 0.0, "box_action": "none", "activity_seq": 0, "skipped": False}
     raw = msgpack.unpackb(encode(c, src="x", seq=1))
     assert (raw["src"], raw["seq"], c.src, c.seq) == ("x", 1, "robot/r1", 9)  # overrides leave msg alone
 

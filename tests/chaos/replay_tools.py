@@ -78,23 +78,32 @@ def _pause_resume(draw, robots, ticks):
             {"at": draw(st.integers(at, ticks - 1)), "kind": "resume", "target": target}]
 
 
+def _links(draw, robots) -> tuple[str, dict]:
+    """(target, params) of a loss or latency fault: some senders heard by some robots, or (one
+    draw in three each) every sender (the world's sensors too) or every receiver (the world
+    hearing commands too): in lockstep each sensors and command link is decided per tick."""
+    target = "" if draw(st.integers(0, 2)) == 0 else ",".join(_some(draw, robots))
+    params: dict = {} if draw(st.integers(0, 2)) == 0 else {"dst": _some(draw, robots)}
+    return target, params
+
+
 def _loss(draw, robots, ticks):
-    params: dict = {"dst": _some(draw, robots)}
+    target, params = _links(draw, robots)
     if draw(st.booleans()):
         params["probability"] = draw(st.sampled_from([0.1, 0.3, 0.6, 1.0]))
     else:
         params["burst"] = {"p_enter": draw(st.sampled_from([0.05, 0.2])), "p_exit": draw(st.sampled_from([0.2, 0.5])),
                            "loss_bad": 0.9, "loss_good": 0.0}
-    f = {"at": _at(draw, ticks), "kind": "loss", "target": ",".join(_some(draw, robots)), "params": params}
+    f = {"at": _at(draw, ticks), "kind": "loss", "target": target, "params": params}
     if draw(st.booleans()):
         f["duration"] = draw(st.integers(1, ticks))
     return [f]
 
 
 def _latency(draw, robots, ticks):
-    f = {"at": _at(draw, ticks), "kind": "latency", "target": ",".join(_some(draw, robots)),
-         "params": {"latency": draw(st.integers(1, 8)), "jitter": draw(st.sampled_from([0, 0, 2])),
-                    "dst": _some(draw, robots)}}
+    target, params = _links(draw, robots)
+    params.update(latency=draw(st.integers(1, 8)), jitter=draw(st.sampled_from([0, 0, 2])))
+    f = {"at": _at(draw, ticks), "kind": "latency", "target": target, "params": params}
     if draw(st.booleans()):
         f["duration"] = draw(st.integers(1, ticks))
     return [f]

@@ -89,3 +89,25 @@ def test_a_robot_paused_across_link_faults_replays(pause, ticks, past_lease, tmp
         paused = applied["resume"] - applied["pause"]
         assert paused > lease, (f"r1 was stopped {paused:.2f} s, within its {lease:g} s lease: on this machine "
                                 f"{pause} ticks are too quick to test a pause past the lease; lengthen it")
+
+
+def test_impairments_on_every_link_replay_without_waiting(tmp_path):
+    """Latency 3 ticks and then 30 % loss on every link (an empty target: the world's sensors,
+    every command and every broadcast). Each sensors and command message is decided at its
+    arrival by the seeded draw of its tick (swarm_bus.TickLink), so the world never waits out
+    its deadline: before, every delayed or lost sensors or command message cost it the whole
+    lockstep_deadline, the run failed lockstep_diverged and scored apart from `swarm sim`."""
+    from deploy.sim import simulate
+    from swarm_bus import parse_scenario
+
+    faults = [{"at": 20, "kind": "latency", "target": "", "duration": 40, "params": {"latency": 3}},
+              {"at": 60, "kind": "loss", "target": "", "duration": 40, "params": {"probability": 0.3}}]
+    raw = scenario_raw(faults, 120)
+    diffs = differences(raw, tmp_path)
+    assert not diffs, "\n".join(diffs)
+    world = json.loads((tmp_path / "up" / "world.json").read_text())
+    assert world["deadline_misses"] == 0
+    skipped = world["ticks_without_sensors_per_robot"]
+    # robots went without sensors (lost, or held up at the start of the latency) exactly as in sim
+    assert sum(skipped.values()) > 20 and skipped == simulate(parse_scenario(raw)).ticks_without_sensors
+    assert world["bus"]["dropped_by_impairment"] > 0 and world["bus"]["delayed_by_impairment"] > 0
