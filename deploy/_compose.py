@@ -34,6 +34,8 @@ under SECRETS_DIR with the same names."""
 from __future__ import annotations
 
 import json
+import os
+from pathlib import Path
 
 from swarm_bus import Scenario, ScenarioError, keys, security
 
@@ -50,6 +52,19 @@ NOT_RUN = ("generated and checked against the Compose Specification's JSON Schem
            "project's tests (no container runtime on its machines): see docs/compose.md")
 # liveliness healthchecks: often enough that dependants start soon, patient while zenoh is imported
 HEALTH = {"interval": "10s", "timeout": "10s", "retries": 3, "start_period": "120s", "start_interval": "1s"}
+
+
+def build_context(folder: Path, repo: Path) -> tuple[str, str]:
+    """The build context (the repository) as the compose files in `folder` name it, and a note
+    when that path only holds on this machine: `folder` outside the repository."""
+    folder, repo = folder.resolve(), repo.resolve()
+    context = os.path.relpath(repo, folder)
+    if folder == repo or repo in folder.parents:
+        return context, ""
+    return context, (f"note: {folder} is outside the repository, so its files build from {context}, a path of this "
+                     f"machine; on another host put them in the same folder of a clone (e.g. deploy/hosts/), or "
+                     f"build the image there first (docker build -t {IMAGE} -f deploy/Dockerfile .) and start "
+                     f"without --build")
 
 
 class _Builder:

@@ -161,8 +161,9 @@ def prepare_out(out: Path, scenario: Scenario, *, resume: bool = False, force: b
             raise RunFolderError(f"--resume: the run in {out} completed (world.json outcome completed): nothing to "
                                  f"continue; its report is {out / 'report.json'}")
         return info
-    raise RunFolderError(f"--out {out} already holds a run ({_what_is_there(out)}): add --resume to continue that "
-                         f"same run, --force to replace it, or choose another folder")
+    resume_advice = "add --resume to continue that same run, " if command == "up" else ""  # sim cannot resume
+    raise RunFolderError(f"--out {out} already holds a run ({_what_is_there(out)}): {resume_advice}--force to "
+                         f"replace it, or choose another folder")
 
 
 # --- what the launcher writes ------------------------------------------------------------------

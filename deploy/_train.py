@@ -11,4 +11,13 @@ def run(argv: list[str]) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:  # deploy/cli.py's _OWN_PARSERS calls it
+    import argparse
+    import sys
+
+    argv = sys.argv[1:] if argv is None else list(argv)
+    parser = _cli._parser()
+    args, unknown = parser.parse_known_args(argv)
+    if unknown:  # `swarm train lazyq --bogus`: lazyq's usage, not swarm train's (exit 2)
+        methods = next(a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+        methods[args.method].error(f"unrecognized arguments: {' '.join(unknown)}")
     return _cli.main(argv, forces_search=_policy_search)

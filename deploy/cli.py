@@ -88,7 +88,8 @@ def _parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("sim", help="run the same cores in one process (no bus) for seeds S..S+K-1")
     sim.add_argument("scenario")
     sim.add_argument("--seeds", type=int, default=1, help="how many consecutive seeds (default 1)")
-    run_flags(sim, with_mode=False)
+    sim.add_argument("--scale", action="append", default=[], metavar="GROUP=N", help="number of robots of a group (repeatable)")
+    run_flags(sim)  # --time-mode as up's; realtime is refused (one process on a simulated clock)
     sim.add_argument("--no-progress", action="store_true")
 
     sw = sub.add_parser("sweep", help="a grid of scenario overrides x controllers x seeds, in-process, "
@@ -183,7 +184,7 @@ _OWN_PARSERS = {
     "plot": ("_plotcmd", "redraw a run's plots from its trace"),
     "replay-robot": ("_replay_robot", "replay one robot's recorded sensors through its brain and check its commands"),
     "live": ("_live", "serve a running swarm to Foxglove over WebSocket on localhost"),
-    "train": ("_train", "train a lazyq or vqql policy file (see `swarm train --help`)"),
+    "train": ("_train", "train a lazyq, vqql or forces policy file, or show one (see `swarm train --help`)"),
     "node": ("_node", "one host's supervisor: start and fault the processes a scenario places on it ([hosts])"),
     "health": ("_health", "exit 0 if a process of a swarm holds its liveliness token (compose healthchecks)"),
 }
@@ -375,8 +376,13 @@ def _dispatch(args) -> int:
         from ._runs import RunFolderError, prepare_out
         from ._simcmd import run_sim
 
+        if args.mode == "realtime":
+            print("swarm sim: --time-mode realtime: sim runs every robot in this one process on a simulated clock, "
+                  "so always lockstep; run it in real time with swarm up --time-mode realtime", file=sys.stderr)
+            return 2
         dropped = []
-        sc = _scenarios.resolve(args.scenario, seed=args.seed, ticks=args.ticks, sets=args.set, dropped=dropped)
+        sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode,
+                                sets=args.set, dropped=dropped)
         if args.seeds < 1:
             raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
         out = Path(args.out) if args.out else _scenarios.default_out(sc)
@@ -419,7 +425,9 @@ def _dispatch(args) -> int:
         sid = compose_swarm_id(sc, args.swarm_id)
         if args.output:
             out = Path(args.output)
-            context = os.path.relpath(REPO, out.resolve().parent)
+            from ._compose import build_context
+
+            context, context_note = build_context(out.parent, REPO)
             text = compose_text(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure)
             try:
                 out.parent.mkdir(parents=True, exist_ok=True)
@@ -428,6 +436,8 @@ def _dispatch(args) -> int:
                 print(f"swarm compose: -o {out}: {e.strerror or e}", file=sys.stderr)
                 return 2
             print(f"wrote {out} ({len(sc.robots)} robots, router, world, monitor); build with {REPO / 'deploy' / 'Dockerfile'}")
+            if context_note:
+                print(context_note)
             if not args.insecure:
                 creds = security.make_credentials(out.parent / CREDENTIALS, sid, [r.id for r in sc.robots], tls=True,
                                                   router_hosts=["router", "localhost", "127.0.0.1", *args.host],
@@ -454,7 +464,9 @@ def _compose_hosts(args) -> int:
         return 2
     sc = _scenarios.resolve(args.scenario, scale=args.scale)
     folder = Path(args.output)
-    context = os.path.relpath(REPO, folder.resolve())
+    from ._compose import build_context
+
+    context, context_note = build_context(folder, REPO)
     texts = compose_host_texts(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure,
                                router_host=args.router_host, router_address=args.router_address,
                                services_host=args.services_host)
@@ -467,6 +479,8 @@ def _compose_hosts(args) -> int:
     router_host = args.router_host or sc.placement["monitor"]
     print(f"wrote {', '.join(f'compose.{h}.yaml' for h in texts)} to {folder} (router on {router_host}); "
           f"build with {REPO / 'deploy' / 'Dockerfile'}")
+    if context_note:
+        print(context_note)
     if not args.insecure:
         address = args.router_address or router_host
         creds = security.make_credentials(folder / CREDENTIALS, compose_swarm_id(sc, args.swarm_id),
