@@ -177,6 +177,8 @@ def test_every_skip_names_a_block():
     assert not stale, "SKIP entries that match no block (the doc changed?):\n" + "\n".join(stale)
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_every_example_of_the_docs_runs(tmp_path):
     outcomes = []
     for page in PAGES:
@@ -252,6 +254,8 @@ def test_shown_in_order_notices_a_stale_line():
     assert shown_in_order(["c", "a"], printed) == ["a"]  # out of order
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_the_readme_sample_is_what_the_demo_prints(tmp_path):
     sample = readme_sample()
     assert len(sample) >= 5, sample  # the section was found
