@@ -124,7 +124,7 @@ def _answer(service, answers: "queue.Queue") -> None:
         commands = answers.get()
         for c in commands.values():
             time.sleep(50e-6)
-            service._on_command(c, key)
+            service.inbox.on_command(c, key)
         answers.task_done()
 
 
@@ -151,7 +151,7 @@ def parts(robots: int, ticks: int, passes: int) -> dict:
             service._incarnation_start = service.wall()
             sample: dict[str, list[float]] = {k: [] for k in ("checkpoint", "publish", "collect", "step", "readings",
                                                               "messages")}
-            service.live = set(ids)
+            service.inbox.live = set(ids)
             answers: queue.Queue = queue.Queue()
             threading.Thread(target=_answer, args=(service, answers), daemon=True).start()
             for t in range(ticks):
@@ -183,9 +183,8 @@ def parts(robots: int, ticks: int, passes: int) -> dict:
                 c0 = cpu()
                 twin.core.observe()
                 sample["readings"].append(cpu() - c0)
-            size = service.checkpoint_bytes
-            if service.checkpoint_writer is not None:
-                service.checkpoint_writer.close()
+            size = service.checkpoints.bytes
+            service.checkpoints.close()
         for k, v in sample.items():
             m = statistics.median(v) * 1e6
             best[k] = best.get(k, []) + [m]

@@ -26,7 +26,7 @@ from ._guards import ActivityGuard, TickWindow, tick_window
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
 from ._liveliness import AliveSet
 from ._tick_link import TickLink, restamped
-from ._profile import TickProfile, profiler_for
+from ._profile import SectionTimer, TickProfile, profiler_for
 from ._messages import (
     BOX_ACTIONS,
     FAULT_KINDS,
@@ -72,6 +72,6 @@ __all__ = [
     "parse_fault", "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
     "mission_names", "PluginError",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
-    "ActivityGuard", "TickWindow", "TickProfile", "profiler_for", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
+    "ActivityGuard", "TickWindow", "TickProfile", "SectionTimer", "profiler_for", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
 ]
 from ._messages import INCARNATION_STEP, MAX_DEGRADE, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)

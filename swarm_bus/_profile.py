@@ -188,3 +188,33 @@ def _top(prof, ticks: int, n: int = 25) -> list:
     return [{"fn": r[3], "tottime_us_per_tick": round(1e6 * r[0] / ticks, 1),
              "cumtime_us_per_tick": round(1e6 * r[1] / ticks, 1), "calls_per_tick": round(r[2] / ticks, 2)}
             for r in rows[:n]]
+
+
+class SectionTimer:
+    """Splits one tick of a loop into named sections of a TickProfile: ``start()`` at the top of
+    the tick, then ``cpu(name)`` or ``wait(name)`` at the end of each section adds the thread's
+    CPU or the wall time since the previous mark. With no profile (SWARM_PROFILE unset) every
+    call is one test."""
+
+    def __init__(self, prof: "TickProfile | None"):
+        self.prof = prof
+        self._wall = self._cpu = 0.0
+
+    def start(self) -> None:
+        if self.prof is not None:
+            self.prof.tick()
+            self._mark()
+
+    def _mark(self) -> None:
+        self._wall, self._cpu = time.perf_counter(), time.thread_time()
+
+    def cpu(self, section: str) -> None:
+        if self.prof is not None:
+            self.prof.add(section, time.thread_time() - self._cpu)
+            self._mark()
+
+    def wait(self, section: str) -> None:
+        if self.prof is not None:
+            self.prof.add(section, time.perf_counter() - self._wall)
+            self._mark()
+

@@ -1,12 +1,14 @@
-"""The world process: a thin shell that runs a World over the bus.
+"""The world process: a shell that runs a World over the bus.
 
 Follows docs/architecture.md, "Lockstep, tick by tick" and "Realtime". Zenoh
-callbacks only record what arrived (under one condition variable) and wake the
-main loop; every change to the world happens in the main thread at a tick
-boundary, so a lockstep run depends only on what arrived, not on when.
+callbacks only record what arrived (world_service._inbox: under one condition
+variable) and wake the main loop; every change to the world happens in the main
+thread at a tick boundary, so a lockstep run depends only on what arrived, not on
+when. The command line is world_service._main's.
 
 With ``--out DIR`` the world checkpoints itself (``DIR/world.ckpt.0`` and
-``.1``, see ``_checkpoint``) at the start of every tick, before anything of that tick
+``.1``; the policy and the accounts kept are _resume's, the file format
+_checkpoint's) at the start of every tick, before anything of that tick
 happens. A world process started on a folder whose checkpoint belongs to the
 same scenario and swarm and whose run has not completed resumes from that
 tick instead of starting at 0: a restart (the supervisor's ``restart_after``
@@ -20,13 +22,8 @@ replaced, run_ended (with every count).
 
 from __future__ import annotations
 
-import argparse
-import gc
-import json
 import logging
 import math
-import signal
-import sys
 import threading
 import time
 from collections import Counter
@@ -35,34 +32,25 @@ from pathlib import Path
 import msgspec
 
 import swarm_bus
-from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, Sensors, Truth, WorldControl, _counters, keys
-from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full, write_atomic
+from swarm_bus import BarrierAck, ClockMessage, Command, Event, Sensors, Truth, WorldControl, _counters, keys
+from swarm_bus._disk import describe_space
 from swarm_bus._messages import BARRIER_STRIDE
 
-from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
-from ._checkpoint import CheckpointError, CheckpointWriter, read_checkpoint
 from ._events import MissReporter
-from ._world import World, make_world
+from ._inbox import Inbox
+from ._resume import FORMAT as RESUME_FORMAT
+from ._resume import CheckpointKeeper, ResumeRefused, ServiceState, state_from_checkpoint  # noqa: F401  (ResumeRefused: re-exported)
+from ._world import World
 
 log = logging.getLogger("world_service")
 MISS_TICKS_KEPT = 32  # ticks with a deadline miss that world.json names (the verdict quotes them)
 HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barrier holds
 SENSORS_RESEND = 0.5  # lockstep: wall seconds before a tick's sensors go again to robots that have not answered
-# A router fault (docs/architecture.md "Router faults"): every token vanishes when the router does,
-# the robots' a moment before its own; those losses (and the returns after it) are the outage's.
-OUTAGE_LEAD = 0.25  # wall seconds before the router's loss that a robot's loss still belongs to it
-RECONNECT_GRACE = 5.0  # wall seconds after the router is back that a held barrier waits for the monitor
 
 
-CHECKPOINT_FORMAT = 1
 END_EVENT_GRACE = 0.1  # wall seconds between the run_ended event and the end clock
 END_CLOCK_LINGER = 0.2  # wall seconds the world stays on the bus after its end clock
 WAIT_PROGRESS_SECONDS = 5.0  # wall seconds between "waiting for ..." lines before tick 0
-
-
-class ResumeRefused(Exception):
-    """A checkpoint in the run folder belongs to another swarm or scenario: resuming it would
-    mix two runs, starting afresh would overwrite it."""
 
 
 from swarm_bus._scenario import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
@@ -86,48 +74,20 @@ class WorldService:
     def __init__(self, bus, scenario: swarm_bus.Scenario, world: World, *, wall=time.monotonic,
                  out: str | Path | None = None, resume: bool = True, checkpoint_every: int = 1,
                  checkpoint_sync: float = 1.0, miss_event_interval: float = 1.0, monitor_timeout: float | None = None):
-        if checkpoint_every < 1:
-            raise ValueError("checkpoint_every must be >= 1")
         self.bus = bus
         self.scenario = scenario
         self.world = world
         self.wall = wall
         self.lockstep = scenario.mode == "lockstep"
         self.sid = bus.swarm_id
-        self.cond = threading.Condition()  # RLock inside: a signal handler may take it on the main thread
         self.stop = threading.Event()
         self.robot_ids = set(world.possible_agents)
         self.sensor_keys = {rid: keys.sensors(self.sid, rid) for rid in world.possible_agents}
         self.command_key_robot = {keys.command(self.sid, rid): rid for rid in world.possible_agents}
         self.window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
-        self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
-        # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
-        # 0 again whenever the monitor's liveliness changes (a new monitor has promised nothing)
-        self.next_barrier = 0
-        # A run-time fault request for a tick inside that stride: the monitor answers the barrier
-        # again with a lower next_barrier (docs/protocol.md), which holds until the next barrier.
-        self.barrier_consumed: int | None = None  # the barrier whose answer the world has taken
-        self.barrier_revision: float = math.inf
         self.activity_guard = swarm_bus.ActivityGuard(world.possible_agents, lambda: self.tick_now, ahead=self.window,
                                                       per_source=scenario.mode == "realtime")
         self.last_refusal_event = 0.0
-        # written by callbacks, read by the main loop, all under self.cond
-        self.commands: dict[str, Command] = {}
-        # collect_lockstep: the robots whose command for awaiting_tick has not come yet
-        self.awaiting: set[str] = set()
-        self.awaiting_tick = 0
-        self.live: set[str] = set()
-        self.live_events: list[tuple[str, bool, float]] = []  # (robot, alive, wall time)
-        self.monitor_alive = False
-        # the run's router process (a client star), as its liveliness token shows it
-        self.router_seen = False
-        self.router_up = False
-        self.router_lost_at = 0.0
-        self.router_back_at = 0.0
-        self.router_losses = 0
-        self.monitor_lost_at = -math.inf
-        self.acks: dict[int, BarrierAck] = {}
-        self.controls: list[WorldControl] = []
         # main-loop state
         self.paused_robots: set[str] = set()
         self.run_paused = False
@@ -147,21 +107,16 @@ class WorldService:
         self.wall_before = 0.0  # wall seconds run by the incarnations before a resume
         self.tick_now = 0
         self.misses = MissReporter(miss_event_interval)
-        self.sensors_sent_at: dict[int, float] = {}  # SWARM_PROFILE only: tick -> perf_counter of its sensors
         self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
+        # what the Zenoh callbacks hand the main loop (commands, acks, controls, liveliness)
+        self.inbox = Inbox(world.possible_agents, wall, self.prof)
+        self.cond = self.inbox.cond
         self.events_published = 0
-        # checkpoints
         self.out = Path(out) if out is not None else None
-        self.checkpoint_path = self.out / CHECKPOINT_FILE if self.out is not None else None  # .0 and .1
-        self.checkpoint_writer: CheckpointWriter | None = None
-        self.resume_allowed = resume
-        self.checkpoint_every = checkpoint_every
-        self.checkpoint_sync = checkpoint_sync  # wall seconds between fsynced checkpoints (0: every one)
-        self.last_sync: float | None = None
-        self.checkpoints_synced = 0
-        self.digest = scenario_digest(scenario)
+        self.checkpoints = CheckpointKeeper(self.out, swarm_id=self.sid, digest=scenario_digest(scenario),
+                                            every=checkpoint_every, sync_interval=checkpoint_sync, resume_allowed=resume,
+                                            wall=wall)
         self.resumed_from: list[int] = []
-        self.resume_note = ""  # why a checkpoint found was not resumed
         self.activity_seqs: dict[str, int] = {}  # from the checkpoint: what robots had sent before the restart
         # robot -> Command.activity_seq of its newest command used: what it had sent before it
         # (arrivals can lag: a command may overtake its activity, they travel on different keys)
@@ -170,12 +125,6 @@ class WorldService:
         # so the world never waits for one the impairment rules lose or delay
         self.command_links: dict[str, swarm_bus.TickLink] = {}  # robot -> link, from its first command
         self.ticks_without_sensors: Counter[str] = Counter()  # lockstep: answers with Command.skipped
-        self.checkpoints_written = 0
-        self.checkpoint_seconds = 0.0
-        self.checkpoint_bytes = 0
-        self.checkpoint_errors = 0
-        self.disk_full = False  # a checkpoint failed for a full disk: the world exits DISK_FULL_EXIT at the end
-        self.already_ended = False
         # wall seconds to wait for the monitor before tick 0 (it records from the first tick):
         # the scenario's world.start_timeout unless given; 0 = a run without a monitor
         self.monitor_timeout = float(scenario.world["start_timeout"] if monitor_timeout is None else monitor_timeout)
@@ -198,14 +147,6 @@ class WorldService:
             return "activity_seq of another incarnation"  # it would make every teammate wait for it
         return None
 
-    def _check_ack(self, msg, key: str) -> str | None:
-        if msg.src != "monitor":
-            return "not from the monitor"
-        outstanding = self.barrier_tick
-        if outstanding is None or msg.tick > outstanding:
-            return "no barrier outstanding for its tick"
-        return None
-
     def _check_control(self, msg, key: str) -> str | None:
         if self.lockstep:
             # in lockstep the monitor's capability faults come in its BarrierAck; a WorldControl
@@ -217,91 +158,31 @@ class WorldService:
             return "tick ahead of the world"
         return None
 
-    # --- callbacks (Zenoh threads: record and wake, nothing more) ----------
-    def _on_command(self, msg, key: str) -> None:
-        rid = msg.robot
-        prof = self.prof
-        if prof is not None:  # SWARM_PROFILE: sensors out -> command in, per robot-tick
-            sent = self.sensors_sent_at.get(msg.tick)
-            if sent is not None:
-                prof.sample("command_latency_ms", 1000.0 * (time.perf_counter() - sent))
-        with self.cond:
-            old = self.commands.get(rid)
-            if old is None or msg.tick >= old.tick:
-                self.commands[rid] = msg
-                # Wake the main loop only for the last command it waits for (collect_lockstep):
-                # a wake per command cost a thread switch and an O(N) check each, N^2 per tick;
-                # realtime waits for its deadline, not for commands.
-                awaiting = self.awaiting
-                if rid in awaiting and msg.tick >= self.awaiting_tick:
-                    awaiting.discard(rid)
-                    if not awaiting:
-                        self.cond.notify_all()
-
-    def _on_alive(self, name: str, alive: bool) -> None:
-        with self.cond:
-            if name == "monitor":
-                if self.monitor_alive and not alive:
-                    self.monitor_lost_at = self.wall()
-                self.monitor_alive = alive
-                self.next_barrier = 0
-            elif name == "router":
-                self.router_seen = True
-                if self.router_up and not alive:
-                    self.router_losses += 1
-                    self.router_lost_at = self.wall()
-                elif alive and not self.router_up:
-                    self.router_back_at = self.wall()
-                self.router_up = alive
-            elif name.startswith("robot/"):
-                rid = name[len("robot/"):]
-                if rid in self.robot_ids:
-                    (self.live.add if alive else self.live.discard)(rid)
-                    self.live_events.append((rid, alive, self.wall()))
-            self.cond.notify_all()
-
-    def _on_ack(self, msg, key: str) -> None:
-        with self.cond:
-            if msg.tick < (self.barrier_tick or 0):
-                return  # the answer to a barrier that timed out: too late to apply
-            if msg.tick == self.barrier_consumed:
-                # a revision only ever lowers the promise: more barriers, never fewer (nor a fault twice)
-                self.barrier_revision = min(self.barrier_revision, max(msg.tick + 1, msg.next_barrier))
-                return
-            self.acks[msg.tick] = msg
-            self.cond.notify_all()
-
-    def _on_control(self, msg, key: str) -> None:
-        with self.cond:
-            self.controls.append(msg)
-            self.cond.notify_all()
-
     def _on_activity(self, msg, key: str) -> None:
         pass  # the bus records the highest seq per sender (Bus.seen); that is all the world needs
 
     def request_stop(self, *_args) -> None:
         self.stop.set()
-        with self.cond:
-            self.cond.notify_all()
+        self.inbox.wake()
 
     # --- set-up ------------------------------------------------------------
     def subscribe(self) -> None:
         b = self.bus
         b.tick_reference = lambda: self.tick_now
         # lockstep: every command as it arrives; its link (deliver_commands) impairs it
-        b.subscribe(keys.all_commands(self.sid), self._on_command, expect=Command, check=self._check_command,
+        b.subscribe(keys.all_commands(self.sid), self.inbox.on_command, expect=Command, check=self._check_command,
                     impair=not self.lockstep)
         # only seqs are read (robots_present stays undecoded: swarm_bus.TeammateActivity), and those
         # before any impairment: a broadcast the world does not hear is no radio link of the mission
         b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.TeammateActivity,
                     check=self.activity_guard, impair=False)
-        b.subscribe(keys.barrier_ack(self.sid), self._on_ack, expect=BarrierAck, check=self._check_ack)
-        b.subscribe(keys.world_control(self.sid), self._on_control, expect=WorldControl, check=self._check_control)
+        b.subscribe(keys.barrier_ack(self.sid), self.inbox.on_ack, expect=BarrierAck, check=self.inbox.check_ack)
+        b.subscribe(keys.world_control(self.sid), self.inbox.on_control, expect=WorldControl, check=self._check_control)
         # what only the world publishes: anything else there under its name is forged
         b.watch_forgeries(keys.clock(self.sid), (keys.clock(self.sid),))
         b.watch_forgeries(keys.truth(self.sid), (keys.truth(self.sid),))
         b.watch_forgeries(keys.all_sensors(self.sid), tuple(keys.sensors(self.sid, r) for r in self.world.possible_agents))
-        b.watch_alive(self._on_alive)
+        b.watch_alive(self.inbox.on_alive)
         # before the clock runs (they took 60 ms of the first tick at 100 robots)
         b.declare_publishers([*((k, Sensors.KIND) for k in self.sensor_keys.values()),
                               (keys.truth(self.sid), Truth.KIND), (keys.clock(self.sid), ClockMessage.KIND)])
@@ -319,8 +200,8 @@ class WorldService:
         with self.cond:
             while not self.stop.is_set():
                 now = self.wall()
-                robots_due = not wanted <= self.live and now < deadline
-                monitor_due = not self.monitor_alive and now < monitor_deadline
+                robots_due = not wanted <= self.inbox.live and now < deadline
+                monitor_due = not self.inbox.monitor_alive and now < monitor_deadline
                 if not (robots_due or monitor_due):
                     break
                 if now >= next_note:
@@ -328,8 +209,8 @@ class WorldService:
                     log.info("world: waiting for %s (%.0fs so far)", self._waiting_for(wanted, monitor_due), now - start)
                 ends = [t for t, due in ((deadline, robots_due), (monitor_deadline, monitor_due)) if due]
                 self.cond.wait(max(0.0, min(min(ends), next_note) - now))
-            missing = sorted(wanted - self.live)
-            monitor = self.monitor_alive
+            missing = sorted(wanted - self.inbox.live)
+            monitor = self.inbox.monitor_alive
         if missing:
             log.warning("world: starting without %s (not alive after %.1fs)", ", ".join(missing),
                         self.scenario.world["start_timeout"])
@@ -339,16 +220,14 @@ class WorldService:
 
     def _waiting_for(self, wanted: set[str], monitor: bool) -> str:
         """'the monitor and robots r3, r7' (called holding self.cond)."""
-        missing = sorted(wanted - self.live)
+        missing = sorted(wanted - self.inbox.live)
         parts = (["the monitor"] if monitor else []) + ([f"robot{'s' if len(missing) > 1 else ''} {', '.join(missing)}"]
                                                          if missing else [])
         return " and ".join(parts) or "nothing"
 
     # --- applying what arrived ---------------------------------------------
     def apply_pending(self) -> None:
-        with self.cond:
-            events, self.live_events = self.live_events, []
-            controls, self.controls = self.controls, []
+        events, controls = self.inbox.take_pending()
         for rid, alive, _ in events:
             if not alive and rid in self.paused_robots:
                 continue  # a paused (SIGSTOPped) robot loses its lease; its body keeps the last command
@@ -439,99 +318,51 @@ class WorldService:
                        f"ticks {r['first_tick']}..{r['last_tick']} ({r['total']} in the run)", r, level="warning")
 
     # --- checkpoints ---------------------------------------------------------
-    def service_state(self) -> dict:
-        return {
-            "deadline_misses": dict(self.deadline_misses), "late_commands": dict(self.late_commands),
-            "robot_ticks": self.robot_ticks, "miss_totals": dict(self.misses.totals),
-            "foreign_commands": self.foreign_commands, "barrier_timeouts": self.barrier_timeouts,
-            "faults_applied": self.faults_applied, "control_errors": self.control_errors,
-            "paused_robots": sorted(self.paused_robots), "run_paused": self.run_paused,
-            "activity_seqs": self.current_activity_seqs(), "resumed_from": list(self.resumed_from),
-            "sensors_resent": self.sensors_resent, "miss_ticks": list(self.miss_ticks),
-            "ticks_without_sensors": dict(self.ticks_without_sensors),
-        }
+    def service_state(self) -> ServiceState:
+        return ServiceState(
+            deadline_misses=dict(self.deadline_misses), late_commands=dict(self.late_commands),
+            robot_ticks=self.robot_ticks, miss_totals=dict(self.misses.totals),
+            foreign_commands=self.foreign_commands, barrier_timeouts=self.barrier_timeouts,
+            faults_applied=self.faults_applied, control_errors=self.control_errors,
+            paused_robots=sorted(self.paused_robots), run_paused=self.run_paused,
+            activity_seqs=self.current_activity_seqs(), resumed_from=list(self.resumed_from),
+            sensors_resent=self.sensors_resent, miss_ticks=list(self.miss_ticks),
+            ticks_without_sensors=dict(self.ticks_without_sensors))
 
-    def load_service_state(self, st: dict) -> None:
-        self.deadline_misses = Counter(st["deadline_misses"])
-        self.late_commands = Counter(st["late_commands"])
-        self.robot_ticks = int(st.get("robot_ticks", 0))  # absent from snapshots before it was counted
-        self.misses.totals = dict(st["miss_totals"])
-        self.foreign_commands = st["foreign_commands"]
-        self.barrier_timeouts = st["barrier_timeouts"]
-        self.faults_applied = st["faults_applied"]
-        self.control_errors = st["control_errors"]
-        self.paused_robots = set(st["paused_robots"])
-        self.run_paused = st["run_paused"]
-        self.activity_seqs = dict(st["activity_seqs"])
-        self.resumed_from = list(st["resumed_from"])
-        self.sensors_resent = int(st.get("sensors_resent", 0))  # an older snapshot may lack it
-        self.miss_ticks = [int(t) for t in st.get("miss_ticks", [])][:MISS_TICKS_KEPT]
-        self.ticks_without_sensors = Counter({str(k): int(v) for k, v in st.get("ticks_without_sensors", {}).items()})
+    def load_service_state(self, st: ServiceState) -> None:
+        self.deadline_misses = Counter(st.deadline_misses)
+        self.late_commands = Counter(st.late_commands)
+        self.robot_ticks = st.robot_ticks
+        self.misses.totals = dict(st.miss_totals)
+        self.foreign_commands = st.foreign_commands
+        self.barrier_timeouts = st.barrier_timeouts
+        self.faults_applied = st.faults_applied
+        self.control_errors = st.control_errors
+        self.paused_robots = set(st.paused_robots)
+        self.run_paused = st.run_paused
+        self.activity_seqs = dict(st.activity_seqs)
+        self.resumed_from = list(st.resumed_from)
+        self.sensors_resent = st.sensors_resent
+        self.miss_ticks = st.miss_ticks[:MISS_TICKS_KEPT]
+        self.ticks_without_sensors = Counter(st.ticks_without_sensors)
+
+    @property
+    def disk_full(self) -> bool:
+        """A checkpoint failed for a full disk: the world exits DISK_FULL_EXIT at the end."""
+        return self.checkpoints.disk_full
 
     def save_checkpoint(self, tick: int, ended: bool = False) -> None:
-        if self.checkpoint_path is None:
-            return
-        t0 = time.perf_counter()
-        payload = {"format": CHECKPOINT_FORMAT, "scenario": self.scenario.name, "seed": self.scenario.seed,
-                   "digest": self.digest, "swarm_id": self.sid, "tick": tick, "ended": ended,
+        if self.checkpoints.path is None:
+            return  # no run folder: not even the snapshot is taken
+        payload = {"format": RESUME_FORMAT, "scenario": self.scenario.name, "seed": self.scenario.seed,
+                   "digest": self.checkpoints.digest, "swarm_id": self.sid, "tick": tick, "ended": ended,
                    "ticks_total": self.scenario.ticks, "wall_seconds": self.wall_before + self.elapsed(),
-                   "world": self.world.snapshot(), "service": self.service_state()}
-        now = self.wall()
-        sync = ended or self.last_sync is None or now - self.last_sync >= self.checkpoint_sync
-        try:
-            if self.checkpoint_writer is None:
-                self.checkpoint_writer = CheckpointWriter(self.out)  # type: ignore[arg-type]
-            self.checkpoint_bytes = self.checkpoint_writer.write(payload, sync=sync)
-            self.checkpoints_written += 1
-            if sync:
-                self.last_sync = now
-                self.checkpoints_synced += 1
-        except OSError as e:  # a full disk must not stop the world; it only loses the ability to resume
-            self.checkpoint_errors += 1
-            if self.checkpoint_errors == 1:
-                log.error("world: cannot write checkpoint %s: %s", self.checkpoint_path, e)
-            if not self.disk_full and is_disk_full(e):  # a full disk after another error is one too
-                self.disk_full = True
-                # said on the bus: the log may be on that same disk; the launcher ends the run
-                self.event("disk_full", f"cannot write checkpoint {self.checkpoint_path}: {e} "
-                           f"({describe_space(self.out)}); a restart cannot resume from here on",
-                           {"path": str(self.checkpoint_path), "error": str(e), "tick": tick}, level="error")
-        self.checkpoint_seconds += time.perf_counter() - t0
-
-    def find_checkpoint(self) -> dict | None:
-        """The checkpoint to resume from, or None (a fresh run; resume_note says why, if a file was there)."""
-        if self.checkpoint_path is None or not self.resume_allowed:
-            return None
-        try:
-            ck = read_checkpoint(self.out)  # type: ignore[arg-type]
-        except CheckpointError as e:
-            self.resume_note = str(e)
-            log.warning("world: not resuming: %s", e)
-            return None
-        if ck is None:
-            return None
-        why = ""
-        if ck.get("swarm_id") != self.sid or ck.get("digest") != self.digest:
-            # another run's folder: resuming would mix the runs, starting afresh would overwrite it
-            other = (f"swarm {ck.get('swarm_id')!r}" if ck.get("swarm_id") != self.sid
-                     else f"another scenario ({ck.get('scenario')!r}, seed {ck.get('seed')})")
-            raise ResumeRefused(f"{self.out} holds the checkpoint of {other}, not of swarm {self.sid!r} with this "
-                                f"scenario: use another --out, or --no-resume to start afresh over it")
-        if ck.get("format") != CHECKPOINT_FORMAT:
-            why = f"checkpoint format {ck.get('format')!r}, this world writes {CHECKPOINT_FORMAT}"
-        elif ck.get("ended"):
-            self.already_ended = True
-            why = f"the run completed (tick {ck.get('tick')})"
-        if not why:
-            try:
-                self.world.load_snapshot(ck["world"])  # again in start_resumed; a bad one is refused here
-            except (ValueError, KeyError, TypeError) as e:
-                why = f"the world state in it cannot be read: {e}"
-        if why:
-            self.resume_note = why
-            log.warning("world: not resuming from %s: %s", self.checkpoint_path, why)
-            return None
-        return ck
+                   "world": self.world.snapshot(), "service": msgspec.to_builtins(self.service_state())}
+        full = self.checkpoints.save(payload, ended)
+        if full is not None:  # said on the bus: the log may be on that same disk; the launcher ends the run
+            path = self.checkpoints.path
+            self.event("disk_full", f"cannot write checkpoint {path}: {full} ({describe_space(self.out)}); a restart "
+                       f"cannot resume from here on", {"path": str(path), "error": str(full), "tick": tick}, level="error")
 
     def current_activity_seqs(self) -> dict[str, int]:
         """Sensors.activity_seqs: per robot, the activity_seq of the command used for the
@@ -584,19 +415,10 @@ class WorldService:
             self.event("messages_refused", f"world refused {rep['refused_total']} message(s), saw {rep['forged_total']} "
                        f"forged under its name", rep, level="warning")
 
-    def bus_down(self) -> bool:
-        """The run's router is gone, or back so recently that the monitor's token may still be
-        on its way (under self.cond). Only a client star has a router process to lose."""
-        if not self.router_seen:
-            return False
-        if self.router_up and self.wall() - self.monitor_lost_at < OUTAGE_LEAD:
-            return True  # the monitor's token went first: the router's loss may be a moment behind
-        return not self.router_up or (not self.monitor_alive and self.wall() - self.router_back_at < RECONNECT_GRACE)
-
     def barrier(self, tick: int) -> None:
         with self.cond:
-            self.barrier_tick = tick  # before the clock goes out: the answer may come at once
-            live_before, losses_before = set(self.live), self.router_losses
+            self.inbox.barrier_tick = tick  # before the clock goes out: the answer may come at once
+            live_before, losses_before = set(self.inbox.live), self.inbox.router_losses
         self.publish_clock(tick, "barrier")
         deadline = self.wall() + self.scenario.monitor["barrier_timeout"]
         next_heartbeat = self.wall() + HOLD_HEARTBEAT
@@ -604,7 +426,7 @@ class WorldService:
             # A router fault is applied at this barrier: while the bus is down nothing can tick
             # (no commands, no acks), so the barrier holds through the outage, and the run goes
             # on at this tick as if no time had passed (exact replay, deploy/sim.py).
-            while tick not in self.acks and (self.monitor_alive or self.bus_down()) and not self.stop.is_set():
+            while tick not in self.inbox.acks and (self.inbox.monitor_alive or self.inbox.bus_down()) and not self.stop.is_set():
                 left = deadline - self.wall()
                 if left <= 0:
                     break
@@ -615,18 +437,18 @@ class WorldService:
                     self.publish_clock(tick, "paused")
                     next_heartbeat = self.wall() + HOLD_HEARTBEAT
                 self.cond.wait(min(left, max(0.0, next_heartbeat - self.wall())))
-            ack = self.acks.pop(tick, None)
+            ack = self.inbox.acks.pop(tick, None)
             if ack is not None:
-                self.barrier_consumed, self.barrier_revision = tick, math.inf
-            for old in [t for t in self.acks if t < tick]:
-                del self.acks[old]
-            outage = self.router_losses != losses_before
+                self.inbox.barrier_consumed, self.inbox.barrier_revision = tick, math.inf
+            for old in [t for t in self.inbox.acks if t < tick]:
+                del self.inbox.acks[old]
+            outage = self.inbox.router_losses != losses_before
         if outage:
             ended = {f.get("target") for f in (ack.applied if ack is not None else [])
                      if isinstance(f, dict) and f.get("kind") in ("kill", "stop")}
             self.forget_outage(live_before, ended)
         if ack is None:
-            if self.monitor_alive and not self.stop.is_set():
+            if self.inbox.monitor_alive and not self.stop.is_set():
                 self.barrier_timeouts += 1
                 log.warning("world: no barrier ack from the monitor for tick %d", tick)
             return
@@ -634,8 +456,8 @@ class WorldService:
             # a promise only from the monitor that answered (a liveliness change since resets it)
             # and never past the stride the protocol allows: a malformed or hostile ack must not
             # let the world run unheld (faults and requests unapplied) for as long as it says
-            if self.monitor_alive and ack.next_barrier > tick + 1:
-                self.next_barrier = min(ack.next_barrier, tick + BARRIER_STRIDE)
+            if self.inbox.monitor_alive and ack.next_barrier > tick + 1:
+                self.inbox.next_barrier = min(ack.next_barrier, tick + BARRIER_STRIDE)
         self.apply_pending()  # liveliness changes the monitor's faults caused, before its verdict
         for f in ack.applied:
             if isinstance(f, dict):
@@ -645,54 +467,30 @@ class WorldService:
     def forget_outage(self, live_before: set[str], ended: set[str] = frozenset()) -> None:
         """After a router outage at a barrier: wait (bounded) for every robot that was live before
         it to be live again (but those a kill or stop at this barrier `ended`, and paused ones,
-        which reconnect once resumed), then drop each one's first loss in the outage and the
-        return after it: the bus's, not the robot's (a body set dead and alive again would lose
-        its last command). Anything after that pair (a kill at the same barrier) stays."""
-        deadline = self.wall() + self.scenario.monitor["fault_timeout"]
+        which reconnect once resumed), then forget the outage's losses and returns
+        (Inbox.forget_outage_flaps)."""
         wanted = live_before - self.paused_robots - set(ended)
-        with self.cond:
-            while not self.stop.is_set() and not wanted <= self.live:
-                left = deadline - self.wall()
-                if left <= 0:
-                    log.warning("world: %s not live again after the router outage",
-                                ", ".join(sorted(wanted - self.live)))
-                    break
-                self.cond.wait(min(left, 0.5))
-            since = self.router_lost_at - OUTAGE_LEAD
-            drop: set[int] = set()
-            for rid in live_before:
-                loss = next((i for i, (r, alive, wall) in enumerate(self.live_events)
-                             if r == rid and not alive and wall >= since), None)
-                if loss is None:
-                    continue
-                back = next((i for i, (r, alive, _) in enumerate(self.live_events) if i > loss and r == rid and alive), None)
-                if back is not None:
-                    drop.update((loss, back))
-            self.live_events = [ev for i, ev in enumerate(self.live_events) if i not in drop]
-            lost = sorted(wanted - self.live)
-        self.event("router_outage", f"bus down at the barrier of tick {self.barrier_tick}; {len(drop) // 2} robot(s) "
-                   f"back", {"tick": self.barrier_tick, "robots_back": len(drop) // 2, "robots_lost": lost})
+        lost = self.inbox.wait_live(wanted, self.wall() + self.scenario.monitor["fault_timeout"], self.stop, step=0.5)
+        if lost:
+            log.warning("world: %s not live again after the router outage", ", ".join(sorted(lost)))
+        back = self.inbox.forget_outage_flaps(live_before)
+        self.event("router_outage", f"bus down at the barrier of tick {self.inbox.barrier_tick}; {back} robot(s) "
+                   f"back", {"tick": self.inbox.barrier_tick, "robots_back": back, "robots_lost": sorted(lost)})
 
     def await_resumed(self, robots: list) -> None:
         """A robot paused longer than its lease lost its liveliness token; it comes back once
         the process runs again. Wait (bounded) for it, or this tick would not wait for the
         resumed robot's command, and whether it did would depend on wall time."""
         wanted = {r for r in robots if r in self.world.agents}
-        if not wanted:
-            return
-        deadline = self.wall() + self.scenario.world["lockstep_deadline"]
-        with self.cond:
-            while not self.stop.is_set() and not wanted <= self.live:
-                left = deadline - self.wall()
-                if left <= 0:
-                    log.warning("world: resumed %s not live again within the deadline", ", ".join(sorted(wanted - self.live)))
-                    break
-                self.cond.wait(left)
+        if wanted:
+            lost = self.inbox.wait_live(wanted, self.wall() + self.scenario.world["lockstep_deadline"], self.stop)
+            if lost:
+                log.warning("world: resumed %s not live again within the deadline", ", ".join(sorted(lost)))
 
     def publish_tick(self, tick: int, clock: bool = True) -> None:
         if self.prof is not None:
-            self.sensors_sent_at[tick] = time.perf_counter()
-            self.sensors_sent_at.pop(tick - 50, None)
+            self.inbox.sensors_sent_at[tick] = time.perf_counter()
+            self.inbox.sensors_sent_at.pop(tick - 50, None)
         truth, sensors = self.world.observe()
         # Only a lockstep robot waits for the broadcasts listed; a realtime one never reads the
         # map, which at N robots is N entries in each of N messages per tick (at 100: 1.3 of
@@ -715,14 +513,14 @@ class WorldService:
         self.bus.publish(keys.truth(self.sid), truth)
 
     def expected(self) -> set[str]:
-        return {r for r in self.world.agents if r in self.live and r not in self.paused_robots}
+        return {r for r in self.world.agents if r in self.inbox.live and r not in self.paused_robots}
 
     def collect_lockstep(self, tick: int) -> dict[str, Command]:
         deadline = self.wall() + self.scenario.world["lockstep_deadline"]
         resend = self.wall() + SENSORS_RESEND
         with self.cond:
             while not self.stop.is_set():
-                waiting = [r for r in self.expected() if (c := self.commands.get(r)) is None or c.tick < tick]
+                waiting = [r for r in self.expected() if (c := self.inbox.commands.get(r)) is None or c.tick < tick]
                 if not waiting:
                     break
                 now = self.wall()
@@ -734,10 +532,10 @@ class WorldService:
                     resend = now + SENSORS_RESEND
                 # _on_command wakes this when the last of them has answered; a liveliness change,
                 # a stop, the deadline or the next resend wake it too, and the set is worked out again
-                self.awaiting, self.awaiting_tick = set(waiting), tick
+                self.inbox.awaiting, self.inbox.awaiting_tick = set(waiting), tick
                 self.cond.wait(max(0.0, min(left, resend - now)))
-            self.awaiting = set()
-            got = {r: c for r, c in self.commands.items() if c.tick == tick}
+            self.inbox.awaiting = set()
+            got = {r: c for r, c in self.inbox.commands.items() if c.tick == tick}
             expected = self.expected()
             # a stop (swarm down, SIGTERM) cut this tick short: nobody waited out a deadline
             missed = [] if self.stop.is_set() else sorted(expected - set(got))
@@ -796,7 +594,7 @@ class WorldService:
                 if left <= 0:
                     break
                 self.cond.wait(left)
-            got, self.commands = self.commands, {}
+            got, self.inbox.commands = self.inbox.commands, {}
         prof = self.prof
         for r in self.expected():
             self.robot_ticks += 1
@@ -821,7 +619,7 @@ class WorldService:
         self.publish_clock(tick, "paused")
         while self.run_paused and not self.stop.is_set():
             with self.cond:
-                if not self.controls:
+                if not self.inbox.controls:
                     self.cond.wait(0.5)
             self.apply_pending()
 
@@ -831,8 +629,8 @@ class WorldService:
         self._incarnation_start = self.wall()
         self.world.reset(self.scenario.seed)
         with self.cond:
-            present = set(self.live)
-            self.live_events.clear()  # the start state already says who is here
+            present = set(self.inbox.live)
+            self.inbox.live_events.clear()  # the start state already says who is here
         for rid in self.world.possible_agents:
             if rid not in present:
                 self.world.set_alive(rid, False)
@@ -845,7 +643,7 @@ class WorldService:
     def start_resumed(self, ck: dict) -> int:
         tick = int(ck["tick"])
         self.world.load_snapshot(ck["world"])
-        self.load_service_state(ck["service"])
+        self.load_service_state(state_from_checkpoint(ck.get("service", {})))
         self.wall_before = float(ck.get("wall_seconds", 0.0))
         self.tick_now = tick
         # wait for the robots whose bodies were alive: the others were gone before the restart
@@ -853,13 +651,13 @@ class WorldService:
         self.wait_for_robots(held)
         self._incarnation_start = self.wall()
         with self.cond:
-            present = set(self.live)
-            self.live_events.clear()
+            present = set(self.inbox.live)
+            self.inbox.live_events.clear()
         for rid in self.world.possible_agents:
             if rid not in self.paused_robots:
                 self.set_alive(rid, rid in present, "liveliness during the restart")
         self.resumed_from.append(tick)
-        log.info("world: resumed from tick %d (checkpoint %s.0/.1)", tick, self.checkpoint_path)
+        log.info("world: resumed from tick %d (checkpoint %s.0/.1)", tick, self.checkpoints.path)
         self.event("run_resumed", f"resumed from tick {tick} after a restart", {
             "from_tick": tick, "ticks_total": self.scenario.ticks, "resumes": list(self.resumed_from),
             "robots": sorted(self.world.agents), "missing": sorted(held - present)})
@@ -867,8 +665,8 @@ class WorldService:
 
     def run(self) -> None:
         self.subscribe()
-        ck = self.find_checkpoint()
-        if ck is None and self.already_ended:
+        ck = self.checkpoints.find(self.world.load_snapshot)
+        if ck is None and self.checkpoints.already_ended:
             self.outcome = "already completed"
             self.ticks_run = self.scenario.ticks
             self.publish_clock(self.scenario.ticks, "end")
@@ -878,59 +676,14 @@ class WorldService:
         period = 1.0 / self.scenario.world["realtime_hz"]
         start = (self._incarnation_start or self.wall()) - first * period  # a resumed realtime run keeps its rate from here
         self.outcome = "stopped"
-        prof = self.prof
-        lap, cpu = time.perf_counter, time.thread_time
+        timer = swarm_bus.SectionTimer(self.prof)
         for tick in range(first, self.scenario.ticks):
             self.tick_now = tick
             if self.stop.is_set():
                 break
-            if prof is not None:
-                prof.tick()
-                t0, c0 = lap(), cpu()
-            if tick % self.checkpoint_every == 0 and not (ck is not None and tick == first):
-                self.save_checkpoint(tick)
-            self.apply_pending()
-            self.wait_while_paused(tick)
-            if prof is not None:
-                t1 = lap()
-                prof.add("cpu:checkpoint_and_pending", cpu() - c0)
-            monitor = False
-            if self.lockstep:
-                with self.cond:
-                    monitor = self.monitor_alive
-                    monitor = monitor and tick >= min(self.next_barrier, self.barrier_revision)
-                if monitor:
-                    self.barrier(tick)
-                self.apply_pending()
-            if prof is not None:
-                t2, c2 = lap(), cpu()
-                prof.add("wait:barrier_round_trip", t2 - t1)
-            if self.stop.is_set():
+            resumed_here = ck is not None and tick == first  # its checkpoint is the one resumed from
+            if not self.run_tick(tick, timer, start + (tick + 1) * period, checkpoint=not resumed_here):
                 break
-            # One clock per tick: the barrier's, when there was one (every process that hears the
-            # clock takes it for the world alive at that tick; a second one per tick cost every
-            # robot a message), else the tick's.
-            self.publish_tick(tick, clock=not monitor)
-            if prof is not None:
-                t3, c3 = lap(), cpu()
-                prof.add("cpu:observe_and_publish", c3 - c2)
-            if self.lockstep:
-                answers = self.collect_lockstep(tick)
-                self.note_sent_activity(answers)  # what was sent, whatever its command link does
-                commands = self.deliver_commands(tick, answers)
-            else:
-                commands = self.collect_realtime(tick, start + (tick + 1) * period)
-                self.note_sent_activity(commands)
-            if prof is not None:
-                c4 = cpu()
-                prof.add("wait:commands", lap() - t3)
-            if self.stop.is_set():
-                break
-            self.report_misses()
-            self.report_refusals()
-            self.world.step(commands)
-            if prof is not None:
-                prof.add("cpu:step_and_reports", cpu() - c4)
             self.ticks_run = tick + 1
         else:
             self.outcome = "completed"
@@ -951,6 +704,45 @@ class WorldService:
         # launcher may see the world gone without its end (seen on a loaded machine: swarm up
         # failed a completed run with "world exited unexpectedly with code 0").
         time.sleep(END_CLOCK_LINGER)
+
+    def run_tick(self, tick: int, timer, due: float, checkpoint: bool = True) -> bool:
+        """One tick: checkpoint, what arrived, the barrier, sensors out, commands in, the step.
+        False when a stop cut it short (the step not taken). `due`: realtime's end of the tick."""
+        timer.start()
+        if checkpoint and self.checkpoints.due(tick):
+            self.save_checkpoint(tick)
+        self.apply_pending()
+        self.wait_while_paused(tick)
+        timer.cpu("cpu:checkpoint_and_pending")
+        monitor = False
+        if self.lockstep:
+            monitor = self.inbox.barrier_due(tick)
+            if monitor:
+                self.barrier(tick)
+            self.apply_pending()
+        timer.wait("wait:barrier_round_trip")
+        if self.stop.is_set():
+            return False
+        # One clock per tick: the barrier's, when there was one (every process that hears the
+        # clock takes it for the world alive at that tick; a second one per tick cost every
+        # robot a message), else the tick's.
+        self.publish_tick(tick, clock=not monitor)
+        timer.cpu("cpu:observe_and_publish")
+        if self.lockstep:
+            answers = self.collect_lockstep(tick)
+            self.note_sent_activity(answers)  # what was sent, whatever its command link does
+            commands = self.deliver_commands(tick, answers)
+        else:
+            commands = self.collect_realtime(tick, due)
+            self.note_sent_activity(commands)
+        timer.wait("wait:commands")
+        if self.stop.is_set():
+            return False
+        self.report_misses()
+        self.report_refusals()
+        self.world.step(commands)
+        timer.cpu("cpu:step_and_reports")
+        return True
 
     def end_fields(self) -> dict:
         return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,
@@ -974,103 +766,8 @@ class WorldService:
             "commands_missing_per_robot": {r: n for r, n in self.world.commands_missing.items() if n},
             "foreign_commands": self.foreign_commands,
             "control_errors": self.control_errors,
-            "resume_note": self.resume_note,
+            "resume_note": self.checkpoints.resume_note,
             "events_published": self.events_published,
-            "checkpoint": {
-                "slots": [f"{self.checkpoint_path}.{i}" for i in (0, 1)] if self.checkpoint_path else None,
-                "every_ticks": self.checkpoint_every, "written": self.checkpoints_written,
-                "sync_interval_s": self.checkpoint_sync, "synced": self.checkpoints_synced,
-                "bytes": self.checkpoint_bytes, "errors": self.checkpoint_errors,
-                "mean_ms": round(1000 * self.checkpoint_seconds / self.checkpoints_written, 3)
-                if self.checkpoints_written else None,
-                "share_of_wall": round(self.checkpoint_seconds / self.wall_seconds, 4) if self.wall_seconds > 0 else None,
-            },
+            "checkpoint": self.checkpoints.summary(self.wall_seconds),
             "bus": self.bus.stats(),
         }
-
-
-def calm_gc() -> None:
-    """Everything built so far (modules, scenario, world) lives as long as the process: out of
-    the collector's sight (gc.freeze), and a young-generation pass every 50,000 container
-    allocations instead of 700. The messages a tick builds are freed by reference counting;
-    the collector only walked them (callgrind, 100 robots: 7 percent of the step)."""
-    gc.freeze()
-    gc.set_threshold(50_000, 20, 100)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m world_service", description="The swarm's world: bodies, targets, sensors, box.")
-    p.add_argument("--scenario", required=True, help="scenario file (.toml or the launcher's .json)")
-    p.add_argument("--swarm-id", required=True, help="swarm id (every key lives under swarm/<id>/)")
-    p.add_argument("--out", default=None,
-                   help="run folder: world.json at exit, world.ckpt (the checkpoint a restart resumes from) every tick")
-    p.add_argument("--no-resume", action="store_true", help="start at tick 0 even if --out holds an unfinished run's checkpoint")
-    p.add_argument("--checkpoint-every", type=int, default=1, metavar="K",
-                   help="checkpoint at every K-th tick (default 1); a restart resumes from the latest one")
-    p.add_argument("--checkpoint-sync", type=float, default=1.0, metavar="S",
-                   help="fsync a checkpoint at most every S wall seconds (default 1; 0 = every one): the others "
-                        "survive a kill of the world, not a machine crash")
-    p.add_argument("--monitor-timeout", type=float, default=None, metavar="S",
-                   help="wall seconds to wait for the monitor before tick 0, so that it records from the first tick "
-                        "(default: the scenario's world.start_timeout; 0 = a run without a monitor)")
-    swarm_bus.add_session_arguments(p)
-    return p
-
-
-def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
-    try:
-        scenario = swarm_bus.load_scenario(args.scenario)
-        world = make_world(scenario)
-        rules = list(scenario.bus["impairments"]) + swarm_bus.impairment_rules_from_args(args)
-        options = swarm_bus.options_from_args(args)
-        keys.check_chunk(args.swarm_id, "swarm id")
-        if args.checkpoint_every < 1:
-            raise ValueError(f"--checkpoint-every must be >= 1, got {args.checkpoint_every}")
-        if not args.checkpoint_sync >= 0:
-            raise ValueError(f"--checkpoint-sync must be >= 0 seconds, got {args.checkpoint_sync}")
-        if args.monitor_timeout is not None and not args.monitor_timeout >= 0:
-            raise ValueError(f"--monitor-timeout must be >= 0 seconds, got {args.monitor_timeout}")
-    except ScenarioError as e:
-        print(f"world_service: {e}", file=sys.stderr)
-        return 2
-    except ValueError as e:
-        print(f"world_service: {e}", file=sys.stderr)
-        return 2
-    service: WorldService | None = None
-    with swarm_bus.open_bus(options, args.swarm_id, "world", lockstep=scenario.mode == "lockstep",
-                            seed=scenario.seed, rules=rules) as bus:
-        service = WorldService(bus, scenario, world, out=args.out, resume=not args.no_resume,
-                               checkpoint_every=args.checkpoint_every, checkpoint_sync=args.checkpoint_sync,
-                               monitor_timeout=args.monitor_timeout)
-        signal.signal(signal.SIGTERM, service.request_stop)
-        signal.signal(signal.SIGINT, service.request_stop)
-        calm_gc()
-        log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
-        refused = disk_full = False
-        try:
-            service.run()
-        except ResumeRefused as e:  # the folder is another run's: leave every file of it as it is
-            refused = True
-            print(f"world_service: {e}", file=sys.stderr)
-            return 2
-        finally:
-            if bus.prof is not None:
-                bus.prof.dump()
-            summary = service.summary()
-            if service.checkpoint_writer is not None:
-                service.checkpoint_writer.close()
-            if args.out and service.outcome != "already completed" and not refused:  # keep the report of the run that completed
-                out = Path(args.out)
-                try:
-                    out.mkdir(parents=True, exist_ok=True)
-                    write_atomic(out / "world.json", json.dumps(summary, indent=2, sort_keys=True))
-                except OSError as e:
-                    if not is_disk_full(e):
-                        raise
-                    log.error("world: cannot write %s: %s (%s)", out / "world.json", e, describe_space(out))
-                    disk_full = True
-    log.info("world: %s after %d ticks (%s ticks/s, %d deadline misses)", summary["outcome"], summary["ticks_run"],
-             summary["ticks_per_s"], summary["deadline_misses"])
-    return DISK_FULL_EXIT if disk_full or service.disk_full else 0

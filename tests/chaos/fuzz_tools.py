@@ -249,8 +249,8 @@ class Receivers:
         robot_key = keys.sensors(sid, "r0")
         table = {
             "sensors": [(B["robot/r0"], robot_key, lambda msg, key: sh.on_sensors(msg), Sensors)],
-            "command": [(B["world"], keys.command(sid, "r1"), w._on_command, Command),
-                        (B["world"], keys.command(sid, "r9"), w._on_command, Command)],
+            "command": [(B["world"], keys.command(sid, "r1"), w.inbox.on_command, Command),
+                        (B["world"], keys.command(sid, "r9"), w.inbox.on_command, Command)],
             "activity": [(B["world"], keys.activity(sid, "r1"), w._on_activity, Activity),
                          (B["monitor"], keys.activity(sid, "r1"), q("activity"), Activity),
                          (B["robot/r0"], keys.activity(sid, "r1"), lambda msg, key: (sh.on_activity(msg), self.brain.on_activity(msg)), Activity)],
@@ -259,12 +259,12 @@ class Receivers:
                       (B["robot/r0"], keys.clock(sid), lambda msg, key: None, ClockMessage),
                       (B["supervisor"], keys.clock(sid), self.launcher.on_clock, ClockMessage)],
             "fault": [(B["monitor"], keys.fault_request(sid), q("fault_request"), Fault)],
-            "barrier_ack": [(B["world"], keys.barrier_ack(sid), w._on_ack, BarrierAck)],
+            "barrier_ack": [(B["world"], keys.barrier_ack(sid), w.inbox.on_ack, BarrierAck)],
             "process_control": [(B["supervisor"], keys.supervisor_control(sid),
                                  lambda msg, key: self.supervisor._handle_control(msg), ProcessControl)],
             "process_report": [(B["monitor"], keys.supervisor_report(sid), q("process_report"), ProcessReport)],
             "impairment": [(b, keys.impairment(sid), b._on_impairment_control, ImpairmentControl) for b in B.values()],
-            "world_control": [(B["world"], keys.world_control(sid), w._on_control, WorldControl)],
+            "world_control": [(B["world"], keys.world_control(sid), w.inbox.on_control, WorldControl)],
             "monitor_status": [(B["supervisor"], keys.monitor_status(sid), self.launcher.on_status, MonitorStatus)],
             "event": [(B["monitor"], keys.event(sid, "world"), q("event"), Event)],
         }
@@ -273,10 +273,10 @@ class Receivers:
     def main_loops(self) -> None:
         """What the processes' main loops do with what the callbacks recorded."""
         w = self.world
-        with w.cond:
-            acks = list(w.acks.values())
-            w.acks.clear()
-            commands = dict(w.commands)
+        with w.inbox.cond:
+            acks = list(w.inbox.acks.values())
+            w.inbox.acks.clear()
+            commands = dict(w.inbox.commands)
         w.apply_pending()
         for ack in acks:
             for f in ack.applied:
@@ -285,7 +285,7 @@ class Receivers:
         got = {r: c for r, c in commands.items() if r in w.world.agents}
         w.note_sent_activity(got)
         w.world.step(got)
-        self.world.commands.clear()
+        self.world.inbox.commands.clear()
         self.monitor.stop_reason = None  # a fuzzed Clock(end) must not end the fuzzing
 
     def errors(self) -> int:

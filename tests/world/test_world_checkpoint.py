@@ -186,26 +186,31 @@ def service(sc, out, sid="s1", **kw):
     return WorldService(bus, sc, make_world(sc), out=out, **kw)
 
 
+def find(svc: WorldService) -> dict | None:
+    """The checkpoint this service would resume from (WorldService.run asks the same)."""
+    return svc.checkpoints.find(svc.world.load_snapshot)
+
+
 def test_which_checkpoint_a_start_resumes(tmp_path):
     sc = scenario()
     s = service(sc, tmp_path)
     s.world.reset(sc.seed)
     s.save_checkpoint(12)
-    assert service(sc, tmp_path).find_checkpoint()["tick"] == 12
-    assert service(sc, tmp_path, resume=False).find_checkpoint() is None
+    assert find(service(sc, tmp_path))["tick"] == 12
+    assert find(service(sc, tmp_path, resume=False)) is None
     # another run's checkpoint is refused: resuming would mix two runs, a fresh start overwrite it
     with pytest.raises(ResumeRefused, match="another scenario"):
-        service(sc.with_overrides(seed=8), tmp_path).find_checkpoint()
+        find(service(sc.with_overrides(seed=8), tmp_path))
     with pytest.raises(ResumeRefused, match="swarm 's1'"):
-        service(sc, tmp_path, sid="s2").find_checkpoint()
-    assert service(sc.with_overrides(seed=8), tmp_path, resume=False).find_checkpoint() is None
+        find(service(sc, tmp_path, sid="s2"))
+    assert find(service(sc.with_overrides(seed=8), tmp_path, resume=False)) is None
     s.save_checkpoint(sc.ticks, ended=True)
     done = service(sc, tmp_path)
-    assert done.find_checkpoint() is None and done.already_ended
+    assert find(done) is None and done.checkpoints.already_ended
     for slot in ("world.ckpt.0", "world.ckpt.1"):
         (tmp_path / slot).write_bytes(b"junk")
     junk = service(sc, tmp_path)
-    assert junk.find_checkpoint() is None and "bad magic" in junk.resume_note
+    assert find(junk) is None and "bad magic" in junk.checkpoints.resume_note
 
 
 def test_deadline_miss_reports_are_rate_limited_and_lose_no_count():

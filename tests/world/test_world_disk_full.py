@@ -43,7 +43,7 @@ def test_a_checkpoint_that_does_not_fit_is_said_once_and_the_world_goes_on(tmpfs
     fill(tmpfs)
     for tick in range(3):
         world.save_checkpoint(tick)  # no exception: the run goes on
-    assert world.checkpoint_errors == 3 and world.checkpoints_written == 0
+    assert world.checkpoints.errors == 3 and world.checkpoints.written == 0
     events = [m for _, m in bus.published if getattr(m, "name", "") == "disk_full"]
     assert len(events) == 1 and events[0].level == "error", bus.published
     assert str(tmpfs / "run") in events[0].text and "left of" in events[0].text

@@ -45,28 +45,28 @@ def _outage(svc, robots, router_known: bool, answer_tick: int | None):
     tokens return, then the monitor answers the barrier."""
     time.sleep(0.1)
     for r in robots:
-        svc._on_alive(f"robot/{r}", False)
-    svc._on_alive("monitor", False)
+        svc.inbox.on_alive(f"robot/{r}", False)
+    svc.inbox.on_alive("monitor", False)
     if router_known:
-        svc._on_alive("router", False)
+        svc.inbox.on_alive("router", False)
         time.sleep(0.3)
-        svc._on_alive("router", True)
+        svc.inbox.on_alive("router", True)
     time.sleep(0.1)
     for r in robots:
-        svc._on_alive(f"robot/{r}", True)
-    svc._on_alive("monitor", True)
+        svc.inbox.on_alive(f"robot/{r}", True)
+    svc.inbox.on_alive("monitor", True)
     if answer_tick is not None:
-        svc._on_ack(BarrierAck(tick=answer_tick, applied=[{"kind": "router", "target": "router"}]), "")
+        svc.inbox.on_ack(BarrierAck(tick=answer_tick, applied=[{"kind": "router", "target": "router"}]), "")
 
 
 def _run(router_known: bool):
     svc = _service()
     robots = sorted(svc.world.possible_agents)
     for r in robots:
-        svc._on_alive(f"robot/{r}", True)
-    svc._on_alive("monitor", True)
+        svc.inbox.on_alive(f"robot/{r}", True)
+    svc.inbox.on_alive("monitor", True)
     if router_known:
-        svc._on_alive("router", True)
+        svc.inbox.on_alive("router", True)
     svc.apply_pending()
     assert sorted(svc.world.agents) == robots
     t = threading.Thread(target=_outage, args=(svc, robots, router_known, 5))

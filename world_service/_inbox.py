@@ -1,0 +1,180 @@
+"""What the world's Zenoh callbacks hand its main loop, under one condition variable.
+
+Callbacks run on Zenoh's threads: they only record what arrived and wake the main loop
+(docs/architecture.md); every change to the world happens on the main thread at a tick
+boundary, so a lockstep run depends only on what arrived, not on when. The inbox holds
+those arrivals (commands, barrier acks, world controls, liveliness of robots, monitor and
+router) and the waits on them; it changes no world state itself.
+
+Pure of Zenoh: the callbacks take decoded messages and process names.
+"""
+
+from __future__ import annotations
+
+import math
+import threading
+import time
+from typing import Callable
+
+from swarm_bus import Command
+
+# A router fault (docs/architecture.md "Router faults"): every token vanishes when the router does,
+# the robots' a moment before its own; those losses (and the returns after it) are the outage's.
+OUTAGE_LEAD = 0.25  # wall seconds before the router's loss that a robot's loss still belongs to it
+RECONNECT_GRACE = 5.0  # wall seconds after the router is back that a held barrier waits for the monitor
+
+
+class Inbox:
+    def __init__(self, robot_ids, wall: Callable[[], float] = time.monotonic, prof=None):
+        self.robot_ids = frozenset(robot_ids)
+        self.wall = wall
+        self.cond = threading.Condition()  # RLock inside: a signal handler may take it on the main thread
+        self.commands: dict[str, Command] = {}  # robot -> its newest command
+        # collect_lockstep: the robots whose command for awaiting_tick has not come yet
+        self.awaiting: set[str] = set()
+        self.awaiting_tick = 0
+        self.live: set[str] = set()
+        self.live_events: list[tuple[str, bool, float]] = []  # (robot, alive, wall time)
+        self.monitor_alive = False
+        self.monitor_lost_at = -math.inf
+        # the run's router process (a client star), as its liveliness token shows it
+        self.router_seen = False
+        self.router_up = False
+        self.router_lost_at = 0.0
+        self.router_back_at = 0.0
+        self.router_losses = 0
+        self.acks: dict = {}  # tick -> BarrierAck
+        self.controls: list = []  # WorldControls not yet applied
+        self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
+        # BarrierAck.next_barrier of the latest answer: no barrier before it (nothing is due there);
+        # 0 again whenever the monitor's liveliness changes (a new monitor has promised nothing)
+        self.next_barrier = 0
+        # A run-time fault request for a tick inside that stride: the monitor answers the barrier
+        # again with a lower next_barrier (docs/protocol.md), which holds until the next barrier.
+        self.barrier_consumed: int | None = None  # the barrier whose answer the world has taken
+        self.barrier_revision: float = math.inf
+        self.prof = prof  # SWARM_PROFILE: command latency, from sensors_sent_at
+        self.sensors_sent_at: dict[int, float] = {}  # SWARM_PROFILE only: tick -> perf_counter of its sensors
+
+    # --- checks and callbacks (Zenoh threads: record and wake, nothing more) ----
+    def check_ack(self, msg, key: str) -> str | None:
+        if msg.src != "monitor":
+            return "not from the monitor"
+        outstanding = self.barrier_tick
+        if outstanding is None or msg.tick > outstanding:
+            return "no barrier outstanding for its tick"
+        return None
+
+    def on_command(self, msg, key: str) -> None:
+        rid = msg.robot
+        prof = self.prof
+        if prof is not None:  # SWARM_PROFILE: sensors out -> command in, per robot-tick
+            sent = self.sensors_sent_at.get(msg.tick)
+            if sent is not None:
+                prof.sample("command_latency_ms", 1000.0 * (time.perf_counter() - sent))
+        with self.cond:
+            old = self.commands.get(rid)
+            if old is None or msg.tick >= old.tick:
+                self.commands[rid] = msg
+                # Wake the main loop only for the last command it waits for (collect_lockstep):
+                # a wake per command cost a thread switch and an O(N) check each, N^2 per tick;
+                # realtime waits for its deadline, not for commands.
+                awaiting = self.awaiting
+                if rid in awaiting and msg.tick >= self.awaiting_tick:
+                    awaiting.discard(rid)
+                    if not awaiting:
+                        self.cond.notify_all()
+
+    def on_alive(self, name: str, alive: bool) -> None:
+        with self.cond:
+            if name == "monitor":
+                if self.monitor_alive and not alive:
+                    self.monitor_lost_at = self.wall()
+                self.monitor_alive = alive
+                self.next_barrier = 0
+            elif name == "router":
+                self.router_seen = True
+                if self.router_up and not alive:
+                    self.router_losses += 1
+                    self.router_lost_at = self.wall()
+                elif alive and not self.router_up:
+                    self.router_back_at = self.wall()
+                self.router_up = alive
+            elif name.startswith("robot/"):
+                rid = name[len("robot/"):]
+                if rid in self.robot_ids:
+                    (self.live.add if alive else self.live.discard)(rid)
+                    self.live_events.append((rid, alive, self.wall()))
+            self.cond.notify_all()
+
+    def on_ack(self, msg, key: str) -> None:
+        with self.cond:
+            if msg.tick < (self.barrier_tick or 0):
+                return  # the answer to a barrier that timed out: too late to apply
+            if msg.tick == self.barrier_consumed:
+                # a revision only ever lowers the promise: more barriers, never fewer (nor a fault twice)
+                self.barrier_revision = min(self.barrier_revision, max(msg.tick + 1, msg.next_barrier))
+                return
+            self.acks[msg.tick] = msg
+            self.cond.notify_all()
+
+    def on_control(self, msg, key: str) -> None:
+        with self.cond:
+            self.controls.append(msg)
+            self.cond.notify_all()
+
+    def wake(self) -> None:
+        with self.cond:
+            self.cond.notify_all()
+
+    # --- what the main loop asks -----------------------------------------------
+    def take_pending(self) -> tuple[list, list]:
+        """(liveliness events, world controls) that came since the last call."""
+        with self.cond:
+            events, self.live_events = self.live_events, []
+            controls, self.controls = self.controls, []
+        return events, controls
+
+    def barrier_due(self, tick: int) -> bool:
+        """Lockstep: whether tick holds a barrier (a monitor is alive and nothing it promised skips it)."""
+        with self.cond:
+            return self.monitor_alive and tick >= min(self.next_barrier, self.barrier_revision)
+
+    def bus_down(self) -> bool:
+        """The run's router is gone, or back so recently that the monitor's token may still be
+        on its way (under self.cond). Only a client star has a router process to lose."""
+        if not self.router_seen:
+            return False
+        if self.router_up and self.wall() - self.monitor_lost_at < OUTAGE_LEAD:
+            return True  # the monitor's token went first: the router's loss may be a moment behind
+        return not self.router_up or (not self.monitor_alive and self.wall() - self.router_back_at < RECONNECT_GRACE)
+
+    def wait_live(self, wanted: set[str], deadline: float, stop: threading.Event, step: float | None = None) -> set[str]:
+        """Wait until every robot of `wanted` is live (or the deadline, or a stop); the ones still
+        missing. `step`: wake at least this often (a wait that must notice a stop set elsewhere)."""
+        with self.cond:
+            while not stop.is_set() and not wanted <= self.live:
+                left = deadline - self.wall()
+                if left <= 0:
+                    break
+                self.cond.wait(left if step is None else min(left, step))
+            return set(wanted - self.live)
+
+    def forget_outage_flaps(self, live_before: set[str]) -> int:
+        """After a router outage: drop each robot's first loss in the outage and the return after
+        it (the bus's, not the robot's: a body set dead and alive again would lose its last
+        command); anything after that pair (a kill at the same barrier) stays. Returns how many
+        robots came back so."""
+        with self.cond:
+            since = self.router_lost_at - OUTAGE_LEAD
+            drop: set[int] = set()
+            for rid in live_before:
+                loss = next((i for i, (r, alive, wall) in enumerate(self.live_events)
+                             if r == rid and not alive and wall >= since), None)
+                if loss is None:
+                    continue
+                back = next((i for i, (r, alive, _) in enumerate(self.live_events) if i > loss and r == rid and alive), None)
+                if back is not None:
+                    drop.update((loss, back))
+            self.live_events = [ev for i, ev in enumerate(self.live_events) if i not in drop]
+        return len(drop) // 2
