@@ -101,7 +101,7 @@ def make_fig21(out: Path, *, quick: bool = False, workers: int = 1,
         seeds += "; seeds 1-3 give the same pushes" if same else "; WARNING: seeds 1-3 differ"
     plot_motivation(_observer(s, run), out / "fig21.png",
                     title="Fig. 21 (ours): Experiment 1, GREEN killed during a push at 93.5 s and restarted at 193.5 s "
-                          "(dashed: threshold)", dpi=110, clip=1.25)
+                          "(dashed: threshold)", dpi=110)
     a4, a6 = ablation[4.0], ablation[6.0]
     rows = [
         ("delta_slow(BLUE, GREEN) for push_left", f"{fig['delta_slow']:.3f}/s (theta / learned 4.0 s)",
@@ -149,7 +149,7 @@ def make_fig23(out: Path, *, quick: bool = False, workers: int = 1,
         seeds += "; seeds 1-3 give the same pushes" if same else "; WARNING: seeds 1-3 differ"
     plot_motivation(_observer(s, run), out / "fig23.png",
                     title="Fig. 23 (ours): Experiment 2, GREEN killed at 80 s, GENGHIS joins at 85 s, BLUE killed at 200 s "
-                          "(dashed: threshold)", dpi=110, clip=1.25)
+                          "(dashed: threshold)", dpi=110)
     rows = [
         ("delta_slow(BLUE, GREEN) / delta_slow(BLUE, GENGHIS)", f"{fig['delta_slow_green']:.3f} / {fig['delta_slow_genghis']:.3f} per s",
          f"{1 / sa.alliance['initial_task_time']:.3f} / {1 / sa.alliance['initial_task_time']:.3f} per s", "they \"differ somewhat\""),

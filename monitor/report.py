@@ -106,6 +106,7 @@ class RunObserver:
         self.last_tick = -1
         self.n_targets = 0
         self.trajectories: dict[str, _Series] = {}  # robot -> (tick, x, y, alive)
+        self.observing: dict[str, _Series] = {}  # robot -> (tick, targets it observes): CMOMMT's plot
         self.target_paths: list[_Series] = []
         self.robots: dict[str, _RobotObs] = {}
         self.faults: list[dict] = []
@@ -154,6 +155,8 @@ class RunObserver:
                 x, y = truth.poses[i][0], truth.poses[i][1]
                 alive = bool(truth.alive[i]) if i < len(truth.alive) else False
                 self.trajectories.setdefault(rid, _Series()).add((truth.tick, x, y, alive))
+                if i < len(truth.observing):
+                    self.observing.setdefault(rid, _Series()).add((truth.tick, len(truth.observing[i])))
         while len(self.target_paths) < len(truth.targets):
             self.target_paths.append(_Series())
         for j, pos in enumerate(truth.targets):

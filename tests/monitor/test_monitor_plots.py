@@ -57,4 +57,4 @@ def test_plots_of_a_run_with_a_dead_window(tmp_path, monkeypatch):
     # the motivation of r1 (its panel is labelled r1): no segment joins a point before the death to one after
     (xs,) = [xs for ax, xs, ys in lines if ax.get_ylabel().startswith("r1")]
     k = next(i for i, x in enumerate(xs) if isinstance(x, float) and math.isnan(x))
-    assert max(x for x in xs[:k]) < 1.0 + 1e-9 and min(x for x in xs[k + 1:]) >= 3.0 - 1e-9
+    assert max(x for x in xs[:k]) < 10 and min(x for x in xs[k + 1:]) >= 30  # ticks, as every time axis
