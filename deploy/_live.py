@@ -12,6 +12,9 @@ world's truth, the robots' activity and every event, and logs:
 | `/faults` | each fault the monitor applied or refused (its events `fault_*`, `applied`), as the event's fields | JSON |
 | `/events` | every event | JSON |
 
+The first three are monitor/_foxglove.py's, which `swarm trace --mcap` writes too: one
+Foxglove layout (docs/foxglove-layout.json) opens a live run and a recording alike.
+
 Scene units: metres in Foxglove's 3D panel; `--scale` metres per arena unit
 (default 0.001: the CMOMMT disc of radius 5000 is 10 m across). Needs the
 optional `foxglove-sdk` (`pip install 'alliance-swarm[live]'`).
@@ -20,48 +23,18 @@ optional `foxglove-sdk` (`pip install 'alliance-swarm[live]'`).
 from __future__ import annotations
 
 import argparse
-import math
 import signal
 import sys
 import threading
 
 import swarm_bus
+from monitor._foxglove import JSON_TOPICS, FractionTopic, json_schema, motivation_message, scene_update
+from monitor._foxglove import observed_fraction, scene_spheres  # noqa: F401  (the live view's pure parts)
 from swarm_bus import Activity, Event, Truth, keys
 
 JSON_OBJECT = {"type": "object"}
-SCHEMAS = {
-    "/observed_fraction": {"type": "object", "properties": {
-        "tick": {"type": "integer"}, "time": {"type": "number"}, "fraction": {"type": "number"},
-        "running_mean": {"type": "number"}, "robots_alive": {"type": "integer"}}},
-    "/motivation": {"type": "object", "properties": {
-        "robot": {"type": "string"}, "tick": {"type": "integer"}, "time": {"type": "number"},
-        "behaviour": {"type": "string"}, "threshold": {"type": "number"},
-        "motivation": {"type": "object", "additionalProperties": {"type": "number"}}}},
-    "/faults": JSON_OBJECT,
-    "/events": JSON_OBJECT,
-}
-
-
-def observed_fraction(truth: Truth) -> float:
-    """Fraction of targets inside some alive robot's sensing range (a row of B(t) per robot)."""
-    if not truth.targets:
-        return 0.0
-    seen = set()
-    for alive, row in zip(truth.alive, truth.observing):
-        if alive:
-            seen.update(row)
-    return len(seen) / len(truth.targets)
-
-
-def scene_spheres(truth: Truth, scale: float) -> list[tuple[str, float, float, tuple[float, float, float, float], float]]:
-    """(id, x m, y m, rgba, diameter m) of every robot and target: the pure part of /scene."""
-    out = []
-    for rid, pose, alive in zip(truth.robot_ids, truth.poses, truth.alive):
-        colour = (0.1, 0.5, 1.0, 1.0) if alive else (0.5, 0.5, 0.5, 0.6)
-        out.append((f"robot/{rid}", pose[0] * scale, pose[1] * scale, colour, 150 * scale))
-    for j, (x, y) in enumerate(truth.targets):
-        out.append((f"target/{j}", x * scale, y * scale, (0.9, 0.1, 0.1, 1.0), 100 * scale))
-    return out
+# /scene, /observed_fraction and /motivation are monitor._foxglove's, which the MCAP export writes too
+SCHEMAS = {**JSON_TOPICS, "/faults": JSON_OBJECT, "/events": JSON_OBJECT}
 
 
 class LiveView:
@@ -72,39 +45,24 @@ class LiveView:
         self.fg = foxglove
         self.scale, self.arena_radius = scale, arena_radius
         self.scene = SceneUpdateChannel("/scene", context=context)
-        self.json = {t: foxglove.Channel(t, schema=s, message_encoding="json", context=context) for t, s in SCHEMAS.items()}
-        self.lock = threading.Lock()
-        self.fractions: list[float] = []
+        def schema(topic: str):
+            if topic not in JSON_TOPICS:
+                return SCHEMAS[topic]
+            name, encoding, data = json_schema(topic)  # named as the recording names it
+            return foxglove.Schema(name=name, encoding=encoding, data=data)
 
-    def _sphere(self, m, x, y, rgba, d):
-        return m.SpherePrimitive(pose=m.Pose(position=m.Vector3(x=x, y=y, z=0.0),
-                                             orientation=m.Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)),
-                                 size=m.Vector3(x=d, y=d, z=d), color=m.Color(r=rgba[0], g=rgba[1], b=rgba[2], a=rgba[3]))
+        self.json = {t: foxglove.Channel(t, schema=schema(t), message_encoding="json", context=context) for t in SCHEMAS}
+        self.lock = threading.Lock()
+        self.fraction = FractionTopic()
 
     def on_truth(self, truth: Truth, key: str) -> None:
-        from foxglove import messages as m
-
-        frac = observed_fraction(truth)
         with self.lock:
-            self.fractions.append(frac)
-            mean = sum(self.fractions) / len(self.fractions)
-        self.json["/observed_fraction"].log({"tick": truth.tick, "time": truth.time, "fraction": frac,
-                                             "running_mean": mean, "robots_alive": sum(truth.alive)})
-        entities = [m.SceneEntity(frame_id="arena", id=ident, spheres=[self._sphere(m, x, y, rgba, d)])
-                    for ident, x, y, rgba, d in scene_spheres(truth, self.scale)]
-        if self.arena_radius:
-            r = self.arena_radius * self.scale
-            rim = [m.Point3(x=r * math.cos(2 * math.pi * k / 64), y=r * math.sin(2 * math.pi * k / 64), z=0.0)
-                   for k in range(65)]
-            entities.append(m.SceneEntity(frame_id="arena", id="arena", lines=[m.LinePrimitive(
-                type=m.LinePrimitiveLineType.LineStrip, points=rim, thickness=0.02,
-                color=m.Color(r=0.6, g=0.6, b=0.6, a=1.0))]))
-        self.scene.log(m.SceneUpdate(entities=entities))
+            msg = self.fraction.message(truth)
+        self.json["/observed_fraction"].log(msg)
+        self.scene.log(scene_update(truth, self.scale, self.arena_radius))
 
     def on_activity(self, act: Activity, key: str) -> None:
-        self.json["/motivation"].log({"robot": act.robot, "tick": act.tick, "time": act.time,
-                                      "behaviour": act.behaviour, "threshold": act.threshold,
-                                      "motivation": dict(act.motivation)})
+        self.json["/motivation"].log(motivation_message(act))
 
     def on_event(self, ev: Event, key: str) -> None:
         fields = ev.to_fields()

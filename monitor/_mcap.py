@@ -12,7 +12,13 @@ else its tick x tick seconds, else the run time of the latest record before it
 in wall time), so the viewer's timeline is the run's; ``publish_time`` is the
 wall clock at which the monitor recorded it.
 
-Needs the optional ``mcap`` package (``pip install 'alliance-swarm[mcap]'``).
+Beside those raw channels, the topics the live view serves (monitor/_foxglove.py): ``/scene``
+(foxglove.SceneUpdate), ``/observed_fraction`` and ``/motivation``, built from the recorded
+truths and activity by the same code and with the same schemas, so that one Foxglove layout
+(docs/foxglove-layout.json) opens a live run and its recording.
+
+Needs the optional ``mcap`` package (``pip install 'alliance-swarm[mcap]'``); ``/scene`` also
+needs foxglove-sdk (in that extra too), without which it is left out and said so.
 """
 
 from __future__ import annotations
@@ -126,9 +132,60 @@ def run_times(records: list[dict], tick_seconds: float | None = None) -> list[fl
     return out
 
 
+def scene_available() -> bool:
+    try:
+        import foxglove.messages  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+class _LiveTopics:
+    """The live view's topics from recorded records: (topic, JSON or protobuf bytes) per record."""
+
+    def __init__(self, writer, scale: float, arena_radius: float | None, scene: bool):
+        from ._foxglove import JSON_TOPICS, SCENE_TOPIC, FractionTopic, json_schema, scene_schema
+
+        self.scale, self.arena_radius = scale, arena_radius
+        self.fraction = FractionTopic()
+        self.channels = {}
+        for topic in JSON_TOPICS:
+            name, encoding, data = json_schema(topic)
+            sid = writer.register_schema(name=name, encoding=encoding, data=data)
+            self.channels[topic] = writer.register_channel(topic=topic, message_encoding="json", schema_id=sid)
+        if scene:
+            name, encoding, data = scene_schema()
+            sid = writer.register_schema(name=name, encoding=encoding, data=data)
+            self.channels[SCENE_TOPIC] = writer.register_channel(topic=SCENE_TOPIC, message_encoding="protobuf",
+                                                                 schema_id=sid)
+
+    def messages(self, rec: dict) -> list[tuple[str, bytes]]:
+        from swarm_bus import Activity, Truth
+
+        from ._foxglove import SCENE_TOPIC, motivation_message, scene_update
+        from ._service import message_from_record
+
+        if rec.get("rec") not in ("truth", "activity"):
+            return []
+        msg = message_from_record(rec)
+        if isinstance(msg, Truth):
+            out = [("/observed_fraction", json.dumps(self.fraction.message(msg)).encode())]
+            if SCENE_TOPIC in self.channels:
+                out.append((SCENE_TOPIC, scene_update(msg, self.scale, self.arena_radius).encode()))
+            return out
+        if isinstance(msg, Activity):
+            return [("/motivation", json.dumps(motivation_message(msg)).encode())]
+        return []
+
+
 def to_mcap(records: Iterable[dict], path: str | Path, *, tick_seconds: float | None = None,
-            metadata: dict[str, str] | None = None) -> Counter:
-    """Write `records` (a trace's, in file order) to an MCAP file; returns messages per kind."""
+            metadata: dict[str, str] | None = None, arena_radius: float | None = None,
+            scale: float | None = None) -> Counter:
+    """Write `records` (a trace's, in file order) to an MCAP file; returns messages per kind
+    (the live view's topics under their names: scene, observed_fraction, motivation).
+    `arena_radius`, `scale`: /scene's rim and metres per arena unit, as `swarm live` takes them."""
+    from ._foxglove import DEFAULT_SCALE
+
     try:
         from mcap.writer import Writer
     except ImportError:
@@ -148,6 +205,8 @@ def to_mcap(records: Iterable[dict], path: str | Path, *, tick_seconds: float | 
             schema["$schema"] = "https://json-schema.org/draft/2020-12/schema"
             sid = w.register_schema(name=kind, encoding="jsonschema", data=json.dumps(schema).encode())
             channels[kind] = w.register_channel(topic=f"/{kind}", message_encoding="json", schema_id=sid)
+        live = _LiveTopics(w, DEFAULT_SCALE if scale is None else scale, arena_radius, scene_available())
+        derived = 0
         for i, (rec, run) in enumerate(zip(records, times)):
             kind = str(rec.get("rec", "?"))
             wall = rec.get("wall")
@@ -156,6 +215,11 @@ def to_mcap(records: Iterable[dict], path: str | Path, *, tick_seconds: float | 
             w.add_message(channel_id=channels[kind], log_time=int(run * 1e9), publish_time=wall_ns, data=data,
                           sequence=i)
             counts[kind] += 1
+            for topic, payload in live.messages(rec):  # at the run time of the record they come from
+                w.add_message(channel_id=live.channels[topic], log_time=int(run * 1e9), publish_time=wall_ns,
+                              data=payload, sequence=derived)
+                derived += 1
+                counts[topic[1:]] += 1
         if metadata:
             w.add_metadata("run", {str(k): str(v) for k, v in metadata.items()})
         w.finish()

@@ -53,6 +53,15 @@ def _summary(rec: dict, start_wall: float | None = None) -> str:
     return " ".join(parts)
 
 
+def _arena_radius(folder) -> float:
+    """The run's arena radius from its scenario.json, for /scene's rim (swarm live's default, 5000, else)."""
+    try:
+        r = json.loads((folder / "scenario.json").read_text()).get("world", {}).get("arena_radius")
+    except (OSError, ValueError, AttributeError):
+        r = None
+    return float(r) if isinstance(r, (int, float)) and not isinstance(r, bool) and r > 0 else 5000.0
+
+
 def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> int:
     out = out or sys.stdout
     ap = argparse.ArgumentParser(prog="swarm trace", description="Print or export a run's trace.rec")
@@ -89,15 +98,17 @@ def trace_main(argv: Sequence[str] | None = None, out: TextIO | None = None) -> 
     if args.tail is not None:
         recs = recs[-args.tail:] if args.tail > 0 else []
     if args.mcap:
-        from ._mcap import McapMissing, to_mcap
+        from ._mcap import McapMissing, scene_available, to_mcap
 
         try:
-            counts = to_mcap(recs, args.mcap, metadata={"trace": str(path)})
+            counts = to_mcap(recs, args.mcap, metadata={"trace": str(path)}, arena_radius=_arena_radius(path.parent))
         except McapMissing as e:
             print(f"swarm trace: {e}", file=sys.stderr)
             return 2
         out.write(f"wrote {args.mcap}: {sum(counts.values())} messages on {len(counts)} channels "
                   f"({', '.join(f'/{k} {n}' for k, n in sorted(counts.items()))})\n")
+        if not scene_available():
+            out.write("no /scene: it needs foxglove-sdk (pip install 'alliance-swarm[mcap]')\n")
     elif args.json:
         for r in recs:
             out.write(json.dumps(r, sort_keys=True, default=str) + "\n")

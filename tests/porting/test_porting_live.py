@@ -155,7 +155,9 @@ def test_a_realtime_run_served_live_then_recorded(tmp_path):
         topics = {c.topic for c in reader.get_summary().channels.values()}
         counts = Counter(ch.topic[1:] for _, ch, _ in reader.iter_messages())
     want = Counter(r["rec"] for r in scan(out / "trace.rec").records)
+    live = {t: counts.pop(t) for t in ("scene", "observed_fraction", "motivation")}  # the live view's topics
     assert {"/truth", "/activity", "/event"} <= topics and counts == want and want["truth"] >= 70
+    assert live["scene"] == live["observed_fraction"] == want["truth"] and live["motivation"] == want["activity"]
     # and the plots again from the trace alone, with the score the monitor reported
     report = json.loads((out / "report.json").read_text())
     assert observer_from_run(out).cmommt.A == pytest.approx(report["cmommt"]["A"])

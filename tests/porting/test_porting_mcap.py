@@ -53,7 +53,8 @@ def read_mcap(path):
         summary = reader.get_summary()
         channels = {c.topic: c for c in summary.channels.values()}
         schemas = {s.id: s for s in summary.schemas.values()}
-        msgs = [(ch.topic, m.log_time, json.loads(m.data)) for _, ch, m in reader.iter_messages(log_time_order=False)]
+        msgs = [(ch.topic, m.log_time, json.loads(m.data)) for _, ch, m in reader.iter_messages(log_time_order=False)
+                if ch.topic not in LIVE_TOPICS]  # the raw channels (the live view's: their own test)
     return channels, schemas, msgs
 
 
@@ -65,9 +66,9 @@ def test_every_kind_is_a_channel_with_the_traces_counts(tmp_path):
     assert trace_main([str(trace), "--mcap", str(out)], out=buf) == 0
     channels, schemas, msgs = read_mcap(out)
     want = Counter(r["rec"] for r in scan(trace).records)
-    assert set(channels) == {f"/{k}" for k in want}
+    assert set(channels) - set(LIVE_TOPICS) == {f"/{k}" for k in want}
     assert Counter(t[1:] for t, _, _ in msgs) == want
-    for c in channels.values():
+    for c in (c for t, c in channels.items() if t not in LIVE_TOPICS):
         s = schemas[c.schema_id]
         assert c.message_encoding == "json" and s.encoding == "jsonschema"
         assert json.loads(s.data)["type"] == "object"
@@ -124,3 +125,140 @@ def test_swarm_plot_from_a_trace_alone(tmp_path, capsys):
     assert (tmp_path / "plots" / "observed_fraction.png").stat().st_size > 0
     (tmp_path / "junk").write_bytes(b"junk" * 10)
     assert plot_main([str(tmp_path / "junk")]) == 2 and "not a trace" in capsys.readouterr().err
+
+
+LIVE_TOPICS = ("/scene", "/observed_fraction", "/motivation")
+
+
+def protobuf_strings(data: bytes, depth: int = 0) -> list[str]:
+    """Every length-delimited field of a protobuf message that is text, nested messages walked:
+    a check that the bytes are well-formed protobuf (it raises on a malformed one)."""
+    out, i = [], 0
+
+    def varint():
+        nonlocal i
+        shift = value = 0
+        while True:
+            b = data[i]
+            i += 1
+            value |= (b & 0x7F) << shift
+            shift += 7
+            if not b & 0x80:
+                return value
+
+    while i < len(data):
+        wire = varint() & 7
+        if wire == 0:
+            varint()
+        elif wire == 1:
+            i += 8
+        elif wire == 5:
+            i += 4
+        elif wire == 2:
+            n = varint()
+            chunk, i = data[i:i + n], i + n
+            try:
+                out.extend(protobuf_strings(chunk, depth + 1) if depth < 8 else [])
+            except (IndexError, ValueError):
+                pass  # not a message: text or packed numbers
+            try:
+                text = chunk.decode()
+                if text.isprintable() and text:
+                    out.append(text)
+            except UnicodeDecodeError:
+                pass
+        else:
+            raise ValueError(f"wire type {wire}")
+        if i > len(data):
+            raise IndexError("past the end")
+    return out
+
+
+def test_the_live_views_topics_are_recorded_with_its_schemas_and_its_messages(tmp_path):
+    """`swarm trace --mcap` writes /scene, /observed_fraction and /motivation beside the raw
+    channels: the schemas the live view advertises (name, encoding, bytes) and, for the same
+    truths and activity, the very messages the live view logs (its output recorded by
+    foxglove-sdk's own MCAP sink), so a layout made on a live run opens the recording."""
+    foxglove = pytest.importorskip("foxglove")
+    from deploy._live import LiveView
+    from monitor._service import message_from_record
+
+    trace = tmp_path / "trace.rec"
+    write_trace(trace)
+    out = tmp_path / "run.mcap"
+    assert trace_main([str(trace), "--mcap", str(out)], out=io.StringIO()) == 0
+
+    # the live view fed the same messages, its channels written by the SDK's own MCAP sink
+    ctx = foxglove.Context()
+    live_file = tmp_path / "live.mcap"
+    writer = foxglove.open_mcap(str(live_file), context=ctx)
+    view = LiveView(0.001, 5000.0, context=ctx)
+    for rec in scan(trace).records:
+        msg = message_from_record(rec)
+        if isinstance(msg, Truth):
+            view.on_truth(msg, "swarm/s/world/truth")
+        elif isinstance(msg, Activity):
+            view.on_activity(msg, "swarm/s/robot/r0/activity")
+    writer.close()
+
+    def topics_of(path):
+        with open(path, "rb") as f:
+            reader = make_reader(f)
+            summary = reader.get_summary()
+            schemas = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
+            encodings = {c.topic: c.message_encoding for c in summary.channels.values()}
+            msgs: dict = {}
+            for _, ch, m in reader.iter_messages(log_time_order=False):
+                msgs.setdefault(ch.topic, []).append(m.data)
+        return schemas, encodings, msgs
+
+    ours, our_enc, our_msgs = topics_of(out)
+    theirs, their_enc, their_msgs = topics_of(live_file)
+    assert {"/truth", "/activity"} <= set(ours)  # the raw channels stay
+    for topic in LIVE_TOPICS:
+        assert (ours[topic].name, ours[topic].encoding, ours[topic].data) == \
+            (theirs[topic].name, theirs[topic].encoding, theirs[topic].data), topic
+        assert our_enc[topic] == their_enc[topic]
+        assert our_msgs[topic] == their_msgs[topic], topic  # byte for byte what the live view sent
+    assert ours["/scene"].name == "foxglove.SceneUpdate" and ours["/scene"].encoding == "protobuf"
+    fractions = [json.loads(d) for d in our_msgs["/observed_fraction"]]
+    assert [f["tick"] for f in fractions] == list(range(5)) and {f["fraction"] for f in fractions} == {1.0}
+    motivations = [json.loads(d) for d in our_msgs["/motivation"]]
+    assert [m["motivation"]["track"] for m in motivations] == pytest.approx([0.0, 0.2, 0.4])
+    assert {"robot/r0", "target/0", "arena"} <= set(protobuf_strings(our_msgs["/scene"][0]))
+
+
+def test_the_shipped_foxglove_layout_reads_only_what_live_and_recorded_share():
+    """docs/foxglove-layout.json (Foxglove: Layouts -> Import from file): every panel it
+    places is configured, and every topic and field it reads is one of the three topics
+    the live view serves and the MCAP export writes, with that field in their schema."""
+    import re
+
+    from monitor._foxglove import JSON_TOPICS
+    from tests.conftest import REPO
+
+    layout = json.loads((REPO / "docs" / "foxglove-layout.json").read_text())
+    placed = []
+
+    def walk(node):
+        if isinstance(node, str):
+            placed.append(node)
+        else:
+            walk(node["first"])
+            walk(node["second"])
+
+    walk(layout["layout"])
+    assert sorted(placed) == sorted(layout["configById"])
+    read = set()
+    for cfg in layout["configById"].values():
+        read |= {(t, None) for t in cfg.get("topics", {})}
+        for p in cfg.get("paths", []):
+            m = re.fullmatch(r"(/\w+)(\{[^}]*\})?\.(\w+)(\.\w+)?", p["value"])
+            assert m, p["value"]
+            read.add((m.group(1), m.group(3)))
+    assert {t for t, _ in read} == set(LIVE_TOPICS)
+    for topic, field in read:
+        if field is not None:
+            assert field in JSON_TOPICS[topic]["properties"], (topic, field)
+    assert all("robot" in f for f in [p["value"] for p in layout["configById"]["Plot!motivation"]["paths"]])
+    assert layout["globalVariables"]["robot"]

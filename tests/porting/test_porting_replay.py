@@ -117,7 +117,9 @@ def test_mcap_has_the_sensors_and_command_channels_with_the_traces_counts(run, t
         reader = make_reader(f)
         got = Counter(ch.topic for _, ch, _ in reader.iter_messages())
     assert got["/sensors"] == counts["sensors"] > 0 and got["/command"] == counts["command"] > 0
+    live = {t: got.pop(t) for t in ("/scene", "/observed_fraction", "/motivation")}  # the live view's, beside
     assert got == Counter({f"/{k}": n for k, n in counts.items()})
+    assert live == {"/scene": counts["truth"], "/observed_fraction": counts["truth"], "/motivation": counts["activity"]}
 
 
 def test_sampled_recording_and_a_replay_that_cannot_be_exact(tmp_path):
