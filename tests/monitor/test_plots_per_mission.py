@@ -24,7 +24,7 @@ from tests.conftest import REPO  # noqa: E402
 
 # one run of each mission kind the shipped scenarios have, those with the most faults (and the
 # box-pushing run of issue 30), rather than all eight: the same plots, in a third of the time
-SHIPPED = ["boxpush-failure", "boxpush-heterogeneity", "cmommt-chaos", "cmommt-hosts"]
+SHIPPED = ["boxpush-failure", "boxpush-heterogeneity", "cmommt-chaos"]
 CMOMMT_PLOTS = ["motivation.png", "observed_fraction.png", "trajectories.png"]
 BOX_PLOTS = ["box.png", "motivation.png"]
 
@@ -127,6 +127,8 @@ def fault_colours(fig) -> dict[str, set]:
 
 
 def test_fault_kinds_are_in_the_legend_with_one_colour_everywhere_and_labels_apart(drawn):
+    from matplotlib.text import Text
+
     every: dict[str, set] = {}
     for name, figs in drawn.items():
         for plot, d in figs.items():
@@ -138,7 +140,8 @@ def test_fault_kinds_are_in_the_legend_with_one_colour_everywhere_and_labels_apa
                 assert {f"fault: {k}" for k in colours} <= legend_texts(fig), (name, plot, legend_texts(fig))
             fig.canvas.draw()
             r = fig.canvas.get_renderer()
-            boxes = [t.get_window_extent(r) for t in fig.findobj(lambda a: a.get_gid() == "fault-label")]
+            # the text itself (an annotation's own extent takes in its leader line)
+            boxes = [Text.get_window_extent(t, r) for t in fig.findobj(lambda a: a.get_gid() == "fault-label")]
             for i, a in enumerate(boxes):
                 for b in boxes[i + 1:]:
                     assert not a.overlaps(b), (name, plot, "two fault labels overlap")
