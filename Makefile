@@ -31,9 +31,19 @@ $(EXAMPLE_STAMP): $(TEST_STAMP) $(wildcard $(EXAMPLE)/pyproject.toml $(EXAMPLE)/
 	$(PY) -m pip install --quiet ./$(EXAMPLE)
 	@touch $@
 
-test: $(EXAMPLE_STAMP)
+# The example driver (examples/husky-driver), with its own optional dependency: pybullet, a
+# ~100 MB wheel (5 s to install from a local index). Where it does not install, the driver
+# goes in without it and its simulator's tests skip, saying why.
+HUSKY := examples/husky-driver
+HUSKY_STAMP := $(VENV)/.installed-husky
+$(HUSKY_STAMP): $(TEST_STAMP) $(wildcard $(HUSKY)/pyproject.toml $(HUSKY)/husky_driver/*.py)
+	$(PY) -m pip install --quiet './$(HUSKY)[sim]' || $(PY) -m pip install --quiet ./$(HUSKY)
+	@touch $@
+
+test: $(EXAMPLE_STAMP) $(HUSKY_STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
 	cd $(EXAMPLE) && ../../$(PY) -m pytest -q -p no:cacheprovider
+	cd $(HUSKY) && ../../$(PY) -m pytest -q -p no:cacheprovider
 
 # The long forms of tests/chaos: random fault schedules replayed both ways (30 schedules of
 # 300 ticks) and 10,000 fuzzed messages per kind through every handler (under 30 minutes).
@@ -45,4 +55,4 @@ bench: $(TEST_STAMP)
 	$(PY) bench/world.py
 
 clean:
-	rm -rf $(VENV) runs build *.egg-info $(EXAMPLE)/build $(EXAMPLE)/*.egg-info
+	rm -rf $(VENV) runs build *.egg-info $(EXAMPLE)/build $(EXAMPLE)/*.egg-info $(HUSKY)/build $(HUSKY)/*.egg-info
