@@ -81,12 +81,14 @@ class Odometry:
     def __init__(self, body: Body, start: tuple[float, float, float]):
         self.body = body
         self.pose = start
+        self.distance = 0.0  # metres driven, forward or back
 
     def update(self, left: float, right: float) -> None:
         """`left`, `right`: how far each side's wheels turned since the last update, radians."""
         r = self.body.wheel_radius
         forward = (left + right) / 2 * r
         turn = (right - left) * r / (self.body.track * self.body.separation_multiplier)
+        self.distance += abs(forward)
         x, y, heading = self.pose
         mid = heading + turn / 2  # the chord of a short arc points along its mean heading
         self.pose = (x + forward * math.cos(mid), y + forward * math.sin(mid), heading + turn)

@@ -133,8 +133,9 @@ def run(args, units: Units, start: tuple[float, float, float], stop: threading.E
     finally:
         husky.close()
         rate = husky.steps / physics_seconds if physics_seconds > 0 else 0.0
-        print(f"{PROG}: stopping after {ticks} ticks ({late} late), {inbox.commands} commands; physics "
-              f"{rate:.0f} steps/s ({rate / 240:.0f}x real time)", file=sys.stderr, flush=True)
+        print(f"{PROG}: stopping after {ticks} ticks ({late} late), {inbox.commands} commands, "
+              f"{husky.odometry.distance:.2f} m driven; physics {rate:.0f} steps/s ({rate * husky.dt:.0f}x real time)",
+              file=sys.stderr, flush=True)
     return 0
 
 

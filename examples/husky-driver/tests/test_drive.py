@@ -54,6 +54,7 @@ def test_odometry_integrates_the_wheels_back_to_the_commanded_motion():
     for _ in range(100):
         odo.update(left * 0.01, right * 0.01)  # 1 s at 1 rad/s, on the spot
     assert odo.pose == pytest.approx((1.0, 2.5, math.pi / 2 + 1.0))
+    assert odo.distance == pytest.approx(0.5)  # the turn on the spot drove nowhere
 
 
 def test_the_arena_pose_is_in_units_with_the_heading_wrapped():
