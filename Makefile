@@ -32,12 +32,13 @@ $(EXAMPLE_STAMP): $(TEST_STAMP) $(wildcard $(EXAMPLE)/pyproject.toml $(EXAMPLE)/
 	@touch $@
 
 # The example driver (examples/husky-driver), with its own optional dependency: pybullet, a
-# ~100 MB wheel (5 s to install from a local index). Where it does not install, the driver
-# goes in without it and its simulator's tests skip, saying why.
+# ~100 MB wheel (5 s to install from a local index), never built from source (that takes many
+# minutes). Where no wheel installs, the driver goes in without it and its simulator's tests
+# skip, saying why.
 HUSKY := examples/husky-driver
 HUSKY_STAMP := $(VENV)/.installed-husky
 $(HUSKY_STAMP): $(TEST_STAMP) $(wildcard $(HUSKY)/pyproject.toml $(HUSKY)/husky_driver/*.py)
-	$(PY) -m pip install --quiet './$(HUSKY)[sim]' || $(PY) -m pip install --quiet ./$(HUSKY)
+	$(PY) -m pip install --quiet --only-binary pybullet './$(HUSKY)[sim]' || $(PY) -m pip install --quiet ./$(HUSKY)
 	@touch $@
 
 test: $(EXAMPLE_STAMP) $(HUSKY_STAMP)
