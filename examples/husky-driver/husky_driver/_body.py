@@ -10,7 +10,7 @@ from typing import Iterator
 
 from ._drive import HUSKY, Body, Odometry, Ramp, wheel_speeds
 
-PHYSICS_HZ = 240.0  # Bullet's default step
+PHYSICS_HZ = 240.0  # Bullet's default step, at most: a tick is a whole number of steps
 WHEEL_TORQUE = 100.0  # N m per wheel motor: enough to skid-steer its ~50 kg on the spot
 URDF = "husky/husky.urdf"
 POSES = ("odometry", "tracked")
@@ -47,12 +47,14 @@ def import_pybullet():
 
 
 class Husky:
-    """One Husky on a plane, in its own physics client. `start` is (x m, y m, heading rad)."""
+    """One Husky on a plane, in its own physics client. `start` is (x m, y m, heading rad); `tick`
+    the driver's tick in seconds."""
 
-    def __init__(self, start: tuple[float, float, float], pose: str = "odometry", body: Body = HUSKY):
+    def __init__(self, start: tuple[float, float, float], pose: str = "odometry", body: Body = HUSKY,
+                 tick: float = 0.1):
         self.p, data = import_pybullet()
         self.body, self.pose_source = body, pose
-        self.dt = 1.0 / PHYSICS_HZ
+        self.dt = tick / max(1, round(tick * PHYSICS_HZ))
         p = self.p
         with quiet_stdio():
             self.client = p.connect(p.DIRECT)
@@ -72,7 +74,7 @@ class Husky:
         # Bullet contact artefact, the same at 10x the torque or 4x the solver iterations;
         # holding the wheels' angles instead rocks them by up to 67 um after a turn)
         self._drive(0.0, 0.0)
-        for _ in range(int(PHYSICS_HZ)):  # a second to drop onto its wheels and settle
+        for _ in range(round(1.0 / self.dt)):  # a second to drop onto its wheels and settle
             p.stepSimulation(physicsClientId=self.client)
         self.odometry = Odometry(body, self.tracked_pose())
         self._angles = self._wheel_angles()

@@ -101,7 +101,7 @@ class Inbox:
 def run(args, units: Units, start: tuple[float, float, float], stop: threading.Event) -> int:
     from ._body import Husky
 
-    husky = Husky(from_arena_pose(start, units), args.pose)
+    husky = Husky(from_arena_pose(start, units), args.pose, tick=units.seconds_per_tick)
     inbox = Inbox(args.robot, args.ignore_stop)
     period = units.seconds_per_tick
     ticks = late = 0
@@ -114,7 +114,7 @@ def run(args, units: Units, start: tuple[float, float, float], stop: threading.E
             sensors_key = keys.sensors(args.swarm_id, args.robot)
             print(f"{PROG}: robot {args.robot} on swarm {args.swarm_id!r}: a Husky in PyBullet at {args.rate:g} Hz "
                   f"({round(period / husky.dt)} physics steps a tick), 1 unit = {units.metres_per_unit:g} m, "
-                  f"pose from {args.pose}", file=sys.stderr, flush=True)
+                  f"pose: {args.pose}", file=sys.stderr, flush=True)
             t0 = due = time.monotonic()
             while not stop.is_set():
                 speed, turn = inbox.wanted(time.monotonic(), args.command_timeout)

@@ -64,3 +64,14 @@ def test_a_turn_on_the_spot_turns_the_body():
         assert 0.5 < heading < husky.odometry.pose[2] - 0.1 and math.hypot(x, y) < 0.5
     finally:
         husky.close()
+
+
+def test_at_100_hz_a_tick_of_physics_is_a_tick_of_time():
+    """0.01 s is 2.4 of Bullet's default steps: the steps are made shorter, not the tick."""
+    husky = Husky((0.0, 0.0, 0.0), tick=0.01)
+    try:
+        for _ in range(300):
+            husky.advance((0.5, 0.0), 0.01)
+        assert husky.odometry.pose[0] == pytest.approx(0.5 * 3.0 - 0.5 * 0.5 / 6, rel=0.03)
+    finally:
+        husky.close()
