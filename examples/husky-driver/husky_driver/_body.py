@@ -13,7 +13,6 @@ from ._drive import HUSKY, Body, Odometry, Ramp, wheel_speeds
 PHYSICS_HZ = 240.0  # Bullet's default step, at most: a tick is a whole number of steps
 WHEEL_TORQUE = 100.0  # N m per wheel motor: enough to skid-steer its ~50 kg on the spot
 URDF = "husky/husky.urdf"
-POSES = ("odometry", "tracked")
 
 
 class SimulatorMissing(Exception):
