@@ -699,7 +699,7 @@ class Launcher:
                 w = json.loads(world.read_text())
                 report["world"] = {k: w[k] for k in ("outcome", "mode", "ticks_run", "ticks_per_s", "deadline_misses",
                                                      "deadline_misses_per_robot", "deadline_miss_ticks", "robot_ticks", "late_commands_per_robot", "commands_missing_per_robot",
-                                                     "ticks_without_sensors_per_robot",
+                                                     "ticks_without_sensors_per_robot", "external_bodies",
                                                      "barrier_timeouts", "faults_applied", "resumed_from",
                                                      "refused", "forged") if k in w}
             except (OSError, json.JSONDecodeError, TypeError):

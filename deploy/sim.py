@@ -33,7 +33,7 @@ import itertools
 from dataclasses import dataclass, field
 from typing import Callable
 
-from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, SimClock, TickLink, Truth, restamped
+from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, ScenarioError, SimClock, TickLink, Truth, restamped
 from swarm_bus import keys
 
 SIM_SWARM = "sim"
@@ -86,6 +86,9 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
     from robot_agent import RobotBrain
     from world_service import make_world
 
+    if scenario.external_ids:  # its body moves in the room or in another simulator, not here
+        raise ScenarioError("robots[].external", f"{', '.join(scenario.external_ids)} have an external body: "
+                            "a run with one is realtime with its driver (swarm up), never in-process")
     seed = scenario.seed if seed is None else int(seed)
     total = scenario.ticks if ticks is None else int(ticks)
     specs = {r.id: r for r in scenario.robots}

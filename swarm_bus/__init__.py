@@ -2,7 +2,7 @@
 
 Public API (everything else is private and may change):
 - keys: ``swarm_bus.keys`` (functions that build every key expression)
-- messages: Sensors, Command, Activity, Truth, Clock, Fault, BarrierAck,
+- messages: Sensors, Command, Activity, Truth, Clock, Fault, BarrierAck, BodyPose,
   ProcessControl, ProcessReport, ImpairmentControl, WorldControl,
   MonitorStatus, Event; ``encode``/``decode``; InvalidMessage, SchemaVersionError
 - sessions: SessionOptions, add_session_arguments, options_from_args, open_session
@@ -34,6 +34,7 @@ from ._messages import (
     SCHEMA_VERSION,
     Activity,
     BarrierAck,
+    BodyPose,
     BoxSensing,
     BoxTruth,
     Clock as ClockMessage,
@@ -65,7 +66,7 @@ __all__ = [
     "keys", "security", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
     "Rule", "partition_rules", "validate_rule", "validate_rules", "TickLink", "restamped", "AliveSet",
     "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
-    "Activity", "BarrierAck", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
+    "Activity", "BarrierAck", "BodyPose", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
     "SchemaVersionError", "Sensors", "TaskCompletion", "TeammateActivity", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",

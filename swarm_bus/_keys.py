@@ -50,6 +50,15 @@ def activity(swarm_id: str, robot_id: str) -> str:
     return f"{prefix(swarm_id)}/robot/{check_chunk(robot_id, 'robot id')}/activity"
 
 
+def body_pose(swarm_id: str, robot_id: str) -> str:
+    """An external body's pose, from its driver to the world (robots[].external)."""
+    return f"{prefix(swarm_id)}/robot/{check_chunk(robot_id, 'robot id')}/body"
+
+
+def all_body_poses(swarm_id: str) -> str:
+    return f"{prefix(swarm_id)}/robot/*/body"
+
+
 def all_sensors(swarm_id: str) -> str:
     return f"{prefix(swarm_id)}/robot/*/sensors"
 

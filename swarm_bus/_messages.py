@@ -287,6 +287,17 @@ class Sensors(Message, tag="sensors"):
     activity_seqs: dict_of(integer()) = field(default_factory=dict)
 
 
+class BodyPose(Message, tag="body_pose"):
+    """a real (external) body's driver -> world, at the driver's rate: where the body is, in the
+    world's frame (robots[].external; docs/porting.md "A real robot among simulated ones"). The
+    world places the body there at its next tick and senses from it."""
+
+    KIND: ClassVar[str] = "body_pose"
+    robot: ID
+    tick: integer()  # the driver's own counter (judged per source, like a driver's sensors)
+    pose: Pose  # [x, y, heading] in the world's frame, heading in radians
+
+
 BOX_ACTIONS = ("none", "push", "goto_left", "goto_right", "go_home")
 
 
@@ -387,6 +398,9 @@ class Truth(Message, tag="truth"):
     # per robot: target indices in its true sensing range (B(t) rows)
     observing: list_of(list_of(integer())) = field(default_factory=list)
     box: BoxTruth | None = None
+    # realtime, robots with an external body: robot id -> wall seconds between its driver's pose
+    # that the world used for this tick and the tick (-1: no pose yet, the body not placed)
+    pose_age: dict_of(number(-1.0, 1e9)) = field(default_factory=dict)
 
 
 CLOCK_PHASES = ("barrier", "tick", "paused", "end")

@@ -212,6 +212,7 @@ class RobotSpec:
     box_end: str
     mission: str = ""  # the group's; "" = the one the controller names (robot_agent.make_mission)
     mission_params: dict = field(default_factory=dict)
+    external: bool = False  # its body is outside the world: its driver reports its pose (docs/porting.md)
 
 
 @dataclass
@@ -258,8 +259,13 @@ class Scenario:
                 alli.update(g["alliance"])
                 start = g["start"][i] if i < len(g["start"]) else None
                 out.append(RobotSpec(rid, g["name"], g["body"], body, g["controller"], ctrl, alli, g["policy"], start, g["box_end"],
-                                     g["mission"], dict(g["mission_params"])))
+                                     g["mission"], dict(g["mission_params"]), bool(g.get("external", False))))
         return out
+
+    @property
+    def external_ids(self) -> list[str]:
+        """Robots whose body is outside the world (robots[].external): the world places them."""
+        return [rid for g in self.groups if g.get("external") for rid in group_ids(g)]
 
     @property
     def robot_ids(self) -> list[str]:
@@ -463,6 +469,9 @@ def _check_rules(spec: S.ScenarioFile) -> None:
             if math.hypot(pose[0], pose[1]) > world.arena_radius:
                 raise ScenarioError(f"robots[{i}].start[{j}]", f"[{pose[0]:g}, {pose[1]:g}] is outside the arena "
                                     f"(a disc of radius {world.arena_radius:g} around the origin)")
+        if g.external and (spec.mode != "realtime" or world.kind != "cmommt"):
+            raise ScenarioError(f"robots[{i}].external", "an external body runs on its own time and in the CMOMMT "
+                                "world: allowed with mode = \"realtime\" and world.kind = \"cmommt\" only")
         mn = g.alliance.min_delay if g.alliance.min_delay is not msgspec.UNSET else spec.alliance.min_delay
         mx = g.alliance.max_delay if g.alliance.max_delay is not msgspec.UNSET else spec.alliance.max_delay
         if mn > mx:

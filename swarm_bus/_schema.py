@@ -151,6 +151,8 @@ class World(Table):
     on_missing_command: Literal["hold", "stop"] = "hold"
     realtime_hz: num(0.01, 1000.0) = 10.0
     start_timeout: num(0.0, 86400.0, "wall seconds the world waits for the expected robots before tick 0") = 60.0
+    external_pose_timeout: num(0.01, 3600.0, "wall seconds an external body's latest pose stays usable; "
+                               "older, the world sends its robot no sensors (its agent's sensor timeout stops it)") = 1.0
     box_length: Distance = 100.0
     box_misalignment_limit: Distance = 20.0
     box_goal: num(0.0, MAX_COORD, "box pushing: progress at which the box has crossed the room") = 1000.0
@@ -221,6 +223,9 @@ class Group(Table):
     policy: text(4096, help="file of a learned policy (lazyq, vqql); must exist") = ""
     start: Annotated[list[StartPose], Meta(max_length=MAX_ROBOTS, description="start poses [[x, y, heading], ...] inside the arena; default uniform in the disc from the seed")] = field(default_factory=list)
     box_end: described(Literal["left", "right", "none"], "box pushing: the end the robot starts at") = "none"
+    external: described(bool, "the body is outside the world (a real robot, or one another simulator runs): its "
+                        "driver reports its pose on robot/<id>/body, the world places it there and senses from it "
+                        "(realtime CMOMMT only; docs/porting.md)") = False
     alliance: GroupAlliance = field(default_factory=GroupAlliance)  # type: ignore[valid-type]
     controller_params: described(dict[str, Any], "overrides of [controllers.NAME] for this group; the controller's parameters") = field(default_factory=dict)
     mission: text(256, help="an installed mission (entry point alliance_swarm.missions) or 'package.module:factory'; "

@@ -81,10 +81,10 @@ def grants(swarm_id: str, robot_ids: Sequence[str], hosts: Sequence[str] = ()) -
     out = [Grant(principal_for(keys.process_name("robot", r)),
                  (keys.activity(s, r), keys.command(s, r), keys.event(s, "robot", r)),
                  (keys.liveliness(s, "robot", r),)) for r in robot_ids]
-    # A real robot's driver puts its own body's sensors only (it reads its commands as every
-    # member reads the swarm); the world keeps the right to every robot's sensors, which a
-    # simulated body needs and a real one does not use.
-    out += [Grant(principal_for(keys.process_name("driver", r)), (keys.sensors(s, r),),
+    # A real robot's driver puts its own body's sensors only, or (an external body among
+    # simulated ones) its pose (it reads its commands as every member reads the swarm); the
+    # world keeps the right to every robot's sensors, which a simulated body needs.
+    out += [Grant(principal_for(keys.process_name("driver", r)), (keys.sensors(s, r), keys.body_pose(s, r)),
                   (keys.liveliness(s, "driver", r),)) for r in robot_ids]
     out += [
         Grant("world", (keys.all_sensors(s), keys.truth(s), keys.clock(s), keys.event(s, "world")),

@@ -65,6 +65,12 @@ SKIP = {
     ("docs/plugins.md", "swarm up spin.toml"):
         "tests/plugins/test_plugins_doc.py runs exactly this and checks its report (spin.py and spin.toml are "
         "written here all the same, for the pytest example after it)",
+    ("docs/porting.md", "pip install './examples/husky-driver[sim]'      # from the repository root; [sim] is "
+                        "pybullet (a 100 MB wheel)"):
+        "starts a router and a driver in the background; examples/husky-driver/tests run the driver, check-driver "
+        "and the agent exactly so",
+    ("docs/porting.md", "swarm up examples/husky-driver/mixed.toml --out runs/mixed &"):
+        "SID and ENDPOINT are the run's; examples/husky-driver/tests/test_mixed.py runs exactly this",
     ("docs/rl.md", "import numpy as np"):
         "trains for about a minute (55 s measured); tests/world/test_world_rl.py runs the env and the policy",
 }

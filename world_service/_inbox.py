@@ -53,6 +53,9 @@ class Inbox:
         # again with a lower next_barrier (docs/protocol.md), which holds until the next barrier.
         self.barrier_consumed: int | None = None  # the barrier whose answer the world has taken
         self.barrier_revision: float = math.inf
+        # robots[].external: robot -> (its driver's newest pose [x, y, heading], wall time it came)
+        self.poses: dict[str, tuple[list, float]] = {}
+        self.poses_received = 0
         self.prof = prof  # SWARM_PROFILE: command latency, from sensors_sent_at
         self.sensors_sent_at: dict[int, float] = {}  # SWARM_PROFILE only: tick -> perf_counter of its sensors
 
@@ -117,6 +120,11 @@ class Inbox:
                 return
             self.acks[msg.tick] = msg
             self.cond.notify_all()
+
+    def on_pose(self, msg, key: str) -> None:
+        with self.cond:  # the newest by arrival: a driver's counter is its own, judged by nobody
+            self.poses[msg.robot] = (msg.pose, self.wall())
+            self.poses_received += 1
 
     def on_control(self, msg, key: str) -> None:
         with self.cond:

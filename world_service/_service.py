@@ -125,6 +125,13 @@ class WorldService:
         # so the world never waits for one the impairment rules lose or delay
         self.command_links: dict[str, swarm_bus.TickLink] = {}  # robot -> link, from its first command
         self.ticks_without_sensors: Counter[str] = Counter()  # lockstep: answers with Command.skipped
+        # robots[].external: placed where their drivers say; without a fresh pose, sent no sensors
+        self.external = frozenset(scenario.external_ids)
+        self.body_pose_keys = {keys.body_pose(self.sid, r): r for r in self.external}
+        self.pose_ages: dict[str, float] = {}  # the current tick's, for Truth.pose_age
+        self.unsensed: set[str] = set()  # external robots sent no sensors this tick (no fresh pose)
+        self.external_stats = {r: {"ticks_placed": 0, "ticks_stale": 0, "pose_age_max_s": 0.0, "pose_age_sum_s": 0.0}
+                               for r in self.external}
         # wall seconds to wait for the monitor before tick 0 (it records from the first tick):
         # the scenario's world.start_timeout unless given; 0 = a run without a monitor
         self.monitor_timeout = float(scenario.world["start_timeout"] if monitor_timeout is None else monitor_timeout)
@@ -145,6 +152,12 @@ class WorldService:
             return "tick ahead of the world"
         if msg.activity_seq and msg.activity_seq >> 32 != msg.seq >> 32:
             return "activity_seq of another incarnation"  # it would make every teammate wait for it
+        return None
+
+    def _check_pose(self, msg, key: str) -> str | None:
+        rid = self.body_pose_keys.get(key)  # the key of an external robot of the scenario, else None
+        if rid is None or msg.robot != rid or msg.src != f"driver/{rid}":
+            return "not the pose of an external body by its driver"
         return None
 
     def _check_control(self, msg, key: str) -> str | None:
@@ -176,6 +189,9 @@ class WorldService:
         # before any impairment: a broadcast the world does not hear is no radio link of the mission
         b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.TeammateActivity,
                     check=self.activity_guard, impair=False)
+        if self.external:
+            b.subscribe(keys.all_body_poses(self.sid), self.inbox.on_pose, expect=swarm_bus.BodyPose,
+                        check=self._check_pose)
         b.subscribe(keys.barrier_ack(self.sid), self.inbox.on_ack, expect=BarrierAck, check=self.inbox.check_ack)
         b.subscribe(keys.world_control(self.sid), self.inbox.on_control, expect=WorldControl, check=self._check_control)
         # what only the world publishes: anything else there under its name is forged
@@ -487,6 +503,35 @@ class WorldService:
             if lost:
                 log.warning("world: resumed %s not live again within the deadline", ", ".join(sorted(lost)))
 
+    def place_external(self) -> None:
+        """Realtime: each external body where its driver's newest pose says (docs/porting.md);
+        one with no pose younger than world.external_pose_timeout gets no sensors this tick, so
+        that its agent's sensor timeout stops it, as a real robot whose driver died."""
+        if not self.external:
+            return
+        now = self.wall()
+        timeout = self.scenario.world["external_pose_timeout"]
+        with self.cond:
+            poses = dict(self.inbox.poses)
+        self.unsensed = set()
+        for rid in sorted(self.external):
+            got = poses.get(rid)
+            st = self.external_stats[rid]
+            if got is None:
+                self.pose_ages[rid] = -1.0
+                self.unsensed.add(rid)
+                st["ticks_stale"] += 1
+                continue
+            age = max(0.0, now - got[1])
+            self.world.place(rid, got[0])
+            self.pose_ages[rid] = round(age, 4)
+            st["ticks_placed"] += 1
+            st["pose_age_sum_s"] += age
+            st["pose_age_max_s"] = max(st["pose_age_max_s"], age)
+            if age > timeout:
+                self.unsensed.add(rid)
+                st["ticks_stale"] += 1
+
     def publish_tick(self, tick: int, clock: bool = True) -> None:
         if self.prof is not None:
             self.inbox.sensors_sent_at[tick] = time.perf_counter()
@@ -498,7 +543,11 @@ class WorldService:
         seqs = shared_activity_seqs(self.current_activity_seqs()) if self.lockstep else None
         sensor_keys = self.sensor_keys
         self.tick_sensors = {}
+        if self.pose_ages:
+            truth.pose_age = dict(self.pose_ages)
         for rid, s in sensors.items():
+            if rid in self.unsensed:
+                continue  # an external body with no fresh pose: its agent hears nothing
             if self.lockstep and rid in self.paused_robots:
                 # A stopped process reads nothing; after its resume it must find only the tick it
                 # resumes at, as in deploy/sim.py, not a backlog it would answer first.
@@ -513,7 +562,8 @@ class WorldService:
         self.bus.publish(keys.truth(self.sid), truth)
 
     def expected(self) -> set[str]:
-        return {r for r in self.world.agents if r in self.inbox.live and r not in self.paused_robots}
+        return {r for r in self.world.agents if r in self.inbox.live and r not in self.paused_robots
+                and r not in self.unsensed}
 
     def collect_lockstep(self, tick: int) -> dict[str, Command]:
         deadline = self.wall() + self.scenario.world["lockstep_deadline"]
@@ -723,6 +773,7 @@ class WorldService:
         timer.wait("wait:barrier_round_trip")
         if self.stop.is_set():
             return False
+        self.place_external()
         # One clock per tick: the barrier's, when there was one (every process that hears the
         # clock takes it for the world alive at that tick; a second one per tick cost every
         # robot a message), else the tick's.
@@ -740,6 +791,8 @@ class WorldService:
             return False
         self.report_misses()
         self.report_refusals()
+        if self.external:  # an external body moves by its own physics, not the world's
+            commands = {r: c for r, c in commands.items() if r not in self.external}
         self.world.step(commands)
         timer.cpu("cpu:step_and_reports")
         return True
@@ -756,6 +809,18 @@ class WorldService:
                 "resumed_from": list(self.resumed_from),
                 "refused": dict(self.bus.refused), "forged": dict(self.bus.forged)}
 
+    def external_summary(self) -> dict:
+        """world.json's external_bodies: per external robot, how its driver's poses fared."""
+        out = {}
+        for rid, st in sorted(self.external_stats.items()):
+            placed = st["ticks_placed"]
+            out[rid] = {"ticks_placed": placed, "ticks_stale": st["ticks_stale"],
+                        "pose_age_max_s": round(st["pose_age_max_s"], 4),
+                        "pose_age_mean_s": round(st["pose_age_sum_s"] / placed, 4) if placed else None}
+        if out:
+            out["poses_received"] = self.inbox.poses_received
+        return out
+
     def summary(self) -> dict:
         """world.json: the run_ended event's fields and the world's own figures."""
         return {
@@ -767,6 +832,7 @@ class WorldService:
             "foreign_commands": self.foreign_commands,
             "control_errors": self.control_errors,
             "resume_note": self.checkpoints.resume_note,
+            "external_bodies": self.external_summary(),
             "events_published": self.events_published,
             "checkpoint": self.checkpoints.summary(self.wall_seconds),
             "bus": self.bus.stats(),

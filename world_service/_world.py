@@ -174,6 +174,14 @@ class World:
             self._set_alive_core(i, bool(alive))
             self._cache = None
 
+    def place(self, robot_id: str, pose) -> None:
+        """Put the body of `robot_id` at `pose` [x, y, heading] in the world's frame: an
+        external body (robots[].external) is where its driver says, not where physics took it.
+        Its sensing and its teammates' of it follow from there."""
+        x, y, heading = (float(v) for v in pose)
+        self._place_core(self._i(robot_id), x, y, heading)
+        self._cache = None
+
     def replace_body(self, robot_id: str, body_name: str) -> None:
         i = self._i(robot_id)
         if body_name not in self.scenario.bodies:
@@ -287,6 +295,9 @@ class World:
     def _set_alive_core(self, i: int, alive: bool) -> None:
         raise NotImplementedError
 
+    def _place_core(self, i: int, x: float, y: float, heading: float) -> None:
+        raise ValueError(f"a {self.kind} world has no external bodies")
+
 
 class CmommtWorld(World):
     kind = "cmommt"
@@ -318,6 +329,12 @@ class CmommtWorld(World):
     def _set_alive_core(self, i: int, alive: bool) -> None:
         self.core.alive[0, i] = alive
         self.core.alive_changed()
+        self._readings = None
+
+    def _place_core(self, i: int, x: float, y: float, heading: float) -> None:
+        c = self.core
+        c.robot_pos[0, i] = complex(x, y)
+        c.robot_heading[0, i] = heading
         self._readings = None
 
     def _step_core(self, commands: list) -> None:

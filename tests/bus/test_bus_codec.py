@@ -12,7 +12,7 @@ import pytest
 
 import swarm_bus
 from swarm_bus import (
-    Activity, BarrierAck, BoxSensing, BoxTruth, ClockMessage, Command, Event, Fault, ImpairmentControl,
+    Activity, BarrierAck, BodyPose, BoxSensing, BoxTruth, ClockMessage, Command, Event, Fault, ImpairmentControl,
     InvalidMessage, MonitorStatus, ProcessControl, ProcessReport, SchemaVersionError, Sensors, TaskCompletion,
     Truth, WorldControl, decode, encode,
 )
@@ -40,6 +40,7 @@ SAMPLES = [
     WorldControl(op="degrade", robot="r1", params={"max_speed": 10.0}, tick=4),
     MonitorStatus(tick=3, observed_fraction=0.5, robots_alive=2, faults_applied=1, text="t=3", done=False),
     Event(source="robot/r1", name="timeout", level="warning", text="no sensors", tick=3, time=0.3, fields={"n": 1}),
+    BodyPose(robot="h0", tick=12, pose=[100.0, -20.0, 1.5]),
 ]
 
 

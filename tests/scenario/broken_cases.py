@@ -148,7 +148,7 @@ CASES = [
          "'replace', 'loss', 'latency', 'partition', 'heal', 'degrade', 'world-kill', 'monitor-kill', 'router', "
          "'join'", True),
     Case("targets beyond the wire's payload cap", {"world": {"targets": 100_000}},
-         f"{F} 'world.targets': 100000 targets and 3 robots make a Truth message of 1900208 bytes; the wire's "
+         f"{F} 'world.targets': 100000 targets and 3 robots make a Truth message of 1900218 bytes; the wire's "
          "payload cap is 1048576 bytes", False),
     Case("a robot that joins twice", {"faults": [{"at": 3, "kind": "join", "target": "r2"},
                                                  {"at": 9, "kind": "join", "target": "r2"}]},

@@ -30,7 +30,9 @@ def grant(principal: str, extra=()) -> security.Grant:
 
 def test_a_driver_may_put_only_its_own_bodys_sensors_and_token():
     g = grant("driver-r1")
-    assert g.puts == (keys.sensors(SID, "r1"),) and g.tokens == (keys.liveliness(SID, "driver", "r1"),)
+    # its sensors (a whole robot) or its pose (an external body among simulated ones), nothing else
+    assert g.puts == (keys.sensors(SID, "r1"), keys.body_pose(SID, "r1"))
+    assert g.tokens == (keys.liveliness(SID, "driver", "r1"),)
     assert security.principal_for("driver/r1") == "driver-r1"
     assert {"driver-r0", "driver-r1", "driver-r2"} <= set(security.principals(ROBOTS))
     # nobody else holds a driver's token; the world keeps every body's sensors (simulated bodies)

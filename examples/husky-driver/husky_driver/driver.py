@@ -25,7 +25,7 @@ import threading
 import time
 
 import swarm_bus
-from swarm_bus import Command, Sensors, keys
+from swarm_bus import BodyPose, Command, Sensors, keys
 
 from ._drive import Units, command_to_twist, from_arena_pose, to_arena_pose
 
@@ -58,6 +58,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "(default 1000; it has no detector)")
     p.add_argument("--command-timeout", type=float, default=0.5, help="seconds without a command after "
                    "which the body stops (default 0.5)")
+    p.add_argument("--external-body", action="store_true",
+                   help="a body among simulated ones: publish its pose (BodyPose, robot/<id>/body) to the world, "
+                        "which places it and senses for its agent, instead of sensors to the agent")
     p.add_argument("--ignore-stop", action="store_true", help="for tests: do not stop when the agent's token goes")
     swarm_bus.add_session_arguments(p)
     return p
@@ -111,7 +114,8 @@ def run(args, units: Units, start: tuple[float, float, float], stop: threading.E
             bus.subscribe(keys.command(args.swarm_id, args.robot), inbox.on_command, expect=Command)
             bus.watch_alive(inbox.on_alive, "robot")
             bus.declare_alive("driver", args.robot)
-            sensors_key = keys.sensors(args.swarm_id, args.robot)
+            # an external body among simulated ones reports its pose to the world, which senses for it
+            out_key = (keys.body_pose if args.external_body else keys.sensors)(args.swarm_id, args.robot)
             print(f"{PROG}: robot {args.robot} on swarm {args.swarm_id!r}: a Husky in PyBullet at {args.rate:g} Hz "
                   f"({round(period / husky.dt)} physics steps a tick), 1 unit = {units.metres_per_unit:g} m, "
                   f"pose: {args.pose}", file=sys.stderr, flush=True)
@@ -121,8 +125,11 @@ def run(args, units: Units, start: tuple[float, float, float], stop: threading.E
                 began = time.monotonic()
                 husky.advance(command_to_twist(speed, turn, units), period)
                 physics_seconds += time.monotonic() - began
-                bus.publish(sensors_key, Sensors(robot=args.robot, tick=ticks, time=time.monotonic() - t0,
-                                                 pose=to_arena_pose(husky.pose(), units),
+                pose = to_arena_pose(husky.pose(), units)
+                if args.external_body:
+                    bus.publish(out_key, BodyPose(robot=args.robot, tick=ticks, pose=pose))
+                else:
+                    bus.publish(out_key, Sensors(robot=args.robot, tick=ticks, time=time.monotonic() - t0, pose=pose,
                                                  sensing_range=args.sensing_range))
                 ticks += 1
                 due += period
