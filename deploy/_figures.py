@@ -470,7 +470,7 @@ def _training_seeds(approaches: list[Approach]) -> str:
         if a.controller not in ("lazyq", "vqql"):
             continue
         try:
-            from robot_agent.learning._policy import read_header, resolve_policy_path
+            from robot_agent.learning import read_header, resolve_policy_path
 
             params = dict(a.params)
             path = resolve_policy_path(a.controller, None, params.get("attributes"))

@@ -80,7 +80,7 @@ def _write_md(path: Path, title: str, quick: bool, number: int, rows: list[tuple
 def make_fig21(out: Path, *, quick: bool = False, workers: int = 1,
                progress: Callable[[str], None] | None = None) -> None:
     """Writes out / "fig21.png" and out / "fig21.md" (Experiment 1, robot failure)."""
-    from monitor._plots import plot_motivation
+    from monitor import plot_motivation
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -132,7 +132,7 @@ def make_fig21(out: Path, *, quick: bool = False, workers: int = 1,
 def make_fig23(out: Path, *, quick: bool = False, workers: int = 1,
                progress: Callable[[str], None] | None = None) -> None:
     """Writes out / "fig23.png" and out / "fig23.md" (Experiment 2, increased heterogeneity)."""
-    from monitor._plots import plot_motivation
+    from monitor import plot_motivation
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)

@@ -307,7 +307,7 @@ def make_fig8(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
     """GLA with splitting on experiment 1's input (x, y of the furthest target in view),
     distortion on the training vectors and on test vectors from another seed."""
     from robot_agent.learning import VqqlConfig, design_codebook, nearest_code
-    from robot_agent.learning._train import collect_vq_samples
+    from robot_agent.learning import collect_vq_samples
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
@@ -378,7 +378,7 @@ def fig8_body(curve: list[tuple[int, float, float, float, float]], samples: int)
 def _train_vqql_snapshots(args: tuple) -> list[str]:
     """Train one VQQL policy; write a policy file at each of ``lengths`` trials."""
     from robot_agent.learning import VqqlConfig, design_codebook, save_policy
-    from robot_agent.learning._train import collect_vq_samples, learn_q, training_scenario, vqql_params
+    from robot_agent.learning import collect_vq_samples, learn_q, training_scenario, vqql_params
 
     folder, experiment, levels, lengths, overrides, seed = args
     cfg = VqqlConfig.experiment(experiment, levels=levels, trials=max(lengths), **overrides)
@@ -576,8 +576,8 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
 def _is_default_exp2(path: Path) -> bool:
     """True when ``path`` holds experiment 2 trained with every default on seed 1000 (it can stand in)."""
     from robot_agent.learning import VqqlConfig
-    from robot_agent.learning._policy import read_header
-    from robot_agent.learning._train import vqql_params
+    from robot_agent.learning import read_header
+    from robot_agent.learning import vqql_params
 
     if not path.is_file():
         return False

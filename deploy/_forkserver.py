@@ -104,7 +104,7 @@ def _robot_child(request: dict, out_fd: int, conn: socket.socket, reaper: int) -
         # stdout/stderr are the pipe now; line buffering as PYTHONUNBUFFERED gave the spawned robot
         sys.stdout = os.fdopen(1, "w", buffering=1)
         sys.stderr = os.fdopen(2, "w", buffering=1)
-        from robot_agent._process import main
+        from robot_agent import main
 
         code = main(argv)
     except SystemExit as e:
@@ -158,7 +158,7 @@ def serve(path: str, reaper: int) -> int:
     import numpy  # noqa: F401
     import zenoh  # noqa: F401  (the module only: no session may exist in a parent of a fork)
 
-    import robot_agent._process  # noqa: F401
+    import robot_agent  # noqa: F401  (its process module too)
     import robot_agent.controllers  # noqa: F401
     import swarm_bus  # noqa: F401
 

@@ -1,7 +1,7 @@
 """Direct policy search over A-CMOMMT's force-field family (the cross-entropy method).
 
 Not one of the seed's learners: a learned *parameterisation* of the seed's
-hand-designed controller (robot_agent.learning._force_family). Each
+hand-designed controller (robot_agent.learning.force_family). Each
 generation draws ``population - 1`` candidates from a Gaussian over the unit
 cube (clipped) and a categorical distribution over the weight rules, plus the
 distribution's mean itself; every candidate and the literal A-CMOMMT are
@@ -29,8 +29,8 @@ from typing import Callable
 import numpy as np
 
 from robot_agent.learning import save_policy
-from robot_agent.learning import _force_family as fam
-from robot_agent.learning._force_family import CURVE_COLUMNS
+from robot_agent.learning import force_family as fam
+from robot_agent.learning.force_family import CURVE_COLUMNS
 
 TUNING_SEEDS = range(1000, 1100)
 Progress = Callable[[str], None]

@@ -87,7 +87,7 @@ def _short(v: Any) -> str:
 
 
 def _message(rec: dict):
-    from monitor._service import message_from_record
+    from monitor import message_from_record
 
     return message_from_record(rec)
 
@@ -261,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--robot", required=True, help="the robot id")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
     args = ap.parse_args(argv)
-    from monitor._record import scan
+    from monitor import scan
 
     run = Path(args.run)
     if not (run / "trace.rec").is_file() or not (run / "scenario.json").is_file():

@@ -93,7 +93,7 @@ def report_main(argv: list[str] | None = None) -> int:
         try:
             kept = _replace_keeping_previous(target, text, keep=args.out is None)
         except OSError as e:
-            from swarm_bus._disk import describe_space
+            from swarm_bus.disk import describe_space
 
             print(f"swarm report: cannot write {target}: {e.strerror} ({describe_space(target.parent)}); nothing "
                   f"changed (--out FILE writes it elsewhere, --stdout prints it)", file=sys.stderr)

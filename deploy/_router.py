@@ -89,13 +89,13 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
 
 
 class _Denials:
-    """Refused logins (swarm_bus._denials): one line each on stdout (the first REFUSALS_SAID), and
+    """Refused logins (swarm_bus.denials): one line each on stdout (the first REFUSALS_SAID), and
     the counts in `path` whenever they change, so that `swarm up` reads them at the end."""
 
     REFUSALS_SAID = 20  # a flood of bad logins is counted, not printed
 
     def __init__(self, path: str | None):
-        from swarm_bus import _denials
+        from swarm_bus import denials as _denials
 
         self._denials = _denials
         self.path = path

@@ -217,7 +217,7 @@ def logs_main(args) -> int:
             out.append(data[:cut].decode(errors="replace").splitlines())
         return out
 
-    from swarm_bus._counters import LOG_MARK
+    from swarm_bus.counters import LOG_MARK
 
     counters = LOG_MARK + "{"  # each process's counters every few seconds: most of a log, for the report
 

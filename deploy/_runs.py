@@ -21,8 +21,8 @@ import time
 from pathlib import Path
 
 from swarm_bus import Scenario, load_scenario
-from swarm_bus._disk import write_atomic
-from swarm_bus._scenario import scenario_digest
+from swarm_bus import scenario_digest
+from swarm_bus.disk import write_atomic
 
 RUN_FILE = "run.json"
 PROCESSES_FILE = "processes.json"

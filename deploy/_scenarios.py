@@ -5,12 +5,16 @@ from __future__ import annotations
 import copy
 import json
 import re
+from importlib import resources
 from pathlib import Path
 
 from swarm_bus import Scenario, ScenarioError, apply_sets, load_scenario, parse_scenario
-from swarm_bus._scenario import SCENARIO_DIRS, find_scenario, shipped_scenarios
+from swarm_bus import add_scenario_dir, find_scenario, shipped_scenarios
 
-SCENARIO_DIR = SCENARIO_DIRS[0]  # deploy/scenarios, where swarm_bus.load_scenario finds shipped names
+# Our package data; every process finds it by our entry point (pyproject.toml), the launcher also
+# from a checkout that was never pip-installed (no entry points there)
+SCENARIO_DIR = resources.files("deploy") / "scenarios"
+add_scenario_dir(SCENARIO_DIR)
 
 # swarm demo: cmommt-paper with one robot killed at tick 300 and restarted at 600.
 DEMO_BASE = "cmommt-paper"
@@ -111,7 +115,7 @@ def preflight(sc: Scenario) -> Scenario:
     schedule, every distinct controller with its policy file), so that a mistake only
     they could find still stops the run here, before anything starts. swarm_bus's
     validator should already have refused it; a failure here is a gap in the schema."""
-    from monitor._faults import FaultError, FaultSchedule
+    from monitor import FaultError, FaultSchedule
     from robot_agent.controllers import make_controller
     from world_service import make_world
 
@@ -128,7 +132,7 @@ def preflight(sc: Scenario) -> Scenario:
     def build(where: str, controller: str, params: dict, policy: str, policy_where: str) -> None:
         if controller == "boxpush":  # a mission of its own, no controller object
             return
-        from robot_agent._cmommt_mission import controller_params_for
+        from robot_agent import controller_params_for
 
         params = controller_params_for(controller, params, sc)  # as the mission hands them over
         key = json.dumps([controller, params, policy], sort_keys=True, default=str)
@@ -164,7 +168,7 @@ def _build_missions(sc: Scenario) -> None:
     import numpy as np
 
     from robot_agent import make_mission
-    from robot_agent._mission import mission_name
+    from robot_agent import mission_name
     from robot_agent.learning import PolicyError
 
     first = {}

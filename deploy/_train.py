@@ -1,7 +1,7 @@
-"""`swarm train`: the training CLI of robot_agent/learning/_cli.py, with the policy search of
+"""`swarm train`: the training CLI of robot_agent.learning.cli, with the policy search of
 ``forces``, which scores candidates with the in-process swarm (deploy.sim) and so lives here."""
 
-from robot_agent.learning import _cli
+from robot_agent.learning import cli as _cli
 
 from . import _policy_search
 
@@ -15,7 +15,7 @@ def main(argv: list[str] | None = None) -> int:  # deploy/cli.py's _OWN_PARSERS 
     import sys
 
     argv = sys.argv[1:] if argv is None else list(argv)
-    parser = _cli._parser()
+    parser = _cli.build_parser()
     args, unknown = parser.parse_known_args(argv)
     if unknown:  # `swarm train lazyq --bogus`: lazyq's usage, not swarm train's (exit 2)
         methods = next(a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction))

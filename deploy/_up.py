@@ -30,7 +30,7 @@ from pathlib import Path
 
 from swarm_bus import ClockMessage, Event, MonitorStatus, Scenario, SessionOptions, dump_scenario, keys, open_bus
 from swarm_bus import security
-from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full, reserve, write_atomic
+from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full, reserve, write_atomic
 
 from . import _runs
 from ._specs import PROGRAMS, PY, process_specs
@@ -286,7 +286,7 @@ class Launcher:
     def _open_run_folder(self, scenario_file: Path) -> bool:
         """logs/, the report's reserved space, run.json and scenario.json; False (said on stderr,
         nothing started) when the folder cannot take them."""
-        from swarm_bus._scenario import scenario_digest
+        from swarm_bus import scenario_digest
 
         out = self.out
         try:
@@ -367,7 +367,7 @@ class Launcher:
             if creds is not None and star and not self.connect:
                 # the hub's refused logins, from Zenoh's log (docs/security.md, "Denials"); its lines go
                 # to logs/hub.log, never to the console
-                from swarm_bus._denials import capture_zenoh_log
+                from swarm_bus.denials import capture_zenoh_log
 
                 self.hub_log = capture_zenoh_log(out / "logs" / "hub.log")
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
@@ -760,8 +760,8 @@ class Launcher:
 
     def _add_denials(self, report: dict) -> None:
         """report.json's `denied` ({who: count}) and `denied_reasons`: the logins the hub (the
-        launcher's own session) or the router process refused (swarm_bus._denials)."""
-        from swarm_bus import _denials
+        launcher's own session) or the router process refused (swarm_bus.denials)."""
+        from swarm_bus import denials as _denials
 
         counter = _denials.DenialCounter()
         hub_log = getattr(self, "hub_log", None)
@@ -778,9 +778,9 @@ class Launcher:
     def _recover_counters(self, report: dict, sup: Supervisor) -> None:
         """Every process's message counters in report.messages: an incarnation whose bus_stats
         event the monitor never got (killed, or the monitor was gone) from its log's last
-        bus_stats line (swarm_bus._counters)."""
+        bus_stats line (swarm_bus.counters)."""
         from monitor.report import messages_summary
-        from swarm_bus import _counters
+        from swarm_bus import counters as _counters
 
         msgs = report.get("messages") if isinstance(report.get("messages"), dict) else {}
         by = msgs.get("by_process") if isinstance(msgs.get("by_process"), dict) else {}

@@ -21,7 +21,7 @@ def _parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
 
     def scenario_flags(sp, with_mode=True):
-        from swarm_bus._session import DeprecatedSpelling
+        from swarm_bus import DeprecatedSpelling
 
         sp.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
         sp.add_argument("--ticks", type=int, default=None, help="override the mission length in ticks")
@@ -288,7 +288,7 @@ def _dispatch(args) -> int:
         import json
 
         from swarm_bus import scenario_json_schema
-        from swarm_bus._schema_doc import markdown_table
+        from swarm_bus import scenario_markdown_table as markdown_table
 
         problems: list = []  # installed plugins that cannot be loaded: left out, and said so
         sys.stdout.write(markdown_table() if args.markdown else json.dumps(scenario_json_schema(problems), indent=2) + "\n")

@@ -9,7 +9,7 @@
   the world and the monitor as real processes over Zenoh) to its end; ``swarm.sim(...)``
   runs the same cores in this process (``swarm sim``). Both return a :class:`Run`: its
   typed :class:`Report` (report.json), its run folder and its trace properties
-  (monitor._properties.Trace). Every process a run started is gone when the test ends,
+  (monitor.Trace). Every process a run started is gone when the test ends,
   pass or fail: the launcher's process group is stopped, and whatever still carries the
   run's mark in its environment is killed and named (the test then errors).
 - marker ``swarm_long``: a long run, skipped unless ``--swarm-long`` is given (or
@@ -146,7 +146,7 @@ class Run:
     def trace(self):
         """monitor._properties.Trace of the run (its trace.rec; an in-process run's records)."""
         if self._trace is None:
-            from monitor._properties import Trace
+            from monitor import Trace
 
             if self._records is not None:
                 self._trace = Trace(self._records, self.report.tick_seconds)
@@ -271,7 +271,7 @@ class Swarm:
         from deploy import _scenarios
         from deploy._simcmd import _seed_report
         from deploy.sim import simulate
-        from monitor._properties import records_of_sim
+        from monitor import records_of_sim
         from swarm_bus import dump_scenario
 
         sc = _scenarios.resolve(self.scenario(scenario, faults, set), seed=seed, ticks=ticks)

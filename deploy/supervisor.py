@@ -428,7 +428,7 @@ class Supervisor:
         except (OSError, ValueError):
             pass
         rc = popen.wait()
-        from swarm_bus._disk import DISK_FULL_EXIT
+        from swarm_bus.disk import DISK_FULL_EXIT
 
         with self._lock:
             reason = child.expected_exit or self.ending_reason or (

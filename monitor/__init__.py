@@ -2,16 +2,21 @@
 
 Public API (everything else is private):
 - scoring (pure): CmommtScorer, BoxScorer
-- recording: RecordWriter, read_records, scan (ScanResult), trace_main (`swarm trace`)
+- recording: RecordWriter, read_records, scan (ScanResult), trace_main (`swarm trace`);
+  message_from_record (a trace record's message again)
 - faults (pure): FaultSchedule, FaultPlan, FaultError, validate_fault, link_rules; fault_main (`swarm fault`)
 - reports (pure): RunObserver, build_report, assess, assess_crashes, assess_deadlines, assess_lockstep_misses, with_verdict, write_plots, write_report_and_plots;
-  rebuild_report (report.json from a run folder's trace.rec: `swarm report`)
+  rebuild_report (report.json from a run folder's trace.rec: `swarm report`); plot_main (`swarm plot`),
+  plot_motivation (one motivation plot)
+- trace properties (pure): Trace (what a test asserts of a run), records_of_sim (an in-process run as records)
 - the process: main (`python -m monitor`)
 """
 
 from ._faults import FaultError, FaultPlan, FaultSchedule, link_rules, validate_fault
-from ._plots import write_plots, write_report_and_plots
+from ._plots import plot_motivation, write_plots, write_report_and_plots
+from ._properties import Trace, records_of_sim
 from ._record import RecordWriter, ScanResult, TraceLocked, read_records, scan
+from ._replot import plot_main
 from ._trace import damage_lines, trace_main
 from .report import RunObserver, assess, assess_crashes, assess_deadlines, assess_lockstep_misses, build_report, with_verdict
 from .scoring import BoxScorer, CmommtScorer
@@ -29,6 +34,12 @@ def rebuild_report(run_dir, scenario=None):
     return _rebuild(run_dir, scenario)
 
 
+def message_from_record(rec: dict):
+    from ._service import message_from_record as _message_from_record
+
+    return _message_from_record(rec)
+
+
 def fault_main(argv=None) -> int:
     from ._service import fault_main as _fault_main
 
@@ -41,4 +52,5 @@ __all__ = [
     "FaultError", "FaultPlan", "FaultSchedule", "link_rules", "validate_fault", "fault_main",
     "RunObserver", "build_report", "write_plots", "write_report_and_plots", "main",
     "TraceLocked", "damage_lines", "assess", "assess_crashes", "assess_deadlines", "assess_lockstep_misses", "with_verdict", "rebuild_report",
+    "message_from_record", "plot_main", "plot_motivation", "Trace", "records_of_sim",
 ]

@@ -30,7 +30,7 @@ from typing import Any, Iterable
 import msgspec
 
 from swarm_bus import FAULT_KINDS, ImpairmentControl, ImpairmentEngine, ProcessControl, ScenarioError, WorldControl, parse_fault
-from swarm_bus import _schema as S
+from swarm_bus import schema as S
 
 UNDO_BASE = 1_000_000
 REQUEST_BASE = 2_000_000

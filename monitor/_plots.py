@@ -250,7 +250,7 @@ def write_report_and_plots(out_dir: str | Path, observer: RunObserver, report: d
     import json
     import os
 
-    from swarm_bus._disk import is_disk_full, write_atomic
+    from swarm_bus.disk import is_disk_full, write_atomic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)

@@ -279,7 +279,7 @@ def records_of_sim(run: Any) -> list[dict]:
     """An in-process run (deploy.sim.SimRun) as trace records, so the same properties read it."""
     import msgspec
 
-    from swarm_bus._messages import _enc_hook  # what a message holds that msgspec cannot say alone
+    from swarm_bus import enc_hook as _enc_hook  # what a message holds that msgspec cannot say alone
 
     def plain(msg: Any) -> dict:
         return msgspec.to_builtins(msg, enc_hook=_enc_hook)

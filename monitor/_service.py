@@ -27,10 +27,8 @@ from typing import Any
 import msgpack
 
 import swarm_bus
-import swarm_bus._guards
-import swarm_bus._scenario
-from swarm_bus import _counters
-from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full
+from swarm_bus import counters as _counters
+from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
 from swarm_bus import (
     SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Command, Event, Fault, Message, MonitorStatus,
     ProcessReport, Sensors, Truth, decode, keys,
@@ -55,7 +53,7 @@ ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resume
 ROUTER_PROCESS_TOPOLOGY = "router process"
 # A barrier answer may tell the world to skip the barriers of up to this many ticks ahead when
 # nothing is due there (BarrierAck.next_barrier); a run-time request waits at most that long.
-from swarm_bus._messages import BARRIER_STRIDE  # noqa: E402 (the world caps acks with it too)
+from swarm_bus import BARRIER_STRIDE  # noqa: E402 (the world caps acks with it too)
 
 
 def _msg_record(msg: Message, key: str, wall: float) -> dict:
@@ -115,7 +113,7 @@ class MonitorChecks:
         if len(msg.poses) != n or len(msg.alive) != n or len(msg.observing) != n:
             return "per-robot lists do not match the robots"
         if self.ticks.ahead_of(msg.tick):
-            return swarm_bus._guards.TICK_AHEAD
+            return swarm_bus.TICK_AHEAD
         digest = hashlib.blake2b(swarm_bus.encode(msg, src="", seq=0), digest_size=16).digest()
         old = self._digests.get(msg.tick)
         if old is not None and old != digest:
@@ -295,7 +293,7 @@ class MonitorService:
         self.invalid_requests = 0
         self.restarted = False
         self._self_kill: tuple[int, list] | None = None  # (tick, ProcessControls) of a monitor-kill being applied
-        self.digest = swarm_bus._scenario.scenario_digest(scenario)
+        self.digest = swarm_bus.scenario_digest(scenario)
         try:
             self._check_same_run(self.writer.previous)
         except TraceMismatch:
@@ -973,7 +971,7 @@ def fault_main(argv: list[str] | None = None) -> int:
             params[k] = v
     fault = Fault(kind=args.kind, target=args.target, at=args.at, duration=args.duration, params=params)
     try:
-        Fault._from_fields(fault.to_fields(), "fault")  # the wire schema, before sending
+        Fault.from_fields(fault.to_fields(), "fault")  # the wire schema, before sending
     except swarm_bus.InvalidMessage as e:
         print(f"swarm fault: {e}", file=sys.stderr)
         return 2

@@ -121,7 +121,7 @@ class RunObserver:
         self.process_reports: list[dict] = []
         self.faults_failed: list[dict] = []  # scheduled or requested faults the run could not carry out
         self.activity_seqs = SeqGaps()  # broadcasts the monitor never heard (envelope seq gaps)
-        # process -> incarnation -> its bus_stats (swarm_bus._counters): the newest of each incarnation
+        # process -> incarnation -> its bus_stats (swarm_bus.counters): the newest of each incarnation
         self.process_stats: dict[str, dict[int, dict]] = {}
         self.truths_seen = 0
         self.alive_now = 0
@@ -357,7 +357,7 @@ class RunObserver:
         """Every process's message counters (its bus_stats events, summed over incarnations;
         the monitor's own bus as `own`); the launcher adds those of killed processes from
         their logs (messages_with_logs)."""
-        from swarm_bus._counters import counters
+        from swarm_bus.counters import counters
 
         per = {p: dict(incs) for p, incs in self.process_stats.items()}
         if own:
@@ -760,7 +760,7 @@ def messages_summary(per: dict[str, dict[int, dict]], sources: dict[str, str] | 
     """report.json's `messages`: the totals, and `by_process` (each process's counts summed
     over its incarnations, with `incarnations` reported and where they came from). `invalid`
     repeats `malformed` under its older name."""
-    from swarm_bus._counters import COUNT_FIELDS, total
+    from swarm_bus.counters import COUNT_FIELDS, total
 
     by_process: dict[str, dict] = {}
     totals = {k: 0 for k in COUNT_FIELDS}

@@ -85,7 +85,7 @@ def register_mission(name: str, factory: MissionFactory) -> None:
 
 def mission_name(spec: RobotSpec) -> str:
     """The group's ``mission``, else the one its controller names, else cmommt."""
-    from swarm_bus import _plugins
+    from swarm_bus import plugins as _plugins
 
     if spec.mission:
         return spec.mission
@@ -101,7 +101,7 @@ def make_mission(spec: RobotSpec, scenario: Scenario, rng: np.random.Generator, 
     and `policy` replace the spec's (a replace fault's)."""
     import dataclasses
 
-    from swarm_bus import _plugins
+    from swarm_bus import plugins as _plugins
 
     if controller and controller != spec.controller:
         spec = dataclasses.replace(spec, controller=controller)

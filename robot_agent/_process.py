@@ -46,7 +46,7 @@ import time
 
 import swarm_bus
 from swarm_bus import Activity, ClockMessage, Command, Event, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
-from swarm_bus import _counters
+from swarm_bus import counters as _counters
 
 from ._brain import RobotBrain
 

@@ -229,7 +229,7 @@ class _Struct(msgspec.Struct):
         return out
 
     @classmethod
-    def _from_fields(cls, raw: dict, kind: str | None = None):
+    def from_fields(cls, raw: dict, kind: str | None = None):
         """Validate `raw` (a map of this class's fields) into an instance; raises InvalidMessage."""
         kind = kind or getattr(cls, "KIND", cls.__name__)
         try:

@@ -25,6 +25,7 @@ import math
 import re
 import tomllib
 from dataclasses import dataclass, field
+from importlib import metadata, resources
 from pathlib import Path
 from typing import Any
 
@@ -34,8 +35,12 @@ from . import _impairment
 from . import _plugins
 from . import _schema as S
 
-# Shipped scenarios, found by name ("cmommt-paper"): the launcher's scenario folder.
-SCENARIO_DIRS: list[Path] = [Path(__file__).resolve().parent.parent / "deploy" / "scenarios"]
+# Shipped scenarios, found by name ("cmommt-paper"): package data of the package that ships them,
+# named by an entry point of SCENARIO_GROUP as "package:folder" (ours: deploy's scenarios) and read
+# with importlib.resources, so that this package names none above it. SCENARIO_DIRS: added in-process.
+SCENARIO_GROUP = "alliance_swarm.scenarios"
+SCENARIO_DIRS: list = []
+_entry_point_dirs: dict[bool, list] = {}
 CONTROLLERS = tuple(_plugins.SHIPPED["controller"])  # the shipped ones; _plugins.controller_names() lists every installed plugin
 DEFAULT_BODIES = S.DEFAULT_BODIES
 NO_ROBOTS = "no robots at all; give at least one [[robots]] group with count >= 1 or ids"
@@ -701,8 +706,43 @@ def parse_scenario(raw: dict, source: str = "") -> Scenario:
                     hosts=plain["hosts"])
 
 
+def add_scenario_dir(folder: Any) -> None:
+    """Shipped scenarios by name from `folder` too (a Path or an importlib.resources Traversable)."""
+    if all(str(d) != str(folder) for d in SCENARIO_DIRS):
+        SCENARIO_DIRS.append(folder)
+
+
+def _named_dirs(everyone: bool) -> list:
+    """The folders SCENARIO_GROUP names: our distribution's (one metadata file to read), or every
+    installed distribution's (a scan of all metadata, done only when ours do not have the name)."""
+    if everyone not in _entry_point_dirs:
+        try:
+            eps = list(metadata.entry_points(group=SCENARIO_GROUP)) if everyone else \
+                [ep for ep in metadata.distribution(_plugins.OWN_DISTRIBUTION).entry_points if ep.group == SCENARIO_GROUP]
+        except metadata.PackageNotFoundError:  # a checkout never installed: what SCENARIO_DIRS holds
+            eps = []
+        dirs = []
+        for ep in eps:
+            try:
+                dirs.append(resources.files(ep.module) / ep.attr)
+            except (ImportError, TypeError):  # a package gone, or a value without ":folder": ships nothing
+                continue
+        _entry_point_dirs[everyone] = dirs
+    return _entry_point_dirs[everyone]
+
+
+def scenario_dirs(everyone: bool = True) -> list:
+    """Where shipped scenarios are looked for by name: SCENARIO_DIRS, then the entry points' folders."""
+    out = list(SCENARIO_DIRS)
+    for d in _named_dirs(everyone):
+        if all(str(d) != str(o) for o in out):
+            out.append(d)
+    return out
+
+
 def shipped_scenarios() -> list[str]:
-    return sorted({p.stem for d in SCENARIO_DIRS for p in d.glob("*.toml")})
+    return sorted({p.name.removesuffix(".toml") for d in scenario_dirs() if d.is_dir()
+                   for p in d.iterdir() if p.name.endswith(".toml")})
 
 
 def find_scenario(name_or_path: str | Path) -> Path:
@@ -712,10 +752,11 @@ def find_scenario(name_or_path: str | Path) -> Path:
         return p
     name = str(name_or_path)
     if "/" not in name and not name.startswith("."):
-        for d in SCENARIO_DIRS:
-            q = d / f"{name.removesuffix('.toml')}.toml"
-            if q.exists():
-                return q
+        for everyone in (False, True):
+            for d in scenario_dirs(everyone):
+                q = d / f"{name.removesuffix('.toml')}.toml"
+                if q.is_file():
+                    return q
     raise ScenarioError("(file)", f"no scenario file {name!r}; shipped scenarios: {', '.join(shipped_scenarios())}")
 
 

@@ -4,7 +4,8 @@ module, those inside functions included (a deferred import is a dependency all t
 swarm_bus is the floor; world_service and monitor stand on it; robot_agent stands on it
 (its learning code also on world_service, to train on exactly the world's physics); deploy
 on all of them; nothing of ours imports deploy. And no two modules import each other, even
-through others: a circle means neither can be understood, tested or moved alone."""
+through others: a circle means neither can be understood, tested or moved alone. What one
+package uses of another is public (no underscore), and nothing below deploy finds files inside it."""
 
 from __future__ import annotations
 
@@ -67,6 +68,78 @@ def test_every_package_stands_on_its_floors_only():
                     and not any(mod.startswith(prefix) and other == p for prefix, p in EXCEPTIONS):
                 wrong.append(f"{mod} imports {imported}")
     assert not wrong, "imports against docs/architecture.md's floors:\n" + "\n".join(wrong)
+
+
+def is_private(dotted: str) -> bool:
+    """A dotted name with a part that starts with an underscore (a dunder is no such part)."""
+    return any(p.startswith("_") and not (p.startswith("__") and p.endswith("__")) for p in dotted.split("."))
+
+
+def private_reaches(mod: str, path: Path) -> list[str]:
+    """What `mod` takes from another package's private modules or names: every import at any
+    depth, and every attribute read through a name an import bound (``swarm_bus._guards.X``
+    after ``import swarm_bus``, ``_cli._parser`` after ``from robot_agent.learning import cli as _cli``)."""
+    own = mod.split(".")[0]
+    package = mod.split(".") if path.name == "__init__.py" else mod.split(".")[:-1]
+
+    def foreign(dotted: str) -> bool:
+        return dotted.split(".")[0] in PACKAGES and dotted.split(".")[0] != own
+
+    tree = ast.parse(path.read_text(), str(path))
+    bound: dict[str, str] = {}  # local name -> the dotted name of ours it stands for
+    found = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                if foreign(a.name) and is_private(a.name):
+                    found.append(f"{mod}:{node.lineno} imports {a.name}")
+                local = a.asname or a.name.split(".")[0]
+                bound[local] = a.name if a.asname else local
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                up = package[: len(package) - (node.level - 1)]
+                base = ".".join(up + ([node.module] if node.module else []))
+            for a in node.names:
+                full = f"{base}.{a.name}"
+                if foreign(base) and is_private(full):
+                    found.append(f"{mod}:{node.lineno} imports {full}")
+                bound[a.asname or a.name] = full
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and is_private(node.attr):
+            chain, root = [node.attr], node.value
+            while isinstance(root, ast.Attribute):
+                chain.append(root.attr)
+                root = root.value
+            if isinstance(root, ast.Name) and foreign(bound.get(root.id, "")):
+                found.append(f"{mod}:{node.lineno} reads {'.'.join([bound[root.id], *reversed(chain)])}")
+    return found
+
+
+def test_no_package_reaches_into_another_packages_private_parts():
+    """What one package uses of another is public (no underscore): exported by the owner's
+    curated __init__ or a public module, so the owner may change all the rest."""
+    found = [line for mod, path in sorted(our_modules().items()) for line in private_reaches(mod, path)]
+    assert not found, f"{len(found)} uses of another package's private modules or names:\n" + "\n".join(found)
+
+
+def strings_naming_deploy(path: Path) -> list[str]:
+    """The string constants of `path`, docstrings aside, that name deploy or a path inside it."""
+    tree = ast.parse(path.read_text(), str(path))
+    docstrings = {id(n.body[0].value) for n in ast.walk(tree)
+                  if isinstance(n, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef))
+                  and n.body and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)}
+    return [f"{path.relative_to(REPO)}:{n.lineno} {n.value!r}" for n in ast.walk(tree)
+            if isinstance(n, ast.Constant) and isinstance(n.value, str) and id(n) not in docstrings
+            and (n.value == "deploy" or n.value.startswith(("deploy/", "deploy.", "deploy:")))]
+
+
+def test_nothing_below_deploy_finds_files_inside_it():
+    """No import is not enough: a path built to deploy/scenarios is a dependency on deploy too.
+    Shipped scenarios are found through an entry point (importlib.resources), not a path."""
+    found = [line for mod, path in sorted(our_modules().items()) if not mod.startswith("deploy")
+             for line in strings_naming_deploy(path)]
+    assert not found, "modules below deploy that name it:\n" + "\n".join(found)
 
 
 def circles(graph: dict[str, set[str]]) -> list[list[str]]:
@@ -136,3 +209,5 @@ def test_the_checks_can_fail():
     assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert circles({"a": {"b"}, "b": set()}) == []
     assert "deploy" not in FLOORS["robot_agent"] and "robot_agent" not in FLOORS["monitor"]
+    assert is_private("swarm_bus._disk.write_atomic") and is_private("swarm_bus._enc_hook")
+    assert not is_private("swarm_bus.disk.write_atomic") and not is_private("deploy.__main__")

@@ -35,9 +35,9 @@ from pathlib import Path
 import msgspec
 
 import swarm_bus
-from swarm_bus import BarrierAck, ClockMessage, Command, Event, ScenarioError, Sensors, Truth, WorldControl, _counters, keys
-from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full, write_atomic
-from swarm_bus._messages import BARRIER_STRIDE
+from swarm_bus import BARRIER_STRIDE, BarrierAck, ClockMessage, Command, Event, ScenarioError, Sensors, Truth, WorldControl, keys
+from swarm_bus import counters as _counters
+from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full, write_atomic
 
 from ._checkpoint import FILE_NAME as CHECKPOINT_FILE
 from ._checkpoint import CheckpointError, CheckpointWriter, read_checkpoint
@@ -65,7 +65,7 @@ class ResumeRefused(Exception):
     mix two runs, starting afresh would overwrite it."""
 
 
-from swarm_bus._scenario import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
+from swarm_bus import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
 
 
 _seqs_encoder = msgspec.msgpack.Encoder()

@@ -50,7 +50,7 @@ try:
 except ImportError as e:  # pragma: no cover (the [rl] extra is in the test extra)
     raise ImportError("world_service.rl needs pettingzoo and gymnasium: pip install 'alliance-swarm[rl]'") from e
 
-from swarm_bus import Command, Scenario, Sensors, load_scenario
+from swarm_bus import Command, Scenario, ScenarioError, Sensors, find_scenario, load_scenario
 
 from ._world import CmommtWorld
 
@@ -237,11 +237,12 @@ def _targets(spec) -> list[str]:
 
 
 def _load(name: str | Path) -> Scenario:
-    """A scenario file, or the name of a shipped one (deploy/scenarios/NAME.toml)."""
+    """A scenario file, or the name of a shipped one (swarm_bus.find_scenario)."""
     p = Path(name)
     if p.suffix or p.exists():
         return load_scenario(p)
-    shipped = Path(__file__).resolve().parent.parent / "deploy" / "scenarios" / f"{name}.toml"
-    if not shipped.is_file():
-        raise ValueError(f"scenario {str(name)!r}: no such file, and not a shipped scenario's name")
+    try:
+        shipped = find_scenario(str(name))
+    except ScenarioError:
+        raise ValueError(f"scenario {str(name)!r}: no such file, and not a shipped scenario's name") from None
     return load_scenario(shipped)

@@ -1,7 +1,7 @@
 """CMOMMT controllers behind one interface (Observation -> Action).
 
 ``make_controller(name, params, policy)`` builds one by its scenario name, as a plugin
-(swarm_bus._plugins: entry points ``alliance_swarm.controllers``, or "package.module:factory"):
+(swarm_bus.plugins: entry points ``alliance_swarm.controllers``, or "package.module:factory"):
 ours are ``a-cmommt``, ``local`` (Figure 3), ``local-blind`` (Figure 5), ``random``, ``fixed``,
 ``learned-forces`` (A-CMOMMT run with a policy search's parameters, ``_learned``),
 and ``lazyq`` and ``vqql`` from ``robot_agent.learning`` (robot_agent.controllers._plugins).
@@ -33,14 +33,14 @@ def register_controller(name: str, factory: ControllerFactory) -> None:
 
 
 def controller_names() -> list[str]:
-    from swarm_bus import _plugins
+    from swarm_bus import plugins as _plugins
 
     return sorted(set(_FACTORIES) | set(_plugins.names("controller")))
 
 
 def controller_params_fields(name: str) -> set[str]:
     """The parameter names a controller declares (empty for an in-process one without a schema)."""
-    from swarm_bus import _plugins
+    from swarm_bus import plugins as _plugins
 
     try:
         return {f.name for f in msgspec.structs.fields(_plugins.controller_params_schema(name))}
@@ -51,7 +51,7 @@ def controller_params_fields(name: str) -> set[str]:
 def _typed_params(name: str, schema: type, params: dict, kind: str = "controller"):
     """params converted to the plugin's Struct; ValueError naming the plugin and the field."""
     from swarm_bus import ScenarioError
-    from swarm_bus._scenario import _convert
+    from swarm_bus import checked_convert as _convert
 
     try:
         return _convert(params, schema, [])
@@ -67,7 +67,7 @@ def make_controller(name: str, params: dict | None = None, policy: str = "") -> 
     """A controller by its scenario name (an installed plugin's, or 'package.module:factory');
     ValueError naming the name or the parameter when wrong. `policy` (a group's or a replace
     fault's policy file) overrides the params' own ``policy``."""
-    from swarm_bus import _plugins
+    from swarm_bus import plugins as _plugins
 
     params = dict(params or {})
     factory = _FACTORIES.get(name)

@@ -2,7 +2,7 @@
 
 The policy file (kind ``forces``, robot_agent/learning/_policy.py; written by
 ``swarm train forces``) holds the FORCE_PARAMS overrides that the search chose
-within A-CMOMMT's family (robot_agent/learning/_force_family.py). The controller
+within A-CMOMMT's family (robot_agent/learning/force_family.py). The controller
 is ForceController itself (cooperative, as a-cmommt), so with the literal
 A-CMOMMT's values it is a-cmommt; any difference comes from the learned values.
 The arena wall stays the scenario's (the mission fills in arena_radius).

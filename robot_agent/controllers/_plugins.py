@@ -13,8 +13,8 @@ from typing import Any, Callable
 
 import msgspec
 
-from swarm_bus import _plugins as _registry
-from swarm_bus import _schema
+from swarm_bus import plugins as _registry
+from swarm_bus import schema as _schema
 
 from ._base import Controller
 from ._blind import LOCAL_BLIND_PARAMS, LocalBlindController

@@ -30,7 +30,7 @@ import sys
 from pathlib import Path
 
 
-def _parser() -> argparse.ArgumentParser:
+def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="swarm train", description="Train a learned CMOMMT policy (seed 2.3, 2.4).")
     sub = p.add_subparsers(dest="method", metavar="METHOD", required=True)
     common = argparse.ArgumentParser(add_help=False)
@@ -151,7 +151,7 @@ def _train_forces(a, out: Path, search) -> dict:
 
 
 def run(argv: list[str], forces_search=None) -> int:
-    a = _parser().parse_args(argv)
+    a = build_parser().parse_args(argv)
     from ._policy import PolicyError, load_policy, read_header
     from ._train import VqqlConfig, train_lazyq, train_vqql
 

@@ -109,7 +109,7 @@ def _check_forces(path: Path, meta: dict, arrays: dict) -> None:
     valid A-CMOMMT parameters, and the training curve."""
     from robot_agent.controllers._cmommt import FORCE_PARAMS, resolve_params
 
-    from ._force_family import CURVE_COLUMNS
+    from .force_family import CURVE_COLUMNS
 
     params = meta.get("params", {})
     cp = params.get("controller_params")

@@ -299,11 +299,11 @@ def test_to_fields_is_plain_data_without_envelope():
 
 
 def test_from_fields_validates_a_field_map():
-    assert Fault._from_fields({"kind": "kill", "target": "r1"}, "fault") == Fault(kind="kill", target="r1")
+    assert Fault.from_fields({"kind": "kill", "target": "r1"}, "fault") == Fault(kind="kill", target="r1")
     with pytest.raises(InvalidMessage, match="field 'kind'"):
-        Fault._from_fields({"kind": "explode"}, "fault")
+        Fault.from_fields({"kind": "explode"}, "fault")
     with pytest.raises(InvalidMessage, match="probability"):
-        Fault._from_fields(Fault(kind="loss", params={"probability": math.nan}).to_fields(), "fault")
+        Fault.from_fields(Fault(kind="loss", params={"probability": math.nan}).to_fields(), "fault")
 
 
 def test_field_introspection_still_works():

@@ -9,7 +9,7 @@ import msgpack
 import pytest
 
 import swarm_bus
-import swarm_bus._counters
+import swarm_bus.counters
 from swarm_bus import Activity, ActivityGuard, Sensors, TickWindow, encode, keys
 from swarm_bus._guards import INCARNATION_JUMP, TICK_AHEAD
 from tests.conftest import wait_until
@@ -79,7 +79,7 @@ def test_oversize_payloads_and_invented_kinds_are_counted_in_bounded_buckets(ses
             wait_until(lambda: bus.stats().get("oversize") == 1, 10, what="the oversize payload counted")
         # an oversize payload has its own counter, not malformed's (bus_stats: report.json's messages)
         assert dict(bus.invalid) == {"other": 300} and not got
-        assert swarm_bus._counters.counters(bus.stats())["oversize"] == 1
+        assert swarm_bus.counters.counters(bus.stats())["oversize"] == 1
         assert len([r for r in caplog.records if "dropped" in r.getMessage()]) == 2
 
 

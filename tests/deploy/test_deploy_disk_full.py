@@ -122,7 +122,7 @@ def test_a_monitor_that_stops_for_a_full_disk_is_not_restarted_into_it(tmp_path)
     from deploy._up import Launcher
     from deploy.supervisor import ExitRecord
     from swarm_bus import parse_scenario
-    from swarm_bus._disk import DISK_FULL_EXIT
+    from swarm_bus.disk import DISK_FULL_EXIT
 
     sc = parse_scenario({"name": "m", "ticks": 5, "robots": [{"name": "r", "count": 2}]})
     restarts = []

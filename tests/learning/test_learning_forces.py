@@ -8,7 +8,7 @@ import pytest
 from deploy._figures_learning import Job, score
 from robot_agent.controllers import make_controller
 from robot_agent.learning import POLICY_DIR, PolicyError, load_policy, save_policy
-from robot_agent.learning import _force_family as fam
+from robot_agent.learning import force_family as fam
 from deploy._policy_search import CURVE_COLUMNS, SearchConfig, search, train_forces
 from deploy._train import run as train_cli
 

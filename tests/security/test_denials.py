@@ -1,4 +1,4 @@
-"""Counting the logins a hub refused, from Zenoh's log lines (swarm_bus._denials), and the verdict.
+"""Counting the logins a hub refused, from Zenoh's log lines (swarm_bus.denials), and the verdict.
 
 The lines are Zenoh 1.10's own, as its hub wrote them for a wrong password, an unknown user,
 no credential and (TLS) a certificate of another CA; tests/security/test_transport_swarm.py
@@ -11,7 +11,7 @@ import sys
 
 from monitor import with_verdict
 from monitor.report import assess_denials
-from swarm_bus import _denials
+from swarm_bus import denials as _denials
 from tests.conftest import REPO
 
 ESC = "\x1b[2m"
@@ -94,7 +94,7 @@ def test_a_denied_login_fails_the_verdict_and_none_leaves_it_alone():
 
 CAPTURE = """
 import sys
-from swarm_bus import SessionOptions, open_session, _denials
+from swarm_bus import SessionOptions, open_session, denials as _denials
 log = _denials.capture_zenoh_log(sys.argv[1])
 print("python output stays on stdout", flush=True)
 port = sys.argv[2]

@@ -125,7 +125,7 @@ def read_counts(path: str | Path) -> dict:
 
 
 def write_counts(path: str | Path, counts: dict) -> None:
-    from ._disk import write_atomic
+    from .disk import write_atomic
 
     write_atomic(Path(path), json.dumps(counts, indent=1, sort_keys=True))
 
