@@ -22,7 +22,7 @@ the tick it was killed in): the last command is published again, unchanged; the
 brain does not run twice for one tick (its timers, broadcasts and learning would).
 
 End: the world's Clock(end) ends the process (exit 0) once its counters are out (Event
-bus_stats, swarm_bus._counters); so does SIGTERM. With no world for --world-timeout
+bus_stats, swarm_bus.counters); so does SIGTERM. With no world for --world-timeout
 seconds (its liveliness token absent and none of its clocks or sensors heard; counted on
 an injectable clock), the process exits with WORLD_GONE_EXIT: a robot started by hand
 never outlives a world that went away.
@@ -46,7 +46,7 @@ import time
 
 import swarm_bus
 from swarm_bus import Activity, ClockMessage, Command, Event, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
-from swarm_bus import _counters
+from swarm_bus import counters as _counters
 
 from ._brain import RobotBrain
 

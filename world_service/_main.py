@@ -12,7 +12,7 @@ from pathlib import Path
 
 import swarm_bus
 from swarm_bus import ScenarioError, keys
-from swarm_bus._disk import DISK_FULL_EXIT, describe_space, is_disk_full, write_atomic
+from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full, write_atomic
 
 from ._service import ResumeRefused, WorldService
 from ._world import make_world

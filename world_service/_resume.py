@@ -19,7 +19,7 @@ from typing import Callable
 
 import msgspec
 
-from swarm_bus._disk import is_disk_full
+from swarm_bus.disk import is_disk_full
 
 from ._checkpoint import FILE_NAME, CheckpointError, CheckpointWriter, read_checkpoint
 

@@ -32,9 +32,9 @@ from pathlib import Path
 import msgspec
 
 import swarm_bus
-from swarm_bus import BarrierAck, ClockMessage, Command, Event, Sensors, Truth, WorldControl, _counters, keys
-from swarm_bus._disk import describe_space
-from swarm_bus._messages import BARRIER_STRIDE
+from swarm_bus import BARRIER_STRIDE, BarrierAck, ClockMessage, Command, Event, Sensors, Truth, WorldControl, keys
+from swarm_bus import counters as _counters
+from swarm_bus.disk import describe_space
 
 from ._events import MissReporter
 from ._inbox import Inbox
@@ -53,7 +53,7 @@ END_CLOCK_LINGER = 0.2  # wall seconds the world stays on the bus after its end 
 WAIT_PROGRESS_SECONDS = 5.0  # wall seconds between "waiting for ..." lines before tick 0
 
 
-from swarm_bus._scenario import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
+from swarm_bus import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
 
 
 _seqs_encoder = msgspec.msgpack.Encoder()
