@@ -12,7 +12,7 @@ world's truth, the robots' activity and every event, and logs:
 | `/faults` | each fault the monitor applied or refused (its events `fault_*`, `applied`), as the event's fields | JSON |
 | `/events` | every event | JSON |
 
-The first three are monitor/_foxglove.py's, which `swarm trace --mcap` writes too: one
+The first three are monitor/foxglove.py's, which `swarm trace --mcap` writes too: one
 Foxglove layout (docs/foxglove-layout.json) opens a live run and a recording alike.
 
 Scene units: metres in Foxglove's 3D panel; `--scale` metres per arena unit
@@ -28,12 +28,12 @@ import sys
 import threading
 
 import swarm_bus
-from monitor._foxglove import JSON_TOPICS, FractionTopic, json_schema, motivation_message, scene_update
-from monitor._foxglove import observed_fraction, scene_spheres  # noqa: F401  (the live view's pure parts)
+from monitor.foxglove import JSON_TOPICS, FractionTopic, json_schema, motivation_message, scene_update
+from monitor.foxglove import observed_fraction, scene_spheres  # noqa: F401  (the live view's pure parts)
 from swarm_bus import Activity, Event, Truth, keys
 
 JSON_OBJECT = {"type": "object"}
-# /scene, /observed_fraction and /motivation are monitor._foxglove's, which the MCAP export writes too
+# /scene, /observed_fraction and /motivation are monitor.foxglove's, which the MCAP export writes too
 SCHEMAS = {**JSON_TOPICS, "/faults": JSON_OBJECT, "/events": JSON_OBJECT}
 
 

@@ -9,6 +9,8 @@ Public API (everything else is private):
   rebuild_report (report.json from a run folder's trace.rec: `swarm report`); plot_main (`swarm plot`),
   plot_motivation (one motivation plot)
 - trace properties (pure): Trace (what a test asserts of a run), records_of_sim (an in-process run as records)
+- ``monitor.foxglove``: the Foxglove topics the live view serves and the MCAP export writes
+  (/scene, /observed_fraction, /motivation), one module for both
 - the process: main (`python -m monitor`)
 """
 

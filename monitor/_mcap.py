@@ -12,7 +12,7 @@ else its tick x tick seconds, else the run time of the latest record before it
 in wall time), so the viewer's timeline is the run's; ``publish_time`` is the
 wall clock at which the monitor recorded it.
 
-Beside those raw channels, the topics the live view serves (monitor/_foxglove.py): ``/scene``
+Beside those raw channels, the topics the live view serves (monitor/foxglove.py): ``/scene``
 (foxglove.SceneUpdate), ``/observed_fraction`` and ``/motivation``, built from the recorded
 truths and activity by the same code and with the same schemas, so that one Foxglove layout
 (docs/foxglove-layout.json) opens a live run and its recording.
@@ -144,7 +144,7 @@ class _LiveTopics:
     """The live view's topics from recorded records: (topic, JSON or protobuf bytes) per record."""
 
     def __init__(self, writer, scale: float, arena_radius: float | None, scene: bool):
-        from ._foxglove import JSON_TOPICS, SCENE_TOPIC, FractionTopic, json_schema, scene_schema
+        from .foxglove import JSON_TOPICS, SCENE_TOPIC, FractionTopic, json_schema, scene_schema
 
         self.scale, self.arena_radius = scale, arena_radius
         self.fraction = FractionTopic()
@@ -162,7 +162,7 @@ class _LiveTopics:
     def messages(self, rec: dict) -> list[tuple[str, bytes]]:
         from swarm_bus import Activity, Truth
 
-        from ._foxglove import SCENE_TOPIC, motivation_message, scene_update
+        from .foxglove import SCENE_TOPIC, motivation_message, scene_update
         from ._service import message_from_record
 
         if rec.get("rec") not in ("truth", "activity"):
@@ -184,7 +184,7 @@ def to_mcap(records: Iterable[dict], path: str | Path, *, tick_seconds: float | 
     """Write `records` (a trace's, in file order) to an MCAP file; returns messages per kind
     (the live view's topics under their names: scene, observed_fraction, motivation).
     `arena_radius`, `scale`: /scene's rim and metres per arena unit, as `swarm live` takes them."""
-    from ._foxglove import DEFAULT_SCALE
+    from .foxglove import DEFAULT_SCALE
 
     try:
         from mcap.writer import Writer

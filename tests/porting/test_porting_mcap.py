@@ -234,7 +234,7 @@ def test_the_shipped_foxglove_layout_reads_only_what_live_and_recorded_share():
     the live view serves and the MCAP export writes, with that field in their schema."""
     import re
 
-    from monitor._foxglove import JSON_TOPICS
+    from monitor.foxglove import JSON_TOPICS
     from tests.conftest import REPO
 
     layout = json.loads((REPO / "docs" / "foxglove-layout.json").read_text())
