@@ -23,6 +23,7 @@ import math
 import numpy as np
 
 from swarm_bus import Activity, Clock, Command, RobotSpec, Scenario, Sensors, TaskCompletion
+from swarm_bus._messages import MAX_COORD as MAX_LEVEL  # the largest motivation an Activity carries
 
 from ._mission import Mission, TeamView, make_mission
 
@@ -246,7 +247,8 @@ class RobotBrain:
                      robots_present=list(self.core.robots_present()), sensor_timeout=self.timed_out,
                      completed=completed, heard=self.liveness.table() if self.liveness is not None else [])
         if s is not None:
-            a.motivation = {k: float(v) for k, v in s.motivation.items()}
+            # an active set's level keeps rising (a CMOMMT track can last the run): sent up to the wire's bound
+            a.motivation = {k: min(float(v), MAX_LEVEL) for k, v in s.motivation.items()}
             a.impatience = {k: float(v) for k, v in s.impatience.items()}
             a.acquiescence = {k: int(v) for k, v in s.acquiescence.items()}
             a.category = {k: int(v) for k, v in s.category.items()}

@@ -80,7 +80,8 @@ class SensorObservation(Observation):
 def cmommt_behaviour_sets() -> list:
     from robot_agent.alliance import BehaviourSet
 
-    return [BehaviourSet(name=TRACK, task=TRACK), BehaviourSet(name=SEARCH, task=SEARCH)]
+    # per-robot: a teammate's track is of the targets in its view, never this robot's
+    return [BehaviourSet(name=TRACK, task=TRACK, per_robot=True), BehaviourSet(name=SEARCH, task=SEARCH, per_robot=True)]
 
 
 def controller_params_for(controller: str, params: dict, scenario: Scenario) -> dict:

@@ -107,6 +107,13 @@ impatience_reset to the active set too would make it drop the instant a teammate
 starts the same task, so psi would never matter. learned_robot_influence exists
 only in the adaptive phase; plain ALLIANCE ("none") has no learned factors.
 
+Per-robot tasks (``BehaviourSet.per_robot``; CMOMMT's track and search). comm_received
+concerns task h_i(a_ij); a task whose instance is the robot's own (observing what is in
+its own view) is one no teammate's broadcast concerns, even when the teammate names a task
+of the same name (its own instance). So for such a task no teammate performs it (no
+delta_slow, impatience_reset or acquiescence toward one) or can do it (it takes no part
+in min(), high/low, or learned_robot_influence's "other robots able to perform" it).
+
 Boredom accrues at boredom_rate per second while no set is active and is reset
 by activity_suppression (any set active).
 
@@ -179,6 +186,11 @@ class AllianceCore:
         self.rng = rng
         self._sets = {b.name: b for b in self.behaviour_sets}
         self._tasks = {b.task for b in self.behaviour_sets}
+        per_robot = {b.task for b in self.behaviour_sets if b.per_robot}
+        mixed = sorted(task for task in per_robot if any(b.task == task and not b.per_robot for b in self.behaviour_sets))
+        if mixed:
+            raise ValueError(f"behaviour sets of task {mixed[0]!r} disagree on per_robot; a task is per-robot or shared")
+        self._shared = self._tasks - per_robot  # the tasks a teammate's broadcast can concern
         self.monitors = PerformanceMonitors(self._tasks, params.mu)
         self._motivation = {b.name: 0.0 for b in self.behaviour_sets}
         self._active: str | None = None
@@ -231,7 +243,7 @@ class AllianceCore:
             continuing = mate.task == task and time - mate.last_heard <= self.params.tau
             if not continuing:
                 mate.episode_start[task] = time
-                if task in self._tasks:
+                if task in self._shared:
                     self._new_episodes.add(task)
             mate.last_named[task] = time
             mate.ever_named.add(task)
@@ -338,16 +350,17 @@ class AllianceCore:
             if cache is not None and cache[0] == key:
                 return cache[1]
             doing: dict[str, list[str]] = {task: [] for task in self._tasks}
+            shared = self._shared
             for k in present:
                 task = mates[k].task
-                if task and task in doing:
+                if task in shared:
                     doing[task].append(k)
             self._doing_cache = (key, doing)
             return doing
         doing = {task: [] for task in self._tasks}
         for k in present:
             mate = mates[k]
-            if mate.task in doing and t - mate.last_named.get(mate.task, -math.inf) <= tau:
+            if mate.task in self._shared and t - mate.last_named.get(mate.task, -math.inf) <= tau:
                 doing[mate.task].append(k)
         return doing
 
@@ -532,11 +545,14 @@ class AllianceCore:
         own_prior = self._own_prior
         learned = self.monitors._cached  # PerformanceMonitors.task_time(robot, task, prior), inlined
         out: dict[str, dict[str, float]] = {}
+        shared = self._shared
         for task in self._tasks:
             per: dict[str, float] = {}
             for k in known:
                 if k == me:
                     per[k] = learned.get((k, task), own_prior.get(task, prior))
+                    continue
+                if task not in shared:
                     continue
                 mate = mates.get(k)
                 if mate is None or mate.tasks is None or task in mate.tasks:
@@ -554,6 +570,8 @@ class AllianceCore:
     def _can_do(self, robot: str, task: str) -> bool:
         if robot == self.robot_id:
             return True
+        if task not in self._shared:
+            return False
         mate = self._teammates.get(robot)
         return mate is None or mate.tasks is None or task in mate.tasks
 

@@ -28,11 +28,17 @@ class BehaviourSet:
     that knows a set costs extra (an R-2 must first travel to the far end of the
     box) says so here, so that an untried far-end push does not look as quick as
     a teammate's push at its own end.
+
+    ``per_robot``: each robot's instance of the task is its own (CMOMMT's track: observe
+    the targets in its own view), so a teammate's broadcast naming a task of this name
+    concerns the teammate's instance, never this robot's (robot_agent/alliance/_core.py,
+    "Per-robot tasks"). Default: one task shared by the team (box pushing's ends).
     """
 
     name: str
     task: str
     prior_task_time: float | None = None
+    per_robot: bool = False
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -41,6 +47,8 @@ class BehaviourSet:
             raise ValueError(f"BehaviourSet.task must be a non-empty string, got {self.task!r}")
         if self.prior_task_time is not None and not (math.isfinite(self.prior_task_time) and self.prior_task_time >= 0):
             raise ValueError(f"BehaviourSet.prior_task_time must be a finite number >= 0, got {self.prior_task_time!r}")
+        if not isinstance(self.per_robot, bool):
+            raise ValueError(f"BehaviourSet.per_robot must be true or false, got {self.per_robot!r}")
 
 
 @dataclass(frozen=True)

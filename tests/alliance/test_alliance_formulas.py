@@ -287,3 +287,26 @@ def test_active_phase_learning_impatience_and_maximal_patience():
         core.hear("C", "x", float(t))
         s = at(clock, core, float(t), {"x": True, "y": False})
         assert s.active == "x"
+
+
+# --- a per-robot task (CMOMMT's track): no teammate's broadcast concerns this robot's instance ---
+@pytest.mark.parametrize("phase", ["adaptive", "none"])
+def test_a_per_robot_task_is_neither_slowed_reset_nor_yielded_by_teammates_doing_theirs(phase):
+    own = [BehaviourSet("x", "x", per_robot=True)]
+    clock, core = make(own, phase=phase, tau=3.0, min_delay=1.0, max_delay=10.0, initial_task_time=5.0,
+                       lambda_factor=0.0, boredom_threshold=1e9)
+    fb = {"x": True}
+    states = []
+    for t in range(0, 21):  # B and C start a new episode of x every second, and can do x themselves
+        for mate, on in (("B", t % 2 == 0), ("C", t % 2 == 1)):
+            core.hear(mate, "x" if on else "", float(t), tasks={"x"})
+        states.append(at(clock, core, float(t), fb))
+    assert all(s.impatience["x"] == pytest.approx(1.0) for s in states[1:])  # delta_fast = theta / min_delay
+    assert states[1].active == "x" and states[1].motivation["x"] == pytest.approx(1.0)  # activated after 1 s
+    assert all(s.active == "x" for s in states[1:])  # no yield (psi) to the teammates doing theirs
+    assert not any("impatience_reset" in e or "acquiesced" in e for s in states for e in s.events)
+
+
+def test_per_robot_must_agree_between_sets_of_one_task():
+    with pytest.raises(ValueError, match="per_robot"):
+        make([BehaviourSet("x1", "x", per_robot=True), BehaviourSet("x2", "x")])
