@@ -149,6 +149,10 @@ def figures_main(numbers: list[str], *, list_only: bool = False, quick: bool = F
            **kw)
         console.print(f"  wrote {out_dir / f'fig{n}.png'} and {out_dir / f'fig{n}.md'} "
                       f"({time.monotonic() - t0:.0f} s)")
+    from ._claims import write_claims
+
+    # from every figure file in the folder, the ones just made and those already there
+    console.print(f"  wrote {write_claims(out_dir)} (the seed's claims beside ours)")
     return 0
 
 

@@ -1,0 +1,66 @@
+"""docs/figures/claims.md is what `swarm figures` makes from the committed figure files, and
+its verdicts follow the figures' numbers (deploy/_claims.py)."""
+
+from __future__ import annotations
+
+import shutil
+from pathlib import Path
+
+from deploy import _claims, _figures
+from deploy.cli import main as swarm
+
+FIGS = Path(__file__).resolve().parents[2] / "docs" / "figures"
+
+
+def test_the_committed_claims_page_is_what_the_generator_makes_from_the_committed_figures():
+    made = _claims.claims_markdown(FIGS)
+    committed = (FIGS / "claims.md").read_text(encoding="utf-8")
+    assert committed == made, "docs/figures/claims.md is stale: `swarm figures` remakes it (deploy/_claims.py)"
+
+
+def test_every_claim_the_issue_names_has_a_row():
+    text = (FIGS / "claims.md").read_text(encoding="utf-8")
+    for words in ("A-CMOMMT performs best for n/m > 1/2", "above Random and Fixed", "lazy Q above Random",
+                  "lazy Q above the robot-unaware Local", "rises with the memory size", "GLA distortion",
+                  "reaches about 59 %", "learn more slowly", "rises with the number of states",
+                  "order A-CMOMMT > VQQL", "takes over GREEN's end", "set by delta_slow", "pushes less often",
+                  "no takeover of GENGHIS's end", "stays aligned", "GENGHIS goes home"):
+        assert words in text, words
+
+
+def test_swarm_figures_writes_the_claims_page_beside_the_figures_it_made(monkeypatch, tmp_path):
+    def copy_fig3(out, **_kw):
+        shutil.copy(FIGS / "fig3.md", out / "fig3.md")
+
+    monkeypatch.setattr(_figures, "resolve_target", lambda n: copy_fig3)
+    assert swarm(["figures", "3", "--out", str(tmp_path), "--workers", "1"]) == 0
+    page = (tmp_path / "claims.md").read_text(encoding="utf-8")
+    assert page == _claims.claims_markdown(tmp_path)
+    assert "| 3 | both force-vector approaches" in page and "| holds |" in page
+    # the figures not in the folder: undecided, saying which file is missing
+    assert "undecided: fig14.md is not in the folder" in page
+
+
+def _fig3_with(tmp_path: Path, a_cmommt: str, local: str) -> Path:
+    text = (FIGS / "fig3.md").read_text(encoding="utf-8")
+    row = next(x for x in text.splitlines() if x.startswith("| random | 1 |"))
+    cells = row.split(" | ")
+    cells[2], cells[3] = a_cmommt, local
+    (tmp_path / "fig3.md").write_text(text.replace(row, " | ".join(cells)), encoding="utf-8")
+    return tmp_path
+
+
+def test_an_order_verdict_follows_the_intervals(tmp_path):
+    def verdict(a, b):
+        rows = _claims.fig3(_fig3_with(tmp_path, a, b))
+        return next(r for r in rows if "random targets, n/m = 1)" in r.claim).verdict
+
+    assert verdict("0.900 [0.880, 0.920]", "0.700 [0.680, 0.720]") == "holds"
+    assert verdict("0.700 [0.680, 0.720]", "0.900 [0.880, 0.920]") == "does not hold"
+    assert verdict("0.760 [0.730, 0.790]", "0.750 [0.720, 0.780]") == "undecided"
+
+
+def test_a_value_verdict_is_whether_the_seeds_value_is_inside_our_interval():
+    assert _claims.value(0.59, _claims.Est(0.58, 0.54, 0.63))[0] == "holds"
+    verdict, text = _claims.value(0.71, _claims.Est(0.768, 0.732, 0.804))
+    assert verdict == "does not hold" and "above the seed's 0.71" in text
