@@ -2,12 +2,13 @@
 figures' own files (``figN.md`` in the same folder), so it is remade by every ``swarm figures``
 and cannot drift from the numbers it cites (tests/deploy/test_claims.py).
 
-Verdicts (the committed files hold means and 95 % intervals, not per-seed values, so no
-paired difference can be formed here):
+Verdicts (the figure files hold means and 95 % intervals; Figure 3's also the paired
+difference A-CMOMMT - Local):
 
 - an order claim "X above Y": *holds* when X's interval lies wholly above Y's, *does not
   hold* when Y's lies wholly above X's, *undecided* when they overlap (a paired difference
-  over the same seeds, or more seeds, decides);
+  over the same seeds, or more seeds, decides); where a figure gives the paired difference
+  (fig3.md: A-CMOMMT - Local, seed by seed), its interval decides that pair instead;
 - a value claim ("about 59 %"): *holds* when the seed's value lies inside our interval;
   otherwise *does not hold* (by how much is said);
 - a claim measured without noise (box pushing: the adaptive phase draws no random number;
@@ -24,7 +25,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 HOLDS, FAILS, UNDECIDED = "holds", "does not hold", "undecided"
-_CELL = re.compile(r"(-?\d+(?:\.\d+)?)\s*[\[(]\s*(-?\d+(?:\.\d+)?)\s*(?:,\s*|-)\s*(-?\d+(?:\.\d+)?)\s*[\])]")
+_NUM = r"[-+]?\d+(?:\.\d+)?"
+_CELL = re.compile(rf"({_NUM})\s*[\[(]\s*({_NUM})\s*(?:,\s*|-)\s*({_NUM})\s*[\])]")
 
 
 class Missing(Exception):
@@ -59,20 +61,32 @@ class Figure:
         self.path = folder / f"fig{number}.md"
         self.text = self.path.read_text(encoding="utf-8") if self.path.is_file() else None
 
-    def table(self) -> list[dict[str, str]]:
-        """The file's first table, as header -> cell per row."""
+    def tables(self) -> list[list[dict[str, str]]]:
+        """Every table of the file, each as header -> cell per row."""
         if self.text is None:
             raise Missing(f"fig{self.number}.md is not in the folder (`swarm figures {self.number}` makes it)")
-        lines = [ln.strip() for ln in self.text.splitlines() if ln.strip().startswith("|")]
-        if len(lines) < 3:
+        blocks: list[list[str]] = [[]]
+        for ln in self.text.splitlines():
+            if ln.strip().startswith("|"):
+                blocks[-1].append(ln.strip())
+            elif blocks[-1]:
+                blocks.append([])
+        out = []
+        for lines in (b for b in blocks if len(b) >= 3):
+            head = [c.strip() for c in lines[0].strip("|").split("|")]
+            rows = [dict(zip(head, cells)) for cells in ([c.strip() for c in ln.strip("|").split("|")] for ln in lines[2:])
+                    if len(cells) == len(head)]
+            out.append(rows)
+        if not out:
             raise Missing(f"fig{self.number}.md has no table")
-        head = [c.strip() for c in lines[0].strip("|").split("|")]
-        rows = []
-        for ln in lines[2:]:
-            cells = [c.strip() for c in ln.strip("|").split("|")]
-            if len(cells) == len(head):
-                rows.append(dict(zip(head, cells)))
-        return rows
+        return out
+
+    def table(self, column: str | None = None) -> list[dict[str, str]]:
+        """The first table (with `column`, the first that has it)."""
+        for rows in self.tables():
+            if column is None or (rows and column in rows[0]):
+                return rows
+        raise Missing(f"fig{self.number}.md has no table with a column {column!r}")
 
     def line(self, prefix: str) -> str:
         for ln in (self.text or "").splitlines():
@@ -80,8 +94,8 @@ class Figure:
                 return ln[len(prefix):].strip()
         return ""
 
-    def find(self, **match: str) -> dict[str, str]:
-        for row in self.table():
+    def find(self, column: str | None = None, **match: str) -> dict[str, str]:
+        for row in self.table(column):
             if all(row.get(k, "").startswith(v) for k, v in match.items()):
                 return row
         raise Missing(f"fig{self.number}.md has no row {match}")
@@ -135,6 +149,9 @@ _UNDECIDED_ORDER = ("intervals overlap: a paired difference over the same seeds 
 
 
 # --- the claims, figure by figure ---------------------------------------------------------
+PAIRED = "A-CMOMMT - Local"  # fig3.md's paired table
+
+
 def fig3(folder: Path) -> list[Row]:
     f = Figure(folder, 3)
     rows = []
@@ -149,8 +166,19 @@ def fig3(folder: Path) -> list[Row]:
                 runner = max(others, key=lambda k: others[k].mean)
                 r.ours = f"A-CMOMMT {a}; next {runner.split(' (')[0]} {others[runner]}"
                 r.interval = "A-CMOMMT - " + runner.split(" (")[0] + " " + _margin(a, others[runner])
-                r.verdict = all_of([above(a, e) for e in others.values()])
-                r.why = _UNDECIDED_ORDER if r.verdict == UNDECIDED else ""
+                parts = {k: above(a, e) for k, e in others.items()}
+                r.why = _UNDECIDED_ORDER
+                try:  # the paired difference against Local, where the figure has it, decides that pair
+                    d = f.find(PAIRED, **{"target motion": motion, "n/m": ratio})
+                    diff, ahead = est(d[PAIRED]), d["A-CMOMMT ahead"]
+                    parts["Local (unweighted force vectors)"] = HOLDS if diff.lo > 0 else FAILS if diff.hi < 0 else UNDECIDED
+                    r.interval = f"A-CMOMMT - Local paired: {diff.mean:+.3f} [{diff.lo:+.3f}, {diff.hi:+.3f}], " \
+                                 f"A-CMOMMT ahead on {ahead} seeds"
+                    r.why = "the paired difference's interval contains 0: more seeds would decide"
+                except Missing:
+                    pass
+                r.verdict = all_of(list(parts.values()))
+                r.why = r.why if r.verdict == UNDECIDED else ""
             except Missing as e:
                 r.why = str(e)
             rows.append(r)
@@ -158,7 +186,7 @@ def fig3(folder: Path) -> list[Row]:
             "above both control cases")
     try:
         verdicts, margins = [], []
-        for row in f.table():
+        for row in f.table("A-CMOMMT"):
             for appr in ("A-CMOMMT", "Local (unweighted force vectors)"):
                 for ctl in ("Random", "Fixed"):
                     x, y = est(row[appr]), est(row[ctl])

@@ -324,7 +324,40 @@ def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "Where we match the seed and where not:", "",
     ]
     lines += _fig3_notes(val, targets, wins_above_half)
+    lines += _fig3_paired(val, targets, seeds)
     (out / "fig3.md").write_text("\n".join(lines) + "\n")
+    _write_per_seed(out / "fig3.json", seeds, val)
+
+
+def _fig3_paired(val: dict, targets: list[int], seeds: list[int]) -> list[str]:
+    """A-CMOMMT - Local seed by seed (same seeds, same starts): what decides Figure 3's order
+    where the two intervals overlap (deploy/_claims.py reads this table)."""
+    from ._stats import paired_difference
+
+    lines = ["", "A-CMOMMT minus Local, paired seed by seed (mean difference, its 95 % interval, seeds on which "
+             "A-CMOMMT is ahead):", "",
+             "| target motion | n/m | A-CMOMMT - Local | A-CMOMMT ahead |", "|---|---|---|---|"]
+    for motion in FIG3_MOTIONS:
+        for n in targets:
+            a, b = val.get((motion, n, "a-cmommt")), val.get((motion, n, "local"))
+            if not a or not b or len(a["per_seed"]) != len(b["per_seed"]) or len(a["per_seed"]) < 3:
+                continue
+            d = paired_difference(a["per_seed"], b["per_seed"])
+            lines.append(f"| {motion} | {n / FIG3_ROBOTS:g} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
+                         f"{d['ci95'][1]:+.3f}] | {d['wins']} of {d['seeds']} |")
+    return lines
+
+
+def _write_per_seed(path: Path, seeds: list[int], val: dict) -> None:
+    """Every run's observed fraction, by setting and controller, in seed order: the data behind
+    the figure's table, so any other paired difference can be formed from the committed files."""
+    import json
+
+    data: dict = {"seeds": list(seeds), "score": "cmommt.observed_fraction", "per_seed": {}}
+    for (motion, n, controller), s in sorted(val.items(), key=lambda kv: tuple(map(str, kv[0]))):
+        if s:
+            data["per_seed"].setdefault(motion, {}).setdefault(str(n), {})[controller] = [round(x, 6) for x in s["per_seed"]]
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 def _fig3_notes(val: dict, targets: list[int], wins: list[int]) -> list[str]:

@@ -64,3 +64,20 @@ def test_a_value_verdict_is_whether_the_seeds_value_is_inside_our_interval():
     assert _claims.value(0.59, _claims.Est(0.58, 0.54, 0.63))[0] == "holds"
     verdict, text = _claims.value(0.71, _claims.Est(0.768, 0.732, 0.804))
     assert verdict == "does not hold" and "above the seed's 0.71" in text
+
+
+def test_figure_3s_paired_difference_decides_the_pair_its_intervals_leave_open(tmp_path):
+    folder = _fig3_with(tmp_path, "0.760 [0.730, 0.790]", "0.750 [0.720, 0.780]")  # intervals overlap
+    text = (folder / "fig3.md").read_text(encoding="utf-8")
+    paired = ("\n| target motion | n/m | A-CMOMMT - Local | A-CMOMMT ahead |\n|---|---|---|---|\n"
+              "| random | 1 | {} | 25 of 30 |\n")
+
+    def verdict(cell):
+        (folder / "fig3.md").write_text(text + paired.format(cell), encoding="utf-8")
+        row = next(r for r in _claims.fig3(folder) if "random targets, n/m = 1)" in r.claim)
+        return row.verdict, row.interval
+
+    assert verdict("+0.010 [+0.004, +0.016]") == ("holds", "A-CMOMMT - Local paired: +0.010 [+0.004, +0.016], "
+                                                           "A-CMOMMT ahead on 25 of 30 seeds")
+    assert verdict("-0.010 [-0.016, -0.004]")[0] == "does not hold"
+    assert verdict("+0.010 [-0.004, +0.016]")[0] == "undecided"
