@@ -42,7 +42,7 @@ def test_swarm_figures_writes_the_claims_page_beside_the_figures_it_made(monkeyp
 
 
 def _fig3_with(tmp_path: Path, a_cmommt: str, local: str) -> Path:
-    text = (FIGS / "fig3.md").read_text(encoding="utf-8")
+    text = (FIGS / "fig3.md").read_text(encoding="utf-8").split("A-CMOMMT minus Local, paired")[0]  # no paired table
     row = next(x for x in text.splitlines() if x.startswith("| random | 1 |"))
     cells = row.split(" | ")
     cells[2], cells[3] = a_cmommt, local
