@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -80,14 +81,18 @@ def test_figure_3_quick_writes_its_plot_and_a_table_with_a_paper_column(tmp_path
                         "--workers", "2"], cwd=REPO, capture_output=True, text=True, timeout=300, env=env)
     tmp_path = out
     assert p.returncode == 0, p.stderr
-    assert sorted(x.name for x in tmp_path.iterdir()) == ["fig3.md", "fig3.png"]
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["claims.md", "fig3.json", "fig3.md", "fig3.png"]
     assert (tmp_path / "fig3.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     md = (tmp_path / "fig3.md").read_text()
     assert "quick" in md.splitlines()[2]
     header = next(x for x in md.splitlines() if x.startswith("| target motion"))
     assert [c.strip() for c in header.strip("|").split("|")][-1] == "paper"
-    rows = [x for x in md.splitlines() if x.startswith("| random |") or x.startswith("| linear |")]
+    main, paired = md.split("A-CMOMMT minus Local, paired")
+    rows = [x for x in main.splitlines() if x.startswith("| random |") or x.startswith("| linear |")]
     assert len(rows) == 2 * len(_figures.FIG3_TARGETS_QUICK)
+    assert len([x for x in paired.splitlines() if x.startswith(("| random |", "| linear |"))]) == len(rows)
+    per_seed = json.loads((tmp_path / "fig3.json").read_text())
+    assert per_seed["seeds"] == [1, 2, 3] and len(per_seed["per_seed"]["random"]["10"]["a-cmommt"]) == 3
     assert "`swarm figures 3 --quick`" in md and "evaluation seeds 1-3" in md
     cached = list((tmp_path.parent / "cache").glob("fig3-quick-*.csv"))
     assert len(cached) == 1 and len(cached[0].read_text().splitlines()) == 1 + 4 * 2 * 3 * 3
