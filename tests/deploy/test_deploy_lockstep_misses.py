@@ -1,11 +1,12 @@
 """A lockstep run that waited out its deadline is not the deterministic run, and says so.
 
-Pure: the rule on hand-built reports. Real: `swarm up` in lockstep with a fifth of r1's
-commands lost on the way to the world: each loss makes the world wait out
-world.lockstep_deadline and run that tick on r1's older command, where `swarm sim` (the same
-scenario and seed) used the command; the run exits 1 with `lockstep_diverged` naming the
-ticks. It exited 0 before. With monitor.lockstep_misses = "note" the same run exits 0 with
-a note (the ablation: it is this rule that fails it)."""
+Pure: the rule on hand-built reports. Real: `swarm up` in lockstep with one robot (r1) whose
+controller takes longer than world.lockstep_deadline for every tick: the world waits out the
+deadline and runs each tick on r1's older command, where `swarm sim` (the same scenario and
+seed) used the command; the run exits 1 with `lockstep_diverged` naming the ticks. It exited 0
+before. With monitor.lockstep_misses = "note" the same run exits 0 with a note (the ablation:
+it is this rule that fails it). (Impairments no longer cause misses: every link's messages are
+decided at their arrival, tests/chaos/test_chaos_replay.py.)"""
 
 from __future__ import annotations
 
@@ -36,34 +37,35 @@ def test_lockstep_misses_are_a_problem_naming_the_ticks_unless_accepted():
     assert rep["outcome"] == "failed" and "lockstep_diverged" in [p["code"] for p in rep["problems"]]
 
 
-LOSSY_COMMANDS = """
-name = "lossy-commands"
-ticks = 60
+SLOW_ROBOT = """
+name = "slow-robot"
+ticks = 12
 seed = 4
 mode = "lockstep"
 [world]
 targets = 3
 lockstep_deadline = 0.2
 [[robots]]
-name = "r"
-count = 3
-[bus]
-impairments = [{{id = "cmd", src = "robot/r1", dst = "world", key = "robot/r1/command", loss = 0.2}}]
+ids = ["r0", "r2"]
+[[robots]]
+ids = ["r1"]
+controller = "tests.deploy.slow_controller:Slow"
+controller_params = {{ seconds = 0.3 }}
 {monitor}
 """
 
 
 @pytest.mark.integration
 @pytest.mark.parametrize("rule", ["problem", "note"])
-def test_a_lockstep_run_whose_commands_were_lost_fails_naming_the_ticks(tmp_path, rule):
-    sc = tmp_path / "lossy.toml"
-    sc.write_text(LOSSY_COMMANDS.format(monitor='[monitor]\nlockstep_misses = "note"' if rule == "note" else ""))
+def test_a_lockstep_run_that_waited_out_its_deadline_fails_naming_the_ticks(tmp_path, rule):
+    sc = tmp_path / "slow.toml"
+    sc.write_text(SLOW_ROBOT.format(monitor='[monitor]\nlockstep_misses = "note"' if rule == "note" else ""))
     out = tmp_path / "run"
     code, text = run_swarm_up(str(sc), "--out", str(out), timeout=240)
     rep = json.loads((out / "report.json").read_text())
     world = json.loads((out / "world.json").read_text())
     misses = world["deadline_misses_per_robot"]
-    assert misses.get("r1", 0) >= 3 and set(misses) == {"r1"}, misses  # the premise: r1's lost commands
+    assert misses.get("r1", 0) >= 3 and set(misses) == {"r1"}, misses  # the premise: r1 too slow
     ticks = world["deadline_miss_ticks"]
     assert ticks == sorted(ticks) and len(ticks) == min(misses["r1"], 32), world
     if rule == "problem":
