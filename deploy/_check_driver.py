@@ -201,11 +201,17 @@ def format_report(rep: dict) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="swarm check-driver", description="Check a live robot driver against the "
-                                "driver contract (docs/porting.md) by playing its agent through a short script.")
+def _add_check_driver(sub) -> None:
+    p = sub.add_parser("check-driver", description="Check a live robot driver against the driver contract "
+                       "(docs/porting.md) by playing its agent through a short script.")
     add_arguments(p)
-    args = p.parse_args(argv)
+    p.set_defaults(func=check_driver_main)
+
+
+VERBS = {"check-driver": _add_check_driver}
+
+
+def check_driver_main(args) -> int:
     try:
         keys.check_chunk(args.robot, "robot id")
         keys.check_chunk(args.swarm_id, "swarm id")
@@ -234,6 +240,3 @@ def main(argv: list[str] | None = None) -> int:
         return 1
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

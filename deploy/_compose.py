@@ -280,3 +280,105 @@ def compose_text(scenario: Scenario, **kw) -> str:
 
 def compose_host_texts(scenario: Scenario, **kw) -> dict[str, str]:
     return {h: json.dumps(d, indent=2) + "\n" for h, d in compose_host_documents(scenario, **kw).items()}
+
+
+# --- `swarm compose` ---------------------------------------------------------------------------------
+REPO = Path(__file__).resolve().parent.parent
+
+
+def _add_compose(sub) -> None:
+    comp = sub.add_parser("compose")
+    comp.add_argument("scenario")
+    comp.add_argument("--scale", action="append", default=[], metavar="GROUP=N")
+    comp.add_argument("-o", "--output", default=None, help="file to write (default: stdout)")
+    comp.add_argument("--swarm-id", default=None, help="swarm id (default: from the scenario name)")
+    comp.add_argument("--insecure", action="store_true", help="plain TCP, no credentials, no ACL")
+    comp.add_argument("--host", action="append", default=[], metavar="NAME_OR_IP",
+                      help="another address robots on other hosts dial the router by (goes into its certificate)")
+    comp.add_argument("--hosts", action="store_true", help="one file per host of the scenario's [hosts] "
+                      "(-o names a folder): a swarm node on each, which carries out process faults")
+    comp.add_argument("--router-host", default=None, metavar="HOST", help="with --hosts: the host the router runs on "
+                      "(default: the monitor's)")
+    comp.add_argument("--router-address", default=None, metavar="NAME_OR_IP",
+                      help="with --hosts: the address the other hosts dial the router by (default: its host's name)")
+    comp.add_argument("--services-host", default="services", metavar="HOST",
+                      help="with --hosts: the host of every process no [hosts] table lists (default: services)")
+    comp.set_defaults(func=compose_main)
+
+
+VERBS = {"compose": _add_compose}
+
+
+def compose_main(args) -> int:
+    import sys
+
+    from . import _scenarios
+
+    if args.hosts:
+        return _compose_hosts(args)
+    sc = _scenarios.resolve(args.scenario, scale=args.scale)
+    sid = compose_swarm_id(sc, args.swarm_id)
+    if args.output:
+        return _compose_file(args, sc, sid, Path(args.output))
+    sys.stdout.write(compose_text(sc, swarm_id=args.swarm_id, insecure=args.insecure))
+    if not args.insecure:
+        print(f"swarm compose: the file's secrets are in ./{CREDENTIALS}/: make them with `swarm credentials "
+              f"{args.scenario} --swarm-id {sid} --out {CREDENTIALS}`", file=sys.stderr)
+    return 0
+
+
+def _compose_file(args, sc: Scenario, sid: str, out: Path) -> int:
+    """`swarm compose S -o FILE`: FILE, and its credentials beside it unless --insecure."""
+    import sys
+
+    context, context_note = build_context(out.parent, REPO)
+    text = compose_text(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(text)
+    except OSError as e:
+        print(f"swarm compose: -o {out}: {e.strerror or e}", file=sys.stderr)
+        return 2
+    print(f"wrote {out} ({len(sc.robots)} robots, router, world, monitor); build with {REPO / 'deploy' / 'Dockerfile'}")
+    if context_note:
+        print(context_note)
+    if not args.insecure:
+        creds = security.make_credentials(out.parent / CREDENTIALS, sid, [r.id for r in sc.robots], tls=True,
+                                          router_hosts=["router", "localhost", "127.0.0.1", *args.host],
+                                          hosts=list(sc.hosts))
+        print(f"wrote the swarm's credentials (its secrets) to {creds.folder}; rerun to rotate them")
+    return 0
+
+
+def _compose_hosts(args) -> int:
+    """`swarm compose S --hosts -o DIR`: DIR/compose.HOST.yaml per host, and DIR/credentials/."""
+    import sys
+
+    from . import _scenarios
+
+    if not args.output:
+        print("swarm compose: --hosts writes one file per host: give -o DIR", file=sys.stderr)
+        return 2
+    sc = _scenarios.resolve(args.scenario, scale=args.scale)
+    folder = Path(args.output)
+    context, context_note = build_context(folder, REPO)
+    texts = compose_host_texts(sc, swarm_id=args.swarm_id, context=context, insecure=args.insecure,
+                               router_host=args.router_host, router_address=args.router_address,
+                               services_host=args.services_host)
+    sc = with_unplaced_on(sc, args.services_host)
+    folder.mkdir(parents=True, exist_ok=True)
+    for host, text in texts.items():
+        (folder / f"compose.{host}.yaml").write_text(text)
+    router_host = args.router_host or sc.placement["monitor"]
+    print(f"wrote {', '.join(f'compose.{h}.yaml' for h in texts)} to {folder} (router on {router_host}); "
+          f"build with {REPO / 'deploy' / 'Dockerfile'}")
+    if context_note:
+        print(context_note)
+    if not args.insecure:
+        address = args.router_address or router_host
+        creds = security.make_credentials(folder / CREDENTIALS, compose_swarm_id(sc, args.swarm_id),
+                                          [r.id for r in sc.robots], tls=True, hosts=list(sc.hosts),
+                                          router_hosts=["router", "localhost", "127.0.0.1", address, *args.host])
+        print(f"wrote the swarm's credentials to {creds.folder}; copy each host its file and only the credential "
+              f"files its file names (docs/compose.md); rerun to rotate them")
+    return 0

@@ -538,3 +538,19 @@ def _plot_fig14(path: Path, res: dict, quick: bool, n_seeds: int, ticks: int) ->
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _add_figures(sub) -> None:
+    fig = sub.add_parser("figures")
+    fig.add_argument("numbers", nargs="*", metavar="N", help="figure numbers (default: every available one)")
+    fig.add_argument("--list", action="store_true", help="list the figures and whether each is available")
+    fig.add_argument("--quick", action="store_true", help="a small version: few seeds, short runs")
+    fig.add_argument("--out", default=None, metavar="DIR", help="folder (default docs/figures; with --quick, runs/figures-quick)")
+    fig.add_argument("--workers", type=int, default=None, help="processes a figure may use (default: every core)")
+    fig.add_argument("--seeds", type=int, default=None, metavar="K",
+                     help="only the first K evaluation seeds (figures 3 and 14; default all 30)")
+    fig.set_defaults(func=lambda args: figures_main(args.numbers, list_only=args.list, quick=args.quick, out=args.out,
+                                                    workers=args.workers, seeds=args.seeds))
+
+
+VERBS = {"figures": _add_figures}

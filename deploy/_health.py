@@ -8,19 +8,26 @@ session with the service's own credential, which may query liveliness like any m
 
 from __future__ import annotations
 
-import argparse
 import sys
 
 
-def main(argv: list[str]) -> int:
-    from swarm_bus import add_session_arguments, keys, open_session, options_from_args
+def _add_health(sub) -> None:
+    from swarm_bus import add_session_arguments
 
-    p = argparse.ArgumentParser(prog="swarm health", description="exit 0 if process NAME holds its liveliness token")
+    p = sub.add_parser("health", description="exit 0 if process NAME holds its liveliness token")
     p.add_argument("name", help="a process name: robot/ID, world, monitor, router, node/HOST, supervisor")
     p.add_argument("--swarm-id", required=True)
     p.add_argument("--timeout", type=float, default=3.0, help="seconds to wait for the answer (default 3)")
     add_session_arguments(p)
-    args = p.parse_args(argv)
+    p.set_defaults(func=health_main)
+
+
+VERBS = {"health": _add_health}
+
+
+def health_main(args) -> int:
+    from swarm_bus import keys, open_session, options_from_args
+
     try:
         role, _, ident = args.name.partition("/")
         key = keys.liveliness(args.swarm_id, role, ident or None)

@@ -19,7 +19,6 @@ optional `foxglove-sdk` (`pip install 'alliance-swarm[live]'`).
 
 from __future__ import annotations
 
-import argparse
 import math
 import signal
 import sys
@@ -141,15 +140,21 @@ def event_check(msg: Event, key: str) -> str | None:
     return None if who is not None and msg.source == msg.src == who else "source is not its key's process"
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="swarm live", description="Serve a running swarm to Foxglove (WebSocket, localhost)")
+def _add_live(sub) -> None:
+    p = sub.add_parser("live", description="Serve a running swarm to Foxglove (WebSocket, localhost)")
     p.add_argument("--swarm-id", required=True)
     p.add_argument("--port", type=int, default=8765, help="WebSocket port (default 8765; 0 = any free one)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default localhost only)")
     p.add_argument("--scale", type=float, default=0.001, help="scene metres per arena unit")
     p.add_argument("--arena-radius", type=float, default=5000.0, help="arena radius drawn in the scene (0 = none)")
     swarm_bus.add_session_arguments(p)
-    args = p.parse_args(argv)
+    p.set_defaults(func=live_main)
+
+
+VERBS = {"live": _add_live}
+
+
+def live_main(args) -> int:
     try:
         keys.check_chunk(args.swarm_id, "swarm id")
         options = swarm_bus.options_from_args(args)
@@ -179,6 +184,3 @@ def main(argv: list[str] | None = None) -> int:
         server.stop()
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -21,7 +21,6 @@ exits 0; 1 if the run stalled or a start failed; 130 when interrupted; 2 on bad 
 
 from __future__ import annotations
 
-import argparse
 import json
 import signal
 import sys
@@ -66,9 +65,9 @@ def load_joining_credentials(folder: str | None, insecure: bool, endpoint: str, 
     return creds
 
 
-def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="swarm node", description="start, fault and restart the processes a scenario "
-                                "places on this host ([hosts.NAME]), as clients of the swarm's router")
+def _add_node(sub) -> None:
+    p = sub.add_parser("node", description="start, fault and restart the processes a scenario "
+                       "places on this host ([hosts.NAME]), as clients of the swarm's router")
     p.add_argument("scenario", help="the scenario file every host of the swarm uses (the same file)")
     p.add_argument("--host", required=True, metavar="NAME", help="this host's name in the scenario's [hosts]")
     p.add_argument("--connect", required=True, metavar="ENDPOINT", help="the swarm's router, e.g. tls/10.0.0.1:7447")
@@ -81,15 +80,17 @@ def _parser() -> argparse.ArgumentParser:
     p.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
                    help="a scenario override; give every host the same ones")
     p.add_argument("--start-timeout", type=float, default=60.0, help="wall seconds each process may take to become live")
-    return p
+    p.set_defaults(func=node_main)
 
 
-def main(argv: list[str]) -> int:
+VERBS = {"node": _add_node}
+
+
+def node_main(args) -> int:
     from swarm_bus import ScenarioError, apply_sets, keys
 
     from . import _scenarios
 
-    args = _parser().parse_args(argv)
     try:
         sc = _scenarios.resolve(args.scenario)
         if args.set:

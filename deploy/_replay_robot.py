@@ -21,7 +21,6 @@ happened while the monitor was down (the replay stops at a gap in the trace).
 
 from __future__ import annotations
 
-import argparse
 import heapq
 import itertools
 import json
@@ -253,14 +252,20 @@ def summary(rep: Replay, run: str) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="swarm replay-robot", description=(
+def _add_replay_robot(sub) -> None:
+    ap = sub.add_parser("replay-robot", description=(
         "Feed one robot's recorded sensors (and its teammates' broadcasts, by the lockstep delivery rule) through its "
         "brain offline, and check that it reproduces the recorded commands and broadcasts."))
     ap.add_argument("run", help="a run folder (scenario.json and trace.rec) recorded with [monitor] record_io_every = 1")
     ap.add_argument("--robot", required=True, help="the robot id")
     ap.add_argument("--json", action="store_true", help="print the result as JSON")
-    args = ap.parse_args(argv)
+    ap.set_defaults(func=replay_main)
+
+
+VERBS = {"replay-robot": _add_replay_robot}
+
+
+def replay_main(args) -> int:
     from monitor._record import scan
 
     run = Path(args.run)
@@ -280,6 +285,3 @@ def main(argv: list[str] | None = None) -> int:
         print(summary(rep, str(run)))
     return 0 if rep.ok else 1
 
-
-if __name__ == "__main__":
-    sys.exit(main())

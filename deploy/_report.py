@@ -16,7 +16,6 @@ Exit codes: 0 the run is ok, 1 it has problems (listed; report.json says the sam
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import os
@@ -28,14 +27,20 @@ from pathlib import Path
 LAUNCHER_FIELDS = ("processes", "launcher", "world", "crashes", "denied", "denied_reasons", "denied_at")
 
 
-def report_main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="swarm report", description="Rebuild report.json of a run folder from its trace.rec")
+def _add_report(sub) -> None:
+    ap = sub.add_parser("report", description="Rebuild report.json of a run folder from its trace.rec")
     ap.add_argument("run", help="a run folder (holding trace.rec and scenario.json)")
     ap.add_argument("--stdout", action="store_true", help="print the report as JSON instead of writing report.json")
     ap.add_argument("--out", default=None, metavar="FILE",
                     help="write the rebuilt report to FILE and leave report.json as it is (default: replace "
                          "report.json, keeping the old one as report.json.prev)")
-    args = ap.parse_args(argv)
+    ap.set_defaults(func=report_main)
+
+
+VERBS = {"report": _add_report}
+
+
+def report_main(args) -> int:
     import monitor
     from swarm_bus import ScenarioError
 

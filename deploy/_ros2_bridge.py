@@ -263,11 +263,17 @@ class Bridge:
                 pass
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="swarm ros2-bridge", description="Map one robot's commands and sensors to and "
-                                "from ROS 2 topics over Zenoh (rmw_zenoh key expressions), with no ROS installed.")
+def _add_ros2_bridge(sub) -> None:
+    p = sub.add_parser("ros2-bridge", description="Map one robot's commands and sensors to and from ROS 2 topics "
+                       "over Zenoh (rmw_zenoh key expressions), with no ROS installed.")
     add_arguments(p)
-    args = p.parse_args(argv)
+    p.set_defaults(func=bridge_main)
+
+
+VERBS = {"ros2-bridge": _add_ros2_bridge}
+
+
+def bridge_main(args) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s %(levelname)s %(message)s")
     try:
         keys.check_chunk(args.robot, "robot id")
@@ -297,6 +303,3 @@ def main(argv: list[str] | None = None) -> int:
             bridge.close()
     return 0
 
-
-if __name__ == "__main__":
-    sys.exit(main())

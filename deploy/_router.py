@@ -174,3 +174,24 @@ class EndWatch:
             self.why = f"the monitor is still there {self.END_GRACE_SECONDS:.0f} s after the end"
             return True
         return False
+
+
+def _add_router(sub) -> None:
+    rt = sub.add_parser("router")
+    rt.add_argument("--listen", action="append", default=[], metavar="ENDPOINT",
+                    help="default tls/127.0.0.1:7447; other hosts need e.g. tls/0.0.0.0:7447 (repeatable)")
+    rt.add_argument("--swarm-id", default="", help="declare alive/router in this swarm (used by swarm up --router)")
+    rt.add_argument("--lease-ms", type=int, default=None)
+    rt.add_argument("--cfg", action="append", default=[], metavar="KEY:JSON5")
+    rt.add_argument("--credentials", default=None, metavar="DIR", help="the swarm's credentials (`swarm credentials`): "
+                    "TLS certificate, user list and ACL of the router")
+    rt.add_argument("--insecure", action="store_true", help="admit any client, no ACL (a trusted network only)")
+    rt.add_argument("--until-end", action="store_true", help="leave once the run of --swarm-id has ended and its "
+                    "monitor has gone (compose: the last container to exit)")
+    rt.add_argument("--denied-file", default=None, metavar="JSON", help="keep the count of refused logins in this "
+                    "file (used by swarm up --router; docs/security.md, \"Denials\")")
+    rt.set_defaults(func=lambda args: run_router(args.listen, args.swarm_id, args.lease_ms, args.cfg, args.credentials,
+                                                 args.insecure, until_end=args.until_end, denied_file=args.denied_file))
+
+
+VERBS = {"router": _add_router}

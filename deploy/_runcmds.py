@@ -42,13 +42,13 @@ def child_argv(args, out: Path, swarm_id: str, resume: bool) -> list[str]:
     if args.mode is not None:
         argv += ["--time-mode", args.mode]
     for flag in ("router", "mesh", "insecure", "no_fork_server"):
-        if getattr(args, flag, False):
+        if getattr(args, flag):
             argv.append(f"--{flag.replace('_', '-')}")
     argv += ["--start-timeout", str(args.start_timeout)]
     if args.live is not None:
         argv += ["--live", str(args.live)]
     for flag in ("connect", "swarm_id", "credentials"):  # joining a router of several hosts
-        if getattr(args, flag, None) is not None:
+        if getattr(args, flag) is not None:
             argv += [f"--{flag.replace('_', '-')}", str(getattr(args, flag))]
     if resume:
         argv.append("--resume")
@@ -60,7 +60,7 @@ def detach(args, scenario, out: Path, previous: dict | None) -> int:
     wait until it has written run.json, print the run id and return."""
     from ._up import make_swarm_id
 
-    swarm_id = (previous or {}).get("swarm_id") or getattr(args, "swarm_id", None) or make_swarm_id(scenario)
+    swarm_id = (previous or {}).get("swarm_id") or args.swarm_id or make_swarm_id(scenario)
     out.mkdir(parents=True, exist_ok=True)
     log = open(out / LAUNCHER_LOG, "ab")
     try:
@@ -327,3 +327,41 @@ def fault_argv(argv: list[str]) -> list[str] | None:
         print(f"swarm fault: run {sid} uses the credentials in {folder}, which are not there", file=sys.stderr)
         return None
     return out
+
+
+# --- the verbs' arguments ----------------------------------------------------------------------------
+def _add_config(sub) -> None:
+    from ._verbs import add_scenario_flags
+
+    cfg = sub.add_parser("config")
+    cfg.add_argument("scenario")
+    cfg.add_argument("--scale", action="append", default=[], metavar="GROUP=N")
+    add_scenario_flags(cfg)
+    cfg.set_defaults(func=config_main)
+
+
+def _add_ps(sub) -> None:
+    ps = sub.add_parser("ps")
+    ps.add_argument("run", nargs="?", default=None, metavar="RUN", help="run folder, run id (swarm id) or folder name")
+    ps.set_defaults(func=ps_main)
+
+
+def _add_logs(sub) -> None:
+    lg = sub.add_parser("logs")
+    lg.add_argument("run", metavar="RUN")
+    lg.add_argument("process", nargs="?", default=None, metavar="PROCESS",
+                    help="robot/r3 (or r3), world, monitor, supervisor-launched router/live, or launcher")
+    lg.add_argument("-f", "--follow", action="store_true", help="keep printing new lines until the run ends")
+    lg.add_argument("--bus-stats", action="store_true",
+                    help="also the processes' message-counter lines (bus_stats {...}, every 5 s), hidden by default")
+    lg.set_defaults(func=logs_main)
+
+
+def _add_down(sub) -> None:
+    dn = sub.add_parser("down")
+    dn.add_argument("run", metavar="RUN")
+    dn.add_argument("--timeout", type=float, default=60.0, help="seconds to wait for the run to stop (default 60)")
+    dn.set_defaults(func=down_main)
+
+
+VERBS = {"config": _add_config, "ps": _add_ps, "logs": _add_logs, "down": _add_down}

@@ -198,3 +198,25 @@ def default_out(scenario: Scenario, root: str | Path = "runs") -> Path:
     from ._runs import default_out as under_runs
 
     return under_runs(scenario, root)
+
+
+def _add_schema(sub) -> None:
+    sch = sub.add_parser("schema")
+    sch.add_argument("--markdown", action="store_true", help="a table of every field instead (docs/usage.md)")
+    sch.set_defaults(func=schema_main)
+
+
+def schema_main(args) -> int:
+    import sys
+
+    from swarm_bus import scenario_json_schema
+    from swarm_bus._schema_doc import markdown_table
+
+    problems: list = []  # installed plugins that cannot be loaded: left out, and said so
+    sys.stdout.write(markdown_table() if args.markdown else json.dumps(scenario_json_schema(problems), indent=2) + "\n")
+    for problem in problems:
+        print(f"swarm schema: left out: {problem}", file=sys.stderr)
+    return 0
+
+
+VERBS = {"schema": _add_schema}

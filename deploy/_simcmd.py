@@ -104,3 +104,43 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
                 + (f", {shown['ci95_note']}" if shown["ci95_clipped"] else ""))
         console.print(f"observed fraction over {seeds} seed(s): {shown['mean']:.3f} ({said})")
     return 0
+
+
+def add_sim(sub) -> None:
+    from ._verbs import add_run_flags
+
+    sim = sub.add_parser("sim")
+    sim.add_argument("scenario")
+    sim.add_argument("--seeds", type=int, default=1, help="how many consecutive seeds (default 1)")
+    sim.add_argument("--scale", action="append", default=[], metavar="GROUP=N", help="number of robots of a group (repeatable)")
+    add_run_flags(sim)  # --time-mode as up's; realtime is refused (one process on a simulated clock)
+    sim.add_argument("--no-progress", action="store_true")
+    sim.set_defaults(func=sim_main)
+
+
+VERBS = {"sim": add_sim}
+
+
+def sim_main(args) -> int:
+    import sys
+
+    from swarm_bus import ScenarioError
+
+    from . import _scenarios
+    from ._runs import prepare_out
+
+    if args.mode == "realtime":
+        print("swarm sim: --time-mode realtime: sim runs every robot in this one process on a simulated clock, "
+              "so always lockstep; run it in real time with swarm up --time-mode realtime", file=sys.stderr)
+        return 2
+    dropped: list = []
+    sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode,
+                            sets=args.set, dropped=dropped)
+    if args.seeds < 1:
+        raise ScenarioError("--seeds", f"{args.seeds}: must be 1 or more")
+    out = Path(args.out) if args.out else _scenarios.default_out(sc)
+    prepare_out(out, sc, resume=args.resume, force=args.force, command="sim")
+    if dropped:
+        print(_scenarios.dropped_line(args.ticks, dropped), flush=True)
+    return run_sim(sc, out, seed=sc.seed, seeds=args.seeds, ticks=args.ticks, progress=not args.no_progress,
+                   faults_dropped=_scenarios.dropped_rows(dropped))

@@ -675,3 +675,29 @@ def sweep_main(grid_file: str, *, workers: int | None, dask: str | None, out: st
     console.print(f"ran {ran} cells in {time.monotonic() - t0:.1f} s; {len(table.rows)} rows in {out_path}; "
                   f"summary in {summary_path(out_path)}")
     return 0
+
+
+def _add_sweep(sub) -> None:
+    sw = sub.add_parser("sweep")
+    sw.add_argument("grid", help="grid file (TOML; see docs/usage.md)")
+    sw.add_argument("--workers", type=int, default=None, help="local processes (default: every core; 1 = this process)")
+    sw.add_argument("--dask", default=None, metavar="ADDRESS", help="run on this dask.distributed scheduler instead")
+    sw.add_argument("--out", default=None, metavar="FILE", help="results table (CSV; default runs/sweep-<grid>/results.csv)")
+    sw.add_argument("--no-progress", action="store_true")
+    sw.set_defaults(func=_run_sweep)
+
+
+def _run_sweep(args) -> int:
+    import sys
+
+    try:
+        return sweep_main(args.grid, workers=args.workers, dask=args.dask, out=args.out, progress=not args.no_progress)
+    except GridError as e:
+        print(f"swarm sweep: bad grid: {e}", file=sys.stderr)
+        return 2
+    except SweepError as e:
+        print(f"swarm sweep: {e}", file=sys.stderr)
+        return e.code
+
+
+VERBS = {"sweep": _add_sweep}

@@ -4,13 +4,14 @@
 from robot_agent.learning import _cli
 
 from . import _policy_search
+from ._verbs import add_handed_over
 
 
 def run(argv: list[str]) -> int:
     return _cli.run(argv, forces_search=_policy_search)
 
 
-def main(argv: list[str] | None = None) -> int:  # deploy/cli.py's _OWN_PARSERS calls it
+def main(argv: list[str] | None = None) -> int:
     import argparse
     import sys
 
@@ -21,3 +22,6 @@ def main(argv: list[str] | None = None) -> int:  # deploy/cli.py's _OWN_PARSERS 
         methods = next(a.choices for a in parser._actions if isinstance(a, argparse._SubParsersAction))
         methods[args.method].error(f"unrecognized arguments: {' '.join(unknown)}")
     return _cli.main(argv, forces_search=_policy_search)
+
+
+VERBS = {"train": lambda sub: add_handed_over(sub, "train", main)}

@@ -9,7 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from deploy.cli import REPO, main
+from deploy._compose import REPO
+from deploy.cli import main
 
 # every verb, with the arguments it needs before a bad flag is the only thing wrong
 VERBS = {"up": ["cmommt-paper"], "config": ["cmommt-paper"], "ps": [], "logs": ["RUN"], "down": ["RUN"], "demo": [],

@@ -142,9 +142,9 @@ def test_sampled_recording_and_a_replay_that_cannot_be_exact(tmp_path):
 
 
 def test_a_run_without_recording_and_bad_input_exit_2(tmp_path):
-    from deploy._replay_robot import main
+    from deploy.cli import main
 
-    assert main([str(tmp_path), "--robot", "r0"]) == 2  # not a run folder
+    assert main(["replay-robot", str(tmp_path), "--robot", "r0"]) == 2  # not a run folder
     sc = swarm_bus.load_scenario(REPO / "deploy" / "scenarios" / "cmommt-paper.toml")
     with pytest.raises(ReplayError, match="did not record"):
         replay_robot(sc, [], "r0")

@@ -1,3 +1,0 @@
-"""`swarm plot RUN`: handed to the monitor, which owns the trace and the plots."""
-
-from monitor._replot import plot_main as main  # noqa: F401
