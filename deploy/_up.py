@@ -932,6 +932,28 @@ def took_part(report: dict) -> int | None:
 def print_summary(console, report: dict, out: Path, code: int, failure: str = "", plots_note: str = "") -> None:
     from rich.table import Table
 
+    console.print(_scores_table(Table, report, out))
+    faults = [f for f in report.get("faults", []) if isinstance(f, dict)]
+    for table in (_faults_table(Table, faults), _detections_table(Table, report)):
+        if table is not None:
+            console.print(table)
+    takeovers = _takeovers_table(Table, report)
+    if takeovers is not None:
+        console.print(takeovers)
+    elif report.get("takeovers_note"):
+        console.print(f"takeovers: {report['takeovers_note']}")
+    for line in _recovered_lines(report, faults):
+        console.print(line)
+    if report.get("processes", {}):
+        console.print(_processes_table(Table, report["processes"]))
+    _print_security(console, report)
+    if failure:
+        console.print(f"[red]failed:[/red] {failure}")
+    _print_verdict(console, report, out, code, plots_note)
+
+
+def _scores_table(Table, report: dict, out: Path):
+    """The run's scores and counts, one level deep."""
     body = {k: v for k, v in report.items() if k not in ("processes", "launcher")}
     # a box-pushing run has no targets: its cmommt.* rows (A = 0) and `targets 0` would only mislead
     box_run = isinstance(body.get("box"), dict)
@@ -957,43 +979,56 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
     for k in keys_sorted:
         v = flat[k]
         t.add_row(k, f"{v:.4g}" if isinstance(v, float) else str(v))
-    console.print(t)
-    faults = [f for f in report.get("faults", []) if isinstance(f, dict)]
-    if faults:
-        ft = Table(title="faults")
-        for c in ("tick", "kind", "target", "result"):
-            ft.add_column(c)
-        by_ident = {f.get("ident"): f for f in faults if f.get("ident") is not None}
-        for f in faults[:20]:
-            undo = _undo_words(f, by_ident) if "undoes" in f else ""
-            kind, target = str(f.get("kind", "")), str(f.get("target", ""))
-            if not undo and kind == "heal" and target.startswith("fault") and target[5:].isdigit():
-                undo = _undo_words({"kind": "heal", "undoes": int(target[5:])}, by_ident)  # a heal by hand
-            if undo:  # its target is the rule id (fault2) for a heal: say what it ends instead
-                kind, target = f"{kind} ({undo})", "" if f.get("kind") == "heal" else target
-            ft.add_row(str(f.get("tick", f.get("at", ""))), kind, target, str(f.get("result", "")))
-        console.print(ft)
+    return t
+
+
+def _faults_table(Table, faults: list[dict]):
+    if not faults:
+        return None
+    ft = Table(title="faults")
+    for c in ("tick", "kind", "target", "result"):
+        ft.add_column(c)
+    by_ident = {f.get("ident"): f for f in faults if f.get("ident") is not None}
+    for f in faults[:20]:
+        undo = _undo_words(f, by_ident) if "undoes" in f else ""
+        kind, target = str(f.get("kind", "")), str(f.get("target", ""))
+        if not undo and kind == "heal" and target.startswith("fault") and target[5:].isdigit():
+            undo = _undo_words({"kind": "heal", "undoes": int(target[5:])}, by_ident)  # a heal by hand
+        if undo:  # its target is the rule id (fault2) for a heal: say what it ends instead
+            kind, target = f"{kind} ({undo})", "" if f.get("kind") == "heal" else target
+        ft.add_row(str(f.get("tick", f.get("at", ""))), kind, target, str(f.get("result", "")))
+    return ft
+
+
+def _detections_table(Table, report: dict):
     detections = [d for d in report.get("detections", []) if isinstance(d, dict)]
-    if detections:
-        dt = Table(title="failures noticed by teammates")
-        for c in ("robot", "fault tick", "noticed by", "at tick", "latency (s)"):
-            dt.add_column(c)
-        for d in detections[:20]:
-            dt.add_row(str(d.get("robot", "")), str(d.get("fault_tick", "")), str(d.get("detected_by", "")),
-                       str(d.get("detected_tick", "")), _seconds(d.get("latency_seconds")))
-        console.print(dt)
+    if not detections:
+        return None
+    dt = Table(title="failures noticed by teammates")
+    for c in ("robot", "fault tick", "noticed by", "at tick", "latency (s)"):
+        dt.add_column(c)
+    for d in detections[:20]:
+        dt.add_row(str(d.get("robot", "")), str(d.get("fault_tick", "")), str(d.get("detected_by", "")),
+                   str(d.get("detected_tick", "")), _seconds(d.get("latency_seconds")))
+    return dt
+
+
+def _takeovers_table(Table, report: dict):
     takeovers = [d for d in report.get("takeovers", []) if isinstance(d, dict)]
-    if takeovers:
-        tt = Table(title="tasks taken over by teammates")
-        for c in ("robot", "task", "fault tick", "taken by", "at tick", "latency (s)"):
-            tt.add_column(c)
-        for d in takeovers[:20]:
-            tt.add_row(str(d.get("robot", "")), str(d.get("task", "")), str(d.get("fault_tick", "")),
-                       str(d.get("taken_by", "")), str(d.get("taken_tick", "")), _seconds(d.get("latency_seconds")))
-        console.print(tt)
-    elif report.get("takeovers_note"):
-        console.print(f"takeovers: {report['takeovers_note']}")
-    # the recovery: a restarted robot that is broadcasting again as its new incarnation
+    if not takeovers:
+        return None
+    tt = Table(title="tasks taken over by teammates")
+    for c in ("robot", "task", "fault tick", "taken by", "at tick", "latency (s)"):
+        tt.add_column(c)
+    for d in takeovers[:20]:
+        tt.add_row(str(d.get("robot", "")), str(d.get("task", "")), str(d.get("fault_tick", "")),
+                   str(d.get("taken_by", "")), str(d.get("taken_tick", "")), _seconds(d.get("latency_seconds")))
+    return tt
+
+
+def _recovered_lines(report: dict, faults: list[dict]) -> list[str]:
+    """The recovery: a restarted robot that is broadcasting again as its new incarnation."""
+    lines = []
     for f in faults:
         if f.get("kind") in ("restart", "replace") and f.get("result", "ok") == "ok":
             b = report.get("broadcasts", {}).get(str(f.get("target")), {})
@@ -1003,30 +1038,35 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
                 if f.get("kind") == "replace":  # the seed's GREEN-to-GENGHIS swap: say what it became
                     body_name = (f.get("params") or {}).get("body") or b.get("body")
                     how = f"replaced (body {body_name})" if body_name else "replaced"
-                console.print(f"recovered: {f['target']} {how} at tick {f.get('tick', f.get('at'))} and broadcasting "
-                              f"again as incarnation {max(inc)} (last broadcast at tick {b.get('last_tick')})")
-    procs = report.get("processes", {})
-    if procs:
-        pt = Table(title="processes")
-        for c in ("process", "incarnations", "exits (code: reason)", "unexpected"):
-            pt.add_column(c)
-        plain = []  # robots with one life that ended with the run: one row for all of them
-        listed_robots = False
-        for name in sorted(procs, key=_natural):
-            p = procs[name]
-            if name.startswith("robot/") and p["incarnations"] == 1 and not p["unexpected_exits"]:
-                plain.append(name)
-                continue
-            listed_robots = listed_robots or name.startswith("robot/")
-            exits = ", ".join(f"{e['returncode']}: {e['reason']}" for e in p["exits"])
-            if len(exits) > 70:
-                exits = exits[:67] + "..."
-            pt.add_row(name, str(p["incarnations"]), exits, str(p["unexpected_exits"]))
-        if plain:
-            reasons = sorted({e["reason"] for n in plain for e in procs[n]["exits"]})
-            label = plain[0] if len(plain) == 1 else f"{len(plain)} {'other ' if listed_robots else ''}robots"
-            pt.add_row(label, "1", ", ".join(reasons)[:70], "0")
-        console.print(pt)
+                lines.append(f"recovered: {f['target']} {how} at tick {f.get('tick', f.get('at'))} and broadcasting "
+                             f"again as incarnation {max(inc)} (last broadcast at tick {b.get('last_tick')})")
+    return lines
+
+
+def _processes_table(Table, procs: dict):
+    pt = Table(title="processes")
+    for c in ("process", "incarnations", "exits (code: reason)", "unexpected"):
+        pt.add_column(c)
+    plain = []  # robots with one life that ended with the run: one row for all of them
+    listed_robots = False
+    for name in sorted(procs, key=_natural):
+        p = procs[name]
+        if name.startswith("robot/") and p["incarnations"] == 1 and not p["unexpected_exits"]:
+            plain.append(name)
+            continue
+        listed_robots = listed_robots or name.startswith("robot/")
+        exits = ", ".join(f"{e['returncode']}: {e['reason']}" for e in p["exits"])
+        if len(exits) > 70:
+            exits = exits[:67] + "..."
+        pt.add_row(name, str(p["incarnations"]), exits, str(p["unexpected_exits"]))
+    if plain:
+        reasons = sorted({e["reason"] for n in plain for e in procs[n]["exits"]})
+        label = plain[0] if len(plain) == 1 else f"{len(plain)} {'other ' if listed_robots else ''}robots"
+        pt.add_row(label, "1", ", ".join(reasons)[:70], "0")
+    return pt
+
+
+def _print_security(console, report: dict) -> None:
     sec = (report.get("launcher") or {}).get("security") or {}
     if sec:
         console.print("security: " + (f"{sec.get('authentication')}, ACL enforced by {sec.get('acl_enforced_by')}"
@@ -1038,8 +1078,10 @@ def print_summary(console, report: dict, out: Path, code: int, failure: str = ""
                       + ", ".join(f"{k} {n}" for k, n in sorted(denied.items()))
                       + (f" ({', '.join(f'{r} {n}' for r, n in sorted(reasons.items()))})" if reasons else ""),
                       soft_wrap=True)
-    if failure:
-        console.print(f"[red]failed:[/red] {failure}")
+
+
+def _print_verdict(console, report: dict, out: Path, code: int, plots_note: str) -> None:
+    """Problems, notes and outcome, where the run's files are, and the exit code."""
     for p in report.get("problems", []):
         if isinstance(p, dict):
             console.print(f"[red]problem:[/red] {p.get('code')}: {p.get('message')}")
