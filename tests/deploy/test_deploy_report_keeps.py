@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import json
 
-from deploy.cli import main as swarm
+from deploy.cli import main as swarm_cli
 from monitor._record import RecordWriter
 from swarm_bus import dump_scenario, parse_scenario
 
@@ -25,13 +25,13 @@ def run_folder(tmp_path):
 
 def test_swarm_report_keeps_the_report_it_replaces(tmp_path, capsys):
     run, original = run_folder(tmp_path)
-    assert swarm(["report", str(run)]) == 1  # a trace with no ticks: problems
+    assert swarm_cli(["report", str(run)]) == 1  # a trace with no ticks: problems
     assert (run / "report.json.prev").read_text() == original
     rebuilt = json.loads((run / "report.json").read_text())
     assert rebuilt["rebuilt_from_trace"]["records"] == 1 and rebuilt["launcher"] == {"exit_code": 0}
     assert "report.json.prev" in capsys.readouterr().out
     # rebuilding again keeps the original, not the first rebuild
-    assert swarm(["report", str(run)]) == 1
+    assert swarm_cli(["report", str(run)]) == 1
     assert (run / "report.json.prev").read_text() == original
     assert sorted(p.name for p in run.iterdir()) == ["report.json", "report.json.prev", "scenario.json", "trace.rec"]
 
@@ -39,6 +39,6 @@ def test_swarm_report_keeps_the_report_it_replaces(tmp_path, capsys):
 def test_swarm_report_out_leaves_report_json_alone(tmp_path):
     run, original = run_folder(tmp_path)
     elsewhere = tmp_path / "rebuilt.json"
-    assert swarm(["report", str(run), "--out", str(elsewhere)]) == 1
+    assert swarm_cli(["report", str(run), "--out", str(elsewhere)]) == 1
     assert (run / "report.json").read_text() == original and not (run / "report.json.prev").exists()
     assert json.loads(elsewhere.read_text())["rebuilt_from_trace"]["records"] == 1

@@ -226,7 +226,7 @@ target = "r1"
 
 @pytest.mark.integration
 def test_swarm_report_rebuilds_the_monitors_own_report_from_the_trace(tmp_path, capsys):
-    from deploy.cli import main as swarm
+    from deploy.cli import main as swarm_cli
     from monitor._service import LIVE_ONLY_FIELDS
 
     sc = tmp_path / "s.toml"
@@ -236,7 +236,7 @@ def test_swarm_report_rebuilds_the_monitors_own_report_from_the_trace(tmp_path, 
     assert code == 0, text
     own = json.loads((out / "report.json").read_text())
     assert own["outcome"] == "ok" and own["problems"] == []
-    assert swarm(["report", str(out), "--stdout"]) == 0
+    assert swarm_cli(["report", str(out), "--stdout"]) == 0
     rebuilt = json.loads(capsys.readouterr().out)
     left_out = set(LIVE_ONLY_FIELDS) | {"plots", "rebuilt_from_trace"}
     assert {k: v for k, v in own.items() if k not in left_out} == {k: v for k, v in rebuilt.items() if k not in left_out}
@@ -257,17 +257,17 @@ def test_swarm_report_rebuilds_the_monitors_own_report_from_the_trace(tmp_path, 
         if i != r1[1]:
             writer.append(r)
     writer.close()
-    assert swarm(["report", str(cut), "--stdout"]) == 1
+    assert swarm_cli(["report", str(cut), "--stdout"]) == 1
     lost = json.loads(capsys.readouterr().out)
     assert lost["activity_missed"] == {"r1": 1} and codes(lost["problems"]) == ["activity_missed"]
     # a lost report comes back from the trace alone
     (out / "report.json").unlink()
-    assert swarm(["report", str(out)]) == 0
+    assert swarm_cli(["report", str(out)]) == 0
     assert json.loads((out / "report.json").read_text())["cmommt"] == own["cmommt"]
     # damage in the middle of the trace: said, with its offset, and the run is no longer ok
     data = bytearray((out / "trace.rec").read_bytes())
     data[len(data) // 2] ^= 0xFF
     (out / "trace.rec").write_bytes(bytes(data))
-    assert swarm(["report", str(out)]) == 1
+    assert swarm_cli(["report", str(out)]) == 1
     err = capsys.readouterr().err
     assert "corrupt:" in err and "at offset" in err and "problem: trace_corrupt" in err

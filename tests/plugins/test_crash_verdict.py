@@ -9,7 +9,7 @@ import json
 
 import pytest
 
-from deploy.cli import main as swarm
+from deploy.cli import main as swarm_cli
 
 CONTROLLER = "tests.plugins.raising_controller:Raising"
 AT = 30
@@ -40,7 +40,7 @@ def test_a_controller_that_raises_fails_the_run_and_names_the_crash(swarm, capsy
     assert run.report.end_tick == 60  # the run went on without c0, as ALLIANCE tolerates
     assert [p.code for p in run.report.problems] == ["process_crashed"], run.report.problems
     # `swarm report` rebuilds the report from the trace, keeps the launcher's crashes and judges them alike
-    assert swarm(["report", str(run.out), "--stdout"]) == 1
+    assert swarm_cli(["report", str(run.out), "--stdout"]) == 1
     rebuilt = json.loads(capsys.readouterr().out)
     assert rebuilt["crashes"] == run.report.raw["crashes"] and rebuilt["outcome"] == "failed"
     assert [p["code"] for p in rebuilt["problems"]] == ["process_crashed"]
@@ -55,4 +55,4 @@ def test_the_same_crash_is_a_note_when_the_scenario_counts_crashes_in(swarm):
     assert crash.process == "robot/c0" and crash.error == f"ValueError: boom at tick {AT}"
     (note,) = [n for n in run.report.raw["notes"] if n["code"] == "process_crashed"]
     assert "robot/c0" in note["message"] and "monitor.crashes" in note["message"]
-    assert swarm(["report", str(run.out), "--stdout"]) == 0
+    assert swarm_cli(["report", str(run.out), "--stdout"]) == 0
