@@ -100,9 +100,53 @@ def replay_robot(scenario: Scenario, records: Sequence[dict], robot: str, *, imp
     """Replay `robot` of a recorded lockstep run (`records`: its trace, in file order).
     `impairments=False` hands the brain every broadcast as sent, ignoring the link rules:
     an ablation (a run with loss or a partition then diverges)."""
-    from monitor import FaultSchedule
     from robot_agent import RobotBrain
 
+    _check_replayable(scenario, robot)
+    io = _read_io(scenario, records, robot)
+    out = Replay(robot=robot, mode=scenario.mode, stopped_at_gap=io.gap_after)
+    if not io.handled:
+        where = "before its gap" if io.gap_after is not None else "at all"
+        raise ReplayError(f"the trace holds no command of {robot} ({where})")
+
+    spec = scenario.robot(robot)
+    clock = SimClock(scenario.tick_seconds)
+    feed = _Feed(scenario, robot, io, impairments)
+    brain = None
+    incarnation = prev = None
+    for inc, t, recorded in io.handled:
+        feed.apply_faults_until(t)
+        if inc != incarnation:  # a new process: a new brain, engine and clock of its own
+            brain = RobotBrain(spec, scenario, clock, scenario.seed, inc, controller=feed.overrides.get("controller"),
+                               body=feed.overrides.get("body"))
+            feed.new_process()
+            incarnation, prev = inc, None
+            out.incarnations.append({"incarnation": inc, "first_tick": t, "ticks": 0})
+        if prev is None or t > prev + 1:
+            # its first tick, or it missed ticks (paused, or the world went on without it): it
+            # hears nothing sent before this tick (robot_agent/_process.py, on_sensors)
+            feed.deaf_until(t)
+        msg = io.sensors.get(t)
+        if msg is None:
+            raise ReplayError(f"the trace holds {robot}'s command for tick {t} but not the sensors it answered")
+        now = feed.heard_before(t)
+        clock.on_tick(t)
+        for a in now:
+            if a.tick >= feed.deaf_before:
+                brain.on_activity(a)
+                out.delivered += 1
+        command, broadcasts = brain.on_sensors(msg)
+        out.ticks += 1
+        out.incarnations[-1]["ticks"] += 1
+        prev = t
+        out.divergence = _compare(out, t, inc, recorded, command, io.own_broadcasts.get((inc, t), []), broadcasts)
+        if out.divergence is not None:
+            return out
+    return out
+
+
+def _check_replayable(scenario: Scenario, robot: str) -> None:
+    """ReplayError unless the run is lockstep and recorded every tick of `robot`'s inputs and outputs."""
     if robot not in scenario.robot_ids:
         raise ReplayError(f"robot {robot!r} is not in the run's scenario (robots: {', '.join(scenario.robot_ids)})")
     if scenario.mode != "lockstep":
@@ -116,125 +160,129 @@ def replay_robot(scenario: Scenario, records: Sequence[dict], robot: str, *, imp
                f"the run recorded the sensors and commands of {', '.join(only)} only")
         raise ReplayError(f"{why}; a replay needs every tick of {robot}: run it with [monitor] record_io_every = 1")
 
-    sensors: dict[int, Sensors] = {}
-    handled: list[tuple[int, int, Command]] = []  # (incarnation, tick, the command) in the order sent
-    seen_commands: set[tuple[int, int]] = set()
-    own_broadcasts: dict[tuple[int, int], list[Activity]] = {}
-    teammates: list[tuple[int, int, Activity, str]] = []  # (tick, order, broadcast, key)
-    faults: list[dict] = []
+
+@dataclass
+class _RecordedIO:
+    """What the trace holds of one robot's inputs and outputs, up to its first gap."""
+    sensors: dict[int, Sensors] = field(default_factory=dict)
+    handled: list[tuple[int, int, Command]] = field(default_factory=list)  # (incarnation, tick, command) as sent
+    own_broadcasts: dict[tuple[int, int], list[Activity]] = field(default_factory=dict)
+    teammates: list[tuple[int, int, Activity, str]] = field(default_factory=list)  # (tick, order, broadcast, key)
+    faults: list[dict] = field(default_factory=list)
     gap_after: int | None = None
+
+
+def _read_io(scenario: Scenario, records: Sequence[dict], robot: str) -> _RecordedIO:
+    io = _RecordedIO()
+    seen_commands: set[tuple[int, int]] = set()
     for i, rec in enumerate(records):
         kind = rec.get("rec")
         if kind == "gap":
-            gap_after = int(rec.get("after_tick", -1))
+            io.gap_after = int(rec.get("after_tick", -1))
             break  # what the robot heard while nobody recorded is unknown: stop here
         if kind == "fault":
             entry = rec.get("fault") or {}
             if entry.get("result", "ok") == "ok":
-                faults.append(entry)
+                io.faults.append(entry)
             continue
         if kind not in ("sensors", "command", "activity"):
             continue
         msg = _message(rec)
         if kind == "sensors" and isinstance(msg, Sensors) and msg.robot == robot:
-            sensors.setdefault(msg.tick, msg)  # a world resumed from its checkpoint repeats a tick
+            io.sensors.setdefault(msg.tick, msg)  # a world resumed from its checkpoint repeats a tick
         elif kind == "command" and isinstance(msg, Command) and msg.robot == robot:
             inc = msg.seq >> 32
             if (inc, msg.tick) not in seen_commands:  # a repeated tick is answered with the same command again
                 seen_commands.add((inc, msg.tick))
-                handled.append((inc, msg.tick, msg))
+                io.handled.append((inc, msg.tick, msg))
         elif kind == "activity" and isinstance(msg, Activity):
             if msg.robot == robot:
-                own_broadcasts.setdefault((msg.incarnation, msg.tick), []).append(msg)
+                io.own_broadcasts.setdefault((msg.incarnation, msg.tick), []).append(msg)
             elif msg.robot in scenario.robot_ids:
-                teammates.append((msg.tick, i, msg, str(rec.get("key", ""))))
-    teammates.sort(key=lambda x: (x[0], x[1]))
-    out = Replay(robot=robot, mode=scenario.mode, stopped_at_gap=gap_after)
-    if not handled:
-        raise ReplayError(f"the trace holds no command of {robot} ({'before its gap' if gap_after is not None else 'at all'})")
+                io.teammates.append((msg.tick, i, msg, str(rec.get("key", ""))))
+    io.teammates.sort(key=lambda x: (x[0], x[1]))
+    return io
 
-    spec = scenario.robot(robot)
-    seed = scenario.seed
-    clock = SimClock(scenario.tick_seconds)
-    planner = FaultSchedule(scenario.robot_ids, scenario.mode, [], bodies=list(scenario.bodies),
-                            rules=scenario.bus["impairments"])
-    in_force = ImpairmentEngine(f"robot/{robot}", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
-    overrides: dict[str, str] = {}
-    order = itertools.count()
-    brain = engine = None
-    incarnation = prev = None
-    deaf_before = 0
-    delayed: list = []  # (due tick, order, broadcast)
-    fi = ti = 0
-    for inc, t, recorded in handled:
-        while fi < len(faults) and int(faults[fi].get("tick", -1)) <= t:
-            f = faults[fi]
-            fi += 1
-            plan = planner.plan(dict(f, params=dict(f.get("params") or {})), int(f.get("tick", 0)))
+
+class _Feed:
+    """The teammates' broadcasts the replayed robot hears before each tick, by the lockstep
+    delivery rule, through the link rules in force (the scenario's, then each applied fault)."""
+
+    def __init__(self, scenario: Scenario, robot: str, io: _RecordedIO, impairments: bool):
+        from monitor import FaultSchedule
+
+        self.robot, self.seed, self.io, self.impairments = robot, scenario.seed, io, impairments
+        self.planner = FaultSchedule(scenario.robot_ids, scenario.mode, [], bodies=list(scenario.bodies),
+                                     rules=scenario.bus["impairments"])
+        self.in_force = ImpairmentEngine(f"robot/{robot}", seed=self.seed, lockstep=True,
+                                         rules=list(scenario.bus["impairments"]))
+        self.engine: ImpairmentEngine | None = None
+        self.overrides: dict[str, str] = {}  # body and controller of the robot's latest restart with params
+        self.order = itertools.count()
+        self.deaf_before = 0
+        self.delayed: list = []  # (due tick, order, broadcast)
+        self.fi = self.ti = 0
+
+    def apply_faults_until(self, t: int) -> None:
+        faults = self.io.faults
+        while self.fi < len(faults) and int(faults[self.fi].get("tick", -1)) <= t:
+            f = faults[self.fi]
+            self.fi += 1
+            plan = self.planner.plan(dict(f, params=dict(f.get("params") or {})), int(f.get("tick", 0)))
             if plan.impairment is not None:
                 ctl = plan.impairment
-                in_force.apply(ctl.op, ctl.rules, ctl.tick)
-                if engine is not None:
-                    engine.apply(ctl.op, ctl.rules, ctl.tick)
+                self.in_force.apply(ctl.op, ctl.rules, ctl.tick)
+                if self.engine is not None:
+                    self.engine.apply(ctl.op, ctl.rules, ctl.tick)
             params = f.get("params") or {}
-            if f.get("kind") in ("restart", "replace") and f.get("target") == robot and params:
+            if f.get("kind") in ("restart", "replace") and f.get("target") == self.robot and params:
                 # the supervisor's rule: a restart with params replaces the overrides it keeps
-                overrides = {k: str(params[k]) for k in ("body", "controller") if k in params}
-        if inc != incarnation:  # a new process: a new brain, engine and clock of its own
-            brain = RobotBrain(spec, scenario, clock, seed, inc, controller=overrides.get("controller"),
-                               body=overrides.get("body"))
-            engine = ImpairmentEngine(f"robot/{robot}", seed=seed, lockstep=True, rules=in_force.rules)
-            incarnation, prev = inc, None
-            delayed.clear()
-            out.incarnations.append({"incarnation": inc, "first_tick": t, "ticks": 0})
-        if prev is None or t > prev + 1:
-            # its first tick, or it missed ticks (paused, or the world went on without it): it
-            # hears nothing sent before this tick (robot_agent/_process.py, on_sensors)
-            deaf_before = t
-            delayed.clear()
-        msg = sensors.get(t)
-        if msg is None:
-            raise ReplayError(f"the trace holds {robot}'s command for tick {t} but not the sensors it answered")
+                self.overrides = {k: str(params[k]) for k in ("body", "controller") if k in params}
+
+    def new_process(self) -> None:
+        self.engine = ImpairmentEngine(f"robot/{self.robot}", seed=self.seed, lockstep=True, rules=self.in_force.rules)
+        self.delayed.clear()
+
+    def deaf_until(self, t: int) -> None:
+        self.deaf_before = t
+        self.delayed.clear()
+
+    def heard_before(self, t: int) -> list[Activity]:
         now: list[Activity] = []
-        while ti < len(teammates) and teammates[ti][0] < t:
-            a_tick, _, a, key = teammates[ti]
-            ti += 1
-            if a_tick < deaf_before:
+        teammates = self.io.teammates
+        while self.ti < len(teammates) and teammates[self.ti][0] < t:
+            a_tick, _, a, key = teammates[self.ti]
+            self.ti += 1
+            if a_tick < self.deaf_before:
                 continue  # sent before this process could hear it
-            delays = (engine.decide(a.src, key, a.seq & SEQ_LOW, a_tick, tick=a_tick)
-                      if impairments and engine.active else [0.0])
+            delays = (self.engine.decide(a.src, key, a.seq & SEQ_LOW, a_tick, tick=a_tick)
+                      if self.impairments and self.engine.active else [0.0])
             for d in delays:
                 if d <= 0:
                     now.append(a)
                 else:
-                    heapq.heappush(delayed, (a_tick + max(1, round(d)), next(order), a))
-        while delayed and delayed[0][0] <= t:  # after the immediate ones, as the bus releases them
-            now.append(heapq.heappop(delayed)[2])
-        clock.on_tick(t)
-        for a in now:
-            if a.tick >= deaf_before:
-                brain.on_activity(a)
-                out.delivered += 1
-        command, broadcasts = brain.on_sensors(msg)
-        out.ticks += 1
-        out.incarnations[-1]["ticks"] += 1
-        prev = t
-        diff = _differences(recorded.to_fields(), command.to_fields(), COMMAND_FIELDS)
+                    heapq.heappush(self.delayed, (a_tick + max(1, round(d)), next(self.order), a))
+        while self.delayed and self.delayed[0][0] <= t:  # after the immediate ones, as the bus releases them
+            now.append(heapq.heappop(self.delayed)[2])
+        return now
+
+
+def _compare(out: Replay, t: int, inc: int, recorded: Command, command: Command, expected: list[Activity],
+             broadcasts: list[Activity]) -> Divergence | None:
+    """The first difference of tick t's replayed command and broadcasts from the recorded ones (counted in out)."""
+    diff = _differences(recorded.to_fields(), command.to_fields(), COMMAND_FIELDS)
+    if diff:
+        return Divergence(t, inc, "command", diff)
+    out.commands_equal += 1
+    out.broadcasts_recorded += len(expected)
+    for i in range(max(len(expected), len(broadcasts))):
+        rec_f = expected[i].to_fields() if i < len(expected) else {"(none)": True}
+        rep_f = broadcasts[i].to_fields() if i < len(broadcasts) else {"(none)": True}
+        diff = _differences(rec_f, rep_f)
         if diff:
-            out.divergence = Divergence(t, inc, "command", diff)
-            return out
-        out.commands_equal += 1
-        expected = own_broadcasts.get((inc, t), [])
-        out.broadcasts_recorded += len(expected)
-        for i in range(max(len(expected), len(broadcasts))):
-            rec_f = expected[i].to_fields() if i < len(expected) else {"(none)": True}
-            rep_f = broadcasts[i].to_fields() if i < len(broadcasts) else {"(none)": True}
-            diff = _differences(rec_f, rep_f)
-            if diff:
-                out.divergence = Divergence(t, inc, "broadcast", diff)
-                return out
-            out.broadcasts_equal += 1
-    return out
+            return Divergence(t, inc, "broadcast", diff)
+        out.broadcasts_equal += 1
+    return None
 
 
 def summary(rep: Replay, run: str) -> str:
