@@ -432,32 +432,10 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
         for L in lengths:
             table[(n, L)] = scores[i * k:(i + 1) * k]
             i += 1
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    for n in levels:
-        m = [interval(table[(n, L)]) for L in lengths]
-        ax.errorbar(lengths, [x[0] for x in m], yerr=[[x[0] - x[1] for x in m], [x[2] - x[0] for x in m]],
-                    marker="o", capsize=3, label=f"{n} states (ours)")
-    ax.axhline(0.59, color="grey", alpha=0.3, linewidth=6, label="paper: about 59%")
-    ax.set_xlabel("learning trials (100 ticks each)")
-    ax.set_ylabel("mean fraction of targets observed")
-    ax.set_ylim(0, 1)
-    ax.set_title("Figure 10: VQQL experiment 1" + (" (quick)" if quick else ""))
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "fig10.png", dpi=110)
-    plt.close(fig)
-
-    def paper(n, L):
-        if n <= 64:
-            return "about 59%" if L >= 150 else "-"
-        if n == 256:
-            return "about 59%" if L >= 200 else "-"
-        return "below 59%"
-
+    _plot_fig10(out / "fig10.png", table, levels, lengths, quick)
     rows = ["| states | trials | ours: mean (95% interval) | unvisited states | paper |", "|---|---|---|---|---|"]
     for (n, L), v in table.items():
-        rows.append(f"| {n} | {L} | {fmt(v)} | {unvisited[(n, L)]}/{n} | {paper(n, L)} |")
+        rows.append(f"| {n} | {L} | {fmt(v)} | {unvisited[(n, L)]}/{n} | {_fig10_paper(n, L)} |")
     best = max(table, key=lambda key: interval(table[key])[0])
     last = {n: interval(table[(n, lengths[-1])])[0] for n in levels}
     first = {n: interval(table[(n, lengths[0])])[0] for n in levels}
@@ -492,6 +470,33 @@ def make_fig10(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
         f"interval is {half:.3f}: differences smaller than that are within the noise.",
     ]
     _write_md(out, 10, "VQQL experiment 1, codebook sizes x learning lengths", quick, body)
+
+
+def _plot_fig10(path: Path, table: dict, levels, lengths, quick: bool) -> None:
+    plt = _plt()
+    fig, ax = plt.subplots(figsize=(6.4, 4.2))
+    for n in levels:
+        m = [interval(table[(n, L)]) for L in lengths]
+        ax.errorbar(lengths, [x[0] for x in m], yerr=[[x[0] - x[1] for x in m], [x[2] - x[0] for x in m]],
+                    marker="o", capsize=3, label=f"{n} states (ours)")
+    ax.axhline(0.59, color="grey", alpha=0.3, linewidth=6, label="paper: about 59%")
+    ax.set_xlabel("learning trials (100 ticks each)")
+    ax.set_ylabel("mean fraction of targets observed")
+    ax.set_ylim(0, 1)
+    ax.set_title("Figure 10: VQQL experiment 1" + (" (quick)" if quick else ""))
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _fig10_paper(n: int, L: int) -> str:
+    """The seed's figure 10 read at n states after L trials."""
+    if n <= 64:
+        return "about 59%" if L >= 150 else "-"
+    if n == 256:
+        return "about 59%" if L >= 200 else "-"
+    return "below 59%"
 
 
 # --- Figure 12: VQQL experiment 2 ----------------------------------------------------
