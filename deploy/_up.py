@@ -319,51 +319,8 @@ class Launcher:
             sup.owns = lambda target: target not in self.placed  # the others' node answers for them
         code = 1
         try:
-            port = free_port()
-            hub = f"tcp/127.0.0.1:{port}"
-            # By default the launcher's session is a router and every child its client (a star):
-            # a new process's subscriptions reach the hub before its liveliness token does, so a
-            # robot restarted at a barrier hears every broadcast from that tick on, exactly as in
-            # deploy/sim.py. In a peer mesh (--mesh) the links to a restarted robot form by gossip
-            # after it is live and its first broadcasts can be lost; N robots also make N^2/2
-            # links (100 on 2 cores never finished starting), hence MESH_MAX_ROBOTS.
-            star = not self.router_process and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
-            self.topology = "router process" if self.router_process else ("star (hub is a router)" if star else "peer mesh")
-            clients = self.router_process or star
-            creds = self._make_credentials(clients)
-            if creds is not None and self.router:
-                hub = f"tls/127.0.0.1:{port}"  # as `swarm router` runs on a real network
-            if self.connect:
-                from ._node import session_for
-
-                hub, clients, self.topology = self.connect, True, "joined router"
-                opts = session_for(hub, lease, creds, "supervisor")
-            elif self.router_process:
-                sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
-                                                 *(["--credentials", str(creds.folder), "--denied-file",
-                                                    str(out / ROUTER_DENIED_FILE)] if creds else ["--insecure"])]))
-                opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease,
-                                      overrides=[RECONNECT])
-            elif star:
-                opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
-            else:
-                opts = SessionOptions(mode="peer", listen=[hub], lease_ms=lease)
-            if creds is not None and not self.connect:
-                # the hub of the star checks every child's password and enforces the ACL itself
-                opts = security.with_identity(opts, creds, "supervisor", router=star)
-            child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
-                                        connect_timeout_ms=-1 if clients else None,
-                                        overrides=[RECONNECT] if self.router_process else [])
-            self.endpoint = hub
-            _runs.write_run(out, endpoint=hub, topology=self.topology,  # `swarm fault RUN` reads them
-                            credentials=str(creds.folder) if creds is not None else None)
-            self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
-                               f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {out}")
-            self.console.print(f"  security: {self.security['summary']}", soft_wrap=True)
-            cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
-            self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
-                               f"{'--zenoh-mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
-            self.console.print(f"  or, on this machine: swarm fault {out} KIND TARGET", soft_wrap=True)
+            hub, clients, star, creds, opts, child_opts = self._sessions(sup, lease)
+            self._announce(hub, clients, creds)
             if creds is not None and star and not self.connect:
                 # the hub's refused logins, from Zenoh's log (docs/security.md, "Denials"); its lines go
                 # to logs/hub.log, never to the console
@@ -373,14 +330,7 @@ class Launcher:
             with open_bus(opts, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
-                bus.declare_alive("supervisor")
-                bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus,
-                              check=self.state.check_status)
-                bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage,
-                              check=self.state.check_clock)
-                bus.watch_forgeries(keys.clock(self.swarm_id), (keys.clock(self.swarm_id),))  # our relay's key
-                bus.subscribe(keys.event(self.swarm_id, "world"), self._on_world_event, expect=Event,
-                              check=lambda m, k: None if m.src == "world" else "not from the world")
+                self._subscribe(bus)
                 if self.live is not None:
                     # an observer that publishes nothing: the operator's (cli) credential is enough
                     sup.start(ProcessSpec("live", [PY, "-m", "deploy.cli", "live", "--swarm-id", self.swarm_id,
@@ -402,13 +352,80 @@ class Launcher:
             self._stop_fork_server()
             for s, h in old.items():
                 signal.signal(s, h)
+        return self._finish(sup, code)
+
+    def _sessions(self, sup: Supervisor, lease: int):
+        """The topology: the launcher's session options, its children's, and the hub they dial
+        (and the router process it starts, with --router)."""
+        out = self.out
+        port = free_port()
+        hub = f"tcp/127.0.0.1:{port}"
+        # By default the launcher's session is a router and every child its client (a star):
+        # a new process's subscriptions reach the hub before its liveliness token does, so a
+        # robot restarted at a barrier hears every broadcast from that tick on, exactly as in
+        # deploy/sim.py. In a peer mesh (--mesh) the links to a restarted robot form by gossip
+        # after it is live and its first broadcasts can be lost; N robots also make N^2/2
+        # links (100 on 2 cores never finished starting), hence MESH_MAX_ROBOTS.
+        star = not self.router_process and not (self.mesh and len(self.scenario.robots) <= self.mesh_max_robots)
+        self.topology = "router process" if self.router_process else ("star (hub is a router)" if star else "peer mesh")
+        clients = self.router_process or star
+        creds = self._make_credentials(clients)
+        if creds is not None and self.router:
+            hub = f"tls/127.0.0.1:{port}"  # as `swarm router` runs on a real network
+        if self.connect:
+            from ._node import session_for
+
+            hub, clients, self.topology = self.connect, True, "joined router"
+            opts = session_for(hub, lease, creds, "supervisor")
+        elif self.router_process:
+            sup.start(ProcessSpec("router", [PY, "-m", "deploy.cli", "router", "--listen", hub, "--swarm-id", self.swarm_id,
+                                             *(["--credentials", str(creds.folder), "--denied-file",
+                                                str(out / ROUTER_DENIED_FILE)] if creds else ["--insecure"])]))
+            opts = SessionOptions(mode="client", connect=[hub], connect_timeout_ms=-1, lease_ms=lease,
+                                  overrides=[RECONNECT])
+        elif star:
+            opts = SessionOptions(mode="router", listen=[hub], lease_ms=lease)
+        else:
+            opts = SessionOptions(mode="peer", listen=[hub], lease_ms=lease)
+        if creds is not None and not self.connect:
+            # the hub of the star checks every child's password and enforces the ACL itself
+            opts = security.with_identity(opts, creds, "supervisor", router=star)
+        child_opts = SessionOptions(mode="client" if clients else "peer", connect=[hub], lease_ms=lease,
+                                    connect_timeout_ms=-1 if clients else None,
+                                    overrides=[RECONNECT] if self.router_process else [])
+        self.endpoint = hub
+        return hub, clients, star, creds, opts, child_opts
+
+    def _announce(self, hub: str, clients: bool, creds) -> None:
+        _runs.write_run(self.out, endpoint=hub, topology=self.topology,  # `swarm fault RUN` reads them
+                        credentials=str(creds.folder) if creds is not None else None)
+        self.console.print(f"swarm {self.swarm_id}: {len(self.scenario.robots)} robots, {self.scenario.mode}, "
+                           f"{self.scenario.ticks} ticks, {self.topology} on {hub}, run folder {self.out}")
+        self.console.print(f"  security: {self.security['summary']}", soft_wrap=True)
+        cli_flags = " ".join(creds.session_flags("cli")) + " " if creds else ""
+        self.console.print(f"  faults by hand: swarm fault --swarm-id {self.swarm_id} --connect {hub} "
+                           f"{'--zenoh-mode client ' if clients else ''}{cli_flags}KIND TARGET", soft_wrap=True)
+        self.console.print(f"  or, on this machine: swarm fault {self.out} KIND TARGET", soft_wrap=True)
+
+    def _subscribe(self, bus) -> None:
+        bus.declare_alive("supervisor")
+        bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus,
+                      check=self.state.check_status)
+        bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage,
+                      check=self.state.check_clock)
+        bus.watch_forgeries(keys.clock(self.swarm_id), (keys.clock(self.swarm_id),))  # our relay's key
+        bus.subscribe(keys.event(self.swarm_id, "world"), self._on_world_event, expect=Event,
+                      check=lambda m, k: None if m.src == "world" else "not from the world")
+
+    def _finish(self, sup: Supervisor, code: int) -> int:
+        """The report, run.json's end state and the summary; the run's exit code."""
         report = self._write_report(sup, code)
         code = self.exit_code
         try:  # a run that could not be recorded is "failed", not merely "ended"
-            _runs.write_run(out, state="failed" if self.disk_full else "ended", exit_code=code,
+            _runs.write_run(self.out, state="failed" if self.disk_full else "ended", exit_code=code,
                             outcome=report.get("outcome"), **({"disk_full": self.disk_full} if self.disk_full else {}))
         except OSError as e:
-            print(f"swarm up: cannot write {out / _runs.RUN_FILE}: {e}", file=sys.stderr)
+            print(f"swarm up: cannot write {self.out / _runs.RUN_FILE}: {e}", file=sys.stderr)
         self._note_processes()
         with contextlib.suppress(OSError):  # a detached launcher's output is a file in that full folder
             self._summary(report, code)
@@ -496,33 +513,9 @@ class Launcher:
         box_run = (self.scenario.world or {}).get("kind") == "boxpush"
         cols = [TextColumn("[bold]{task.description}"), BarColumn(), TextColumn("{task.fields[info]}"), TimeElapsedColumn()]
         with Progress(*cols, console=self.console, disable=not self.show_progress, transient=False) as bar:
-            starting = bar.add_task("starting", total=n_robots + 2, info="")
-            try:
-                if self.router_process:
-                    sup.wait_live("router", self.start_timeout)
-                for name in ("monitor",):
-                    sup.start(specs[name])
-                    sup.wait_live(name, self.start_timeout)
-                    bar.advance(starting)
-                self._check_interrupt()
-                sup.start_many(specs["robots"], max_starting=8, timeout=self.start_timeout,
-                               progress=lambda k: (bar.update(starting, completed=1 + k, info=f"robots live {k}/{n_robots}"),
-                                                   self._check_interrupt()))
-                for k, name in enumerate(elsewhere):  # started by their hosts' `swarm node`
-                    sup.wait_live(name, self.start_timeout)
-                    live = n_robots - len(elsewhere) + k + 1
-                    bar.update(starting, completed=1 + live, info=f"robots live {live}/{n_robots}")
-                    self._check_interrupt()
-                sup.start(specs["world"])
-                sup.wait_live("world", self.start_timeout)
-                bar.update(starting, completed=n_robots + 2, info=f"all {n_robots + 2} processes live")
-                _runs.write_run(self.out, state="running")
-                self._note_processes()
-            except (_Interrupted, InterruptedError):
-                return 130
-            except (TimeoutError, RuntimeError) as e:
-                self.state.failure = f"start-up failed: {e}"
-                return 1
+            failed = self._start_all(sup, bar, specs, elsewhere, n_robots)
+            if failed is not None:
+                return failed
             st = self.state
             st.last_progress = time.monotonic()
             ticking = bar.add_task("ticks", total=self.scenario.ticks, info="")
@@ -573,6 +566,38 @@ class Launcher:
                     st.failure = f"no progress for {STALL_SECONDS:.0f}s at tick {st.tick}"
                     return 1
                 time.sleep(0.1)
+
+    def _start_all(self, sup: Supervisor, bar, specs: dict, elsewhere: list[str], n_robots: int) -> int | None:
+        """Router, monitor, robots (those of other hosts: until live), world, each live in turn;
+        None when all are, else the run's exit code (130 interrupted, 1 a start failed)."""
+        starting = bar.add_task("starting", total=n_robots + 2, info="")
+        try:
+            if self.router_process:
+                sup.wait_live("router", self.start_timeout)
+            for name in ("monitor",):
+                sup.start(specs[name])
+                sup.wait_live(name, self.start_timeout)
+                bar.advance(starting)
+            self._check_interrupt()
+            sup.start_many(specs["robots"], max_starting=8, timeout=self.start_timeout,
+                           progress=lambda k: (bar.update(starting, completed=1 + k, info=f"robots live {k}/{n_robots}"),
+                                               self._check_interrupt()))
+            for k, name in enumerate(elsewhere):  # started by their hosts' `swarm node`
+                sup.wait_live(name, self.start_timeout)
+                live = n_robots - len(elsewhere) + k + 1
+                bar.update(starting, completed=1 + live, info=f"robots live {live}/{n_robots}")
+                self._check_interrupt()
+            sup.start(specs["world"])
+            sup.wait_live("world", self.start_timeout)
+            bar.update(starting, completed=n_robots + 2, info=f"all {n_robots + 2} processes live")
+            _runs.write_run(self.out, state="running")
+            self._note_processes()
+        except (_Interrupted, InterruptedError):
+            return 130
+        except (TimeoutError, RuntimeError) as e:
+            self.state.failure = f"start-up failed: {e}"
+            return 1
+        return None
 
     def _previous_incarnations(self) -> dict:
         """A resumed run's robots: each starts at the incarnation after its last (seqs keep rising)."""

@@ -32,14 +32,19 @@ def test_every_verb_is_declared_by_its_module_with_its_run_function(verb):
     assert [v for v, sp in parser.verbs.items() if sp.get_default("func")] == [verb]  # the others only listed
 
 
-def test_no_function_of_the_cli_or_of_a_verbs_declaration_is_over_80_lines():
+# being rewritten in its own change (issue 28: simulate driving the monitor's fault plan)
+LONG_FOR_NOW = {("sim.py", "simulate")}
+
+
+def test_no_function_of_deploy_is_over_80_lines():
     deploy = Path(cli.__file__).parent
     long = []
-    for name in ("cli", "_verbs", "_upcmd", "_credentials", "_monitorcmds"):  # the framework, and verbs' own modules
-        for node in ast.walk(ast.parse((deploy / f"{name}.py").read_text())):
-            if isinstance(node, ast.FunctionDef) and node.end_lineno - node.lineno + 1 > MAX_LINES:
-                long.append((name, node.name, node.end_lineno - node.lineno + 1))
-    for verb, (module, _) in cli.VERBS.items():  # each verb's declaration and run function, wherever they live
+    for path in sorted(deploy.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef)) and node.end_lineno - node.lineno + 1 > MAX_LINES:
+                if (path.name, node.name) not in LONG_FOR_NOW:
+                    long.append((path.name, node.name, node.end_lineno - node.lineno + 1))
+    for verb, (module, _) in cli.VERBS.items():  # each verb's declaration and run function (lambdas included)
         run = cli._parser(verb).verbs[verb].get_default("func")
         for fn in (importlib.import_module(f"deploy.{module}").VERBS[verb], run):
             n = len(inspect.getsourcelines(fn)[0])
