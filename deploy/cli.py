@@ -1,6 +1,5 @@
-"""The `swarm` command. Its verbs, each declared by a module of deploy (VERBS below): up,
-config, ps, logs, down, demo, sim, sweep, figures, compose, router, credentials, schema,
-trace, fault, report, check-driver, ros2-bridge, plot, replay-robot, live, train, node, health.
+"""The `swarm` command: the verbs of VERBS below, each declared by the module of deploy that
+does its work (its arguments, defaults and run function; deploy/_verbs.py).
 
 Exit codes: 0 success, 1 a run or a service failed, 2 bad input (scenario or
 arguments; nothing was started), 130 interrupted."""
@@ -79,6 +78,9 @@ def _main(argv: list[str] | None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = _parser(argv[0] if argv else None)
     args, unknown = parser.parse_known_args(argv)
+    if args.command is not None and "func" not in vars(args):  # the verb was not first (`swarm -- up S`)
+        parser = _parser(args.command)
+        args, unknown = parser.parse_known_args(argv)
     if unknown:  # `swarm up S --bogus`: `swarm up`'s usage, not the top level's (exit 2)
         verb = parser.verbs.get(args.command) if args.command else None
         (verb or parser).error(f"unrecognized arguments: {' '.join(unknown)}")

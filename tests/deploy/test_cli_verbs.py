@@ -70,3 +70,11 @@ def test_a_handed_over_verb_gets_its_arguments_untouched(monkeypatch):
     monkeypatch.setattr(monitor, "trace_main", lambda argv: seen.append(argv) or 0)
     argv = ["t.rec", "--json", "-5", "--", "-h", "--tail=3"]
     assert cli.main(["trace", *argv]) == 0 and seen == [argv]
+
+
+def test_a_verb_that_is_not_the_first_argument_still_gets_its_own_arguments(capsys):
+    # only the first argument's verb is built at once: a verb after a stray flag is built on a second pass
+    with pytest.raises(SystemExit) as e:
+        cli.main(["-x", "up"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "swarm up: error: the following arguments are required: scenario" in err, err
