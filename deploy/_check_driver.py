@@ -239,4 +239,3 @@ def check_driver_main(args) -> int:
         print(f"swarm check-driver: failed checks: {', '.join(rep['failed'])}", file=sys.stderr)
         return 1
     return 0
-

@@ -183,4 +183,3 @@ def live_main(args) -> int:
     finally:
         server.stop()
     return 0
-

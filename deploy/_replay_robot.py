@@ -332,4 +332,3 @@ def replay_main(args) -> int:
     else:
         print(summary(rep, str(run)))
     return 0 if rep.ok else 1
-

@@ -302,4 +302,3 @@ def bridge_main(args) -> int:
             log.info("stopping; %s", bridge.counts)
             bridge.close()
     return 0
-
