@@ -22,7 +22,6 @@ optional `foxglove-sdk` (`pip install 'alliance-swarm[live]'`).
 
 from __future__ import annotations
 
-import argparse
 import signal
 import sys
 import threading
@@ -99,15 +98,21 @@ def event_check(msg: Event, key: str) -> str | None:
     return None if who is not None and msg.source == msg.src == who else "source is not its key's process"
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="swarm live", description="Serve a running swarm to Foxglove (WebSocket, localhost)")
+def _add_live(sub) -> None:
+    p = sub.add_parser("live", description="Serve a running swarm to Foxglove (WebSocket, localhost)")
     p.add_argument("--swarm-id", required=True)
     p.add_argument("--port", type=int, default=8765, help="WebSocket port (default 8765; 0 = any free one)")
     p.add_argument("--host", default="127.0.0.1", help="address to serve on (default localhost only)")
     p.add_argument("--scale", type=float, default=0.001, help="scene metres per arena unit")
     p.add_argument("--arena-radius", type=float, default=5000.0, help="arena radius drawn in the scene (0 = none)")
     swarm_bus.add_session_arguments(p)
-    args = p.parse_args(argv)
+    p.set_defaults(func=live_main)
+
+
+VERBS = {"live": _add_live}
+
+
+def live_main(args) -> int:
     try:
         keys.check_chunk(args.swarm_id, "swarm id")
         options = swarm_bus.options_from_args(args)
@@ -136,7 +141,3 @@ def main(argv: list[str] | None = None) -> int:
     finally:
         server.stop()
     return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -23,7 +23,7 @@ import math
 import numpy as np
 
 from swarm_bus import Activity, Clock, Command, RobotSpec, Scenario, Sensors, TaskCompletion
-from swarm_bus._messages import MAX_COORD as MAX_LEVEL  # the largest motivation an Activity carries
+from swarm_bus import MAX_COORD as MAX_LEVEL  # the largest motivation an Activity carries
 
 from ._mission import Mission, TeamView, make_mission
 

@@ -95,6 +95,6 @@ __all__ = [
     "add_scenario_dir", "find_scenario", "shipped_scenarios", "enc_hook", "DeprecatedSpelling",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
     "ActivityGuard", "TickWindow", "TickProfile", "SectionTimer", "profiler_for", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
-    "BARRIER_STRIDE", "TICK_AHEAD",
+    "BARRIER_STRIDE", "TICK_AHEAD", "MAX_COORD",
 ]
-from ._messages import BARRIER_STRIDE, INCARNATION_STEP, MAX_DEGRADE, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)
+from ._messages import BARRIER_STRIDE, INCARNATION_STEP, MAX_COORD, MAX_DEGRADE, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)
