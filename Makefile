@@ -41,8 +41,11 @@ $(HUSKY_STAMP): $(TEST_STAMP) $(wildcard $(HUSKY)/pyproject.toml $(HUSKY)/husky_
 	$(PY) -m pip install --quiet --only-binary pybullet './$(HUSKY)[sim]' || $(PY) -m pip install --quiet ./$(HUSKY)
 	@touch $@
 
+# Two workers (pytest-xdist): the machines this runs on have 2 cores, and most tests wait on
+# real processes. PYTEST_WORKERS=0 runs it in one process.
+PYTEST_WORKERS ?= 2
 test: $(EXAMPLE_STAMP) $(HUSKY_STAMP)
-	$(PY) -m pytest -q -p no:cacheprovider $(PYTEST_ARGS)
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) $(PYTEST_ARGS)
 	cd $(EXAMPLE) && ../../$(PY) -m pytest -q -p no:cacheprovider
 	cd $(HUSKY) && ../../$(PY) -m pytest -q -p no:cacheprovider
 

@@ -34,6 +34,11 @@ def test_an_external_body_is_sensed_where_its_driver_puts_it():
     assert sensors["h0"].targets == [[pytest.approx(-100.0), pytest.approx(0.0)]]  # the target, from the pose given
     assert [pytest.approx(-200.0), pytest.approx(0.0)] in sensors["r0"].robots  # its teammate sees it there
     assert truth.observing[0] == [0]  # and the monitor scores it observing
+    # exactly what a simulated body at that pose senses: r0 (simulated) put on the same spot
+    world.place("r0", [target[0] + 100.0, target[1], 0.0])
+    _, sensors = world.observe()
+    assert sensors["h0"].targets == sensors["r0"].targets and sensors["h0"].target_ring == sensors["r0"].target_ring
+    assert sensors["h0"].pose == sensors["r0"].pose
 
 
 def test_external_bodies_only_in_realtime_cmommt_and_never_in_process():
@@ -101,3 +106,79 @@ def test_a_quiet_driver_leaves_its_robot_without_sensors_and_the_age_is_in_the_t
     assert svc.expected() == {"r0", "r1"}  # its agent is not waited for, nor charged a deadline miss
     st = svc.external_summary()["h0"]
     assert (st["ticks_placed"], st["ticks_stale"]) == (2, 2) and st["pose_age_max_s"] == pytest.approx(1.2)
+
+
+
+QUIET_DRIVER = """
+name = "quiet-driver"
+mode = "realtime"
+ticks = 80
+seed = 3
+tick_seconds = 0.1
+[world]
+targets = 3
+realtime_hz = 10.0
+external_pose_timeout = 0.5
+[alliance]
+sensor_timeout = 1.0
+[[robots]]
+ids = ["h0"]
+external = true
+[[robots]]
+ids = ["r0", "r1"]
+[monitor]
+plots = false
+"""
+
+
+@pytest.mark.integration
+def test_a_driver_that_goes_quiet_times_its_agent_out_and_the_world_goes_on(tmp_path):
+    """Real: `swarm up` with h0 external; the test is h0's driver (its own credential, as
+    docs/porting.md says) for 2 s of poses, then goes quiet. The world runs to the end; once
+    the pose is stale it sends h0 no sensors, and h0's agent says so (sensor_timeout in its
+    broadcasts), as a real robot whose driver died."""
+    import json
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    from monitor import read_records
+    from tests.conftest import REPO
+
+    sc = tmp_path / "quiet.toml"
+    sc.write_text(QUIET_DRIVER)
+    out = tmp_path / "run"
+    up = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", str(sc), "--out", str(out), "--no-progress"], cwd=REPO,
+                          stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 90
+        info: dict = {}
+        while not info.get("endpoint") and time.monotonic() < deadline:
+            try:
+                info = json.loads((out / "run.json").read_text())
+            except (OSError, ValueError):
+                pass
+            time.sleep(0.1)
+        assert info.get("endpoint"), "no hub endpoint in run.json"
+        creds = info["credentials"]
+        options = swarm_bus.SessionOptions(mode="client", connect=[info["endpoint"]], user="driver-h0",
+                                           password_file=f"{creds}/driver-h0.password")
+        with swarm_bus.open_bus(options, info["swarm_id"], "driver/h0") as bus:
+            bus.declare_alive("driver", "h0")
+            for n in range(20):  # 2 s at 10 Hz, then nothing
+                bus.publish(keys.body_pose(info["swarm_id"], "h0"), BodyPose(robot="h0", tick=n, pose=[float(n), 0.0, 0.0]))
+                time.sleep(0.1)
+            text, _ = up.communicate(timeout=120)
+    finally:
+        if up.poll() is None:
+            os.killpg(up.pid, signal.SIGKILL)
+            up.wait(10)
+    assert up.returncode == 0, text.decode(errors="replace")[-3000:]
+    world = json.loads((out / "world.json").read_text())
+    assert world["outcome"] == "completed" and world["ticks_run"] == 80
+    h0 = world["external_bodies"]["h0"]
+    assert h0["ticks_placed"] >= 10 and h0["ticks_stale"] >= 30, h0
+    acts = [r["m"] for r in read_records(out / "trace.rec") if r.get("rec") == "activity" and r["m"]["robot"] == "h0"]
+    assert acts and not acts[0]["sensor_timeout"] and acts[-1]["sensor_timeout"], [a["sensor_timeout"] for a in acts]
