@@ -5,7 +5,7 @@ PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 TEST_STAMP := $(VENV)/.installed-test
 
-.PHONY: demo test chaos bench clean
+.PHONY: demo test test-fast chaos bench clean
 
 $(PY):
 	$(PYTHON) -m venv $(VENV)
@@ -48,6 +48,11 @@ test: $(EXAMPLE_STAMP) $(HUSKY_STAMP)
 	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) $(PYTEST_ARGS)
 	cd $(EXAMPLE) && ../../$(PY) -m pytest -q -p no:cacheprovider
 	cd $(HUSKY) && ../../$(PY) -m pytest -q -p no:cacheprovider
+
+# The unit tests only (no test marked integration: those start real processes), on the
+# same workers: the quick loop while editing; make test is what lands.
+test-fast: $(TEST_STAMP)
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) -m "not integration" $(PYTEST_ARGS)
 
 # The long forms of tests/chaos: random fault schedules replayed both ways (30 schedules of
 # 300 ticks) and 10,000 fuzzed messages per kind through every handler (under 30 minutes).

@@ -142,6 +142,7 @@ def test_a_driver_that_goes_quiet_times_its_agent_out_and_the_world_goes_on(tmp_
     import signal
     import subprocess
     import sys
+    import threading
     import time
 
     from monitor import read_records
@@ -166,7 +167,10 @@ def test_a_driver_that_goes_quiet_times_its_agent_out_and_the_world_goes_on(tmp_
         options = swarm_bus.SessionOptions(mode="client", connect=[info["endpoint"]], user="driver-h0",
                                            password_file=f"{creds}/driver-h0.password")
         with swarm_bus.open_bus(options, info["swarm_id"], "driver/h0") as bus:
+            ticking = threading.Event()  # the world's first clock: it subscribed long before it ticks
+            bus.subscribe(keys.clock(info["swarm_id"]), lambda m, k: ticking.set(), expect=swarm_bus.ClockMessage)
             bus.declare_alive("driver", "h0")
+            assert ticking.wait(90), "the world never ticked"
             for n in range(20):  # 2 s at 10 Hz, then nothing
                 bus.publish(keys.body_pose(info["swarm_id"], "h0"), BodyPose(robot="h0", tick=n, pose=[float(n), 0.0, 0.0]))
                 time.sleep(0.1)
