@@ -18,6 +18,7 @@ from ._faults import FaultError, FaultPlan, FaultSchedule, link_rules, validate_
 from ._plots import plot_motivation, write_plots, write_report_and_plots
 from ._properties import Trace, records_of_sim
 from ._record import RecordWriter, ScanResult, TraceLocked, read_records, scan
+from ._replay import message_from_record, rebuild_report
 from ._replot import plot_main
 from ._trace import damage_lines, trace_main
 from .report import RunObserver, assess, assess_crashes, assess_deadlines, assess_lockstep_misses, build_report, with_verdict
@@ -25,25 +26,13 @@ from .scoring import BoxScorer, CmommtScorer
 
 
 def main(argv=None) -> int:
-    from ._service import main as _main
+    from ._main import main as _main
 
     return _main(argv)
 
 
-def rebuild_report(run_dir, scenario=None):
-    from ._service import rebuild_report as _rebuild
-
-    return _rebuild(run_dir, scenario)
-
-
-def message_from_record(rec: dict):
-    from ._service import message_from_record as _message_from_record
-
-    return _message_from_record(rec)
-
-
 def fault_main(argv=None) -> int:
-    from ._service import fault_main as _fault_main
+    from ._fault_cli import fault_main as _fault_main
 
     return _fault_main(argv)
 

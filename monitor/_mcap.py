@@ -163,7 +163,7 @@ class _LiveTopics:
         from swarm_bus import Activity, Truth
 
         from .foxglove import SCENE_TOPIC, motivation_message, scene_update
-        from ._service import message_from_record
+        from ._replay import message_from_record
 
         if rec.get("rec") not in ("truth", "activity"):
             return []

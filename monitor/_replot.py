@@ -28,7 +28,7 @@ def observer_from_run(run: str | Path) -> RunObserver:
         raise ValueError(f"{trace}: not a trace (no record frames)")
     scen = folder / "scenario.json"
     scenario = swarm_bus.load_scenario(scen) if scen.exists() else None
-    from ._service import feed_records
+    from ._replay import feed_records
 
     observer = RunObserver(scenario)
     # the same feed as `swarm report`'s rebuild (derived records skipped, clocks replayed)

@@ -1,4 +1,4 @@
-"""`python -m monitor`: the thin process around the pure cores.
+"""The monitor process around the pure cores (its command line is monitor._main's).
 
 Zenoh callbacks only put (kind, message, wall time) on a queue; one main thread
 records, scores, applies faults and answers barriers, so the order of what is
@@ -10,34 +10,26 @@ broadcast as sent, whatever link faults it puts on the robots.
 
 from __future__ import annotations
 
-import argparse
-import hashlib
 import itertools
 import logging
 import math
 import os
 import queue
-import signal
-import sys
 import threading
 import time
 from pathlib import Path
 from typing import Any
 
-import msgpack
-
 import swarm_bus
-from swarm_bus import counters as _counters
-from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
 from swarm_bus import (
-    SCHEMA_VERSION, Activity, BarrierAck, Bus, ClockMessage, Command, Event, Fault, Message, MonitorStatus,
-    ProcessReport, Sensors, Truth, decode, keys,
+    Activity, BarrierAck, Bus, ClockMessage, Command, Event, Fault, MonitorStatus, ProcessReport, Sensors, Truth, keys,
 )
 
+from ._checks import MonitorChecks
 from ._faults import REQUEST_BASE, UNDO, UNDO_BASE, FaultError, FaultSchedule, validate_fault
 from ._plots import write_report_and_plots
-from ._record import RecordWriter, TraceLocked
-from ._record import ScanResult
+from ._record import RecordWriter
+from ._replay import credit_event, message_from_record, msg_record
 from .report import RunObserver, with_verdict
 
 log = logging.getLogger("monitor")
@@ -56,203 +48,9 @@ ROUTER_PROCESS_TOPOLOGY = "router process"
 from swarm_bus import BARRIER_STRIDE  # noqa: E402 (the world caps acks with it too)
 
 
-def _msg_record(msg: Message, key: str, wall: float) -> dict:
-    m = msg.to_fields()
-    m["k"], m["src"], m["seq"] = msg.KIND, msg.src, msg.seq
-    return {"rec": msg.KIND, "wall": wall, "key": key, "m": m}
-
-
-def message_from_record(rec: dict) -> Message | None:
-    """Rebuild a recorded message (validated again); None when it does not decode."""
-    m = rec.get("m")
-    if not isinstance(m, dict):
-        return None
-    try:
-        return decode(msgpack.packb(dict(m, v=SCHEMA_VERSION), use_bin_type=True))
-    except swarm_bus.InvalidMessage:
-        return None
-
-
 class TraceMismatch(Exception):
     """The run folder's trace was written by another swarm or for another scenario: appending to
     it would mix two runs (issue 18: a second `swarm up` into a used folder)."""
-
-
-TRUTH_CONFLICT = "conflicting duplicate of a tick"  # an intrusion: two different truths for one tick
-
-
-class MonitorChecks:
-    """The monitor's receiver checks (per subscription in arrival order, on that subscription's
-    callback thread: zenoh-python gives each one its own; they are not ordered with each
-    other). Truth and clock only from the world, for the scenario's robots, within the
-    window of the world's tick as heard; a
-    second truth of a tick that differs from the first is refused (the first is scored).
-    Broadcasts by ActivityGuard; fault requests only from an operator (`swarm fault`)."""
-
-    DIGESTS_KEPT = 512
-
-    def __init__(self, scenario: swarm_bus.Scenario):
-        window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
-        self.ticks = swarm_bus.TickWindow(window)
-        self.robot_ids = list(scenario.robot_ids)
-        # The monitor is outside the lockstep loop between barriers (the world waits for it only
-        # every BARRIER_STRIDE ticks), and a robot's broadcast reached it up to 7 ticks ahead of
-        # the world's truths it had heard (tests/boxpush, 2 runs in 5 under load): refused, the
-        # broadcast was lost to the trace. The robots' own window stays TICK_WINDOW.
-        lag = BARRIER_STRIDE if scenario.mode == "lockstep" else 0
-        self.activity = swarm_bus.ActivityGuard(scenario.robot_ids, lambda: self.ticks.ref, ahead=window + lag,
-                                                per_source=scenario.mode == "realtime")
-        self._digests: dict[int, bytes] = {}
-
-    def truth(self, msg: Truth, key: str) -> str | None:
-        if msg.src != "world":
-            return "not from the world"
-        if msg.robot_ids != self.robot_ids:  # one list comparison: linear in what the message holds
-            return "robots are not the scenario's"
-        n = len(self.robot_ids)
-        if len(msg.poses) != n or len(msg.alive) != n or len(msg.observing) != n:
-            return "per-robot lists do not match the robots"
-        if self.ticks.ahead_of(msg.tick):
-            return swarm_bus.TICK_AHEAD
-        digest = hashlib.blake2b(swarm_bus.encode(msg, src="", seq=0), digest_size=16).digest()
-        old = self._digests.get(msg.tick)
-        if old is not None and old != digest:
-            return TRUTH_CONFLICT
-        self._digests[msg.tick] = digest
-        if len(self._digests) > self.DIGESTS_KEPT:
-            for t in sorted(self._digests)[:len(self._digests) - self.DIGESTS_KEPT]:
-                del self._digests[t]
-        self.ticks.check(msg.tick)
-        return None
-
-    def clock(self, msg, key: str) -> str | None:
-        if msg.src == "supervisor" and msg.phase == "end":
-            return None  # the launcher relays the world's end to a monitor that missed it
-        if msg.src != "world":
-            return "not from the world"
-        return self.ticks.check(msg.tick)
-
-    def fault_request(self, msg, key: str) -> str | None:
-        if msg.src != "cli":
-            return "not from an operator"
-        return None
-
-    # What only the trace's record of robots' sensors and commands needs (monitor.record_io_every):
-    # the sender and key must be the robot's; the robot one of the scenario's.
-    def sensors(self, msg: Sensors, key: str) -> str | None:
-        if msg.robot not in self.activity.robots:
-            return "not a robot of the scenario"
-        if msg.src not in ("world", f"driver/{msg.robot}") or not key.endswith(f"/robot/{msg.robot}/sensors"):
-            return "not from the world or the robot's driver"
-        return None
-
-    def command(self, msg: Command, key: str) -> str | None:
-        if msg.robot not in self.activity.robots:
-            return "not a robot of the scenario"
-        if msg.src != f"robot/{msg.robot}" or not key.endswith(f"/robot/{msg.robot}/command"):
-            return "not from the robot"
-        return None
-
-
-# The report fields only the live monitor process knows (its own bus, its writer, its schedule):
-# a report rebuilt from the trace leaves them out (or, for the record, says what it read).
-LIVE_ONLY_FIELDS = ("monitor_bus", "record", "pending_faults", "messages", "invalid_fault_requests")
-
-
-# Trace records the monitor writes from what it derived itself (one per suspicion episode,
-# from the activity records): input to nobody, or a rebuild would count them twice.
-DERIVED_EVENTS = frozenset({"suspicion"})
-
-
-def credit_event(observer: RunObserver, msg: Event, key: str) -> None:
-    """An event counts for the process its key names (key "": the monitor's own record), never
-    for the one its payload names: one that names another (source or src) is refused and
-    counted against the key's owner, the only principal the ACL lets put there."""
-    who = keys.event_process(key) if key else "monitor"
-    if who is None:
-        return  # not an event key (the subscription is event/**): nobody's
-    if msg.source != who or msg.src != who:
-        observer.on_misnamed(who, msg.KIND, msg.source if msg.source != who else msg.src)
-        return
-    observer.on_event(who, msg.name, msg.fields)
-
-
-def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict:
-    """Feed recorded records to `observer` as the live monitor fed it; returns what the records
-    say about the monitor itself (last wall and tick, barrier ticks, applied faults per tick,
-    the open/close records). `clocks`: replay barrier and end clocks too (a rebuild; a restarted
-    monitor takes them from the live world instead)."""
-    info: dict = {"last_wall": None, "last_tick": -1, "barrier_ticks": [], "repeats": 0, "applied_at": {},
-                  "faults": [], "open": None, "close": None}
-    for rec in records:
-        kind = rec.get("rec")
-        info["last_wall"] = rec.get("wall", info["last_wall"])
-        if kind in ("truth", "activity", "event", "process_report"):
-            msg = message_from_record(rec)
-            if isinstance(msg, Truth):
-                observer.on_truth(msg, rec.get("wall"))
-                info["last_tick"] = max(info["last_tick"], msg.tick)
-            elif isinstance(msg, Activity):
-                observer.on_activity(msg, rec.get("wall"))
-            elif isinstance(msg, Event):
-                if msg.name in DERIVED_EVENTS and not rec.get("key"):
-                    continue  # the observer derives these again from the records above
-                credit_event(observer, msg, rec.get("key") or "")
-            elif isinstance(msg, ProcessReport):
-                observer.on_process_report(msg.to_fields())
-        elif kind == "clock" and clocks:
-            msg = message_from_record(rec)
-            if isinstance(msg, ClockMessage):
-                observer.on_clock(msg.tick, msg.phase, rec.get("wall"))
-        elif kind == "fault":
-            entry = rec.get("fault", {})
-            if entry.get("result") != "ok" and entry.get("result") is not None:
-                continue
-            observer.on_fault(entry)
-            info["faults"].append(entry)
-            info["applied_at"].setdefault(int(entry.get("tick", -1)), []).append(entry)
-        elif kind == "alive":
-            observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), rec.get("wall"))
-        elif kind == "gap":
-            observer.on_gap(rec)
-        elif kind == "barrier":
-            tick = int(rec.get("tick", -1))
-            if rec.get("repeat"):
-                info["repeats"] += 1
-            else:
-                info["barrier_ticks"].append(tick)
-            if clocks:
-                observer.on_clock(tick, "barrier", rec.get("wall"))
-            else:
-                observer.world_tick = max(observer.world_tick, tick)
-        elif kind == "open":
-            info["open"] = info["open"] or rec
-        elif kind == "close":
-            info["close"] = rec
-    return info
-
-
-def rebuild_report(run_dir: str | Path, scenario: swarm_bus.Scenario | None = None) -> tuple[dict, ScanResult]:
-    """report.json from a run folder's trace.rec alone (`swarm report`): the same score, faults,
-    detections and verdict as the monitor's own report, so a lost monitor loses no score."""
-    from ._record import scan
-
-    run = Path(run_dir)
-    if scenario is None:
-        scenario = swarm_bus.load_scenario(run / "scenario.json")
-    res = scan(run / "trace.rec")
-    observer = RunObserver(scenario)
-    info = feed_records(observer, res.records)
-    opened, closed = info["open"] or {}, info["close"] or {}
-    extra = {"swarm_id": opened.get("swarm_id", ""), "end_reason": closed.get("reason", "no close record (monitor lost)"),
-             "trace": "trace.rec", "barriers_answered": len(info["barrier_ticks"]), "barriers_repeated": info["repeats"],
-             "rebuilt_from_trace": {"records": len(res.records), "torn_tail_bytes": res.torn_tail_bytes,
-                                    "corrupt": [dict(c) for c in res.corrupt]}}
-    report = observer.report(extra=extra)
-    trace_problems = [{"code": "trace_corrupt", "message": f"trace.rec: {c['bytes']} bad bytes at offset {c['offset']}"}
-                      for c in res.corrupt]
-    with_verdict(report, trace_problems)
-    return report, res
 
 
 class MonitorService:
@@ -559,13 +357,13 @@ class MonitorService:
 
     def _handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
         if kind == "truth":
-            self.writer.append(_msg_record(msg, key, wall))
+            self.writer.append(msg_record(msg, key, wall))
             self.observer.on_truth(msg, wall)
             if self.scenario.mode == "realtime":
                 self.apply_due(msg.tick, barrier=False)
             self._go_down_if_due(msg.tick)
         elif kind == "activity":
-            self.writer.append(_msg_record(msg, key, wall))
+            self.writer.append(msg_record(msg, key, wall))
             self.observer.on_activity(msg, wall)
             for ep in self.observer.suspicions.new_episodes():
                 self._record_suspicion(ep, wall)
@@ -574,19 +372,19 @@ class MonitorService:
             if msg.phase == "barrier":
                 self.on_barrier(msg.tick, wall)
             elif msg.phase == "end":
-                self.writer.append(_msg_record(msg, key, wall))
+                self.writer.append(msg_record(msg, key, wall))
                 self._go_down_if_due(msg.tick)
                 self.stop_reason = "end"
         elif kind == "event":
-            self.writer.append(_msg_record(msg, key, wall))
+            self.writer.append(msg_record(msg, key, wall))
             credit_event(self.observer, msg, key)
         elif kind in ("sensors", "command"):
-            self.writer.append(_msg_record(msg, key, wall))  # input to no score: for replay and viewers
+            self.writer.append(msg_record(msg, key, wall))  # input to no score: for replay and viewers
         elif kind == "process_report":
-            self.writer.append(_msg_record(msg, key, wall))
+            self.writer.append(msg_record(msg, key, wall))
             self.observer.on_process_report(msg.to_fields())
         elif kind == "fault_request":
-            self.writer.append(dict(_msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
+            self.writer.append(dict(msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
             # lockstep: due at once, so applied at the first barrier the world holds (the one promised
             # in the latest answer's next_barrier, or any earlier one)
             # (or the tick after the latest truth, when the world runs inside a stride)
@@ -842,170 +640,3 @@ class MonitorService:
         self.publish_status(done=True)
         self.writer.close()
         return report
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m monitor", description="Score, record and inject faults into a swarm run")
-    ap.add_argument("--scenario", required=True, help="scenario file (.toml or the run folder's .json)")
-    ap.add_argument("--swarm-id", required=True)
-    ap.add_argument("--out", required=True, help="run folder: trace.rec, report.json, plots/")
-    ap.add_argument("--log-level", default="INFO")
-    swarm_bus.add_session_arguments(ap)
-    args = ap.parse_args(argv)
-    logging.basicConfig(level=args.log_level.upper(), format="%(asctime)s monitor %(levelname)s %(message)s")
-    try:
-        scenario = swarm_bus.load_scenario(args.scenario)
-        service = MonitorService(scenario, args.swarm_id, args.out)
-    except (swarm_bus.ScenarioError, FaultError, TraceLocked, TraceMismatch) as e:
-        print(f"monitor: {e}", file=sys.stderr)
-        return 2
-    except OSError as e:
-        if not is_disk_full(e):
-            raise
-        return _stop_for_full_disk(None, Path(args.out), e)
-    stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
-    opts = swarm_bus.options_from_args(args)
-    reason = "error"
-    try:
-        with swarm_bus.open_session(opts) as session:
-            bus = Bus(session, args.swarm_id, "monitor", lockstep=scenario.mode == "lockstep",
-                      listen_impairment_control=False, sole=True)
-            try:
-                service.attach(bus)
-                log.info("monitor up: swarm %s, scenario %s, %d scheduled faults%s", args.swarm_id, scenario.name,
-                         len(scenario.faults), " (restarted: appending to the trace)" if service.restarted else "")
-                reason = service.run(stop)
-                # writing the report now: a stop asked for meanwhile (the launcher's, once the world
-                # has ended) must not kill the process half-way or turn its clean exit into a signal
-                for sig in (signal.SIGTERM, signal.SIGINT):
-                    signal.signal(sig, signal.SIG_IGN)
-                report = service.finish(reason)
-                if isinstance(report.get("box"), dict):  # a box run has no targets: A = 0 says nothing
-                    log.info("report written: box progress=%s ticks=%d", report["box"].get("progress"), report["ticks"])
-                else:
-                    log.info("report written: A=%.3f observed=%.3f ticks=%d", report["cmommt"]["A"],
-                             report["cmommt"]["observed_fraction"], report["ticks"])
-            finally:
-                if bus.prof is not None:
-                    bus.prof.dump()
-                bus.close()
-    except Exception as e:
-        if is_disk_full(e) or is_disk_full(service.writer.failed):
-            return _stop_for_full_disk(service, service.out, e)
-        log.exception("monitor failed")
-        if not service.writer.closed:
-            try:
-                service.finish("error")
-            except Exception:
-                log.exception("could not write the report")
-        return 1
-    return 0
-
-
-def _stop_for_full_disk(service: MonitorService | None, out: Path, e: OSError) -> int:
-    """The run folder is full: stop recording (the trace ends with its last whole record) and
-    exit DISK_FULL_EXIT, which the launcher does not restart into the same full disk."""
-    tick = service.observer.last_tick if service is not None else -1
-    if service is not None:
-        try:
-            service.writer.close()
-        except OSError:
-            pass
-    why = e if is_disk_full(e) else service.writer.failed  # type: ignore[union-attr]
-    try:
-        print(f"monitor: disk full: the run folder {out} is full ({describe_space(out)}): {why}; recording stopped "
-              f"at tick {tick}", file=sys.stderr)
-    except OSError:
-        pass  # stderr on that same disk: the exit code says it
-    return DISK_FULL_EXIT
-
-
-# `swarm fault` exit codes: the monitor refused the request (invalid, or nobody in the run could
-# carry it out: nothing changed) / it failed later or the monitor did not answer
-FAULT_REJECTED_EXIT = 2
-FAULT_FAILED_EXIT = 1
-
-
-def accepted_line(f: dict, kind: str, target: str, at: float, swarm_id: str) -> str:
-    """`swarm fault`'s answer: the fault as the monitor accepted it (a fault with no target, as a
-    loss on every link, names none)."""
-    what = " ".join(str(x) for x in (f.get("kind", kind), f.get("target", target)) if x)
-    return f"accepted: {what} at tick {f.get('at', at):g} by the monitor of {swarm_id}"
-
-
-def fault_main(argv: list[str] | None = None) -> int:
-    """`swarm fault KIND [TARGET] [--at T] [--duration D] [--param KEY=JSON ...]`: one run-time fault
-    to the monitor; waits for its fault_accepted or fault_rejected and says which."""
-    import json
-    import random
-
-    ap = argparse.ArgumentParser(prog="swarm fault", description="Send one fault to a running swarm's monitor and "
-                                 "wait for its answer (exit 0 accepted; 2 rejected: invalid, or the run cannot carry "
-                                 "it out, e.g. a router fault with no router process; 1 no answer)",
-                                 epilog="`swarm fault RUN KIND [TARGET] ...` (RUN a run folder, or a run id or folder "
-                                        "name under runs/) takes --swarm-id, --connect and the credential from the "
-                                        "run folder")
-    ap.add_argument("kind", choices=swarm_bus.FAULT_KINDS)
-    ap.add_argument("target", nargs="?", default="", help="robot id, comma list of ids, rule id (heal), or empty")
-    ap.add_argument("--swarm-id", required=True)
-    ap.add_argument("--at", type=float, default=0.0, help="tick to apply at (default: now)")
-    ap.add_argument("--duration", type=float, default=0.0, help="ticks until the fault is undone (0 = never)")
-    ap.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
-                    help="fault parameter, VALUE as JSON when it parses (probability=0.3, groups=[[\"r0\"],[\"r1\"]])")
-    ap.add_argument("--wait", type=float, default=3.0, help="seconds to wait for the monitor to be seen")
-    ap.add_argument("--reply-timeout", type=float, default=10.0, metavar="S",
-                    help="seconds to wait for the monitor's accept or reject (default 10)")
-    swarm_bus.add_session_arguments(ap)
-    args = ap.parse_args(argv)
-    params: dict[str, Any] = {}
-    for p in args.param:
-        k, eq, v = p.partition("=")
-        if not eq or not k:
-            print(f"swarm fault: --param {p!r}: expected KEY=VALUE", file=sys.stderr)
-            return 2
-        try:
-            params[k] = json.loads(v)
-        except json.JSONDecodeError:
-            params[k] = v
-    fault = Fault(kind=args.kind, target=args.target, at=args.at, duration=args.duration, params=params)
-    try:
-        Fault.from_fields(fault.to_fields(), "fault")  # the wire schema, before sending
-    except swarm_bus.InvalidMessage as e:
-        print(f"swarm fault: {e}", file=sys.stderr)
-        return 2
-    seen = threading.Event()
-    answered = threading.Event()
-    answer: list[Event] = []
-    # A random seq base: the monitor answers by the request's (src, seq), and every operator is "cli"
-    seq_base = random.SystemRandom().getrandbits(40) << 20
-    with swarm_bus.open_session(swarm_bus.options_from_args(args)) as session:
-        bus = Bus(session, args.swarm_id, "cli", listen_impairment_control=False, seq_base=seq_base)
-        try:
-            def on_event(ev, key) -> None:
-                f = ev.fields if isinstance(ev.fields, dict) else {}
-                if (ev.name in ("fault_accepted", "fault_rejected") and f.get("request_src") == "cli"
-                        and f.get("request_seq") == fault.seq and fault.seq):
-                    answer.append(ev)
-                    answered.set()
-
-            bus.subscribe(keys.event(args.swarm_id, "monitor"), on_event, expect=Event,
-                          check=lambda m, k: None if m.src == "monitor" else "not from the monitor")
-            bus.watch_alive(lambda name, alive: seen.set() if (name == "monitor" and alive) else None, role="monitor")
-            if not seen.wait(args.wait):
-                print(f"swarm fault: no monitor seen in swarm {args.swarm_id} within {args.wait} s", file=sys.stderr)
-                return FAULT_FAILED_EXIT
-            bus.publish(keys.fault_request(args.swarm_id), fault)
-            if not answered.wait(args.reply_timeout):
-                print(f"swarm fault: sent {args.kind} {args.target}, but the monitor of {args.swarm_id} did not answer "
-                      f"within {args.reply_timeout:g} s (see its log)", file=sys.stderr)
-                return FAULT_FAILED_EXIT
-        finally:
-            bus.close()
-    ev = answer[0]
-    if ev.name == "fault_rejected":
-        print(f"swarm fault: rejected by the monitor: {ev.text}", file=sys.stderr)
-        return FAULT_REJECTED_EXIT
-    print(accepted_line((ev.fields or {}).get("fault") or {}, args.kind, args.target, args.at, args.swarm_id))
-    return 0

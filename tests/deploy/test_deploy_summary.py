@@ -91,7 +91,7 @@ def test_a_box_run_shows_no_targets_and_counts_the_robots_that_took_part():
 
 
 def test_a_fault_with_no_target_is_accepted_without_a_double_space():
-    from monitor._service import accepted_line
+    from monitor._fault_cli import accepted_line
 
     assert accepted_line({"kind": "loss", "target": "", "at": 1801.0}, "loss", "", 0.0, "s") \
         == "accepted: loss at tick 1801 by the monitor of s"

@@ -14,7 +14,7 @@ def test_a_huge_push_count_in_a_truth_lists_a_bounded_number_of_pushes():
 
 
 def test_what_events_name_costs_bounded_memory():
-    from monitor._service import credit_event
+    from monitor._replay import credit_event
     from monitor.report import NAMES_KEPT, PROCESSES_KEPT, RunObserver
     from swarm_bus import Event, keys, parse_scenario
 

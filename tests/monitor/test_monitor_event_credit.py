@@ -1,7 +1,7 @@
 """An event counts for the process its key names, never for the one its payload names; and a
 process's refusal counts only grow, so no event (an empty one least of all) erases them."""
 
-from monitor._service import credit_event
+from monitor._replay import credit_event
 from monitor.report import RunObserver, with_verdict
 from swarm_bus import Event, keys, parse_scenario
 

@@ -117,7 +117,8 @@ def test_seq_gaps_count_skipped_numbers_per_incarnation_late_arrivals_fill_them_
 def test_the_monitors_lockstep_window_for_broadcasts_is_a_barrier_stride_wider_than_a_robots():
     # the monitor trails the lockstep loop between barriers: a broadcast 7 ticks ahead of the
     # truths it heard is a robot's real one (seen in tests/boxpush), not to be refused and lost
-    from monitor._service import BARRIER_STRIDE, MonitorChecks
+    from monitor._checks import MonitorChecks
+    from swarm_bus import BARRIER_STRIDE
     from swarm_bus import Activity, ActivityGuard, ClockMessage
     from swarm_bus._guards import TICK_AHEAD
 
@@ -227,7 +228,7 @@ target = "r1"
 @pytest.mark.integration
 def test_swarm_report_rebuilds_the_monitors_own_report_from_the_trace(tmp_path, capsys):
     from deploy.cli import main as swarm_cli
-    from monitor._service import LIVE_ONLY_FIELDS
+    from monitor._replay import LIVE_ONLY_FIELDS
 
     sc = tmp_path / "s.toml"
     sc.write_text(SMALL)

@@ -181,7 +181,7 @@ def test_the_live_views_topics_are_recorded_with_its_schemas_and_its_messages(tm
     foxglove-sdk's own MCAP sink), so a layout made on a live run opens the recording."""
     foxglove = pytest.importorskip("foxglove")
     from deploy._live import LiveView
-    from monitor._service import message_from_record
+    from monitor import message_from_record
 
     trace = tmp_path / "trace.rec"
     write_trace(trace)

@@ -197,7 +197,7 @@ def test_a_robots_own_credential_cannot_put_the_blame_on_others(tmp_path):
         assert mine["sent"] > 0 and mine["incarnations_reported"] == [0], (proc, mine)
         if proc != "world":  # a robot's sends are its lockstep run's: the same as attack-free
             assert mine["sent"] == theirs["sent"], (proc, mine, theirs)
-    from monitor._service import rebuild_report  # `swarm report`: the same blame from the trace alone
+    from monitor import rebuild_report  # `swarm report`: the same blame from the trace alone
 
     rebuilt, _ = rebuild_report(out)
     assert rebuilt["refusals"] == rep["refusals"] and rebuilt["problems"] == rep["problems"]
