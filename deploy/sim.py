@@ -153,7 +153,11 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
                     overrides[target]["body"] = params["body"]
                 if "controller" in params:
                     overrides[target]["controller"] = params["controller"]
-            robots.pop(target, None)  # a fresh process, whether or not the old one was running
+            old = robots.pop(target, None)  # a fresh process, whether or not the old one was running
+            if old is not None and not old.paused:
+                # the old process's token goes: the world service forgets its body's last command (a
+                # paused one's loss is its lease's, and is not taken: world_service apply_pending)
+                world.drop_command(target)
             if target in started:  # a robot that never had a process (a join not yet due) starts as
                 incarnation[target] += 1  # incarnation 0, the supervisor's first start
             world.set_alive(target, True)

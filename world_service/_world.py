@@ -174,6 +174,12 @@ class World:
             self._set_alive_core(i, bool(alive))
             self._cache = None
 
+    def drop_command(self, robot_id: str) -> None:
+        """The body holds no command now: the agent process that gave its last one is gone (a
+        restart or replace). The world service gets the same from the old process's liveliness
+        loss, so a body whose new agent has no command yet (no sensors delivered) holds nothing."""
+        self._last.pop(robot_id, None)
+
     def place(self, robot_id: str, pose) -> None:
         """Put the body of `robot_id` at `pose` [x, y, heading] in the world's frame: an
         external body (robots[].external) is where its driver says, not where physics took it.

@@ -46,6 +46,11 @@ EVERYTHING = [
 @settings(max_examples=EXAMPLES, deadline=None, database=None, derandomize=not LONG,
           phases=[Phase.explicit, Phase.generate], suppress_health_check=list(HealthCheck), print_blob=True)
 @example(faults=EVERYTHING)
+# make chaos found it: r0 restarted (twice) at tick 1 under latency 1 on every link, so its new
+# process had no sensors due and sent no command there; the world service had dropped the old
+# process's last command with its liveliness token, sim's body still held it (truths apart at 2)
+@example(faults=[{"at": 1, "kind": "restart", "target": "r0"}, {"at": 1, "kind": "restart", "target": "r0"},
+                 {"at": 1, "kind": "latency", "target": "", "params": {"latency": 1, "jitter": 0}}])
 @given(faults=fault_schedules(TICKS, max_faults=6 if LONG else 4))
 def test_up_and_sim_replay_the_same_run(faults, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("replay")
