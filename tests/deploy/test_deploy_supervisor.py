@@ -96,7 +96,9 @@ def test_close_leaves_nothing_even_a_child_that_ignores_sigterm(tmp_path):
     s.close()
     assert time.monotonic() - t0 < 10
     for pid in pids:
-        assert gone(pid), pid
+        # SIGKILL to the group is delivered asynchronously: the grandchild (no child of close's to
+        # reap) may still be on its way out for a moment on a loaded machine (seen in CI: gone(1621))
+        wait_until(lambda: gone(pid), 5, what=f"pid {pid} gone")
     assert not psutil.Process().children(recursive=True) or all(gone(p.pid) for p in psutil.Process().children(recursive=True))
 
 
