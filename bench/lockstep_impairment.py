@@ -67,11 +67,15 @@ def run_up(raw: dict, work: Path, label: str) -> dict:
 
 def replay(raw: dict, out: Path) -> dict:
     from deploy.sim import simulate
+    from monitor import read_records
     from swarm_bus import parse_scenario
-    from tests.chaos.replay_tools import up_truths
 
     run = simulate(parse_scenario(raw))
-    truths = up_truths(out)
+    truths = {}  # tick -> the recorded truth's fields, without the envelope
+    for rec in read_records(out / "trace.rec"):
+        if rec.get("rec") == "truth":
+            m = {k: v for k, v in rec["m"].items() if k not in ("k", "src", "seq")}
+            truths[m["tick"]] = m
     bad = [t for t, tr in enumerate(run.truths) if truths.get(t) != tr.to_fields()]
     up_a = json.loads((out / "report.json").read_text())["cmommt"]["A"]
     return {"sim_A": run.score.get("A"), "up_A": up_a, "exact": not bad and up_a == run.score.get("A"),

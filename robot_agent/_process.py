@@ -324,7 +324,6 @@ class Shell:
         # a tick with nothing delivered is answered with Command.skipped, and the brain does not run
         self.sensors_link = swarm_bus.TickLink(bus.impairment, "world", keys.sensors(args.swarm_id, args.id), "sensors",
                                                tally=bus)
-        self.ticks_without_sensors = 0
         self.last_activity_seq = 0  # of this incarnation's newest broadcast: Command.activity_seq
         self.repeated_ticks = 0
         self.world_heard: list = [None]  # main() shares the clock subscriber's cell
@@ -566,7 +565,6 @@ class Shell:
         """Lockstep: the sensors link has nothing for this tick (lost, or still delayed). The
         robot does not act; its answer says so, and the world applies the body's
         on_missing_command rule instead of waiting out its deadline."""
-        self.ticks_without_sensors += 1
         command = Command(robot=self.id, tick=msg.tick, skipped=True)
         command.activity_seq = self.last_activity_seq
         self.bus.publish(self.key_command, command)

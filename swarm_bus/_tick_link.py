@@ -20,6 +20,8 @@ import itertools
 from collections import Counter
 from typing import Any
 
+import msgspec
+
 from ._impairment import ImpairmentEngine
 
 MAX_IN_FLIGHT = 4096  # messages a link holds at most (a latency rule of 1e6 ticks must not grow it forever)
@@ -79,7 +81,6 @@ class TickLink:
                 continue
             best = msg
         if best is None:
-            self.counts["nothing"] += 1
             return None
         self._newest_delivered = best.tick
         self.counts["delivered"] += 1
@@ -101,7 +102,5 @@ def restamped(delivered, current):
     current tick and time, so that its command answers the tick the world waits for."""
     if delivered is current or delivered.tick == current.tick:
         return delivered
-    import msgspec
-
     return msgspec.structs.replace(delivered, tick=current.tick, time=current.time,
                                    activity_seqs=current.activity_seqs)

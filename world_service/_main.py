@@ -63,10 +63,7 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--checkpoint-sync must be >= 0 seconds, got {args.checkpoint_sync}")
         if args.monitor_timeout is not None and not args.monitor_timeout >= 0:
             raise ValueError(f"--monitor-timeout must be >= 0 seconds, got {args.monitor_timeout}")
-    except ScenarioError as e:
-        print(f"world_service: {e}", file=sys.stderr)
-        return 2
-    except ValueError as e:
+    except (ScenarioError, ValueError) as e:
         print(f"world_service: {e}", file=sys.stderr)
         return 2
     service: WorldService | None = None
