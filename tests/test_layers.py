@@ -12,7 +12,7 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 PACKAGES = ("swarm_bus", "world_service", "monitor", "robot_agent", "deploy")
 # package -> the packages of ours it may import

@@ -10,7 +10,7 @@ import pytest
 
 import swarm_bus
 from swarm_bus import Activity, BarrierAck, ClockMessage, Truth, keys
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 pytestmark = pytest.mark.integration
 HOLD_AT, HOLD_SECONDS = 5, 4.0  # the robots' safety timeout is 1 s (in lockstep: deadline 1 + 0.5 s)

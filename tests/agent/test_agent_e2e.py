@@ -10,7 +10,7 @@ import pytest
 import swarm_bus
 from swarm_bus import Activity, Truth, keys
 from deploy.sim import simulate
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 pytestmark = pytest.mark.integration
 ROBOTS = [f"r{i}" for i in range(5)]

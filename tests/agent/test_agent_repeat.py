@@ -9,7 +9,7 @@ import pytest
 import swarm_bus
 from swarm_bus import Activity, Command, Sensors, keys
 from tests.agent.test_agent_e2e import scenario
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 pytestmark = pytest.mark.integration
 

@@ -27,7 +27,7 @@ def session():
 
 
 def test_a_later_incarnation_numbers_above_the_earlier_one(session, swarm_id):
-    from tests.conftest import wait_until
+    from tests.helpers import wait_until
 
     key = keys.activity(swarm_id, "r2")
     with Bus(session, swarm_id, "robot/r1", lockstep=True) as rx:
@@ -59,7 +59,7 @@ def test_the_impairment_draw_hashes_the_seq_within_the_incarnation(session, swar
         with Bus(session, swarm_id, "robot/r2", listen_impairment_control=False, seq_base=1 << 32) as tx:
             for t in range(40):
                 tx.publish(key, Activity(robot="r2", tick=t, time=t * 0.1, incarnation=1))
-        from tests.conftest import wait_until
+        from tests.helpers import wait_until
 
         wait_until(lambda: rx.received["activity"] == 40, 5, what="all arrived")
     sim = ImpairmentEngine("robot/r1", seed=5, lockstep=True, rules=[rule])

@@ -17,7 +17,7 @@ from swarm_bus import (
     Truth, WorldControl, decode, encode,
 )
 from swarm_bus._messages import MESSAGE_TYPES
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 SAMPLES = [
     Sensors(robot="r1", tick=3, time=0.3, pose=[1.0, -2.0, 0.5], sensing_range=1000.0, targets=[[10.0, 20.0]],

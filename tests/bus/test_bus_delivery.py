@@ -11,7 +11,7 @@ import pytest
 
 import swarm_bus
 from swarm_bus import Activity, AliveSet, Bus, ImpairmentControl, ImpairmentEngine, ManualClock, SimClock, WallClock, keys
-from tests.conftest import free_port, wait_until
+from tests.helpers import free_port, wait_until
 
 
 @pytest.fixture

@@ -13,7 +13,7 @@ import pytest
 
 import swarm_bus
 from swarm_bus import Event, ImpairmentControl, keys, partition_rules
-from tests.conftest import Spawner, free_port, wait_until
+from tests.helpers import Spawner, free_port, wait_until
 
 pytestmark = pytest.mark.integration
 PEER = "tests.bus.bus_peer"

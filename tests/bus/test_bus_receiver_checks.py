@@ -12,7 +12,7 @@ import swarm_bus
 import swarm_bus.counters
 from swarm_bus import Activity, ActivityGuard, Sensors, TickWindow, encode, keys
 from swarm_bus._guards import INCARNATION_JUMP, TICK_AHEAD
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 
 def test_tick_window_refuses_far_ahead_and_believes_a_jump_only_when_it_continues():

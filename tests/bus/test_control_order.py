@@ -13,7 +13,7 @@ import time
 
 import swarm_bus
 from swarm_bus import Activity, Bus, ImpairmentControl, keys
-from tests.conftest import free_port, wait_until
+from tests.helpers import free_port, wait_until
 
 LATE = 0.3  # wall seconds the receiver takes to get to the control: a loaded machine's scheduling
 

@@ -14,7 +14,7 @@ from typing import Callable
 
 from hypothesis import strategies as st
 
-from tests.conftest import run_swarm_up
+from tests.helpers import run_swarm_up
 
 # A small, fast base: 5 robots, 4 targets, a 2500 arena so that robots meet and hear each
 # other; rho 2/s and tau 1.5 s so that a few hundred ticks hold several broadcast periods.

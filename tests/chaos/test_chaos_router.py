@@ -27,7 +27,7 @@ import pytest
 
 from monitor import read_records
 from tests.chaos.replay_tools import differences, run_up, scenario_raw
-from tests.conftest import REPO, kill_tree
+from tests.helpers import REPO, kill_tree
 
 pytestmark = pytest.mark.integration
 long_only = pytest.mark.skipif(os.environ.get("SWARM_CHAOS") != "long", reason="make chaos runs it (SWARM_CHAOS=long)")

@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 from monitor import RecordWriter
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 
 def test_a_pipe_closed_early_gives_no_traceback(tmp_path):

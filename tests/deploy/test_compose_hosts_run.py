@@ -19,7 +19,7 @@ import tests.deploy.test_multihost as multihost
 from deploy._compose import OUT, ROUTER_PORT, SCENARIO_PATH, SECRETS_DIR
 from deploy.cli import main
 from deploy.sim import simulate
-from tests.conftest import REPO, free_port, wait_until
+from tests.helpers import REPO, free_port, wait_until
 from tests.security.test_transport_netns import stop
 
 pytestmark = pytest.mark.integration

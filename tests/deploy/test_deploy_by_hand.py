@@ -14,7 +14,7 @@ import pytest
 from monitor import read_records
 from robot_agent._process import WORLD_GONE_EXIT, WorldWatch
 from swarm_bus import dump_scenario, parse_scenario
-from tests.conftest import REPO, wait_until
+from tests.helpers import REPO, wait_until
 
 pytestmark = pytest.mark.integration
 

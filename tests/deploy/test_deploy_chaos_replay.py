@@ -10,7 +10,7 @@ import json
 
 import pytest
 
-from tests.conftest import run_swarm_up
+from tests.helpers import run_swarm_up
 
 pytestmark = pytest.mark.integration
 

@@ -12,7 +12,7 @@ import pytest
 from deploy._up import Launcher
 from deploy.supervisor import ProcessSpec, Supervisor
 from swarm_bus import parse_scenario
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 
 @pytest.fixture

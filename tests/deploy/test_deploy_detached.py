@@ -17,7 +17,7 @@ import pytest
 
 from deploy import _runs
 from monitor import read_records
-from tests.conftest import kill_detached_run, wait_until
+from tests.helpers import kill_detached_run, wait_until
 
 pytestmark = pytest.mark.integration
 

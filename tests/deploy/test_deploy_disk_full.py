@@ -13,7 +13,7 @@ import sys
 import psutil
 import pytest
 
-from tests.conftest import REPO, kill_tree, wait_until
+from tests.helpers import REPO, kill_tree, wait_until
 from tests.tmpfs import fill, small_tmpfs
 
 LONG = """

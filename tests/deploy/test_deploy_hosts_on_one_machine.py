@@ -11,7 +11,7 @@ import pytest
 from deploy import _scenarios
 from deploy.sim import simulate
 from swarm_bus import load_scenario
-from tests.conftest import run_swarm_up
+from tests.helpers import run_swarm_up
 
 pytestmark = pytest.mark.integration
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import psutil
 import pytest
 
-from tests.conftest import REPO, kill_tree, wait_until
+from tests.helpers import REPO, kill_tree, wait_until
 
 RUNNER = str(Path(__file__).with_name("deploy_run_fake.py"))
 SMALL = 'name = "small"\nticks = 100\n[[robots]]\nname = "r"\ncount = 3\n'

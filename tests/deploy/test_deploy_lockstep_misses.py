@@ -15,7 +15,7 @@ import json
 import pytest
 
 from monitor import assess_lockstep_misses, with_verdict
-from tests.conftest import REPO, run_swarm_up
+from tests.helpers import REPO, run_swarm_up
 
 
 def report(per_robot, ticks=(), mode="lockstep"):

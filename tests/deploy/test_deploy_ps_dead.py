@@ -15,7 +15,7 @@ import pytest
 
 from deploy import _runs
 from deploy.cli import main
-from tests.conftest import REPO, kill_tree, wait_until
+from tests.helpers import REPO, kill_tree, wait_until
 
 LONG = """
 name = "ps-dead"

@@ -12,7 +12,7 @@ from deploy.supervisor import ProcessSpec, Supervisor
 from robot_agent._process import parser as robot_parser
 from robot_agent._process import rules_in_force
 from swarm_bus import ImpairmentControl, ImpairmentEngine, SessionOptions, impairment_rules_from_args, keys, open_bus
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 # A child that only sleeps: its command line is what the test reads.
 SLEEPER = "import sys, time; time.sleep(60)"

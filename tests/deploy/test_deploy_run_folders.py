@@ -15,7 +15,7 @@ import pytest
 from deploy import _runs
 from deploy.cli import main
 from swarm_bus import parse_scenario
-from tests.conftest import REPO, kill_tree, run_swarm_up, wait_until
+from tests.helpers import REPO, kill_tree, run_swarm_up, wait_until
 
 SMALL = """
 name = "folders"

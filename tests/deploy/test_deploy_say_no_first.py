@@ -20,7 +20,7 @@ import pytest
 from deploy import _runs
 from deploy.cli import main
 from monitor import read_records
-from tests.conftest import REPO, kill_detached_run, wait_until
+from tests.helpers import REPO, kill_detached_run, wait_until
 
 
 def test_compose_makes_the_folder_of_its_output(tmp_path, capsys):

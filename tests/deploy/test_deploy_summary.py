@@ -124,7 +124,7 @@ def test_a_box_run_logs_its_box_score_not_a_cmommt_one(tmp_path):
     """A real box-pushing swarm up: the monitor's last line and the summary speak of the box."""
     import json
 
-    from tests.conftest import run_swarm_up
+    from tests.helpers import run_swarm_up
 
     out = tmp_path / "run"
     code, text = run_swarm_up("boxpush-heterogeneity-nolearning", "--ticks", "60", "--out", str(out), timeout=180)

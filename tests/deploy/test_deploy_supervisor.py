@@ -15,7 +15,7 @@ import psutil
 import pytest
 
 from deploy.supervisor import ProcessSpec, Supervisor
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 CHILD = str(Path(__file__).with_name("deploy_child.py"))
 

@@ -16,7 +16,7 @@ from deploy import _sweep
 from deploy.cli import main as swarm
 from deploy.sim import simulate
 from swarm_bus import parse_scenario
-from tests.conftest import kill_tree
+from tests.helpers import kill_tree
 
 REPO = Path(__file__).resolve().parents[2]
 

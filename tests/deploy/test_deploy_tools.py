@@ -13,7 +13,7 @@ from deploy import _scenarios
 from deploy._compose import compose_document
 from deploy._simcmd import mean_ci95
 from deploy.cli import main
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 
 @pytest.mark.integration

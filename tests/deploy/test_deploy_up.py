@@ -7,7 +7,7 @@ import json
 import psutil
 import pytest
 
-from tests.conftest import REPO, run_swarm_up, wait_until
+from tests.helpers import REPO, run_swarm_up, wait_until
 
 SMALL = """
 name = "small"

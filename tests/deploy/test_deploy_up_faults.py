@@ -19,7 +19,7 @@ import psutil
 import pytest
 
 from monitor import read_records
-from tests.conftest import REPO, kill_tree, wait_until
+from tests.helpers import REPO, kill_tree, wait_until
 
 pytestmark = pytest.mark.integration
 

@@ -10,7 +10,7 @@ import json
 import pytest
 
 from monitor import read_records
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 from tests.deploy.test_deploy_up_faults import Up, kill_fault, no_process_left, scenario
 
 pytestmark = pytest.mark.integration

@@ -19,7 +19,7 @@ import pytest
 
 import swarm_bus
 from deploy.sim import simulate
-from tests.conftest import REPO, free_port, wait_until
+from tests.helpers import REPO, free_port, wait_until
 from tests.security.test_transport_netns import Hosts, namespaces_allowed, stop
 
 pytestmark = pytest.mark.integration

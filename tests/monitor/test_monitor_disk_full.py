@@ -14,7 +14,7 @@ import pytest
 from monitor._record import RecordWriter, frame, scan
 from swarm_bus import dump_scenario, parse_scenario
 from swarm_bus.disk import DISK_FULL_EXIT
-from tests.conftest import REPO
+from tests.helpers import REPO
 from tests.tmpfs import fill, small_tmpfs
 
 

@@ -11,7 +11,7 @@ import pytest
 from monitor import RecordWriter, RunObserver, TraceLocked, assess, scan, trace_main
 from monitor._record import frame
 from swarm_bus import Truth, parse_scenario
-from tests.conftest import run_swarm_up
+from tests.helpers import run_swarm_up
 
 
 def _report(**kw):

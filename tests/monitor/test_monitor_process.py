@@ -13,7 +13,7 @@ import pytest
 
 import monitor
 from monitor import read_records
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 from swarm_bus import (
     Activity, BarrierAck, Bus, ClockMessage, ProcessControl, ProcessReport, SessionOptions, Truth, dump_scenario, keys,
     open_session, parse_scenario,

@@ -55,7 +55,7 @@ def truth_records(d):
 
 
 def test_kill_at_tick_t_is_dead_at_t_and_reruns_replay(tmp_path, spawn, port, swarm_id):
-    from conftest import free_port
+    from tests.helpers import free_port
 
     d1 = run_once(tmp_path, spawn, port, swarm_id, "a")
     truths = truth_records(d1)

@@ -20,7 +20,7 @@ import swarm_bus  # noqa: E402
 from deploy.sim import simulate  # noqa: E402
 from monitor._plots import write_plots  # noqa: E402
 from monitor.report import build_report  # noqa: E402
-from tests.conftest import REPO  # noqa: E402
+from tests.helpers import REPO  # noqa: E402
 
 # one run of each mission kind the shipped scenarios have, those with the most faults (and the
 # box-pushing run of issue 30), rather than all eight: the same plots, in a third of the time

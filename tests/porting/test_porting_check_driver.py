@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 
 import swarm_bus
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 pytestmark = pytest.mark.integration
 

@@ -18,7 +18,7 @@ websockets = pytest.importorskip("websockets")
 import swarm_bus  # noqa: E402
 from deploy._live import observed_fraction, scene_spheres  # noqa: E402
 from swarm_bus import Activity, Event, Truth, keys  # noqa: E402
-from tests.conftest import free_port  # noqa: E402
+from tests.helpers import free_port  # noqa: E402
 
 pytestmark = pytest.mark.integration
 
@@ -122,7 +122,7 @@ def test_a_realtime_run_served_live_then_recorded(tmp_path):
     from monitor._record import scan
     from monitor._replot import observer_from_run, plot_main
     from monitor._trace import trace_main
-    from tests.conftest import REPO, kill_tree
+    from tests.helpers import REPO, kill_tree
 
     ws_port = free_port()
     out = tmp_path / "run"

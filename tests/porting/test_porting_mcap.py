@@ -235,7 +235,7 @@ def test_the_shipped_foxglove_layout_reads_only_what_live_and_recorded_share():
     import re
 
     from monitor.foxglove import JSON_TOPICS
-    from tests.conftest import REPO
+    from tests.helpers import REPO
 
     layout = json.loads((REPO / "docs" / "foxglove-layout.json").read_text())
     placed = []

@@ -17,7 +17,7 @@ import pytest
 import swarm_bus
 from deploy._replay_robot import ReplayError, replay_robot
 from monitor._record import frame, scan
-from tests.conftest import REPO, run_swarm_up
+from tests.helpers import REPO, run_swarm_up
 
 pytestmark = pytest.mark.integration
 SCENARIO = Path(__file__).with_name("replay.toml")

@@ -20,7 +20,7 @@ from deploy._ros2 import (LASER_SCAN, ODOMETRY, TWIST, Units, command_to_twist, 
                           odometry_to_pose, pose_to_odometry, quaternion_yaw, ring_to_scan, scan_to_ring, serialize,
                           twist_to_command, type_hash, yaw_quaternion)
 from swarm_bus import Command, Sensors, keys  # noqa: E402
-from tests.conftest import wait_until  # noqa: E402
+from tests.helpers import wait_until  # noqa: E402
 
 STRING_HASH = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
 ADD_TWO_INTS_HASH = "RIHS01_e118de6bf5eeb66a2491b5bda11202e7b68f198d6f67922cf30364858239c81a"

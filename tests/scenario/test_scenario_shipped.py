@@ -13,7 +13,7 @@ import pytest
 
 import swarm_bus
 from swarm_bus import ScenarioError, _scenario
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 TINY = """\
 seed = 1

@@ -12,7 +12,7 @@ import sys
 from monitor import with_verdict
 from monitor.report import assess_denials
 from swarm_bus import denials as _denials
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 ESC = "\x1b[2m"
 TCP_ACCEPT = ("2026-12-23T15:47:40.556400Z DEBUG acc-0 ThreadId(05) zenoh_link_tcp::unicast: "

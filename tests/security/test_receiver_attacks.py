@@ -19,7 +19,7 @@ import threading
 
 import pytest
 
-from tests.conftest import REPO, kill_tree
+from tests.helpers import REPO, kill_tree
 
 pytestmark = pytest.mark.integration
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from swarm_bus import keys, security
-from tests.conftest import REPO
+from tests.helpers import REPO
 
 SID = "s1"
 ROBOTS = ["r0", "r1", "r2"]

@@ -17,7 +17,7 @@ import pytest
 
 import swarm_bus
 from swarm_bus import Command, SessionOptions, Sensors, keys, open_session, security
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 from tests.security.test_transport_refusal import ROBOTS, client, run_attacker, secured  # noqa: F401 (fixture)
 
 SID = "s1"

@@ -20,7 +20,7 @@ import pytest
 import swarm_bus
 from deploy.sim import simulate
 from swarm_bus import security
-from tests.conftest import REPO, wait_until
+from tests.helpers import REPO, wait_until
 
 pytestmark = pytest.mark.integration
 ATTACKER = str(Path(__file__).with_name("attacker.py"))

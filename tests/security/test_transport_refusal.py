@@ -17,7 +17,7 @@ from pathlib import Path
 import pytest
 
 from swarm_bus import SessionOptions, keys, open_session, security
-from tests.conftest import REPO, wait_until
+from tests.helpers import REPO, wait_until
 
 pytestmark = pytest.mark.integration
 ATTACKER = str(Path(__file__).with_name("attacker.py"))

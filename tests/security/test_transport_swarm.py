@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 
-from tests.conftest import REPO, kill_tree, wait_until
+from tests.helpers import REPO, kill_tree, wait_until
 
 pytestmark = pytest.mark.integration
 ATTACKER = str(Path(__file__).with_name("attacker.py"))

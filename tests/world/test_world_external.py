@@ -146,7 +146,7 @@ def test_a_driver_that_goes_quiet_times_its_agent_out_and_the_world_goes_on(tmp_
     import time
 
     from monitor import read_records
-    from tests.conftest import REPO
+    from tests.helpers import REPO
 
     sc = tmp_path / "quiet.toml"
     sc.write_text(QUIET_DRIVER)

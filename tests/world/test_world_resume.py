@@ -14,7 +14,7 @@ import swarm_bus
 from monitor import read_records
 from swarm_bus import ClockMessage, Event, Truth, keys
 from tests.world.world_helpers import scenario_file
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 pytestmark = pytest.mark.integration
 

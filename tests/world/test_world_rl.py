@@ -17,7 +17,7 @@ pytest.importorskip("pettingzoo")
 from pettingzoo.test import parallel_api_test, parallel_seed_test  # noqa: E402
 
 import swarm_bus  # noqa: E402
-from tests.conftest import REPO  # noqa: E402
+from tests.helpers import REPO  # noqa: E402
 from world_service.rl import OBSERVATION_SIZE, CmommtParallelEnv, eq4_reward, observation_vector  # noqa: E402
 
 SMALL = {"name": "rl-small", "ticks": 120, "seed": 1000,

@@ -12,7 +12,7 @@ import pytest
 import swarm_bus
 from swarm_bus import BarrierAck, ClockMessage, Truth, keys
 from tests.world.world_helpers import scenario_file
-from tests.conftest import wait_until
+from tests.helpers import wait_until
 
 pytestmark = pytest.mark.integration
 

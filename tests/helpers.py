@@ -1,0 +1,136 @@
+"""What tests share: the repository's path, free ports, process spawning that never leaves a
+process behind, waiting for a condition, and `swarm up` to its end. Tests import these from
+here; tests/conftest.py only turns some of them into fixtures."""
+
+from __future__ import annotations
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+
+class Spawner:
+    """Starts `python -m module args...` children in their own process groups."""
+
+    def __init__(self, log_dir: Path):
+        self.log_dir = log_dir
+        self.procs: list[subprocess.Popen] = []
+
+    def __call__(self, module: str, *args: str, name: str | None = None, env: dict | None = None) -> subprocess.Popen:
+        name = name or module.replace(".", "_")
+        log = open(self.log_dir / f"{name}-{len(self.procs)}.log", "wb")
+        full_env = dict(os.environ)
+        full_env["PYTHONUNBUFFERED"] = "1"
+        if env:
+            full_env.update(env)
+        p = subprocess.Popen([sys.executable, "-m", module, *args], stdout=log, stderr=subprocess.STDOUT,
+                             cwd=REPO, env=full_env, start_new_session=True)
+        p.log_path = log.name  # type: ignore[attr-defined]
+        self.procs.append(p)
+        return p
+
+    def log(self, p: subprocess.Popen) -> str:
+        return Path(p.log_path).read_text(errors="replace")  # type: ignore[attr-defined]
+
+    def cleanup(self) -> None:
+        for p in self.procs:
+            if p.poll() is None:
+                try:
+                    os.killpg(p.pid, signal.SIGKILL)
+                except ProcessLookupError:
+                    pass
+        for p in self.procs:
+            try:
+                p.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                pass
+
+
+
+def wait_until(predicate, timeout: float = 10.0, interval: float = 0.02, what: str = "condition"):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        v = predicate()
+        if v:
+            return v
+        time.sleep(interval)
+    raise AssertionError(f"timed out after {timeout}s waiting for {what}")
+
+
+def run_swarm_up(*args: str, timeout: float = 300) -> tuple[int, str]:
+    """`python -m deploy.cli up ARGS...` to its end; its whole process group is killed if it
+    overruns or the test fails while waiting. Returns (exit code, output)."""
+    p = subprocess.Popen([sys.executable, "-m", "deploy.cli", "up", *args, "--no-progress"], cwd=REPO,
+                         stdout=subprocess.PIPE, stderr=subprocess.STDOUT, start_new_session=True)
+    try:
+        text, _ = p.communicate(timeout=timeout)
+    finally:
+        if p.poll() is None:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.wait(10)
+    return p.returncode, text.decode(errors="replace")
+
+
+def kill_detached_run(out) -> None:
+    """SIGKILL a `swarm up -d` run's launcher (from its run.json) and every descendant, if it
+    still runs: a detached launcher is no child of the test, so kill_tree cannot reach it."""
+    import psutil
+
+    from deploy import _runs
+
+    info = _runs.read_json(out / _runs.RUN_FILE) or {}
+    pid = info.get("launcher_pid")
+    if not (isinstance(pid, int) and _runs.launcher_alive(info)):
+        return
+    try:
+        kids = psutil.Process(pid).children(recursive=True)
+    except psutil.NoSuchProcess:
+        kids = []
+    for k in kids:
+        try:
+            k.kill()
+        except psutil.NoSuchProcess:
+            pass
+    try:
+        os.killpg(pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+
+
+def kill_tree(p: subprocess.Popen) -> None:
+    """SIGKILL a launcher's process group and every descendant (the supervisor gives its
+    children groups of their own; they would die by PR_SET_PDEATHSIG anyway, this does not
+    rely on it), then reap it."""
+    import psutil
+
+    if p.poll() is None:
+        try:
+            kids = psutil.Process(p.pid).children(recursive=True)
+        except psutil.NoSuchProcess:
+            kids = []
+        try:
+            os.killpg(p.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+        for c in kids:
+            try:
+                c.kill()
+            except psutil.NoSuchProcess:
+                pass
+    try:
+        p.wait(timeout=10)
+    except subprocess.TimeoutExpired:
+        pass
