@@ -27,6 +27,8 @@ Public API (everything else is private and may change):
   enc_hook (what msgspec needs to encode a message's numpy values)
 - run folders: ``swarm_bus.disk`` (a full disk: DISK_FULL_EXIT, is_disk_full, write_atomic),
   ``swarm_bus.counters`` (a process's bus_stats), ``swarm_bus.denials`` (refused logins);
+- the runtime kit: ``swarm_bus.runtime`` (die_with_parent, write_json_atomic, wait_until on a
+  clock, process_pool);
   DeprecatedSpelling (an old flag name that still works)
 """
 
@@ -34,7 +36,7 @@ from . import _keys as keys
 from . import _plugins as plugins
 from . import _schema as schema
 from . import _security as security
-from . import counters, denials, disk
+from . import counters, denials, disk, runtime
 from ._bus import Bus, open_bus
 from ._clock import Clock, ManualClock, SimClock, WallClock
 from ._guards import TICK_AHEAD, ActivityGuard, TickWindow, tick_window
@@ -83,7 +85,7 @@ from ._session import (DeprecatedSpelling, SessionOptions, add_session_arguments
                        options_from_args)
 
 __all__ = [
-    "keys", "security", "plugins", "schema", "counters", "denials", "disk", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
+    "keys", "security", "plugins", "schema", "counters", "denials", "disk", "runtime", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
     "Rule", "partition_rules", "validate_rule", "validate_rules", "TickLink", "restamped", "AliveSet",
     "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
     "Activity", "BarrierAck", "BodyPose", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",

@@ -29,6 +29,9 @@ class WallClock:
     def now(self) -> float:
         return _time.monotonic() - self._origin
 
+    def sleep(self, seconds: float) -> None:
+        _time.sleep(seconds)
+
 
 class ManualClock:
     """A clock that moves only when told to: timing tests take no wall time (cf. trio's MockClock)."""
@@ -44,6 +47,10 @@ class ManualClock:
             raise ValueError("a clock does not go backwards")
         self._now += seconds
         return self._now
+
+    def sleep(self, seconds: float) -> None:
+        """Time passes at once (trio's autojump): swarm_bus.runtime.wait_until's timeout takes no wall time."""
+        self.advance(seconds)
 
     def set(self, t: float) -> None:
         if t < self._now:

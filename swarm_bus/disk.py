@@ -11,6 +11,7 @@ import errno
 import os
 import shutil
 from pathlib import Path
+from typing import Callable
 
 DISK_FULL_EXIT = 28  # ENOSPC's errno: no other exit code of the run's processes uses it
 DISK_FULL_ERRNOS = frozenset({errno.ENOSPC, errno.EDQUOT})
@@ -68,15 +69,18 @@ def reserve(path: str | Path, size: int) -> None:
         os.close(fd)
 
 
-def write_atomic(path: str | Path, text: str) -> None:
+def write_atomic(path: str | Path, text: str, before_replace: Callable[[], None] | None = None) -> None:
     """`path` replaced at once by `text` (a temporary file beside it, then os.replace): a crash
     never leaves half a file, and a write that fails (a full disk) leaves no temporary file and
-    the old `path` as it was."""
+    the old `path` as it was. `before_replace()` runs once the new text is written, before the
+    old `path` goes (e.g. to keep it under another name); if it raises, `path` stays as it was."""
     path = Path(path)
     tmp = path.with_name(path.name + ".tmp")
     try:
         with open(tmp, "w") as f:
             f.write(text)
+        if before_replace is not None:
+            before_replace()
         os.replace(tmp, path)
     except BaseException:
         try:
