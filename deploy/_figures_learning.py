@@ -18,12 +18,13 @@ import os
 import tempfile
 import time
 import tomllib
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
 
 import numpy as np
+
+from swarm_bus.runtime import process_pool
 
 from ._stats import interval
 
@@ -69,10 +70,6 @@ def score(job: Job) -> float:
 
     sc = paper_scenario(job.controller, dict(job.params), job.policy, job.ticks)
     return float(simulate(sc, job.seed, keep_truths=False).observed_fraction)
-
-
-def _init_worker() -> None:
-    os.environ["OPENBLAS_NUM_THREADS"] = "1"
 
 
 def _cache_key(job: Job) -> str:
@@ -129,14 +126,7 @@ def _run_jobs(jobs: list[Job], workers: int, progress: Progress | None, label: s
             last = time.perf_counter()
             progress(f"{label}{i}/{len(jobs)} runs ({time.perf_counter() - t0:.0f} s)")
 
-    if workers <= 1:
-        for i, j in enumerate(jobs, 1):
-            out.append(score(j))
-            if record:
-                record(i - 1, out[-1])
-            tick(i)
-        return out
-    with ProcessPoolExecutor(max_workers=workers, initializer=_init_worker) as pool:
+    with process_pool(workers) as pool:
         for i, v in enumerate(pool.map(score, jobs, chunksize=1), 1):
             out.append(v)
             if record:
@@ -177,9 +167,7 @@ def _write_md(out: Path, n: int, title: str, quick: bool, body: list[str]) -> No
 
 def _map(fn, args: list, workers: int) -> list:
     """fn over args, in a process pool when workers > 1 (used for training jobs)."""
-    if workers <= 1 or len(args) <= 1:
-        return [fn(a) for a in args]
-    with ProcessPoolExecutor(max_workers=min(workers, len(args)), initializer=_init_worker) as pool:
+    with process_pool(min(workers, len(args))) as pool:
         return list(pool.map(fn, args, chunksize=1))
 
 

@@ -4,8 +4,13 @@ command and the seeds) and the score cache reuses identical missions; missions a
 
 import inspect
 import json
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
+import pytest
 
 import deploy._figures_learning as F
 
@@ -105,3 +110,35 @@ def test_paired_difference_is_seed_by_seed_and_refuses_other_seeds():
     assert d["ci95"] == pytest.approx(list(interval([0.1, 0.2, 0.0])[1:]))
     with pytest.raises(ValueError, match="seeds must be the same"):
         paired_difference([0.5], [0.4, 0.5])
+
+
+FIGURE_POOL = """
+import ctypes, json, os, sys
+sys.path.insert(0, {repo!r})
+import numpy  # as `swarm figures` has: imported before any worker starts
+
+
+def blas_threads(_):
+    libs = sorted({{line.split()[-1] for line in open("/proc/self/maps") if "openblas" in line.lower()}})
+    return ctypes.CDLL(libs[0]).scipy_openblas_get_num_threads64_()
+
+
+if __name__ == "__main__":
+    from deploy._figures_learning import _map
+    print(json.dumps([blas_threads(0), _map(blas_threads, list(range(4)), 2)]))
+"""
+
+
+@pytest.mark.integration
+@pytest.mark.skipif((os.cpu_count() or 1) < 2, reason="one core: BLAS runs one thread whatever the pool does")
+def test_figure_workers_run_one_blas_thread_though_numpy_was_imported_first(tmp_path):
+    """OPENBLAS_NUM_THREADS set in a forked worker after numpy is imported does nothing: each
+    training worker ran as many BLAS threads as cores (2 here), all fighting over the same cores."""
+    script = tmp_path / "figure_pool.py"
+    script.write_text(FIGURE_POOL.format(repo=str(Path(__file__).resolve().parents[2])))
+    env = {k: v for k, v in os.environ.items() if not k.endswith("_NUM_THREADS")}
+    done = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env,
+                          cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    parent, workers = json.loads(done.stdout.splitlines()[-1])
+    assert parent > 1 and workers == [1, 1, 1, 1], (parent, workers)
