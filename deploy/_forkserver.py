@@ -37,9 +37,9 @@ import struct
 import subprocess
 import sys
 import threading
-import time
 
-PR_SET_PDEATHSIG = 1
+from swarm_bus.runtime import die_with_parent, wait_until
+
 PR_SET_CHILD_SUBREAPER = 36
 MAX_REQUEST = 1 << 20
 
@@ -73,17 +73,10 @@ def _robot_child(request: dict, out_fd: int, conn: socket.socket, reaper: int) -
     code = 1
     try:
         _close_listener()
-        deadline = time.monotonic() + 5.0
-        while os.getppid() != reaper:  # until the middle process is gone and the supervisor has us
-            if os.getppid() == 1 or time.monotonic() > deadline:
-                os._exit(1)  # the supervisor is gone, or is not our reaper: never run orphaned
-            time.sleep(0.001)
+        # until the middle process is gone and the supervisor has us (1: the supervisor is gone)
+        wait_until(lambda: os.getppid() in (reaper, 1), 5.0, poll=0.001)
         # Only now: the death signal follows the parent of the moment (the middle one would fire it).
-        prctl = _prctl()
-        if prctl is not None:
-            prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        if os.getppid() != reaper:  # the supervisor died in between
-            os._exit(1)
+        die_with_parent(reaper)  # never run orphaned: exits unless the supervisor is the parent now
         os.setsid()
         for sig in (signal.SIGTERM, signal.SIGINT, signal.SIGHUP, signal.SIGCHLD, signal.SIGPIPE):
             signal.signal(sig, signal.SIG_DFL)
@@ -248,19 +241,18 @@ def fork_robot(path: str, argv: list[str], env: dict[str, str], cwd: str | None,
 
 def wait_ready(path: str, popen, timeout: float = 60.0) -> bool:
     """True once the template listens at `path` (False if it exited or timed out)."""
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
+    def answered() -> str | None:
         if popen.poll() is not None:
-            return False
+            return "exited"
         with socket.socket(socket.AF_UNIX, socket.SOCK_STREAM) as s:
             try:
                 s.connect(path)
                 s.sendall(struct.pack("!I", 0))  # an empty request: refused, but proves it listens
-                return True
+                return "listening"
             except OSError:
-                pass
-        time.sleep(0.05)
-    return False
+                return None
+
+    return wait_until(answered, timeout, poll=0.05) == "listening"
 
 
 def main(argv: list[str] | None = None) -> int:
