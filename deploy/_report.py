@@ -116,33 +116,36 @@ def _replace_keeping_previous(path: Path, text: str, keep: bool) -> str:
     """Write `text` to `path` atomically; with `keep`, the report it replaces goes to
     report.json.prev first (see the module's doc). Returns where the previous report is
     kept, said for the user ("" when none was). A failure leaves every file as it was."""
-    tmp = path.with_name(path.name + ".tmp")
+    from swarm_bus.disk import write_atomic
+
     prev = path.with_name(path.name + ".prev")
     link = prev.with_name(prev.name + ".tmp")
+    kept = ""
+
+    def keep_previous() -> None:  # once the new text is safely written, before it replaces the old
+        nonlocal kept
+        if not (keep and path.exists()):
+            return
+        try:
+            rebuilt = "rebuilt_from_trace" in (json.loads(path.read_text()) or {})
+        except (OSError, json.JSONDecodeError, TypeError):
+            rebuilt = False
+        if rebuilt and prev.exists():
+            kept = f"{prev} still holds the report from before the first rebuild"
+            return
+        with contextlib.suppress(FileNotFoundError):
+            link.unlink()
+        try:
+            os.link(path, link)  # a second name: no space needed
+        except OSError:
+            shutil.copyfile(path, link)
+        os.replace(link, prev)
+        kept = f"the report it replaced is {prev}"
+
     try:
-        with open(tmp, "w") as f:
-            f.write(text)
-        kept = ""
-        if keep and path.exists():
-            try:
-                rebuilt = "rebuilt_from_trace" in (json.loads(path.read_text()) or {})
-            except (OSError, json.JSONDecodeError, TypeError):
-                rebuilt = False
-            if rebuilt and prev.exists():
-                kept = f"{prev} still holds the report from before the first rebuild"
-            else:
-                with contextlib.suppress(FileNotFoundError):
-                    link.unlink()
-                try:
-                    os.link(path, link)  # a second name: no space needed
-                except OSError:
-                    shutil.copyfile(path, link)
-                os.replace(link, prev)
-                kept = f"the report it replaced is {prev}"
-        os.replace(tmp, path)
-        return kept
+        write_atomic(path, text, before_replace=keep_previous)
     except BaseException:
-        for leftover in (tmp, link):
-            with contextlib.suppress(OSError):
-                leftover.unlink()
+        with contextlib.suppress(OSError):
+            link.unlink()
         raise
+    return kept

@@ -22,7 +22,7 @@ from pathlib import Path
 
 from swarm_bus import Scenario, load_scenario
 from swarm_bus import scenario_digest
-from swarm_bus.disk import write_atomic
+from swarm_bus.runtime import write_json_atomic
 
 RUN_FILE = "run.json"
 PROCESSES_FILE = "processes.json"
@@ -55,7 +55,7 @@ def default_out(scenario: Scenario, root: str | Path = RUNS_ROOT) -> Path:
 
 
 def _write_json(path: Path, data: dict) -> None:
-    write_atomic(path, json.dumps(data, indent=2, sort_keys=True, default=str))
+    write_json_atomic(path, data, default=str)
 
 
 def read_json(path: Path) -> dict | None:

@@ -7,12 +7,11 @@ report["cmommt"] like cmommt.A."""
 
 from __future__ import annotations
 
-import json
-import os
 import time
 from pathlib import Path
 
 from swarm_bus import Scenario, dump_scenario
+from swarm_bus.runtime import write_json_atomic
 
 from ._stats import mean_ci95
 
@@ -86,9 +85,7 @@ def run_sim(scenario: Scenario, out: Path, *, seed: int, seeds: int = 1, ticks: 
 
         report = write_report_and_plots(out, last_observer, report, plots=bool(scenario.monitor["plots"]))
     else:
-        tmp = out / "report.json.tmp"
-        tmp.write_text(json.dumps(report, indent=2, sort_keys=True, default=float))
-        os.replace(tmp, out / "report.json")
+        write_json_atomic(out / "report.json", report, default=float)
     from ._up import print_summary
 
     print_summary(console, {k: v for k, v in report.items() if k != "per_seed"}, out, 0,

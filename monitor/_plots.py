@@ -585,10 +585,10 @@ def plot_motivation(observer: RunObserver, path: str | Path, title: str = "", on
 
 def write_report_and_plots(out_dir: str | Path, observer: RunObserver, report: dict[str, Any], plots: bool = True) -> dict:
     """report.json (atomically: a crash mid-write never leaves half a report) and the plots."""
-    import json
     import os
 
-    from swarm_bus.disk import is_disk_full, write_atomic
+    from swarm_bus.disk import is_disk_full
+    from swarm_bus.runtime import write_json_atomic
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
@@ -599,7 +599,7 @@ def write_report_and_plots(out_dir: str | Path, observer: RunObserver, report: d
         except Exception as e:  # a plot failure must not cost the report
             report["plots_error"] = f"{type(e).__name__}: {e}"
             full = e if is_disk_full(e) else None
-    write_atomic(out / "report.json", json.dumps(report, indent=2, sort_keys=True, default=str))
+    write_json_atomic(out / "report.json", report, default=str)
     if full is not None:
         raise full  # a full disk is the run's problem (disk_full), not only the plots'
     return report

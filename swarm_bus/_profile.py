@@ -17,11 +17,12 @@ from __future__ import annotations
 
 import fnmatch
 import gc
-import json
 import os
 import resource
 import time
 from pathlib import Path
+
+from .runtime import write_json_atomic
 
 ENV_DIR = "SWARM_PROFILE"
 ENV_ONLY = "SWARM_PROFILE_ONLY"
@@ -140,9 +141,7 @@ class TickProfile:
         try:
             self.folder.mkdir(parents=True, exist_ok=True)
             path = self.folder / (self.name.replace("/", "-") + ".json")
-            tmp = path.with_suffix(".json.tmp")
-            tmp.write_text(json.dumps(self.report(), indent=1))
-            os.replace(tmp, path)
+            write_json_atomic(path, self.report(), indent=1, sort_keys=False)
         except Exception:
             pass
 

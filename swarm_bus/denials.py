@@ -125,9 +125,9 @@ def read_counts(path: str | Path) -> dict:
 
 
 def write_counts(path: str | Path, counts: dict) -> None:
-    from .disk import write_atomic
+    from .runtime import write_json_atomic
 
-    write_atomic(Path(path), json.dumps(counts, indent=1, sort_keys=True))
+    write_json_atomic(path, counts, indent=1)
 
 
 class ZenohLog:

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import gc
-import json
 import logging
 import signal
 import sys
@@ -12,7 +11,8 @@ from pathlib import Path
 
 import swarm_bus
 from swarm_bus import ScenarioError, keys
-from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full, write_atomic
+from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
+from swarm_bus.runtime import write_json_atomic
 
 from ._service import ResumeRefused, WorldService
 from ._world import make_world
@@ -92,7 +92,7 @@ def main(argv: list[str] | None = None) -> int:
                 out = Path(args.out)
                 try:
                     out.mkdir(parents=True, exist_ok=True)
-                    write_atomic(out / "world.json", json.dumps(summary, indent=2, sort_keys=True))
+                    write_json_atomic(out / "world.json", summary)
                 except OSError as e:
                     if not is_disk_full(e):
                         raise
