@@ -25,6 +25,7 @@ from ._liveliness import AliveSet
 from ._messages import MAX_PAYLOAD, MESSAGE_TYPES, TICK_WINDOW, ImpairmentControl, InvalidMessage, Message, decode, encode
 from ._profile import profiler_for
 from ._session import SessionOptions, open_session
+from .runtime import wait_until
 
 log = logging.getLogger("swarm_bus")
 
@@ -473,29 +474,20 @@ class Bus:
         Lockstep uses it so that every robot sees the same broadcasts at the same tick.
         `poll`: the poll() of the polled subscription that receives them (subscribe_polled):
         it is called until they are in, with short sleeps between (nothing else moves the seqs)."""
-        deadline = time.monotonic() + timeout
+        def arrived() -> bool:
+            return all(self._seen.get((kind, s), 0) >= q for s, q in seqs.items() if s != self.name)
+
         if poll is not None:
-            pause = POLL_PAUSE_MIN
-            while True:
+            def polled() -> bool:
                 poll()
-                if all(self._seen.get((kind, s), 0) >= q for s, q in seqs.items() if s != self.name):
-                    return True
-                left = deadline - time.monotonic()
-                if left <= 0 or self._closed:
-                    return False
-                time.sleep(min(pause, left))
-                pause = min(2 * pause, POLL_PAUSE_MAX)
+                return arrived() or self._closed
+
+            return bool(wait_until(polled, timeout, poll=POLL_PAUSE_MIN, max_poll=POLL_PAUSE_MAX)) and arrived()
         with self._seen_cond:
             self._seen_waiters += 1
             try:
-                while True:
-                    missing = [s for s, q in seqs.items() if s != self.name and self._seen.get((kind, s), 0) < q]
-                    if not missing:
-                        return True
-                    left = deadline - time.monotonic()
-                    if left <= 0 or self._closed:
-                        return False
-                    self._seen_cond.wait(left)
+                self._seen_cond.wait_for(lambda: arrived() or self._closed, timeout)
+                return arrived()
             finally:
                 self._seen_waiters -= 1
 

@@ -65,25 +65,13 @@ class AliveSet:
 
     def wait_for(self, name: str, alive: bool = True, timeout: float = 10.0) -> bool:
         """Block until `name` is alive (or gone, with alive=False); False on timeout."""
-        deadline = time.monotonic() + timeout
         with self._cond:
-            while (name in self._alive) != alive:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._cond.wait(left)
-            return True
+            return self._cond.wait_for(lambda: (name in self._alive) == alive, timeout)
 
     def wait_count(self, role: str | None, count: int, timeout: float = 10.0) -> bool:
         """Block until at least `count` processes (of `role`) are alive; False on timeout."""
-        deadline = time.monotonic() + timeout
         with self._cond:
-            while len(self._names_locked(role)) < count:
-                left = deadline - time.monotonic()
-                if left <= 0:
-                    return False
-                self._cond.wait(left)
-            return True
+            return self._cond.wait_for(lambda: len(self._names_locked(role)) >= count, timeout)
 
     def _names_locked(self, role: str | None) -> set[str]:
         if role is None:
