@@ -49,6 +49,7 @@ sys.path.insert(0, ROOT)
 
 import swarm_bus  # noqa: E402
 from swarm_bus import Bus, Command, SessionOptions, keys, open_session, security  # noqa: E402
+from swarm_bus.runtime import wait_until  # noqa: E402
 
 
 def _free_port() -> int:
@@ -240,85 +241,113 @@ def parent(args: argparse.Namespace) -> int:
 
 def measure(args: argparse.Namespace, auth: str) -> dict:
     import contextlib
-    import tempfile
 
     sid = "bench" + uuid.uuid4().hex[:8]
-    port = _free_port()
-    endpoint = f"tcp/127.0.0.1:{port}"
-    opts = SessionOptions(mode="peer", listen=[endpoint])
+    endpoint = f"tcp/127.0.0.1:{_free_port()}"
     t_start = time.monotonic()
     proc = None
     with contextlib.ExitStack() as stack:
-        session = stack.enter_context(open_session(opts))
-        child_extra: list[str] = []
-        bus_session = None
-        if auth != "none":
-            folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-credentials-"))
-            creds = security.make_credentials(folder, sid, ["ping", "pong", "tput"], tls=auth == "mtls")
-            secure_ep = f"{'tls' if auth == 'mtls' else 'tcp'}/127.0.0.1:{_free_port()}"
-            hub = security.with_identity(SessionOptions(mode="router", listen=[secure_ep]), creds, "supervisor", router=True)
-            bus_session = stack.enter_context(open_session(hub))
-            child_extra = ["--secure-connect", secure_ep, "--credentials", folder]
+        session, bus_session, child_extra = _sessions(stack, sid, endpoint, auth)
         bench = Bench(session, sid, bus_session)
         try:
             proc = subprocess.Popen([sys.executable, os.path.abspath(__file__), "--child", "--connect", endpoint, "--swarm-id", sid,
                                      *child_extra], cwd=ROOT, start_new_session=True)
-            # Say hello until the child answers: a put before the routes are up is lost.
-            deadline = time.monotonic() + 60
-            while True:
-                bench.ctl.put(json.dumps({"hello": True}))
-                try:
-                    bench.wait_result(lambda d: d.get("ready"), 0.25)
-                    break
-                except TimeoutError:
-                    if time.monotonic() > deadline or proc.poll() is not None:
-                        raise
-            # Warm up both paths (route discovery, publisher declaration, caches).
-            deadline = time.monotonic() + 10
-            while time.monotonic() < deadline and not (bench.latency("raw", 5) and bench.latency("bus", 5)):
-                pass
-            bench.latency("raw", 50), bench.latency("bus", 50)
-            lat = {"raw": [], "bus": []}
-            tput = {"raw": [], "bus": []}
-            lat_pairs, tput_pairs = [], []  # per round, bus over raw: paired, so that load drifts cancel
-            for r in range(args.rounds):
-                order = ("raw", "bus") if r % 2 == 0 else ("bus", "raw")
-                p50 = {}
-                for mode in order:
-                    xs = bench.latency(mode, args.pings)
-                    lat[mode] += xs
-                    p50[mode] = _pct(xs, 0.5)
-                lat_pairs.append(p50["bus"] / p50["raw"])
-                rate = {}
-                for mode in order:
-                    t = bench.throughput(mode, args.messages)
-                    tput[mode].append(t)
-                    rate[mode] = t["received_per_s"]
-                tput_pairs.append(rate["bus"] / rate["raw"])
+            _say_hello(bench, proc)
+            _warm_up(bench)
+            lat, tput, lat_pairs, tput_pairs = _rounds(bench, args)
             bench.ctl.put(json.dumps({"quit": True}))
         finally:
             bench.close()
             if proc is not None:
-                try:
-                    proc.wait(timeout=5)
-                except subprocess.TimeoutExpired:
-                    os.killpg(proc.pid, signal.SIGKILL)
-                    proc.wait(timeout=5)
+                _stop_child(proc)
+    return _result(args, auth, lat, tput, lat_pairs, tput_pairs, time.monotonic() - t_start)
 
-    def fig(mode: str) -> dict:
-        rates = [t["received_per_s"] for t in tput[mode]]
-        return {
-            "latency_p50_ms": _pct(lat[mode], 0.5) * 1e3,
-            "latency_p99_ms": _pct(lat[mode], 0.99) * 1e3,
-            "latency_samples": len(lat[mode]),
-            "throughput_msg_per_s": statistics.median(rates),
-            "throughput_rounds_msg_per_s": [round(x) for x in rates],
-            "sender_rate_msg_per_s": statistics.median(t["sent_per_s"] for t in tput[mode]),
-            "lost": sum(args.messages - t["count"] for t in tput[mode]),
-        }
 
-    raw, bus = fig("raw"), fig("bus")
-    out = {
+def _sessions(stack, sid: str, endpoint: str, auth: str) -> tuple:
+    """(the raw path's session, the swarm_bus path's secured router session or None, the
+    child's extra arguments); every one closed by `stack`."""
+    import tempfile
+
+    session = stack.enter_context(open_session(SessionOptions(mode="peer", listen=[endpoint])))
+    if auth == "none":
+        return session, None, []
+    folder = stack.enter_context(tempfile.TemporaryDirectory(prefix="bench-credentials-"))
+    creds = security.make_credentials(folder, sid, ["ping", "pong", "tput"], tls=auth == "mtls")
+    secure_ep = f"{'tls' if auth == 'mtls' else 'tcp'}/127.0.0.1:{_free_port()}"
+    hub = security.with_identity(SessionOptions(mode="router", listen=[secure_ep]), creds, "supervisor", router=True)
+    bus_session = stack.enter_context(open_session(hub))
+    return session, bus_session, ["--secure-connect", secure_ep, "--credentials", folder]
+
+
+def _say_hello(bench: Bench, proc: subprocess.Popen) -> None:
+    """Say hello until the child answers: a put before the routes are up is lost."""
+    def answered() -> bool:
+        bench.ctl.put(json.dumps({"hello": True}))
+        try:
+            bench.wait_result(lambda d: d.get("ready"), 0.25)
+            return True
+        except TimeoutError:
+            if proc.poll() is not None:
+                raise
+            return False
+
+    if not wait_until(answered, 60, poll=0):
+        raise TimeoutError("no answer from the bench child")
+
+
+def _warm_up(bench: Bench) -> None:
+    """Both paths warmed up (route discovery, publisher declaration, caches)."""
+    wait_until(lambda: bench.latency("raw", 5) and bench.latency("bus", 5), 10, poll=0)
+    bench.latency("raw", 50), bench.latency("bus", 50)
+
+
+def _rounds(bench: Bench, args: argparse.Namespace) -> tuple[dict, dict, list, list]:
+    """Latency and throughput of both paths, round by round, the order alternating."""
+    lat: dict[str, list] = {"raw": [], "bus": []}
+    tput: dict[str, list] = {"raw": [], "bus": []}
+    lat_pairs, tput_pairs = [], []  # per round, bus over raw: paired, so that load drifts cancel
+    for r in range(args.rounds):
+        order = ("raw", "bus") if r % 2 == 0 else ("bus", "raw")
+        p50 = {}
+        for mode in order:
+            xs = bench.latency(mode, args.pings)
+            lat[mode] += xs
+            p50[mode] = _pct(xs, 0.5)
+        lat_pairs.append(p50["bus"] / p50["raw"])
+        rate = {}
+        for mode in order:
+            t = bench.throughput(mode, args.messages)
+            tput[mode].append(t)
+            rate[mode] = t["received_per_s"]
+        tput_pairs.append(rate["bus"] / rate["raw"])
+    return lat, tput, lat_pairs, tput_pairs
+
+
+def _stop_child(proc: subprocess.Popen) -> None:
+    try:
+        proc.wait(timeout=5)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=5)
+
+
+def _figures(args: argparse.Namespace, lat: list, tput: list) -> dict:
+    rates = [t["received_per_s"] for t in tput]
+    return {
+        "latency_p50_ms": _pct(lat, 0.5) * 1e3,
+        "latency_p99_ms": _pct(lat, 0.99) * 1e3,
+        "latency_samples": len(lat),
+        "throughput_msg_per_s": statistics.median(rates),
+        "throughput_rounds_msg_per_s": [round(x) for x in rates],
+        "sender_rate_msg_per_s": statistics.median(t["sent_per_s"] for t in tput),
+        "lost": sum(args.messages - t["count"] for t in tput),
+    }
+
+
+def _result(args: argparse.Namespace, auth: str, lat: dict, tput: dict, lat_pairs: list, tput_pairs: list,
+            wall: float) -> dict:
+    raw, bus = _figures(args, lat["raw"], tput["raw"]), _figures(args, lat["bus"], tput["bus"])
+    return {
         "bench": "bus",
         "message": f"Command ({len(swarm_bus.encode(Command(robot='r1', tick=1, speed=12.5, turn_rate=0.25), src='robot/bench', seq=1))} bytes msgpack)",
         # Headline ratios: median over rounds of the paired (same-round) ratios.
@@ -335,7 +364,7 @@ def measure(args: argparse.Namespace, auth: str) -> dict:
         "rounds": args.rounds,
         "pings_per_round": args.pings,
         "messages_per_round": args.messages,
-        "wall_s": round(time.monotonic() - t_start, 2),
+        "wall_s": round(wall, 2),
         "cpus": os.cpu_count(),
         "load_avg_1m": os.getloadavg()[0],
         "swarm_bus_schema": swarm_bus.SCHEMA_VERSION,
@@ -343,7 +372,6 @@ def measure(args: argparse.Namespace, auth: str) -> dict:
                            "usrpwd": "swarm_bus path: user/password + ACL at a router; raw path plain",
                            "mtls": "swarm_bus path: mutual TLS + user/password + ACL at a router; raw path plain"}[auth],
     }
-    return out
 
 
 def main(argv: list[str] | None = None) -> int:
