@@ -229,7 +229,7 @@ def _child(args: list[str], root: str | None) -> dict:
     return json.loads(subprocess.run(cmd, check=True, capture_output=True, text=True).stdout)
 
 
-def main() -> None:
+def _parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--n", default="10,30,100", help="team sizes")
     ap.add_argument("--ticks", type=int, default=300)
@@ -245,57 +245,56 @@ def main() -> None:
     ap.add_argument("--child-hashes", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--child-record", help=argparse.SUPPRESS)
     ap.add_argument("--child-replay", help=argparse.SUPPRESS)
-    a = ap.parse_args()
-    _use_root(a.root)
-    global THIS
-    THIS = os.path.abspath(a.this) if a.this else ROOT
-    only = a.only.split(",") if a.only else None
+    return ap
+
+
+def _run_child_part(a: argparse.Namespace, only: list[str] | None) -> bool:
+    """The part a child process was started for (--child-*), if it is one; True when done."""
     if a.child_time is not None:
         print(json.dumps(time_brain(a.child_time, a.ticks, a.warmup)))
-        return
-    if a.child_hashes:
+    elif a.child_hashes:
         print(json.dumps(hashes(only)))
-        return
-    if a.child_record:
+    elif a.child_record:
         record(int(a.n), a.ticks, a.child_record)
         print("{}")
-        return
-    if a.child_replay:
+    elif a.child_replay:
         replay(a.child_replay, a.ticks)
-        return
+    else:
+        return False
+    return True
 
-    sizes = [int(x) for x in a.n.split(",")]
-    result: dict = {"machine": os.uname().nodename, "cpus": os.cpu_count(), "tree": THIS, "baseline": a.baseline}
-    if a.hashes:
-        mine = _child(["--child-hashes"] + (["--only", a.only] if a.only else []), None)
-        result["hashes"] = mine
-        if a.baseline:
-            base = _child(["--child-hashes"] + (["--only", a.only] if a.only else []), a.baseline)
-            result["baseline_hashes"] = base
-            result["identical"] = {k: mine[k] == base.get(k) for k in mine}
-            result["all_identical"] = all(result["identical"].values())
-        print(json.dumps(result, indent=1))
-        return
-    if a.callgrind:
-        rows = []
-        for n in sizes:
-            with tempfile.TemporaryDirectory() as tmp:
-                rec = os.path.join(tmp, "rec.pkl")
-                _child(["--child-record", rec, "--n", str(n), "--ticks", str(a.ticks)], None)
-                row = {"n": n, "ticks": a.ticks}
-                for label, root in (("this", None), ("baseline", a.baseline)):
-                    if label == "baseline" and not root:
-                        continue
-                    zero = callgrind_instructions(root, rec, a.warmup)
-                    full = callgrind_instructions(root, rec, a.ticks)
-                    robot_ticks = len(replay_robots(n)) * (a.ticks - a.warmup)
-                    row[f"{label}_instructions_per_robot_tick"] = (full - zero) / robot_ticks
-                if a.baseline:
-                    row["ratio"] = row["this_instructions_per_robot_tick"] / row["baseline_instructions_per_robot_tick"]
-                rows.append(row)
-        result["callgrind"] = rows
-        print(json.dumps(result, indent=1))
-        return
+
+def _hash_rows(a: argparse.Namespace, result: dict) -> None:
+    mine = _child(["--child-hashes"] + (["--only", a.only] if a.only else []), None)
+    result["hashes"] = mine
+    if a.baseline:
+        base = _child(["--child-hashes"] + (["--only", a.only] if a.only else []), a.baseline)
+        result["baseline_hashes"] = base
+        result["identical"] = {k: mine[k] == base.get(k) for k in mine}
+        result["all_identical"] = all(result["identical"].values())
+
+
+def _callgrind_rows(a: argparse.Namespace, sizes: list[int]) -> list[dict]:
+    rows = []
+    for n in sizes:
+        with tempfile.TemporaryDirectory() as tmp:
+            rec = os.path.join(tmp, "rec.pkl")
+            _child(["--child-record", rec, "--n", str(n), "--ticks", str(a.ticks)], None)
+            row = {"n": n, "ticks": a.ticks}
+            for label, root in (("this", None), ("baseline", a.baseline)):
+                if label == "baseline" and not root:
+                    continue
+                zero = callgrind_instructions(root, rec, a.warmup)
+                full = callgrind_instructions(root, rec, a.ticks)
+                robot_ticks = len(replay_robots(n)) * (a.ticks - a.warmup)
+                row[f"{label}_instructions_per_robot_tick"] = (full - zero) / robot_ticks
+            if a.baseline:
+                row["ratio"] = row["this_instructions_per_robot_tick"] / row["baseline_instructions_per_robot_tick"]
+            rows.append(row)
+    return rows
+
+
+def _timing_rows(a: argparse.Namespace, sizes: list[int]) -> list[dict]:
     rows = []
     for n in sizes:
         this, base = [], []
@@ -308,7 +307,25 @@ def main() -> None:
         if a.baseline:
             row.update(baseline_us=min(base), baseline_runs=base, ratio=min(this) / min(base))
         rows.append(row)
-    result["brain_us_per_robot_tick"] = rows
+    return rows
+
+
+def main() -> None:
+    a = _parser().parse_args()
+    _use_root(a.root)
+    global THIS
+    THIS = os.path.abspath(a.this) if a.this else ROOT
+    only = a.only.split(",") if a.only else None
+    if _run_child_part(a, only):
+        return
+    sizes = [int(x) for x in a.n.split(",")]
+    result: dict = {"machine": os.uname().nodename, "cpus": os.cpu_count(), "tree": THIS, "baseline": a.baseline}
+    if a.hashes:
+        _hash_rows(a, result)
+    elif a.callgrind:
+        result["callgrind"] = _callgrind_rows(a, sizes)
+    else:
+        result["brain_us_per_robot_tick"] = _timing_rows(a, sizes)
     print(json.dumps(result, indent=1))
 
 
