@@ -152,10 +152,8 @@ def run_skeleton(n: int, ticks: int, warmup: int = 20) -> dict:
                 procs.append(subprocess.Popen([PY, __file__, "--skeleton-child", str(i), "--sid", sid,
                                                "--connect", endpoint], stdin=subprocess.DEVNULL))
             with cond:
-                while len(state["alive"]) < n:
-                    if time.monotonic() - t_start > 300:
-                        raise TimeoutError(f"skeleton: {len(state['alive'])}/{n} processes live after 300 s")
-                    cond.wait(0.5)
+                if not cond.wait_for(lambda: len(state["alive"]) >= n, 300 - (time.monotonic() - t_start)):
+                    raise TimeoutError(f"skeleton: {len(state['alive'])}/{n} processes live after 300 s")
             startup = time.monotonic() - t_start
             pad = b"y" * (PAYLOAD_BYTES - 40)
             t0 = 0.0
