@@ -6,7 +6,8 @@ from pathlib import Path
 import pytest
 from rich.console import Console
 
-from deploy._up import _box_score, print_summary
+from deploy._summary import print_summary
+from deploy._up import _box_score
 
 BOX_REPORT = {
     "scenario": "boxpush-heterogeneity", "seed": 1, "mode": "lockstep", "ticks": 2800, "targets": 0,
