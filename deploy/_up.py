@@ -35,7 +35,8 @@ from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full, reserve
 from . import _runs
 from ._specs import PROGRAMS, PY, process_specs
 from ._summary import print_summary
-from .supervisor import CRASH_TICK, ProcessSpec, Supervisor, log_file_name
+from ._child import CRASH_TICK
+from .supervisor import ProcessSpec, Supervisor, log_file_name
 
 STALL_SECONDS = 120.0  # no tick progress for this long (wall) = the run is stuck
 END_GRACE_SECONDS = 90.0  # how long the monitor may take for its report and plots after the end

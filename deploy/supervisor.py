@@ -30,19 +30,19 @@ from __future__ import annotations
 import atexit
 import contextlib
 import ctypes
-import json
 import os
 import queue
-import re
 import shutil
 import signal
 import subprocess
 import sys
 import threading
 import time
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
+
+from ._child import (Child, ExitRecord, OutputScan, ProcessSpec, exit_detail, exit_reason, impairment_flags,
+                     log_file_name)
 
 PR_SET_PDEATHSIG = 1
 ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "start")
@@ -51,7 +51,6 @@ ROUTER = "router"  # the process name of the run's Zenoh router (`swarm up` with
 # A router fault waits this long before the kill, so that what the router has already taken
 # (the last broadcasts and truth before the barrier) leaves it first.
 ROUTER_SETTLE = 0.5
-CRASH_TICK = re.compile(rb"crashed at tick (\d{1,18})\b")  # what a robot logs before its traceback (robot_agent/_process.py); bounded: int() of thousands of digits raises
 _SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
 
 
@@ -61,7 +60,7 @@ class MootControl(RuntimeError):
     the verdict notes (fault_moot) instead of failing the run (fault_failed)."""
 
 
-# Looked up once in the parent: the pre-exec hook in the child must call prctl and nothing else.
+# Die with the parent, all of it here; looked up once: the pre-exec hook in the child calls prctl only.
 _SETPRIV = shutil.which("setpriv")
 try:
     _prctl = ctypes.CDLL(None, use_errno=True).prctl
@@ -73,70 +72,13 @@ def _die_with_parent() -> None:  # runs in the child between fork and exec: prct
     _prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
 
 
-@dataclass
-class ProcessSpec:
-    """How to start one process. `name` is its bus name ('robot/r3', 'world', 'monitor')."""
-
-    name: str
-    argv: list[str]
-    env: dict[str, str] = field(default_factory=dict)
-    # robots take --incarnation K (and --body/--controller on replace); services do not
-    incarnation_flag: bool = False
-    cwd: str | None = None
-    # a process that ends by itself at the end of the run (a robot on Clock(end)): its exit with
-    # code 0 is the end, expected, even if the launcher has not heard the end yet
-    exits_at_end: bool = False
-    first_incarnation: int = 0  # a resumed run's robots go on counting from their last incarnation
-    # fork(argv, env, cwd) -> a Popen-like process, or OSError: start it from a pre-imported
-    # template instead of a new interpreter (deploy/_forkserver.py); None: subprocess
-    fork: Callable | None = None
+def dying_with_parent(argv: list[str]) -> tuple[list[str], dict]:
+    """The argv and Popen keywords of a child that gets SIGKILL when its parent thread ends."""
+    if _SETPRIV:
+        return [_SETPRIV, "--pdeathsig", "KILL", "--", *argv], {}
+    return argv, ({"preexec_fn": _die_with_parent} if _prctl is not None else {})
 
 
-@dataclass
-class ExitRecord:
-    incarnation: int
-    pid: int
-    returncode: int
-    expected: bool
-    reason: str
-    wall_time: float
-    error: str = ""  # the exception line of the incarnation's last traceback, else its last output line
-    tick: int | None = None  # the tick the process logged it crashed at (CRASH_TICK), if it did
-
-
-class Child:
-    """One supervised process across its incarnations."""
-
-    def __init__(self, spec: ProcessSpec):
-        self.spec = spec
-        self.popen: subprocess.Popen | None = None
-        self.incarnation = -1
-        self.overrides: list[str] = []  # --body/--controller from a replace, kept across restarts
-        self.impair: list[str] = []  # --impair RULE for each run-time rule in force at the latest start
-        self.expected_exit: str = ""  # why we asked it to go ("" = nobody asked)
-        self.exits: list[ExitRecord] = []
-        self.paused = False
-        self.started_at = 0.0  # time.monotonic() of the latest start
-        self.pump: threading.Thread | None = None
-        self.last_line = ""  # its latest output line, kept also when its log cannot be written
-
-    @property
-    def running(self) -> bool:
-        return self.popen is not None and self.popen.poll() is None
-
-    @property
-    def pid(self) -> int:
-        return self.popen.pid if self.popen else 0
-
-    def argv(self) -> list[str]:
-        args = list(self.spec.argv)
-        if self.spec.incarnation_flag:
-            args += self.overrides + self.impair + ["--incarnation", str(self.incarnation)]
-        return args
-
-
-def log_file_name(name: str) -> str:
-    return name.replace("/", "-") + ".log"
 
 
 class Supervisor:
@@ -371,11 +313,7 @@ class Supervisor:
         env = dict(os.environ)
         env["PYTHONUNBUFFERED"] = "1"
         env.update(child.spec.env)
-        kwargs: dict = {}
-        if _SETPRIV:
-            argv = [_SETPRIV, "--pdeathsig", "KILL", "--", *argv]
-        elif _prctl is not None:
-            kwargs["preexec_fn"] = _die_with_parent
+        argv, kwargs = dying_with_parent(argv)
         log = open(self.log_dir / log_file_name(child.spec.name), "ab", buffering=0)  # a line per write(), no buffer to lose
         self._log(child, log, f"{_stamp()} {child.spec.name} | --- start incarnation {child.incarnation}: {' '.join(child.argv())}\n".encode())
         try:
@@ -406,9 +344,7 @@ class Supervisor:
     def _pump(self, child: Child, popen: subprocess.Popen, incarnation: int, log) -> None:
         """Copy the child's output into its log with a prefix; then reap it and report the exit."""
         prefix = f" {child.spec.name}"
-        last = error = b""
-        in_traceback = False
-        crash_tick = None
+        scan = OutputScan()
         try:
             assert popen.stdout is not None
             for line in iter(popen.stdout.readline, b""):
@@ -416,38 +352,23 @@ class Supervisor:
                 child.last_line = line.decode(errors="replace")[-500:]
                 # a log that cannot be written (a full disk) still drains the pipe: the child must not block on it
                 self._log(child, log, f"{_stamp()}{prefix} | ".encode() + line + b"\n")
-                if line.strip():
-                    last = line
-                said = CRASH_TICK.search(line)
-                if said:
-                    crash_tick = int(said.group(1))
-                if line.startswith(b"Traceback (most recent call last)"):
-                    in_traceback = True
-                elif in_traceback and line[:1] not in (b" ", b"\t", b""):
-                    error, in_traceback = line, False  # the first unindented line ends a traceback
+                scan.feed(line)
         except (OSError, ValueError):
             pass
         rc = popen.wait()
         from swarm_bus.disk import DISK_FULL_EXIT
 
         with self._lock:
-            reason = child.expected_exit or self.ending_reason or (
-                "exited at the end of the run" if rc == 0 and child.spec.exits_at_end else "")
-            record = ExitRecord(incarnation, popen.pid, rc, bool(reason),
-                                reason or ("disk full" if rc == DISK_FULL_EXIT else "unexpected" if rc else "exited by itself"),
-                                round(time.time() - self.started_at, 3),
-                                (error or last).decode(errors="replace").strip()[:300], crash_tick)
+            expected, reason = exit_reason(child.expected_exit, self.ending_reason, rc, child.spec.exits_at_end,
+                                           DISK_FULL_EXIT)
+            record = ExitRecord(incarnation, popen.pid, rc, expected, reason, round(time.time() - self.started_at, 3),
+                                scan.said(), scan.crash_tick)
             child.exits.append(record)
         with contextlib.suppress(Exception):
             log.write(f"{_stamp()}{prefix} | --- exited with code {rc} ({record.reason})\n".encode())
             log.close()
-        # an unplanned exit says its error: the launcher of a swarm of several hosts has only this
-        detail = record.reason
-        if not record.expected:
-            detail += "" if record.tick is None else f" (crashed at tick {record.tick})"
-            detail += f": {record.error}" if record.error else ""
         self._report(child.spec.name, "exited", pid=popen.pid, returncode=rc, incarnation=incarnation,
-                     expected=record.expected, detail=detail)
+                     expected=record.expected, detail=exit_detail(record))
         if self.on_exit is not None:
             with contextlib.suppress(Exception):
                 self.on_exit(child, record)
@@ -525,21 +446,10 @@ class Supervisor:
         return before
 
     def impairment_flags(self) -> list[str]:
-        """``--impair RULE_JSON`` for every rule set at run time and still in force.
-
-        The supervisor's bus takes every ImpairmentControl like any process's, so its engine
-        holds the rules in force; a robot (re)started now must start with them, as the
-        running ones have them (and as deploy/sim.py gives them to a restarted robot): no
-        bus history replays the controls to a new subscriber. The monitor publishes a
-        control at the barrier of its tick, so the newest rule version is the current one;
-        the new process applies it from its first tick, which is no earlier than that."""
+        """``--impair RULE_JSON`` for every rule set at run time and still in force: the
+        supervisor's bus takes every ImpairmentControl like any process's (deploy/_child.py)."""
         engine = getattr(self.bus, "impairment", None)
-        if engine is None:
-            return []
-        flags: list[str] = []
-        for rule in engine.rules:
-            flags += ["--impair", json.dumps(rule, sort_keys=True, separators=(",", ":"))]
-        return flags
+        return [] if engine is None else impairment_flags(engine.rules)
 
     # --- bus side -----------------------------------------------------------
     def _on_alive(self, name: str, alive: bool) -> None:  # zenoh thread: bookkeeping only

@@ -90,7 +90,7 @@ def test_a_process_on_another_host_crashes_by_its_nodes_report(tmp_path):
 def test_a_crash_tick_of_thousands_of_digits_is_no_number():
     """A child's output is read line by line into its log; a 'crashed at tick' with thousands of
     digits made int() raise in that loop, which then stopped draining the child's pipe."""
-    from deploy.supervisor import CRASH_TICK
+    from deploy._child import CRASH_TICK
 
     assert int(CRASH_TICK.search(b"robot r0 crashed at tick 30: ValueError").group(1)) == 30
     assert CRASH_TICK.search(b"crashed at tick " + b"9" * 5000) is None
