@@ -8,7 +8,7 @@ from pathlib import Path
 
 from swarm_bus import Scenario, keys
 
-from .supervisor import ProcessSpec
+from ._child import ProcessSpec
 
 PY = sys.executable
 PROGRAMS = {"monitor": [PY, "-m", "monitor"], "world": [PY, "-m", "world_service"], "robot": [PY, "-m", "robot_agent"]}
