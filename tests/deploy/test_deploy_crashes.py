@@ -1,6 +1,6 @@
 """What the supervisor and the launcher make of an exit nobody asked for (report.json
 `crashes`): real child processes for the supervisor's exit records (the error's last line and
-the tick a robot logged), the launcher's rules on hand-made exit rows."""
+the tick a robot logged), the launcher's rules (deploy/_run_end.py) on hand-made exit rows."""
 
 from __future__ import annotations
 
@@ -9,9 +9,8 @@ import textwrap
 
 import pytest
 
-from deploy._up import Launcher
+from deploy._run_end import crashes
 from deploy.supervisor import ProcessSpec, Supervisor
-from swarm_bus import parse_scenario
 from tests.conftest import wait_until
 
 
@@ -53,36 +52,27 @@ def test_without_a_traceback_the_error_is_the_last_line_and_a_requested_kill_is_
     assert (k.exits[0].returncode, k.exits[0].expected, k.exits[0].reason) == (-9, True, "kill requested")
 
 
-def launcher(tmp_path) -> Launcher:
-    sc = parse_scenario({"name": "crashes", "ticks": 10, "robots": [{"name": "r", "count": 2}]})
-    return Launcher(sc, tmp_path / "run", progress=False)
-
-
 def row(process: str, code: int, **more) -> dict:
     return dict({"process": process, "incarnation": 0, "tick": 5, "exit_code": code, "error": ""}, **more)
 
 
-def test_the_launcher_counts_unplanned_exits_but_not_a_clean_one_at_the_end(tmp_path):
-    up = launcher(tmp_path)
-    up.unplanned_exits = [(10.0, row("robot/r0", 1)), (10.0, row("robot/r1", 0)), (19.5, row("world", 0)),
-                          (20.5, row("monitor", -9))]
-    up.end_seen_at = 20.0  # the world's exit with 0 half a second before the end was heard is the end
-    assert [c["process"] for c in up._crashes({})] == ["robot/r0", "robot/r1", "monitor"]
-    up.end_seen_at = None  # no end ever: any exit by itself is a crash
-    assert len(up._crashes({})) == 4
+def test_the_launcher_counts_unplanned_exits_but_not_a_clean_one_at_the_end():
+    exits = [(10.0, row("robot/r0", 1)), (10.0, row("robot/r1", 0)), (19.5, row("world", 0)),
+             (20.5, row("monitor", -9))]
+    # the world's exit with 0 half a second before the end was heard is the end
+    assert [c["process"] for c in crashes(exits, 20.0, [], set())] == ["robot/r0", "robot/r1", "monitor"]
+    assert len(crashes(exits, None, [], set())) == 4  # no end ever: any exit by itself is a crash
 
 
-def test_a_process_on_another_host_crashes_by_its_nodes_report(tmp_path):
+def test_a_process_on_another_host_crashes_by_its_nodes_report():
     """Its tick as the robot logged it (the node's detail), else the monitor's when the report came."""
-    up = launcher(tmp_path)
-    up.placed = {"robot/r1"}
     reports = [{"target": "robot/r1", "event": "exited", "expected": False, "returncode": 1, "incarnation": 2,
                 "tick": 33, "detail": "unexpected (crashed at tick 30): ValueError: boom"},
                {"target": "robot/r1", "event": "exited", "expected": False, "returncode": -9, "incarnation": 3,
                 "tick": 40, "detail": "unexpected"},
                {"target": "robot/r1", "event": "exited", "expected": True, "returncode": -9, "detail": "kill requested"},
                {"target": "robot/r0", "event": "exited", "expected": False, "returncode": 1, "detail": "unexpected"}]
-    assert up._crashes({"process_reports": reports}) == [
+    assert crashes([], None, reports, {"robot/r1"}) == [
         {"process": "robot/r1", "incarnation": 2, "tick": 30, "exit_code": 1, "error": "ValueError: boom"},
         {"process": "robot/r1", "incarnation": 3, "tick": 40, "exit_code": -9, "error": ""}]
 
