@@ -220,7 +220,9 @@ def test_the_monitor_takes_the_router_faults_carrier_from_the_launchers_topology
     finally:
         svc.writer.close()
     # the launcher's own words for the topology in which the router is its supervisor's child
-    assert f'"{ROUTER_PROCESS_TOPOLOGY}"' in (REPO / "deploy" / "_up.py").read_text()
+    from deploy._launch_plan import ROUTER_PROCESS
+
+    assert ROUTER_PROCESS == ROUTER_PROCESS_TOPOLOGY
 
 
 def test_up_connect_refuses_a_scenario_with_router_faults(tmp_path, capsys):
