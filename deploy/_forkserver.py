@@ -38,6 +38,7 @@ import subprocess
 import sys
 import threading
 import time
+from pathlib import Path
 
 PR_SET_PDEATHSIG = 1
 PR_SET_CHILD_SUBREAPER = 36
@@ -49,6 +50,13 @@ def _prctl():
         return ctypes.CDLL(None, use_errno=True).prctl
     except (OSError, AttributeError):
         return None
+
+
+def _die_with_parent() -> None:
+    """SIGKILL when the parent of the moment ends (PR_SET_PDEATHSIG), where prctl exists."""
+    prctl = _prctl()
+    if prctl is not None:
+        prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
 
 
 def become_subreaper() -> bool:
@@ -78,10 +86,7 @@ def _robot_child(request: dict, out_fd: int, conn: socket.socket, reaper: int) -
             if os.getppid() == 1 or time.monotonic() > deadline:
                 os._exit(1)  # the supervisor is gone, or is not our reaper: never run orphaned
             time.sleep(0.001)
-        # Only now: the death signal follows the parent of the moment (the middle one would fire it).
-        prctl = _prctl()
-        if prctl is not None:
-            prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        _die_with_parent()  # only now: it follows the parent of the moment (the middle one would fire it)
         if os.getppid() != reaper:  # the supervisor died in between
             os._exit(1)
         os.setsid()
@@ -261,6 +266,61 @@ def wait_ready(path: str, popen, timeout: float = 60.0) -> bool:
                 pass
         time.sleep(0.05)
     return False
+
+
+class Template:
+    """The robots' template as the launcher runs it: started once, every robot forked from it
+    (restarts included), stopped at the end."""
+
+    def __init__(self, popen, path: str, folder: str) -> None:
+        self.popen, self.path, self.folder = popen, path, folder
+
+    @classmethod
+    def start(cls, log_path, timeout: float) -> Template | None:
+        """The template, listening; None where the launcher cannot be the robots' reaper (not
+        Linux) or the template does not come up (the robots are then spawned as before)."""
+        import tempfile
+
+        from .supervisor import dying_with_parent
+
+        if not become_subreaper():
+            return None
+        folder = tempfile.mkdtemp(prefix="swarm-fork-")  # short: a unix socket path has at most 107 bytes
+        path = os.path.join(folder, "template.sock")
+        argv, kwargs = dying_with_parent([sys.executable, "-m", "deploy._forkserver", "--socket", path,
+                                          "--reaper", str(os.getpid())])
+        log = open(log_path, "ab")
+        try:
+            popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                     cwd=str(Path(__file__).resolve().parent.parent),
+                                     start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"), **kwargs)
+        finally:
+            log.close()
+        template = cls(popen, path, folder)
+        if not wait_ready(path, popen, timeout):
+            template.stop()
+            return None
+        return template
+
+    def forker(self, skip: int):
+        """A ProcessSpec.fork: the robot's argv after its first `skip` words (`python -m robot_agent`)."""
+        def fork(argv: list[str], env: dict, cwd):
+            # the launcher's own folder, as a spawned child would inherit it: the template runs in
+            # the repository, and a relative --out (runs/x) names a folder from where `swarm up` ran
+            return fork_robot(self.path, argv[skip:], env, cwd or os.getcwd())
+
+        return fork
+
+    def stop(self) -> None:
+        import shutil
+
+        self.popen.terminate()
+        try:
+            self.popen.wait(5)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait(5)
+        shutil.rmtree(self.folder, ignore_errors=True)
 
 
 def main(argv: list[str] | None = None) -> int:
