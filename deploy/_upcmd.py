@@ -57,7 +57,8 @@ VERBS = {"up": add_up, "demo": add_demo}
 
 def run_up(args) -> int:
     from ._runs import prepare_out
-    from ._up import Launcher, on_one_machine
+    from ._launch_plan import LaunchOptions, on_one_machine
+    from ._up import Launcher
 
     dropped: list = []  # faults a shorter --ticks leaves out: said, and in the report, not an error
     sc = _scenarios.resolve(args.scenario, scale=args.scale, seed=args.seed, ticks=args.ticks, mode=args.mode,
@@ -78,10 +79,10 @@ def run_up(args) -> int:
         from ._runcmds import detach
 
         return detach(args, sc, out, previous)
-    launcher = Launcher(sc, out, router=args.router, mesh=args.mesh, progress=not args.no_progress,
-                        insecure=args.insecure, start_timeout=args.start_timeout, live=args.live,
-                        swarm_id=args.run_id, resume=previous, fork_server=not args.no_fork_server,
-                        faults_dropped=_scenarios.dropped_rows(dropped))
+    launcher = Launcher(sc, out, LaunchOptions(router=args.router, mesh=args.mesh, progress=not args.no_progress,
+                                               insecure=args.insecure, start_timeout=args.start_timeout, live=args.live,
+                                               swarm_id=args.run_id, resume=previous, fork_server=not args.no_fork_server,
+                                               faults_dropped=tuple(_scenarios.dropped_rows(dropped))))
     if args.connect is not None or args.credentials or args.swarm_id:
         why = launcher.join(args.connect, swarm_id=args.swarm_id, credentials=args.credentials, router=args.router,
                             mesh=args.mesh)
@@ -93,10 +94,11 @@ def run_up(args) -> int:
 
 def run_demo(args) -> int:
     from ._runs import prepare_out
-    from ._up import Launcher, on_one_machine
+    from ._launch_plan import LaunchOptions, on_one_machine
+    from ._up import Launcher
 
     sc = on_one_machine(_scenarios.demo_scenario())
     out = Path(args.out) if args.out else _scenarios.default_out(sc)
     previous = prepare_out(out, sc, resume=False, force=False)
-    return Launcher(sc, out, progress=not args.no_progress, resume=previous,
-                    faults_dropped=_scenarios.dropped_rows([])).run()
+    return Launcher(sc, out, LaunchOptions(progress=not args.no_progress, resume=previous,
+                                           faults_dropped=tuple(_scenarios.dropped_rows([])))).run()

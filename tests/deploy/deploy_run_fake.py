@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 
 from deploy import _scenarios
+from deploy._launch_plan import LaunchOptions
 from deploy._up import Launcher
 
 FAKE = str(Path(__file__).with_name("deploy_fake.py"))
@@ -24,5 +25,5 @@ a = p.parse_args()
 sc = _scenarios.resolve(a.scenario, ticks=a.ticks)
 programs = {role: [sys.executable, FAKE, "--role", role, *shlex.split(getattr(a, f"{role}_args"))]
             for role in ("world", "monitor", "robot")}
-sys.exit(Launcher(sc, Path(a.out), router=a.router, progress=False, programs=programs, start_timeout=30,
-                  mesh_max_robots=a.mesh_max, mesh=a.mesh).run())
+sys.exit(Launcher(sc, Path(a.out), LaunchOptions(router=a.router, progress=False, programs=programs, start_timeout=30,
+                                                mesh_max_robots=a.mesh_max, mesh=a.mesh)).run())
