@@ -12,7 +12,7 @@ from deploy._launch_plan import (JOINED, MESH, RECONNECT, ROUTER_PROCESS, STAR, 
                                  on_one_machine, plan_processes, plan_sessions, plan_topology, previous_incarnations,
                                  security_summary)
 from swarm_bus import parse_scenario, security
-from tests.test_layers import REPO, imports_of, module_name
+from tests.test_layers import REPO, imports_of
 
 OUT = Path("/runs/x")
 CREDS = security.Credentials(Path("/runs/x/credentials"), tls=False)
@@ -144,5 +144,4 @@ def test_the_plan_and_the_end_of_run_decision_are_pure():
                 found.append(f"{mod} imports {imported}")
             if imported.startswith("deploy.") and (REPO / (imported.replace(".", "/") + ".py")).exists():
                 todo.append(imported)
-    assert module_name(REPO / "deploy" / "_run_end.py") == "deploy._run_end"
     assert not found, found
