@@ -37,6 +37,7 @@ import struct
 import subprocess
 import sys
 import threading
+from pathlib import Path
 
 from swarm_bus.runtime import die_with_parent, wait_until
 
@@ -253,6 +254,61 @@ def wait_ready(path: str, popen, timeout: float = 60.0) -> bool:
                 return None
 
     return wait_until(answered, timeout, poll=0.05) == "listening"
+
+
+class Template:
+    """The robots' template as the launcher runs it: started once, every robot forked from it
+    (restarts included), stopped at the end."""
+
+    def __init__(self, popen, path: str, folder: str) -> None:
+        self.popen, self.path, self.folder = popen, path, folder
+
+    @classmethod
+    def start(cls, log_path, timeout: float) -> Template | None:
+        """The template, listening; None where the launcher cannot be the robots' reaper (not
+        Linux) or the template does not come up (the robots are then spawned as before)."""
+        import tempfile
+
+        from .supervisor import dying_with_parent
+
+        if not become_subreaper():
+            return None
+        folder = tempfile.mkdtemp(prefix="swarm-fork-")  # short: a unix socket path has at most 107 bytes
+        path = os.path.join(folder, "template.sock")
+        argv, kwargs = dying_with_parent([sys.executable, "-m", "deploy._forkserver", "--socket", path,
+                                          "--reaper", str(os.getpid())])
+        log = open(log_path, "ab")
+        try:
+            popen = subprocess.Popen(argv, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                     cwd=str(Path(__file__).resolve().parent.parent),
+                                     start_new_session=True, env=dict(os.environ, PYTHONUNBUFFERED="1"), **kwargs)
+        finally:
+            log.close()
+        template = cls(popen, path, folder)
+        if not wait_ready(path, popen, timeout):
+            template.stop()
+            return None
+        return template
+
+    def forker(self, skip: int):
+        """A ProcessSpec.fork: the robot's argv after its first `skip` words (`python -m robot_agent`)."""
+        def fork(argv: list[str], env: dict, cwd):
+            # the launcher's own folder, as a spawned child would inherit it: the template runs in
+            # the repository, and a relative --out (runs/x) names a folder from where `swarm up` ran
+            return fork_robot(self.path, argv[skip:], env, cwd or os.getcwd())
+
+        return fork
+
+    def stop(self) -> None:
+        import shutil
+
+        self.popen.terminate()
+        try:
+            self.popen.wait(5)
+        except subprocess.TimeoutExpired:
+            self.popen.kill()
+            self.popen.wait(5)
+        shutil.rmtree(self.folder, ignore_errors=True)
 
 
 def main(argv: list[str] | None = None) -> int:
