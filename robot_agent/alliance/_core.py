@@ -137,8 +137,11 @@ import numpy as np
 
 from ._monitor import PerformanceMonitors
 from ._params import AllianceParams, BehaviourSet
+from .formulas import EPS as _EPS
+from .formulas import (acquiescence, action_selection, activity_suppression, boredom, delta_fast, delta_slow, give_up_time,
+                       impatience, impatience_reset, learned_robot_influence, learning_impatience, motivation, phi, psi,
+                       random_increment, scale_factor, sensory_feedback, task_category)
 
-_EPS = 1e-9
 
 
 @dataclass
@@ -376,149 +379,49 @@ class AllianceCore:
         self._last_step = t
         events, self._pending_events = self._pending_events, []
         present = self._present_view(t)
-        present_set = self._present_set
-        if present_set is not self._present_before:  # the membership changed since the last step
-            for k in sorted(self._present_before - present_set):
-                events.append(f"lost {k} (silent > tau)")
-            for k in sorted(present_set - self._present_before):
-                events.append(f"present {k}")
-            self._present_before = present_set
+        self._presence_events(events)
         new_episodes, self._new_episodes = self._new_episodes, set()
 
         me = self.robot_id
-        learning = p.phase != "none"
-        use_teammates = p.strategy != "I"
         # high/low over the known robots (this one and, but for strategy I, the present ones)
         # able to do each of this robot's tasks.
-        times, high, low, others_min = self._known_task_times(present if use_teammates else [])
-        no_knowledge = learning and not self.monitors.version  # no trial of any robot yet (the seed's prose): all tasks in category 2
-        scale_factor = (p.max_delay - p.min_delay) / (high - low) if high - low > _EPS else 0.0
+        times, high, low, others_min = self._known_task_times(present if p.strategy != "I" else [])
+        no_knowledge = p.phase != "none" and not self.monitors.version  # no trial of any robot yet (the seed's prose): all tasks in category 2
+        scale = scale_factor(p.min_delay, p.max_delay, high, low)
         doing = self._doing(t, present)
 
         prev_active = self._active
-        # boredom(t) = prod_j activity_suppression_ij(t) * (boredom(t-1) + rate*dt): reset while any set is active.
-        self._boredom = 0.0 if prev_active is not None else self._boredom + p.boredom_rate * dt
+        self._boredom = boredom(self._boredom, p.boredom_rate, dt, prev_active is not None)
         bored = self._boredom >= p.boredom_threshold
 
-        motivation = self._motivation
-        impatience: dict[str, float] = {}
-        acquiescence: dict[str, int] = {}
+        levels = self._motivation
+        rates: dict[str, float] = {}
+        acquiescing: dict[str, int] = {}
         category: dict[str, int] = {}
         for b in self.behaviour_sets:
             j, task = b.name, b.task
-            own = times[task][me]
-            least = others_min[task]  # min over the others, None when there are none
-            cat = 1 if (least is None or own <= least + _EPS) and not doing[task] and not no_knowledge else 2
-            category[j] = cat
-            acquiescence[j] = 1
-            fb = bool(feedback.get(j, False))
-
-            # Rate in force.
-            if p.phase == "active":
-                rate = p.theta * 0.5 / p.increment_period  # mean of theta*U(0,1) per period
-            else:
-                if learning:
-                    if cat == 2:
-                        delay = p.min_delay + (own - low) * scale_factor
-                    else:
-                        delay = p.max_delay - (own - low) * scale_factor
-                    delta_fast = p.theta / max(delay, _EPS)
-                else:
-                    delta_fast = p.fixed_delta_fast or p.theta / max(p.min_delay, _EPS)
-                rate = delta_fast
-                slow = []
-                known = times[task]
-                for k in doing[task]:  # task_time() only for a k that times leaves out (it cannot do the task)
-                    phi = (known[k] if k in known else self.task_time(k, task)) if p.strategy == "III" else own
-                    start = self._teammates[k].episode_start.get(task, -math.inf)
-                    if t - start < phi:  # k's current attempt is younger than phi_ij(k)
-                        if learning:
-                            slow.append(p.theta / max(phi, _EPS))
-                        else:
-                            slow.append(p.fixed_delta_slow or p.theta / max(p.max_delay, _EPS))
-                if slow:
-                    rate = min(slow)
-            impatience[j] = rate
-
+            known, performers = times[task], doing[task]
+            own = known[me]
+            category[j] = cat = task_category(own, others_min[task], bool(performers), no_knowledge)
+            rates[j] = rate = self._impatience(task, own, cat, low, scale, performers, known, t)
+            fb = sensory_feedback(feedback, j)
             if j == prev_active:
-                # The active set: acquiescence, feedback, completion.
-                active_for = t - self._activated_at.get(j, t)
-                reason = ""
-                if not fb:
-                    reason = "feedback off"
-                elif p.phase != "active":
-                    if learning:
-                        if p.strategy == "II":
-                            mates = [times[task][k] for k in present if k in times[task]]
-                            psi = min(mates) if mates else own
-                        else:
-                            psi = own
-                        lam = p.lambda_factor * own if p.lambda_factor > 0 else math.inf
-                    else:
-                        psi = p.fixed_psi or p.initial_task_time
-                        lam = p.fixed_lambda or (p.lambda_factor * p.initial_task_time if p.lambda_factor > 0 else math.inf)
-                    if active_for > psi and doing[task]:
-                        reason = f"acquiesced {j} to {','.join(doing[task])} after {active_for:.3f}s > psi {psi:.3f}"
-                    elif active_for > lam:
-                        reason = f"gave up {j} after {active_for:.3f}s > lambda {lam:.3f}"
-                    if reason:
-                        acquiescence[j] = 0
-                if reason:
-                    events.append(reason if reason != "feedback off" else f"deactivated {j} (feedback off)")
-                    motivation[j] = 0.0
-                    self._active = None
-                    # _activated_at is kept: a push the world finishes after the yield is still a trial
-                else:
-                    motivation[j] += rate * dt
+                levels[j], acquiescing[j] = self._step_active(j, levels[j], fb, own, performers, present, known, rate * dt, t, events)
                 continue
-
-            # Inactive sets: the motivation product.
-            if not fb or prev_active is not None:
-                motivation[j] = 0.0
-                continue
-            if p.phase == "active":
-                learning_impatience = not doing[task]
-                if not learning_impatience:
-                    motivation[j] = 0.0
-                    continue
-                motivation[j] += p.theta * float(self.rng.random()) * dt / p.increment_period
-                continue
-            if task in new_episodes:
-                if motivation[j] > 0:
-                    events.append(f"impatience_reset {j}")
-                motivation[j] = 0.0
-                continue
-            if learning and cat == 2 and not bored and not doing[task] and len(times[task]) > 1:  # learned_robot_influence = 0
-                motivation[j] = 0.0
-                continue
-            motivation[j] += rate * dt
+            acquiescing[j] = 1
+            levels[j] = self._step_inactive(j, levels[j], fb, activity_suppression(j, prev_active), cat, rate * dt, dt, bool(performers),
+                                            len(known) > 1, bored, task in new_episodes, events)
 
         # Activation (only when nothing is active; L-ALLIANCE action selection on ties).
         if self._active is None:
-            ready = [b for b in self.behaviour_sets if b.name != prev_active and motivation[b.name] >= p.theta - _EPS
-                     and feedback.get(b.name, False)]
-            if ready:
-                order = {b.name: i for i, b in enumerate(self.behaviour_sets)}
-
-                def rank(b: BehaviourSet):
-                    tt = times[b.task][me]
-                    return (category[b.name], -tt if category[b.name] == 1 else tt, order[b.name])
-
-                chosen = min(ready, key=rank).name
-                self._active = chosen
-                self._activated_at[chosen] = t
-                events.append(f"activated {chosen}")
-                for other in motivation:
-                    if other != chosen:
-                        motivation[other] = 0.0
-                self._boredom = 0.0
+            self._activate(prev_active, feedback, category, times, t, events)
 
         return MotivationState(
             time=t,
             active=self._active,
-            motivation=dict(motivation),
-            impatience=impatience,
-            acquiescence=acquiescence,
+            motivation=dict(levels),
+            impatience=rates,
+            acquiescence=acquiescing,
             category=category,
             boredom=self._boredom,
             robots_present=self._present_public,
@@ -526,6 +429,96 @@ class AllianceCore:
             task_times=self._task_time_table(),
             events=events,
         )
+
+    def _presence_events(self, events: list[str]) -> None:
+        """'lost k' / 'present k' for each change of robots_present since the last step."""
+        present_set = self._present_set
+        if present_set is not self._present_before:  # the membership changed since the last step
+            for k in sorted(self._present_before - present_set):
+                events.append(f"lost {k} (silent > tau)")
+            for k in sorted(present_set - self._present_before):
+                events.append(f"present {k}")
+            self._present_before = present_set
+
+    def _impatience(self, task: str, own: float, cat: int, low: float, scale: float, performers: list[str],
+                    known: dict[str, float], t: float) -> float:
+        """The rate in force for one set: impatience_ij(t); the active phase's is the mean of its
+        random increment; plain ALLIANCE's delta_fast and delta_slow are the fixed ones."""
+        p = self.params
+        if p.phase == "active":
+            return p.theta * 0.5 / p.increment_period  # mean of theta*U(0,1) per period
+        learning = p.phase != "none"
+        if learning:
+            fast = delta_fast(p.theta, cat, own, low, scale, p.min_delay, p.max_delay)
+        else:
+            fast = p.fixed_delta_fast or p.theta / max(p.min_delay, _EPS)
+        slow = []
+        for k in performers:  # task_time() only for a k that known leaves out (it cannot do the task)
+            phi_k = phi(p.strategy, known[k] if k in known else self.task_time(k, task), own)
+            if t - self._teammates[k].episode_start.get(task, -math.inf) < phi_k:  # k's attempt is younger than phi_ij(k)
+                slow.append(delta_slow(p.theta, phi_k) if learning else p.fixed_delta_slow or p.theta / max(p.max_delay, _EPS))
+        return impatience(fast, slow)
+
+    def _step_active(self, j: str, level: float, fb: int, own: float, performers: list[str], present: list[str],
+                     known: dict[str, float], increment: float, t: float, events: list[str]) -> tuple[float, int]:
+        """(motivation, acquiescence) of the active set: acquiescence (not in the active phase:
+        minimally acquiescent) or its feedback going off zeroes it and deactivates it."""
+        p = self.params
+        active_for = t - self._activated_at.get(j, t)
+        acquiesce, reason = 1, ""
+        if not fb:
+            reason = f"deactivated {j} (feedback off)"
+        elif p.phase != "active":
+            if p.phase == "none":
+                psi_ij = p.fixed_psi or p.initial_task_time
+                lambda_ij = p.fixed_lambda or give_up_time(p.lambda_factor, p.initial_task_time)
+            else:
+                psi_ij = psi(p.strategy, own, [known[k] for k in present if k in known] if p.strategy == "II" else [])
+                lambda_ij = give_up_time(p.lambda_factor, own)
+            acquiesce = acquiescence(active_for, psi_ij, lambda_ij, bool(performers))
+            if active_for > psi_ij and performers:
+                reason = f"acquiesced {j} to {','.join(performers)} after {active_for:.3f}s > psi {psi_ij:.3f}"
+            elif not acquiesce:
+                reason = f"gave up {j} after {active_for:.3f}s > lambda {lambda_ij:.3f}"
+        if not reason:
+            return motivation(level, increment), acquiesce
+        events.append(reason)
+        self._active = None
+        # _activated_at is kept: a push the world finishes after the yield is still a trial
+        return 0.0, acquiesce
+
+    def _step_inactive(self, j: str, level: float, fb: int, suppression: int, cat: int, increment: float, dt: float,
+                       performed: bool, teammate_able: bool, bored: bool, restarted: bool, events: list[str]) -> float:
+        """The motivation product of a set that is not active: the active phase's (random
+        increment, learning_impatience) or the adaptive one's (plain ALLIANCE: no learned factor)."""
+        p = self.params
+        if p.phase == "active":
+            if not (fb and suppression and learning_impatience(performed)):
+                return 0.0
+            return motivation(level, random_increment(p.theta, float(self.rng.random()), dt, p.increment_period))
+        reset = impatience_reset(restarted)
+        if fb and suppression and not reset and level > 0:
+            events.append(f"impatience_reset {j}")
+        influence = learned_robot_influence(cat, bored, performed, teammate_able) if p.phase != "none" else 1
+        return motivation(level, increment, fb, suppression, reset, influence)
+
+    def _activate(self, prev_active: str | None, feedback: dict[str, bool], category: dict[str, int],
+                  times: dict[str, dict[str, float]], t: float, events: list[str]) -> None:
+        """Activate the chosen set of those at theta (L-ALLIANCE action selection on ties);
+        activity_suppression zeroes the others at once."""
+        levels = self._motivation
+        ready = [(b.name, category[b.name], times[b.task][self.robot_id]) for b in self.behaviour_sets
+                 if b.name != prev_active and levels[b.name] >= self.params.theta - _EPS and feedback.get(b.name, False)]
+        if not ready:
+            return
+        chosen = action_selection(ready)
+        self._active = chosen
+        self._activated_at[chosen] = t
+        events.append(f"activated {chosen}")
+        for other in levels:
+            if other != chosen:
+                levels[other] = 0.0
+        self._boredom = 0.0
 
     def _known_task_times(self, mates_known: list[str]) -> tuple[dict[str, dict[str, float]], float, float, dict]:
         """(times, high, low, others_min). times: task -> {robot: task_time} over the known

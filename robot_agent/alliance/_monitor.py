@@ -11,6 +11,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from .formulas import task_time
+
 
 class PerformanceMonitors:
     """The monitors mon_ij of one robot: only tasks it can do itself are kept."""
@@ -34,10 +36,7 @@ class PerformanceMonitors:
         if trials is None:
             trials = self._trials[key] = deque(maxlen=self._mu)
         trials.append(float(duration))
-        n = len(trials)
-        mean = sum(trials) / n
-        std = math.sqrt(sum((x - mean) ** 2 for x in trials) / n)
-        self._cached[key] = mean + std
+        self._cached[key] = task_time(trials)
         self.version += 1
         return True
 
