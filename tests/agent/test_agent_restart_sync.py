@@ -140,7 +140,7 @@ class _FakeRobotBus:
 
 
 def test_the_robot_says_in_each_command_which_broadcast_preceded_it():
-    from robot_agent._process import Shell
+    from robot_agent._shell import Shell
 
     shell = Shell.__new__(Shell)  # only publish() is under test: no brain, no session
     shell.bus = _FakeRobotBus()

@@ -1,6 +1,6 @@
 """The robot loop's idle wait: no idle wake between realtime sensors, 50 ms in lockstep."""
 
-from robot_agent._process import IDLE_WAIT, idle_wait
+from robot_agent._shell import IDLE_WAIT, idle_wait
 
 
 def test_realtime_waits_longer_than_a_tick():

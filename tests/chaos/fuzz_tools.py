@@ -209,7 +209,7 @@ class Receivers:
         from deploy.supervisor import Supervisor
         from monitor._service import MonitorService
         from robot_agent._brain import RobotBrain
-        from robot_agent._process import Shell
+        from robot_agent._shell import Shell
         from world_service import make_world
         from world_service._service import WorldService
 

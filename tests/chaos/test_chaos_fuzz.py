@@ -23,7 +23,7 @@ MUTANTS = 9  # byte-level mutants fed after each drawn payload: 10 messages per 
 
 @pytest.fixture(scope="module")
 def receivers(tmp_path_factory):
-    import robot_agent._process as process
+    import robot_agent._shell as process
 
     saved = process.SYNC_WAIT
     process.SYNC_WAIT = 0.0  # the robot's bounded wait for listed broadcasts: none arrive here
