@@ -15,7 +15,8 @@ from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
 
 from ._faults import FaultError
 from ._record import TraceLocked
-from ._service import MonitorService, TraceMismatch
+from ._resume import TraceMismatch
+from ._service import MonitorService
 
 log = logging.getLogger("monitor")
 

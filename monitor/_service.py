@@ -1,8 +1,10 @@
 """The monitor process around the pure cores (its command line is monitor._main's).
 
-Zenoh callbacks only put (kind, message, wall time) on a queue; one main thread
-records, scores, applies faults and answers barriers, so the order of what is
-recorded is the order of handling, and a slow plot never stalls a callback.
+Zenoh callbacks put (kind, message, key, wall time) on a queue (but for a barrier with
+nothing due, answered at once on Zenoh's thread: answer_barrier_now); one main thread
+records, scores, applies faults and answers barriers, each message by its class
+(MonitorService._HANDLERS), so the order of what is recorded is the order of handling,
+and a slow plot never stalls a callback. A restarted monitor takes up its run (_resume.py).
 
 The monitor's own bus applies no impairments: it must see the truth and every
 broadcast as sent, whatever link faults it puts on the robots.
@@ -13,12 +15,11 @@ from __future__ import annotations
 import itertools
 import logging
 import math
-import os
 import queue
 import threading
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import swarm_bus
 from swarm_bus import (
@@ -26,10 +27,11 @@ from swarm_bus import (
 )
 
 from ._checks import MonitorChecks
-from ._faults import REQUEST_BASE, UNDO, UNDO_BASE, FaultError, FaultSchedule, validate_fault
+from ._faults import REQUEST_BASE, UNDO_BASE, FaultError, FaultSchedule, validate_fault
 from ._plots import write_report_and_plots
 from ._record import RecordWriter
-from ._replay import credit_event, message_from_record, msg_record
+from ._replay import credit_event, msg_record
+from ._resume import ANSWERS_KEPT, TraceMismatch, check_same_run, resume
 from .report import RunObserver, with_verdict
 
 log = logging.getLogger("monitor")
@@ -39,7 +41,6 @@ log = logging.getLogger("monitor")
 END_DRAIN_SECONDS = 0.3
 END_STATS_SECONDS = 3.0  # wall seconds, after Clock(end), to wait for the bus_stats of every process still alive
 SUPERVISOR_GRACE_SECONDS = 1.0  # a fault waits this long for the supervisor's liveliness, then fails
-ANSWERS_KEPT = 8  # barrier answers kept for a world that repeats a tick (resumed from a checkpoint)
 # `swarm up` writes its topology to the run folder's run.json (deploy/_runs.py); only in this
 # one (deploy/_up.py: --router, or router faults in the scenario) is the router its supervisor's child
 ROUTER_PROCESS_TOPOLOGY = "router process"
@@ -48,9 +49,11 @@ ROUTER_PROCESS_TOPOLOGY = "router process"
 from swarm_bus import BARRIER_STRIDE  # noqa: E402 (the world caps acks with it too)
 
 
-class TraceMismatch(Exception):
-    """The run folder's trace was written by another swarm or for another scenario: appending to
-    it would mix two runs (issue 18: a second `swarm up` into a used folder)."""
+class Liveliness(NamedTuple):
+    """A process's liveliness token appeared or went (Bus.watch_alive), as a queued message."""
+
+    name: str
+    alive: bool
 
 
 class MonitorService:
@@ -93,7 +96,7 @@ class MonitorService:
         self._self_kill: tuple[int, list] | None = None  # (tick, ProcessControls) of a monitor-kill being applied
         self.digest = swarm_bus.scenario_digest(scenario)
         try:
-            self._check_same_run(self.writer.previous)
+            check_same_run(self.writer.previous, self.swarm_id, self.digest, self.out / "trace.rec")
         except TraceMismatch:
             self.writer.close()
             raise
@@ -105,76 +108,7 @@ class MonitorService:
         self._schedule_lock = threading.RLock()
         self._order_lock = threading.Lock()
         self._requests_queued = 0
-        self._replay(self.writer.previous)
-
-    def _check_same_run(self, previous) -> None:
-        """Resume only a trace of this swarm id and scenario (its first open record says whose it is)."""
-        opened = next((r for r in previous.records if r.get("rec") == "open"), None)
-        if opened is None:
-            return
-        theirs, digest = opened.get("swarm_id"), opened.get("scenario_digest")
-        if theirs != self.swarm_id:
-            what = f"swarm {theirs!r}"
-        elif digest is not None and digest != self.digest:
-            what = f"another scenario ({opened.get('scenario')!r}, seed {opened.get('seed')})"
-        else:
-            return
-        raise TraceMismatch(f"{self.out / 'trace.rec'} is the trace of {what}, not of swarm {self.swarm_id!r} with this "
-                            f"scenario: give the run another folder (swarm up --out, or --force to replace it)")
-
-    # --- restart: rebuild the state from what the predecessor recorded ---------
-    def _replay(self, previous) -> None:
-        last_wall, last_tick = None, -1
-        barrier_ticks: list[int] = []
-        applied_at: dict[int, list[dict]] = {}
-        for rec in previous.records:
-            kind = rec.get("rec")
-            last_wall = rec.get("wall", last_wall)
-            if kind in ("truth", "activity", "event", "process_report"):
-                msg = message_from_record(rec)
-                if isinstance(msg, Truth):
-                    self.observer.on_truth(msg, rec.get("wall"))
-                    last_tick = max(last_tick, msg.tick)
-                elif isinstance(msg, Activity):
-                    self.observer.on_activity(msg, rec.get("wall"))
-                elif isinstance(msg, Event):
-                    credit_event(self.observer, msg, rec.get("key") or "")
-                elif isinstance(msg, ProcessReport):
-                    self.observer.on_process_report(msg.to_fields())
-            elif kind == "fault":
-                entry = rec.get("fault", {})
-                if entry.get("result") != "ok" and entry.get("result") is not None:
-                    continue
-                self.observer.on_fault(entry)
-                self.schedule.note_applied(entry)
-                applied_at.setdefault(int(entry.get("tick", -1)), []).append(entry)
-                if entry.get("ident", 0) > REQUEST_BASE:
-                    self.schedule.skip_request_idents_to(entry["ident"])
-                if entry.get("duration", 0) > 0 and entry.get("kind") in UNDO:
-                    self.schedule.plan(entry, int(entry.get("tick", 0)))  # re-schedules the undo
-                self.last_barrier = max(self.last_barrier, int(entry.get("tick", -1)))
-            elif kind == "alive":
-                self.observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), rec.get("wall"))
-            elif kind == "gap":
-                self.observer.on_gap(rec)
-            elif kind == "barrier":
-                if not rec.get("repeat"):
-                    barrier_ticks.append(int(rec.get("tick", -1)))
-                self.last_barrier = max(self.last_barrier, int(rec.get("tick", -1)))
-                self.observer.world_tick = max(self.observer.world_tick, self.last_barrier)
-        self.observer.suspicions.new_episodes()  # recorded by the predecessor already
-        for t in sorted(set(barrier_ticks))[-ANSWERS_KEPT:]:
-            self.answers[t] = applied_at.get(t, [])
-        if previous.records:
-            self.restarted = True
-            gap = {"rec": "gap", "wall": self.wall(), "after_wall": last_wall, "after_tick": last_tick,
-                   "resumed_wall": self.wall(), "torn_bytes": previous.torn_tail_bytes,
-                   "records_before": len(previous.records)}
-            self.writer.append(gap)
-            self.observer.on_gap(gap)
-        self.writer.append({"rec": "open", "wall": self.wall(), "pid": os.getpid(), "swarm_id": self.swarm_id,
-                            "scenario": self.scenario.name, "seed": self.scenario.seed, "mode": self.scenario.mode,
-                            "scenario_digest": self.digest, "restart": self.restarted})
+        resume(self, self.writer.previous)
 
     # --- bus wiring: callbacks only enqueue -------------------------------
     def attach(self, bus: Bus) -> None:
@@ -232,7 +166,7 @@ class MonitorService:
 
         def on_alive(name: str, alive: bool) -> None:
             self.note_alive(name, alive)
-            put(("alive", (name, alive), "", self.wall()))
+            put(("alive", Liveliness(name, alive), "", self.wall()))
 
         bus.watch_alive(on_alive)
         bus.declare_alive("monitor")
@@ -340,79 +274,91 @@ class MonitorService:
         return True
 
     def handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
+        """One item of the queue, on the main thread: by the class of its message (_HANDLERS)."""
         if kind == "barrier_answered":  # answered on Zenoh's thread: recorded here, in queue order
             self.observer.on_clock(msg.tick, msg.phase, wall)
             self.writer.append({"rec": "barrier", "wall": wall, "tick": msg.tick})
             self.barriers_answered += 1
             return
-        if kind == "fault_request":
-            try:
-                with self._schedule_lock:
-                    self._handle(kind, msg, key, wall)
-            finally:
-                with self._order_lock:
-                    self._requests_queued = max(0, self._requests_queued - 1)
-            return
-        self._handle(kind, msg, key, wall)
+        handler = self._HANDLERS.get(type(msg))
+        if handler is not None:
+            handler(self, msg, key, wall)
 
-    def _handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
-        if kind == "truth":
+    def _on_truth(self, msg: Truth, key: str, wall: float) -> None:
+        self.writer.append(msg_record(msg, key, wall))
+        self.observer.on_truth(msg, wall)
+        if self.scenario.mode == "realtime":
+            self.apply_due(msg.tick, barrier=False)
+        self._go_down_if_due(msg.tick)
+
+    def _on_activity(self, msg: Activity, key: str, wall: float) -> None:
+        self.writer.append(msg_record(msg, key, wall))
+        self.observer.on_activity(msg, wall)
+        for ep in self.observer.suspicions.new_episodes():
+            self._record_suspicion(ep, wall)
+
+    def _on_clock(self, msg: ClockMessage, key: str, wall: float) -> None:
+        self.observer.on_clock(msg.tick, msg.phase, wall)
+        if msg.phase == "barrier":
+            self.on_barrier(msg.tick, wall)
+        elif msg.phase == "end":
             self.writer.append(msg_record(msg, key, wall))
-            self.observer.on_truth(msg, wall)
-            if self.scenario.mode == "realtime":
-                self.apply_due(msg.tick, barrier=False)
             self._go_down_if_due(msg.tick)
-        elif kind == "activity":
-            self.writer.append(msg_record(msg, key, wall))
-            self.observer.on_activity(msg, wall)
-            for ep in self.observer.suspicions.new_episodes():
-                self._record_suspicion(ep, wall)
-        elif kind == "clock":
-            self.observer.on_clock(msg.tick, msg.phase, wall)
-            if msg.phase == "barrier":
-                self.on_barrier(msg.tick, wall)
-            elif msg.phase == "end":
-                self.writer.append(msg_record(msg, key, wall))
-                self._go_down_if_due(msg.tick)
-                self.stop_reason = "end"
-        elif kind == "event":
-            self.writer.append(msg_record(msg, key, wall))
-            credit_event(self.observer, msg, key)
-        elif kind in ("sensors", "command"):
-            self.writer.append(msg_record(msg, key, wall))  # input to no score: for replay and viewers
-        elif kind == "process_report":
-            self.writer.append(msg_record(msg, key, wall))
-            self.observer.on_process_report(msg.to_fields())
-        elif kind == "fault_request":
-            self.writer.append(dict(msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
-            # lockstep: due at once, so applied at the first barrier the world holds (the one promised
-            # in the latest answer's next_barrier, or any earlier one)
-            # (or the tick after the latest truth, when the world runs inside a stride)
-            lockstep = self.scenario.mode == "lockstep"
-            now = max(self.last_barrier, self.observer.last_tick) + 1 if lockstep else max(self.observer.last_tick, 0)
-            # `swarm fault` waits for the answer to its request: it knows it by its envelope (src, seq)
-            asked = {"request": msg.to_fields(), "request_src": msg.src, "request_seq": msg.seq}
-            try:
-                checked = validate_fault(msg, self.schedule.robot_ids, "fault request", self.schedule.bodies)
-            except FaultError as e:
-                self.invalid_requests += 1
-                self._event("fault_rejected", str(e), level="warning", fields=dict(asked, code="invalid"))
-                return
-            why = self._no_carrier(checked)
-            if why:  # valid, but nobody could carry it out: not scheduled, nothing changed
-                self.invalid_requests += 1
-                self._event("fault_rejected", why, level="warning", fields=dict(asked, code="no_carrier"))
-                return
-            f = self.schedule.add(msg, now_tick=now)
-            self._event("fault_accepted", f"{f['kind']} {f['target']} at {f['at']}", fields=dict(asked, fault=f))
-            if lockstep:
-                self._revise_promise(math.ceil(f["at"]))
-            if self.scenario.mode == "realtime":
-                self.apply_due(max(self.observer.last_tick, 0), barrier=False)
-        elif kind == "alive":
-            name, alive = msg
-            self.writer.append({"rec": "alive", "wall": wall, "process": name, "alive": alive, "tick": self.observer.last_tick})
-            self.observer.on_liveliness(name, alive, wall)
+            self.stop_reason = "end"
+
+    def _on_event(self, msg: Event, key: str, wall: float) -> None:
+        self.writer.append(msg_record(msg, key, wall))
+        credit_event(self.observer, msg, key)
+
+    def _on_io(self, msg: Sensors | Command, key: str, wall: float) -> None:
+        self.writer.append(msg_record(msg, key, wall))  # input to no score: for replay and viewers
+
+    def _on_process_report(self, msg: ProcessReport, key: str, wall: float) -> None:
+        self.writer.append(msg_record(msg, key, wall))
+        self.observer.on_process_report(msg.to_fields())
+
+    def _on_fault_request(self, msg: Fault, key: str, wall: float) -> None:
+        try:
+            with self._schedule_lock:
+                self._schedule_request(msg, key, wall)
+        finally:
+            with self._order_lock:
+                self._requests_queued = max(0, self._requests_queued - 1)
+
+    def _schedule_request(self, msg: Fault, key: str, wall: float) -> None:
+        self.writer.append(dict(msg_record(msg, key, wall), rec="fault_request"))  # "fault" = an applied one
+        # lockstep: due at once, so applied at the first barrier the world holds (the one promised
+        # in the latest answer's next_barrier, or any earlier one)
+        # (or the tick after the latest truth, when the world runs inside a stride)
+        lockstep = self.scenario.mode == "lockstep"
+        now = max(self.last_barrier, self.observer.last_tick) + 1 if lockstep else max(self.observer.last_tick, 0)
+        # `swarm fault` waits for the answer to its request: it knows it by its envelope (src, seq)
+        asked = {"request": msg.to_fields(), "request_src": msg.src, "request_seq": msg.seq}
+        try:
+            checked = validate_fault(msg, self.schedule.robot_ids, "fault request", self.schedule.bodies)
+        except FaultError as e:
+            self.invalid_requests += 1
+            self._event("fault_rejected", str(e), level="warning", fields=dict(asked, code="invalid"))
+            return
+        why = self._no_carrier(checked)
+        if why:  # valid, but nobody could carry it out: not scheduled, nothing changed
+            self.invalid_requests += 1
+            self._event("fault_rejected", why, level="warning", fields=dict(asked, code="no_carrier"))
+            return
+        f = self.schedule.add(msg, now_tick=now)
+        self._event("fault_accepted", f"{f['kind']} {f['target']} at {f['at']}", fields=dict(asked, fault=f))
+        if lockstep:
+            self._revise_promise(math.ceil(f["at"]))
+        if self.scenario.mode == "realtime":
+            self.apply_due(max(self.observer.last_tick, 0), barrier=False)
+
+    def _on_alive(self, msg: Liveliness, key: str, wall: float) -> None:
+        self.writer.append({"rec": "alive", "wall": wall, "process": msg.name, "alive": msg.alive, "tick": self.observer.last_tick})
+        self.observer.on_liveliness(msg.name, msg.alive, wall)
+
+    # what the main thread does with each class of message it takes from the queue
+    _HANDLERS = {Truth: _on_truth, Activity: _on_activity, ClockMessage: _on_clock, Event: _on_event, Sensors: _on_io,
+                 Command: _on_io, ProcessReport: _on_process_report, Fault: _on_fault_request, Liveliness: _on_alive}
 
     def _no_carrier(self, f: dict) -> str:
         """Why a run-time fault could not be carried out at all (a process fault whose

@@ -1,7 +1,8 @@
 """Plot helpers: the dead windows from the truth, the fault windows (closed by their undo, or by a
 separately scheduled restart/heal), and the plots written from a small observed run."""
 
-from monitor._plots import dead_windows, fault_windows, write_plots
+from monitor._plot_kit import dead_windows, fault_windows
+from monitor._plots import write_plots
 from monitor.report import RunObserver
 from swarm_bus import Activity, Truth, parse_scenario
 
