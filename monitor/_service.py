@@ -221,11 +221,18 @@ class MonitorService:
         start = time.monotonic()
         until = start + (self.end_drain if ended else 0.0)
         stats_until = start + (END_STATS_SECONDS if ended else 0.0)
+        # once the drain's time is up, what is queued then and no more: a swarm still
+        # broadcasting (a SIGTERM mid-run) kept a drain that followed arrivals going forever
+        backlog = None
         while True:
             now = time.monotonic()
             if now >= until and now < stats_until and not self._counters_missing():
                 stats_until = now
             left = max(until, stats_until) - now
+            if left <= 0:
+                backlog = self.queue.qsize() if backlog is None else backlog - 1
+                if backlog <= 0:
+                    break
             try:
                 item = self.queue.get(timeout=min(left, 0.05)) if left > 0 else self.queue.get_nowait()
             except queue.Empty:
