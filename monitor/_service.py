@@ -23,7 +23,8 @@ from typing import Any, NamedTuple
 
 import swarm_bus
 from swarm_bus import (
-    Activity, BarrierAck, Bus, ClockMessage, Command, Event, Fault, MonitorStatus, ProcessReport, Sensors, Truth, keys,
+    Activity, BarrierAck, Bus, ClockMessage, Command, Event, Fault, ImpairmentControl, MonitorStatus, ProcessControl, ProcessReport,
+    Sensors, Truth, WorldControl, keys,
 )
 
 from ._checks import MonitorChecks
@@ -135,6 +136,10 @@ class MonitorService:
                 self._requests_queued += 1
                 put(("fault_request", msg, key, self.wall()))
 
+        # declared now, not by the first barrier ack on Zenoh's thread: a declaration inside a callback can deadlock zenoh
+        bus.declare_publishers([(keys.barrier_ack(sid), BarrierAck.KIND), (keys.impairment(sid), ImpairmentControl.KIND),
+                                (keys.world_control(sid), WorldControl.KIND), (keys.supervisor_control(sid), ProcessControl.KIND),
+                                (keys.monitor_status(sid), MonitorStatus.KIND), (keys.event(sid, "monitor"), Event.KIND)])
         ck = self.checks
         bus.subscribe(keys.truth(sid), on("truth"), expect=Truth, check=ck.truth)
         bus.subscribe(keys.clock(sid), on_clock, expect=ClockMessage, check=ck.clock)
@@ -221,8 +226,7 @@ class MonitorService:
         start = time.monotonic()
         until = start + (self.end_drain if ended else 0.0)
         stats_until = start + (END_STATS_SECONDS if ended else 0.0)
-        # once the drain's time is up, what is queued then and no more: a swarm still
-        # broadcasting (a SIGTERM mid-run) kept a drain that followed arrivals going forever
+        # once its time is up, the drain handles what is queued then: a swarm still broadcasting must not keep it going
         backlog = None
         while True:
             now = time.monotonic()

@@ -3,7 +3,7 @@ every class the monitor subscribes to has its handler, and a message goes to it 
 queue item's label says."""
 
 from monitor._service import Liveliness, MonitorService
-from swarm_bus import Truth, parse_scenario
+from swarm_bus import ClockMessage, Truth, keys, parse_scenario
 
 
 class RecordingBus:
@@ -11,6 +11,16 @@ class RecordingBus:
 
     def __init__(self):
         self.expects = set()
+        self.declared = set()
+
+    def declare_publishers(self, keys_and_kinds):
+        self.declared |= {key for key, _ in keys_and_kinds}
+
+    def refusal_report(self, now, force=False):
+        return None
+
+    def publish(self, key, msg):
+        assert key in self.declared, f"{key} published before it was declared"
 
     def subscribe(self, key, handler, expect=None, **kw):
         self.expects.add(expect)
@@ -57,5 +67,20 @@ def test_a_message_is_handled_by_its_class(tmp_path):
 
         recs = [r["rec"] for r in read_records(tmp_path / "trace.rec")]
         assert "truth" in recs and "alive" in recs
+    finally:
+        svc.writer.close()
+
+
+def test_every_key_the_monitor_publishes_on_is_declared_when_it_attaches(tmp_path):
+    """Declared up front: none is declared later on Zenoh's thread (the first barrier answer)."""
+    svc = service(tmp_path)
+    bus = RecordingBus()
+    try:
+        svc.attach(bus)
+        assert {keys.barrier_ack("s1"), keys.impairment("s1"), keys.world_control("s1"), keys.supervisor_control("s1"),
+                keys.monitor_status("s1"), keys.event("s1", "monitor")} <= bus.declared
+        svc.publish_status()
+        svc.record_refusals()
+        assert svc.answer_barrier_now(ClockMessage(tick=0, time=0.0, phase="barrier"), "clock")
     finally:
         svc.writer.close()
