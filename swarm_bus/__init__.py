@@ -74,7 +74,7 @@ from ._messages import (
 from ._messages import _enc_hook as enc_hook
 from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_fault,
                         parse_scenario, parse_set, scenario_json_schema)
-from ._scenario import _convert as checked_convert
+from ._explain import checked_convert
 from ._scenario import add_scenario_dir, find_scenario, scenario_digest, shipped_scenarios
 from ._schema_doc import markdown_table as scenario_markdown_table
 from ._plugins import PluginError

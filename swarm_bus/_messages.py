@@ -20,17 +20,19 @@ import math
 from typing import Annotated, Any, ClassVar, Literal, Union
 
 import msgspec
-from msgspec import Meta, field
+from msgspec import UNSET, Meta, field
+
+from ._fields import MAX_COORD, MAX_DEGRADE, MAX_SPEED, MAX_TURN_RATE, Burst, DegradeParams, Probability
+from ._fields import dict_of, integer, list_of, number, optional, point, string
+from ._explain import explain, path_text
 
 SCHEMA_VERSION = 1
 RING_SECTORS = 16
-MAX_COORD = 1e7  # far beyond any arena; a position past it is a corrupt message
 PLAIN_DEPTH = 8  # how deep free-form data may nest
 # Receivers' bounds (docs/protocol.md, "Receiver checks"):
 MAX_PAYLOAD = 1 << 20  # bytes; a sample above it is dropped before it is decoded
 TICK_WINDOW = 5  # ticks: a tick further ahead of the receiver's own is refused, never "latest wins"
 INCARNATION_STEP = 2  # an incarnation may rise by at most this much from the last one heard
-MAX_DEGRADE = 1e6  # a degrade value (speed, range, strength...) above it is refused
 BARRIER_STRIDE = 10  # ticks: BarrierAck.next_barrier lies at most this far past the acked tick
 
 
@@ -49,35 +51,7 @@ class SchemaVersionError(InvalidMessage):
         self.got = got
 
 
-# --- field types -----------------------------------------------------------
-# Annotated types carry the ranges; msgspec enforces them while decoding. A bool is
-# never accepted for an int or a float; an int is accepted (as a float) for a float.
-def number(lo: float = -MAX_COORD, hi: float = MAX_COORD) -> Any:
-    """A finite float within [lo, hi] (the bounds are what rejects NaN and inf)."""
-    return Annotated[float, Meta(ge=lo, le=hi)]
-
-
-def integer(lo: int = 0, hi: int = 2**62) -> Any:
-    return Annotated[int, Meta(ge=lo, le=hi)]
-
-
-def string(max_len: int = 256) -> Any:
-    return Annotated[str, Meta(max_length=max_len)]
-
-
-def list_of(item: Any, max_len: int = 100_000) -> Any:
-    return Annotated[list[item], Meta(max_length=max_len)]
-
-
-def dict_of(value: Any, max_len: int = 10_000) -> Any:
-    return Annotated[dict[str, value], Meta(max_length=max_len)]
-
-
-def point(dims: int = 2) -> Any:
-    """[x, y] (or dims numbers), each finite and within +-MAX_COORD."""
-    return Annotated[list[number()], Meta(min_length=dims, max_length=dims)]
-
-
+# --- field types (swarm_bus._fields: the same vocabulary as the scenario file's) ---
 ID = string(64)
 HeardTick = tuple[ID, integer()]  # [robot id, tick]
 Point = point(2)
@@ -129,45 +103,24 @@ class _Typed(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
     pass
 
 
-Degree = number(0, MAX_DEGRADE)
-Probability = number(0, 1)
 Ticks = number(0, 1e6)  # ticks in lockstep, seconds in realtime
-
-
-class BurstParams(_Typed):
-    p_enter: Probability
-    p_exit: Probability
-    loss_bad: Probability = 1.0
-    loss_good: Probability = 0.0
-
-
-class DegradeParams(_Typed):
-    """WorldControl(degrade).params, and the degrade fields of FaultParams."""
-
-    max_speed: Degree | None = None
-    max_turn_rate: Degree | None = None
-    push_strength: Degree | None = None
-    sensing_range: Degree | None = None
-    sensor_noise_range: Degree | None = None
-    sensor_miss_probability: Probability | None = None
-    stuck: bool | None = None
 
 
 class FaultParams(DegradeParams):
     """Fault.params / ProcessControl.params: every parameter of every fault kind (monitor/_faults.py
     checks which ones a kind takes)."""
 
-    probability: Probability | None = None
-    burst: BurstParams | None = None
-    dst: Annotated[list[ID], Meta(max_length=10_000)] | string(10_000) | None = None
-    latency: Ticks | None = None
-    jitter: Ticks | None = None
-    groups: Annotated[list[Annotated[list[ID], Meta(max_length=10_000)] | string(10_000)], Meta(max_length=1000)] | None = None
-    oneway: bool | None = None
-    body: string(64) | None = None
-    controller: string(256) | None = None
-    policy: string(1024) | None = None
-    restart_after: Ticks | None = None
+    probability: optional(Probability) = UNSET
+    burst: optional(Burst) = UNSET
+    dst: optional(Annotated[list[ID], Meta(max_length=10_000)] | string(10_000)) = UNSET
+    latency: optional(Ticks) = UNSET
+    jitter: optional(Ticks) = UNSET
+    groups: optional(Annotated[list[Annotated[list[ID], Meta(max_length=10_000)] | string(10_000)], Meta(max_length=1000)]) = UNSET
+    oneway: optional(bool) = UNSET
+    body: optional(string(64)) = UNSET
+    controller: optional(string(256)) = UNSET
+    policy: optional(string(1024)) = UNSET
+    restart_after: optional(Ticks) = UNSET
 
 
 class AppliedFault(_Typed):
@@ -199,7 +152,7 @@ class ImpairmentRuleSpec(_Typed):
     dst: Patterns | None = None
     key: string(512) = "*"
     loss: Probability = 0.0
-    burst: BurstParams | None = None
+    burst: Burst | None = None
     latency: Ticks = 0.0
     jitter: Ticks = 0.0
     duplicate: Probability = 0.0
@@ -307,8 +260,8 @@ class Command(Message, tag="command"):
     KIND: ClassVar[str] = "command"
     robot: ID
     tick: integer()
-    speed: number(-1e6, 1e6) = 0.0  # distance per tick, clipped by the world to the body's limit
-    turn_rate: number(-1e3, 1e3) = 0.0  # radians per tick, counter-clockwise positive, clipped likewise
+    speed: number(-MAX_SPEED, MAX_SPEED) = 0.0  # distance per tick, clipped by the world to the body's limit
+    turn_rate: number(-MAX_TURN_RATE, MAX_TURN_RATE) = 0.0  # radians per tick, counter-clockwise positive, clipped likewise
     box_action: Literal[BOX_ACTIONS] = "none"  # type: ignore[valid-type]
     # Lockstep: seq of the last Activity this robot published before this command (0: none, or a
     # driver that does not say). The world lists it in the next Sensors.activity_seqs: what was
@@ -587,7 +540,7 @@ def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None
         if narrow is not None:
             # The same explanation as without the narrow view: another kind is "expected <kind>".
             raise _narrow_refusal(data, expect, e) from None  # type: ignore[arg-type]
-        raise _explain(data, e) from None
+        raise _refusal(data, e) from None
     cls = msg.__class__
     if msg.v is _UNREAD_VERSION:
         raise SchemaVersionError(cls.KIND, None)
@@ -597,10 +550,11 @@ def decode(data: bytes, expect: type[Message] | tuple[type[Message], ...] | None
     typed = _TYPED_FIELDS.get(cls)
     if typed is not None:
         for name, schema in typed:
+            value = getattr(msg, name)
             try:
-                msgspec.convert(getattr(msg, name), schema)
+                msgspec.convert(value, schema)
             except msgspec.ValidationError as e:
-                raise InvalidMessage(cls.KIND, f"field {name!r}: {_lower(str(e))}") from None
+                raise _field_refusal(cls.KIND, [name], e, schema, value) from None
     plain = _PLAIN_FIELDS.get(cls)
     if plain is not None:
         for name in plain:
@@ -616,7 +570,7 @@ def _narrow_refusal(data: bytes, expect: type[Message], error: Exception) -> Inv
     try:
         other = _decoder.decode(data)
     except Exception as e:
-        return _explain(data, e)
+        return _refusal(data, e)
     if other.__class__.KIND == expect.KIND:  # valid in full but not in the view: cannot happen, say so
         return InvalidMessage(expect.KIND, f"{type(error).__name__}: {error}")
     return InvalidMessage(other.__class__.KIND, f"expected {expect.KIND}")
@@ -627,16 +581,16 @@ def _lower(text: str) -> str:
 
 
 # --- explaining a rejection (the cold path) ----------------------------------
-def _explain(data: bytes, error: Exception) -> InvalidMessage:
+def _refusal(data: bytes, error: Exception) -> InvalidMessage:
     """The InvalidMessage for `data`, which the typed decoder rejected with `error`:
     which kind it claimed, and which field failed how."""
     try:
-        return _explain_unsafe(data, error)
+        return _refusal_unsafe(data, error)
     except Exception as e:  # never anything but InvalidMessage out of decode
         return InvalidMessage("unknown", f"{error} ({type(e).__name__} while explaining)")
 
 
-def _explain_unsafe(data: bytes, error: Exception) -> InvalidMessage:
+def _refusal_unsafe(data: bytes, error: Exception) -> InvalidMessage:
     try:
         raw = _untyped.decode(data)
     except Exception as e:
@@ -650,70 +604,17 @@ def _explain_unsafe(data: bytes, error: Exception) -> InvalidMessage:
     version = raw.get("v")
     if type(version) is not int or version != SCHEMA_VERSION:
         return SchemaVersionError(kind, version)
-    text = str(error)
     if not isinstance(error, msgspec.ValidationError):
-        return InvalidMessage(kind, f"{type(error).__name__}: {text}")
-    detail, _, path = text.partition(" - at `")
-    path = path.rstrip("`")
-    if detail.startswith("Object missing required field `"):
-        detail = "missing field '" + detail[len("Object missing required field `"):].rstrip("`") + "'"
-    else:
-        detail = detail[:1].lower() + detail[1:]
-    if not path:
-        return InvalidMessage(kind, detail)
-    if path.startswith("`key` in `"):  # a map key: "`key` in `$.a.b"
-        path = path[len("`key` in `"):]
-        detail = f"map key: {detail}"
-    where = path[2:] if path.startswith("$.") else path
-    value = _at(raw, where)
-    if type(value) is float and not math.isfinite(value):
-        detail = f"{value} is not finite"
-    elif type(value) in (int, float) and detail.startswith("expected `"):
-        detail = f"{value!r} is outside: {detail}"
-    elif type(value) is str and detail.startswith("invalid enum value"):
-        allowed = _allowed_values(cls, where)
-        if allowed:
-            detail = f"{value!r} is not one of {allowed}"
-    # where: 'tick', 'pose[1]', 'box.end', 'completed[0]', 'activity_seqs[...]' (a map value)
-    return InvalidMessage(kind, f"field {where!r}: {detail}")
+        return InvalidMessage(kind, f"{type(error).__name__}: {error}")
+    return _field_refusal(kind, [], error, cls, raw)
 
 
-def _steps(where: str) -> list:
-    """'a[0].b[...]' -> ['a', 0, 'b', ...]; [...] (a map value msgspec does not name) is Ellipsis."""
-    out: list = []
-    for part in where.replace("[", ".[").split("."):
-        if not part:
-            continue
-        if part.startswith("["):
-            inner = part[1:-1]
-            out.append(Ellipsis if inner == "..." else int(inner))
-        else:
-            out.append(part)
-    return out
-
-
-def _at(raw: Any, where: str) -> Any:
-    """The value at a msgspec error path in the undecoded message, or None."""
+def _field_refusal(kind: str, prefix: list, error: msgspec.ValidationError, root: Any, raw: Any) -> InvalidMessage:
+    """The field and what is wrong with it, as the scenario's checks say it (swarm_bus._explain)."""
     try:
-        for step in _steps(where):
-            if step is Ellipsis:
-                return None
-            raw = raw[step]
-        return raw
-    except (LookupError, TypeError, ValueError):
-        return None
-
-
-def _allowed_values(cls: type, where: str) -> tuple | None:
-    """The Literal values allowed at a path of `cls` (for the error message), if any."""
-    info: Any = msgspec.inspect.type_info(cls)
-    for step in _steps(where):
-        while isinstance(info, msgspec.inspect.UnionType):
-            info = next(t for t in info.types if not isinstance(t, msgspec.inspect.NoneType))
-        if isinstance(info, msgspec.inspect.StructType):
-            info = next(f.type for f in info.fields if f.name == step)
-        elif isinstance(info, (msgspec.inspect.ListType, msgspec.inspect.DictType)):
-            info = info.item_type if isinstance(info, msgspec.inspect.ListType) else info.value_type
-        else:
-            return None
-    return tuple(info.values) if isinstance(info, msgspec.inspect.LiteralType) else None
+        steps, detail = explain(error, root, raw)
+    except Exception as e:  # never anything but InvalidMessage out of decode
+        return InvalidMessage(kind, f"{error} ({type(e).__name__} while explaining)")
+    steps = prefix + steps
+    # where: 'tick', 'pose[1]', 'box.end', 'completed[0].finished', 'activity_seqs[...]' (a map value)
+    return InvalidMessage(kind, f"field {path_text(steps)!r}: {detail}" if steps else detail)

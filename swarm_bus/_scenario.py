@@ -22,7 +22,6 @@ from __future__ import annotations
 import copy
 import json
 import math
-import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import metadata, resources
@@ -34,6 +33,7 @@ import msgspec
 from . import _impairment
 from . import _plugins
 from . import _schema as S
+from ._explain import ScenarioError, allowed, checked_convert, path_text, steps_of
 
 # Shipped scenarios, found by name ("cmommt-paper"): package data of the package that ships them,
 # named by an entry point of SCENARIO_GROUP as "package:folder" (ours: deploy's scenarios) and read
@@ -45,159 +45,6 @@ CONTROLLERS = tuple(_plugins.SHIPPED["controller"])  # the shipped ones; _plugin
 DEFAULT_BODIES = S.DEFAULT_BODIES
 NO_ROBOTS = "no robots at all; give at least one [[robots]] group with count >= 1 or ids"
 SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults", "hosts")
-
-
-class ScenarioError(ValueError):
-    """A bad scenario: names the field and the allowed values."""
-
-    def __init__(self, field: str, message: str):
-        super().__init__(f"scenario field {field!r}: {message}")
-        self.field = field
-        self.message = message
-
-
-# --- msgspec's errors, said for people ------------------------------------------------------------
-_AT = re.compile(r"^(?P<detail>.*?)(?: - at `(?P<path>[^`]*)`)?$", re.S)
-_TYPE_NAMES = {"int": "an integer", "float": "a number", "str": "a string", "bool": "a boolean (true or false)",
-               "array": "a list", "object": "a table", "null": "nothing"}
-
-
-def _steps(path: str) -> list:
-    """'$.faults[2].params' -> ['faults', 2, 'params']."""
-    out: list = []
-    for name, index in re.findall(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]", path[1:] if path.startswith("$") else path):
-        out.append(name if name else (Ellipsis if index == "..." else int(index)))
-    return out
-
-
-def _path(steps: list) -> str:
-    s = ""
-    for st in steps:
-        s += f"[{st}]" if isinstance(st, int) else ("[...]" if st is Ellipsis else (f".{st}" if s else st))
-    return s or "(top)"
-
-
-def _members(info: Any) -> list:
-    while isinstance(info, msgspec.inspect.Metadata):  # a description wraps the type
-        info = info.type
-    if isinstance(info, msgspec.inspect.UnionType):
-        return [t for t in info.types if not isinstance(t, msgspec.inspect.NoneType)]
-    return [info]
-
-
-def _pick(info: Any, value: Any) -> Any:
-    """The member of a union that `value` was being converted to."""
-    members = _members(info)
-    if len(members) == 1 or info is None:
-        return members[0]
-    for m in members:
-        if isinstance(m, msgspec.inspect.StructType) and isinstance(value, dict):
-            tag = m.tag_field
-            if tag is None or value.get(tag) == m.tag:
-                return m
-        if isinstance(m, msgspec.inspect.ListType) and isinstance(value, list):
-            return m
-        if isinstance(m, msgspec.inspect.StrType) and isinstance(value, str):
-            return m
-    return members[0] if members else info
-
-
-def _walk(info: Any, raw: Any, steps: list) -> tuple[Any, Any]:
-    """(type info, raw value) at `steps` of an error path."""
-    for st in steps:
-        info = _pick(info, raw)
-        try:
-            raw = raw[st] if raw is not None else None
-        except (LookupError, TypeError):
-            raw = None
-        if isinstance(info, msgspec.inspect.StructType):
-            info = next((f.type for f in info.fields if f.encode_name == st), None)
-        elif isinstance(info, (msgspec.inspect.ListType, msgspec.inspect.DictType)):
-            info = info.item_type if isinstance(info, msgspec.inspect.ListType) else info.value_type
-        else:
-            return None, raw
-    return info, raw
-
-
-def _tags(info: Any) -> list:
-    return [m.tag for m in _members(info) if isinstance(m, msgspec.inspect.StructType) and m.tag is not None]
-
-
-def _allowed(values) -> str:
-    return ", ".join(repr(v) for v in values)
-
-
-def _range(info: Any) -> str:
-    lo = getattr(info, "ge", None)
-    hi = getattr(info, "le", None)
-    return f"allowed: {'-inf' if lo is None else f'{lo:g}'} to {'inf' if hi is None else f'{hi:g}'}"
-
-
-def _explain(error: msgspec.ValidationError, root: type, raw: Any, prefix: list) -> ScenarioError:
-    m = _AT.match(str(error))
-    detail, path = m.group("detail"), m.group("path") or "$"
-    steps = _steps(path)
-    where = prefix + steps
-    info, value = _walk(msgspec.inspect.type_info(root), raw, steps)
-    if detail.startswith("Object contains unknown field `"):
-        key = detail.split("`")[1]
-        struct = _pick(info, value)
-        names = sorted(f.encode_name for f in getattr(struct, "fields", ()))
-        allowed = ", ".join(names) if names else "none (this kind takes no params)"
-        return ScenarioError(_path(where + [key]), f"unknown key; allowed keys here are: {allowed}")
-    if detail.startswith("Object missing required field `"):
-        key = detail.split("`")[1]
-        structs = [m for m in _members(info) if isinstance(m, msgspec.inspect.StructType)]
-        tags = _tags(info)
-        if tags and key == structs[0].tag_field:
-            return ScenarioError(_path(where + [key]), f"is required; allowed values are {_allowed(tags)}")
-        return ScenarioError(_path(where + [key]), "is required")
-    if detail.startswith("Invalid value") and steps and isinstance(steps[-1], str):  # a union's tag
-        tags = _tags(_walk(msgspec.inspect.type_info(root), raw, steps[:-1])[0])
-        if tags:
-            return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(tags)}")
-    target = _pick(info, value) if info is not None else None
-    if isinstance(target, msgspec.inspect.LiteralType) or detail.startswith("Invalid enum value"):
-        values = getattr(target, "values", ())
-        return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(values)}")
-    got = re.match(r"Expected `([^`]*)`, got `([^`]*)`$", detail)
-    if got:
-        want = " or ".join(_TYPE_NAMES.get(t.strip(), t.strip()) for t in got.group(1).split("|"))
-        if isinstance(target, msgspec.inspect.LiteralType):
-            return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(target.values)}")
-        return ScenarioError(_path(where), f"expected {want}, got {got.group(2)} {value!r}")
-    if isinstance(value, float) and not math.isfinite(value):
-        return ScenarioError(_path(where), f"{value} is not a finite number; {_range(target)}")
-    bound = re.match(r"Expected `(int|float)` (>=|<=|>|<) (\S+)$", detail)
-    if bound:
-        side = "below the minimum" if bound.group(2).startswith(">") else "above the maximum"
-        return ScenarioError(_path(where), f"{value!r} is {side} {bound.group(3)} ({_range(target)})")
-    length = re.match(r"Expected `(str|array|object)` of length (>=|<=) (\d+)$", detail)
-    if length and where == ["robots"]:
-        return ScenarioError("robots", NO_ROBOTS)
-    if length:
-        n = int(length.group(3))
-        if length.group(1) == "str":
-            if length.group(2) == ">=":
-                return ScenarioError(_path(where), "must not be empty")
-            return ScenarioError(_path(where), f"{value!r} is {len(value)} characters long; at most {n} are allowed")
-        have = len(value) if hasattr(value, "__len__") else "?"
-        side = "at least" if length.group(2) == ">=" else "at most"
-        what = "start pose [x, y] or [x, y, heading]" if len(where) >= 2 and where[-2] == "start" else "list"
-        return ScenarioError(_path(where), f"expected a {what} of {side} {n} items, got {have}")
-    regex = re.match(r"Expected `str` matching regex '(.*)'$", detail)
-    if regex:
-        pattern = regex.group(1)
-        return ScenarioError(_path(where), f"{value!r} is not allowed: {S.PATTERN_HELP.get(pattern, 'must match ' + pattern)}")
-    return ScenarioError(_path(where), detail[:1].lower() + detail[1:])
-
-
-def _convert(raw: Any, cls: Any, prefix: list | None = None) -> Any:
-    """msgspec.convert, its error turned into a ScenarioError at `prefix` + the error's path."""
-    try:
-        return msgspec.convert(raw, cls)
-    except msgspec.ValidationError as e:
-        raise _explain(e, cls, raw, prefix or []) from None
 
 
 # --- the resolved scenario ---------------------------------------------------------------------------
@@ -320,7 +167,7 @@ def group_ids(group: dict) -> list[str]:
 # --- overrides: --set K=V ----------------------------------------------------------------------------
 def set_path(raw: dict, dotted: str, value: Any) -> None:
     """Set 'world.targets' or 'robots[0].count' in a raw scenario table (tables made as needed)."""
-    steps = _steps("." + dotted)
+    steps = steps_of("." + dotted)
     if not steps or any(st is Ellipsis for st in steps):
         raise ScenarioError(dotted or "(top)", "expected a field path like world.targets or robots[0].count")
     node: Any = raw
@@ -334,7 +181,7 @@ def set_path(raw: dict, dotted: str, value: Any) -> None:
                     raise TypeError
                 node = node.setdefault(st, [] if isinstance(nxt, int) else {})
         except (LookupError, TypeError):
-            raise ScenarioError(_path(steps[: i + 1]), "no such table or list entry to set a field in") from None
+            raise ScenarioError(path_text(steps[: i + 1]), "no such table or list entry to set a field in") from None
     last = steps[-1]
     try:
         node[last] = value
@@ -389,7 +236,7 @@ def _check_controller(where: str, name: str) -> type:
     try:
         return _plugins.controller_params_schema(name)
     except KeyError:
-        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {_allowed(_plugins.controller_names())}, "
+        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {allowed(_plugins.controller_names())}, "
                                    f"or a 'package.module:factory'") from None
     except _plugins.PluginError as e:
         raise ScenarioError(where, str(e)) from None
@@ -400,19 +247,19 @@ def _check_controller(where: str, name: str) -> type:
 def _convert_params(where: list, kind: str, name: str, params: dict, schema: type) -> None:
     """A plugin's parameters against its schema; the error names the field and the plugin."""
     try:
-        _convert(params, schema, where)
+        checked_convert(params, schema, where)
     except ScenarioError as e:
         raise ScenarioError(e.field, f"{str(e).split(': ', 1)[1]} (a parameter of {kind} {name!r})") from None
 
 
 def _check_params(where: list, controller: str, params: dict, policy: str = "") -> None:
-    schema = _check_controller(_path(where[:-1] + ["controller"]) if where[-1] == "controller_params" else _path(where), controller)
+    schema = _check_controller(path_text(where[:-1] + ["controller"]) if where[-1] == "controller_params" else path_text(where), controller)
     _convert_params(where, "controller", controller, params, schema)
     given = params.get("policy")
     if isinstance(given, str):
-        _check_policy(_path(where + ["policy"]), given)
+        _check_policy(path_text(where + ["policy"]), given)
     if policy and "policy" not in {f.name for f in msgspec.structs.fields(schema)}:
-        raise ScenarioError(_path(where[:-1] + ["policy"]), f"controller {controller!r} reads no policy file "
+        raise ScenarioError(path_text(where[:-1] + ["policy"]), f"controller {controller!r} reads no policy file "
                             f"(its parameters have no 'policy'), got {policy!r}")
 
 
@@ -427,8 +274,8 @@ def _mission_of(where: str, controller: str, mission: str) -> str:
 
 
 def _check_mission(where: list, controller: str, mission: str, params: dict) -> None:
-    name = _mission_of(_path(where + ["controller"]), controller, mission)
-    field_name = _path(where + ["mission"]) if mission else _path(where + ["controller"])
+    name = _mission_of(path_text(where + ["controller"]), controller, mission)
+    field_name = path_text(where + ["mission"]) if mission else path_text(where + ["controller"])
     try:
         plugin = _plugins.load("mission", name)
     except _plugins.PluginError as e:
@@ -462,7 +309,7 @@ def _check_rules(spec: S.ScenarioFile) -> None:
             seen[rid] = i
         robot_ids.extend(ids)
         if g.body not in bodies:
-            raise ScenarioError(f"robots[{i}].body", f"unknown body {g.body!r}; allowed values are {_allowed(sorted(bodies))}")
+            raise ScenarioError(f"robots[{i}].body", f"unknown body {g.body!r}; allowed values are {allowed(sorted(bodies))}")
         _check_controller(f"robots[{i}].controller", g.controller)
         _check_policy(f"robots[{i}].policy", g.policy)
         merged = {**spec.controllers.get(g.controller, {}), **g.controller_params}
@@ -620,7 +467,7 @@ def check_fault(where: str, f: Any, robot_ids: list[str], bodies: set[str], tick
         if p.body is unset and p.controller is unset:
             raise ScenarioError(f"{where}.params", "replace needs a body and/or a controller")
         if p.body is not unset and p.body not in bodies:
-            raise ScenarioError(f"{where}.params.body", f"unknown body {p.body!r}; allowed values are {_allowed(sorted(bodies))}")
+            raise ScenarioError(f"{where}.params.body", f"unknown body {p.body!r}; allowed values are {allowed(sorted(bodies))}")
         if p.controller is not unset:
             _check_controller(f"{where}.params.controller", p.controller)
             _check_params([where, "params"], p.controller, dict((controllers or {}).get(p.controller, {})))
@@ -652,8 +499,8 @@ def parse_fault(raw: Any, robot_ids: list[str], where: str = "fault", bodies: se
                 ticks: int | None = None, controllers: dict | None = None) -> Any:
     """One fault table (a scenario entry or a run-time request's fields) as its typed Struct,
     checked by the schema and then by check_fault; ScenarioError names the field."""
-    prefix = _steps("." + where) if where else []
-    f = _convert(raw, S.AnyFault, prefix)
+    prefix = steps_of("." + where) if where else []
+    f = checked_convert(raw, S.AnyFault, prefix)
     check_fault(where, f, robot_ids, set(DEFAULT_BODIES) if bodies is None else set(bodies), ticks, controllers)
     return f
 
@@ -669,23 +516,28 @@ def validate(raw: Any) -> S.ScenarioFile:
         # built-in body types are merged under the file's; name the body in any error
         merged = {}
         for name, params in bodies.items():
-            _convert(name, S.Chunk, ["bodies", name])
+            checked_convert(name, S.Chunk, ["bodies", name])
             if not isinstance(params, dict):
                 raise ScenarioError(f"bodies.{name}", f"expected a table, got {type(params).__name__}")
             merged[name] = {**DEFAULT_BODIES.get(name, {}), **params}
-            _convert(merged[name], S.Body, ["bodies", name])
+            checked_convert(merged[name], S.Body, ["bodies", name])
         raw["bodies"] = merged
     hosts = raw.get("hosts")
     if isinstance(hosts, dict):  # a host name is a key chunk (its node's principal and keys): name the host
         for name, table in hosts.items():
-            _convert(name, S.Chunk, ["hosts", name])
-            _convert(table, S.Host, ["hosts", name])  # msgspec would say hosts[...] of an error inside
+            checked_convert(name, S.Chunk, ["hosts", name])
+            checked_convert(table, S.Host, ["hosts", name])  # msgspec would say hosts[...] of an error inside
     controllers = raw.get("controllers")
     if isinstance(controllers, dict):
         for name, params in controllers.items():
             if not isinstance(params, dict):
                 raise ScenarioError(f"controllers.{name}", f"expected a table of parameters, got {type(params).__name__}")
-    spec = _convert(raw, S.ScenarioFile)
+    try:
+        spec = checked_convert(raw, S.ScenarioFile)
+    except ScenarioError as e:
+        if e.field == "robots" and e.message.startswith("expected a list of at least"):
+            raise ScenarioError("robots", NO_ROBOTS) from None
+        raise
     _check_rules(spec)
     return spec
 

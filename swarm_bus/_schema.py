@@ -25,9 +25,11 @@ from typing import Annotated, Any, Literal, Union
 import msgspec
 from msgspec import UNSET, Meta, UnsetType, field
 
+from . import _fields
 from . import _impairment
 from . import _keys
 from . import _messages as wire
+from ._fields import NAME_PATTERN, PATTERN_HELP, Burst, DegradeParams, Probability, Table, described, integer, number, string
 
 
 # --- limits from the wire format ---------------------------------------------
@@ -61,8 +63,6 @@ MAX_TARGETS = _max_length(wire.Truth, "targets")
 MAX_ROBOTS = _max_length(wire.Sensors, "activity_seqs")  # Sensors lists every robot's last activity seq
 MAX_THRESHOLD = _upper(wire.Activity, "threshold")
 MAX_FAULT_TARGET = _max_length(wire.Fault, "target")
-MAX_DEGRADE_SPEED = _upper(wire.FaultParams, "max_speed")  # what a degrade may ask for on the wire
-MAX_DEGRADE_RANGE = _upper(wire.FaultParams, "sensing_range")
 MAX_DEGRADE = _upper(wire.FaultParams, "push_strength")
 POLICY_LENGTH = _max_length(wire.FaultParams, "policy")
 MAX_PARTITION_GROUPS = _max_length(wire.FaultParams, "groups")
@@ -70,105 +70,66 @@ MAX_PAYLOAD = wire.MAX_PAYLOAD  # bytes: receivers drop a bigger sample unread
 # Robots are placed inside the arena; odometry noise and offsets to what they see must
 # stay on the wire too, hence half the coordinate bound.
 MAX_ARENA_RADIUS = MAX_COORD / 2
-# Noise std at most 1/100 of the coordinate bound: a believed pose or a noisy offset
-# 50 std away still stays on the wire.
-MAX_NOISE = MAX_COORD / 100
+MAX_NOISE = _fields.MAX_NOISE  # noise std: 50 of them still stay on the wire
 MAX_DELAY = _impairment.MAX_DELAY  # impairment latency/jitter (ticks in lockstep, seconds in realtime)
 MAX_TICKS = 10_000_000
 CHUNK_PATTERN = _keys.CHUNK_PATTERN  # one key chunk: robot ids, group and body names
-# A scenario name becomes the run folder runs/<name>-<time> and the swarm id: no '/', and
-# it cannot start with '-' (the swarm id would read as a command-line flag) or '.'.
-NAME_PATTERN = r"^[A-Za-z0-9_][A-Za-z0-9_.-]*$"
 NAME_LENGTH = 128
 
-PATTERN_HELP = {
-    CHUNK_PATTERN: "letters, digits, '_' and '-' only",
-    NAME_PATTERN: "letters, digits, '_', '-' and '.', not starting with '-' or '.' (it names runs/<name>-<time>/ and the swarm id)",
-}
 
-
-# --- field types ---------------------------------------------------------------
-def num(lo: float = -MAX_COORD, hi: float = MAX_COORD, help: str = "") -> Any:
-    """A finite float in [lo, hi] (the bounds are also what rejects NaN and inf)."""
-    return Annotated[float, Meta(ge=lo, le=hi, description=help)] if help else Annotated[float, Meta(ge=lo, le=hi)]
-
-
-def integer(lo: int = 0, hi: int = 2**62, help: str = "") -> Any:
-    return Annotated[int, Meta(ge=lo, le=hi, description=help)] if help else Annotated[int, Meta(ge=lo, le=hi)]
-
-
-def text(max_length: int = 4096, pattern: str | None = None, help: str = "", min_length: int = 0) -> Any:
-    kw: dict[str, Any] = {"max_length": max_length}
-    if pattern is not None:
-        kw["pattern"] = pattern
-    if min_length:
-        kw["min_length"] = min_length
-    if help:
-        kw["description"] = help
-    return Annotated[str, Meta(**kw)]
-
-
-def described(t: Any, help: str) -> Any:
-    return Annotated[t, Meta(description=help)]
-
-
-Probability = num(0.0, 1.0)
-Distance = num(0.0, MAX_COORD)
-Seconds = num(0.0, MAX_TIME)
-RobotId = text(ID_LENGTH, CHUNK_PATTERN, min_length=1)
-Chunk = text(ID_LENGTH, CHUNK_PATTERN, min_length=1)
-StartPose = Annotated[list[num(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)], Meta(min_length=2, max_length=3)]
+# --- field types (swarm_bus._fields: the wire's vocabulary too) ------------------------
+Distance = number(0.0, MAX_COORD)
+Seconds = number(0.0, MAX_TIME)
+RobotId = string(ID_LENGTH, CHUNK_PATTERN, min_length=1)
+Chunk = string(ID_LENGTH, CHUNK_PATTERN, min_length=1)
+StartPose = Annotated[list[number(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)], Meta(min_length=2, max_length=3)]
 # a comma list "r0,r1" or a list ["r0", "r1"] of robot ids; '' = every robot (where allowed)
-RobotList = Union[text(MAX_FAULT_TARGET), Annotated[list[text(ID_LENGTH + 6)], Meta(max_length=MAX_ROBOTS)]]
-
-
-class Table(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
-    """A scenario table: unknown keys are refused."""
+RobotList = Union[string(MAX_FAULT_TARGET), Annotated[list[string(ID_LENGTH + 6)], Meta(max_length=MAX_ROBOTS)]]
 
 
 # --- [world] --------------------------------------------------------------------
 class Obstacle(Table):
-    x: num(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)
-    y: num(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)
-    radius: num(0.0, MAX_ARENA_RADIUS)
+    x: number(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)
+    y: number(-MAX_ARENA_RADIUS, MAX_ARENA_RADIUS)
+    radius: number(0.0, MAX_ARENA_RADIUS)
 
 
 class World(Table):
     kind: Literal["cmommt", "boxpush"] = "cmommt"
-    arena_radius: num(1.0, MAX_ARENA_RADIUS, "radius of the disc arena (half the wire's coordinate bound at most)") = 5000.0
-    sensing_range: num(0.0, MAX_SENSING_RANGE, "targets and robots within it are sensed (360 degrees)") = 1000.0
+    arena_radius: number(1.0, MAX_ARENA_RADIUS, "radius of the disc arena (half the wire's coordinate bound at most)") = 5000.0
+    sensing_range: number(0.0, MAX_SENSING_RANGE, "targets and robots within it are sensed (360 degrees)") = 1000.0
     targets: integer(0, MAX_TARGETS) = 10
-    target_speed: num(0.0, MAX_SPEED, "distance per tick (at most a robot's command limit, so a step past the wall stays on the wire)") = 20.0
+    target_speed: number(0.0, MAX_SPEED, "distance per tick (at most a robot's command limit, so a step past the wall stays on the wire)") = 20.0
     target_motion: Literal["random", "linear", "evasive"] = "random"
     heading_change_probability: described(Probability, "random motion: chance per tick of a new uniform heading") = 0.05
     evasion_range: Distance = 1000.0
     obstacles: list[Obstacle] = field(default_factory=list)
-    sensor_noise_range: num(0.0, MAX_NOISE, "std of range noise, distance units") = 0.0
-    sensor_noise_bearing: num(0.0, 2 * math.pi, "std of bearing noise, radians") = 0.0
+    sensor_noise_range: number(0.0, MAX_NOISE, "std of range noise, distance units") = 0.0
+    sensor_noise_bearing: number(0.0, 2 * math.pi, "std of bearing noise, radians") = 0.0
     sensor_miss_probability: Probability = 0.0
-    odometry_noise: num(0.0, MAX_NOISE, "std of the position a robot believes, distance units") = 0.0
-    lockstep_deadline: num(0.001, 3600.0, "wall seconds the world waits for a tick's commands") = 2.0
+    odometry_noise: number(0.0, MAX_NOISE, "std of the position a robot believes, distance units") = 0.0
+    lockstep_deadline: number(0.001, 3600.0, "wall seconds the world waits for a tick's commands") = 2.0
     on_missing_command: Literal["hold", "stop"] = "hold"
-    realtime_hz: num(0.01, 1000.0) = 10.0
-    start_timeout: num(0.0, 86400.0, "wall seconds the world waits for the expected robots before tick 0") = 60.0
-    external_pose_timeout: num(0.01, 3600.0, "wall seconds an external body's latest pose stays usable; "
+    realtime_hz: number(0.01, 1000.0) = 10.0
+    start_timeout: number(0.0, 86400.0, "wall seconds the world waits for the expected robots before tick 0") = 60.0
+    external_pose_timeout: number(0.01, 3600.0, "wall seconds an external body's latest pose stays usable; "
                                "older, the world sends its robot no sensors (its agent's sensor timeout stops it)") = 1.0
     box_length: Distance = 100.0
     box_misalignment_limit: Distance = 20.0
-    box_goal: num(0.0, MAX_COORD, "box pushing: progress at which the box has crossed the room") = 1000.0
+    box_goal: number(0.0, MAX_COORD, "box pushing: progress at which the box has crossed the room") = 1000.0
 
 
 # --- [bodies.NAME] ----------------------------------------------------------------
 class Body(Table):
-    max_speed: num(0.0, MAX_SPEED, "distance per tick (a Command carries at most this)") = 40.0
-    max_turn_rate: num(0.0, MAX_TURN_RATE, "radians per tick") = math.pi
-    push_strength: num(0.0, MAX_COORD, "box displacement per second of pushing") = 1.0
-    push_duration: num(0.0, MAX_TIME, "seconds one push lasts") = 2.0
+    max_speed: number(0.0, MAX_SPEED, "distance per tick (a Command carries at most this)") = 40.0
+    max_turn_rate: number(0.0, MAX_TURN_RATE, "radians per tick") = math.pi
+    push_strength: number(0.0, MAX_COORD, "box displacement per second of pushing") = 1.0
+    push_duration: number(0.0, MAX_TIME, "seconds one push lasts") = 2.0
     can_switch_ends: bool = True
-    travel_time: num(0.0, MAX_TIME, "seconds to move from one box end to the other") = 5.0
-    sensing_range: num(-1.0, MAX_SENSING_RANGE, "-1 = the world's sensing range") = -1.0
-    sensor_noise_range: num(-1.0, MAX_NOISE, "std of range noise; -1 = the world's") = -1.0
-    sensor_miss_probability: num(-1.0, 1.0, "-1 = the world's") = -1.0
+    travel_time: number(0.0, MAX_TIME, "seconds to move from one box end to the other") = 5.0
+    sensing_range: number(-1.0, MAX_SENSING_RANGE, "-1 = the world's sensing range") = -1.0
+    sensor_noise_range: number(-1.0, MAX_NOISE, "std of range noise; -1 = the world's") = -1.0
+    sensor_miss_probability: number(-1.0, 1.0, "-1 = the world's") = -1.0
 
 
 # Built-in body types; a scenario's [bodies.NAME] adds or overrides.
@@ -181,24 +142,24 @@ DEFAULT_BODIES: dict[str, dict] = {
 
 # --- [alliance] -------------------------------------------------------------------
 class Alliance(Table):
-    tau: num(0.0, MAX_TIME, "seconds of silence before a teammate is presumed dead") = 3.0
-    rho: num(1e-6, 1e6, "activity broadcasts per second") = 1.0
-    theta: num(1e-9, MAX_THRESHOLD, "activation threshold (an Activity carries it)") = 1.0
+    tau: number(0.0, MAX_TIME, "seconds of silence before a teammate is presumed dead") = 3.0
+    rho: number(1e-6, 1e6, "activity broadcasts per second") = 1.0
+    theta: number(1e-9, MAX_THRESHOLD, "activation threshold (an Activity carries it)") = 1.0
     mu: integer(1, 10_000, "trials kept per robot and task") = 10
     strategy: Literal["I", "II", "III"] = "III"
     phase: described(Literal["active", "adaptive", "none"], "none = plain ALLIANCE, no learning") = "adaptive"
-    min_delay: num(0.0, MAX_TIME, "seconds; at most max_delay") = 1.0
-    max_delay: num(0.0, MAX_TIME, "seconds; at least min_delay") = 10.0
-    boredom_rate: num(0.0, MAX_COORD) = 0.0
-    boredom_threshold: num(0.0, 1e300) = 1e9
-    lambda_factor: num(0.0, MAX_COORD, "lambda = lambda_factor x own task_time") = 3.0
-    initial_task_time: num(0.0, MAX_TIME, "task_time before any trial, seconds") = 5.0
-    fixed_delta_fast: num(0.0, MAX_COORD, "plain ALLIANCE: impatience rate per second (0 = theta/min_delay)") = 0.0
-    fixed_delta_slow: num(0.0, MAX_COORD, "plain ALLIANCE: slow impatience rate per second") = 0.0
-    random_increment_period: num(0.0, MAX_TIME, "active learning: seconds per theta*U(0,1) increment (0 = 1/rho)") = 0.0
-    fixed_psi: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before yielding (0 = initial_task_time)") = 0.0
-    fixed_lambda: num(0.0, MAX_TIME, "plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)") = 0.0
-    sensor_timeout: num(0.0, MAX_TIME, "seconds without a sensor message before the robot stops") = 1.0
+    min_delay: number(0.0, MAX_TIME, "seconds; at most max_delay") = 1.0
+    max_delay: number(0.0, MAX_TIME, "seconds; at least min_delay") = 10.0
+    boredom_rate: number(0.0, MAX_COORD) = 0.0
+    boredom_threshold: number(0.0, 1e300) = 1e9
+    lambda_factor: number(0.0, MAX_COORD, "lambda = lambda_factor x own task_time") = 3.0
+    initial_task_time: number(0.0, MAX_TIME, "task_time before any trial, seconds") = 5.0
+    fixed_delta_fast: number(0.0, MAX_COORD, "plain ALLIANCE: impatience rate per second (0 = theta/min_delay)") = 0.0
+    fixed_delta_slow: number(0.0, MAX_COORD, "plain ALLIANCE: slow impatience rate per second") = 0.0
+    random_increment_period: number(0.0, MAX_TIME, "active learning: seconds per theta*U(0,1) increment (0 = 1/rho)") = 0.0
+    fixed_psi: number(0.0, MAX_TIME, "plain ALLIANCE: seconds active before yielding (0 = initial_task_time)") = 0.0
+    fixed_lambda: number(0.0, MAX_TIME, "plain ALLIANCE: seconds active before giving up (0 = lambda_factor x initial_task_time)") = 0.0
+    sensor_timeout: number(0.0, MAX_TIME, "seconds without a sensor message before the robot stops") = 1.0
     liveness: described(Literal["tau", "gossip"], "presumed dead: tau = the seed's rule (not heard by this robot within tau); gossip = not heard by anyone within tau (broadcasts carry last-heard ticks)") = "tau"
     learn_teammates: described(bool, "ablation: false = teammates' trials are not learned (each keeps initial_task_time)") = True
     broadcast_phase: described(Literal["aligned", "staggered"], "aligned = every robot's cadence of 1/rho starts at its first tick (robots that start together broadcast in the same tick); staggered = robot i of N shifts its cadence, first broadcast included, by i/N of 1/rho, spreading the N-squared fan-out over the period (our option, not the seed's)") = "aligned"
@@ -218,9 +179,9 @@ class Group(Table):
     name: described(Chunk, "ids are NAME0, NAME1, ... unless ids is given") = "robot"
     count: integer(0, MAX_ROBOTS) = 1
     ids: Annotated[list[RobotId], Meta(max_length=MAX_ROBOTS, description="explicit robot ids (then count is their number)")] = field(default_factory=list)
-    body: text(BODY_NAME_LENGTH, CHUNK_PATTERN, "a built-in body (cmommt, r2, genghis) or one of [bodies]") = "cmommt"
-    controller: text(256, help="an installed controller (entry point alliance_swarm.controllers) or 'package.module:factory'") = "a-cmommt"
-    policy: text(4096, help="file of a learned policy (lazyq, vqql); must exist") = ""
+    body: string(BODY_NAME_LENGTH, CHUNK_PATTERN, "a built-in body (cmommt, r2, genghis) or one of [bodies]") = "cmommt"
+    controller: string(256, help="an installed controller (entry point alliance_swarm.controllers) or 'package.module:factory'") = "a-cmommt"
+    policy: string(4096, help="file of a learned policy (lazyq, vqql); must exist") = ""
     start: Annotated[list[StartPose], Meta(max_length=MAX_ROBOTS, description="start poses [[x, y, heading], ...] inside the arena; default uniform in the disc from the seed")] = field(default_factory=list)
     box_end: described(Literal["left", "right", "none"], "box pushing: the end the robot starts at") = "none"
     external: described(bool, "the body is outside the world (a real robot, or one another simulator runs): its "
@@ -228,37 +189,23 @@ class Group(Table):
                         "(realtime CMOMMT only; docs/porting.md)") = False
     alliance: GroupAlliance = field(default_factory=GroupAlliance)  # type: ignore[valid-type]
     controller_params: described(dict[str, Any], "overrides of [controllers.NAME] for this group; the controller's parameters") = field(default_factory=dict)
-    mission: text(256, help="an installed mission (entry point alliance_swarm.missions) or 'package.module:factory'; "
+    mission: string(256, help="an installed mission (entry point alliance_swarm.missions) or 'package.module:factory'; "
                   "default: the one the controller names, else cmommt") = ""
     mission_params: described(dict[str, Any], "the mission's parameters, checked against the schema it declares") = field(default_factory=dict)
 
 
 # --- [bus] ----------------------------------------------------------------------------
-class Burst(Table):
-    p_enter: Probability
-    p_exit: Probability
-    loss_bad: Probability = 1.0
-    loss_good: Probability = 0.0
-
-
-class FaultBurst(Table):
-    p_enter: Probability
-    p_exit: Probability
-    loss_bad: Probability
-    loss_good: Probability
-
-
-Patterns = Union[text(256, min_length=1), Annotated[list[text(256, min_length=1)], Meta(min_length=1)]]
-Delay = num(0.0, MAX_DELAY, "ticks in lockstep, seconds in realtime")
+Patterns = Union[string(256, min_length=1), Annotated[list[string(256, min_length=1)], Meta(min_length=1)]]
+Delay = number(0.0, MAX_DELAY, "ticks in lockstep, seconds in realtime")
 
 
 class ImpairmentRule(Table):
     """One rule of docs/protocol.md "Impairment rules"; unset fields take the engine's defaults."""
 
-    id: Union[text(128), UnsetType] = UNSET
+    id: Union[string(128), UnsetType] = UNSET
     src: Union[Patterns, UnsetType] = UNSET
     dst: Union[Patterns, UnsetType] = UNSET
-    key: Union[text(512, min_length=1), UnsetType] = UNSET
+    key: Union[string(512, min_length=1), UnsetType] = UNSET
     loss: Union[Probability, UnsetType] = UNSET
     burst: Union[Burst, UnsetType] = UNSET
     latency: Union[Delay, UnsetType] = UNSET
@@ -275,14 +222,14 @@ class BusTable(Table):
 
 # --- [monitor] --------------------------------------------------------------------------
 class MonitorTable(Table):
-    fsync_interval: num(0.0, 60.0) = 1.0
+    fsync_interval: number(0.0, 60.0) = 1.0
     plots: bool = True
-    barrier_timeout: num(0.0, 86400.0, "wall seconds the world waits for the monitor at a barrier; longer than "
+    barrier_timeout: number(0.0, 86400.0, "wall seconds the world waits for the monitor at a barrier; longer than "
                          "fault_timeout, because a restart applied at a barrier can take seconds to show liveliness on "
                          "a loaded machine. The world waits only while the monitor is alive") = 30.0
-    fault_timeout: num(0.0, 3600.0, "wall seconds the monitor waits for the supervisor's report on a process fault") = 10.0
-    status_interval: num(0.01, 60.0, "wall seconds between MonitorStatus messages") = 0.5
-    max_missed_share: num(0.0, 1.0, "realtime: the share of robot-ticks that may run without that tick's command (a "
+    fault_timeout: number(0.0, 3600.0, "wall seconds the monitor waits for the supervisor's report on a process fault") = 10.0
+    status_interval: number(0.01, 60.0, "wall seconds between MonitorStatus messages") = 0.5
+    max_missed_share: number(0.0, 1.0, "realtime: the share of robot-ticks that may run without that tick's command (a "
                           "missed deadline: the machine or the robot did not keep up) before the run fails; a process "
                           "fault's robot's misses do not count, and with link or router faults misses are only a note") = 0.05
     crashes: described(Literal["problem", "note"], "a process that exits, or a plugin that raises, with no fault to "
@@ -307,8 +254,8 @@ class MonitorTable(Table):
 # can be undone take a duration. swarm_bus._scenario checks what one fault cannot say alone
 # (the robots it names exist, at < ticks); monitor/_faults.validate_fault runs the same two
 # steps on a run-time request. A new kind is one row here (and one in the wire's FAULT_KINDS).
-Tick = num(0.0, MAX_TICKS, "tick (lockstep) or tick of the realtime run; 0 <= at < ticks")
-Duration = num(0.0, MAX_TICKS, "> 0 schedules the undoing fault at at + duration")
+Tick = number(0.0, MAX_TICKS, "tick (lockstep) or tick of the realtime run; 0 <= at < ticks")
+Duration = number(0.0, MAX_TICKS, "> 0 schedules the undoing fault at at + duration")
 
 
 class NoParams(Table):
@@ -317,7 +264,7 @@ class NoParams(Table):
 
 class FaultBase(Table, tag_field="kind", kw_only=True):
     at: Tick
-    target: text(MAX_FAULT_TARGET) = ""
+    target: string(MAX_FAULT_TARGET) = ""
 
 
 class Undoable(FaultBase):
@@ -325,13 +272,13 @@ class Undoable(FaultBase):
 
 
 class ReplaceParams(Table):
-    body: Union[text(BODY_NAME_LENGTH, CHUNK_PATTERN), UnsetType] = UNSET
-    controller: Union[text(256, min_length=1), UnsetType] = UNSET
-    policy: Union[text(POLICY_LENGTH, min_length=1), UnsetType] = UNSET
+    body: Union[string(BODY_NAME_LENGTH, CHUNK_PATTERN), UnsetType] = UNSET
+    controller: Union[string(256, min_length=1), UnsetType] = UNSET
+    policy: Union[string(POLICY_LENGTH, min_length=1), UnsetType] = UNSET
 
 
 class ServiceParams(Table):
-    restart_after: Union[num(0.0, 86400.0, "wall seconds until the service is started again"), UnsetType] = UNSET
+    restart_after: Union[number(0.0, 86400.0, "wall seconds until the service is started again"), UnsetType] = UNSET
 
 
 # A router outage holds a lockstep run at its barrier (docs/architecture.md "Router faults"), so
@@ -340,13 +287,13 @@ MAX_ROUTER_DOWN = 10.0
 
 
 class RouterParams(Table):
-    restart_after: num(0.0, MAX_ROUTER_DOWN, "wall seconds the router stays down before it is started again on "
+    restart_after: number(0.0, MAX_ROUTER_DOWN, "wall seconds the router stays down before it is started again on "
                        "the same endpoint (0 = a restart)") = 0.0
 
 
 class LossParams(Table):
     probability: Union[Probability, UnsetType] = UNSET
-    burst: Union[FaultBurst, UnsetType] = UNSET
+    burst: Union[Burst, UnsetType] = UNSET
     dst: Union[RobotList, UnsetType] = UNSET
 
 
@@ -359,15 +306,6 @@ class LatencyParams(Table):
 class PartitionParams(Table):
     groups: Annotated[list[RobotList], Meta(min_length=1, max_length=MAX_PARTITION_GROUPS)]
     oneway: Union[bool, UnsetType] = UNSET
-
-
-class DegradeParams(Table):
-    max_speed: Union[num(0.0, min(MAX_SPEED, MAX_DEGRADE_SPEED)), UnsetType] = UNSET
-    push_strength: Union[num(0.0, MAX_DEGRADE), UnsetType] = UNSET
-    sensing_range: Union[num(0.0, min(MAX_SENSING_RANGE, MAX_DEGRADE_RANGE)), UnsetType] = UNSET
-    sensor_noise_range: Union[num(0.0, min(MAX_NOISE, MAX_DEGRADE)), UnsetType] = UNSET
-    sensor_miss_probability: Union[Probability, UnsetType] = UNSET
-    stuck: Union[bool, UnsetType] = UNSET
 
 
 class FaultKind(msgspec.Struct, frozen=True):
@@ -416,7 +354,7 @@ AnyFault = Union[tuple(FAULT_TYPES.values())]
 # Where each process runs when a swarm spans several machines (`swarm node`, `swarm up
 # --connect`, `swarm compose --hosts`). An entry is a group name, a robot id, "world" or
 # "monitor"; whatever no host lists runs where `swarm up` runs.
-HostEntry = text(ID_LENGTH + 6, min_length=1)  # "robot/" + a robot id at most
+HostEntry = string(ID_LENGTH + 6, min_length=1)  # "robot/" + a robot id at most
 
 
 class Host(Table):
@@ -432,12 +370,12 @@ def _default_robots() -> list:
 class ScenarioFile(Table):
     """A scenario file (TOML, or the resolved JSON a run folder holds)."""
 
-    name: text(NAME_LENGTH, NAME_PATTERN, min_length=1) = "unnamed"
-    description: text(4096) = ""
+    name: string(NAME_LENGTH, NAME_PATTERN, min_length=1) = "unnamed"
+    description: string(4096) = ""
     mode: Literal["lockstep", "realtime"] = "lockstep"
     ticks: integer(1, MAX_TICKS) = 1000
     seed: integer(0, 2**63 - 1) = 0
-    tick_seconds: num(1e-4, 60.0, "run-clock seconds per tick (lockstep: simulated; realtime: wall period)") = 0.1
+    tick_seconds: number(1e-4, 60.0, "run-clock seconds per tick (lockstep: simulated; realtime: wall period)") = 0.1
     world: World = field(default_factory=World)
     bodies: Annotated[dict[Chunk, Body], Meta(description="body types by name; built-ins cmommt, r2, genghis can be overridden")] = field(default_factory=dict)
     robots: Annotated[list[Group], Meta(min_length=1, description="robot groups; at least one robot in all")] = field(default_factory=_default_robots)
@@ -460,19 +398,19 @@ def _opt(t: Any, help: str) -> Any:
 
 
 class LazyqParams(Table):
-    policy: _opt(text(4096, min_length=1), "policy file (default: the shipped one)") = UNSET
+    policy: _opt(string(4096, min_length=1), "policy file (default: the shipped one)") = UNSET
     neighbours: _opt(integer(1, 100_000), "k of the k-nearest situations looked up (default: the policy's, else 8)") = UNSET
     bound_neighbours: _opt(integer(1, 100_000), "bound on the neighbours counted (default: the policy's)") = UNSET
     utility: _opt(Literal["reinforcement", "return"], "utility of a stored step (default: the policy's)") = UNSET
     tie_break: _opt(Literal["nearest", "mean"], "among equally near situations: the nearest one's action, or the mean utility (default: the policy's, else nearest)") = UNSET
     blind: _opt(Literal["wander", "memory"], "what to do with no target in view (default: the policy's, else memory)") = UNSET
-    arena_radius: _opt(num(0.0, MAX_ARENA_RADIUS), "wall avoidance (the mission fills it in)") = UNSET
-    wall_margin: _opt(num(1.0, MAX_COORD), "distance from the wall at which it turns back (default 300)") = UNSET
+    arena_radius: _opt(number(0.0, MAX_ARENA_RADIUS), "wall avoidance (the mission fills it in)") = UNSET
+    wall_margin: _opt(number(1.0, MAX_COORD), "distance from the wall at which it turns back (default 300)") = UNSET
     heading_change_probability: _opt(Probability, "wander: chance per tick of a new heading (default 0.05)") = UNSET
 
 
 class VqqlParams(Table):
-    policy: _opt(text(4096, min_length=1), "policy file (default: the shipped one for the attribute count)") = UNSET
+    policy: _opt(string(4096, min_length=1), "policy file (default: the shipped one for the attribute count)") = UNSET
     attributes: _opt(Literal[2, 6], "state attributes; must match the policy's") = UNSET
     blind: _opt(Literal["stay", "wander"], "what to do with no target in view (default: the policy's, else stay)") = UNSET
     max_macro_ticks: _opt(integer(1, MAX_TICKS), "ticks one macro action may last (default: the policy's, else 100)") = UNSET

@@ -94,26 +94,26 @@ BAD = {
     "not a map": (msgpack.packb([1, 2, 3]), "unknown", "not a map"),
     "unknown kind": (_mutated(SENSORS, k="teleport"), "teleport", "unknown kind"),
     "no kind": (_mutated(SENSORS, k=KeyError), "unknown", "unknown kind"),
-    "missing field": (_mutated(SENSORS, robot=KeyError), "sensors", "missing field 'robot'"),
-    "wrong type": (_mutated(SENSORS, tick="3"), "sensors", "field 'tick': expected `int`, got `str`"),
-    "bool for int": (_mutated(SENSORS, tick=True), "sensors", "field 'tick': expected `int`, got `bool`"),
-    "NaN": (_mutated(SENSORS, time=math.nan), "sensors", "field 'time': nan is not finite"),
-    "inf": (_mutated(SENSORS, sensing_range=math.inf), "sensors", "field 'sensing_range': inf is not finite"),
-    "NaN in a point": (_mutated(SENSORS, pose=[0.0, math.nan, 0.0]), "sensors", "field 'pose[1]': nan is not finite"),
-    "position out of range": (_mutated(SENSORS, targets=[[1e300, 0.0]]), "sensors", "field 'targets[0][0]': 1e+300 is outside"),
-    "negative range": (_mutated(SENSORS, sensing_range=-1.0), "sensors", "field 'sensing_range': -1.0 is outside"),
-    "wrong length": (_mutated(SENSORS, pose=[1.0, 2.0]), "sensors", "field 'pose': expected `array` of length >= 3"),
-    "too many ring sectors": (_mutated(SENSORS, target_ring=[1.0] * 17), "sensors", "field 'target_ring': expected `array` of length <= 16"),
-    "bad enum": (_mutated(SAMPLES[1], box_action="fly"), "command", "field 'box_action': 'fly' is not one of"),
-    "nested struct field": (_mutated(SENSORS, box={"end": "middle"}), "sensors", "field 'box.end': 'middle' is not one of ('left', 'none', 'right')"),
-    "nested struct not a map": (_mutated(SENSORS, box=[1]), "sensors", "field 'box': expected `object | null`, got `array`"),
-    "nested struct missing": (_mutated(SAMPLES[2], completed=[{"task": "x", "started": 0.0}]), "activity", "field 'completed[0]': missing field 'finished'"),
-    "dict value": (_mutated(SENSORS, activity_seqs={"r2": -1}), "sensors", "field 'activity_seqs[...]': expected `int` >= 0"),
+    "missing field": (_mutated(SENSORS, robot=KeyError), "sensors", "field 'robot': is required"),
+    "wrong type": (_mutated(SENSORS, tick="3"), "sensors", "field 'tick': expected an integer, got str '3'"),
+    "bool for int": (_mutated(SENSORS, tick=True), "sensors", "field 'tick': expected an integer, got bool True"),
+    "NaN": (_mutated(SENSORS, time=math.nan), "sensors", "field 'time': nan is not a finite number; allowed: 0 to 1e+07"),
+    "inf": (_mutated(SENSORS, sensing_range=math.inf), "sensors", "field 'sensing_range': inf is not a finite number"),
+    "NaN in a point": (_mutated(SENSORS, pose=[0.0, math.nan, 0.0]), "sensors", "field 'pose[1]': nan is not a finite number; allowed: -1e+07 to 1e+07"),
+    "position out of range": (_mutated(SENSORS, targets=[[1e300, 0.0]]), "sensors", "field 'targets[0][0]': 1e+300 is above the maximum"),
+    "negative range": (_mutated(SENSORS, sensing_range=-1.0), "sensors", "field 'sensing_range': -1.0 is below the minimum 0.0 (allowed: 0 to 1e+07)"),
+    "wrong length": (_mutated(SENSORS, pose=[1.0, 2.0]), "sensors", "field 'pose': expected a list of at least 3 items, got 2"),
+    "too many ring sectors": (_mutated(SENSORS, target_ring=[1.0] * 17), "sensors", "field 'target_ring': expected a list of at most 16 items, got 17"),
+    "bad enum": (_mutated(SAMPLES[1], box_action="fly"), "command", "field 'box_action': 'fly' is not allowed; allowed values are 'go_home', 'goto_left'"),
+    "nested struct field": (_mutated(SENSORS, box={"end": "middle"}), "sensors", "field 'box.end': 'middle' is not allowed; allowed values are 'left', 'none', 'right'"),
+    "nested struct not a map": (_mutated(SENSORS, box=[1]), "sensors", "field 'box': expected a table or nothing, got array [1]"),
+    "nested struct missing": (_mutated(SAMPLES[2], completed=[{"task": "x", "started": 0.0}]), "activity", "field 'completed[0].finished': is required"),
+    "dict value": (_mutated(SENSORS, activity_seqs={"r2": -1}), "sensors", "field 'activity_seqs[...]': a value is below the minimum 0"),
     "bad src": (_mutated(SENSORS, src=5), "sensors", "field 'src'"),
     "bad seq": (_mutated(SENSORS, seq=-2), "sensors", "field 'seq'"),
-    "NaN in typed params": (_mutated(SAMPLES[5], params={"probability": math.nan}), "fault", "field 'params': expected `float` >= 0.0 - at `$.probability`"),
-    "unknown fault param": (_mutated(SAMPLES[5], params={"p": 1}), "fault", "field 'params': object contains unknown field `p`"),
-    "string too long": (_mutated(SAMPLES[1], robot="x" * 65), "command", "field 'robot': expected `str` of length <= 64"),
+    "NaN in typed params": (_mutated(SAMPLES[5], params={"probability": math.nan}), "fault", "field 'params.probability': nan is not a finite number; allowed: 0 to 1"),
+    "unknown fault param": (_mutated(SAMPLES[5], params={"p": 1}), "fault", "field 'params.p': unknown key; allowed keys here are: body, burst, controller, dst"),
+    "string too long": (_mutated(SAMPLES[1], robot="x" * 65), "command", "field 'robot': 'xxxxxxxx"),
 }
 
 
@@ -221,7 +221,7 @@ def _floats_of(cls) -> list[str]:
 def test_every_float_field_rejects_non_finite(msg, bad):
     names = _floats_of(type(msg))
     for name in names:
-        with pytest.raises(InvalidMessage, match=f"field '{name}': .* is not finite"):
+        with pytest.raises(InvalidMessage, match=f"field '{name}': .* is not a finite number"):
             decode(_mutated(msg, **{name: bad}))
 
 
@@ -245,14 +245,14 @@ def test_free_form_fields_hold_only_plain_data(value, reason):
 
 @pytest.mark.parametrize("sample, fields, reason", [
     # the world raised TypeError on a wrong-shaped entry; now the codec refuses it
-    (BarrierAck(tick=1), {"applied": ["kill"]}, "field 'applied': expected `object`, got `str` - at `$[0]`"),
-    (BarrierAck(tick=1), {"applied": [{"kind": "degrade", "params": {"max_speed": [1]}}]}, "$[0].params.max_speed"),
-    (BarrierAck(tick=1), {"applied": [{"kind": "degrade", "params": {"max_speed": 1e300}}]}, "<= 1000000.0"),
-    (WorldControl(op="degrade"), {"params": {"sensing_range": -1}}, "field 'params': expected `float` >= 0.0"),
-    (WorldControl(op="degrade"), {"params": {"warp": 1}}, "unknown field `warp`"),
-    (ImpairmentControl(op="add"), {"rules": [{"id": "x", "loss": 2}]}, "field 'rules'"),
-    (ImpairmentControl(op="add"), {"rules": [{"id": "x", "teleport": True}]}, "unknown field `teleport`"),
-    (ProcessControl(action="kill", target="world"), {"params": {"restart_after": -1}}, "field 'params'"),
+    (BarrierAck(tick=1), {"applied": ["kill"]}, "field 'applied[0]': expected a table, got str 'kill'"),
+    (BarrierAck(tick=1), {"applied": [{"kind": "degrade", "params": {"max_speed": [1]}}]}, "field 'applied[0].params.max_speed': expected a number, got array [1]"),
+    (BarrierAck(tick=1), {"applied": [{"kind": "degrade", "params": {"max_speed": 1e300}}]}, "1e+300 is above the maximum 1000000.0 (allowed: 0 to 1e+06)"),
+    (WorldControl(op="degrade"), {"params": {"sensing_range": -1}}, "field 'params.sensing_range': -1 is below the minimum 0.0"),
+    (WorldControl(op="degrade"), {"params": {"warp": 1}}, "field 'params.warp': unknown key; allowed keys here are: max_speed, max_turn_rate"),
+    (ImpairmentControl(op="add"), {"rules": [{"id": "x", "loss": 2}]}, "field 'rules[0].loss': 2 is above the maximum 1"),
+    (ImpairmentControl(op="add"), {"rules": [{"id": "x", "teleport": True}]}, "field 'rules[0].teleport': unknown key"),
+    (ProcessControl(action="kill", target="world"), {"params": {"restart_after": -1}}, "field 'params.restart_after': -1 is below the minimum 0"),
 ])
 def test_typed_free_form_fields_are_checked_by_the_codec(sample, fields, reason):
     with pytest.raises(InvalidMessage) as err:

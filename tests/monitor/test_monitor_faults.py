@@ -102,7 +102,7 @@ def test_restart_skips_applied_idents():
     ({"at": 1, "kind": "loss", "params": {}}, "faults[0].params", "loss needs probability (0 to 1) and/or burst"),
     ({"at": 1, "kind": "latency", "params": {"jitter": 1}}, "faults[0].params.latency", "is required"),
     ({"at": 1, "kind": "partition", "params": {"groups": [["r0"], ["r0", "r1"]]}}, "faults[0].params.groups[1]", "two groups"),
-    ({"at": 1, "kind": "degrade", "target": "r0", "params": {"wings": 1}}, "faults[0].params.wings", "unknown key; allowed keys here are: max_speed, push_strength"),
+    ({"at": 1, "kind": "degrade", "target": "r0", "params": {"wings": 1}}, "faults[0].params.wings", "unknown key; allowed keys here are: max_speed, max_turn_rate, push_strength"),
     ({"at": 1, "kind": "replace", "target": "r0", "params": {}}, "faults[0].params", "replace needs a body and/or a controller"),
     ({"at": 1, "kind": "replace", "target": "r0", "params": {"controller": "magic"}}, "faults[0].params.controller", "unknown controller 'magic'; allowed values are 'a-cmommt'"),
     ({"at": 1, "kind": "heal", "duration": 2}, "faults[0].duration", "unknown key; allowed keys here are: at, params, target"),

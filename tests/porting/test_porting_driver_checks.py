@@ -42,7 +42,7 @@ def timeline(period=0.1, jitter=None, move_effect_after=1, stop_after=1, silence
             x += 5.0
         present = (phase != "gap" or heard_while_gone) and not (phase == "restart" and now - obs.phase_starts["restart"] < restart_after)
         if present:
-            err = "field 'pose[0]': nan is not finite" if bad_every and tick % bad_every == bad_every - 1 else None
+            err = "field 'pose[0]': nan is not a finite number" if bad_every and tick % bad_every == bad_every - 1 else None
             obs.samples.append(Sample(now, phase, "r0", tick, None if err else (x, 0.0, 0.0), err))
         tick += 1
         k += 1

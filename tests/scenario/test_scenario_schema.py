@@ -78,7 +78,7 @@ def test_swarm_schema_prints_the_json_schema(capsys):
 
 
 class TwirlParams(S.Table):
-    rate: S.num(0.0, 10.0) = 1.0
+    rate: S.number(0.0, 10.0) = 1.0
 
 
 def test_a_plugin_controller_declares_its_parameters():
