@@ -5,15 +5,7 @@ as a lockstep swarm), so a sweep's numbers are the swarm's numbers. Cells run
 on a process pool over the local cores, or on an existing dask.distributed
 cluster (``--dask ADDRESS``), or in this process (``--workers 1``).
 
-The grid file::
-
-    scenario = "cmommt-paper"            # a shipped name or a path (relative to the grid file)
-    controllers = ["a-cmommt", "local"]  # or tables {label, controller, params, policy}; default: the scenario's
-    seeds = [1, 2, 3]                    # or {first = 1, count = 30}; default: the scenario's seed
-    ticks = 500                          # optional: a shorter mission
-    [overrides]                          # dotted scenario keys, each a list of values (an axis)
-    world.targets = [5, 10, 20]
-    world.target_motion = ["random", "linear"]
+The grid file and its checks: deploy/_grid.py.
 
 The results table (CSV) has one row per (overrides, controller, seed) and is
 written one fsync'ed line per finished cell, so a sweep cut short (even by
@@ -26,25 +18,16 @@ has every setting at the same first seeds.
 
 from __future__ import annotations
 
-import copy
 import csv
 import io
 import itertools
-import json
 import os
 import time
-import tomllib
-from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Iterable
+from typing import Any, Callable
 
-
-class GridError(ValueError):
-    """A bad grid file: names the field and what is allowed."""
-
-    def __init__(self, field_name: str, message: str):
-        super().__init__(f"grid field {field_name!r}: {message}")
-        self.field = field_name
+# deploy._figures and bench/sweep.py build grids through these names too
+from ._grid import Cell, ControllerChoice, Grid, GridError, apply_controller, cell_text, load_grid, parse_grid  # noqa: F401
 
 
 class SweepError(RuntimeError):
@@ -55,287 +38,11 @@ class SweepError(RuntimeError):
         self.code = code
 
 
-# Score columns per world kind: the scorer's scalar results (monitor.scoring).
-SCORE_COLUMNS = {
-    "cmommt": ["cmommt.A", "cmommt.observed_fraction", "cmommt.ticks", "cmommt.targets"],
-    "boxpush": ["box.progress", "box.goal_tick", "box.max_misalignment", "box.ticks"],
-}
 # Constants of a setting (the same for every seed): in the table, not in the summary.
 NOT_SUMMARIZED = {"cmommt.ticks", "cmommt.targets", "box.ticks", "wall_seconds"}
 PRIMARY = {"cmommt": "cmommt.observed_fraction", "boxpush": "box.progress"}
 # Scores bounded by what they are (a fraction): their interval is clipped to the bounds, and flagged.
 BOUNDS = {"cmommt.observed_fraction": (0.0, 1.0)}
-SCENARIO_LABEL = "scenario"  # the controller label when the grid keeps the scenario's own controllers
-GRID_KEYS = ("name", "scenario", "controllers", "seeds", "ticks", "overrides")
-CONTROLLER_KEYS = ("label", "controller", "params", "policy")
-
-
-@dataclass(frozen=True)
-class ControllerChoice:
-    """One value of the controller axis: every robot group runs `controller` (with params and policy)."""
-
-    label: str
-    controller: str | None  # None: the scenario's own
-    params: dict = field(default_factory=dict)
-    policy: str = ""
-
-
-@dataclass(frozen=True)
-class Cell:
-    """One run: the override values (in the grid's key order), a controller and a seed."""
-
-    values: tuple
-    controller: str  # the label
-    seed: int
-    scenario: dict  # the resolved raw scenario (picklable; a worker parses it again)
-
-    def key(self) -> tuple[str, ...]:
-        return tuple(cell_text(v) for v in self.values) + (self.controller, str(self.seed))
-
-
-@dataclass
-class Grid:
-    name: str
-    base: Any  # swarm_bus.Scenario
-    keys: list[str]  # dotted override keys (the axes), in file order
-    axes: list[list]  # their values
-    controllers: list[ControllerChoice]
-    seeds: list[int]
-    ticks: int | None = None
-    scenarios: dict = field(default_factory=dict)  # (values, label) -> raw scenario, validated
-
-    @property
-    def kinds(self) -> list[str]:
-        return sorted({raw.get("world", {}).get("kind", "cmommt") for raw in self.scenarios.values()})
-
-    @property
-    def columns(self) -> list[str]:
-        cols = list(self.keys) + ["controller", "seed"]
-        for kind in self.kinds:
-            cols += SCORE_COLUMNS[kind]
-        return cols + ["wall_seconds"]
-
-    @property
-    def key_width(self) -> int:
-        return len(self.keys) + 2
-
-    def cells(self) -> list[Cell]:
-        out = []
-        for values in itertools.product(*self.axes):
-            for c in self.controllers:
-                raw = self.scenarios[(_hashable(values), c.label)]
-                for s in self.seeds:
-                    out.append(Cell(tuple(values), c.label, s, raw))
-        return out
-
-
-def cell_text(value: Any) -> str:
-    """How a value is written in the table (and matched on resume): strings as they are, the rest as JSON."""
-    return value if isinstance(value, str) else json.dumps(value, sort_keys=True)
-
-
-def _hashable(values: Iterable) -> tuple:
-    return tuple(json.dumps(v, sort_keys=True) for v in values)
-
-
-# --- the grid file -----------------------------------------------------------
-def _flatten(table: dict, prefix: str = "") -> dict[str, Any]:
-    """TOML's nested tables of [overrides] back to dotted keys; a leaf is a list (an axis) or one value."""
-    out: dict[str, Any] = {}
-    for k, v in table.items():
-        path = f"{prefix}.{k}" if prefix else str(k)
-        if isinstance(v, dict):
-            if not v:
-                raise GridError(f"overrides.{path}", "an empty table; expected a list of values")
-            out.update(_flatten(v, path))
-        else:
-            out[path] = v
-    return out
-
-
-def set_dotted(raw: dict, dotted: str, value: Any) -> None:
-    """Set a dotted scenario key in raw tables; a number part indexes a list (robots.0.count)."""
-    parts = dotted.split(".")
-    node: Any = raw
-    for i, p in enumerate(parts):
-        last = i == len(parts) - 1
-        if isinstance(node, list):
-            if not p.isdigit() or int(p) >= len(node):
-                raise GridError(f"overrides.{dotted}", f"{p!r} is not an index of the list at "
-                                f"{'.'.join(parts[:i]) or '(top)'} (0..{len(node) - 1})")
-            if last:
-                node[int(p)] = value
-            else:
-                node = node[int(p)]
-        elif isinstance(node, dict):
-            if last:
-                node[p] = value
-            else:
-                node = node.setdefault(p, {})
-        else:
-            raise GridError(f"overrides.{dotted}", f"{'.'.join(parts[:i])} is a value, not a table")
-
-
-def _controllers(raw: Any) -> list[ControllerChoice]:
-    if raw is None:
-        return [ControllerChoice(SCENARIO_LABEL, None)]
-    if not isinstance(raw, list) or not raw:
-        raise GridError("controllers", "expected a non-empty list of controller names or tables "
-                        "{label, controller, params, policy}")
-    out, labels = [], set()
-    for i, item in enumerate(raw):
-        where = f"controllers[{i}]"
-        if isinstance(item, str):
-            choice = ControllerChoice(item, item)
-        elif isinstance(item, dict):
-            for k in item:
-                if k not in CONTROLLER_KEYS:
-                    raise GridError(f"{where}.{k}", f"unknown key; allowed keys here are: {', '.join(CONTROLLER_KEYS)}")
-            name = item.get("controller")
-            if not isinstance(name, str) or not name:
-                raise GridError(f"{where}.controller", "is required: the controller's scenario name")
-            label = item.get("label", name)
-            params = item.get("params", {})
-            policy = item.get("policy", "")
-            if not isinstance(label, str) or not label:
-                raise GridError(f"{where}.label", "expected a non-empty string")
-            if not isinstance(params, dict):
-                raise GridError(f"{where}.params", "expected a table of controller parameters")
-            if not isinstance(policy, str):
-                raise GridError(f"{where}.policy", "expected a file name")
-            choice = ControllerChoice(label, name, dict(params), policy)
-        else:
-            raise GridError(where, f"expected a controller name or a table, got {type(item).__name__}")
-        if choice.label in labels:
-            raise GridError(where, f"label {choice.label!r} is used twice; give one a `label`")
-        labels.add(choice.label)
-        out.append(choice)
-    return out
-
-
-def _seeds(raw: Any, default: int) -> list[int]:
-    if raw is None:
-        return [default]
-    if isinstance(raw, dict):
-        for k in raw:
-            if k not in ("first", "count"):
-                raise GridError(f"seeds.{k}", "unknown key; allowed keys here are: count, first")
-        first, count = raw.get("first", 1), raw.get("count")
-        if not isinstance(first, int) or isinstance(first, bool) or first < 0:
-            raise GridError("seeds.first", f"expected an integer 0 or more, got {first!r}")
-        if not isinstance(count, int) or isinstance(count, bool) or count < 1:
-            raise GridError("seeds.count", f"expected an integer 1 or more, got {count!r}")
-        return list(range(first, first + count))
-    if not isinstance(raw, list) or not raw:
-        raise GridError("seeds", "expected a non-empty list of seeds or a table {first, count}")
-    for i, s in enumerate(raw):
-        if not isinstance(s, int) or isinstance(s, bool) or s < 0:
-            raise GridError(f"seeds[{i}]", f"expected an integer 0 or more, got {s!r}")
-    if len(set(raw)) != len(raw):
-        raise GridError("seeds", "a seed is listed twice")
-    return list(raw)
-
-
-def apply_controller(raw: dict, choice: ControllerChoice) -> None:
-    if choice.controller is None:
-        return
-    for g in raw.get("robots", []):
-        g["controller"] = choice.controller
-        g["policy"] = choice.policy
-        g["controller_params"] = dict(choice.params)
-
-
-def parse_grid(data: dict, *, base_dir: Path = Path("."), base_scenario=None, name: str = "sweep") -> Grid:
-    """Validate a whole grid: every (overrides, controller) scenario is built and checked before anything runs."""
-    from swarm_bus import ScenarioError, parse_scenario
-
-    from . import _scenarios
-
-    if not isinstance(data, dict):
-        raise GridError("(top)", "expected a table")
-    for k in data:
-        if k not in GRID_KEYS:
-            raise GridError(k, f"unknown key; allowed keys are: {', '.join(GRID_KEYS)}")
-    gname = data.get("name", name)
-    if not isinstance(gname, str) or not gname:
-        raise GridError("name", "expected a non-empty string")
-    if base_scenario is None:
-        ref = data.get("scenario")
-        if not isinstance(ref, str) or not ref:
-            raise GridError("scenario", "is required: a shipped scenario name (e.g. cmommt-paper) or a file")
-        path = Path(ref)
-        if not path.is_absolute() and (base_dir / path).exists():
-            ref = str(base_dir / path)
-        try:
-            base_scenario = _scenarios.resolve(ref)
-        except ScenarioError as e:
-            raise GridError("scenario", str(e)) from None
-    ticks = data.get("ticks")
-    if ticks is not None:
-        if not isinstance(ticks, int) or isinstance(ticks, bool) or ticks < 1:
-            raise GridError("ticks", f"expected an integer 1 or more, got {ticks!r}")
-        try:
-            base_scenario = _scenarios.resolve(base_scenario, ticks=ticks)
-        except ScenarioError as e:
-            raise GridError("ticks", str(e)) from None
-    base_raw = copy.deepcopy(base_scenario.raw)
-    base_raw.setdefault("monitor", {})["plots"] = False  # a sweep keeps scores, not plots
-    overrides = data.get("overrides", {})
-    if not isinstance(overrides, dict):
-        raise GridError("overrides", "expected a table of dotted scenario keys, each a list of values")
-    flat = _flatten(overrides)
-    keys, axes = [], []
-    for k, v in flat.items():
-        if k in ("seed", "ticks"):
-            raise GridError(f"overrides.{k}", f"set `{k}` at the grid's top level, not as an override")
-        values = v if isinstance(v, list) else [v]
-        if not values:
-            raise GridError(f"overrides.{k}", "an empty list; an axis needs one value or more")
-        if len({json.dumps(x, sort_keys=True) for x in values}) != len(values):
-            raise GridError(f"overrides.{k}", "a value is listed twice")
-        keys.append(k)
-        axes.append(values)
-    for reserved in ("controller", "seed", "wall_seconds"):
-        if reserved in keys:
-            raise GridError(f"overrides.{reserved}", "is a column of the results table; not an override")
-    controllers = _controllers(data.get("controllers"))
-    seeds = _seeds(data.get("seeds"), base_scenario.seed)
-    grid = Grid(gname, base_scenario, keys, axes, controllers, seeds, ticks)
-    for choice_i, choice in enumerate(controllers):
-        raw_c = copy.deepcopy(base_raw)
-        apply_controller(raw_c, choice)
-        try:
-            parse_scenario(raw_c, base_scenario.source)
-        except ScenarioError as e:
-            where = "controllers" if data.get("controllers") is not None else "scenario"
-            raise GridError(f"{where}[{choice_i}]" if where == "controllers" else where, str(e)) from None
-        for values in itertools.product(*axes):
-            raw = copy.deepcopy(raw_c)
-            for k, v in zip(keys, values):
-                set_dotted(raw, k, copy.deepcopy(v))
-            try:
-                parse_scenario(raw, base_scenario.source)
-            except ScenarioError as e:
-                bad = next((k for k in keys if e.field == k or e.field.startswith(k + ".")), None)
-                raise GridError(f"overrides.{bad}" if bad else "overrides", f"{dict(zip(keys, values))}: {e}") from None
-            grid.scenarios[(_hashable(values), choice.label)] = raw
-    for kind in grid.kinds:
-        if kind not in SCORE_COLUMNS:
-            raise GridError("scenario", f"world kind {kind!r} has no score columns")
-    return grid
-
-
-def load_grid(path: str | Path) -> Grid:
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as e:
-        raise GridError("(file)", f"cannot read {path}: {e.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise GridError("(file)", f"{path} is not valid TOML: {e}") from None
-    return parse_grid(data, base_dir=path.resolve().parent, name=path.stem)
 
 
 # --- one cell (runs in a worker) -------------------------------------------

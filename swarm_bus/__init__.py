@@ -15,6 +15,7 @@ Public API (everything else is private and may change):
 - clocks: Clock, WallClock, SimClock, ManualClock
 - scenarios: load_scenario (a file or a shipped name), parse_scenario, Scenario, RobotSpec,
   ScenarioError, dump_scenario, scenario_json_schema, register_controller_params, apply_sets,
+  parse_set, parse_path, set_path, canonical_path (one override path syntax: robots[0].count, robots.0.count too),
   scenario_digest (what a checkpoint or a trace is of), scenario_markdown_table (docs/usage.md's
   table); checked_convert (msgspec.convert, its error a ScenarioError naming the field);
   ``swarm_bus.schema`` (the scenario file's msgspec Structs and field tables)
@@ -73,7 +74,8 @@ from ._messages import (
 )
 from ._messages import _enc_hook as enc_hook
 from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_fault,
-                        parse_scenario, parse_set, scenario_json_schema)
+                        parse_scenario, scenario_json_schema)
+from ._overrides import canonical_path, parse_path, parse_set, set_path
 from ._explain import checked_convert
 from ._scenario import add_scenario_dir, find_scenario, scenario_digest, shipped_scenarios
 from ._schema_doc import markdown_table as scenario_markdown_table
@@ -90,7 +92,7 @@ __all__ = [
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",
     "SchemaVersionError", "Sensors", "TaskCompletion", "TeammateActivity", "Truth", "WorldControl", "decode", "encode",
     "RobotSpec", "Scenario", "ScenarioError", "dump_scenario", "load_scenario", "parse_scenario",
-    "parse_fault", "apply_sets", "parse_set", "scenario_json_schema", "register_controller_params", "controller_names",
+    "parse_fault", "apply_sets", "parse_set", "parse_path", "set_path", "canonical_path", "scenario_json_schema", "register_controller_params", "controller_names",
     "mission_names", "PluginError", "checked_convert", "scenario_digest", "scenario_markdown_table",
     "add_scenario_dir", "find_scenario", "shipped_scenarios", "enc_hook", "DeprecatedSpelling",
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",

@@ -34,6 +34,7 @@ from . import _impairment
 from . import _plugins
 from . import _schema as S
 from ._explain import ScenarioError, allowed, checked_convert, path_text, steps_of
+from ._overrides import parse_set, set_path
 
 # Shipped scenarios, found by name ("cmommt-paper"): package data of the package that ships them,
 # named by an entry point of SCENARIO_GROUP as "package:folder" (ours: deploy's scenarios) and read
@@ -143,7 +144,8 @@ class Scenario:
         raise KeyError(f"robot {robot_id!r} is not in scenario {self.name!r} (robots: {', '.join(self.robot_ids)})")
 
     def with_overrides(self, **changes: Any) -> "Scenario":
-        """A copy with fields changed ('world.targets', 'ticks', 'robots[0].count'), re-validated."""
+        """A copy with fields changed ('world.targets', 'ticks', 'robots[0].count'; '__' for '.' in a
+        keyword: robots__0__count), re-validated."""
         raw = copy.deepcopy(self.raw)
         for dotted, value in changes.items():
             set_path(raw, dotted.replace("__", "."), value)
@@ -164,45 +166,7 @@ def group_ids(group: dict) -> list[str]:
     return list(group["ids"]) or [f"{group['name']}{i}" for i in range(group["count"])]
 
 
-# --- overrides: --set K=V ----------------------------------------------------------------------------
-def set_path(raw: dict, dotted: str, value: Any) -> None:
-    """Set 'world.targets' or 'robots[0].count' in a raw scenario table (tables made as needed)."""
-    steps = steps_of("." + dotted)
-    if not steps or any(st is Ellipsis for st in steps):
-        raise ScenarioError(dotted or "(top)", "expected a field path like world.targets or robots[0].count")
-    node: Any = raw
-    for i, st in enumerate(steps[:-1]):
-        nxt = steps[i + 1]
-        try:
-            if isinstance(st, int):
-                node = node[st]
-            else:
-                if not isinstance(node, dict):
-                    raise TypeError
-                node = node.setdefault(st, [] if isinstance(nxt, int) else {})
-        except (LookupError, TypeError):
-            raise ScenarioError(path_text(steps[: i + 1]), "no such table or list entry to set a field in") from None
-    last = steps[-1]
-    try:
-        node[last] = value
-    except (LookupError, TypeError):
-        raise ScenarioError(dotted, "no such table or list entry to set") from None
-
-
-def parse_set(item: str) -> tuple[str, Any]:
-    """'world.targets=5' -> ('world.targets', 5). The value is read as TOML (5, 0.5, true,
-    "text", [1, 2]); anything that is not a TOML value is taken as a string."""
-    key, sep, text = item.partition("=")
-    key = key.strip()
-    if not sep or not key:
-        raise ScenarioError("--set", f"{item!r}: expected FIELD=VALUE, e.g. world.targets=5")
-    try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text.strip()
-    return key, value
-
-
+# --- overrides: --set K=V (one path syntax, swarm_bus._overrides) ---------------------------------
 def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
     """The scenario with every FIELD=VALUE of `items` applied, validated once at the end."""
     raw = copy.deepcopy(scenario.raw)

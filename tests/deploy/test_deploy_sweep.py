@@ -8,6 +8,7 @@ import signal
 import subprocess
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import pytest
@@ -252,7 +253,43 @@ BAD = [
     ('scenario = "cmommt-paper"\n[overrides]\nworld.targets = []\n', "overrides.world.targets"),
     ('scenario = "cmommt-paper"\n[overrides]\nrobots.7.count = [1]\n', "overrides.robots.7.count"),
     ('scenario = "cmommt-paper"\n[overrides\n', "(file)"),
+    # one path syntax (swarm_bus.parse_path): either spelling names the override as written
+    ('scenario = "cmommt-paper"\n[overrides]\nrobots.0.count = [-1]\n', "overrides.robots.0.count"),
+    ('scenario = "cmommt-paper"\n[overrides]\n"robots[0].count" = [-1]\n', "overrides.robots[0].count"),
+    ('scenario = "cmommt-paper"\n[overrides]\n"robots[x].count" = [1]\n', "overrides.robots[x].count"),
+    ('scenario = "cmommt-paper"\n[overrides]\nrobots.0.count = [1]\n"robots[0].count" = [2]\n',
+     "overrides.robots[0].count"),
 ]
+
+
+@pytest.mark.parametrize("text, field, message", [
+    ('ticks = "ten"', "ticks", "expected an integer, got str 'ten'"),
+    ('name = ""', "name", "must not be empty"),
+    ('seeds = {first = 1, count = 0}', "seeds.count", "0 is below the minimum 1 (allowed: 1 to 1e+06)"),
+    ('seeds = []', "seeds", "expected a list of at least 1 items, got 0"),
+    ('controllers = [{controller = "random", label = 3}]', "controllers[0].label", "expected a string, got int 3"),
+    ('controllers = [{label = "x"}]', "controllers[0].controller", "is required"),
+    ('seedz = [1]', "seedz", "unknown key; allowed keys here are: controllers, name, overrides, scenario, seeds, ticks"),
+    ('[overrides]\n"robots[x].count" = [1]', "overrides.robots[x].count",
+     "'[x].count' is not a list index [N] after a field name; expected a field path like world.targets or "
+     "robots[0].count (robots.0.count works too)"),
+    ('[overrides]\nrobots.0.count = [1]\n"robots[0].count" = [2]', "overrides.robots[0].count",
+     "the same field as overrides.robots.0.count (robots[0].count)"),
+])
+def test_the_grid_is_a_struct_and_says_what_is_allowed_in_the_scenarios_words(text, field, message):
+    with pytest.raises(_sweep.GridError) as err:
+        _sweep.parse_grid(tomllib.loads(f'scenario = "cmommt-paper"\n{text}\n'))
+    assert err.value.field == field
+    assert str(err.value) == f"grid field {field!r}: {message}"
+
+
+def test_an_override_takes_either_path_spelling():
+    base = 'scenario = "cmommt-paper"\nticks = 10\n[overrides]\n'
+    dotted = _sweep.parse_grid(tomllib.loads(base + "robots.0.count = [2, 3]\n"))
+    brackets = _sweep.parse_grid(tomllib.loads(base + '"robots[0].count" = [2, 3]\n'))
+    assert dotted.keys == ["robots.0.count"] and brackets.keys == ["robots[0].count"]  # the column as written
+    assert list(dotted.scenarios.values()) == list(brackets.scenarios.values())
+    assert [parse_scenario(raw).robot_ids for raw in brackets.scenarios.values()] == [["r0", "r1"], ["r0", "r1", "r2"]]
 
 
 @pytest.mark.parametrize("text,field", BAD, ids=[f for _, f in BAD])
