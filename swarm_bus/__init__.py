@@ -73,8 +73,9 @@ from ._messages import (
     encode,
 )
 from ._messages import _enc_hook as enc_hook
-from ._scenario import (RobotSpec, Scenario, ScenarioError, apply_sets, dump_scenario, load_scenario, parse_fault,
-                        parse_scenario, scenario_json_schema)
+from ._explain import ScenarioError
+from ._scenario import RobotSpec, Scenario, apply_sets, dump_scenario, load_scenario, parse_scenario, scenario_json_schema
+from ._rules import parse_fault
 from ._overrides import canonical_path, parse_path, parse_set, set_path
 from ._explain import checked_convert
 from ._scenario import add_scenario_dir, find_scenario, scenario_digest, shipped_scenarios

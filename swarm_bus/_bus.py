@@ -11,7 +11,6 @@ receive thread: keep them to microseconds and hand work to your own queue
 from __future__ import annotations
 
 import contextlib
-import heapq
 import itertools
 import logging
 import threading
@@ -20,9 +19,11 @@ from collections import Counter
 from typing import Callable, Iterator
 
 from . import _keys as keys
+from ._delays import HeldCopies
+from ._forgeries import forgery_watch
 from ._impairment import ImpairmentEngine, is_exempt
 from ._liveliness import AliveSet
-from ._messages import MAX_PAYLOAD, MESSAGE_TYPES, TICK_WINDOW, ImpairmentControl, InvalidMessage, Message, decode, encode
+from ._messages import MAX_PAYLOAD, TICK_WINDOW, ImpairmentControl, InvalidMessage, Message, bounded_kind, decode, encode
 from ._profile import profiler_for
 from ._session import SessionOptions, open_session
 
@@ -32,9 +33,6 @@ Handler = Callable[[Message, str], None]
 # check(msg, key) -> None to accept, or a short reason (a constant of the caller's code) to refuse
 Check = Callable[[Message, str], "str | None"]
 _SEQ_LOW = (1 << 32) - 1
-# Counters and the once-per-kind log are keyed by these names only: a sender inventing kinds
-# cannot grow them or defeat the throttle (everything else is "other").
-_KNOWN_KINDS = frozenset(MESSAGE_TYPES) | {"unknown", "oversize"}
 _MAX_REASONS = 64  # distinct refusal reasons kept per bus (reasons come from code, not from messages)
 # Kinds only the run's services send to steer it: one refused is an intrusion, not noise.
 CONTROL_KINDS = frozenset({"clock", "barrier_ack", "impairment", "world_control", "process_control"})
@@ -44,10 +42,6 @@ POLLED_CAPACITY = 4096
 HELD_CONTROLS = 64  # ImpairmentControls held ahead of the tick window at most (see _on_impairment_control)
 CONTROL_HOLD_TICKS = 2 * TICK_WINDOW  # ticks handled before a control still ahead of the window is refused
 POLL_PAUSE_MIN, POLL_PAUSE_MAX = 0.0002, 0.005  # seconds between polls while wait_seen waits on a polled subscription
-
-
-def bounded_kind(kind: str) -> str:
-    return kind if kind in _KNOWN_KINDS else "other"
 
 
 class _Payload:
@@ -98,7 +92,6 @@ class Bus:
         self.dropped: Counter[str] = Counter()  # by impairment
         self.duplicated: Counter[str] = Counter()
         self.handler_errors: Counter[str] = Counter()
-        self.delayed_count: Counter[str] = Counter()  # copies held back by a latency rule
         self._logged_invalid: set[str] = set()
         # receiver checks (docs/protocol.md, "Receiver checks"): "kind:reason" -> count
         self.refused: Counter[str] = Counter()
@@ -106,17 +99,13 @@ class Bus:
         # messages that claim to be from this process on a watched key but were not sent by it
         self.forged: Counter[str] = Counter()
         self._own_seqs: dict[str, set[int]] = {}  # watched key -> seqs published (bounded, see watch_forgeries)
-        # delayed deliveries: (due, order, handler, msg, key); due is seconds (realtime) or tick (lockstep)
-        self._delayed: list = []
-        self._order = itertools.count()
-        self._tick = 0
+        self._held = HeldCopies(name, lockstep, self._deliver)  # copies a latency rule holds back
+        self.delayed_count = self._held.count
         self._closed = False
-        self._wake = threading.Condition(self._lock)
         # highest seq physically received per (kind, src), before impairment: see wait_seen
         self._seen: dict[tuple[str, str], int] = {}
         self._seen_cond = threading.Condition()
         self._seen_waiters = 0
-        self._timer: threading.Thread | None = None
         # lockstep: the process's newest tick as its receive thread knows it (a robot: its last
         # sensors, kept in arrival order), for the window of ImpairmentControl.tick; None: no check
         self.tick_reference: Callable[[], int | None] | None = None
@@ -291,43 +280,7 @@ class Bus:
         publishes under key_expr (their seqs are remembered from now on)."""
         for k in keys_published:
             self._own_seqs.setdefault(k, set())
-        name = self.name
-        sole = self.sole
-        put_kind = self._zenoh.SampleKind.PUT
-        delivered: dict[str, set[int]] = {}
-
-        def on_sample(sample) -> None:
-            try:
-                if sample.kind != put_kind:
-                    return
-                data = sample.payload.to_bytes()
-                if len(data) > MAX_PAYLOAD:
-                    return  # the subscribers of the key count it
-                try:
-                    msg = decode(data)
-                except InvalidMessage:
-                    return
-                if msg.src != name:
-                    return
-                if sole:  # remote samples only: ours never come back, so this one is not ours
-                    own = seen = None
-                else:
-                    key = str(sample.key_expr)
-                    own = self._own_seqs.get(key)
-                    seen = delivered.setdefault(key, set())
-                if own is None or msg.seq not in own or msg.seq in seen:
-                    self.forged[bounded_kind(msg.KIND)] += 1
-                    if len(self.forged) == 1 and sum(self.forged.values()) == 1:
-                        log.error("%s: a %s message on %s claims to be from this process but was not sent by it",
-                                  name, msg.KIND, sample.key_expr)
-                    return
-                assert seen is not None
-                if len(seen) > 65_536:
-                    seen.clear()
-                seen.add(msg.seq)
-            except Exception:
-                self.handler_errors["forgery-watch"] += 1
-
+        on_sample = forgery_watch(self)
         callback = on_sample if self.prof is None else self._timed(on_sample, "cpu:zenoh_cb:forgery-watch")
         self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
 
@@ -409,7 +362,7 @@ class Bus:
             if d <= 0:
                 self._deliver(handler, msg, key)
             else:
-                self._schedule(d, handler, msg, key, msg_tick)
+                self._held.hold(d, handler, msg, key, msg_tick)
 
     def _count_oversize(self, size: int, key: str) -> None:
         self.oversize += 1
@@ -431,40 +384,6 @@ class Bus:
         except Exception:
             self.handler_errors[msg.KIND] += 1
             log.exception("%s: handler for %s raised", self.name, msg.KIND)
-
-    def _schedule(self, delay: float, handler: Handler, msg: Message, key: str, base_tick: int | None = None) -> None:
-        """Hold a copy: `delay` ticks past the message's tick (lockstep; the receiver's tick
-        when the message has none), or `delay` wall seconds (realtime)."""
-        with self._lock:
-            if self.lockstep:
-                due = (self._tick if base_tick is None else base_tick) + max(1, int(round(delay)))
-                if due <= self._tick:
-                    late = True  # already past its tick here: hand it over now
-                else:
-                    late = False
-                    heapq.heappush(self._delayed, (due, next(self._order), handler, msg, key))
-                    self.delayed_count[msg.KIND] += 1
-            else:
-                late = False
-                heapq.heappush(self._delayed, (time.monotonic() + delay, next(self._order), handler, msg, key))
-                self.delayed_count[msg.KIND] += 1
-                if self._timer is None:
-                    self._timer = threading.Thread(target=self._timer_loop, name=f"bus-delay-{self.name}", daemon=True)
-                    self._timer.start()
-                self._wake.notify()
-        if late:
-            self._deliver(handler, msg, key)
-
-    def _timer_loop(self) -> None:
-        while True:
-            with self._lock:
-                while not self._closed and (not self._delayed or self._delayed[0][0] > time.monotonic()):
-                    timeout = None if not self._delayed else max(0.0, self._delayed[0][0] - time.monotonic())
-                    self._wake.wait(timeout)
-                if self._closed:
-                    return
-                _, _, handler, msg, key = heapq.heappop(self._delayed)
-            self._deliver(handler, msg, key)
 
     def wait_seen(self, kind: str, seqs: dict[str, int], timeout: float,
                   poll: Callable[[], int] | None = None) -> bool:
@@ -507,15 +426,12 @@ class Bus:
         """Lockstep: the process has reached `tick`; deliver what was delayed until then."""
         if self._held_controls:
             self._release_controls()
-        due = []
-        with self._lock:
-            if tick <= self._tick:
-                return
-            self._tick = tick
-            while self._delayed and self._delayed[0][0] <= tick:
-                due.append(heapq.heappop(self._delayed))
-        for _, _, handler, msg, key in due:
-            self._deliver(handler, msg, key)
+        self._held.advance(tick)
+
+    @property
+    def _tick(self) -> int:
+        """Lockstep: the newest tick this process reached (set_tick, publish)."""
+        return self._held.tick
 
     def _check_impairment_control(self, msg: Message, key: str) -> str | None:
         """Only the monitor changes link impairments (its tick window is the handler's)."""
@@ -631,9 +547,8 @@ class Bus:
         }
 
     def close(self) -> None:
-        with self._lock:
-            self._closed = True
-            self._wake.notify_all()
+        self._closed = True
+        self._held.close()
         with self._seen_cond:
             self._seen_cond.notify_all()
         for obj in self._tokens + self._subs + list(self._publishers.values()):

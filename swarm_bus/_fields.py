@@ -1,6 +1,6 @@
 """One vocabulary of validated fields for the wire messages (swarm_bus._messages) and the
-scenario file (swarm_bus._schema): msgspec Annotated types that carry their ranges, and the
-parameter Structs both of them hold (a Gilbert-Elliott burst, a degrade).
+scenario file (swarm_bus._schema): msgspec Annotated types that carry their ranges (the
+parameter Structs both of them hold are swarm_bus._params').
 
 A bound on every float (``ge``/``le``) also rejects NaN and +-inf, since NaN fails every
 comparison. A bool is never accepted for an int or a float; an int is accepted for a float.
@@ -9,7 +9,7 @@ comparison. A bool is never accepted for an int or a float; an int is accepted f
 from typing import Annotated, Any, Union
 
 import msgspec
-from msgspec import UNSET, Meta, UnsetType
+from msgspec import Meta, UnsetType
 
 from ._keys import CHUNK_PATTERN
 
@@ -75,29 +75,8 @@ def optional(t: Any) -> Any:
 
 
 Probability = number(0.0, 1.0)
+ID = string(64)  # a robot id, as every message carries it
 
 
 class Table(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
     """A table of fields (a scenario table, a message's parameters): unknown keys are refused."""
-
-
-class Burst(Table):
-    """Gilbert-Elliott loss: an impairment rule's and a loss fault's `burst`."""
-
-    p_enter: Probability
-    p_exit: Probability
-    loss_bad: Probability = 1.0
-    loss_good: Probability = 0.0
-
-
-class DegradeParams(Table):
-    """A degrade fault's params and WorldControl(degrade).params: each within what a body can
-    carry on the wire (a Command's speed and turn rate, the noise bound)."""
-
-    max_speed: optional(number(0.0, min(MAX_SPEED, MAX_DEGRADE))) = UNSET
-    max_turn_rate: optional(number(0.0, min(MAX_TURN_RATE, MAX_DEGRADE))) = UNSET
-    push_strength: optional(number(0.0, MAX_DEGRADE)) = UNSET
-    sensing_range: optional(number(0.0, MAX_DEGRADE)) = UNSET
-    sensor_noise_range: optional(number(0.0, min(MAX_NOISE, MAX_DEGRADE))) = UNSET
-    sensor_miss_probability: optional(Probability) = UNSET
-    stuck: optional(bool) = UNSET

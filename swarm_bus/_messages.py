@@ -20,10 +20,13 @@ import math
 from typing import Annotated, Any, ClassVar, Literal, Union
 
 import msgspec
-from msgspec import UNSET, Meta, field
+from msgspec import Meta, field
 
-from ._fields import MAX_COORD, MAX_DEGRADE, MAX_SPEED, MAX_TURN_RATE, Burst, DegradeParams, Probability
-from ._fields import dict_of, integer, list_of, number, optional, point, string
+from ._fields import MAX_COORD, MAX_DEGRADE  # noqa: F401  (receiver bounds: swarm_bus's, docs/protocol.md)
+from ._fields import ID, MAX_SPEED, MAX_TURN_RATE, dict_of, integer, list_of, number, point, string
+# The free-form maps with a schema (fault params, BarrierAck.applied, impairment rules, WorldControl
+# params): decode() converts each with msgspec, and keeps the map (swarm_bus._params).
+from ._params import AppliedFault, DegradeParams, FaultParams, ImpairmentRuleSpec
 from ._explain import explain, path_text
 
 SCHEMA_VERSION = 1
@@ -52,7 +55,6 @@ class SchemaVersionError(InvalidMessage):
 
 
 # --- field types (swarm_bus._fields: the same vocabulary as the scenario file's) ---
-ID = string(64)
 HeardTick = tuple[ID, integer()]  # [robot id, tick]
 Point = point(2)
 Pose = point(3)
@@ -91,73 +93,6 @@ def _check_plain(x: Any, depth: int = 0) -> None:
                 raise ValueError(f"[{k!r}]: {e}") from None
         return
     raise ValueError(f"unsupported value of type {t.__name__}")
-
-
-
-# --- typed free-form fields -------------------------------------------------------
-# Fields that were free-form maps (fault params, BarrierAck.applied, impairment rules,
-# WorldControl params) stay plain maps on the message object (every user reads them as
-# dicts), but decode() checks each against the Struct below with msgspec's validating
-# converter: unknown keys, wrong shapes and values out of range are a decode error.
-class _Typed(msgspec.Struct, forbid_unknown_fields=True, omit_defaults=True):
-    pass
-
-
-Ticks = number(0, 1e6)  # ticks in lockstep, seconds in realtime
-
-
-class FaultParams(DegradeParams):
-    """Fault.params / ProcessControl.params: every parameter of every fault kind (monitor/_faults.py
-    checks which ones a kind takes)."""
-
-    probability: optional(Probability) = UNSET
-    burst: optional(Burst) = UNSET
-    dst: optional(Annotated[list[ID], Meta(max_length=10_000)] | string(10_000)) = UNSET
-    latency: optional(Ticks) = UNSET
-    jitter: optional(Ticks) = UNSET
-    groups: optional(Annotated[list[Annotated[list[ID], Meta(max_length=10_000)] | string(10_000)], Meta(max_length=1000)]) = UNSET
-    oneway: optional(bool) = UNSET
-    body: optional(string(64)) = UNSET
-    controller: optional(string(256)) = UNSET
-    policy: optional(string(1024)) = UNSET
-    restart_after: optional(Ticks) = UNSET
-
-
-class AppliedFault(_Typed):
-    """One entry of BarrierAck.applied: a fault as the monitor applied it."""
-
-    kind: string(32)
-    target: string(256) = ""
-    at: NonNegative = 0.0
-    duration: NonNegative = 0.0
-    tick: integer() = 0
-    ident: integer() = 0
-    params: FaultParams = field(default_factory=FaultParams)
-    undoes: integer() | None = None
-    late: bool = False
-    request: integer() | None = None
-    wall_time: number(0, 1e12) | None = None  # unix seconds
-    result: string(16) = "ok"
-    detail: string(4096) = ""
-
-
-Patterns = string(256) | Annotated[list[string(256)], Meta(max_length=10_000)]
-
-
-class ImpairmentRuleSpec(_Typed):
-    """One impairment rule (swarm_bus/_impairment.py validates it again, with its messages)."""
-
-    id: string(128) = ""
-    src: Patterns | None = None
-    dst: Patterns | None = None
-    key: string(512) = "*"
-    loss: Probability = 0.0
-    burst: Burst | None = None
-    latency: Ticks = 0.0
-    jitter: Ticks = 0.0
-    duplicate: Probability = 0.0
-    block: bool = False
-
 
 # --- base ------------------------------------------------------------------
 class _VersionNotRead(int):
@@ -483,6 +418,15 @@ for _cls in Message.__subclasses__():
     if _cls.__struct_config__.tag != _cls.KIND:
         raise TypeError(f"{_cls.__name__}: the struct tag must be its KIND {_cls.KIND!r}")
     MESSAGE_TYPES[_cls.KIND] = _cls
+
+# Counters and the once-per-kind logs of a Bus are keyed by these names only: a sender inventing
+# kinds cannot grow them or defeat the throttle (everything else is "other").
+_KNOWN_KINDS = frozenset(MESSAGE_TYPES) | {"unknown", "oversize"}
+
+
+def bounded_kind(kind: str) -> str:
+    return kind if kind in _KNOWN_KINDS else "other"
+
 
 # The fields typed Plain, per class: msgspec only parses them, _check_plain validates.
 _PLAIN_FIELDS: dict[type, tuple[str, ...]] = {Event: ("fields",)}

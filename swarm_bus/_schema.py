@@ -29,7 +29,9 @@ from . import _fields
 from . import _impairment
 from . import _keys
 from . import _messages as wire
-from ._fields import NAME_PATTERN, PATTERN_HELP, Burst, DegradeParams, Probability, Table, described, integer, number, string
+from ._fields import PATTERN_HELP  # noqa: F401  (_schema_doc reads it here)
+from ._fields import NAME_PATTERN, Probability, Table, described, integer, number, string
+from ._params import Burst, DegradeParams
 
 
 # --- limits from the wire format ---------------------------------------------
