@@ -34,7 +34,7 @@ from typing import Annotated, Any, Literal, Union
 import msgspec
 from msgspec import UNSET, Meta, UnsetType
 
-from ._schema import MAX_COORD, Table
+from ._fields import MAX_COORD, Table, number, string
 
 GROUPS = {"controller": "alliance_swarm.controllers", "mission": "alliance_swarm.missions"}
 OWN_DISTRIBUTION = "alliance-swarm"
@@ -73,7 +73,7 @@ class PluginError(ValueError):
         self.kind, self.name, self.reason = kind, name, message
 
 
-class NoPluginParams(msgspec.Struct, forbid_unknown_fields=True, kw_only=True):
+class NoPluginParams(Table):
     """The parameters of a plugin that declares none: any parameter is refused."""
 
 
@@ -278,9 +278,9 @@ def struct_from_specs(controller: str, specs: dict) -> type:
         elif isinstance(default, bool):
             t = Annotated[bool, meta]
         elif isinstance(default, str):
-            t = Annotated[str, Meta(max_length=4096), meta]
+            t = Annotated[string(4096), meta]
         else:
-            t = Annotated[float, Meta(ge=-MAX_COORD if lo is None else lo, le=MAX_COORD), meta]
+            t = Annotated[number(-MAX_COORD if lo is None else lo, MAX_COORD), meta]
         fields.append((pname, Union[t, UnsetType], UNSET))
     return msgspec.defstruct(_struct_name(controller), fields, bases=(Table,), module=__name__)
 
