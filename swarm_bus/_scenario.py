@@ -6,7 +6,7 @@ checks the whole file in one pass before anything starts, the same pass in the
 launcher, ``swarm sim`` and every process:
 
 1. the Structs: types, ranges, choices, unknown keys, per fault kind its params;
-2. the rules between tables (``_check_rules``): faults name known robots and fall
+2. the rules between tables (swarm_bus._rules.check_rules): faults name known robots and fall
    inside the run, ids are unique, start poses lie in the arena, controller
    params match the schema their controller declares, policy files exist,
    min_delay <= max_delay, and what the wire format could not carry.
@@ -21,8 +21,6 @@ from __future__ import annotations
 
 import copy
 import json
-import math
-import re
 import tomllib
 from dataclasses import dataclass, field
 from importlib import metadata, resources
@@ -31,9 +29,11 @@ from typing import Any
 
 import msgspec
 
-from . import _impairment
 from . import _plugins
 from . import _schema as S
+from ._explain import ScenarioError, checked_convert
+from ._overrides import parse_set, set_path
+from ._rules import NO_ROBOTS, check_rules, host_placement
 
 # Shipped scenarios, found by name ("cmommt-paper"): package data of the package that ships them,
 # named by an entry point of SCENARIO_GROUP as "package:folder" (ours: deploy's scenarios) and read
@@ -43,161 +43,7 @@ SCENARIO_DIRS: list = []
 _entry_point_dirs: dict[bool, list] = {}
 CONTROLLERS = tuple(_plugins.SHIPPED["controller"])  # the shipped ones; _plugins.controller_names() lists every installed plugin
 DEFAULT_BODIES = S.DEFAULT_BODIES
-NO_ROBOTS = "no robots at all; give at least one [[robots]] group with count >= 1 or ids"
 SECTIONS = ("world", "bodies", "robots", "alliance", "controllers", "bus", "monitor", "faults", "hosts")
-
-
-class ScenarioError(ValueError):
-    """A bad scenario: names the field and the allowed values."""
-
-    def __init__(self, field: str, message: str):
-        super().__init__(f"scenario field {field!r}: {message}")
-        self.field = field
-        self.message = message
-
-
-# --- msgspec's errors, said for people ------------------------------------------------------------
-_AT = re.compile(r"^(?P<detail>.*?)(?: - at `(?P<path>[^`]*)`)?$", re.S)
-_TYPE_NAMES = {"int": "an integer", "float": "a number", "str": "a string", "bool": "a boolean (true or false)",
-               "array": "a list", "object": "a table", "null": "nothing"}
-
-
-def _steps(path: str) -> list:
-    """'$.faults[2].params' -> ['faults', 2, 'params']."""
-    out: list = []
-    for name, index in re.findall(r"\.([^.\[]+)|\[(\d+|\.\.\.)\]", path[1:] if path.startswith("$") else path):
-        out.append(name if name else (Ellipsis if index == "..." else int(index)))
-    return out
-
-
-def _path(steps: list) -> str:
-    s = ""
-    for st in steps:
-        s += f"[{st}]" if isinstance(st, int) else ("[...]" if st is Ellipsis else (f".{st}" if s else st))
-    return s or "(top)"
-
-
-def _members(info: Any) -> list:
-    while isinstance(info, msgspec.inspect.Metadata):  # a description wraps the type
-        info = info.type
-    if isinstance(info, msgspec.inspect.UnionType):
-        return [t for t in info.types if not isinstance(t, msgspec.inspect.NoneType)]
-    return [info]
-
-
-def _pick(info: Any, value: Any) -> Any:
-    """The member of a union that `value` was being converted to."""
-    members = _members(info)
-    if len(members) == 1 or info is None:
-        return members[0]
-    for m in members:
-        if isinstance(m, msgspec.inspect.StructType) and isinstance(value, dict):
-            tag = m.tag_field
-            if tag is None or value.get(tag) == m.tag:
-                return m
-        if isinstance(m, msgspec.inspect.ListType) and isinstance(value, list):
-            return m
-        if isinstance(m, msgspec.inspect.StrType) and isinstance(value, str):
-            return m
-    return members[0] if members else info
-
-
-def _walk(info: Any, raw: Any, steps: list) -> tuple[Any, Any]:
-    """(type info, raw value) at `steps` of an error path."""
-    for st in steps:
-        info = _pick(info, raw)
-        try:
-            raw = raw[st] if raw is not None else None
-        except (LookupError, TypeError):
-            raw = None
-        if isinstance(info, msgspec.inspect.StructType):
-            info = next((f.type for f in info.fields if f.encode_name == st), None)
-        elif isinstance(info, (msgspec.inspect.ListType, msgspec.inspect.DictType)):
-            info = info.item_type if isinstance(info, msgspec.inspect.ListType) else info.value_type
-        else:
-            return None, raw
-    return info, raw
-
-
-def _tags(info: Any) -> list:
-    return [m.tag for m in _members(info) if isinstance(m, msgspec.inspect.StructType) and m.tag is not None]
-
-
-def _allowed(values) -> str:
-    return ", ".join(repr(v) for v in values)
-
-
-def _range(info: Any) -> str:
-    lo = getattr(info, "ge", None)
-    hi = getattr(info, "le", None)
-    return f"allowed: {'-inf' if lo is None else f'{lo:g}'} to {'inf' if hi is None else f'{hi:g}'}"
-
-
-def _explain(error: msgspec.ValidationError, root: type, raw: Any, prefix: list) -> ScenarioError:
-    m = _AT.match(str(error))
-    detail, path = m.group("detail"), m.group("path") or "$"
-    steps = _steps(path)
-    where = prefix + steps
-    info, value = _walk(msgspec.inspect.type_info(root), raw, steps)
-    if detail.startswith("Object contains unknown field `"):
-        key = detail.split("`")[1]
-        struct = _pick(info, value)
-        names = sorted(f.encode_name for f in getattr(struct, "fields", ()))
-        allowed = ", ".join(names) if names else "none (this kind takes no params)"
-        return ScenarioError(_path(where + [key]), f"unknown key; allowed keys here are: {allowed}")
-    if detail.startswith("Object missing required field `"):
-        key = detail.split("`")[1]
-        structs = [m for m in _members(info) if isinstance(m, msgspec.inspect.StructType)]
-        tags = _tags(info)
-        if tags and key == structs[0].tag_field:
-            return ScenarioError(_path(where + [key]), f"is required; allowed values are {_allowed(tags)}")
-        return ScenarioError(_path(where + [key]), "is required")
-    if detail.startswith("Invalid value") and steps and isinstance(steps[-1], str):  # a union's tag
-        tags = _tags(_walk(msgspec.inspect.type_info(root), raw, steps[:-1])[0])
-        if tags:
-            return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(tags)}")
-    target = _pick(info, value) if info is not None else None
-    if isinstance(target, msgspec.inspect.LiteralType) or detail.startswith("Invalid enum value"):
-        values = getattr(target, "values", ())
-        return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(values)}")
-    got = re.match(r"Expected `([^`]*)`, got `([^`]*)`$", detail)
-    if got:
-        want = " or ".join(_TYPE_NAMES.get(t.strip(), t.strip()) for t in got.group(1).split("|"))
-        if isinstance(target, msgspec.inspect.LiteralType):
-            return ScenarioError(_path(where), f"{value!r} is not allowed; allowed values are {_allowed(target.values)}")
-        return ScenarioError(_path(where), f"expected {want}, got {got.group(2)} {value!r}")
-    if isinstance(value, float) and not math.isfinite(value):
-        return ScenarioError(_path(where), f"{value} is not a finite number; {_range(target)}")
-    bound = re.match(r"Expected `(int|float)` (>=|<=|>|<) (\S+)$", detail)
-    if bound:
-        side = "below the minimum" if bound.group(2).startswith(">") else "above the maximum"
-        return ScenarioError(_path(where), f"{value!r} is {side} {bound.group(3)} ({_range(target)})")
-    length = re.match(r"Expected `(str|array|object)` of length (>=|<=) (\d+)$", detail)
-    if length and where == ["robots"]:
-        return ScenarioError("robots", NO_ROBOTS)
-    if length:
-        n = int(length.group(3))
-        if length.group(1) == "str":
-            if length.group(2) == ">=":
-                return ScenarioError(_path(where), "must not be empty")
-            return ScenarioError(_path(where), f"{value!r} is {len(value)} characters long; at most {n} are allowed")
-        have = len(value) if hasattr(value, "__len__") else "?"
-        side = "at least" if length.group(2) == ">=" else "at most"
-        what = "start pose [x, y] or [x, y, heading]" if len(where) >= 2 and where[-2] == "start" else "list"
-        return ScenarioError(_path(where), f"expected a {what} of {side} {n} items, got {have}")
-    regex = re.match(r"Expected `str` matching regex '(.*)'$", detail)
-    if regex:
-        pattern = regex.group(1)
-        return ScenarioError(_path(where), f"{value!r} is not allowed: {S.PATTERN_HELP.get(pattern, 'must match ' + pattern)}")
-    return ScenarioError(_path(where), detail[:1].lower() + detail[1:])
-
-
-def _convert(raw: Any, cls: Any, prefix: list | None = None) -> Any:
-    """msgspec.convert, its error turned into a ScenarioError at `prefix` + the error's path."""
-    try:
-        return msgspec.convert(raw, cls)
-    except msgspec.ValidationError as e:
-        raise _explain(e, cls, raw, prefix or []) from None
 
 
 # --- the resolved scenario ---------------------------------------------------------------------------
@@ -296,7 +142,8 @@ class Scenario:
         raise KeyError(f"robot {robot_id!r} is not in scenario {self.name!r} (robots: {', '.join(self.robot_ids)})")
 
     def with_overrides(self, **changes: Any) -> "Scenario":
-        """A copy with fields changed ('world.targets', 'ticks', 'robots[0].count'), re-validated."""
+        """A copy with fields changed ('world.targets', 'ticks', 'robots[0].count'; '__' for '.' in a
+        keyword: robots__0__count), re-validated."""
         raw = copy.deepcopy(self.raw)
         for dotted, value in changes.items():
             set_path(raw, dotted.replace("__", "."), value)
@@ -317,45 +164,7 @@ def group_ids(group: dict) -> list[str]:
     return list(group["ids"]) or [f"{group['name']}{i}" for i in range(group["count"])]
 
 
-# --- overrides: --set K=V ----------------------------------------------------------------------------
-def set_path(raw: dict, dotted: str, value: Any) -> None:
-    """Set 'world.targets' or 'robots[0].count' in a raw scenario table (tables made as needed)."""
-    steps = _steps("." + dotted)
-    if not steps or any(st is Ellipsis for st in steps):
-        raise ScenarioError(dotted or "(top)", "expected a field path like world.targets or robots[0].count")
-    node: Any = raw
-    for i, st in enumerate(steps[:-1]):
-        nxt = steps[i + 1]
-        try:
-            if isinstance(st, int):
-                node = node[st]
-            else:
-                if not isinstance(node, dict):
-                    raise TypeError
-                node = node.setdefault(st, [] if isinstance(nxt, int) else {})
-        except (LookupError, TypeError):
-            raise ScenarioError(_path(steps[: i + 1]), "no such table or list entry to set a field in") from None
-    last = steps[-1]
-    try:
-        node[last] = value
-    except (LookupError, TypeError):
-        raise ScenarioError(dotted, "no such table or list entry to set") from None
-
-
-def parse_set(item: str) -> tuple[str, Any]:
-    """'world.targets=5' -> ('world.targets', 5). The value is read as TOML (5, 0.5, true,
-    "text", [1, 2]); anything that is not a TOML value is taken as a string."""
-    key, sep, text = item.partition("=")
-    key = key.strip()
-    if not sep or not key:
-        raise ScenarioError("--set", f"{item!r}: expected FIELD=VALUE, e.g. world.targets=5")
-    try:
-        value = tomllib.loads(f"v = {text.strip()}")["v"]
-    except tomllib.TOMLDecodeError:
-        value = text.strip()
-    return key, value
-
-
+# --- overrides: --set K=V (one path syntax, swarm_bus._overrides) ---------------------------------
 def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
     """The scenario with every FIELD=VALUE of `items` applied, validated once at the end."""
     raw = copy.deepcopy(scenario.raw)
@@ -363,299 +172,6 @@ def apply_sets(scenario: Scenario, items: list[str]) -> Scenario:
         key, value = parse_set(item)
         set_path(raw, key, value)
     return parse_scenario(raw, scenario.source)
-
-
-# --- the rules between tables ----------------------------------------------------------------------
-def _robot_list(where: str, spec: Any, robot_ids: list[str], allow_all: bool = True) -> list[str]:
-    items = [s.strip() for s in spec.split(",") if s.strip()] if isinstance(spec, str) else list(spec)
-    if not items and not allow_all:
-        raise ScenarioError(where, f"needs at least one robot id; robots are: {', '.join(robot_ids)}")
-    known = set(robot_ids)
-    out = []
-    for it in items:
-        rid = it[len("robot/"):] if it.startswith("robot/") else it
-        if rid not in known:
-            raise ScenarioError(where, f"unknown robot {it!r}; robots are: {', '.join(robot_ids)}")
-        out.append(rid)
-    return out
-
-
-def _check_policy(where: str, policy: str) -> None:
-    if policy and not Path(policy).is_file():
-        raise ScenarioError(where, f"policy file {policy!r} does not exist (paths are relative to {Path.cwd()})")
-
-
-def _check_controller(where: str, name: str) -> type:
-    try:
-        return _plugins.controller_params_schema(name)
-    except KeyError:
-        raise ScenarioError(where, f"unknown controller {name!r}; allowed values are {_allowed(_plugins.controller_names())}, "
-                                   f"or a 'package.module:factory'") from None
-    except _plugins.PluginError as e:
-        raise ScenarioError(where, str(e)) from None
-    except (ImportError, AttributeError, TypeError) as e:
-        raise ScenarioError(where, f"controller {name!r}: its parameter schema cannot be loaded: {e}") from None
-
-
-def _convert_params(where: list, kind: str, name: str, params: dict, schema: type) -> None:
-    """A plugin's parameters against its schema; the error names the field and the plugin."""
-    try:
-        _convert(params, schema, where)
-    except ScenarioError as e:
-        raise ScenarioError(e.field, f"{str(e).split(': ', 1)[1]} (a parameter of {kind} {name!r})") from None
-
-
-def _check_params(where: list, controller: str, params: dict, policy: str = "") -> None:
-    schema = _check_controller(_path(where[:-1] + ["controller"]) if where[-1] == "controller_params" else _path(where), controller)
-    _convert_params(where, "controller", controller, params, schema)
-    given = params.get("policy")
-    if isinstance(given, str):
-        _check_policy(_path(where + ["policy"]), given)
-    if policy and "policy" not in {f.name for f in msgspec.structs.fields(schema)}:
-        raise ScenarioError(_path(where[:-1] + ["policy"]), f"controller {controller!r} reads no policy file "
-                            f"(its parameters have no 'policy'), got {policy!r}")
-
-
-def _mission_of(where: str, controller: str, mission: str) -> str:
-    """The mission a group runs: its own `mission`, else the one its controller names."""
-    if mission:
-        return mission
-    try:
-        return _plugins.load("controller", controller).mission
-    except _plugins.PluginError:  # declared in-process only (register_controller_params)
-        return _plugins.DEFAULT_MISSION
-
-
-def _check_mission(where: list, controller: str, mission: str, params: dict) -> None:
-    name = _mission_of(_path(where + ["controller"]), controller, mission)
-    field_name = _path(where + ["mission"]) if mission else _path(where + ["controller"])
-    try:
-        plugin = _plugins.load("mission", name)
-    except _plugins.PluginError as e:
-        said = "" if mission else f" (the mission controller {controller!r} runs in)"
-        raise ScenarioError(field_name, f"{e}{said}") from None
-    _convert_params(where + ["mission_params"], "mission", name, params, plugin.params)
-
-
-def _check_rules(spec: S.ScenarioFile) -> None:
-    world = spec.world
-    bodies = set(DEFAULT_BODIES) | set(spec.bodies)
-    for name, params in spec.controllers.items():  # before the groups, so an error names the table it is in
-        _check_controller(f"controllers.{name}", name)
-        _check_params(["controllers", name], name, params)
-    # robots: at least one, ids unique and within the wire's id length
-    robot_ids: list[str] = []
-    seen: dict[str, int] = {}
-    for i, g in enumerate(spec.robots):
-        if g.ids:
-            ids = list(g.ids)
-        else:
-            longest = f"{g.name}{max(g.count - 1, 0)}"
-            if len(longest) > S.ID_LENGTH:
-                raise ScenarioError(f"robots[{i}].name", f"robot ids {g.name}0..{longest} would be longer than the "
-                                    f"{S.ID_LENGTH} characters the wire allows")
-            ids = [f"{g.name}{j}" for j in range(g.count)]
-        for rid in ids:
-            if rid in seen:
-                raise ScenarioError(f"robots[{i}].ids" if g.ids else f"robots[{i}].name",
-                                    f"robot id {rid!r} is used twice (also in robots[{seen[rid]}])")
-            seen[rid] = i
-        robot_ids.extend(ids)
-        if g.body not in bodies:
-            raise ScenarioError(f"robots[{i}].body", f"unknown body {g.body!r}; allowed values are {_allowed(sorted(bodies))}")
-        _check_controller(f"robots[{i}].controller", g.controller)
-        _check_policy(f"robots[{i}].policy", g.policy)
-        merged = {**spec.controllers.get(g.controller, {}), **g.controller_params}
-        _check_params([f"robots[{i}]", "controller_params"], g.controller, merged, g.policy)
-        _check_mission([f"robots[{i}]"], g.controller, g.mission, g.mission_params)
-        if len(g.start) > len(ids):
-            raise ScenarioError(f"robots[{i}].start", f"{len(g.start)} start poses for {len(ids)} robots")
-        for j, pose in enumerate(g.start):
-            if math.hypot(pose[0], pose[1]) > world.arena_radius:
-                raise ScenarioError(f"robots[{i}].start[{j}]", f"[{pose[0]:g}, {pose[1]:g}] is outside the arena "
-                                    f"(a disc of radius {world.arena_radius:g} around the origin)")
-        if g.external and (spec.mode != "realtime" or world.kind != "cmommt"):
-            raise ScenarioError(f"robots[{i}].external", "an external body runs on its own time and in the CMOMMT "
-                                "world: allowed with mode = \"realtime\" and world.kind = \"cmommt\" only")
-        mn = g.alliance.min_delay if g.alliance.min_delay is not msgspec.UNSET else spec.alliance.min_delay
-        mx = g.alliance.max_delay if g.alliance.max_delay is not msgspec.UNSET else spec.alliance.max_delay
-        if mn > mx:
-            raise ScenarioError(f"robots[{i}].alliance.min_delay", f"{mn:g} is above max_delay {mx:g}; allowed: 0 to max_delay")
-    if not robot_ids:
-        raise ScenarioError("robots", NO_ROBOTS)
-    if len(robot_ids) > S.MAX_ROBOTS:
-        raise ScenarioError("robots", f"{len(robot_ids)} robots; a Sensors message can list at most {S.MAX_ROBOTS}")
-    if spec.alliance.min_delay > spec.alliance.max_delay:
-        raise ScenarioError("alliance.min_delay", f"{spec.alliance.min_delay:g} is above max_delay "
-                            f"{spec.alliance.max_delay:g}; allowed: 0 to max_delay")
-    # the run clock must stay on the wire: Sensors.time = tick x tick_seconds
-    if spec.ticks * spec.tick_seconds > S.MAX_TIME:
-        raise ScenarioError("ticks", f"{spec.ticks} ticks of {spec.tick_seconds:g} s reach {spec.ticks * spec.tick_seconds:g} s "
-                            f"of run clock; the wire carries at most {S.MAX_TIME:g} s")
-    for name, body in spec.bodies.items():
-        if body.sensing_range > S.MAX_SENSING_RANGE:  # pragma: no cover (the Struct bounds it)
-            raise ScenarioError(f"bodies.{name}.sensing_range", "beyond the wire's limit")
-    for i, obstacle in enumerate(world.obstacles):
-        if math.hypot(obstacle.x, obstacle.y) > world.arena_radius + obstacle.radius:
-            raise ScenarioError(f"world.obstacles[{i}]", f"({obstacle.x:g}, {obstacle.y:g}) lies outside the arena "
-                                f"(radius {world.arena_radius:g})")
-    try:
-        _impairment.validate_rules([msgspec.to_builtins(r) for r in spec.bus.impairments])
-    except ValueError as e:  # what the Struct lets through, the engine refuses: say so here, not in a process
-        raise ScenarioError("bus.impairments", str(e)) from None
-    _check_payload(spec, robot_ids)
-    for j, rid in enumerate(spec.monitor.record_io_robots):
-        _robot_list(f"monitor.record_io_robots[{j}]", [rid], robot_ids)
-    _check_hosts(spec)
-    joined: dict[str, int] = {}
-    for i, f in enumerate(spec.faults):
-        check_fault(f"faults[{i}]", f, robot_ids, bodies, spec.ticks, spec.controllers)
-        if f.__struct_config__.tag == "router" and spec.mode == "lockstep":
-            # the world holds the barrier while the monitor waits for the supervisor's report
-            # (up to fault_timeout + restart_after): it must not give up on it first
-            wait = spec.monitor.fault_timeout + f.params.restart_after
-            if wait >= spec.monitor.barrier_timeout:
-                raise ScenarioError(f"faults[{i}].params.restart_after", f"{f.params.restart_after:g} s plus "
-                                    f"monitor.fault_timeout {spec.monitor.fault_timeout:g} s reach "
-                                    f"monitor.barrier_timeout {spec.monitor.barrier_timeout:g} s; a lockstep barrier "
-                                    "holds through the outage, so allowed: restart_after < barrier_timeout - fault_timeout")
-        if f.__struct_config__.tag == "join":
-            rid = _robot_list(f"faults[{i}].target", f.target, robot_ids)[0]
-            if rid in joined:
-                raise ScenarioError(f"faults[{i}].target", f"robot {rid!r} joins twice (also in faults[{joined[rid]}])")
-            joined[rid] = i
-
-
-def host_placement(hosts: dict, groups: dict[str, list[str]], where: str = "hosts") -> dict[str, str]:
-    """Process name -> host from the [hosts] tables (`hosts`: name -> {"run": [entries]};
-    `groups`: group name -> its robot ids). Raises ScenarioError naming the entry that is
-    unknown, ambiguous or places a process on a second host."""
-    robot_ids = [r for ids in groups.values() for r in ids]
-    known = set(robot_ids)
-    out: dict[str, str] = {}
-    first: dict[str, str] = {}  # process -> the entry path that placed it
-    for host, table in hosts.items():
-        for j, entry in enumerate(table["run"]):
-            path = f"{where}.{host}.run[{j}]"
-            name = entry[len("robot/"):] if entry.startswith("robot/") else entry
-            if entry in ("world", "monitor"):
-                procs = [entry]
-            elif name in groups and name in known and not entry.startswith("robot/"):
-                raise ScenarioError(path, f"{entry!r} is both a group and a robot id; write robot/{name} for the robot")
-            elif name in groups and not entry.startswith("robot/"):
-                procs = [f"robot/{r}" for r in groups[name]]
-            elif name in known:
-                procs = [f"robot/{name}"]
-            else:
-                raise ScenarioError(path, f"{entry!r} is not a group, a robot id, world or monitor; groups are: "
-                                    f"{', '.join(groups)}; robots are: {', '.join(robot_ids)}")
-            for proc in procs:
-                if proc in out:
-                    other = out[proc]
-                    also = "twice on this host" if other == host else f"on two hosts, {other} and {host}"
-                    raise ScenarioError(path, f"{proc} is placed {also} (also by {first[proc]})")
-                out[proc] = host
-                first[proc] = path
-    return out
-
-
-def _check_hosts(spec: S.ScenarioFile) -> None:
-    groups: dict[str, list[str]] = {}
-    for g in spec.robots:
-        ids = list(g.ids) or [f"{g.name}{j}" for j in range(g.count)]
-        groups.setdefault(g.name, []).extend(ids)
-    host_placement(msgspec.to_builtins(spec.hosts), groups)
-
-
-def _check_payload(spec: S.ScenarioFile, robot_ids: list[str]) -> None:
-    """The largest Truth and Sensors the run can make (every target, every robot, every one
-    in view) must fit under the receivers' payload cap, or each would be dropped unread."""
-    from . import _messages as wire
-
-    n, m = spec.world.targets, len(robot_ids)
-    far = float(S.MAX_ARENA_RADIUS)
-    truth = wire.Truth(tick=spec.ticks, time=spec.ticks * spec.tick_seconds, robot_ids=robot_ids,
-                       poses=[[far, far, 3.0]] * m, alive=[True] * m, targets=[[far, far]] * n,
-                       observing=[[] for _ in range(m)])
-    longest = max(robot_ids, key=len)
-    sensors = wire.Sensors(robot=longest, tick=spec.ticks, time=spec.ticks * spec.tick_seconds, pose=[far, far, 3.0],
-                           sensing_range=spec.world.sensing_range, targets=[[far, far]] * n,
-                           robots=[[far, far]] * (m - 1), activity_seqs={r: 2**40 for r in robot_ids})
-    for what, msg in (("Truth", truth), ("Sensors", sensors)):
-        size = len(wire.encode(msg, src="world", seq=2**40))
-        if size > S.MAX_PAYLOAD:
-            raise ScenarioError("world.targets" if n * 19 > S.MAX_PAYLOAD / 2 else "robots",
-                                f"{n} targets and {m} robots make a {what} message of {size} bytes; the wire's "
-                                f"payload cap is {S.MAX_PAYLOAD} bytes")
-
-
-def check_fault(where: str, f: Any, robot_ids: list[str], bodies: set[str], ticks: int | None = None,
-                controllers: dict | None = None) -> None:
-    """The rules one typed fault (S.AnyFault) cannot state alone: the robots it names exist, it
-    falls inside the run (when `ticks` is known), what its params name is known. The same pass
-    for a scenario's [[faults]] and for a fault requested at run time (monitor/_faults)."""
-    kind = f.__struct_config__.tag
-    spec_row = S.FAULT_KINDS_SPEC[kind]
-    if ticks is not None and f.at >= ticks:
-        raise ScenarioError(f"{where}.at", f"{f.at:g} is not before the end of the run; allowed: 0 <= at < ticks ({ticks})")
-    p = f.params
-    unset = msgspec.UNSET
-    if kind == "join" and f.target not in robot_ids:
-        raise ScenarioError(f"{where}.target", f"join needs a robot id declared in [[robots]], got {f.target!r}; "
-                            f"robots are: {', '.join(robot_ids)}")
-    if spec_row.target == "robot":
-        ids = _robot_list(f"{where}.target", f.target, robot_ids, allow_all=False)
-        if len(ids) != 1:
-            raise ScenarioError(f"{where}.target", f"{kind} takes exactly one robot id, got {len(ids)}")
-    elif spec_row.target == "robots":
-        _robot_list(f"{where}.target", f.target, robot_ids)
-        if p.dst is not unset:
-            _robot_list(f"{where}.params.dst", p.dst, robot_ids)
-    elif spec_row.target != "none":  # a service: world, monitor, router
-        if f.target not in ("", spec_row.target):
-            raise ScenarioError(f"{where}.target", f"{f.target!r} is not allowed; allowed values are '', {spec_row.target!r}")
-    elif f.target:
-        raise ScenarioError(f"{where}.target", f"{kind} takes no target (its params say what it applies to)")
-    if kind == "replace":
-        if p.body is unset and p.controller is unset:
-            raise ScenarioError(f"{where}.params", "replace needs a body and/or a controller")
-        if p.body is not unset and p.body not in bodies:
-            raise ScenarioError(f"{where}.params.body", f"unknown body {p.body!r}; allowed values are {_allowed(sorted(bodies))}")
-        if p.controller is not unset:
-            _check_controller(f"{where}.params.controller", p.controller)
-            _check_params([where, "params"], p.controller, dict((controllers or {}).get(p.controller, {})))
-        if p.policy is not unset:
-            _check_policy(f"{where}.params.policy", p.policy)
-    elif kind == "loss" and p.probability is unset and p.burst is unset:
-        raise ScenarioError(f"{where}.params", "loss needs probability (0 to 1) and/or burst")
-    elif kind == "latency":
-        jitter = 0.0 if p.jitter is unset else p.jitter
-        if p.latency + jitter > S.MAX_DELAY:
-            raise ScenarioError(f"{where}.params.latency", f"latency + jitter = {p.latency + jitter:g} is beyond the "
-                                f"wire limit {S.MAX_DELAY:g} (ticks in lockstep, seconds in realtime)")
-    elif kind == "partition":
-        members: dict[str, int] = {}
-        for gi, group in enumerate(p.groups):
-            for rid in _robot_list(f"{where}.params.groups[{gi}]", group, robot_ids, allow_all=False):
-                if rid in members:
-                    raise ScenarioError(f"{where}.params.groups[{gi}]", f"robot {rid!r} is in two groups "
-                                        f"(also in groups[{members[rid]}])")
-                members[rid] = gi
-        if len(p.groups) == 1 and len(members) == len(robot_ids):
-            raise ScenarioError(f"{where}.params.groups", "a single group holding every robot partitions nothing")
-    elif kind == "degrade" and not msgspec.to_builtins(p):
-        names = ", ".join(x.name for x in msgspec.structs.fields(p))
-        raise ScenarioError(f"{where}.params", f"degrade needs at least one of: {names}")
-
-
-def parse_fault(raw: Any, robot_ids: list[str], where: str = "fault", bodies: set[str] | None = None,
-                ticks: int | None = None, controllers: dict | None = None) -> Any:
-    """One fault table (a scenario entry or a run-time request's fields) as its typed Struct,
-    checked by the schema and then by check_fault; ScenarioError names the field."""
-    prefix = _steps("." + where) if where else []
-    f = _convert(raw, S.AnyFault, prefix)
-    check_fault(where, f, robot_ids, set(DEFAULT_BODIES) if bodies is None else set(bodies), ticks, controllers)
-    return f
 
 
 # --- parsing --------------------------------------------------------------------------------------
@@ -669,24 +185,29 @@ def validate(raw: Any) -> S.ScenarioFile:
         # built-in body types are merged under the file's; name the body in any error
         merged = {}
         for name, params in bodies.items():
-            _convert(name, S.Chunk, ["bodies", name])
+            checked_convert(name, S.Chunk, ["bodies", name])
             if not isinstance(params, dict):
                 raise ScenarioError(f"bodies.{name}", f"expected a table, got {type(params).__name__}")
             merged[name] = {**DEFAULT_BODIES.get(name, {}), **params}
-            _convert(merged[name], S.Body, ["bodies", name])
+            checked_convert(merged[name], S.Body, ["bodies", name])
         raw["bodies"] = merged
     hosts = raw.get("hosts")
     if isinstance(hosts, dict):  # a host name is a key chunk (its node's principal and keys): name the host
         for name, table in hosts.items():
-            _convert(name, S.Chunk, ["hosts", name])
-            _convert(table, S.Host, ["hosts", name])  # msgspec would say hosts[...] of an error inside
+            checked_convert(name, S.Chunk, ["hosts", name])
+            checked_convert(table, S.Host, ["hosts", name])  # msgspec would say hosts[...] of an error inside
     controllers = raw.get("controllers")
     if isinstance(controllers, dict):
         for name, params in controllers.items():
             if not isinstance(params, dict):
                 raise ScenarioError(f"controllers.{name}", f"expected a table of parameters, got {type(params).__name__}")
-    spec = _convert(raw, S.ScenarioFile)
-    _check_rules(spec)
+    try:
+        spec = checked_convert(raw, S.ScenarioFile)
+    except ScenarioError as e:
+        if e.field == "robots" and e.message.startswith("expected a list of at least"):
+            raise ScenarioError("robots", NO_ROBOTS) from None
+        raise
+    check_rules(spec)
     return spec
 
 
