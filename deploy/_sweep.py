@@ -26,6 +26,8 @@ import time
 from pathlib import Path
 from typing import Any, Callable
 
+from swarm_bus import disk, runtime
+
 # deploy._figures and bench/sweep.py build grids through these names too
 from ._grid import Cell, ControllerChoice, Grid, GridError, apply_controller, cell_text, load_grid, parse_grid  # noqa: F401
 
@@ -46,31 +48,6 @@ BOUNDS = {"cmommt.observed_fraction": (0.0, 1.0)}
 
 
 # --- one cell (runs in a worker) -------------------------------------------
-def _limit_threads() -> None:
-    # Each cell is small numpy work; BLAS threads per worker only fight over the cores.
-    for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
-        os.environ.setdefault(var, "1")
-
-
-def _die_with_parent(parent: int | None = None) -> None:
-    """Pool worker initializer: on Linux the kernel kills the worker when the sweep dies (even by
-    SIGKILL). A sweep killed while this worker was still starting (spawn: a fresh interpreter
-    importing, before this runs) is already gone, and a death signal asked for after it never
-    comes: the worker then exits here instead of waiting forever for work (CI found one left)."""
-    _limit_threads()
-    try:
-        import ctypes
-        import signal
-
-        libc = ctypes.CDLL(None, use_errno=True)
-        PR_SET_PDEATHSIG = 1
-        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
-    except (OSError, AttributeError):
-        pass
-    if parent is not None and os.getppid() != parent:
-        os._exit(1)
-
-
 def run_cell(raw: dict, seed: int) -> dict[str, Any]:
     """The scores of one run: the scorer's scalar results under their report names (cmommt.A, ...)."""
     from swarm_bus import parse_scenario
@@ -162,16 +139,6 @@ class ResultsTable:
 
 
 # --- running -----------------------------------------------------------------
-def _executor(workers: int):
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    _limit_threads()  # inherited by the workers before they import numpy
-    # spawn: the sweep may hold threads (the progress bar); forking a threaded process is unsafe
-    return ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
-                               initializer=_die_with_parent, initargs=(os.getpid(),))
-
-
 def run_grid(grid: Grid, out: Path, *, workers: int | None = None, dask: str | None = None,
              on_row: Callable[[Cell, dict], None] | None = None, on_start: Callable[[int, int], None] | None = None
              ) -> tuple[ResultsTable, int]:
@@ -212,7 +179,7 @@ def run_grid(grid: Grid, out: Path, *, workers: int | None = None, dask: str | N
     else:
         from concurrent.futures import FIRST_COMPLETED, wait
 
-        with _executor(min(workers, len(todo))) as pool:
+        with runtime.process_pool(min(workers, len(todo))) as pool:
             pending = {}
             try:
                 for cell in todo:
@@ -306,9 +273,7 @@ def write_summary(grid: Grid, summary: list[dict], path: Path) -> None:
             lo, hi = s["ci95"] or ("", "")  # blank below 3 seeds: the note says so
             row += [repr(s["mean"]), repr(lo) if s["ci95"] else "", repr(hi) if s["ci95"] else "", s["ci95_note"]]
         w.writerow(row)
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(buf.getvalue())
-    os.replace(tmp, path)
+    disk.write_atomic(path, buf.getvalue())
 
 
 def summary_path(out: Path) -> Path:

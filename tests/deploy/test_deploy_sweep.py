@@ -305,7 +305,7 @@ def test_a_worker_whose_sweep_died_while_it_started_exits():
     """The death signal is asked for in the worker's initializer; a sweep killed before that ran
     is already gone, and the signal never comes: the worker must see it and exit (CI found an
     orphaned worker, and its resource tracker, after the SIGKILL test)."""
-    code = "import os, sys; from deploy._sweep import _die_with_parent; _die_with_parent(int(sys.argv[1])); print('ran')"
+    code = "import os, sys; from swarm_bus.runtime import die_with_parent; die_with_parent(int(sys.argv[1])); print('ran')"
     gone = subprocess.run([sys.executable, "-c", code, "1"], cwd=REPO, capture_output=True, text=True, timeout=60)
     assert gone.returncode == 1 and "ran" not in gone.stdout
     here = subprocess.run([sys.executable, "-c", code, str(os.getpid())], cwd=REPO, capture_output=True, text=True,
