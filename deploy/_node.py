@@ -28,6 +28,8 @@ import threading
 import time
 from pathlib import Path
 
+from swarm_bus.runtime import wait_until
+
 from ._joining import default_swarm_id, load_joining_credentials, session_for
 
 END_GRACE_SECONDS = 90.0  # a monitor placed here may take this long for its report and plots after the end
@@ -222,12 +224,8 @@ class Node:
         given the time to write its report, then whatever is left is stopped."""
         why = "stopped: interrupted" if self.interrupted else "stopped at the end of the run"
         if self.ended.is_set() and not self.interrupted:
-            deadline = time.monotonic() + ROBOT_END_GRACE_SECONDS
-            while time.monotonic() < deadline and any(n != "monitor" for n in sup.running()):
-                time.sleep(0.1)
-            deadline = time.monotonic() + END_GRACE_SECONDS
-            while "monitor" in sup.running() and time.monotonic() < deadline:
-                time.sleep(0.1)
+            wait_until(lambda: all(n == "monitor" for n in sup.running()), ROBOT_END_GRACE_SECONDS, poll=0.1)
+            wait_until(lambda: "monitor" not in sup.running(), END_GRACE_SECONDS, poll=0.1)
         for name in sup.running():
             if name != "monitor":
                 sup.stop_process(name, reason=why)

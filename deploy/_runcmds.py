@@ -18,6 +18,8 @@ import sys
 import time
 from pathlib import Path
 
+from swarm_bus.runtime import wait_until
+
 from . import _runs
 from .supervisor import log_file_name
 
@@ -256,15 +258,11 @@ def down_main(args) -> int:
     (d / _runs.DOWN_FILE).write_text(f"{time.time()}\n")
     print(f"stopping run {sid} (launcher pid {pid}) ...", flush=True)
     os.kill(pid, signal.SIGTERM)
-    deadline = time.monotonic() + args.timeout
-    while _runs.launcher_alive(info) and time.monotonic() < deadline:
-        time.sleep(0.1)
-    if _runs.launcher_alive(info):
+    gone = lambda: not _runs.launcher_alive(info)  # noqa: E731
+    if not wait_until(gone, args.timeout, poll=0.1):
         # a second signal makes the launcher stop every process at once (deploy/_up.py)
         os.kill(pid, signal.SIGTERM)
-        end = time.monotonic() + 10
-        while _runs.launcher_alive(info) and time.monotonic() < end:
-            time.sleep(0.1)
+        wait_until(gone, 10, poll=0.1)
     if _runs.launcher_alive(info):
         print(f"swarm down: the launcher of {sid} (pid {pid}) did not stop within {args.timeout + 10:.0f}s",
               file=sys.stderr)

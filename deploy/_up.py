@@ -29,6 +29,7 @@ from pathlib import Path
 
 from swarm_bus import ClockMessage, Event, MonitorStatus, Scenario, dump_scenario, keys, open_bus
 from swarm_bus import security
+from swarm_bus.runtime import wait_until
 from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
 
 from . import _launch_plan, _run_end, _runs, _up_report
@@ -502,9 +503,7 @@ class Launcher:
             late = self.end_seen_at is not None and mon.started_at > self.end_seen_at and not self.state.done
             if mon.running and (self.state.done or self.state.clock_end) and not self.interrupted and not late:
                 # a finished run: the monitor ends by itself once report and plots are written
-                deadline = time.monotonic() + 10.0
-                while mon.running and time.monotonic() < deadline:
-                    time.sleep(0.05)
+                wait_until(lambda: not mon.running, 10.0, poll=0.05)
             # failed or interrupted: SIGTERM makes the monitor write what it has
             sup.stop_process("monitor", timeout=30.0, reason=why)
 

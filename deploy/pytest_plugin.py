@@ -36,6 +36,8 @@ from typing import Any, Iterable
 import msgspec
 import pytest
 
+from swarm_bus.runtime import wait_until
+
 RUN_MARK = "ALLIANCE_SWARM_TEST_RUN"  # in the environment of every process a run starts
 LONG_MARK = "swarm_long"
 
@@ -315,13 +317,10 @@ class Swarm:
         """Stop every run's processes; the pids of any left behind (killed now)."""
         for p in self._procs:
             self._stop(p)
-        left = []
-        deadline = time.monotonic() + 5.0
-        while time.monotonic() < deadline:  # children exit within a moment of their launcher
-            left = _processes_marked(self.mark)
-            if not left:
-                return []
-            time.sleep(0.2)
+        # children exit within a moment of their launcher
+        if wait_until(lambda: not _processes_marked(self.mark), 5.0, poll=0.2):
+            return []
+        left = _processes_marked(self.mark)
         for pid in left:
             try:
                 os.kill(pid, signal.SIGKILL)
