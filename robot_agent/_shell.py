@@ -87,7 +87,7 @@ class Shell:
         self.deaf_before = 0
         self.last_awake = time.monotonic()  # the main loop's latest wake-up (a SIGSTOP shows as a gap)
         self.incarnation = int(getattr(args, "incarnation", 0))
-        self.next_counters_log = 0.0
+        self.telemetry = _counters.Telemetry(lambda: self.bus.stats(), lambda: self.incarnation, log)
         self.prof = getattr(bus, "prof", None)  # None unless SWARM_PROFILE (swarm_bus/_profile.py)
         wiring = wiring or ShellWiring()
         self.receive_sensors, self.decoded, self.arrived = wiring.receive_sensors, wiring.decoded, wiring.arrived
@@ -324,22 +324,18 @@ class Shell:
         self.last_command = command
 
     def counters(self, final: bool = False) -> dict:
-        return _counters.counters(self.bus.stats(), self.incarnation, final=final)
+        return self.telemetry.now(final)
 
     def log_counters(self) -> None:
         """A line the launcher reads back should this process be killed (it publishes nothing then)."""
-        now = time.monotonic()
-        if now >= self.next_counters_log:
-            self.next_counters_log = now + _counters.STATS_LOG_SECONDS
-            log.info("%s", _counters.log_line(self.counters()))
+        self.telemetry.log_if_due()
 
     def publish_counters(self, final: bool = True) -> None:
-        c = self.counters(final=final)
-        log.info("%s", _counters.log_line(c))
+        c = self.telemetry.final(final)
         try:
             self.bus.publish(keys.event(self.sid, "robot", self.id), Event(
                 source=f"robot/{self.id}", name=_counters.STATS_EVENT, tick=max(0, self.brain.last_tick),
-                text=f"received {c['received']}, dropped {c['dropped']} ({c['dropped_by_impairment']} by impairment)",
+                text=_counters.final_text(c),
                 fields=c))
         except Exception:
             log.exception("could not publish the message counters")

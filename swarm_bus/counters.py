@@ -11,8 +11,10 @@ Pure: no Zenoh.
 from __future__ import annotations
 
 import json
+import logging
 import re
-from typing import Any
+import time
+from typing import Any, Callable
 
 STATS_EVENT = "bus_stats"
 STATS_LOG_SECONDS = 5.0  # wall seconds between the log lines a killed process leaves behind
@@ -43,6 +45,36 @@ def counters(stats: dict, incarnation: int = 0, final: bool = False) -> dict:
     }
     out["dropped"] = out["dropped_by_impairment"] + out["malformed"] + out["oversize"] + out["refused"]
     return out
+
+
+class Telemetry:
+    """A process's counters over its life, the same for the world, a robot and the monitor: a
+    log line every STATS_LOG_SECONDS of `clock` (all a SIGKILLed process leaves behind) and the
+    final map at exit, for the caller to publish as Event STATS_EVENT with `final_text`."""
+
+    def __init__(self, stats: Callable[[], dict], incarnation: Callable[[], int], log: logging.Logger,
+                 clock: Callable[[], float] = time.monotonic):
+        self.stats, self.incarnation, self.log, self.clock = stats, incarnation, log, clock
+        self.next_log = 0.0
+
+    def now(self, final: bool = False) -> dict:
+        return counters(self.stats(), self.incarnation(), final=final)
+
+    def log_if_due(self) -> None:
+        t = self.clock()
+        if t >= self.next_log:
+            self.next_log = t + STATS_LOG_SECONDS
+            self.log.info("%s", log_line(self.now()))
+
+    def final(self, final: bool = True) -> dict:
+        """The map at exit, logged (the launcher reads it back if the publication is lost)."""
+        c = self.now(final=final)
+        self.log.info("%s", log_line(c))
+        return c
+
+
+def final_text(c: dict) -> str:
+    return f"received {c['received']}, dropped {c['dropped']} ({c['dropped_by_impairment']} by impairment)"
 
 
 def log_line(c: dict) -> str:
