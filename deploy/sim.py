@@ -37,7 +37,7 @@ from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, ScenarioErr
 from swarm_bus import keys
 
 SIM_SWARM = "sim"
-SIGNAL_KINDS = ("kill", "stop", "pause", "resume")  # faults that signal a running process
+
 
 @dataclass
 class SimRun:
@@ -80,134 +80,92 @@ class _Robot:
         self.pending: list[Activity] = []  # due for delivery at the robot's next handled tick
 
 
-def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = None,
-             progress: Callable[[int, int], None] | None = None, keep_truths: bool = True) -> SimRun:
-    from monitor import FaultSchedule
-    from robot_agent import RobotBrain
-    from world_service import make_world
+class _Sim:
+    """One in-process run's state: the world, the robots whose brains run, the link engines and
+    the monitor's own fault schedule and planner (the same undo faults, idents and link rules as
+    a multi-process run)."""
 
-    if scenario.external_ids:  # its body moves in the room or in another simulator, not here
-        raise ScenarioError("robots[].external", f"{', '.join(scenario.external_ids)} have an external body: "
-                            "a run with one is realtime with its driver (swarm up), never in-process")
-    seed = scenario.seed if seed is None else int(seed)
-    total = scenario.ticks if ticks is None else int(ticks)
-    specs = {r.id: r for r in scenario.robots}
-    order = list(scenario.robot_ids)
-    clock = SimClock(scenario.tick_seconds)
-    world = make_world(scenario)
-    truth, sensors = world.reset(seed)
-    # rules in force (scenario's plus link faults so far): a restarted robot starts with them
-    rules_in_force = ImpairmentEngine("sim", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
-    # the world's own engine: what it receives (commands) fares by the rules whose dst is the world;
-    # its links outlive a robot's process, as the world service's do (a delayed command still lands)
-    world_engine = ImpairmentEngine("world", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
-    command_links = {rid: TickLink(world_engine, f"robot/{rid}", keys.command(SIM_SWARM, rid)) for rid in order}
-    seq = itertools.count()
-    incarnation = {rid: 0 for rid in order}
-    overrides: dict[str, dict] = {rid: {} for rid in order}  # body/controller after a replace
-    robots: dict[str, _Robot] = {}
-    started: set[str] = set()  # robots that have had a process
+    def __init__(self, scenario: Scenario, seed: int, run: SimRun):
+        from monitor import FaultSchedule
+        from world_service import make_world
 
-    def start(rid: str, born: int = 0) -> None:
-        started.add(rid)
-        ov = overrides[rid]
-        brain = RobotBrain(specs[rid], scenario, clock, seed, incarnation[rid], controller=ov.get("controller"),
-                           body=ov.get("body"))
-        engine = ImpairmentEngine(f"robot/{rid}", seed=seed, lockstep=True, rules=rules_in_force.rules)
-        robots[rid] = _Robot(brain, engine, born)
+        self.scenario, self.seed, self.run = scenario, seed, run
+        self.specs = {r.id: r for r in scenario.robots}
+        self.order = list(scenario.robot_ids)
+        self.clock = SimClock(scenario.tick_seconds)
+        self.world = make_world(scenario)
+        self.truth, self.sensors = self.world.reset(seed)
+        # rules in force (scenario's plus link faults so far): a restarted robot starts with them
+        self.rules_in_force = ImpairmentEngine("sim", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
+        # the world's own engine: what it receives (commands) fares by the rules whose dst is the world;
+        # its links outlive a robot's process, as the world service's do (a delayed command still lands)
+        self.world_engine = ImpairmentEngine("world", seed=seed, lockstep=True, rules=list(scenario.bus["impairments"]))
+        self.command_links = {rid: TickLink(self.world_engine, f"robot/{rid}", keys.command(SIM_SWARM, rid))
+                              for rid in self.order}
+        self.seq = itertools.count()
+        self.incarnation = {rid: 0 for rid in self.order}
+        self.overrides: dict[str, dict] = {rid: {} for rid in self.order}  # body/controller after a replace
+        self.robots: dict[str, _Robot] = {}
+        self.started: set[str] = set()  # robots that have had a process
+        for rid in self.order:
+            if rid in self.sensors:
+                self.start(rid)
+        self.schedule = FaultSchedule(self.order, "lockstep", scenario.faults, bodies=list(scenario.bodies),
+                                      rules=scenario.bus["impairments"])
+        self.last_commands: dict[str, Command] = {}
+        self.outbox: list[Activity] = []  # broadcasts of the previous tick, in robot order
 
-    for rid in order:
-        if rid in sensors:
-            start(rid)
+    def start(self, rid: str, born: int = 0) -> None:
+        from robot_agent import RobotBrain
 
-    # The monitor's own schedule and planner: the same undo faults, idents and link rules
-    # as a multi-process run.
-    schedule = FaultSchedule(order, "lockstep", scenario.faults, bodies=list(scenario.bodies),
-                             rules=scenario.bus["impairments"])
+        self.started.add(rid)
+        ov = self.overrides[rid]
+        brain = RobotBrain(self.specs[rid], self.scenario, self.clock, self.seed, self.incarnation[rid],
+                           controller=ov.get("controller"), body=ov.get("body"))
+        engine = ImpairmentEngine(f"robot/{rid}", seed=self.seed, lockstep=True, rules=self.rules_in_force.rules)
+        self.robots[rid] = _Robot(brain, engine, born)
 
-    def apply(f: dict, t: int) -> None:
-        plan = schedule.plan(f, t)
-        kind, target = f["kind"], f.get("target", "")
-        params = dict(f.get("params") or {})
-        if kind in SIGNAL_KINDS and target not in robots:
-            # the supervisor cannot signal a process that is not running: the fault fails, is not
-            # applied and not reported as applied (its undo, if any, is scheduled all the same)
-            run.failed.append(dict(plan.fault, result="failed", detail=f"{kind}: robot/{target} is not running", moot=True))
-            return
-        if kind in ("kill", "stop"):
-            world.set_alive(target, False)
-            robots.pop(target, None)
-        elif kind == "join":  # incarnation 0, born at this barrier (the supervisor's first start)
-            if target in robots:  # the supervisor does not start a process that is running
-                run.failed.append(dict(plan.fault, result="failed", detail=f"join: robot/{target} is already running",
-                                       moot=True))
-                return
-            if target in started:  # it ran and was killed: a start is its next incarnation
-                incarnation[target] += 1
-            world.set_alive(target, True)
-            start(target, t)
-        elif kind in ("restart", "replace"):
-            if kind == "replace":
-                if "body" in params:
-                    world.replace_body(target, params["body"])
-                    overrides[target]["body"] = params["body"]
-                if "controller" in params:
-                    overrides[target]["controller"] = params["controller"]
-            old = robots.pop(target, None)  # a fresh process, whether or not the old one was running
-            if old is not None and not old.paused:
-                # the old process's token goes: the world service forgets its body's last command (a
-                # paused one's loss is its lease's, and is not taken: world_service apply_pending)
-                world.drop_command(target)
-            if target in started:  # a robot that never had a process (a join not yet due) starts as
-                incarnation[target] += 1  # incarnation 0, the supervisor's first start
-            world.set_alive(target, True)
-            start(target, t)
-        elif kind in ("pause", "resume"):
-            r = robots.get(target)
-            if r is not None:
-                r.paused = kind == "pause"
-                if kind == "resume" and t > r.handled + 1:
-                    # It missed ticks: it hears nothing sent from its last handled tick on (the
-                    # process drops it: whether a SIGSTOPped process still gets it depends on
-                    # whether its lease ran out, a race on wall time; robot_agent/_process.py).
-                    r.born = t
-                    r.pending.clear()
-                    r.delayed.clear()
-        elif kind == "degrade":
-            world.degrade(target, params)
-        elif kind == "restore":
-            world.restore(target)
-        if plan.impairment is not None:
-            ctl = plan.impairment
-            rules_in_force.apply(ctl.op, ctl.rules, ctl.tick)
-            world_engine.apply(ctl.op, ctl.rules, ctl.tick)
-            for r in robots.values():
-                r.engine.apply(ctl.op, ctl.rules, ctl.tick)
-        # world-kill / monitor-kill have no in-process meaning, and a router fault takes no run
-        # time (a lockstep barrier holds through the outage, docs/architecture.md): recorded only
-        run.faults.append(plan.fault)
+    def impair(self, ctl) -> None:
+        """An ImpairmentControl to every engine, as the monitor's goes to every process."""
+        self.rules_in_force.apply(ctl.op, ctl.rules, ctl.tick)
+        self.world_engine.apply(ctl.op, ctl.rules, ctl.tick)
+        for r in self.robots.values():
+            r.engine.apply(ctl.op, ctl.rules, ctl.tick)
 
-    run = SimRun(scenario=scenario.name, seed=seed, ticks=total)
-    scorer = _scorer(scenario)
-    last_commands: dict[str, Command] = {}
-    outbox: list[Activity] = []  # broadcasts of the previous tick, in robot order
-    for t in range(total):
+    def apply(self, f: dict, t: int) -> None:
+        """One fault at the barrier of tick t, by its kind's entry in FAULT_HANDLERS. A fault that
+        fails is not applied and not reported as applied (its undo, if any, is scheduled all the same)."""
+        plan = self.schedule.plan(f, t)
+        failed = FAULT_HANDLERS[f["kind"]](self, plan, t)
+        if failed:
+            self.run.failed.append(dict(plan.fault, result="failed", detail=failed, moot=True))
+        else:
+            self.run.faults.append(plan.fault)
+
+    def tick(self, t: int) -> Truth:
+        """As the world service: the physics reaches t, then the barrier of t applies the faults
+        due (a robot killed at t completed the push it ended in the step to t), then sensors out,
+        the brains' answers, and what reaches the bodies for the step from t."""
         if t > 0:
-            truth, sensors = world.step({rid: c for rid, c in last_commands.items()})
-        # As the world service: the physics reaches t, then the barrier of t applies the faults
-        # due (a robot killed at t completed the push it ended in the step to t), then sensors.
-        due = schedule.due(t)
+            self.truth, self.sensors = self.world.step(dict(self.last_commands))
+        due = self.schedule.due(t)
         for f in due:
-            apply(f, t)
+            self.apply(f, t)
         if due:
-            truth, sensors = world.observe()
-        clock.on_tick(t)
-        # deliver the previous tick's broadcasts (and delayed ones now due), in robot order
-        for rid in order:
-            r = robots.get(rid)
+            self.truth, self.sensors = self.world.observe()
+        self.clock.on_tick(t)
+        self.deliver_broadcasts(t)
+        self.outbox = self.robots_act(t)
+        self.last_commands = self.commands_due(t)
+        return self.truth
+
+    def deliver_broadcasts(self, t: int) -> None:
+        """The previous tick's broadcasts (and delayed ones now due), in robot order."""
+        for rid in self.order:
+            r = self.robots.get(rid)
             if r is None:
                 continue
-            for msg in outbox:
+            for msg in self.outbox:
                 if msg.robot == rid or msg.tick < r.born:
                     continue
                 # the message's own tick picks the rules in force for it, as the bus does: a rule
@@ -218,40 +176,177 @@ def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = No
                     if d <= 0:
                         r.pending.append(msg)
                     else:
-                        heapq.heappush(r.delayed, ((t - 1) + max(1, round(d)), next(seq), msg))
+                        heapq.heappush(r.delayed, ((t - 1) + max(1, round(d)), next(self.seq), msg))
             while r.delayed and r.delayed[0][0] <= t:
                 r.pending.append(heapq.heappop(r.delayed)[2])
+
+    def robots_act(self, t: int) -> list[Activity]:
+        """Each running robot's brain on its sensors of tick t (if its sensors link delivers
+        them); its command into its command link. The broadcasts sent, in robot order."""
         outbox = []
-        for rid in order:
-            r = robots.get(rid)
-            if r is None or r.paused or rid not in sensors:
+        for rid in self.order:
+            r = self.robots.get(rid)
+            if r is None or r.paused or rid not in self.sensors:
                 continue
             for msg in r.pending:
                 r.brain.on_activity(msg)
             r.pending.clear()
             r.handled = t
-            r.sensors_link.arrive(sensors[rid])
+            r.sensors_link.arrive(self.sensors[rid])
             got = r.sensors_link.deliver(t)
             if got is None:  # nothing delivered this tick: the robot does not act (Command.skipped)
-                run.ticks_without_sensors[rid] = run.ticks_without_sensors.get(rid, 0) + 1
+                self.run.ticks_without_sensors[rid] = self.run.ticks_without_sensors.get(rid, 0) + 1
                 continue
-            cmd, acts = r.brain.on_sensors(restamped(got, sensors[rid]))
+            cmd, acts = r.brain.on_sensors(restamped(got, self.sensors[rid]))
             for a in acts:
                 r.sent += 1  # the envelope a bus would give it: per-sender seq from 1
                 a.src, a.seq = f"robot/{rid}", r.sent
                 outbox.append(a)
-            command_links[rid].arrive(cmd)
-        # what reaches the world for the step from t: each command link's delivery of tick t
-        last_commands = {}
-        for rid, link in command_links.items():
+            self.command_links[rid].arrive(cmd)
+        return outbox
+
+    def commands_due(self, t: int) -> dict[str, Command]:
+        """What reaches the world for the step from t: each command link's delivery of tick t."""
+        out = {}
+        for rid, link in self.command_links.items():
             if link.in_flight:
                 c = link.deliver(t)
                 if c is not None:
-                    last_commands[rid] = c
+                    out[rid] = c
+        return out
+
+
+# --- what each fault kind means in-process: (sim, plan, tick) -> why it failed, or None -----------
+def _not_running(sim: _Sim, plan) -> str | None:
+    """The supervisor cannot signal a process that is not running: the fault fails."""
+    kind, target = plan.fault["kind"], plan.fault["target"]
+    return None if target in sim.robots else f"{kind}: robot/{target} is not running"
+
+
+def _end_process(sim: _Sim, plan, t: int) -> str | None:
+    """kill, stop: the body dead, the brain dropped."""
+    failed = _not_running(sim, plan)
+    if failed is None:
+        target = plan.fault["target"]
+        sim.world.set_alive(target, False)
+        sim.robots.pop(target, None)
+    return failed
+
+
+def _pause(sim: _Sim, plan, t: int) -> str | None:
+    """The brain skips ticks; the body holds its last command."""
+    failed = _not_running(sim, plan)
+    if failed is None:
+        sim.robots[plan.fault["target"]].paused = True
+    return failed
+
+
+def _resume(sim: _Sim, plan, t: int) -> str | None:
+    """The brain handles ticks again; with the rules in force set again (the monitor's resync)."""
+    failed = _not_running(sim, plan)
+    if failed is not None:
+        return failed
+    r = sim.robots[plan.fault["target"]]
+    r.paused = False
+    if t > r.handled + 1:
+        # It missed ticks: it hears nothing sent from its last handled tick on (the process
+        # drops it: whether a SIGSTOPped process still gets it depends on whether its lease
+        # ran out, a race on wall time; robot_agent/_process.py).
+        r.born = t
+        r.pending.clear()
+        r.delayed.clear()
+    if plan.impairment is not None:
+        sim.impair(plan.impairment)
+    return None
+
+
+def _join(sim: _Sim, plan, t: int) -> str | None:
+    """Incarnation 0, born at this barrier (the supervisor's first start); a robot that ran and
+    was killed starts as its next incarnation."""
+    target = plan.fault["target"]
+    if target in sim.robots:  # the supervisor does not start a process that is running
+        return f"join: robot/{target} is already running"
+    if target in sim.started:
+        sim.incarnation[target] += 1
+    sim.world.set_alive(target, True)
+    sim.start(target, t)
+    return None
+
+
+def _restart(sim: _Sim, plan, t: int) -> str | None:
+    """A fresh process (incarnation + 1), whether or not the old one was running; body alive."""
+    target = plan.fault["target"]
+    old = sim.robots.pop(target, None)
+    if old is not None and not old.paused:
+        # the old process's token goes: the world service forgets its body's last command (a
+        # paused one's loss is its lease's, and is not taken: world_service apply_pending)
+        sim.world.drop_command(target)
+    if target in sim.started:  # a robot that never had a process (a join not yet due) starts as
+        sim.incarnation[target] += 1  # incarnation 0, the supervisor's first start
+    sim.world.set_alive(target, True)
+    sim.start(target, t)
+    return None
+
+
+def _replace(sim: _Sim, plan, t: int) -> str | None:
+    """A restart with a new body and/or controller."""
+    target, params = plan.fault["target"], plan.fault.get("params") or {}
+    if "body" in params:
+        sim.world.replace_body(target, params["body"])
+        sim.overrides[target]["body"] = params["body"]
+    if "controller" in params:
+        sim.overrides[target]["controller"] = params["controller"]
+    return _restart(sim, plan, t)
+
+
+def _degrade(sim: _Sim, plan, t: int) -> str | None:
+    sim.world.degrade(plan.fault["target"], dict(plan.fault.get("params") or {}))
+    return None
+
+
+def _restore(sim: _Sim, plan, t: int) -> str | None:
+    sim.world.restore(plan.fault["target"])
+    return None
+
+
+def _link(sim: _Sim, plan, t: int) -> str | None:
+    """loss, latency, partition, heal: the monitor's impairment control to every engine."""
+    sim.impair(plan.impairment)
+    return None
+
+
+def _recorded_only(sim: _Sim, plan, t: int) -> str | None:
+    """world-kill / monitor-kill have no in-process meaning, and a router fault takes no run
+    time (a lockstep barrier holds through the outage, docs/architecture.md)."""
+    return None
+
+
+# every kind the scenario allows (swarm_bus.FAULT_KINDS), and restore (a degrade's undo)
+FAULT_HANDLERS: dict[str, Callable[[_Sim, object, int], str | None]] = {
+    "kill": _end_process, "stop": _end_process, "pause": _pause, "resume": _resume,
+    "restart": _restart, "replace": _replace, "join": _join,
+    "degrade": _degrade, "restore": _restore,
+    "loss": _link, "latency": _link, "partition": _link, "heal": _link,
+    "world-kill": _recorded_only, "monitor-kill": _recorded_only, "router": _recorded_only,
+}
+
+
+def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = None,
+             progress: Callable[[int, int], None] | None = None, keep_truths: bool = True) -> SimRun:
+    if scenario.external_ids:  # its body moves in the room or in another simulator, not here
+        raise ScenarioError("robots[].external", f"{', '.join(scenario.external_ids)} have an external body: "
+                            "a run with one is realtime with its driver (swarm up), never in-process")
+    seed = scenario.seed if seed is None else int(seed)
+    total = scenario.ticks if ticks is None else int(ticks)
+    run = SimRun(scenario=scenario.name, seed=seed, ticks=total)
+    sim = _Sim(scenario, seed, run)
+    scorer = _scorer(scenario)
+    for t in range(total):
+        truth = sim.tick(t)
         scorer.update(truth)
         if keep_truths:
             run.truths.append(truth)
-        run.activities.append(list(outbox))
+        run.activities.append(list(sim.outbox))
         if progress is not None:
             progress(t + 1, total)
     run.score = scorer.result()

@@ -55,3 +55,16 @@ def test_faults_applied_at_their_tick():
     assert all("r0" not in a.robots_present for a in r3 if a.tick < 30)
     # ... and after the heal it is heard again
     assert any("r0" in a.robots_present for acts in run.activities[40:] for a in acts if a.robot == "r3")
+
+
+def test_every_fault_kind_has_its_in_process_meaning():
+    """Each kind the scenario schema allows (and restore, a degrade's undo) is one entry of
+    deploy.sim.FAULT_HANDLERS: a kind added to the schema without one fails here, not as a
+    KeyError in the middle of somebody's run; an entry for a kind that is gone fails too."""
+    from deploy.sim import FAULT_HANDLERS
+
+    kinds = set(swarm_bus.schema.FAULT_KINDS_SPEC) | {"restore"}
+    assert kinds == set(swarm_bus.FAULT_KINDS) | {"restore"}
+    assert sorted(kinds - set(FAULT_HANDLERS)) == [], "fault kinds without an in-process meaning"
+    assert sorted(set(FAULT_HANDLERS) - kinds) == [], "in-process meanings of no fault kind"
+    assert all(callable(h) for h in FAULT_HANDLERS.values())
