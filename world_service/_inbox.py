@@ -43,6 +43,7 @@ class Inbox:
         self.router_lost_at = 0.0
         self.router_back_at = 0.0
         self.router_losses = 0
+        self.losses_at_barrier = 0  # router_losses when the barrier outstanding was opened
         self.acks: dict = {}  # tick -> BarrierAck
         self.controls: list = []  # WorldControls not yet applied
         self.barrier_tick: int | None = None  # the tick whose BarrierAck is awaited (or was last)
@@ -147,6 +148,78 @@ class Inbox:
         """Lockstep: whether tick holds a barrier (a monitor is alive and nothing it promised skips it)."""
         with self.cond:
             return self.monitor_alive and tick >= min(self.next_barrier, self.barrier_revision)
+
+    def wait_for_start(self, wanted: set[str], timeout: float, monitor_timeout: float, stop: threading.Event,
+                       note: Callable[[str, float], None], every: float) -> tuple[list[str], bool]:
+        """Before the first tick: wait (at most `timeout`) until every robot of `wanted` is live,
+        and (at most `monitor_timeout`) until the monitor is; `note(what, seconds so far)` says what
+        is still awaited 1 s in, then every `every` seconds. (The robots missing, monitor alive.)"""
+        start = self.wall()
+        deadline, monitor_deadline = start + timeout, start + monitor_timeout
+        next_note = start + 1.0  # the first line soon: a hand-started world says at once what it waits for
+        with self.cond:
+            while not stop.is_set():
+                now = self.wall()
+                robots_due = not wanted <= self.live and now < deadline
+                monitor_due = not self.monitor_alive and now < monitor_deadline
+                if not (robots_due or monitor_due):
+                    break
+                if now >= next_note:
+                    next_note = now + every
+                    note(self._waiting_for(wanted, monitor_due), now - start)
+                ends = [t for t, due in ((deadline, robots_due), (monitor_deadline, monitor_due)) if due]
+                self.cond.wait(max(0.0, min(min(ends), next_note) - now))
+            return sorted(wanted - self.live), self.monitor_alive
+
+    def _waiting_for(self, wanted: set[str], monitor: bool) -> str:
+        """'the monitor and robots r3, r7' (called holding self.cond)."""
+        missing = sorted(wanted - self.live)
+        parts = (["the monitor"] if monitor else []) + ([f"robot{'s' if len(missing) > 1 else ''} {', '.join(missing)}"]
+                                                         if missing else [])
+        return " and ".join(parts) or "nothing"
+
+    def open_barrier(self, tick: int) -> set[str]:
+        """Lockstep: the barrier of `tick` outstanding (set before its clock goes out: the answer
+        may come at once). The robots live now."""
+        with self.cond:
+            self.barrier_tick = tick
+            self.losses_at_barrier = self.router_losses
+            return set(self.live)
+
+    def hold_barrier(self, tick: int, timeout: float, stop: threading.Event, heartbeat: Callable[[], None],
+                     every: float) -> tuple[object, bool]:
+        """Wait (at most `timeout`) for the monitor's BarrierAck of the open barrier `tick`, while
+        the monitor is alive or the bus is down, calling `heartbeat()` every `every` seconds of the
+        hold. (The ack or None, whether the router was lost since open_barrier.)"""
+        deadline = self.wall() + timeout
+        next_heartbeat = self.wall() + every
+        with self.cond:
+            # A router fault is applied at this barrier: while the bus is down nothing can tick
+            # (no commands, no acks), so the barrier holds through the outage, and the run goes
+            # on at this tick as if no time had passed (exact replay, deploy/sim.py).
+            while tick not in self.acks and (self.monitor_alive or self.bus_down()) and not stop.is_set():
+                left = deadline - self.wall()
+                if left <= 0:
+                    break
+                if self.wall() >= next_heartbeat:
+                    heartbeat()
+                    next_heartbeat = self.wall() + every
+                self.cond.wait(min(left, max(0.0, next_heartbeat - self.wall())))
+            ack = self.acks.pop(tick, None)
+            if ack is not None:
+                self.barrier_consumed, self.barrier_revision = tick, math.inf
+            for old in [t for t in self.acks if t < tick]:
+                del self.acks[old]
+            return ack, self.router_losses != self.losses_at_barrier
+
+    def accept_promise(self, tick: int, next_barrier: int, stride: int) -> None:
+        """An ack's next_barrier: a promise only from the monitor that answered (a liveliness
+        change since resets it) and never past the stride the protocol allows: a malformed or
+        hostile ack must not let the world run unheld (faults and requests unapplied) for as
+        long as it says."""
+        with self.cond:
+            if self.monitor_alive and next_barrier > tick + 1:
+                self.next_barrier = min(next_barrier, tick + stride)
 
     def bus_down(self) -> bool:
         """The run's router is gone, or back so recently that the monitor's token may still be

@@ -1,16 +1,19 @@
-"""The world process: a shell that runs a World over the bus.
+"""The world process: the Zenoh shell that runs a World over the bus.
 
 Follows docs/architecture.md, "Lockstep, tick by tick" and "Realtime". Zenoh
 callbacks only record what arrived (world_service._inbox: under one condition
 variable) and wake the main loop; every change to the world happens in the main
 thread at a tick boundary, so a lockstep run depends only on what arrived, not on
-when. The command line is world_service._main's.
+when. The parts pure of Zenoh: the inbox and its waits (_inbox), the command round
+and its accounts (_collect), what each fault kind means to the world (_faults),
+external bodies (_external), activity seqs (_activity), checkpoints (_resume).
+The command line is world_service._main's.
 
 With ``--out DIR`` the world checkpoints itself (``DIR/world.ckpt.0`` and
 ``.1``; the policy and the accounts kept are _resume's, the file format
-_checkpoint's) at the start of every tick, before anything of that tick
-happens. A world process started on a folder whose checkpoint belongs to the
-same scenario and swarm and whose run has not completed resumes from that
+_checkpoint's) at the start of every ``checkpoint_every``-th tick, before anything
+of that tick happens. A world process started on a folder whose checkpoint belongs
+to the same scenario and swarm and whose run has not completed resumes from that
 tick instead of starting at 0: a restart (the supervisor's ``restart_after``
 of a ``world-kill``) needs no extra flag. ``--no-resume`` starts afresh.
 
@@ -19,55 +22,36 @@ run_resumed, robot_joined, robot_left, deadline_missed (at most one per robot
 per second, with the count since the previous one), degraded, restored,
 replaced, run_ended (with every count).
 """
-
 from __future__ import annotations
 
 import logging
-import math
 import threading
 import time
-from collections import Counter
 from pathlib import Path
 
 import msgspec
 
 import swarm_bus
 from swarm_bus import BARRIER_STRIDE, BarrierAck, ClockMessage, Command, Event, Sensors, Truth, WorldControl, keys
+from swarm_bus import scenario_digest  # a checkpoint of another scenario is not resumed
 from swarm_bus import counters as _counters
 from swarm_bus.disk import describe_space
 
+from ._activity import ActivitySeqs, shared_activity_seqs
+from ._collect import CommandRound
 from ._events import MissReporter
+from ._external import ExternalBodies
+from ._faults import WORLD_FAULTS
 from ._inbox import Inbox
 from ._resume import FORMAT as RESUME_FORMAT
 from ._resume import CheckpointKeeper, ResumeRefused, ServiceState, state_from_checkpoint  # noqa: F401  (ResumeRefused: re-exported)
 from ._world import World
 
 log = logging.getLogger("world_service")
-MISS_TICKS_KEPT = 32  # ticks with a deadline miss that world.json names (the verdict quotes them)
 HOLD_HEARTBEAT = 0.5  # wall seconds between Clock(paused) messages while a barrier holds
-SENSORS_RESEND = 0.5  # lockstep: wall seconds before a tick's sensors go again to robots that have not answered
-
-
 END_EVENT_GRACE = 0.1  # wall seconds between the run_ended event and the end clock
 END_CLOCK_LINGER = 0.2  # wall seconds the world stays on the bus after its end clock
 WAIT_PROGRESS_SECONDS = 5.0  # wall seconds between "waiting for ..." lines before tick 0
-
-
-from swarm_bus import scenario_digest  # noqa: E402  (a checkpoint of another scenario is not resumed)
-
-
-_seqs_encoder = msgspec.msgpack.Encoder()
-
-
-def shared_activity_seqs(seqs: dict[str, int]):
-    """Sensors.activity_seqs, encoded once for all N messages of a tick: a msgspec.Raw of the
-    map, which msgspec writes into each message as it is, the same bytes the map gives
-    (measured: a 100-entry map was 4.5 of a Sensors message's 6 us to encode, N^2 per tick).
-    The map itself where it cannot be encoded so (a value that is not a plain int)."""
-    try:
-        return msgspec.Raw(_seqs_encoder.encode(seqs))
-    except (TypeError, OverflowError):
-        return seqs
 
 
 class WorldService:
@@ -91,12 +75,6 @@ class WorldService:
         # main-loop state
         self.paused_robots: set[str] = set()
         self.run_paused = False
-        self.deadline_misses: Counter[str] = Counter()
-        self.sensors_resent = 0  # lockstep: sensors sent again to a robot that had not answered (resend_sensors)
-        self.miss_ticks: list[int] = []  # the first MISS_TICKS_KEPT ticks at which a robot missed its deadline
-        self.tick_sensors: dict = {}  # robot -> the Sensors published at the current tick
-        self.late_commands: Counter[str] = Counter()
-        self.robot_ticks = 0  # robot-ticks a command was awaited for (the denominator of the missed share)
         self.foreign_commands = 0
         self.barrier_timeouts = 0
         self.faults_applied = 0
@@ -111,27 +89,22 @@ class WorldService:
         # what the Zenoh callbacks hand the main loop (commands, acks, controls, liveliness)
         self.inbox = Inbox(world.possible_agents, wall, self.prof)
         self.cond = self.inbox.cond
+        # the per-tick command round (answers awaited, deadlines, resends) and its accounts
+        self.command_round = CommandRound(self.inbox, wall, self.stop, self.misses, scenario.world, prof=self.prof,
+                                  send_sensors=lambda rid, s: bus.publish(self.sensor_keys[rid], s),
+                                  new_link=lambda rid: swarm_bus.TickLink(
+                                      bus.impairment, keys.process_name("robot", rid), keys.command(self.sid, rid),
+                                      "command", tally=bus))
         self.events_published = 0
         self.out = Path(out) if out is not None else None
         self.checkpoints = CheckpointKeeper(self.out, swarm_id=self.sid, digest=scenario_digest(scenario),
                                             every=checkpoint_every, sync_interval=checkpoint_sync, resume_allowed=resume,
                                             wall=wall)
         self.resumed_from: list[int] = []
-        self.activity_seqs: dict[str, int] = {}  # from the checkpoint: what robots had sent before the restart
-        # robot -> Command.activity_seq of its newest command used: what it had sent before it
-        # (arrivals can lag: a command may overtake its activity, they travel on different keys)
-        self.sent_activity_seqs: dict[str, int] = {}
-        # lockstep: each robot's command link (swarm_bus.TickLink), decided when a command arrives,
-        # so the world never waits for one the impairment rules lose or delay
-        self.command_links: dict[str, swarm_bus.TickLink] = {}  # robot -> link, from its first command
-        self.ticks_without_sensors: Counter[str] = Counter()  # lockstep: answers with Command.skipped
+        self.activity = ActivitySeqs(world.possible_agents)
         # robots[].external: placed where their drivers say; without a fresh pose, sent no sensors
-        self.external = frozenset(scenario.external_ids)
-        self.body_pose_keys = {keys.body_pose(self.sid, r): r for r in self.external}
-        self.pose_ages: dict[str, float] = {}  # the current tick's, for Truth.pose_age
-        self.unsensed: set[str] = set()  # external robots sent no sensors this tick (no fresh pose)
-        self.external_stats = {r: {"ticks_placed": 0, "ticks_stale": 0, "pose_age_max_s": 0.0, "pose_age_sum_s": 0.0}
-                               for r in self.external}
+        self.external = ExternalBodies(scenario.external_ids, scenario.world["external_pose_timeout"])
+        self.body_pose_keys = {keys.body_pose(self.sid, r): r for r in self.external.ids}
         # wall seconds to wait for the monitor before tick 0 (it records from the first tick):
         # the scenario's world.start_timeout unless given; 0 = a run without a monitor
         self.monitor_timeout = float(scenario.world["start_timeout"] if monitor_timeout is None else monitor_timeout)
@@ -209,37 +182,15 @@ class WorldService:
         (bounded by monitor_timeout) for the monitor, so that it records from the first tick.
         Says every WAIT_PROGRESS_SECONDS what it is still waiting for."""
         wanted = set(self.scenario.robot_ids_at_start) if wanted is None else wanted
-        start = self.wall()
-        deadline = start + self.scenario.world["start_timeout"]
-        monitor_deadline = start + self.monitor_timeout
-        next_note = start + 1.0  # the first line soon: a hand-started world says at once what it waits for
-        with self.cond:
-            while not self.stop.is_set():
-                now = self.wall()
-                robots_due = not wanted <= self.inbox.live and now < deadline
-                monitor_due = not self.inbox.monitor_alive and now < monitor_deadline
-                if not (robots_due or monitor_due):
-                    break
-                if now >= next_note:
-                    next_note = now + WAIT_PROGRESS_SECONDS
-                    log.info("world: waiting for %s (%.0fs so far)", self._waiting_for(wanted, monitor_due), now - start)
-                ends = [t for t, due in ((deadline, robots_due), (monitor_deadline, monitor_due)) if due]
-                self.cond.wait(max(0.0, min(min(ends), next_note) - now))
-            missing = sorted(wanted - self.inbox.live)
-            monitor = self.inbox.monitor_alive
+        missing, monitor = self.inbox.wait_for_start(
+            wanted, self.scenario.world["start_timeout"], self.monitor_timeout, self.stop, every=WAIT_PROGRESS_SECONDS,
+            note=lambda what, seconds: log.info("world: waiting for %s (%.0fs so far)", what, seconds))
         if missing:
             log.warning("world: starting without %s (not alive after %.1fs)", ", ".join(missing),
                         self.scenario.world["start_timeout"])
         if not monitor and self.monitor_timeout > 0 and not self.stop.is_set():
             log.warning("world: starting without the monitor (not alive after %.1fs): the ticks before it "
                         "comes are not recorded", self.monitor_timeout)
-
-    def _waiting_for(self, wanted: set[str], monitor: bool) -> str:
-        """'the monitor and robots r3, r7' (called holding self.cond)."""
-        missing = sorted(wanted - self.inbox.live)
-        parts = (["the monitor"] if monitor else []) + ([f"robot{'s' if len(missing) > 1 else ''} {', '.join(missing)}"]
-                                                         if missing else [])
-        return " and ".join(parts) or "nothing"
 
     # --- applying what arrived ---------------------------------------------
     def apply_pending(self) -> None:
@@ -260,16 +211,12 @@ class WorldService:
 
     def apply_control(self, c: WorldControl) -> None:
         try:
-            if c.op == "degrade":
-                self.world.degrade(c.robot, c.params)
-                self.body_event("degraded", c.robot, "world_control", c.params)
-            elif c.op == "restore":
-                self.world.restore(c.robot)
-                self.body_event("restored", c.robot, "world_control")
+            if c.op in ("degrade", "restore"):
+                WORLD_FAULTS[c.op](self, c.robot, c.params, "world_control")
             elif c.op in ("pause", "resume"):
                 if c.robot:
                     self.world.body(c.robot)  # raises on an unknown robot
-                    (self.paused_robots.add if c.op == "pause" else self.paused_robots.discard)(c.robot)
+                    WORLD_FAULTS[c.op](self, c.robot, c.params, "world_control")
                 else:
                     self.run_paused = c.op == "pause"
             elif c.op == "stop":
@@ -280,33 +227,13 @@ class WorldService:
             log.warning("world: rejected world_control %s for %r: %s", c.op, c.robot, e)
 
     def apply_fault(self, f: dict) -> None:
+        """The world's side of a fault the monitor applied (_faults.WORLD_FAULTS); the other kinds are not its business."""
         kind, target, params = f.get("kind"), f.get("target", ""), f.get("params") or {}
-        w = self.world
+        apply = WORLD_FAULTS.get(kind) if isinstance(kind, str) else None  # a hostile ack's kind may be unhashable
+        if apply is None:
+            return
         try:
-            if kind in ("kill", "stop", "restart", "replace"):
-                # a new process (or none) is not the paused one: nothing of the pause is left
-                self.paused_robots.discard(target)
-            if kind in ("kill", "stop"):
-                self.set_alive(target, False, f"fault {kind}")
-            elif kind in ("restart", "join"):
-                self.set_alive(target, True, f"fault {kind}")
-            elif kind == "replace":
-                if params.get("body"):
-                    w.replace_body(target, params["body"])
-                    self.body_event("replaced", target, "fault replace", {"body": params["body"]})
-                self.set_alive(target, True, f"fault {kind}")
-            elif kind == "degrade":
-                w.degrade(target, params)
-                self.body_event("degraded", target, "fault degrade", params)
-            elif kind == "restore":
-                w.restore(target)
-                self.body_event("restored", target, "fault restore")
-            elif kind == "pause":
-                self.paused_robots.add(target)
-            elif kind == "resume":
-                self.paused_robots.discard(target)
-            else:
-                return  # link faults and the rest are not the world's business
+            apply(self, target, params, f"fault {kind}")
             self.faults_applied += 1
         except (KeyError, ValueError, TypeError, AttributeError) as e:  # never raise on what a message says
             self.control_errors += 1
@@ -336,19 +263,14 @@ class WorldService:
     # --- checkpoints ---------------------------------------------------------
     def service_state(self) -> ServiceState:
         return ServiceState(
-            deadline_misses=dict(self.deadline_misses), late_commands=dict(self.late_commands),
-            robot_ticks=self.robot_ticks, miss_totals=dict(self.misses.totals),
+            **self.command_round.accounts(), miss_totals=dict(self.misses.totals),
             foreign_commands=self.foreign_commands, barrier_timeouts=self.barrier_timeouts,
             faults_applied=self.faults_applied, control_errors=self.control_errors,
             paused_robots=sorted(self.paused_robots), run_paused=self.run_paused,
-            activity_seqs=self.current_activity_seqs(), resumed_from=list(self.resumed_from),
-            sensors_resent=self.sensors_resent, miss_ticks=list(self.miss_ticks),
-            ticks_without_sensors=dict(self.ticks_without_sensors))
+            activity_seqs=self.current_activity_seqs(), resumed_from=list(self.resumed_from))
 
     def load_service_state(self, st: ServiceState) -> None:
-        self.deadline_misses = Counter(st.deadline_misses)
-        self.late_commands = Counter(st.late_commands)
-        self.robot_ticks = st.robot_ticks
+        self.command_round.load_accounts(st)
         self.misses.totals = dict(st.miss_totals)
         self.foreign_commands = st.foreign_commands
         self.barrier_timeouts = st.barrier_timeouts
@@ -356,11 +278,8 @@ class WorldService:
         self.control_errors = st.control_errors
         self.paused_robots = set(st.paused_robots)
         self.run_paused = st.run_paused
-        self.activity_seqs = dict(st.activity_seqs)
+        self.activity.restored = dict(st.activity_seqs)
         self.resumed_from = list(st.resumed_from)
-        self.sensors_resent = st.sensors_resent
-        self.miss_ticks = st.miss_ticks[:MISS_TICKS_KEPT]
-        self.ticks_without_sensors = Counter(st.ticks_without_sensors)
 
     @property
     def disk_full(self) -> bool:
@@ -381,21 +300,7 @@ class WorldService:
                        f"cannot resume from here on", {"path": str(path), "error": str(full), "tick": tick}, level="error")
 
     def current_activity_seqs(self) -> dict[str, int]:
-        """Sensors.activity_seqs: per robot, the activity_seq of the command used for the
-        previous tick; for a robot whose commands do not say (0), what has arrived."""
-        seqs = dict(self.activity_seqs)
-        for src, q in self.bus.seen("activity").items():
-            if src.startswith("robot/"):
-                rid = src[len("robot/"):]
-                if rid in self.robot_ids:  # only robots of the scenario are ever listed
-                    seqs[rid] = max(q, seqs.get(rid, 0))
-        seqs.update(self.sent_activity_seqs)
-        return seqs
-
-    def note_sent_activity(self, commands: dict[str, Command]) -> None:
-        for rid, c in commands.items():
-            if c.activity_seq > 0:
-                self.sent_activity_seqs[rid] = c.activity_seq
+        return self.activity.current(self.bus.seen("activity"))
 
     def elapsed(self) -> float:
         start = self._incarnation_start
@@ -432,33 +337,13 @@ class WorldService:
                        f"forged under its name", rep, level="warning")
 
     def barrier(self, tick: int) -> None:
-        with self.cond:
-            self.inbox.barrier_tick = tick  # before the clock goes out: the answer may come at once
-            live_before, losses_before = set(self.inbox.live), self.inbox.router_losses
+        live_before = self.inbox.open_barrier(tick)
         self.publish_clock(tick, "barrier")
-        deadline = self.wall() + self.scenario.monitor["barrier_timeout"]
-        next_heartbeat = self.wall() + HOLD_HEARTBEAT
-        with self.cond:
-            # A router fault is applied at this barrier: while the bus is down nothing can tick
-            # (no commands, no acks), so the barrier holds through the outage, and the run goes
-            # on at this tick as if no time had passed (exact replay, deploy/sim.py).
-            while tick not in self.inbox.acks and (self.inbox.monitor_alive or self.inbox.bus_down()) and not self.stop.is_set():
-                left = deadline - self.wall()
-                if left <= 0:
-                    break
-                if self.wall() >= next_heartbeat:
-                    # A fault that restarts a process can hold the barrier for seconds: tell the
-                    # robots the world is alive and holding, so their safety timers do not fire
-                    # (a stop they sent would be a broadcast the in-process run never makes).
-                    self.publish_clock(tick, "paused")
-                    next_heartbeat = self.wall() + HOLD_HEARTBEAT
-                self.cond.wait(min(left, max(0.0, next_heartbeat - self.wall())))
-            ack = self.inbox.acks.pop(tick, None)
-            if ack is not None:
-                self.inbox.barrier_consumed, self.inbox.barrier_revision = tick, math.inf
-            for old in [t for t in self.inbox.acks if t < tick]:
-                del self.inbox.acks[old]
-            outage = self.inbox.router_losses != losses_before
+        # A fault that restarts a process can hold the barrier for seconds: the heartbeat tells the
+        # robots the world is alive and holding, so their safety timers do not fire (a stop they
+        # sent would be a broadcast the in-process run never makes).
+        ack, outage = self.inbox.hold_barrier(tick, self.scenario.monitor["barrier_timeout"], self.stop,
+                                              lambda: self.publish_clock(tick, "paused"), HOLD_HEARTBEAT)
         if outage:
             ended = {f.get("target") for f in (ack.applied if ack is not None else [])
                      if isinstance(f, dict) and f.get("kind") in ("kill", "stop")}
@@ -468,12 +353,7 @@ class WorldService:
                 self.barrier_timeouts += 1
                 log.warning("world: no barrier ack from the monitor for tick %d", tick)
             return
-        with self.cond:
-            # a promise only from the monitor that answered (a liveliness change since resets it)
-            # and never past the stride the protocol allows: a malformed or hostile ack must not
-            # let the world run unheld (faults and requests unapplied) for as long as it says
-            if self.inbox.monitor_alive and ack.next_barrier > tick + 1:
-                self.inbox.next_barrier = min(ack.next_barrier, tick + BARRIER_STRIDE)
+        self.inbox.accept_promise(tick, ack.next_barrier, BARRIER_STRIDE)
         self.apply_pending()  # liveliness changes the monitor's faults caused, before its verdict
         for f in ack.applied:
             if isinstance(f, dict):
@@ -504,33 +384,11 @@ class WorldService:
                 log.warning("world: resumed %s not live again within the deadline", ", ".join(sorted(lost)))
 
     def place_external(self) -> None:
-        """Realtime: each external body where its driver's newest pose says (docs/porting.md);
-        one with no pose younger than world.external_pose_timeout gets no sensors this tick, so
-        that its agent's sensor timeout stops it, as a real robot whose driver died."""
-        if not self.external:
-            return
-        now = self.wall()
-        timeout = self.scenario.world["external_pose_timeout"]
-        with self.cond:
-            poses = dict(self.inbox.poses)
-        self.unsensed = set()
-        for rid in sorted(self.external):
-            got = poses.get(rid)
-            st = self.external_stats[rid]
-            if got is None:
-                self.pose_ages[rid] = -1.0
-                self.unsensed.add(rid)
-                st["ticks_stale"] += 1
-                continue
-            age = max(0.0, now - got[1])
-            self.world.place(rid, got[0])
-            self.pose_ages[rid] = round(age, 4)
-            st["ticks_placed"] += 1
-            st["pose_age_sum_s"] += age
-            st["pose_age_max_s"] = max(st["pose_age_max_s"], age)
-            if age > timeout:
-                self.unsensed.add(rid)
-                st["ticks_stale"] += 1
+        """Realtime: each external body where its driver's newest pose says (ExternalBodies.place)."""
+        if self.external:
+            with self.cond:
+                poses = dict(self.inbox.poses)
+            self.external.place(self.world, poses, self.wall())
 
     def publish_tick(self, tick: int, clock: bool = True) -> None:
         if self.prof is not None:
@@ -542,11 +400,12 @@ class WorldService:
         # a Sensors message's 1.9 kB, and 5.7 of its 7.5 us to decode).
         seqs = shared_activity_seqs(self.current_activity_seqs()) if self.lockstep else None
         sensor_keys = self.sensor_keys
-        self.tick_sensors = {}
-        if self.pose_ages:
-            truth.pose_age = dict(self.pose_ages)
+        tick_sensors = self.command_round.tick_sensors = {}
+        unsensed = self.external.unsensed
+        if self.external.pose_ages:
+            truth.pose_age = dict(self.external.pose_ages)
         for rid, s in sensors.items():
-            if rid in self.unsensed:
+            if rid in unsensed:
                 continue  # an external body with no fresh pose: its agent hears nothing
             if self.lockstep and rid in self.paused_robots:
                 # A stopped process reads nothing; after its resume it must find only the tick it
@@ -556,112 +415,17 @@ class WorldService:
                 s.activity_seqs = seqs
             self.bus.publish(sensor_keys[rid], s)
             if self.lockstep:  # what resend_sensors may send again; realtime never waits for an answer
-                self.tick_sensors[rid] = s
+                tick_sensors[rid] = s
         if clock:
             self.publish_clock(tick, "tick")
         self.bus.publish(keys.truth(self.sid), truth)
 
     def expected(self) -> set[str]:
         return {r for r in self.world.agents if r in self.inbox.live and r not in self.paused_robots
-                and r not in self.unsensed}
+                and r not in self.external.unsensed}
 
     def collect_lockstep(self, tick: int) -> dict[str, Command]:
-        deadline = self.wall() + self.scenario.world["lockstep_deadline"]
-        resend = self.wall() + SENSORS_RESEND
-        with self.cond:
-            while not self.stop.is_set():
-                waiting = [r for r in self.expected() if (c := self.inbox.commands.get(r)) is None or c.tick < tick]
-                if not waiting:
-                    break
-                now = self.wall()
-                left = deadline - now
-                if left <= 0:
-                    break
-                if now >= resend:
-                    self.resend_sensors(waiting)
-                    resend = now + SENSORS_RESEND
-                # _on_command wakes this when the last of them has answered; a liveliness change,
-                # a stop, the deadline or the next resend wake it too, and the set is worked out again
-                self.inbox.awaiting, self.inbox.awaiting_tick = set(waiting), tick
-                self.cond.wait(max(0.0, min(left, resend - now)))
-            self.inbox.awaiting = set()
-            got = {r: c for r, c in self.inbox.commands.items() if c.tick == tick}
-            expected = self.expected()
-            # a stop (swarm down, SIGTERM) cut this tick short: nobody waited out a deadline
-            missed = [] if self.stop.is_set() else sorted(expected - set(got))
-            self.robot_ticks += len(expected)
-        for r in missed:
-            self.deadline_misses[r] += 1
-            self.misses.note(r, tick)
-        if missed:
-            self.note_miss_tick(tick)
-        return got
-
-    def deliver_commands(self, tick: int, answers: dict[str, Command]) -> dict[str, Command]:
-        """Lockstep: what reaches the bodies for the step from `tick`. Each answer of the tick
-        goes into its robot's command link at once; each link hands over what is due at `tick`
-        (a delayed command of an earlier tick too). An answer with `skipped` (the robot had no
-        sensors) is no command: the body applies on_missing_command, and the world says so."""
-        for rid, c in answers.items():
-            if c.skipped:
-                self.ticks_without_sensors[rid] += 1
-            else:
-                link = self.command_links.get(rid)
-                if link is None:
-                    link = self.command_links[rid] = swarm_bus.TickLink(
-                        self.bus.impairment, keys.process_name("robot", rid), keys.command(self.sid, rid), "command",
-                        tally=self.bus)
-                link.arrive(c)
-        out = {}
-        for rid, link in self.command_links.items():
-            if link.in_flight:
-                c = link.deliver(tick)
-                if c is not None:
-                    out[rid] = c
-        return out
-
-    def note_miss_tick(self, tick: int) -> None:
-        if len(self.miss_ticks) < MISS_TICKS_KEPT and (not self.miss_ticks or self.miss_ticks[-1] != tick):
-            self.miss_ticks.append(tick)
-
-    def resend_sensors(self, robots) -> None:
-        """Lockstep: the tick's sensors again to robots that have not answered. A robot resumed
-        past its lease is live again (its liveliness token back) a moment before the router
-        has its subscriptions again, so the sensors of its resume tick could be lost and the
-        world would wait out its deadline (no exact replay). A robot that has answered that
-        tick already sends the same command again (robot_agent/_process.py); one still at
-        work handles the tick once."""
-        for rid in robots:
-            s = self.tick_sensors.get(rid)
-            if s is not None:
-                self.sensors_resent += 1
-                self.bus.publish(self.sensor_keys[rid], s)
-
-    def collect_realtime(self, tick: int, due: float) -> dict[str, Command]:
-        with self.cond:
-            while not self.stop.is_set():
-                left = due - self.wall()
-                if left <= 0:
-                    break
-                self.cond.wait(left)
-            got, self.inbox.commands = self.inbox.commands, {}
-        prof = self.prof
-        for r in self.expected():
-            self.robot_ticks += 1
-            c = got.get(r)
-            if prof is not None:  # SWARM_PROFILE: how old the command used is (0: this tick's answer)
-                prof.count("robot_ticks")
-                if c is None:
-                    prof.count("no_command")
-                else:
-                    prof.sample("command_age_ticks", tick - c.tick)
-            if c is None or c.tick < tick:
-                self.deadline_misses[r] += 1
-                self.misses.note(r, tick)
-                self.note_miss_tick(tick)
-            if c is not None and c.tick < tick:
-                self.late_commands[r] += 1  # it answered an earlier tick: applied now, one tick late
-        return {r: c for r, c in got.items() if c.tick <= tick and not c.skipped}
+        return self.command_round.collect_lockstep(tick, self.expected)
 
     def wait_while_paused(self, tick: int) -> None:
         if not self.run_paused:
@@ -743,7 +507,7 @@ class WorldService:
             self.save_checkpoint(self.scenario.ticks, ended=True)  # a restart now must not run it again
         self.publish_counters()
         self.event("run_ended", f"{self.outcome} after {self.ticks_run} of {self.scenario.ticks} ticks, "
-                   f"{sum(self.deadline_misses.values())} deadline misses", self.end_fields(),
+                   f"{sum(self.command_round.deadline_misses.values())} deadline misses", self.end_fields(),
                    level="info" if self.outcome == "completed" else "warning")
         # Samples on different keys are not delivered in order (seen: the monitor handled the end
         # clock, stopped and then received run_ended); a moment between them lets the event land first.
@@ -781,45 +545,37 @@ class WorldService:
         timer.cpu("cpu:observe_and_publish")
         if self.lockstep:
             answers = self.collect_lockstep(tick)
-            self.note_sent_activity(answers)  # what was sent, whatever its command link does
-            commands = self.deliver_commands(tick, answers)
+            self.activity.note_sent(answers)  # what was sent, whatever its command link does
+            commands = self.command_round.deliver(tick, answers)
         else:
-            commands = self.collect_realtime(tick, due)
-            self.note_sent_activity(commands)
+            commands = self.command_round.collect_realtime(tick, due, self.expected)
+            self.activity.note_sent(commands)
         timer.wait("wait:commands")
         if self.stop.is_set():
             return False
         self.report_misses()
         self.report_refusals()
         if self.external:  # an external body moves by its own physics, not the world's
-            commands = {r: c for r, c in commands.items() if r not in self.external}
+            commands = {r: c for r, c in commands.items() if r not in self.external.ids}
         self.world.step(commands)
         timer.cpu("cpu:step_and_reports")
         return True
 
     def end_fields(self) -> dict:
+        r = self.command_round
         return {"outcome": self.outcome, "ticks_run": self.ticks_run, "ticks_total": self.scenario.ticks,
-                "deadline_misses": sum(self.deadline_misses.values()),
-                "deadline_misses_per_robot": dict(self.deadline_misses), "robot_ticks": self.robot_ticks,
-                "deadline_miss_ticks": list(self.miss_ticks),
-                "sensors_resent": self.sensors_resent,
-                "ticks_without_sensors_per_robot": dict(self.ticks_without_sensors),
-                "late_commands_per_robot": dict(self.late_commands),
+                "deadline_misses": sum(r.deadline_misses.values()),
+                "deadline_misses_per_robot": dict(r.deadline_misses), "robot_ticks": r.robot_ticks,
+                "deadline_miss_ticks": list(r.miss_ticks),
+                "sensors_resent": r.sensors_resent,
+                "ticks_without_sensors_per_robot": dict(r.ticks_without_sensors),
+                "late_commands_per_robot": dict(r.late_commands),
                 "barrier_timeouts": self.barrier_timeouts, "faults_applied": self.faults_applied,
                 "resumed_from": list(self.resumed_from),
                 "refused": dict(self.bus.refused), "forged": dict(self.bus.forged)}
 
     def external_summary(self) -> dict:
-        """world.json's external_bodies: per external robot, how its driver's poses fared."""
-        out = {}
-        for rid, st in sorted(self.external_stats.items()):
-            placed = st["ticks_placed"]
-            out[rid] = {"ticks_placed": placed, "ticks_stale": st["ticks_stale"],
-                        "pose_age_max_s": round(st["pose_age_max_s"], 4),
-                        "pose_age_mean_s": round(st["pose_age_sum_s"] / placed, 4) if placed else None}
-        if out:
-            out["poses_received"] = self.inbox.poses_received
-        return out
+        return self.external.summary(self.inbox.poses_received)
 
     def summary(self) -> dict:
         """world.json: the run_ended event's fields and the world's own figures."""

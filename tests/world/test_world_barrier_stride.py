@@ -62,7 +62,7 @@ def test_a_tick_cut_short_by_a_stop_is_no_deadline_miss(world):
     world.inbox.live = {rid}
     world.scenario.world["lockstep_deadline"] = 0.05
     world.collect_lockstep(3)
-    assert world.deadline_misses[rid] == 1 and world.miss_ticks == [3]  # the ablation: a real miss
+    assert world.command_round.deadline_misses[rid] == 1 and world.command_round.miss_ticks == [3]  # the ablation: a real miss
     world.stop.set()
     world.collect_lockstep(4)
-    assert world.deadline_misses[rid] == 1 and world.miss_ticks == [3]
+    assert world.command_round.deadline_misses[rid] == 1 and world.command_round.miss_ticks == [3]

@@ -315,7 +315,7 @@ def test_the_service_counts_survive_a_resume(tmp_path):
         return w
 
     before = service()
-    before.sensors_resent, before.robot_ticks, before.barrier_timeouts = 3, 40, 2
+    before.command_round.sensors_resent, before.command_round.robot_ticks, before.barrier_timeouts = 3, 40, 2
     after = service()
     after.load_service_state(before.service_state())
-    assert (after.sensors_resent, after.robot_ticks, after.barrier_timeouts) == (3, 40, 2)
+    assert (after.command_round.sensors_resent, after.command_round.robot_ticks, after.barrier_timeouts) == (3, 40, 2)

@@ -180,7 +180,7 @@ def test_bad_scenario_exits_2_before_opening_a_session(tmp_path, swarm_id):
 def test_the_activity_seqs_encoded_once_give_each_sensors_message_the_bytes_of_the_map():
     import msgspec
 
-    from world_service._service import shared_activity_seqs
+    from world_service._activity import shared_activity_seqs
 
     seqs = {f"r{i}": (3 << 32) + i * 7 for i in range(100)}
     shared = shared_activity_seqs(seqs)
@@ -212,3 +212,15 @@ def test_a_command_is_taken_only_on_its_own_robots_key_under_its_own_name():
     forged = swarm_bus.Command(robot=ids[0], tick=0, src=f"robot/{ids[1]}", seq=1)
     assert svc._check_command(forged, keys.command("s1", ids[0])) == "not the robot's own"
     assert svc.foreign_commands == 4
+
+
+def test_every_fault_kind_is_the_worlds_or_named_as_not():
+    """Each kind the scenario allows (and restore, a degrade's undo) has the world's meaning in
+    world_service._faults.WORLD_FAULTS or is named in NOT_THE_WORLDS, never both: a kind added
+    without either would be dropped silently at the barrier."""
+    from world_service._faults import NOT_THE_WORLDS, WORLD_FAULTS
+
+    kinds = set(swarm_bus.FAULT_KINDS) | {"restore"}
+    assert sorted(kinds - set(WORLD_FAULTS) - NOT_THE_WORLDS) == []
+    assert sorted(set(WORLD_FAULTS) & NOT_THE_WORLDS) == []
+    assert sorted((set(WORLD_FAULTS) | NOT_THE_WORLDS) - kinds) == []
