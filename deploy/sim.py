@@ -21,7 +21,8 @@ objects and the same delivery rule as a multi-process lockstep run
   process drops it too: what a SIGSTOPped process still received depends on its lease);
   kill/stop/pause/resume of a robot that is not running fail, as the supervisor's do;
   loss/latency/partition/heal -> impairment rules; ``duration`` schedules the
-  undoing fault.
+  undoing fault. Each kind is one function in FAULT_HANDLERS; the body's side of
+  each is the world service's own (world_service.WORLD_FAULTS), not written again here.
 
 Same (scenario, seed) -> identical SimRun.
 """
@@ -74,7 +75,6 @@ class _Robot:
         self.engine = engine
         self.sensors_link = TickLink(engine, "world", keys.sensors(SIM_SWARM, brain.id))
         self.delayed: list = []  # (due tick, order, Activity)
-        self.paused = False
         self.handled = born - 1  # the latest tick its brain handled
         self.sent = 0
         self.pending: list[Activity] = []  # due for delivery at the robot's next handled tick
@@ -107,6 +107,7 @@ class _Sim:
         self.overrides: dict[str, dict] = {rid: {} for rid in self.order}  # body/controller after a replace
         self.robots: dict[str, _Robot] = {}
         self.started: set[str] = set()  # robots that have had a process
+        self.paused_robots: set[str] = set()  # their brains skip ticks (world_service.WORLD_FAULTS keeps it)
         for rid in self.order:
             if rid in self.sensors:
                 self.start(rid)
@@ -124,6 +125,13 @@ class _Sim:
                            controller=ov.get("controller"), body=ov.get("body"))
         engine = ImpairmentEngine(f"robot/{rid}", seed=self.seed, lockstep=True, rules=self.rules_in_force.rules)
         self.robots[rid] = _Robot(brain, engine, born)
+
+    # what world_service.WORLD_FAULTS acts on, as the world service's own
+    def set_alive(self, rid: str, alive: bool, cause: str) -> None:
+        self.world.set_alive(rid, alive)
+
+    def body_event(self, name: str, rid: str, cause: str, params: dict | None = None) -> None:
+        pass  # no events in-process
 
     def impair(self, ctl) -> None:
         """An ImpairmentControl to every engine, as the monitor's goes to every process."""
@@ -186,7 +194,7 @@ class _Sim:
         outbox = []
         for rid in self.order:
             r = self.robots.get(rid)
-            if r is None or r.paused or rid not in self.sensors:
+            if r is None or rid in self.paused_robots or rid not in self.sensors:
                 continue
             for msg in r.pending:
                 r.brain.on_activity(msg)
@@ -217,6 +225,17 @@ class _Sim:
 
 
 # --- what each fault kind means in-process: (sim, plan, tick) -> why it failed, or None -----------
+# The body's side of a fault is the world service's own (world_service.WORLD_FAULTS, via _world);
+# what is here is the process's side, the supervisor's in a multi-process run: brains started,
+# dropped or paused, and the impairment controls every process gets.
+def _world(sim: _Sim, plan) -> None:
+    """The fault's meaning to the world, as the world service applies it from the BarrierAck."""
+    from world_service import WORLD_FAULTS
+
+    f = plan.fault
+    WORLD_FAULTS[f["kind"]](sim, f["target"], dict(f.get("params") or {}), f"fault {f['kind']}")
+
+
 def _not_running(sim: _Sim, plan) -> str | None:
     """The supervisor cannot signal a process that is not running: the fault fails."""
     kind, target = plan.fault["kind"], plan.fault["target"]
@@ -224,20 +243,19 @@ def _not_running(sim: _Sim, plan) -> str | None:
 
 
 def _end_process(sim: _Sim, plan, t: int) -> str | None:
-    """kill, stop: the body dead, the brain dropped."""
+    """kill, stop: the brain dropped (and the body dead)."""
     failed = _not_running(sim, plan)
     if failed is None:
-        target = plan.fault["target"]
-        sim.world.set_alive(target, False)
-        sim.robots.pop(target, None)
+        _world(sim, plan)
+        sim.robots.pop(plan.fault["target"], None)
     return failed
 
 
 def _pause(sim: _Sim, plan, t: int) -> str | None:
-    """The brain skips ticks; the body holds its last command."""
+    """The brain skips ticks (the body holds its last command)."""
     failed = _not_running(sim, plan)
     if failed is None:
-        sim.robots[plan.fault["target"]].paused = True
+        _world(sim, plan)
     return failed
 
 
@@ -246,8 +264,8 @@ def _resume(sim: _Sim, plan, t: int) -> str | None:
     failed = _not_running(sim, plan)
     if failed is not None:
         return failed
+    _world(sim, plan)
     r = sim.robots[plan.fault["target"]]
-    r.paused = False
     if t > r.handled + 1:
         # It missed ticks: it hears nothing sent from its last handled tick on (the process
         # drops it: whether a SIGSTOPped process still gets it depends on whether its lease
@@ -266,46 +284,45 @@ def _join(sim: _Sim, plan, t: int) -> str | None:
     target = plan.fault["target"]
     if target in sim.robots:  # the supervisor does not start a process that is running
         return f"join: robot/{target} is already running"
-    if target in sim.started:
-        sim.incarnation[target] += 1
-    sim.world.set_alive(target, True)
-    sim.start(target, t)
+    _world(sim, plan)
+    _next_process(sim, target, t)
     return None
+
+
+def _old_process_gone(sim: _Sim, target: str) -> None:
+    old = sim.robots.pop(target, None)
+    if old is not None and target not in sim.paused_robots:
+        # the old process's token goes: the world service forgets its body's last command (a
+        # paused one's loss is its lease's, and is not taken: world_service apply_pending)
+        sim.world.drop_command(target)
+
+
+def _next_process(sim: _Sim, target: str, t: int) -> None:
+    if target in sim.started:  # a robot that never had a process (a join not yet due) starts as
+        sim.incarnation[target] += 1  # incarnation 0, the supervisor's first start
+    sim.start(target, t)
 
 
 def _restart(sim: _Sim, plan, t: int) -> str | None:
     """A fresh process (incarnation + 1), whether or not the old one was running; body alive."""
-    target = plan.fault["target"]
-    old = sim.robots.pop(target, None)
-    if old is not None and not old.paused:
-        # the old process's token goes: the world service forgets its body's last command (a
-        # paused one's loss is its lease's, and is not taken: world_service apply_pending)
-        sim.world.drop_command(target)
-    if target in sim.started:  # a robot that never had a process (a join not yet due) starts as
-        sim.incarnation[target] += 1  # incarnation 0, the supervisor's first start
-    sim.world.set_alive(target, True)
-    sim.start(target, t)
+    _old_process_gone(sim, plan.fault["target"])
+    _world(sim, plan)
+    _next_process(sim, plan.fault["target"], t)
     return None
 
 
 def _replace(sim: _Sim, plan, t: int) -> str | None:
-    """A restart with a new body and/or controller."""
+    """A restart with a new body (the world's) and/or controller (the brain's)."""
     target, params = plan.fault["target"], plan.fault.get("params") or {}
-    if "body" in params:
-        sim.world.replace_body(target, params["body"])
-        sim.overrides[target]["body"] = params["body"]
-    if "controller" in params:
-        sim.overrides[target]["controller"] = params["controller"]
+    for name in ("body", "controller"):
+        if name in params:
+            sim.overrides[target][name] = params[name]
     return _restart(sim, plan, t)
 
 
-def _degrade(sim: _Sim, plan, t: int) -> str | None:
-    sim.world.degrade(plan.fault["target"], dict(plan.fault.get("params") or {}))
-    return None
-
-
-def _restore(sim: _Sim, plan, t: int) -> str | None:
-    sim.world.restore(plan.fault["target"])
+def _body(sim: _Sim, plan, t: int) -> str | None:
+    """degrade, restore: the world's alone."""
+    _world(sim, plan)
     return None
 
 
@@ -325,7 +342,7 @@ def _recorded_only(sim: _Sim, plan, t: int) -> str | None:
 FAULT_HANDLERS: dict[str, Callable[[_Sim, object, int], str | None]] = {
     "kill": _end_process, "stop": _end_process, "pause": _pause, "resume": _resume,
     "restart": _restart, "replace": _replace, "join": _join,
-    "degrade": _degrade, "restore": _restore,
+    "degrade": _body, "restore": _body,
     "loss": _link, "latency": _link, "partition": _link, "heal": _link,
     "world-kill": _recorded_only, "monitor-kill": _recorded_only, "router": _recorded_only,
 }

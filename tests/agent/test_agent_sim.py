@@ -68,3 +68,22 @@ def test_every_fault_kind_has_its_in_process_meaning():
     assert sorted(kinds - set(FAULT_HANDLERS)) == [], "fault kinds without an in-process meaning"
     assert sorted(set(FAULT_HANDLERS) - kinds) == [], "in-process meanings of no fault kind"
     assert all(callable(h) for h in FAULT_HANDLERS.values())
+
+
+def test_the_body_side_of_each_fault_is_the_world_services_own(monkeypatch):
+    """simulate applies a fault's meaning to the world through world_service.WORLD_FAULTS, the
+    table the world service applies BarrierAck faults with: one meaning of each kind for both."""
+    import world_service
+
+    calls = []
+    for kind, apply in list(world_service.WORLD_FAULTS.items()):
+        def traced(holder, target, params, cause, _apply=apply, _kind=kind):
+            calls.append((_kind, target))
+            _apply(holder, target, params, cause)
+        monkeypatch.setitem(world_service.WORLD_FAULTS, kind, traced)
+    faults = [{"at": 4, "kind": "kill", "target": "r1", "duration": 3},
+              {"at": 5, "kind": "pause", "target": "r2", "duration": 2},
+              {"at": 6, "kind": "degrade", "target": "r3", "params": {"max_speed": 0.0}, "duration": 2}]
+    simulate(scenario(faults, ticks=12), seed=2)
+    assert calls == [("kill", "r1"), ("pause", "r2"), ("degrade", "r3"), ("restart", "r1"), ("resume", "r2"),
+                     ("restore", "r3")]
