@@ -302,6 +302,9 @@ class WorldService:
     def current_activity_seqs(self) -> dict[str, int]:
         return self.activity.current(self.bus.seen("activity"))
 
+    def note_sent_activity(self, commands: dict[str, Command]) -> None:
+        self.activity.note_sent(commands)
+
     def elapsed(self) -> float:
         start = self._incarnation_start
         return 0.0 if start is None else self.wall() - start
@@ -545,11 +548,11 @@ class WorldService:
         timer.cpu("cpu:observe_and_publish")
         if self.lockstep:
             answers = self.collect_lockstep(tick)
-            self.activity.note_sent(answers)  # what was sent, whatever its command link does
+            self.note_sent_activity(answers)  # what was sent, whatever its command link does
             commands = self.command_round.deliver(tick, answers)
         else:
             commands = self.command_round.collect_realtime(tick, due, self.expected)
-            self.activity.note_sent(commands)
+            self.note_sent_activity(commands)
         timer.wait("wait:commands")
         if self.stop.is_set():
             return False
