@@ -108,7 +108,7 @@ class WorldService:
         # wall seconds to wait for the monitor before tick 0 (it records from the first tick):
         # the scenario's world.start_timeout unless given; 0 = a run without a monitor
         self.monitor_timeout = float(scenario.world["start_timeout"] if monitor_timeout is None else monitor_timeout)
-        self.next_counters_log = 0.0
+        self.telemetry = _counters.Telemetry(lambda: self.bus.stats(), lambda: len(self.resumed_from), log)
         self._incarnation_start: float | None = None  # wall time this process started ticking
         if self.out is not None:
             self.out.mkdir(parents=True, exist_ok=True)
@@ -316,21 +316,16 @@ class WorldService:
             mode="lockstep" if self.lockstep else "realtime", ticks_total=self.scenario.ticks))
 
     def counters(self, final: bool = False) -> dict:
-        return _counters.counters(self.bus.stats(), len(self.resumed_from), final=final)
+        return self.telemetry.now(final)
 
     def log_counters(self) -> None:
         """A line the launcher reads back should this process be killed (it publishes nothing then)."""
-        now = time.monotonic()
-        if now >= self.next_counters_log:
-            self.next_counters_log = now + _counters.STATS_LOG_SECONDS
-            log.info("%s", _counters.log_line(self.counters()))
+        self.telemetry.log_if_due()
 
     def publish_counters(self) -> None:
         """The message counters at exit (Event bus_stats), before run_ended and the end clock."""
-        c = self.counters(final=True)
-        log.info("%s", _counters.log_line(c))
-        self.event(_counters.STATS_EVENT, f"received {c['received']}, dropped {c['dropped']} "
-                   f"({c['dropped_by_impairment']} by impairment)", c)
+        c = self.telemetry.final()
+        self.event(_counters.STATS_EVENT, _counters.final_text(c), c)
 
     def report_refusals(self) -> None:
         self.log_counters()
