@@ -1,4 +1,5 @@
-"""Regenerate the README's performance table from bench/results/scale.json and realtime.json
+"""Regenerate the README's performance table from bench/results/scale.json (the stack against the echo
+and the protocol skeletons) and realtime.json
 (and realtime-staggered.json, our broadcast option measured beside the default, when present).
 
     .venv/bin/python bench/perf_table.py [--check]
@@ -56,18 +57,24 @@ def table() -> str:
     scale = _load("scale.json")
     if scale:
         m = scale.get("machine", {})
-        lines += [f"Lockstep, `cmommt-paper --scale r=N` against a bare Zenoh echo skeleton (a hub and N processes, "
-                  f"one 300-byte message each way per tick) run just before it (`bench/scale.py`; {m.get('cpus')} "
-                  f"cores, {m.get('cpu_model', '')}, shared with other work: the load average is in the table). "
-                  "CPU columns: microseconds per tick, every thread of the process (robot/r0, the world, the monitor).",
+        lines += [f"Lockstep, `cmommt-paper --scale r=N` against two bare Zenoh skeletons run just before it "
+                  f"(`bench/scale.py`; {m.get('cpus')} cores, {m.get('cpu_model', '')}, shared with other work: the "
+                  "load average is in the table): the echo skeleton (a hub and N processes, one 300-byte message each "
+                  "way per tick) and the protocol skeleton (`bench/protocol_skeleton.py`: the swarm's own lockstep "
+                  "traffic and nothing else, sensors and command per robot-tick, a (300 + 9N)-byte activity from "
+                  "every robot to every teammate and a monitor every 10 ticks, one truth per tick). Ratio = stack "
+                  "over skeleton. CPU columns: microseconds per tick, every thread of the process (robot/r0, the "
+                  "world, the monitor).",
                   "",
-                  "| N | whole stack ticks/s | skeleton ticks/s | ratio | robot CPU us/tick | world | monitor "
-                  "| start-up s (all live) | robot RSS / PSS MB | load avg |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
+                  "| N | whole stack ticks/s | echo skeleton ticks/s | ratio | protocol skeleton ticks/s | ratio "
+                  "| robot CPU us/tick | world | monitor | start-up s (all live) | robot RSS / PSS MB | load avg |",
+                  "|---|---|---|---|---|---|---|---|---|---|---|---|"]
         for n, e in sorted(scale.get("by_n", {}).items(), key=lambda kv: int(kv[0])):
             st, sk, prof = e.get("stack", {}), e.get("skeleton", {}), e.get("profile", {})
+            psk = e.get("protocol_skeleton") or {}
             mem = (prof.get("robot-r0") or {}).get("memory", {})
             lines.append(f"| {n} | {st.get('ticks_per_s')} | {sk.get('ticks_per_s')} | {e.get('ratio_to_skeleton')} "
+                         f"| {psk.get('ticks_per_s', '-')} | {e.get('ratio_to_protocol_skeleton', '-')} "
                          f"| {_us(prof.get('robot-r0'))} | {_us(prof.get('world'))} | {_us(prof.get('monitor'))} "
                          f"| {st.get('startup_s')} | {mem.get('max_rss_mb')} / {mem.get('pss_mb')} "
                          f"| {(e.get('loadavg_after') or ['-'])[0]} |")

@@ -1,4 +1,4 @@
-"""Benchmark: the whole swarm in lockstep against a bare Zenoh echo skeleton, in one run.
+"""Benchmark: the whole swarm in lockstep against two bare Zenoh skeletons, in one run.
 
 For each N (default 10, 30, 100), back to back so that the machine's load hits both alike:
 
@@ -8,6 +8,13 @@ For each N (default 10, 30, 100), back to back so that the machine's load hits b
   hub starts the next tick when all N answers are in. Nothing else: no validation, no
   world, no monitor. This is the bus-bound ceiling of a lockstep swarm of N on this
   machine.
+- **protocol skeleton** (bench/protocol_skeleton.py): the same hub and N robot clients plus a
+  monitor client, carrying the swarm's own lockstep traffic and nothing else: sensors and
+  command per robot-tick, a (300 + 9N)-byte activity broadcast from every robot to every
+  teammate and the monitor every 10 ticks (all on the same tick), each robot answering tick
+  t from its main loop only once it holds every teammate broadcast of t-1, and one truth
+  per tick. The floor of this protocol in Python + Zenoh: where the stack's time goes
+  beyond it is the stack's own work.
 - **whole stack**: `swarm up cmommt-paper --scale r=N --ticks T` (lockstep, default
   security), ticks/s as the world counts them (its ticking wall time, start-up
   excluded), with SWARM_PROFILE on for robot/r0, the world and the monitor (a few
@@ -16,7 +23,8 @@ For each N (default 10, 30, 100), back to back so that the machine's load hits b
     .venv/bin/python bench/scale.py [--n 10,30,100] [--ticks 10=400,30=200,100=100] [--out FILE]
     .venv/bin/python bench/scale.py --n 10 --no-write     # a quick look, nothing written
 
-Prints one JSON object; `ratio_to_skeleton` per N is stack ticks/s over skeleton ticks/s.
+Prints one JSON object; `ratio_to_skeleton` per N is stack ticks/s over echo skeleton ticks/s,
+`ratio_to_protocol_skeleton` over the protocol skeleton's.
 With --out (default bench/results/scale.json) it is also written there and the README's
 performance table is regenerated (bench/perf_table.py).
 """
@@ -37,6 +45,8 @@ import threading
 import time
 import uuid
 from pathlib import Path
+
+import protocol_skeleton
 
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
@@ -263,7 +273,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--out", default=str(ROOT / "bench" / "results" / "scale.json"))
     ap.add_argument("--no-write", action="store_true", help="print only")
     ap.add_argument("--keep", default=None, help="copy each stack run's folder and profiles here")
-    ap.add_argument("--skip-skeleton", action="store_true", help="the stack only (no ratio)")
+    ap.add_argument("--skip-skeleton", action="store_true", help="the stack only (no ratios)")
     ap.add_argument("--skeleton-child", default=None, help=argparse.SUPPRESS)
     ap.add_argument("--sid", default="", help=argparse.SUPPRESS)
     ap.add_argument("--connect", default="", help=argparse.SUPPRESS)
@@ -275,12 +285,18 @@ def main(argv: list[str] | None = None) -> int:
                                                 "monitor.plots off (end-of-run only)",
                     "skeleton": f"router hub + N client processes, one {PAYLOAD_BYTES}-byte msgpack message each way "
                                 "per tick, answered from the Zenoh callback",
+                    "protocol_skeleton": "router hub + N robot clients + a monitor client: sensors and command per "
+                                         "robot-tick, a (300 + 9N)-byte activity from every robot to every teammate "
+                                         "and the monitor every 10 ticks, each robot answering tick t from its main "
+                                         "loop once it holds every teammate broadcast of t-1, one truth per tick "
+                                         "(bench/protocol_skeleton.py)",
                     "machine": machine(), "by_n": {}}
     for n in [int(x) for x in args.n.split(",") if x.strip()]:
         t = ticks.get(n, max(50, 4000 // n))
         entry: dict = {"ticks": t, "loadavg_before": loadavg()}
         if not args.skip_skeleton:
             entry["skeleton"] = run_skeleton(n, t)
+            entry["protocol_skeleton"] = protocol_skeleton.run(n, t)
         entry["loadavg_between"] = loadavg()
         stack = run_stack(n, t, keep=args.keep)
         profiles = stack.pop("profiles")
@@ -288,12 +304,16 @@ def main(argv: list[str] | None = None) -> int:
         entry["loadavg_after"] = loadavg()
         if not args.skip_skeleton and stack.get("ticks_per_s"):
             entry["ratio_to_skeleton"] = round(stack["ticks_per_s"] / entry["skeleton"]["ticks_per_s"], 3)
+            entry["ratio_to_protocol_skeleton"] = round(
+                stack["ticks_per_s"] / entry["protocol_skeleton"]["ticks_per_s"], 3)
         entry["profile"] = {name: summarize_profile(p) for name, p in profiles.items()}
         result["by_n"][str(n)] = entry
         print(f"N={n}: stack {stack.get('ticks_per_s')} ticks/s, skeleton "
               f"{(entry.get('skeleton') or {}).get('ticks_per_s')} ticks/s, ratio {entry.get('ratio_to_skeleton')}, "
-              f"load {entry['loadavg_after']}", file=sys.stderr)
+              f"protocol skeleton {(entry.get('protocol_skeleton') or {}).get('ticks_per_s')} ticks/s, ratio "
+              f"{entry.get('ratio_to_protocol_skeleton')}, load {entry['loadavg_after']}", file=sys.stderr)
     result["ratio_to_skeleton"] = {n: e.get("ratio_to_skeleton") for n, e in result["by_n"].items()}
+    result["ratio_to_protocol_skeleton"] = {n: e.get("ratio_to_protocol_skeleton") for n, e in result["by_n"].items()}
     return write_result(result, args)
 
 
