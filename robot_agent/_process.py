@@ -281,6 +281,16 @@ class ReceiverChecks:
         return self.clock_ticks.check(msg.tick)
 
 
+_ROBOT_NAMES: dict[str, str] = {}  # scenario robot id -> its process name (only scenario robots: bounded)
+
+
+def _robot_name(rid: str) -> str:
+    name = _ROBOT_NAMES.get(rid)
+    if name is None:
+        name = _ROBOT_NAMES[rid] = keys.process_name("robot", rid)
+    return name
+
+
 HELD_PER_ROBOT = 64  # lockstep: broadcasts held per teammate at most (the tick window bounds them anyway)
 
 
@@ -507,10 +517,15 @@ class Shell:
                     self.given_up[rid] = max(q, self.given_up.get(rid, 0))
                 self.deaf_before = msg.tick
                 self.held = [a for a in self.held if a.tick >= msg.tick]
-            want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
+            want = {_robot_name(rid): q for rid, q in msg.activity_seqs.items()
                     if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
             t_wait = time.perf_counter() if self.prof is not None else 0.0
-            if want and not self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
+            if want and self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
+                # seen, and seen seqs only rise: not waited for again, nor even listed (at 10 robots
+                # a teammate broadcasts every 10th tick and the world lists its seq at every tick)
+                for n, q in want.items():
+                    self.given_up[n[len("robot/"):]] = q
+            elif want:
                 # Lost for good (e.g. published before the link to that teammate existed): wait for
                 # it once, not at every tick until its next broadcast.
                 seen = self.bus.seen("activity")

@@ -570,6 +570,8 @@ class Bus:
         """What this process refused or saw forged, when it changed since the last report and
         `min_interval` has passed (the first one at once); None otherwise. Processes publish it
         as Event "messages_refused" so that the monitor records it and the run can say so."""
+        if not self.refused and not self.forged and not hasattr(self, "_refusal_last"):
+            return None  # nothing refused yet (a process's every loop asks)
         state = (sum(self.refused.values()), sum(self.forged.values()))
         tags = len(self.refused) + len(self.forged)
         last = getattr(self, "_refusal_last", ((0, 0), -1e18, 0))

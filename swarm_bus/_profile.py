@@ -70,7 +70,8 @@ class TickProfile:
         if cprofile:
             import cProfile
 
-            self._cprofile = cProfile.Profile()
+            # CPU of the main thread, not wall: a wall timer puts the idle waits (the inbox, the GIL) on top
+            self._cprofile = cProfile.Profile(time.thread_time)
 
     def _on_gc(self, phase: str, info: dict) -> None:
         if phase == "start":

@@ -21,3 +21,21 @@ def test_a_raw_sample_waiting_in_the_inbox_is_left_for_the_next_pass(tmp_path):
         assert r.shell.inbox.get_nowait() is sample
     finally:
         r.close()
+
+
+def test_a_teammate_seq_seen_once_is_not_waited_for_at_every_later_tick(tmp_path):
+    """The world lists every teammate's latest broadcast seq at every tick, and a teammate
+    broadcasts every 1/rho (every 10th tick): a seq the robot has seen is not waited for (nor
+    listed to wait_seen) again, since seen seqs only rise."""
+    r = Receivers(tmp_path)
+    try:
+        calls = []
+        r.shell.bus.wait_seen = lambda kind, want, timeout, poll=None: calls.append(dict(want)) or True
+        for tick in range(4):
+            seqs = {"r1": 5} if tick < 3 else {"r1": 6}
+            r.shell.on_sensors(Sensors(robot="r0", tick=tick, time=0.1 * tick, pose=[0.0, 0.0, 0.0],
+                                       sensing_range=1000.0, activity_seqs=seqs if tick else {}))
+        assert r.shell.last_command.tick == 3
+        assert calls == [{"robot/r1": 5}, {"robot/r1": 6}]
+    finally:
+        r.close()
