@@ -68,7 +68,7 @@ def _bus_keys(sid: str) -> dict[str, str]:
 def _raw_dict(seq: int) -> dict:
     # The same fields, names and types as an encoded Command.
     return {"robot": "r1", "tick": seq, "speed": 12.5, "turn_rate": 0.25, "box_action": "none",
-            "v": 1, "k": "command", "src": "robot/bench", "seq": seq}
+            "v": swarm_bus.SCHEMA_VERSION, "k": "command", "src": "robot/bench", "seq": seq}
 
 
 # --- child -------------------------------------------------------------------

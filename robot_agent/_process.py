@@ -352,7 +352,10 @@ class Shell:
         self.decoded: list = []  # main() shares the sensors handler's cell: what receive_sensors let through
 
     def publish(self, command, activities) -> None:
+        checks = getattr(self, "checks", None)  # main() sets it: its guard numbers the scenario's robots
         for a in activities:  # activity before command: the world lists it as sent before the next tick
+            if checks is not None:  # robots_present as its mask over the scenario's robots (protocol 2)
+                a = swarm_bus.wire_activity(a, checks.activity.index)
             self.bus.publish(self.key_activity, a)
             self.last_activity_seq = a.seq
         # The world cannot tell from arrivals: the command may overtake the activity (other key).

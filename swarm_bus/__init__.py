@@ -41,6 +41,7 @@ from ._guards import TICK_AHEAD, ActivityGuard, TickWindow, tick_window
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
 from ._liveliness import AliveSet
 from ._tick_link import TickLink, restamped
+from ._present import MAX_MASK_CHARS, present_from_mask, present_mask, wire_activity
 from ._profile import SectionTimer, TickProfile, profiler_for
 from ._messages import (
     BOX_ACTIONS,
@@ -96,5 +97,6 @@ __all__ = [
     "SessionOptions", "add_session_arguments", "open_session", "options_from_args",
     "ActivityGuard", "TickWindow", "TickProfile", "SectionTimer", "profiler_for", "tick_window", "MAX_DEGRADE", "MAX_PAYLOAD", "TICK_WINDOW", "INCARNATION_STEP",
     "BARRIER_STRIDE", "TICK_AHEAD", "MAX_COORD",
+    "MAX_MASK_CHARS", "present_mask", "present_from_mask", "wire_activity",
 ]
 from ._messages import BARRIER_STRIDE, INCARNATION_STEP, MAX_COORD, MAX_DEGRADE, MAX_PAYLOAD, TICK_WINDOW  # noqa: E402  (receiver bounds, docs/protocol.md)

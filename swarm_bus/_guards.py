@@ -19,9 +19,12 @@ from __future__ import annotations
 from typing import Callable
 
 from ._messages import INCARNATION_STEP, TICK_WINDOW
+from ._present import mask_fits, present_from_mask
 
 TICK_AHEAD = "tick ahead of the window"
 INCARNATION_JUMP = "incarnation jump"
+MASK_BEYOND = "present_mask beyond the scenario's robots"
+BOTH_FORMS = "robots_present and present_mask both given"
 
 
 def tick_window(mode: str, realtime_hz: float = 10.0) -> int:
@@ -89,11 +92,18 @@ class ActivityGuard:
     each incarnation is its reference. A realtime robot's tick is its own driver's counter,
     so teammates that boot minutes apart differ by thousands of ticks, and against the
     receiver's tick every broadcast of the later one would be refused (a live teammate presumed dead).
-    A glitch (one far-future tick) is still refused until the stream continues it."""
+    A glitch (one far-future tick) is still refused until the stream continues it.
+
+    An accepted broadcast's `present_mask` (robots_present as a bitmap over `robot_ids`, the
+    scenario's list: swarm_bus/_present.py) becomes its robots_present again; one that sets a
+    bit beyond the scenario's robots, or comes with a robots_present list too, is refused. A
+    TeammateActivity (robots_present undecoded: no robot acts on it) keeps its mask, bounded."""
 
     def __init__(self, robot_ids, now_tick: Callable[[], int | None] = lambda: None, ahead: int = TICK_WINDOW,
                  step: int = INCARNATION_STEP, per_source: bool = False):
-        self.robots = frozenset(robot_ids)
+        self.order = tuple(robot_ids)  # the scenario's robot list: present_mask's bit i is robot i
+        self.index = {rid: i for i, rid in enumerate(self.order)}
+        self.robots = frozenset(self.order)
         self.now_tick = now_tick
         self.ahead = ahead
         self.step = step
@@ -104,6 +114,27 @@ class ActivityGuard:
         self._streams: dict[str, tuple[int, TickWindow]] = {}  # per_source: robot -> (incarnation, its window)
 
     def __call__(self, msg, key: str) -> str | None:
+        why = self._check(msg, key)
+        if why is None and msg.present_mask:
+            why = self._present(msg)
+        return why
+
+    def _present(self, msg) -> str | None:
+        listed = msg.robots_present
+        if type(listed) is not list:  # TeammateActivity: a msgspec.Raw, b"\x90" when empty
+            if len(listed) > 1:
+                return BOTH_FORMS
+            return None if mask_fits(msg.present_mask, len(self.order)) else MASK_BEYOND
+        if listed:
+            return BOTH_FORMS
+        try:
+            msg.robots_present = present_from_mask(msg.present_mask, self.order)
+        except ValueError:
+            return MASK_BEYOND
+        msg.present_mask = ""  # as it was sent: the list (what an in-process run's monitor gets)
+        return None
+
+    def _check(self, msg, key: str) -> str | None:
         rid = msg.robot
         if rid not in self.robots:
             return "robot not in the scenario"

@@ -22,7 +22,9 @@ from typing import Annotated, Any, ClassVar, Literal, Union
 import msgspec
 from msgspec import Meta, field
 
-SCHEMA_VERSION = 1
+from ._present import MAX_MASK_CHARS, present_from_mask
+
+SCHEMA_VERSION = 2  # 2: Activity.present_mask (docs/protocol.md, "Versions")
 RING_SECTORS = 16
 MAX_COORD = 1e7  # far beyond any arena; a position past it is a corrupt message
 PLAIN_DEPTH = 8  # how deep free-form data may nest
@@ -340,6 +342,9 @@ class Activity(Message, tag="activity"):
     position: Point | None = None  # [x, y] as the robot believes it
     observed_targets: list_of(Point) = field(default_factory=list)  # [[x, y], ...] world frame, as it believes
     robots_present: list_of(ID) = field(default_factory=list)  # ids
+    # robots_present as a bitmap over the scenario's robot list (swarm_bus/_present.py); a receiver's
+    # ActivityGuard turns it back into robots_present
+    present_mask: Annotated[str, Meta(max_length=MAX_MASK_CHARS, pattern="^[0-9a-f]*$")] = ""
     motivation: dict_of(NonNegative) = field(default_factory=dict)  # behaviour set -> level
     impatience: dict_of(NonNegative) = field(default_factory=dict)  # behaviour set -> rate in force (per second)
     acquiescence: dict_of(integer(0, 1)) = field(default_factory=dict)  # behaviour set -> 0/1 (0 = acquiescing)
@@ -367,9 +372,12 @@ class TeammateActivity(Activity, tag="activity"):
     KIND: ClassVar[str] = "activity"
     robots_present: msgspec.Raw = field(default_factory=lambda: _EMPTY_LIST)  # type: ignore[assignment]
 
-    def present(self) -> list[str]:
-        """The sender's robots_present, decoded and validated (InvalidMessage if it is not a list of ids)."""
+    def present(self, order=None) -> list[str]:
+        """The sender's robots_present, decoded and validated (InvalidMessage if it is not a list of ids);
+        `order`: the scenario's robot list, for a broadcast that sent it as its present_mask."""
         try:
+            if self.present_mask and order is not None:
+                return present_from_mask(self.present_mask, order)
             return _present_decoder.decode(self.robots_present)
         except Exception as e:
             raise InvalidMessage("activity", f"field 'robots_present': {_lower(str(e))}") from None

@@ -2,4 +2,4 @@ import swarm_bus
 
 
 def test_package_imports():
-    assert swarm_bus.SCHEMA_VERSION == 1
+    assert swarm_bus.SCHEMA_VERSION == 2

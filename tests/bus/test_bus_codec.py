@@ -127,11 +127,11 @@ def test_invalid_input_raises_invalid_message(name):
 
 
 def test_schema_version_error_names_both_versions():
-    data = _mutated(SENSORS, v=2)
+    data = _mutated(SENSORS, v=1)  # a sender of version 1 (robots_present as a list only)
     with pytest.raises(SchemaVersionError) as err:
         decode(data)
     text = str(err.value)
-    assert "2" in text and f"version {swarm_bus.SCHEMA_VERSION}" in text and err.value.kind == "sensors"
+    assert "version 1 received" in text and f"version {swarm_bus.SCHEMA_VERSION}" in text and err.value.kind == "sensors"
     with pytest.raises(SchemaVersionError):
         decode(_mutated(SENSORS, v=KeyError))
     with pytest.raises(SchemaVersionError):
@@ -286,7 +286,7 @@ def test_construction_defaults_and_envelope():
     assert b.completed == []  # mutable defaults are per instance
     c.src, c.seq = "robot/r1", 9  # the bus sets these
     raw = msgpack.unpackb(encode(c))
-    assert raw == {"v": 1, "k": "command", "src": "robot/r1", "seq": 9, "robot": "r1", "tick": 2, "speed": 0.0,
+    assert raw == {"v": swarm_bus.SCHEMA_VERSION, "k": "command", "src": "robot/r1", "seq": 9, "robot": "r1", "tick": 2, "speed": 0.0,
                    "turn_rate": 0.0, "box_action": "none", "activity_seq": 0, "skipped": False}
     raw = msgpack.unpackb(encode(c, src="x", seq=1))
     assert (raw["src"], raw["seq"], c.src, c.seq) == ("x", 1, "robot/r1", 9)  # overrides leave msg alone

@@ -7,7 +7,7 @@ from __future__ import annotations
 import msgspec
 import pytest
 
-from swarm_bus import Activity, ClockMessage, InvalidMessage, TaskCompletion, TeammateActivity, decode, encode
+from swarm_bus import SCHEMA_VERSION, Activity, ClockMessage, InvalidMessage, TaskCompletion, TeammateActivity, decode, encode
 
 FULL = Activity(robot="r1", tick=3, time=0.3, task="observe", behaviour="track", body="cmommt", incarnation=2,
                 position=[1.0, 2.0], observed_targets=[[3.0, 4.0]], robots_present=[f"r{i}" for i in range(2, 99)],
@@ -34,7 +34,7 @@ def test_a_broadcast_without_robots_present_has_none():
 
 
 def test_bad_ids_are_refused_by_the_full_decode_and_by_present():
-    raw = msgspec.msgpack.encode({"v": 1, "k": "activity", "src": "robot/r1", "seq": 1, "robot": "r1", "tick": 1,
+    raw = msgspec.msgpack.encode({"v": SCHEMA_VERSION, "k": "activity", "src": "robot/r1", "seq": 1, "robot": "r1", "tick": 1,
                                   "time": 0.1, "robots_present": [1, "x" * 65]})
     with pytest.raises(InvalidMessage, match="robots_present"):
         decode(raw, Activity)
@@ -46,7 +46,7 @@ def test_bad_ids_are_refused_by_the_full_decode_and_by_present():
 def test_what_a_robot_reads_is_still_validated():
     for bad in ({"position": [float("nan"), 0.0]}, {"tick": -1}, {"task_times": {"r1:push": -2.0}},
                 {"observed_targets": [[1.0]]}, {"incarnation": True}):
-        fields = {"v": 1, "k": "activity", "src": "robot/r1", "seq": 1, "robot": "r1", "tick": 1, "time": 0.1, **bad}
+        fields = {"v": SCHEMA_VERSION, "k": "activity", "src": "robot/r1", "seq": 1, "robot": "r1", "tick": 1, "time": 0.1, **bad}
         with pytest.raises(InvalidMessage):
             decode(msgspec.msgpack.encode(fields), TeammateActivity)
     truncated = encode(FULL, src="robot/r1", seq=1)[:-40]  # cut inside the raw part or after it

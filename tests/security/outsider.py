@@ -19,7 +19,7 @@ import msgpack
 import zenoh
 
 from swarm_bus import (
-    Activity, BarrierAck, ClockMessage, Command, ImpairmentControl, ProcessControl, SessionOptions, Sensors, Truth,
+    SCHEMA_VERSION, Activity, BarrierAck, ClockMessage, Command, ImpairmentControl, ProcessControl, SessionOptions, Sensors, Truth,
     WorldControl, decode, encode, keys, open_session,
 )
 
@@ -62,7 +62,7 @@ def attacks(sid: str, now: int, truth: Truth | None) -> dict[str, list[tuple[str
                                           src="monitor", seq=10**9)),
         ],
         # raw bytes: the codec, not the outsider's own encoder, must refuse it
-        "wrong_applied": [(keys.barrier_ack(sid), msgpack.packb({"v": 1, "k": "barrier_ack", "src": "monitor", "seq": 10**9 + 1,
+        "wrong_applied": [(keys.barrier_ack(sid), msgpack.packb({"v": SCHEMA_VERSION, "k": "barrier_ack", "src": "monitor", "seq": 10**9 + 1,
                                                                  "tick": t, "applied": ["kill", {"kind": 3}]}))],
         "never_due": [(keys.activity(sid, "r1"), encode(Activity(robot="r1", tick=now + FAR + i, time=0.0),
                                                       src="robot/r1", seq=10**8 + i)) for i in range(200)],
