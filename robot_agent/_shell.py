@@ -21,6 +21,16 @@ log = logging.getLogger("robot_agent")
 SYNC_WAIT = 2.0  # wall seconds a robot waits for the broadcasts the world says were sent before a tick
 FROZEN_GAP = 1.0  # wall seconds an idle queue wait must overrun to mean this process was stopped
 IDLE_WAIT = 0.05  # wall seconds of an idle wait for the inbox (lockstep; realtime: see idle_wait)
+_ROBOT_NAMES: dict[str, str] = {}  # scenario robot id -> its process name (only scenario robots: bounded)
+
+
+def _robot_name(rid: str) -> str:
+    name = _ROBOT_NAMES.get(rid)
+    if name is None:
+        name = _ROBOT_NAMES[rid] = keys.process_name("robot", rid)
+    return name
+
+
 HELD_PER_ROBOT = 64  # lockstep: broadcasts held per teammate at most (the tick window bounds them anyway)
 
 
@@ -96,6 +106,8 @@ class Shell:
 
     def publish(self, command, activities) -> None:
         for a in activities:  # activity before command: the world lists it as sent before the next tick
+            if self.checks is not None:  # robots_present as its mask over the scenario's robots (protocol 2)
+                a = swarm_bus.wire_activity(a, self.checks.activity.index)
             self.bus.publish(self.key_activity, a)
             self.last_activity_seq = a.seq
         # The world cannot tell from arrivals: the command may overtake the activity (other key).
@@ -260,10 +272,15 @@ class Shell:
                     self.given_up[rid] = max(q, self.given_up.get(rid, 0))
                 self.deaf_before = msg.tick
                 self.held = [a for a in self.held if a.tick >= msg.tick]
-            want = {keys.process_name("robot", rid): q for rid, q in msg.activity_seqs.items()
+            want = {_robot_name(rid): q for rid, q in msg.activity_seqs.items()
                     if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
             t_wait = time.perf_counter() if self.prof is not None else 0.0
-            if want and not self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
+            if want and self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
+                # seen, and seen seqs only rise: not waited for again, nor even listed (at 10 robots
+                # a teammate broadcasts every 10th tick and the world lists its seq at every tick)
+                for n, q in want.items():
+                    self.given_up[n[len("robot/"):]] = q
+            elif want:
                 # Lost for good (e.g. published before the link to that teammate existed): wait for
                 # it once, not at every tick until its next broadcast.
                 seen = self.bus.seen("activity")

@@ -144,7 +144,7 @@ def test_the_robot_says_in_each_command_which_broadcast_preceded_it():
 
     shell = Shell.__new__(Shell)  # only publish() is under test: no brain, no session
     shell.bus = _FakeRobotBus()
-    shell.key_activity, shell.key_command, shell.last_activity_seq = "a", "c", 0
+    shell.key_activity, shell.key_command, shell.last_activity_seq, shell.checks = "a", "c", 0, None
     first = Command(robot="r1", tick=0)
     shell.publish(first, [])
     assert first.activity_seq == 0  # nothing broadcast yet in this incarnation
