@@ -46,6 +46,7 @@ TITLES = {
 DEFAULT_OUT = Path("docs/figures")
 QUICK_OUT = Path("runs/figures-quick")  # --quick without --out: never over the committed figures
 EVALUATION_SEEDS = list(range(1, 31))  # docs/parameters.md: report on seeds 1-30, never tuned on
+MAX_EVALUATION_SEEDS = 100  # --seeds up to 100: where a paired difference must decide a claim (docs/parameters.md)
 BASE_SCENARIO = "cmommt-paper"  # the fixed CMOMMT parameters (docs/parameters.md)
 
 Progress = Callable[[str], None]
@@ -111,8 +112,8 @@ def figures_main(numbers: list[str], *, list_only: bool = False, quick: bool = F
     if workers is not None and workers < 1:
         print(f"swarm figures: --workers {workers}: must be 1 or more", file=sys.stderr)
         return 2
-    if seeds is not None and not 1 <= seeds <= len(EVALUATION_SEEDS):
-        print(f"swarm figures: --seeds {seeds}: must be 1 to {len(EVALUATION_SEEDS)} (the evaluation seeds)",
+    if seeds is not None and not 1 <= seeds <= MAX_EVALUATION_SEEDS:
+        print(f"swarm figures: --seeds {seeds}: must be 1 to {MAX_EVALUATION_SEEDS} (the evaluation seeds)",
               file=sys.stderr)
         return 2
     targets: dict[int, Callable] = {}
@@ -230,9 +231,9 @@ def _fmt(s: dict | None) -> str:
 
 
 def _seeds_line(seeds: list[int]) -> str:
-    kind = "evaluation seeds" if seeds[-1] <= 30 else "seeds"
+    kind = "evaluation seeds" if seeds[-1] <= MAX_EVALUATION_SEEDS else "seeds"
     span = f"{seeds[0]}-{seeds[-1]}" if seeds == list(range(seeds[0], seeds[-1] + 1)) else ", ".join(map(str, seeds))
-    return (f"{kind} {span} ({len(seeds)} per point; docs/parameters.md reserves seeds 1-30 for evaluation)"
+    return (f"{kind} {span} ({len(seeds)} per point; docs/parameters.md reserves seeds 1-100 for evaluation)"
             f"{_tuning_caveat()}")
 
 
@@ -257,6 +258,12 @@ def _header(number: int, quick: bool, seeds: list[int]) -> list[str]:
     if quick:
         lines += ["> **quick** version (few seeds, short runs): a smoke check, not the figure. "
                   f"The full one: `{command(number, False)}`.", ""]
+    elif len(seeds) > len(EVALUATION_SEEDS):
+        spent = (f"the four approaches on the first {len(EVALUATION_SEEDS)}, A-CMOMMT and Local on all "
+                 f"{len(seeds)} for the paired difference that decides their order" if number == 3 else
+                 "for the differences to decide")
+        lines += [f"> Made with evaluation seeds 1-{len(seeds)} (`--seeds {len(seeds)}`), beyond the default "
+                  f"{len(EVALUATION_SEEDS)}: {spent}.", ""]
     elif seeds != EVALUATION_SEEDS:
         lines += [f"> Made with {len(seeds)} of the {len(EVALUATION_SEEDS)} evaluation seeds (`--seeds "
                   f"{len(seeds)}`); the full figure is `{command(number, False)}`.", ""]
@@ -271,27 +278,40 @@ FIG3_ROBOTS = 10  # m: the comparison team of docs/parameters.md; n varies
 FIG3_TARGETS = [2, 5, 10, 20]  # n/m = 0.2 to 2: below and above the seed's 1/2 (more points cost an hour each here)
 FIG3_TARGETS_QUICK = [5, 10, 20]
 FIG3_MOTIONS = ["random", "linear"]
+FIG3_PAIR = ["a-cmommt", "local"]  # the order in question; Random and Fixed lie 0.3 and more below at 30 seeds
 
 
 def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None,
               seeds: list[int] | None = None) -> None:
     """The seed's Figure 3: four approaches over n/m, for random and linear target motion.
 
-    seeds: the evaluation seeds (default 1-30; quick 1-3)."""
+    seeds: the evaluation seeds (default 1-30; quick 1-3). Beyond the first 30, only A-CMOMMT and
+    Local run on the further seeds, for the paired difference that decides their order; the main
+    table and the plot stay on the first 30."""
     targets = FIG3_TARGETS_QUICK if quick else FIG3_TARGETS
-    seeds = list(seeds) if seeds else [1, 2, 3] if quick else EVALUATION_SEEDS
+    paired_seeds = list(seeds) if seeds else [1, 2, 3] if quick else EVALUATION_SEEDS
+    seeds = paired_seeds[:len(EVALUATION_SEEDS)]
     ticks = 200 if quick else 1000
-    grid, table = _sweep({"controllers": FIG3_CONTROLLERS, "seeds": seeds, "ticks": ticks,
-                          "overrides": {"world": {"target_motion": FIG3_MOTIONS, "targets": targets}}},
+    world = {"world": {"target_motion": FIG3_MOTIONS, "targets": targets}}
+    grid, table = _sweep({"controllers": FIG3_CONTROLLERS, "seeds": seeds, "ticks": ticks, "overrides": world},
                          workers=workers, progress=progress, label="fig3-quick" if quick else "fig3")
     from ._sweep import summarize
 
     summary = summarize(grid, table)
     val = {(e["world.target_motion"], e["world.targets"], e["controller"]): e.get("cmommt.observed_fraction")
            for e in summary}
+    pairs = {k: list(v["per_seed"]) for k, v in val.items() if v and k[2] in FIG3_PAIR}
+    if len(paired_seeds) > len(seeds):
+        grid2, table2 = _sweep({"controllers": FIG3_PAIR, "seeds": paired_seeds[len(seeds):], "ticks": ticks,
+                                "overrides": world}, workers=workers, progress=progress, label="fig3-paired")
+        for e in summarize(grid2, table2):
+            more = e.get("cmommt.observed_fraction")
+            key = (e["world.target_motion"], e["world.targets"], e["controller"])
+            if more and key in pairs:
+                pairs[key] += list(more["per_seed"])
     _plot_fig3(out / "fig3.png", val, targets, quick, len(seeds), ticks)
 
-    lines = ["# Figure 3: " + TITLES[3], ""] + _header(3, quick, seeds)
+    lines = ["# Figure 3: " + TITLES[3], ""] + _header(3, quick, paired_seeds)
     lines += [
         f"Mean fraction of targets observed by at least one robot (the seed's A / n) with its 95 % interval "
         f"(Student t over seeds), for m = {FIG3_ROBOTS} robots and n targets, {ticks} ticks per run. Every other "
@@ -319,44 +339,56 @@ def make_fig3(out: Path, *, quick: bool = False, workers: int = 1, progress: Pro
         "", "The seed prints Figure 3 as a plot without numbers; its text says A-CMOMMT \"performed best for a "
         "ratio of targets to robots greater than 1/2\", so the `paper` column gives that claim where it applies "
         "and \"-\" elsewhere.", "",
-        f"Command: `{command(3, quick, seeds)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
-        f"Seeds: {_seeds_line(seeds)}.", "",
+        f"Command: `{command(3, quick, paired_seeds)}` (runs through the sweep engine, `deploy/_sweep.py`).", "",
+        f"Seeds: {_seeds_line(seeds)}"
+        + (f"; A-CMOMMT and Local also on the further seeds, for the paired difference: evaluation seeds "
+           f"{paired_seeds[0]}-{paired_seeds[-1]}" if len(paired_seeds) > len(seeds) else "") + ".", "",
         "Where we match the seed and where not:", "",
     ]
     lines += _fig3_notes(val, targets, wins_above_half)
-    lines += _fig3_paired(val, targets, seeds)
+    lines += _fig3_paired(pairs, targets)
     (out / "fig3.md").write_text("\n".join(lines) + "\n")
-    _write_per_seed(out / "fig3.json", seeds, val)
+    _write_per_seed(out / "fig3.json", seeds, val, paired_seeds, pairs)
 
 
-def _fig3_paired(val: dict, targets: list[int], seeds: list[int]) -> list[str]:
+def _fig3_paired(pairs: dict, targets: list[int]) -> list[str]:
     """A-CMOMMT - Local seed by seed (same seeds, same starts): what decides Figure 3's order
-    where the two intervals overlap (deploy/_claims.py reads this table)."""
-    from ._stats import paired_difference
+    where the two intervals overlap (deploy/_claims.py reads this table). pairs: (motion, n,
+    controller) -> per-seed scores, on the paired seeds."""
+    from ._stats import interval, paired_difference
 
     lines = ["", "A-CMOMMT minus Local, paired seed by seed (mean difference, its 95 % interval, seeds on which "
-             "A-CMOMMT is ahead):", "",
-             "| target motion | n/m | A-CMOMMT - Local | A-CMOMMT ahead |", "|---|---|---|---|"]
+             "A-CMOMMT is ahead), with each one's mean on the same seeds:", "",
+             "| target motion | n/m | A-CMOMMT on these seeds | Local on these seeds | A-CMOMMT - Local | "
+             "A-CMOMMT ahead |", "|---|---|---|---|---|---|"]
     for motion in FIG3_MOTIONS:
         for n in targets:
-            a, b = val.get((motion, n, "a-cmommt")), val.get((motion, n, "local"))
-            if not a or not b or len(a["per_seed"]) != len(b["per_seed"]) or len(a["per_seed"]) < 3:
+            a, b = pairs.get((motion, n, "a-cmommt")), pairs.get((motion, n, "local"))
+            if not a or not b or len(a) != len(b) or len(a) < 3:
                 continue
-            d = paired_difference(a["per_seed"], b["per_seed"])
-            lines.append(f"| {motion} | {n / FIG3_ROBOTS:g} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
+            d = paired_difference(a, b)
+            ia, ib = interval(a), interval(b)
+            lines.append(f"| {motion} | {n / FIG3_ROBOTS:g} | {ia[0]:.3f} [{ia[1]:.3f}, {ia[2]:.3f}] | {ib[0]:.3f} "
+                         f"[{ib[1]:.3f}, {ib[2]:.3f}] | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
                          f"{d['ci95'][1]:+.3f}] | {d['wins']} of {d['seeds']} |")
     return lines
 
 
-def _write_per_seed(path: Path, seeds: list[int], val: dict) -> None:
+def _write_per_seed(path: Path, seeds: list[int], val: dict, paired_seeds: list[int] | None = None,
+                    pairs: dict | None = None) -> None:
     """Every run's observed fraction, by setting and controller, in seed order: the data behind
-    the figure's table, so any other paired difference can be formed from the committed files."""
+    the figure's table, so any other paired difference can be formed from the committed files
+    (with more paired seeds than `seeds`, A-CMOMMT's and Local's on them under "paired")."""
     import json
 
     data: dict = {"seeds": list(seeds), "score": "cmommt.observed_fraction", "per_seed": {}}
     for (motion, n, controller), s in sorted(val.items(), key=lambda kv: tuple(map(str, kv[0]))):
         if s:
             data["per_seed"].setdefault(motion, {}).setdefault(str(n), {})[controller] = [round(x, 6) for x in s["per_seed"]]
+    if paired_seeds and len(paired_seeds) > len(seeds):
+        data["paired"] = {"seeds": list(paired_seeds), "per_seed": {}}
+        for (motion, n, controller), v in sorted(pairs.items(), key=lambda kv: tuple(map(str, kv[0]))):
+            data["paired"]["per_seed"].setdefault(motion, {}).setdefault(str(n), {})[controller] = [round(x, 6) for x in v]
     path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
@@ -585,7 +617,7 @@ def _add_figures(sub) -> None:
     fig.add_argument("--out", default=None, metavar="DIR", help="folder (default docs/figures; with --quick, runs/figures-quick)")
     fig.add_argument("--workers", type=int, default=None, help="processes a figure may use (default: every core)")
     fig.add_argument("--seeds", type=int, default=None, metavar="K",
-                     help="only the first K evaluation seeds (figures 3 and 14; default all 30)")
+                     help="evaluation seeds 1 to K, K at most 100 (figures 3 and 14; default 30)")
     fig.set_defaults(func=lambda args: figures_main(args.numbers, list_only=args.list, quick=args.quick, out=args.out,
                                                     workers=args.workers, seeds=args.seeds))
 

@@ -101,7 +101,23 @@ def test_figure_3_quick_writes_its_plot_and_a_table_with_a_paper_column(tmp_path
 def test_seeds_out_of_range_exits_2(capsys):
     assert swarm(["figures", "3", "--seeds", "0"]) == 2
     assert "--seeds 0" in capsys.readouterr().err
-    assert swarm(["figures", "3", "--seeds", "31"]) == 2
+    assert swarm(["figures", "3", "--seeds", "101"]) == 2
+    err = capsys.readouterr().err
+    assert "--seeds 101: must be 1 to 100" in err and "Traceback" not in err
+
+
+def test_seeds_up_to_100_reach_the_figure_as_evaluation_seeds_1_to_k(monkeypatch, tmp_path):
+    got = []
+
+    def fake_figure(out_dir, quick, workers, progress, seeds=None):  # what reaches the figure is under test
+        got.append(seeds)
+
+    monkeypatch.setattr(_figures, "resolve_target", lambda n: fake_figure)
+    assert swarm(["figures", "3", "--seeds", "100", "--out", str(tmp_path)]) == 0
+    assert got == [list(range(1, 101))]
+    assert _figures.EVALUATION_SEEDS == list(range(1, 31))  # the default stays 1-30
+    assert "evaluation seeds 1-100" in _figures._seeds_line(list(range(1, 101)))
+    assert "of the 100 evaluation seeds" not in "".join(_figures._header(3, False, list(range(1, 101))))
 
 
 def test_quick_without_out_writes_to_a_scratch_folder_not_over_the_committed_figures(monkeypatch, tmp_path, capsys):
@@ -124,3 +140,26 @@ def test_quick_without_out_writes_to_a_scratch_folder_not_over_the_committed_fig
     assert swarm(["figures", "3", "--quick", "--out", str(tmp_path / "mine")]) == 0
     assert swarm(["figures", "3"]) == 0
     assert wrote[1:] == [(tmp_path / "mine", True), (Path("docs/figures"), False)]
+
+
+def test_figure_3_beyond_30_seeds_runs_only_the_pair_on_the_further_seeds(monkeypatch, tmp_path):
+    # scaled down: "the first 30" is the first 3 here, one setting, 200 ticks
+    monkeypatch.setenv("SWARM_FIGURES_CACHE", str(tmp_path / "cache"))
+    monkeypatch.setattr(_figures, "EVALUATION_SEEDS", [1, 2, 3])
+    monkeypatch.setattr(_figures, "FIG3_TARGETS_QUICK", [10])
+    monkeypatch.setattr(_figures, "FIG3_MOTIONS", ["random"])
+    out = tmp_path / "out"
+    out.mkdir()
+    _figures.make_fig3(out, quick=True, workers=1, seeds=[1, 2, 3, 4])
+    main = next((tmp_path / "cache").glob("fig3-quick-*.csv")).read_text().splitlines()
+    extra = next((tmp_path / "cache").glob("fig3-paired-*.csv")).read_text().splitlines()
+    assert len(main) == 1 + 4 * 3 and len(extra) == 1 + 2  # Random and Fixed never run on seed 4
+    data = json.loads((out / "fig3.json").read_text())
+    assert data["seeds"] == [1, 2, 3] and data["paired"]["seeds"] == [1, 2, 3, 4]
+    a, b = (data["paired"]["per_seed"]["random"]["10"][c] for c in ("a-cmommt", "local"))
+    assert a[:3] == data["per_seed"]["random"]["10"]["a-cmommt"] and len(a) == len(b) == 4
+    md = (out / "fig3.md").read_text()
+    row = next(x for x in md.split("A-CMOMMT minus Local, paired")[1].splitlines() if x.startswith("| random |"))
+    diff = sum(x - y for x, y in zip(a, b)) / 4
+    assert f"{diff:+.3f} [" in row and row.endswith(f"| {sum(x > y for x, y in zip(a, b))} of 4 |")
+    assert "evaluation seeds 1-4" in next(x for x in md.splitlines() if x.startswith("Seeds:"))
