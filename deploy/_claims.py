@@ -308,8 +308,8 @@ def fig12(folder: Path) -> list[Row]:
         r.ours = " -> ".join(f"{v.mean:.3f}" for v in e.values())
         r.interval = "2048 - 64: " + _margin(e["2048"], e["64"])
         r.verdict = above(e["2048"], e["64"])
-        r.why = ("each size is one training run (tuning seed 1000): the interval holds evaluation noise only; "
-                 "several training seeds per size would decide") if r.verdict == UNDECIDED else ""
+        r.why = ("the intervals are over per-training-run means (fig12.md's seeds): more training runs per "
+                 "size would decide") if r.verdict == UNDECIDED else ""
     except Missing as err:
         r.why = str(err)
     rows.append(r)

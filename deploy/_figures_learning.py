@@ -504,54 +504,68 @@ FIG12_LEVELS = (64, 256, 1024, 2048)
 FIG12_PAPER = {64: "about 40%", 256: "about 50%", 1024: "about 60%", 2048: "about 65%"}
 
 
+FIG12_TRAINING_SEEDS = tuple(range(1000, 1005))  # five training runs per size: their spread is in the interval
+FIG12_LENGTHS = (1000,)  # trials; longer lengths are snapshots of the same runs (FIG12_LENGTHS = (1000, 3000, 10000))
+
+
 def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
-    """VQQL experiment 2 (6 attributes, 10 robots learning one table, eq. 4 reward) for 64-2048 states."""
+    """VQQL experiment 2 (6 attributes, 10 robots learning one table, eq. 4 reward) for 64-2048 states.
+
+    Every size is trained on each of FIG12_TRAINING_SEEDS (tuning seeds 1000-1004); the i-th training
+    run is scored on its own share of evaluation seeds 1-30 (6 each for 5 runs), and a row's interval
+    is over the per-training-run means, so it holds training and evaluation noise both.
+    FIG12_LENGTHS: the trial counts reported (snapshots of the same runs)."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda m: None)
     levels = (64, 256) if quick else FIG12_LEVELS
-    trials = 48 if quick else 1000
-    seeds = _seeds(quick, 30, 2)
+    train_seeds = (1000, 1001) if quick else tuple(FIG12_TRAINING_SEEDS)
+    if not set(train_seeds) <= set(TUNING_SEEDS):
+        raise ValueError(f"training seeds {train_seeds}: must be tuning seeds 1000-1099")
+    lengths = (48,) if quick else tuple(sorted(FIG12_LENGTHS))
+    seeds = _seeds(quick, 30, 2 * len(train_seeds))
+    per = len(seeds) // len(train_seeds)  # evaluation seeds per training run
     ticks = 200 if quick else 1000
     overrides = {"samples": 4000} if quick else {}
     shipped = REPO / "robot_agent" / "learning" / "policies" / "vqql-6attr-2048.npz"
+    reuse = lengths == (1000,) and _is_default_exp2(shipped)  # the shipped policy is training seed 1000's
     with tempfile.TemporaryDirectory() as tmp:
-        todo = [n for n in levels if not (n == 2048 and _is_default_exp2(shipped))]
-        say(f"fig12: training {len(todo)} codebooks on tuning seed 1000 (the shipped 2048-state policy is reused)")
-        trained = _map(_train_vqql_snapshots, [(tmp, 2, n, (trials,), overrides, 1000) for n in todo], workers)
-        files = {n: fs[0] for n, fs in zip(todo, trained)}
-        if 2048 in levels and 2048 not in files:
-            files[2048] = str(shipped)
-        unvisited = {n: _unvisited(files[n]) for n in levels}
-        jobs = [Job.of("vqql", s, {}, files[n], ticks) for n in levels for s in seeds]
+        todo = [(n, t) for n in levels for t in train_seeds if not (reuse and n == 2048 and t == 1000)]
+        say(f"fig12: training {len(todo)} codebooks on tuning seeds {train_seeds[0]}-{train_seeds[-1]}"
+            + (" (the shipped 2048-state policy is seed 1000's)" if reuse else ""))
+        args = [(str(Path(tmp) / f"t{t}"), 2, n, lengths, overrides, t) for n, t in todo]
+        for a in args:
+            Path(a[0]).mkdir(exist_ok=True)
+        trained = _map(_train_vqql_snapshots, args, workers)
+        files = {(n, t, L): f for (n, t), fs in zip(todo, trained) for L, f in zip(lengths, fs)}
+        if reuse and 2048 in levels:
+            files[(2048, 1000, 1000)] = str(shipped)
+        unvisited = {k: _unvisited(f) for k, f in files.items()}
+        cells = [(n, L) for L in lengths for n in levels]
+        jobs = [Job.of("vqql", seeds[i * per + k], {}, files[(n, t, L)], ticks)
+                for n, L in cells for i, t in enumerate(train_seeds) for k in range(per)]
         exp1 = REPO / "robot_agent" / "learning" / "policies" / "vqql-2attr-16.npz"
         jobs += [Job.of("vqql", s, {}, exp1, ticks) for s in seeds]  # experiment 1's shipped 16 states
         scores = run_jobs(jobs, workers, say, "fig12: ")
-    k = len(seeds)
-    table = {n: scores[i * k:(i + 1) * k] for i, n in enumerate(levels)}
-    exp1 = scores[len(levels) * k:]
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    m = [interval(table[n]) for n in levels]
-    x = np.arange(len(levels))
-    ax.bar(x - 0.2, [v[0] for v in m], 0.4, yerr=[[v[0] - v[1] for v in m], [v[2] - v[0] for v in m]], capsize=3,
-           label="ours")
-    ax.bar(x + 0.2, [float(FIG12_PAPER[n].split()[1].rstrip("%")) / 100 for n in levels], 0.4, alpha=0.5,
-           label="paper (read from the text)")
-    ax.axhline(interval(exp1)[0], color="k", linestyle="--", label="ours: experiment 1, 16 states")
-    ax.set_xticks(x, [str(n) for n in levels])
-    ax.set_xlabel("codebook size (states)")
-    ax.set_ylabel("mean fraction of targets observed")
-    ax.set_ylim(0, 1)
-    ax.set_title("Figure 12: VQQL experiment 2" + (" (quick)" if quick else ""))
-    ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(out / "fig12.png", dpi=110)
-    plt.close(fig)
-    rows = ["| states | ours: mean (95% interval) | unvisited states | paper |", "|---|---|---|---|"]
+    block = len(train_seeds) * per
+    # a cell's values: one mean per training seed (each over its `per` evaluation seeds)
+    runs = {c: scores[j * block:(j + 1) * block] for j, c in enumerate(cells)}
+    cell_means = {c: [float(np.mean(v[i * per:(i + 1) * per])) for i in range(len(train_seeds))] for c, v in runs.items()}
+    exp1 = scores[len(cells) * block:]
+    L0 = lengths[0]
+    table = {n: cell_means[(n, L0)] for n in levels}
+    unv = {c: float(np.mean([unvisited[(c[0], t, c[1])] for t in train_seeds])) for c in cells}
+    rows = ["| states | ours: mean (95% interval) | training-seed means | unvisited states (mean) | paper |",
+            "|---|---|---|---|---|"]
     for n in levels:
-        rows.append(f"| {n} | {fmt(table[n])} | {unvisited[n]}/{n} | {FIG12_PAPER[n]} |")
-    rows.append(f"| experiment 1, 16 states (shipped) | {fmt(exp1)} | - | about 59-60% |")
+        rows.append(f"| {n} | {fmt(table[n])} | {', '.join(f'{v:.3f}' for v in table[n])} | {unv[(n, L0)]:.0f}/{n} "
+                    f"| {FIG12_PAPER[n]} |")
+    rows.append(f"| experiment 1, 16 states (shipped) | {fmt(exp1)} | - | - | about 59-60% |")
+    if len(lengths) > 1:
+        rows += ["", "Longer learning, the same training runs:", "",
+                 "| trials | " + " | ".join(f"{n} states" for n in levels) + " |", "|---|" + "---|" * len(levels)]
+        rows += [f"| {L} | " + " | ".join(f"{fmt(cell_means[(n, L)])}, unvisited {unv[(n, L)]:.0f}" for n in levels) + " |"
+                 for L in lengths]
     top = max(levels, key=lambda n: interval(table[n])[0])
     gain = interval(table[top])[0] - interval(exp1)[0]
     means = [interval(table[n])[0] for n in levels]
@@ -560,19 +574,21 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     body = [
         "VQQL experiment 2: state = (x, y) of the nearest target, the furthest target and the nearest robot in "
         "view (6 attributes, masks when missing), ten robots learning one shared Q table, reward of eq. 4 at the "
-        f"trial's end (targets in view minus 1 if a robot is in view), {trials} trials of 100 ticks, alpha 0.05, "
+        f"trial's end (targets in view minus 1 if a robot is in view), {L0} trials of 100 ticks, alpha 0.05, "
         "gamma 0.6, epsilon 0.1, the semi-Markov update. Unvisited states act randomly (docs/controllers.md). "
         f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml.", "",
-        f"Seeds: codebooks and Q tables trained on **tuning seed 1000**; scored on **evaluation seeds "
-        f"{seeds[0]}-{seeds[-1]}** ({len(seeds)} runs per row)"
-        + ". Intervals: 95%, Student t.", "", *rows, "",
+        f"Seeds: every size trained on **tuning seeds {train_seeds[0]}-{train_seeds[-1]}** (one codebook and Q "
+        f"table each); training seed {train_seeds[0]}+i scored on **evaluation seeds {per}i+1 to {per}i+{per}**, so "
+        f"the {len(train_seeds)} training runs cover evaluation seeds {seeds[0]}-{seeds[-1]}. Intervals: 95%, "
+        f"Student t over the {len(train_seeds)} training-seed means, so they hold the spread between training runs "
+        "as well as the evaluation noise.", "", *rows, "",
         f"Ours beside the seed's: {vs}. "
         + ("Performance rises with the codebook size, as in the seed. " if rising else
            "Unlike the seed, performance does not rise steadily with the codebook size. ")
         + f"Our best codebook ({top} states) is {gain:+.3f} against experiment 1's 16 states (the seed: +0.05 "
         "at 2048).",
         "Why not closer: the seed gives no robot or target speeds, no motion model and no exploration schedule; "
-        "our larger codebooks leave many states unvisited in 1000 trials (the table), and an unvisited state "
+        f"our larger codebooks leave many states unvisited in {L0} trials (the table), and an unvisited state "
         "acts at random.",
     ]
     _write_md(out, 12, "VQQL experiment 2, 64-2048 states", quick, body)

@@ -84,7 +84,7 @@ def test_full_figures_score_every_evaluation_seed_and_fig5_has_ten_experiments(t
         assert sorted(j.seed for j in calls if j.controller == c) == list(F.EVAL_SEEDS)
     md = (tmp_path / "fig5.md").read_text()
     assert "10 experiments per point" in md and "evaluation seeds 1-30" in md and "| 10 x 3 |" in md
-    for make, name in ((F.make_fig10, "fig10"), (F.make_fig12, "fig12")):
+    for make, name in ((F.make_fig10, "fig10"),):  # fig12: five training runs share seeds 1-30 (below)
         calls.clear()
         make(tmp_path, quick=False)
         by_policy = {}
@@ -105,3 +105,25 @@ def test_paired_difference_is_seed_by_seed_and_refuses_other_seeds():
     assert d["ci95"] == pytest.approx(list(interval([0.1, 0.2, 0.0])[1:]))
     with pytest.raises(ValueError, match="seeds must be the same"):
         paired_difference([0.5], [0.4, 0.5])
+
+
+def test_fig12_trains_five_seeds_per_size_and_its_interval_is_over_their_means(tmp_path, monkeypatch):
+    calls = _fake_runs(monkeypatch)
+    monkeypatch.setattr(F, "_is_default_exp2", lambda path: False)  # every size trained here, none shipped
+    F.make_fig12(tmp_path, quick=False)
+    exp1 = [j for j in calls if j.policy.endswith("vqql-2attr-16.npz")]
+    assert sorted(j.seed for j in exp1) == list(F.EVAL_SEEDS)
+    jobs = [j for j in calls if j not in exp1]
+    for n in F.FIG12_LEVELS:
+        mine = [j for j in jobs if f"-{n}-" in j.policy]
+        runs = {j.policy for j in mine}
+        assert len(runs) == 5  # tuning seeds 1000-1004
+        assert sorted(j.seed for j in mine) == list(F.EVAL_SEEDS)  # 6 evaluation seeds each, 1-30 together
+        assert all(len({j.seed for j in mine if j.policy == p}) == 6 for p in runs)
+    md = (tmp_path / "fig12.md").read_text()
+    assert "tuning seeds 1000-1004" in md and "over the 5 training-seed means" in md
+    # scores rise by job order: the 64-state row's five means are its five blocks of six
+    scores = list(np.linspace(0.2, 0.8, len(calls)))
+    means = [float(np.mean(scores[6 * i:6 * i + 6])) for i in range(5)]
+    row = next(x for x in md.splitlines() if x.startswith("| 64 |"))
+    assert row.startswith(f"| 64 | {F.fmt(means)} | " + ", ".join(f"{v:.3f}" for v in means))
