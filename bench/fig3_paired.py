@@ -5,7 +5,9 @@ so the seed's "A-CMOMMT performs best for n/m > 1/2" is undecided there. This ru
 evaluation seeds 31-K through the same sweep grid as `swarm figures 3 --seeds K` (deploy/_figures.py,
 label fig3-paired, so either reuses the other's rows) and joins them to seeds 1-30 from the committed
 docs/figures/fig3.json, after checking that every run of the four-controller grid re-made in this tree
-(runs/figures/fig3-*.csv) gives the committed score exactly. Writes bench/results/fig3_paired.md and .json.
+(runs/figures/fig3-*.csv) gives the committed score exactly. Writes docs/figures/fig3_paired.md and .json,
+Figure 3's supplement: docs/figures/claims.md takes Figure 3's paired verdicts from whichever of fig3.md
+and fig3_paired.md has more seeds.
 
     nice -n 5 .venv/bin/python bench/fig3_paired.py [--seeds 100] [--workers 2]
 
@@ -27,7 +29,7 @@ sys.path.insert(0, str(REPO))
 from deploy import _figures as F  # noqa: E402
 from deploy._stats import interval, paired_difference  # noqa: E402
 
-RESULTS = REPO / "bench" / "results"
+RESULTS = REPO / "docs" / "figures"
 COMMITTED = REPO / "docs" / "figures" / "fig3.json"
 
 
@@ -117,13 +119,15 @@ def main(argv: list[str] | None = None) -> int:
     checked = (f"{same} of {total} runs of seeds 1-30 re-made in this tree give the committed score exactly"
                if total else "no run of seeds 1-30 was re-made in this tree to check them against")
     md = [f"# Figure 3: A-CMOMMT - Local, paired, on evaluation seeds 1-{a.seeds}", "",
-          "Made by `nice -n 5 .venv/bin/python bench/fig3_paired.py --seeds "
-          f"{a.seeds}`. Observed fraction (the seed's A / n), m = {F.FIG3_ROBOTS} robots, 1000 ticks, "
+          "Made by bench/fig3_paired.py. Observed fraction (the seed's A / n), m = {F.FIG3_ROBOTS} robots, 1000 ticks, "
           "deploy/scenarios/cmommt-paper.toml, controllers with their defaults: Figure 3's runs. Seeds 1-30 are "
           f"the committed docs/figures/fig3.json ({checked}); seeds 31-{a.seeds} run here for the pair only. "
-          "Intervals: 95 %, Student t over the paired differences.", "",
+          "Intervals: 95 %, Student t over the paired differences; `A-CMOMMT - Local` is the paired "
+          f"difference on all seeds 1-{a.seeds}.", "",
+          f"Command: `nice -n 5 .venv/bin/python bench/fig3_paired.py --seeds {a.seeds}`.", "",
+          f"Seeds: evaluation seeds 1-{a.seeds} (1-30 committed, 31-{a.seeds} run for A-CMOMMT and Local only).", "",
           f"| target motion | n/m | A-CMOMMT (1-{a.seeds}) | Local (1-{a.seeds}) | paired, seeds 1-30 | "
-          f"paired, seeds 31-{a.seeds} | paired, seeds 1-{a.seeds} | A-CMOMMT ahead | "
+          f"paired, seeds 31-{a.seeds} | A-CMOMMT - Local | A-CMOMMT ahead | "
           "the seed's \"A-CMOMMT best for n/m > 1/2\", against Local |",
           "|---|---|---|---|---|---|---|---|---|", *rows, ""]
     (RESULTS / "fig3_paired.md").write_text("\n".join(md) + "\n")

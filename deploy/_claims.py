@@ -152,8 +152,24 @@ _UNDECIDED_ORDER = ("intervals overlap: a paired difference over the same seeds 
 PAIRED = "A-CMOMMT - Local"  # fig3.md's paired table
 
 
+def _paired_source(folder: Path, f: "Figure") -> "Figure":
+    """fig3.md, or fig3_paired.md (bench/fig3_paired.py: the pair on more seeds) where it has more seeds."""
+    extra = Figure(folder, 3)
+    extra.path = folder / "fig3_paired.md"
+    extra.text = extra.path.read_text(encoding="utf-8") if extra.path.is_file() else None
+
+    def seeds(fig: Figure) -> int:
+        try:
+            return max(int(r["A-CMOMMT ahead"].split(" of ")[1]) for r in fig.table("A-CMOMMT ahead"))
+        except (Missing, KeyError, IndexError, ValueError):
+            return 0
+
+    return extra if extra.text is not None and seeds(extra) > seeds(f) else f
+
+
 def fig3(folder: Path) -> list[Row]:
     f = Figure(folder, 3)
+    pf = _paired_source(folder, f)
     rows = []
     for motion in ("random", "linear"):
         for ratio in ("1", "2"):
@@ -169,11 +185,11 @@ def fig3(folder: Path) -> list[Row]:
                 parts = {k: above(a, e) for k, e in others.items()}
                 r.why = _UNDECIDED_ORDER
                 try:  # the paired difference against Local, where the figure has it, decides that pair
-                    d = f.find(PAIRED, **{"target motion": motion, "n/m": ratio})
+                    d = pf.find(PAIRED, **{"target motion": motion, "n/m": ratio})
                     diff, ahead = est(d[PAIRED]), d["A-CMOMMT ahead"]
                     parts["Local (unweighted force vectors)"] = HOLDS if diff.lo > 0 else FAILS if diff.hi < 0 else UNDECIDED
                     r.interval = f"A-CMOMMT - Local paired: {diff.mean:+.3f} [{diff.lo:+.3f}, {diff.hi:+.3f}], " \
-                                 f"A-CMOMMT ahead on {ahead} seeds"
+                                 f"A-CMOMMT ahead on {ahead} seeds ({pf.path.name})"
                     r.why = "the paired difference's interval contains 0: more seeds would decide"
                 except Missing:
                     pass
@@ -442,6 +458,10 @@ def claims_markdown(folder: Path) -> str:
             out.append(f"- Figure {n}: no fig{n}.md here (`swarm figures {n}`).")
             continue
         out.append(f"- Figure {n} ([fig{n}.md](fig{n}.md)): {fig.line('Command:').rstrip('.')}. Seeds: {fig.line('Seeds:')}")
+        paired = _paired_source(folder, fig) if n == 3 else fig
+        if paired is not fig:
+            out.append(f"- Figure 3's paired difference on more seeds ([{paired.path.name}]({paired.path.name})): "
+                       f"{paired.line('Command:').rstrip('.')}. Seeds: {paired.line('Seeds:')}")
     return "\n".join(out) + "\n"
 
 

@@ -78,6 +78,26 @@ def test_figure_3s_paired_difference_decides_the_pair_its_intervals_leave_open(t
         return row.verdict, row.interval
 
     assert verdict("+0.010 [+0.004, +0.016]") == ("holds", "A-CMOMMT - Local paired: +0.010 [+0.004, +0.016], "
-                                                           "A-CMOMMT ahead on 25 of 30 seeds")
+                                                           "A-CMOMMT ahead on 25 of 30 seeds (fig3.md)")
     assert verdict("-0.010 [-0.016, -0.004]")[0] == "does not hold"
     assert verdict("+0.010 [-0.004, +0.016]")[0] == "undecided"
+
+
+def test_figure_3s_paired_verdict_comes_from_fig3_paired_md_where_it_has_more_seeds(tmp_path):
+    folder = _fig3_with(tmp_path, "0.760 [0.730, 0.790]", "0.750 [0.720, 0.780]")
+    table = ("\n| target motion | n/m | A-CMOMMT - Local | A-CMOMMT ahead |\n|---|---|---|---|\n"
+             "| random | 1 | {} | {} |\n")
+    with (folder / "fig3.md").open("a", encoding="utf-8") as f:
+        f.write(table.format("+0.010 [-0.004, +0.016]", "20 of 30"))
+
+    def row(cell, ahead):
+        (folder / "fig3_paired.md").write_text("Command: `bench`.\n\nSeeds: evaluation seeds 1-60.\n"
+                                               + table.format(cell, ahead), encoding="utf-8")
+        return next(r for r in _claims.fig3(folder) if "random targets, n/m = 1)" in r.claim)
+
+    more = row("+0.010 [+0.004, +0.016]", "40 of 60")
+    assert more.verdict == "holds" and more.interval.endswith("40 of 60 seeds (fig3_paired.md)")
+    assert row("+0.010 [+0.004, +0.016]", "10 of 20").verdict == "undecided"  # fewer seeds: fig3.md's
+    row("+0.010 [+0.004, +0.016]", "40 of 60")
+    page = _claims.claims_markdown(folder)
+    assert "- Figure 3's paired difference on more seeds ([fig3_paired.md](fig3_paired.md))" in page
