@@ -20,6 +20,7 @@ import argparse
 import csv
 import json
 import math
+import os
 import sys
 from pathlib import Path
 
@@ -41,7 +42,7 @@ def committed_rechecked(committed: dict) -> tuple[int, int]:
     """(re-made runs compared, of them identical): the four-controller grid's cached rows in this tree
     against the committed per-seed scores."""
     grid = {"controllers": F.FIG3_CONTROLLERS, "seeds": [], "ticks": 1000, "overrides": world()}
-    path = Path(F.CACHE_DIR) / f"fig3-{F.fingerprint(grid)}.csv"
+    path = Path(os.environ.get("SWARM_FIGURES_CACHE") or F.CACHE_DIR) / f"fig3-{F.fingerprint(grid)}.csv"
     if not path.is_file():
         return 0, 0
     same = total = 0
@@ -119,7 +120,7 @@ def main(argv: list[str] | None = None) -> int:
     checked = (f"{same} of {total} runs of seeds 1-30 re-made in this tree give the committed score exactly"
                if total else "no run of seeds 1-30 was re-made in this tree to check them against")
     md = [f"# Figure 3: A-CMOMMT - Local, paired, on evaluation seeds 1-{a.seeds}", "",
-          "Made by bench/fig3_paired.py. Observed fraction (the seed's A / n), m = {F.FIG3_ROBOTS} robots, 1000 ticks, "
+          f"Made by bench/fig3_paired.py. Observed fraction (the seed's A / n), m = {F.FIG3_ROBOTS} robots, 1000 ticks, "
           "deploy/scenarios/cmommt-paper.toml, controllers with their defaults: Figure 3's runs. Seeds 1-30 are "
           f"the committed docs/figures/fig3.json ({checked}); seeds 31-{a.seeds} run here for the pair only. "
           "Intervals: 95 %, Student t over the paired differences; `A-CMOMMT - Local` is the paired "

@@ -36,6 +36,7 @@ def test_verdict_reads_the_paired_interval(bench):
 
 def test_committed_seeds_the_code_no_longer_reproduces_are_refused(bench, monkeypatch, tmp_path, capsys):
     committed = json.loads((REPO / "docs" / "figures" / "fig3.json").read_text())
+    monkeypatch.delenv("SWARM_FIGURES_CACHE", raising=False)
     monkeypatch.setattr(bench.F, "CACHE_DIR", tmp_path)
     grid = {"controllers": bench.F.FIG3_CONTROLLERS, "seeds": [], "ticks": 1000, "overrides": bench.world()}
     cache = tmp_path / f"fig3-{bench.F.fingerprint(grid)}.csv"
