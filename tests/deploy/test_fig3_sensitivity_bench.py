@@ -1,0 +1,50 @@
+"""bench/fig3_sensitivity.py: its refusals, and a scaled-down real run (one radius, 30 ticks) whose
+table, JSON and plot agree with the runs in its cache."""
+
+from __future__ import annotations
+
+import csv
+import importlib.util
+import json
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+@pytest.fixture
+def bench():
+    spec = importlib.util.spec_from_file_location("fig3_sensitivity", REPO / "bench" / "fig3_sensitivity.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+@pytest.mark.parametrize("args, said", [(["--seeds", "2"], "--seeds 2: must be 3 to 100"),
+                                        (["--seeds", "101"], "--seeds 101: must be 3 to 100"),
+                                        (["--radii", "big"], "comma-separated whole numbers"),
+                                        (["--radii", "0"], "must be positive")])
+def test_bad_arguments_exit_2_with_one_line(bench, capsys, args, said):
+    assert bench.main(args) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and said in err
+
+
+def test_a_scaled_down_run_pairs_the_cached_runs_seed_by_seed(bench, monkeypatch, tmp_path):
+    monkeypatch.setenv("SWARM_FIGURES_CACHE", str(tmp_path / "cache"))
+    out = tmp_path / "out"
+    assert bench.main(["--seeds", "3", "--radii", "2500", "--targets", "10", "--ticks", "30", "--workers", "1",
+                       "--out", str(out)]) == 0
+    rows = list(csv.DictReader(next((tmp_path / "cache").glob("fig3-sensitivity-*.csv")).open()))
+    assert {int(r["seed"]) for r in rows} == {1000, 1001, 1002} and len(rows) == 2 * 2 * 3
+    data = json.loads((out / "fig3_sensitivity.json").read_text())
+    got = {(r["target_motion"]): r for r in data["rows"]}
+    for motion in ("random", "linear"):
+        score = {(r["controller"], int(r["seed"])): float(r["cmommt.observed_fraction"]) for r in rows
+                 if r["world.target_motion"] == motion}
+        diff = sum(score[("a-cmommt", s)] - score[("local", s)] for s in (1000, 1001, 1002)) / 3
+        assert got[motion]["paired"]["mean"] == pytest.approx(diff)
+        assert got[motion]["targets_per_disc"] == pytest.approx(1.6)  # 10 x (1000 / 2500)^2
+    assert (out / "fig3_sensitivity.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "tuning seeds 1000-1002" in (out / "fig3_sensitivity.md").read_text()
