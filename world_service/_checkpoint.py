@@ -32,7 +32,7 @@ from pathlib import Path
 
 import msgpack
 
-FORMAT = 3
+FORMAT = 4
 MAGIC_PREFIX = b"swarm-world-checkpoint/"
 MAGIC = MAGIC_PREFIX + b"%d\n" % FORMAT
 FILE_NAME = "world.ckpt"  # the slots are FILE_NAME + ".0" and ".1"

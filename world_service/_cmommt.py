@@ -333,6 +333,22 @@ class BatchedCmommt:
         return block[1]
 
     def observe(self) -> Readings:
+        return self.sense(self.believed_poses())
+
+    def believed_poses(self) -> np.ndarray:
+        """(K, m, 3) x, y, heading as odometry has them: a new draw at every call."""
+        believed = np.empty((self.K, self.m, 3))
+        pos = self.robot_pos
+        if self.params.odometry_noise > 0:
+            pos = pos + self.params.odometry_noise * (self._odo_draws.next() @ np.array([1.0, 1j]))
+        believed[..., 0] = pos.real
+        believed[..., 1] = pos.imag
+        believed[..., 2] = self.robot_heading
+        return believed
+
+    def sense(self, believed: np.ndarray) -> Readings:
+        """The readings of this tick with `believed` poses: within a tick, the same whenever taken
+        (the tick's sensor draws are held), so a checkpoint stores only `believed`."""
         K, m, n = self.K, self.m, self.n
         others = np.concatenate([self.target_pos, self.robot_pos], axis=1)  # (K, n+m)
         diff = others[:, None, :] - self.robot_pos[:, :, None]  # (K, m, n+m)
@@ -371,13 +387,6 @@ class BatchedCmommt:
         ring = ring.reshape(K, m, 2, SECTORS)
         target_ring = ring[:, :, 0]
         robot_ring = ring[:, :, 1]
-        believed = np.empty((K, m, 3))
-        pos = self.robot_pos
-        if self.params.odometry_noise > 0:
-            pos = pos + self.params.odometry_noise * (self._odo_draws.next() @ np.array([1.0, 1j]))
-        believed[..., 0] = pos.real
-        believed[..., 1] = pos.imag
-        believed[..., 2] = self.robot_heading
         return Readings(offsets, seen, target_ring, robot_ring, observing, believed)
 
 

@@ -24,7 +24,7 @@ import numpy as np
 
 import swarm_bus
 
-STATE_VERSION = 1
+STATE_VERSION = 2
 _lock = threading.RLock()
 _ARRAY, _BIGINT, _TUPLE, _COMPLEX, _OBJECT, _GENERATOR, _SCALAR, _MESSAGE, _MESSAGE_MAP = range(1, 10)
 

@@ -17,7 +17,7 @@ from swarm_bus import BoxSensing, BoxTruth, Command, Scenario, Sensors, Truth
 from swarm_bus import MAX_DEGRADE
 
 from ._boxpush import BoxPushCore
-from ._cmommt import SECTORS, CmommtCore, CmommtParams, Readings
+from ._cmommt import CmommtCore, CmommtParams, Readings
 
 # Capability faults the world accepts (World.degrade); value checks per name.
 DEGRADE_PARAMS = ("max_speed", "max_turn_rate", "push_strength", "sensing_range", "sensor_noise_range",
@@ -56,36 +56,6 @@ def _CoreWithoutParams(core) -> dict:
     fields = core.__getstate__()
     fields.pop("params", None)
     return {"_params_from_world": True, "fields": fields}
-
-
-def _sparse_readings(rd: Readings) -> dict:
-    """The tick's readings for a snapshot, only what the messages are built from: the offsets
-    of the objects detected (the rest of the matrix is never read; it was 176 of a checkpoint's
-    237 KB at 100 robots), each ring as its largest value (the range, in a sector that saw
-    nothing) and the sectors that differ from it, the observed pairs as flat indices.
-    _readings_from_sparse builds the arrays back, bit for bit where they are read (the offsets
-    of objects not detected are 0)."""
-    detected = np.flatnonzero(rd.detected)
-    rings = np.stack([rd.target_ring, rd.robot_ring])  # (2, K, m, 16)
-    top = rings.max(axis=-1)
-    varied = np.flatnonzero(rings.view(np.int64) != np.broadcast_to(top[..., None], rings.shape).view(np.int64))
-    return {"_sparse_readings": True, "shape": list(rd.detected.shape), "detected": detected.astype(np.int32),
-            "offsets": rd.offsets.ravel()[detected], "ring_top": top, "ring_varied": varied.astype(np.int32),
-            "ring_values": rings.ravel()[varied], "observing": np.flatnonzero(rd.observing).astype(np.int32),
-            "targets": rd.observing.shape[-1], "believed": rd.believed}
-
-
-def _readings_from_sparse(st: dict) -> Readings:
-    shape = tuple(st["shape"])
-    detected = np.zeros(shape, bool)
-    detected.ravel()[st["detected"]] = True
-    offsets = np.zeros(shape, complex)
-    offsets.ravel()[st["detected"]] = st["offsets"]
-    rings = np.repeat(st["ring_top"][..., None], SECTORS, axis=-1)
-    rings.ravel()[st["ring_varied"]] = st["ring_values"]
-    observing = np.zeros((*shape[:-1], int(st["targets"])), bool)
-    observing.ravel()[st["observing"]] = True
-    return Readings(offsets, detected, rings[0], rings[1], observing, st["believed"])
 
 
 def _core_from_fields(cls: type, fields: dict, params) -> Any:
@@ -210,8 +180,8 @@ class World:
         self._cache = None
 
     # --- checkpoints -------------------------------------------------------
-    # What the scenario fixes (and the observe() cache, rebuilt from the stored readings
-    # without a random draw) is not stored: load_snapshot() goes into a world made from the
+    # What the scenario fixes (and the observe() cache, rebuilt from the readings sensed
+    # again from the state and the tick's held draws) is not stored: load_snapshot() goes into a world made from the
     # same scenario.
     _NOT_STORED = ("scenario", "_specs", "_index", "possible_agents", "params", "_cache",
                    "_speed", "_turn")  # the last two: per-step scratch arrays of the CMOMMT world
@@ -226,7 +196,8 @@ class World:
         if "core" in state and hasattr(state["core"], "params"):
             state["core"] = _CoreWithoutParams(state["core"])
         if isinstance(state.get("_readings"), Readings):
-            state["_readings"] = _sparse_readings(state["_readings"])
+            # the rest is sensed again on load (BatchedCmommt.sense): it was 14.6 of 37 kB at 100 robots
+            state["_readings"] = {"_believed": state["_readings"].believed}
         state["_last"] = MessageMap(self._last)
         return pack({"state_version": STATE_VERSION, "kind": self.kind, "robots": self.possible_agents, "state": state})
 
@@ -251,9 +222,12 @@ class World:
         if isinstance(core, dict) and core.get("_params_from_world"):  # see _CoreWithoutParams
             state["core"] = _core_from_fields(type(self.core), core["fields"], self.params)
         readings = state.get("_readings")
-        if isinstance(readings, dict) and readings.get("_sparse_readings"):  # see _sparse_readings
-            state["_readings"] = _readings_from_sparse(readings)
+        believed = readings.get("_believed") if isinstance(readings, dict) else None  # see snapshot()
+        if believed is not None and (not isinstance(believed, np.ndarray) or believed.shape != (1, len(self._specs), 3)):
+            raise ValueError(f"believed poses of shape {getattr(believed, 'shape', None)}, not (1, {len(self._specs)}, 3)")
         self.__dict__.update(state)
+        if believed is not None:
+            self._readings = self.core.sense(believed.astype(float, copy=False))
         self._cache = None
 
     def body(self, robot_id: str) -> dict:

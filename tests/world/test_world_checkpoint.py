@@ -74,35 +74,67 @@ def test_the_snapshot_holds_stream_positions_not_chunks():
     assert len(w.snapshot()) < 30_000  # the drawn chunks alone are ~400 kB
 
 
-def test_the_snapshot_holds_the_readings_detected_not_the_whole_matrix():
-    # 100 robots: the (robot, object) offset matrix alone is 176 kB, the whole snapshot was 237 kB
+def test_the_snapshot_holds_of_the_readings_only_the_believed_poses():
+    # The readings follow from the stored state and the tick's held sensor draws; only the
+    # odometry draw is not drawn again. Kept sparse they were 14.6 of a 100-robot snapshot's 37 kB.
     sc = scenario(**dict(NOISY, robots=[{"name": "r", "count": 100}]))
     w = make_world(sc)
     w.reset(sc.seed)
     run(w, 0, 5)
-    assert len(w.snapshot()) < 60_000
+    with_readings = len(w.snapshot())
+    readings, w._readings = w._readings, None
+    without = len(w.snapshot())
+    w._readings = readings
+    assert with_readings - without <= readings.believed.nbytes + 64
     resumed = make_world(sc)
     resumed.load_snapshot(w.snapshot())
     assert resumed.observe() == w.observe()
     assert run(resumed, 5, 30) == run(w, 5, 30)
 
 
-def test_a_snapshot_with_the_whole_readings_matrix_still_loads():
-    # what World.snapshot wrote before the readings were stored sparse
-    from world_service._state import STATE_VERSION, pack
-    from world_service._world import _CoreWithoutParams
-
+@pytest.mark.parametrize("fault", ["degrade", "kill", "place"])
+def test_a_snapshot_taken_after_a_fault_resensed_the_tick_continues_exactly(fault):
+    # A fault at a barrier makes the world sense its tick again (the same held miss and noise
+    # draws, a new odometry draw): the recomputed readings must be those, not a fresh draw.
     sc = scenario(**NOISY)
+    apply = {"degrade": lambda w: w.degrade("r3", {"sensor_miss_probability": 0.7, "sensor_noise_range": 50.0}),
+             "kill": lambda w: w.set_alive("r1", False),
+             "place": lambda w: w.place("r2", [100.0, -50.0, 1.0])}[fault]
     w = make_world(sc)
     w.reset(sc.seed)
-    run(w, 0, 7)
-    state = {k: v for k, v in w.__dict__.items() if k not in w._NOT_STORED}
-    state["core"] = _CoreWithoutParams(w.core)
-    old = pack({"state_version": STATE_VERSION, "kind": w.kind, "robots": w.possible_agents, "state": state})
+    run(w, 0, 64)  # 64: the sensor streams' chunk boundary
+    w.observe()
+    apply(w)
+    before = w.observe()  # sensed again within tick 64
     resumed = make_world(sc)
-    resumed.load_snapshot(old)
-    assert resumed.observe() == w.observe()
-    assert run(resumed, 7, 40) == run(w, 7, 40)
+    resumed.load_snapshot(w.snapshot())
+    assert resumed.observe() == before
+    assert run(resumed, 64, 140) == run(w, 64, 140)
+
+
+def test_a_checkpoint_of_format_3_is_passed_over_with_its_reason(tmp_path):
+    # format 3 stored the readings sparse; its world state is not this one's
+    import hashlib
+    import struct
+
+    import msgpack
+
+    from world_service._checkpoint import FORMAT
+
+    sc = scenario()
+    s = service(sc, tmp_path)
+    s.world.reset(sc.seed)
+    s.save_checkpoint(12)
+    s.checkpoints.close()
+    _, payload = decode_record((tmp_path / "world.ckpt.0").read_bytes())
+    body = msgpack.packb(payload, use_bin_type=True)
+    head = struct.pack(">QQ", 7, len(body))
+    (tmp_path / "world.ckpt.0").write_bytes(b"swarm-world-checkpoint/3\n" + head
+                                            + hashlib.sha256(head + body).digest() + body)
+    older = service(sc, tmp_path)
+    assert find(older) is None
+    assert FORMAT != 3 and "format 3" in older.checkpoints.resume_note
+    assert f"reads format {FORMAT} only" in older.checkpoints.resume_note
 
 
 def test_box_world_snapshot_continues_exactly():
@@ -246,7 +278,7 @@ def test_the_checkpoint_holds_no_pickle_and_an_old_pickle_checkpoint_is_refused_
         assert b"pickle" not in f.read() and pickle.PROTO not in blob[:1]
     # format 2 was a pickle: a file of it is refused with a reason, never unpickled
     old = b"swarm-world-checkpoint/2\n" + bytes(48) + pickle.dumps({"x": 1})
-    with pytest.raises(CheckpointError, match="format 2 \\(a pickle, from an older version\\).*format 3"):
+    with pytest.raises(CheckpointError, match="format 2 \\(a pickle, from an older version\\).*format 4"):
         decode_record(old)
     with pytest.raises(CheckpointError, match="not a world checkpoint"):
         decode_record(b"something else entirely")
@@ -255,12 +287,12 @@ def test_the_checkpoint_holds_no_pickle_and_an_old_pickle_checkpoint_is_refused_
 def test_a_snapshot_naming_a_foreign_class_or_version_is_refused():
     import msgpack
 
-    from world_service._state import _OBJECT, pack
+    from world_service._state import _OBJECT, STATE_VERSION, pack
 
     sc = scenario(**NOISY)
     world = make_world(sc)
     world.reset(sc.seed)
-    evil = pack({"state_version": 1, "kind": "cmommt", "robots": world.possible_agents,
+    evil = pack({"state_version": STATE_VERSION, "kind": "cmommt", "robots": world.possible_agents,
                  "state": {"tick": msgpack.ExtType(_OBJECT, msgpack.packb(["Popen", {"args": ["true"]}]))}})
     with pytest.raises(ValueError, match="class 'Popen' is not part of the world's state"):
         world.load_snapshot(evil)
