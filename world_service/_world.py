@@ -50,17 +50,25 @@ def msgpack_errors() -> type:
     return msgpack.UnpackException
 
 
+# per-robot capabilities of the CMOMMT core: World._apply_body sets them from the bodies and degradations
+BODY_ARRAYS = ("max_speed", "max_turn_rate", "sensing_range", "sensor_noise_range", "sensor_miss_probability", "stuck")
+
+
 def _CoreWithoutParams(core) -> dict:
-    """The CMOMMT core's fields for a snapshot, its parameters left out: they follow from the
-    scenario, which the resuming world is built from."""
+    """The CMOMMT core's fields for a snapshot, its parameters and capability arrays left out:
+    they follow from the scenario, which the resuming world is built from, and from the
+    bodies and degradations the world stores."""
     fields = core.__getstate__()
     fields.pop("params", None)
+    for name in BODY_ARRAYS:
+        fields.pop(name, None)
     return {"_params_from_world": True, "fields": fields}
 
 
-def _core_from_fields(cls: type, fields: dict, params) -> Any:
+def _core_from_fields(cls: type, fields: dict, params, fresh) -> Any:
     core = cls.__new__(cls)
-    core.__setstate__(dict(fields, params=params))
+    # filled by World._apply_body on load; the fresh core's arrays give their shapes and types
+    core.__setstate__(dict({name: getattr(fresh, name).copy() for name in BODY_ARRAYS}, **fields, params=params))
     return core
 
 
@@ -220,14 +228,23 @@ class World:
         state = data["state"]
         core = state.get("core")
         if isinstance(core, dict) and core.get("_params_from_world"):  # see _CoreWithoutParams
-            state["core"] = _core_from_fields(type(self.core), core["fields"], self.params)
+            state["core"] = _core_from_fields(type(self.core), core["fields"], self.params, self.core)
         readings = state.get("_readings")
         believed = readings.get("_believed") if isinstance(readings, dict) else None  # see snapshot()
         if believed is not None and (not isinstance(believed, np.ndarray) or believed.shape != (1, len(self._specs), 3)):
             raise ValueError(f"believed poses of shape {getattr(believed, 'shape', None)}, not (1, {len(self._specs)}, 3)")
+        before = dict(self.__dict__)
         self.__dict__.update(state)
-        if believed is not None:
-            self._readings = self.core.sense(believed.astype(float, copy=False))
+        try:
+            if isinstance(core, dict) and core.get("_params_from_world"):
+                for i in range(len(self._specs)):
+                    self._apply_body(i)
+            if believed is not None:
+                self._readings = self.core.sense(believed.astype(float, copy=False))
+        except (ValueError, TypeError, KeyError, IndexError, AttributeError) as e:  # a file is input: the world stays as it was
+            self.__dict__.clear()
+            self.__dict__.update(before)
+            raise ValueError(f"the world state does not fit this scenario ({type(e).__name__}: {e})") from None
         self._cache = None
 
     def body(self, robot_id: str) -> dict:

@@ -92,6 +92,44 @@ def test_the_snapshot_holds_of_the_readings_only_the_believed_poses():
     assert run(resumed, 5, 30) == run(w, 5, 30)
 
 
+def test_the_snapshot_holds_bodies_and_degradations_not_the_capability_arrays_they_give():
+    from world_service._state import unpack
+
+    sc = scenario(**NOISY)
+    w = make_world(sc)
+    w.reset(sc.seed)
+    run(w, 0, 5)
+    w.degrade("r2", {"max_speed": 3.5, "sensing_range": 250.0, "stuck": True})
+    w.replace_body("r3", next(iter(sc.bodies)))
+    fields = unpack(w.snapshot())["state"]["core"]["fields"]
+    assert not {"max_speed", "max_turn_rate", "sensing_range", "sensor_noise_range", "sensor_miss_probability",
+                "stuck"} & set(fields)
+    resumed = make_world(sc)
+    resumed.load_snapshot(w.snapshot())
+    for name in ("max_speed", "max_turn_rate", "sensing_range", "sensor_noise_range", "sensor_miss_probability", "stuck"):
+        got, want = getattr(resumed.core, name), getattr(w.core, name)
+        assert got.dtype == want.dtype and got.tobytes() == want.tobytes(), name
+    assert resumed.observe() == w.observe()
+    assert run(resumed, 5, 40) == run(w, 5, 40)
+
+
+def test_a_snapshot_whose_bodies_do_not_fit_the_scenario_is_refused_and_changes_nothing():
+    from world_service._state import pack, unpack
+
+    sc = scenario(**NOISY)
+    w = make_world(sc)
+    w.reset(sc.seed)
+    run(w, 0, 5)
+    data = unpack(w.snapshot())
+    data["state"]["_body_name"] = ["no-such-body"] * len(w.possible_agents)
+    data["state"]["tick"] = 999
+    target = make_world(sc)
+    target.reset(sc.seed)
+    with pytest.raises(ValueError, match="does not fit this scenario"):
+        target.load_snapshot(pack(data))
+    assert target.tick == 0 and target.body_name("r0") == w.body_name("r0")
+
+
 @pytest.mark.parametrize("fault", ["degrade", "kill", "place"])
 def test_a_snapshot_taken_after_a_fault_resensed_the_tick_continues_exactly(fault):
     # A fault at a barrier makes the world sense its tick again (the same held miss and noise
