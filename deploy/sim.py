@@ -21,8 +21,9 @@ objects and the same delivery rule as a multi-process lockstep run
   process drops it too: what a SIGSTOPped process still received depends on its lease);
   kill/stop/pause/resume of a robot that is not running fail, as the supervisor's do;
   loss/latency/partition/heal -> impairment rules; ``duration`` schedules the
-  undoing fault. Each kind is one function in FAULT_HANDLERS; the body's side of
-  each is the world service's own (world_service.WORLD_FAULTS), not written again here.
+  undoing fault. Each kind is one function in FAULT_HANDLERS; the process's side of
+  each is the supervisor's own table (deploy/_actions.CONTROLS, on the brains here) and
+  the body's the world service's (world_service.WORLD_FAULTS), neither written again here.
 
 Same (scenario, seed) -> identical SimRun.
 """
@@ -36,6 +37,8 @@ from typing import Callable
 
 from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, ScenarioError, SimClock, TickLink, Truth, restamped
 from swarm_bus import keys
+
+from ._actions import MootControl, carry_out
 
 SIM_SWARM = "sim"
 
@@ -83,7 +86,7 @@ class _Robot:
 class _Sim:
     """One in-process run's state: the world, the robots whose brains run, the link engines and
     the monitor's own fault schedule and planner (the same undo faults, idents and link rules as
-    a multi-process run)."""
+    a multi-process run). It is the supervisor (deploy/_actions.Processes) of its brains."""
 
     def __init__(self, scenario: Scenario, seed: int, run: SimRun):
         from monitor import FaultSchedule
@@ -108,15 +111,16 @@ class _Sim:
         self.robots: dict[str, _Robot] = {}
         self.started: set[str] = set()  # robots that have had a process
         self.paused_robots: set[str] = set()  # their brains skip ticks (world_service.WORLD_FAULTS keeps it)
+        self.barrier = 0  # the tick whose barrier applies faults
         for rid in self.order:
             if rid in self.sensors:
-                self.start(rid)
+                self.run_brain(rid)
         self.schedule = FaultSchedule(self.order, "lockstep", scenario.faults, bodies=list(scenario.bodies),
                                       rules=scenario.bus["impairments"])
         self.last_commands: dict[str, Command] = {}
         self.outbox: list[Activity] = []  # broadcasts of the previous tick, in robot order
 
-    def start(self, rid: str, born: int = 0) -> None:
+    def run_brain(self, rid: str, born: int = 0) -> None:
         from robot_agent import RobotBrain
 
         self.started.add(rid)
@@ -125,6 +129,43 @@ class _Sim:
                            controller=ov.get("controller"), body=ov.get("body"))
         engine = ImpairmentEngine(f"robot/{rid}", seed=self.seed, lockstep=True, rules=self.rules_in_force.rules)
         self.robots[rid] = _Robot(brain, engine, born)
+
+    # deploy/_actions.Processes: a robot's process is its brain, started at the barrier's tick
+    def is_running(self, name: str) -> bool:
+        return _robot_id(name) in self.robots
+
+    def start(self, name: str) -> None:
+        rid = _robot_id(name)
+        if rid in self.started:  # a robot that never had a process (a join not yet due) starts as
+            self.incarnation[rid] += 1  # incarnation 0, the supervisor's first start
+        self.run_brain(rid, self.barrier)
+
+    def signal(self, name: str, action: str) -> None:
+        """kill, stop: the brain dropped; pause: it gets no sensors (the world's paused_robots), so
+        it skips ticks; resume: having missed ticks, it hears nothing sent from its last handled
+        tick on (the process drops it: whether a SIGSTOPped process still gets it depends on
+        whether its lease ran out, a race on wall time; robot_agent/_process.py)."""
+        rid = _robot_id(name)
+        if action in ("kill", "stop"):
+            del self.robots[rid]
+        elif action == "resume" and self.barrier > self.robots[rid].handled + 1:
+            r = self.robots[rid]
+            r.born = self.barrier
+            r.pending.clear()
+            r.delayed.clear()
+
+    def restart(self, name: str) -> None:
+        rid = _robot_id(name)
+        old = self.robots.pop(rid, None)
+        if old is not None and rid not in self.paused_robots:
+            # the old process's token goes: the world service forgets its body's last command (a
+            # paused one's loss is its lease's, and is not taken: world_service apply_pending)
+            self.world.drop_command(rid)
+        self.start(name)
+
+    def replace(self, name: str, overrides: dict) -> None:
+        self.overrides[_robot_id(name)].update(overrides)
+        self.restart(name)
 
     # what world_service.WORLD_FAULTS acts on, as the world service's own
     def set_alive(self, rid: str, alive: bool, cause: str) -> None:
@@ -144,6 +185,7 @@ class _Sim:
         """One fault at the barrier of tick t, by its kind's entry in FAULT_HANDLERS. A fault that
         fails is not applied and not reported as applied (its undo, if any, is scheduled all the same)."""
         plan = self.schedule.plan(f, t)
+        self.barrier = t
         failed = FAULT_HANDLERS[f["kind"]](self, plan, t)
         if failed:
             self.run.failed.append(dict(plan.fault, result="failed", detail=failed, moot=True))
@@ -225,9 +267,9 @@ class _Sim:
 
 
 # --- what each fault kind means in-process: (sim, plan, tick) -> why it failed, or None -----------
-# The body's side of a fault is the world service's own (world_service.WORLD_FAULTS, via _world);
-# what is here is the process's side, the supervisor's in a multi-process run: brains started,
-# dropped or paused, and the impairment controls every process gets.
+# The body's side of a fault is the world service's own (world_service.WORLD_FAULTS, via _world),
+# the process's side the supervisor's (deploy/_actions.CONTROLS on _Sim's brains); what is here
+# is which of them each kind takes, and the impairment controls every process gets.
 def _world(sim: _Sim, plan) -> None:
     """The fault's meaning to the world, as the world service applies it from the BarrierAck."""
     from world_service import WORLD_FAULTS
@@ -236,88 +278,19 @@ def _world(sim: _Sim, plan) -> None:
     WORLD_FAULTS[f["kind"]](sim, f["target"], dict(f.get("params") or {}), f"fault {f['kind']}")
 
 
-def _not_running(sim: _Sim, plan) -> str | None:
-    """The supervisor cannot signal a process that is not running: the fault fails."""
-    kind, target = plan.fault["kind"], plan.fault["target"]
-    return None if target in sim.robots else f"{kind}: robot/{target} is not running"
-
-
-def _end_process(sim: _Sim, plan, t: int) -> str | None:
-    """kill, stop: the brain dropped (and the body dead)."""
-    failed = _not_running(sim, plan)
-    if failed is None:
-        _world(sim, plan)
-        sim.robots.pop(plan.fault["target"], None)
-    return failed
-
-
-def _pause(sim: _Sim, plan, t: int) -> str | None:
-    """The brain skips ticks (the body holds its last command)."""
-    failed = _not_running(sim, plan)
-    if failed is None:
-        _world(sim, plan)
-    return failed
-
-
-def _resume(sim: _Sim, plan, t: int) -> str | None:
-    """The brain handles ticks again; with the rules in force set again (the monitor's resync)."""
-    failed = _not_running(sim, plan)
-    if failed is not None:
-        return failed
+def _process(sim: _Sim, plan, t: int) -> str | None:
+    """kill, stop, pause, resume, restart, replace, join: the supervisor's control carried out by
+    its table (deploy/_actions.CONTROLS) on the brains, then the world's side; a resume's resync
+    of the rules in force after it, as the monitor sends it. A moot control fails, changing nothing."""
+    control = plan.process
+    try:
+        carry_out(sim, control.action, control.target, control.params)
+    except MootControl as e:
+        return f"{plan.fault['kind']}: {e}"
     _world(sim, plan)
-    r = sim.robots[plan.fault["target"]]
-    if t > r.handled + 1:
-        # It missed ticks: it hears nothing sent from its last handled tick on (the process
-        # drops it: whether a SIGSTOPped process still gets it depends on whether its lease
-        # ran out, a race on wall time; robot_agent/_process.py).
-        r.born = t
-        r.pending.clear()
-        r.delayed.clear()
     if plan.impairment is not None:
         sim.impair(plan.impairment)
     return None
-
-
-def _join(sim: _Sim, plan, t: int) -> str | None:
-    """Incarnation 0, born at this barrier (the supervisor's first start); a robot that ran and
-    was killed starts as its next incarnation."""
-    target = plan.fault["target"]
-    if target in sim.robots:  # the supervisor does not start a process that is running
-        return f"join: robot/{target} is already running"
-    _world(sim, plan)
-    _next_process(sim, target, t)
-    return None
-
-
-def _old_process_gone(sim: _Sim, target: str) -> None:
-    old = sim.robots.pop(target, None)
-    if old is not None and target not in sim.paused_robots:
-        # the old process's token goes: the world service forgets its body's last command (a
-        # paused one's loss is its lease's, and is not taken: world_service apply_pending)
-        sim.world.drop_command(target)
-
-
-def _next_process(sim: _Sim, target: str, t: int) -> None:
-    if target in sim.started:  # a robot that never had a process (a join not yet due) starts as
-        sim.incarnation[target] += 1  # incarnation 0, the supervisor's first start
-    sim.start(target, t)
-
-
-def _restart(sim: _Sim, plan, t: int) -> str | None:
-    """A fresh process (incarnation + 1), whether or not the old one was running; body alive."""
-    _old_process_gone(sim, plan.fault["target"])
-    _world(sim, plan)
-    _next_process(sim, plan.fault["target"], t)
-    return None
-
-
-def _replace(sim: _Sim, plan, t: int) -> str | None:
-    """A restart with a new body (the world's) and/or controller (the brain's)."""
-    target, params = plan.fault["target"], plan.fault.get("params") or {}
-    for name in ("body", "controller"):
-        if name in params:
-            sim.overrides[target][name] = params[name]
-    return _restart(sim, plan, t)
 
 
 def _body(sim: _Sim, plan, t: int) -> str | None:
@@ -340,12 +313,16 @@ def _recorded_only(sim: _Sim, plan, t: int) -> str | None:
 
 # every kind the scenario allows (swarm_bus.FAULT_KINDS), and restore (a degrade's undo)
 FAULT_HANDLERS: dict[str, Callable[[_Sim, object, int], str | None]] = {
-    "kill": _end_process, "stop": _end_process, "pause": _pause, "resume": _resume,
-    "restart": _restart, "replace": _replace, "join": _join,
+    "kill": _process, "stop": _process, "pause": _process, "resume": _process,
+    "restart": _process, "replace": _process, "join": _process,
     "degrade": _body, "restore": _body,
     "loss": _link, "latency": _link, "partition": _link, "heal": _link,
     "world-kill": _recorded_only, "monitor-kill": _recorded_only, "router": _recorded_only,
 }
+
+
+def _robot_id(process: str) -> str:
+    return process.removeprefix("robot/")
 
 
 def simulate(scenario: Scenario, seed: int | None = None, ticks: int | None = None,

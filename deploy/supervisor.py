@@ -10,7 +10,8 @@
 * Process faults arrive as ``ProcessControl`` on ``supervisor/control``: kill
   (SIGKILL), stop (SIGTERM), pause (SIGSTOP), resume (SIGCONT), restart (the same id,
   ``--incarnation k+1``), replace (restart with ``params.body`` / ``params.controller``),
-  start; a kill/stop with ``params.restart_after`` (seconds; world-kill, monitor-kill)
+  start (what each does to a process: deploy/_actions.CONTROLS, as `swarm sim` carries them out
+  too); a kill/stop with ``params.restart_after`` (seconds; world-kill, monitor-kill)
   is followed by a restart of the same process that long after it is gone. Each is answered with ``ProcessReport(done|failed, request)``; for restart,
   replace and start "done" is sent only once the new process's liveliness token is seen.
 * A robot started with its bus attached (restart, replace, start) gets ``--impair RULE``
@@ -42,22 +43,16 @@ from typing import Callable
 
 from swarm_bus import runtime
 
+from ._actions import MootControl, carry_out
 from ._child import (Child, ExitRecord, OutputScan, ProcessSpec, exit_detail, exit_reason, impairment_flags,
                      log_file_name)
 
-ACTIONS = ("kill", "stop", "pause", "resume", "restart", "replace", "start")
 RESUME_LIVE_TIMEOUT = 5.0  # wall seconds a resumed process may take to show its liveliness token again
 ROUTER = "router"  # the process name of the run's Zenoh router (`swarm up` with a router process)
 # A router fault waits this long before the kill, so that what the router has already taken
 # (the last broadcasts and truth before the barrier) leaves it first.
 ROUTER_SETTLE = 0.5
 _SIGNALS = {"kill": signal.SIGKILL, "stop": signal.SIGTERM, "pause": signal.SIGSTOP, "resume": signal.SIGCONT}
-
-
-class MootControl(RuntimeError):
-    """A control whose target is not in the state it acts on (a signal to a process that is not
-    running, a start of one that is): nothing changed. Reported failed with moot=True, which
-    the verdict notes (fault_moot) instead of failing the run (fault_failed)."""
 
 
 # Die with the parent: setpriv where it exists, else runtime's prctl as the child's pre-exec hook.
@@ -178,8 +173,10 @@ class Supervisor:
         return child
 
     def signal(self, name: str, action: str) -> None:
-        """kill / stop / pause / resume a running process."""
-        self._call(self._signal, self._child(name), action)
+        """kill / stop / pause / resume a running process (MootControl if it is not running)."""
+        if action not in _SIGNALS:
+            raise ValueError(f"action {action!r}: allowed are {', '.join(_SIGNALS)}")
+        carry_out(_Processes(self, live=False), action, name)
 
     def restart(self, name: str, params: dict | None = None, wait_live: bool = True) -> Child:
         """Kill if running, then start again with incarnation + 1 (params body/controller: replace)."""
@@ -382,10 +379,6 @@ class Supervisor:
             return False
 
     def _signal(self, child: Child, action: str) -> None:
-        if action not in _SIGNALS:
-            raise ValueError(f"action {action!r}: allowed are {', '.join(_SIGNALS)}")
-        if not child.running:
-            raise MootControl(f"{child.spec.name} is not running")
         if action in ("kill", "stop"):
             child.expected_exit = f"{action} requested"
             if child.paused:
@@ -463,28 +456,12 @@ class Supervisor:
             child = self._child(msg.target)
             if msg.target == ROUTER and msg.action in ("kill", "stop", "restart"):
                 self._router_outage(child, msg)
-            elif msg.action in _SIGNALS:
-                with self._lock:
-                    puts_before = self._puts.get(msg.target, 0)
-                self._call(self._signal, child, msg.action, timeout=30)
-                if msg.action == "resume" and self.bus is not None and not self.alive.get(msg.target, False):
-                    # paused past its lease: "done" once its liveliness token is back, so that the
-                    # barrier the resume is applied at does not race the process's reconnection
-                    self.wait_live(msg.target, timeout=min(self.live_timeout, RESUME_LIVE_TIMEOUT), after=puts_before)
+            else:
+                carry_out(_Processes(self, live=True), msg.action, msg.target, msg.params)
                 after = (msg.params or {}).get("restart_after")
                 if msg.action in ("kill", "stop") and isinstance(after, (int, float)) and not isinstance(after, bool):
                     # world-kill / monitor-kill: nobody else is left to ask for the restart
                     self.restart_later(msg.target, float(after))
-            elif msg.action in ("restart", "replace", "start"):
-                if msg.action == "start" and child.running:
-                    raise MootControl(f"{msg.target} is already running")
-                params = dict(msg.params) if msg.action == "replace" else {}
-                if msg.action == "replace" and not any(k in params for k in ("body", "controller")):
-                    raise ValueError("replace needs params body and/or controller")
-                before = self._call(self._restart, child, params, timeout=60)
-                self.wait_live(msg.target, after=before)
-            else:
-                raise ValueError(f"action {msg.action!r}: allowed are {', '.join(ACTIONS)}")
         except Exception as e:
             self._report(msg.target, "failed", request=msg.request, detail=f"{msg.action}: {e}",
                          moot=isinstance(e, MootControl))
@@ -575,6 +552,37 @@ class Supervisor:
                 self.bus.publish(self._report_key(), ProcessReport(**fields))
         except Exception as e:  # closed session at shutdown
             print(f"supervisor: could not publish report for {target}: {e}", file=sys.stderr)
+
+
+class _Processes:
+    """deploy/_actions.Processes over a supervisor's OS processes. `live` (a ProcessControl's):
+    a control that leaves a process running is done once its liveliness token is seen."""
+
+    def __init__(self, sup: Supervisor, live: bool):
+        self.sup, self.live = sup, live
+
+    def is_running(self, name: str) -> bool:
+        return self.sup._child(name).running
+
+    def signal(self, name: str, action: str) -> None:
+        sup = self.sup
+        with sup._lock:
+            puts_before = sup._puts.get(name, 0)
+        sup._call(sup._signal, sup._child(name), action, timeout=30)
+        if self.live and action == "resume" and sup.bus is not None and not sup.alive.get(name, False):
+            # paused past its lease: "done" once its liveliness token is back, so that the
+            # barrier the resume is applied at does not race the process's reconnection
+            sup.wait_live(name, timeout=min(sup.live_timeout, RESUME_LIVE_TIMEOUT), after=puts_before)
+
+    def replace(self, name: str, overrides: dict) -> None:
+        before = self.sup._call(self.sup._restart, self.sup._child(name), overrides, timeout=60)
+        if self.live:
+            self.sup.wait_live(name, after=before)
+
+    def restart(self, name: str) -> None:
+        self.replace(name, {})
+
+    start = restart  # not running (the table says): the next incarnation, nothing to end first
 
 
 def _stamp() -> str:

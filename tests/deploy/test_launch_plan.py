@@ -125,7 +125,7 @@ def test_a_resumed_run_counts_on_from_each_processes_last_incarnation_and_one_ma
     assert on_one_machine(plain) is plain
 
 
-PURE = ("deploy._launch_plan", "deploy._run_end", "deploy._child", "deploy._joining", "deploy._specs")
+PURE = ("deploy._launch_plan", "deploy._run_end", "deploy._child", "deploy._joining", "deploy._specs", "deploy._actions")
 SHELLS = {"deploy.supervisor", "deploy._up", "deploy._node", "deploy._forkserver", "deploy._up_report"}
 
 
