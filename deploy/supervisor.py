@@ -562,7 +562,9 @@ class _Processes:
         self.sup, self.live = sup, live
 
     def is_running(self, name: str) -> bool:
-        return self.sup._child(name).running
+        child = self.sup._child(name)
+        # asked on the worker thread, after every signal and start queued before (a kill waits for the exit)
+        return self.sup._call(lambda: child.running, timeout=30)
 
     def signal(self, name: str, action: str) -> None:
         sup = self.sup
