@@ -285,6 +285,8 @@ class Launcher:
 
                 self.hub_log = capture_zenoh_log(out / "logs" / "hub.log")
             with open_bus(sessions.own, self.swarm_id, "supervisor", lockstep=self.scenario.mode == "lockstep") as bus:
+                # only now does the endpoint take a client (the launcher's hub listens, or a router took it)
+                self._announce(sessions.hub, self.plan.clients, creds)
                 sup.attach(bus, self.swarm_id)
                 self.bus = bus
                 self._subscribe(bus)
@@ -310,7 +312,7 @@ class Launcher:
 
     def _sessions(self, sup: Supervisor):
         """The plan's sessions, with a fresh credential per process (DIR/credentials, 0600) where it
-        has them; the router process started first where it has one. Announced on the console."""
+        has them; the router process started first where it has one (announced once the bus is open)."""
         plan = self.plan
         creds = self.credentials
         if plan.credentials:
@@ -323,7 +325,6 @@ class Launcher:
         if sessions.router is not None:
             sup.start(sessions.router)
         self.endpoint = sessions.hub
-        self._announce(sessions.hub, plan.clients, creds)
         return sessions, creds
 
     def _announce(self, hub: str, clients: bool, creds) -> None:

@@ -41,6 +41,7 @@ def hub(port):
 def test_agents_whose_drivers_booted_apart_hear_each_other(spawn, hub, swarm_id, tmp_path):
     scenario = tmp_path / "boot-apart.toml"
     scenario.write_text(SCENARIO)
+    order = swarm_bus.load_scenario(scenario).robot_ids
     flags = ["--swarm-id", swarm_id, "--zenoh-mode", "client", "--connect", hub]
     heard: dict[str, list[tuple[float, list[str], int]]] = {"r0": [], "r1": []}
     lock = threading.Lock()
@@ -49,7 +50,9 @@ def test_agents_whose_drivers_booted_apart_hear_each_other(spawn, hub, swarm_id,
 
         def on_activity(msg: Activity, key: str) -> None:
             with lock:
-                heard[msg.robot].append((time.monotonic(), list(msg.robots_present), msg.tick))
+                # protocol 2: robots_present travels as a bitmap over the scenario's robot list
+                present = swarm_bus.present_from_mask(msg.present_mask, order) if msg.present_mask else msg.robots_present
+                heard[msg.robot].append((time.monotonic(), list(present), msg.tick))
 
         try:
             bus.subscribe(keys.all_activity(swarm_id), on_activity, expect=Activity)
