@@ -497,12 +497,9 @@ FIG12_LENGTHS = (1000,)  # trials; longer lengths are snapshots of the same runs
 
 
 def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
-    """VQQL experiment 2 (6 attributes, 10 robots learning one table, eq. 4 reward) for 64-2048 states.
-
-    Every size is trained on each of FIG12_TRAINING_SEEDS (tuning seeds 1000-1004); the i-th training
-    run is scored on its own share of evaluation seeds 1-30 (6 each for 5 runs), and a row's interval
-    is over the per-training-run means, so it holds training and evaluation noise both.
-    FIG12_LENGTHS: the trial counts reported (snapshots of the same runs)."""
+    """VQQL experiment 2 (6 attributes, 10 robots, one table, eq. 4 reward) for 64-2048 states, each size
+    trained on FIG12_TRAINING_SEEDS; training run i is scored on its share of seeds 1-30 (6 each), and a
+    row's interval is over the per-run means (training and evaluation noise). FIG12_LENGTHS: trial counts."""
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = progress or (lambda m: None)
@@ -540,9 +537,16 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     runs = {c: scores[j * block:(j + 1) * block] for j, c in enumerate(cells)}
     cell_means = {c: [float(np.mean(v[i * per:(i + 1) * per])) for i in range(len(train_seeds))] for c, v in runs.items()}
     exp1 = scores[len(cells) * block:]
+    unv = {c: float(np.mean([unvisited[(c[0], t, c[1])] for t in train_seeds])) for c in cells}
+    _write_fig12(out, quick, levels=levels, lengths=lengths, cell_means=cell_means, unv=unv, exp1=exp1,
+                 train_seeds=train_seeds, seeds=seeds, per=per, ticks=ticks)
+
+
+def _write_fig12(out: Path, quick: bool, *, levels, lengths, cell_means: dict, unv: dict, exp1: list,
+                 train_seeds, seeds: list[int], per: int, ticks: int) -> None:
+    """fig12.md: a row per codebook size (its training-seed means and their interval), and the longer runs."""
     L0 = lengths[0]
     table = {n: cell_means[(n, L0)] for n in levels}
-    unv = {c: float(np.mean([unvisited[(c[0], t, c[1])] for t in train_seeds])) for c in cells}
     rows = ["| states | ours: mean (95% interval) | training-seed means | unvisited states (mean) | paper |",
             "|---|---|---|---|---|"]
     for n in levels:

@@ -272,25 +272,7 @@ class Shell:
                     self.given_up[rid] = max(q, self.given_up.get(rid, 0))
                 self.deaf_before = msg.tick
                 self.held = [a for a in self.held if a.tick >= msg.tick]
-            want = {_robot_name(rid): q for rid, q in msg.activity_seqs.items()
-                    if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
-            t_wait = time.perf_counter() if self.prof is not None else 0.0
-            if want and self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
-                # seen, and seen seqs only rise: not waited for again, nor even listed (at 10 robots
-                # a teammate broadcasts every 10th tick and the world lists its seq at every tick)
-                for n, q in want.items():
-                    self.given_up[n[len("robot/"):]] = q
-            elif want:
-                # Lost for good (e.g. published before the link to that teammate existed): wait for
-                # it once, not at every tick until its next broadcast.
-                seen = self.bus.seen("activity")
-                missing = {n: q for n, q in want.items() if seen.get(n, 0) < q}
-                for n, q in missing.items():
-                    self.given_up[n[len("robot/"):]] = q
-                log.warning("tick %d: broadcasts listed but not received within %.1fs: %s", msg.tick, SYNC_WAIT,
-                            ", ".join(f"{n} seq {q}" for n, q in sorted(missing.items())))
-            if self.prof is not None:
-                self.prof.add("wait:teammates", time.perf_counter() - t_wait)
+            self.wait_for_teammates(msg)
             self.drain_arrived()  # what arrived while waiting (later ticks' broadcasts are held too)
             while True:  # broadcasts put in the inbox (tests do) come after
                 try:
@@ -330,6 +312,29 @@ class Shell:
             prof.add("cpu:publish", time.thread_time() - t1)
             prof.tick()
         self.last_command = command
+
+    def wait_for_teammates(self, msg: Sensors) -> None:
+        """Lockstep: every teammate broadcast the world lists for this tick, in hand before the brain
+        runs (or given up on once, after SYNC_WAIT)."""
+        want = {_robot_name(rid): q for rid, q in msg.activity_seqs.items()
+                if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
+        t_wait = time.perf_counter() if self.prof is not None else 0.0
+        if want and self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
+            # seen, and seen seqs only rise: not waited for again, nor even listed (at 10 robots
+            # a teammate broadcasts every 10th tick and the world lists its seq at every tick)
+            for n, q in want.items():
+                self.given_up[n[len("robot/"):]] = q
+        elif want:
+            # Lost for good (e.g. published before the link to that teammate existed): wait for
+            # it once, not at every tick until its next broadcast.
+            seen = self.bus.seen("activity")
+            missing = {n: q for n, q in want.items() if seen.get(n, 0) < q}
+            for n, q in missing.items():
+                self.given_up[n[len("robot/"):]] = q
+            log.warning("tick %d: broadcasts listed but not received within %.1fs: %s", msg.tick, SYNC_WAIT,
+                        ", ".join(f"{n} seq {q}" for n, q in sorted(missing.items())))
+        if self.prof is not None:
+            self.prof.add("wait:teammates", time.perf_counter() - t_wait)
 
     def skip(self, msg: Sensors) -> None:
         """Lockstep: the sensors link has nothing for this tick (lost, or still delayed). The

@@ -19,7 +19,7 @@ FIGURES = [3, 5, 8, 10, 12, 14, 21, 23]
 def test_the_registry_is_the_shared_interface():
     assert sorted(_figures.REGISTRY) == FIGURES
     assert _figures.REGISTRY[3] == "deploy._figures:make_fig3"
-    assert _figures.REGISTRY[14] == "deploy._figures:make_fig14"
+    assert _figures.REGISTRY[14] == "deploy._figures_approaches:make_fig14"
     assert all(_figures.REGISTRY[n].startswith("deploy._figures_learning:") for n in (5, 8, 10, 12))
     assert all(_figures.REGISTRY[n].startswith("deploy._figures_boxpush:") for n in (21, 23))
 
@@ -55,13 +55,15 @@ def test_a_missing_module_makes_its_figure_not_available(monkeypatch, capsys, tm
 
 def test_an_approach_that_does_not_exist_is_a_not_available_row(monkeypatch, tmp_path):
     monkeypatch.setenv("SWARM_FIGURES_CACHE", str(tmp_path / "cache"))
-    monkeypatch.setattr(_figures, "FIG14_APPROACHES", [
-        _figures.Approach("random", "random", note="the seed: lowest"),
-        _figures.Approach("no-such", "no-such-controller", paper="12 %"),
+    from deploy import _figures_approaches as fig14
+
+    monkeypatch.setattr(fig14, "FIG14_APPROACHES", [
+        fig14.Approach("random", "random", note="the seed: lowest"),
+        fig14.Approach("no-such", "no-such-controller", paper="12 %"),
     ])
     out = tmp_path / "out"
     out.mkdir()
-    _figures.make_fig14(out, quick=True, workers=1)
+    fig14.make_fig14(out, quick=True, workers=1)
     tmp_path = out
     md = (tmp_path / "fig14.md").read_text()
     assert (tmp_path / "fig14.png").stat().st_size > 0
