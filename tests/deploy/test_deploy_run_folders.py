@@ -40,20 +40,22 @@ def small(tmp_path):
 
 
 @pytest.mark.integration
-def test_a_second_up_into_a_used_folder_is_refused_and_changes_nothing(tmp_path):
+def test_a_second_up_into_a_used_folder_is_refused_and_changes_nothing(tmp_path, capsys):
     sc, out = small(tmp_path), tmp_path / "run"
     code, text = run_swarm_up(str(sc), "--out", str(out), timeout=180)
     assert code == 0, text
     rep = json.loads((out / "report.json").read_text())
     before = {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()}
-    code, text = run_swarm_up(str(sc), "--out", str(out), timeout=60)
-    assert code == 2 and "already holds a run" in text and "--resume" in text and "--force" in text, text
+    # the refusals come before anything starts: `swarm up`'s own entry point, in this process
+    assert main(["up", str(sc), "--out", str(out), "--no-progress"]) == 2
+    text = capsys.readouterr().err
+    assert "already holds a run" in text and "--resume" in text and "--force" in text, text
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
     # a completed run has nothing to continue; another scenario is not this run
-    code, text = run_swarm_up(str(sc), "--out", str(out), "--resume", timeout=60)
-    assert code == 2 and "completed" in text, text
-    code, text = run_swarm_up(str(sc), "--out", str(out), "--resume", "--set", "world.targets=4", timeout=60)
-    assert code == 2 and "another scenario" in text, text
+    assert main(["up", str(sc), "--out", str(out), "--no-progress", "--resume"]) == 2
+    assert "completed" in capsys.readouterr().err
+    assert main(["up", str(sc), "--out", str(out), "--no-progress", "--resume", "--set", "world.targets=4"]) == 2
+    assert "another scenario" in capsys.readouterr().err
     assert {p: p.stat().st_mtime_ns for p in out.rglob("*") if p.is_file()} == before
     # every process's counters are in the report; r2, killed, published none: its log has them
     by = rep["messages"]["by_process"]
@@ -111,6 +113,7 @@ def test_the_monitor_refuses_the_trace_of_another_swarm_or_scenario(tmp_path):
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_resume_continues_an_interrupted_run_as_the_same_swarm(tmp_path):
     sc, out = tmp_path / "long.toml", tmp_path / "run"
     sc.write_text(SMALL.replace("ticks = 30", "ticks = 2500").replace("[[faults]]\nat = 12\nkind = \"kill\"\ntarget = \"r2\"\n",
