@@ -185,10 +185,9 @@ def test_every_skip_names_a_block():
 
 @pytest.mark.integration
 @pytest.mark.slow
-def test_every_example_of_the_docs_runs(tmp_path):
-    outcomes = []
-    for page in PAGES:
-        outcomes += run_page(blocks_of(page), tmp_path / page.stem)
+@pytest.mark.parametrize("page", PAGES, ids=lambda page: page.name)  # one test a page: the two workers share them
+def test_every_example_of_the_docs_runs(tmp_path, page):
+    outcomes = run_page(blocks_of(page), tmp_path / page.stem)
     ran = [o for o in outcomes if o.done == "ran"]
     skipped = [o for o in outcomes if o.done == "skipped"]
     print(f"\ndocs examples: {len(ran)} blocks ran, {len(skipped)} skipped, "
