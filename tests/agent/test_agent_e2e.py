@@ -61,6 +61,7 @@ def run_swarm(spawn, tmp_path, port, swarm_id, sc):
     return truths, activity
 
 
+@pytest.mark.slow
 def test_acmommt_beats_random_and_replays_in_process(spawn, tmp_path, port, swarm_id):
     results = {}
     for controller in ("a-cmommt", "random"):
@@ -110,6 +111,8 @@ def test_safety_timeout_stops_and_resumes(spawn, tmp_path, port, swarm_id):
         hub.publish(keys.sensors(swarm_id, "r0"), Sensors(robot="r0", tick=1, time=0.1, pose=[0.0, 0.0, 0.0],
                                                          sensing_range=1000.0))
         wait_until(lambda: any(c.tick == 1 for c in cmds), timeout=10, what="first command")
+        # what a slow robot said before its body would come before this answer (one session, in order)
+        assert cmds[0].tick == 1 and all(a.tick >= 1 for a in acts), (cmds[:2], acts[:2])
         wait_until(lambda: any(a.sensor_timeout for a in acts), timeout=10, what="timeout broadcast")
         # The stop command follows its broadcast: wait for it rather than reading the last one at once.
         wait_until(lambda: len(cmds) > 1 and cmds[-1].speed == 0.0 and cmds[-1].turn_rate == 0.0,
