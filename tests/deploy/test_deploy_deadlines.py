@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 
+import pytest
+
 from monitor import assess_deadlines, with_verdict
 from tests.deploy.test_deploy_up_faults import Up
 
@@ -86,6 +88,8 @@ def slow_scenario(tmp_path, ticks=40, faults=""):
     return p
 
 
+@pytest.mark.integration
+@pytest.mark.slow
 def test_a_realtime_run_with_a_robot_too_slow_for_its_rate_fails_and_says_why(tmp_path):
     up = Up(tmp_path, slow_scenario(tmp_path))
     assert up.wait(120) == 1, up.text()
@@ -99,6 +103,7 @@ def test_a_realtime_run_with_a_robot_too_slow_for_its_rate_fails_and_says_why(tm
     assert [p["code"] for p in rep["problems"]] == ["deadlines_missed"], rep["problems"]  # nothing else wrong
 
 
+@pytest.mark.integration
 def test_the_same_run_with_the_limit_at_one_is_green(tmp_path):
     """Ablation: the rule is what fails the run above, not something else the slow robot does."""
     up = Up(tmp_path, slow_scenario(tmp_path), "--set", "monitor.max_missed_share=1.0")
