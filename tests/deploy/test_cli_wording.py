@@ -49,7 +49,7 @@ def test_the_top_level_help_names_every_train_method(capsys):
 def test_sim_takes_ups_scale_and_time_mode(tmp_path, capsys):
     out = tmp_path / "sim"
     assert main(["sim", "cmommt-paper", "--scale", "r=3", "--ticks", "20", "--time-mode", "lockstep", "--out", str(out),
-                 "--no-progress"]) == 0
+                 "--no-progress", "--set", "monitor.plots=false"]) == 0
     scenario = json.loads((out / "scenario.json").read_text())
     assert [g["count"] for g in scenario["robots"]] == [3] and scenario["mode"] == "lockstep", scenario["robots"]
 
@@ -64,12 +64,13 @@ def test_sim_refuses_realtime_in_one_line_and_starts_nothing(tmp_path, capsys):
 
 def test_sim_on_a_used_folder_does_not_advise_resume_which_it_refuses(tmp_path, capsys):
     out = tmp_path / "sim"
-    assert main(["sim", "cmommt-paper", "--ticks", "10", "--out", str(out), "--no-progress"]) == 0
+    small = ["--scale", "r=2", "--set", "monitor.plots=false"]  # the folder's verdict needs neither 10 robots nor plots
+    assert main(["sim", "cmommt-paper", *small, "--ticks", "10", "--out", str(out), "--no-progress"]) == 0
     capsys.readouterr()
-    assert main(["sim", "cmommt-paper", "--ticks", "10", "--out", str(out), "--no-progress"]) == 2
+    assert main(["sim", "cmommt-paper", *small, "--ticks", "10", "--out", str(out), "--no-progress"]) == 2
     err = capsys.readouterr().err
     assert "already holds a run" in err and "--force" in err and "--resume" not in err, err
-    assert main(["sim", "cmommt-paper", "--ticks", "10", "--out", str(out), "--force", "--no-progress"]) == 0
+    assert main(["sim", "cmommt-paper", *small, "--ticks", "10", "--out", str(out), "--force", "--no-progress"]) == 0
 
 
 def test_compose_hosts_outside_the_repository_says_its_build_context_is_this_machines(tmp_path, capsys):
