@@ -28,3 +28,8 @@ def spawn(tmp_path):
         yield s
     finally:
         s.cleanup()
+
+
+def pytest_collection_modifyitems(config, items):
+    # Tests marked slow start first: with -n 2, a long test begun last keeps one worker busy while the other idles.
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)
