@@ -65,6 +65,7 @@ def test_the_offset_is_i_over_n_of_the_period_and_zero_when_aligned():
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_a_staggered_swarm_up_replays_swarm_sim_across_a_kill_and_a_restart(tmp_path):
     """Real processes over Zenoh, lockstep: the staggered cadence is the brain's own, so `swarm
     up` still equals `swarm sim` tick for tick; and it is a different run from the aligned one."""

@@ -16,6 +16,7 @@ def test_active_learning_converges_in_process():
 
 @pytest.mark.integration
 @pytest.mark.timeout(180)
+@pytest.mark.slow
 def test_active_learning_converges_multi_process(tmp_path):
     s = swarm_bus.load_scenario(SCEN / "boxpush-training.toml")
     acts, report, _ = up_run("boxpush-training", tmp_path / "run")

@@ -10,7 +10,8 @@ from boxpush_checks import SCEN, check_experiment_1, check_experiment_2, check_e
 
 from deploy.pytest_plugin import Swarm
 
-pytestmark = [pytest.mark.integration, pytest.mark.timeout(600)]
+pytestmark = [pytest.mark.integration, pytest.mark.slow, pytest.mark.timeout(600),
+              pytest.mark.xdist_group("boxpush-up")]  # one worker makes the four runs, not each
 
 NAMES = ("boxpush-failure", "boxpush-failure-nolearning", "boxpush-heterogeneity", "boxpush-heterogeneity-nolearning")
 

@@ -15,7 +15,7 @@ import swarm_bus
 from swarm_bus import Event, ImpairmentControl, keys, partition_rules
 from tests.helpers import Spawner, free_port, wait_until
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("bus-integration")]  # its peers started once
 PEER = "tests.bus.bus_peer"
 
 

@@ -36,6 +36,7 @@ def suspicions(raw: dict):
     return rep["suspicions"], obs.suspicions.episodes, sc
 
 
+@pytest.mark.slow
 def test_gossip_cuts_false_suspicions_tenfold_and_still_detects_a_kill_within_tau_plus_a_period():
     tau_s, tau_eps, sc = suspicions(lossy("tau"))
     gos_s, gos_eps, _ = suspicions(lossy("gossip"))
@@ -81,6 +82,7 @@ def test_tracker_true_false_and_a_restarted_observer_starts_afresh():
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_up_reports_suspicions_and_records_each_in_the_trace(tmp_path):
     from monitor import read_records
 

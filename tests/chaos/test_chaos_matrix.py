@@ -89,6 +89,7 @@ def test_pause_shorter_than_tau_goes_unnoticed(tmp_path):
     assert rep["broadcasts"]["r2"]["last_tick"] >= TICKS - 1 - 5  # it carried on after the resume
 
 
+@pytest.mark.slow
 def test_pause_longer_than_tau_is_detected_and_the_robot_is_back_after_the_resume(tmp_path):
     rep, recs = run(tmp_path, "pause-long", [{"at": AT, "kind": "pause", "target": "r2", "duration": 40}])
     down_detected_by_all(rep, "r2", [r for r in ROBOTS if r != "r2"])
@@ -119,6 +120,7 @@ def test_replace_runs_the_new_controller_under_the_same_id(tmp_path):
     assert "--controller random" in log and "controller random" in log
 
 
+@pytest.mark.slow
 def test_partition_cuts_the_groups_apart_and_heal_joins_them(tmp_path):
     groups = [["r0", "r1"], ["r2", "r3", "r4"]]
     rep, recs = run(tmp_path, "partition", [{"at": AT, "kind": "partition", "duration": 40, "params": {"groups": groups}}])

@@ -52,6 +52,7 @@ EVERYTHING = [
 @example(faults=[{"at": 1, "kind": "restart", "target": "r0"}, {"at": 1, "kind": "restart", "target": "r0"},
                  {"at": 1, "kind": "latency", "target": "", "params": {"latency": 1, "jitter": 0}}])
 @given(faults=fault_schedules(TICKS, max_faults=6 if LONG else 4))
+@pytest.mark.slow
 def test_up_and_sim_replay_the_same_run(faults, tmp_path_factory):
     tmp = tmp_path_factory.mktemp("replay")
     diffs = differences(scenario_raw(faults, TICKS), tmp)

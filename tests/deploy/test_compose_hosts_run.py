@@ -25,6 +25,7 @@ from tests.security.test_transport_netns import stop
 pytestmark = pytest.mark.integration
 
 
+@pytest.mark.slow
 def test_the_per_host_files_commands_run_the_swarm_to_sims_score(tmp_path, swarm_id):
     sc_file = tmp_path / "multihost.toml"
     sc_file.write_text(multihost.SCENARIO)

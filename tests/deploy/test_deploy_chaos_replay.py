@@ -15,6 +15,7 @@ from tests.helpers import run_swarm_up
 pytestmark = pytest.mark.integration
 
 
+@pytest.mark.slow
 def test_cmommt_chaos_up_equals_sim(tmp_path):
     out = tmp_path / "up"
     code, text = run_swarm_up("cmommt-chaos", "--out", str(out))

@@ -16,6 +16,7 @@ from tests.helpers import run_swarm_up
 pytestmark = pytest.mark.integration
 
 
+@pytest.mark.slow
 def test_cmommt_hosts_on_one_machine_is_swarm_sims_run(tmp_path):
     out = tmp_path / "run"
     code, text = run_swarm_up("cmommt-hosts", "--out", str(out), timeout=600)

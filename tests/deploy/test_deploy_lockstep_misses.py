@@ -57,6 +57,7 @@ controller_params = {{ seconds = 0.3 }}
 
 @pytest.mark.integration
 @pytest.mark.parametrize("rule", ["problem", "note"])
+@pytest.mark.slow
 def test_a_lockstep_run_that_waited_out_its_deadline_fails_naming_the_ticks(tmp_path, rule):
     sc = tmp_path / "slow.toml"
     sc.write_text(SLOW_ROBOT.format(monitor='[monitor]\nlockstep_misses = "note"' if rule == "note" else ""))

@@ -146,6 +146,7 @@ def _sweep_proc(grid: Path, out: Path, *extra: str) -> subprocess.Popen:
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_a_sweep_killed_by_sigkill_resumes_with_every_row_once(tmp_path):
     import psutil
 
@@ -205,6 +206,7 @@ def _is_resource_tracker(p) -> bool:
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_a_sweep_runs_on_a_dask_local_cluster(tmp_path):
     psutil = pytest.importorskip("psutil")
     distributed = pytest.importorskip("distributed")

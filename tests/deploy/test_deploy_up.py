@@ -44,6 +44,7 @@ def gone(pid):
 
 @pytest.mark.integration
 @pytest.mark.parametrize("topology", ["hub", "mesh", "router"])
+@pytest.mark.slow
 def test_swarm_up_small_run_folder(tmp_path, topology):
     router = topology == "router"
     code, text, out = run_up(tmp_path, *{"hub": [], "mesh": ["--mesh"], "router": ["--router"]}[topology])

@@ -125,6 +125,7 @@ def dead_from(truths, rid):
 
 
 @pytest.mark.parametrize("router", [False, True], ids=["hub", "router"])
+@pytest.mark.slow
 def test_kill_at_t_applied_at_t_and_detected_within_tau_plus_broadcast_period(tmp_path, router):
     """And a run-time `swarm fault kill r3` against the running swarm, applied at the next barrier."""
     # 1200 ticks: long enough that the run-time fault (a new process that must import zenoh and
@@ -179,6 +180,7 @@ def test_kill_at_t_applied_at_t_and_detected_within_tau_plus_broadcast_period(tm
           f"run-time kill of r3 at tick {rt['tick']}, run {up.seconds:.1f} s")
 
 
+@pytest.mark.slow
 def test_monitor_kill_fault_with_restart_after_and_kill_9_by_hand(tmp_path):
     """The schedule kills the monitor at 60 (back after 0.2 s); later the test kill -9s it; the
     launcher restarts it. Two marked gaps, nothing recorded before either kill lost, the run ends
@@ -306,6 +308,7 @@ controller_params = {{ seconds = {seconds} }}
 """
 
 
+@pytest.mark.slow
 def test_a_run_time_fault_inside_the_barrier_stride_lands_on_its_tick(tmp_path):
     """With nothing due, the world holds a barrier only every BARRIER_STRIDE ticks. A request
     for a tick inside that stride is applied on it (the monitor lowers its promise), not at

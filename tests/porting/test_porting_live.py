@@ -108,6 +108,7 @@ def test_a_websocket_client_subscribes_and_receives(spawn, port, swarm_id):
         assert len(got["/scene"][0]) > 50  # a SceneUpdate (protobuf) with four spheres and the rim
 
 
+@pytest.mark.slow
 def test_a_realtime_run_served_live_then_recorded(tmp_path):
     """`swarm up --live PORT`: the launcher starts the live view beside the run and a client
     sees the run's observed fraction while it runs; the run still ends cleanly. Then the

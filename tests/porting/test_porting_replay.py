@@ -19,7 +19,7 @@ from deploy._replay_robot import ReplayError, replay_robot
 from monitor._record import frame, scan
 from tests.helpers import REPO, run_swarm_up
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.xdist_group("porting-replay")]  # the module's run made once
 SCENARIO = Path(__file__).with_name("replay.toml")
 # docs/usage.md ("The trace") says about 0.6 kB of sensors and 0.2 kB of command per robot
 # and recorded tick for CMOMMT; this is the bound a test holds it to

@@ -21,7 +21,8 @@ import pytest
 
 from tests.helpers import REPO, kill_tree
 
-pytestmark = pytest.mark.integration
+pytestmark = [pytest.mark.integration, pytest.mark.slow,
+              pytest.mark.xdist_group("receiver-attacks")]  # baseline and attacked made once, on one worker
 
 SCENARIO = """
 name = "guarded"

@@ -92,6 +92,7 @@ def exits(rep: dict, name: str) -> list[str]:
     return [e["reason"] for e in rep["processes"][name]["exits"]]
 
 
+@pytest.mark.slow
 def test_attacks_through_the_hub_are_refused_and_the_run_is_unchanged(tmp_path):
     p, out = start_up(tmp_path, "clean")
     code, text = finish(p)
@@ -143,6 +144,7 @@ def test_attacks_through_the_hub_are_refused_and_the_run_is_unchanged(tmp_path):
         assert "kill requested" not in exits(rep, name), name
 
 
+@pytest.mark.slow
 def test_ablation_insecure_lets_an_outsider_kill_a_robot(tmp_path):
     p, out = start_up(tmp_path, "insecure", "--insecure")
     a = None
@@ -159,6 +161,7 @@ def test_ablation_insecure_lets_an_outsider_kill_a_robot(tmp_path):
     assert "kill requested" in exits(rep, "robot/r1"), rep["processes"]["robot/r1"]
 
 
+@pytest.mark.slow
 def test_a_robots_own_credential_cannot_put_the_blame_on_others(tmp_path):
     """Robot r0's credential, on its own legal key event/robot/r0, names robot/r1, the world and
     the monitor as the source of refusal reports, counters, a failed fault and empty reports
@@ -203,6 +206,7 @@ def test_a_robots_own_credential_cannot_put_the_blame_on_others(tmp_path):
     assert rebuilt["refusals"] == rep["refusals"] and rebuilt["problems"] == rep["problems"]
 
 
+@pytest.mark.slow
 def test_payloads_over_the_size_cap_have_their_own_count_and_a_note(tmp_path):
     """Robot r0's credential puts 1 MiB + 1 byte payloads on its own activity key: every receiver
     drops them unread and counts them as `oversize` (not malformed) in report.json's messages,
@@ -229,6 +233,7 @@ def test_payloads_over_the_size_cap_have_their_own_count_and_a_note(tmp_path):
     assert [n["code"] for n in rep["notes"] if n["code"] == "oversize_dropped"] == ["oversize_dropped"], rep["notes"]
 
 
+@pytest.mark.slow
 def test_the_router_counts_refused_logins_over_tls_and_names_the_certificate(tmp_path):
     """`swarm up --router`: the `swarm router` process counts what it refused (a valid robot
     certificate with a wrong password, a certificate of another CA) and the launcher reads the

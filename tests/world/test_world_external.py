@@ -132,6 +132,7 @@ plots = false
 
 
 @pytest.mark.integration
+@pytest.mark.slow
 def test_a_driver_that_goes_quiet_times_its_agent_out_and_the_world_goes_on(tmp_path):
     """Real: `swarm up` with h0 external; the test is h0's driver (its own credential, as
     docs/porting.md says) for 2 s of poses, then goes quiet. The world runs to the end; once

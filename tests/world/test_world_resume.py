@@ -97,6 +97,7 @@ def stop_all(spawn):
 TICKS = 300
 
 
+@pytest.mark.slow
 def test_a_world_killed_mid_run_resumes_where_it_stopped_and_ends_at_ticks(spawn, rec, swarm_id, tmp_path):
     scen = scenario_file(tmp_path, ticks=TICKS)
     ids = ["r0", "r1", "r2"]
