@@ -42,17 +42,19 @@ $(HUSKY_STAMP): $(TEST_STAMP) $(wildcard $(HUSKY)/pyproject.toml $(HUSKY)/husky_
 	@touch $@
 
 # Two workers (pytest-xdist): the machines this runs on have 2 cores, and most tests wait on
-# real processes. PYTEST_WORKERS=0 runs it in one process.
+# real processes. PYTEST_WORKERS=0 runs it in one process. loadgroup: a module whose fixture
+# makes expensive runs (marked xdist_group) stays on one worker instead of making them on both.
 PYTEST_WORKERS ?= 2
+PYTEST_DIST := --dist loadgroup
 test: $(EXAMPLE_STAMP) $(HUSKY_STAMP)
-	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) $(PYTEST_ARGS)
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) $(PYTEST_DIST) $(PYTEST_ARGS)
 	cd $(EXAMPLE) && ../../$(PY) -m pytest -q -p no:cacheprovider
 	cd $(HUSKY) && ../../$(PY) -m pytest -q -p no:cacheprovider
 
 # The unit tests only (no test marked integration: those start real processes), on the
 # same workers: the quick loop while editing; make test is what lands.
 test-fast: $(TEST_STAMP)
-	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) -m "not integration" $(PYTEST_ARGS)
+	$(PY) -m pytest -q -p no:cacheprovider -n $(PYTEST_WORKERS) $(PYTEST_DIST) -m "not integration" $(PYTEST_ARGS)
 
 # The long forms of tests/chaos: random fault schedules replayed both ways (30 schedules of
 # 300 ticks) and 10,000 fuzzed messages per kind through every handler (under 30 minutes).
