@@ -85,6 +85,7 @@ def test_restart_without_bus_bumps_the_incarnation(sup, tmp_path):
 
 
 def test_close_leaves_nothing_even_a_child_that_ignores_sigterm(tmp_path):
+    before = {p.pid for p in psutil.Process().children(recursive=True)}  # an earlier test's (multiprocessing's tracker)
     s = Supervisor(tmp_path / "logs", stop_timeout=0.5)
     stubborn = s.start(child("stubborn", "--ignore-term", "--grandchild"))
     paused = s.start(child("paused"))
@@ -99,7 +100,7 @@ def test_close_leaves_nothing_even_a_child_that_ignores_sigterm(tmp_path):
         # SIGKILL to the group is delivered asynchronously: the grandchild (no child of close's to
         # reap) may still be on its way out for a moment on a loaded machine (seen in CI: gone(1621))
         wait_until(lambda: gone(pid), 5, what=f"pid {pid} gone")
-    assert not psutil.Process().children(recursive=True) or all(gone(p.pid) for p in psutil.Process().children(recursive=True))
+    assert all(gone(p.pid) for p in psutil.Process().children(recursive=True) if p.pid not in before)
 
 
 SCRIPT = """
