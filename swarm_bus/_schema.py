@@ -409,6 +409,7 @@ class LazyqParams(Table):
     arena_radius: _opt(number(0.0, MAX_ARENA_RADIUS), "wall avoidance (the mission fills it in)") = UNSET
     wall_margin: _opt(number(1.0, MAX_COORD), "distance from the wall at which it turns back (default 300)") = UNSET
     heading_change_probability: _opt(Probability, "wander: chance per tick of a new heading (default 0.05)") = UNSET
+    pair_ticks: _opt(integer(1, 1000), "ticks one memory pair covers: a chosen speed is held that long (default: the policy's, else 1)") = UNSET
 
 
 class VqqlParams(Table):

@@ -21,7 +21,7 @@ def _turn_toward(heading: float, goal: float, max_turn_rate: float) -> float:
 
 
 LAZYQ_PARAMS = ("neighbours", "bound_neighbours", "utility", "tie_break", "blind", "arena_radius", "wall_margin",
-                "heading_change_probability", "policy")
+                "heading_change_probability", "pair_ticks", "policy")
 
 
 class LazyQController:
@@ -34,17 +34,25 @@ class LazyQController:
     exploration did - straight ahead at full speed, a new random heading with
     probability 0.05 per tick, turning back inwards near the wall when
     ``arena_radius`` is known.
+    ``pair_ticks`` (default 1: one memory pair per tick) is how many ticks one
+    memory pair covers, which the seed leaves open: a chosen action's speed is
+    held, without turning, for that many ticks before the memory is probed again.
     Parameters given here override those stored in the policy file
-    (neighbours n, bound_neighbours, utility, tie_break).
+    (neighbours n, bound_neighbours, utility, tie_break, pair_ticks).
     """
 
     name = "lazyq"
 
     def __init__(self, policy: PessimisticPolicy, source: str = "", blind: str = "memory",
                  arena_radius: float | None = None, wall_margin: float = 300.0,
-                 heading_change_probability: float = 0.05):
+                 heading_change_probability: float = 0.05, pair_ticks: int = 1):
         if blind not in ("wander", "memory"):
             raise ValueError(f"blind: expected 'wander' or 'memory', got {blind!r}")
+        if int(pair_ticks) != pair_ticks or pair_ticks < 1:
+            raise ValueError(f"pair_ticks: expected a positive whole number, got {pair_ticks!r}")
+        self.pair_ticks = int(pair_ticks)
+        self._held_ticks = 0
+        self._held_speed = 0.0
         self.policy = policy
         self.source = source
         self.blind = blind
@@ -77,10 +85,12 @@ class LazyQController:
         return cls(policy, str(file), blind=str(params.get("blind", stored.get("blind", "memory"))),
                    arena_radius=None if radius is None else float(radius),
                    wall_margin=float(params.get("wall_margin", 300.0)),
-                   heading_change_probability=float(params.get("heading_change_probability", 0.05)))
+                   heading_change_probability=float(params.get("heading_change_probability", 0.05)),
+                   pair_ticks=params.get("pair_ticks", stored.get("pair_ticks", 1)))
 
     def reset(self, rng: np.random.Generator, obs: Observation) -> None:
         self.last_memory_index = -1
+        self._held_ticks = 0
         self._rng = rng
         self._wander_heading = float(obs.pose[2])
 
@@ -99,14 +109,19 @@ class LazyQController:
     def act(self, obs: Observation) -> Action:
         if self.blind == "wander" and len(obs.targets) == 0:
             self.last_memory_index = -1
+            self._held_ticks = 0
             return self._wander(obs)
+        if self._held_ticks > 0:  # still inside the ticks the last memory pair covers
+            self._held_ticks -= 1
+            return Action(speed=self._held_speed, turn_rate=0.0)
         s = situation(np.asarray(obs.target_ring, float), np.asarray(obs.robot_ring, float),
                       np.asarray(float(obs.pose[2])), float(obs.sensing_range))
         index, self.last_memory_index = self.policy.choose(s, self._rng)
         rotation, speed = lazy_action(index)
         turn = float(np.clip(rotation, -obs.max_turn_rate, obs.max_turn_rate))
         self._wander_heading = float(obs.pose[2]) + turn  # leaving a target: carry on the way it was going
-        return Action(speed=float(speed) * float(obs.max_speed), turn_rate=turn)
+        self._held_ticks, self._held_speed = self.pair_ticks - 1, float(speed) * float(obs.max_speed)
+        return Action(speed=self._held_speed, turn_rate=turn)
 
 
 UNVISITED_RULES = ("random", "nearest", "first")

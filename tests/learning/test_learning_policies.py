@@ -177,3 +177,18 @@ def test_a_file_that_is_no_npz_says_so_in_one_line_without_numpys_pickle_advice(
     with pytest.raises(PolicyError) as e:
         load_policy(tmp_path / "bad.npz", "vqql")
     assert "not a whole .npz file" in str(e.value) and "pickle" not in str(e.value)
+
+
+def test_lazyq_pair_ticks_holds_each_chosen_speed_for_that_many_ticks_without_turning():
+    c = make_lazyq({"pair_ticks": 3}, "")  # one memory pair covers 3 ticks (the option beyond the seed)
+    obs = _lazy_obs([0, 0, 0.0], [[500.0, 0.0]])
+    c.reset(np.random.default_rng(0), obs)
+    first = c.act(obs)
+    probed = c.last_memory_index
+    held = [c.act(obs) for _ in range(2)]
+    assert all(a.speed == first.speed and a.turn_rate == 0.0 for a in held)
+    assert c.last_memory_index == probed  # not probed again inside the pair's ticks
+    c.act(obs)
+    assert c.last_memory_index >= 0 and make_lazyq({}, "").pair_ticks == 1  # default: a pair per tick
+    with pytest.raises(ValueError, match="pair_ticks"):
+        make_lazyq({"pair_ticks": 0}, "")
