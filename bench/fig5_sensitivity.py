@@ -166,15 +166,13 @@ def measure(settings: list[Setting], seeds: list[int], memory_seeds: list[int], 
         _map(explore, train, workers)
         say(f"fig5 sensitivity: {len(train)} memories explored in {time.perf_counter() - t0:.0f} s")
         path = {(sp, k, m): p for p, sp, k, m in train}
-        jobs = [Job.of("lazyq", seed, s.params(), path[(s.speeds, s.pair_ticks, m)], TICKS)
-                for s in settings for seed, m in zip(seeds, memory_seeds)]
-        jobs += [Job.of(c, seed, {}, "", TICKS) for c in REFERENCES for seed in seeds]
+        # seed by seed, so a run cut short (its scores in SWARM_SCORE_CACHE) has whole pairs for fewer seeds
+        rows = [(s.name, "lazyq", s.params(), s) for s in settings] + [(c, c, {}, None) for c in REFERENCES]
+        jobs = [Job.of(controller, seed, params, path[(s.speeds, s.pair_ticks, m)] if s else "", TICKS)
+                for seed, m in zip(seeds, memory_seeds) for _, controller, params, s in rows]
         scores = run_jobs(jobs, workers, say, "fig5 sensitivity: ")
-    n = len(seeds)
-    out = {s.name: scores[i * n:(i + 1) * n] for i, s in enumerate(settings)}
-    off = len(settings) * n
-    refs = {c: scores[off + i * n: off + (i + 1) * n] for i, c in enumerate(REFERENCES)}
-    return {"lazyq": out, "references": refs}
+    per_row = {name: scores[i::len(rows)] for i, (name, *_) in enumerate(rows)}
+    return {"lazyq": {s.name: per_row[s.name] for s in settings}, "references": {c: per_row[c] for c in REFERENCES}}
 
 
 def summarise(settings: list[Setting], measured: dict, seeds: list[int]) -> dict:
@@ -194,8 +192,12 @@ def summarise(settings: list[Setting], measured: dict, seeds: list[int]) -> dict
     for r in rows:
         r["reverses_literal_verdict"] = literal_verdict is not None and r["verdict_above_random"] != literal_verdict
     ref = {c: dict(zip(("mean", "low", "high"), interval(v)), per_seed=v) for c, v in refs.items()}
+    holding = [r for r in rows if r["verdict_above_random"] == "holds"]
+    best = max(holding, key=lambda r: r["minus_random"]["ci95"][0], default=None)
     return {"seeds": seeds, "memory_size": MEMORY_SIZE, "ticks": TICKS, "rows": rows, "references": ref,
-            "literal_verdict_above_random": literal_verdict}
+            "literal_verdict_above_random": literal_verdict,
+            # the rule fixed before looking at evaluation seeds: the largest lower bound of lazy Q - Random
+            "chosen": None if best is None else best["setting"]}
 
 
 def table(result: dict) -> list[str]:
@@ -230,6 +232,8 @@ def plot(result: dict, path: Path, title: str) -> None:
                     color=colour, capsize=3)
         ax.annotate(f"lazy Q {r['mean']:.2f}", (d["ci95"][1], yi), xytext=(4, -3), textcoords="offset points",
                     fontsize=7)
+    lo, hi = ax.get_xlim()
+    ax.set_xlim(lo, hi + 0.25 * (hi - lo))  # room for the labels right of each interval
     ax.axvline(0.0, color="k", linewidth=0.8)
     ax.set_yticks(y, [r["setting"] + (" (literal)" if r["literal"] else "") for r in rows], fontsize=8)
     ax.set_xlabel("paired difference lazy Q - Random, mean observed fraction (95% interval)")
@@ -237,7 +241,7 @@ def plot(result: dict, path: Path, title: str) -> None:
     ax.plot([], [], "o", color="tab:green", label="above Random")
     ax.plot([], [], "o", color="tab:red", label="below Random")
     ax.plot([], [], "o", color="tab:gray", label="undecided")
-    ax.legend(fontsize=7, loc="lower right")
+    ax.legend(fontsize=7, loc="upper right")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
@@ -288,7 +292,9 @@ def main(argv: list[str] | None = None) -> int:
           f"mission seed i is explored on tuning seed {MEMORY_SEED_OFFSET} above it (evaluation seed s: 1049+s). "
           "Paired differences are over the same mission seeds; intervals 95% Student t (deploy/_stats.py). "
           "A verdict holds when the paired difference's interval lies above 0; 'reverses' marks a setting whose "
-          "verdict on 'lazy Q above Random' differs from the literal setting's.", "", *table(result), ""]
+          "verdict on 'lazy Q above Random' differs from the literal setting's.", "", *table(result), "",
+          f"Chosen (the largest lower bound of lazy Q - Random among the settings that hold): {result['chosen']}.",
+          ""]
     md.append(f"![plot]({stem}.png)")
     plot(result, RESULTS / f"{stem}.png", title)
     (RESULTS / f"{stem}.md").write_text("\n".join(md) + "\n")
