@@ -279,6 +279,8 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     t0 = time.perf_counter()
     result = summarise(settings, measure(settings, seeds, memory_seeds, a.workers, say), seeds)
+    if a.evaluate:  # chosen on tuning seeds beforehand, never on these
+        result["chosen"] = chosen.name
     result["seconds"] = round(time.perf_counter() - t0, 1)
     result["command"] = "bench/fig5_sensitivity.py " + " ".join(sys.argv[1:] if argv is None else argv)
     stem = "fig5_sensitivity_eval" if a.evaluate else "fig5_sensitivity"
@@ -293,7 +295,9 @@ def main(argv: list[str] | None = None) -> int:
           "Paired differences are over the same mission seeds; intervals 95% Student t (deploy/_stats.py). "
           "A verdict holds when the paired difference's interval lies above 0; 'reverses' marks a setting whose "
           "verdict on 'lazy Q above Random' differs from the literal setting's.", "", *table(result), "",
-          f"Chosen (the largest lower bound of lazy Q - Random among the settings that hold): {result['chosen']}.",
+          (f"Scored beside the literal one: {result['chosen']}, chosen on tuning seeds (fig5_sensitivity.md)."
+           if a.evaluate else
+           f"Chosen (the largest lower bound of lazy Q - Random among the settings that hold): {result['chosen']}."),
           ""]
     md.append(f"![plot]({stem}.png)")
     plot(result, RESULTS / f"{stem}.png", title)
