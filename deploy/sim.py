@@ -35,7 +35,8 @@ import itertools
 from dataclasses import dataclass, field
 from typing import Callable
 
-from swarm_bus import Activity, Command, ImpairmentEngine, Scenario, ScenarioError, SimClock, TickLink, Truth, restamped
+from swarm_bus import (Activity, Command, ImpairmentEngine, Scenario, ScenarioError, SimClock, TickLink, Truth,
+                       deliver_all, restamped)
 from swarm_bus import keys
 
 from ._actions import MootControl, carry_out
@@ -257,13 +258,7 @@ class _Sim:
 
     def commands_due(self, t: int) -> dict[str, Command]:
         """What reaches the world for the step from t: each command link's delivery of tick t."""
-        out = {}
-        for rid, link in self.command_links.items():
-            if link.in_flight:
-                c = link.deliver(t)
-                if c is not None:
-                    out[rid] = c
-        return out
+        return deliver_all(self.command_links, t)
 
 
 # --- what each fault kind means in-process: (sim, plan, tick) -> why it failed, or None -----------

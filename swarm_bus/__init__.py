@@ -43,7 +43,7 @@ from ._clock import Clock, ManualClock, SimClock, WallClock
 from ._guards import TICK_AHEAD, ActivityGuard, TickWindow, tick_window
 from ._impairment import ImpairmentEngine, Rule, partition_rules, validate_rule, validate_rules
 from ._liveliness import AliveSet
-from ._tick_link import TickLink, restamped
+from ._tick_link import TickLink, deliver_all, restamped
 from ._present import MAX_MASK_CHARS, present_from_mask, present_mask, wire_activity
 from ._profile import SectionTimer, TickProfile, profiler_for
 from ._messages import (
@@ -90,7 +90,7 @@ from ._session import (DeprecatedSpelling, SessionOptions, add_session_arguments
 
 __all__ = [
     "keys", "security", "plugins", "schema", "counters", "denials", "disk", "runtime", "Bus", "open_bus", "impairment_rules_from_args", "Clock", "ManualClock", "SimClock", "WallClock", "ImpairmentEngine",
-    "Rule", "partition_rules", "validate_rule", "validate_rules", "TickLink", "restamped", "AliveSet",
+    "Rule", "partition_rules", "validate_rule", "validate_rules", "TickLink", "deliver_all", "restamped", "AliveSet",
     "BOX_ACTIONS", "FAULT_KINDS", "RING_SECTORS", "SCHEMA_VERSION",
     "Activity", "BarrierAck", "BodyPose", "BoxSensing", "BoxTruth", "ClockMessage", "Command", "Event", "Fault",
     "ImpairmentControl", "InvalidMessage", "Message", "MonitorStatus", "ProcessControl", "ProcessReport",

@@ -96,6 +96,18 @@ class TickLink:
         return len(self._in_flight)
 
 
+def deliver_all(links: dict, tick: int) -> dict:
+    """Each link's delivery of `tick`, keyed as `links` is (a link with nothing for it: absent);
+    the world's command round and `swarm sim` take a tick's commands alike."""
+    out = {}
+    for key, link in links.items():
+        if link.in_flight:
+            message = link.deliver(tick)
+            if message is not None:
+                out[key] = message
+    return out
+
+
 def restamped(delivered, current):
     """The sensors a robot acts on at the tick of `current` (the message that arrived now):
     the content of `delivered` (perhaps older, held up by a latency rule), stamped with the

@@ -13,7 +13,7 @@ import threading
 from collections import Counter
 from typing import Callable, Mapping
 
-from swarm_bus import Command, TickLink
+from swarm_bus import Command, TickLink, deliver_all
 
 MISS_TICKS_KEPT = 32  # ticks with a deadline miss that world.json names (the verdict quotes them)
 SENSORS_RESEND = 0.5  # lockstep: wall seconds before a tick's sensors go again to robots that have not answered
@@ -104,13 +104,7 @@ class CommandRound:
                 if link is None:
                     link = self.command_links[rid] = self.new_link(rid)
                 link.arrive(c)
-        out = {}
-        for rid, link in self.command_links.items():
-            if link.in_flight:
-                c = link.deliver(tick)
-                if c is not None:
-                    out[rid] = c
-        return out
+        return deliver_all(self.command_links, tick)
 
     def note_miss_tick(self, tick: int) -> None:
         if len(self.miss_ticks) < MISS_TICKS_KEPT and (not self.miss_ticks or self.miss_ticks[-1] != tick):

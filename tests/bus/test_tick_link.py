@@ -103,3 +103,19 @@ def test_delayed_sensors_are_stamped_with_the_tick_they_are_acted_on():
     s = restamped(old, now)
     assert (s.tick, s.time, s.pose, s.targets, s.activity_seqs) == (6, 0.6, [1.0, 2.0, 0.0], [[1.0, 1.0]], {"r2": 4})
     assert restamped(now, now) is now
+
+
+def test_deliver_all_takes_each_links_delivery_of_the_tick_and_leaves_out_the_empty_ones():
+    from swarm_bus import deliver_all
+
+    class _Link:
+        def __init__(self, in_flight, message):
+            self.in_flight, self.message, self.asked = in_flight, message, []
+
+        def deliver(self, tick):
+            self.asked.append(tick)
+            return self.message
+
+    links = {"r0": _Link(True, "c0"), "r1": _Link(True, None), "r2": _Link(False, "never asked")}
+    assert deliver_all(links, 7) == {"r0": "c0"}
+    assert links["r0"].asked == [7] and links["r2"].asked == []
