@@ -175,6 +175,7 @@ def test_die_with_parent_exits_at_once_when_the_parent_is_already_gone():
 # --- process_pool -----------------------------------------------------------------
 def test_a_pool_of_one_runs_in_this_process_in_order_as_each_is_asked_for():
     ran = []
+    before = os.environ.get("OPENBLAS_NUM_THREADS")  # as this test finds it (another may have set it)
 
     def job(x):
         ran.append(x)
@@ -186,7 +187,7 @@ def test_a_pool_of_one_runs_in_this_process_in_order_as_each_is_asked_for():
         assert next(results) == 1 and ran == [1]
         assert list(results) == [4, 9]
         assert pool.submit(job, 5).result() == 25
-    assert os.environ.get("OPENBLAS_NUM_THREADS") == ORIGINAL_ENV.get("OPENBLAS_NUM_THREADS")
+    assert os.environ.get("OPENBLAS_NUM_THREADS") == before
 
 
 def test_a_pool_of_one_raises_a_jobs_error_where_its_result_is_read():
@@ -199,7 +200,6 @@ def test_a_pool_of_one_raises_a_jobs_error_where_its_result_is_read():
         assert isinstance(pool.submit(job, 2).exception(), KeyError)
 
 
-ORIGINAL_ENV = dict(os.environ)
 
 POOL_SCRIPT = """
 import ctypes, json, os, sys

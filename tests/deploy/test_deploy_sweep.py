@@ -208,8 +208,16 @@ def _is_resource_tracker(p) -> bool:
 
 @pytest.mark.integration
 @pytest.mark.slow
-def test_a_sweep_runs_on_a_dask_local_cluster(tmp_path):
+def test_a_sweep_runs_on_a_dask_local_cluster(tmp_path, monkeypatch):
     psutil = pytest.importorskip("psutil")
+    # dask's Nanny writes its pre-spawn variables (OPENBLAS_NUM_THREADS=1, ...) into this process's
+    # environment for good; a later test on the same worker saw them (tests/bus/test_runtime.py)
+    for name, value in os.environ.items():
+        monkeypatch.setenv(name, value)
+    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_"):
+        if name not in os.environ:
+            monkeypatch.setenv(name, "")
+            monkeypatch.delenv(name)
     distributed = pytest.importorskip("distributed")
     before = {c.pid for c in psutil.Process().children(recursive=True)}
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
