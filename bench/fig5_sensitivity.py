@@ -114,41 +114,16 @@ def explore(args: tuple) -> str:
     a new random action with probability 0.05 per tick), restricted to the setting's speeds, one pair
     per ``pair_ticks`` ticks (the rotation in the first tick, the speed held for all of them)."""
     from robot_agent.learning import train_lazyq
-    from robot_agent.learning._actions import LAZY_ROTATIONS, lazy_action, lazy_index
-    from robot_agent.learning._features import situation
-    from robot_agent.learning._lazy import LazyMemory
     from robot_agent.learning._policy import save_policy
-    from robot_agent.learning._sim import make_training_world
+    from robot_agent.learning._train import explore_run
 
     path, speeds, pair_ticks, seed = args
     if speeds == LITERAL.speeds and pair_ticks == 1:  # the literal memory: exactly the shipped trainer's
         train_lazyq(path, memory_size=MEMORY_SIZE, seed=seed, progress=None)
         return path
-    allowed = SPEED_SETS[speeds]
-    rng = np.random.default_rng(seed)
     change = 1.0 - (1.0 - 0.05) ** pair_ticks  # the same mean time between changes as the literal run
-    w = make_training_world(1, 1, int(rng.integers(15, 26)), rng, target_speed=0.0)
-    speed_index = allowed[int(rng.integers(len(allowed)))]
-    situations, actions, observed = [], [], []
-
-    def sense():
-        tr, rr = w.rings()
-        situations.append(situation(tr[0, 0], rr[0, 0], w.robot_heading[0, 0], w.sensing_range))
-        observed.append(int(w.target_offsets()[1][0, 0].sum()))
-
-    sense()
-    for _ in range(MEMORY_SIZE):
-        rotation_index = 0
-        if rng.random() < change:
-            rotation_index = int(rng.integers(len(LAZY_ROTATIONS)))
-            speed_index = allowed[int(rng.integers(len(allowed)))]
-        a = int(lazy_index(rotation_index, speed_index))
-        rot, spd = lazy_action(a)
-        for t in range(pair_ticks):
-            w.step(np.array([[spd * w.max_speed]]), np.array([[rot if t == 0 else 0.0]]))
-        actions.append(a)
-        sense()
-    m = LazyMemory.from_run(np.array(situations), np.array(actions), np.array(observed))
+    m = explore_run(MEMORY_SIZE, np.random.default_rng(seed), change_probability=change,
+                    speed_indices=SPEED_SETS[speeds], pair_ticks=pair_ticks)
     save_policy(path, "lazyq", {"neighbours": 8, "memory_size": m.size, "pair_ticks": pair_ticks,
                                 "speeds": speeds}, seed=seed,
                 situations=m.situations.astype(np.float32), actions=m.actions.astype(np.int16),

@@ -32,14 +32,18 @@ def _stderr_progress(line: str) -> None:
 # --- lazy Q --------------------------------------------------------------------
 def explore_run(ticks: int, rng: np.random.Generator, targets: tuple[int, int] = (15, 25),
                 change_probability: float = 0.05, world: dict | None = None,
-                discount: float | None = None) -> LazyMemory:
+                discount: float | None = None, speed_indices: tuple[int, ...] | None = None,
+                pair_ticks: int = 1) -> LazyMemory:
     """One exploration run (the paper's sampling): one robot among 15-25 fixed
     targets placed uniformly in the arena, random actions: each tick, with
     probability 0.05, a new random rotation (applied that tick) and forward
-    speed; otherwise it keeps going straight at the same speed."""
+    speed; otherwise it keeps going straight at the same speed. `speed_indices`: the
+    speeds it may draw (default all of LAZY_SPEEDS); `pair_ticks`: ticks one pair covers (the
+    rotation in the first, the speed held for all)."""
     n_targets = int(rng.integers(targets[0], targets[1] + 1))
     w = make_training_world(1, 1, n_targets, rng, **dict(world or {}, target_speed=0.0))
-    speed_index = int(rng.integers(len(LAZY_SPEEDS)))
+    allowed = tuple(range(len(LAZY_SPEEDS))) if speed_indices is None else tuple(speed_indices)
+    speed_index = allowed[int(rng.integers(len(allowed)))]
     situations, actions, observed = [], [], []
 
     def sense():
@@ -52,10 +56,11 @@ def explore_run(ticks: int, rng: np.random.Generator, targets: tuple[int, int] =
         rotation_index = 0
         if rng.random() < change_probability:
             rotation_index = int(rng.integers(len(LAZY_ROTATIONS)))
-            speed_index = int(rng.integers(len(LAZY_SPEEDS)))
+            speed_index = allowed[int(rng.integers(len(allowed)))]
         a = int(lazy_index(rotation_index, speed_index))
         rot, spd = lazy_action(a)
-        w.step(np.array([[spd * w.max_speed]]), np.array([[rot]]))
+        for t in range(pair_ticks):
+            w.step(np.array([[spd * w.max_speed]]), np.array([[rot if t == 0 else 0.0]]))
         actions.append(a)
         sense()
     return LazyMemory.from_run(np.array(situations), np.array(actions), np.array(observed), discount)

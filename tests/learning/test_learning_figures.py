@@ -158,7 +158,7 @@ def test_fig12_trains_five_seeds_per_size_and_its_interval_is_over_their_means(t
         assert sorted(j.seed for j in mine) == list(F.EVAL_SEEDS)  # 6 evaluation seeds each, 1-30 together
         assert all(len({j.seed for j in mine if j.policy == p}) == 6 for p in runs)
     md = (tmp_path / "fig12.md").read_text()
-    assert (tmp_path / "fig12.png").stat().st_size > 0  # the plot beside the table (the split had dropped it)
+    assert (tmp_path / "fig12.png").stat().st_size > 0  # the plot beside the table
     assert "tuning seeds 1000-1004" in md and "over the 5 training-seed means" in md
     # scores rise by job order: the 64-state row's five means are its five blocks of six
     scores = list(np.linspace(0.2, 0.8, len(calls)))
