@@ -3,6 +3,10 @@ PYTHON ?= python3
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+# Bytecode caches on, whatever the shell says: a machine that sets PYTHONDONTWRITEBYTECODE makes
+# every process of every run compile our sources again (0.3 s of CPU each: a third of a small
+# `swarm up`'s CPU, measured 5.1 s against 3.3 s). Empty means unset to Python.
+export PYTHONDONTWRITEBYTECODE :=
 TEST_STAMP := $(VENV)/.installed-test
 
 .PHONY: demo test test-fast chaos bench clean

@@ -22,7 +22,6 @@ optional `foxglove-sdk` (`pip install 'alliance-swarm[live]'`).
 
 from __future__ import annotations
 
-import signal
 import sys
 import threading
 
@@ -30,6 +29,7 @@ import swarm_bus
 from monitor.foxglove import JSON_TOPICS, FractionTopic, json_schema, motivation_message, scene_update
 from monitor.foxglove import observed_fraction, scene_spheres  # noqa: F401  (the live view's pure parts)
 from swarm_bus import Activity, Event, Truth, keys
+from swarm_bus.runtime import install_stop_signals
 
 JSON_OBJECT = {"type": "object"}
 # /scene, /observed_fraction and /motivation are monitor.foxglove's, which the MCAP export writes too
@@ -126,8 +126,7 @@ def live_main(args) -> int:
     import foxglove
 
     stop = threading.Event()
-    signal.signal(signal.SIGTERM, lambda *_: stop.set())
-    signal.signal(signal.SIGINT, lambda *_: stop.set())
+    install_stop_signals(lambda _signum: stop.set())
     view = LiveView(args.scale, args.arena_radius or None)
     server = foxglove.start_server(name=f"swarm {args.swarm_id}", host=args.host, port=args.port)
     print(f"swarm live: Foxglove WebSocket on ws://{args.host}:{server.port} (swarm {args.swarm_id})", flush=True)

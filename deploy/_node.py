@@ -28,7 +28,7 @@ import threading
 import time
 from pathlib import Path
 
-from swarm_bus.runtime import wait_until
+from swarm_bus.runtime import install_stop_signals, wait_until
 
 from ._joining import default_swarm_id, load_joining_credentials, session_for
 
@@ -110,7 +110,7 @@ class Node:
         self.last_progress = time.monotonic()
         self.failure = ""
 
-    def _on_signal(self, signum, frame) -> None:
+    def _on_signal(self, signum: int) -> None:
         self.interrupted = True
         self.stop.set()
         if self.sup is not None:
@@ -147,7 +147,7 @@ class Node:
         mine = set(self.mine)
         sup = self.sup = Supervisor(self.out / "logs", live_timeout=self.start_timeout, owns=mine.__contains__,
                                     report_key=lambda sid: keys.node_report(sid, self.host))
-        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+        undo_signals = install_stop_signals(self._on_signal, (signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
         print(f"swarm node {self.host}: swarm {self.swarm_id}, {len(mine)} process(es) here "
               f"({', '.join(self.mine) or 'none'}), router {self.endpoint}, "
               f"{'credentials ' + str(self.creds.folder) if self.creds else 'insecure'}; logs in {self.out / 'logs'}",
@@ -173,8 +173,7 @@ class Node:
             code = 1
         finally:
             sup.close()
-            for s, h in old.items():
-                signal.signal(s, h)
+            undo_signals()
         code = 130 if self.interrupted else code
         self._write_summary(sup, code)
         return code

@@ -16,6 +16,7 @@ import sys
 import threading
 
 from swarm_bus import SessionOptions, keys, open_session, security
+from swarm_bus.runtime import install_stop_signals
 
 DEFAULT_LISTEN = "tls/127.0.0.1:7447"
 
@@ -49,10 +50,7 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
     stop = threading.Event()
     denials = _Denials(denied_file) if credentials is not None else None
 
-    def on_signal(signum, frame) -> None:
-        stop.set()
-
-    old = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+    undo_signals = install_stop_signals(lambda _signum: stop.set(), (signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
     try:
         try:
             ctx = open_session(opts)
@@ -83,8 +81,7 @@ def run_router(listen: list[str], swarm_id: str = "", lease_ms: int | None = Non
             if denials is not None:
                 denials.save(final=True)
     finally:
-        for s, h in old.items():
-            signal.signal(s, h)
+        undo_signals()
     return 0
 
 

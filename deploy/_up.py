@@ -29,7 +29,7 @@ from pathlib import Path
 
 from swarm_bus import ClockMessage, Event, MonitorStatus, Scenario, dump_scenario, keys, open_bus
 from swarm_bus import security
-from swarm_bus.runtime import wait_until
+from swarm_bus.runtime import install_stop_signals, wait_until
 from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
 
 from . import _launch_plan, _run_end, _runs, _up_report
@@ -179,7 +179,7 @@ class Launcher:
         return ""
 
     # --- signals: Ctrl-C stops cleanly, a second one stops at once ---------
-    def _on_signal(self, signum, frame) -> None:
+    def _on_signal(self, signum: int) -> None:
         self.interrupted += 1
         self.stop_signal = self.stop_signal or signum
         if self.sup is not None:
@@ -271,7 +271,7 @@ class Launcher:
         scenario_file = out / "scenario.json"
         if not self._open_run_folder(scenario_file):
             return 1
-        old = {s: signal.signal(s, self._on_signal) for s in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)}
+        undo_signals = install_stop_signals(self._on_signal, (signal.SIGINT, signal.SIGTERM, signal.SIGHUP))
         sup = self.sup = Supervisor(out / "logs", on_exit=self._on_exit, live_timeout=self.start_timeout)
         if self.placed:
             sup.owns = lambda target: target not in self.placed  # the others' node answers for them
@@ -306,8 +306,7 @@ class Launcher:
         finally:
             sup.close()
             self._stop_fork_server()
-            for s, h in old.items():
-                signal.signal(s, h)
+            undo_signals()
         return self._finish(sup, code)
 
     def _sessions(self, sup: Supervisor):

@@ -12,6 +12,7 @@ from pathlib import Path
 import swarm_bus
 from swarm_bus import Bus
 from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
+from swarm_bus.runtime import install_stop_signals, stacks_on_signal
 
 from ._faults import FaultError
 from ._record import TraceLocked
@@ -40,9 +41,15 @@ def main(argv: list[str] | None = None) -> int:
         if not is_disk_full(e):
             raise
         return _stop_for_full_disk(None, Path(args.out), e)
+    stacks_on_signal()  # kill -USR1: where a hung process is
     stop = threading.Event()
-    for sig in (signal.SIGTERM, signal.SIGINT):
-        signal.signal(sig, lambda *_: stop.set())
+
+    def on_stop(signum: int) -> None:
+        log.info("monitor: %s: stopping", signal.Signals(signum).name)
+        stop.set()
+        service.wake()
+
+    install_stop_signals(on_stop)
     opts = swarm_bus.options_from_args(args)
     reason = "error"
     try:

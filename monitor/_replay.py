@@ -58,6 +58,70 @@ def credit_event(observer: RunObserver, msg: Event, key: str) -> None:
     observer.on_event(who, msg.name, msg.fields)
 
 
+def _feed_message(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    msg = message_from_record(rec)
+    if isinstance(msg, Truth):
+        observer.on_truth(msg, rec.get("wall"))
+        info["last_tick"] = max(info["last_tick"], msg.tick)
+    elif isinstance(msg, Activity):
+        observer.on_activity(msg, rec.get("wall"))
+    elif isinstance(msg, Event):
+        if msg.name in DERIVED_EVENTS and not rec.get("key"):
+            return  # the observer derives these again from the records above
+        credit_event(observer, msg, rec.get("key") or "")
+    elif isinstance(msg, ProcessReport):
+        observer.on_process_report(msg.to_fields())
+
+
+def _feed_clock(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    msg = message_from_record(rec) if clocks else None
+    if isinstance(msg, ClockMessage):
+        observer.on_clock(msg.tick, msg.phase, rec.get("wall"))
+
+
+def _feed_fault(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    entry = rec.get("fault", {})
+    if entry.get("result") not in ("ok", None):
+        return
+    observer.on_fault(entry)
+    info["faults"].append(entry)
+    info["applied_at"].setdefault(int(entry.get("tick", -1)), []).append(entry)
+
+
+def _feed_alive(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), rec.get("wall"))
+
+
+def _feed_gap(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    observer.on_gap(rec)
+
+
+def _feed_barrier(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    tick = int(rec.get("tick", -1))
+    if rec.get("repeat"):
+        info["repeats"] += 1
+    else:
+        info["barrier_ticks"].append(tick)
+    if clocks:
+        observer.on_clock(tick, "barrier", rec.get("wall"))
+    else:
+        observer.world_tick = max(observer.world_tick, tick)
+
+
+def _feed_open(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    info["open"] = info["open"] or rec
+
+
+def _feed_close(observer: RunObserver, rec: dict, info: dict, clocks: bool) -> None:
+    info["close"] = rec
+
+
+# One handler per record kind (the trace's "rec" field); a kind not here is nobody's input.
+_FEEDERS = {"truth": _feed_message, "activity": _feed_message, "event": _feed_message,
+            "process_report": _feed_message, "clock": _feed_clock, "fault": _feed_fault, "alive": _feed_alive,
+            "gap": _feed_gap, "barrier": _feed_barrier, "open": _feed_open, "close": _feed_close}
+
+
 def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict:
     """Feed recorded records to `observer` as the live monitor fed it; returns what the records
     say about the monitor itself (last wall and tick, barrier ticks, applied faults per tick,
@@ -66,50 +130,11 @@ def feed_records(observer: RunObserver, records, *, clocks: bool = True) -> dict
     info: dict = {"last_wall": None, "last_tick": -1, "barrier_ticks": [], "repeats": 0, "applied_at": {},
                   "faults": [], "open": None, "close": None}
     for rec in records:
-        kind = rec.get("rec")
         info["last_wall"] = rec.get("wall", info["last_wall"])
-        if kind in ("truth", "activity", "event", "process_report"):
-            msg = message_from_record(rec)
-            if isinstance(msg, Truth):
-                observer.on_truth(msg, rec.get("wall"))
-                info["last_tick"] = max(info["last_tick"], msg.tick)
-            elif isinstance(msg, Activity):
-                observer.on_activity(msg, rec.get("wall"))
-            elif isinstance(msg, Event):
-                if msg.name in DERIVED_EVENTS and not rec.get("key"):
-                    continue  # the observer derives these again from the records above
-                credit_event(observer, msg, rec.get("key") or "")
-            elif isinstance(msg, ProcessReport):
-                observer.on_process_report(msg.to_fields())
-        elif kind == "clock" and clocks:
-            msg = message_from_record(rec)
-            if isinstance(msg, ClockMessage):
-                observer.on_clock(msg.tick, msg.phase, rec.get("wall"))
-        elif kind == "fault":
-            entry = rec.get("fault", {})
-            if entry.get("result") != "ok" and entry.get("result") is not None:
-                continue
-            observer.on_fault(entry)
-            info["faults"].append(entry)
-            info["applied_at"].setdefault(int(entry.get("tick", -1)), []).append(entry)
-        elif kind == "alive":
-            observer.on_liveliness(rec.get("process", ""), bool(rec.get("alive")), rec.get("wall"))
-        elif kind == "gap":
-            observer.on_gap(rec)
-        elif kind == "barrier":
-            tick = int(rec.get("tick", -1))
-            if rec.get("repeat"):
-                info["repeats"] += 1
-            else:
-                info["barrier_ticks"].append(tick)
-            if clocks:
-                observer.on_clock(tick, "barrier", rec.get("wall"))
-            else:
-                observer.world_tick = max(observer.world_tick, tick)
-        elif kind == "open":
-            info["open"] = info["open"] or rec
-        elif kind == "close":
-            info["close"] = rec
+        kind = rec.get("rec")
+        feed = _FEEDERS.get(kind) if isinstance(kind, str) else None  # a torn record's kind may be anything
+        if feed is not None:
+            feed(observer, rec, info, clocks)
     return info
 
 

@@ -284,6 +284,13 @@ class MonitorService:
             self.queue.put(("barrier_answered", msg, key, self.wall()))
         return True
 
+    def wake(self) -> None:
+        """Wake the main loop (a stop signal's handler sets its Event, then calls this). Why: a
+        SimpleQueue.get(timeout) that a signal interrupts after its deadline waits for the next
+        put (CPython 3.11's _queuemodule.c takes the negative time left for "forever"), and an
+        idle run puts nothing: a monitor ignored SIGTERM so, 1 run in 20. handle() skips it."""
+        self.queue.put(("wake", None, "", 0.0))
+
     def handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
         """One item of the queue, on the main thread: by the class of its message (_HANDLERS)."""
         if kind == "barrier_answered":  # answered on Zenoh's thread: recorded here, in queue order

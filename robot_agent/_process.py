@@ -45,6 +45,7 @@ import time
 
 import swarm_bus
 from swarm_bus import Activity, ClockMessage, Command, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
+from swarm_bus.runtime import install_stop_signals, stacks_on_signal
 
 from ._brain import RobotBrain
 from ._shell import Shell, ShellWiring
@@ -119,12 +120,12 @@ def main(argv: list[str] | None = None) -> int:
     inbox: queue.SimpleQueue = queue.SimpleQueue()
     stopping = threading.Event()
 
-    def on_signal(signum, frame) -> None:
+    def on_signal(signum) -> None:
         stopping.set()
         inbox.put(("stop", None))
 
-    signal.signal(signal.SIGTERM, on_signal)
-    signal.signal(signal.SIGINT, on_signal)
+    stacks_on_signal()  # kill -USR1: where a hung process is
+    install_stop_signals(on_signal)
     name = keys.process_name("robot", args.id)
     # Incarnation k's seqs start above k << 32: above anything an earlier incarnation sent, so
     # teammates' highest-seen and the world's activity_seqs keep rising across a restart.

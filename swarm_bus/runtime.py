@@ -5,6 +5,10 @@
 - write_json_atomic: a JSON file replaced at once (swarm_bus.disk.write_atomic underneath).
 - wait_until: a predicate polled until true or a timeout, on an injectable clock (a
   ManualClock's timeout takes no wall time).
+- stop_signals / install_stop_signals: SIGTERM and SIGINT to a handler promptly, whichever thread
+  the kernel gave them to (a plain Python handler can wait for good: see stop_signals).
+- stacks_on_signal: every thread's Python stack to stderr on SIGUSR1, so a process that
+  hangs can say where (`kill -USR1 <pid>`; the launcher's logs keep stderr).
 - process_pool: spawned workers that die with their parent and run one BLAS thread each,
   or this process itself when workers <= 1.
 
@@ -15,9 +19,11 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import faulthandler
 import json
 import os
 import signal
+import threading
 import time
 from concurrent.futures import Executor, Future
 from pathlib import Path
@@ -48,6 +54,76 @@ def die_with_parent(parent: int | None = None) -> None:
         _prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
     if parent is not None and os.getppid() != parent:
         os._exit(1)
+
+
+STOP_SIGNALS = (signal.SIGTERM, signal.SIGINT)
+
+
+def _ignore(signum, frame) -> None:
+    pass  # installed only so that the C-level handler runs and writes to the wakeup fd
+
+
+def install_stop_signals(handler: Callable[[int], Any], signals: tuple[int, ...] = STOP_SIGNALS) -> Callable[[], None]:
+    """stop_signals without the block: returns what undoes it (a process's main may drop it)."""
+    wanted = set(signals)
+    read_fd, write_fd = os.pipe()
+    os.set_blocking(write_fd, False)  # set_wakeup_fd's demand: a signal handler must never block
+    old_fd = signal.set_wakeup_fd(write_fd, warn_on_full_buffer=False)
+    old = {s: signal.signal(s, _ignore) for s in signals}
+
+    def read() -> None:
+        while True:
+            try:
+                data = os.read(read_fd, 64)
+            except OSError:
+                return
+            if not data:
+                return
+            for signum in data:
+                if signum == 0:
+                    return  # undo()'s own byte (0 is no signal)
+                if signum in wanted:
+                    handler(signum)
+
+    reader = threading.Thread(target=read, name="stop-signals", daemon=True)
+    reader.start()
+
+    def undo() -> None:
+        for s, h in old.items():
+            signal.signal(s, h)
+        signal.set_wakeup_fd(old_fd)
+        try:
+            os.write(write_fd, b"\0")
+        except OSError:
+            pass
+        reader.join(1.0)
+        os.close(write_fd)
+        os.close(read_fd)
+
+    return undo
+
+
+@contextlib.contextmanager
+def stop_signals(handler: Callable[[int], Any], signals: tuple[int, ...] = STOP_SIGNALS) -> Iterator[None]:
+    """Call `handler(signum)` once per delivery of each of `signals`, on a thread of its own,
+    until the block ends (then the old handlers are back). Main thread only.
+
+    Why not signal.signal alone: CPython (3.11) runs a Python handler only once the main thread
+    sees its eval-breaker flag, and a signal the kernel hands to another thread (one of Zenoh's)
+    may never set that flag for the main thread: a monitor ignored a SIGTERM for 20 s so, in an
+    idle run. The C-level handler always writes the signal's number to the wakeup fd, whatever
+    thread it runs on; this reads it."""
+    undo = install_stop_signals(handler, signals)
+    try:
+        yield
+    finally:
+        undo()
+
+
+def stacks_on_signal(signum: int = signal.SIGUSR1) -> None:
+    """On `signum`, write every thread's stack to stderr and go on (faulthandler: it works even
+    while the main thread is stuck inside a C call, where a Python handler would never run)."""
+    faulthandler.register(signum, all_threads=True, chain=False)
 
 
 def write_json_atomic(path: str | Path, obj: Any, *, indent: int | None = 2, sort_keys: bool = True,

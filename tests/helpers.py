@@ -22,6 +22,19 @@ def free_port() -> int:
 
 
 
+def _signal_masks(pid: int) -> str:
+    """Each thread's pending, blocked and caught signals (Linux /proc): why a signal went unheard."""
+    lines = []
+    for task in sorted(Path(f"/proc/{pid}/task").glob("*")):
+        try:
+            fields = dict(line.split(":\t", 1) for line in (task / "status").read_text().splitlines() if ":\t" in line)
+        except OSError:
+            continue
+        lines.append(f"thread {task.name} {fields.get('Name', '').strip()}: " + " ".join(
+            f"{k}={fields.get(k, '').strip()}" for k in ("SigPnd", "ShdPnd", "SigBlk", "SigIgn", "SigCgt")))
+    return "\n".join(lines) + "\n"
+
+
 class Spawner:
     """Starts `python -m module args...` children in their own process groups."""
 
@@ -43,7 +56,22 @@ class Spawner:
         return p
 
     def log(self, p: subprocess.Popen) -> str:
-        return Path(p.log_path).read_text(errors="replace")  # type: ignore[attr-defined]
+        return Path(p.log_path).read_text(errors="replace") + getattr(p, "diagnosis", "")  # type: ignore[attr-defined]
+
+    def wait_or_stacks(self, p: subprocess.Popen, timeout: float) -> int | None:
+        """p's exit code within `timeout`; else None, after asking it (SIGUSR1, which our
+        processes answer with every thread's stack on stderr) where it is stuck, so the log
+        a failing test shows says where."""
+        try:
+            return p.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            p.diagnosis = _signal_masks(p.pid)  # type: ignore[attr-defined]  # log() adds it
+            try:
+                p.send_signal(signal.SIGUSR1)
+                p.wait(timeout=2)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                pass
+            return None
 
     def cleanup(self) -> None:
         for p in self.procs:

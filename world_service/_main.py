@@ -5,14 +5,13 @@ from __future__ import annotations
 import argparse
 import gc
 import logging
-import signal
 import sys
 from pathlib import Path
 
 import swarm_bus
 from swarm_bus import ScenarioError, keys
 from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
-from swarm_bus.runtime import write_json_atomic
+from swarm_bus.runtime import install_stop_signals, stacks_on_signal, write_json_atomic
 
 from ._service import ResumeRefused, WorldService
 from ._world import make_world
@@ -72,8 +71,8 @@ def main(argv: list[str] | None = None) -> int:
         service = WorldService(bus, scenario, world, out=args.out, resume=not args.no_resume,
                                checkpoint_every=args.checkpoint_every, checkpoint_sync=args.checkpoint_sync,
                                monitor_timeout=args.monitor_timeout)
-        signal.signal(signal.SIGTERM, service.request_stop)
-        signal.signal(signal.SIGINT, service.request_stop)
+        stacks_on_signal()  # kill -USR1: where a hung process is
+        install_stop_signals(service.request_stop)
         calm_gc()
         log.info("world: %s, %s, %d robots, %d ticks", scenario.name, scenario.mode, len(world.possible_agents), scenario.ticks)
         refused = disk_full = False

@@ -302,3 +302,48 @@ def test_runtime_is_a_public_module_of_swarm_bus():
     import swarm_bus
 
     assert swarm_bus.runtime is runtime and "runtime" in swarm_bus.__all__
+
+
+SIGNAL_CHILD = Path(__file__).resolve().parent / "stop_signal_child.py"
+
+
+def _signal_child(mode: str) -> str:
+    done = subprocess.run([sys.executable, str(SIGNAL_CHILD), mode], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip()
+
+
+def test_a_stop_signal_taken_by_another_thread_reaches_the_handler_at_once():
+    assert _signal_child("stop_signals") == f"True [{int(signal.SIGTERM)}]"
+
+
+def test_ablation_a_plain_python_handler_misses_that_signal():
+    # CPython runs it only when the main thread sees the flag, which the busy thread clears: not
+    # within the 3 s (it runs later, once the main thread checks again, so the list may hold it)
+    assert _signal_child("plain").startswith("False ")
+
+
+def test_stop_signals_as_a_block_puts_the_old_handler_and_wakeup_fd_back():
+    assert _signal_child("context") == f"True [{int(signal.SIGTERM)}] True -1"
+
+
+QUEUE_CHILD = Path(__file__).resolve().parent / "simplequeue_child.py"
+
+
+def _queue_child(*args: str) -> str:
+    done = subprocess.run([sys.executable, str(QUEUE_CHILD), *args], capture_output=True, text=True, timeout=30)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.strip()
+
+
+def test_a_simplequeue_get_a_signal_interrupted_past_its_timeout_waits_for_the_next_put():
+    # why MonitorService.wake exists (a stop handler puts, so the main loop's get returns)
+    out = _queue_child()
+    if out.startswith("Empty"):
+        pytest.skip(f"this Python's SimpleQueue.get keeps its timeout through a signal ({out})")
+    assert out == "still waiting"
+
+
+def test_a_put_wakes_that_get():
+    got, waited = _queue_child("put").split()
+    assert got == "item" and float(waited) >= 1.4, (got, waited)

@@ -214,8 +214,8 @@ def test_sigterm_still_writes_the_report(tmp_path, spawn, standins):
     for t in range(2):
         s.tick(t)
     wait_for_record(out, lambda r: r["rec"] == "truth" and r["m"]["tick"] == 1, "the truth of tick 1 recorded")
-    mon.send_signal(signal.SIGTERM)
-    assert mon.wait(timeout=20) == 0, spawn.log(mon)
+    os.kill(mon.pid, signal.SIGTERM)
+    assert spawn.wait_or_stacks(mon, 20) == 0, spawn.log(mon)
     rep = json.loads((out / "report.json").read_text())
     assert rep["end_reason"] == "signal" and rep["ticks"] == 2
     assert read_records(out / "trace.rec")[-1]["rec"] == "close"
