@@ -25,6 +25,7 @@ from __future__ import annotations
 import heapq
 import itertools
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any, Iterable
 
 import msgspec
@@ -299,3 +300,15 @@ def link_rules(f: dict, robot_ids: list[str]) -> list[dict]:
         others = [r for gj, h in enumerate(groups) if gj != gi for r in h]
         rules.append({"id": f"{base}-{gi}", "src": _procs(others), "dst": _procs(g), "block": True})
     return rules
+
+
+def launcher_topology(out: Path) -> str:
+    """The topology `swarm up` wrote to the run folder's run.json, read at each request (a
+    resumed run may have another); '' when no launcher wrote one (processes by hand, compose)."""
+    import json
+
+    try:
+        topology = json.loads((Path(out) / "run.json").read_text()).get("topology")
+    except (OSError, ValueError, AttributeError):
+        return ""
+    return topology if isinstance(topology, str) else ""

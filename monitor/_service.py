@@ -254,6 +254,7 @@ class MonitorService:
         """Robots and the world still alive whose final bus_stats has not arrived."""
         done = {p for p, incs in self.observer.process_stats.items() if any(c.get("final") for c in incs.values())}
         return sorted(n for n in self.alive if (n == "world" or n.startswith("robot/")) and n not in done)
+
     def answer_barrier_now(self, msg, key: str) -> bool:
         """Zenoh's thread: answer Clock(barrier) at once when no fault is due at its tick and
         nothing queued could make one due (a fault request); the main thread records it later,
@@ -285,10 +286,8 @@ class MonitorService:
         return True
 
     def wake(self) -> None:
-        """Wake the main loop (a stop signal's handler sets its Event, then calls this). Why: a
-        SimpleQueue.get(timeout) that a signal interrupts after its deadline waits for the next
-        put (CPython 3.11's _queuemodule.c takes the negative time left for "forever"), and an
-        idle run puts nothing: a monitor ignored SIGTERM so, 1 run in 20. handle() skips it."""
+        """Wake the main loop after a stop signal: CPython 3.11's SimpleQueue.get(timeout), which a
+        signal interrupts past its deadline, waits for the next put (1 idle run in 20 hung so)."""
         self.queue.put(("wake", None, "", 0.0))
 
     def handle(self, kind: str, msg: Any, key: str, wall: float) -> None:
@@ -381,12 +380,12 @@ class MonitorService:
     def _no_carrier(self, f: dict) -> str:
         """Why a run-time fault could not be carried out at all (a process fault whose
         supervisor, `swarm up`'s or its host's `swarm node`, is not on the bus), or ''."""
-        from ._faults import PROCESS_KINDS, SERVICE_KINDS, process_name
+        from ._faults import PROCESS_KINDS, SERVICE_KINDS, launcher_topology, process_name
 
         if f["kind"] not in PROCESS_KINDS and f["kind"] not in SERVICE_KINDS:
             return ""
         if f["kind"] == "router":
-            topology = self._launcher_topology()
+            topology = launcher_topology(self.out)
             if topology and topology != ROUTER_PROCESS_TOPOLOGY:
                 return (f"router: this run has no router process to kill and start again (topology: {topology}); "
                         f"router faults need `swarm up --router`, or a router fault in the scenario")
@@ -398,17 +397,6 @@ class MonitorService:
                     f"not alive to carry out a process fault")
         return (f"{f['kind']} {f['target']}: no supervisor is alive to carry out a process fault (process faults "
                 f"need the processes started by `swarm up` or a `swarm node`)")
-
-    def _launcher_topology(self) -> str:
-        """The topology `swarm up` wrote to this run folder's run.json, read at each request (a
-        resumed run may have another); '' when no launcher wrote one (processes by hand, compose)."""
-        import json
-
-        try:
-            topology = json.loads((self.out / "run.json").read_text()).get("topology")
-        except (OSError, ValueError, AttributeError):
-            return ""
-        return topology if isinstance(topology, str) else ""
 
     def record_refusals(self, force: bool = False) -> None:
         """The monitor's own refusals and forgeries seen, into the trace (as every process's are)."""
