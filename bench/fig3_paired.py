@@ -57,6 +57,10 @@ def committed_rechecked(committed: dict) -> tuple[int, int]:
     return total, same
 
 
+# beyond this many times the seeds run, "more seeds would decide" is no plan: the pair is level
+TIE_FACTOR = 10
+
+
 def verdict(d: dict) -> str:
     lo, hi = d["ci95"]
     if lo > 0:
@@ -66,8 +70,10 @@ def verdict(d: dict) -> str:
     half = (hi - lo) / 2
     # seeds at which an interval of this spread would just exclude 0, if the mean stayed where it is
     need = d["seeds"] * (half / abs(d["mean"])) ** 2 if d["mean"] else math.inf
-    return "undecided" + (f" (about {need:.0f} seeds would decide it if the mean held)" if need < 1e6 else
-                          " (mean 0: no number of seeds decides it)")
+    if need > TIE_FACTOR * d["seeds"]:
+        return (f"undecided: a tie (A-CMOMMT - Local {d['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}]; "
+                "no feasible number of seeds decides it)")
+    return f"undecided (about {need:.0f} seeds would decide it if the mean held)"
 
 
 def main(argv: list[str] | None = None) -> int:

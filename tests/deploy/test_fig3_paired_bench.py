@@ -46,3 +46,15 @@ def test_committed_seeds_the_code_no_longer_reproduces_are_refused(bench, monkey
     assert bench.committed_rechecked(committed) == (2, 1)
     assert bench.main(["--seeds", "31"]) == 2
     assert "1 of 2 re-made runs differ" in capsys.readouterr().err
+
+
+def test_verdict_calls_a_difference_no_feasible_number_of_seeds_decides_a_tie(bench):
+    # linear n/m = 1 on seeds 1-87: mean -0.0004, half-width 0.0105: about 58000 seeds "would decide" it
+    tie = bench.verdict({"mean": -0.0004, "ci95": [-0.011, 0.010], "seeds": 87})
+    assert tie == ("undecided: a tie (A-CMOMMT - Local -0.000 [-0.011, +0.010]; "
+                   "no feasible number of seeds decides it)")
+    assert bench.verdict({"mean": 0.0, "ci95": [-0.01, 0.01], "seeds": 87}).startswith("undecided: a tie (")
+    # (0.032 / 0.01)^2 = 10.24 x the seeds run: a tie; (0.03 / 0.01)^2 = 9 x: 450 seeds would decide
+    assert bench.verdict({"mean": 0.01, "ci95": [-0.022, 0.042], "seeds": 50}).startswith("undecided: a tie (")
+    assert bench.verdict({"mean": 0.01, "ci95": [-0.02, 0.04], "seeds": 50}) == \
+        "undecided (about 450 seeds would decide it if the mean held)"
