@@ -191,6 +191,9 @@ def fig3(folder: Path) -> list[Row]:
                     r.interval = f"A-CMOMMT - Local paired: {diff.mean:+.3f} [{diff.lo:+.3f}, {diff.hi:+.3f}], " \
                                  f"A-CMOMMT ahead on {ahead} seeds ({pf.path.name})"
                     r.why = "the paired difference's interval contains 0: more seeds would decide"
+                    if any(v.startswith("undecided: a tie") for v in d.values()):  # bench/fig3_paired.py's verdict
+                        r.why = ("a tie: the paired difference's interval contains 0 and no feasible number of "
+                                 f"seeds decides it ({pf.path.name})")
                 except Missing:
                     pass
                 r.verdict = all_of(list(parts.values()))

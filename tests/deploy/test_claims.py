@@ -101,3 +101,20 @@ def test_figure_3s_paired_verdict_comes_from_fig3_paired_md_where_it_has_more_se
     row("+0.010 [+0.004, +0.016]", "40 of 60")
     page = _claims.claims_markdown(folder)
     assert "- Figure 3's paired difference on more seeds ([fig3_paired.md](fig3_paired.md))" in page
+
+
+def test_figure_3s_paired_tie_is_not_called_decidable_by_more_seeds(tmp_path):
+    folder = _fig3_with(tmp_path, "0.760 [0.730, 0.790]", "0.750 [0.720, 0.780]")
+    table = ("\n| target motion | n/m | A-CMOMMT - Local | A-CMOMMT ahead | verdict |\n|---|---|---|---|---|\n"
+             "| random | 1 | -0.000 [-0.011, +0.010] | 43 of 87 | {} |\n")
+
+    def why(verdict):
+        (folder / "fig3_paired.md").write_text("Command: `bench`.\n\nSeeds: evaluation seeds 1-87.\n"
+                                               + table.format(verdict), encoding="utf-8")
+        row = next(r for r in _claims.fig3(folder) if "random targets, n/m = 1)" in r.claim)
+        assert row.verdict == "undecided"
+        return row.why
+
+    tie = why("undecided: a tie (A-CMOMMT - Local -0.000 [-0.011, +0.010]; no feasible number of seeds decides it)")
+    assert tie.startswith("a tie:") and "more seeds would decide" not in tie
+    assert why("undecided (about 200 seeds would decide it if the mean held)").endswith("more seeds would decide")
