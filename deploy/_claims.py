@@ -52,6 +52,7 @@ class Row:
     interval: str = "-"
     verdict: str = UNDECIDED
     why: str = ""
+    seeds: str = ""  # where a row's evidence has seeds of its own (else its figure's "Seeds:" line)
 
 
 # --- reading the figure files -------------------------------------------------------------
@@ -190,6 +191,8 @@ def fig3(folder: Path) -> list[Row]:
                     parts["Local (unweighted force vectors)"] = HOLDS if diff.lo > 0 else FAILS if diff.hi < 0 else UNDECIDED
                     r.interval = f"A-CMOMMT - Local paired: {diff.mean:+.3f} [{diff.lo:+.3f}, {diff.hi:+.3f}], " \
                                  f"A-CMOMMT ahead on {ahead} seeds ({pf.path.name})"
+                    if pf is not f:
+                        r.seeds = f"{_seeds_short(f)} (the four); {_seeds_short(pf)} (the pair)"
                     r.why = "the paired difference's interval contains 0: more seeds would decide"
                     if any(v.startswith("undecided: a tie") for v in d.values()):  # bench/fig3_paired.py's verdict
                         r.why = ("a tie: the paired difference's interval contains 0 and no feasible number of "
@@ -453,7 +456,7 @@ def claims_markdown(folder: Path) -> str:
            "|---|---|---|---|---|---|---|"]
     for r in rows:
         verdict = r.verdict + ((f": {r.why}" if r.verdict == UNDECIDED else f" ({r.why})") if r.why else "")
-        seeds = _seeds_short(figs[r.figure]) if figs[r.figure].text is not None else "-"
+        seeds = r.seeds or (_seeds_short(figs[r.figure]) if figs[r.figure].text is not None else "-")
         out.append(f"| {r.figure} | {r.claim} | {r.paper} | {r.ours} | {r.interval} | {seeds} | {verdict} |")
     out += ["", "## Commands and seeds behind each figure's rows", ""]
     for n, fig in figs.items():

@@ -101,6 +101,9 @@ def test_figure_3s_paired_verdict_comes_from_fig3_paired_md_where_it_has_more_se
     row("+0.010 [+0.004, +0.016]", "40 of 60")
     page = _claims.claims_markdown(folder)
     assert "- Figure 3's paired difference on more seeds ([fig3_paired.md](fig3_paired.md))" in page
+    # the row's seeds column names the pair's seeds beside the four controllers'
+    (line,) = [x for x in page.splitlines() if "random targets, n/m = 1)" in x]
+    assert "| evaluation 1-30 (the four); evaluation 1-60 (the pair) |" in line, line
 
 
 def test_figure_3s_paired_tie_is_not_called_decidable_by_more_seeds(tmp_path):
