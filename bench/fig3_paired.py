@@ -126,28 +126,19 @@ def _span(a: int, b: int) -> str:
     return f"{a}" if a == b else f"{a}-{b}"
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--seeds", type=int, default=100, metavar="K", help="evaluation seeds 1-K, 31 to 100")
-    ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--rerun", action="store_true",
-                    help="re-make seeds 31-K instead of taking those of the committed fig3_paired.json")
-    a = ap.parse_args(argv)
-    if not 31 <= a.seeds <= F.MAX_EVALUATION_SEEDS:
-        print(f"fig3_paired: --seeds {a.seeds}: must be 31 to {F.MAX_EVALUATION_SEEDS}", file=sys.stderr)
-        return 2
-    committed = json.loads(COMMITTED.read_text())
-    if committed["seeds"] != F.EVALUATION_SEEDS:
-        print(f"fig3_paired: {COMMITTED} holds seeds {committed['seeds'][:3]}..., not 1-30", file=sys.stderr)
-        return 2
+class Refused(Exception):
+    """A check failed: the message says which; nothing is written."""
+
+
+def checked_sources(a, committed: dict, progress) -> dict:
+    """Re-make the check runs and say where each seed comes from: {"total", "same" (re-made runs
+    of seeds 1-30 and how many gave the committed score), "took" (seeds 1-took from the committed
+    files), "taken" (the pair's seeds 31-took), "check" (the fig3_paired.json sample)}."""
     total, same = committed_rechecked(committed)
     if total and same != total:
-        print(f"fig3_paired: {total - same} of {total} re-made runs differ from {COMMITTED}: "
-              "the code moved, regenerate Figure 3 first", file=sys.stderr)
-        return 2
-    t0 = time.monotonic()
+        raise Refused(f"{total - same} of {total} re-made runs differ from {COMMITTED}: "
+                      "the code moved, regenerate Figure 3 first")
     n30 = len(F.EVALUATION_SEEDS)
-    progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
     took, taken = (n30, {}) if a.rerun else committed_pair(a.seeds)
     sample = [x for x in CHECK_SEEDS if x <= took] if taken else []
     progress(f"check: the pair's seeds 1-3 re-made against {COMMITTED.name}"
@@ -159,10 +150,8 @@ def main(argv: list[str] | None = None) -> int:
               for (motion, n, c), xs in remade.items() for seed, x in zip(FIRST_CHECK_SEEDS, xs)
               if abs(x - committed["per_seed"][motion][str(n)][c][seed - 1]) >= 1e-6]
     if differ:
-        print(f"fig3_paired: {len(differ)} of {first_runs} re-made runs of seeds 1-3 differ from {COMMITTED}, "
-              f"{_first(differ[0])}: the code moved, regenerate Figure 3 first", file=sys.stderr)
-        return 2
-    total, same = total + first_runs, same + first_runs
+        raise Refused(f"{len(differ)} of {first_runs} re-made runs of seeds 1-3 differ from {COMMITTED}, "
+                      f"{_first(differ[0])}: the code moved, regenerate Figure 3 first")
     check = {"seeds": sample, "runs": 0, "identical": 0}
     if sample:
         k = len(FIRST_CHECK_SEEDS)
@@ -170,19 +159,22 @@ def main(argv: list[str] | None = None) -> int:
                   for i, (seed, x) in enumerate(zip(sample, xs[k:])) if abs(x - taken[key][i]) >= 1e-6]
         runs = len(sample) * len(remade)
         if differ:
-            print(f"fig3_paired: {len(differ)} of {runs} re-made runs of seeds {_span(sample[0], sample[-1])} "
-                  f"differ from {COMMITTED_PAIRED}, {_first(differ[0])}; its seeds 31-{took} may not be joined: "
-                  "run with --rerun to re-make them", file=sys.stderr)
-            return 2
+            raise Refused(f"{len(differ)} of {runs} re-made runs of seeds {_span(sample[0], sample[-1])} "
+                          f"differ from {COMMITTED_PAIRED}, {_first(differ[0])}; its seeds 31-{took} may not be "
+                          "joined: run with --rerun to re-make them")
         check = {"seeds": sample, "runs": runs, "identical": runs}
-    further = list(range(took + 1, a.seeds + 1))
-    more = pair_scores(further, a.workers, progress) if further else {}
+    return {"total": total + first_runs, "same": same + first_runs, "took": took, "taken": taken, "check": check}
+
+
+def tabulate(a, committed: dict, src: dict, more: dict, further: list[int]) -> tuple[dict, list[str]]:
+    """fig3_paired.json's content and the markdown table's rows, setting by setting."""
+    n30, took, taken = len(F.EVALUATION_SEEDS), src["took"], src["taken"]
     rows, out = [], {"seeds": list(range(1, a.seeds + 1)), "score": "cmommt.observed_fraction",
-                     "rechecked": {"runs": total, "identical": same},
+                     "rechecked": {"runs": src["total"], "identical": src["same"]},
                      "sources": {"1-30": COMMITTED.name}, "settings": []}
     if took > n30:
         out["sources"][f"31-{took}"] = f"{COMMITTED_PAIRED.name} (seeds 1-{took} of it as committed)"
-        out["rechecked_paired"] = check
+        out["rechecked_paired"] = src["check"]
     if further:
         out["sources"][_span(further[0], further[-1])] = "run"
     for motion in F.FIG3_MOTIONS:
@@ -207,9 +199,13 @@ def main(argv: list[str] | None = None) -> int:
                         f"{dnew['mean']:+.3f} [{dnew['ci95'][0]:+.3f}, {dnew['ci95'][1]:+.3f}] | "
                         f"{d['mean']:+.3f} [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}] | {d['wins']} of {d['seeds']} | "
                         f"{setting['verdict'] if n / F.FIG3_ROBOTS > 0.5 else '(n/m <= 1/2: no claim)'} |")
-    RESULTS.mkdir(parents=True, exist_ok=True)
-    (RESULTS / "fig3_paired.json").write_text(json.dumps(out, indent=1) + "\n")
-    checked = f"{same} of {total} runs of seeds 1-30 re-made in this tree give the committed score exactly"
+    return out, rows
+
+
+def markdown(a, src: dict, further: list[int], rows: list[str]) -> list[str]:
+    """fig3_paired.md's lines: what was run, where each seed comes from, the table."""
+    n30, took, check = len(F.EVALUATION_SEEDS), src["took"], src["check"]
+    checked = f"{src['same']} of {src['total']} runs of seeds 1-30 re-made in this tree give the committed score exactly"
     if took > n30:
         where = (f"seeds 31-{took} are those of the committed docs/figures/fig3_paired.json of seeds 1-{took} "
                  f"(made by this script on earlier code; {check['identical']} of {check['runs']} runs of its seeds "
@@ -222,19 +218,48 @@ def main(argv: list[str] | None = None) -> int:
     else:
         where = f"seeds 31-{a.seeds} run here for the pair only"
         seeds_line = f"1-30 committed, 31-{a.seeds} run for A-CMOMMT and Local only"
-    md = [f"# Figure 3: A-CMOMMT - Local, paired, on evaluation seeds 1-{a.seeds}", "",
-          f"Made by bench/fig3_paired.py. Observed fraction (the seed's A / n), m = {F.FIG3_ROBOTS} robots, 1000 ticks, "
-          "deploy/scenarios/cmommt-paper.toml, controllers with their defaults: Figure 3's runs. Seeds 1-30 are "
-          f"the committed docs/figures/fig3.json ({checked}); {where}. "
-          "Intervals: 95 %, Student t over the paired differences; `A-CMOMMT - Local` is the paired "
-          f"difference on all seeds 1-{a.seeds}. A verdict calls it a tie where excluding 0 at that mean would "
-          f"take more than {TIE_FACTOR} times the seeds run.", "",
-          f"Command: `nice -n 10 .venv/bin/python bench/fig3_paired.py --seeds {a.seeds} --workers 1`.", "",
-          f"Seeds: evaluation seeds 1-{a.seeds} ({seeds_line}).", "",
-          f"| target motion | n/m | A-CMOMMT (1-{a.seeds}) | Local (1-{a.seeds}) | paired, seeds 1-30 | "
-          f"paired, seeds 31-{a.seeds} | A-CMOMMT - Local | A-CMOMMT ahead | "
-          "the seed's \"A-CMOMMT best for n/m > 1/2\", against Local |",
-          "|---|---|---|---|---|---|---|---|---|", *rows, ""]
+    return [f"# Figure 3: A-CMOMMT - Local, paired, on evaluation seeds 1-{a.seeds}", "",
+            f"Made by bench/fig3_paired.py. Observed fraction (the seed's A / n), m = {F.FIG3_ROBOTS} robots, 1000 ticks, "
+            "deploy/scenarios/cmommt-paper.toml, controllers with their defaults: Figure 3's runs. Seeds 1-30 are "
+            f"the committed docs/figures/fig3.json ({checked}); {where}. "
+            "Intervals: 95 %, Student t over the paired differences; `A-CMOMMT - Local` is the paired "
+            f"difference on all seeds 1-{a.seeds}. A verdict calls it a tie where excluding 0 at that mean would "
+            f"take more than {TIE_FACTOR} times the seeds run.", "",
+            f"Command: `nice -n 10 .venv/bin/python bench/fig3_paired.py --seeds {a.seeds} --workers 1`.", "",
+            f"Seeds: evaluation seeds 1-{a.seeds} ({seeds_line}).", "",
+            f"| target motion | n/m | A-CMOMMT (1-{a.seeds}) | Local (1-{a.seeds}) | paired, seeds 1-30 | "
+            f"paired, seeds 31-{a.seeds} | A-CMOMMT - Local | A-CMOMMT ahead | "
+            "the seed's \"A-CMOMMT best for n/m > 1/2\", against Local |",
+            "|---|---|---|---|---|---|---|---|---|", *rows, ""]
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--seeds", type=int, default=100, metavar="K", help="evaluation seeds 1-K, 31 to 100")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--rerun", action="store_true",
+                    help="re-make seeds 31-K instead of taking those of the committed fig3_paired.json")
+    a = ap.parse_args(argv)
+    if not 31 <= a.seeds <= F.MAX_EVALUATION_SEEDS:
+        print(f"fig3_paired: --seeds {a.seeds}: must be 31 to {F.MAX_EVALUATION_SEEDS}", file=sys.stderr)
+        return 2
+    committed = json.loads(COMMITTED.read_text())
+    if committed["seeds"] != F.EVALUATION_SEEDS:
+        print(f"fig3_paired: {COMMITTED} holds seeds {committed['seeds'][:3]}..., not 1-30", file=sys.stderr)
+        return 2
+    t0 = time.monotonic()
+    progress = lambda m: print(m, file=sys.stderr, flush=True)  # noqa: E731
+    try:
+        src = checked_sources(a, committed, progress)
+    except Refused as e:
+        print(f"fig3_paired: {e}", file=sys.stderr)
+        return 2
+    further = list(range(src["took"] + 1, a.seeds + 1))
+    more = pair_scores(further, a.workers, progress) if further else {}
+    out, rows = tabulate(a, committed, src, more, further)
+    md = markdown(a, src, further, rows)
+    RESULTS.mkdir(parents=True, exist_ok=True)
+    (RESULTS / "fig3_paired.json").write_text(json.dumps(out, indent=1) + "\n")
     (RESULTS / "fig3_paired.md").write_text("\n".join(md) + "\n")
     print("\n".join(md))
     progress(f"fig3_paired: {time.monotonic() - t0:.0f} s")
