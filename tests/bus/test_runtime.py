@@ -272,7 +272,9 @@ def test_pool_workers_are_killed_when_their_parent_is_sigkilled(tmp_path):
         from swarm_bus.runtime import process_pool
 
         def hold(_):
-            print(os.getpid(), flush=True)
+            # one write: print's two (the pid, the newline) interleave between the two workers
+            # where stdout is unbuffered (PYTHONUNBUFFERED=1): two pids on one line, then an empty one
+            os.write(1, f"{{os.getpid()}}\\n".encode())
             time.sleep(600)
 
         if __name__ == "__main__":
