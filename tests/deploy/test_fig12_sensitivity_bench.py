@@ -79,3 +79,17 @@ def test_quick_run_writes_md_json_png_on_tuning_seeds_only(bench, monkeypatch, t
     assert "bench/fig12_sensitivity.py --quick --workers 1" in md
     assert sum(line.startswith("- ") and "the rise with states" in line for line in md.splitlines()) == 5
     assert (out / "fig12_sensitivity.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_verdicts_pair_training_seeds_from_three_else_need_disjoint_intervals(bench):
+    three = bench.Plan((256, 2048), (1000,), (1000, 1001, 1002), 2, 1000, 60000, 1)
+    small = [0.50, 0.52, 0.40, 0.42, 0.60, 0.62]
+    assert bench.verdict(three, small, [v + 0.01 for v in small])[0] == "holds"  # paired: every seed 0.01 up
+    assert bench.verdict(three, small, [v - 0.01 for v in small])[0] == "does not hold"
+    two = bench.Plan((256, 2048), (1000,), (1000, 1001), 3, 1000, 60000, 1)
+    assert bench.verdict(two, small, [v + 0.01 for v in small])[0] == "undecided"  # the intervals overlap
+    assert bench.verdict(two, small, [v + 0.5 for v in small])[0] == "holds"
+    assert bench.verdict(two, small, [v - 0.5 for v in small])[0] == "does not hold"
+    assert bench.compare("does not hold", "holds").startswith("reverses")
+    assert bench.compare("undecided", "holds") == "becomes undecided here (holds in the literal setting)"
+    assert bench.compare("undecided", "undecided") == "stays undecided, as in the literal setting"
