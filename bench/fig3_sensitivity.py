@@ -80,8 +80,9 @@ def plot(path: Path, rows: list[dict], seeds: list[int], ticks: int) -> None:
         ax.axhline(0, color="grey", linewidth=0.8)
         ax.axvline(per_disc(10, 5000), color="grey", linestyle=":", linewidth=0.8, label="Figure 3, n/m = 1")
         ax.set_xscale("log")
-        where = sorted({round(r["targets_per_disc"], 3) for r in rows})
-        ax.set_xticks(where, [f"{t:.2g}" for t in where])
+        # one tick per nominal density: 0.40 and 0.41 (n/m = 1 and 2) printed over each other
+        where = sorted({round(r["targets_per_disc"], 1) for r in rows})
+        ax.set_xticks(where, [f"{t:g}" for t in where])
         ax.minorticks_off()
         ax.set_xlabel("targets per sensing disc: n (1000 / arena radius)^2")
         ax.set_title(f"{motion} targets")
