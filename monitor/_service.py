@@ -287,7 +287,7 @@ class MonitorService:
 
     def wake(self) -> None:
         """Wake the main loop after a stop signal: CPython 3.11's SimpleQueue.get(timeout), which a
-        signal interrupts past its deadline, waits for the next put (1 idle run in 20 hung so)."""
+        signal interrupts past its deadline, waits for the next put, and an idle run puts none."""
         self.queue.put(("wake", None, "", 0.0))
 
     def handle(self, kind: str, msg: Any, key: str, wall: float) -> None:

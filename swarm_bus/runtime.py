@@ -110,8 +110,8 @@ def stop_signals(handler: Callable[[int], Any], signals: tuple[int, ...] = STOP_
 
     Why not signal.signal alone: CPython (3.11) runs a Python handler only once the main thread
     sees its eval-breaker flag, and a signal the kernel hands to another thread (one of Zenoh's)
-    may never set that flag for the main thread: a monitor ignored a SIGTERM for 20 s so, in an
-    idle run. The C-level handler always writes the signal's number to the wakeup fd, whatever
+    may never set that flag for the main thread, so the handler waits for good in an idle
+    process. The C-level handler always writes the signal's number to the wakeup fd, whatever
     thread it runs on; this reads it."""
     undo = install_stop_signals(handler, signals)
     try:
