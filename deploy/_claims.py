@@ -348,6 +348,15 @@ def fig12(folder: Path) -> list[Row]:
     return rows
 
 
+def _fig14_paired(f: "Figure", order: list[str]) -> list[tuple[Est, str]]:
+    """fig14.md's paired difference and wins for each adjacent pair of ``order``; [] when any is missing."""
+    try:
+        rows = [f.find("difference", pair=f"{x} - {y}") for x, y in zip(order, order[1:])]
+        return [(est(row["difference"]), row["first ahead"]) for row in rows]
+    except (Missing, KeyError):
+        return []
+
+
 def fig14(folder: Path) -> list[Row]:
     f = Figure(folder, 14)
     rows = []
@@ -358,8 +367,15 @@ def fig14(folder: Path) -> list[Row]:
         parts = [above(e[x], e[y]) for x, y in zip(order, order[1:])]
         r.ours = " ; ".join(f"{a} {e[a].mean:.3f}" for a in order)
         r.interval = "; ".join(f"{x} - {y}: {_margin(e[x], e[y])}" for x, y in zip(order, order[1:]))
+        r.why = _UNDECIDED_ORDER
+        paired = _fig14_paired(f, order)
+        if paired:  # the paired differences, where the figure has them, decide each pair
+            parts = [HOLDS if d.lo > 0 else FAILS if d.hi < 0 else UNDECIDED for d, _ in paired]
+            r.interval = "paired: " + "; ".join(f"{x} - {y}: {d.mean:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}], first ahead "
+                                                f"on {ahead}" for (x, y), (d, ahead) in zip(zip(order, order[1:]), paired))
+            r.why = "a paired difference's interval contains 0: more seeds would decide"
         r.verdict = all_of(parts)
-        r.why = _UNDECIDED_ORDER if r.verdict == UNDECIDED else ""
+        r.why = r.why if r.verdict == UNDECIDED else ""
     except Missing as err:
         r.why = str(err)
     rows.append(r)

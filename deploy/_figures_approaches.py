@@ -75,6 +75,7 @@ def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     from ._sweep import summarize
 
     res = {e["controller"]: e.get("cmommt.observed_fraction") for e in summarize(grid, table)}
+    _write_fig14_per_seed(out / "fig14.json", seeds, res)
     _plot_fig14(out / "fig14.png", res, quick, len(seeds), ticks)
     lines = ["# Figure 14: " + TITLES[14], ""] + _header(14, quick, seeds)
     lines += [
@@ -97,7 +98,42 @@ def make_fig14(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     if not_avail:
         lines += ["Not available in this tree: " + "; ".join(not_avail) + ".", ""]
     lines += ["Where we match the seed and where not:", ""] + _fig14_notes(res)
+    lines += _fig14_paired(res)
     (out / "fig14.md").write_text("\n".join(lines) + "\n")
+
+
+# the seed's order of its four, pair by pair, and its "Random lowest" against lazy Q
+FIG14_PAIRS = [("a-cmommt", "vqql-6attr-2048"), ("vqql-6attr-2048", "vqql-2attr-16"), ("vqql-2attr-16", "lazyq"),
+               ("lazyq", "random")]
+
+
+def _fig14_paired(res: dict) -> list[str]:
+    """First minus second seed by seed (every approach runs on the same seeds and starts): what decides
+    an order where the two intervals overlap (deploy/_claims.py reads this table)."""
+    from ._stats import paired_difference
+
+    rows = []
+    for first, second in FIG14_PAIRS:
+        a, b = res.get(first), res.get(second)
+        if not a or not b or len(a["per_seed"]) != len(b["per_seed"]) or len(a["per_seed"]) < 3:
+            continue
+        d = paired_difference(list(a["per_seed"]), list(b["per_seed"]))
+        rows.append(f"| {first} - {second} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}] "
+                    f"| {d['wins']} of {d['seeds']} |")
+    if not rows:
+        return []
+    return ["", "Paired seed by seed (mean difference, its 95 % interval, seeds on which the first is ahead):", "",
+            "| pair | difference | first ahead |", "|---|---|---|", *rows]
+
+
+def _write_fig14_per_seed(path: Path, seeds: list[int], res: dict) -> None:
+    """Every run's observed fraction by approach, in seed order (any other paired difference can be
+    formed from the committed files)."""
+    import json
+
+    data = {"seeds": list(seeds), "score": "cmommt.observed_fraction",
+            "per_seed": {k: [round(x, 6) for x in v["per_seed"]] for k, v in sorted(res.items()) if v}}
+    path.write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
 
 
 def _training_seeds(approaches: list[Approach]) -> str:

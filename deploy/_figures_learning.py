@@ -435,7 +435,7 @@ FIG12_PAPER = {64: "about 40%", 256: "about 50%", 1024: "about 60%", 2048: "abou
 
 
 FIG12_TRAINING_SEEDS = tuple(range(1000, 1005))  # five training runs per size: their spread is in the interval
-FIG12_LENGTHS = (1000,)  # trials; longer lengths are snapshots of the same runs (FIG12_LENGTHS = (1000, 3000, 10000))
+FIG12_LENGTHS = (1000, 3000, 10000)  # trials; the longer lengths are snapshots of the same training runs
 
 
 def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Progress | None = None) -> None:
@@ -480,8 +480,26 @@ def make_fig12(out: Path, *, quick: bool = False, workers: int = 1, progress: Pr
     cell_means = {c: [float(np.mean(v[i * per:(i + 1) * per])) for i in range(len(train_seeds))] for c, v in runs.items()}
     exp1 = scores[len(cells) * block:]
     unv = {c: float(np.mean([unvisited[(c[0], t, c[1])] for t in train_seeds])) for c in cells}
-    _write_fig12(out, quick, levels=levels, lengths=lengths, cell_means=cell_means, unv=unv, exp1=exp1,
-                 train_seeds=train_seeds, seeds=seeds, per=per, ticks=ticks)
+    data = dict(levels=list(levels), lengths=list(lengths), exp1=exp1, train_seeds=list(train_seeds),
+                seeds=list(seeds), per=per, ticks=ticks,
+                cell_means={f"{n}/{L}": v for (n, L), v in cell_means.items()},
+                unvisited={f"{n}/{L}": v for (n, L), v in unv.items()})
+    # what the writer reads, so fig12.md and fig12.png can be redrawn without training again
+    (out / "fig12.json").write_text(json.dumps(data, indent=1, sort_keys=True) + "\n")
+    _write_fig12(out, quick, **fig12_inputs(data))
+
+
+def fig12_inputs(data: dict) -> dict:
+    """_write_fig12's keyword arguments from fig12.json's content."""
+    def cell(key: str) -> tuple[int, int]:
+        n, L = key.split("/")
+        return int(n), int(L)
+
+    return dict(levels=tuple(data["levels"]), lengths=tuple(data["lengths"]), exp1=list(data["exp1"]),
+                cell_means={cell(k): list(v) for k, v in data["cell_means"].items()},
+                unv={cell(k): float(v) for k, v in data["unvisited"].items()},
+                train_seeds=tuple(data["train_seeds"]), seeds=list(data["seeds"]), per=int(data["per"]),
+                ticks=int(data["ticks"]))
 
 
 def _write_fig12(out: Path, quick: bool, *, levels, lengths, cell_means: dict, unv: dict, exp1: list,

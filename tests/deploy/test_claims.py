@@ -121,3 +121,23 @@ def test_figure_3s_paired_tie_is_not_called_decidable_by_more_seeds(tmp_path):
     tie = why("undecided: a tie (A-CMOMMT - Local -0.000 [-0.011, +0.010]; no feasible number of seeds decides it)")
     assert tie.startswith("a tie:") and "more seeds would decide" not in tie
     assert why("undecided (about 200 seeds would decide it if the mean held)").endswith("more seeds would decide")
+
+
+def test_figure_14s_paired_differences_decide_the_order_its_intervals_leave_open(tmp_path):
+    text = (FIGS / "fig14.md").read_text(encoding="utf-8").split("Paired seed by seed")[0]
+    pairs = [("a-cmommt", "vqql-6attr-2048"), ("vqql-6attr-2048", "vqql-2attr-16"), ("vqql-2attr-16", "lazyq")]
+
+    def row(middle_cell):
+        cells = ["+0.200 [+0.180, +0.220]", middle_cell, "+0.300 [+0.280, +0.320]"]
+        table = "".join(f"| {x} - {y} | {c} | 90 of 100 |\n" for (x, y), c in zip(pairs, cells))
+        (tmp_path / "fig14.md").write_text(text + "\nPaired seed by seed:\n\n| pair | difference | first ahead |\n"
+                                           "|---|---|---|\n" + table, encoding="utf-8")
+        return next(r for r in _claims.fig14(tmp_path) if r.claim.startswith("order"))
+
+    assert row("+0.010 [+0.004, +0.016]").verdict == "holds"
+    r = row("-0.020 [-0.030, -0.010]")
+    assert r.verdict == "does not hold" and "vqql-6attr-2048 - vqql-2attr-16: -0.020 [-0.030, -0.010]" in r.interval
+    r = row("-0.020 [-0.040, +0.010]")
+    assert r.verdict == "undecided" and "paired difference's interval contains 0" in r.why
+    (tmp_path / "fig14.md").write_text(text, encoding="utf-8")  # no paired table: the intervals decide
+    assert next(r for r in _claims.fig14(tmp_path) if r.claim.startswith("order")).interval.startswith("a-cmommt - ")

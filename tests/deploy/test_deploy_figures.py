@@ -59,6 +59,7 @@ def test_an_approach_that_does_not_exist_is_a_not_available_row(monkeypatch, tmp
 
     monkeypatch.setattr(fig14, "FIG14_APPROACHES", [
         fig14.Approach("random", "random", note="the seed: lowest"),
+        fig14.Approach("lazyq", "lazyq"),
         fig14.Approach("no-such", "no-such-controller", paper="12 %"),
     ])
     out = tmp_path / "out"
@@ -71,6 +72,11 @@ def test_an_approach_that_does_not_exist_is_a_not_available_row(monkeypatch, tmp
     assert "not available" in row and "12 %" in row
     assert next(x for x in md.splitlines() if x.startswith("| random "))[len("| random | `random` | "):][0].isdigit()
     assert "| approach | controller | ours | paper |" in md
+    per_seed = json.loads((tmp_path / "fig14.json").read_text())
+    assert per_seed["seeds"] == [1, 2, 3] and sorted(per_seed["per_seed"]) == ["lazyq", "random"]
+    assert len(per_seed["per_seed"]["random"]) == 3
+    paired = next(x for x in md.splitlines() if x.startswith("| lazyq - random | "))  # the pair both approaches ran
+    assert paired.endswith(" of 3 |")
 
 
 @pytest.mark.slow
