@@ -12,6 +12,13 @@ bench/results/fig3_sensitivity.md, .json and .png.
         [--radii 2500,3500,5000,7000] [--targets 10,20] [--ticks 1000]
 
 Seeds: tuning seeds 1000 to 1000+K-1 (K at most 100); no evaluation seed is used.
+
+``--evaluate RADIUS`` then scores the radius chosen on those tuning seeds (the named scenario
+deploy/scenarios/cmommt-dense.toml is radius 2500) on evaluation seeds 1-K (``--eval-seeds``,
+default 100), beside the literal radius 5000 on the same seeds (Figure 3's own runs, read from
+docs/figures/fig3_paired.json); writes bench/results/fig3_sensitivity_eval.md, .json and .png.
+
+    nice -n 5 .venv/bin/python bench/fig3_sensitivity.py --evaluate 2500 [--eval-seeds 100] [--workers 2]
 """
 
 from __future__ import annotations
@@ -28,6 +35,8 @@ from deploy import _figures as F  # noqa: E402
 from deploy._stats import paired_difference  # noqa: E402
 
 RESULTS = REPO / "bench" / "results"
+LITERAL = REPO / "docs" / "figures" / "fig3_paired.json"  # Figure 3's A-CMOMMT and Local on seeds 1-100
+LITERAL_RADIUS = 5000
 SENSING = 1000.0  # cmommt-paper's sensing range: the radius of the disc "targets per disc" counts in
 
 
@@ -56,9 +65,105 @@ def run(radii: list[int], targets: list[int], seeds: list[int], ticks: int, work
                 a, b = val[(motion, n, float(r), "a-cmommt")], val[(motion, n, float(r), "local")]
                 d = paired_difference(list(a), list(b))
                 out.append({"target_motion": motion, "targets": n, "n_over_m": n / F.FIG3_ROBOTS, "arena_radius": r,
-                            "targets_per_disc": per_disc(n, r), "paired": d,
-                            "verdict": "holds" if d["ci95"][0] > 0 else "reversed" if d["ci95"][1] < 0 else "undecided"})
+                            "targets_per_disc": per_disc(n, r), "paired": d, "verdict": verdict_of(d)})
     return out
+
+
+def verdict_of(d: dict) -> str:
+    return "holds" if d["ci95"][0] > 0 else "reversed" if d["ci95"][1] < 0 else "undecided"
+
+
+def literal_pairs(path: Path, seeds: list[int], targets: list[int]) -> dict:
+    """(motion, n) -> (A-CMOMMT, Local) per-seed scores of Figure 3 itself on ``seeds``."""
+    data = json.loads(path.read_text())
+    where = [data["seeds"].index(s) for s in seeds]  # ValueError: the file lacks a seed
+    out = {}
+    for row in data["settings"]:
+        if row["targets"] in targets:
+            ps = row["per_seed"]
+            out[(row["target_motion"], row["targets"])] = ([ps["a-cmommt"][i] for i in where],
+                                                           [ps["local"][i] for i in where])
+    return out
+
+
+def evaluate(radius: int, targets: list[int], seeds: list[int], ticks: int, workers: int,
+             literal: dict) -> list[dict]:
+    """The chosen radius on evaluation seeds, each setting beside the literal radius on the same seeds."""
+    rows = []
+    for r in run([radius], targets, seeds, ticks, workers):
+        a, b = literal[(r["target_motion"], r["targets"])]
+        d = paired_difference(list(a), list(b))
+        rows.append({**r, "literal": {"arena_radius": LITERAL_RADIUS, "targets_per_disc":
+                                      per_disc(r["targets"], LITERAL_RADIUS), "paired": d, "verdict": verdict_of(d)}})
+    return rows
+
+
+def evaluation_markdown(rows: list[dict], radius: int, seeds: list[int], cmd: str) -> list[str]:
+    md = [f"# Figure 3 on evaluation seeds: the named scenario cmommt-dense (radius {radius}) beside the literal one",
+          "", f"Command: `{cmd}`.", "",
+          f"Seeds: evaluation seeds {seeds[0]}-{seeds[-1]}. Radius {radius} was chosen beforehand on tuning seeds "
+          "1000-1019 (fig3_sensitivity.md: the largest radius at which A-CMOMMT - Local holds in all four "
+          "settings with n/m > 1/2); the literal radius 5000 is Figure 3's own runs on the same seeds "
+          "(docs/figures/fig3_paired.json). Everything else as fig3_sensitivity.md; paired seed by seed, 95 % "
+          "Student-t interval.", "",
+          "| target motion | n/m | literal (radius 5000, 0.4 n/m targets per disc): A-CMOMMT - Local | verdict "
+          f"| cmommt-dense (radius {radius}): A-CMOMMT - Local | A-CMOMMT ahead | verdict |",
+          "|---|---|---|---|---|---|---|"]
+    for r in rows:
+        d, lit = r["paired"], r["literal"]["paired"]
+        md.append(f"| {r['target_motion']} | {r['n_over_m']:g} | {lit['mean']:+.3f} [{lit['ci95'][0]:+.3f}, "
+                  f"{lit['ci95'][1]:+.3f}] | {r['literal']['verdict']} | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, "
+                  f"{d['ci95'][1]:+.3f}] | {d['wins']} of {d['seeds']} | {r['verdict']} |")
+    return md
+
+
+def plot_evaluation(path: Path, rows: list[dict], radius: int, seeds: list[int]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4))
+    names = [f"{r['target_motion']}, n/m = {r['n_over_m']:g}" for r in rows]
+    for k, (label, key) in enumerate(((f"literal (radius {LITERAL_RADIUS})", "literal"),
+                                      (f"cmommt-dense (radius {radius})", None))):
+        ds = [r[key]["paired"] if key else r["paired"] for r in rows]
+        x = [i + (k - 0.5) * 0.35 for i in range(len(rows))]
+        ax.errorbar(x, [d["mean"] for d in ds], yerr=[[d["mean"] - d["ci95"][0] for d in ds],
+                                                      [d["ci95"][1] - d["mean"] for d in ds]],
+                    fmt="o", capsize=3, label=label)
+    ax.axhline(0, color="grey", linewidth=0.8)
+    ax.set_xticks(range(len(rows)), names)
+    ax.set_ylabel("A-CMOMMT - Local, paired (95 % interval)")
+    ax.set_title(f"Figure 3 on evaluation seeds {seeds[0]}-{seeds[-1]}: literal and dense arena", fontsize=10)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main_evaluate(a: argparse.Namespace, targets: list[int], cmd: str) -> int:
+    if not 3 <= a.eval_seeds <= 100:
+        print(f"fig3_sensitivity: --eval-seeds {a.eval_seeds}: must be 3 to 100 (evaluation seeds 1-100)",
+              file=sys.stderr)
+        return 2
+    seeds = list(range(1, a.eval_seeds + 1))
+    try:
+        literal = literal_pairs(Path(a.literal), seeds, targets)
+    except (OSError, ValueError, KeyError) as e:
+        print(f"fig3_sensitivity: --literal {a.literal}: cannot read the literal runs of seeds "
+              f"{seeds[0]}-{seeds[-1]} ({type(e).__name__}: {e})", file=sys.stderr)
+        return 2
+    rows = evaluate(a.evaluate, targets, seeds, a.ticks, a.workers, literal)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "fig3_sensitivity_eval.json").write_text(json.dumps(
+        {"seeds": seeds, "ticks": a.ticks, "radius": a.evaluate, "rows": rows}, indent=1) + "\n")
+    plot_evaluation(out / "fig3_sensitivity_eval.png", rows, a.evaluate, seeds)
+    md = evaluation_markdown(rows, a.evaluate, seeds, cmd)
+    (out / "fig3_sensitivity_eval.md").write_text("\n".join(md + ["", "![plot](fig3_sensitivity_eval.png)"]) + "\n")
+    print("\n".join(md))
+    return 0
 
 
 def plot(path: Path, rows: list[dict], seeds: list[int], ticks: int) -> None:
@@ -103,6 +208,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--targets", default="10,20")
     ap.add_argument("--ticks", type=int, default=1000)
     ap.add_argument("--out", default=str(RESULTS))
+    ap.add_argument("--evaluate", type=int, default=0, metavar="RADIUS",
+                    help="score this radius (chosen on tuning seeds) on evaluation seeds beside the literal 5000")
+    ap.add_argument("--eval-seeds", type=int, default=100, metavar="K", help="with --evaluate: seeds 1..K")
+    ap.add_argument("--literal", default=str(LITERAL), help="with --evaluate: Figure 3's per-seed runs")
     a = ap.parse_args(argv)
     try:
         radii, targets = ints(a.radii), ints(a.targets)
@@ -113,9 +222,12 @@ def main(argv: list[str] | None = None) -> int:
     if not 3 <= a.seeds <= 100:
         print(f"fig3_sensitivity: --seeds {a.seeds}: must be 3 to 100 (tuning seeds 1000-1099)", file=sys.stderr)
         return 2
-    if not radii or not targets or min(radii) <= 0 or min(targets) <= 0 or a.ticks < 1:
+    if not radii or not targets or min(radii) <= 0 or min(targets) <= 0 or a.ticks < 1 or a.evaluate < 0:
         print("fig3_sensitivity: radii, targets and ticks must be positive", file=sys.stderr)
         return 2
+    cmd = " ".join(["nice -n 5 .venv/bin/python bench/fig3_sensitivity.py", *(argv if argv is not None else sys.argv[1:])])
+    if a.evaluate:
+        return main_evaluate(a, targets, cmd)
     seeds = list(range(1000, 1000 + a.seeds))
     rows = run(radii, targets, seeds, a.ticks, a.workers)
     out = Path(a.out)
@@ -123,7 +235,6 @@ def main(argv: list[str] | None = None) -> int:
     (out / "fig3_sensitivity.json").write_text(json.dumps({"seeds": seeds, "ticks": a.ticks, "rows": rows},
                                                           indent=1) + "\n")
     plot(out / "fig3_sensitivity.png", rows, seeds, a.ticks)
-    cmd = " ".join(["nice -n 5 .venv/bin/python bench/fig3_sensitivity.py", *(argv if argv is not None else sys.argv[1:])])
     md = ["# Figure 3: A-CMOMMT - Local against targets per sensing disc", "",
           f"Command: `{cmd}`.", "",
           f"Seeds: tuning seeds {seeds[0]}-{seeds[-1]} (no evaluation seed). m = {F.FIG3_ROBOTS} robots, "

@@ -76,3 +76,12 @@ def test_overrides_and_demo():
     d = _scenarios.demo_scenario()
     assert d.name == "demo" and len(d.robots) == 10 and d.ticks == 1000 and d.mode == "lockstep"
     assert [(f["at"], f["kind"], f["target"]) for f in d.faults] == [(300, "kill", "r3"), (600, "restart", "r3")]
+
+
+def test_cmommt_dense_is_cmommt_paper_in_the_arena_chosen_on_tuning_seeds():
+    dense, paper = _scenarios.resolve("cmommt-dense").raw, _scenarios.resolve("cmommt-paper").raw
+    assert dense["world"]["arena_radius"] == 2500.0  # bench/results/fig3_sensitivity.md's choice
+    # the scenario bench/fig3_sensitivity.py --evaluate scores (cmommt-paper with one override)
+    paper = dict(paper, name="cmommt-dense", description=dense["description"],
+                 world=dict(paper["world"], arena_radius=2500.0))
+    assert dense == paper
