@@ -319,22 +319,48 @@ def fig10(folder: Path) -> list[Row]:
     return rows
 
 
+def _fig12_rises(f: "Figure") -> list[Row]:
+    """One "rises with states" row per trial count of fig12.md's trials table, decided by its 2048 - 64
+    paired over the training runs; [] when the file has no such table."""
+    try:
+        table = f.table("2048 - 64")
+    except Missing:
+        return []
+    rows = []
+    for t in table:
+        r = Row(12, f"VQQL experiment 2 rises with the number of states (64 -> 2048), after {t['trials']} trials",
+                "about 40 % -> 65 % (the seed gives no trial count)")
+        try:
+            e = [est(t[f"{n} states"]) for n in (64, 256, 1024, 2048)]
+            d = est(t["2048 - 64"])
+            r.ours = " -> ".join(f"{v.mean:.3f}" for v in e)
+            r.interval = f"2048 - 64 paired over the training runs: {t['2048 - 64']}"
+            r.verdict = HOLDS if d.lo > 0 else FAILS if d.hi < 0 else UNDECIDED
+            r.why = ("the paired difference's interval contains 0: more training runs per size would decide"
+                     if r.verdict == UNDECIDED else "")
+        except (Missing, KeyError) as err:
+            r.why = str(err)
+        rows.append(r)
+    return rows
+
+
 def fig12(folder: Path) -> list[Row]:
     f = Figure(folder, 12)
     col = "ours: mean (95% interval)"
     paper = {"64": 0.40, "256": 0.50, "1024": 0.60, "2048": 0.65}
-    rows = []
-    r = Row(12, "VQQL experiment 2 rises with the number of states (64 -> 2048)", "about 40 % -> 65 %")
-    try:
-        e = {s: est(f.find(states=s)[col]) for s in paper}
-        r.ours = " -> ".join(f"{v.mean:.3f}" for v in e.values())
-        r.interval = "2048 - 64: " + _margin(e["2048"], e["64"])
-        r.verdict = above(e["2048"], e["64"])
-        r.why = ("the intervals are over per-training-run means (fig12.md's seeds): more training runs per "
-                 "size would decide") if r.verdict == UNDECIDED else ""
-    except Missing as err:
-        r.why = str(err)
-    rows.append(r)
+    rows = _fig12_rises(f)
+    if not rows:  # a fig12.md of one trial count: the intervals of its one table
+        r = Row(12, "VQQL experiment 2 rises with the number of states (64 -> 2048)", "about 40 % -> 65 %")
+        try:
+            e = {s: est(f.find(states=s)[col]) for s in paper}
+            r.ours = " -> ".join(f"{v.mean:.3f}" for v in e.values())
+            r.interval = "2048 - 64: " + _margin(e["2048"], e["64"])
+            r.verdict = above(e["2048"], e["64"])
+            r.why = ("the intervals are over per-training-run means (fig12.md's seeds): more training runs per "
+                     "size would decide") if r.verdict == UNDECIDED else ""
+        except Missing as err:
+            r.why = str(err)
+        rows.append(r)
     r = Row(12, "VQQL experiment 2's values per size", ", ".join(f"{s}: {v:.0%}" for s, v in paper.items()))
     try:
         e = {s: est(f.find(states=s)[col]) for s in paper}

@@ -26,7 +26,7 @@ import numpy as np
 
 from swarm_bus.runtime import process_pool
 
-from ._figures_text import fig5_match, fig8_body
+from ._figures_text import fig5_match, fig8_body, fig12_body
 from ._stats import interval
 
 REPO = Path(__file__).resolve().parent.parent
@@ -504,68 +504,36 @@ def fig12_inputs(data: dict) -> dict:
 
 def _write_fig12(out: Path, quick: bool, *, levels, lengths, cell_means: dict, unv: dict, exp1: list,
                  train_seeds, seeds: list[int], per: int, ticks: int) -> None:
-    """fig12.md: a row per codebook size (its training-seed means and their interval), and the longer runs."""
-    L0 = lengths[0]
-    table = {n: cell_means[(n, L0)] for n in levels}
-    _plot_fig12(out / "fig12.png", table, exp1, levels, quick)
-    rows = ["| states | ours: mean (95% interval) | training-seed means | unvisited states (mean) | paper |",
-            "|---|---|---|---|---|"]
-    for n in levels:
-        rows.append(f"| {n} | {fmt(table[n])} | {', '.join(f'{v:.3f}' for v in table[n])} | {unv[(n, L0)]:.0f}/{n} "
-                    f"| {FIG12_PAPER[n]} |")
-    rows.append(f"| experiment 1, 16 states (shipped) | {fmt(exp1)} | - | - | about 59-60% |")
-    if len(lengths) > 1:
-        rows += ["", "Longer learning, the same training runs:", "",
-                 "| trials | " + " | ".join(f"{n} states" for n in levels) + " |", "|---|" + "---|" * len(levels)]
-        rows += [f"| {L} | " + " | ".join(f"{fmt(cell_means[(n, L)])}, unvisited {unv[(n, L)]:.0f}" for n in levels) + " |"
-                 for L in lengths]
-    top = max(levels, key=lambda n: interval(table[n])[0])
-    gain = interval(table[top])[0] - interval(exp1)[0]
-    means = [interval(table[n])[0] for n in levels]
-    rising = all(b >= a - 0.01 for a, b in zip(means, means[1:]))
-    vs = ", ".join(f"{n}: {m:.3f} vs {FIG12_PAPER[n].split()[1]}" for n, m in zip(levels, means))
-    body = [
-        "VQQL experiment 2: state = (x, y) of the nearest target, the furthest target and the nearest robot in "
-        "view (6 attributes, masks when missing), ten robots learning one shared Q table, reward of eq. 4 at the "
-        f"trial's end (targets in view minus 1 if a robot is in view), {L0} trials of 100 ticks, alpha 0.05, "
-        "gamma 0.6, epsilon 0.1, the semi-Markov update. Unvisited states act randomly (docs/controllers.md). "
-        f"Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml.", "",
-        f"Seeds: every size trained on **tuning seeds {train_seeds[0]}-{train_seeds[-1]}** (one codebook and Q "
-        f"table each); training seed {train_seeds[0]}+i scored on **evaluation seeds {per}i+1 to {per}i+{per}**, so "
-        f"the {len(train_seeds)} training runs cover evaluation seeds {seeds[0]}-{seeds[-1]}. Intervals: 95%, "
-        f"Student t over the {len(train_seeds)} training-seed means, so they hold the spread between training runs "
-        "as well as the evaluation noise.", "", *rows, "",
-        f"Ours beside the seed's: {vs}. "
-        + ("Performance rises with the codebook size, as in the seed. " if rising else
-           "Unlike the seed, performance does not rise steadily with the codebook size. ")
-        + f"Our best codebook ({top} states) is {gain:+.3f} against experiment 1's 16 states (the seed: +0.05 "
-        "at 2048).",
-        "Why not closer: the seed gives no robot or target speeds, no motion model and no exploration schedule; "
-        f"our larger codebooks leave many states unvisited in {L0} trials (the table), and an unvisited state "
-        "acts at random.",
-    ]
+    """fig12.md (deploy/_figures_text.fig12_body) and its plot, from the per-training-run means."""
+    _plot_fig12(out / "fig12.png", cell_means, exp1, levels, lengths, quick)
+    body = fig12_body(levels=levels, lengths=lengths, cell_means=cell_means, unv=unv, exp1=exp1,
+                      train_seeds=train_seeds, seeds=seeds, per=per, ticks=ticks, paper=FIG12_PAPER)
     _write_md(out, 12, "VQQL experiment 2, 64-2048 states", quick, body)
 
 
-def _plot_fig12(path: Path, table: dict, exp1: list, levels, quick: bool) -> None:
+def _plot_fig12(path: Path, cell_means: dict, exp1: list, levels, lengths, quick: bool) -> None:
     plt = _plt()
-    fig, ax = plt.subplots(figsize=(6.4, 4.2))
-    m = [interval(table[n]) for n in levels]
+    fig, ax = plt.subplots(figsize=(7.2, 4.4))
     x = np.arange(len(levels))
-    ax.bar(x - 0.2, [v[0] for v in m], 0.4, yerr=[[v[0] - v[1] for v in m], [v[2] - v[0] for v in m]], capsize=3,
-           label="ours (interval over the training runs' means)")
-    ax.bar(x + 0.2, [float(FIG12_PAPER[n].split()[1].rstrip("%")) / 100 for n in levels], 0.4, alpha=0.5,
-           label="paper (read from the text)")
+    width = 0.8 / (len(lengths) + 1)
+    for k, L in enumerate(lengths):
+        m = [interval(cell_means[(n, L)]) for n in levels]
+        ax.bar(x + (k - len(lengths) / 2) * width, [v[0] for v in m], width,
+               yerr=[[v[0] - v[1] for v in m], [v[2] - v[0] for v in m]], capsize=2, label=f"ours, {L} trials")
+    ax.bar(x + (len(lengths) / 2) * width, [float(FIG12_PAPER[n].split()[1].rstrip("%")) / 100 for n in levels],
+           width, color="tab:red", alpha=0.5, label="paper (read from the text)")
     ax.axhline(interval(exp1)[0], color="k", linestyle="--", label="ours: experiment 1, 16 states")
     ax.set_xticks(x, [str(n) for n in levels])
     ax.set_xlabel("codebook size (states)")
     ax.set_ylabel("mean fraction of targets observed")
     ax.set_ylim(0, 1)
-    ax.set_title("Figure 12: VQQL experiment 2" + (" (quick)" if quick else ""))
-    ax.legend(fontsize=7)
+    ax.set_title("Figure 12: VQQL experiment 2, 95 % intervals over the training runs' means"
+                 + (" (quick)" if quick else ""), fontsize=10)
+    ax.legend(fontsize=7, ncol=2, loc="upper left")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
 
 def _is_default_exp2(path: Path) -> bool:
     """True when ``path`` holds experiment 2 trained with every default on seed 1000 (it can stand in)."""

@@ -3,6 +3,13 @@ so a test can call it with plain values."""
 
 from __future__ import annotations
 
+from ._stats import interval, paired_difference
+
+
+def _cell(values) -> str:
+    m, lo, hi = interval(values)
+    return f"{m:.3f} ({lo:.3f}-{hi:.3f})"
+
 
 def fig5_match(lazy: dict[int, float], ref: dict[str, float]) -> str:
     """Figure 5's "where we match" from the means: lazy Q per memory size, and the three fixed policies.
@@ -60,4 +67,54 @@ def fig8_body(curve: list[tuple[int, float, float, float, float]], samples: int)
         "falls steadily with size. Test distortion follows training distortion, the test/training ratio "
         f"growing from {min(ratios):.2f} to {max(ratios):.1f} as the cells shrink towards the sampling noise "
         "of one training set.",
+    ]
+
+
+def fig12_body(*, levels, lengths, cell_means: dict, unv: dict, exp1: list, train_seeds, seeds: list[int], per: int,
+               ticks: int, paper: dict) -> list[str]:
+    """The .md of Figure 12: a row per size after the first trial count (its training-run means and their
+    interval), then every trial count with 2048 - 64 paired over the training runs (deploy/_claims.py reads both)."""
+    L0, small, big = lengths[0], levels[0], levels[-1]
+    rows = ["| states | ours: mean (95% interval) | training-seed means | unvisited states (mean) | paper |",
+            "|---|---|---|---|---|"]
+    for n in levels:
+        rows.append(f"| {n} | {_cell(cell_means[(n, L0)])} | {', '.join(f'{v:.3f}' for v in cell_means[(n, L0)])} "
+                    f"| {unv[(n, L0)]:.0f}/{n} | {paper[n]} |")
+    rows.append(f"| experiment 1, 16 states (shipped) | {_cell(exp1)} | - | - | about 59-60% |")
+    rows += ["", f"Every trial count (the longer ones are later snapshots of the same training runs); {big} - {small} "
+             f"is paired over the {len(train_seeds)} training runs (run i of both sizes is scored on the same "
+             "evaluation seeds):", "",
+             "| trials | " + " | ".join(f"{n} states" for n in levels) + f" | {big} - {small} | unvisited ({big}) |",
+             "|---|" + "---|" * (len(levels) + 2)]
+    for L in lengths:
+        d = paired_difference(list(cell_means[(big, L)]), list(cell_means[(small, L)]))
+        rows.append(f"| {L} | " + " | ".join(_cell(cell_means[(n, L)]) for n in levels)
+                    + f" | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}], {big} ahead in {d['wins']} "
+                    f"of {d['seeds']} runs | {unv[(big, L)]:.0f}/{big} |")
+    means = {n: interval(cell_means[(n, L0)])[0] for n in levels}
+    top = max(levels, key=means.get)
+    rising = all(means[b] >= means[a] - 0.01 for a, b in zip(levels, levels[1:]))
+    longest = {n: interval(cell_means[(n, lengths[-1])])[0] for n in levels}
+    vs = ", ".join(f"{n}: {means[n]:.3f} vs {paper[n].split()[1]}" for n in levels)
+    return [
+        "VQQL experiment 2: state = (x, y) of the nearest target, the furthest target and the nearest robot in "
+        "view (6 attributes, masks when missing), ten robots learning one shared Q table, reward of eq. 4 at the "
+        f"trial's end (targets in view minus 1 if a robot is in view), trials of 100 ticks ({', '.join(map(str, lengths))}"
+        " of them), alpha 0.05, gamma 0.6, epsilon 0.1, the semi-Markov update. Unvisited states act randomly "
+        f"(docs/controllers.md). Tested with 10 robots, {ticks} ticks, deploy/scenarios/cmommt-paper.toml. The seed "
+        "does not say how many trials its experiment 2 ran; the first table is after "
+        f"{L0}, experiment 1's longest.", "",
+        f"Seeds: every size trained on **tuning seeds {train_seeds[0]}-{train_seeds[-1]}** (one codebook and Q "
+        f"table each); training seed {train_seeds[0]}+i scored on **evaluation seeds {per}i+1 to {per}i+{per}**, so "
+        f"the {len(train_seeds)} training runs cover evaluation seeds {seeds[0]}-{seeds[-1]}. Intervals: 95%, "
+        f"Student t over the {len(train_seeds)} training-seed means, so they hold the spread between training runs "
+        "as well as the evaluation noise.", "", *rows, "",
+        f"Ours beside the seed's after {L0} trials: {vs}. "
+        + ("Performance rises with the codebook size, as in the seed. " if rising else
+           "Unlike the seed, performance does not rise steadily with the codebook size. ")
+        + f"Our best codebook ({top} states) is {means[top] - interval(exp1)[0]:+.3f} against experiment 1's 16 "
+        f"states (the seed: +0.05 at 2048). After {lengths[-1]} trials: "
+        + ", ".join(f"{n}: {v:.3f}" for n, v in longest.items()) + ".",
+        "Why not closer: the seed gives no robot or target speeds, no motion model and no exploration schedule; "
+        "our larger codebooks leave many states unvisited (the tables), and an unvisited state acts at random.",
     ]

@@ -151,12 +151,14 @@ def test_fig12_trains_five_seeds_per_size_and_its_interval_is_over_their_means(t
     exp1 = [j for j in calls if j.policy.endswith("vqql-2attr-16.npz")]
     assert sorted(j.seed for j in exp1) == list(F.EVAL_SEEDS)
     jobs = [j for j in calls if j not in exp1]
+    assert F.FIG12_LENGTHS == (1000, 3000, 10000)
     for n in F.FIG12_LEVELS:
-        mine = [j for j in jobs if f"-{n}-" in j.policy]
-        runs = {j.policy for j in mine}
-        assert len(runs) == 5  # tuning seeds 1000-1004
-        assert sorted(j.seed for j in mine) == list(F.EVAL_SEEDS)  # 6 evaluation seeds each, 1-30 together
-        assert all(len({j.seed for j in mine if j.policy == p}) == 6 for p in runs)
+        for L in F.FIG12_LENGTHS:  # each trial count a snapshot of the same five runs, on the same seeds
+            mine = [j for j in jobs if j.policy.endswith(f"-{n}-{L}.npz")]
+            runs = {j.policy for j in mine}
+            assert len(runs) == 5  # tuning seeds 1000-1004
+            assert sorted(j.seed for j in mine) == list(F.EVAL_SEEDS)  # 6 evaluation seeds each, 1-30 together
+            assert all(len({j.seed for j in mine if j.policy == p}) == 6 for p in runs)
     md = (tmp_path / "fig12.md").read_text()
     assert (tmp_path / "fig12.png").stat().st_size > 0  # the plot beside the table
     assert "tuning seeds 1000-1004" in md and "over the 5 training-seed means" in md
@@ -165,3 +167,23 @@ def test_fig12_trains_five_seeds_per_size_and_its_interval_is_over_their_means(t
     means = [float(np.mean(scores[6 * i:6 * i + 6])) for i in range(5)]
     row = next(x for x in md.splitlines() if x.startswith("| 64 |"))
     assert row.startswith(f"| 64 | {F.fmt(means)} | " + ", ".join(f"{v:.3f}" for v in means))
+
+
+def test_fig12_is_redrawn_from_its_json_and_each_trial_count_gets_a_paired_claim(tmp_path, monkeypatch):
+    from deploy import _claims
+
+    _fake_runs(monkeypatch)
+    monkeypatch.setattr(F, "_is_default_exp2", lambda path: False)
+    F.make_fig12(tmp_path, quick=False)
+    made = (tmp_path / "fig12.md").read_text()
+    data = json.loads((tmp_path / "fig12.json").read_text())
+    (tmp_path / "fig12.md").unlink()
+    F._write_fig12(tmp_path, False, **F.fig12_inputs(data))  # no training: what the writer read, kept
+    assert (tmp_path / "fig12.md").read_text() == made
+    # 2048 states' runs were scored after 64's, so the fake scores rise: each count's paired row holds
+    rows = [r for r in _claims.fig12(tmp_path) if "rises with the number of states" in r.claim]
+    assert [r.claim.rsplit("after ", 1)[1] for r in rows] == ["1000 trials", "3000 trials", "10000 trials"]
+    assert all(r.verdict == "holds" and "2048 - 64 paired over the training runs: +" in r.interval for r in rows)
+    data["cell_means"]["2048/3000"] = [v - 0.5 for v in data["cell_means"]["2048/3000"]]
+    F._write_fig12(tmp_path, False, **F.fig12_inputs(data))
+    assert [r.verdict for r in _claims.fig12(tmp_path) if "rises" in r.claim] == ["holds", "does not hold", "holds"]
