@@ -32,7 +32,7 @@ REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
 from deploy import _figures as F  # noqa: E402
-from deploy._stats import interval, paired_difference  # noqa: E402
+from deploy._stats import TIE_FACTOR, interval, paired_difference, seeds_to_decide  # noqa: E402
 
 RESULTS = REPO / "docs" / "figures"
 COMMITTED = REPO / "docs" / "figures" / "fig3.json"
@@ -64,8 +64,6 @@ def committed_rechecked(committed: dict) -> tuple[int, int]:
     return total, same
 
 
-# beyond this many times the seeds run, "more seeds would decide" is no plan: the pair is level
-TIE_FACTOR = 10
 
 
 def verdict(d: dict) -> str:
@@ -74,9 +72,7 @@ def verdict(d: dict) -> str:
         return "holds"
     if hi < 0:
         return "does not hold (Local ahead)"
-    half = (hi - lo) / 2
-    # seeds at which an interval of this spread would just exclude 0, if the mean stayed where it is
-    need = d["seeds"] * (half / abs(d["mean"])) ** 2 if d["mean"] else math.inf
+    need = seeds_to_decide(d["mean"], lo, hi, d["seeds"])
     if need > TIE_FACTOR * d["seeds"]:
         return (f"undecided: a tie (A-CMOMMT - Local {d['mean']:+.3f} [{lo:+.3f}, {hi:+.3f}]; "
                 "no feasible number of seeds decides it)")

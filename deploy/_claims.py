@@ -383,6 +383,29 @@ def _fig14_paired(f: "Figure", order: list[str]) -> list[tuple[Est, str]]:
         return []
 
 
+FIG14_PAPER = {"a-cmommt": 0.71, "lazyq": 0.50, "vqql-2attr-16": 0.59, "vqql-6attr-2048": 0.64}  # section 2.4's text
+
+
+def _fig14_undecided(order: list[str], paired: list[tuple[Est, str]]) -> str:
+    """What would decide the pairs whose paired interval contains 0, or that it is a tie (deploy/_stats)."""
+    from ._stats import TIE_FACTOR, seeds_to_decide
+
+    says = []
+    for (x, y), (d, ahead) in zip(zip(order, order[1:]), paired):
+        if d.lo > 0 or d.hi < 0:
+            continue
+        seeds = int(ahead.split(" of ")[1])
+        need = seeds_to_decide(d.mean, d.lo, d.hi, seeds)
+        said = (f"{x} - {y} is a tie: its paired interval contains 0, and excluding 0 at that mean would take "
+                f"about {need:.0f} seeds" if need > TIE_FACTOR * seeds else
+                f"{x} - {y}'s paired interval contains 0: about {need:.0f} seeds would decide it")
+        gap = FIG14_PAPER[x] - FIG14_PAPER[y]
+        if not d.lo <= gap <= d.hi:
+            said += f" (the seed's own gap, {gap:+.2f}, lies outside that interval)"
+        says.append(said)
+    return "; ".join(says)
+
+
 def fig14(folder: Path) -> list[Row]:
     f = Figure(folder, 14)
     rows = []
@@ -399,13 +422,13 @@ def fig14(folder: Path) -> list[Row]:
             parts = [HOLDS if d.lo > 0 else FAILS if d.hi < 0 else UNDECIDED for d, _ in paired]
             r.interval = "paired: " + "; ".join(f"{x} - {y}: {d.mean:+.3f} [{d.lo:+.3f}, {d.hi:+.3f}], first ahead "
                                                 f"on {ahead}" for (x, y), (d, ahead) in zip(zip(order, order[1:]), paired))
-            r.why = "a paired difference's interval contains 0: more seeds would decide"
+            r.why = _fig14_undecided(order, paired)
         r.verdict = all_of(parts)
         r.why = r.why if r.verdict == UNDECIDED else ""
     except Missing as err:
         r.why = str(err)
     rows.append(r)
-    for a, paper in (("a-cmommt", 0.71), ("lazyq", 0.50), ("vqql-2attr-16", 0.59), ("vqql-6attr-2048", 0.64)):
+    for a, paper in FIG14_PAPER.items():
         r = Row(14, f"{a}'s value", f"{paper:.0%}")
         try:
             e = est(f.find(approach=a)["ours"])

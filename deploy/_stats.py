@@ -75,6 +75,16 @@ def paired_difference(values: list[float], base: list[float]) -> dict:
     return {"mean": m, "ci95": ci, "wins": sum(x > 0 for x in d), "seeds": len(d)}
 
 
+# beyond this many times the seeds run, "more seeds would decide" is no plan: the pair is level
+TIE_FACTOR = 10
+
+
+def seeds_to_decide(mean: float, low: float, high: float, seeds: int) -> float:
+    """Seeds at which an interval of this spread would just exclude 0, if the mean stayed where it is
+    (the half-width shrinks as one over the root of the seeds)."""
+    return seeds * ((high - low) / 2 / abs(mean)) ** 2 if mean else math.inf
+
+
 MIN_FOR_INTERVAL = 3  # with 2 values t is 12.7: the interval says nothing worth printing
 
 

@@ -137,7 +137,13 @@ def test_figure_14s_paired_differences_decide_the_order_its_intervals_leave_open
     assert row("+0.010 [+0.004, +0.016]").verdict == "holds"
     r = row("-0.020 [-0.030, -0.010]")
     assert r.verdict == "does not hold" and "vqql-6attr-2048 - vqql-2attr-16: -0.020 [-0.030, -0.010]" in r.interval
-    r = row("-0.020 [-0.040, +0.010]")
-    assert r.verdict == "undecided" and "paired difference's interval contains 0" in r.why
+    r = row("-0.020 [-0.040, +0.010]")  # 100 x (0.025 / 0.020)^2: 156 seeds
+    assert r.verdict == "undecided" and r.why == ("vqql-6attr-2048 - vqql-2attr-16's paired interval contains 0: "
+                                                  "about 156 seeds would decide it (the seed's own gap, +0.05, "
+                                                  "lies outside that interval)")
+    r = row("-0.003 [-0.019, +0.013]")  # Figure 14 on seeds 1-100: some 2800 seeds, far past 10 times 100
+    assert r.verdict == "undecided" and r.why.startswith("vqql-6attr-2048 - vqql-2attr-16 is a tie") and "2844" in r.why
+    assert r.why.endswith("(the seed's own gap, +0.05, lies outside that interval)")  # 64 % - 59 %
+    assert "own gap" not in row("+0.020 [-0.010, +0.060]").why  # +0.05 inside: nothing to add
     (tmp_path / "fig14.md").write_text(text, encoding="utf-8")  # no paired table: the intervals decide
     assert next(r for r in _claims.fig14(tmp_path) if r.claim.startswith("order")).interval.startswith("a-cmommt - ")
