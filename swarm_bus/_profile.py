@@ -148,7 +148,9 @@ class TickProfile:
 
 
 def _thread_cpu() -> dict[int, tuple[str, float]]:
-    """thread id -> (name, CPU seconds so far), from /proc/self/task (empty elsewhere)."""
+    """thread id -> (name, CPU seconds so far), from /proc/self/task (empty elsewhere). The
+    thread's own CPU clock where Linux has it (nanoseconds); /proc's stat counts whole clock
+    ticks, 25 us per robot-tick over a 400-tick run: the size of the sections being split."""
     out: dict[int, tuple[str, float]] = {}
     hz = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
     try:
@@ -156,6 +158,11 @@ def _thread_cpu() -> dict[int, tuple[str, float]]:
             try:
                 stat = Path(f"/proc/self/task/{tid}/stat").read_text()
                 name = stat[stat.index("(") + 1:stat.rindex(")")]
+                try:  # Linux's clock id of thread `tid`: CPUCLOCK_PERTHREAD | CPUCLOCK_SCHED over ~tid
+                    out[int(tid)] = (name, time.clock_gettime(((~int(tid)) << 3) | 6))
+                    continue
+                except OSError:
+                    pass
                 fields = stat[stat.rindex(")") + 2:].split()
                 out[int(tid)] = (name, (int(fields[11]) + int(fields[12])) / hz)
             except (OSError, ValueError, IndexError):
