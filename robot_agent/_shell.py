@@ -82,6 +82,7 @@ class Shell:
         # teammate -> seq we stopped waiting for. Seqs rise across incarnations (k << 32 base),
         # so a restarted teammate's broadcasts are above it and are waited for again.
         self.given_up: dict[str, int] = {}
+        self.settled_seqs: dict | None = None  # the newest Sensors.activity_seqs with nothing left above given_up
         self.last_sensors: float | None = None  # the safety clock starts with the first sensors: no body before
         self.key_activity = keys.activity(self.sid, self.id)
         self.key_command = keys.command(self.sid, self.id)
@@ -316,15 +317,21 @@ class Shell:
     def wait_for_teammates(self, msg: Sensors) -> None:
         """Lockstep: every teammate broadcast the world lists for this tick, in hand before the brain
         runs (or given up on once, after SYNC_WAIT)."""
-        want = {_robot_name(rid): q for rid, q in msg.activity_seqs.items()
+        seqs = msg.activity_seqs
+        if seqs == self.settled_seqs:  # given_up only rises: the same list leaves nothing to wait for
+            return
+        want = {_robot_name(rid): q for rid, q in seqs.items()
                 if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
         t_wait = time.perf_counter() if self.prof is not None else 0.0
-        if want and self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
+        if not want:
+            self.settled_seqs = seqs
+        elif self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
             # seen, and seen seqs only rise: not waited for again, nor even listed (at 10 robots
             # a teammate broadcasts every 10th tick and the world lists its seq at every tick)
             for n, q in want.items():
                 self.given_up[n[len("robot/"):]] = q
-        elif want:
+            self.settled_seqs = seqs
+        else:
             # Lost for good (e.g. published before the link to that teammate existed): wait for
             # it once, not at every tick until its next broadcast.
             seen = self.bus.seen("activity")

@@ -39,3 +39,31 @@ def test_a_teammate_seq_seen_once_is_not_waited_for_at_every_later_tick(tmp_path
         assert calls == [{"robot/r1": 5}, {"robot/r1": 6}]
     finally:
         r.close()
+
+
+class _CountedSeqs(dict):
+    """activity_seqs that count how often the robot reads them through."""
+
+    reads = 0
+
+    def items(self):
+        type(self).reads += 1
+        return super().items()
+
+
+def test_the_same_listed_seqs_as_the_previous_tick_are_not_read_through_again(tmp_path):
+    """At 10 robots the world's list changes every 10th tick (every teammate broadcasts on
+    the same one); a list equal to one already settled needs no look at each teammate."""
+    r = Receivers(tmp_path)
+    try:
+        r.shell.bus.wait_seen = lambda kind, want, timeout, poll=None: True
+        r.shell.on_sensors(Sensors(robot="r0", tick=0, time=0.0, pose=[0.0, 0.0, 0.0], sensing_range=1000.0))
+        _CountedSeqs.reads = 0
+        for tick in range(1, 5):
+            seqs = _CountedSeqs({"r1": 5} if tick < 4 else {"r1": 6})
+            r.shell.on_sensors(Sensors(robot="r0", tick=tick, time=0.1 * tick, pose=[0.0, 0.0, 0.0],
+                                       sensing_range=1000.0, activity_seqs=seqs))
+        assert r.shell.last_command.tick == 4
+        assert _CountedSeqs.reads == 2  # ticks 1 and 4: the list changed
+    finally:
+        r.close()
