@@ -37,6 +37,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import os
 import queue
 import signal
 import sys
@@ -54,6 +55,12 @@ log = logging.getLogger("robot_agent")
 WORLD_TIMEOUT = 120.0  # default --world-timeout: longer than a swarm's start-up and a world-kill's restart_after
 WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 is the end of the run)
 END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
+# Zenoh's runtime for a robot's session (read when it opens; a ZENOH_RUNTIME of the user's own is
+# kept): one receive worker for its one link, the application and network tasks on it. Zenoh's
+# default (2 rx, 1 app, 1 net, 1 tx thread) woke up to four threads per message; this took
+# 25-30 % off Zenoh's CPU per robot-tick at N = 10. tx keeps its own thread: a BLOCK put waits
+# for it, and the rx worker may be waiting for the GIL in a direct callback meanwhile.
+ROBOT_ZENOH_RUNTIME = "(rx: (worker_threads: 1), app: (handover: rx), net: (handover: rx))"
 
 
 class WorldWatch:
@@ -127,6 +134,7 @@ def main(argv: list[str] | None = None) -> int:
     stacks_on_signal()  # kill -USR1: where a hung process is
     install_stop_signals(on_signal)
     name = keys.process_name("robot", args.id)
+    os.environ.setdefault("ZENOH_RUNTIME", ROBOT_ZENOH_RUNTIME)
     # Incarnation k's seqs start above k << 32: above anything an earlier incarnation sent, so
     # teammates' highest-seen and the world's activity_seqs keep rising across a restart.
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,
