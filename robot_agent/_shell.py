@@ -273,13 +273,12 @@ class Shell:
                     self.given_up[rid] = max(q, self.given_up.get(rid, 0))
                 self.deaf_before = msg.tick
                 self.held = [a for a in self.held if a.tick >= msg.tick]
-            self.wait_for_teammates(msg)
-            self.drain_arrived()  # what arrived while waiting (later ticks' broadcasts are held too)
-            while True:  # broadcasts put in the inbox (tests do) come after
-                try:
-                    item = self.inbox.get_nowait()
-                except queue.Empty:
-                    break
+            if self.wait_for_teammates(msg):
+                # what arrived while waiting (later ticks' broadcasts are held too); with no wait,
+                # every listed broadcast was polled by the drain above
+                self.drain_arrived()
+            while not self.inbox.empty():  # broadcasts put in the inbox (tests do) come after
+                item = self.inbox.get_nowait()  # the main thread is the inbox's one reader
                 if type(item) is tuple and item[0] == "a":
                     self.on_activity(item[1])
                 else:
@@ -287,8 +286,10 @@ class Shell:
                     # one waited for teammates), or stop: handle next
                     self.inbox.put(item)
                     break
-            due = [a for a in self.held if a.tick < msg.tick]
-            self.held = [a for a in self.held if a.tick >= msg.tick]
+            due = []
+            if self.held:  # at 10 robots, 9 ticks in 10 hold nothing
+                due = [a for a in self.held if a.tick < msg.tick]
+                self.held = [a for a in self.held if a.tick >= msg.tick]
             # The clock first: a broadcast is heard at the tick that hands it over (as in
             # deploy/sim.py), not at this process's previous tick (0 for a restarted robot).
             self.clock.on_tick(msg.tick)
@@ -314,18 +315,19 @@ class Shell:
             prof.tick()
         self.last_command = command
 
-    def wait_for_teammates(self, msg: Sensors) -> None:
+    def wait_for_teammates(self, msg: Sensors) -> bool:
         """Lockstep: every teammate broadcast the world lists for this tick, in hand before the brain
-        runs (or given up on once, after SYNC_WAIT)."""
+        runs (or given up on once, after SYNC_WAIT). Whether it waited (polled) for any."""
         seqs = msg.activity_seqs
         if seqs == self.settled_seqs:  # given_up only rises: the same list leaves nothing to wait for
-            return
+            return False
         want = {_robot_name(rid): q for rid, q in seqs.items()
                 if rid != self.id and rid in self.robots and q > self.given_up.get(rid, 0)}
         t_wait = time.perf_counter() if self.prof is not None else 0.0
         if not want:
             self.settled_seqs = seqs
-        elif self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
+            return False
+        if self.bus.wait_seen("activity", want, SYNC_WAIT, poll=self.poll_activity):
             # seen, and seen seqs only rise: not waited for again, nor even listed (at 10 robots
             # a teammate broadcasts every 10th tick and the world lists its seq at every tick)
             for n, q in want.items():
@@ -342,6 +344,7 @@ class Shell:
                         ", ".join(f"{n} seq {q}" for n, q in sorted(missing.items())))
         if self.prof is not None:
             self.prof.add("wait:teammates", time.perf_counter() - t_wait)
+        return True
 
     def skip(self, msg: Sensors) -> None:
         """Lockstep: the sensors link has nothing for this tick (lost, or still delayed). The

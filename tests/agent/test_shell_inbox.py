@@ -67,3 +67,24 @@ def test_the_same_listed_seqs_as_the_previous_tick_are_not_read_through_again(tm
         assert _CountedSeqs.reads == 2  # ticks 1 and 4: the list changed
     finally:
         r.close()
+
+
+def test_a_tick_with_nothing_to_wait_for_polls_the_broadcasts_once(tmp_path):
+    """Every broadcast the world lists was polled before the wait found none missing; a second
+    poll after a wait that did not happen only adds a call to Zenoh per tick."""
+    r = Receivers(tmp_path)
+    try:
+        polls = []
+        r.shell.poll_activity = lambda: polls.append(1) or 0
+        r.shell.bus.wait_seen = lambda kind, want, timeout, poll=None: True
+        r.shell.on_sensors(Sensors(robot="r0", tick=0, time=0.0, pose=[0.0, 0.0, 0.0], sensing_range=1000.0))
+        r.shell.on_sensors(Sensors(robot="r0", tick=1, time=0.1, pose=[0.0, 0.0, 0.0], sensing_range=1000.0,
+                                   activity_seqs={"r1": 5}))  # waited for: polled again after
+        polls.clear()
+        for tick in range(2, 5):
+            r.shell.on_sensors(Sensors(robot="r0", tick=tick, time=0.1 * tick, pose=[0.0, 0.0, 0.0],
+                                       sensing_range=1000.0, activity_seqs={"r1": 5}))
+        assert r.shell.last_command.tick == 4
+        assert len(polls) == 3
+    finally:
+        r.close()
