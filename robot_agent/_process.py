@@ -58,8 +58,8 @@ END_LINGER = 0.2  # wall seconds between the last publication and closing the se
 # Zenoh's runtime for a robot's session (read when it opens; a ZENOH_RUNTIME of the user's own is
 # kept): one receive worker for its one link, the application and network tasks on it. Zenoh's
 # default (2 rx, 1 app, 1 net, 1 tx thread) woke up to four threads per message; this took
-# 25-30 % off Zenoh's CPU per robot-tick at N = 10. tx keeps its own thread: a BLOCK put waits
-# for it, and the rx worker may be waiting for the GIL in a direct callback meanwhile.
+# 25-30 % off Zenoh's CPU per robot-tick at N = 10. tx keeps its own thread: on the rx worker a
+# command would wait behind a direct callback's wait for the GIL, for ~15 us less CPU (N = 10).
 ROBOT_ZENOH_RUNTIME = "(rx: (worker_threads: 1), app: (handover: rx), net: (handover: rx))"
 
 
