@@ -26,7 +26,8 @@ from pathlib import Path
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parent
 DEFAULT_TICKS = {10: 400, 30: 200, 100: 100}
-KEPT = ("cpu_us_per_tick", "main_thread_cpu_us_per_tick", "threads_cpu_us_per_tick", "sections_us_per_tick")
+KEPT = ("cpu_us_per_tick", "main_thread_cpu_us_per_tick", "threads_cpu_us_per_tick", "rusage_per_tick",
+        "sections_us_per_tick")
 
 
 def one_run(root: Path, n: int, ticks: int) -> dict:

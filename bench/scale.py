@@ -251,7 +251,7 @@ def run_stack(n: int, ticks: int, mode: str = "lockstep", extra_args: list[str] 
 def summarize_profile(p: dict) -> dict:
     """The per-tick figures of one process's profile (microseconds), without the raw detail."""
     keep = ("ticks", "wall_us_per_tick", "cpu_us_per_tick", "main_thread_cpu_us_per_tick", "threads_cpu_us_per_tick",
-            "sections_us_per_tick",
+            "rusage_per_tick", "sections_us_per_tick",
             "section_calls_per_tick", "counts_per_tick", "memory", "samples", "cprofile_top")
     return {k: p[k] for k in keep if k in p}
 

@@ -101,6 +101,7 @@ class TickProfile:
         if self._first is None:
             self._first = now
             self._threads_first = _thread_cpu()
+            self._rusage_first = resource.getrusage(resource.RUSAGE_SELF)
             self.first_tick_wall = time.time()
             if self._cprofile is not None:
                 self._cprofile.enable()
@@ -125,6 +126,7 @@ class TickProfile:
                 by_name[name] = by_name.get(name, 0.0) + cpu - before.get(tid, (name, 0.0))[1]
             out["threads_cpu_us_per_tick"] = {k: round(1e6 * v / ticks, 1) for k, v in
                                               sorted(by_name.items(), key=lambda kv: -kv[1])}
+            out["rusage_per_tick"] = _rusage_per_tick(self._rusage_first, ticks)
         out["sections_us_per_tick"] = {k: round(1e6 * v[0] / ticks, 1) for k, v in
                                        sorted(self.sections.items(), key=lambda kv: -kv[1][0])}
         out["section_calls_per_tick"] = {k: round(v[1] / ticks, 2) for k, v in self.sections.items()}
@@ -170,6 +172,16 @@ def _thread_cpu() -> dict[int, tuple[str, float]]:
     except OSError:
         pass
     return out
+
+
+def _rusage_per_tick(first, ticks: int) -> dict:
+    """The process's user and system CPU and its context switches per tick since `first` (every
+    thread: a wake-up of an idle thread is a voluntary switch of the one that slept)."""
+    now = resource.getrusage(resource.RUSAGE_SELF)
+    return {"user_us": round(1e6 * (now.ru_utime - first.ru_utime) / ticks, 1),
+            "sys_us": round(1e6 * (now.ru_stime - first.ru_stime) / ticks, 1),
+            "voluntary_switches": round((now.ru_nvcsw - first.ru_nvcsw) / ticks, 2),
+            "involuntary_switches": round((now.ru_nivcsw - first.ru_nivcsw) / ticks, 2)}
 
 
 def _quantiles(values: list[float]) -> dict:

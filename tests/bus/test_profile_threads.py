@@ -29,3 +29,18 @@ def test_thread_cpu_resolves_a_few_milliseconds():
         assert abs(cpu - spent["cpu"]) < 0.002, (cpu, spent["cpu"])
     finally:
         th.join()
+
+
+def test_the_report_counts_user_and_system_time_and_context_switches_per_tick(tmp_path):
+    # a tick of a few hundred microseconds is split between Python, the kernel's futex and socket
+    # calls, and the wake-ups between threads: the report says how much of each
+    from swarm_bus._profile import TickProfile
+
+    prof = TickProfile("robot/x", tmp_path)
+    prof.tick()
+    for _ in range(3):
+        time.sleep(0.005)  # each sleep gives the CPU up: a voluntary context switch
+    prof.tick()
+    rusage = prof.report()["rusage_per_tick"]
+    assert set(rusage) == {"user_us", "sys_us", "voluntary_switches", "involuntary_switches"}
+    assert rusage["voluntary_switches"] >= 3
