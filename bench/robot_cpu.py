@@ -52,19 +52,28 @@ def _median_row(runs: list[dict]) -> dict:
             "median_run": mid}
 
 
+def _fail(message: str) -> None:
+    print(f"robot_cpu: {message}", file=sys.stderr)
+    sys.exit(2)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--n", default="10,30", help="robot counts, comma separated (default 10,30)")
     ap.add_argument("--ticks", type=int, default=0, help="ticks per run (default 400 at N=10, 200 at 30, 100 at 100)")
     ap.add_argument("--repeats", type=int, default=3, help="runs of each tree per N, alternated (default 3)")
     ap.add_argument("--baseline", default=None, help="another checkout to compare against, in the same run")
+    ap.add_argument("--out", default=None, help="also write the JSON here (e.g. bench/results/robot_cpu.json)")
     a = ap.parse_args()
     if a.repeats < 1:
-        sys.exit("robot_cpu: --repeats must be 1 or more")
+        _fail("--repeats must be 1 or more")
     try:
         sizes = [int(x) for x in a.n.split(",") if x.strip()]
     except ValueError:
-        sys.exit(f"robot_cpu: --n {a.n!r}: robot counts, comma separated")
+        _fail(f"--n {a.n!r}: robot counts, comma separated")
+    if a.baseline and not (Path(a.baseline) / "bench" / "scale.py").is_file():
+        _fail(f"--baseline {a.baseline}: not a checkout of this project (no bench/scale.py)")
+    load_before = list(os.getloadavg())
     trees = [("this", ROOT)] + ([("baseline", Path(a.baseline).resolve())] if a.baseline else [])
     rows = []
     for n in sizes:
@@ -77,8 +86,12 @@ def main() -> None:
         if a.baseline and "cpu_us_per_tick" in row["this"] and "cpu_us_per_tick" in row["baseline"]:
             row["ratio"] = round(row["this"]["cpu_us_per_tick"] / row["baseline"]["cpu_us_per_tick"], 3)
         rows.append(row)
-    print(json.dumps({"bench": "robot_cpu", "tree": str(ROOT), "baseline": a.baseline, "cpus": os.cpu_count(),
-                      "loadavg": list(os.getloadavg()), "rows": rows}, indent=1))
+    text = json.dumps({"bench": "robot_cpu", "command": " ".join(["bench/robot_cpu.py", *sys.argv[1:]]),
+                       "tree": str(ROOT), "baseline": a.baseline, "cpus": os.cpu_count(),
+                       "loadavg_before": load_before, "loadavg_after": list(os.getloadavg()), "rows": rows}, indent=1)
+    print(text)
+    if a.out:
+        Path(a.out).write_text(text + "\n")
 
 
 if __name__ == "__main__":
