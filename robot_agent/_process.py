@@ -57,8 +57,8 @@ WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 i
 END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
 # Zenoh's runtime for a robot's session (read when it opens; a ZENOH_RUNTIME of the user's own is
 # kept): one receive worker for its one link, the application and network tasks on it. Zenoh's
-# default (2 rx, 1 app, 1 net, 1 tx thread) woke up to four threads per message; this took
-# 25-30 % off Zenoh's CPU per robot-tick at N = 10. tx keeps its own thread: on the rx worker a
+# default (2 rx, 1 app, 1 net, 1 tx thread) woke up to four threads per message; this took 16 %
+# (N = 10) and 20 % (N = 30) off Zenoh's CPU per robot-tick (bench/results/robot_cpu.json). tx keeps its own thread: on the rx worker a
 # command would wait behind a direct callback's wait for the GIL, for ~15 us less CPU (N = 10).
 ROBOT_ZENOH_RUNTIME = "(rx: (worker_threads: 1), app: (handover: rx), net: (handover: rx))"
 
