@@ -101,6 +101,7 @@ class TickProfile:
         if self._first is None:
             self._first = now
             self._threads_first = _thread_cpu()
+            self._rusage_first = resource.getrusage(resource.RUSAGE_SELF)
             self.first_tick_wall = time.time()
             if self._cprofile is not None:
                 self._cprofile.enable()
@@ -125,6 +126,7 @@ class TickProfile:
                 by_name[name] = by_name.get(name, 0.0) + cpu - before.get(tid, (name, 0.0))[1]
             out["threads_cpu_us_per_tick"] = {k: round(1e6 * v / ticks, 1) for k, v in
                                               sorted(by_name.items(), key=lambda kv: -kv[1])}
+            out["rusage_per_tick"] = _rusage_per_tick(self._rusage_first, ticks)
         out["sections_us_per_tick"] = {k: round(1e6 * v[0] / ticks, 1) for k, v in
                                        sorted(self.sections.items(), key=lambda kv: -kv[1][0])}
         out["section_calls_per_tick"] = {k: round(v[1] / ticks, 2) for k, v in self.sections.items()}
@@ -148,7 +150,9 @@ class TickProfile:
 
 
 def _thread_cpu() -> dict[int, tuple[str, float]]:
-    """thread id -> (name, CPU seconds so far), from /proc/self/task (empty elsewhere)."""
+    """thread id -> (name, CPU seconds so far), from /proc/self/task (empty elsewhere). The
+    thread's own CPU clock where Linux has it (nanoseconds); /proc's stat counts whole clock
+    ticks, 25 us per robot-tick over a 400-tick run: the size of the sections being split."""
     out: dict[int, tuple[str, float]] = {}
     hz = os.sysconf("SC_CLK_TCK") if hasattr(os, "sysconf") else 100
     try:
@@ -156,6 +160,11 @@ def _thread_cpu() -> dict[int, tuple[str, float]]:
             try:
                 stat = Path(f"/proc/self/task/{tid}/stat").read_text()
                 name = stat[stat.index("(") + 1:stat.rindex(")")]
+                try:  # Linux's clock id of thread `tid`: CPUCLOCK_PERTHREAD | CPUCLOCK_SCHED over ~tid
+                    out[int(tid)] = (name, time.clock_gettime(((~int(tid)) << 3) | 6))
+                    continue
+                except OSError:
+                    pass
                 fields = stat[stat.rindex(")") + 2:].split()
                 out[int(tid)] = (name, (int(fields[11]) + int(fields[12])) / hz)
             except (OSError, ValueError, IndexError):
@@ -163,6 +172,16 @@ def _thread_cpu() -> dict[int, tuple[str, float]]:
     except OSError:
         pass
     return out
+
+
+def _rusage_per_tick(first, ticks: int) -> dict:
+    """The process's user and system CPU and its context switches per tick since `first` (every
+    thread: a wake-up of an idle thread is a voluntary switch of the one that slept)."""
+    now = resource.getrusage(resource.RUSAGE_SELF)
+    return {"user_us": round(1e6 * (now.ru_utime - first.ru_utime) / ticks, 1),
+            "sys_us": round(1e6 * (now.ru_stime - first.ru_stime) / ticks, 1),
+            "voluntary_switches": round((now.ru_nvcsw - first.ru_nvcsw) / ticks, 2),
+            "involuntary_switches": round((now.ru_nivcsw - first.ru_nivcsw) / ticks, 2)}
 
 
 def _quantiles(values: list[float]) -> dict:
