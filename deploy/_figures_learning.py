@@ -26,7 +26,7 @@ import numpy as np
 
 from swarm_bus.runtime import process_pool
 
-from ._figures_text import fig5_match, fig8_body, fig12_body
+from ._figures_text import fig5_match, fig8_body, fig12_body, fmt
 from ._stats import interval
 
 REPO = Path(__file__).resolve().parent.parent
@@ -134,11 +134,6 @@ def _run_jobs(jobs: list[Job], workers: int, progress: Progress | None, label: s
                 record(i - 1, v)
             tick(i)
     return out
-
-
-def fmt(values) -> str:
-    m, lo, hi = interval(values)
-    return f"{m:.3f} ({lo:.3f}-{hi:.3f})"
 
 
 def _seeds(quick: bool, full: int = 30, small: int = 3) -> list[int]:

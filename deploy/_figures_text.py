@@ -6,7 +6,8 @@ from __future__ import annotations
 from ._stats import interval, paired_difference
 
 
-def _cell(values) -> str:
+def fmt(values) -> str:
+    """A table cell: the mean and its 95 % interval."""
     m, lo, hi = interval(values)
     return f"{m:.3f} ({lo:.3f}-{hi:.3f})"
 
@@ -78,9 +79,9 @@ def fig12_body(*, levels, lengths, cell_means: dict, unv: dict, exp1: list, trai
     rows = ["| states | ours: mean (95% interval) | training-seed means | unvisited states (mean) | paper |",
             "|---|---|---|---|---|"]
     for n in levels:
-        rows.append(f"| {n} | {_cell(cell_means[(n, L0)])} | {', '.join(f'{v:.3f}' for v in cell_means[(n, L0)])} "
+        rows.append(f"| {n} | {fmt(cell_means[(n, L0)])} | {', '.join(f'{v:.3f}' for v in cell_means[(n, L0)])} "
                     f"| {unv[(n, L0)]:.0f}/{n} | {paper[n]} |")
-    rows.append(f"| experiment 1, 16 states (shipped) | {_cell(exp1)} | - | - | about 59-60% |")
+    rows.append(f"| experiment 1, 16 states (shipped) | {fmt(exp1)} | - | - | about 59-60% |")
     rows += ["", f"Every trial count (the longer ones are later snapshots of the same training runs); {big} - {small} "
              f"is paired over the {len(train_seeds)} training runs (run i of both sizes is scored on the same "
              "evaluation seeds):", "",
@@ -88,7 +89,7 @@ def fig12_body(*, levels, lengths, cell_means: dict, unv: dict, exp1: list, trai
              "|---|" + "---|" * (len(levels) + 2)]
     for L in lengths:
         d = paired_difference(list(cell_means[(big, L)]), list(cell_means[(small, L)]))
-        rows.append(f"| {L} | " + " | ".join(_cell(cell_means[(n, L)]) for n in levels)
+        rows.append(f"| {L} | " + " | ".join(fmt(cell_means[(n, L)]) for n in levels)
                     + f" | {d['mean']:+.3f} [{d['ci95'][0]:+.3f}, {d['ci95'][1]:+.3f}], {big} ahead in {d['wins']} "
                     f"of {d['seeds']} runs | {unv[(big, L)]:.0f}/{big} |")
     means = {n: interval(cell_means[(n, L0)])[0] for n in levels}

@@ -55,11 +55,10 @@ log = logging.getLogger("robot_agent")
 WORLD_TIMEOUT = 120.0  # default --world-timeout: longer than a swarm's start-up and a world-kill's restart_after
 WORLD_GONE_EXIT = 3  # exit code of a robot that gave up on an absent world (0 is the end of the run)
 END_LINGER = 0.2  # wall seconds between the last publication and closing the session (it must leave first)
-# Zenoh's runtime for a robot's session (read when it opens; a ZENOH_RUNTIME of the user's own is
-# kept): one receive worker for its one link, the application and network tasks on it. Zenoh's
-# default (2 rx, 1 app, 1 net, 1 tx thread) woke up to four threads per message; this took 16 %
-# (N = 10) and 20 % (N = 30) off Zenoh's CPU per robot-tick (bench/results/robot_cpu.json). tx keeps its own thread: on the rx worker a
-# command would wait behind a direct callback's wait for the GIL, for ~15 us less CPU (N = 10).
+# Zenoh's runtime for a robot's session (a ZENOH_RUNTIME of the user's own is kept): a robot has
+# one link, so one receive worker with the application and network tasks on it wakes one thread
+# per message, not up to four (bench/results/robot_cpu.json); tx keeps its own thread so that a
+# command never waits behind a callback that waits for the GIL.
 ROBOT_ZENOH_RUNTIME = "(rx: (worker_threads: 1), app: (handover: rx), net: (handover: rx))"
 
 
