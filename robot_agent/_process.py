@@ -2,8 +2,7 @@
 
 Almost no Python runs on Zenoh's thread: the main thread does the work. The sensors sample
 goes raw into the inbox (the subscription's callback is the queue's own C put) and is
-decoded by the main thread waiting there; teammates' broadcasts (and in realtime the world's
-clocks; a lockstep clock must move the tick window on arrival, see main()) wait in Zenoh's
+decoded by the main thread waiting there; teammates' broadcasts and the world's clocks wait in Zenoh's
 queues (Bus.subscribe_polled) until the main thread polls them: before
 each sensors message, whenever the loop wakes idle (every 50 ms in lockstep, 1.5 ticks in
 realtime: idle_wait), and while it waits for the broadcasts the
@@ -46,7 +45,7 @@ import time
 
 import swarm_bus
 from swarm_bus import Activity, ClockMessage, Command, ScenarioError, Sensors, SimClock, TeammateActivity, WallClock, keys
-from swarm_bus.runtime import install_stop_signals, stacks_on_signal
+from swarm_bus.runtime import calm_gc, install_stop_signals, stacks_on_signal
 
 from ._brain import RobotBrain
 from ._shell import Shell, ShellWiring
@@ -142,6 +141,7 @@ def main(argv: list[str] | None = None) -> int:
         bus.declare_alive("robot", args.id)  # after the subscribers: whoever sees the token can talk to us
         log.info("%s ready (controller %s, incarnation %d, %s)", name, brain.controller, args.incarnation, scenario.mode)
         shell = Shell(bus, brain, clock, args, scenario, inbox, stopping, lockstep, wiring)
+        calm_gc()  # the brain, the session and the modules live as long as the process
         try:
             why = shell.run()
         except Exception:
@@ -198,16 +198,13 @@ def subscribe(bus, args, scenario, clock, inbox) -> ShellWiring:
         if m.phase == "end":
             inbox.put(("end", None))  # the final counts go out while the monitor still listens
 
-    # (the launcher relays the world's end to a late monitor)
-    if lockstep:
-        # On arrival (the subscription's own thread): the clock moves the tick reference that
-        # the impairment controls are checked against; polled later, a robot back from a
-        # pause refused the controls of its resume barrier. The two threads are not ordered:
-        # a control checked before the clock that preceded it is held, not refused (Bus).
-        bus.subscribe(keys.clock(args.swarm_id), on_clock, expect=ClockMessage, check=checks.clock)
-    else:  # realtime (no tick window on controls): polled with the broadcasts, the end seen within idle_wait
-        wiring.poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
-                                                 check=checks.clock)
+    # (the launcher relays the world's end to a late monitor). Polled, in both modes, before each
+    # sensors and at every idle wake: no Python thread of Zenoh's wakes for it (a callback
+    # thread woke each tick and took the GIL beside the main thread). In lockstep it still moves
+    # the tick window before the sensors it preceded are checked (decode_raw), and an impairment
+    # control checked ahead of it is held until it does (Bus._release_controls), not refused.
+    wiring.poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
+                                             check=checks.clock)
     bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
     return wiring
 

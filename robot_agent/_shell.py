@@ -54,7 +54,7 @@ class ShellWiring:
     decoded: list = field(default_factory=list)  # what receive_sensors let through (the sensors handler's cell)
     arrived: collections.deque = field(default_factory=collections.deque)  # (Activity, receipt time) from the activity subscriber
     poll_activity: Callable | None = None  # the polled activity subscription (Bus.subscribe_polled)
-    poll_clock: Callable | None = None  # realtime: the polled clock subscription
+    poll_clock: Callable | None = None  # the polled clock subscription
     world_heard: list = field(default_factory=lambda: [None])  # wall time of the world's newest clock (lockstep)
     checks: Any = None  # the ReceiverChecks behind the subscriptions (forgotten after a stop)
     world: Any = None  # the WorldWatch: the world's absence ends the process
@@ -180,8 +180,8 @@ class Shell:
         """Decode and check a raw sensors sample from the inbox. First what its arrival says
         of this process (stopped past FROZEN_GAP: the tick reference is forgotten) and the
         clocks that came before it: a robot back from a pause hears the resume barrier's
-        Clock(paused) before any sensors, and that clock must move its tick window first, as
-        when it was handled on arrival (else the first sensors are refused: a deadline miss)."""
+        Clock(paused) before any sensors, and that clock must move its tick window first (else
+        the first sensors are refused: a lockstep deadline miss)."""
         self.note_frozen()
         if self.poll_clock is not None:
             self.poll_clock()

@@ -11,6 +11,8 @@
   hangs can say where (`kill -USR1 <pid>`; the launcher's logs keep stderr).
 - process_pool: spawned workers that die with their parent and run one BLAS thread each,
   or this process itself when workers <= 1.
+- calm_gc: what a long-lived process built at start-up out of the collector's sight, and
+  young-generation passes rarer (a world's and a robot's per-tick messages die by refcount).
 
 No Zenoh, and nothing of ours above swarm_bus.
 """
@@ -20,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import faulthandler
+import gc
 import json
 import os
 import signal
@@ -118,6 +121,15 @@ def stop_signals(handler: Callable[[int], Any], signals: tuple[int, ...] = STOP_
         yield
     finally:
         undo()
+
+
+def calm_gc() -> None:
+    """Everything built so far (modules, scenario, world or brain) lives as long as the process:
+    out of the collector's sight (gc.freeze), and a young-generation pass every 50,000 container
+    allocations instead of 700. The messages a tick builds are freed by reference counting; the
+    collector only walked them (callgrind, world at 100 robots: 7 percent of the step)."""
+    gc.freeze()
+    gc.set_threshold(50_000, 20, 100)
 
 
 def stacks_on_signal(signum: int = signal.SIGUSR1) -> None:

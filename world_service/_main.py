@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import gc
 import logging
 import sys
 from pathlib import Path
@@ -11,21 +10,12 @@ from pathlib import Path
 import swarm_bus
 from swarm_bus import ScenarioError, keys
 from swarm_bus.disk import DISK_FULL_EXIT, describe_space, is_disk_full
-from swarm_bus.runtime import install_stop_signals, stacks_on_signal, write_json_atomic
+from swarm_bus.runtime import calm_gc, install_stop_signals, stacks_on_signal, write_json_atomic
 
 from ._service import ResumeRefused, WorldService
 from ._world import make_world
 
 log = logging.getLogger("world_service")
-
-
-def calm_gc() -> None:
-    """Everything built so far (modules, scenario, world) lives as long as the process: out of
-    the collector's sight (gc.freeze), and a young-generation pass every 50,000 container
-    allocations instead of 700. The messages a tick builds are freed by reference counting;
-    the collector only walked them (callgrind, 100 robots: 7 percent of the step)."""
-    gc.freeze()
-    gc.set_threshold(50_000, 20, 100)
 
 
 def build_parser() -> argparse.ArgumentParser:
