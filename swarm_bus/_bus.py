@@ -201,14 +201,14 @@ class Bus:
         self._subs.append(self.session.declare_subscriber(key_expr, callback, **self._origin))
 
     def subscribe_polled(self, key_expr: str, handler: Handler, expect=None, check: Check | None = None,
-                         capacity: int = POLLED_CAPACITY) -> Callable[[], int]:
+                         capacity: int = POLLED_CAPACITY, impair: bool = True) -> Callable[[], int]:
         """As subscribe(), but Zenoh's thread only queues the samples (in Rust: no Python, no
         GIL): the returned poll() runs each queued sample through the same decode, checks,
         seqs seen, impairment and handler on the caller's thread, and returns how many. Call
         it often (a full queue of `capacity` samples stalls the session's receive path).
-        wait_seen() sees these samples only once polled: pass it the poll."""
+        wait_seen() sees these samples only once polled: pass it the poll. `impair`: as subscribe()'s."""
         fixed_key = None if any(c in key_expr for c in "*$") else key_expr
-        on_sample = self._receiver(handler, expect, fixed_key, check)
+        on_sample = self._receiver(handler, expect, fixed_key, check, impair=impair)
         sub = self.session.declare_subscriber(key_expr, self._zenoh.handlers.FifoChannel(capacity), **self._origin)
         self._subs.append(sub)
         prof = self.prof

@@ -17,6 +17,7 @@ from swarm_bus import Command, TickLink, deliver_all
 
 MISS_TICKS_KEPT = 32  # ticks with a deadline miss that world.json names (the verdict quotes them)
 SENSORS_RESEND = 0.5  # lockstep: wall seconds before a tick's sensors go again to robots that have not answered
+COMMAND_POLL = 0.01  # realtime: wall seconds between the world's reads of the commands queued in Zenoh
 
 
 class CommandRound:
@@ -29,6 +30,8 @@ class CommandRound:
         self.world_params = world_params  # the scenario's [world]: lockstep_deadline, read at each tick
         self.send_sensors = send_sensors  # (robot, Sensors) -> the bus
         self.new_link = new_link  # robot -> its command link (swarm_bus.TickLink), made at its first command
+        # realtime: hands the inbox what Zenoh has queued (commands, broadcasts), how many; set by the service
+        self.poll: Callable[[], int] = lambda: 0
         self.prof = prof  # SWARM_PROFILE: how old the command used is (realtime)
         self.deadline_misses: Counter[str] = Counter()
         self.late_commands: Counter[str] = Counter()
@@ -126,12 +129,17 @@ class CommandRound:
     def collect_realtime(self, tick: int, due: float, expected: Callable[[], set[str]]) -> dict[str, Command]:
         """Realtime: whatever came by the tick's end `due`; a robot whose newest command is older
         than `tick` missed its deadline (and one that answered an earlier tick is late)."""
-        with self.inbox.cond:
-            while not self.stop.is_set():
-                left = due - self.wall()
-                if left <= 0:
-                    break
-                self.inbox.cond.wait(left)
+        # Read in batches on this thread, every COMMAND_POLL until `due`: Zenoh's threads only
+        # queue them, so no command takes the GIL from this thread while it publishes a tick.
+        cond = self.inbox.cond
+        while not self.stop.is_set():
+            self.poll()
+            left = due - self.wall()
+            if left <= 0:
+                break
+            with cond:
+                cond.wait(min(left, COMMAND_POLL))
+        with cond:
             got, self.inbox.commands = self.inbox.commands, {}
         prof = self.prof
         for r in expected():

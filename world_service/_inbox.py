@@ -1,6 +1,7 @@
 """What the world's Zenoh callbacks hand its main loop, under one condition variable.
 
-Callbacks run on Zenoh's threads: they only record what arrived and wake the main loop
+Callbacks run on Zenoh's threads (in realtime, commands and broadcasts on the main thread's
+polls instead: CommandRound.collect_realtime): they only record what arrived and wake the main loop
 (docs/architecture.md); every change to the world happens on the main thread at a tick
 boundary, so a lockstep run depends only on what arrived, not on when. The inbox holds
 those arrivals (commands, barrier acks, world controls, liveliness of robots, monitor and

@@ -155,13 +155,23 @@ class WorldService:
     def subscribe(self) -> None:
         b = self.bus
         b.tick_reference = lambda: self.tick_now
-        # lockstep: every command as it arrives; its link (deliver_commands) impairs it
-        b.subscribe(keys.all_commands(self.sid), self.inbox.on_command, expect=Command, check=self._check_command,
-                    impair=not self.lockstep)
-        # only seqs are read (robots_present stays undecoded: swarm_bus.TeammateActivity), and those
-        # before any impairment: a broadcast the world does not hear is no radio link of the mission
-        b.subscribe(keys.all_activity(self.sid), self._on_activity, expect=swarm_bus.TeammateActivity,
-                    check=self.activity_guard, impair=False)
+        # Broadcasts: only seqs are read (robots_present stays undecoded: swarm_bus.TeammateActivity),
+        # and those before any impairment: a broadcast the world does not hear is no radio link.
+        activity = (keys.all_activity(self.sid), self._on_activity)
+        activity_args = dict(expect=swarm_bus.TeammateActivity, check=self.activity_guard, impair=False)
+        if self.lockstep:
+            # every command as it arrives (the last one awaited wakes the tick); its link
+            # (CommandRound.deliver) impairs it
+            b.subscribe(keys.all_commands(self.sid), self.inbox.on_command, expect=Command, check=self._check_command,
+                        impair=False)
+            b.subscribe(*activity, **activity_args)
+        else:
+            # realtime: both queued in Zenoh and read on the main thread (CommandRound.collect_realtime,
+            # apply_pending): at 100 robots, 110 callbacks a tick no longer take the GIL from it
+            polls = (b.subscribe_polled(keys.all_commands(self.sid), self.inbox.on_command, expect=Command,
+                                        check=self._check_command),
+                     b.subscribe_polled(*activity, **activity_args))
+            self.command_round.poll = lambda: sum(poll() for poll in polls)
         if self.external:
             b.subscribe(keys.all_body_poses(self.sid), self.inbox.on_pose, expect=swarm_bus.BodyPose,
                         check=self._check_pose)
@@ -194,6 +204,7 @@ class WorldService:
 
     # --- applying what arrived ---------------------------------------------
     def apply_pending(self) -> None:
+        self.command_round.poll()  # realtime: also while paused, so that Zenoh's queues never fill
         events, controls = self.inbox.take_pending()
         for rid, alive, _ in events:
             if not alive and rid in self.paused_robots:

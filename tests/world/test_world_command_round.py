@@ -61,6 +61,29 @@ def test_realtime_counts_a_late_answer_as_a_miss_and_late():
     assert dict(rnd.deadline_misses) == {"r0": 1} and dict(rnd.late_commands) == {"r0": 1}
 
 
+def test_realtime_reads_the_commands_queued_in_zenoh_until_its_deadline():
+    """In realtime the commands wait in Zenoh's queue (no callback takes the GIL from the main
+    thread): the round reads them at each poll until `due`, the last read after the deadline
+    has come, so an answer queued just before it counts."""
+    rnd, inbox, _ = command_round()
+    queued = [Command(robot="r0", tick=7), Command(robot="r1", tick=7)]
+    reads = []
+
+    def poll() -> int:  # the wall moves 0.25 s at each read: r0 comes at the first poll, r1 at the last
+        reads.append(inbox.wall.now)
+        n = 0
+        if queued and (len(reads) == 1 or inbox.wall.now >= 0.75):
+            inbox.on_command(queued.pop(0), "")
+            n = 1
+        return n
+
+    inbox.wall = rnd.wall
+    rnd.poll = poll
+    got = rnd.collect_realtime(7, due=1.0, expected=lambda: {"r0", "r1"})
+    assert set(got) == {"r0", "r1"} and not rnd.deadline_misses
+    assert len(reads) >= 2  # read again before the deadline's take, not only once
+
+
 def test_every_account_of_the_service_state_goes_into_the_checkpoint_and_back(tmp_path):
     """Each ServiceState field, set to a value other than its default, comes back out of a
     service that loaded it: a count kept outside the checkpoint would start again after a
