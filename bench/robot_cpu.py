@@ -1,5 +1,5 @@
 """A robot process's CPU per robot-tick in the whole lockstep stack, this tree against another
-checkout in the same run.
+checkout in the same run (`--process world` or `monitor`: that process's per tick instead).
 
 Each run is `swarm up cmommt-paper --scale r=N --ticks T` (bench/scale.py's run_stack, plots
 off) with SWARM_PROFILE on for robot/r0 alone: its CPU per tick over every thread
@@ -30,15 +30,15 @@ KEPT = ("cpu_us_per_tick", "main_thread_cpu_us_per_tick", "threads_cpu_us_per_ti
         "sections_us_per_tick")
 
 
-def one_run(root: Path, n: int, ticks: int) -> dict:
-    """robot/r0's profile of one stack run with the code of `root` (in a child: its imports)."""
+def one_run(root: Path, n: int, ticks: int, process: str = "robot/r0") -> dict:
+    """`process`'s profile of one stack run with the code of `root` (in a child: its imports)."""
     code = ("import json, sys; sys.path[:0] = [sys.argv[1], sys.argv[1] + '/bench']; import scale; "
-            "r = scale.run_stack(int(sys.argv[2]), int(sys.argv[3]), profile_only='robot/r0'); "
-            "p = r['profiles'].get('robot-r0', {}); "
+            "r = scale.run_stack(int(sys.argv[2]), int(sys.argv[3]), profile_only=sys.argv[4]); "
+            "p = r['profiles'].get(sys.argv[4].replace('/', '-'), {}); "
             "print(json.dumps({'exit_code': r['exit_code'], 'ticks_per_s': r['ticks_per_s'], "
             f"**{{k: p.get(k) for k in {KEPT!r}}}}}))")
     env = dict(os.environ, PYTHONPATH=str(root))
-    out = subprocess.run([sys.executable, "-c", code, str(root), str(n), str(ticks)], cwd=root, env=env,
+    out = subprocess.run([sys.executable, "-c", code, str(root), str(n), str(ticks), process], cwd=root, env=env,
                          stdout=subprocess.PIPE, check=True)
     return json.loads(out.stdout.decode().strip().splitlines()[-1])
 
@@ -64,6 +64,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=3, help="runs of each tree per N, alternated (default 3)")
     ap.add_argument("--baseline", default=None, help="another checkout to compare against, in the same run")
     ap.add_argument("--out", default=None, help="also write the JSON here (e.g. bench/results/robot_cpu.json)")
+    ap.add_argument("--process", default="robot/r0",
+                    help="the process profiled: robot/<id>, world or monitor (default robot/r0)")
     a = ap.parse_args()
     if a.repeats < 1:
         _fail("--repeats must be 1 or more")
@@ -81,12 +83,12 @@ def main() -> None:
         runs: dict[str, list] = {label: [] for label, _ in trees}
         for i in range(a.repeats):
             for label, root in (trees if i % 2 == 0 else trees[::-1]):  # alternate who goes first
-                runs[label].append(one_run(root, n, ticks))
+                runs[label].append(one_run(root, n, ticks, a.process))
         row = {"n": n, "ticks": ticks, **{label: _median_row(r) for label, r in runs.items()}}
         if a.baseline and "cpu_us_per_tick" in row["this"] and "cpu_us_per_tick" in row["baseline"]:
             row["ratio"] = round(row["this"]["cpu_us_per_tick"] / row["baseline"]["cpu_us_per_tick"], 3)
         rows.append(row)
-    text = json.dumps({"bench": "robot_cpu", "command": " ".join(["bench/robot_cpu.py", *sys.argv[1:]]),
+    text = json.dumps({"bench": "robot_cpu", "command": " ".join(["bench/robot_cpu.py", *sys.argv[1:]]), "process": a.process,
                        "tree": str(ROOT), "baseline": a.baseline, "cpus": os.cpu_count(),
                        "loadavg_before": load_before, "loadavg_after": list(os.getloadavg()), "rows": rows}, indent=1)
     print(text)

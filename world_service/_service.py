@@ -89,6 +89,7 @@ class WorldService:
         # what the Zenoh callbacks hand the main loop (commands, acks, controls, liveliness)
         self.inbox = Inbox(world.possible_agents, wall, self.prof)
         self.cond = self.inbox.cond
+        self.poll_activity = lambda: 0  # the polled broadcasts, once subscribe() has run
         # the per-tick command round (answers awaited, deadlines, resends) and its accounts
         self.command_round = CommandRound(self.inbox, wall, self.stop, self.misses, scenario.world, prof=self.prof,
                                   send_sensors=lambda rid, s: bus.publish(self.sensor_keys[rid], s),
@@ -157,21 +158,23 @@ class WorldService:
         b.tick_reference = lambda: self.tick_now
         # Broadcasts: only seqs are read (robots_present stays undecoded: swarm_bus.TeammateActivity),
         # and those before any impairment: a broadcast the world does not hear is no radio link.
-        activity = (keys.all_activity(self.sid), self._on_activity)
-        activity_args = dict(expect=swarm_bus.TeammateActivity, check=self.activity_guard, impair=False)
+        # Queued in Zenoh and read on the main thread before each use of the seqs seen
+        # (current_activity_seqs) and at apply_pending: no callback takes the GIL from it.
+        self.poll_activity = b.subscribe_polled(keys.all_activity(self.sid), self._on_activity,
+                                                expect=swarm_bus.TeammateActivity, check=self.activity_guard,
+                                                impair=False)
         if self.lockstep:
             # every command as it arrives (the last one awaited wakes the tick); its link
             # (CommandRound.deliver) impairs it
             b.subscribe(keys.all_commands(self.sid), self.inbox.on_command, expect=Command, check=self._check_command,
                         impair=False)
-            b.subscribe(*activity, **activity_args)
+            self.command_round.poll = self.poll_activity
         else:
-            # realtime: both queued in Zenoh and read on the main thread (CommandRound.collect_realtime,
-            # apply_pending): at 100 robots, 110 callbacks a tick no longer take the GIL from it
-            polls = (b.subscribe_polled(keys.all_commands(self.sid), self.inbox.on_command, expect=Command,
-                                        check=self._check_command),
-                     b.subscribe_polled(*activity, **activity_args))
-            self.command_round.poll = lambda: sum(poll() for poll in polls)
+            # realtime: queued in Zenoh too and read on the main thread (CommandRound.collect_realtime,
+            # apply_pending): at 100 robots, 100 callbacks a tick no longer take the GIL from it
+            poll_commands = b.subscribe_polled(keys.all_commands(self.sid), self.inbox.on_command, expect=Command,
+                                               check=self._check_command)
+            self.command_round.poll = lambda: poll_commands() + self.poll_activity()
         if self.external:
             b.subscribe(keys.all_body_poses(self.sid), self.inbox.on_pose, expect=swarm_bus.BodyPose,
                         check=self._check_pose)
@@ -204,7 +207,7 @@ class WorldService:
 
     # --- applying what arrived ---------------------------------------------
     def apply_pending(self) -> None:
-        self.command_round.poll()  # realtime: also while paused, so that Zenoh's queues never fill
+        self.command_round.poll()  # also while paused, so that Zenoh's queues never fill
         events, controls = self.inbox.take_pending()
         for rid, alive, _ in events:
             if not alive and rid in self.paused_robots:
@@ -311,6 +314,7 @@ class WorldService:
                        f"cannot resume from here on", {"path": str(path), "error": str(full), "tick": tick}, level="error")
 
     def current_activity_seqs(self) -> dict[str, int]:
+        self.poll_activity()  # the broadcasts queued in Zenoh count as seen (Bus.seen) once read
         return self.activity.current(self.bus.seen("activity"))
 
     def note_sent_activity(self, commands: dict[str, Command]) -> None:
