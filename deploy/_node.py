@@ -158,7 +158,7 @@ class Node:
             child_opts = session_for(self.endpoint, lease, None, "")
             identity = ((lambda name: self.creds.session_flags(security.principal_for(name))) if self.creds else None)
             with open_bus(opts, self.swarm_id, me, lockstep=self.scenario.mode == "lockstep") as bus:
-                bus.subscribe(keys.clock(self.swarm_id), self._on_clock, expect=ClockMessage,
+                bus.subscribe(keys.all_clocks(self.swarm_id), self._on_clock, expect=ClockMessage,
                               check=lambda m, k: None if m.src in ("world", "supervisor") else "not from the world")
                 bus.subscribe(keys.monitor_status(self.swarm_id), self._on_status, expect=MonitorStatus,
                               check=lambda m, k: None if m.src == "monitor" else "not from the monitor")

@@ -341,7 +341,7 @@ class Launcher:
         bus.declare_alive("supervisor")
         bus.subscribe(keys.monitor_status(self.swarm_id), self.state.on_status, expect=MonitorStatus,
                       check=self.state.check_status)
-        bus.subscribe(keys.clock(self.swarm_id), self.state.on_clock, expect=ClockMessage,
+        bus.subscribe(keys.all_clocks(self.swarm_id), self.state.on_clock, expect=ClockMessage,
                       check=self.state.check_clock)
         bus.watch_forgeries(keys.clock(self.swarm_id), (keys.clock(self.swarm_id),))  # our relay's key
         bus.subscribe(keys.event(self.swarm_id, "world"), self._on_world_event, expect=Event,

@@ -142,7 +142,7 @@ class MonitorService:
                                 (keys.monitor_status(sid), MonitorStatus.KIND), (keys.event(sid, "monitor"), Event.KIND)])
         ck = self.checks
         bus.subscribe(keys.truth(sid), on("truth"), expect=Truth, check=ck.truth)
-        bus.subscribe(keys.clock(sid), on_clock, expect=ClockMessage, check=ck.clock)
+        bus.subscribe(keys.all_clocks(sid), on_clock, expect=ClockMessage, check=ck.clock)
         bus.subscribe(keys.all_activity(sid), on("activity"), expect=Activity, check=ck.activity)
         # own_name: an event under the monitor's name is never its own here (a sole bus), but
         # someone's on their own key: credit_event counts it against that key's owner

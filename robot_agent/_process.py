@@ -170,7 +170,9 @@ def subscribe(bus, args, scenario, clock, inbox) -> ShellWiring:
     them (before each tick, when the loop wakes idle, and while it waits for listed broadcasts)."""
     lockstep = scenario.mode == "lockstep"
     window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
-    checks = ReceiverChecks(args.id, scenario.robot_ids, window, per_source=not lockstep)
+    # the clocks a robot hears (keys.clock) come a barrier stride apart in lockstep
+    clock_window = window + (swarm_bus.BARRIER_STRIDE if lockstep else 0)
+    checks = ReceiverChecks(args.id, scenario.robot_ids, window, per_source=not lockstep, clock_window=clock_window)
     bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
     watch = WorldWatch(args.world_timeout)
     wiring = ShellWiring(checks=checks, world=watch)
@@ -198,13 +200,16 @@ def subscribe(bus, args, scenario, clock, inbox) -> ShellWiring:
         if m.phase == "end":
             inbox.put(("end", None))  # the final counts go out while the monitor still listens
 
-    # (the launcher relays the world's end to a late monitor). Polled, in both modes, before each
-    # sensors and at every idle wake: no Python thread of Zenoh's wakes for it (a callback
-    # thread woke each tick and took the GIL beside the main thread). In lockstep it still moves
-    # the tick window before the sensors it preceded are checked (decode_raw), and an impairment
-    # control checked ahead of it is held until it does (Bus._release_controls), not refused.
-    wiring.poll_clock = bus.subscribe_polled(keys.clock(args.swarm_id), on_clock, expect=ClockMessage,
-                                             check=checks.clock)
+    # (the launcher relays the world's end to a late monitor). Polled before each sensors and at
+    # every idle wake: no Python thread of Zenoh's wakes for it. A lockstep robot hears only the
+    # clocks of a phase other than "tick" (keys.clock): its sensors carry every tick, since a
+    # lockstep world sends sensors to every live robot it waits for. A realtime one hears every
+    # clock: its sensors stop when the world has no fresh pose of its body (robots[].external)
+    # while the world ticks on. A lockstep clock still moves the tick window before the sensors
+    # it preceded are checked (decode_raw), and an impairment control checked ahead of it is
+    # held until it does (Bus._release_controls), not refused.
+    clock_key = keys.clock(args.swarm_id) if lockstep else keys.all_clocks(args.swarm_id)
+    wiring.poll_clock = bus.subscribe_polled(clock_key, on_clock, expect=ClockMessage, check=checks.clock)
     bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")
     return wiring
 
@@ -216,12 +221,12 @@ class ReceiverChecks:
     or an outsider would freeze its clock), teammates' broadcasts by ActivityGuard against
     the same tick."""
 
-    def __init__(self, robot_id: str, robot_ids, window: int, per_source: bool = False):
+    def __init__(self, robot_id: str, robot_ids, window: int, per_source: bool = False, clock_window: int | None = None):
         self.id = robot_id
         self.ticks = swarm_bus.TickWindow(window)
         # The world's clock has a window of its own: a forged far-future clock and forged
         # sensors of the same tick must not confirm each other's jump.
-        self.clock_ticks = swarm_bus.TickWindow(window, repeat_confirms=True)
+        self.clock_ticks = swarm_bus.TickWindow(window if clock_window is None else clock_window, repeat_confirms=True)
         # realtime: each teammate's broadcasts by its own stream (its ticks are its driver's)
         self.activity = swarm_bus.ActivityGuard(robot_ids, self.reference, ahead=window, per_source=per_source)
         # forget() until the first sensors after it: the sensors alone take the reference anew
@@ -266,6 +271,10 @@ class ReceiverChecks:
             return None
         if msg.src != "world":
             return "not from the world"
+        if not self.back_from_stop:
+            # from the sensors' confirmed reference: a lockstep robot hears no Clock(tick) (keys.tick_clock),
+            # so the barrier clocks it hears are a stride apart, often beyond the window of the last
+            self.clock_ticks.follow(self.ticks.ref)
         return self.clock_ticks.check(msg.tick)
 
 

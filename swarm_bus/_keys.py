@@ -77,7 +77,20 @@ def truth(swarm_id: str) -> str:
 
 
 def clock(swarm_id: str) -> str:
+    """The world's clocks of a phase other than "tick" (barrier, paused, end; the launcher's relay
+    of the end): what a robot hears."""
     return f"{prefix(swarm_id)}/world/clock"
+
+
+def tick_clock(swarm_id: str) -> str:
+    """The world's Clock(phase="tick"), one per tick without a barrier: on a key of its own so
+    that a robot, which takes the tick from its sensors, is not woken by it (docs/protocol.md)."""
+    return f"{prefix(swarm_id)}/world/clock/tick"
+
+
+def all_clocks(swarm_id: str) -> str:
+    """Both clock keys (`**` matches zero chunks too): for whoever follows every tick."""
+    return f"{prefix(swarm_id)}/world/clock/**"
 
 
 def world_control(swarm_id: str) -> str:

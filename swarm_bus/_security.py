@@ -87,7 +87,7 @@ def grants(swarm_id: str, robot_ids: Sequence[str], hosts: Sequence[str] = ()) -
     out += [Grant(principal_for(keys.process_name("driver", r)), (keys.sensors(s, r), keys.body_pose(s, r)),
                   (keys.liveliness(s, "driver", r),)) for r in robot_ids]
     out += [
-        Grant("world", (keys.all_sensors(s), keys.truth(s), keys.clock(s), keys.event(s, "world")),
+        Grant("world", (keys.all_sensors(s), keys.truth(s), keys.clock(s), keys.tick_clock(s), keys.event(s, "world")),
               (keys.liveliness(s, "world"),)),
         Grant("monitor", (keys.barrier_ack(s), keys.monitor_status(s), keys.event(s, "monitor"),
                           keys.supervisor_control(s), keys.impairment(s), keys.world_control(s)),

@@ -90,6 +90,7 @@ class WorldService:
         self.inbox = Inbox(world.possible_agents, wall, self.prof)
         self.cond = self.inbox.cond
         self.poll_activity = lambda: 0  # the polled broadcasts, once subscribe() has run
+        self.clock_key, self.tick_clock_key = keys.clock(self.sid), keys.tick_clock(self.sid)
         # the per-tick command round (answers awaited, deadlines, resends) and its accounts
         self.command_round = CommandRound(self.inbox, wall, self.stop, self.misses, scenario.world, prof=self.prof,
                                   send_sensors=lambda rid, s: bus.publish(self.sensor_keys[rid], s),
@@ -181,13 +182,14 @@ class WorldService:
         b.subscribe(keys.barrier_ack(self.sid), self.inbox.on_ack, expect=BarrierAck, check=self.inbox.check_ack)
         b.subscribe(keys.world_control(self.sid), self.inbox.on_control, expect=WorldControl, check=self._check_control)
         # what only the world publishes: anything else there under its name is forged
-        b.watch_forgeries(keys.clock(self.sid), (keys.clock(self.sid),))
+        b.watch_forgeries(keys.all_clocks(self.sid), (keys.clock(self.sid), keys.tick_clock(self.sid)))
         b.watch_forgeries(keys.truth(self.sid), (keys.truth(self.sid),))
         b.watch_forgeries(keys.all_sensors(self.sid), tuple(keys.sensors(self.sid, r) for r in self.world.possible_agents))
         b.watch_alive(self.inbox.on_alive)
         # before the clock runs (they took 60 ms of the first tick at 100 robots)
         b.declare_publishers([*((k, Sensors.KIND) for k in self.sensor_keys.values()),
-                              (keys.truth(self.sid), Truth.KIND), (keys.clock(self.sid), ClockMessage.KIND)])
+                              (keys.truth(self.sid), Truth.KIND), (keys.clock(self.sid), ClockMessage.KIND),
+                              (keys.tick_clock(self.sid), ClockMessage.KIND)])
         b.declare_alive("world")
 
     def wait_for_robots(self, wanted: set[str] | None = None) -> None:
@@ -326,7 +328,8 @@ class WorldService:
 
     # --- one tick ----------------------------------------------------------
     def publish_clock(self, tick: int, phase: str) -> None:
-        self.bus.publish(keys.clock(self.sid), ClockMessage(
+        key = self.tick_clock_key if phase == "tick" else self.clock_key  # robots hear the second only
+        self.bus.publish(key, ClockMessage(
             tick=tick, time=tick * self.scenario.tick_seconds, phase=phase,
             mode="lockstep" if self.lockstep else "realtime", ticks_total=self.scenario.ticks))
 

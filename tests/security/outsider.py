@@ -113,7 +113,7 @@ def main() -> int:
     opts = SessionOptions(mode="client", connect=[args.connect], connect_timeout_ms=-1)
     sent: dict[str, int] = {}
     with open_session(opts) as session:
-        subs = [session.declare_subscriber(keys.clock(sid), on_clock), session.declare_subscriber(keys.truth(sid), on_truth)]
+        subs = [session.declare_subscriber(keys.all_clocks(sid), on_clock), session.declare_subscriber(keys.truth(sid), on_truth)]
         if not reached.wait(120):
             json.dump({"fired_at": None, "sent": {}}, open(args.out, "w"))
             return 1

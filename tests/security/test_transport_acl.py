@@ -25,7 +25,7 @@ def test_a_robot_may_publish_only_its_own_activity_command_and_liveliness():
 
 
 def test_services_have_their_own_keys():
-    assert set(grant("world").puts) >= {keys.all_sensors(SID), keys.truth(SID), keys.clock(SID)}
+    assert set(grant("world").puts) >= {keys.all_sensors(SID), keys.truth(SID), keys.clock(SID), keys.tick_clock(SID)}
     assert set(grant("monitor").puts) >= {keys.barrier_ack(SID), keys.monitor_status(SID)}
     assert keys.supervisor_report(SID) in grant("supervisor").puts
     assert grant("cli").puts == (keys.fault_request(SID),)

@@ -169,7 +169,7 @@ def test_a_driver_that_goes_quiet_times_its_agent_out_and_the_world_goes_on(tmp_
                                            password_file=f"{creds}/driver-h0.password")
         with swarm_bus.open_bus(options, info["swarm_id"], "driver/h0") as bus:
             ticking = threading.Event()  # the world's first clock: it subscribed long before it ticks
-            bus.subscribe(keys.clock(info["swarm_id"]), lambda m, k: ticking.set(), expect=swarm_bus.ClockMessage)
+            bus.subscribe(keys.all_clocks(info["swarm_id"]), lambda m, k: ticking.set(), expect=swarm_bus.ClockMessage)
             bus.declare_alive("driver", "h0")
             assert ticking.wait(90), "the world never ticked"
             for n in range(20):  # 2 s at 10 Hz, then nothing

@@ -31,7 +31,7 @@ class Recorder:
         self.ends: list[int] = []
         self.events: list[Event] = []
         self.bus.subscribe(keys.truth(swarm_id), lambda m, k: self._add(self.truth, m), expect=Truth)
-        self.bus.subscribe(keys.clock(swarm_id), self._on_clock, expect=ClockMessage)
+        self.bus.subscribe(keys.all_clocks(swarm_id), self._on_clock, expect=ClockMessage)
         self.bus.subscribe(keys.event(swarm_id, "world"), lambda m, k: self._add(self.events, m), expect=Event)
 
     def _add(self, where, m):

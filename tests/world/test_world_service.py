@@ -28,7 +28,7 @@ class Observer:
         self.clock: queue.Queue = queue.Queue()
         self.ends = []
         self.bus.subscribe(keys.truth(swarm_id), lambda m, k: self.truth.__setitem__(m.tick, m), expect=Truth)
-        self.bus.subscribe(keys.clock(swarm_id), self._on_clock, expect=ClockMessage)
+        self.bus.subscribe(keys.all_clocks(swarm_id), self._on_clock, expect=ClockMessage)
 
     def _on_clock(self, m, k):
         self.clock.put(m)
