@@ -170,7 +170,7 @@ def subscribe(bus, args, scenario, clock, inbox) -> ShellWiring:
     them (before each tick, when the loop wakes idle, and while it waits for listed broadcasts)."""
     lockstep = scenario.mode == "lockstep"
     window = swarm_bus.tick_window(scenario.mode, scenario.world.get("realtime_hz", 10.0))
-    # the clocks a robot hears (keys.clock) come a barrier stride apart in lockstep
+    # the clocks a lockstep robot hears (keys.clock) come up to a barrier stride apart
     clock_window = window + (swarm_bus.BARRIER_STRIDE if lockstep else 0)
     checks = ReceiverChecks(args.id, scenario.robot_ids, window, per_source=not lockstep, clock_window=clock_window)
     bus.tick_reference = checks.reference  # the window of ImpairmentControl.tick
@@ -200,14 +200,7 @@ def subscribe(bus, args, scenario, clock, inbox) -> ShellWiring:
         if m.phase == "end":
             inbox.put(("end", None))  # the final counts go out while the monitor still listens
 
-    # (the launcher relays the world's end to a late monitor). Polled before each sensors and at
-    # every idle wake: no Python thread of Zenoh's wakes for it. A lockstep robot hears only the
-    # clocks of a phase other than "tick" (keys.clock): its sensors carry every tick, since a
-    # lockstep world sends sensors to every live robot it waits for. A realtime one hears every
-    # clock: its sensors stop when the world has no fresh pose of its body (robots[].external)
-    # while the world ticks on. A lockstep clock still moves the tick window before the sensors
-    # it preceded are checked (decode_raw), and an impairment control checked ahead of it is
-    # held until it does (Bus._release_controls), not refused.
+    # Polled before each sensors and at each idle wake. Lockstep: keys.clock only (its sensors carry the tick).
     clock_key = keys.clock(args.swarm_id) if lockstep else keys.all_clocks(args.swarm_id)
     wiring.poll_clock = bus.subscribe_polled(clock_key, on_clock, expect=ClockMessage, check=checks.clock)
     bus.watch_alive(lambda n, alive: watch.alive(alive) if n == "world" else None, role="world")

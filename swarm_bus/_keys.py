@@ -78,13 +78,13 @@ def truth(swarm_id: str) -> str:
 
 def clock(swarm_id: str) -> str:
     """The world's clocks of a phase other than "tick" (barrier, paused, end; the launcher's relay
-    of the end): what a robot hears."""
+    of the end) and every BARRIER_STRIDE-th tick's: all a lockstep robot hears."""
     return f"{prefix(swarm_id)}/world/clock"
 
 
 def tick_clock(swarm_id: str) -> str:
-    """The world's Clock(phase="tick"), one per tick without a barrier: on a key of its own so
-    that a robot, which takes the tick from its sensors, is not woken by it (docs/protocol.md)."""
+    """The world's Clock(phase="tick") of the other ticks without a barrier: on a key of its own
+    so that a lockstep robot, whose sensors carry the tick, is not woken by it (docs/protocol.md)."""
     return f"{prefix(swarm_id)}/world/clock/tick"
 
 

@@ -30,7 +30,7 @@ class CommandRound:
         self.world_params = world_params  # the scenario's [world]: lockstep_deadline, read at each tick
         self.send_sensors = send_sensors  # (robot, Sensors) -> the bus
         self.new_link = new_link  # robot -> its command link (swarm_bus.TickLink), made at its first command
-        # realtime: hands the inbox what Zenoh has queued (commands, broadcasts), how many; set by the service
+        # reads what Zenoh has queued (broadcasts; in realtime commands too) and says how many; set by the service
         self.poll: Callable[[], int] = lambda: 0
         self.prof = prof  # SWARM_PROFILE: how old the command used is (realtime)
         self.deadline_misses: Counter[str] = Counter()

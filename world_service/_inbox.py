@@ -1,7 +1,7 @@
 """What the world's Zenoh callbacks hand its main loop, under one condition variable.
 
-Callbacks run on Zenoh's threads (in realtime, commands and broadcasts on the main thread's
-polls instead: CommandRound.collect_realtime): they only record what arrived and wake the main loop
+Callbacks run on Zenoh's threads (in realtime the commands come from the main thread's polls of
+Zenoh's queue instead: CommandRound.collect_realtime): they only record what arrived and wake the main loop
 (docs/architecture.md); every change to the world happens on the main thread at a tick
 boundary, so a lockstep run depends only on what arrived, not on when. The inbox holds
 those arrivals (commands, barrier acks, world controls, liveliness of robots, monitor and
@@ -23,6 +23,7 @@ from swarm_bus import Command
 # the robots' a moment before its own; those losses (and the returns after it) are the outage's.
 OUTAGE_LEAD = 0.25  # wall seconds before the router's loss that a robot's loss still belongs to it
 RECONNECT_GRACE = 5.0  # wall seconds after the router is back that a held barrier waits for the monitor
+POLL_WHILE_WAITING = 1.0  # wall seconds between reads of the polled Zenoh queues while the world waits to start
 
 
 class Inbox:
@@ -151,10 +152,13 @@ class Inbox:
             return self.monitor_alive and tick >= min(self.next_barrier, self.barrier_revision)
 
     def wait_for_start(self, wanted: set[str], timeout: float, monitor_timeout: float, stop: threading.Event,
-                       note: Callable[[str, float], None], every: float) -> tuple[list[str], bool]:
+                       note: Callable[[str, float], None], every: float,
+                       poll: Callable[[], int] | None = None) -> tuple[list[str], bool]:
         """Before the first tick: wait (at most `timeout`) until every robot of `wanted` is live,
         and (at most `monitor_timeout`) until the monitor is; `note(what, seconds so far)` says what
-        is still awaited 1 s in, then every `every` seconds. (The robots missing, monitor alive.)"""
+        is still awaited 1 s in, then every `every` seconds. `poll()` reads the Zenoh queues at
+        least every POLL_WHILE_WAITING seconds (a full one would stall the session's receive
+        path, the liveliness awaited included). (The robots missing, monitor alive.)"""
         start = self.wall()
         deadline, monitor_deadline = start + timeout, start + monitor_timeout
         next_note = start + 1.0  # the first line soon: a hand-started world says at once what it waits for
@@ -169,6 +173,9 @@ class Inbox:
                     next_note = now + every
                     note(self._waiting_for(wanted, monitor_due), now - start)
                 ends = [t for t, due in ((deadline, robots_due), (monitor_deadline, monitor_due)) if due]
+                if poll is not None:
+                    poll()
+                    ends.append(now + POLL_WHILE_WAITING)
                 self.cond.wait(max(0.0, min(min(ends), next_note) - now))
             return sorted(wanted - self.live), self.monitor_alive
 

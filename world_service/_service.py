@@ -172,7 +172,7 @@ class WorldService:
             self.command_round.poll = self.poll_activity
         else:
             # realtime: queued in Zenoh too and read on the main thread (CommandRound.collect_realtime,
-            # apply_pending): at 100 robots, 100 callbacks a tick no longer take the GIL from it
+            # apply_pending): no callback takes the GIL from it, 100 a tick at 100 robots
             poll_commands = b.subscribe_polled(keys.all_commands(self.sid), self.inbox.on_command, expect=Command,
                                                check=self._check_command)
             self.command_round.poll = lambda: poll_commands() + self.poll_activity()
@@ -182,14 +182,14 @@ class WorldService:
         b.subscribe(keys.barrier_ack(self.sid), self.inbox.on_ack, expect=BarrierAck, check=self.inbox.check_ack)
         b.subscribe(keys.world_control(self.sid), self.inbox.on_control, expect=WorldControl, check=self._check_control)
         # what only the world publishes: anything else there under its name is forged
-        b.watch_forgeries(keys.all_clocks(self.sid), (keys.clock(self.sid), keys.tick_clock(self.sid)))
+        b.watch_forgeries(keys.all_clocks(self.sid), (self.clock_key, self.tick_clock_key))
         b.watch_forgeries(keys.truth(self.sid), (keys.truth(self.sid),))
         b.watch_forgeries(keys.all_sensors(self.sid), tuple(keys.sensors(self.sid, r) for r in self.world.possible_agents))
         b.watch_alive(self.inbox.on_alive)
         # before the clock runs (they took 60 ms of the first tick at 100 robots)
         b.declare_publishers([*((k, Sensors.KIND) for k in self.sensor_keys.values()),
-                              (keys.truth(self.sid), Truth.KIND), (keys.clock(self.sid), ClockMessage.KIND),
-                              (keys.tick_clock(self.sid), ClockMessage.KIND)])
+                              (keys.truth(self.sid), Truth.KIND), (self.clock_key, ClockMessage.KIND),
+                              (self.tick_clock_key, ClockMessage.KIND)])
         b.declare_alive("world")
 
     def wait_for_robots(self, wanted: set[str] | None = None) -> None:
@@ -199,7 +199,8 @@ class WorldService:
         wanted = set(self.scenario.robot_ids_at_start) if wanted is None else wanted
         missing, monitor = self.inbox.wait_for_start(
             wanted, self.scenario.world["start_timeout"], self.monitor_timeout, self.stop, every=WAIT_PROGRESS_SECONDS,
-            note=lambda what, seconds: log.info("world: waiting for %s (%.0fs so far)", what, seconds))
+            note=lambda what, seconds: log.info("world: waiting for %s (%.0fs so far)", what, seconds),
+            poll=self.command_round.poll)
         if missing:
             log.warning("world: starting without %s (not alive after %.1fs)", ", ".join(missing),
                         self.scenario.world["start_timeout"])
@@ -328,8 +329,10 @@ class WorldService:
 
     # --- one tick ----------------------------------------------------------
     def publish_clock(self, tick: int, phase: str) -> None:
-        key = self.tick_clock_key if phase == "tick" else self.clock_key  # robots hear the second only
-        self.bus.publish(key, ClockMessage(
+        # Lockstep robots hear clock_key only: a stride of ticks apart at most, barriers or none
+        # (a robot back from a pause checks the clocks of its backlog one against the last)
+        on_tick_key = phase == "tick" and tick % BARRIER_STRIDE != 0
+        self.bus.publish(self.tick_clock_key if on_tick_key else self.clock_key, ClockMessage(
             tick=tick, time=tick * self.scenario.tick_seconds, phase=phase,
             mode="lockstep" if self.lockstep else "realtime", ticks_total=self.scenario.ticks))
 
@@ -555,8 +558,7 @@ class WorldService:
             return False
         self.place_external()
         # One clock per tick: the barrier's, when there was one (every process that hears the
-        # clock takes it for the world alive at that tick; a second one per tick cost every
-        # robot a message), else the tick's.
+        # clock takes it for the world alive at that tick), else the tick's.
         self.publish_tick(tick, clock=not monitor)
         timer.cpu("cpu:observe_and_publish")
         if self.lockstep:

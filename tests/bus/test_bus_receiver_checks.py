@@ -178,3 +178,32 @@ def test_a_robot_back_within_its_session_still_follows_the_clocks_backlog():
     for t in range(21, 520):
         assert stopped.clock(_clock(t), "c") is None
     assert stopped.clock(_clock(520, "barrier"), "c") is None and stopped.sensors(_sensors(520), "s") is None
+
+
+def _lockstep_robot_checks(clock_window):
+    from robot_agent._process import ReceiverChecks
+
+    return ReceiverChecks("r1", ["r0", "r1"], swarm_bus.tick_window("lockstep"), clock_window=clock_window)
+
+
+def test_a_lockstep_robot_back_from_a_pause_takes_its_backlog_of_clocks_a_stride_apart():
+    """A lockstep robot hears only world/clock: barriers (and every BARRIER_STRIDE-th tick) a
+    stride apart. Back from a pause within its lease, its backlog is such a stream; with the
+    sensors' window of 5 every clock of it was refused as ahead (forged_control_refused)."""
+    window = swarm_bus.tick_window("lockstep") + swarm_bus.BARRIER_STRIDE
+    for clock_window, refused in ((window, 0), (swarm_bus.tick_window("lockstep"), 15)):
+        checks = _lockstep_robot_checks(clock_window)
+        assert checks.sensors(_sensors(20), "s") is None
+        whys = [checks.clock(_clock(t, "barrier"), "c") for t in range(30, 171, 10)]  # 15 clocks
+        assert sum(w is not None for w in whys) == refused, whys
+
+
+def test_a_lockstep_robots_clock_window_follows_its_sensors():
+    """A live robot's sensors move its reference every tick; the next barrier clock is checked
+    from there, not from the barrier before it, which may be a stride and more behind."""
+    checks = _lockstep_robot_checks(swarm_bus.tick_window("lockstep") + swarm_bus.BARRIER_STRIDE)
+    assert checks.clock(_clock(10, "barrier"), "c") is None
+    for t in range(10, 40):
+        assert checks.sensors(_sensors(t), "s") is None
+    assert checks.clock(_clock(40, "barrier"), "c") is None  # 30 past the last clock, 1 past the sensors
+    assert checks.clock(_clock(100, "barrier"), "c") is not None  # a far-future one is still refused

@@ -102,3 +102,16 @@ def test_every_account_of_the_service_state_goes_into_the_checkpoint_and_back(tm
     svc = WorldService(swarm_bus.Bus(InertSession(), SID, "world", lockstep=True), sc, make_world(sc))
     svc.load_service_state(full)
     assert svc.service_state() == full
+
+
+def test_the_start_wait_reads_the_zenoh_queues_while_it_waits():
+    """Before tick 0 the world may wait a minute for robots and monitor; the queues it polls
+    (broadcasts, realtime commands) must be read meanwhile, or a full one stalls the session's
+    receive path, the liveliness tokens awaited included."""
+    wall = SteppingWall(0.25)
+    inbox = Inbox(("r0",), wall)
+    reads = []
+    missing, monitor = inbox.wait_for_start({"r0"}, timeout=0.75, monitor_timeout=0.0, stop=threading.Event(),
+                                            note=lambda what, s: None, every=5.0, poll=lambda: reads.append(1) or 0)
+    assert missing == ["r0"] and not monitor
+    assert len(reads) >= 2  # read at every wake until the timeout, not once
