@@ -47,7 +47,7 @@ def _verdict(result: dict) -> str:
 def _misses_and_latency(rt: dict) -> str:
     lat = rt.get("command_latency_ms") or {}
     return (f"{rt.get('deadline_misses')} of {rt.get('robot_ticks')} robot-ticks missed their deadline "
-            f"({100 * (rt.get('missed_share') or 0):.2f} %){_verdict(rt)}; command latency (sensors out -> command in) "
+            f"({100 * (rt.get('missed_share') or 0):.2f} %){_verdict(rt)}; command latency (sensors out -> command read, on the world's 10 ms polls) "
             f"p50 {lat.get('p50')} ms, p99 {lat.get('p99')} ms")
 
 

@@ -8,7 +8,8 @@ on for the world and robot/r0. It reports:
 - robot-ticks that missed their deadline (the world's count: no command for that tick
   by the end of its period), as a share of every robot-tick;
 - command latency p50/p99 (world: its sensors of tick t computed -> the command of
-  tick t in), and the age of the command used at each robot-tick (0 = this tick's answer);
+  tick t read, on its polls every 10 ms: up to 10 ms after it arrived), and the age of the
+  command used at each robot-tick (0 = this tick's answer);
 - start-up: from launching `swarm up` to the world's first tick (the world starts once
   every robot is live), and the robots' memory (robot/r0's RSS, PSS and USS).
 
