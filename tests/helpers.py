@@ -112,6 +112,15 @@ def run_swarm_up(*args: str, timeout: float = 300) -> tuple[int, str]:
     return p.returncode, text.decode(errors="replace")
 
 
+def stopping_bus_stats(logs: Path, process: str) -> dict:
+    """The bus counters (Bus.stats) that `process` (its log's name: robot-r0, world) logged as it
+    stopped, its last incarnation's: robot_agent's "stopping; bus {...}" line."""
+    import ast
+
+    lines = [ln for ln in (Path(logs) / f"{process}.log").read_text().splitlines() if "stopping; bus " in ln]
+    return ast.literal_eval(lines[-1].split("stopping; bus ", 1)[1])
+
+
 def kill_detached_run(out) -> None:
     """SIGKILL a `swarm up -d` run's launcher (from its run.json) and every descendant, if it
     still runs: a detached launcher is no child of the test, so kill_tree cannot reach it."""

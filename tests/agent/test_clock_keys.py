@@ -4,12 +4,10 @@ tick (N deliveries a tick). Real: `swarm up` over Zenoh, the processes' own bus 
 
 from __future__ import annotations
 
-import ast
-
 import pytest
 
 from swarm_bus import BARRIER_STRIDE, keys
-from tests.helpers import run_swarm_up
+from tests.helpers import run_swarm_up, stopping_bus_stats
 
 TICKS = 60
 SCENARIO = f"""
@@ -26,12 +24,6 @@ plots = false
 """
 
 
-def stopping_stats(out, process: str) -> dict:
-    """The bus counters `process` logs as it stops."""
-    lines = [ln for ln in (out / "logs" / f"{process}.log").read_text().splitlines() if "stopping; bus " in ln]
-    return ast.literal_eval(lines[-1].split("stopping; bus ", 1)[1])
-
-
 def test_the_clock_keys_split_the_phases():
     assert keys.tick_clock("s").startswith(keys.clock("s") + "/")
     assert keys.all_clocks("s") == keys.clock("s") + "/**"  # ** matches zero chunks: both keys
@@ -44,7 +36,7 @@ def test_a_lockstep_robot_hears_the_barrier_and_end_clocks_not_one_a_tick(tmp_pa
     out = tmp_path / "run"
     code, text = run_swarm_up(str(sc), "--out", str(out), timeout=240)
     assert code == 0, text
-    robot = stopping_stats(out, "robot-r0")["by_kind"]["received"].get("clock", 0)
+    robot = stopping_bus_stats(out / "logs", "robot-r0")["by_kind"]["received"].get("clock", 0)
     # the barriers (one every BARRIER_STRIDE ticks at most apart: often fewer), the end, and the
     # launcher's relay of it; before the split it was one a tick, TICKS + 1
     assert 1 <= robot <= TICKS // 2, robot

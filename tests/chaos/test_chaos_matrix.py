@@ -18,6 +18,7 @@ import pytest
 
 from monitor import read_records
 from tests.chaos.replay_tools import ROBOTS, run_up, scenario_raw
+from tests.helpers import stopping_bus_stats
 
 pytestmark = pytest.mark.integration
 long_only = pytest.mark.skipif(os.environ.get("SWARM_CHAOS") != "long", reason="make chaos runs it (SWARM_CHAOS=long)")
@@ -59,10 +60,7 @@ def run(tmp_path, name: str, faults: list[dict]) -> tuple[dict, list[dict]]:
 
 def bus_stats(tmp_path, robot: str) -> dict:
     """The bus counters a robot logs as it stops (its last incarnation's)."""
-    import ast
-
-    lines = [ln for ln in (tmp_path / "up" / "logs" / f"robot-{robot}.log").read_text().splitlines() if "stopping; bus " in ln]
-    return ast.literal_eval(lines[-1].split("stopping; bus ", 1)[1])
+    return stopping_bus_stats(tmp_path / "up" / "logs", f"robot-{robot}")
 
 
 def down_detected_by_all(rep: dict, robot: str, others: list[str]) -> None:
