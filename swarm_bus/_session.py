@@ -145,6 +145,15 @@ def options_from_args(args: argparse.Namespace) -> SessionOptions:
     )
 
 
+# A router or peer forwards every BLOCK message to every subscriber. When one subscriber's
+# queue is full, the forward waits up to this long, then Zenoh closes that subscriber's session
+# (it reconnects as after a lease). Zenoh's default (5 s) let one SIGSTOPped robot, whose lease
+# ran out while its queue filled, hold every message to every process for 5 s per message
+# caught behind it (tests/bus/test_stuck_reader.py); a reader that keeps reading never waits.
+BLOCKED_SEND_KEY = "transport/link/tx/queue/congestion_control/block/wait_before_close"
+BLOCKED_SEND_LIMIT_US = 100_000
+
+
 def make_config(opts: SessionOptions):
     import zenoh
 
@@ -162,6 +171,8 @@ def make_config(opts: SessionOptions):
         conf.insert_json5("connect/timeout_ms", json.dumps(opts.connect_timeout_ms))
     if opts.lease_ms is not None:
         conf.insert_json5("transport/link/tx/lease", json.dumps(opts.lease_ms))
+    if opts.mode in ("router", "peer"):
+        conf.insert_json5(BLOCKED_SEND_KEY, json.dumps(BLOCKED_SEND_LIMIT_US))
     _apply_identity(conf, opts)
     for o in opts.overrides:
         key, _, value = o.partition(":")

@@ -1,0 +1,88 @@
+"""A process that stops reading (SIGSTOP) must not stop the swarm's router for the others.
+
+Zenoh's router forwards a BLOCK message into every subscriber's queue. Once a stopped
+subscriber's lease runs out while its queue is full, each forward to it waits Zenoh's
+`wait_before_close` (5 s by default) before the router gives up on it, and nothing else
+moves meanwhile: the chaos test of a robot paused past its lease lost 10 s, five lockstep
+deadlines, to it now and then. swarm_bus caps that wait on routers and peers
+(BLOCKED_SEND_LIMIT_US); the ablation puts Zenoh's default back and the stall returns."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from swarm_bus import SessionOptions, open_session
+from swarm_bus._session import BLOCKED_SEND_KEY, BLOCKED_SEND_LIMIT_US
+from tests.helpers import REPO, free_port, kill_tree, wait_until
+
+LEASE_MS = 1000
+PAYLOAD = 20_000  # bytes: fast enough to fill the stopped reader's queue as its lease runs out
+RATE = 2000  # puts per second
+SECONDS = 3.0
+
+
+def _start(args: list[str], ready: str) -> subprocess.Popen:
+    p = subprocess.Popen([sys.executable, *args], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                         start_new_session=True, text=True)
+    line = p.stdout.readline()
+    if ready not in line:
+        kill_tree(p)
+        raise AssertionError(f"{args}: expected {ready!r}, got {line!r}")
+    return p
+
+
+def longest_silence(router_cfg: list[str]) -> float:
+    """Seconds of the longest gap a live subscriber saw while a stopped one's lease ran out."""
+    endpoint = f"tcp/127.0.0.1:{free_port()}"
+    cfg = [a for c in router_cfg for a in ("--cfg", c)]
+    router = _start(["-m", "deploy.cli", "router", "--insecure", "--listen", endpoint, "--lease-ms", str(LEASE_MS), *cfg],
+                    "listening")
+    reader = None
+    try:
+        reader = _start(["-m", "tests.bus.stuck_reader", endpoint, str(LEASE_MS)], "ready")
+        arrivals: list[float] = []
+        with open_session(SessionOptions(mode="client", connect=[endpoint], lease_ms=LEASE_MS)) as session:
+            import zenoh
+
+            session.declare_subscriber("t/stuck", lambda sample: arrivals.append(time.monotonic()))
+            pub = session.declare_publisher("t/stuck", congestion_control=zenoh.CongestionControl.BLOCK)
+            payload = bytes(PAYLOAD)
+            pub.put(payload)
+            wait_until(lambda: arrivals, what="the live subscriber's first sample")
+            os.kill(reader.pid, signal.SIGSTOP)
+            start, n = time.monotonic(), 0
+            while time.monotonic() - start < SECONDS:
+                pub.put(payload)
+                n += 1
+                time.sleep(max(0.0, start + n / RATE - time.monotonic()))
+            time.sleep(0.5)
+        times = sorted(t for t in arrivals if t >= start) + [start + SECONDS]
+        return max(b - a for a, b in zip([start] + times, times))
+    finally:
+        if reader is not None:
+            os.kill(reader.pid, signal.SIGCONT)
+            kill_tree(reader)
+        router.send_signal(signal.SIGTERM)
+        try:
+            router.wait(10)
+        finally:
+            kill_tree(router)
+
+
+def test_a_stopped_reader_holds_the_router_at_most_the_blocked_send_limit():
+    gap = longest_silence([])
+    assert gap < 1.0, f"the live subscriber heard nothing for {gap:.2f} s (limit {BLOCKED_SEND_LIMIT_US / 1e6:g} s a message)"
+
+
+def test_with_zenohs_default_wait_the_stopped_reader_stalls_the_router():
+    """The ablation: Zenoh's own 5 s wait before closing a full queue."""
+    gap = longest_silence([f"{BLOCKED_SEND_KEY}:5000000"])
+    assert gap >= 4.0, f"longest silence {gap:.2f} s: the stall this limit prevents did not happen, so the test proves nothing"
