@@ -11,6 +11,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import json
+import os
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -152,6 +153,23 @@ def options_from_args(args: argparse.Namespace) -> SessionOptions:
 # caught behind it (tests/bus/test_stuck_reader.py); a reader that keeps reading never waits.
 BLOCKED_SEND_KEY = "transport/link/tx/queue/congestion_control/block/wait_before_close"
 BLOCKED_SEND_LIMIT_US = 100_000
+# A forward that waits blocks one of Zenoh's receive workers (2 by default) meanwhile; with
+# those all waiting, no link is read at all, and the limit above stops nothing. Set only while
+# the session opens (Zenoh reads it once per process), so child processes do not inherit it.
+FORWARDING_ZENOH_RUNTIME = "(rx: (worker_threads: 4))"
+
+
+@contextlib.contextmanager
+def _forwarding_runtime(mode: str) -> Iterator[None]:
+    """Routers and peers get FORWARDING_ZENOH_RUNTIME, unless the user set ZENOH_RUNTIME."""
+    if mode not in ("router", "peer") or "ZENOH_RUNTIME" in os.environ:
+        yield
+        return
+    os.environ["ZENOH_RUNTIME"] = FORWARDING_ZENOH_RUNTIME
+    try:
+        yield
+    finally:
+        os.environ.pop("ZENOH_RUNTIME", None)
 
 
 def make_config(opts: SessionOptions):
@@ -224,7 +242,8 @@ def open_session(opts: SessionOptions) -> Iterator["object"]:
     """``with open_session(opts) as session:`` -- closed on every way out."""
     import zenoh
 
-    session = zenoh.open(make_config(opts))
+    with _forwarding_runtime(opts.mode):
+        session = zenoh.open(make_config(opts))
     try:
         yield session
     finally:

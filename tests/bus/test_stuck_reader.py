@@ -2,10 +2,12 @@
 
 Zenoh's router forwards a BLOCK message into every subscriber's queue. Once a stopped
 subscriber's lease runs out while its queue is full, each forward to it waits Zenoh's
-`wait_before_close` (5 s by default) before the router gives up on it, and nothing else
-moves meanwhile: the chaos test of a robot paused past its lease lost 10 s, five lockstep
-deadlines, to it now and then. swarm_bus caps that wait on routers and peers
-(BLOCKED_SEND_LIMIT_US); the ablation puts Zenoh's default back and the stall returns."""
+`wait_before_close` (5 s by default) before the router gives up on it, and it waits on one
+of the router's two receive workers: nothing else moves meanwhile. The chaos test of a robot
+paused past its lease lost 10 s, five lockstep deadlines, to it now and then. swarm_bus caps
+that wait on routers and peers (BLOCKED_SEND_LIMIT_US) and gives them four receive workers
+(FORWARDING_ZENOH_RUNTIME); the ablation puts Zenoh's defaults back and the stall returns.
+Each of the two alone still stalled now and then (see docs/protocol.md, "Sessions")."""
 
 from __future__ import annotations
 
@@ -20,18 +22,22 @@ import time
 import pytest
 
 from swarm_bus import SessionOptions, open_session
-from swarm_bus._session import BLOCKED_SEND_KEY, BLOCKED_SEND_LIMIT_US
+from swarm_bus._session import BLOCKED_SEND_KEY, BLOCKED_SEND_LIMIT_US, FORWARDING_ZENOH_RUNTIME
 from tests.helpers import REPO, free_port, kill_tree, wait_until
 
 LEASE_MS = 1000
 PAYLOAD = 20_000  # bytes: fast enough to fill the stopped reader's queue as its lease runs out
 RATE = 2000  # puts per second
 SECONDS = 3.0
+ZENOH_DEFAULT_RUNTIME = "(rx: (worker_threads: 2))"  # Zenoh's own: two receive workers
 
 
-def _start(args: list[str], ready: str) -> subprocess.Popen:
+def _start(args: list[str], ready: str, runtime: str | None = None) -> subprocess.Popen:
+    env = {k: v for k, v in os.environ.items() if k != "ZENOH_RUNTIME"}
+    if runtime is not None:
+        env["ZENOH_RUNTIME"] = runtime
     p = subprocess.Popen([sys.executable, *args], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                         start_new_session=True, text=True)
+                         start_new_session=True, text=True, env=env)
     line = p.stdout.readline()
     if ready not in line:
         kill_tree(p)
@@ -39,12 +45,12 @@ def _start(args: list[str], ready: str) -> subprocess.Popen:
     return p
 
 
-def longest_silence(router_cfg: list[str]) -> float:
+def longest_silence(router_cfg: list[str], router_runtime: str | None = None) -> float:
     """Seconds of the longest gap a live subscriber saw while a stopped one's lease ran out."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     cfg = [a for c in router_cfg for a in ("--cfg", c)]
     router = _start(["-m", "deploy.cli", "router", "--insecure", "--listen", endpoint, "--lease-ms", str(LEASE_MS), *cfg],
-                    "listening")
+                    "listening", router_runtime)
     reader = None
     try:
         reader = _start(["-m", "tests.bus.stuck_reader", endpoint, str(LEASE_MS)], "ready")
@@ -82,7 +88,8 @@ def test_a_stopped_reader_holds_the_router_at_most_the_blocked_send_limit():
     assert gap < 1.0, f"the live subscriber heard nothing for {gap:.2f} s (limit {BLOCKED_SEND_LIMIT_US / 1e6:g} s a message)"
 
 
-def test_with_zenohs_default_wait_the_stopped_reader_stalls_the_router():
-    """The ablation: Zenoh's own 5 s wait before closing a full queue."""
-    gap = longest_silence([f"{BLOCKED_SEND_KEY}:5000000"])
+def test_with_zenohs_defaults_the_stopped_reader_stalls_the_router():
+    """The ablation: Zenoh's own 5 s wait before closing a full queue, on its two receive workers."""
+    assert FORWARDING_ZENOH_RUNTIME != ZENOH_DEFAULT_RUNTIME
+    gap = longest_silence([f"{BLOCKED_SEND_KEY}:5000000"], ZENOH_DEFAULT_RUNTIME)
     assert gap >= 4.0, f"longest silence {gap:.2f} s: the stall this limit prevents did not happen, so the test proves nothing"
