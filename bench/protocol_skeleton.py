@@ -177,9 +177,11 @@ def run(n: int, ticks: int, every: int = EVERY, warmup: int = 20) -> dict:
             readings = [1.0] * (32 + n)
             truth_pad = b"t" * (64 * n)
             t0 = 0.0
+            durations: list[float] = []  # wall seconds of each timed tick, sensors out to the last command in
             for tick in range(warmup + ticks):
                 if tick == warmup:
                     t0 = time.perf_counter()
+                began = time.perf_counter()
                 with cond:
                     state["tick"], state["answers"] = tick, 0
                 for p in sensors:
@@ -189,6 +191,8 @@ def run(n: int, ticks: int, every: int = EVERY, warmup: int = 20) -> dict:
                     while state["answers"] < n:
                         if not cond.wait(10.0):
                             raise TimeoutError(f"protocol skeleton: tick {tick} unanswered ({state['answers']}/{n})")
+                if tick >= warmup:
+                    durations.append(time.perf_counter() - began)
             wall = time.perf_counter() - t0
         finally:
             for p in procs:
@@ -202,7 +206,17 @@ def run(n: int, ticks: int, every: int = EVERY, warmup: int = 20) -> dict:
             for s in subs:
                 s.undeclare()
     return {"ticks": ticks, "every": every, "activity_bytes": activity_bytes(n), "wall_s": round(wall, 3),
-            "ticks_per_s": round(ticks / wall, 1), "startup_s": round(startup, 2)}
+            "ticks_per_s": round(ticks / wall, 1), "startup_s": round(startup, 2), "tick_ms": tick_spread(durations, every)}
+
+
+def tick_spread(durations: list[float], every: int) -> dict:
+    """How long a tick took (ms): the median, the slowest, and the mean of each broadcast cycle's
+    slowest tick. That one carries the cycle's N-squared broadcasts (all on one tick): in realtime
+    it must fit in one period, or even this skeleton misses ticks at that rate."""
+    ms = sorted(d * 1000 for d in durations)
+    cycles = [max(durations[i:i + every]) * 1000 for i in range(0, len(durations) - every + 1, every)]
+    return {"p50": round(ms[len(ms) // 2], 2) if ms else None, "max": round(ms[-1], 2) if ms else None,
+            "slowest_per_cycle_mean": round(sum(cycles) / len(cycles), 2) if cycles else None}
 
 
 def main(argv: list[str] | None = None) -> int:
