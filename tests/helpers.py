@@ -112,6 +112,16 @@ def run_swarm_up(*args: str, timeout: float = 300) -> tuple[int, str]:
     return p.returncode, text.decode(errors="replace")
 
 
+def bench_module(name: str):
+    """bench/NAME.py loaded as a module (bench/ is scripts, not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, REPO / "bench" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def stopping_bus_stats(logs: Path, process: str) -> dict:
     """The bus counters (Bus.stats) that `process` (its log's name: robot-r0, world) logged as it
     stopped, its last incarnation's: robot_agent's "stopping; bus {...}" line."""

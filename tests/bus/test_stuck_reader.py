@@ -3,20 +3,18 @@
 Zenoh's router forwards a BLOCK message into every subscriber's queue. Once a stopped
 subscriber's lease runs out while its queue is full, each forward to it waits Zenoh's
 `wait_before_close` (5 s by default) before the router gives up on it, and it waits on one
-of the router's two receive workers: nothing else moves meanwhile. The chaos test of a robot
-paused past its lease lost 10 s, five lockstep deadlines, to it now and then. swarm_bus caps
+of the router's two receive workers: nothing else moves meanwhile. swarm_bus caps
 that wait on routers and peers (BLOCKED_SEND_LIMIT_US) and gives them four receive workers
 (FORWARDING_ZENOH_RUNTIME); the ablation puts Zenoh's defaults back and the stall returns.
-Each of the two alone still stalled now and then (see docs/protocol.md, "Sessions")."""
+Each of the two alone still stalled now and then (see docs/protocol.md, "Sessions"). The chaos
+test of a robot paused past its lease still loses 10 s now and then: that stall is not (only) this."""
 
 from __future__ import annotations
 
-import json
 import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -24,6 +22,8 @@ import pytest
 from swarm_bus import SessionOptions, open_session
 from swarm_bus._session import BLOCKED_SEND_KEY, BLOCKED_SEND_LIMIT_US, FORWARDING_ZENOH_RUNTIME
 from tests.helpers import REPO, free_port, kill_tree, wait_until
+
+pytestmark = pytest.mark.integration
 
 LEASE_MS = 1000
 PAYLOAD = 20_000  # bytes: fast enough to fill the stopped reader's queue as its lease runs out
@@ -46,7 +46,11 @@ def _start(args: list[str], ready: str, runtime: str | None = None) -> subproces
 
 
 def longest_silence(router_cfg: list[str], router_runtime: str | None = None) -> float:
-    """Seconds of the longest gap a live subscriber saw while a stopped one's lease ran out."""
+    """Seconds of the longest gap a live subscriber saw while a stopped one's lease ran out. It is
+    the publisher's own: each sample it hears is a put that returned, so a gap is the publisher
+    held up because the router stopped reading it (the whole bus stalled for its senders). A
+    listener in a session of its own saw the stall too, but with Zenoh's defaults only in about
+    half the runs, too few for the ablation to fail reliably."""
     endpoint = f"tcp/127.0.0.1:{free_port()}"
     cfg = [a for c in router_cfg for a in ("--cfg", c)]
     router = _start(["-m", "deploy.cli", "router", "--insecure", "--listen", endpoint, "--lease-ms", str(LEASE_MS), *cfg],

@@ -3,21 +3,19 @@ code no longer reproduces (the runs themselves are Figure 3's, tested in test_de
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+
+from tests.helpers import bench_module
 
 REPO = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture
 def bench():
-    spec = importlib.util.spec_from_file_location("fig3_paired", REPO / "bench" / "fig3_paired.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return bench_module("fig3_paired")
 
 
 @pytest.mark.parametrize("k", ["30", "101"])

@@ -4,21 +4,16 @@ table, JSON and plot agree with the runs in its cache."""
 from __future__ import annotations
 
 import csv
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-REPO = Path(__file__).resolve().parents[2]
+from tests.helpers import bench_module
 
 
 @pytest.fixture
 def bench():
-    spec = importlib.util.spec_from_file_location("fig3_sensitivity", REPO / "bench" / "fig3_sensitivity.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return bench_module("fig3_sensitivity")
 
 
 @pytest.mark.parametrize("args, said", [(["--seeds", "2"], "--seeds 2: must be 3 to 100"),

@@ -3,16 +3,11 @@ that says whether the skeleton itself keeps a realtime period."""
 
 from __future__ import annotations
 
-import importlib.util
-
-from tests.helpers import REPO
+from tests.helpers import bench_module
 
 
 def _skeleton():
-    spec = importlib.util.spec_from_file_location("protocol_skeleton", REPO / "bench" / "protocol_skeleton.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return bench_module("protocol_skeleton")
 
 
 def test_the_spread_takes_each_cycles_slowest_tick():
