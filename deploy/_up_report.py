@@ -123,6 +123,8 @@ def add_denials(report: dict, hub_log, router_denied: Path | None, at: str) -> N
     if hub_log is not None:
         hub_log.sync()
         counter.merge(hub_log.counter.counts())
+        if hub_log.copy_error:  # its logins were still counted; only the copy stopped
+            report["hub_log_error"] = f"the hub's Zenoh log was cut short: {hub_log.copy_error}"
     if router_denied is not None:
         counter.merge(_denials.read_counts(router_denied))
     counts = counter.counts()

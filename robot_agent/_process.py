@@ -35,8 +35,8 @@ command and a broadcast saying so; it resumes when sensors return.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
-import os
 import queue
 import signal
 import sys
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
     stacks_on_signal()  # kill -USR1: where a hung process is
     install_stop_signals(on_signal)
     name = keys.process_name("robot", args.id)
-    os.environ.setdefault("ZENOH_RUNTIME", ROBOT_ZENOH_RUNTIME)
+    options = dataclasses.replace(options, runtime=ROBOT_ZENOH_RUNTIME)
     # Incarnation k's seqs start above k << 32: above anything an earlier incarnation sent, so
     # teammates' highest-seen and the world's activity_seqs keep rising across a restart.
     with swarm_bus.open_bus(options, args.swarm_id, name, lockstep=lockstep, seed=scenario.seed, rules=rules,

@@ -37,6 +37,9 @@ class SessionOptions:
     tls_key: str | None = None
     auth_dictionary: str | None = None  # a router: the user:password list it checks clients against
     acl_file: str | None = None  # a router: JSON of Zenoh's access_control config (swarm_bus.access_control)
+    # Zenoh's runtime (ZENOH_RUNTIME's syntax) for this process, set only while its session opens;
+    # None: FORWARDING_ZENOH_RUNTIME for routers and peers, Zenoh's default for clients. Not a flag.
+    runtime: str | None = None
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -154,18 +157,21 @@ def options_from_args(args: argparse.Namespace) -> SessionOptions:
 BLOCKED_SEND_KEY = "transport/link/tx/queue/congestion_control/block/wait_before_close"
 BLOCKED_SEND_LIMIT_US = 100_000
 # A forward that waits blocks one of Zenoh's receive workers (2 by default) meanwhile; with
-# those all waiting, no link is read at all, and the limit above stops nothing. Set only while
-# the session opens (Zenoh reads it once per process), so child processes do not inherit it.
+# those all waiting, no link is read at all, and the limit above stops nothing.
 FORWARDING_ZENOH_RUNTIME = "(rx: (worker_threads: 4))"
 
 
 @contextlib.contextmanager
-def _forwarding_runtime(mode: str) -> Iterator[None]:
-    """Routers and peers get FORWARDING_ZENOH_RUNTIME, unless the user set ZENOH_RUNTIME."""
-    if mode not in ("router", "peer") or "ZENOH_RUNTIME" in os.environ:
+def _runtime_while_opening(opts: SessionOptions) -> Iterator[None]:
+    """ZENOH_RUNTIME set to the session's runtime (SessionOptions.runtime; routers and peers:
+    FORWARDING_ZENOH_RUNTIME) while it opens, unless the user set ZENOH_RUNTIME. Zenoh reads it
+    once per process, at its first session; removed again after, so neither a child process
+    nor a later launch from this one (a test's) inherits it."""
+    runtime = opts.runtime or (FORWARDING_ZENOH_RUNTIME if opts.mode in ("router", "peer") else None)
+    if runtime is None or "ZENOH_RUNTIME" in os.environ:
         yield
         return
-    os.environ["ZENOH_RUNTIME"] = FORWARDING_ZENOH_RUNTIME
+    os.environ["ZENOH_RUNTIME"] = runtime
     try:
         yield
     finally:
@@ -242,7 +248,7 @@ def open_session(opts: SessionOptions) -> Iterator["object"]:
     """``with open_session(opts) as session:`` -- closed on every way out."""
     import zenoh
 
-    with _forwarding_runtime(opts.mode):
+    with _runtime_while_opening(opts):
         session = zenoh.open(make_config(opts))
     try:
         yield session

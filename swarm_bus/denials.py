@@ -16,6 +16,7 @@ message, so it is not counted (docs/security.md says why and what it costs).
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
@@ -141,6 +142,7 @@ class ZenohLog:
         self.counter = counter
         self.on_refusal = on_refusal
         self._log = open(log_path, "a", buffering=1) if log_path is not None else None
+        self.copy_error: str | None = None  # why the copy in log_path stopped (a full disk), if it did
         self._synced = threading.Condition()
         self._seen_sync = 0
         self._sent_sync = 0
@@ -167,10 +169,16 @@ class ZenohLog:
                         self._synced.notify_all()
                     continue
                 if not is_zenoh_line(line):
-                    self._passthrough.write(raw)
+                    with contextlib.suppress(OSError, ValueError):  # a closed console or a full disk
+                        self._passthrough.write(raw)
                     continue
                 if self._log is not None:
-                    self._log.write(_ANSI.sub("", line))
+                    try:
+                        self._log.write(_ANSI.sub("", line))
+                    except (OSError, ValueError) as e:
+                        # only the copy stops: the lines are still read, so refusals still count
+                        self.copy_error = f"{getattr(self._log, 'name', 'the log')}: {getattr(e, 'strerror', None) or e}"
+                        self._log = None
                 refused = self.counter.feed(line)
                 if refused and self.on_refusal is not None:
                     try:

@@ -4,6 +4,7 @@ lives in tests/helpers.py."""
 
 from __future__ import annotations
 
+import os
 import uuid
 
 import pytest
@@ -28,6 +29,24 @@ def spawn(tmp_path):
         yield s
     finally:
         s.cleanup()
+
+
+@pytest.fixture(autouse=True)
+def environment_left_as_found():
+    """A test that changes os.environ and leaves it so changes every process the later tests of
+    its worker start: a robot's in-process main once left its ZENOH_RUNTIME (one receive worker)
+    behind, and every later `swarm up` of that worker ran its hub on it."""
+    before = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    yield
+    after = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    changed = sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
+    if changed:
+        for k in changed:  # put it back, so that one leak fails one test, not every later one
+            if k in before:
+                os.environ[k] = before[k]
+            else:
+                os.environ.pop(k, None)
+        pytest.fail(f"the test left os.environ changed: {', '.join(changed)} (use monkeypatch, or restore it)")
 
 
 def pytest_collection_modifyitems(config, items):

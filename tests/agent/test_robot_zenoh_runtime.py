@@ -1,6 +1,10 @@
 """The robot process's Zenoh runtime (robot_agent._process.ROBOT_ZENOH_RUNTIME): one receive
-worker for its one link, with the application and network tasks on it, set before its session
-opens; a ZENOH_RUNTIME of the user's own is kept."""
+worker for its one link, with the application and network tasks on it, asked for through its
+session options (SessionOptions.runtime: set only while the session opens), so that a robot
+run in-process leaves no ZENOH_RUNTIME behind; a ZENOH_RUNTIME of the user's own is kept
+(tests/bus/test_session_runtime.py)."""
+
+import os
 
 import pytest
 
@@ -13,15 +17,13 @@ class _Opened(Exception):
     pass
 
 
-def _env_at_open(tmp_path, monkeypatch) -> str | None:
+def _options_at_open(tmp_path, monkeypatch):
     path = tmp_path / "scenario.json"
     swarm_bus.dump_scenario(scenario(tmp_path), path)
     seen = []
 
-    def open_bus(*args, **kwargs):
-        import os
-
-        seen.append(os.environ.get("ZENOH_RUNTIME"))
+    def open_bus(options, *args, **kwargs):
+        seen.append(options)
         raise _Opened
 
     monkeypatch.setattr(swarm_bus, "open_bus", open_bus)
@@ -34,9 +36,6 @@ def _env_at_open(tmp_path, monkeypatch) -> str | None:
 
 def test_the_robot_opens_its_session_on_one_receive_worker(tmp_path, monkeypatch):
     monkeypatch.delenv("ZENOH_RUNTIME", raising=False)
-    assert _env_at_open(tmp_path, monkeypatch) == "(rx: (worker_threads: 1), app: (handover: rx), net: (handover: rx))"
-
-
-def test_a_zenoh_runtime_of_the_users_own_is_kept(tmp_path, monkeypatch):
-    monkeypatch.setenv("ZENOH_RUNTIME", "(rx: (worker_threads: 3))")
-    assert _env_at_open(tmp_path, monkeypatch) == "(rx: (worker_threads: 3))"
+    options = _options_at_open(tmp_path, monkeypatch)
+    assert options.runtime == "(rx: (worker_threads: 1), app: (handover: rx), net: (handover: rx))"
+    assert "ZENOH_RUNTIME" not in os.environ  # nothing left for the launches after it

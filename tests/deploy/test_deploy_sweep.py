@@ -210,12 +210,14 @@ def _is_resource_tracker(p) -> bool:
 @pytest.mark.slow
 def test_a_sweep_runs_on_a_dask_local_cluster(tmp_path, monkeypatch):
     psutil = pytest.importorskip("psutil")
-    # dask's Nanny writes its pre-spawn variables (OPENBLAS_NUM_THREADS=1, ...) into this process's
-    # environment for good; a later test on the same worker saw them (tests/bus/test_runtime.py)
-    for name, value in os.environ.items():
-        monkeypatch.setenv(name, value)
-    for name in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_"):
-        if name not in os.environ:
+    # dask writes into this process's environment for good (its Nanny's pre-spawn variables,
+    # OPENBLAS_NUM_THREADS=1 ...; PYTHONHASHSEED and __DASK_PARENT_PID): every process a later
+    # test of this worker started had them. Put back as found (tests/conftest.py checks).
+    for name in set(os.environ) | {"PYTHONHASHSEED", "__DASK_PARENT_PID", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
+                                   "MKL_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_"}:
+        if name in os.environ:
+            monkeypatch.setenv(name, os.environ[name])
+        else:  # setenv then delenv: monkeypatch records only a variable that exists
             monkeypatch.setenv(name, "")
             monkeypatch.delenv(name)
     distributed = pytest.importorskip("distributed")

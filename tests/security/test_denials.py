@@ -130,3 +130,30 @@ def test_a_process_counts_what_its_own_hub_refused_and_its_stdout_stays_clean(tm
     assert "counts {'denied': {'127.0.0.1': 1}, 'denied_reasons': {'wrong password': 1}}" in r.stdout, r.stdout
     assert "DEBUG" not in r.stdout + r.stderr
     assert "Invalid password" in (tmp_path / "z.log").read_text()
+
+
+FULL_DISK = """
+import os, sys
+from swarm_bus import denials as _denials
+log = _denials.ZenohLog(_denials.DenialCounter(), "/dev/full")
+line = (sys.argv[1] + "\\n").encode()
+for _ in range(int(sys.argv[2])):  # far more than a pipe holds
+    os.write(1, line)
+print("synced", log.sync(timeout=20), flush=True)
+print("denied", sum(log.counter.counts()["denied"].values()), flush=True)
+print("copy_error", log.copy_error, flush=True)
+"""
+
+
+def test_a_full_disk_stops_the_copy_of_the_hub_log_not_its_reading():
+    """The copy of Zenoh's log (logs/hub.log) cannot be written (/dev/full: ENOSPC). Its reader
+    must go on reading the pipe: it once died of the error and closed it, so every login the hub
+    refused after a full disk went uncounted (the writer here got a broken pipe)."""
+    lines = 3000  # about 750 KB, a dozen pipes' worth
+    r = subprocess.run([sys.executable, "-c", FULL_DISK, WRONG_PASSWORD, str(lines)], cwd=REPO, capture_output=True,
+                       text=True, timeout=60)
+    assert r.returncode == 0, r.stderr
+    out = r.stdout.splitlines()
+    assert out[:2] == ["synced True", f"denied {lines}"], r.stdout + r.stderr
+    assert out[2].startswith("copy_error /dev/full: No space left on device"), out
+    assert "Traceback" not in r.stderr
