@@ -157,3 +157,22 @@ def test_a_full_disk_stops_the_copy_of_the_hub_log_not_its_reading():
     assert out[:2] == ["synced True", f"denied {lines}"], r.stdout + r.stderr
     assert out[2].startswith("copy_error /dev/full: No space left on device"), out
     assert "Traceback" not in r.stderr
+
+
+def test_the_report_names_a_hub_log_cut_short():
+    from deploy._up_report import add_denials
+
+    class HubLog:
+        counter = _denials.DenialCounter()
+        copy_error = "/run/logs/hub.log: No space left on device"
+
+        def sync(self):
+            return True
+
+    report: dict = {}
+    add_denials(report, HubLog(), None, "hub")
+    assert report == {"hub_log_error": "the hub's Zenoh log was cut short: /run/logs/hub.log: No space left on device"}
+    HubLog.copy_error = None
+    report = {}
+    add_denials(report, HubLog(), None, "hub")
+    assert report == {}
