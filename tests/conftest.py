@@ -9,7 +9,7 @@ import uuid
 
 import pytest
 
-from tests.helpers import Spawner, free_port
+from tests.helpers import Spawner, free_port, restore_environ
 
 
 @pytest.fixture
@@ -33,19 +33,13 @@ def spawn(tmp_path):
 
 @pytest.fixture(autouse=True)
 def environment_left_as_found():
-    """A test that changes os.environ and leaves it so changes every process the later tests of
-    its worker start: a robot's in-process main once left its ZENOH_RUNTIME (one receive worker)
-    behind, and every later `swarm up` of that worker ran its hub on it."""
-    before = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
+    """A variable a test leaves in os.environ reaches every process the later tests of its worker
+    start: a hub inheriting a robot's one-worker ZENOH_RUNTIME stalls 10 s on a lingering close
+    (docs/protocol.md, "Sessions"). Put back at once, so one leak fails one test, not later ones."""
+    saved = dict(os.environ)
     yield
-    after = {k: v for k, v in os.environ.items() if not k.startswith("PYTEST_")}
-    changed = sorted(k for k in before.keys() | after.keys() if before.get(k) != after.get(k))
+    changed = restore_environ(saved)
     if changed:
-        for k in changed:  # put it back, so that one leak fails one test, not every later one
-            if k in before:
-                os.environ[k] = before[k]
-            else:
-                os.environ.pop(k, None)
         pytest.fail(f"the test left os.environ changed: {', '.join(changed)} (use monkeypatch, or restore it)")
 
 

@@ -112,6 +112,18 @@ def run_swarm_up(*args: str, timeout: float = 300) -> tuple[int, str]:
     return p.returncode, text.decode(errors="replace")
 
 
+def restore_environ(saved: dict[str, str]) -> list[str]:
+    """Put os.environ back as `saved` had it (pytest's own PYTEST_* aside); the names that differed."""
+    changed = sorted(k for k in saved.keys() | os.environ.keys()
+                     if not k.startswith("PYTEST_") and saved.get(k) != os.environ.get(k))
+    for k in changed:
+        if k in saved:
+            os.environ[k] = saved[k]
+        else:
+            os.environ.pop(k, None)
+    return changed
+
+
 def bench_module(name: str):
     """bench/NAME.py loaded as a module (bench/ is scripts, not a package)."""
     import importlib.util

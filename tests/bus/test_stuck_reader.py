@@ -6,8 +6,8 @@ subscriber's lease runs out while its queue is full, each forward to it waits Ze
 of the router's two receive workers: nothing else moves meanwhile. swarm_bus caps
 that wait on routers and peers (BLOCKED_SEND_LIMIT_US) and gives them four receive workers
 (FORWARDING_ZENOH_RUNTIME); the ablation puts Zenoh's defaults back and the stall returns.
-Each of the two alone still stalled now and then (see docs/protocol.md, "Sessions"). The chaos
-test of a robot paused past its lease still loses 10 s now and then: that stall is not (only) this."""
+Each of the two alone still stalled now and then (see docs/protocol.md, "Sessions"). Another
+wait, Zenoh's 10 s TCP linger on close, is the four workers' to absorb (same section)."""
 
 from __future__ import annotations
 

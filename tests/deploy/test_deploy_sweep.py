@@ -17,7 +17,7 @@ from deploy import _sweep
 from deploy.cli import main as swarm
 from deploy.sim import simulate
 from swarm_bus import parse_scenario
-from tests.helpers import kill_tree
+from tests.helpers import kill_tree, restore_environ
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -208,18 +208,11 @@ def _is_resource_tracker(p) -> bool:
 
 @pytest.mark.integration
 @pytest.mark.slow
-def test_a_sweep_runs_on_a_dask_local_cluster(tmp_path, monkeypatch):
+def test_a_sweep_runs_on_a_dask_local_cluster(tmp_path):
     psutil = pytest.importorskip("psutil")
-    # dask writes into this process's environment for good (its Nanny's pre-spawn variables,
-    # OPENBLAS_NUM_THREADS=1 ...; PYTHONHASHSEED and __DASK_PARENT_PID): every process a later
-    # test of this worker started had them. Put back as found (tests/conftest.py checks).
-    for name in set(os.environ) | {"PYTHONHASHSEED", "__DASK_PARENT_PID", "OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS",
-                                   "MKL_NUM_THREADS", "MALLOC_TRIM_THRESHOLD_"}:
-        if name in os.environ:
-            monkeypatch.setenv(name, os.environ[name])
-        else:  # setenv then delenv: monkeypatch records only a variable that exists
-            monkeypatch.setenv(name, "")
-            monkeypatch.delenv(name)
+    # dask writes into this process's environment for good (its Nanny's OPENBLAS_NUM_THREADS=1 ...,
+    # PYTHONHASHSEED, __DASK_PARENT_PID): every process a later test of this worker started had them
+    saved = dict(os.environ)
     distributed = pytest.importorskip("distributed")
     before = {c.pid for c in psutil.Process().children(recursive=True)}
     cluster = distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
@@ -241,6 +234,7 @@ def test_a_sweep_runs_on_a_dask_local_cluster(tmp_path, monkeypatch):
         assert without_wall(header, rows) == without_wall(*read_rows(ref))
     finally:
         cluster.close()
+        restore_environ(saved)
     deadline = time.monotonic() + 20
     while time.monotonic() < deadline:
         left = [c for c in psutil.Process().children(recursive=True) if c.pid not in before and c.is_running()
