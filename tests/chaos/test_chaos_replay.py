@@ -71,7 +71,7 @@ def test_sim_numbers_a_restart_before_a_join_as_the_supervisor_does():
     assert [f["kind"] for f in sim["faults"]] == ["restart"]  # the join finds it running and fails
 
 
-@pytest.mark.parametrize("pause,ticks,past_lease", [(150, 250, False), (500, 600, True)], ids=["backlog", "past-the-lease"])
+@pytest.mark.parametrize("pause,ticks,past_lease", [(150, 250, False), (1500, 1600, True)], ids=["backlog", "past-the-lease"])
 def test_a_robot_paused_across_link_faults_replays(pause, ticks, past_lease, tmp_path):
     """r1 is SIGSTOPped while a loss and a latency rule aimed at it come in. Back within its
     session (backlog), it got the monitor's controls after the world's later clocks and
